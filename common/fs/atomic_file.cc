@@ -1,0 +1,115 @@
+#include "common/fs/atomic_file.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include <fmt/format.h>
+
+namespace facerig {
+namespace fs = std::filesystem;
+namespace {
+
+Error ErrnoError(int err, const std::string& what) {
+  ErrorCode code = (err == ENOSPC || err == EDQUOT) ? ErrorCode::kResourceExhausted
+                   : (err == EACCES || err == EPERM) ? ErrorCode::kPermissionDenied
+                   : (err == ENOENT)                ? ErrorCode::kNotFound
+                                                    : ErrorCode::kIo;
+  return MakeError(code, fmt::format("{}: {}", what, std::strerror(err)));
+}
+
+Status FsyncDir(const fs::path& dir) {
+  int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return ErrnoError(errno, "open folder " + dir.string());
+  int rc = ::fsync(fd);
+  int err = errno;
+  ::close(fd);
+  if (rc != 0) return ErrnoError(err, "fsync folder " + dir.string());
+  return OkStatus();
+}
+
+std::string TempSuffix() {
+  static thread_local std::mt19937_64 rng{std::random_device{}()};
+  return fmt::format(".tmp.{}.{:016x}", ::getpid(), rng());
+}
+
+}  // namespace
+
+Status MakeDirsDurable(const fs::path& dir) {
+  if (dir.empty()) return OkStatus();
+  std::error_code ec;
+  if (fs::is_directory(dir, ec)) return OkStatus();
+  FR_RETURN_IF_ERROR(MakeDirsDurable(dir.parent_path()));
+  if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) {
+    return ErrnoError(errno, "create folder " + dir.string());
+  }
+  fs::path parent = dir.parent_path().empty() ? fs::path(".") : dir.parent_path();
+  return FsyncDir(parent);
+}
+
+Status AtomicWriteFile(const fs::path& path, std::string_view data) {
+  fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  FR_RETURN_IF_ERROR(MakeDirsDurable(dir));
+  fs::path tmp = path;
+  tmp += TempSuffix();
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) return ErrnoError(errno, "create " + tmp.string());
+  auto fail = [&](int err, const std::string& what) -> Status {
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return ErrnoError(err, what + " " + path.string());
+  };
+  size_t off = 0;
+  while (off < data.size()) {
+    ssize_t n = ::write(fd, data.data() + off, data.size() - off);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return fail(errno, "write");
+    }
+    off += static_cast<size_t>(n);
+  }
+  if (::fsync(fd) != 0) return fail(errno, "fsync");
+  if (::close(fd) != 0) {
+    int err = errno;
+    ::unlink(tmp.c_str());
+    return ErrnoError(err, "close " + path.string());
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    int err = errno;
+    ::unlink(tmp.c_str());
+    return ErrnoError(err, "rename into " + path.string());
+  }
+  return FsyncDir(dir);
+}
+
+Result<std::string> ReadFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return MakeError(ErrorCode::kNotFound, "no such file: " + path.string());
+    return MakeError(ErrorCode::kIo, "cannot read " + path.string());
+  }
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) return MakeError(ErrorCode::kIo, "read failed: " + path.string());
+  return ss.str();
+}
+
+Result<uint64_t> FreeBytes(const fs::path& path) {
+  struct statvfs st{};
+  fs::path probe = path;
+  std::error_code ec;
+  while (!probe.empty() && !fs::exists(probe, ec)) probe = probe.parent_path();
+  if (probe.empty()) probe = ".";
+  if (::statvfs(probe.c_str(), &st) != 0) return ErrnoError(errno, "statvfs " + probe.string());
+  return static_cast<uint64_t>(st.f_bavail) * st.f_frsize;
+}
+
+}  // namespace facerig
