@@ -1,0 +1,118 @@
+#include "common/rig/rig_spec.h"
+
+#include <fmt/format.h>
+
+#include <set>
+
+namespace facerig {
+
+const CameraSpec* RigSpec::Find(const std::string& key) const {
+  for (const auto& c : cameras) {
+    if (c.serial == key || c.position == key) return &c;
+  }
+  return nullptr;
+}
+
+std::optional<int> UsbBusOfPort(const std::string& port) {
+  int bus = 0, dev = 0;
+  if (std::sscanf(port.c_str(), "usb:%d,%d", &bus, &dev) == 2 && bus > 0) return bus;
+  return std::nullopt;
+}
+
+namespace {
+
+std::optional<GpioLine> ReadLine(ConfigReader& r, const ConfigReader::Node& cam, const char* key) {
+  auto n = r.Object(cam, key, /*required=*/false);
+  if (!n) return std::nullopt;
+  r.KnownKeys(*n, {"chip", "offset"});
+  GpioLine l;
+  l.chip = r.String(*n, "chip");
+  l.offset = static_cast<int>(r.Integer(*n, "offset", {}, 0, 4095));
+  return l;
+}
+
+}  // namespace
+
+RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
+  RigSpec spec;
+  auto root = r.Root();
+  spec.name = r.String(root, "name", "rig");
+
+  if (auto models = r.Object(root, "models")) {
+    for (auto it = models->json->begin(); it != models->json->end(); ++it) {
+      ConfigReader::Node m{&*it, models->path + "/" + EscapePointerToken(it.key())};
+      r.KnownKeys(m, {"width_px", "height_px", "jpeg_mb", "nominal_lag_ms"});
+      CameraModel cm;
+      cm.name = it.key();
+      cm.width_px = static_cast<int>(r.Integer(m, "width_px", {}, 16, 20000));
+      cm.height_px = static_cast<int>(r.Integer(m, "height_px", {}, 16, 20000));
+      cm.jpeg_mb = r.Number(m, "jpeg_mb", {}, 0.01, 500);
+      cm.nominal_lag_ms = r.Number(m, "nominal_lag_ms", {}, 0, 2000);
+      spec.models[cm.name] = cm;
+    }
+  }
+
+  std::map<std::string, int> chip_lines;
+  if (auto gpio = r.Object(root, "gpio", /*required=*/false)) {
+    r.KnownKeys(*gpio, {"chips"});
+    for (auto& c : r.Array(*gpio, "chips")) {
+      r.KnownKeys(c, {"name", "lines"});
+      GpioChip chip{r.String(c, "name"), static_cast<int>(r.Integer(c, "lines", {}, 1, 4096))};
+      if (!chip_lines.emplace(chip.name, chip.num_lines).second) r.Fail(c, "name", "chip declared twice");
+      spec.chips.push_back(chip);
+    }
+  }
+
+  std::set<std::string> serials, positions, ports;
+  std::map<GpioLine, std::string> line_users;
+  auto check_line = [&](const ConfigReader::Node& cam, const char* role, const std::optional<GpioLine>& l,
+                        const std::string& who) {
+    if (!l) return;
+    auto it = chip_lines.find(l->chip);
+    if (it == chip_lines.end()) {
+      r.Fail(cam, role, fmt::format("chip '{}' is not declared in /gpio/chips", l->chip));
+      return;
+    }
+    if (l->offset >= it->second) {
+      r.Fail(cam, role, fmt::format("offset {} does not exist on {} ({} lines)", l->offset, l->chip,
+                                    it->second));
+    }
+    auto [pos, fresh] = line_users.emplace(*l, who + " " + role);
+    if (!fresh) {
+      r.Fail(cam, role, fmt::format("{} line {} is already wired to {}", l->chip, l->offset, pos->second));
+    }
+  };
+
+  auto cams = r.Array(root, "cameras");
+  if (cams.empty()) r.Fail(root, "cameras", "the rig needs at least one camera");
+  for (auto& c : cams) {
+    r.KnownKeys(c, {"serial", "model", "position", "usb_port", "usb_bus", "focus", "release", "feedback"});
+    CameraSpec cs;
+    cs.index = static_cast<int>(spec.cameras.size());
+    cs.serial = r.String(c, "serial");
+    cs.model = r.String(c, "model");
+    cs.position = r.String(c, "position");
+    cs.usb_port = r.String(c, "usb_port", "");
+    if (cs.serial.empty()) r.Fail(c, "serial", "must not be empty");
+    if (!serials.insert(cs.serial).second) r.Fail(c, "serial", "duplicate serial number " + cs.serial);
+    if (!positions.insert(cs.position).second) r.Fail(c, "position", "duplicate position " + cs.position);
+    if (!cs.usb_port.empty() && !ports.insert(cs.usb_port).second) {
+      r.Fail(c, "usb_port", "two cameras on one port " + cs.usb_port);
+    }
+    if (!spec.models.count(cs.model)) r.Fail(c, "model", "unknown model '" + cs.model + "'");
+    auto bus = UsbBusOfPort(cs.usb_port);
+    cs.usb_bus = static_cast<int>(r.Integer(c, "usb_bus", bus.value_or(0), 0, 255));
+    cs.focus = ReadLine(r, c, "focus");
+    cs.release = ReadLine(r, c, "release");
+    cs.feedback = ReadLine(r, c, "feedback");
+    if (require_gpio && !cs.release) r.Fail(c, "release", "a gpio trigger needs a release line per camera");
+    std::string who = cs.position.empty() ? cs.serial : cs.position;
+    check_line(c, "focus", cs.focus, who);
+    check_line(c, "release", cs.release, who);
+    check_line(c, "feedback", cs.feedback, who);
+    spec.cameras.push_back(cs);
+  }
+  return spec;
+}
+
+}  // namespace facerig

@@ -1,0 +1,70 @@
+// The physical rig: camera models, the 68 camera bodies (serial, position, USB port, GPIO wiring) and the
+// GPIO chips. Shared by rigd (which drives it), hw_sim (which simulates it) and recon (which names views).
+//
+// Wiring per camera: `focus` (half-press, held to keep the body awake) and `release` (full press) are
+// outputs; `feedback` is the hot-shoe X-sync input whose edge marks the exposure instant.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "common/config/config_reader.h"
+
+namespace facerig {
+
+struct CameraModel {
+  std::string name;          // as libgphoto2 names it, e.g. "Canon EOS 5DS R"
+  int width_px = 0;          // full-resolution image size
+  int height_px = 0;
+  double jpeg_mb = 0;        // typical size of one full-resolution JPEG, MB
+  double nominal_lag_ms = 0; // typical release-to-exposure shutter lag when awake
+};
+
+struct GpioLine {
+  std::string chip;  // gpiochip name ("gpiochip1")
+  int offset = -1;   // line offset within the chip
+  bool operator<(const GpioLine& o) const { return chip < o.chip || (chip == o.chip && offset < o.offset); }
+  bool operator==(const GpioLine& o) const { return chip == o.chip && offset == o.offset; }
+};
+
+struct GpioChip {
+  std::string name;
+  int num_lines = 0;
+};
+
+struct CameraSpec {
+  int index = 0;          // 0-based position in the rig list; the view id in exports
+  std::string serial;     // body serial number; rigd refuses a body that reports another
+  std::string model;      // key into RigSpec::models
+  std::string position;   // stable name of the mount ("F00".."F29" frontal, "S00".."S37" side)
+  std::string usb_port;   // libgphoto2 port ("usb:001,004"), or "disk:/path" for tests
+  int usb_bus = 0;        // USB bus number, from the port or given; downloads are bounded per bus
+  std::optional<GpioLine> focus;
+  std::optional<GpioLine> release;
+  std::optional<GpioLine> feedback;
+};
+
+struct RigSpec {
+  std::string name;
+  std::map<std::string, CameraModel> models;
+  std::vector<GpioChip> chips;
+  std::vector<CameraSpec> cameras;
+
+  const CameraModel& ModelOf(const CameraSpec& c) const { return models.at(c.model); }
+  // The camera with this serial or position name; nullptr if none.
+  const CameraSpec* Find(const std::string& serial_or_position) const;
+};
+
+// Reads `models`, `gpio` and `cameras` of the document root, validating: unique serials, positions and
+// USB ports; known models; every GPIO line on a declared chip, within range and used only once; a
+// release line for every camera when `require_gpio`. Errors go to the reader (see ConfigReader).
+RigSpec ReadRigSpec(ConfigReader& reader, bool require_gpio);
+
+// The bus number of a libgphoto2 "usb:BBB,DDD" port, or nullopt.
+std::optional<int> UsbBusOfPort(const std::string& port);
+
+}  // namespace facerig

@@ -1,0 +1,57 @@
+#include "common/rig/rig_spec.h"
+
+#include <gtest/gtest.h>
+
+#include "common/rig/line_plan.h"
+
+namespace facerig {
+namespace {
+
+TEST(RigSpecTest, ShippedConfigsDescribeTheFaceScapeRig) {
+  for (const char* name : {"rig.json"}) {
+    auto r = ConfigReader::Load(std::string(FACERIG_SOURCE_DIR) + "/config/" + name);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    RigSpec spec = ReadRigSpec(*r, /*require_gpio=*/true);
+    ASSERT_TRUE(r->Finish().ok()) << r->Finish().error().ToString();
+    ASSERT_EQ(spec.cameras.size(), 68u);
+    int frontal = 0;
+    for (auto& c : spec.cameras) frontal += spec.ModelOf(c).width_px > 8000;
+    EXPECT_EQ(frontal, 30);
+    std::vector<std::optional<GpioLine>> release;
+    for (auto& c : spec.cameras) release.push_back(c.release);
+    EXPECT_GE(PlanLineRequests(release).size(), 2u);  // 68 lines never fit one bulk request
+  }
+}
+
+TEST(RigSpecTest, RejectsDuplicatesAndImpossibleWiring) {
+  const char* text = R"({
+    "models": {"M": {"width_px": 100, "height_px": 80, "jpeg_mb": 1, "nominal_lag_ms": 60}},
+    "gpio": {"chips": [{"name": "gpiochip1", "lines": 8}]},
+    "cameras": [
+      {"serial": "A", "model": "M", "position": "F00", "usb_port": "usb:001,002",
+       "release": {"chip": "gpiochip1", "offset": 0}},
+      {"serial": "A", "model": "M", "position": "F01", "usb_port": "usb:001,002",
+       "release": {"chip": "gpiochip1", "offset": 0}},
+      {"serial": "C", "model": "Q", "position": "F01",
+       "release": {"chip": "gpiochip1", "offset": 9}, "focus": {"chip": "gpiochip7", "offset": 1}},
+      {"serial": "D", "model": "M", "position": "F03"}
+    ]})";
+  auto r = ConfigReader::Parse(text, "bad-rig.json");
+  ASSERT_TRUE(r.ok());
+  RigSpec spec = ReadRigSpec(*r, true);
+  std::string all;
+  for (auto& e : r->errors()) all += e + "\n";
+  EXPECT_NE(all.find("/cameras/1/serial: duplicate serial number A"), std::string::npos) << all;
+  EXPECT_NE(all.find("/cameras/1/usb_port: two cameras on one port"), std::string::npos) << all;
+  EXPECT_NE(all.find("/cameras/1/release: gpiochip1 line 0 is already wired to F00 release"),
+            std::string::npos) << all;
+  EXPECT_NE(all.find("/cameras/2/position: duplicate position F01"), std::string::npos) << all;
+  EXPECT_NE(all.find("/cameras/2/model: unknown model 'Q'"), std::string::npos) << all;
+  EXPECT_NE(all.find("/cameras/2/release: offset 9 does not exist"), std::string::npos) << all;
+  EXPECT_NE(all.find("/cameras/2/focus: chip 'gpiochip7' is not declared"), std::string::npos) << all;
+  EXPECT_NE(all.find("/cameras/3/release: a gpio trigger needs a release line"), std::string::npos) << all;
+  EXPECT_EQ(spec.cameras[0].usb_bus, 1);
+}
+
+}  // namespace
+}  // namespace facerig
