@@ -1,0 +1,66 @@
+#include "hw_sim/rig/sim_options.h"
+
+#include <fmt/format.h>
+
+namespace facerig::sim {
+
+const std::vector<std::string>& FaultKindNames() {
+  static const std::vector<std::string> names = {"disconnect",   "hang",           "corrupt_file",
+                                                 "missed_trigger", "card_full",    "host_disk_full",
+                                                 "slow_bus",     "wrong_serial"};
+  return names;
+}
+
+Result<FaultKind> ParseFaultKind(const std::string& name) {
+  const auto& names = FaultKindNames();
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (names[i] == name) return static_cast<FaultKind>(i);
+  }
+  return MakeError(ErrorCode::kInvalidArgument,
+                   fmt::format("unknown fault kind '{}' (one of {})", name, fmt::join(names, ", ")));
+}
+
+std::string FaultKindName(FaultKind kind) { return FaultKindNames()[static_cast<size_t>(kind)]; }
+
+Status SimOptions::Check() const {
+  if (!(image_scale > 0 && image_scale <= 1)) return MakeError(ErrorCode::kInvalidArgument, "image_scale must be in (0, 1]");
+  if (bus_mb_per_s <= 0) return MakeError(ErrorCode::kInvalidArgument, "bus_mb_per_s must be positive");
+  if (jitter_ms < 0 || unit_lag_spread_ms < 0) return MakeError(ErrorCode::kInvalidArgument, "negative jitter or spread");
+  return OkStatus();
+}
+
+Fault ReadFault(ConfigReader& r, const ConfigReader::Node& n) {
+  r.KnownKeys(n, {"kind", "camera", "count", "factor"});
+  Fault f;
+  std::string kind = r.Enum(n, "kind", FaultKindNames());
+  if (auto k = ParseFaultKind(kind); k.ok()) f.kind = *k;
+  f.camera = r.String(n, "camera", std::string());
+  if (f.kind != FaultKind::kHostDiskFull && f.camera.empty()) r.Fail(n, "camera", "this fault needs a camera");
+  f.count = static_cast<int>(r.Integer(n, "count", 1, 1, 1000000));
+  f.factor = r.Number(n, "factor", 0.05, 1e-4, 1);
+  return f;
+}
+
+SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
+  r.KnownKeys(n, {"seed", "image_scale", "unit_lag_spread_ms", "jitter_ms", "sleep_after_s", "sleep_extra_ms",
+                  "bus_mb_per_s", "write_ms", "card_mb", "battery_percent", "usb_timeout_ms", "motion_mm_per_s",
+                  "card_dir", "faults"});
+  SimOptions o;
+  o.seed = static_cast<uint64_t>(r.Integer(n, "seed", 1, 0));
+  o.image_scale = r.Number(n, "image_scale", o.image_scale, 1e-3, 1);
+  o.unit_lag_spread_ms = r.Number(n, "unit_lag_spread_ms", o.unit_lag_spread_ms, 0, 50);
+  o.jitter_ms = r.Number(n, "jitter_ms", o.jitter_ms, 0, 20);
+  o.sleep_after_s = r.Number(n, "sleep_after_s", o.sleep_after_s, 0);
+  o.sleep_extra_ms = r.Number(n, "sleep_extra_ms", o.sleep_extra_ms, 0, 5000);
+  o.bus_mb_per_s = r.Number(n, "bus_mb_per_s", o.bus_mb_per_s, 0.01, 10000);
+  o.write_ms = r.Number(n, "write_ms", o.write_ms, 0, 60000);
+  o.card_mb = r.Number(n, "card_mb", o.card_mb, 0);
+  o.battery_percent = r.Number(n, "battery_percent", o.battery_percent, 0, 100);
+  o.usb_timeout_ms = r.Number(n, "usb_timeout_ms", o.usb_timeout_ms, 1, 600000);
+  o.motion_mm_per_s = r.Number(n, "motion_mm_per_s", o.motion_mm_per_s, 0, 1000);
+  o.card_dir = r.String(n, "card_dir", o.card_dir);
+  for (const auto& f : r.Array(n, "faults", false)) o.faults.push_back(ReadFault(r, f));
+  return o;
+}
+
+}  // namespace facerig::sim

@@ -1,0 +1,59 @@
+// Options of the simulated rig (the "sim" section of a rigd config). Times in ms, sizes in MB.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "common/config/config_reader.h"
+
+namespace facerig::sim {
+
+// Fault kinds a sim camera, bus or host can be given (config "faults" or control "sim-fault").
+//   disconnect      the body is gone: USB calls fail, it does not expose
+//   hang            the body stops answering USB (calls time out); it still exposes
+//   corrupt_file    the next `count` files are written truncated
+//   missed_trigger  the next `count` release pulses are ignored
+//   card_full       the card reports no free space; the body refuses to shoot
+//   host_disk_full  the host's image storage reports no free space
+//   slow_bus        the camera's USB bus runs at `factor` of its bandwidth
+//   wrong_serial    the body reports a serial other than the configured one
+enum class FaultKind { kDisconnect, kHang, kCorruptFile, kMissedTrigger, kCardFull, kHostDiskFull, kSlowBus, kWrongSerial };
+
+const std::vector<std::string>& FaultKindNames();
+Result<FaultKind> ParseFaultKind(const std::string& name);
+std::string FaultKindName(FaultKind kind);
+
+struct Fault {
+  FaultKind kind = FaultKind::kDisconnect;
+  std::string camera;   // serial or position of the target body; empty for host_disk_full
+  int count = 1;        // corrupt_file / missed_trigger: how many shots it affects
+  double factor = 0.05; // slow_bus: fraction of the bus bandwidth left
+};
+
+struct SimOptions {
+  uint64_t seed = 1;               // seeds per-unit lag offsets, jitter and image content
+  double image_scale = 1.0 / 16;   // linear image size factor against full resolution (1 = 8K/5K bodies)
+  double unit_lag_spread_ms = 4;   // per-body lag offset, uniform in +-spread around the model's nominal
+  double jitter_ms = 0.08;         // per-shot lag jitter, standard deviation
+  double sleep_after_s = 30;       // a body without focus held falls asleep after this long
+  double sleep_extra_ms = 180;     // extra shutter lag of a sleeping body
+  double bus_mb_per_s = 35;        // effective USB 2.0 throughput shared by the bodies of one bus
+  double write_ms = 150;           // time from exposure until the file is on the card
+  double card_mb = 32000;          // card capacity
+  double battery_percent = 92;     // reported battery level
+  double usb_timeout_ms = 1500;    // how long a call to a hung body takes to fail
+  double motion_mm_per_s = 0;      // subject drift speed during a capture (renders use it)
+  std::string card_dir = "sim/cards";  // cards as folders, relative to the daemon's state dir
+  std::vector<Fault> faults;       // faults active from the start
+
+  Status Check() const;
+};
+
+// Reads a "sim" object; errors go to the reader.
+SimOptions ReadSimOptions(ConfigReader& reader, const ConfigReader::Node& node);
+// Reads one fault object ({"kind","camera","count","factor"}).
+Fault ReadFault(ConfigReader& reader, const ConfigReader::Node& node);
+
+}  // namespace facerig::sim

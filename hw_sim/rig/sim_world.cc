@@ -1,0 +1,416 @@
+#include "hw_sim/rig/sim_world.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <fstream>
+#include <system_error>
+
+#include "common/base/log.h"
+#include "common/fs/atomic_file.h"
+
+namespace facerig::sim {
+namespace fs = std::filesystem;
+
+namespace {
+constexpr const char* kDcim = "/DCIM/100CANON";
+
+std::chrono::steady_clock::time_point ToSteady(MonoNs t) {
+  // libstdc++'s steady_clock is CLOCK_MONOTONIC, the clock MonoNs counts.
+  return std::chrono::steady_clock::time_point(std::chrono::nanoseconds(t));
+}
+
+std::string ExifTimeNow() {
+  std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y:%m:%d %H:%M:%S", &tm);
+  return buf;
+}
+
+int FileNumber(const std::string& name) {
+  // IMG_0042.JPG -> 42
+  if (name.size() < 8 || name.rfind("IMG_", 0) != 0) return -1;
+  try {
+    return std::stoi(name.substr(4, name.find('.') - 4));
+  } catch (...) {
+    return -1;
+  }
+}
+}  // namespace
+
+struct SimWorld::Body {
+  CameraSpec spec;
+  CameraModel model;
+  double offset_ms = 0;
+  bool focus_held = false;
+  MonoNs last_awake_ns = 0;
+  int64_t shutter_count = 0;  // also the last file number on the card
+  std::deque<CardFile> added;  // FILE_ADDED events not yet taken
+  std::map<std::string, std::string> settings;
+  uint64_t card_used_bytes = 0;
+};
+
+SimWorld::SimWorld(const RigSpec& rig, const SimOptions& options, const fs::path& state_dir,
+                   std::unique_ptr<ImageSource> images)
+    : rig_(rig),
+      options_(options),
+      card_root_(fs::path(options.card_dir).is_absolute() ? fs::path(options.card_dir) : state_dir / options.card_dir),
+      images_(std::move(images)),
+      rng_(options.seed * 0x9E3779B97F4A7C15ull + 17) {
+  std::mt19937_64 unit_rng(options.seed);
+  std::uniform_real_distribution<double> unit(-options.unit_lag_spread_ms, options.unit_lag_spread_ms);
+  MonoNs now = NowMono();
+  for (const CameraSpec& c : rig_.cameras) {
+    auto b = std::make_unique<Body>();
+    b->spec = c;
+    b->model = rig_.ModelOf(c);
+    b->offset_ms = unit(unit_rng);
+    b->last_awake_ns = now;
+    b->settings = {{"iso", "100"},
+                   {"shutterspeed", "1/125"},
+                   {"aperture", "8"},
+                   {"whitebalance", "Daylight"},
+                   {"imageformat", "Large Fine JPEG"}};
+    buses_[c.usb_bus];
+    // A card keeps its files across daemon restarts; the shutter count continues after the last file.
+    fs::path dir = card_root_ / c.serial / std::string(kDcim).substr(1);
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      if (!e.is_regular_file()) continue;
+      int n = FileNumber(e.path().filename().string());
+      if (n < 0) continue;
+      b->shutter_count = std::max<int64_t>(b->shutter_count, n);
+      b->card_used_bytes += e.file_size();
+    }
+    bodies_.push_back(std::move(b));
+  }
+  for (const Fault& f : options_.faults) (void)Inject(f);
+  thread_ = std::thread([this] { EventLoop(); });
+}
+
+SimWorld::~SimWorld() {
+  {
+    std::lock_guard lock(mu_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  thread_.join();
+}
+
+void SimWorld::SetScene(const Scene& scene) {
+  std::lock_guard lock(mu_);
+  scene_ = scene;
+}
+
+int SimWorld::Resolve(const std::string& who) const {
+  for (size_t i = 0; i < rig_.cameras.size(); ++i) {
+    if (rig_.cameras[i].serial == who || rig_.cameras[i].position == who) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+Status SimWorld::Inject(const Fault& fault) {
+  if (fault.kind != FaultKind::kHostDiskFull && Resolve(fault.camera) < 0) {
+    return MakeError(ErrorCode::kNotFound, fmt::format("no sim camera '{}'", fault.camera));
+  }
+  std::lock_guard lock(mu_);
+  faults_.push_back(fault);
+  Logger("hw_sim")->warn("fault injected: {} {}", FaultKindName(fault.kind), fault.camera);
+  return OkStatus();
+}
+
+void SimWorld::ClearFaults() {
+  std::lock_guard lock(mu_);
+  faults_.clear();
+}
+
+std::vector<Fault> SimWorld::ActiveFaults() const {
+  std::lock_guard lock(mu_);
+  return faults_;
+}
+
+bool SimWorld::HostDiskFull() const {
+  std::lock_guard lock(mu_);
+  for (const Fault& f : faults_) {
+    if (f.kind == FaultKind::kHostDiskFull) return true;
+  }
+  return false;
+}
+
+Fault* SimWorld::FindFault(FaultKind kind, int camera) {
+  for (Fault& f : faults_) {
+    if (f.kind == kind && Resolve(f.camera) == camera) return &f;
+  }
+  return nullptr;
+}
+
+void SimWorld::SetFocus(int camera, bool held, MonoNs now) {
+  std::lock_guard lock(mu_);
+  Body& b = body(camera);
+  b.focus_held = held;
+  b.last_awake_ns = now;
+}
+
+void SimWorld::Release(int camera, MonoNs now) {
+  std::lock_guard lock(mu_);
+  ExposeLocked(camera, now);
+}
+
+void SimWorld::ExposeLocked(int camera, MonoNs release_ns) {
+  Body& b = body(camera);
+  if (FindFault(FaultKind::kDisconnect, camera)) return;  // no power, no exposure
+  if (Fault* f = FindFault(FaultKind::kMissedTrigger, camera)) {
+    if (--f->count <= 0) std::erase_if(faults_, [&](const Fault& x) { return &x == f; });
+    return;
+  }
+  const double capacity = options_.card_mb * 1e6;
+  if (FindFault(FaultKind::kCardFull, camera) || b.card_used_bytes + b.model.jpeg_mb * 1e6 * options_.image_scale *
+                                                                          options_.image_scale > capacity) {
+    return;  // "card full": the body refuses to release
+  }
+  bool asleep = !b.focus_held &&
+                (release_ns - b.last_awake_ns) > static_cast<MonoNs>(options_.sleep_after_s * 1e9);
+  std::normal_distribution<double> jitter(0, options_.jitter_ms);
+  double lag_ms = b.model.nominal_lag_ms + b.offset_ms + (options_.jitter_ms > 0 ? jitter(rng_) : 0) +
+                  (asleep ? options_.sleep_extra_ms : 0);
+  b.last_awake_ns = release_ns;
+  Timed ev{release_ns + MsToNs(lag_ms), 0, camera, {}};
+  events_.push(std::move(ev));
+  cv_.notify_all();
+}
+
+void SimWorld::EventLoop() {
+  std::unique_lock lock(mu_);
+  while (!stop_) {
+    if (events_.empty()) {
+      cv_.wait(lock);
+      continue;
+    }
+    MonoNs t = events_.top().t;
+    if (NowMono() < t) {
+      cv_.wait_until(lock, ToSteady(t));
+      continue;
+    }
+    Timed ev = events_.top();
+    events_.pop();
+    Body& b = body(ev.camera);
+    if (ev.kind == 0) {
+      ++exposures_;
+      feedback_.push_back({ev.camera, ev.t});
+      fb_cv_.notify_all();
+      Shot& s = ev.shot;
+      s.camera = ev.camera;
+      s.serial = b.spec.serial;
+      s.model = b.model.name;
+      s.position = b.spec.position;
+      s.width_px = std::max(16, static_cast<int>(std::lround(b.model.width_px * options_.image_scale)));
+      s.height_px = std::max(16, static_cast<int>(std::lround(b.model.height_px * options_.image_scale)));
+      s.target_bytes = static_cast<size_t>(b.model.jpeg_mb * 1e6 * options_.image_scale * options_.image_scale);
+      s.shot_number = ++b.shutter_count;
+      s.exposure_ns = ev.t;
+      s.wall_time = ExifTimeNow();
+      s.scene = scene_;
+      events_.push(Timed{ev.t + MsToNs(options_.write_ms), 1, ev.camera, s});
+    } else {
+      lock.unlock();
+      WriteFileNow(std::move(ev));
+      lock.lock();
+    }
+  }
+}
+
+void SimWorld::WriteFileNow(Timed ev) {
+  auto jpeg = images_->Capture(ev.shot);
+  if (!jpeg.ok()) {
+    Logger("hw_sim")->error("camera {}: image source failed: {}", ev.shot.position, jpeg.error().ToString());
+    return;
+  }
+  std::string data = std::move(jpeg).value();
+  {
+    std::lock_guard lock(mu_);
+    if (Fault* f = FindFault(FaultKind::kCorruptFile, ev.camera)) {
+      data.resize(data.size() / 2);  // a torn write: the body lost power or the card failed
+      if (--f->count <= 0) std::erase_if(faults_, [&](const Fault& x) { return &x == f; });
+    }
+  }
+  CardFile cf{kDcim, fmt::format("IMG_{:04d}.JPG", ev.shot.shot_number % 10000), data.size()};
+  fs::path path = CardPath(ev.camera) / cf.name;
+  // The card is a folder; write-then-rename so a listing never shows a partial file.
+  fs::path tmp = path;
+  tmp += ".part";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out.write(data.data(), static_cast<std::streamsize>(data.size()));
+    if (!out) {
+      Logger("hw_sim")->error("camera {}: cannot write card file {}", ev.shot.position, path.string());
+      return;
+    }
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  std::lock_guard lock(mu_);
+  Body& b = body(ev.camera);
+  b.card_used_bytes += data.size();
+  b.added.push_back(cf);
+  file_cv_.notify_all();
+}
+
+bool SimWorld::WaitExposure(ExposureEvent* event, MonoNs deadline) {
+  std::unique_lock lock(mu_);
+  if (!fb_cv_.wait_until(lock, ToSteady(deadline), [&] { return !feedback_.empty() || stop_; })) return false;
+  if (feedback_.empty()) return false;
+  *event = feedback_.front();
+  feedback_.pop_front();
+  return true;
+}
+
+Status SimWorld::UsbGate(int camera) {
+  bool hung = false;
+  {
+    std::lock_guard lock(mu_);
+    if (camera < 0 || camera >= num_cameras()) return MakeError(ErrorCode::kNotFound, "no such sim camera");
+    if (FindFault(FaultKind::kDisconnect, camera)) {
+      return MakeError(ErrorCode::kUnavailable,
+                       fmt::format("no device answers on {} (disconnected)", rig_.cameras[camera].usb_port));
+    }
+    hung = FindFault(FaultKind::kHang, camera) != nullptr;
+  }
+  if (hung) {
+    SleepUntilMono(NowMono() + MsToNs(options_.usb_timeout_ms));
+    return MakeError(ErrorCode::kTimeout, fmt::format("device on {} did not answer within {} ms (hung)",
+                                                      rig_.cameras[camera].usb_port, options_.usb_timeout_ms));
+  }
+  return OkStatus();
+}
+
+Result<BodyStatus> SimWorld::GetStatus(int camera) {
+  FR_RETURN_IF_ERROR(UsbGate(camera));
+  std::lock_guard lock(mu_);
+  Body& b = body(camera);
+  BodyStatus s;
+  s.serial = b.spec.serial;
+  if (FindFault(FaultKind::kWrongSerial, camera)) s.serial = "99" + b.spec.serial.substr(2);
+  s.model = b.model.name;
+  s.battery_percent = options_.battery_percent - 0.001 * static_cast<double>(b.shutter_count % 1000);
+  s.card_capacity_mb = options_.card_mb;
+  s.card_free_mb = FindFault(FaultKind::kCardFull, camera)
+                       ? 0
+                       : std::max(0.0, options_.card_mb - static_cast<double>(b.card_used_bytes) / 1e6);
+  s.settings = b.settings;
+  return s;
+}
+
+Status SimWorld::SetSetting(int camera, const std::string& key, const std::string& value) {
+  FR_RETURN_IF_ERROR(UsbGate(camera));
+  std::lock_guard lock(mu_);
+  Body& b = body(camera);
+  if (!b.settings.count(key)) return MakeError(ErrorCode::kNotFound, fmt::format("no setting '{}'", key));
+  b.settings[key] = value;
+  return OkStatus();
+}
+
+Status SimWorld::TriggerCapture(int camera) {
+  FR_RETURN_IF_ERROR(UsbGate(camera));
+  std::lock_guard lock(mu_);
+  // A PTP remote release costs a USB round trip before the shutter sequence starts.
+  ExposeLocked(camera, NowMono() + MsToNs(2.0));
+  return OkStatus();
+}
+
+Result<std::vector<CardFile>> SimWorld::ListFiles(int camera) {
+  FR_RETURN_IF_ERROR(UsbGate(camera));
+  std::vector<CardFile> out;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(CardPath(camera), ec)) {
+    std::string name = e.path().filename().string();
+    if (!e.is_regular_file() || FileNumber(name) < 0 || name.ends_with(".part")) continue;
+    out.push_back({kDcim, name, static_cast<uint64_t>(e.file_size())});
+  }
+  std::sort(out.begin(), out.end(), [](const CardFile& a, const CardFile& b) { return a.name < b.name; });
+  return out;
+}
+
+Result<std::optional<CardFile>> SimWorld::WaitFileAdded(int camera, MonoNs deadline) {
+  FR_RETURN_IF_ERROR(UsbGate(camera));
+  std::unique_lock lock(mu_);
+  Body& b = body(camera);
+  if (!file_cv_.wait_until(lock, ToSteady(deadline), [&] { return !b.added.empty() || stop_; }) ||
+      b.added.empty()) {
+    return std::optional<CardFile>();
+  }
+  CardFile f = b.added.front();
+  b.added.pop_front();
+  return std::optional<CardFile>(f);
+}
+
+double SimWorld::BusBandwidthBytesPerNs(int bus) {
+  double factor = 1;
+  for (const Fault& f : faults_) {
+    int cam = Resolve(f.camera);
+    if (f.kind == FaultKind::kSlowBus && cam >= 0 && rig_.cameras[cam].usb_bus == bus) factor = std::min(factor, f.factor);
+  }
+  return options_.bus_mb_per_s * 1e6 * factor / 1e9;
+}
+
+Result<std::string> SimWorld::ReadFile(int camera, const CardFile& file) {
+  FR_RETURN_IF_ERROR(UsbGate(camera));
+  if (file.name.find('/') != std::string::npos || file.name.find("..") != std::string::npos) {
+    return MakeError(ErrorCode::kInvalidArgument, "bad card file name");
+  }
+  auto data = facerig::ReadFile(CardPath(camera) / file.name);
+  if (!data.ok()) return MakeError(ErrorCode::kNotFound, fmt::format("no file {} on the card", file.name));
+  // Transfer in 256 KiB chunks, each reserving its time on the shared bus.
+  const int bus = rig_.cameras[camera].usb_bus;
+  constexpr size_t kChunk = 256 * 1024;
+  for (size_t off = 0; off < data->size(); off += kChunk) {
+    size_t n = std::min(kChunk, data->size() - off);
+    MonoNs done;
+    {
+      std::lock_guard lock(mu_);
+      Bus& b = buses_[bus];
+      MonoNs start = std::max(NowMono(), b.next_free);
+      done = start + static_cast<MonoNs>(static_cast<double>(n) / BusBandwidthBytesPerNs(bus));
+      b.next_free = done;
+    }
+    SleepUntilMono(done);
+    FR_RETURN_IF_ERROR(UsbGate(camera));  // a body can vanish mid-transfer
+  }
+  return data;
+}
+
+Status SimWorld::DeleteFile(int camera, const CardFile& file) {
+  FR_RETURN_IF_ERROR(UsbGate(camera));
+  if (file.name.find('/') != std::string::npos || file.name.find("..") != std::string::npos) {
+    return MakeError(ErrorCode::kInvalidArgument, "bad card file name");
+  }
+  std::error_code ec;
+  fs::path p = CardPath(camera) / file.name;
+  uint64_t size = fs::file_size(p, ec);
+  if (ec || !fs::remove(p, ec)) return MakeError(ErrorCode::kNotFound, fmt::format("no file {} on the card", file.name));
+  std::lock_guard lock(mu_);
+  Body& b = body(camera);
+  b.card_used_bytes -= std::min(b.card_used_bytes, size);
+  return OkStatus();
+}
+
+double SimWorld::TrueLagMs(int camera) const {
+  const Body& b = *bodies_.at(camera);
+  return b.model.nominal_lag_ms + b.offset_ms;
+}
+
+fs::path SimWorld::CardPath(int camera) const {
+  return card_root_ / rig_.cameras.at(camera).serial / std::string(kDcim).substr(1);
+}
+
+int64_t SimWorld::ExposuresEmitted() const {
+  std::lock_guard lock(mu_);
+  return exposures_;
+}
+
+}  // namespace facerig::sim

@@ -1,0 +1,143 @@
+// The simulated rig's physics: 68 bodies with shutter lag, jitter and sleep, cards as folders, USB buses
+// with shared bandwidth, X-sync feedback, and injectable faults. rigd's `sim` camera, trigger, feedback
+// and stage backends are thin adapters over one SimWorld, so the daemon runs unchanged against it.
+//
+// Timing model, per release pulse at CLOCK_MONOTONIC instant r (ns) for body i:
+//   exposure_i = r + lag_i + e,  lag_i = nominal_lag(model_i) + offset_i (+ sleep_extra if asleep),
+//   offset_i ~ U(-unit_lag_spread, +unit_lag_spread) seeded per body, e ~ N(0, jitter^2) per shot.
+// The feedback edge is emitted at exposure_i; the file lands on the card write_ms later and the body
+// reports FILE_ADDED. A body is asleep when focus has not been held for sleep_after_s.
+#pragma once
+
+#include <condition_variable>
+#include <deque>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <queue>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "common/base/result.h"
+#include "common/base/time.h"
+#include "common/rig/rig_spec.h"
+#include "hw_sim/rig/image_source.h"
+#include "hw_sim/rig/sim_options.h"
+
+namespace facerig::sim {
+
+struct ExposureEvent {
+  int camera = 0;
+  MonoNs time_ns = 0;  // exposure instant, CLOCK_MONOTONIC
+};
+
+struct CardFile {
+  std::string folder;  // "/DCIM/100CANON"
+  std::string name;    // "IMG_0042.JPG"
+  uint64_t bytes = 0;
+};
+
+struct BodyStatus {
+  std::string serial;  // what the body reports (differs under wrong_serial)
+  std::string model;
+  double battery_percent = 0;
+  double card_free_mb = 0;
+  double card_capacity_mb = 0;
+  std::map<std::string, std::string> settings;  // iso, shutterspeed, aperture, whitebalance, imageformat
+};
+
+class SimWorld {
+ public:
+  // Cards live under `state_dir / options.card_dir`. Starts the event thread.
+  SimWorld(const RigSpec& rig, const SimOptions& options, const std::filesystem::path& state_dir,
+           std::unique_ptr<ImageSource> images);
+  ~SimWorld();
+  SimWorld(const SimWorld&) = delete;
+  SimWorld& operator=(const SimWorld&) = delete;
+
+  const RigSpec& rig() const { return rig_; }
+  const SimOptions& options() const { return options_; }
+  int num_cameras() const { return static_cast<int>(rig_.cameras.size()); }
+
+  // ---- Stage: what the subject does -----------------------------------------------------------------
+  void SetScene(const Scene& scene);
+
+  // ---- GPIO side (called at the instant the line changes) -----------------------------------------
+  void SetFocus(int camera, bool held, MonoNs now);
+  void Release(int camera, MonoNs now);
+  // Waits for the next X-sync edge until `deadline`; false on timeout.
+  bool WaitExposure(ExposureEvent* event, MonoNs deadline);
+
+  // ---- USB side (what libgphoto2 would do). Disconnected bodies fail kUnavailable, hung ones time out.
+  Result<BodyStatus> GetStatus(int camera);
+  Status SetSetting(int camera, const std::string& key, const std::string& value);
+  // The USB remote-release path (gp_camera_trigger_capture): exposes after the lag, like Release().
+  Status TriggerCapture(int camera);
+  Result<std::vector<CardFile>> ListFiles(int camera);
+  // The next FILE_ADDED event until `deadline`; nullopt on timeout.
+  Result<std::optional<CardFile>> WaitFileAdded(int camera, MonoNs deadline);
+  // Reads a file over the body's bus (bandwidth shared with the other bodies of that bus).
+  Result<std::string> ReadFile(int camera, const CardFile& file);
+  Status DeleteFile(int camera, const CardFile& file);
+
+  // ---- Faults ----------------------------------------------------------------------------------------
+  Status Inject(const Fault& fault);
+  void ClearFaults();
+  std::vector<Fault> ActiveFaults() const;
+  bool HostDiskFull() const;
+
+  // ---- Ground truth for tests -----------------------------------------------------------------------
+  double TrueLagMs(int camera) const;  // awake lag without jitter
+  std::filesystem::path CardPath(int camera) const;
+  int64_t ExposuresEmitted() const;
+
+ private:
+  struct Body;
+  struct Bus {
+    MonoNs next_free = 0;
+  };
+  struct Timed {
+    MonoNs t;
+    int kind;  // 0 exposure, 1 file write
+    int camera;
+    Shot shot;
+    bool operator>(const Timed& o) const { return t > o.t; }
+  };
+
+  Body& body(int camera) { return *bodies_.at(camera); }
+  int Resolve(const std::string& serial_or_position) const;
+  // Fails like a disconnected or hung body would; call without mu_ held.
+  Status UsbGate(int camera);
+  void ExposeLocked(int camera, MonoNs release_ns);
+  // The active fault of `kind` on `camera`, or nullptr. mu_ held.
+  Fault* FindFault(FaultKind kind, int camera);
+  void EventLoop();
+  void WriteFileNow(Timed ev);
+  double BusBandwidthBytesPerNs(int bus);
+
+  RigSpec rig_;
+  SimOptions options_;
+  std::filesystem::path card_root_;
+  std::unique_ptr<ImageSource> images_;
+
+  mutable std::mutex mu_;
+  std::condition_variable cv_;        // event thread
+  std::condition_variable fb_cv_;     // feedback waiters
+  std::condition_variable file_cv_;   // FILE_ADDED waiters
+  std::vector<std::unique_ptr<Body>> bodies_;
+  std::map<int, Bus> buses_;
+  std::vector<Fault> faults_;
+  std::priority_queue<Timed, std::vector<Timed>, std::greater<>> events_;
+  std::deque<ExposureEvent> feedback_;
+  Scene scene_;
+  std::mt19937_64 rng_;
+  int64_t exposures_ = 0;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
+}  // namespace facerig::sim
