@@ -1,1 +1,4 @@
-
+# rigd, bottom-up: config -> camera/trigger/feedback (hardware behind interfaces) -> store -> download ->
+# capture -> control -> daemon; rigctl is the operators' console.
+add_subdirectory(config)
+add_subdirectory(camera)

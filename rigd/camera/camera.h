@@ -1,0 +1,82 @@
+// One camera body over USB, behind a small interface (libcamera-style), with implementations registered
+// by name: "gphoto2" (libgphoto2, real bodies or its Directory Browse camera on a disk: port) and "sim"
+// (hw_sim). A Camera is used from one thread only: its CameraWorker's.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "common/base/time.h"
+#include "common/rig/rig_spec.h"
+
+namespace facerig::sim {
+class SimWorld;
+}
+
+namespace facerig::rigd {
+
+struct CameraIdentity {
+  std::string serial;  // as the body reports it ("" if it cannot)
+  std::string model;
+  std::string port;
+};
+
+struct CameraStatus {
+  double battery_percent = -1;  // -1: not reported
+  double card_free_mb = -1;     // -1: not reported
+  std::map<std::string, std::string> settings;  // exposure settings by libgphoto2 widget name
+};
+
+struct CardFile {
+  std::string folder;  // "/DCIM/100CANON"
+  std::string name;    // "IMG_0042.JPG"
+  uint64_t bytes = 0;  // 0 when not known
+  bool operator==(const CardFile&) const = default;
+};
+
+class Camera {
+ public:
+  virtual ~Camera() = default;
+  // Connects to the body on the spec's port and says who answered; the caller checks the serial.
+  virtual Result<CameraIdentity> Open() = 0;
+  virtual void Close() = 0;
+  virtual Result<CameraStatus> GetStatus() = 0;
+  virtual Status SetSetting(const std::string& key, const std::string& value) = 0;
+  // Remote release over USB (PTP); exposure follows after the body's lag.
+  virtual Status TriggerCapture() = 0;
+  // All image files on the card, sorted by folder and name.
+  virtual Result<std::vector<CardFile>> ListFiles() = 0;
+  // Waits for the body's next FILE_ADDED event until `deadline`; nullopt on timeout.
+  virtual Result<std::optional<CardFile>> WaitFileAdded(MonoNs deadline) = 0;
+  virtual Result<std::string> ReadFile(const CardFile& file) = 0;
+  virtual Status DeleteFile(const CardFile& file) = 0;
+};
+
+// What a backend may need besides the camera's spec.
+struct CameraBackendContext {
+  sim::SimWorld* world = nullptr;  // the "sim" backend's world
+};
+
+using CameraFactory =
+    std::function<Result<std::unique_ptr<Camera>>(const CameraSpec&, const CameraBackendContext&)>;
+
+// Backends by name. The built-in ones ("gphoto2", "sim") are registered on first use.
+class CameraRegistry {
+ public:
+  static void Register(const std::string& name, CameraFactory factory);
+  static Result<std::unique_ptr<Camera>> Create(const std::string& name, const CameraSpec& spec,
+                                                const CameraBackendContext& context);
+  static std::vector<std::string> Names();
+};
+
+// Built-in factories (camera_registry.cc registers them).
+Result<std::unique_ptr<Camera>> MakeSimCamera(const CameraSpec& spec, const CameraBackendContext& context);
+Result<std::unique_ptr<Camera>> MakeGphoto2Camera(const CameraSpec& spec, const CameraBackendContext& context);
+
+}  // namespace facerig::rigd

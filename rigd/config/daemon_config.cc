@@ -1,0 +1,118 @@
+#include "rigd/config/daemon_config.h"
+
+#include <fmt/format.h>
+
+namespace facerig::rigd {
+namespace fs = std::filesystem;
+
+namespace {
+fs::path Resolve(const fs::path& base, const std::string& p) {
+  fs::path path(p);
+  return path.is_absolute() ? path : (base / path).lexically_normal();
+}
+}  // namespace
+
+Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& state_dir) {
+  FR_ASSIGN_OR_RETURN(ConfigReader r, ConfigReader::Load(file));
+  DaemonConfig c;
+  c.source = fs::absolute(file);
+  c.state_dir = fs::absolute(state_dir);
+  auto root = r.Root();
+  r.KnownKeys(root, {"rig_file", "backends", "capture", "download", "storage", "preflight", "control", "sim"});
+
+  if (auto b = r.Object(root, "backends", false)) {
+    r.KnownKeys(*b, {"camera", "trigger", "feedback", "stage", "verify_serial"});
+    c.backends.camera = r.Enum(*b, "camera", {"gphoto2", "sim"}, c.backends.camera);
+    c.backends.trigger = r.Enum(*b, "trigger", {"gpio", "usb", "sim"}, c.backends.trigger);
+    c.backends.feedback = r.Enum(*b, "feedback", {"gpio", "sim", "none"}, c.backends.feedback);
+    c.backends.stage = r.Enum(*b, "stage", {"sim", "none"}, c.backends.stage);
+    c.backends.verify_serial = r.Bool(*b, "verify_serial", true);
+    bool sim_any = c.backends.camera == "sim" || c.backends.trigger == "sim" || c.backends.feedback == "sim";
+    if (sim_any && (c.backends.camera != "sim" || (c.backends.trigger != "sim" && c.backends.trigger != "usb"))) {
+      r.Fail(*b, "", "sim backends must be used together (camera sim with trigger sim or usb)");
+    }
+    if (c.backends.trigger == "gpio" && c.backends.camera == "sim") r.Fail(*b, "trigger", "gpio trigger needs real cameras");
+  }
+  const bool needs_gpio = c.backends.trigger == "gpio" || c.backends.feedback == "gpio";
+
+  // The rig file: its own document, validated with its own line numbers.
+  std::string rig_file = r.String(root, "rig_file", std::string("rig.json"));
+  if (!r.has_errors()) {
+    fs::path rig_path = Resolve(r.base_dir(), rig_file);
+    auto rr = ConfigReader::Load(rig_path);
+    if (!rr.ok()) return rr.error().WithContext(fmt::format("{}: rig_file", file.filename().string()));
+    c.rig = ReadRigSpec(*rr, needs_gpio || c.backends.trigger == "sim");
+    FR_RETURN_IF_ERROR(rr->Finish());
+  }
+
+  if (auto n = r.Object(root, "capture", false)) {
+    r.KnownKeys(*n, {"spread_limit_ms", "lead_ms", "pulse_ms", "feedback_timeout_ms", "file_timeout_ms",
+                     "compensate_lag", "realtime", "max_retakes", "calibration_shots"});
+    auto& o = c.capture;
+    o.spread_limit_ms = r.Number(*n, "spread_limit_ms", o.spread_limit_ms, 0.01, 1000);
+    o.lead_ms = r.Number(*n, "lead_ms", o.lead_ms, 1, 10000);
+    o.pulse_ms = r.Number(*n, "pulse_ms", o.pulse_ms, 1, 1000);
+    o.feedback_timeout_ms = r.Number(*n, "feedback_timeout_ms", o.feedback_timeout_ms, 1, 60000);
+    o.file_timeout_ms = r.Number(*n, "file_timeout_ms", o.file_timeout_ms, 10, 600000);
+    o.compensate_lag = r.Bool(*n, "compensate_lag", o.compensate_lag);
+    o.realtime = r.Bool(*n, "realtime", o.realtime);
+    o.max_retakes = static_cast<int>(r.Integer(*n, "max_retakes", o.max_retakes, 0, 100));
+    o.calibration_shots = static_cast<int>(r.Integer(*n, "calibration_shots", o.calibration_shots, 1, 1000));
+  }
+  if (auto n = r.Object(root, "download", false)) {
+    r.KnownKeys(*n, {"per_bus", "retries", "delete_after_verify"});
+    c.download.per_bus = static_cast<int>(r.Integer(*n, "per_bus", c.download.per_bus, 1, 64));
+    c.download.retries = static_cast<int>(r.Integer(*n, "retries", c.download.retries, 0, 20));
+    c.download.delete_after_verify = r.Bool(*n, "delete_after_verify", c.download.delete_after_verify);
+  }
+  if (auto n = r.Object(root, "storage", false)) {
+    r.KnownKeys(*n, {"root", "database", "reserve_mb"});
+    c.storage.root = Resolve(c.state_dir, r.String(*n, "root", std::string("sessions")));
+    c.storage.database = Resolve(c.state_dir, r.String(*n, "database", std::string("rigd.sqlite")));
+    c.storage.reserve_mb = r.Number(*n, "reserve_mb", c.storage.reserve_mb, 0);
+  } else {
+    c.storage.root = c.state_dir / "sessions";
+    c.storage.database = c.state_dir / "rigd.sqlite";
+  }
+  if (auto n = r.Object(root, "preflight", false)) {
+    r.KnownKeys(*n, {"min_battery_percent", "min_card_free_mb", "settings", "session_expressions"});
+    auto& p = c.preflight;
+    p.min_battery_percent = r.Number(*n, "min_battery_percent", p.min_battery_percent, 0, 100);
+    p.min_card_free_mb = r.Number(*n, "min_card_free_mb", p.min_card_free_mb, 0);
+    p.session_expressions = static_cast<int>(r.Integer(*n, "session_expressions", p.session_expressions, 1, 1000));
+    if (n->json->contains("settings")) {
+      p.settings.clear();
+      for (const auto& s : r.Array(*n, "settings")) {
+        if (!s.json->is_string()) r.Fail(s, "", "must be a setting name");
+        else p.settings.push_back(s.json->get<std::string>());
+      }
+    }
+  }
+  c.control.socket = c.state_dir / "rigd.sock";
+  if (auto n = r.Object(root, "control", false)) {
+    r.KnownKeys(*n, {"socket", "socket_mode", "tcp", "max_line_bytes"});
+    c.control.socket = Resolve(c.state_dir, r.String(*n, "socket", std::string("rigd.sock")));
+    std::string mode = r.String(*n, "socket_mode", std::string("0660"));
+    try {
+      c.control.socket_mode = std::stoi(mode, nullptr, 8);
+    } catch (...) {
+      r.Fail(*n, "socket_mode", "must be an octal mode such as \"0660\"");
+    }
+    if (c.control.socket_mode & 0007) r.Fail(*n, "socket_mode", "must not give access to others (o=---)");
+    c.control.max_line_bytes = static_cast<size_t>(r.Integer(*n, "max_line_bytes", 65536, 256, 16 << 20));
+    if (auto t = r.Object(*n, "tcp", false)) {
+      r.KnownKeys(*t, {"enabled", "port", "token_file"});
+      c.control.tcp_enabled = r.Bool(*t, "enabled", false);
+      c.control.tcp_port = static_cast<int>(r.Integer(*t, "port", 7470, 1, 65535));
+      std::string tok = r.String(*t, "token_file", std::string());
+      if (c.control.tcp_enabled && tok.empty()) r.Fail(*t, "token_file", "TCP control needs a token file");
+      if (!tok.empty()) c.control.token_file = Resolve(c.state_dir, tok);
+    }
+  }
+  if (auto n = r.Object(root, "sim", false)) c.sim = sim::ReadSimOptions(r, *n);
+  FR_RETURN_IF_ERROR(r.Finish());
+  FR_RETURN_IF_ERROR(c.sim.Check());
+  return c;
+}
+
+}  // namespace facerig::rigd

@@ -1,0 +1,80 @@
+// rigd's configuration file (config/rigd.json for the real rig, config/rigd-sim.json for the simulated
+// one). Relative paths in it resolve against the daemon's state dir (--state-dir, default /var/lib/rigd),
+// except `rig_file`, which resolves against the config file's folder.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "common/rig/rig_spec.h"
+#include "hw_sim/rig/sim_options.h"
+
+namespace facerig::rigd {
+
+struct BackendOptions {
+  std::string camera = "sim";    // "gphoto2" | "sim"
+  std::string trigger = "sim";   // "gpio" | "usb" | "sim"
+  std::string feedback = "sim";  // "gpio" | "sim" | "none"
+  std::string stage = "sim";     // what poses the subject: "sim" | "none" (a person in the rig)
+  bool verify_serial = true;     // refuse a body whose reported serial differs from the config
+};
+
+struct CaptureOptions {
+  double spread_limit_ms = 5;        // a capture whose exposure spread exceeds this is flagged for retake
+  double lead_ms = 30;               // time from planning to the earliest release, covers scheduling
+  double pulse_ms = 40;              // release pulse width
+  double feedback_timeout_ms = 800;  // wait for X-sync edges after the latest expected exposure
+  double file_timeout_ms = 8000;     // wait for FILE_ADDED after the exposure
+  bool compensate_lag = true;        // fire each camera at t0 - lag_i (false: all at once)
+  bool realtime = true;              // SCHED_FIFO fire thread and mlockall (best effort, logged)
+  int max_retakes = 3;               // retakes offered per expression before the console gives up
+  int calibration_shots = 10;        // default N for calibrate-lag
+};
+
+struct DownloadOptions {
+  int per_bus = 2;                   // concurrent transfers per USB bus
+  int retries = 2;                   // re-reads of a file that fails its check
+  bool delete_after_verify = true;   // free the card once the copy is verified on disk
+};
+
+struct StorageOptions {
+  std::filesystem::path root;        // session folders (absolute after loading)
+  std::filesystem::path database;    // SQLite file (absolute after loading)
+  double reserve_mb = 512;           // refuse to write below this much free space
+};
+
+struct PreflightOptions {
+  double min_battery_percent = 30;
+  double min_card_free_mb = 2000;
+  std::vector<std::string> settings = {"iso", "shutterspeed", "aperture", "whitebalance", "imageformat"};
+  int session_expressions = 20;      // disk space is checked for this many captures
+};
+
+struct ControlOptions {
+  std::filesystem::path socket;      // Unix socket path (absolute after loading)
+  int socket_mode = 0660;            // file permissions of the socket
+  bool tcp_enabled = false;          // optional loopback TCP listener
+  int tcp_port = 7470;
+  std::filesystem::path token_file;  // TCP clients must send this token (required when TCP is on)
+  size_t max_line_bytes = 65536;     // longer requests are refused
+};
+
+struct DaemonConfig {
+  std::filesystem::path source;      // the file this came from
+  std::filesystem::path state_dir;
+  RigSpec rig;
+  BackendOptions backends;
+  CaptureOptions capture;
+  DownloadOptions download;
+  StorageOptions storage;
+  PreflightOptions preflight;
+  ControlOptions control;
+  sim::SimOptions sim;
+};
+
+// Loads and validates `file`; every problem is reported at once with line and field.
+Result<DaemonConfig> LoadDaemonConfig(const std::filesystem::path& file, const std::filesystem::path& state_dir);
+
+}  // namespace facerig::rigd
