@@ -2,3 +2,6 @@
 # capture -> control -> daemon; rigctl is the operators' console.
 add_subdirectory(config)
 add_subdirectory(camera)
+add_subdirectory(trigger)
+add_subdirectory(feedback)
+add_subdirectory(store)

@@ -1,0 +1,512 @@
+#include "rigd/store/store.h"
+
+#include <fmt/format.h>
+
+#include "common/base/log.h"
+#include "common/base/time.h"
+#include "common/fs/names.h"
+
+namespace facerig::rigd {
+
+const std::vector<std::string>& FaceScapeProtocol() {
+  static const std::vector<std::string> p = {
+      "neutral",      "smile",       "mouth_stretch", "anger",        "jaw_left",
+      "jaw_right",    "jaw_forward", "mouth_left",    "mouth_right",  "dimpler",
+      "chin_raiser",  "lip_puckerer", "lip_funneler", "sadness",      "lip_roll",
+      "grin",         "cheek_blowing", "eye_closed",  "brow_raiser",  "brow_lower"};
+  return p;
+}
+
+namespace {
+
+const std::vector<Migration>& Migrations() {
+  static const std::vector<Migration> m = {
+      {1, R"sql(
+CREATE TABLE subjects(
+  id INTEGER PRIMARY KEY,
+  code TEXT NOT NULL UNIQUE,
+  age INTEGER CHECK (age IS NULL OR (age >= 0 AND age < 150)),
+  gender TEXT NOT NULL DEFAULT '',
+  occupation TEXT NOT NULL DEFAULT '',
+  consent_scope TEXT NOT NULL,
+  consent_at TEXT NOT NULL,
+  created_at TEXT NOT NULL);
+CREATE TABLE lag_calibrations(
+  id INTEGER PRIMARY KEY,
+  created_at TEXT NOT NULL,
+  shots INTEGER NOT NULL);
+CREATE TABLE camera_lags(
+  calibration_id INTEGER NOT NULL REFERENCES lag_calibrations(id),
+  serial TEXT NOT NULL,
+  lag_ms REAL NOT NULL,
+  stddev_ms REAL NOT NULL,
+  samples INTEGER NOT NULL,
+  PRIMARY KEY (calibration_id, serial));
+CREATE TABLE sessions(
+  id INTEGER PRIMARY KEY,
+  subject_id INTEGER NOT NULL REFERENCES subjects(id),
+  name TEXT NOT NULL UNIQUE,
+  folder TEXT NOT NULL,
+  started_at TEXT NOT NULL,
+  closed_at TEXT NOT NULL DEFAULT '');
+CREATE TABLE expressions(
+  id INTEGER PRIMARY KEY,
+  session_id INTEGER NOT NULL REFERENCES sessions(id),
+  ordinal INTEGER NOT NULL,
+  name TEXT NOT NULL,
+  status TEXT NOT NULL DEFAULT 'pending' CHECK (status IN ('pending','done','flagged')),
+  UNIQUE (session_id, ordinal), UNIQUE (session_id, name));
+CREATE TABLE captures(
+  id INTEGER PRIMARY KEY,
+  session_id INTEGER REFERENCES sessions(id),
+  expression_id INTEGER REFERENCES expressions(id),
+  kind TEXT NOT NULL CHECK (kind IN ('subject','calibration')),
+  take INTEGER NOT NULL,
+  trigger_id TEXT NOT NULL UNIQUE,
+  t0_ns INTEGER NOT NULL,
+  wall_time TEXT NOT NULL,
+  spread_ms REAL NOT NULL DEFAULT -1,
+  status TEXT NOT NULL CHECK (status IN ('firing','downloading','complete','flagged','failed')),
+  flags TEXT NOT NULL DEFAULT '',
+  folder TEXT NOT NULL DEFAULT '');
+CREATE TABLE images(
+  id INTEGER PRIMARY KEY,
+  capture_id INTEGER NOT NULL REFERENCES captures(id),
+  camera_index INTEGER NOT NULL,
+  serial TEXT NOT NULL,
+  position TEXT NOT NULL,
+  planned_release_ns INTEGER NOT NULL DEFAULT 0,
+  fired_ns INTEGER NOT NULL DEFAULT 0,
+  exposure_ns INTEGER NOT NULL DEFAULT 0,
+  card_folder TEXT NOT NULL DEFAULT '',
+  card_name TEXT NOT NULL DEFAULT '',
+  path TEXT NOT NULL DEFAULT '',
+  bytes INTEGER NOT NULL DEFAULT 0,
+  sha256 TEXT NOT NULL DEFAULT '',
+  state TEXT NOT NULL CHECK (state IN ('expected','on_camera','downloaded','verified','missing','corrupt','failed')),
+  error TEXT NOT NULL DEFAULT '',
+  updated_at TEXT NOT NULL,
+  UNIQUE (capture_id, serial));
+CREATE INDEX images_state ON images(state);
+CREATE INDEX images_card ON images(serial, card_name);
+CREATE TABLE events(
+  id INTEGER PRIMARY KEY,
+  at TEXT NOT NULL,
+  kind TEXT NOT NULL,
+  camera TEXT NOT NULL DEFAULT '',
+  capture_id INTEGER NOT NULL DEFAULT 0,
+  message TEXT NOT NULL);
+)sql"},
+  };
+  return m;
+}
+
+constexpr const char* kImageCols =
+    "id, capture_id, camera_index, serial, position, planned_release_ns, fired_ns, exposure_ns, card_folder, "
+    "card_name, path, bytes, sha256, state, error";
+
+ImageRow ReadImage(const Statement& s) {
+  ImageRow r;
+  r.id = s.ColumnInt(0);
+  r.capture_id = s.ColumnInt(1);
+  r.camera_index = static_cast<int>(s.ColumnInt(2));
+  r.serial = s.ColumnText(3);
+  r.position = s.ColumnText(4);
+  r.planned_release_ns = s.ColumnInt(5);
+  r.fired_ns = s.ColumnInt(6);
+  r.exposure_ns = s.ColumnInt(7);
+  r.card_folder = s.ColumnText(8);
+  r.card_name = s.ColumnText(9);
+  r.path = s.ColumnText(10);
+  r.bytes = s.ColumnInt(11);
+  r.sha256 = s.ColumnText(12);
+  r.state = s.ColumnText(13);
+  r.error = s.ColumnText(14);
+  return r;
+}
+
+constexpr const char* kCaptureCols =
+    "c.id, c.expression_id, COALESCE(e.name,''), c.kind, c.take, c.trigger_id, c.t0_ns, c.wall_time, c.spread_ms, "
+    "c.status, c.flags, c.folder, COALESCE(c.session_id,0)";
+
+CaptureRow ReadCapture(const Statement& s) {
+  CaptureRow c;
+  c.id = s.ColumnInt(0);
+  c.expression_id = s.ColumnInt(1);
+  c.expression = s.ColumnText(2);
+  c.kind = s.ColumnText(3);
+  c.take = static_cast<int>(s.ColumnInt(4));
+  c.trigger_id = s.ColumnText(5);
+  c.t0_ns = s.ColumnInt(6);
+  c.wall_time = s.ColumnText(7);
+  c.spread_ms = s.ColumnDouble(8);
+  c.status = s.ColumnText(9);
+  c.flags = s.ColumnText(10);
+  c.folder = s.ColumnText(11);
+  c.session_id = s.ColumnInt(12);
+  return c;
+}
+
+SessionInfo ReadSession(const Statement& s) {
+  return SessionInfo{s.ColumnInt(0), s.ColumnInt(1), s.ColumnText(2), s.ColumnText(3),
+                     s.ColumnText(4), s.ColumnText(5), s.ColumnText(6)};
+}
+constexpr const char* kSessionSelect =
+    "SELECT s.id, s.subject_id, sub.code, s.name, s.folder, s.started_at, s.closed_at FROM sessions s "
+    "JOIN subjects sub ON sub.id = s.subject_id ";
+
+}  // namespace
+
+Result<std::unique_ptr<Store>> Store::Open(const std::filesystem::path& db_path) {
+  FR_ASSIGN_OR_RETURN(Database db, Database::Open(db_path));
+  FR_RETURN_IF_ERROR(db.Migrate(Migrations()));
+  return std::unique_ptr<Store>(new Store(std::move(db)));
+}
+
+Result<SubjectInfo> Store::AddSubject(const SubjectInfo& in) {
+  FR_RETURN_IF_ERROR(CheckSafeName(in.code, "subject id"));
+  if (in.consent_scope.empty()) {
+    return MakeError(ErrorCode::kFailedPrecondition, "no consent recorded: give the consent scope the subject signed");
+  }
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("INSERT INTO subjects(code, age, gender, occupation, consent_scope, "
+                                                "consent_at, created_at) VALUES (?,?,?,?,?,?,?)"));
+  SubjectInfo s = in;
+  s.created_at = WallNowIso8601();
+  if (s.consent_at.empty()) s.consent_at = s.created_at;
+  st.Bind(1, s.code).Bind(2, s.age).Bind(3, s.gender).Bind(4, s.occupation).Bind(5, s.consent_scope);
+  st.Bind(6, s.consent_at).Bind(7, s.created_at);
+  Status r = st.Run();
+  if (!r.ok()) {
+    if (r.error().code == ErrorCode::kAlreadyExists || r.error().message.find("UNIQUE") != std::string::npos) {
+      return MakeError(ErrorCode::kAlreadyExists, fmt::format("subject {} exists already", s.code));
+    }
+    return r.error();
+  }
+  s.id = db_.LastInsertId();
+  return s;
+}
+
+Result<std::vector<SubjectInfo>> Store::ListSubjects() {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("SELECT id, code, age, gender, occupation, consent_scope, "
+                                                "consent_at, created_at FROM subjects ORDER BY id"));
+  std::vector<SubjectInfo> out;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    SubjectInfo s;
+    s.id = st.ColumnInt(0);
+    s.code = st.ColumnText(1);
+    if (!st.ColumnIsNull(2)) s.age = static_cast<int>(st.ColumnInt(2));
+    s.gender = st.ColumnText(3);
+    s.occupation = st.ColumnText(4);
+    s.consent_scope = st.ColumnText(5);
+    s.consent_at = st.ColumnText(6);
+    s.created_at = st.ColumnText(7);
+    out.push_back(s);
+  }
+  return out;
+}
+
+Result<SubjectInfo> Store::FindSubject(const std::string& code) {
+  FR_ASSIGN_OR_RETURN(auto all, ListSubjects());
+  for (auto& s : all) {
+    if (s.code == code) return s;
+  }
+  return MakeError(ErrorCode::kNotFound, fmt::format("no subject {} (add it with: rigctl subject add {})", code, code));
+}
+
+Result<SessionInfo> Store::StartSession(const std::string& subject_code, const std::filesystem::path& root,
+                                        const std::vector<std::string>& protocol) {
+  FR_ASSIGN_OR_RETURN(SubjectInfo subj, FindSubject(subject_code));
+  FR_ASSIGN_OR_RETURN(auto open, OpenSession());
+  if (open) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("session {} is still open; close it first (rigctl session close)", open->name));
+  }
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  FR_RETURN_IF_ERROR(tx.begun());
+  SessionInfo s;
+  s.subject_id = subj.id;
+  s.subject_code = subj.code;
+  s.started_at = WallNowIso8601();
+  s.name = fmt::format("{}_{}", subj.code, WallNowCompact());
+  s.folder = (root / "subjects" / subj.code / s.name).string();
+  {
+    // Two sessions of one subject in the same second get a suffix.
+    FR_ASSIGN_OR_RETURN(Statement c, db_.Prepare("SELECT COUNT(*) FROM sessions WHERE name LIKE ?"));
+    c.Bind(1, s.name + "%");
+    FR_ASSIGN_OR_RETURN(bool row, c.Step());
+    if (row && c.ColumnInt(0) > 0) {
+      s.name += fmt::format("-{}", c.ColumnInt(0) + 1);
+      s.folder = (root / "subjects" / subj.code / s.name).string();
+    }
+  }
+  FR_ASSIGN_OR_RETURN(Statement st,
+                      db_.Prepare("INSERT INTO sessions(subject_id, name, folder, started_at) VALUES (?,?,?,?)"));
+  st.Bind(1, s.subject_id).Bind(2, s.name).Bind(3, s.folder).Bind(4, s.started_at);
+  FR_RETURN_IF_ERROR(st.Run());
+  s.id = db_.LastInsertId();
+  FR_ASSIGN_OR_RETURN(Statement ex, db_.Prepare("INSERT INTO expressions(session_id, ordinal, name) VALUES (?,?,?)"));
+  for (size_t i = 0; i < protocol.size(); ++i) {
+    ex.Reset();
+    ex.Bind(1, s.id).Bind(2, static_cast<int64_t>(i + 1)).Bind(3, protocol[i]);
+    FR_RETURN_IF_ERROR(ex.Run());
+  }
+  FR_RETURN_IF_ERROR(tx.Commit());
+  return s;
+}
+
+Status Store::CloseSession(int64_t id) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE sessions SET closed_at = ? WHERE id = ? AND closed_at = ''"));
+  st.Bind(1, WallNowIso8601()).Bind(2, id);
+  FR_RETURN_IF_ERROR(st.Run());
+  if (db_.Changes() == 0) return MakeError(ErrorCode::kFailedPrecondition, "no such open session");
+  return OkStatus();
+}
+
+Result<std::optional<SessionInfo>> Store::OpenSession() {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(std::string(kSessionSelect) +
+                                                "WHERE s.closed_at = '' ORDER BY s.id DESC LIMIT 1"));
+  FR_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return std::optional<SessionInfo>();
+  return std::optional<SessionInfo>(ReadSession(st));
+}
+
+Result<SessionInfo> Store::GetSession(int64_t id) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(std::string(kSessionSelect) + "WHERE s.id = ?"));
+  st.Bind(1, id);
+  FR_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return MakeError(ErrorCode::kNotFound, fmt::format("no session {}", id));
+  return ReadSession(st);
+}
+
+Result<std::vector<ExpressionInfo>> Store::Expressions(int64_t session_id) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
+      "SELECT e.id, e.ordinal, e.name, e.status, (SELECT COUNT(*) FROM captures c WHERE c.expression_id = e.id) "
+      "FROM expressions e WHERE e.session_id = ? ORDER BY e.ordinal"));
+  st.Bind(1, session_id);
+  std::vector<ExpressionInfo> out;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back({st.ColumnInt(0), static_cast<int>(st.ColumnInt(1)), st.ColumnText(2), st.ColumnText(3),
+                   static_cast<int>(st.ColumnInt(4))});
+  }
+  return out;
+}
+
+Status Store::SetExpressionStatus(int64_t expression_id, const std::string& status) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE expressions SET status = ? WHERE id = ?"));
+  st.Bind(1, status).Bind(2, expression_id);
+  return st.Run();
+}
+
+Result<int64_t> Store::CreateCapture(CaptureRow c, const std::vector<ImageRow>& images) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  FR_RETURN_IF_ERROR(tx.begun());
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
+      "INSERT INTO captures(session_id, expression_id, kind, take, trigger_id, t0_ns, wall_time, status, folder) "
+      "VALUES (?,?,?,?,?,?,?,?,?)"));
+  st.Bind(1, c.session_id ? std::optional<int64_t>(c.session_id) : std::nullopt);
+  st.Bind(2, c.expression_id ? std::optional<int64_t>(c.expression_id) : std::nullopt);
+  st.Bind(3, c.kind).Bind(4, c.take).Bind(5, c.trigger_id).Bind(6, c.t0_ns).Bind(7, c.wall_time);
+  st.Bind(8, c.status).Bind(9, c.folder);
+  FR_RETURN_IF_ERROR(st.Run());
+  int64_t id = db_.LastInsertId();
+  FR_ASSIGN_OR_RETURN(Statement im, db_.Prepare(
+      "INSERT INTO images(capture_id, camera_index, serial, position, planned_release_ns, state, updated_at) "
+      "VALUES (?,?,?,?,?,'expected',?)"));
+  std::string now = WallNowIso8601();
+  for (const ImageRow& r : images) {
+    im.Reset();
+    im.Bind(1, id).Bind(2, r.camera_index).Bind(3, r.serial).Bind(4, r.position).Bind(5, r.planned_release_ns);
+    im.Bind(6, now);
+    FR_RETURN_IF_ERROR(im.Run());
+  }
+  FR_RETURN_IF_ERROR(tx.Commit());
+  return id;
+}
+
+Result<CaptureRow> Store::GetCapture(int64_t id) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(fmt::format(
+      "SELECT {} FROM captures c LEFT JOIN expressions e ON e.id = c.expression_id WHERE c.id = ?", kCaptureCols)));
+  st.Bind(1, id);
+  FR_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return MakeError(ErrorCode::kNotFound, fmt::format("no capture {}", id));
+  return ReadCapture(st);
+}
+
+Result<std::vector<CaptureRow>> Store::CapturesOfSession(int64_t session_id) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(fmt::format(
+      "SELECT {} FROM captures c LEFT JOIN expressions e ON e.id = c.expression_id WHERE c.session_id = ? "
+      "ORDER BY c.id", kCaptureCols)));
+  st.Bind(1, session_id);
+  std::vector<CaptureRow> out;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back(ReadCapture(st));
+  }
+  return out;
+}
+
+Status Store::FinishCapture(int64_t capture_id, const std::string& status, double spread_ms, const std::string& flags) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET status = ?, spread_ms = ?, flags = ? WHERE id = ?"));
+  st.Bind(1, status).Bind(2, spread_ms).Bind(3, flags).Bind(4, capture_id);
+  return st.Run();
+}
+
+Status Store::SetCaptureStatus(int64_t capture_id, const std::string& status) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET status = ? WHERE id = ?"));
+  st.Bind(1, status).Bind(2, capture_id);
+  return st.Run();
+}
+
+Result<std::vector<ImageRow>> Store::QueryImages(const char* where, const std::function<void(Statement&)>& bind) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(fmt::format("SELECT {} FROM images {}", kImageCols, where)));
+  bind(st);
+  std::vector<ImageRow> out;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back(ReadImage(st));
+  }
+  return out;
+}
+
+Result<std::vector<ImageRow>> Store::ImagesOf(int64_t capture_id) {
+  return QueryImages("WHERE capture_id = ? ORDER BY camera_index", [&](Statement& s) { s.Bind(1, capture_id); });
+}
+
+Result<std::vector<ImageRow>> Store::UnfinishedImages() {
+  return QueryImages("WHERE state IN ('expected','on_camera','downloaded') ORDER BY capture_id, camera_index",
+                     [](Statement&) {});
+}
+
+Result<std::vector<std::string>> Store::ClaimedCardFiles(const std::string& serial) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("SELECT card_folder || '/' || card_name FROM images "
+                                                "WHERE serial = ? AND card_name != ''"));
+  st.Bind(1, serial);
+  std::vector<std::string> out;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back(st.ColumnText(0));
+  }
+  return out;
+}
+
+Result<int64_t> Store::CountImages(const std::string& state) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("SELECT COUNT(*) FROM images WHERE state = ?"));
+  st.Bind(1, state);
+  FR_ASSIGN_OR_RETURN(bool row, st.Step());
+  return row ? st.ColumnInt(0) : 0;
+}
+
+#define FR_UPDATE_IMAGE(sql, ...)                                \
+  std::lock_guard lock(mu_);                                     \
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(sql));           \
+  st.Bind(1, WallNowIso8601());                                  \
+  __VA_ARGS__;                                                   \
+  return st.Run()
+
+Status Store::SetImageTiming(int64_t image_id, int64_t fired_ns, int64_t exposure_ns) {
+  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, fired_ns = ?, exposure_ns = ? WHERE id = ?",
+                  st.Bind(2, fired_ns).Bind(3, exposure_ns).Bind(4, image_id));
+}
+Status Store::SetImageOnCamera(int64_t image_id, const std::string& folder, const std::string& name) {
+  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, card_folder = ?, card_name = ?, state = 'on_camera' WHERE id = ?",
+                  st.Bind(2, folder).Bind(3, name).Bind(4, image_id));
+}
+Status Store::SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha) {
+  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, path = ?, bytes = ?, sha256 = ?, state = 'downloaded' WHERE id = ?",
+                  st.Bind(2, path).Bind(3, bytes).Bind(4, sha).Bind(5, image_id));
+}
+Status Store::SetImageState(int64_t image_id, const std::string& state, const std::string& error) {
+  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, state = ?, error = ? WHERE id = ?",
+                  st.Bind(2, state).Bind(3, error).Bind(4, image_id));
+}
+
+Result<int64_t> Store::SaveCalibration(int shots, const std::map<std::string, Lag>& lags) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  FR_RETURN_IF_ERROR(tx.begun());
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("INSERT INTO lag_calibrations(created_at, shots) VALUES (?,?)"));
+  st.Bind(1, WallNowIso8601()).Bind(2, shots);
+  FR_RETURN_IF_ERROR(st.Run());
+  int64_t id = db_.LastInsertId();
+  FR_ASSIGN_OR_RETURN(Statement l, db_.Prepare(
+      "INSERT INTO camera_lags(calibration_id, serial, lag_ms, stddev_ms, samples) VALUES (?,?,?,?,?)"));
+  for (const auto& [serial, lag] : lags) {
+    l.Reset();
+    l.Bind(1, id).Bind(2, serial).Bind(3, lag.lag_ms).Bind(4, lag.stddev_ms).Bind(5, lag.samples);
+    FR_RETURN_IF_ERROR(l.Run());
+  }
+  FR_RETURN_IF_ERROR(tx.Commit());
+  return id;
+}
+
+Result<std::pair<int64_t, std::map<std::string, Store::Lag>>> Store::LatestCalibration() {
+  std::lock_guard lock(mu_);
+  std::pair<int64_t, std::map<std::string, Lag>> out{0, {}};
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("SELECT MAX(id) FROM lag_calibrations"));
+  FR_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row || st.ColumnIsNull(0)) return out;
+  out.first = st.ColumnInt(0);
+  FR_ASSIGN_OR_RETURN(Statement l, db_.Prepare(
+      "SELECT serial, lag_ms, stddev_ms, samples FROM camera_lags WHERE calibration_id = ?"));
+  l.Bind(1, out.first);
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool r, l.Step());
+    if (!r) break;
+    out.second[l.ColumnText(0)] = Lag{l.ColumnDouble(1), l.ColumnDouble(2), static_cast<int>(l.ColumnInt(3))};
+  }
+  return out;
+}
+
+void Store::LogEvent(const std::string& kind, const std::string& camera, int64_t capture_id,
+                     const std::string& message) {
+  std::lock_guard lock(mu_);
+  auto st = db_.Prepare("INSERT INTO events(at, kind, camera, capture_id, message) VALUES (?,?,?,?,?)");
+  if (!st.ok()) return;
+  st->Bind(1, WallNowIso8601()).Bind(2, kind).Bind(3, camera).Bind(4, capture_id).Bind(5, message);
+  if (Status s = st->Run(); !s.ok()) Logger("rigd.store")->error("event log: {}", s.error().ToString());
+}
+
+Result<std::vector<Store::EventRow>> Store::RecentEvents(int limit) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
+      "SELECT id, at, kind, camera, capture_id, message FROM events ORDER BY id DESC LIMIT ?"));
+  st.Bind(1, limit);
+  std::vector<EventRow> out;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back({st.ColumnInt(0), st.ColumnText(1), st.ColumnText(2), st.ColumnText(3), st.ColumnInt(4),
+                   st.ColumnText(5)});
+  }
+  return out;
+}
+
+Result<std::string> Store::IntegrityCheck() {
+  std::lock_guard lock(mu_);
+  return db_.IntegrityCheck();
+}
+
+}  // namespace facerig::rigd

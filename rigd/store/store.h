@@ -1,0 +1,153 @@
+// rigd's records in SQLite: subjects, sessions, the expressions of each session's protocol, captures
+// (one trigger each; takes and retakes), the images of every capture with their state, lag
+// calibrations, and an events/audit log. Thread-safe (one connection behind a mutex).
+//
+// Image states:  expected -> on_camera -> downloaded -> verified
+//                (terminal failures: missing, corrupt, failed)
+// Capture status: firing -> downloading -> complete | flagged | failed
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+#include <functional>
+
+#include "common/base/result.h"
+#include "common/db/sqlite.h"
+
+namespace facerig::rigd {
+
+// The 20 FaceScape expressions, in capture order.
+const std::vector<std::string>& FaceScapeProtocol();
+
+struct SubjectInfo {
+  int64_t id = 0;
+  std::string code;               // pseudonymous id ("S0001"); never a name
+  std::optional<int> age;
+  std::string gender;             // optional
+  std::string occupation;         // optional
+  std::string consent_scope;      // what the subject agreed to ("research", "research+publication")
+  std::string consent_at;         // when consent was recorded
+  std::string created_at;
+};
+
+struct SessionInfo {
+  int64_t id = 0;
+  int64_t subject_id = 0;
+  std::string subject_code;
+  std::string name;               // "<subject>_<stamp>"
+  std::string folder;             // absolute session folder
+  std::string started_at;
+  std::string closed_at;          // "" while open
+};
+
+struct ExpressionInfo {
+  int64_t id = 0;
+  int ordinal = 0;                // 1..20
+  std::string name;
+  std::string status;             // pending | done | flagged
+  int takes = 0;
+};
+
+struct ImageRow {
+  int64_t id = 0;
+  int64_t capture_id = 0;
+  int camera_index = 0;
+  std::string serial;
+  std::string position;
+  int64_t planned_release_ns = 0;
+  int64_t fired_ns = 0;
+  int64_t exposure_ns = 0;       // 0 = no feedback edge
+  std::string card_folder, card_name;
+  std::string path;               // absolute path of the downloaded file
+  int64_t bytes = 0;
+  std::string sha256;
+  std::string state;
+  std::string error;
+};
+
+struct CaptureRow {
+  int64_t id = 0;
+  int64_t expression_id = 0;      // 0 for calibration shots
+  std::string expression;         // name ("" for calibration)
+  std::string kind;               // subject | calibration
+  int take = 1;
+  std::string trigger_id;         // unique per trigger ("T20261213T100000-0001")
+  int64_t t0_ns = 0;
+  std::string wall_time;
+  double spread_ms = -1;          // -1: not measured
+  std::string status;
+  std::string flags;              // comma-separated reasons ("spread,missing:F03")
+  std::string folder;             // absolute capture folder
+  int64_t session_id = 0;
+};
+
+class Store {
+ public:
+  static Result<std::unique_ptr<Store>> Open(const std::filesystem::path& db_path);
+
+  // Subjects
+  Result<SubjectInfo> AddSubject(const SubjectInfo& s);
+  Result<std::vector<SubjectInfo>> ListSubjects();
+  Result<SubjectInfo> FindSubject(const std::string& code);
+
+  // Sessions: one open at a time.
+  Result<SessionInfo> StartSession(const std::string& subject_code, const std::filesystem::path& root,
+                                   const std::vector<std::string>& protocol);
+  Status CloseSession(int64_t session_id);
+  Result<std::optional<SessionInfo>> OpenSession();
+  Result<SessionInfo> GetSession(int64_t id);
+  Result<std::vector<ExpressionInfo>> Expressions(int64_t session_id);
+  Status SetExpressionStatus(int64_t expression_id, const std::string& status);
+
+  // Captures and images. CreateCapture writes the capture and one `expected` image per camera at once.
+  Result<int64_t> CreateCapture(CaptureRow capture, const std::vector<ImageRow>& images);
+  Result<CaptureRow> GetCapture(int64_t id);
+  Result<std::vector<CaptureRow>> CapturesOfSession(int64_t session_id);
+  Status FinishCapture(int64_t capture_id, const std::string& status, double spread_ms, const std::string& flags);
+  Status SetCaptureStatus(int64_t capture_id, const std::string& status);
+  Result<std::vector<ImageRow>> ImagesOf(int64_t capture_id);
+  Status SetImageTiming(int64_t image_id, int64_t fired_ns, int64_t exposure_ns);
+  Status SetImageOnCamera(int64_t image_id, const std::string& folder, const std::string& name);
+  Status SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha256);
+  Status SetImageState(int64_t image_id, const std::string& state, const std::string& error = "");
+  // Images not yet in a terminal state, oldest capture first (what a restart resumes).
+  Result<std::vector<ImageRow>> UnfinishedImages();
+  // Card files already claimed by an image of this body (so a resume never takes one twice).
+  Result<std::vector<std::string>> ClaimedCardFiles(const std::string& serial);
+  Result<int64_t> CountImages(const std::string& state);
+
+  // Lag calibrations: serial -> (lag ms, stddev ms, samples).
+  struct Lag {
+    double lag_ms = 0;
+    double stddev_ms = 0;
+    int samples = 0;
+  };
+  Result<int64_t> SaveCalibration(int shots, const std::map<std::string, Lag>& lags);
+  // The newest calibration (empty map if none) and its id.
+  Result<std::pair<int64_t, std::map<std::string, Lag>>> LatestCalibration();
+
+  // Events / audit log.
+  void LogEvent(const std::string& kind, const std::string& camera, int64_t capture_id, const std::string& message);
+  struct EventRow {
+    int64_t id;
+    std::string at, kind, camera;
+    int64_t capture_id;
+    std::string message;
+  };
+  Result<std::vector<EventRow>> RecentEvents(int limit);
+
+  Result<std::string> IntegrityCheck();
+
+ private:
+  explicit Store(Database db) : db_(std::move(db)) {}
+  Result<std::vector<ImageRow>> QueryImages(const char* sql, const std::function<void(Statement&)>& bind);
+  std::mutex mu_;
+  Database db_;
+};
+
+}  // namespace facerig::rigd

@@ -1,0 +1,104 @@
+#include "rigd/store/store.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+namespace facerig::rigd {
+namespace {
+namespace fs = std::filesystem;
+
+std::unique_ptr<Store> Fresh(const std::string& name) {
+  fs::path dir = fs::path(FACERIG_BINARY_DIR) / "test-tmp/store";
+  fs::create_directories(dir);
+  fs::remove(dir / (name + ".sqlite"));
+  auto s = Store::Open(dir / (name + ".sqlite"));
+  EXPECT_TRUE(s.ok());
+  return std::move(s).value();
+}
+
+TEST(Store, SubjectsNeedSafeIdsAndConsent) {
+  auto s = Fresh("subjects");
+  SubjectInfo a;
+  a.code = "S0001";
+  a.age = 31;
+  a.consent_scope = "research";
+  ASSERT_TRUE(s->AddSubject(a).ok());
+  auto dup = s->AddSubject(a);
+  ASSERT_FALSE(dup.ok());
+  EXPECT_EQ(dup.error().code, ErrorCode::kAlreadyExists);
+  SubjectInfo bad = a;
+  bad.code = "../../etc";
+  EXPECT_EQ(s->AddSubject(bad).error().code, ErrorCode::kInvalidArgument);
+  SubjectInfo noconsent;
+  noconsent.code = "S0002";
+  EXPECT_EQ(s->AddSubject(noconsent).error().code, ErrorCode::kFailedPrecondition);
+  auto all = s->ListSubjects();
+  ASSERT_EQ(all->size(), 1u);
+  EXPECT_EQ((*all)[0].age, 31);
+}
+
+TEST(Store, SessionCaptureAndImageLifecycle) {
+  auto s = Fresh("session");
+  SubjectInfo a;
+  a.code = "S0009";
+  a.consent_scope = "research";
+  ASSERT_TRUE(s->AddSubject(a).ok());
+  EXPECT_FALSE(s->StartSession("S9999", "/data", FaceScapeProtocol()).ok());
+  auto sess = s->StartSession("S0009", "/data", FaceScapeProtocol());
+  ASSERT_TRUE(sess.ok()) << sess.error().ToString();
+  EXPECT_EQ(sess->folder.rfind("/data/subjects/S0009/S0009_", 0), 0u);
+  EXPECT_FALSE(s->StartSession("S0009", "/data", FaceScapeProtocol()).ok());  // one open at a time
+  auto ex = s->Expressions(sess->id);
+  ASSERT_EQ(ex->size(), 20u);
+  EXPECT_EQ((*ex)[0].name, "neutral");
+  EXPECT_EQ((*ex)[19].name, "brow_lower");
+
+  CaptureRow c;
+  c.session_id = sess->id;
+  c.expression_id = (*ex)[1].id;
+  c.kind = "subject";
+  c.trigger_id = "T1";
+  c.status = "firing";
+  c.wall_time = "now";
+  std::vector<ImageRow> imgs(68);
+  for (int i = 0; i < 68; ++i) {
+    imgs[i].camera_index = i;
+    imgs[i].serial = "SN" + std::to_string(i);
+    imgs[i].position = "P" + std::to_string(i);
+  }
+  auto id = s->CreateCapture(c, imgs);
+  ASSERT_TRUE(id.ok()) << id.error().ToString();
+  c.trigger_id = "T1";
+  EXPECT_FALSE(s->CreateCapture(c, imgs).ok());  // trigger ids are unique
+  auto rows = s->ImagesOf(*id);
+  ASSERT_EQ(rows->size(), 68u);
+  EXPECT_EQ((*rows)[5].state, "expected");
+  ASSERT_TRUE(s->SetImageOnCamera((*rows)[5].id, "/DCIM/100CANON", "IMG_0001.JPG").ok());
+  ASSERT_TRUE(s->SetImageDownloaded((*rows)[5].id, "/x.jpg", 10, "ab").ok());
+  ASSERT_TRUE(s->SetImageState((*rows)[5].id, "verified").ok());
+  EXPECT_FALSE(s->SetImageState((*rows)[6].id, "bogus").ok());  // CHECK constraint
+  EXPECT_EQ(s->UnfinishedImages()->size(), 67u);
+  EXPECT_EQ(*s->CountImages("verified"), 1);
+  EXPECT_EQ(s->ClaimedCardFiles("SN5")->at(0), "/DCIM/100CANON/IMG_0001.JPG");
+  ASSERT_TRUE(s->FinishCapture(*id, "flagged", 7.5, "spread").ok());
+  auto got = s->GetCapture(*id);
+  EXPECT_EQ(got->expression, "smile");
+  EXPECT_DOUBLE_EQ(got->spread_ms, 7.5);
+  ASSERT_TRUE(s->CloseSession(sess->id).ok());
+  EXPECT_FALSE(s->OpenSession()->has_value());
+  EXPECT_EQ(*s->IntegrityCheck(), "ok");
+}
+
+TEST(Store, CalibrationsNewestWins) {
+  auto s = Fresh("calib");
+  EXPECT_EQ(s->LatestCalibration()->first, 0);
+  ASSERT_TRUE(s->SaveCalibration(10, {{"A", {60.5, 0.1, 10}}}).ok());
+  ASSERT_TRUE(s->SaveCalibration(10, {{"A", {61.5, 0.1, 10}}, {"B", {95, 0.2, 9}}}).ok());
+  auto latest = s->LatestCalibration();
+  EXPECT_EQ(latest->second.size(), 2u);
+  EXPECT_DOUBLE_EQ(latest->second.at("A").lag_ms, 61.5);
+}
+
+}  // namespace
+}  // namespace facerig::rigd

@@ -1,0 +1,123 @@
+#include <pthread.h>
+#include <sched.h>
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <cstring>
+#include <functional>
+#include <mutex>
+#include <numeric>
+#include <thread>
+
+#include "common/base/log.h"
+#include "rigd/trigger/trigger.h"
+
+namespace facerig::rigd {
+
+constexpr MonoNs kGroupNs = 20 * kNsPerUs;
+constexpr MonoNs kSpinNs = 300 * kNsPerUs;
+
+bool LockMemory() {
+  if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+    Logger("rigd.trigger")->warn("mlockall failed ({}); page faults may delay releases", std::strerror(errno));
+    return false;
+  }
+  return true;
+}
+
+struct FireScheduler::Impl {
+  std::mutex mu;
+  std::condition_variable cv;
+  std::function<void()> job;
+  bool done = false;
+  bool stop = false;
+  bool rt = false;
+  std::thread thread;
+};
+
+FireScheduler::FireScheduler(bool realtime) : impl_(std::make_unique<Impl>()) {
+  impl_->thread = std::thread([this, realtime] {
+    Impl& s = *impl_;
+    if (realtime) {
+      sched_param p{};
+      p.sched_priority = 80;
+      int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &p);
+      if (rc != 0) {
+        Logger("rigd.trigger")->warn("SCHED_FIFO not permitted ({}); releases use the normal scheduler "
+                                     "(grant CAP_SYS_NICE / LimitRTPRIO in the systemd unit)",
+                                     std::strerror(rc));
+      }
+      std::lock_guard lock(s.mu);
+      s.rt = rc == 0;
+    }
+    std::unique_lock lock(s.mu);
+    while (true) {
+      s.cv.wait(lock, [&] { return s.stop || s.job; });
+      if (s.stop) return;
+      auto job = std::move(s.job);
+      s.job = nullptr;
+      lock.unlock();
+      job();
+      lock.lock();
+      s.done = true;
+      s.cv.notify_all();
+    }
+  });
+}
+
+FireScheduler::~FireScheduler() {
+  {
+    std::lock_guard lock(impl_->mu);
+    impl_->stop = true;
+  }
+  impl_->cv.notify_all();
+  impl_->thread.join();
+}
+
+bool FireScheduler::realtime_active() const {
+  std::lock_guard lock(impl_->mu);
+  return impl_->rt;
+}
+
+Result<FireResult> FireScheduler::Run(const std::vector<Release>& plan, LineDriver& driver, MonoNs pulse_ns) {
+  FireResult result;
+  result.fired_ns.assign(plan.size(), 0);
+  result.errors.assign(plan.size(), "");
+  std::vector<size_t> order(plan.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return plan[a].at_ns < plan[b].at_ns; });
+  Status failed;
+  auto job = [&] {
+    size_t i = 0;
+    std::vector<int> all;
+    while (i < order.size()) {
+      MonoNs due = plan[order[i]].at_ns;
+      std::vector<size_t> group;
+      while (i < order.size() && plan[order[i]].at_ns - due <= kGroupNs) group.push_back(order[i++]);
+      std::vector<int> cams;
+      for (size_t g : group) cams.push_back(plan[g].camera);
+      SleepUntilMonoSpin(due, kSpinNs);
+      Status st = driver.SetRelease(cams, true);
+      MonoNs now = NowMono();
+      for (size_t g : group) {
+        if (st.ok()) result.fired_ns[g] = now;
+        else result.errors[g] = st.error().ToString();
+      }
+      all.insert(all.end(), cams.begin(), cams.end());
+    }
+    SleepUntilMono(NowMono() + pulse_ns);
+    if (Status st = driver.SetRelease(all, false); !st.ok()) failed = st;
+  };
+  {
+    std::unique_lock lock(impl_->mu);
+    impl_->done = false;
+    impl_->job = job;
+    impl_->cv.notify_all();
+    impl_->cv.wait(lock, [&] { return impl_->done; });
+  }
+  if (!failed.ok()) return failed.error().WithContext("releasing the shutter lines");
+  return result;
+}
+
+}  // namespace facerig::rigd

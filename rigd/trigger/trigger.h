@@ -1,0 +1,84 @@
+// Firing the shutters. A Trigger releases each body at its own absolute CLOCK_MONOTONIC instant and
+// reports when each release actually happened. Implementations, registered by name:
+//   "gpio"  libgpiod 1.6 output lines (focus held to keep bodies awake, release pulses), fired from a
+//           SCHED_FIFO thread with absolute clock_nanosleep deadlines and a short spin before each.
+//   "usb"   gphoto2 trigger_capture on every camera worker in parallel, each at its instant; PTP adds
+//           tens of ms of variable latency, so its exposure spread is large and reported as measured.
+//   "sim"   the same scheduler as "gpio", driving hw_sim's lines.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "common/base/time.h"
+#include "common/rig/rig_spec.h"
+
+namespace facerig::sim {
+class SimWorld;
+}
+
+namespace facerig::rigd {
+class CameraWorker;
+
+struct Release {
+  int camera = 0;    // rig index
+  MonoNs at_ns = 0;  // planned release instant
+};
+
+struct FireResult {
+  std::vector<MonoNs> fired_ns;  // actual release instant per entry of the plan (0 = not fired)
+  std::vector<std::string> errors;  // per entry: why it did not fire ("" = fired)
+};
+
+class Trigger {
+ public:
+  virtual ~Trigger() = default;
+  virtual std::string name() const = 0;
+  // Half-press on every body (keeps them awake and metered), or let go.
+  virtual Status SetFocus(bool held) = 0;
+  // Fires the plan; returns when every release is done (or failed).
+  virtual Result<FireResult> Fire(const std::vector<Release>& plan) = 0;
+};
+
+struct TriggerContext {
+  const RigSpec* rig = nullptr;
+  sim::SimWorld* world = nullptr;             // "sim"
+  std::vector<CameraWorker*> cameras;         // "usb": one per rig index
+  bool realtime = true;                       // SCHED_FIFO for the fire thread
+  double pulse_ms = 40;                       // release pulse width
+};
+
+Result<std::unique_ptr<Trigger>> CreateTrigger(const std::string& name, const TriggerContext& context);
+std::vector<std::string> TriggerNames();
+
+// ---- Building blocks shared by line-based triggers (exposed for tests and benchmarks) ---------------
+
+// Sets output lines. Called only from the fire thread.
+class LineDriver {
+ public:
+  virtual ~LineDriver() = default;
+  virtual Status SetRelease(const std::vector<int>& cameras, bool active) = 0;
+  virtual Status SetFocus(bool held) = 0;
+};
+
+// Runs release plans on one dedicated thread: SCHED_FIFO (priority 80) when permitted, otherwise the
+// normal scheduler with a warning. Each group of releases due within 20 us of each other is set with
+// one driver call at its deadline, reached by clock_nanosleep(TIMER_ABSTIME) to 300 us before, then a spin.
+class FireScheduler {
+ public:
+  explicit FireScheduler(bool realtime);
+  ~FireScheduler();
+  bool realtime_active() const;
+  Result<FireResult> Run(const std::vector<Release>& plan, LineDriver& driver, MonoNs pulse_ns);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Tries mlockall(MCL_CURRENT | MCL_FUTURE); false (and a warning) when not permitted.
+bool LockMemory();
+
+}  // namespace facerig::rigd

@@ -1,0 +1,93 @@
+#include "rigd/trigger/trigger.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <mutex>
+
+#include "hw_sim/rig/sim_world.h"
+
+namespace facerig::rigd {
+namespace {
+namespace fs = std::filesystem;
+
+class RecordingDriver : public LineDriver {
+ public:
+  Status SetRelease(const std::vector<int>& cameras, bool active) override {
+    MonoNs now = NowMono();
+    for (int c : cameras) events.push_back({c, active, now});
+    return OkStatus();
+  }
+  Status SetFocus(bool held) override {
+    focus = held;
+    return OkStatus();
+  }
+  struct Ev {
+    int camera;
+    bool active;
+    MonoNs t;
+  };
+  std::vector<Ev> events;
+  bool focus = false;
+};
+
+TEST(FireScheduler, ReleasesEachLineAtItsInstantThenLetsGo) {
+  FireScheduler s(/*realtime=*/false);
+  RecordingDriver d;
+  MonoNs t0 = NowMono() + MsToNs(20);
+  std::vector<Release> plan;
+  for (int i = 0; i < 68; ++i) plan.push_back({i, t0 + MsToNs((i * 7) % 40)});  // unsorted on purpose
+  auto r = s.Run(plan, d, MsToNs(5));
+  ASSERT_TRUE(r.ok());
+  ASSERT_EQ(r->fired_ns.size(), 68u);
+  int activations = 0, deactivations = 0;
+  for (const auto& e : d.events) (e.active ? activations : deactivations)++;
+  EXPECT_EQ(activations, 68);
+  EXPECT_EQ(deactivations, 68);
+  for (size_t i = 0; i < plan.size(); ++i) {
+    EXPECT_GE(r->fired_ns[i], plan[i].at_ns) << i;          // never early
+    EXPECT_LT(r->fired_ns[i] - plan[i].at_ns, MsToNs(5)) << i;  // generous: CI shares 2 cores
+  }
+  // Activations come in deadline order; the releases all end after the last activation.
+  for (size_t i = 1; i < 68; ++i) EXPECT_LE(d.events[i - 1].t, d.events[i].t);
+  EXPECT_GE(d.events[68].t - d.events[67].t, MsToNs(5));
+}
+
+TEST(Triggers, SimTriggerExposesTheSimBodies) {
+  auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
+  RigSpec rig = ReadRigSpec(*r, true);
+  sim::SimOptions o;
+  o.write_ms = 1;
+  o.image_scale = 1.0 / 64;
+  sim::SimWorld world(rig, o, fs::path(FACERIG_BINARY_DIR) / "test-tmp/trigger", sim::MakePatternSource(1));
+  TriggerContext ctx{&rig, &world, {}, false, 10};
+  auto t = CreateTrigger("sim", ctx);
+  ASSERT_TRUE(t.ok());
+  ASSERT_TRUE((*t)->SetFocus(true).ok());
+  MonoNs at = NowMono() + MsToNs(10);
+  auto fired = (*t)->Fire({{3, at}, {50, at}});
+  ASSERT_TRUE(fired.ok());
+  sim::ExposureEvent a, b;
+  ASSERT_TRUE(world.WaitExposure(&a, NowMono() + MsToNs(500)));
+  ASSERT_TRUE(world.WaitExposure(&b, NowMono() + MsToNs(500)));
+  EXPECT_EQ(a.camera, 3);  // 60 ms body before the 95 ms body
+  EXPECT_EQ(b.camera, 50);
+  EXPECT_NEAR(NsToMs(a.time_ns - fired->fired_ns[0]), world.TrueLagMs(3), 0.5);
+}
+
+TEST(Triggers, UnknownOrUnavailableBackendsAreClearErrors) {
+  EXPECT_FALSE(CreateTrigger("laser", {}).ok());
+  EXPECT_FALSE(CreateTrigger("sim", {}).ok());
+  EXPECT_FALSE(CreateTrigger("usb", {}).ok());
+  auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
+  RigSpec rig = ReadRigSpec(*r, true);
+  TriggerContext ctx{&rig, nullptr, {}, false, 10};
+  auto g = CreateTrigger("gpio", ctx);
+  if (!fs::exists("/dev/gpiochip1")) {
+    ASSERT_FALSE(g.ok());
+    EXPECT_NE(g.error().message.find("gpiochip1"), std::string::npos) << g.error().message;
+  }
+}
+
+}  // namespace
+}  // namespace facerig::rigd
