@@ -1,0 +1,382 @@
+#include "rigd/capture/capture_controller.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <future>
+#include <set>
+
+#include "common/base/log.h"
+#include "common/fs/atomic_file.h"
+#include "common/fs/names.h"
+
+namespace facerig::rigd {
+namespace fs = std::filesystem;
+
+namespace {
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+}  // namespace
+
+nlohmann::json PreflightReport::ToJson() const {
+  nlohmann::json p = nlohmann::json::array();
+  for (const auto& x : problems) p.push_back({{"camera", x.camera}, {"problem", x.problem}, {"fix", x.fix}});
+  return {{"ok", ok}, {"cameras_ready", cameras_ready}, {"problems", p}};
+}
+
+nlohmann::json CaptureReport::ToJson() const {
+  return {{"capture_id", capture_id}, {"trigger_id", trigger_id}, {"expression", expression}, {"take", take},
+          {"status", status},         {"spread_ms", spread_ms},   {"retake_recommended", retake_recommended},
+          {"verified", verified},     {"expected", expected},     {"flags", flags},
+          {"errors", errors},         {"folder", folder},         {"offsets_ms", offsets_ms}};
+}
+
+nlohmann::json CalibrationReport::ToJson() const {
+  nlohmann::json l = nlohmann::json::object();
+  for (const auto& [pos, lag] : lags) l[pos] = {{"lag_ms", lag.lag_ms}, {"stddev_ms", lag.stddev_ms}, {"samples", lag.samples}};
+  return {{"calibration_id", calibration_id}, {"shots", shots}, {"lags", l}, {"problems", problems},
+          {"max_stddev_ms", max_stddev_ms}};
+}
+
+CaptureController::CaptureController(const DaemonConfig& config, Hardware* hw, Store* store, Downloader* downloader,
+                                     EventSink events)
+    : config_(config), hw_(hw), store_(store), downloader_(downloader), events_(std::move(events)),
+      compensate_(config.capture.compensate_lag) {}
+
+void CaptureController::SetCompensation(bool on) {
+  std::lock_guard lock(mu_);
+  compensate_ = on;
+}
+bool CaptureController::compensation() const {
+  std::lock_guard lock(mu_);
+  return compensate_;
+}
+
+uint64_t CaptureController::CaptureBytes() const {
+  double scale = config_.backends.camera == "sim" ? config_.sim.image_scale * config_.sim.image_scale : 1.0;
+  double b = 0;
+  for (const auto& c : config_.rig.cameras) b += config_.rig.ModelOf(c).jpeg_mb * 1e6 * scale;
+  return static_cast<uint64_t>(b);
+}
+
+std::string CaptureController::NextTriggerId() {
+  std::lock_guard lock(mu_);
+  return fmt::format("T{}-{:04d}-{:x}", WallNowCompact(), ++trigger_seq_, static_cast<uint64_t>(NowMono()) & 0xFFFFF);
+}
+
+PreflightReport CaptureController::Preflight() {
+  PreflightReport r;
+  const auto& p = config_.preflight;
+  std::vector<std::future<Result<CameraStatus>>> futs;
+  for (auto& w : hw_->cameras) {
+    futs.push_back(std::async(std::launch::async, [&w] { return w->RefreshStatus(); }));
+  }
+  std::vector<std::optional<CameraStatus>> st(hw_->cameras.size());
+  for (size_t i = 0; i < futs.size(); ++i) {
+    auto s = futs[i].get();
+    const CameraSpec& spec = hw_->cameras[i]->spec();
+    if (!s.ok()) {
+      CameraSnapshot snap = hw_->cameras[i]->Snapshot();
+      std::string fix = snap.state == CameraState::kRefused
+                            ? "check which body is on this port; fix the cable or the serial in rig.json"
+                            : fmt::format("check power and the USB cable on {} (bus {})", spec.usb_port, spec.usb_bus);
+      r.problems.push_back({spec.position, s.error().ToString(), fix});
+      continue;
+    }
+    st[i] = *s;
+    ++r.cameras_ready;
+    if (s->battery_percent >= 0 && s->battery_percent < p.min_battery_percent) {
+      r.problems.push_back({spec.position, fmt::format("battery {:.0f}% is below {:.0f}%", s->battery_percent,
+                                                       p.min_battery_percent),
+                            "swap the battery or connect the dummy battery supply"});
+    }
+    if (s->card_free_mb >= 0 && s->card_free_mb < p.min_card_free_mb) {
+      r.problems.push_back({spec.position, fmt::format("card has {:.0f} MB free, needs {:.0f} MB", s->card_free_mb,
+                                                       p.min_card_free_mb),
+                            "download and format the card, or insert an empty one"});
+    }
+  }
+  // Identical exposure settings: the majority value is the reference.
+  for (const std::string& key : p.settings) {
+    std::map<std::string, int> votes;
+    for (const auto& s : st) {
+      if (s) votes[s->settings.count(key) ? s->settings.at(key) : "(unset)"]++;
+    }
+    if (votes.size() <= 1) continue;
+    std::string ref = std::max_element(votes.begin(), votes.end(), [](auto& a, auto& b) { return a.second < b.second; })->first;
+    for (size_t i = 0; i < st.size(); ++i) {
+      if (!st[i]) continue;
+      std::string v = st[i]->settings.count(key) ? st[i]->settings.at(key) : "(unset)";
+      if (v != ref) {
+        r.problems.push_back({hw_->cameras[i]->spec().position, fmt::format("{} is {}, the rig uses {}", key, v, ref),
+                              fmt::format("set {} to {} on this body", key, ref)});
+      }
+    }
+  }
+  // Host disk for the whole session.
+  uint64_t need = CaptureBytes() * static_cast<uint64_t>(p.session_expressions) +
+                  static_cast<uint64_t>(config_.storage.reserve_mb * 1e6);
+  auto free_b = hw_->free_space(config_.storage.root);
+  if (!free_b.ok() || *free_b < need) {
+    r.problems.push_back({"", free_b.ok() ? fmt::format("{} MB free under {}, a session needs {} MB (with reserve)",
+                                                        *free_b / 1000000, config_.storage.root.string(), need / 1000000)
+                                          : free_b.error().ToString(),
+                          "free space or point storage.root at a larger disk"});
+  }
+  r.ok = r.problems.empty();
+  if (r.ok && hw_->trigger) (void)hw_->trigger->SetFocus(true);  // keep the bodies awake for the session
+  return r;
+}
+
+Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool compensate) {
+  const auto& cams = hw_->cameras;
+  const int n = static_cast<int>(cams.size());
+  FR_ASSIGN_OR_RETURN(auto calib, store_->LatestCalibration());
+  std::vector<double> lag(n);
+  double max_lag = 0;
+  for (int i = 0; i < n; ++i) {
+    const CameraSpec& s = cams[i]->spec();
+    auto it = calib.second.find(s.serial);
+    lag[i] = it != calib.second.end() ? it->second.lag_ms : config_.rig.ModelOf(s).nominal_lag_ms;
+    max_lag = std::max(max_lag, lag[i]);
+  }
+  Fired f;
+  MonoNs t0 = NowMono() + MsToNs(config_.capture.lead_ms + max_lag);
+  row.t0_ns = t0;
+  row.wall_time = WallNowIso8601();
+  row.status = "firing";
+  std::vector<ImageRow> images(n);
+  std::vector<Release> plan;
+  std::vector<int> plan_index(n, -1);
+  for (int i = 0; i < n; ++i) {
+    images[i].camera_index = i;
+    images[i].serial = cams[i]->spec().serial;
+    images[i].position = cams[i]->spec().position;
+    images[i].planned_release_ns = t0 - MsToNs(compensate ? lag[i] : max_lag);
+  }
+  // Bodies that cannot answer get one reconnect attempt; a body still down is fired anyway (its line may
+  // work) and its image will be missing if it does not deliver.
+  FR_ASSIGN_OR_RETURN(f.capture_id, store_->CreateCapture(row, images));
+  row.id = f.capture_id;
+  for (int i = 0; i < n; ++i) {
+    plan_index[i] = static_cast<int>(plan.size());
+    plan.push_back({i, images[i].planned_release_ns});
+  }
+  hw_->feedback->Flush();
+  FR_ASSIGN_OR_RETURN(FireResult fired, hw_->trigger->Fire(plan));
+  std::set<int> expect;
+  for (int i = 0; i < n; ++i) {
+    if (fired.fired_ns[plan_index[i]]) expect.insert(i);
+    else f.errors.push_back(fmt::format("{}: not fired: {}", images[i].position, fired.errors[plan_index[i]]));
+  }
+  f.exposure_ns.assign(n, 0);
+  if (hw_->feedback->measures()) {
+    MonoNs deadline = t0 + MsToNs(config_.capture.feedback_timeout_ms);
+    std::vector<Edge> edges = hw_->feedback->Collect(expect, deadline);
+    std::vector<int> count(n, 0);
+    for (const Edge& e : edges) {
+      if (e.camera < 0 || e.camera >= n) continue;
+      if (count[e.camera]++ == 0) f.exposure_ns[e.camera] = e.time_ns;
+    }
+    for (int i = 0; i < n; ++i) {
+      if (count[i] > 1) f.flags.push_back("double_xsync:" + images[i].position);
+      if (expect.count(i) && count[i] == 0) {
+        f.flags.push_back("no_exposure:" + images[i].position);
+        f.errors.push_back(fmt::format("{}: no X-sync edge within {:.0f} ms (missed trigger or body off)",
+                                       images[i].position, config_.capture.feedback_timeout_ms));
+      }
+    }
+    std::vector<double> ex_ms;
+    for (int i = 0; i < n; ++i) {
+      if (f.exposure_ns[i]) ex_ms.push_back(NsToMs(f.exposure_ns[i] - t0));
+    }
+    if (!ex_ms.empty()) {
+      auto [mn, mx] = std::minmax_element(ex_ms.begin(), ex_ms.end());
+      f.spread_ms = *mx - *mn;
+      double med = Median(ex_ms);
+      std::lock_guard lock(mu_);
+      for (int i = 0; i < n; ++i) {
+        if (f.exposure_ns[i]) last_offsets_[images[i].position] = NsToMs(f.exposure_ns[i] - t0) - med;
+      }
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    images[i].fired_ns = fired.fired_ns[plan_index[i]];
+    images[i].exposure_ns = f.exposure_ns[i];
+  }
+  FR_ASSIGN_OR_RETURN(auto rows, store_->ImagesOf(f.capture_id));
+  for (auto& r : rows) {
+    r.fired_ns = images[r.camera_index].fired_ns;
+    r.exposure_ns = images[r.camera_index].exposure_ns;
+    FR_RETURN_IF_ERROR(store_->SetImageTiming(r.id, r.fired_ns, r.exposure_ns));
+  }
+  f.images = std::move(rows);
+  f.row = row;
+  FR_RETURN_IF_ERROR(store_->SetCaptureStatus(f.capture_id, "downloading"));
+  return f;
+}
+
+Result<CaptureReport> CaptureController::Capture(const std::string& expression, bool retake) {
+  FR_RETURN_IF_ERROR(CheckSafeName(expression, "expression"));
+  FR_ASSIGN_OR_RETURN(auto session, store_->OpenSession());
+  if (!session) return MakeError(ErrorCode::kFailedPrecondition, "no open session (rigctl session start SUBJECT)");
+  FR_ASSIGN_OR_RETURN(auto exprs, store_->Expressions(session->id));
+  auto it = std::find_if(exprs.begin(), exprs.end(), [&](const ExpressionInfo& e) { return e.name == expression; });
+  if (it == exprs.end()) {
+    return MakeError(ErrorCode::kNotFound, fmt::format("'{}' is not in this session's protocol", expression));
+  }
+  if (it->takes > 0 && !retake) {
+    return MakeError(ErrorCode::kAlreadyExists,
+                     fmt::format("{} has {} take(s) already; use retake for another", expression, it->takes));
+  }
+  // Never fire without room for the files: nothing would be lost, but nothing could be saved either.
+  auto free_b = hw_->free_space(config_.storage.root);
+  uint64_t need = CaptureBytes() + static_cast<uint64_t>(config_.storage.reserve_mb * 1e6);
+  if (!free_b.ok() || *free_b < need) {
+    std::string msg = free_b.ok() ? fmt::format("host disk full: {} MB free under {}, a capture needs {} MB with the "
+                                                "reserve; not firing",
+                                                *free_b / 1000000, config_.storage.root.string(), need / 1000000)
+                                  : free_b.error().ToString();
+    store_->LogEvent("capture_refused", "", 0, msg);
+    return MakeError(ErrorCode::kResourceExhausted, msg);
+  }
+  CaptureRow row;
+  row.session_id = session->id;
+  row.expression_id = it->id;
+  row.expression = expression;
+  row.kind = "subject";
+  row.take = it->takes + 1;
+  row.trigger_id = NextTriggerId();
+  row.folder = (fs::path(session->folder) / fmt::format("{:02d}_{}", it->ordinal, expression) /
+                fmt::format("take{}", row.take)).string();
+  hw_->stage->Pose(session->subject_code, expression);
+  if (events_) events_({{"event", "capture_start"}, {"expression", expression}, {"take", row.take}});
+  FR_ASSIGN_OR_RETURN(Fired f, Fire(row, compensation()));
+  MonoNs file_deadline = f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms);
+  DownloadResult d = downloader_->FetchCapture(f.row, f.images, file_deadline);
+
+  CaptureReport rep;
+  rep.capture_id = f.capture_id;
+  rep.trigger_id = row.trigger_id;
+  rep.expression = expression;
+  rep.take = row.take;
+  rep.spread_ms = f.spread_ms;
+  rep.folder = row.folder;
+  rep.expected = d.total;
+  rep.verified = d.verified;
+  rep.flags = f.flags;
+  rep.errors = f.errors;
+  if (f.spread_ms > config_.capture.spread_limit_ms) {
+    rep.flags.insert(rep.flags.begin(), "spread");
+    rep.errors.push_back(fmt::format("exposure spread {:.2f} ms is over the {:.1f} ms limit", f.spread_ms,
+                                     config_.capture.spread_limit_ms));
+  }
+  if (f.spread_ms < 0) rep.flags.push_back("spread_unmeasured");
+  rep.flags.insert(rep.flags.end(), d.flags.begin(), d.flags.end());
+  rep.errors.insert(rep.errors.end(), d.errors.begin(), d.errors.end());
+  bool bad = d.verified != d.total || std::any_of(rep.flags.begin(), rep.flags.end(), [](const std::string& s) {
+               return s != "spread_unmeasured";
+             });
+  rep.status = d.verified == 0 ? "failed" : bad ? "flagged" : "complete";
+  rep.retake_recommended = bad;
+  {
+    std::lock_guard lock(mu_);
+    for (const auto& [k, v] : last_offsets_) rep.offsets_ms[k] = v;
+  }
+  FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, rep.status, rep.spread_ms, fmt::format("{}", fmt::join(rep.flags, ","))));
+  FR_RETURN_IF_ERROR(store_->SetExpressionStatus(it->id, bad ? "flagged" : "done"));
+  // The capture's manifest beside its images (atomic): what SQLite says, readable without rigd.
+  nlohmann::json manifest = rep.ToJson();
+  manifest["session"] = session->name;
+  manifest["subject"] = session->subject_code;
+  manifest["wall_time"] = f.row.wall_time;
+  nlohmann::json imgs = nlohmann::json::array();
+  if (auto rows = store_->ImagesOf(f.capture_id); rows.ok()) {
+    for (const auto& r : *rows) {
+      imgs.push_back({{"camera", r.position}, {"serial", r.serial}, {"file", fs::path(r.path).filename().string()},
+                      {"bytes", r.bytes}, {"sha256", r.sha256}, {"state", r.state},
+                      {"exposure_offset_ms", r.exposure_ns ? NsToMs(r.exposure_ns - f.row.t0_ns) : 0.0}});
+    }
+  }
+  manifest["images"] = imgs;
+  if (Status st = AtomicWriteFile(fs::path(row.folder) / "capture.json", manifest.dump(2) + "\n"); !st.ok()) {
+    rep.errors.push_back("capture.json: " + st.error().ToString());
+  }
+  store_->LogEvent("capture", "", f.capture_id,
+                   fmt::format("{} take {}: {} ({}/{} verified, spread {:.2f} ms)", expression, rep.take, rep.status,
+                               rep.verified, rep.expected, rep.spread_ms));
+  if (events_) events_({{"event", "capture_done"}, {"report", rep.ToJson()}});
+  return rep;
+}
+
+Result<CalibrationReport> CaptureController::CalibrateLag(int shots) {
+  if (shots < 1 || shots > 1000) return MakeError(ErrorCode::kInvalidArgument, "shots must be 1..1000");
+  if (!hw_->feedback->measures()) {
+    return MakeError(ErrorCode::kFailedPrecondition, "calibrate-lag needs exposure feedback (backends.feedback)");
+  }
+  (void)hw_->trigger->SetFocus(true);
+  const int n = static_cast<int>(hw_->cameras.size());
+  std::vector<std::vector<double>> samples(n);
+  CalibrationReport rep;
+  rep.shots = shots;
+  for (int k = 0; k < shots; ++k) {
+    CaptureRow row;
+    row.kind = "calibration";
+    row.trigger_id = NextTriggerId();
+    row.folder = (config_.storage.root / "calibration" / row.trigger_id).string();
+    FR_ASSIGN_OR_RETURN(Fired f, Fire(row, /*compensate=*/false));
+    for (const auto& img : f.images) {
+      if (img.exposure_ns && img.fired_ns) samples[img.camera_index].push_back(NsToMs(img.exposure_ns - img.fired_ns));
+    }
+    // The test shots land on the cards too: fetch them (keeps the cards and the event queues clean).
+    DownloadResult d = downloader_->FetchCapture(f.row, f.images, f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms));
+    (void)store_->FinishCapture(f.capture_id, d.verified == d.total ? "complete" : "flagged", f.spread_ms,
+                                fmt::format("{}", fmt::join(d.flags, ",")));
+    if (events_) events_({{"event", "calibration_shot"}, {"shot", k + 1}, {"of", shots}});
+  }
+  std::map<std::string, Store::Lag> by_serial;
+  for (int i = 0; i < n; ++i) {
+    const CameraSpec& s = hw_->cameras[i]->spec();
+    if (samples[i].size() < static_cast<size_t>(std::max(1, shots / 2))) {
+      rep.problems.push_back(fmt::format("{}: only {} of {} shots seen; keeps its previous lag", s.position,
+                                         samples[i].size(), shots));
+      continue;
+    }
+    double med = Median(samples[i]);
+    double var = 0;
+    for (double x : samples[i]) var += (x - med) * (x - med);
+    Store::Lag lag{med, std::sqrt(var / samples[i].size()), static_cast<int>(samples[i].size())};
+    by_serial[s.serial] = lag;
+    rep.lags[s.position] = lag;
+    rep.max_stddev_ms = std::max(rep.max_stddev_ms, lag.stddev_ms);
+  }
+  // Bodies without enough samples keep the previous calibration's value.
+  FR_ASSIGN_OR_RETURN(auto prev, store_->LatestCalibration());
+  for (const auto& [serial, lag] : prev.second) by_serial.emplace(serial, lag);
+  FR_ASSIGN_OR_RETURN(rep.calibration_id, store_->SaveCalibration(shots, by_serial));
+  store_->LogEvent("calibrate_lag", "", 0, fmt::format("{} shots, {} bodies, max sd {:.3f} ms", shots,
+                                                       rep.lags.size(), rep.max_stddev_ms));
+  return rep;
+}
+
+std::map<std::string, double> CaptureController::CurrentLags() {
+  std::map<std::string, double> out;
+  auto calib = store_->LatestCalibration();
+  for (const auto& w : hw_->cameras) {
+    const CameraSpec& s = w->spec();
+    if (calib.ok() && calib->second.count(s.serial)) out[s.position] = calib->second.at(s.serial).lag_ms;
+  }
+  return out;
+}
+
+std::map<std::string, double> CaptureController::LastOffsets() {
+  std::lock_guard lock(mu_);
+  return last_offsets_;
+}
+
+}  // namespace facerig::rigd

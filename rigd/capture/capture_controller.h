@@ -1,0 +1,105 @@
+// The capture sequence and everything around it: pre-flight, lag calibration, capture/retake.
+//
+// Sync: with lags lag_i from the latest calibration (ms, release-to-exposure), a capture plans
+//   t0 = now + lead + max_i lag_i,   release_i = t0 - lag_i,
+// so every exposure lands at t0. The X-sync edges give each exposure e_i; the capture's spread is
+// max_i e_i - min_i e_i over the bodies that reported, and a spread above spread_limit_ms flags it for
+// a retake. With compensate_lag off every body is released at t0 - max lag (all at once).
+#pragma once
+
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "rigd/capture/hardware.h"
+#include "rigd/config/daemon_config.h"
+#include "rigd/download/downloader.h"
+#include "rigd/store/store.h"
+
+namespace facerig::rigd {
+
+struct PreflightProblem {
+  std::string camera;   // position ("" for the host)
+  std::string problem;
+  std::string fix;
+};
+
+struct PreflightReport {
+  bool ok = false;
+  int cameras_ready = 0;
+  std::vector<PreflightProblem> problems;
+  nlohmann::json ToJson() const;
+};
+
+struct CaptureReport {
+  int64_t capture_id = 0;
+  std::string trigger_id;
+  std::string expression;
+  int take = 0;
+  std::string status;             // complete | flagged | failed
+  double spread_ms = -1;          // -1 when feedback cannot measure
+  bool retake_recommended = false;
+  int verified = 0;
+  int expected = 0;
+  std::vector<std::string> flags;
+  std::vector<std::string> errors;
+  std::string folder;
+  std::map<std::string, double> offsets_ms;  // per position: exposure minus the median exposure
+  nlohmann::json ToJson() const;
+};
+
+struct CalibrationReport {
+  int64_t calibration_id = 0;
+  int shots = 0;
+  std::map<std::string, Store::Lag> lags;  // by position
+  std::vector<std::string> problems;
+  double max_stddev_ms = 0;
+  nlohmann::json ToJson() const;
+};
+
+class CaptureController {
+ public:
+  CaptureController(const DaemonConfig& config, Hardware* hw, Store* store, Downloader* downloader, EventSink events);
+
+  PreflightReport Preflight();
+  // Fires `shots` test shots at once (no compensation), stores each body's median lag.
+  Result<CalibrationReport> CalibrateLag(int shots);
+  // Captures `expression` of the open session. `retake` allows a further take of a captured expression.
+  Result<CaptureReport> Capture(const std::string& expression, bool retake);
+
+  // Per position: the latest lag (ms) and the last exposure offset (ms).
+  std::map<std::string, double> CurrentLags();
+  std::map<std::string, double> LastOffsets();
+  void SetCompensation(bool on);
+  bool compensation() const;
+
+ private:
+  struct Fired {
+    int64_t capture_id = 0;
+    CaptureRow row;
+    std::vector<ImageRow> images;
+    std::vector<MonoNs> exposure_ns;  // per rig index, 0 = no edge
+    std::vector<std::string> flags;
+    std::vector<std::string> errors;
+    double spread_ms = -1;
+  };
+  // Plans, records and fires one trigger; collects the X-sync edges. Does not download.
+  Result<Fired> Fire(CaptureRow row, bool compensate);
+  uint64_t CaptureBytes() const;
+  std::string NextTriggerId();
+
+  DaemonConfig config_;
+  Hardware* hw_;
+  Store* store_;
+  Downloader* downloader_;
+  EventSink events_;
+  mutable std::mutex mu_;
+  bool compensate_;
+  std::map<std::string, double> last_offsets_;
+  int trigger_seq_ = 0;
+};
+
+}  // namespace facerig::rigd

@@ -1,0 +1,269 @@
+#include "rigd/download/downloader.h"
+
+#include <fmt/format.h>
+
+#include <set>
+#include <thread>
+
+#include "common/base/log.h"
+#include "common/fs/atomic_file.h"
+#include "common/fs/checksum.h"
+#include "common/jpeg/jpeg_file.h"
+
+namespace facerig::rigd {
+namespace fs = std::filesystem;
+
+class Downloader::BusSlots {
+ public:
+  explicit BusSlots(int n) : free_(n) {}
+  void Acquire() {
+    std::unique_lock lock(mu_);
+    cv_.wait(lock, [&] { return free_ > 0; });
+    --free_;
+  }
+  void Release() {
+    {
+      std::lock_guard lock(mu_);
+      ++free_;
+    }
+    cv_.notify_one();
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  int free_;
+};
+
+Downloader::Downloader(const DownloadOptions& options, double reserve_mb, Store* store,
+                       std::vector<CameraWorker*> cameras, FreeSpaceFn free_space, EventSink events)
+    : options_(options),
+      reserve_bytes_(static_cast<uint64_t>(reserve_mb * 1e6)),
+      store_(store),
+      cameras_(std::move(cameras)),
+      free_space_(std::move(free_space)),
+      events_(std::move(events)) {
+  for (CameraWorker* w : cameras_) {
+    if (!slots_.count(w->spec().usb_bus)) slots_[w->spec().usb_bus] = std::make_unique<BusSlots>(options_.per_bus);
+  }
+}
+
+Downloader::~Downloader() = default;
+
+fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) const {
+  return fs::path(capture.folder) / fmt::format("{}_{}.jpg", row.position, row.serial);
+}
+
+std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images) {
+  std::vector<std::string> flags;
+  for (const ImageRow& r : images) {
+    if (r.state != "verified") flags.push_back(fmt::format("{}:{}", r.state, r.position));
+  }
+  return flags;
+}
+
+Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag) {
+  CameraWorker* w = cameras_.at(row.camera_index);
+  fs::path path = ImagePath(capture, row);
+  std::string data;
+  Status last = OkStatus();
+  for (int attempt = 0; attempt <= options_.retries; ++attempt) {
+    BusSlots& slots = *slots_.at(w->spec().usb_bus);
+    slots.Acquire();
+    auto got = w->Post([file](Camera& c) { return c.ReadFile(file); }).get();
+    slots.Release();
+    if (!got.ok()) {
+      w->Note(got.error());
+      last = got.error();
+      if (got.error().code == ErrorCode::kUnavailable || got.error().code == ErrorCode::kTimeout) break;
+      continue;
+    }
+    data = std::move(got).value();
+    auto info = CheckJpeg(data);
+    if (info.ok() && !info->exif.body_serial.empty() && info->exif.body_serial != row.serial) {
+      info = MakeError(ErrorCode::kCorrupt, fmt::format("EXIF serial {} is not this body's ({})",
+                                                        info->exif.body_serial, row.serial));
+    }
+    if (info.ok() && file.bytes && file.bytes != data.size()) {
+      info = MakeError(ErrorCode::kCorrupt,
+                       fmt::format("read {} bytes, the card lists {}", data.size(), file.bytes));
+    }
+    if (info.ok()) {
+      last = OkStatus();
+      break;
+    }
+    last = info.error();
+  }
+  if (!last.ok()) {
+    if (last.error().code == ErrorCode::kCorrupt && !data.empty()) {
+      // Keep what the body gave us for forensics; the card keeps its copy too.
+      fs::path bad = path;
+      bad += ".corrupt";
+      (void)AtomicWriteFile(bad, data);
+      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "corrupt", last.error().ToString()));
+      *flag = "corrupt:" + row.position;
+    } else {
+      // Transport failure: the file stays on the card and the image on_camera, so Resume() can finish it.
+      *flag = "failed:" + row.position;
+      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "on_camera", last.error().ToString()));
+    }
+    return last.error().WithContext(fmt::format("{} {}", row.position, file.name));
+  }
+  // Disk space: never start a write that would cut into the reserve.
+  auto free_b = free_space_(capture.folder);
+  if (!free_b.ok() || *free_b < reserve_bytes_ + data.size()) {
+    *flag = "disk_full";
+    std::string msg = free_b.ok() ? fmt::format("host disk full: {} MB free under {}, reserve is {} MB; the file "
+                                                "stays on the card",
+                                                *free_b / 1000000, capture.folder, reserve_bytes_ / 1000000)
+                                  : free_b.error().ToString();
+    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "on_camera", msg));
+    return MakeError(ErrorCode::kResourceExhausted, msg);
+  }
+  if (Status st = AtomicWriteFile(path, data); !st.ok()) {
+    *flag = st.error().code == ErrorCode::kResourceExhausted ? "disk_full" : "failed:" + row.position;
+    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "on_camera", st.error().ToString()));
+    return st;
+  }
+  bytes_written_ += data.size();
+  std::string sha = Sha256Hex(data);
+  FR_RETURN_IF_ERROR(store_->SetImageDownloaded(row.id, path.string(), static_cast<int64_t>(data.size()), sha));
+  // Verify the copy on disk, not the buffer.
+  auto disk = Sha256File(path);
+  if (!disk.ok() || *disk != sha) {
+    *flag = "failed:" + row.position;
+    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "downloaded", "read-back checksum mismatch"));
+    return MakeError(ErrorCode::kCorrupt, fmt::format("{}: read-back checksum mismatch", path.string()));
+  }
+  FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "verified"));
+  if (options_.delete_after_verify) {
+    Status del = w->Post([file](Camera& c) { return c.DeleteFile(file); }).get();
+    if (!del.ok()) {
+      store_->LogEvent("card_delete_failed", row.position, capture.id, del.error().ToString());
+    }
+  }
+  return OkStatus();
+}
+
+DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::vector<ImageRow>& images,
+                                        MonoNs file_deadline) {
+  DownloadResult result;
+  result.total = static_cast<int>(images.size());
+  std::mutex mu;
+  std::atomic<int> done{0};
+  std::vector<std::thread> tasks;
+  auto record = [&](const std::string& flag, const std::string& error) {
+    std::lock_guard lock(mu);
+    if (!flag.empty()) result.flags.push_back(flag);
+    if (!error.empty()) result.errors.push_back(error);
+  };
+  for (const ImageRow& row : images) {
+    if (row.state != "expected") continue;
+    tasks.emplace_back([&, row] {
+      CameraWorker* w = cameras_.at(row.camera_index);
+      std::string flag, error;
+      auto added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
+      if (!added.ok() || !added->has_value()) {
+        if (!added.ok()) w->Note(added.error());
+        error = added.ok() ? fmt::format("{}: no file within {:.1f} s of the trigger", row.position,
+                                         NsToMs(file_deadline - capture.t0_ns) / 1e3)
+                           : fmt::format("{}: {}", row.position, added.error().ToString());
+        (void)store_->SetImageState(row.id, "missing", error);
+        record("missing:" + row.position, error);
+        return;
+      }
+      CardFile file = **added;
+      (void)store_->SetImageOnCamera(row.id, file.folder, file.name);
+      // Exactly one file per body per trigger: a second one shortly after is an extra (left on the card).
+      auto extra = w->Post([](Camera& c) { return c.WaitFileAdded(NowMono() + 30 * kNsPerMs); }).get();
+      if (extra.ok() && extra->has_value()) {
+        std::string msg = fmt::format("{}: extra file {} for one trigger (left on the card)", row.position,
+                                      (*extra)->name);
+        store_->LogEvent("extra_file", row.position, capture.id, msg);
+        record("extra:" + row.position, msg);
+      }
+      if (stop_) return;  // stays on_camera, finished by Resume() on the next start
+      Status st = FetchOne(capture, row, file, &flag);
+      if (!st.ok()) error = st.error().ToString();
+      record(flag, error);
+      int n = ++done;
+      if (events_) {
+        events_({{"event", "download"}, {"capture", capture.id}, {"camera", row.position}, {"done", n},
+                 {"total", result.total}, {"ok", st.ok()}});
+      }
+    });
+  }
+  for (auto& t : tasks) t.join();
+  auto final_rows = store_->ImagesOf(capture.id);
+  if (final_rows.ok()) {
+    result.verified = 0;
+    for (const auto& r : *final_rows) result.verified += r.state == "verified";
+  }
+  for (const auto& e : result.errors) store_->LogEvent("download_problem", "", capture.id, e);
+  return result;
+}
+
+Result<std::vector<int64_t>> Downloader::Resume() {
+  FR_ASSIGN_OR_RETURN(auto rows, store_->UnfinishedImages());
+  std::set<int64_t> touched;
+  std::map<std::string, std::vector<CardFile>> unclaimed;  // serial -> card files no image has claimed
+  std::set<std::string> listed;
+  for (const ImageRow& row : rows) {
+    touched.insert(row.capture_id);
+    FR_ASSIGN_OR_RETURN(CaptureRow cap, store_->GetCapture(row.capture_id));
+    CameraWorker* w = cameras_.at(row.camera_index);
+    std::string flag;
+    if (row.state == "downloaded") {
+      auto sha = Sha256File(row.path);
+      if (sha.ok() && *sha == row.sha256) {
+        FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "verified"));
+        if (options_.delete_after_verify && !row.card_name.empty()) {
+          CardFile f{row.card_folder, row.card_name, 0};
+          (void)w->Post([f](Camera& c) { return c.DeleteFile(f); }).get();
+        }
+        continue;
+      }
+      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "on_camera", "resumed: copy on disk failed its checksum"));
+    }
+    if (!w->ready()) (void)w->Connect();
+    CardFile file{row.card_folder, row.card_name, 0};
+    if (row.card_name.empty()) {
+      if (!listed.count(row.serial)) {
+        listed.insert(row.serial);
+        auto files = w->Post([](Camera& c) { return c.ListFiles(); }).get();
+        FR_ASSIGN_OR_RETURN(auto claimed, store_->ClaimedCardFiles(row.serial));
+        std::set<std::string> claimed_set(claimed.begin(), claimed.end());
+        if (files.ok()) {
+          for (const auto& f : *files) {
+            if (!claimed_set.count(f.folder + "/" + f.name)) unclaimed[row.serial].push_back(f);
+          }
+        }
+      }
+      auto& q = unclaimed[row.serial];
+      if (q.empty()) {
+        FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "missing", "resumed: no unclaimed file on the card"));
+        continue;
+      }
+      file = q.front();
+      q.erase(q.begin());
+      FR_RETURN_IF_ERROR(store_->SetImageOnCamera(row.id, file.folder, file.name));
+    }
+    Status st = FetchOne(cap, row, file, &flag);
+    if (!st.ok()) Logger("rigd.download")->warn("resume: {}", st.error().ToString());
+  }
+  // Re-derive each touched capture's status.
+  for (int64_t id : touched) {
+    FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(id));
+    FR_ASSIGN_OR_RETURN(CaptureRow cap, store_->GetCapture(id));
+    std::vector<std::string> flags = ImageFlags(imgs);
+    std::string old = cap.flags;
+    bool spread_flag = old.find("spread") != std::string::npos;
+    if (spread_flag) flags.insert(flags.begin(), "spread");
+    FR_RETURN_IF_ERROR(store_->FinishCapture(id, flags.empty() ? "complete" : "flagged", cap.spread_ms,
+                                             fmt::format("{}", fmt::join(flags, ","))));
+    store_->LogEvent("resumed", "", id, fmt::format("capture {} resumed after restart", cap.trigger_id));
+  }
+  return std::vector<int64_t>(touched.begin(), touched.end());
+}
+
+}  // namespace facerig::rigd

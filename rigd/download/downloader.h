@@ -1,0 +1,84 @@
+// Moving files from the cards to disk without losing one. Per capture, one task per body: wait for its
+// FILE_ADDED, record the card file (state on_camera), read it over USB holding one of the bus's
+// `per_bus` slots, check it (JPEG structure, size, EXIF serial), write it atomically (temp, fsync,
+// rename, dir fsync), checksum it (downloaded), read it back and compare (verified), and only then
+// delete it from the card. A file that fails its check is re-read `retries` times, then kept beside
+// the capture as <name>.corrupt and marked corrupt. A host disk below its reserve stops the download
+// with the file still on the card (resumable), never a torn write.
+//
+// Resume(): after a restart, every image SQLite does not call verified is finished from what is on
+// disk and on the cards: a downloaded file is re-verified, an on_camera file re-read, and an expected
+// image takes the oldest card file no image has claimed.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "common/base/result.h"
+#include "rigd/camera/camera_worker.h"
+#include "rigd/config/daemon_config.h"
+#include "rigd/store/store.h"
+
+namespace facerig::rigd {
+
+// Free bytes for new files under a folder (statvfs, or the simulator's view).
+using FreeSpaceFn = std::function<Result<uint64_t>(const std::filesystem::path&)>;
+// Progress and problems, as JSON events for the control socket's subscribers.
+using EventSink = std::function<void(const nlohmann::json&)>;
+
+struct DownloadResult {
+  int verified = 0;
+  int total = 0;
+  std::vector<std::string> flags;  // "missing:F03", "corrupt:S10", "extra:F01", "disk_full", ...
+  std::vector<std::string> errors; // human-readable, one per problem
+};
+
+class Downloader {
+ public:
+  Downloader(const DownloadOptions& options, double reserve_mb, Store* store, std::vector<CameraWorker*> cameras,
+             FreeSpaceFn free_space, EventSink events);
+  ~Downloader();
+
+  // Fetches one file per body for `capture` (whose `images` rows were created `expected`). Waits for
+  // FILE_ADDED until `file_deadline`. Blocks until every image is in a final or resumable state.
+  DownloadResult FetchCapture(const CaptureRow& capture, const std::vector<ImageRow>& images, MonoNs file_deadline);
+
+  // Finishes what a previous run left (see above). Returns the captures it touched.
+  Result<std::vector<int64_t>> Resume();
+
+  // Stop taking new files (SIGTERM): transfers in flight finish, the rest stays on_camera/expected.
+  void RequestStop() { stop_ = true; }
+  bool stopping() const { return stop_; }
+  // Bytes written since start (for throughput benchmarks).
+  uint64_t bytes_written() const { return bytes_written_; }
+
+ private:
+  class BusSlots;
+  // Downloads, checks, stores and verifies the file of `row` from `file`; updates SQLite.
+  Status FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag);
+  std::filesystem::path ImagePath(const CaptureRow& capture, const ImageRow& row) const;
+
+  DownloadOptions options_;
+  uint64_t reserve_bytes_;
+  Store* store_;
+  std::vector<CameraWorker*> cameras_;
+  FreeSpaceFn free_space_;
+  EventSink events_;
+  std::map<int, std::unique_ptr<BusSlots>> slots_;
+  std::atomic<bool> stop_{false};
+  std::atomic<uint64_t> bytes_written_{0};
+};
+
+// Sets a capture's final status from its images: complete when all are verified (and `extra_flags`
+// is empty), flagged otherwise. Returns the flags.
+std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images);
+
+}  // namespace facerig::rigd
