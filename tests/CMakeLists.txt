@@ -2,3 +2,5 @@
 set(FACERIG_IT_DEPS facerig_rigd_capture facerig_jpeg)
 facerig_test(capture_protocol_test SOURCES capture_protocol_test.cc DEPS ${FACERIG_IT_DEPS}
   LABEL integration TIMEOUT 600)
+facerig_test(sync_test SOURCES sync_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 900 SERIAL)
+facerig_test(faults_test SOURCES faults_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 600)

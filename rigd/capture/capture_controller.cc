@@ -280,7 +280,7 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   rep.flags.insert(rep.flags.end(), d.flags.begin(), d.flags.end());
   rep.errors.insert(rep.errors.end(), d.errors.begin(), d.errors.end());
   bool bad = d.verified != d.total || std::any_of(rep.flags.begin(), rep.flags.end(), [](const std::string& s) {
-               return s != "spread_unmeasured";
+               return s != "spread_unmeasured" && s.rfind("slow_bus:", 0) != 0;  // warnings, not defects
              });
   rep.status = d.verified == 0 ? "failed" : bad ? "flagged" : "complete";
   rep.retake_recommended = bad;

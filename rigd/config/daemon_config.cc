@@ -60,7 +60,8 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     o.calibration_shots = static_cast<int>(r.Integer(*n, "calibration_shots", o.calibration_shots, 1, 1000));
   }
   if (auto n = r.Object(root, "download", false)) {
-    r.KnownKeys(*n, {"per_bus", "retries", "delete_after_verify"});
+    r.KnownKeys(*n, {"per_bus", "retries", "delete_after_verify", "min_mb_per_s"});
+    c.download.min_mb_per_s = r.Number(*n, "min_mb_per_s", c.download.min_mb_per_s, 0);
     c.download.per_bus = static_cast<int>(r.Integer(*n, "per_bus", c.download.per_bus, 1, 64));
     c.download.retries = static_cast<int>(r.Integer(*n, "retries", c.download.retries, 0, 20));
     c.download.delete_after_verify = r.Bool(*n, "delete_after_verify", c.download.delete_after_verify);

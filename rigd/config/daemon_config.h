@@ -37,6 +37,7 @@ struct DownloadOptions {
   int per_bus = 2;                   // concurrent transfers per USB bus
   int retries = 2;                   // re-reads of a file that fails its check
   bool delete_after_verify = true;   // free the card once the copy is verified on disk
+  double min_mb_per_s = 2;           // a transfer slower than this flags the body's bus (slow_bus:N)
 };
 
 struct StorageOptions {

@@ -70,8 +70,21 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   for (int attempt = 0; attempt <= options_.retries; ++attempt) {
     BusSlots& slots = *slots_.at(w->spec().usb_bus);
     slots.Acquire();
+    MonoNs t_start = NowMono();
     auto got = w->Post([file](Camera& c) { return c.ReadFile(file); }).get();
+    double secs = NsToMs(NowMono() - t_start) / 1e3;
     slots.Release();
+    if (got.ok() && got->size() > 0 && secs > 0.005 && options_.min_mb_per_s > 0) {
+      double mbps = static_cast<double>(got->size()) / 1e6 / secs;
+      if (mbps < options_.min_mb_per_s) {
+        std::string msg = fmt::format("slow USB transfer: {:.2f} MB/s from {} on bus {} (expected >= {:.1f} MB/s): "
+                                      "check the hub and cable",
+                                      mbps, row.position, w->spec().usb_bus, options_.min_mb_per_s);
+        w->Note(MakeError(ErrorCode::kIo, msg));
+        store_->LogEvent("slow_bus", row.position, capture.id, msg);
+        *flag = fmt::format("slow_bus:{}", w->spec().usb_bus);
+      }
+    }
     if (!got.ok()) {
       w->Note(got.error());
       last = got.error();
@@ -162,14 +175,28 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
     tasks.emplace_back([&, row] {
       CameraWorker* w = cameras_.at(row.camera_index);
       std::string flag, error;
+      if (!w->ready() && !w->Connect().ok()) {
+        // An offline or refused body is not read from (a refused one is not who we think it is); whatever it
+        // wrote stays on its card.
+        error = fmt::format("{}: camera {}: {}", row.position, CameraStateName(w->Snapshot().state),
+                            w->Snapshot().last_error);
+        (void)store_->SetImageState(row.id, "expected", error);  // resumable: the card may hold it
+        record("failed:" + row.position, error);
+        return;
+      }
       auto added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
       if (!added.ok() || !added->has_value()) {
         if (!added.ok()) w->Note(added.error());
         error = added.ok() ? fmt::format("{}: no file within {:.1f} s of the trigger", row.position,
                                          NsToMs(file_deadline - capture.t0_ns) / 1e3)
                            : fmt::format("{}: {}", row.position, added.error().ToString());
-        (void)store_->SetImageState(row.id, "missing", error);
-        record("missing:" + row.position, error);
+        if (added.ok()) {
+          (void)store_->SetImageState(row.id, "missing", error);
+          record("missing:" + row.position, error);
+        } else {
+          (void)store_->SetImageState(row.id, "expected", error);  // transport failure: resumable
+          record("failed:" + row.position, error);
+        }
         return;
       }
       CardFile file = **added;

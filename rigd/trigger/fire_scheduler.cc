@@ -98,8 +98,9 @@ Result<FireResult> FireScheduler::Run(const std::vector<Release>& plan, LineDriv
       std::vector<int> cams;
       for (size_t g : group) cams.push_back(plan[g].camera);
       SleepUntilMonoSpin(due, kSpinNs);
-      Status st = driver.SetRelease(cams, true);
+      // The lines change inside the driver call (one ioctl per request); stamp its start.
       MonoNs now = NowMono();
+      Status st = driver.SetRelease(cams, true);
       for (size_t g : group) {
         if (st.ok()) result.fired_ns[g] = now;
         else result.errors[g] = st.error().ToString();

@@ -1,0 +1,152 @@
+// Every sim fault kind gives a clear error and a flagged capture or camera, and loses nothing captured
+// before it.
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "common/fs/checksum.h"
+#include "tests/sim_rig_fixture.h"
+
+namespace facerig::rigd {
+namespace {
+namespace fs = std::filesystem;
+using sim::FaultKind;
+
+bool Has(const std::vector<std::string>& v, const std::string& x) { return std::find(v.begin(), v.end(), x) != v.end(); }
+std::string Joined(const std::vector<std::string>& v) { return fmt::format("{}", fmt::join(v, " | ")); }
+
+class FaultsTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    rig_ = std::make_unique<testing::SimRig>("faults");
+    ASSERT_TRUE(rig_->controller->Preflight().ok);
+    ASSERT_TRUE(rig_->controller->CalibrateLag(2).ok());
+    rig_->StartSubject("S0200");
+    auto first = rig_->controller->Capture("neutral", false);
+    ASSERT_TRUE(first.ok());
+    ASSERT_EQ(first->status, "complete");
+    baseline_ = *rig_->store->ImagesOf(first->capture_id);
+  }
+  // Everything captured before the fault is still verified, on disk, with its checksum.
+  void ExpectBaselineIntact() {
+    for (const auto& im : baseline_) {
+      auto now = rig_->store->ImagesOf(im.capture_id);
+      ASSERT_TRUE(now.ok());
+      EXPECT_EQ((*now)[im.camera_index].state, "verified");
+      EXPECT_EQ(*Sha256File(im.path), im.sha256);
+    }
+  }
+  Result<CaptureReport> CaptureWith(const sim::Fault& f, const std::string& expression) {
+    EXPECT_TRUE(rig_->hw->world->Inject(f).ok());
+    auto r = rig_->controller->Capture(expression, false);
+    rig_->hw->world->ClearFaults();
+    return r;
+  }
+  const CameraSpec& Cam(const std::string& pos) { return *rig_->config.rig.Find(pos); }
+  std::unique_ptr<testing::SimRig> rig_;
+  std::vector<ImageRow> baseline_;
+};
+
+TEST_F(FaultsTest, Disconnect) {
+  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kDisconnect, "F03"}).ok());
+  PreflightReport pre = rig_->controller->Preflight();
+  EXPECT_FALSE(pre.ok);
+  ASSERT_FALSE(pre.problems.empty());
+  EXPECT_EQ(pre.problems[0].camera, "F03");
+  EXPECT_NE(pre.problems[0].problem.find("disconnected"), std::string::npos) << pre.problems[0].problem;
+  rig_->hw->world->ClearFaults();
+  auto r = CaptureWith({FaultKind::kDisconnect, "F03"}, "smile");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->status, "flagged");
+  EXPECT_TRUE(Has(r->flags, "no_exposure:F03")) << Joined(r->flags);
+  EXPECT_EQ(r->verified, 67);
+  ExpectBaselineIntact();
+}
+
+TEST_F(FaultsTest, Hang) {
+  auto r = CaptureWith({FaultKind::kHang, "S05"}, "smile");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->status, "flagged");
+  EXPECT_TRUE(Has(r->flags, "failed:S05")) << Joined(r->flags);
+  EXPECT_NE(Joined(r->errors).find("did not answer"), std::string::npos) << Joined(r->errors);
+  EXPECT_EQ(r->verified, 67);
+  // The file is still on the hung body's card: a restart's resume picks it up.
+  EXPECT_FALSE(fs::is_empty(rig_->hw->world->CardPath(Cam("S05").index)));
+  ExpectBaselineIntact();
+}
+
+TEST_F(FaultsTest, CorruptFile) {
+  auto r = CaptureWith({FaultKind::kCorruptFile, "F10", 1}, "smile");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->status, "flagged");
+  EXPECT_TRUE(Has(r->flags, "corrupt:F10")) << Joined(r->flags);
+  EXPECT_NE(Joined(r->errors).find("EOI"), std::string::npos) << Joined(r->errors);
+  EXPECT_TRUE(fs::exists(fs::path(r->folder) / fmt::format("F10_{}.jpg.corrupt", Cam("F10").serial)));
+  ExpectBaselineIntact();
+}
+
+TEST_F(FaultsTest, MissedTrigger) {
+  auto r = CaptureWith({FaultKind::kMissedTrigger, "S20", 1}, "smile");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->status, "flagged");
+  EXPECT_TRUE(Has(r->flags, "no_exposure:S20")) << Joined(r->flags);
+  EXPECT_TRUE(Has(r->flags, "missing:S20")) << Joined(r->flags);
+  ExpectBaselineIntact();
+}
+
+TEST_F(FaultsTest, CardFull) {
+  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kCardFull, "F12"}).ok());
+  PreflightReport pre = rig_->controller->Preflight();
+  EXPECT_FALSE(pre.ok);
+  ASSERT_EQ(pre.problems.size(), 1u);
+  EXPECT_EQ(pre.problems[0].camera, "F12");
+  EXPECT_NE(pre.problems[0].problem.find("card has 0 MB free"), std::string::npos);
+  auto r = rig_->controller->Capture("smile", false);
+  rig_->hw->world->ClearFaults();
+  ASSERT_TRUE(r.ok());
+  EXPECT_TRUE(Has(r->flags, "missing:F12")) << Joined(r->flags);
+  ExpectBaselineIntact();
+}
+
+TEST_F(FaultsTest, HostDiskFull) {
+  auto r = CaptureWith({FaultKind::kHostDiskFull, ""}, "smile");
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_NE(r.error().message.find("host disk full"), std::string::npos);
+  EXPECT_EQ(rig_->hw->world->ExposuresEmitted() % 68, 0);  // nothing was fired
+  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kHostDiskFull, ""}).ok());
+  PreflightReport pre = rig_->controller->Preflight();
+  EXPECT_FALSE(pre.ok);
+  EXPECT_EQ(pre.problems.at(0).camera, "");
+  rig_->hw->world->ClearFaults();
+  ExpectBaselineIntact();
+  EXPECT_TRUE(rig_->controller->Capture("smile", false).ok());  // and it recovers
+}
+
+TEST_F(FaultsTest, SlowBus) {
+  auto r = CaptureWith({FaultKind::kSlowBus, "F00", 1, 0.01}, "smile");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->verified, 68);  // slow, but everything arrives
+  int bus = Cam("F00").usb_bus;
+  EXPECT_TRUE(Has(r->flags, fmt::format("slow_bus:{}", bus))) << Joined(r->flags);
+  EXPECT_NE(rig_->hw->cameras[0]->Snapshot().last_error.find("slow USB transfer"), std::string::npos);
+  ExpectBaselineIntact();
+}
+
+TEST_F(FaultsTest, WrongSerial) {
+  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kWrongSerial, "F15"}).ok());
+  for (auto& w : rig_->hw->cameras) (void)w->Connect();  // a replug: every body re-identifies
+  PreflightReport pre = rig_->controller->Preflight();
+  EXPECT_FALSE(pre.ok);
+  ASSERT_EQ(pre.problems.size(), 1u);
+  EXPECT_EQ(pre.problems[0].camera, "F15");
+  EXPECT_NE(pre.problems[0].problem.find("expected " + Cam("F15").serial), std::string::npos);
+  auto r = rig_->controller->Capture("smile", false);
+  ASSERT_TRUE(r.ok());
+  EXPECT_TRUE(Has(r->flags, "failed:F15")) << Joined(r->flags);
+  EXPECT_EQ(r->verified, 67);
+  rig_->hw->world->ClearFaults();
+  ExpectBaselineIntact();
+}
+
+}  // namespace
+}  // namespace facerig::rigd

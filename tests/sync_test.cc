@@ -1,0 +1,54 @@
+// Lag compensation, measured: after calibrate-lag the p99 exposure spread over 200 captures is within
+// 1 ms; the same rig without compensation is over the 5 ms limit (frontal and side bodies differ by
+// ~35 ms of shutter lag), and those captures are flagged.
+#include <algorithm>
+
+#include "tests/sim_rig_fixture.h"
+
+namespace facerig::rigd {
+namespace {
+
+double P99(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(0.99 * v.size()))];
+}
+
+TEST(Sync, CalibratedSpreadP99WithinOneMsAndUncompensatedOverLimit) {
+  testing::SimRig rig("sync", {{"sim", {{"image_scale", 1.0 / 64}, {"write_ms", 5}}}});
+  ASSERT_TRUE(rig.controller->Preflight().ok);
+  auto cal = rig.controller->CalibrateLag(10);
+  ASSERT_TRUE(cal.ok()) << cal.error().ToString();
+  // The calibration recovers each body's true lag.
+  for (int i = 0; i < 68; ++i) {
+    const auto& pos = rig.config.rig.cameras[i].position;
+    EXPECT_NEAR(cal->lags.at(pos).lag_ms, rig.hw->world->TrueLagMs(i), 0.1) << pos;
+  }
+  rig.StartSubject("S0100");
+  std::vector<double> spreads;
+  for (int k = 0; k < 200; ++k) {
+    auto rep = rig.controller->Capture("neutral", /*retake=*/k > 0);
+    ASSERT_TRUE(rep.ok()) << rep.error().ToString();
+    ASSERT_GE(rep->spread_ms, 0);
+    spreads.push_back(rep->spread_ms);
+  }
+  double p99 = P99(spreads);
+  RecordProperty("p99_spread_ms_compensated", std::to_string(p99));
+  EXPECT_LE(p99, 1.0);
+
+  rig.controller->SetCompensation(false);
+  std::vector<double> raw;
+  for (int k = 0; k < 20; ++k) {
+    auto rep = rig.controller->Capture("smile", k > 0);
+    ASSERT_TRUE(rep.ok());
+    raw.push_back(rep->spread_ms);
+    EXPECT_EQ(rep->status, "flagged");
+    EXPECT_TRUE(rep->retake_recommended);
+    EXPECT_EQ(rep->flags.at(0), "spread");
+  }
+  EXPECT_GT(*std::min_element(raw.begin(), raw.end()), 5.0);
+  std::printf("p99 spread: %.3f ms compensated, min %.2f ms uncompensated\n", p99,
+              *std::min_element(raw.begin(), raw.end()));
+}
+
+}  // namespace
+}  // namespace facerig::rigd
