@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <utility>
 #include <boost/asio.hpp>
 
 namespace facerig::rigd {

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <sys/stat.h>
 
+#include <utility>
 #include <boost/asio.hpp>
 
 #include "common/base/log.h"

@@ -1,0 +1,363 @@
+#include "rigd/daemon/daemon.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <utility>
+#include <boost/asio.hpp>
+#include <csignal>
+#include <iostream>
+
+#include "common/base/log.h"
+#include "common/fs/atomic_file.h"
+#include "common/fs/names.h"
+#include "rigd/capture/capture_controller.h"
+#include "rigd/control/control_server.h"
+
+namespace facerig::rigd {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+Response FromError(const Error& e) { return Response::Error(e.ToString()); }
+
+#define ARG_OR_RESPOND(lhs, expr)        \
+  auto FR_CONCAT(a_, __LINE__) = (expr); \
+  if (!FR_CONCAT(a_, __LINE__).ok()) return FromError(FR_CONCAT(a_, __LINE__).error()); \
+  lhs = std::move(FR_CONCAT(a_, __LINE__)).value()
+
+class Daemon {
+ public:
+  explicit Daemon(DaemonArgs args) : args_(std::move(args)), log_(Logger("rigd")) {}
+
+  int Run() {
+    // 1. Config.
+    auto cfg = LoadDaemonConfig(args_.config, args_.state_dir);
+    if (!cfg.ok()) {
+      std::cerr << "rigd: " << cfg.error().message << "\n";
+      return 2;
+    }
+    config_ = *cfg;
+    if (Status st = MakeDirsDurable(config_.state_dir); !st.ok()) return Fail(st.error());
+    if (config_.capture.realtime) LockMemory();
+    // 2. Store and hardware.
+    auto store = Store::Open(config_.storage.database);
+    if (!store.ok()) return Fail(store.error().WithContext("database"));
+    store_ = std::move(store).value();
+    auto hw = BuildHardware(config_);
+    if (!hw.ok()) return Fail(hw.error().WithContext("hardware"));
+    hw_ = std::move(hw).value();
+    std::string token;
+    if (config_.control.tcp_enabled) {
+      auto t = ReadFile(config_.control.token_file);
+      if (!t.ok()) return Fail(t.error().WithContext("control.tcp.token_file"));
+      token = *t;
+      while (!token.empty() && (token.back() == '\n' || token.back() == ' ')) token.pop_back();
+    }
+    server_ = std::make_unique<ControlServer>(
+        ControlServer::Options{config_.control.socket, config_.control.socket_mode, config_.control.tcp_enabled,
+                               config_.control.tcp_port, token, config_.control.max_line_bytes},
+        &registry_);
+    EventSink sink = [this](const json& ev) { server_->Publish(ev); };
+    downloader_ = std::make_unique<Downloader>(config_.download, config_.storage.reserve_mb, store_.get(),
+                                               hw_->camera_ptrs(), hw_->free_space, sink);
+    controller_ = std::make_unique<CaptureController>(config_, hw_.get(), store_.get(), downloader_.get(), sink);
+    store_->LogEvent("start", "", 0, fmt::format("rigd started with {}", config_.source.string()));
+    // 3. Resume.
+    auto unfinished = store_->UnfinishedImages();
+    if (unfinished.ok() && !unfinished->empty()) {
+      log_->info("resuming {} unfinished image(s) from the previous run", unfinished->size());
+      auto resumed = downloader_->Resume();
+      if (!resumed.ok()) log_->error("resume: {}", resumed.error().ToString());
+      else log_->info("resume done: {} capture(s) updated", resumed->size());
+    }
+    // 4. Commands and socket.
+    RegisterCommands();
+    if (Status st = server_->Start(); !st.ok()) return Fail(st.error());
+    // 5. Signals.
+    boost::asio::io_context io;
+    boost::asio::signal_set signals(io, SIGHUP, SIGTERM, SIGINT);
+    std::function<void()> wait = [&] {
+      signals.async_wait([&](const boost::system::error_code& ec, int sig) {
+        if (ec) return;
+        if (sig == SIGHUP) {
+          Reload();
+          wait();
+        } else {
+          log_->info("signal {}: finishing downloads in flight, then exiting", sig);
+          downloader_->RequestStop();
+          io.stop();
+        }
+      });
+    };
+    wait();
+    log_->info("rigd ready: {} cameras ({} backend), trigger {}, feedback {}", hw_->cameras.size(),
+               config_.backends.camera, hw_->trigger->name(), hw_->feedback->name());
+    io.run();
+    // 6. Shutdown.
+    std::lock_guard lock(busy_);  // the command in flight finishes first
+    server_->Stop();
+    store_->LogEvent("stop", "", 0, "rigd stopped");
+    log_->info("rigd stopped");
+    return 0;
+  }
+
+ private:
+  int Fail(const Error& e) {
+    log_->critical("{}", e.ToString());
+    return 1;
+  }
+
+  void Reload() {
+    auto cfg = LoadDaemonConfig(config_.source, config_.state_dir);
+    if (!cfg.ok()) {
+      log_->error("SIGHUP: {} is invalid, keeping the running config:\n{}", config_.source.string(), cfg.error().message);
+      store_->LogEvent("reload_failed", "", 0, cfg.error().message);
+      return;
+    }
+    // Thresholds and timing apply at once; rig, backends, storage and control need a restart.
+    std::lock_guard lock(busy_);
+    bool restart = cfg->backends.camera != config_.backends.camera || cfg->backends.trigger != config_.backends.trigger ||
+                   cfg->rig.cameras.size() != config_.rig.cameras.size() || cfg->storage.root != config_.storage.root ||
+                   cfg->control.socket != config_.control.socket;
+    config_.capture = cfg->capture;
+    config_.preflight = cfg->preflight;
+    controller_ = std::make_unique<CaptureController>(config_, hw_.get(), store_.get(), downloader_.get(),
+                                                      [this](const json& ev) { server_->Publish(ev); });
+    log_->info("SIGHUP: config reloaded{}", restart ? " (rig/backend/storage/control changes need a restart)" : "");
+    store_->LogEvent("reload", "", 0, "config reloaded");
+  }
+
+  // Rig operations run one at a time; a second one gets "busy" at once.
+  template <typename F>
+  Response Exclusive(F&& f) {
+    std::unique_lock lock(busy_, std::try_to_lock);
+    if (!lock.owns_lock()) return Response::Error("busy: another rig operation is running");
+    if (downloader_->stopping()) return Response::Error("rigd is shutting down");
+    return f();
+  }
+
+  json CamerasJson() {
+    json out = json::array();
+    auto lags = controller_->CurrentLags();
+    auto offs = controller_->LastOffsets();
+    for (const auto& w : hw_->cameras) {
+      CameraSnapshot s = w->Snapshot();
+      json c = {{"position", s.spec.position}, {"serial", s.spec.serial}, {"model", s.spec.model},
+                {"port", s.spec.usb_port},     {"bus", s.spec.usb_bus},   {"state", CameraStateName(s.state)},
+                {"error", s.last_error}};
+      c["battery_percent"] = s.status ? json(s.status->battery_percent) : json(nullptr);
+      c["card_free_mb"] = s.status ? json(s.status->card_free_mb) : json(nullptr);
+      c["lag_ms"] = lags.count(s.spec.position) ? json(lags[s.spec.position]) : json(nullptr);
+      c["last_offset_ms"] = offs.count(s.spec.position) ? json(offs[s.spec.position]) : json(nullptr);
+      out.push_back(c);
+    }
+    return out;
+  }
+
+  void RegisterCommands() {
+    auto& r = registry_;
+    r.Register("status", "daemon, session and image counts", [this](const json&) {
+      json a = {{"rig", config_.rig.name}, {"cameras", hw_->cameras.size()}, {"camera_backend", config_.backends.camera},
+                {"trigger", hw_->trigger->name()}, {"feedback", hw_->feedback->name()},
+                {"compensate_lag", controller_->compensation()}};
+      int ready = 0;
+      for (const auto& w : hw_->cameras) ready += w->ready();
+      a["cameras_ready"] = ready;
+      for (const char* s : {"verified", "expected", "on_camera", "downloaded", "missing", "corrupt"}) {
+        a["images"][s] = store_->CountImages(s).value_or(-1);
+      }
+      auto sess = store_->OpenSession();
+      if (sess.ok() && *sess) {
+        a["session"] = {{"name", (*sess)->name}, {"subject", (*sess)->subject_code}, {"folder", (*sess)->folder}};
+      }
+      auto cal = store_->LatestCalibration();
+      a["calibration_id"] = cal.ok() ? cal->first : 0;
+      return Response::Ok(fmt::format("{}: {}/{} cameras ready", config_.rig.name, ready, hw_->cameras.size()), a);
+    });
+    r.Register("cameras", "per camera: serial, position, state, battery, card, lag, last offset", [this](const json& a) {
+      ARG_OR_RESPOND(bool refresh, ArgBool(a, "refresh", true));
+      if (refresh) {
+        return Exclusive([&] {
+          std::vector<std::thread> ts;
+          for (auto& w : hw_->cameras) ts.emplace_back([&w] { (void)w->RefreshStatus(); });
+          for (auto& t : ts) t.join();
+          return Response::Ok("cameras", {{"cameras", CamerasJson()}});
+        });
+      }
+      return Response::Ok("cameras", {{"cameras", CamerasJson()}});
+    });
+    r.Register("preflight", "checks every body, setting, battery, card and the disk before a subject", [this](const json&) {
+      return Exclusive([&] {
+        PreflightReport p = controller_->Preflight();
+        store_->LogEvent("preflight", "", 0, p.ok ? "passed" : fmt::format("{} problem(s)", p.problems.size()));
+        return Response{p.ok ? kResultSuccess : kResultError,
+                        p.ok ? "pre-flight passed: all cameras ready"
+                             : fmt::format("pre-flight failed: {} problem(s)", p.problems.size()),
+                        p.ToJson()};
+      });
+    });
+    r.Register("subject-add", "adds a subject: subject (pseudonymous id), consent, age, gender, occupation",
+               [this](const json& a) {
+                 SubjectInfo s;
+                 ARG_OR_RESPOND(s.code, ArgString(a, "subject"));
+                 ARG_OR_RESPOND(s.consent_scope, ArgString(a, "consent", std::string()));
+                 ARG_OR_RESPOND(int64_t age, ArgInt(a, "age", -1, -1, 149));
+                 if (age >= 0) s.age = static_cast<int>(age);
+                 ARG_OR_RESPOND(s.gender, ArgString(a, "gender", std::string()));
+                 ARG_OR_RESPOND(s.occupation, ArgString(a, "occupation", std::string()));
+                 auto r2 = store_->AddSubject(s);
+                 if (!r2.ok()) return FromError(r2.error());
+                 store_->LogEvent("subject_add", "", 0, s.code);
+                 return Response::Ok(fmt::format("subject {} added", s.code), {{"id", r2->id}, {"subject", s.code}});
+               });
+    r.Register("subject-list", "subjects (pseudonymous ids; personal fields only with include_personal)",
+               [this](const json& a) {
+                 ARG_OR_RESPOND(bool personal, ArgBool(a, "include_personal", false));
+                 auto subs = store_->ListSubjects();
+                 if (!subs.ok()) return FromError(subs.error());
+                 json out = json::array();
+                 for (const auto& s : *subs) {
+                   json j = {{"subject", s.code}, {"consent", s.consent_scope}, {"created_at", s.created_at}};
+                   if (personal) {
+                     j["age"] = s.age ? json(*s.age) : json(nullptr);
+                     j["gender"] = s.gender;
+                     j["occupation"] = s.occupation;
+                   }
+                   out.push_back(j);
+                 }
+                 return Response{out.empty() ? kResultEmpty : kResultSuccess, fmt::format("{} subject(s)", out.size()),
+                                 {{"subjects", out}}};
+               });
+    r.Register("session-start", "opens a session for a subject with the 20-expression protocol", [this](const json& a) {
+      ARG_OR_RESPOND(std::string subject, ArgString(a, "subject"));
+      return Exclusive([&] {
+        auto s = store_->StartSession(subject, config_.storage.root, FaceScapeProtocol());
+        if (!s.ok()) return FromError(s.error());
+        store_->LogEvent("session_start", "", 0, s->name);
+        return Response::Ok(fmt::format("session {} started", s->name), {{"session", s->name}, {"folder", s->folder}});
+      });
+    });
+    r.Register("session-close", "closes the open session", [this](const json&) {
+      return Exclusive([&] {
+        auto s = store_->OpenSession();
+        if (!s.ok()) return FromError(s.error());
+        if (!*s) return Response{kResultEmpty, "no open session", json::object()};
+        if (Status st = store_->CloseSession((*s)->id); !st.ok()) return FromError(st.error());
+        store_->LogEvent("session_close", "", 0, (*s)->name);
+        return Response::Ok(fmt::format("session {} closed", (*s)->name));
+      });
+    });
+    r.Register("session-status", "the open session's expressions and their takes", [this](const json&) {
+      auto s = store_->OpenSession();
+      if (!s.ok()) return FromError(s.error());
+      if (!*s) return Response{kResultEmpty, "no open session", json::object()};
+      auto ex = store_->Expressions((*s)->id);
+      if (!ex.ok()) return FromError(ex.error());
+      json list = json::array();
+      int done = 0;
+      for (const auto& e : *ex) {
+        list.push_back({{"ordinal", e.ordinal}, {"expression", e.name}, {"status", e.status}, {"takes", e.takes}});
+        done += e.status == "done";
+      }
+      return Response::Ok(fmt::format("session {}: {}/{} expressions done", (*s)->name, done, ex->size()),
+                          {{"session", (*s)->name}, {"subject", (*s)->subject_code}, {"expressions", list}});
+    });
+    auto capture = [this](const json& a, bool retake) {
+      ARG_OR_RESPOND(std::string expr, ArgString(a, "expression"));
+      return Exclusive([&] {
+        auto rep = controller_->Capture(expr, retake);
+        if (!rep.ok()) return FromError(rep.error());
+        std::string text = fmt::format("{} take {}: {} ({}/{} verified, spread {})", rep->expression, rep->take,
+                                       rep->status, rep->verified, rep->expected,
+                                       rep->spread_ms < 0 ? std::string("unmeasured") : fmt::format("{:.2f} ms", rep->spread_ms));
+        if (rep->retake_recommended) text += fmt::format("; retake recommended: {}", fmt::join(rep->flags, ", "));
+        return Response{rep->status == "failed" ? kResultError : kResultSuccess, text, rep->ToJson()};
+      });
+    };
+    r.Register("capture", "captures an expression of the open session: expression", [capture](const json& a) { return capture(a, false); });
+    r.Register("retake", "another take of an expression: expression", [capture](const json& a) { return capture(a, true); });
+    r.Register("calibrate-lag", "fires test shots and stores each body's shutter lag: shots", [this](const json& a) {
+      ARG_OR_RESPOND(int64_t shots, ArgInt(a, "shots", config_.capture.calibration_shots, 1, 1000));
+      return Exclusive([&] {
+        auto rep = controller_->CalibrateLag(static_cast<int>(shots));
+        if (!rep.ok()) return FromError(rep.error());
+        return Response::Ok(fmt::format("calibration {}: {} bodies, max sd {:.3f} ms", rep->calibration_id,
+                                        rep->lags.size(), rep->max_stddev_ms),
+                            rep->ToJson());
+      });
+    });
+    r.Register("set-compensation", "lag compensation on or off: enabled", [this](const json& a) {
+      ARG_OR_RESPOND(bool on, ArgBool(a, "enabled"));
+      controller_->SetCompensation(on);
+      store_->LogEvent("set_compensation", "", 0, on ? "on" : "off");
+      return Response::Ok(fmt::format("lag compensation {}", on ? "on" : "off"));
+    });
+    r.Register("events", "the audit log, newest first: limit", [this](const json& a) {
+      ARG_OR_RESPOND(int64_t limit, ArgInt(a, "limit", 50, 1, 10000));
+      auto ev = store_->RecentEvents(static_cast<int>(limit));
+      if (!ev.ok()) return FromError(ev.error());
+      json out = json::array();
+      for (const auto& e : *ev) {
+        out.push_back({{"at", e.at}, {"kind", e.kind}, {"camera", e.camera}, {"capture", e.capture_id}, {"message", e.message}});
+      }
+      return Response::Ok(fmt::format("{} event(s)", out.size()), {{"events", out}});
+    });
+    r.Register("capture-info", "one capture and its images: capture", [this](const json& a) {
+      ARG_OR_RESPOND(int64_t id, ArgInt(a, "capture", std::nullopt, 1, INT64_MAX));
+      auto c = store_->GetCapture(id);
+      if (!c.ok()) return FromError(c.error());
+      auto imgs = store_->ImagesOf(id);
+      json list = json::array();
+      for (const auto& im : imgs.value_or({})) {
+        list.push_back({{"camera", im.position}, {"state", im.state}, {"path", im.path}, {"sha256", im.sha256},
+                        {"bytes", im.bytes}, {"error", im.error}});
+      }
+      return Response::Ok(fmt::format("capture {}: {}", c->trigger_id, c->status),
+                          {{"trigger_id", c->trigger_id}, {"status", c->status}, {"spread_ms", c->spread_ms},
+                           {"flags", c->flags}, {"images", list}});
+    });
+    if (hw_->world) {
+      r.Register("sim-fault", "injects a sim fault: kind, camera, count, factor", [this](const json& a) {
+        ARG_OR_RESPOND(std::string kind, ArgString(a, "kind"));
+        auto k = sim::ParseFaultKind(kind);
+        if (!k.ok()) return FromError(k.error());
+        sim::Fault f;
+        f.kind = *k;
+        ARG_OR_RESPOND(f.camera, ArgString(a, "camera", std::string()));
+        ARG_OR_RESPOND(int64_t count, ArgInt(a, "count", 1, 1, 1000000));
+        f.count = static_cast<int>(count);
+        if (a.contains("factor") && a["factor"].is_number()) f.factor = std::clamp(a["factor"].get<double>(), 1e-4, 1.0);
+        if (Status st = hw_->world->Inject(f); !st.ok()) return FromError(st.error());
+        store_->LogEvent("sim_fault", f.camera, 0, kind);
+        return Response::Ok(fmt::format("fault {} on {}", kind, f.camera.empty() ? "host" : f.camera));
+      });
+      r.Register("sim-clear", "clears every sim fault", [this](const json&) {
+        hw_->world->ClearFaults();
+        return Response::Ok("sim faults cleared");
+      });
+    }
+  }
+
+  DaemonArgs args_;
+  std::shared_ptr<spdlog::logger> log_;
+  DaemonConfig config_;
+  std::unique_ptr<Store> store_;
+  std::unique_ptr<Hardware> hw_;
+  std::unique_ptr<Downloader> downloader_;
+  std::unique_ptr<CaptureController> controller_;
+  CommandRegistry registry_;
+  std::unique_ptr<ControlServer> server_;
+  std::mutex busy_;
+};
+
+}  // namespace
+
+int RunDaemon(const DaemonArgs& args) {
+  SetLogLevel(args.log_level);
+  Daemon d(args);
+  return d.Run();
+}
+
+}  // namespace facerig::rigd
