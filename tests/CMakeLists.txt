@@ -4,3 +4,6 @@ facerig_test(capture_protocol_test SOURCES capture_protocol_test.cc DEPS ${FACER
   LABEL integration TIMEOUT 600)
 facerig_test(sync_test SOURCES sync_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 900 SERIAL)
 facerig_test(faults_test SOURCES faults_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 600)
+facerig_test(daemon_test SOURCES daemon_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control facerig_db
+  LABEL integration TIMEOUT 600)
+add_dependencies(daemon_test rigd)

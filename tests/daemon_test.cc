@@ -1,0 +1,157 @@
+// rigd as a process: SIGKILL in the middle of downloads and a restart lose nothing and duplicate
+// nothing; hostile commands never crash it; SIGHUP with a bad file keeps the old config; SIGTERM exits.
+#include <sys/stat.h>
+
+#include <atomic>
+#include <set>
+
+#include "common/db/sqlite.h"
+#include "common/fs/checksum.h"
+#include "tests/daemon_process.h"
+#include "tests/sim_rig_fixture.h"
+
+namespace facerig::rigd {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct Env {
+  explicit Env(const std::string& name, const json& extra = {}) {
+    dir = testing::TestDir(name);
+    config = testing::WriteSimConfig(dir, extra);
+    daemon = std::make_unique<testing::DaemonProcess>(config, dir / "state");
+  }
+  fs::path dir, config;
+  std::unique_ptr<testing::DaemonProcess> daemon;
+};
+
+TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
+  // Slow buses (0.5 MB/s) so that a capture's downloads take seconds.
+  Env env("daemon_sigkill", {{"sim", {{"image_scale", 1.0 / 16}, {"bus_mb_per_s", 0.5}}},
+                             {"capture", {{"file_timeout_ms", 20000}}}});
+  env.daemon->Start();
+  auto c = env.daemon->Client();
+  ASSERT_EQ(c->Call("subject-add", {{"subject", "S0300"}, {"consent", "research"}})->result, kResultSuccess);
+  ASSERT_EQ(c->Call("session-start", {{"subject", "S0300"}})->result, kResultSuccess);
+  // Watch the download events; kill as soon as a third of the files are in.
+  std::atomic<int> seen{0};
+  std::thread watcher([&] {
+    auto sub = env.daemon->Client();
+    (void)sub->Subscribe([&](const json& ev) {
+      if (ev.value("event", "") == "download") seen = ev["done"].get<int>();
+      return seen < 20;
+    });
+  });
+  std::thread capturer([&] { (void)env.daemon->Client()->Call("capture", {{"expression", "neutral"}}); });
+  watcher.join();
+  env.daemon->Signal(SIGKILL);
+  env.daemon->Wait();
+  capturer.join();
+  ASSERT_GE(seen.load(), 20);
+
+  {  // Mid-download state as SQLite recorded it.
+    auto db = Database::Open(env.dir / "state/rigd.sqlite");
+    ASSERT_TRUE(db.ok());
+    auto st = db->Prepare("SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
+                          "WHERE c.kind = 'subject' AND i.state != 'verified'");
+    ASSERT_TRUE(st->Step().value());
+    EXPECT_GT(st->ColumnInt(0), 0) << "the kill came too late to test a resume";
+  }
+  env.daemon->Start();  // resume runs before the socket opens
+  auto c2 = env.daemon->Client();
+  auto status = c2->Call("status");
+  ASSERT_TRUE(status.ok());
+  EXPECT_EQ(status->arguments["images"]["verified"], 68) << status->arguments.dump();
+
+  auto db = Database::Open(env.dir / "state/rigd.sqlite");
+  ASSERT_TRUE(db.ok());
+  EXPECT_EQ(*db->IntegrityCheck(), "ok");
+  auto st = db->Prepare("SELECT path, sha256, state, card_name FROM images");
+  std::set<std::string> paths, card_files;
+  int rows = 0;
+  while (st->Step().value()) {
+    ++rows;
+    EXPECT_EQ(st->ColumnText(2), "verified");
+    EXPECT_TRUE(paths.insert(st->ColumnText(0)).second) << "two images share a file";
+    EXPECT_EQ(*Sha256File(st->ColumnText(0)), st->ColumnText(1));
+  }
+  EXPECT_EQ(rows, 68);
+  // Every card is empty again (each file was taken exactly once, then deleted after verification), and
+  // the capture folder holds exactly the 68 images.
+  for (const auto& e : fs::directory_iterator(env.dir / "state/sim/cards")) {
+    EXPECT_TRUE(fs::is_empty(e.path() / "DCIM/100CANON")) << e.path();
+  }
+  int jpgs = 0;
+  fs::path folder = fs::path(*paths.begin()).parent_path();
+  for (const auto& e : fs::directory_iterator(folder)) jpgs += e.path().extension() == ".jpg";
+  EXPECT_EQ(jpgs, 68);
+  auto cap = c2->Call("capture-info", {{"capture", 1}});
+  ASSERT_TRUE(cap.ok());
+  EXPECT_EQ(cap->arguments["status"], "complete") << cap->arguments.dump();
+  env.daemon->Signal(SIGTERM);
+  EXPECT_EQ(env.daemon->Wait(), 0);
+}
+
+TEST(Daemon, HostileCommandsGetClearErrorsAndNeverCrashIt) {
+  Env env("daemon_hostile");
+  env.daemon->Start();
+  struct stat sb;
+  ASSERT_EQ(stat(env.daemon->socket().c_str(), &sb), 0);
+  EXPECT_EQ(sb.st_mode & 0777, 0660u);
+  auto c = env.daemon->Client();
+  std::vector<std::pair<std::string, std::string>> raw = {
+      {"{not json", "malformed JSON"},
+      {"[]", "must be a JSON object"},
+      {R"({"command":"status","arguments":"x"})", "must be an object"},
+      {R"({"command":"rm -rf /"})", "lower-case"},
+      {std::string(200, '{'), "nested deeper"},
+      {R"({"command":"capture","arguments":{"expression":"../../../etc/passwd"}})", "expression"},
+      {R"({"command":"subject-add","arguments":{"subject":"../x","consent":"research"}})", "subject id"},
+      {R"({"command":"subject-add","arguments":{"subject":"S1"}})", "consent"},
+      {R"({"command":"session-start","arguments":{"subject":"S999"}})", "no subject S999"},
+      {R"({"command":"calibrate-lag","arguments":{"shots":"ten"}})", "must be an integer"},
+      {R"({"command":"calibrate-lag","arguments":{"shots":100000}})", "must be in"},
+      {R"({"command":"sim-fault","arguments":{"kind":"meteor"}})", "unknown fault kind"},
+      {R"({"command":"capture-info","arguments":{"capture":-1}})", "must be in"},
+      {R"({"command":"shutdown-everything"})", "unknown command"},
+  };
+  for (const auto& [line, expect] : raw) {
+    auto r = c->RawCall(line);
+    ASSERT_TRUE(r.ok()) << line;
+    EXPECT_NE(r->find(expect), std::string::npos) << line << " -> " << *r;
+  }
+  auto big = c->RawCall(std::string(100000, 'a'));
+  ASSERT_TRUE(big.ok());
+  EXPECT_NE(big->find("byte limit"), std::string::npos);
+  // Still alive and answering on a new connection.
+  auto again = env.daemon->Client()->Call("status");
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->result, kResultSuccess);
+  auto list = env.daemon->Client()->Call("list-commands");
+  EXPECT_GE(list->arguments["commands"].size(), 15u);
+  env.daemon->Signal(SIGTERM);
+  EXPECT_EQ(env.daemon->Wait(), 0);
+}
+
+TEST(Daemon, SighupWithABadFileKeepsTheOldConfig) {
+  Env env("daemon_sighup");
+  env.daemon->Start();
+  std::string good = *ReadFile(env.config);
+  ASSERT_TRUE(AtomicWriteFile(env.config, "{ \"capture\": { \"spread_limit_ms\": \"five\" } ").ok());
+  env.daemon->Signal(SIGHUP);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  auto c = env.daemon->Client();
+  ASSERT_EQ(c->Call("status")->result, kResultSuccess);
+  auto ev = c->Call("events", {{"limit", 5}});
+  ASSERT_TRUE(ev.ok());
+  EXPECT_EQ(ev->arguments["events"][0]["kind"], "reload_failed") << ev->arguments.dump();
+  ASSERT_TRUE(AtomicWriteFile(env.config, good).ok());
+  env.daemon->Signal(SIGHUP);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(c->Call("events", {{"limit", 1}})->arguments["events"][0]["kind"], "reload");
+  env.daemon->Signal(SIGTERM);
+  EXPECT_EQ(env.daemon->Wait(), 0);
+}
+
+}  // namespace
+}  // namespace facerig::rigd
