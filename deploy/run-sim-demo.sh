@@ -1,0 +1,33 @@
+#!/bin/sh
+# The main job on the simulated rig, end to end, on a fresh Debian bookworm machine: installs the
+# dependencies, builds, starts rigd on config/rigd-sim.json, pre-flights the 68 sim bodies, calibrates
+# their shutter lag, adds a synthetic subject, runs the 20-expression protocol and prints a summary.
+# Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
+set -eu
+cd "$(dirname "$0")/.."
+BUILD="${1:-build}"
+deploy/install-deps.sh
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+ninja -C "$BUILD" rigd rigctl
+STATE="$BUILD/sim-demo"
+rm -rf "$STATE"
+mkdir -p "$STATE"
+"$BUILD/rigd/daemon/rigd" --config config/rigd-sim.json --state-dir "$STATE" 2>"$STATE/rigd.log" &
+RIGD_PID=$!
+trap 'kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true' EXIT
+export RIGD_SOCKET="$STATE/rigd.sock"
+RIGCTL="$BUILD/rigd/rigctl/rigctl"
+i=0
+until "$RIGCTL" status >/dev/null 2>&1; do
+  i=$((i + 1))
+  if [ $i -gt 100 ]; then echo "rigd did not start; see $STATE/rigd.log" >&2; exit 1; fi
+  sleep 0.1
+done
+"$RIGCTL" preflight
+"$RIGCTL" calibrate-lag --shots 5 | head -n 1
+"$RIGCTL" subject add SIM0001 --consent research
+"$RIGCTL" protocol run --subject SIM0001 --yes
+"$RIGCTL" status
+echo
+echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"
+echo "database: $STATE/rigd.sqlite   daemon log: $STATE/rigd.log"

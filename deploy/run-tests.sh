@@ -1,0 +1,13 @@
+#!/bin/sh
+# Sets up a fresh Debian bookworm machine and runs every test (unit + integration against the
+# simulated rig). Usage: deploy/run-tests.sh [build-dir]     (default: build)
+#   FACERIG_SANITIZE=ON deploy/run-tests.sh build-asan      ASan/UBSan build
+set -eu
+cd "$(dirname "$0")/.."
+BUILD="${1:-build}"
+deploy/install-deps.sh
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DFACERIG_SANITIZE="${FACERIG_SANITIZE:-OFF}" -DFACERIG_WERROR="${FACERIG_WERROR:-ON}"
+ninja -C "$BUILD"
+# Timing-sensitive tests are RUN_SERIAL; the rest share the cores.
+ctest --test-dir "$BUILD" --output-on-failure -j "$(nproc)"

@@ -1,0 +1,87 @@
+// Download pipeline throughput against the configured USB bandwidth: 68 sim bodies on 8 buses, one
+// exposure each, then Downloader::FetchCapture (bus slots, JPEG check, atomic write + fsync, sha256,
+// read-back verify, card delete). Reports MB/s and the ratio to the rig's aggregate bus bandwidth.
+//   build/rigd/download/download_bench
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+
+#include <set>
+
+#include "common/fs/atomic_file.h"
+#include "hw_sim/rig/sim_world.h"
+#include "rigd/download/downloader.h"
+
+namespace facerig::rigd {
+namespace {
+namespace fs = std::filesystem;
+
+void BM_FetchCapture(benchmark::State& state) {
+  const double bus_mb_per_s = static_cast<double>(state.range(0));
+  auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
+  RigSpec rig = ReadRigSpec(*r, true);
+  fs::path dir = fs::temp_directory_path() / "facerig_download_bench";
+  fs::remove_all(dir);
+  sim::SimOptions o;
+  o.image_scale = 0.25;  // 6 MB frontal, 2.25 MB side files
+  o.write_ms = 1;
+  o.bus_mb_per_s = bus_mb_per_s;
+  sim::SimWorld world(rig, o, dir, sim::MakePatternSource(1));
+  std::vector<std::unique_ptr<CameraWorker>> workers;
+  std::vector<CameraWorker*> ptrs;
+  for (const auto& c : rig.cameras) {
+    workers.push_back(std::make_unique<CameraWorker>(c, std::move(MakeSimCamera(c, {&world})).value(), true));
+    (void)workers.back()->Connect();
+    ptrs.push_back(workers.back().get());
+  }
+  auto store = std::move(Store::Open(dir / "bench.sqlite")).value();
+  DownloadOptions dopt;
+  Downloader d(dopt, 1, store.get(), ptrs, [dir](const fs::path&) { return FreeBytes(dir); },
+               nullptr);
+  std::set<std::string> buses;
+  for (const auto& c : rig.cameras) buses.insert(std::to_string(c.usb_bus));
+  int n = 0;
+  uint64_t bytes0 = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    CaptureRow row;
+    row.kind = "calibration";
+    row.trigger_id = "B" + std::to_string(n++);
+    row.status = "downloading";
+    row.wall_time = "x";
+    row.folder = (dir / "out" / row.trigger_id).string();
+    std::vector<ImageRow> imgs(rig.cameras.size());
+    for (size_t i = 0; i < imgs.size(); ++i) {
+      imgs[i].camera_index = static_cast<int>(i);
+      imgs[i].serial = rig.cameras[i].serial;
+      imgs[i].position = rig.cameras[i].position;
+    }
+    row.id = *store->CreateCapture(row, imgs);
+    auto rows = *store->ImagesOf(row.id);
+    MonoNs now = NowMono();
+    for (size_t i = 0; i < rig.cameras.size(); ++i) world.Release(static_cast<int>(i), now);
+    // Exposures, image generation and card writes are not the pipeline: wait until every card has its file.
+    for (size_t i = 0; i < rig.cameras.size(); ++i) {
+      while (world.ListFiles(static_cast<int>(i))->empty()) SleepUntilMono(NowMono() + MsToNs(10));
+    }
+    bytes0 = d.bytes_written();
+    state.ResumeTiming();
+    DownloadResult res = d.FetchCapture(row, rows, NowMono() + MsToNs(5000));
+    state.PauseTiming();
+    if (res.verified != static_cast<int>(rows.size())) state.SkipWithError("not every image verified");
+    state.SetBytesProcessed(state.bytes_processed() + static_cast<int64_t>(d.bytes_written() - bytes0));
+    fs::remove_all(row.folder);
+    state.ResumeTiming();
+  }
+  double aggregate = bus_mb_per_s * static_cast<double>(buses.size());
+  state.counters["bus_aggregate_MBps"] = aggregate;
+  state.counters["MBps"] = benchmark::Counter(static_cast<double>(state.bytes_processed()) / 1e6,
+                                              benchmark::Counter::kIsRate);
+  fs::remove_all(dir);
+}
+BENCHMARK(BM_FetchCapture)->Arg(10)->Arg(35)->Arg(200)->Iterations(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace facerig::rigd
+
+BENCHMARK_MAIN();
