@@ -158,8 +158,24 @@ void SimWorld::SetFocus(int camera, bool held, MonoNs now) {
 }
 
 void SimWorld::Release(int camera, MonoNs now) {
-  std::lock_guard lock(mu_);
-  ExposeLocked(camera, now);
+  // Called from the real-time fire thread: never wait on mu_ (a preempted holder would delay the next
+  // release line); hand the pulse to the event thread through a small queue of its own.
+  {
+    std::lock_guard lock(release_mu_);
+    releases_.push_back({camera, now});
+  }
+  pending_releases_.store(true, std::memory_order_release);
+  cv_.notify_all();
+}
+
+void SimWorld::DrainReleasesLocked() {
+  std::vector<std::pair<int, MonoNs>> batch;
+  {
+    std::lock_guard lock(release_mu_);
+    batch.swap(releases_);
+    pending_releases_.store(false, std::memory_order_release);
+  }
+  for (const auto& [cam, t] : batch) ExposeLocked(cam, t);
 }
 
 void SimWorld::ExposeLocked(int camera, MonoNs release_ns) {
@@ -188,13 +204,13 @@ void SimWorld::ExposeLocked(int camera, MonoNs release_ns) {
 void SimWorld::EventLoop() {
   std::unique_lock lock(mu_);
   while (!stop_) {
-    if (events_.empty()) {
-      cv_.wait(lock);
-      continue;
-    }
-    MonoNs t = events_.top().t;
-    if (NowMono() < t) {
-      cv_.wait_until(lock, ToSteady(t));
+    DrainReleasesLocked();
+    // Release() notifies without mu_, so a wake-up can slip between the check and the wait: wait at
+    // most 1 ms at a time (a pulse's exposure is always >= 40 ms after it, so nothing is late).
+    MonoNs cap = NowMono() + kNsPerMs;
+    if (events_.empty() || NowMono() < events_.top().t) {
+      MonoNs until = events_.empty() ? cap : std::min(cap, events_.top().t);
+      cv_.wait_until(lock, ToSteady(until), [&] { return stop_ || pending_releases_.load(std::memory_order_acquire); });
       continue;
     }
     Timed ev = events_.top();

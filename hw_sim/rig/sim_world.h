@@ -9,6 +9,7 @@
 // reports FILE_ADDED. A body is asleep when focus has not been held for sleep_after_s.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <filesystem>
@@ -113,6 +114,7 @@ class SimWorld {
   // Fails like a disconnected or hung body would; call without mu_ held.
   Status UsbGate(int camera);
   void ExposeLocked(int camera, MonoNs release_ns);
+  void DrainReleasesLocked();
   // The active fault of `kind` on `camera`, or nullptr. mu_ held.
   Fault* FindFault(FaultKind kind, int camera);
   void EventLoop();
@@ -137,6 +139,9 @@ class SimWorld {
   std::mt19937_64 rng_;
   int64_t exposures_ = 0;
   bool stop_ = false;
+  std::mutex release_mu_;  // only for releases_: the fire thread never takes mu_
+  std::vector<std::pair<int, MonoNs>> releases_;
+  std::atomic<bool> pending_releases_{false};
   std::thread thread_;
 };
 

@@ -146,8 +146,6 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     max_lag = std::max(max_lag, lag[i]);
   }
   Fired f;
-  MonoNs t0 = NowMono() + MsToNs(config_.capture.lead_ms + max_lag);
-  row.t0_ns = t0;
   row.wall_time = WallNowIso8601();
   row.status = "firing";
   std::vector<ImageRow> images(n);
@@ -157,18 +155,33 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     images[i].camera_index = i;
     images[i].serial = cams[i]->spec().serial;
     images[i].position = cams[i]->spec().position;
-    images[i].planned_release_ns = t0 - MsToNs(compensate ? lag[i] : max_lag);
   }
-  // Bodies that cannot answer get one reconnect attempt; a body still down is fired anyway (its line may
-  // work) and its image will be missing if it does not deliver.
+  // Every body is fired, even one that does not answer over USB (its line may work); its image is
+  // then missing if it does not deliver. The records exist before the shutters fire.
   FR_ASSIGN_OR_RETURN(f.capture_id, store_->CreateCapture(row, images));
   row.id = f.capture_id;
+  // Plan only now: the SQLite commit above may take longer than the lead time.
+  MonoNs t0 = NowMono() + MsToNs(config_.capture.lead_ms + max_lag);
+  row.t0_ns = t0;
+  FR_RETURN_IF_ERROR(store_->SetCaptureT0(f.capture_id, t0));
+  for (int i = 0; i < n; ++i) images[i].planned_release_ns = t0 - MsToNs(compensate ? lag[i] : max_lag);
   for (int i = 0; i < n; ++i) {
     plan_index[i] = static_cast<int>(plan.size());
     plan.push_back({i, images[i].planned_release_ns});
   }
   hw_->feedback->Flush();
   FR_ASSIGN_OR_RETURN(FireResult fired, hw_->trigger->Fire(plan));
+  MonoNs worst = 0;
+  int worst_i = 0;
+  for (int i = 0; i < n; ++i) {
+    MonoNs late = fired.fired_ns[plan_index[i]] ? fired.fired_ns[plan_index[i]] - plan[plan_index[i]].at_ns : 0;
+    if (late > worst) worst = late, worst_i = i;
+  }
+  if (worst > kNsPerMs / 2) {
+    store_->LogEvent("late_release", images[worst_i].position, f.capture_id,
+                     fmt::format("release line of {} set {:.2f} ms after its deadline", images[worst_i].position,
+                                 NsToMs(worst)));
+  }
   std::set<int> expect;
   for (int i = 0; i < n; ++i) {
     if (fired.fired_ns[plan_index[i]]) expect.insert(i);
@@ -211,9 +224,10 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
   }
   FR_ASSIGN_OR_RETURN(auto rows, store_->ImagesOf(f.capture_id));
   for (auto& r : rows) {
+    r.planned_release_ns = images[r.camera_index].planned_release_ns;
     r.fired_ns = images[r.camera_index].fired_ns;
     r.exposure_ns = images[r.camera_index].exposure_ns;
-    FR_RETURN_IF_ERROR(store_->SetImageTiming(r.id, r.fired_ns, r.exposure_ns));
+    FR_RETURN_IF_ERROR(store_->SetImageTiming(r.id, r.planned_release_ns, r.fired_ns, r.exposure_ns));
   }
   f.images = std::move(rows);
   f.row = row;

@@ -426,9 +426,15 @@ Result<int64_t> Store::CountImages(const std::string& state) {
   __VA_ARGS__;                                                   \
   return st.Run()
 
-Status Store::SetImageTiming(int64_t image_id, int64_t fired_ns, int64_t exposure_ns) {
-  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, fired_ns = ?, exposure_ns = ? WHERE id = ?",
-                  st.Bind(2, fired_ns).Bind(3, exposure_ns).Bind(4, image_id));
+Status Store::SetImageTiming(int64_t image_id, int64_t planned_ns, int64_t fired_ns, int64_t exposure_ns) {
+  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, planned_release_ns = ?, fired_ns = ?, exposure_ns = ? WHERE id = ?",
+                  st.Bind(2, planned_ns).Bind(3, fired_ns).Bind(4, exposure_ns).Bind(5, image_id));
+}
+Status Store::SetCaptureT0(int64_t capture_id, int64_t t0_ns) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET t0_ns = ? WHERE id = ?"));
+  st.Bind(1, t0_ns).Bind(2, capture_id);
+  return st.Run();
 }
 Status Store::SetImageOnCamera(int64_t image_id, const std::string& folder, const std::string& name) {
   FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, card_folder = ?, card_name = ?, state = 'on_camera' WHERE id = ?",

@@ -111,7 +111,8 @@ class Store {
   Status FinishCapture(int64_t capture_id, const std::string& status, double spread_ms, const std::string& flags);
   Status SetCaptureStatus(int64_t capture_id, const std::string& status);
   Result<std::vector<ImageRow>> ImagesOf(int64_t capture_id);
-  Status SetImageTiming(int64_t image_id, int64_t fired_ns, int64_t exposure_ns);
+  Status SetImageTiming(int64_t image_id, int64_t planned_ns, int64_t fired_ns, int64_t exposure_ns);
+  Status SetCaptureT0(int64_t capture_id, int64_t t0_ns);
   Status SetImageOnCamera(int64_t image_id, const std::string& folder, const std::string& name);
   Status SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha256);
   Status SetImageState(int64_t image_id, const std::string& state, const std::string& error = "");

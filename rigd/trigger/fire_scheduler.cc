@@ -16,7 +16,9 @@
 namespace facerig::rigd {
 
 constexpr MonoNs kGroupNs = 20 * kNsPerUs;
-constexpr MonoNs kSpinNs = 300 * kNsPerUs;
+// Spin for the last 2 ms before each deadline: waking from clock_nanosleep can take over a millisecond on
+// virtual machines and idle cores even at SCHED_FIFO; a spinning RT thread is not rescheduled.
+constexpr MonoNs kSpinNs = 2 * kNsPerMs;
 
 bool LockMemory() {
   if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {

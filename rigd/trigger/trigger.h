@@ -65,7 +65,7 @@ class LineDriver {
 
 // Runs release plans on one dedicated thread: SCHED_FIFO (priority 80) when permitted, otherwise the
 // normal scheduler with a warning. Each group of releases due within 20 us of each other is set with
-// one driver call at its deadline, reached by clock_nanosleep(TIMER_ABSTIME) to 300 us before, then a spin.
+// one driver call at its deadline, reached by clock_nanosleep(TIMER_ABSTIME) to 2 ms before, then a spin.
 class FireScheduler {
  public:
   explicit FireScheduler(bool realtime);

@@ -1,0 +1,92 @@
+#include "hw_sim/face/albedo.h"
+
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+namespace facerig::sim {
+namespace {
+uint64_t Mix(uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+double U01(uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
+double Hash2(int x, int y, uint64_t s) {
+  return U01(Mix(s ^ (static_cast<uint64_t>(x) * 73856093ull) ^ (static_cast<uint64_t>(y) * 19349663ull)));
+}
+bool InPolygon(const Eigen::Vector2d& p, const Eigen::Vector2d* poly, int n) {
+  bool in = false;
+  for (int i = 0, j = n - 1; i < n; j = i++) {
+    if (((poly[i].y() > p.y()) != (poly[j].y() > p.y())) &&
+        (p.x() < (poly[j].x() - poly[i].x()) * (p.y() - poly[i].y()) / (poly[j].y() - poly[i].y()) + poly[i].x())) {
+      in = !in;
+    }
+  }
+  return in;
+}
+double SegDist(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  Eigen::Vector2d ab = b - a;
+  double t = std::clamp((p - a).dot(ab) / std::max(1e-12, ab.squaredNorm()), 0.0, 1.0);
+  return (p - (a + t * ab)).norm();
+}
+}  // namespace
+
+AlbedoField::AlbedoField(const IctModel& m, const Subject& s, const DetailField& detail)
+    : detail_(detail), tone_(s.skin_rgb), freckles_(s.freckle_density), seed_(Mix(s.seed + 991)),
+      mm_per_uv_(detail.mm_per_uv()) {
+  std::vector<int> uv_of_vertex(m.num_vertices(), -1);
+  for (int f = 0; f < m.triangles.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      if (uv_of_vertex[m.triangles(f, k)] < 0) uv_of_vertex[m.triangles(f, k)] = m.triangle_uvs(f, k);
+    }
+  }
+  for (int i = 0; i < 12; ++i) lip_[i] = m.uvs.row(uv_of_vertex[m.landmarks[48 + i]]);
+  for (int i = 0; i < 10; ++i) brow_[i] = m.uvs.row(uv_of_vertex[m.landmarks[17 + i]]);
+}
+
+double AlbedoField::Noise(double u, double v, double cell_mm, uint64_t salt) const {
+  double x = u * mm_per_uv_ / cell_mm, y = v * mm_per_uv_ / cell_mm;
+  int ix = static_cast<int>(std::floor(x)), iy = static_cast<int>(std::floor(y));
+  double fx = x - ix, fy = y - iy;
+  fx = fx * fx * (3 - 2 * fx);
+  fy = fy * fy * (3 - 2 * fy);
+  double a = Hash2(ix, iy, salt), b = Hash2(ix + 1, iy, salt), c = Hash2(ix, iy + 1, salt), d = Hash2(ix + 1, iy + 1, salt);
+  return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy - 0.5;  // [-0.5, 0.5]
+}
+
+Eigen::Vector3d AlbedoField::At(double u, double v) const {
+  Eigen::Vector3d c = tone_;
+  double var = 0.08 * Noise(u, v, 20, seed_) + 0.05 * Noise(u, v, 5, seed_ + 1) + 0.04 * Noise(u, v, 1.2, seed_ + 2);
+  c *= 1 + var;
+  // Blotchy redness.
+  double red = std::max(0.0, Noise(u, v, 12, seed_ + 3));
+  c += Eigen::Vector3d(0.06, -0.02, -0.02) * red;
+  // Pores: darker with depth (a 0.05 mm pore is ~12 % darker).
+  double pore = std::min(0.0, detail_.StaticMm(u, v));
+  c *= 1 + 2.5 * pore;
+  // Freckles: sparse small brown spots.
+  if (freckles_ > 0) {
+    double cell = 1.0 / std::sqrt(freckles_) * 10 / mm_per_uv_;  // freckle spacing in UV
+    int ix = static_cast<int>(std::floor(u / cell)), iy = static_cast<int>(std::floor(v / cell));
+    double h = Hash2(ix, iy, seed_ + 4);
+    if (h < 0.5) {
+      double px = (ix + Hash2(ix, iy, seed_ + 5)) * cell, py = (iy + Hash2(ix, iy, seed_ + 6)) * cell;
+      double r = (0.4 + 0.6 * h) / mm_per_uv_;
+      double q = ((u - px) * (u - px) + (v - py) * (v - py)) / (r * r);
+      if (q < 4) c = c.cwiseProduct(Eigen::Vector3d(1 - 0.25 * std::exp(-q), 1 - 0.32 * std::exp(-q), 1 - 0.38 * std::exp(-q)));
+    }
+  }
+  const Eigen::Vector2d p(u, v);
+  if (InPolygon(p, lip_, 12)) c = c.cwiseProduct(Eigen::Vector3d(0.95, 0.62, 0.62));
+  double bd = std::min(SegDist(p, brow_[0], brow_[2]), std::min(SegDist(p, brow_[2], brow_[4]),
+                       std::min(SegDist(p, brow_[5], brow_[7]), SegDist(p, brow_[7], brow_[9])))) * mm_per_uv_;
+  if (bd < 4) {
+    double hair = 0.5 + 0.5 * std::sin(u * mm_per_uv_ * 9.0 + 3 * Noise(u, v, 1, seed_ + 7));
+    c *= 1 - 0.55 * (1 - bd / 4) * (0.6 + 0.4 * hair);
+  }
+  return c.cwiseMax(0.0).cwiseMin(1.0);
+}
+
+}  // namespace facerig::sim

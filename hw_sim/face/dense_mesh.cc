@@ -1,0 +1,119 @@
+#include "hw_sim/face/dense_mesh.h"
+
+#include <unordered_map>
+
+#include <Eigen/Geometry>
+
+#include "common/base/parallel.h"
+
+namespace facerig::sim {
+namespace {
+
+uint64_t EdgeKey(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<uint64_t>(a) << 32) | static_cast<uint32_t>(b);
+}
+
+}  // namespace
+
+Eigen::MatrixXd VertexNormals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(V.rows(), 3);
+  for (int f = 0; f < F.rows(); ++f) {
+    Eigen::Vector3d p0 = V.row(F(f, 0)), p1 = V.row(F(f, 1)), p2 = V.row(F(f, 2));
+    Eigen::Vector3d n = (p1 - p0).cross(p2 - p0);  // length = 2 * area
+    for (int k = 0; k < 3; ++k) N.row(F(f, k)) += n.transpose();
+  }
+  for (int i = 0; i < N.rows(); ++i) {
+    double l = N.row(i).norm();
+    if (l > 0) N.row(i) /= l;
+  }
+  return N;
+}
+
+DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels) {
+  // Compact the used vertices and UVs.
+  std::unordered_map<int, int> vmap, tmap;
+  std::vector<Eigen::Vector3d> P;
+  std::vector<Eigen::Vector2d> T;
+  std::vector<std::array<int, 3>> F, FT;
+  for (int f : tris) {
+    std::array<int, 3> a, b;
+    for (int k = 0; k < 3; ++k) {
+      int v = m.triangles(f, k), t = m.triangle_uvs(f, k);
+      auto [it, ins] = vmap.emplace(v, static_cast<int>(P.size()));
+      if (ins) P.push_back(base_mm.row(v).transpose());
+      auto [jt, jins] = tmap.emplace(t, static_cast<int>(T.size()));
+      if (jins) T.push_back(m.uvs.row(t).transpose());
+      a[k] = it->second;
+      b[k] = jt->second;
+    }
+    F.push_back(a);
+    FT.push_back(b);
+  }
+  for (int l = 0; l < levels; ++l) {
+    std::unordered_map<uint64_t, int> pe, te;
+    pe.reserve(F.size() * 2);
+    te.reserve(F.size() * 2);
+    auto mid_p = [&](int a, int b) {
+      auto [it, ins] = pe.emplace(EdgeKey(a, b), static_cast<int>(P.size()));
+      if (ins) P.push_back(0.5 * (P[a] + P[b]));
+      return it->second;
+    };
+    auto mid_t = [&](int a, int b) {
+      auto [it, ins] = te.emplace(EdgeKey(a, b), static_cast<int>(T.size()));
+      if (ins) T.push_back(0.5 * (T[a] + T[b]));
+      return it->second;
+    };
+    std::vector<std::array<int, 3>> F2, FT2;
+    F2.reserve(F.size() * 4);
+    FT2.reserve(F.size() * 4);
+    for (size_t f = 0; f < F.size(); ++f) {
+      auto [a, b, c] = F[f];
+      auto [ta, tb, tc] = FT[f];
+      int ab = mid_p(a, b), bc = mid_p(b, c), ca = mid_p(c, a);
+      int tab = mid_t(ta, tb), tbc = mid_t(tb, tc), tca = mid_t(tc, ta);
+      F2.push_back({a, ab, ca});
+      FT2.push_back({ta, tab, tca});
+      F2.push_back({ab, b, bc});
+      FT2.push_back({tab, tb, tbc});
+      F2.push_back({ca, bc, c});
+      FT2.push_back({tca, tbc, tc});
+      F2.push_back({ab, bc, ca});
+      FT2.push_back({tab, tbc, tca});
+    }
+    F.swap(F2);
+    FT.swap(FT2);
+  }
+  DenseMesh d;
+  d.base.resize(static_cast<int>(P.size()), 3);
+  for (size_t i = 0; i < P.size(); ++i) d.base.row(static_cast<int>(i)) = P[i].transpose();
+  d.uvs.resize(static_cast<int>(T.size()), 2);
+  for (size_t i = 0; i < T.size(); ++i) d.uvs.row(static_cast<int>(i)) = T[i].transpose();
+  d.triangles.resize(static_cast<int>(F.size()), 3);
+  d.triangle_uvs.resize(static_cast<int>(F.size()), 3);
+  d.vertex_uv = Eigen::MatrixXd::Constant(d.base.rows(), 2, -1);
+  for (size_t f = 0; f < F.size(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      d.triangles(static_cast<int>(f), k) = F[f][k];
+      d.triangle_uvs(static_cast<int>(f), k) = FT[f][k];
+      if (d.vertex_uv(F[f][k], 0) < 0) d.vertex_uv.row(F[f][k]) = T[FT[f][k]].transpose();
+    }
+  }
+  d.positions = d.base;
+  d.displacement_mm = Eigen::VectorXd::Zero(d.base.rows());
+  d.normals = VertexNormals(d.base, d.triangles);
+  return d;
+}
+
+void Displace(DenseMesh* d, const DetailField& field, const std::map<std::string, double>& weights) {
+  Eigen::MatrixXd n0 = VertexNormals(d->base, d->triangles);
+  const int n = static_cast<int>(d->base.rows());
+  ParallelFor(n, [&](int i) {
+    double disp = field.TotalMm(d->vertex_uv(i, 0), d->vertex_uv(i, 1), weights);
+    d->displacement_mm[i] = disp;
+    d->positions.row(i) = d->base.row(i) + disp * n0.row(i);
+  });
+  d->normals = VertexNormals(d->positions, d->triangles);
+}
+
+}  // namespace facerig::sim

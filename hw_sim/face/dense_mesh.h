@@ -1,0 +1,39 @@
+// The detailed skin surface: the skin triangles of a base mesh (ICT vertices 0..11247), subdivided
+// `levels` times 1->4 at edge midpoints (positions and UVs separately, so UV seams stay closed), then
+// displaced along the smooth vertex normal by the ground-truth displacement:
+//   X_dense = X_sub + d(uv) * n_sub,   d = DetailField::TotalMm   (mm)
+// Each position vertex uses one canonical UV (its first corner's) for d, so seams do not crack.
+// Vertex counts: level 3 ~0.7 M, level 4 ~2.9 M (the full setting, >= 1 M).
+#pragma once
+
+#include <Eigen/Core>
+
+#include <map>
+#include <string>
+
+#include "hw_sim/face/detail.h"
+#include "hw_sim/face/ict_model.h"
+
+namespace facerig::sim {
+
+struct DenseMesh {
+  Eigen::MatrixXd positions;   // #P by 3, mm (displaced)
+  Eigen::MatrixXd normals;     // #P by 3, unit, of the displaced surface
+  Eigen::MatrixXd base;        // #P by 3, mm, before displacement
+  Eigen::VectorXd displacement_mm;  // #P, the applied d
+  Eigen::MatrixXd vertex_uv;   // #P by 2, canonical UV of each position vertex
+  Eigen::MatrixXi triangles;   // #T by 3 position ids
+  Eigen::MatrixXi triangle_uvs;  // #T by 3 ids into uvs
+  Eigen::MatrixXd uvs;         // #U by 2
+};
+
+// Subdivides the triangles `tris` of (V, model UVs) `levels` times (no displacement).
+DenseMesh Subdivide(const IctModel& model, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels);
+
+// Displaces `mesh` (from Subdivide) by `field` for expression `weights`, recomputing normals.
+void Displace(DenseMesh* mesh, const DetailField& field, const std::map<std::string, double>& weights);
+
+// Area-weighted vertex normals of (V, F).
+Eigen::MatrixXd VertexNormals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
+
+}  // namespace facerig::sim

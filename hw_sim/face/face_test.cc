@@ -1,0 +1,132 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "hw_sim/face/albedo.h"
+#include "hw_sim/face/dense_mesh.h"
+#include "hw_sim/face/detail.h"
+#include "hw_sim/face/subject.h"
+
+namespace facerig::sim {
+namespace {
+namespace fs = std::filesystem;
+
+const IctModel& Model() {
+  static const IctModel m = [] {
+    auto r = LoadIctModel(DefaultIctDir());
+    EXPECT_TRUE(r.ok()) << r.error().ToString();
+    return std::move(r).value();
+  }();
+  return m;
+}
+
+std::vector<ExpressionDef> Exprs() {
+  auto e = LoadExpressions(fs::path(FACERIG_SOURCE_DIR) / "config/expressions.json", Model().expression_names);
+  EXPECT_TRUE(e.ok()) << e.error().ToString();
+  return e.value_or({});
+}
+
+TEST(IctModel, LoadsTopologyModesAndLandmarks) {
+  const IctModel& m = Model();
+  EXPECT_EQ(m.num_vertices(), 26719);
+  EXPECT_EQ(m.identity.size(), 100u);
+  EXPECT_EQ(m.expression.size(), 53u);
+  EXPECT_EQ(m.landmarks.size(), 68u);
+  EXPECT_EQ(m.landmarks[0], 1225);
+  // 25,836 quads + 548 triangles -> 52,220 triangles.
+  EXPECT_EQ(m.triangles.rows(), 2 * 25836 + 548);
+  // Head about 25 cm wide (cm units as stored).
+  double width = m.neutral.col(0).maxCoeff() - m.neutral.col(0).minCoeff();
+  EXPECT_GT(width, 15);
+  EXPECT_LT(width, 35);
+  EXPECT_FALSE(LoadIctModel("/nonexistent").ok());
+}
+
+TEST(Expressions, TwentyFaceScapeExpressionsOverModelBlendshapes) {
+  auto e = Exprs();
+  ASSERT_EQ(e.size(), 20u);
+  EXPECT_NE(FindExpression(e, "brow_lower"), nullptr);
+  EXPECT_TRUE(FindExpression(e, "neutral")->weights.empty());
+}
+
+TEST(Subject, SeededAndIdentityDependentExpressions) {
+  Subject a = MakeSubject(7, 100), b = MakeSubject(7, 100), c = MakeSubject(8, 100);
+  EXPECT_EQ(a.identity, b.identity);
+  EXPECT_NE(a.identity, c.identity);
+  auto e = Exprs();
+  auto wa = EffectiveWeights(a, FindExpression(e, "smile"));
+  auto wc = EffectiveWeights(c, FindExpression(e, "smile"));
+  EXPECT_NE(wa.at("mouthSmile_L"), wc.at("mouthSmile_L"));
+  Subject zero = a;
+  zero.identity.setZero();
+  Eigen::MatrixXd x = BaseMeshMm(Model(), zero, nullptr);
+  EXPECT_NEAR((x - Model().neutral * 10).cwiseAbs().maxCoeff(), 0, 1e-9);
+  Eigen::MatrixXd s = BaseMeshMm(Model(), a, FindExpression(e, "mouth_stretch"));
+  Eigen::MatrixXd n = BaseMeshMm(Model(), a, nullptr);
+  EXPECT_GT((s - n).rowwise().norm().maxCoeff(), 5.0);  // the jaw opens by more than 5 mm
+}
+
+TEST(Detail, MagnitudesInTheirDocumentedRanges) {
+  const IctModel& m = Model();
+  Subject s = MakeSubject(3, 100);
+  auto exprs = Exprs();
+  Eigen::MatrixXd base = BaseMeshMm(m, s, nullptr);
+  DetailField field(m, s, base);
+  EXPECT_GT(field.mm_per_uv(), 100);  // a face is a few hundred mm of surface across its UV chart
+  EXPECT_LT(field.mm_per_uv(), 2000);
+  DenseMesh d = Subdivide(m, base, m.TrianglesInRange(0, IctRegions::kSkinEnd), 1);
+  double smin = 0, smax = 0;
+  for (int i = 0; i < d.vertex_uv.rows(); ++i) {
+    double st = field.StaticMm(d.vertex_uv(i, 0), d.vertex_uv(i, 1));
+    smin = std::min(smin, st);
+    smax = std::max(smax, st);
+  }
+  EXPECT_GE(smin, kStaticMinMm);
+  EXPECT_LE(smax, kStaticMaxMm);
+  EXPECT_LT(smin, -0.02);  // pores are there
+  for (const auto& e : exprs) {
+    auto w = EffectiveWeights(s, &e);
+    double lo = 0, hi = -1;
+    for (int i = 0; i < d.vertex_uv.rows(); i += 3) {
+      double t = field.TotalMm(d.vertex_uv(i, 0), d.vertex_uv(i, 1), w);
+      lo = std::min(lo, t);
+      hi = std::max(hi, t);
+    }
+    EXPECT_GE(lo, kTotalMinMm) << e.name;
+    EXPECT_LE(hi, kTotalMaxMm) << e.name;
+    if (e.name == "smile" || e.name == "brow_raiser" || e.name == "grin") {
+      EXPECT_LT(lo, -0.15) << e.name << ": expression wrinkles should appear";
+    }
+  }
+  // Displacement moves vertices along normals by exactly d.
+  Displace(&d, field, {});
+  Eigen::VectorXd moved = (d.positions - d.base).rowwise().norm();
+  EXPECT_NEAR((moved - d.displacement_mm.cwiseAbs()).cwiseAbs().maxCoeff(), 0, 1e-9);
+}
+
+TEST(Albedo, InRangeWithRedderLips) {
+  const IctModel& m = Model();
+  Subject s = MakeSubject(5, 100);
+  Eigen::MatrixXd base = BaseMeshMm(m, s, nullptr);
+  DetailField field(m, s, base);
+  AlbedoField alb(m, s, field);
+  // UV of an upper-lip landmark (51) and of a cheek vertex near landmark 1 shifted inwards.
+  auto uv_of = [&](int v) -> Eigen::Vector2d {
+    for (int f = 0; f < m.triangles.rows(); ++f)
+      for (int k = 0; k < 3; ++k)
+        if (m.triangles(f, k) == v) return m.uvs.row(m.triangle_uvs(f, k));
+    return {0, 0};
+  };
+  Eigen::Vector2d lip = 0.5 * (uv_of(m.landmarks[51]) + uv_of(m.landmarks[62]));
+  Eigen::Vector2d cheek = 0.5 * (uv_of(m.landmarks[2]) + uv_of(m.landmarks[31]));
+  Eigen::Vector3d a = alb.At(lip.x(), lip.y()), b = alb.At(cheek.x(), cheek.y());
+  EXPECT_LT(a.y() / a.x(), b.y() / b.x());  // lips are redder
+  for (int i = 0; i < 1000; ++i) {
+    Eigen::Vector3d c = alb.At(i / 1000.0, (i * 7 % 1000) / 1000.0);
+    EXPECT_GE(c.minCoeff(), 0);
+    EXPECT_LE(c.maxCoeff(), 1);
+  }
+}
+
+}  // namespace
+}  // namespace facerig::sim
