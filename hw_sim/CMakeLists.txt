@@ -1,2 +1,3 @@
 add_subdirectory(rig)
 add_subdirectory(face)
+add_subdirectory(render)

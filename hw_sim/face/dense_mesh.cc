@@ -85,6 +85,8 @@ DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std
     FT.swap(FT2);
   }
   DenseMesh d;
+  d.from_model.assign(m.num_vertices(), -1);
+  for (const auto& [v, i] : vmap) d.from_model[v] = i;
   d.base.resize(static_cast<int>(P.size()), 3);
   for (size_t i = 0; i < P.size(); ++i) d.base.row(static_cast<int>(i)) = P[i].transpose();
   d.uvs.resize(static_cast<int>(T.size()), 2);

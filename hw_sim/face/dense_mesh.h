@@ -25,6 +25,7 @@ struct DenseMesh {
   Eigen::MatrixXi triangles;   // #T by 3 position ids
   Eigen::MatrixXi triangle_uvs;  // #T by 3 ids into uvs
   Eigen::MatrixXd uvs;         // #U by 2
+  std::vector<int> from_model; // model vertex id -> position id (-1 if not in the subdivided part)
 };
 
 // Subdivides the triangles `tris` of (V, model UVs) `levels` times (no displacement).

@@ -100,7 +100,7 @@ std::vector<RigCamera> MakeRigCameras(const RigSpec& rig, const Eigen::Vector3d&
       bool left = col < half;
       int k = left ? col : col - half;
       int nk = left ? half : per_row - half;
-      double a = nk > 1 ? 60 + 90.0 * k / (nk - 1) : 105;
+      double a = nk > 1 ? 55 + 65.0 * k / (nk - 1) : 90;
       az = left ? -a : a;
       el = row == 0 ? -10 : 20;
       radius = 1100;

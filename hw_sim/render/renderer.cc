@@ -124,7 +124,7 @@ Eigen::Vector3d Renderer::Shade(const Hit& h, const Eigen::Vector3d& cam_center)
   Eigen::Vector3d n = (h.b0 * m.normals.row(a) + h.b1 * m.normals.row(b) + h.b2 * m.normals.row(c)).normalized();
   Eigen::Vector3d view = (cam_center - X).normalized();
   if (n.dot(view) < 0) n = -n;
-  Eigen::Vector3d albedo;
+  Eigen::Vector3d albedo = Eigen::Vector3d::Zero();
   switch (m.material[h.tri]) {
     case Material::kSkin: {
       Eigen::Vector2d uv = h.b0 * m.uvs.row(m.triangle_uvs(h.tri, 0)) + h.b1 * m.uvs.row(m.triangle_uvs(h.tri, 1)) +

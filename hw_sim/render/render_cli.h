@@ -1,0 +1,26 @@
+// The hwsim-render command behind its argument parsing.
+#pragma once
+
+#include <filesystem>
+#include <iostream>
+#include <string>
+
+namespace facerig::sim {
+
+struct RenderCliOptions {
+  std::filesystem::path out;
+  uint64_t subject_seed = 7;
+  std::string expression = "neutral";
+  double scale = 0.125;
+  int levels = 2;
+  int supersample = 2;
+  int texture = 1024;
+  std::filesystem::path rig_file = "config/rig.json";
+  std::filesystem::path expressions_file = "config/expressions.json";
+  std::filesystem::path ict_dir;  // empty: DefaultIctDir()
+};
+
+// Writes OUT/images/<position>_<serial>.jpg (68), OUT/truth/ (see WriteTruth) and OUT/contact_sheet.jpg.
+int RunRenderCli(const RenderCliOptions& options, std::ostream& out, std::ostream& err);
+
+}  // namespace facerig::sim

@@ -1,0 +1,100 @@
+#include "hw_sim/render/render_source.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "common/image/image_io.h"
+#include "common/jpeg/jpeg_file.h"
+
+namespace facerig::sim {
+
+Result<std::unique_ptr<RenderSource>> RenderSource::Create(const RigSpec& rig, const RenderSourceOptions& o) {
+  auto src = std::unique_ptr<RenderSource>(new RenderSource());
+  src->opt_ = o;
+  FR_ASSIGN_OR_RETURN(IctModel m, LoadIctModel(o.ict_dir));
+  src->model_ = std::make_shared<IctModel>(std::move(m));
+  FR_ASSIGN_OR_RETURN(src->expressions_, LoadExpressions(o.expressions_file, src->model_->expression_names));
+  for (const RigCamera& c : MakeRigCameras(rig, RigTarget(*src->model_), o.seed)) src->scaled_.push_back(c.Scaled(o.image_scale));
+  return src;
+}
+
+RenderOptions RenderSource::render_options(int camera) const {
+  RenderOptions r;
+  r.supersample = opt_.supersample;
+  r.seed = opt_.seed * 1000003 + static_cast<uint64_t>(camera);
+  return r;
+}
+
+Result<const Scene3d*> RenderSource::SceneFor(const Scene& scene) {
+  std::string key = fmt::format("{}|{}", scene.subject, scene.expression);
+  if (cached_ && cached_key_ == key) return cached_.get();
+  uint64_t seed = scene.subject_seed ? scene.subject_seed : std::hash<std::string>{}(scene.subject);
+  Subject s = MakeSubject(seed, static_cast<int>(model_->identity.size()), scene.subject.empty() ? "" : scene.subject);
+  const ExpressionDef* e = FindExpression(expressions_, scene.expression);
+  cached_ = std::make_unique<Scene3d>(*model_, s, e, SceneOptions{opt_.levels});
+  cached_key_ = key;
+  return cached_.get();
+}
+
+Result<std::string> RenderSource::Capture(const Shot& shot) {
+  std::lock_guard lock(mu_);
+  if (shot.camera < 0 || shot.camera >= static_cast<int>(scaled_.size())) {
+    return MakeError(ErrorCode::kInvalidArgument, "shot of an unknown camera");
+  }
+  FR_ASSIGN_OR_RETURN(const Scene3d* scene, SceneFor(shot.scene));
+  RigCamera cam = scaled_[shot.camera];
+  if (opt_.motion_mm_per_s > 0) {
+    std::string key = cached_key_;
+    auto [it, inserted] = first_exposure_.emplace(key, shot.exposure_ns);
+    double dt_s = NsToMs(shot.exposure_ns - it->second) / 1e3;
+    Eigen::Vector3d dir = Eigen::Vector3d(0.6, 0.3, 0.74).normalized();
+    cam.t += cam.R * (dir * opt_.motion_mm_per_s * dt_s);  // X' = X + d  ->  t' = t + R d
+  }
+  Image8 img = scene->renderer().Render(cam, render_options(shot.camera));
+  return CameraJpeg(img, shot.model, shot.serial, shot.wall_time);
+}
+
+Status RenderSource::WriteTruthFor(const Scene& scene, const std::filesystem::path& dir) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(const Scene3d* s, SceneFor(scene));
+  return WriteTruth(*s, *model_, scaled_, dir, TruthOptions{opt_.truth_texture, true});
+}
+
+Result<std::string> CameraJpeg(const Image8& img, const std::string& model, const std::string& serial,
+                               const std::string& exif_time, int quality) {
+  FR_ASSIGN_OR_RETURN(std::string jpeg, EncodeJpegRgb(img.rgb, img.width, img.height, quality));
+  ExifInfo exif{"Canon", model, exif_time, serial, "000"};
+  return InsertAfterSoi(jpeg, BuildExifApp1(exif));
+}
+
+Image8 ContactSheet(const std::vector<Image8>& views, int cols, int cell_w) {
+  Image8 out;
+  if (views.empty()) return out;
+  int cell_h = 0;
+  for (const auto& v : views) cell_h = std::max(cell_h, cell_w * v.height / std::max(1, v.width));
+  int rows = (static_cast<int>(views.size()) + cols - 1) / cols;
+  out.width = cols * cell_w;
+  out.height = rows * cell_h;
+  out.rgb.assign(static_cast<size_t>(out.width) * out.height * 3, 16);
+  for (size_t k = 0; k < views.size(); ++k) {
+    const Image8& v = views[k];
+    int ox = static_cast<int>(k % cols) * cell_w, oy = static_cast<int>(k / cols) * cell_h;
+    int h = cell_w * v.height / std::max(1, v.width);
+    for (int y = 0; y < h; ++y) {
+      for (int x = 0; x < cell_w; ++x) {
+        // Box filter over the source footprint.
+        int x0 = x * v.width / cell_w, x1 = std::max(x0 + 1, (x + 1) * v.width / cell_w);
+        int y0 = y * v.height / h, y1 = std::max(y0 + 1, (y + 1) * v.height / h);
+        int sum[3] = {0, 0, 0}, n = 0;
+        for (int yy = y0; yy < y1; ++yy)
+          for (int xx = x0; xx < x1; ++xx, ++n)
+            for (int c = 0; c < 3; ++c) sum[c] += v.rgb[(static_cast<size_t>(yy) * v.width + xx) * 3 + c];
+        for (int c = 0; c < 3; ++c) out.rgb[(static_cast<size_t>(oy + y) * out.width + ox + x) * 3 + c] = static_cast<uint8_t>(sum[c] / n);
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace facerig::sim

@@ -1,0 +1,60 @@
+// The sim cameras' ImageSource backed by the renderer: each exposure of body i returns view i of the
+// subject in the expression being captured, rendered at the sim's image scale, as the JPEG a body
+// writes (EXIF model, serial, time). Scenes are cached per (subject, expression). With
+// motion_mm_per_s > 0 the head drifts (seeded direction) from the first exposure of a scene on, so a
+// badly synchronised capture really is inconsistent across views.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+
+#include "common/rig/rig_spec.h"
+#include "hw_sim/rig/image_source.h"
+#include "hw_sim/render/scene.h"
+
+namespace facerig::sim {
+
+struct RenderSourceOptions {
+  std::filesystem::path ict_dir;          // ../shared/ict-facekit
+  std::filesystem::path expressions_file; // config/expressions.json
+  double image_scale = 1.0 / 8;           // against full resolution
+  int levels = 2;                         // skin subdivision levels
+  int supersample = 2;
+  double motion_mm_per_s = 0;
+  uint64_t seed = 1;                      // rig calibration and sensor noise
+  int truth_texture = 1024;
+};
+
+class RenderSource : public ImageSource {
+ public:
+  static Result<std::unique_ptr<RenderSource>> Create(const RigSpec& rig, const RenderSourceOptions& options);
+  Result<std::string> Capture(const Shot& shot) override;
+  // Writes the ground truth of (subject, expression) as rendered into `dir`.
+  Status WriteTruthFor(const Scene& scene, const std::filesystem::path& dir);
+  // The scene (built on first use).
+  Result<const Scene3d*> SceneFor(const Scene& scene);
+  const std::vector<RigCamera>& cameras() const { return scaled_; }  // at image scale
+  const IctModel& model() const { return *model_; }
+  RenderOptions render_options(int camera) const;
+
+ private:
+  RenderSource() = default;
+  RenderSourceOptions opt_;
+  std::shared_ptr<IctModel> model_;
+  std::vector<ExpressionDef> expressions_;
+  std::vector<RigCamera> scaled_;
+  std::mutex mu_;
+  std::string cached_key_;
+  std::unique_ptr<Scene3d> cached_;
+  std::map<std::string, MonoNs> first_exposure_;
+};
+
+// JPEG bytes as a body writes them: image plus EXIF.
+Result<std::string> CameraJpeg(const Image8& img, const std::string& model, const std::string& serial,
+                               const std::string& exif_time, int quality = 92);
+// All views in a grid (`cols` columns, each cell `cell_width` px wide, aspect kept), for the README.
+Image8 ContactSheet(const std::vector<Image8>& views, int cols, int cell_width);
+
+}  // namespace facerig::sim
