@@ -1,5 +1,5 @@
 // The FaceScape protocol end to end on 68 sim bodies (in process): pre-flight, lag calibration,
-// 20 expressions, 1,360 images verified on disk and in SQLite.
+// 20 expressions, 1,360 rendered images verified on disk and in SQLite, with ground truth per capture.
 #include <set>
 
 #include "common/fs/checksum.h"
@@ -11,7 +11,7 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
-  testing::SimRig rig("capture_protocol");
+  testing::SimRig rig("capture_protocol", {{"sim", {{"images", "render"}}}});
   PreflightReport pre = rig.controller->Preflight();
   ASSERT_TRUE(pre.ok) << pre.ToJson().dump(2);
   EXPECT_EQ(pre.cameras_ready, 68);
@@ -47,6 +47,12 @@ TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
       EXPECT_EQ(info->exif.body_serial, im.serial);
     }
     EXPECT_TRUE(fs::exists(fs::path(c.folder) / "capture.json"));
+    // Real renders with the simulator's truth of this very capture beside them.
+    EXPECT_TRUE(fs::exists(fs::path(c.folder) / "truth/landmarks2d.json")) << c.folder;
+    EXPECT_TRUE(fs::exists(fs::path(c.folder) / "truth/mesh_dense.ply"));
+    auto truth = nlohmann::json::parse(*ReadFile(fs::path(c.folder) / "truth/truth.json"));
+    EXPECT_EQ(truth["expression"], c.expression);
+    EXPECT_EQ(truth["subject"], "S0001");
   }
   EXPECT_EQ(paths.size(), 1360u);
   // The cards were emptied only after verification.

@@ -30,7 +30,9 @@ inline std::filesystem::path WriteSimConfig(const std::filesystem::path& dir, co
       {"capture", {{"lead_ms", 20}, {"file_timeout_ms", 3000}, {"feedback_timeout_ms", 300}, {"pulse_ms", 10}}},
       {"storage", {{"reserve_mb", 1}}},
       {"preflight", {{"min_card_free_mb", 100}}},
-      {"sim", {{"image_scale", 1.0 / 32}, {"write_ms", 20}, {"usb_timeout_ms", 300}}}};
+      {"sim", {{"image_scale", 1.0 / 32}, {"write_ms", 20}, {"usb_timeout_ms", 300}, {"images", "pattern"},
+               {"mesh_levels", 1}, {"truth_texture", 256},
+               {"expressions_file", (fs::path(FACERIG_SOURCE_DIR) / "config/expressions.json").string()}}}};
   if (extra.is_object()) c.merge_patch(extra);
   EXPECT_TRUE(AtomicWriteFile(dir / "rigd-test.json", c.dump(2)).ok());
   return dir / "rigd-test.json";

@@ -44,7 +44,8 @@ Fault ReadFault(ConfigReader& r, const ConfigReader::Node& n) {
 SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   r.KnownKeys(n, {"seed", "image_scale", "unit_lag_spread_ms", "jitter_ms", "sleep_after_s", "sleep_extra_ms",
                   "bus_mb_per_s", "write_ms", "card_mb", "battery_percent", "usb_timeout_ms", "motion_mm_per_s",
-                  "card_dir", "faults"});
+                  "card_dir", "faults", "images", "mesh_levels", "supersample", "truth_texture", "ict_dir",
+                  "expressions_file"});
   SimOptions o;
   o.seed = static_cast<uint64_t>(r.Integer(n, "seed", 1, 0));
   o.image_scale = r.Number(n, "image_scale", o.image_scale, 1e-3, 1);
@@ -59,6 +60,12 @@ SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   o.usb_timeout_ms = r.Number(n, "usb_timeout_ms", o.usb_timeout_ms, 1, 600000);
   o.motion_mm_per_s = r.Number(n, "motion_mm_per_s", o.motion_mm_per_s, 0, 1000);
   o.card_dir = r.String(n, "card_dir", o.card_dir);
+  o.images = r.Enum(n, "images", {"render", "pattern"}, o.images);
+  o.mesh_levels = static_cast<int>(r.Integer(n, "mesh_levels", o.mesh_levels, 0, 5));
+  o.supersample = static_cast<int>(r.Integer(n, "supersample", o.supersample, 1, 8));
+  o.truth_texture = static_cast<int>(r.Integer(n, "truth_texture", o.truth_texture, 16, 8192));
+  o.ict_dir = r.String(n, "ict_dir", o.ict_dir);
+  o.expressions_file = r.String(n, "expressions_file", o.expressions_file);
   for (const auto& f : r.Array(n, "faults", false)) o.faults.push_back(ReadFault(r, f));
   return o;
 }

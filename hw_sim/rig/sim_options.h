@@ -46,6 +46,13 @@ struct SimOptions {
   double usb_timeout_ms = 1500;    // how long a call to a hung body takes to fail
   double motion_mm_per_s = 0;      // subject drift speed during a capture (renders use it)
   std::string card_dir = "sim/cards";  // cards as folders, relative to the daemon's state dir
+  std::string images = "render";   // "render" (hw_sim/render: the subject as the rig sees it) | "pattern"
+  int mesh_levels = 2;             // skin subdivision for renders (4 = full setting)
+  int supersample = 2;             // render samples per pixel axis
+  int truth_texture = 1024;        // ground-truth map size written beside each capture
+  std::string ict_dir;             // ICT FaceKit folder ("" = ../shared/ict-facekit as built); relative
+                                   // to the config file's folder
+  std::string expressions_file = "expressions.json";  // relative to the config file's folder
   std::vector<Fault> faults;       // faults active from the start
 
   Status Check() const;

@@ -92,6 +92,20 @@ SimWorld::SimWorld(const RigSpec& rig, const SimOptions& options, const fs::path
   }
   for (const Fault& f : options_.faults) (void)Inject(f);
   thread_ = std::thread([this] { EventLoop(); });
+  writer_ = std::thread([this] { WriterLoop(); });
+}
+
+void SimWorld::WriterLoop() {
+  std::unique_lock lock(write_mu_);
+  while (true) {
+    write_cv_.wait(lock, [&] { return writer_stop_ || !writes_.empty(); });
+    if (writes_.empty()) return;
+    Timed ev = std::move(writes_.front());
+    writes_.pop_front();
+    lock.unlock();
+    WriteFileNow(std::move(ev));
+    lock.lock();
+  }
 }
 
 SimWorld::~SimWorld() {
@@ -101,6 +115,12 @@ SimWorld::~SimWorld() {
   }
   cv_.notify_all();
   thread_.join();
+  {
+    std::lock_guard lock(write_mu_);
+    writer_stop_ = true;
+  }
+  write_cv_.notify_all();
+  writer_.join();  // pending card writes finish: a body finishes writing its card
 }
 
 void SimWorld::SetScene(const Scene& scene) {
@@ -234,9 +254,12 @@ void SimWorld::EventLoop() {
       s.scene = scene_;
       events_.push(Timed{ev.t + MsToNs(options_.write_ms), 1, ev.camera, s});
     } else {
-      lock.unlock();
-      WriteFileNow(std::move(ev));
-      lock.lock();
+      // Images are made on the writer thread: a slow render must not delay X-sync edges.
+      {
+        std::lock_guard wl(write_mu_);
+        writes_.push_back(std::move(ev));
+      }
+      write_cv_.notify_one();
     }
   }
 }

@@ -118,6 +118,7 @@ class SimWorld {
   // The active fault of `kind` on `camera`, or nullptr. mu_ held.
   Fault* FindFault(FaultKind kind, int camera);
   void EventLoop();
+  void WriterLoop();
   void WriteFileNow(Timed ev);
   double BusBandwidthBytesPerNs(int bus);
 
@@ -143,6 +144,11 @@ class SimWorld {
   std::vector<std::pair<int, MonoNs>> releases_;
   std::atomic<bool> pending_releases_{false};
   std::thread thread_;
+  std::mutex write_mu_;  // card writes (image generation) run on their own thread
+  std::condition_variable write_cv_;
+  std::deque<Timed> writes_;
+  bool writer_stop_ = false;
+  std::thread writer_;
 };
 
 }  // namespace facerig::sim

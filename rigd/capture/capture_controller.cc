@@ -318,6 +318,14 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
     }
   }
   manifest["images"] = imgs;
+  if (hw_->stage->has_truth()) {
+    // The simulator's ground truth of exactly this capture, beside its images.
+    if (Status st = hw_->stage->ExportTruth(fs::path(row.folder) / "truth"); !st.ok()) {
+      rep.errors.push_back("ground truth: " + st.error().ToString());
+    } else {
+      manifest["truth"] = "truth/";
+    }
+  }
   if (Status st = AtomicWriteFile(fs::path(row.folder) / "capture.json", manifest.dump(2) + "\n"); !st.ok()) {
     rep.errors.push_back("capture.json: " + st.error().ToString());
   }

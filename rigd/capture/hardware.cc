@@ -1,6 +1,7 @@
 #include "rigd/capture/hardware.h"
 
 #include "common/fs/atomic_file.h"
+#include "hw_sim/render/render_source.h"
 
 namespace facerig::rigd {
 
@@ -17,22 +18,46 @@ class NoStage : public Stage {
 };
 class SimStage : public Stage {
  public:
-  explicit SimStage(sim::SimWorld* w) : world_(w) {}
+  SimStage(sim::SimWorld* w, sim::RenderSource* renders) : world_(w), renders_(renders) {}
   void Pose(const std::string& subject, const std::string& expression) override {
-    world_->SetScene({subject, expression, std::hash<std::string>{}(subject)});
+    scene_ = {subject, expression, std::hash<std::string>{}(subject)};
+    world_->SetScene(scene_);
   }
+  Status ExportTruth(const std::filesystem::path& dir) override {
+    return renders_ ? renders_->WriteTruthFor(scene_, dir) : OkStatus();
+  }
+  bool has_truth() const override { return renders_ != nullptr; }
 
  private:
   sim::SimWorld* world_;
+  sim::RenderSource* renders_;
+  sim::Scene scene_;
 };
 }  // namespace
 
 Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
   auto hw = std::make_unique<Hardware>();
   const BackendOptions& b = config.backends;
+  sim::RenderSource* renders = nullptr;
   if (b.camera == "sim") {
-    hw->world = std::make_unique<sim::SimWorld>(config.rig, config.sim, config.state_dir,
-                                                sim::MakePatternSource(config.sim.seed));
+    std::unique_ptr<sim::ImageSource> images;
+    if (config.sim.images == "render") {
+      sim::RenderSourceOptions ro;
+      ro.ict_dir = config.sim.ict_dir.empty() ? sim::DefaultIctDir() : std::filesystem::path(config.sim.ict_dir);
+      ro.expressions_file = config.sim.expressions_file;
+      ro.image_scale = config.sim.image_scale;
+      ro.levels = config.sim.mesh_levels;
+      ro.supersample = config.sim.supersample;
+      ro.motion_mm_per_s = config.sim.motion_mm_per_s;
+      ro.seed = config.sim.seed;
+      ro.truth_texture = config.sim.truth_texture;
+      FR_ASSIGN_OR_RETURN(auto src, sim::RenderSource::Create(config.rig, ro));
+      renders = src.get();
+      images = std::move(src);
+    } else {
+      images = sim::MakePatternSource(config.sim.seed);
+    }
+    hw->world = std::make_unique<sim::SimWorld>(config.rig, config.sim, config.state_dir, std::move(images));
   }
   CameraBackendContext cctx{hw->world.get()};
   for (const CameraSpec& spec : config.rig.cameras) {
@@ -46,7 +71,7 @@ Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
   FR_ASSIGN_OR_RETURN(hw->feedback, CreateFeedback(b.feedback, fctx));
   if (b.stage == "sim") {
     if (!hw->world) return MakeError(ErrorCode::kInvalidArgument, "stage sim needs the sim camera backend");
-    hw->stage = std::make_unique<SimStage>(hw->world.get());
+    hw->stage = std::make_unique<SimStage>(hw->world.get(), renders);
   } else {
     hw->stage = std::make_unique<NoStage>();
   }

@@ -3,6 +3,7 @@
 // of the image storage. With the sim backends it also owns the hw_sim world they share.
 #pragma once
 
+#include <filesystem>
 #include <memory>
 #include <vector>
 
@@ -20,6 +21,9 @@ class Stage {
  public:
   virtual ~Stage() = default;
   virtual void Pose(const std::string& subject, const std::string& expression) = 0;
+  // Writes what the rig photographed as ground truth into `dir` (the sim stage; a person has none).
+  virtual Status ExportTruth(const std::filesystem::path& dir) { (void)dir; return OkStatus(); }
+  virtual bool has_truth() const { return false; }
 };
 
 struct Hardware {

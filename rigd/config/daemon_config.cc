@@ -111,6 +111,8 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     }
   }
   if (auto n = r.Object(root, "sim", false)) c.sim = sim::ReadSimOptions(r, *n);
+  c.sim.expressions_file = Resolve(r.base_dir(), c.sim.expressions_file).string();
+  if (!c.sim.ict_dir.empty()) c.sim.ict_dir = Resolve(r.base_dir(), c.sim.ict_dir).string();
   FR_RETURN_IF_ERROR(r.Finish());
   FR_RETURN_IF_ERROR(c.sim.Check());
   return c;

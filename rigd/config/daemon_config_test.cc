@@ -18,7 +18,9 @@ TEST(DaemonConfig, ShippedConfigsLoad) {
   EXPECT_EQ(sim->backends.camera, "sim");
   EXPECT_EQ(sim->storage.root, fs::path("/tmp/state/sessions"));
   EXPECT_EQ(sim->control.socket_mode, 0660);
-  EXPECT_DOUBLE_EQ(sim->sim.image_scale, 0.125);
+  EXPECT_DOUBLE_EQ(sim->sim.image_scale, 0.0625);
+  EXPECT_EQ(sim->sim.images, "render");
+  EXPECT_TRUE(std::filesystem::exists(sim->sim.ict_dir)) << sim->sim.ict_dir;
   auto real = LoadDaemonConfig(kConfig / "rigd.json", "/var/lib/rigd");
   ASSERT_TRUE(real.ok()) << real.error().ToString();
   EXPECT_EQ(real->backends.trigger, "gpio");
