@@ -6,3 +6,7 @@ facerig_library(facerig_hw_sim_render
 add_executable(hwsim-render render_main.cc)
 target_link_libraries(hwsim-render PRIVATE facerig_hw_sim_render CLI11::CLI11)
 facerig_test(render_test SOURCES render_test.cc DEPS facerig_hw_sim_render LABEL unit TIMEOUT 600)
+facerig_benchmark(render_bench SOURCES render_bench.cc DEPS facerig_hw_sim_render)
+if(TARGET render_bench)
+  target_compile_definitions(render_bench PRIVATE FACERIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+endif()
