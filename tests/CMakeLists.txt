@@ -7,3 +7,4 @@ facerig_test(faults_test SOURCES faults_test.cc DEPS ${FACERIG_IT_DEPS} LABEL in
 facerig_test(daemon_test SOURCES daemon_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control facerig_db
   LABEL integration TIMEOUT 600)
 add_dependencies(daemon_test rigd)
+facerig_test(usb_trigger_test SOURCES usb_trigger_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 300)

@@ -11,7 +11,8 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
-  testing::SimRig rig("capture_protocol", {{"sim", {{"images", "render"}}}});
+  // Renders of 68 views can take seconds on a loaded 2-core machine: a generous file timeout.
+  testing::SimRig rig("capture_protocol", {{"sim", {{"images", "render"}}}, {"capture", {{"file_timeout_ms", 30000}}}});
   PreflightReport pre = rig.controller->Preflight();
   ASSERT_TRUE(pre.ok) << pre.ToJson().dump(2);
   EXPECT_EQ(pre.cameras_ready, 68);

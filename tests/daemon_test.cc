@@ -27,6 +27,7 @@ struct Env {
 
 TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   // Slow buses (0.5 MB/s) so that a capture's downloads take seconds.
+  // (Resume of images still 'expected', matched by card listing, is covered in-process in faults_test.)
   Env env("daemon_sigkill", {{"sim", {{"image_scale", 1.0 / 16}, {"bus_mb_per_s", 0.5}}},
                              {"capture", {{"file_timeout_ms", 20000}}}});
   env.daemon->Start();
@@ -44,6 +45,20 @@ TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   });
   std::thread capturer([&] { (void)env.daemon->Client()->Call("capture", {{"expression", "neutral"}}); });
   watcher.join();
+  // The sim bodies live inside rigd, but real bodies finish writing their cards whatever the host does:
+  // kill once every body has reported its file (no image 'expected'), in the middle of the transfers.
+  {
+    Database::Options ro;
+    ro.read_only = true;
+    auto db = Database::Open(env.dir / "state/rigd.sqlite", ro);
+    ASSERT_TRUE(db.ok());
+    for (int i = 0; i < 1000; ++i) {
+      auto st = db->Prepare("SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
+                            "WHERE c.kind = 'subject' AND i.state = 'expected'");
+      if (st.ok() && st->Step().value_or(false) && st->ColumnInt(0) == 0) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+  }
   env.daemon->Signal(SIGKILL);
   env.daemon->Wait();
   capturer.join();

@@ -69,8 +69,17 @@ TEST_F(FaultsTest, Hang) {
   EXPECT_TRUE(Has(r->flags, "failed:S05")) << Joined(r->flags);
   EXPECT_NE(Joined(r->errors).find("did not answer"), std::string::npos) << Joined(r->errors);
   EXPECT_EQ(r->verified, 67);
-  // The file is still on the hung body's card: a restart's resume picks it up.
+  // The file is still on the hung body's card and its image stays 'expected': once the body answers
+  // again, Resume() (what a restart runs) finds the unclaimed card file and verifies it.
   EXPECT_FALSE(fs::is_empty(rig_->hw->world->CardPath(Cam("S05").index)));
+  auto imgs = *rig_->store->ImagesOf(r->capture_id);
+  EXPECT_EQ(imgs[Cam("S05").index].state, "expected");
+  auto resumed = rig_->downloader->Resume();
+  ASSERT_TRUE(resumed.ok()) << resumed.error().ToString();
+  imgs = *rig_->store->ImagesOf(r->capture_id);
+  EXPECT_EQ(imgs[Cam("S05").index].state, "verified") << imgs[Cam("S05").index].error;
+  EXPECT_EQ(rig_->store->GetCapture(r->capture_id)->status, "complete");
+  EXPECT_TRUE(fs::is_empty(rig_->hw->world->CardPath(Cam("S05").index)));
   ExpectBaselineIntact();
 }
 

@@ -223,3 +223,33 @@ TEST(Render, DisplacementMapHoldsTheFieldInItsDocumentedUnit) {
 
 }  // namespace
 }  // namespace facerig::sim
+
+namespace facerig::sim {
+namespace {
+
+TEST(Render, SubjectMotionMakesLateExposuresDiffer) {
+  RenderSourceOptions o;
+  o.ict_dir = DefaultIctDir();
+  o.expressions_file = fs::path(FACERIG_SOURCE_DIR) / "config/expressions.json";
+  o.image_scale = 1.0 / 32;
+  o.levels = 1;
+  o.motion_mm_per_s = 100;  // a restless subject: 1 mm per 10 ms
+  auto moving = RenderSource::Create(F().rig, o);
+  ASSERT_TRUE(moving.ok());
+  Shot shot;
+  shot.camera = 14;
+  shot.serial = F().rig.cameras[14].serial;
+  shot.model = "Canon EOS 5DS R";
+  shot.scene = {"SIM0009", "neutral", 9};
+  shot.exposure_ns = 1'000'000'000;
+  auto a = (*moving)->Capture(shot);
+  auto still = F().src->Capture(shot);
+  shot.exposure_ns += 20'000'000;  // 20 ms later: the head moved 2 mm
+  auto b = (*moving)->Capture(shot);
+  ASSERT_TRUE(a.ok() && b.ok() && still.ok());
+  EXPECT_EQ(*a, *still);  // at the scene's first exposure nothing has moved yet
+  EXPECT_NE(*a, *b);
+}
+
+}  // namespace
+}  // namespace facerig::sim

@@ -44,7 +44,7 @@ Fault ReadFault(ConfigReader& r, const ConfigReader::Node& n) {
 SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   r.KnownKeys(n, {"seed", "image_scale", "unit_lag_spread_ms", "jitter_ms", "sleep_after_s", "sleep_extra_ms",
                   "bus_mb_per_s", "write_ms", "card_mb", "battery_percent", "usb_timeout_ms", "motion_mm_per_s",
-                  "card_dir", "faults", "images", "mesh_levels", "supersample", "truth_texture", "ict_dir",
+                  "card_dir", "faults", "usb_release_min_ms", "usb_release_max_ms", "images", "mesh_levels", "supersample", "truth_texture", "ict_dir",
                   "expressions_file"});
   SimOptions o;
   o.seed = static_cast<uint64_t>(r.Integer(n, "seed", 1, 0));
@@ -58,6 +58,8 @@ SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   o.card_mb = r.Number(n, "card_mb", o.card_mb, 0);
   o.battery_percent = r.Number(n, "battery_percent", o.battery_percent, 0, 100);
   o.usb_timeout_ms = r.Number(n, "usb_timeout_ms", o.usb_timeout_ms, 1, 600000);
+  o.usb_release_min_ms = r.Number(n, "usb_release_min_ms", o.usb_release_min_ms, 0, 1000);
+  o.usb_release_max_ms = r.Number(n, "usb_release_max_ms", o.usb_release_max_ms, o.usb_release_min_ms, 1000);
   o.motion_mm_per_s = r.Number(n, "motion_mm_per_s", o.motion_mm_per_s, 0, 1000);
   o.card_dir = r.String(n, "card_dir", o.card_dir);
   o.images = r.Enum(n, "images", {"render", "pattern"}, o.images);

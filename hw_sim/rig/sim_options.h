@@ -44,6 +44,8 @@ struct SimOptions {
   double card_mb = 32000;          // card capacity
   double battery_percent = 92;     // reported battery level
   double usb_timeout_ms = 1500;    // how long a call to a hung body takes to fail
+  double usb_release_min_ms = 2;   // PTP remote release (trigger "usb"): latency before the shutter
+  double usb_release_max_ms = 35;  //   sequence starts, uniform in [min, max] per shot
   double motion_mm_per_s = 0;      // subject drift speed during a capture (renders use it)
   std::string card_dir = "sim/cards";  // cards as folders, relative to the daemon's state dir
   std::string images = "render";   // "render" (hw_sim/render: the subject as the rig sees it) | "pattern"

@@ -357,8 +357,10 @@ Status SimWorld::SetSetting(int camera, const std::string& key, const std::strin
 Status SimWorld::TriggerCapture(int camera) {
   FR_RETURN_IF_ERROR(UsbGate(camera));
   std::lock_guard lock(mu_);
-  // A PTP remote release costs a USB round trip before the shutter sequence starts.
-  ExposeLocked(camera, NowMono() + MsToNs(2.0));
+  // A PTP remote release costs USB round trips and firmware time before the shutter sequence starts;
+  // that latency varies from shot to shot, which is why "usb" triggering cannot reach GPIO's sync.
+  std::uniform_real_distribution<double> latency(options_.usb_release_min_ms, options_.usb_release_max_ms);
+  ExposeLocked(camera, NowMono() + MsToNs(latency(rng_)));
   return OkStatus();
 }
 

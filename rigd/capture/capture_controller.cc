@@ -162,8 +162,6 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
   row.id = f.capture_id;
   // Plan only now: the SQLite commit above may take longer than the lead time.
   MonoNs t0 = NowMono() + MsToNs(config_.capture.lead_ms + max_lag);
-  row.t0_ns = t0;
-  FR_RETURN_IF_ERROR(store_->SetCaptureT0(f.capture_id, t0));
   for (int i = 0; i < n; ++i) images[i].planned_release_ns = t0 - MsToNs(compensate ? lag[i] : max_lag);
   for (int i = 0; i < n; ++i) {
     plan_index[i] = static_cast<int>(plan.size());
@@ -171,6 +169,15 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
   }
   hw_->feedback->Flush();
   FR_ASSIGN_OR_RETURN(FireResult fired, hw_->trigger->Fire(plan));
+  if (fired.shift_ns > 0) {
+    store_->LogEvent("plan_shifted", "", f.capture_id,
+                     fmt::format("the host stalled before firing; plan shifted by {:.2f} ms", NsToMs(fired.shift_ns)));
+    t0 += fired.shift_ns;
+    for (auto& p : plan) p.at_ns += fired.shift_ns;
+    for (int i = 0; i < n; ++i) images[i].planned_release_ns += fired.shift_ns;
+  }
+  row.t0_ns = t0;
+  FR_RETURN_IF_ERROR(store_->SetCaptureT0(f.capture_id, t0));
   MonoNs worst = 0;
   int worst_i = 0;
   for (int i = 0; i < n; ++i) {

@@ -16,6 +16,7 @@
 namespace facerig::rigd {
 
 constexpr MonoNs kGroupNs = 20 * kNsPerUs;
+constexpr MonoNs kMinLeadNs = 2 * kNsPerMs;
 // Spin for the last 2 ms before each deadline: waking from clock_nanosleep can take over a millisecond on
 // virtual machines and idle cores even at SCHED_FIFO; a spinning RT thread is not rescheduled.
 constexpr MonoNs kSpinNs = 2 * kNsPerMs;
@@ -91,12 +92,17 @@ Result<FireResult> FireScheduler::Run(const std::vector<Release>& plan, LineDriv
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return plan[a].at_ns < plan[b].at_ns; });
   Status failed;
   auto job = [&] {
+    // Never start behind the plan: shift it as a whole so its first release is kMinLeadNs ahead.
+    if (!order.empty()) {
+      MonoNs earliest = plan[order[0]].at_ns, now = NowMono();
+      if (now + kMinLeadNs > earliest) result.shift_ns = now + kMinLeadNs - earliest;
+    }
     size_t i = 0;
     std::vector<int> all;
     while (i < order.size()) {
-      MonoNs due = plan[order[i]].at_ns;
+      MonoNs due = plan[order[i]].at_ns + result.shift_ns;
       std::vector<size_t> group;
-      while (i < order.size() && plan[order[i]].at_ns - due <= kGroupNs) group.push_back(order[i++]);
+      while (i < order.size() && plan[order[i]].at_ns + result.shift_ns - due <= kGroupNs) group.push_back(order[i++]);
       std::vector<int> cams;
       for (size_t g : group) cams.push_back(plan[g].camera);
       SleepUntilMonoSpin(due, kSpinNs);

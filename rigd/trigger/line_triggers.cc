@@ -4,6 +4,7 @@
 
 #include <cstring>
 #include <future>
+#include <algorithm>
 #include <map>
 
 #include "common/base/log.h"
@@ -152,9 +153,14 @@ class UsbTrigger : public Trigger {
     r.fired_ns.assign(plan.size(), 0);
     r.errors.assign(plan.size(), "");
     std::vector<std::future<std::pair<MonoNs, Status>>> futs;
+    MonoNs earliest = plan.empty() ? 0 : std::min_element(plan.begin(), plan.end(), [](auto& a, auto& b) {
+                                           return a.at_ns < b.at_ns;
+                                         })->at_ns;
+    MonoNs now = NowMono();
+    if (!plan.empty() && now + 5 * kNsPerMs > earliest) r.shift_ns = now + 5 * kNsPerMs - earliest;
     for (const Release& rel : plan) {
       CameraWorker* w = cams_.at(rel.camera);
-      futs.push_back(w->Post([at = rel.at_ns](Camera& c) {
+      futs.push_back(w->Post([at = rel.at_ns + r.shift_ns](Camera& c) {
         SleepUntilMonoSpin(at, 300 * kNsPerUs);
         MonoNs t = NowMono();
         return std::make_pair(t, c.TriggerCapture());

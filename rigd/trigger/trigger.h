@@ -28,6 +28,10 @@ struct Release {
 };
 
 struct FireResult {
+  // When the fire thread starts too late for the plan's first release (the host stalled between
+  // planning and firing), the whole plan is shifted later by this much: relative timing, which is
+  // what sync needs, is kept. Planned instants + shift_ns are what was aimed at.
+  MonoNs shift_ns = 0;
   std::vector<MonoNs> fired_ns;  // actual release instant per entry of the plan (0 = not fired)
   std::vector<std::string> errors;  // per entry: why it did not fire ("" = fired)
 };

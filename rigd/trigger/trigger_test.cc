@@ -32,7 +32,7 @@ class RecordingDriver : public LineDriver {
 };
 
 TEST(FireScheduler, ReleasesEachLineAtItsInstantThenLetsGo) {
-  FireScheduler s(/*realtime=*/false);
+  FireScheduler s(/*realtime=*/true);  // falls back (with a warning) where SCHED_FIFO is not permitted
   RecordingDriver d;
   MonoNs t0 = NowMono() + MsToNs(20);
   std::vector<Release> plan;
@@ -46,7 +46,8 @@ TEST(FireScheduler, ReleasesEachLineAtItsInstantThenLetsGo) {
   EXPECT_EQ(deactivations, 68);
   for (size_t i = 0; i < plan.size(); ++i) {
     EXPECT_GE(r->fired_ns[i], plan[i].at_ns) << i;          // never early
-    EXPECT_LT(r->fired_ns[i] - plan[i].at_ns, MsToNs(5)) << i;  // generous: CI shares 2 cores
+    // Only a sanity bound: the deadline error distribution is measured by trigger_bench, not here.
+    EXPECT_LT(r->fired_ns[i] - plan[i].at_ns, MsToNs(50)) << i;
   }
   // Activations come in deadline order; the releases all end after the last activation.
   for (size_t i = 1; i < 68; ++i) EXPECT_LE(d.events[i - 1].t, d.events[i].t);
@@ -87,6 +88,25 @@ TEST(Triggers, UnknownOrUnavailableBackendsAreClearErrors) {
     ASSERT_FALSE(g.ok());
     EXPECT_NE(g.error().message.find("gpiochip1"), std::string::npos) << g.error().message;
   }
+}
+
+}  // namespace
+}  // namespace facerig::rigd
+
+namespace facerig::rigd {
+namespace {
+
+TEST(FireScheduler, APlanAlreadyDueIsShiftedAsAWhole) {
+  FireScheduler s(true);
+  RecordingDriver d;
+  MonoNs t0 = NowMono() - MsToNs(30);  // the host stalled: the first deadline has passed
+  std::vector<Release> plan = {{0, t0}, {1, t0 + MsToNs(10)}, {2, t0 + MsToNs(35)}};
+  auto r = s.Run(plan, d, MsToNs(1));
+  ASSERT_TRUE(r.ok());
+  EXPECT_GT(r->shift_ns, MsToNs(30));
+  for (size_t i = 0; i < plan.size(); ++i) EXPECT_GE(r->fired_ns[i], plan[i].at_ns + r->shift_ns);
+  // Relative timing is kept.
+  EXPECT_NEAR(NsToMs(r->fired_ns[2] - r->fired_ns[0]), 35.0, 5.0);
 }
 
 }  // namespace
