@@ -8,3 +8,5 @@ facerig_test(daemon_test SOURCES daemon_test.cc DEPS ${FACERIG_IT_DEPS} facerig_
   LABEL integration TIMEOUT 600)
 add_dependencies(daemon_test rigd)
 facerig_test(usb_trigger_test SOURCES usb_trigger_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 300)
+facerig_test(rigctl_test SOURCES rigctl_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_rigctl LABEL integration TIMEOUT 600)
+add_dependencies(rigctl_test rigd)

@@ -178,24 +178,27 @@ void SimWorld::SetFocus(int camera, bool held, MonoNs now) {
 }
 
 void SimWorld::Release(int camera, MonoNs now) {
-  // Called from the real-time fire thread: never wait on mu_ (a preempted holder would delay the next
-  // release line); hand the pulse to the event thread through a small queue of its own.
-  {
-    std::lock_guard lock(release_mu_);
-    releases_.push_back({camera, now});
+  // Called from the real-time fire thread: no locks at all (a preempted lock holder would delay the
+  // next release line). A single-producer ring hands the pulse to the event thread.
+  size_t head = ring_head_.load(std::memory_order_relaxed);
+  if (head - ring_tail_.load(std::memory_order_acquire) >= kRingSize) {
+    ring_overflow_.fetch_add(1, std::memory_order_relaxed);  // cannot happen with 68 bodies per plan
+    return;
   }
-  pending_releases_.store(true, std::memory_order_release);
+  ring_[head % kRingSize] = {camera, now};
+  ring_head_.store(head + 1, std::memory_order_release);
   cv_.notify_all();
 }
 
 void SimWorld::DrainReleasesLocked() {
-  std::vector<std::pair<int, MonoNs>> batch;
-  {
-    std::lock_guard lock(release_mu_);
-    batch.swap(releases_);
-    pending_releases_.store(false, std::memory_order_release);
-  }
-  for (const auto& [cam, t] : batch) ExposeLocked(cam, t);
+  size_t tail = ring_tail_.load(std::memory_order_relaxed);
+  size_t head = ring_head_.load(std::memory_order_acquire);
+  for (; tail != head; ++tail) ExposeLocked(ring_[tail % kRingSize].first, ring_[tail % kRingSize].second);
+  ring_tail_.store(tail, std::memory_order_release);
+}
+
+bool SimWorld::ReleasesPending() const {
+  return ring_head_.load(std::memory_order_acquire) != ring_tail_.load(std::memory_order_relaxed);
 }
 
 void SimWorld::ExposeLocked(int camera, MonoNs release_ns) {
@@ -230,7 +233,7 @@ void SimWorld::EventLoop() {
     MonoNs cap = NowMono() + kNsPerMs;
     if (events_.empty() || NowMono() < events_.top().t) {
       MonoNs until = events_.empty() ? cap : std::min(cap, events_.top().t);
-      cv_.wait_until(lock, ToSteady(until), [&] { return stop_ || pending_releases_.load(std::memory_order_acquire); });
+      cv_.wait_until(lock, ToSteady(until), [&] { return stop_ || ReleasesPending(); });
       continue;
     }
     Timed ev = events_.top();

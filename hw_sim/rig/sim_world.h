@@ -9,6 +9,7 @@
 // reports FILE_ADDED. A body is asleep when focus has not been held for sleep_after_s.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <condition_variable>
 #include <deque>
@@ -115,6 +116,7 @@ class SimWorld {
   Status UsbGate(int camera);
   void ExposeLocked(int camera, MonoNs release_ns);
   void DrainReleasesLocked();
+  bool ReleasesPending() const;
   // The active fault of `kind` on `camera`, or nullptr. mu_ held.
   Fault* FindFault(FaultKind kind, int camera);
   void EventLoop();
@@ -140,9 +142,11 @@ class SimWorld {
   std::mt19937_64 rng_;
   int64_t exposures_ = 0;
   bool stop_ = false;
-  std::mutex release_mu_;  // only for releases_: the fire thread never takes mu_
-  std::vector<std::pair<int, MonoNs>> releases_;
-  std::atomic<bool> pending_releases_{false};
+  // Release pulses from the fire thread (single producer) to the event thread (single consumer).
+  static constexpr size_t kRingSize = 4096;
+  std::array<std::pair<int, MonoNs>, kRingSize> ring_{};
+  std::atomic<size_t> ring_head_{0}, ring_tail_{0};
+  std::atomic<int64_t> ring_overflow_{0};
   std::thread thread_;
   std::mutex write_mu_;  // card writes (image generation) run on their own thread
   std::condition_variable write_cv_;

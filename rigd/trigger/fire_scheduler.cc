@@ -17,9 +17,10 @@ namespace facerig::rigd {
 
 constexpr MonoNs kGroupNs = 20 * kNsPerUs;
 constexpr MonoNs kMinLeadNs = 2 * kNsPerMs;
-// Spin for the last 2 ms before each deadline: waking from clock_nanosleep can take over a millisecond on
-// virtual machines and idle cores even at SCHED_FIFO; a spinning RT thread is not rescheduled.
-constexpr MonoNs kSpinNs = 2 * kNsPerMs;
+// Busy-wait for the last 50 ms before each deadline, i.e. through a whole plan (max lag spread ~40 ms):
+// timer wake-ups of even a SCHED_FIFO thread were seen 2+ ms late on this project's 2-core VMs under
+// load, while a spinning RT thread is not rescheduled. Costs one core for <= ~100 ms per capture.
+constexpr MonoNs kSpinNs = 50 * kNsPerMs;
 
 bool LockMemory() {
   if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {

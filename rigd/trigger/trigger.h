@@ -69,7 +69,8 @@ class LineDriver {
 
 // Runs release plans on one dedicated thread: SCHED_FIFO (priority 80) when permitted, otherwise the
 // normal scheduler with a warning. Each group of releases due within 20 us of each other is set with
-// one driver call at its deadline, reached by clock_nanosleep(TIMER_ABSTIME) to 2 ms before, then a spin.
+// one driver call at its deadline, reached by clock_nanosleep(TIMER_ABSTIME) to 50 ms before, then a spin (so the
+// thread busy-waits through a whole plan: timer wake-ups on VMs can be milliseconds late).
 class FireScheduler {
  public:
   explicit FireScheduler(bool realtime);

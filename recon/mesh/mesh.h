@@ -1,0 +1,54 @@
+// Triangle meshes in recon, and their files.
+//
+// Shapes: V is #V by 3 positions in millimetres (always, after reading); F is #F by 3 vertex ids;
+// optional per-corner texture coordinates: UV is #UV by 2, FUV is #F by 3 ids into UV (UV seams allowed).
+// Files: PLY (ascii or binary) and OBJ (with vt) through OpenMesh; writes are atomic.
+// Units: a scan in metres or centimetres is detected from its size (a head or face is 0.1-1 m across)
+// or given explicitly, and the conversion is reported (ReadInfo) and logged.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <filesystem>
+#include <string>
+
+#include "common/base/result.h"
+
+namespace facerig::recon {
+
+struct Mesh {
+  Eigen::MatrixXd V;    // #V by 3, mm
+  Eigen::MatrixXi F;    // #F by 3
+  Eigen::MatrixXd UV;   // #UV by 2 (empty if none)
+  Eigen::MatrixXi FUV;  // #F by 3 (empty if none)
+  bool has_uv() const { return UV.rows() > 0 && FUV.rows() == F.rows(); }
+};
+
+enum class LengthUnit { kAuto, kMillimetre, kCentimetre, kMetre };
+const char* LengthUnitName(LengthUnit u);
+
+struct ReadOptions {
+  LengthUnit unit = LengthUnit::kAuto;  // the file's unit; kAuto guesses from the bounding box
+  bool allow_nonmanifold = false;       // drop faces OpenMesh cannot add (complex edges) with a warning
+};
+
+struct ReadInfo {
+  LengthUnit unit = LengthUnit::kMillimetre;  // the unit the file was taken to be in
+  double scale_to_mm = 1;
+  int dropped_faces = 0;                      // non-manifold faces dropped (allow_nonmanifold)
+};
+
+// Reads `path` (.ply or .obj). Errors: unreadable or unknown format, no faces, NaN/Inf coordinates,
+// non-manifold faces (unless allowed), faces referencing missing vertices.
+Result<Mesh> ReadMesh(const std::filesystem::path& path, const ReadOptions& options = {}, ReadInfo* info = nullptr);
+// Writes .ply (binary) or .obj (with UVs if present), atomically.
+Status WriteMesh(const std::filesystem::path& path, const Mesh& mesh);
+// Structural checks shared by readers and algorithms (empty, NaN, index range, all-degenerate).
+Status CheckMesh(const Mesh& mesh, const std::string& what);
+
+// Bounding-box diagonal, in the mesh's units.
+double BoxDiagonal(const Eigen::MatrixXd& V);
+// The unit a head-sized object of this diagonal is most likely in.
+LengthUnit GuessUnit(double diagonal);
+
+}  // namespace facerig::recon

@@ -1,0 +1,38 @@
+// Scans degraded the way real multi-view-stereo scans are, for testing registration before MVS lands:
+// Gaussian noise along the normal, spike outliers, holes (under the chin, in the ears) and a cropped
+// neck. Deterministic for a seed. Units: mm.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <optional>
+#include <vector>
+
+#include "recon/mesh/mesh.h"
+
+namespace facerig::recon {
+
+struct Hole {
+  Eigen::Vector3d center_mm;
+  double radius_mm = 10;
+};
+
+struct DegradeOptions {
+  uint64_t seed = 1;
+  double noise_sd_mm = 0.05;        // along the vertex normal
+  double outlier_fraction = 0.002;  // vertices pushed 2-10 mm along +-normal
+  std::vector<Hole> holes;          // faces with a vertex inside a hole are removed
+  std::optional<Eigen::Vector4d> crop_plane;  // (n, d): faces with a vertex where n.x + d < 0 are removed
+};
+
+// The degraded copy of `scan` (unreferenced vertices dropped, UVs dropped). `source_vertex`, if given,
+// receives for each output vertex the input vertex it came from; `outliers` the output vertices moved
+// as outliers.
+Mesh Degrade(const Mesh& scan, const DegradeOptions& options, std::vector<int>* source_vertex = nullptr,
+             std::vector<int>* outliers = nullptr);
+
+// FaceScape-like defects placed from the 68 landmarks (#68 by 3, mm; +y up, +z out of the face):
+// a 14 mm hole under the chin, 12 mm holes in both ears, the neck cropped 70 mm below the chin.
+DegradeOptions TypicalDefects(const Eigen::MatrixXd& landmarks_mm, uint64_t seed);
+
+}  // namespace facerig::recon
