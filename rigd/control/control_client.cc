@@ -60,7 +60,7 @@ Result<std::unique_ptr<ControlClient>> ControlClient::Connect(const std::string&
 }
 
 Result<Response> ControlClient::Call(const std::string& command, const nlohmann::json& arguments) {
-  nlohmann::json req = {{"command", command}, {"arguments", arguments}};
+  nlohmann::json req = {{"command", command}, {"arguments", arguments.is_null() ? nlohmann::json::object() : arguments}};
   if (!impl_->token.empty()) req["token"] = impl_->token;
   FR_ASSIGN_OR_RETURN(std::string line, RawCall(req.dump()));
   return ParseResponse(line);
