@@ -42,6 +42,14 @@ Result<std::string> RenderSource::Capture(const Shot& shot) {
   if (shot.camera < 0 || shot.camera >= static_cast<int>(scaled_.size())) {
     return MakeError(ErrorCode::kInvalidArgument, "shot of an unknown camera");
   }
+  if (shot.scene.subject.empty()) {
+    // Nobody in the rig (calibration shots): the dark, evenly lit background.
+    Image8 empty;
+    empty.width = scaled_[shot.camera].width;
+    empty.height = scaled_[shot.camera].height;
+    empty.rgb.assign(static_cast<size_t>(empty.width) * empty.height * 3, 38);
+    return CameraJpeg(empty, shot.model, shot.serial, shot.wall_time);
+  }
   FR_ASSIGN_OR_RETURN(const Scene3d* scene, SceneFor(shot.scene));
   RigCamera cam = scaled_[shot.camera];
   if (opt_.motion_mm_per_s > 0) {

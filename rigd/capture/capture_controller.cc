@@ -349,6 +349,7 @@ Result<CalibrationReport> CaptureController::CalibrateLag(int shots) {
     return MakeError(ErrorCode::kFailedPrecondition, "calibrate-lag needs exposure feedback (backends.feedback)");
   }
   (void)hw_->trigger->SetFocus(true);
+  hw_->stage->Pose("", "");  // test shots of the empty rig
   const int n = static_cast<int>(hw_->cameras.size());
   std::vector<std::vector<double>> samples(n);
   CalibrationReport rep;
