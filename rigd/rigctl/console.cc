@@ -203,7 +203,7 @@ int Console::RunProtocol(const std::string& subject) {
         return 3;
       }
       ++takes;
-      out_ << "  " << r->text << "\n";
+      out_ << "  " << r->text << "\n" << std::flush;
       if (r->result != kResultSuccess && !r->arguments.contains("status")) break;  // refused (disk, session)
       last_status = r->arguments.value("status", "failed");
       spread = r->arguments.value("spread_ms", -1.0);
@@ -220,7 +220,7 @@ int Console::RunProtocol(const std::string& subject) {
     }
     if (last_status == "complete") ++done;
     summary.push_back({{"expression", name}, {"status", last_status}, {"takes", takes}, {"spread_ms", spread}});
-    if (opt_.yes && !opt_.json) out_ << fmt::format("{} {}/{}\n", ProgressBar(done, total), done, total);
+    if (opt_.yes && !opt_.json) out_ << fmt::format("{} {}/{}\n", ProgressBar(done, total), done, total) << std::flush;
   }
   stop = true;
   if (progress.joinable()) progress.detach();  // ends with the process; the stream has no more events to wait on
