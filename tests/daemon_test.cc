@@ -33,6 +33,11 @@ TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   env.daemon->Start();
   auto c = env.daemon->Client();
   ASSERT_EQ(c->Call("subject-add", {{"subject", "S0300"}, {"consent", "research"}})->result, kResultSuccess);
+  // The pre-flight gate: no session before a passing pre-flight.
+  auto gated = c->Call("session-start", {{"subject", "S0300"}});
+  ASSERT_EQ(gated->result, kResultError);
+  EXPECT_NE(gated->text.find("pre-flight has not passed"), std::string::npos) << gated->text;
+  ASSERT_EQ(c->Call("preflight")->result, kResultSuccess);
   ASSERT_EQ(c->Call("session-start", {{"subject", "S0300"}})->result, kResultSuccess);
   // Watch the download events; kill as soon as a third of the files are in.
   std::atomic<int> seen{0};
@@ -123,7 +128,8 @@ TEST(Daemon, HostileCommandsGetClearErrorsAndNeverCrashIt) {
       {R"({"command":"capture","arguments":{"expression":"../../../etc/passwd"}})", "expression"},
       {R"({"command":"subject-add","arguments":{"subject":"../x","consent":"research"}})", "subject id"},
       {R"({"command":"subject-add","arguments":{"subject":"S1"}})", "consent"},
-      {R"({"command":"session-start","arguments":{"subject":"S999"}})", "no subject S999"},
+      {R"({"command":"session-start","arguments":{"subject":"S999"}})", "pre-flight has not passed"},
+      {R"({"command":"session-start","arguments":{"subject":"S999","force":true}})", "no subject S999"},
       {R"({"command":"calibrate-lag","arguments":{"shots":"ten"}})", "must be an integer"},
       {R"({"command":"calibrate-lag","arguments":{"shots":100000}})", "must be in"},
       {R"({"command":"sim-fault","arguments":{"kind":"meteor"}})", "unknown fault kind"},

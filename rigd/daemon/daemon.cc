@@ -192,6 +192,7 @@ class Daemon {
       return Exclusive([&] {
         PreflightReport p = controller_->Preflight();
         store_->LogEvent("preflight", "", 0, p.ok ? "passed" : fmt::format("{} problem(s)", p.problems.size()));
+        last_preflight_ok_ns_ = p.ok ? NowMono() : 0;
         return Response{p.ok ? kResultSuccess : kResultError,
                         p.ok ? "pre-flight passed: all cameras ready"
                              : fmt::format("pre-flight failed: {} problem(s)", p.problems.size()),
@@ -230,9 +231,17 @@ class Daemon {
                  return Response{out.empty() ? kResultEmpty : kResultSuccess, fmt::format("{} subject(s)", out.size()),
                                  {{"subjects", out}}};
                });
-    r.Register("session-start", "opens a session for a subject with the 20-expression protocol", [this](const json& a) {
+    r.Register("session-start", "opens a session for a subject (after a passing preflight): subject, force", [this](const json& a) {
       ARG_OR_RESPOND(std::string subject, ArgString(a, "subject"));
+      ARG_OR_RESPOND(bool force, ArgBool(a, "force", false));
       return Exclusive([&] {
+        // The pre-flight gate: no subject sits down unless every body passed within the last 30 minutes.
+        bool fresh = last_preflight_ok_ns_ && NowMono() - last_preflight_ok_ns_ < 30 * 60 * kNsPerS;
+        if (!fresh && !force) {
+          return Response::Error("pre-flight has not passed in the last 30 minutes: run rigctl preflight "
+                                 "(or start with force, which is logged)");
+        }
+        if (!fresh) store_->LogEvent("session_forced", "", 0, "session started without a passing pre-flight");
         auto s = store_->StartSession(subject, config_.storage.root, FaceScapeProtocol());
         if (!s.ok()) return FromError(s.error());
         store_->LogEvent("session_start", "", 0, s->name);
@@ -350,6 +359,7 @@ class Daemon {
   CommandRegistry registry_;
   std::unique_ptr<ControlServer> server_;
   std::mutex busy_;
+  MonoNs last_preflight_ok_ns_ = 0;  // when pre-flight last passed (0 = never, or failed since)
 };
 
 }  // namespace

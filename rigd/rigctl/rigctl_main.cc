@@ -56,11 +56,13 @@ int main(int argc, char** argv) {
 
   auto* session = app.add_subcommand("session", "sessions");
   session->require_subcommand(1);
-  auto* sstart = session->add_subcommand("start", "open a session for a subject");
+  bool force = false;
+  auto* sstart = session->add_subcommand("start", "open a session for a subject (needs a passing preflight)");
   sstart->add_option("subject", sid)->required();
+  sstart->add_flag("--force", force, "start without a passing pre-flight (logged)");
   sstart->callback([&] {
     command = "session-start";
-    args = {{"subject", sid}};
+    args = {{"subject", sid}, {"force", force}};
   });
   session->add_subcommand("close", "close the open session")->callback([&] { command = "session-close"; });
   session->add_subcommand("status", "the open session's expressions")->callback([&] { command = "session-status"; });
