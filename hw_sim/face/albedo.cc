@@ -1,3 +1,4 @@
+#include "common/base/hash.h"
 #include "hw_sim/face/albedo.h"
 
 #include <cmath>
@@ -6,13 +7,8 @@
 
 namespace facerig::sim {
 namespace {
-uint64_t Mix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-double U01(uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
+uint64_t Mix(uint64_t x) { return Mix64(x); }
+double U01(uint64_t h) { return HashToUnit(h); }
 double Hash2(int x, int y, uint64_t s) {
   return U01(Mix(s ^ (static_cast<uint64_t>(x) * 73856093ull) ^ (static_cast<uint64_t>(y) * 19349663ull)));
 }

@@ -1,3 +1,4 @@
+#include "common/base/hash.h"
 #include "hw_sim/face/detail.h"
 
 #include <cmath>
@@ -7,13 +8,8 @@
 namespace facerig::sim {
 namespace {
 
-uint64_t Mix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-double U01(uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
+uint64_t Mix(uint64_t x) { return Mix64(x); }
+double U01(uint64_t h) { return HashToUnit(h); }
 double Smooth(double x) {  // 1 at 0, 0 at >= 1
   x = std::clamp(x, 0.0, 1.0);
   return 1 - x * x * (3 - 2 * x);

@@ -1,3 +1,4 @@
+#include "common/base/hash.h"
 #include "hw_sim/render/renderer.h"
 
 #include <atomic>
@@ -14,12 +15,7 @@ namespace {
 
 constexpr int kBandRows = 32;
 
-uint64_t Mix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
+uint64_t Mix(uint64_t x) { return Mix64(x); }
 
 double Gauss(uint64_t h) {  // Box-Muller from one hash
   double u1 = (static_cast<double>(h >> 11) + 0.5) * (1.0 / 9007199254740992.0);

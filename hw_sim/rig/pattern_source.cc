@@ -4,18 +4,14 @@
 #include <functional>
 #include <vector>
 
+#include "common/base/hash.h"
 #include "common/jpeg/jpeg_file.h"
 #include "hw_sim/rig/image_source.h"
 
 namespace facerig::sim {
 namespace {
 
-uint64_t Mix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
+uint64_t Mix(uint64_t x) { return Mix64(x); }
 
 class PatternSource : public ImageSource {
  public:
