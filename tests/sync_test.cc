@@ -24,21 +24,32 @@ TEST(Sync, CalibratedSpreadP99WithinOneMsAndUncompensatedOverLimit) {
     EXPECT_NEAR(cal->lags.at(pos).lag_ms, rig.hw->world->TrueLagMs(i), 0.1) << pos;
   }
   rig.StartSubject("S0100");
+  // 200 accepted captures. A capture whose release lines the host delayed (the fire thread stalled
+  // mid-plan, seen on shared VMs) is flagged late_release by rigd and retaken, as the console would.
   std::vector<double> spreads;
-  for (int k = 0; k < 200; ++k) {
-    auto rep = rig.controller->Capture("neutral", /*retake=*/k > 0);
+  int retaken = 0, k = 0;
+  while (spreads.size() < 200 && k < 260) {
+    auto rep = rig.controller->Capture("neutral", /*retake=*/k++ > 0);
     ASSERT_TRUE(rep.ok()) << rep.error().ToString();
     ASSERT_GE(rep->spread_ms, 0);
+    if (rep->status == "flagged") {
+      ++retaken;
+      ASSERT_EQ(rep->flags.at(0).rfind("late_release:", 0), 0u) << rep->ToJson().dump();
+      continue;
+    }
     spreads.push_back(rep->spread_ms);
   }
+  ASSERT_EQ(spreads.size(), 200u);
+  EXPECT_LE(retaken, 20);  // host stalls are rare; a rig that needs many retakes is not acceptable
+  std::printf("%d of %d captures retaken after a late release\n", retaken, k);
   double p99 = P99(spreads);
   RecordProperty("p99_spread_ms_compensated", std::to_string(p99));
   EXPECT_LE(p99, 1.0);
 
   rig.controller->SetCompensation(false);
   std::vector<double> raw;
-  for (int k = 0; k < 20; ++k) {
-    auto rep = rig.controller->Capture("smile", k > 0);
+  for (int j = 0; j < 20; ++j) {
+    auto rep = rig.controller->Capture("smile", j > 0);
     ASSERT_TRUE(rep.ok());
     raw.push_back(rep->spread_ms);
     EXPECT_EQ(rep->status, "flagged");

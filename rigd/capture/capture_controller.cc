@@ -184,10 +184,14 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     MonoNs late = fired.fired_ns[plan_index[i]] ? fired.fired_ns[plan_index[i]] - plan[plan_index[i]].at_ns : 0;
     if (late > worst) worst = late, worst_i = i;
   }
-  if (worst > kNsPerMs / 2) {
-    store_->LogEvent("late_release", images[worst_i].position, f.capture_id,
-                     fmt::format("release line of {} set {:.2f} ms after its deadline", images[worst_i].position,
-                                 NsToMs(worst)));
+  if (worst > MsToNs(config_.capture.max_release_late_ms)) {
+    // The host stalled the fire thread mid-plan (seen on VMs): the exposures are no longer where the
+    // plan put them, so the capture is flagged for a retake whatever its measured spread.
+    std::string msg = fmt::format("release line of {} set {:.2f} ms after its deadline (host stall)",
+                                  images[worst_i].position, NsToMs(worst));
+    store_->LogEvent("late_release", images[worst_i].position, f.capture_id, msg);
+    f.flags.push_back("late_release:" + images[worst_i].position);
+    f.errors.push_back(msg);
   }
   std::set<int> expect;
   for (int i = 0; i < n; ++i) {

@@ -46,10 +46,11 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   }
 
   if (auto n = r.Object(root, "capture", false)) {
-    r.KnownKeys(*n, {"spread_limit_ms", "lead_ms", "pulse_ms", "feedback_timeout_ms", "file_timeout_ms",
+    r.KnownKeys(*n, {"spread_limit_ms", "max_release_late_ms", "lead_ms", "pulse_ms", "feedback_timeout_ms", "file_timeout_ms",
                      "compensate_lag", "realtime", "max_retakes", "calibration_shots"});
     auto& o = c.capture;
     o.spread_limit_ms = r.Number(*n, "spread_limit_ms", o.spread_limit_ms, 0.01, 1000);
+    o.max_release_late_ms = r.Number(*n, "max_release_late_ms", o.max_release_late_ms, 0.01, 1000);
     o.lead_ms = r.Number(*n, "lead_ms", o.lead_ms, 1, 10000);
     o.pulse_ms = r.Number(*n, "pulse_ms", o.pulse_ms, 1, 1000);
     o.feedback_timeout_ms = r.Number(*n, "feedback_timeout_ms", o.feedback_timeout_ms, 1, 60000);

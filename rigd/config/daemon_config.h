@@ -23,6 +23,7 @@ struct BackendOptions {
 
 struct CaptureOptions {
   double spread_limit_ms = 5;        // a capture whose exposure spread exceeds this is flagged for retake
+  double max_release_late_ms = 0.3;  // a release line set later than this after its deadline flags the capture
   double lead_ms = 30;               // time from planning to the earliest release, covers scheduling
   double pulse_ms = 40;              // release pulse width
   double feedback_timeout_ms = 800;  // wait for X-sync edges after the latest expected exposure
