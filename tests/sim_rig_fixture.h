@@ -27,7 +27,10 @@ inline std::filesystem::path WriteSimConfig(const std::filesystem::path& dir, co
   nlohmann::json c = {
       {"rig_file", "rig.json"},
       {"backends", {{"camera", "sim"}, {"trigger", "sim"}, {"feedback", "sim"}, {"stage", "sim"}}},
-      {"capture", {{"lead_ms", 20}, {"file_timeout_ms", 3000}, {"feedback_timeout_ms", 300}, {"pulse_ms", 10}}},
+      // Tests other than sync_test check behaviour, not timing: host stalls on a loaded CI machine must
+      // not turn their captures into late_release retakes.
+      {"capture", {{"lead_ms", 20}, {"file_timeout_ms", 3000}, {"feedback_timeout_ms", 300}, {"pulse_ms", 10},
+                   {"max_release_late_ms", 1000}}},
       {"storage", {{"reserve_mb", 1}}},
       {"preflight", {{"min_card_free_mb", 100}}},
       {"sim", {{"image_scale", 1.0 / 32}, {"write_ms", 20}, {"usb_timeout_ms", 300}, {"images", "pattern"},

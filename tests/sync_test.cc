@@ -14,7 +14,8 @@ double P99(std::vector<double> v) {
 }
 
 TEST(Sync, CalibratedSpreadP99WithinOneMsAndUncompensatedOverLimit) {
-  testing::SimRig rig("sync", {{"sim", {{"image_scale", 1.0 / 64}, {"write_ms", 5}}}});
+  testing::SimRig rig("sync", {{"sim", {{"image_scale", 1.0 / 64}, {"write_ms", 5}}},
+                               {"capture", {{"max_release_late_ms", 0.3}}}});
   ASSERT_TRUE(rig.controller->Preflight().ok);
   auto cal = rig.controller->CalibrateLag(10);
   ASSERT_TRUE(cal.ok()) << cal.error().ToString();
