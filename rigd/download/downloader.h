@@ -77,8 +77,7 @@ class Downloader {
   std::atomic<uint64_t> bytes_written_{0};
 };
 
-// Sets a capture's final status from its images: complete when all are verified (and `extra_flags`
-// is empty), flagged otherwise. Returns the flags.
+// The flags ("<state>:<position>") of every image of a capture that is not verified.
 std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images);
 
 }  // namespace facerig::rigd
