@@ -1,2 +1,3 @@
+add_subdirectory(geom)
 add_subdirectory(mesh)
 add_subdirectory(scan)

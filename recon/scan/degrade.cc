@@ -1,31 +1,18 @@
 #include "recon/scan/degrade.h"
 
+#include "recon/geom/topology.h"
+
 #include <Eigen/Geometry>
 #include <random>
 
 namespace facerig::recon {
 
-namespace {
-Eigen::MatrixXd Normals(const Mesh& m) {
-  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(m.V.rows(), 3);
-  for (int f = 0; f < m.F.rows(); ++f) {
-    Eigen::Vector3d a = m.V.row(m.F(f, 0)), b = m.V.row(m.F(f, 1)), c = m.V.row(m.F(f, 2));
-    Eigen::Vector3d n = (b - a).cross(c - a);
-    for (int k = 0; k < 3; ++k) N.row(m.F(f, k)) += n.transpose();
-  }
-  for (int i = 0; i < N.rows(); ++i) {
-    double l = N.row(i).norm();
-    if (l > 0) N.row(i) /= l;
-  }
-  return N;
-}
-}  // namespace
 
 Mesh Degrade(const Mesh& scan, const DegradeOptions& o, std::vector<int>* source_vertex, std::vector<int>* outliers) {
   std::mt19937_64 rng(o.seed);
   std::normal_distribution<double> noise(0, o.noise_sd_mm);
   std::uniform_real_distribution<double> u01(0, 1);
-  Eigen::MatrixXd N = Normals(scan);
+  Eigen::MatrixXd N = VertexNormals(scan.V, scan.F);
   auto removed = [&](const Eigen::Vector3d& p) {
     for (const Hole& h : o.holes) {
       if ((p - h.center_mm).norm() < h.radius_mm) return true;

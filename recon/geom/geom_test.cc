@@ -1,0 +1,127 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "recon/geom/surface_index.h"
+#include "recon/geom/topology.h"
+
+namespace facerig::recon {
+namespace {
+
+// A latitude-longitude sphere of radius r (closed, poles as fans).
+void Sphere(double r, int nu, int nv, Eigen::MatrixXd* V, Eigen::MatrixXi* F) {
+  std::vector<Eigen::Vector3d> P{{0, r, 0}};
+  for (int j = 1; j < nv; ++j) {
+    for (int i = 0; i < nu; ++i) {
+      double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
+      P.emplace_back(r * std::sin(th) * std::cos(ph), r * std::cos(th), r * std::sin(th) * std::sin(ph));
+    }
+  }
+  P.emplace_back(0, -r, 0);
+  std::vector<Eigen::Vector3i> T;
+  auto id = [&](int j, int i) { return 1 + (j - 1) * nu + (i % nu); };
+  int south = static_cast<int>(P.size()) - 1;
+  for (int i = 0; i < nu; ++i) {
+    T.emplace_back(0, id(1, i + 1), id(1, i));
+    for (int j = 1; j < nv - 1; ++j) {
+      T.emplace_back(id(j, i), id(j, i + 1), id(j + 1, i));
+      T.emplace_back(id(j, i + 1), id(j + 1, i + 1), id(j + 1, i));
+    }
+    T.emplace_back(south, id(nv - 1, i), id(nv - 1, i + 1));
+  }
+  V->resize(P.size(), 3);
+  F->resize(T.size(), 3);
+  for (size_t i = 0; i < P.size(); ++i) V->row(i) = P[i].transpose();
+  for (size_t i = 0; i < T.size(); ++i) F->row(i) = T[i].transpose();
+}
+
+TEST(SurfaceIndex, ClosestPointMatchesBruteForce) {
+  Eigen::MatrixXd V;
+  Eigen::MatrixXi F;
+  Sphere(50, 48, 24, &V, &F);
+  SurfaceIndex index(V, F);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-80, 80);
+  for (int k = 0; k < 200; ++k) {
+    Eigen::Vector3d q(u(rng), u(rng), u(rng));
+    SurfacePoint s = index.Closest(q, 1e9);
+    ASSERT_TRUE(s.found);
+    double best = 1e18;
+    for (int f = 0; f < F.rows(); ++f) {
+      Eigen::Vector3d b;
+      Eigen::Vector3d p = ClosestOnTriangle(q, V.row(F(f, 0)), V.row(F(f, 1)), V.row(F(f, 2)), &b);
+      best = std::min(best, (p - q).norm());
+    }
+    EXPECT_NEAR(s.distance, best, 1e-3);
+    EXPECT_NEAR((s.point - q).norm(), s.distance, 1e-6);
+    EXPECT_NEAR(s.bary.sum(), 1.0, 1e-9);
+    // The interpolated normal of a sphere points away from the centre.
+    EXPECT_GT(s.normal.dot(s.point.normalized()), 0.99);
+    EXPECT_FALSE(s.on_boundary);
+  }
+  EXPECT_FALSE(index.Closest(Eigen::Vector3d(0, 0, 0), 10).found);  // 50 mm from the surface
+}
+
+TEST(SurfaceIndex, RaysHitBothWays) {
+  Eigen::MatrixXd V;
+  Eigen::MatrixXi F;
+  Sphere(50, 96, 48, &V, &F);
+  SurfaceIndex index(V, F);
+  Eigen::Vector3d dir = Eigen::Vector3d(1, 2, 3).normalized();
+  SurfacePoint out = index.Ray(Eigen::Vector3d::Zero(), dir, 0, 100);
+  ASSERT_TRUE(out.found);
+  EXPECT_NEAR(out.distance, 50, 0.2);
+  EXPECT_FALSE(index.Ray(Eigen::Vector3d::Zero(), dir, 0, 40).found);
+  // From a point 2 mm inside the surface, the nearest hit is outward (+2); from 3 mm outside along
+  // the same direction, it is backwards (-3).
+  SurfacePoint in = index.RayBothWays(48 * dir, dir, 10);
+  ASSERT_TRUE(in.found);
+  EXPECT_NEAR(in.distance, 2, 0.2);
+  SurfacePoint back = index.RayBothWays(53 * dir, dir, 10);
+  ASSERT_TRUE(back.found);
+  EXPECT_NEAR(back.distance, -3, 0.2);
+  EXPECT_FALSE(index.RayBothWays(53 * dir, dir, 2).found);
+}
+
+TEST(Topology, BoundaryAndEdges) {
+  Eigen::MatrixXd V(4, 3);
+  V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0;
+  Eigen::MatrixXi F(2, 3);
+  F << 0, 1, 2, 0, 2, 3;
+  EXPECT_EQ(UniqueEdges(F).rows(), 5);
+  auto b = BoundaryVertices(4, F);
+  EXPECT_EQ(std::count(b.begin(), b.end(), 1), 4);
+  Eigen::MatrixXd V2;
+  Eigen::MatrixXi F2;
+  Sphere(50, 24, 12, &V2, &F2);
+  auto b2 = BoundaryVertices(static_cast<int>(V2.rows()), F2);
+  EXPECT_EQ(std::count(b2.begin(), b2.end(), 1), 0);
+  EXPECT_NEAR(VertexNormals(V, F).row(0).z(), 1.0, 1e-12);
+}
+
+TEST(Topology, TaubinRemovesBumpsWithoutShrinking) {
+  Eigen::MatrixXd V;
+  Eigen::MatrixXi F;
+  Sphere(50, 192, 96, &V, &F);  // ~1.6 mm edges
+  Eigen::MatrixXd bumpy = V;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n(0, 0.1);
+  for (int i = 0; i < V.rows(); ++i) bumpy.row(i) *= 1 + n(rng) / 50;
+  SmoothOptions o;
+  o.scale_mm = 5;
+  Eigen::MatrixXd S = TaubinSmooth(bumpy, F, o);
+  double rough = 0, mean_r = 0;
+  for (int i = 0; i < V.rows(); ++i) {
+    double r = S.row(i).norm();
+    mean_r += r;
+    rough += std::pow(r - 50, 2);
+  }
+  mean_r /= V.rows();
+  rough = std::sqrt(rough / V.rows());
+  EXPECT_LT(rough, 0.04);              // the 0.1 mm noise is cut by more than half
+  EXPECT_NEAR(mean_r, 50, 0.1);        // no net shrinkage
+}
+
+}  // namespace
+}  // namespace facerig::recon

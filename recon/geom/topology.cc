@@ -1,0 +1,120 @@
+#include "recon/geom/topology.h"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "common/base/parallel.h"
+
+namespace facerig::recon {
+
+Eigen::MatrixXd VertexNormals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(V.rows(), 3);
+  for (int f = 0; f < F.rows(); ++f) {
+    Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    Eigen::Vector3d n = (b - a).cross(c - a);  // length = 2 * area
+    for (int k = 0; k < 3; ++k) N.row(F(f, k)) += n.transpose();
+  }
+  for (int i = 0; i < N.rows(); ++i) {
+    double l = N.row(i).norm();
+    if (l > 0) N.row(i) /= l;
+  }
+  return N;
+}
+
+Eigen::MatrixXd FaceNormals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  Eigen::MatrixXd N(F.rows(), 3);
+  for (int f = 0; f < F.rows(); ++f) {
+    Eigen::Vector3d a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    double l = n.norm();
+    N.row(f) = (l > 0 ? Eigen::Vector3d(n / l) : Eigen::Vector3d::Zero()).transpose();
+  }
+  return N;
+}
+
+namespace {
+// Sorted (min, max, count) edge list.
+std::vector<std::array<int, 3>> EdgeCounts(const Eigen::MatrixXi& F) {
+  std::vector<std::pair<int, int>> e;
+  e.reserve(F.rows() * 3);
+  for (int f = 0; f < F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      int a = F(f, k), b = F(f, (k + 1) % 3);
+      e.emplace_back(std::min(a, b), std::max(a, b));
+    }
+  }
+  std::sort(e.begin(), e.end());
+  std::vector<std::array<int, 3>> out;
+  for (size_t i = 0; i < e.size();) {
+    size_t j = i;
+    while (j < e.size() && e[j] == e[i]) ++j;
+    out.push_back({e[i].first, e[i].second, static_cast<int>(j - i)});
+    i = j;
+  }
+  return out;
+}
+}  // namespace
+
+Eigen::MatrixXi UniqueEdges(const Eigen::MatrixXi& F) {
+  auto c = EdgeCounts(F);
+  Eigen::MatrixXi E(c.size(), 2);
+  for (size_t i = 0; i < c.size(); ++i) E.row(i) << c[i][0], c[i][1];
+  return E;
+}
+
+std::vector<char> BoundaryVertices(int n, const Eigen::MatrixXi& F) {
+  std::vector<char> b(n, 0);
+  for (const auto& e : EdgeCounts(F)) {
+    if (e[2] == 1) b[e[0]] = b[e[1]] = 1;
+  }
+  return b;
+}
+
+std::vector<std::vector<int>> VertexNeighbours(int n, const Eigen::MatrixXi& F) {
+  std::vector<std::vector<int>> nb(n);
+  for (const auto& e : EdgeCounts(F)) {
+    nb[e[0]].push_back(e[1]);
+    nb[e[1]].push_back(e[0]);
+  }
+  return nb;
+}
+
+double MeanEdgeLength(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  double sum = 0;
+  for (int f = 0; f < F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) sum += (V.row(F(f, k)) - V.row(F(f, (k + 1) % 3))).norm();
+  }
+  return F.rows() > 0 ? sum / (3.0 * F.rows()) : 0.0;
+}
+
+Eigen::MatrixXd TaubinSmooth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const SmoothOptions& o) {
+  const int n = static_cast<int>(V.rows());
+  auto nb = VertexNeighbours(n, F);
+  auto boundary = BoundaryVertices(n, F);
+  double h = MeanEdgeLength(V, F);
+  int pairs = h > 0 ? std::max(1, static_cast<int>(std::lround(std::pow(o.scale_mm / h, 2)))) : 0;
+  Eigen::MatrixXd X = V, Y(V.rows(), 3);
+  auto step = [&](double w) {
+    ParallelFor(n, [&](int i) {
+      if (boundary[i] || nb[i].empty()) {
+        Y.row(i) = X.row(i);
+        return;
+      }
+      Eigen::RowVector3d m = Eigen::RowVector3d::Zero();
+      for (int j : nb[i]) m += X.row(j);
+      m /= static_cast<double>(nb[i].size());
+      Y.row(i) = X.row(i) + w * (m - X.row(i));
+    }, o.threads);
+    X.swap(Y);
+  };
+  for (int k = 0; k < pairs; ++k) {
+    step(o.lambda);
+    step(o.mu);
+  }
+  return X;
+}
+
+}  // namespace facerig::recon
