@@ -32,14 +32,9 @@ double SegDist(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::
 AlbedoField::AlbedoField(const IctModel& m, const Subject& s, const DetailField& detail)
     : detail_(detail), tone_(s.skin_rgb), freckles_(s.freckle_density), seed_(Mix(s.seed + 991)),
       mm_per_uv_(detail.mm_per_uv()) {
-  std::vector<int> uv_of_vertex(m.num_vertices(), -1);
-  for (int f = 0; f < m.triangles.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      if (uv_of_vertex[m.triangles(f, k)] < 0) uv_of_vertex[m.triangles(f, k)] = m.triangle_uvs(f, k);
-    }
-  }
-  for (int i = 0; i < 12; ++i) lip_[i] = m.uvs.row(uv_of_vertex[m.landmarks[48 + i]]);
-  for (int i = 0; i < 10; ++i) brow_[i] = m.uvs.row(uv_of_vertex[m.landmarks[17 + i]]);
+  Eigen::MatrixXd vuv = m.VertexUvs();
+  for (int i = 0; i < 12; ++i) lip_[i] = vuv.row(m.landmarks[48 + i]);
+  for (int i = 0; i < 10; ++i) brow_[i] = vuv.row(m.landmarks[17 + i]);
 }
 
 double AlbedoField::Noise(double u, double v, double cell_mm, uint64_t salt) const {

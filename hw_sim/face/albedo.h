@@ -7,7 +7,7 @@
 #include <Eigen/Core>
 
 #include "hw_sim/face/detail.h"
-#include "hw_sim/face/ict_model.h"
+#include "common/ict/ict_model.h"
 #include "hw_sim/face/subject.h"
 
 namespace facerig::sim {

@@ -12,7 +12,7 @@
 #include <string>
 
 #include "hw_sim/face/detail.h"
-#include "hw_sim/face/ict_model.h"
+#include "common/ict/ict_model.h"
 
 namespace facerig::sim {
 

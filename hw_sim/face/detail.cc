@@ -31,11 +31,7 @@ double SegDist(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::
 DetailField::DetailField(const IctModel& m, const Subject& s, const Eigen::MatrixXd& base_mm) : seed_(Mix(s.seed + 77)) {
   // UV scale from face triangles: sqrt(sum 3D area / sum UV area).
   double a3 = 0, a2 = 0;
-  std::vector<int> uv_of_vertex(m.num_vertices(), -1);
   for (int f = 0; f < m.triangles.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      if (uv_of_vertex[m.triangles(f, k)] < 0) uv_of_vertex[m.triangles(f, k)] = m.triangle_uvs(f, k);
-    }
     if (m.triangles(f, 0) > IctRegions::kFaceEnd || m.triangles(f, 1) > IctRegions::kFaceEnd ||
         m.triangles(f, 2) > IctRegions::kFaceEnd) {
       continue;
@@ -49,7 +45,8 @@ DetailField::DetailField(const IctModel& m, const Subject& s, const Eigen::Matri
     a2 += 0.5 * std::abs(e1.x() * e2.y() - e1.y() * e2.x());
   }
   if (a2 > 0) mm_per_uv_ = std::sqrt(a3 / a2);
-  for (int i = 0; i < 68; ++i) lm_[i] = m.uvs.row(uv_of_vertex[m.landmarks[i]]);
+  Eigen::MatrixXd vuv = m.VertexUvs();
+  for (int i = 0; i < 68; ++i) lm_[i] = vuv.row(m.landmarks[i]);
   up_ = (lm_[27] - lm_[8]).normalized();            // chin -> nose bridge
   right_ = Eigen::Vector2d(up_.y(), -up_.x());
   if ((lm_[45] - lm_[36]).dot(right_) < 0) right_ = -right_;  // from landmark 36 towards 45

@@ -17,7 +17,7 @@
 #include <map>
 #include <string>
 
-#include "hw_sim/face/ict_model.h"
+#include "common/ict/ict_model.h"
 #include "hw_sim/face/subject.h"
 
 namespace facerig::sim {

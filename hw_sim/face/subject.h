@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "common/base/result.h"
-#include "hw_sim/face/ict_model.h"
+#include "common/ict/ict_model.h"
 
 namespace facerig::sim {
 

@@ -43,7 +43,7 @@ Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
     std::unique_ptr<sim::ImageSource> images;
     if (config.sim.images == "render") {
       sim::RenderSourceOptions ro;
-      ro.ict_dir = config.sim.ict_dir.empty() ? sim::DefaultIctDir() : std::filesystem::path(config.sim.ict_dir);
+      ro.ict_dir = config.sim.ict_dir.empty() ? DefaultIctDir() : std::filesystem::path(config.sim.ict_dir);
       ro.expressions_file = config.sim.expressions_file;
       ro.image_scale = config.sim.image_scale;
       ro.levels = config.sim.mesh_levels;

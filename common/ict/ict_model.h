@@ -1,5 +1,5 @@
-// The ICT FaceKit head model (../shared/ict-facekit, MIT; its LICENSE travels with derived data):
-// topology with UVs, 100 identity modes, 53 ARKit-style expression blendshapes, 68 landmarks.
+// The ICT FaceKit head model (../shared/ict-facekit, MIT; its LICENSE travels with derived data), read
+// by hw_sim (synthetic subjects) and recon (the registration template): topology with UVs, 100 identity modes, 53 ARKit-style expression blendshapes, 68 landmarks.
 //
 // Shapes: positions are #V by 3 (V = 26,719), in centimetres as stored (+y up, +z out of the face);
 // callers convert to millimetres (kMmPerCm). Modes and blendshapes are stored as deltas against the
@@ -16,7 +16,7 @@
 
 #include "common/base/result.h"
 
-namespace facerig::sim {
+namespace facerig {
 
 constexpr double kMmPerCm = 10.0;
 
@@ -45,6 +45,8 @@ struct IctModel {
   int num_vertices() const { return static_cast<int>(neutral.rows()); }
   // Triangles whose three vertices are all in [first, last].
   std::vector<int> TrianglesInRange(int first, int last) const;
+  // One UV per vertex: that of the vertex's first triangle corner (#V by 2; (0, 0) if unused).
+  Eigen::MatrixXd VertexUvs() const;
 };
 
 struct IctLoadOptions {
@@ -59,4 +61,4 @@ Result<IctModel> LoadIctModel(const std::filesystem::path& dir, const IctLoadOpt
 // at build time (FACERIG_SHARED_DIR).
 std::filesystem::path DefaultIctDir();
 
-}  // namespace facerig::sim
+}  // namespace facerig

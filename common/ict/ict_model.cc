@@ -1,4 +1,4 @@
-#include "hw_sim/face/ict_model.h"
+#include "common/ict/ict_model.h"
 
 #include <fmt/format.h>
 
@@ -8,7 +8,7 @@
 
 #include "common/fs/atomic_file.h"
 
-namespace facerig::sim {
+namespace facerig {
 namespace fs = std::filesystem;
 
 IctPart PartOfVertex(int v) {
@@ -27,6 +27,21 @@ std::vector<int> IctModel::TrianglesInRange(int first, int last) const {
     bool in = true;
     for (int k = 0; k < 3; ++k) in = in && triangles(f, k) >= first && triangles(f, k) <= last;
     if (in) out.push_back(f);
+  }
+  return out;
+}
+
+Eigen::MatrixXd IctModel::VertexUvs() const {
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(neutral.rows(), 2);
+  std::vector<char> seen(neutral.rows(), 0);
+  for (int f = 0; f < triangles.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      int v = triangles(f, k);
+      if (!seen[v]) {
+        seen[v] = 1;
+        out.row(v) = uvs.row(triangle_uvs(f, k));
+      }
+    }
   }
   return out;
 }
@@ -174,4 +189,4 @@ Result<IctModel> LoadIctModel(const fs::path& dir, const IctLoadOptions& opt) {
   return m;
 }
 
-}  // namespace facerig::sim
+}  // namespace facerig
