@@ -1,3 +1,4 @@
 add_subdirectory(geom)
 add_subdirectory(mesh)
 add_subdirectory(scan)
+add_subdirectory(template)

@@ -1,0 +1,53 @@
+#include "recon/template/template.h"
+
+#include <gtest/gtest.h>
+
+#include "recon/geom/topology.h"
+
+namespace facerig::recon {
+namespace {
+
+TEST(Template, SkinOfIctInMillimetres) {
+  auto t = LoadTemplate();
+  ASSERT_TRUE(t.ok()) << t.error().ToString();
+  EXPECT_EQ(t->num_vertices(), 11248);
+  EXPECT_TRUE(t->mesh.has_uv());
+  EXPECT_EQ(t->landmarks.size(), 68u);
+  // A head is about 250 mm wide (README: ~25 cm).
+  double width = t->mesh.V.col(0).maxCoeff() - t->mesh.V.col(0).minCoeff();
+  EXPECT_GT(width, 180);
+  EXPECT_LT(width, 320);
+  // Nose tip (landmark 30) is in front of the outer eye corners (36, 45): +z out of the face.
+  Eigen::MatrixXd L = t->LandmarkPositions(t->mesh.V);
+  EXPECT_GT(L(30, 2), L(36, 2) + 10);
+  EXPECT_GT(L(30, 2), L(45, 2) + 10);
+  for (int v : t->landmarks) EXPECT_TRUE(t->InFace(v)) << v;
+  // Only the skin: every triangle's vertices are in 0..11247, and there are boundaries (mouth, eyes, neck).
+  EXPECT_LE(t->mesh.F.maxCoeff(), 11247);
+  auto b = BoundaryVertices(t->num_vertices(), t->mesh.F);
+  EXPECT_GT(std::count(b.begin(), b.end(), 1), 50);
+  EXPECT_EQ(t->region[0], Region::kNarrowFace);
+  EXPECT_EQ(t->region[9000], Region::kFace);
+  EXPECT_EQ(t->region[11000], Region::kHeadNeck);
+}
+
+TEST(Template, PosedMovesTheJaw) {
+  auto t = LoadTemplate();
+  ASSERT_TRUE(t.ok());
+  auto open = t->Posed({{"jawOpen", 1.0}});
+  ASSERT_TRUE(open.ok()) << open.error().ToString();
+  // The chin (landmark 8) drops by centimetres; the top of the head stays.
+  EXPECT_LT((*open)(t->landmarks[8], 1), t->mesh.V(t->landmarks[8], 1) - 10);
+  EXPECT_FALSE(t->Posed({{"noSuchShape", 1.0}}).ok());
+}
+
+TEST(Template, MissingFolderIsAClearError) {
+  TemplateOptions o;
+  o.ict_dir = "/nonexistent/ict";
+  auto t = LoadTemplate(o);
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.error().message.find("/nonexistent/ict"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace facerig::recon
