@@ -7,6 +7,9 @@
 namespace facerig::recon {
 
 Status TemplateOptions::Check() const {
+  if (identities < 0 || identities > 100) {
+    return MakeError(ErrorCode::kInvalidArgument, "template: identities must be in 0..100");
+  }
   if (!ict_dir.empty() && !std::filesystem::is_directory(ict_dir)) {
     return MakeError(ErrorCode::kNotFound, fmt::format("template: ICT FaceKit folder {} does not exist", ict_dir.string()));
   }
@@ -16,7 +19,7 @@ Status TemplateOptions::Check() const {
 Result<Template> LoadTemplate(const TemplateOptions& o) {
   if (Status s = o.Check(); !s.ok()) return s.error();
   IctLoadOptions lo;
-  lo.identities = 0;
+  lo.identities = o.identities;
   lo.expressions = o.expressions;
   auto model = LoadIctModel(o.ict_dir.empty() ? DefaultIctDir() : o.ict_dir, lo);
   if (!model.ok()) return model.error().WithContext("template");
@@ -59,6 +62,10 @@ Result<Eigen::MatrixXd> Template::Posed(const std::map<std::string, double>& wei
     X += (w * kMmPerCm) * it->second.topRows(n).cast<double>();
   }
   return X;
+}
+
+Eigen::MatrixXd Template::IdentityMode(int k) const {
+  return model->identity[k].topRows(num_vertices()).cast<double>() * kMmPerCm;
 }
 
 Eigen::MatrixXd Template::LandmarkPositions(const Eigen::MatrixXd& V) const {

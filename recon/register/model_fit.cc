@@ -1,0 +1,113 @@
+#include "recon/register/model_fit.h"
+
+#include <Eigen/Cholesky>
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "common/base/parallel.h"
+#include "recon/geom/topology.h"
+
+namespace facerig::recon {
+
+Status ModelFitOptions::Check() const {
+  if (modes < 0 || iterations < 1 || !(data_sigma_mm > 0) || !(landmark_sigma_mm > 0) || !(max_distance_mm > 0) ||
+      !(max_normal_angle_deg > 0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "model fit: options out of range");
+  }
+  return OkStatus();
+}
+
+Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, const Similarity& initial,
+                               const Eigen::MatrixXd& lms, const Eigen::VectorXd& lw, const ModelFitOptions& o) {
+  if (Status s = o.Check(); !s.ok()) return s.error();
+  const int n = tmpl.num_vertices();
+  const int m = std::min(o.modes, tmpl.num_identities());
+  Eigen::MatrixXd B(3 * n, m);  // mode k as column: (x0, y0, z0, x1, ...)
+  for (int k = 0; k < m; ++k) {
+    Eigen::MatrixXd d = tmpl.IdentityMode(k);
+    for (int i = 0; i < n; ++i) B.block<3, 1>(3 * i, k) = d.row(i).transpose();
+  }
+  std::vector<int> face;
+  for (int i = 0; i < n; ++i) {
+    if (tmpl.InFace(i)) face.push_back(i);
+  }
+  const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
+  const double inv_d2 = 1.0 / (o.data_sigma_mm * o.data_sigma_mm);
+  const double inv_l2 = 1.0 / (o.landmark_sigma_mm * o.landmark_sigma_mm);
+  ModelFit fit;
+  fit.coefficients = Eigen::VectorXd::Zero(m);
+  fit.pose = initial;
+  fit.pose.scale = 1;  // the modes carry head size
+  Eigen::MatrixXd S = tmpl.mesh.V;  // current shape, template frame
+  for (int it = 0; it < o.iterations; ++it) {
+    Eigen::MatrixXd X = fit.pose.Apply(S);
+    Eigen::MatrixXd N = VertexNormals(X, tmpl.mesh.F);
+    std::vector<SurfacePoint> hit(face.size());
+    ParallelFor(static_cast<int>(face.size()), [&](int k) {
+      SurfacePoint p = scan.Closest(X.row(face[k]).transpose(), o.max_distance_mm);
+      if (p.found && !p.on_boundary && N.row(face[k]).dot(p.normal) >= cos_max) hit[k] = p;
+    });
+    // One Gauss-Newton step in (c, omega, tau): X_i(c) as above, then a small rotation omega about the
+    // centroid and a translation tau: X_i' = X_i(c) + omega x (Xbar_i - centroid) + tau.
+    const double s = fit.pose.scale;
+    const Eigen::Matrix3d& R = fit.pose.R;
+    const Eigen::Vector3d cen = X.colwise().mean().transpose();
+    const int u = m + 6;
+    Eigen::MatrixXd H = Eigen::MatrixXd::Zero(u, u);
+    H.topLeftCorner(m, m).setIdentity();
+    H.bottomRightCorner(6, 6) = 1e-6 * Eigen::MatrixXd::Identity(6, 6);
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(u);
+    double sq = 0;
+    int used = 0;
+    for (size_t k = 0; k < face.size(); ++k) {
+      if (!hit[k].found) continue;
+      const int i = face[k];
+      const Eigen::Vector3d& nm = hit[k].normal;
+      Eigen::Vector3d xbar = X.row(i).transpose();
+      Eigen::Vector3d mt = s * (R.transpose() * nm);  // normal pulled into the template frame
+      Eigen::RowVectorXd a(u);
+      a.head(m) = mt.transpose() * B.middleRows(3 * i, 3);
+      a.segment<3>(m) = (xbar - cen).cross(nm).transpose();
+      a.tail<3>() = nm.transpose();
+      double b = nm.dot(hit[k].point - fit.pose.t) - mt.dot(tmpl.mesh.V.row(i).transpose());
+      H.noalias() += inv_d2 * a.transpose() * a;
+      g.noalias() += inv_d2 * b * a.transpose();
+      double r = nm.dot(xbar - hit[k].point);
+      sq += r * r;
+      ++used;
+    }
+    if (used < 100) return MakeError(ErrorCode::kFailedPrecondition, "model fit: the scan does not overlap the face");
+    for (int l = 0; l < lms.rows(); ++l) {
+      if (!(lw.size() == lms.rows() && lw[l] > 0) || !lms.row(l).allFinite()) continue;
+      const int i = tmpl.landmarks[l];
+      Eigen::Vector3d xbar = X.row(i).transpose();
+      // s R (T_i + B_i c) + t + omega x (xbar - cen) + tau = p
+      Eigen::MatrixXd A(3, u);
+      A.leftCols(m) = s * R * B.middleRows(3 * i, 3);
+      Eigen::Vector3d d = xbar - cen;
+      Eigen::Matrix3d cross;  // omega x d = -[d]x omega
+      cross << 0, d.z(), -d.y(), -d.z(), 0, d.x(), d.y(), -d.x(), 0;
+      A.middleCols(m, 3) = cross;
+      A.rightCols(3).setIdentity();
+      Eigen::Vector3d b = lms.row(l).transpose() - fit.pose.t - s * R * tmpl.mesh.V.row(i).transpose();
+      H.noalias() += lw[l] * inv_l2 * A.transpose() * A;
+      g.noalias() += lw[l] * inv_l2 * A.transpose() * b;
+    }
+    Eigen::VectorXd sol = H.ldlt().solve(g);
+    fit.coefficients = sol.head(m);
+    Eigen::Vector3d omega = sol.segment<3>(m), tau = sol.tail<3>();
+    Eigen::Matrix3d dR = omega.norm() > 0 ? Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix()
+                                          : Eigen::Matrix3d::Identity();
+    // X' = dR (X - cen) + cen + tau  =>  R' = dR R,  t' = dR (t - cen) + cen + tau.
+    fit.pose.R = dR * R;
+    fit.pose.t = dR * (fit.pose.t - cen) + cen + tau;
+    Eigen::VectorXd dv = B * fit.coefficients;
+    S = tmpl.mesh.V + Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(dv.data(), n, 3);
+    fit.rms_mm = std::sqrt(sq / used);
+  }
+  fit.V = fit.pose.Apply(S);
+  return fit;
+}
+
+}  // namespace facerig::recon

@@ -1,0 +1,47 @@
+// Shape-model fit: the first non-rigid stage of registration. The template's identity modes (ICT's
+// PCA of light-stage scans) span plausible heads; fitting their coefficients gets the TU mesh close to
+// the subject without the tangential sliding that a purely local fit (NICP) suffers from.
+//
+// Model:  X_i(c) = s R (T_i + sum_k c_k B_k,i) + t       (#n by 3 mm; T template, B_k mode k)
+// Energy for fixed correspondences u_i with scan normals m_i (point-to-plane), landmarks p_l, as a
+// MAP estimate with c ~ N(0, I), data noise sigma_d and landmark noise sigma_l (mm):
+//   E(c) = sum_i w_i (m_i . (X_i(c) - u_i))^2 / sigma_d^2 + sum_l b_l |X_l(c) - p_l|^2 / sigma_l^2 + |c|^2
+// Each iteration takes new correspondences, then one Gauss-Newton step in (c, omega, tau) jointly: c
+// enters linearly, and the pose is updated by a small rotation omega about the shape's centroid and a
+// translation tau (linearised, then applied as an exact rotation). The scale s is fixed to 1: the
+// modes carry head size (letting s free trades off against them).
+#pragma once
+
+#include <Eigen/Core>
+
+#include "common/base/result.h"
+#include "recon/geom/surface_index.h"
+#include "recon/register/similarity.h"
+#include "recon/template/template.h"
+
+namespace facerig::recon {
+
+struct ModelFitOptions {
+  int modes = 100;               // identity modes used (at most the template's)
+  int iterations = 15;           // alternations of correspondences / coefficients / similarity
+  double data_sigma_mm = 0.5;    // sigma_d: model misfit + scan noise per point
+  double landmark_sigma_mm = 2;  // sigma_l: landmark error
+  double max_distance_mm = 10;   // correspondence cut-off
+  double max_normal_angle_deg = 60;
+  Status Check() const;
+};
+
+struct ModelFit {
+  Eigen::VectorXd coefficients;  // #modes
+  Similarity pose;               // template frame -> scan
+  Eigen::MatrixXd V;             // #n by 3 mm: the fitted shape in the scan frame
+  double rms_mm = 0;             // point-to-plane rms over accepted correspondences at the end
+};
+
+// `initial`: template -> scan similarity (from landmarks and rigid ICP); `landmarks` #68 by 3 mm with
+// NaN rows for missing ones, `landmark_weights` #68 (0 = unused). Face-region vertices give data.
+Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, const Similarity& initial,
+                               const Eigen::MatrixXd& landmarks, const Eigen::VectorXd& landmark_weights,
+                               const ModelFitOptions& options);
+
+}  // namespace facerig::recon

@@ -1,0 +1,74 @@
+// Optimal-step non-rigid ICP (Amberg, Romdhani, Vetter, CVPR 2007) of a template onto a scan.
+//
+// Unknowns: one affine map per template vertex, X = [X_1; ...; X_n], #4n by 3, acting on the
+// homogeneous vertex: v_i' = [v_i^T 1] X_i. Template coordinates are normalised internally,
+// v = (V - centroid) / length_scale_mm, so that gamma compares rotation/skew with translation as in
+// the paper. For a stiffness alpha and landmark weight beta the step minimises
+//   E(X) = sum_i w_i |[v_i 1] X_i - u_i|^2                     (data: u_i = closest scan point)
+//        + alpha sum_(i,j) in edges |G (X_i - X_j)|_F^2,  G = diag(1, 1, 1, gamma)   (stiffness)
+//        + beta sum_l |[v_l 1] X_l - p_l|^2                     (landmarks, p_l = scan landmark)
+// a sparse 4n by 4n normal system (A^T A) X = A^T B with three right-hand sides; its sparsity pattern
+// does not change, so the symbolic factorisation (AMD ordering + elimination tree) is computed once and
+// only the numeric Cholesky (CHOLMOD supernodal LL^T) is redone per iteration. alpha runs through a decreasing schedule;
+// at each alpha the step repeats until no vertex moves more than converge_mm. beta fades linearly
+// from landmark_weight at the first alpha to landmark_final at the last.
+// Correspondences are dropped (w_i = 0) when farther than max_distance_mm, when the normals differ
+// by more than max_normal_angle_deg, or when the scan point lies on a triangle touching the scan's
+// boundary (holes, cropped edges); w_i is otherwise the vertex's region weight.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "recon/geom/surface_index.h"
+
+namespace facerig::recon {
+
+struct NicpOptions {
+  std::vector<double> stiffness = {100, 50, 20, 10, 5, 2, 1};  // alpha schedule, decreasing
+  double gamma = 1.0;                   // weight of translation against the linear part in G
+  double length_scale_mm = 100.0;       // coordinate normalisation (about a face's size)
+  double landmark_weight = 10.0;        // beta at the first alpha
+  double landmark_final = 0.5;          // beta at the last alpha
+  int max_iterations = 6;               // steps per alpha at most
+  double converge_mm = 0.02;            // a level ends when no vertex moves more than this
+  double max_distance_mm = 8.0;         // correspondence rejection: distance
+  double max_normal_angle_deg = 60.0;   // correspondence rejection: normal angle
+  bool reject_boundary = true;          // correspondence rejection: scan boundary
+  int threads = 0;                      // closest-point queries; 0 = all cores
+  Status Check() const;
+};
+
+struct NicpResult {
+  Eigen::MatrixXd V;                 // #n by 3, mm: the deformed template
+  Eigen::VectorXd residual_mm;       // #n, distance to the closest scan point at the end (-1 if none)
+  std::vector<char> inlier;          // #n, the correspondence was accepted in the last step
+  int steps = 0;                     // linear solves done
+  double seconds_closest = 0, seconds_solve = 0;  // where the time went
+};
+
+struct NicpInput {
+  const Eigen::MatrixXd* V = nullptr;       // template, #n by 3 mm, already aligned to the scan
+  const Eigen::MatrixXi* F = nullptr;       // template triangles
+  const SurfaceIndex* scan = nullptr;
+  Eigen::VectorXd vertex_weight;            // #n region weights in [0, 1] (empty = 1)
+  std::vector<int> landmark_vertices;       // template vertex ids
+  Eigen::MatrixXd landmark_targets;         // #L by 3 mm on the scan
+  Eigen::VectorXd landmark_weights;         // #L in [0, 1] (empty = 1)
+  // Called after each solve with (level, step, max vertex motion mm).
+  std::function<void(int, int, double)> progress;
+};
+
+Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& options);
+
+// Closest-point correspondences for `V` (#n by 3) with the rejection rules above; `normals` are the
+// template's vertex normals. Returns the targets (#n by 3), and per vertex the accepted flag and distance.
+void FindCorrespondences(const Eigen::MatrixXd& V, const Eigen::MatrixXd& normals, const SurfaceIndex& scan,
+                         const NicpOptions& options, Eigen::MatrixXd* targets, std::vector<char>* accepted,
+                         Eigen::VectorXd* distance_mm);
+
+}  // namespace facerig::recon

@@ -1,0 +1,159 @@
+#include "recon/register/register.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "common/base/log.h"
+#include "common/base/parallel.h"
+#include "recon/geom/topology.h"
+
+namespace facerig::recon {
+
+Status RegisterOptions::Check() const {
+  if (Status s = nicp.Check(); !s.ok()) return s;
+  if (rigid_iterations < 0 || !(rigid_max_distance_mm > 0) || face_weight < 0 || head_neck_weight < 0 ||
+      contour_landmark_weight < 0 || !(landmark_outlier_mm > 0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "register: options out of range");
+  }
+  return OkStatus();
+}
+
+namespace {
+// Landmarks that do not move with expression: eye corners (36, 39, 42, 45), nose bridge and tip (27..30).
+bool Stable(int l) { return l == 36 || l == 39 || l == 42 || l == 45 || (l >= 27 && l <= 30); }
+}  // namespace
+
+Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& lms,
+                                  const RegisterOptions& o, const Eigen::MatrixXd& start,
+                                  const std::function<void(const std::string&)>& progress) {
+  if (Status s = o.Check(); !s.ok()) return s.error();
+  const int n = tmpl.num_vertices();
+  const bool expression = start.rows() > 0;
+  if (expression && start.rows() != n) return MakeError(ErrorCode::kInvalidArgument, "register: start shape size");
+  if (lms.rows() != static_cast<int>(tmpl.landmarks.size()) || lms.cols() != 3) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     fmt::format("register: expected {} scan landmarks, got {}", tmpl.landmarks.size(), lms.rows()));
+  }
+  auto say = [&](const std::string& m) {
+    Logger("recon")->info("register: {}", m);
+    if (progress) progress(m);
+  };
+  const Eigen::MatrixXd& V0 = expression ? start : tmpl.mesh.V;
+
+  // 1. Landmark Procrustes (present landmarks only; stable ones for expressions).
+  Eigen::MatrixXd src = tmpl.LandmarkPositions(V0);
+  Eigen::VectorXd w(lms.rows());
+  int present = 0;
+  for (int l = 0; l < lms.rows(); ++l) {
+    bool ok = lms.row(l).allFinite() && (!expression || Stable(l));
+    w[l] = ok ? (l <= 16 ? o.contour_landmark_weight : 1.0) : 0.0;
+    present += ok;
+  }
+  if (present < 4) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     fmt::format("register: only {} usable landmarks (need at least 4)", present));
+  }
+  Eigen::MatrixXd dst = lms;
+  for (int l = 0; l < dst.rows(); ++l) {
+    if (!dst.row(l).allFinite()) dst.row(l) = src.row(l);  // weight 0 anyway
+  }
+  Registration r;
+  if (expression) {
+    r.initial = FitSimilarity(src, dst, w, /*with_scale=*/false);
+    r.landmark_used.assign(lms.rows(), 0);
+    for (int l = 0; l < lms.rows(); ++l) r.landmark_used[l] = lms.row(l).allFinite();  // all guide NICP
+  } else {
+    r.initial = FitSimilarityRobust(src, dst, w, o.landmark_outlier_mm, &r.landmark_used);
+    for (int l = 0; l < lms.rows(); ++l) r.landmark_used[l] = r.landmark_used[l] && w[l] > 0;
+  }
+  Eigen::MatrixXd V = r.initial.Apply(V0);
+  say(fmt::format("landmark fit: scale {:.3f}, {} of {} landmarks used", r.initial.scale,
+                  std::count(r.landmark_used.begin(), r.landmark_used.end(), 1), present));
+
+  // 2. Rigid ICP on the face region.
+  std::vector<int> face;
+  for (int i = 0; i < n; ++i) {
+    if (tmpl.InFace(i)) face.push_back(i);
+  }
+  NicpOptions co = o.nicp;
+  co.max_distance_mm = o.rigid_max_distance_mm;
+  for (int it = 0; it < o.rigid_iterations; ++it) {
+    Eigen::MatrixXd N = VertexNormals(V, tmpl.mesh.F);
+    Eigen::MatrixXd P(face.size(), 3), Q(face.size(), 3), Nf(face.size(), 3);
+    for (size_t k = 0; k < face.size(); ++k) {
+      P.row(k) = V.row(face[k]);
+      Nf.row(k) = N.row(face[k]);
+    }
+    std::vector<char> acc;
+    Eigen::VectorXd dist;
+    FindCorrespondences(P, Nf, scan, co, &Q, &acc, &dist);
+    Eigen::VectorXd wk(face.size());
+    double sq = 0;
+    int used = 0;
+    for (size_t k = 0; k < face.size(); ++k) {
+      wk[k] = acc[k] ? 1.0 : 0.0;
+      if (acc[k]) {
+        sq += dist[k] * dist[k];
+        ++used;
+      }
+    }
+    if (used < 100) return MakeError(ErrorCode::kFailedPrecondition, "register: the scan does not overlap the face");
+    Similarity step = FitSimilarity(P, Q, wk, o.rigid_scale && !expression);
+    V = step.Apply(V);
+    r.rigid_rms_mm = std::sqrt(sq / used);
+    double move = (step.R - Eigen::Matrix3d::Identity()).norm() * 100 + step.t.norm() + std::abs(step.scale - 1) * 100;
+    if (move < 0.005) break;
+  }
+  say(fmt::format("rigid ICP: rms {:.3f} mm", r.rigid_rms_mm));
+
+  // 3. Shape-model fit.
+  if (o.use_model && !expression && tmpl.num_identities() > 0) {
+    Eigen::VectorXd lwm(lms.rows());
+    for (int l = 0; l < lms.rows(); ++l) lwm[l] = r.landmark_used[l] ? w[l] : 0.0;
+    // The pose so far: the template's neutral mapped onto V.
+    Similarity pose = FitSimilarity(tmpl.mesh.V, V, {}, true);
+    auto fit = FitShapeModel(tmpl, scan, pose, lms, lwm, o.model);
+    if (!fit.ok()) return fit.error();
+    r.model = std::move(*fit);
+    V = r.model.V;
+    say(fmt::format("shape model: {} modes, rms {:.3f} mm, |c| {:.2f}", r.model.coefficients.size(), r.model.rms_mm,
+                    r.model.coefficients.norm()));
+  }
+
+  // 4. Non-rigid ICP.
+  NicpInput in;
+  in.V = &V;
+  in.F = &tmpl.mesh.F;
+  in.scan = &scan;
+  in.vertex_weight.resize(n);
+  for (int i = 0; i < n; ++i) in.vertex_weight[i] = tmpl.InFace(i) ? o.face_weight : o.head_neck_weight;
+  std::vector<int> lm_ids;
+  for (int l = 0; l < lms.rows(); ++l) {
+    if (!lms.row(l).allFinite() || !r.landmark_used[l]) continue;
+    if (expression && l <= 16) continue;  // the contour slides with the jaw
+    lm_ids.push_back(l);
+  }
+  in.landmark_targets.resize(lm_ids.size(), 3);
+  in.landmark_weights.resize(lm_ids.size());
+  for (size_t k = 0; k < lm_ids.size(); ++k) {
+    int l = lm_ids[k];
+    in.landmark_vertices.push_back(tmpl.landmarks[l]);
+    in.landmark_targets.row(k) = lms.row(l);
+    in.landmark_weights[k] = l <= 16 ? o.contour_landmark_weight : 1.0;
+  }
+  in.progress = [&](int level, int step, double motion) {
+    Logger("recon")->debug("nicp: stiffness {} step {} max motion {:.3f} mm", o.nicp.stiffness[level], step, motion);
+  };
+  auto nicp = NonRigidIcp(in, o.nicp);
+  if (!nicp.ok()) return nicp.error();
+  r.nicp = std::move(*nicp);
+  r.tu = tmpl.mesh;
+  r.tu.V = r.nicp.V;
+  int inl = static_cast<int>(std::count(r.nicp.inlier.begin(), r.nicp.inlier.end(), 1));
+  say(fmt::format("non-rigid ICP: {} solves, {} of {} vertices matched ({:.1f} s closest points, {:.1f} s solves)",
+                  r.nicp.steps, inl, n, r.nicp.seconds_closest, r.nicp.seconds_solve));
+  return r;
+}
+
+}  // namespace facerig::recon

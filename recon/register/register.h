@@ -1,0 +1,58 @@
+// Registration of a scan to the template: the TU (topologically uniform) mesh.
+//   1. similarity Procrustes (Umeyama) of the template's landmarks onto the scan's, robust to bad ones;
+//   2. rigid ICP (optionally with scale) of the template's face region to the scan;
+//   3. the shape-model fit (model_fit.h): identity coefficients of the template's PCA modes;
+//   4. optimal-step non-rigid ICP (nicp.h) with region weights and a fading landmark term, for what
+//      the model cannot express.
+// For an expression, the start is the subject's neutral TU mesh carried into the expression by
+// deformation transfer (transfer.h); step 1 is then a rigid fit on the stable landmarks (eye corners,
+// nose), step 2 as before, step 3 is skipped (identity is fixed by the neutral). Units: mm.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "recon/geom/surface_index.h"
+#include "recon/mesh/mesh.h"
+#include "recon/register/model_fit.h"
+#include "recon/register/nicp.h"
+#include "recon/register/similarity.h"
+#include "recon/template/template.h"
+
+namespace facerig::recon {
+
+struct RegisterOptions {
+  ModelFitOptions model;            // the shape-model stage
+  bool use_model = true;            // run it (neutral scans; needs the template's identity modes)
+  NicpOptions nicp;                 // the non-rigid stage
+  int rigid_iterations = 30;        // rigid ICP steps at most
+  bool rigid_scale = true;          // let rigid ICP adjust scale (neutral only; expressions keep it)
+  double rigid_max_distance_mm = 15;  // rigid ICP correspondence cut-off
+  double face_weight = 1.0;         // NICP data weight of face vertices
+  double head_neck_weight = 0.5;    // ... of scalp and neck vertices (hair, collars, crops)
+  double contour_landmark_weight = 0.2;  // jawline landmarks 0..16 slide with pose: trust them less
+  double landmark_outlier_mm = 12;  // Procrustes drops landmarks farther than this after the fit
+  Status Check() const;
+};
+
+struct Registration {
+  Mesh tu;                          // the TU mesh: template topology and UVs, registered positions (mm)
+  Similarity initial;               // template -> scan from the landmarks
+  std::vector<char> landmark_used;  // #68: landmark kept by the robust Procrustes
+  ModelFit model;                   // empty coefficients when skipped
+  NicpResult nicp;
+  double rigid_rms_mm = 0;          // after rigid ICP
+};
+
+// `scan_landmarks` is #68 by 3 mm in the template's landmark order; rows with NaN are missing.
+// `start`, if non-empty (#n by 3 mm), replaces the template's neutral positions as the starting shape
+// (expressions); then the alignment is rigid.
+Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& scan_landmarks,
+                                  const RegisterOptions& options, const Eigen::MatrixXd& start = {},
+                                  const std::function<void(const std::string&)>& progress = {});
+
+}  // namespace facerig::recon

@@ -1,0 +1,140 @@
+#include "recon/register/register.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <random>
+
+#include "recon/scan/degrade.h"
+#include "recon/testing/sim_scan.h"
+
+namespace facerig::recon {
+namespace {
+
+const Template& Tmpl() {
+  static Template* t = [] {
+    auto r = LoadTemplate();
+    if (!r.ok()) throw std::runtime_error(r.error().ToString());
+    return new Template(std::move(*r));
+  }();
+  return *t;
+}
+
+struct Errors {
+  double face_mean = 0, face_p95 = 0, landmark_max = 0;
+};
+
+Errors Measure(const Eigen::MatrixXd& tu, const testing::SimScan& s) {
+  const Template& t = Tmpl();
+  std::vector<double> e;
+  for (int i = 0; i < t.num_vertices(); ++i) {
+    if (t.InFace(i)) e.push_back((tu.row(i) - s.base_mm.row(i)).norm());
+  }
+  Errors r;
+  for (double x : e) r.face_mean += x / e.size();
+  std::sort(e.begin(), e.end());
+  r.face_p95 = e[e.size() * 95 / 100];
+  for (int v : t.landmarks) r.landmark_max = std::max(r.landmark_max, (tu.row(v) - s.base_mm.row(v)).norm());
+  return r;
+}
+
+Registration RegisterSim(const testing::SimScan& s, const Mesh& scan, const Eigen::MatrixXd& landmarks,
+                 const RegisterOptions& o = {}) {
+  SurfaceIndex index(scan.V, scan.F);
+  auto r = RegisterScan(Tmpl(), index, landmarks, o);
+  EXPECT_TRUE(r.ok()) << r.error().ToString();
+  return r.ok() ? std::move(*r) : Registration{};
+}
+
+void Report(const char* what, const Registration& r, const testing::SimScan& s, const Errors& e) {
+  Errors m = Measure(r.model.coefficients.size() ? r.model.V : r.tu.V, s);
+  std::printf("%s: model stage face mean %.3f mm; TU face mean %.3f p95 %.3f, landmark max %.3f mm\n", what,
+              m.face_mean, e.face_mean, e.face_p95, e.landmark_max);
+}
+
+// Neutral scans of three subjects, exact landmarks (the oracle, to separate registration from detection).
+TEST(Register, NeutralScansMatchTruth) {
+  for (uint64_t seed : {11, 12, 13}) {
+    auto s = testing::MakeSimScan(seed, "neutral", 2);
+    Registration r = RegisterSim(s, s.scan, s.landmarks_mm);
+    Errors e = Measure(r.tu.V, s);
+    Report(("seed " + std::to_string(seed)).c_str(), r, s, e);
+    EXPECT_LE(e.face_mean, 0.5) << seed;
+    EXPECT_LE(e.landmark_max, 2.0) << seed;
+    // The TU mesh keeps the template's topology and UVs.
+    EXPECT_EQ(r.tu.F, Tmpl().mesh.F);
+    EXPECT_TRUE(r.tu.has_uv());
+  }
+}
+
+// Subjects outside the model's span: the shape model is cut to 20 of the 100 modes the subject was made
+// from, so the non-rigid ICP has to close the rest. Per-vertex truth is strict here: NICP fixes the
+// surface but cannot see tangential sliding on smooth skin, so the bar is the measured 0.86 mm plus
+// margin, and at least a 40% cut of the model stage's error (see the issue note).
+TEST(Register, NicpClosesWhatTheModelCannotExpress) {
+  auto s = testing::MakeSimScan(14, "neutral", 2);
+  RegisterOptions o;
+  o.model.modes = 20;
+  Registration r = RegisterSim(s, s.scan, s.landmarks_mm, o);
+  Errors model = Measure(r.model.V, s), e = Measure(r.tu.V, s);
+  Report("20-mode model", r, s, e);
+  EXPECT_GT(model.face_mean, 1.2);  // the truncated model alone is far off ...
+  EXPECT_LE(e.face_mean, 0.95);     // ... NICP halves that
+  EXPECT_LT(e.face_mean, 0.6 * model.face_mean);
+  EXPECT_LE(e.landmark_max, 2.0);
+  // The surface itself is matched: median residual to the scan well under the scan's detail depth.
+  std::vector<double> res;
+  for (int i = 0; i < r.nicp.residual_mm.size(); ++i) {
+    if (Tmpl().InFace(i) && r.nicp.residual_mm[i] >= 0) res.push_back(r.nicp.residual_mm[i]);
+  }
+  std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+  EXPECT_LT(res[res.size() / 2], 0.1);
+}
+
+// Real-scan defects: noise, outliers, chin and ear holes, cropped neck; landmarks with detector-like
+// noise (1 mm) and one landmark 25 mm off.
+TEST(Register, DegradedScanAndNoisyLandmarks) {
+  auto s = testing::MakeSimScan(15, "neutral", 2);
+  DegradeOptions d = TypicalDefects(s.landmarks_mm, 15);
+  Mesh scan = Degrade(s.scan, d);
+  Eigen::MatrixXd lm = s.landmarks_mm;
+  std::mt19937 rng(15);
+  std::normal_distribution<double> noise(0, 1.0 / std::sqrt(3.0));
+  for (int l = 0; l < lm.rows(); ++l) {
+    for (int k = 0; k < 3; ++k) lm(l, k) += noise(rng);
+  }
+  lm.row(48) += Eigen::RowVector3d(25, 0, 0);
+  lm.row(5).setConstant(std::nan(""));  // missing
+  RegisterOptions o;
+  o.model.modes = 50;
+  Registration r = RegisterSim(s, scan, lm, o);
+  Errors e = Measure(r.tu.V, s);
+  Report("degraded", r, s, e);
+  EXPECT_FALSE(r.landmark_used[48]);  // the 25 mm outlier was dropped by the robust fit
+  EXPECT_LE(e.face_mean, 0.6);        // stated tolerance for degraded input: +0.1 mm
+  EXPECT_LE(e.landmark_max, 2.5);     // and +0.5 mm on landmarks
+}
+
+TEST(Register, BadInputsAreClearErrors) {
+  auto s = testing::MakeSimScan(16, "neutral", 1);
+  SurfaceIndex index(s.scan.V, s.scan.F);
+  auto few = RegisterScan(Tmpl(), index, s.landmarks_mm.topRows(10), {});
+  ASSERT_FALSE(few.ok());
+  EXPECT_NE(few.error().message.find("68"), std::string::npos);
+  Eigen::MatrixXd none = Eigen::MatrixXd::Constant(68, 3, std::nan(""));
+  auto missing = RegisterScan(Tmpl(), index, none, {});
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().message.find("landmarks"), std::string::npos);
+  // Landmarks 500 mm away from the scan: no overlap.
+  Eigen::MatrixXd far = s.landmarks_mm.rowwise() + Eigen::RowVector3d(500, 0, 0);
+  auto off = RegisterScan(Tmpl(), index, far, {});
+  ASSERT_FALSE(off.ok());
+  EXPECT_NE(off.error().message.find("overlap"), std::string::npos);
+  RegisterOptions bad;
+  bad.nicp.stiffness = {1, 10};
+  EXPECT_FALSE(RegisterScan(Tmpl(), index, s.landmarks_mm, bad).ok());
+}
+
+}  // namespace
+}  // namespace facerig::recon

@@ -1,0 +1,41 @@
+// Synthetic scans with exact ground truth for recon's tests and benchmarks: a seeded hw_sim subject in
+// one expression, its dense detailed skin as the "raw scan", the ICT-topology base mesh (the TU mesh a
+// perfect registration would produce) and the true landmarks and detail. Only tests, benchmarks and the
+// named oracle option read the truth; the pipeline itself never does.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "hw_sim/face/dense_mesh.h"
+#include "hw_sim/face/detail.h"
+#include "hw_sim/face/subject.h"
+#include "recon/mesh/mesh.h"
+
+namespace facerig::recon::testing {
+
+struct SimScan {
+  std::string expression;
+  Mesh scan;                    // dense displaced skin, mm (no UVs)
+  Eigen::MatrixXd base_mm;      // #11248 by 3: true TU positions (template topology)
+  Eigen::MatrixXd landmarks_mm; // #68 by 3 on the dense surface
+  sim::DenseMesh dense;         // per scan vertex: base, displacement_mm, vertex_uv
+};
+
+// The ICT model (identities and blendshapes) and the 20 expressions, loaded once per process.
+struct SimWorldData {
+  IctModel model;
+  std::vector<sim::ExpressionDef> expressions;
+};
+const SimWorldData& World();
+
+// `expression` is "neutral" or a name in config/expressions.json; `levels` of subdivision (2 ~ 0.18 M
+// vertices, 3 ~ 0.7 M, 4 ~ 2.9 M).
+SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels);
+
+}  // namespace facerig::recon::testing
