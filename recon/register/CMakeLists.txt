@@ -1,5 +1,5 @@
 facerig_library(facerig_recon_register
   SOURCES similarity.cc model_fit.cc nicp.cc register.cc
-  DEPS facerig_recon_template facerig_recon_geom facerig_base facerig_cholmod)
+  DEPS facerig_recon_template facerig_recon_transfer facerig_recon_geom facerig_base facerig_cholmod)
 facerig_test(register_test SOURCES register_test.cc
   DEPS facerig_recon_register facerig_recon_scan facerig_recon_testing LABEL unit TIMEOUT 900)

@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/base/parallel.h"
@@ -18,16 +19,38 @@ Status ModelFitOptions::Check() const {
   return OkStatus();
 }
 
-Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, const Similarity& initial,
-                               const Eigen::MatrixXd& lms, const Eigen::VectorXd& lw, const ModelFitOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+Eigen::MatrixXd LinearShapeModel::Shape(const Eigen::VectorXd& c) const {
+  Eigen::VectorXd dv = basis * c;
+  return mean + Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(dv.data(), mean.rows(), 3);
+}
+
+LinearShapeModel IdentityModel(const Template& tmpl, int modes) {
   const int n = tmpl.num_vertices();
-  const int m = std::min(o.modes, tmpl.num_identities());
-  Eigen::MatrixXd B(3 * n, m);  // mode k as column: (x0, y0, z0, x1, ...)
+  const int m = std::clamp(modes, 0, tmpl.num_identities());
+  LinearShapeModel lm;
+  lm.mean = tmpl.mesh.V;
+  lm.basis.resize(3 * n, m);
   for (int k = 0; k < m; ++k) {
     Eigen::MatrixXd d = tmpl.IdentityMode(k);
-    for (int i = 0; i < n; ++i) B.block<3, 1>(3 * i, k) = d.row(i).transpose();
+    for (int i = 0; i < n; ++i) lm.basis.block<3, 1>(3 * i, k) = d.row(i).transpose();
   }
+  lm.prior_mean = Eigen::VectorXd::Zero(m);
+  lm.prior_sigma = Eigen::VectorXd::Ones(m);
+  return lm;
+}
+
+Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& tmpl, const SurfaceIndex& scan,
+                                const Similarity& initial, const Eigen::MatrixXd& lms, const Eigen::VectorXd& lw,
+                                const ModelFitOptions& o) {
+  if (Status s = o.Check(); !s.ok()) return s.error();
+  const int n = tmpl.num_vertices();
+  const int m = model.num_modes();
+  if (model.mean.rows() != n || model.basis.rows() != 3 * n || model.prior_mean.size() != m ||
+      model.prior_sigma.size() != m || (m > 0 && !(model.prior_sigma.minCoeff() > 0))) {
+    return MakeError(ErrorCode::kInvalidArgument, "model fit: inconsistent shape model");
+  }
+  const Eigen::MatrixXd& B = model.basis;
+  const Eigen::MatrixXd& T = model.mean;
   std::vector<int> face;
   for (int i = 0; i < n; ++i) {
     if (tmpl.InFace(i)) face.push_back(i);
@@ -36,10 +59,10 @@ Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, c
   const double inv_d2 = 1.0 / (o.data_sigma_mm * o.data_sigma_mm);
   const double inv_l2 = 1.0 / (o.landmark_sigma_mm * o.landmark_sigma_mm);
   ModelFit fit;
-  fit.coefficients = Eigen::VectorXd::Zero(m);
+  fit.coefficients = model.prior_mean;
   fit.pose = initial;
   fit.pose.scale = 1;  // the modes carry head size
-  Eigen::MatrixXd S = tmpl.mesh.V;  // current shape, template frame
+  Eigen::MatrixXd S = model.Shape(fit.coefficients);  // current shape, model frame
   for (int it = 0; it < o.iterations; ++it) {
     Eigen::MatrixXd X = fit.pose.Apply(S);
     Eigen::MatrixXd N = VertexNormals(X, tmpl.mesh.F);
@@ -55,9 +78,13 @@ Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, c
     const Eigen::Vector3d cen = X.colwise().mean().transpose();
     const int u = m + 6;
     Eigen::MatrixXd H = Eigen::MatrixXd::Zero(u, u);
-    H.topLeftCorner(m, m).setIdentity();
     H.bottomRightCorner(6, 6) = 1e-6 * Eigen::MatrixXd::Identity(6, 6);
     Eigen::VectorXd g = Eigen::VectorXd::Zero(u);
+    for (int k = 0; k < m; ++k) {
+      double p = 1.0 / (model.prior_sigma[k] * model.prior_sigma[k]);
+      H(k, k) += p;
+      g[k] += p * model.prior_mean[k];
+    }
     double sq = 0;
     int used = 0;
     for (size_t k = 0; k < face.size(); ++k) {
@@ -70,7 +97,7 @@ Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, c
       a.head(m) = mt.transpose() * B.middleRows(3 * i, 3);
       a.segment<3>(m) = (xbar - cen).cross(nm).transpose();
       a.tail<3>() = nm.transpose();
-      double b = nm.dot(hit[k].point - fit.pose.t) - mt.dot(tmpl.mesh.V.row(i).transpose());
+      double b = nm.dot(hit[k].point - fit.pose.t) - mt.dot(T.row(i).transpose());
       H.noalias() += inv_d2 * a.transpose() * a;
       g.noalias() += inv_d2 * b * a.transpose();
       double r = nm.dot(xbar - hit[k].point);
@@ -90,7 +117,7 @@ Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, c
       cross << 0, d.z(), -d.y(), -d.z(), 0, d.x(), d.y(), -d.x(), 0;
       A.middleCols(m, 3) = cross;
       A.rightCols(3).setIdentity();
-      Eigen::Vector3d b = lms.row(l).transpose() - fit.pose.t - s * R * tmpl.mesh.V.row(i).transpose();
+      Eigen::Vector3d b = lms.row(l).transpose() - fit.pose.t - s * R * T.row(i).transpose();
       H.noalias() += lw[l] * inv_l2 * A.transpose() * A;
       g.noalias() += lw[l] * inv_l2 * A.transpose() * b;
     }
@@ -102,8 +129,7 @@ Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, c
     // X' = dR (X - cen) + cen + tau  =>  R' = dR R,  t' = dR (t - cen) + cen + tau.
     fit.pose.R = dR * R;
     fit.pose.t = dR * (fit.pose.t - cen) + cen + tau;
-    Eigen::VectorXd dv = B * fit.coefficients;
-    S = tmpl.mesh.V + Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(dv.data(), n, 3);
+    S = model.Shape(fit.coefficients);
     fit.rms_mm = std::sqrt(sq / used);
   }
   fit.V = fit.pose.Apply(S);

@@ -1,11 +1,14 @@
-// Shape-model fit: the first non-rigid stage of registration. The template's identity modes (ICT's
-// PCA of light-stage scans) span plausible heads; fitting their coefficients gets the TU mesh close to
-// the subject without the tangential sliding that a purely local fit (NICP) suffers from.
+// Linear shape-model fit: the first non-rigid stage of registration. For a neutral scan the model is
+// the template's identity modes (ICT's PCA of light-stage scans), which span plausible heads; for an
+// expression it is the subject's neutral TU mesh plus the template's blendshapes carried onto it by
+// deformation transfer. Fitting coefficients gets the TU mesh close to the subject without the
+// tangential sliding that a purely local fit (NICP) suffers from.
 //
-// Model:  X_i(c) = s R (T_i + sum_k c_k B_k,i) + t       (#n by 3 mm; T template, B_k mode k)
+// Model:  X_i(c) = s R (T_i + sum_k c_k B_k,i) + t       (#n by 3 mm; T mean shape, B_k mode k)
 // Energy for fixed correspondences u_i with scan normals m_i (point-to-plane), landmarks p_l, as a
-// MAP estimate with c ~ N(0, I), data noise sigma_d and landmark noise sigma_l (mm):
-//   E(c) = sum_i w_i (m_i . (X_i(c) - u_i))^2 / sigma_d^2 + sum_l b_l |X_l(c) - p_l|^2 / sigma_l^2 + |c|^2
+// MAP estimate with c_k ~ N(mu_k, sigma_k^2), data noise sigma_d and landmark noise sigma_l (mm):
+//   E(c) = sum_i w_i (m_i . (X_i(c) - u_i))^2 / sigma_d^2 + sum_l b_l |X_l(c) - p_l|^2 / sigma_l^2
+//        + sum_k ((c_k - mu_k) / sigma_k)^2
 // Each iteration takes new correspondences, then one Gauss-Newton step in (c, omega, tau) jointly: c
 // enters linearly, and the pose is updated by a small rotation omega about the shape's centroid and a
 // translation tau (linearised, then applied as an exact rotation). The scale s is fixed to 1: the
@@ -21,8 +24,20 @@
 
 namespace facerig::recon {
 
+struct LinearShapeModel {
+  Eigen::MatrixXd mean;          // #n by 3 mm
+  Eigen::MatrixXd basis;         // #3n by #m: mode k as column (x0, y0, z0, x1, ...), mm per unit
+  Eigen::VectorXd prior_mean;    // #m
+  Eigen::VectorXd prior_sigma;   // #m, > 0
+  int num_modes() const { return static_cast<int>(basis.cols()); }
+  Eigen::MatrixXd Shape(const Eigen::VectorXd& c) const;  // #n by 3 mm
+};
+
+// The first `modes` identity modes of the template, prior N(0, 1).
+LinearShapeModel IdentityModel(const Template& tmpl, int modes);
+
 struct ModelFitOptions {
-  int modes = 100;               // identity modes used (at most the template's)
+  int modes = 100;               // identity modes used for neutral scans (at most the template's)
   int iterations = 15;           // alternations of correspondences / coefficients / similarity
   double data_sigma_mm = 0.5;    // sigma_d: model misfit + scan noise per point
   double landmark_sigma_mm = 2;  // sigma_l: landmark error
@@ -38,10 +53,11 @@ struct ModelFit {
   double rms_mm = 0;             // point-to-plane rms over accepted correspondences at the end
 };
 
-// `initial`: template -> scan similarity (from landmarks and rigid ICP); `landmarks` #68 by 3 mm with
-// NaN rows for missing ones, `landmark_weights` #68 (0 = unused). Face-region vertices give data.
-Result<ModelFit> FitShapeModel(const Template& tmpl, const SurfaceIndex& scan, const Similarity& initial,
-                               const Eigen::MatrixXd& landmarks, const Eigen::VectorXd& landmark_weights,
-                               const ModelFitOptions& options);
+// `initial`: model frame -> scan similarity (from landmarks and rigid ICP); `landmarks` #68 by 3 mm
+// with NaN rows for missing ones, `landmark_weights` #68 (0 = unused). The template gives the
+// triangles, the face region (the vertices that give data) and the landmark vertices.
+Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& tmpl, const SurfaceIndex& scan,
+                                const Similarity& initial, const Eigen::MatrixXd& landmarks,
+                                const Eigen::VectorXd& landmark_weights, const ModelFitOptions& options);
 
 }  // namespace facerig::recon

@@ -25,12 +25,12 @@ bool Stable(int l) { return l == 36 || l == 39 || l == 42 || l == 45 || (l >= 27
 }  // namespace
 
 Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& lms,
-                                  const RegisterOptions& o, const Eigen::MatrixXd& start,
+                                  const RegisterOptions& o, const ExpressionStart* expr,
                                   const std::function<void(const std::string&)>& progress) {
   if (Status s = o.Check(); !s.ok()) return s.error();
   const int n = tmpl.num_vertices();
-  const bool expression = start.rows() > 0;
-  if (expression && start.rows() != n) return MakeError(ErrorCode::kInvalidArgument, "register: start shape size");
+  const bool expression = expr != nullptr;
+  if (expression && expr->shape.rows() != n) return MakeError(ErrorCode::kInvalidArgument, "register: start shape size");
   if (lms.rows() != static_cast<int>(tmpl.landmarks.size()) || lms.cols() != 3) {
     return MakeError(ErrorCode::kInvalidArgument,
                      fmt::format("register: expected {} scan landmarks, got {}", tmpl.landmarks.size(), lms.rows()));
@@ -39,7 +39,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     Logger("recon")->info("register: {}", m);
     if (progress) progress(m);
   };
-  const Eigen::MatrixXd& V0 = expression ? start : tmpl.mesh.V;
+  const Eigen::MatrixXd& V0 = expression ? expr->shape : tmpl.mesh.V;
 
   // 1. Landmark Procrustes (present landmarks only; stable ones for expressions).
   Eigen::MatrixXd src = tmpl.LandmarkPositions(V0);
@@ -108,12 +108,16 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   say(fmt::format("rigid ICP: rms {:.3f} mm", r.rigid_rms_mm));
 
   // 3. Shape-model fit.
-  if (o.use_model && !expression && tmpl.num_identities() > 0) {
+  LinearShapeModel model;
+  if (o.use_model) model = expression ? expr->model : IdentityModel(tmpl, o.model.modes);
+  if (model.num_modes() > 0) {
     Eigen::VectorXd lwm(lms.rows());
-    for (int l = 0; l < lms.rows(); ++l) lwm[l] = r.landmark_used[l] ? w[l] : 0.0;
-    // The pose so far: the template's neutral mapped onto V.
-    Similarity pose = FitSimilarity(tmpl.mesh.V, V, {}, true);
-    auto fit = FitShapeModel(tmpl, scan, pose, lms, lwm, o.model);
+    for (int l = 0; l < lms.rows(); ++l) {
+      lwm[l] = r.landmark_used[l] ? (l <= 16 ? o.contour_landmark_weight : 1.0) : 0.0;
+    }
+    // The pose so far: the model's start shape mapped onto V.
+    Similarity pose = FitSimilarity(model.Shape(model.prior_mean), V, {}, true);
+    auto fit = FitLinearModel(model, tmpl, scan, pose, lms, lwm, o.model);
     if (!fit.ok()) return fit.error();
     r.model = std::move(*fit);
     V = r.model.V;
@@ -154,6 +158,45 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   say(fmt::format("non-rigid ICP: {} solves, {} of {} vertices matched ({:.1f} s closest points, {:.1f} s solves)",
                   r.nicp.steps, inl, n, r.nicp.seconds_closest, r.nicp.seconds_solve));
   return r;
+}
+
+Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::MatrixXd& neutral_tu,
+                                            const std::map<std::string, double>& weights, double sigma) {
+  const int n = tmpl.num_vertices();
+  if (neutral_tu.rows() != n || neutral_tu.cols() != 3) {
+    return MakeError(ErrorCode::kInvalidArgument, "expression start: the neutral TU mesh has the wrong size");
+  }
+  if (!(sigma > 0)) return MakeError(ErrorCode::kInvalidArgument, "expression start: sigma must be > 0");
+  auto dt = DeformationTransfer::Create(tmpl.mesh.V, neutral_tu, tmpl.mesh.F);
+  if (!dt.ok()) return dt.error();
+  for (const auto& [name, wgt] : weights) {
+    if (!tmpl.model->expression.count(name)) {
+      return MakeError(ErrorCode::kInvalidArgument, fmt::format("expression start: unknown blendshape '{}'", name));
+    }
+  }
+  const auto& names = tmpl.model->expression_names;
+  ExpressionStart es;
+  es.model.mean = neutral_tu;
+  es.model.basis.resize(3 * n, names.size());
+  es.model.prior_mean.resize(names.size());
+  es.model.prior_sigma = Eigen::VectorXd::Constant(names.size(), sigma);
+  for (size_t b = 0; b < names.size(); ++b) {
+    auto posed = tmpl.Posed({{names[b], 1.0}});
+    if (!posed.ok()) return posed.error();
+    auto moved = dt->Transfer(*posed);
+    if (!moved.ok()) return moved.error();
+    Eigen::MatrixXd d = *moved - neutral_tu;
+    for (int i = 0; i < n; ++i) es.model.basis.block<3, 1>(3 * i, b) = d.row(i).transpose();
+    auto it = weights.find(names[b]);
+    es.model.prior_mean[b] = it == weights.end() ? 0.0 : it->second;
+  }
+  // The start is the transfer of the whole expression (not the sum of the modes: transfer is not linear).
+  auto posed = tmpl.Posed(weights);
+  if (!posed.ok()) return posed.error();
+  auto start = dt->Transfer(*posed);
+  if (!start.ok()) return start.error();
+  es.shape = std::move(*start);
+  return es;
 }
 
 }  // namespace facerig::recon

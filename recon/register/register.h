@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 
 #include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,7 @@
 #include "recon/register/nicp.h"
 #include "recon/register/similarity.h"
 #include "recon/template/template.h"
+#include "recon/transfer/deformation_transfer.h"
 
 namespace facerig::recon {
 
@@ -48,11 +50,25 @@ struct Registration {
   double rigid_rms_mm = 0;          // after rigid ICP
 };
 
+// An expression's start: the subject's neutral TU mesh carried into the expression, and the linear
+// model around it (see ExpressionModel).
+struct ExpressionStart {
+  Eigen::MatrixXd shape;     // #n by 3 mm
+  LinearShapeModel model;    // empty basis = skip the model stage
+};
+
 // `scan_landmarks` is #68 by 3 mm in the template's landmark order; rows with NaN are missing.
-// `start`, if non-empty (#n by 3 mm), replaces the template's neutral positions as the starting shape
-// (expressions); then the alignment is rigid.
+// Without `expression` the scan is taken as neutral: the start is the template and the model is its
+// identity modes. With it, the start and model come from there and the alignment is rigid.
 Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& scan_landmarks,
-                                  const RegisterOptions& options, const Eigen::MatrixXd& start = {},
+                                  const RegisterOptions& options, const ExpressionStart* expression = nullptr,
                                   const std::function<void(const std::string&)>& progress = {});
+
+// The expression model of a subject: mean = `neutral_tu` (#n by 3 mm), one mode per template
+// blendshape b: DT(template + blend_b) - neutral_tu (deformation transfer onto the subject), prior
+// N(w_b, sigma^2) with w_b the expression's weight (0 if unused). The start shape is the model at
+// its prior mean. `weights`: blendshape name -> weight of the expression definition.
+Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::MatrixXd& neutral_tu,
+                                            const std::map<std::string, double>& weights, double sigma = 0.3);
 
 }  // namespace facerig::recon

@@ -116,6 +116,31 @@ TEST(Register, DegradedScanAndNoisyLandmarks) {
   EXPECT_LE(e.landmark_max, 2.5);     // and +0.5 mm on landmarks
 }
 
+// All 19 expressions of one subject: neutral registration, deformation transfer of the template's
+// expression onto the subject's TU mesh as the start, then the expression model and NICP.
+TEST(Register, AllExpressionsOfASubject) {
+  auto neutral = testing::MakeSimScan(17, "neutral", 1);
+  Registration rn = RegisterSim(neutral, neutral.scan, neutral.landmarks_mm);
+  double worst_mean = 0, worst_lm = 0;
+  for (const auto& def : testing::World().expressions) {
+    if (def.name == "neutral") continue;
+    auto s = testing::MakeSimScan(17, def.name, 1);
+    auto start = MakeExpressionStart(Tmpl(), rn.tu.V, def.weights);
+    ASSERT_TRUE(start.ok()) << start.error().ToString();
+    SurfaceIndex index(s.scan.V, s.scan.F);
+    auto r = RegisterScan(Tmpl(), index, s.landmarks_mm, {}, &*start);
+    ASSERT_TRUE(r.ok()) << def.name << ": " << r.error().ToString();
+    Errors st = Measure(start->shape, s), e = Measure(r->tu.V, s);
+    std::printf("%-14s start %.3f mm -> TU face mean %.3f p95 %.3f landmark max %.3f\n", def.name.c_str(),
+                st.face_mean, e.face_mean, e.face_p95, e.landmark_max);
+    EXPECT_LE(e.face_mean, 0.5) << def.name;
+    EXPECT_LE(e.landmark_max, 2.0) << def.name;
+    worst_mean = std::max(worst_mean, e.face_mean);
+    worst_lm = std::max(worst_lm, e.landmark_max);
+  }
+  std::printf("worst over 19 expressions: face mean %.3f mm, landmark %.3f mm\n", worst_mean, worst_lm);
+}
+
 TEST(Register, BadInputsAreClearErrors) {
   auto s = testing::MakeSimScan(16, "neutral", 1);
   SurfaceIndex index(s.scan.V, s.scan.F);
@@ -131,6 +156,8 @@ TEST(Register, BadInputsAreClearErrors) {
   auto off = RegisterScan(Tmpl(), index, far, {});
   ASSERT_FALSE(off.ok());
   EXPECT_NE(off.error().message.find("overlap"), std::string::npos);
+  EXPECT_FALSE(MakeExpressionStart(Tmpl(), s.base_mm.topRows(100), {}).ok());
+  EXPECT_FALSE(MakeExpressionStart(Tmpl(), s.base_mm, {{"noSuchShape", 1.0}}).ok());
   RegisterOptions bad;
   bad.nicp.stiffness = {1, 10};
   EXPECT_FALSE(RegisterScan(Tmpl(), index, s.landmarks_mm, bad).ok());
