@@ -40,6 +40,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PNG REQUIRED)
 find_package(OpenMesh REQUIRED)
 find_package(embree 3 REQUIRED)
+find_package(OpenEXR REQUIRED)
 # CHOLMOD (SuiteSparse) for NICP's sparse Cholesky; Debian ships no CMake config for it.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)

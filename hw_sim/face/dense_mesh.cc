@@ -51,12 +51,55 @@ DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std
     FT.push_back(b);
   }
   for (int l = 0; l < levels; ++l) {
+    // Loop's rules on the position mesh (UVs are split at midpoints): edge points 3/8 (a + b) +
+    // 1/8 (c + d) inside, 1/2 (a + b) on the boundary; old vertices (1 - k beta) v + beta sum(ring)
+    // inside (Warren's beta = 3 / (8k), 3/16 for k = 3), 3/4 v + 1/8 (b1 + b2) on the boundary.
+    const size_t old_n = P.size();
+    std::unordered_map<uint64_t, std::array<int, 4>> edges;  // a, b, opposite c, opposite d (-1)
+    edges.reserve(F.size() * 2);
+    for (const auto& t : F) {
+      for (int k = 0; k < 3; ++k) {
+        int a = t[k], b = t[(k + 1) % 3], c = t[(k + 2) % 3];
+        auto [it, ins] = edges.emplace(EdgeKey(a, b), std::array<int, 4>{a, b, c, -1});
+        if (!ins) it->second[3] = c;
+      }
+    }
+    std::vector<Eigen::Vector3d> ring_sum(old_n, Eigen::Vector3d::Zero()), bnd_sum(old_n, Eigen::Vector3d::Zero());
+    std::vector<int> valence(old_n, 0), bnd_count(old_n, 0);
+    for (const auto& [key, e] : edges) {
+      ring_sum[e[0]] += P[e[1]];
+      ring_sum[e[1]] += P[e[0]];
+      ++valence[e[0]];
+      ++valence[e[1]];
+      if (e[3] < 0) {
+        bnd_sum[e[0]] += P[e[1]];
+        bnd_sum[e[1]] += P[e[0]];
+        ++bnd_count[e[0]];
+        ++bnd_count[e[1]];
+      }
+    }
+    std::vector<Eigen::Vector3d> moved(old_n);
+    for (size_t v = 0; v < old_n; ++v) {
+      if (bnd_count[v] == 2) {
+        moved[v] = 0.75 * P[v] + 0.125 * bnd_sum[v];
+      } else if (bnd_count[v] > 0 || valence[v] < 3) {
+        moved[v] = P[v];  // a non-manifold corner: keep it
+      } else {
+        const int k = valence[v];
+        const double beta = k == 3 ? 3.0 / 16.0 : 3.0 / (8.0 * k);
+        moved[v] = (1 - k * beta) * P[v] + beta * ring_sum[v];
+      }
+    }
     std::unordered_map<uint64_t, int> pe, te;
     pe.reserve(F.size() * 2);
     te.reserve(F.size() * 2);
     auto mid_p = [&](int a, int b) {
       auto [it, ins] = pe.emplace(EdgeKey(a, b), static_cast<int>(P.size()));
-      if (ins) P.push_back(0.5 * (P[a] + P[b]));
+      if (ins) {
+        const auto& e = edges.at(EdgeKey(a, b));
+        P.push_back(e[3] < 0 ? Eigen::Vector3d(0.5 * (P[a] + P[b]))
+                             : Eigen::Vector3d(0.375 * (P[a] + P[b]) + 0.125 * (P[e[2]] + P[e[3]])));
+      }
       return it->second;
     };
     auto mid_t = [&](int a, int b) {
@@ -83,6 +126,7 @@ DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std
     }
     F.swap(F2);
     FT.swap(FT2);
+    for (size_t v = 0; v < old_n; ++v) P[v] = moved[v];
   }
   DenseMesh d;
   d.from_model.assign(m.num_vertices(), -1);

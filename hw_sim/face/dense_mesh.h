@@ -1,8 +1,11 @@
 // The detailed skin surface: the skin triangles of a base mesh (ICT vertices 0..11247), subdivided
-// `levels` times 1->4 at edge midpoints (positions and UVs separately, so UV seams stay closed), then
-// displaced along the smooth vertex normal by the ground-truth displacement:
+// `levels` times 1->4 (positions by Loop's rules, so the skin is smooth rather than faceted at the ICT
+// mesh's 2-5 mm edges; UVs at edge midpoints, separately, so UV seams stay closed), then displaced
+// along the smooth vertex normal by the ground-truth displacement:
 //   X_dense = X_sub + d(uv) * n_sub,   d = DetailField::TotalMm   (mm)
 // Each position vertex uses one canonical UV (its first corner's) for d, so seams do not crack.
+// Loop moves the model's own vertices slightly (towards the smooth surface); `base.row(from_model[v])`
+// is where ICT vertex v ends up, i.e. the true TU-mesh position on the skin (Scene3d::base_mm).
 // Vertex counts: level 3 ~0.7 M, level 4 ~2.9 M (the full setting, >= 1 M).
 #pragma once
 

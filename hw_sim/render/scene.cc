@@ -35,6 +35,10 @@ Scene3d::Scene3d(const IctModel& model, Subject subject, const ExpressionDef* ex
   albedo_ = std::make_unique<AlbedoField>(model, subject_, *detail_);
   dense_ = Subdivide(model, base_, model.TrianglesInRange(0, IctRegions::kSkinEnd), o.levels);
   Displace(&dense_, *detail_, weights_);
+  // The skin vertices of the base mesh move onto the smooth (Loop) surface the cameras see.
+  for (int v = 0; v <= IctRegions::kSkinEnd; ++v) {
+    if (dense_.from_model[v] >= 0) base_.row(v) = dense_.base.row(dense_.from_model[v]);
+  }
   mesh_.Append(dense_.positions, dense_.triangles, dense_.triangle_uvs, dense_.uvs, Material::kSkin, &dense_.normals);
   // Eyeballs and mouth socket at base resolution, in their own vertex blocks.
   auto part = [&](int first, int last, Material mat) {

@@ -100,28 +100,83 @@ TEST(Topology, BoundaryAndEdges) {
   EXPECT_NEAR(VertexNormals(V, F).row(0).z(), 1.0, 1e-12);
 }
 
-TEST(Topology, TaubinRemovesBumpsWithoutShrinking) {
+TEST(Topology, SmoothFieldRemovesFineBumpsKeepsBroadShape) {
   Eigen::MatrixXd V;
   Eigen::MatrixXi F;
   Sphere(50, 192, 96, &V, &F);  // ~1.6 mm edges
-  Eigen::MatrixXd bumpy = V;
+  // A height field: a broad wave (one period from pole to pole, ~157 mm of arc) plus per-vertex noise.
+  Eigen::MatrixXd h(V.rows(), 1), broad(V.rows(), 1);
   std::mt19937 rng(5);
   std::normal_distribution<double> n(0, 0.1);
-  for (int i = 0; i < V.rows(); ++i) bumpy.row(i) *= 1 + n(rng) / 50;
-  SmoothOptions o;
-  o.scale_mm = 5;
-  Eigen::MatrixXd S = TaubinSmooth(bumpy, F, o);
-  double rough = 0, mean_r = 0;
   for (int i = 0; i < V.rows(); ++i) {
-    double r = S.row(i).norm();
-    mean_r += r;
-    rough += std::pow(r - 50, 2);
+    broad(i, 0) = 0.5 * std::sin(M_PI * V(i, 1) / 50);
+    h(i, 0) = broad(i, 0) + n(rng);
   }
-  mean_r /= V.rows();
-  rough = std::sqrt(rough / V.rows());
-  EXPECT_LT(rough, 0.04);              // the 0.1 mm noise is cut by more than half
-  EXPECT_NEAR(mean_r, 50, 0.1);        // no net shrinkage
+  SmoothOptions o;
+  o.scale_mm = 8;
+  Eigen::MatrixXd s = SmoothField(h, V, F, o);
+  double noise = 0, broad_err = 0;
+  for (int i = 0; i < V.rows(); ++i) {
+    noise += std::pow(s(i, 0) - broad(i, 0), 2);
+    broad_err = std::max(broad_err, std::abs(s(i, 0) - broad(i, 0)));
+  }
+  EXPECT_LT(std::sqrt(noise / V.rows()), 0.03);  // the 0.1 mm noise is mostly gone
+  EXPECT_LT(broad_err, 0.1);                     // the broad wave stays
 }
 
+}  // namespace
+}  // namespace facerig::recon
+
+#include "recon/geom/subdivide.h"
+
+namespace facerig::recon {
+namespace {
+TEST(Subdivide, SameSurfaceFinerWithUvsAndAttributes) {
+  Mesh m;
+  m.V.resize(4, 3);
+  m.V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 1;
+  m.F.resize(2, 3);
+  m.F << 0, 1, 2, 0, 2, 3;
+  m.UV.resize(6, 2);  // a seam: the two triangles have their own UV corners
+  m.UV << 0, 0, 1, 0, 1, 1, 0, 0, 1, 1, 0, 1;
+  m.FUV.resize(2, 3);
+  m.FUV << 0, 1, 2, 3, 4, 5;
+  std::vector<Eigen::MatrixXd> attr{Eigen::MatrixXd::Ones(4, 1)};
+  attr[0](3, 0) = 3;
+  Mesh s = SubdivideMidpoint(m, 2, &attr);
+  EXPECT_EQ(s.F.rows(), 32);
+  EXPECT_EQ(s.V.rows(), 4 + 5 + 16);  // vertices + edge midpoints, twice
+  EXPECT_TRUE(s.has_uv());
+  EXPECT_EQ(s.UV.rows(), 6 + 6 + 18);
+  EXPECT_EQ(attr[0].rows(), s.V.rows());
+  // The midpoint of edge 0-3 carries the averaged attribute.
+  for (int i = 0; i < s.V.rows(); ++i) {
+    if ((s.V.row(i) - Eigen::RowVector3d(0, 0.5, 0.5)).norm() < 1e-12) EXPECT_DOUBLE_EQ(attr[0](i, 0), 2.0);
+  }
+}
+}  // namespace
+}  // namespace facerig::recon
+
+namespace facerig::recon {
+namespace {
+TEST(Subdivide, LoopConvergesTowardsTheSphere) {
+  Eigen::MatrixXd V;
+  Eigen::MatrixXi F;
+  Sphere(50, 12, 6, &V, &F);  // coarse: faceted
+  Mesh m{V, F, {}, {}};
+  Mesh mid = SubdivideMidpoint(m, 3), loop = SubdivideLoop(m, 3);
+  EXPECT_EQ(mid.V.rows(), loop.V.rows());
+  // Crease sharpness: the largest angle between a face's normal and its corners' vertex normals.
+  auto crease = [](const Mesh& x) {
+    Eigen::MatrixXd FN = FaceNormals(x.V, x.F), VN = VertexNormals(x.V, x.F);
+    double worst = 0;
+    for (int f = 0; f < x.F.rows(); ++f) {
+      for (int k = 0; k < 3; ++k) worst = std::max(worst, std::acos(std::min(1.0, FN.row(f).dot(VN.row(x.F(f, k))))));
+    }
+    return worst;
+  };
+  // Midpoints keep the coarse facets' creases; Loop smooths them.
+  EXPECT_LT(crease(loop), 0.5 * crease(mid));
+}
 }  // namespace
 }  // namespace facerig::recon

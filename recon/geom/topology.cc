@@ -90,29 +90,26 @@ double MeanEdgeLength(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   return F.rows() > 0 ? sum / (3.0 * F.rows()) : 0.0;
 }
 
-Eigen::MatrixXd TaubinSmooth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const SmoothOptions& o) {
+Eigen::MatrixXd SmoothField(const Eigen::MatrixXd& X0, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                            const SmoothOptions& o) {
   const int n = static_cast<int>(V.rows());
   auto nb = VertexNeighbours(n, F);
   auto boundary = BoundaryVertices(n, F);
   double h = MeanEdgeLength(V, F);
-  int pairs = h > 0 ? std::max(1, static_cast<int>(std::lround(std::pow(o.scale_mm / h, 2)))) : 0;
-  Eigen::MatrixXd X = V, Y(V.rows(), 3);
-  auto step = [&](double w) {
+  int steps = h > 0 ? std::max(1, static_cast<int>(std::ceil(2 * std::pow(o.scale_mm / h, 2)))) : 0;
+  Eigen::MatrixXd X = X0, Y(X0.rows(), X0.cols());
+  for (int k = 0; k < steps; ++k) {
     ParallelFor(n, [&](int i) {
       if (boundary[i] || nb[i].empty()) {
         Y.row(i) = X.row(i);
         return;
       }
-      Eigen::RowVector3d m = Eigen::RowVector3d::Zero();
+      Eigen::RowVectorXd m = Eigen::RowVectorXd::Zero(X.cols());
       for (int j : nb[i]) m += X.row(j);
       m /= static_cast<double>(nb[i].size());
-      Y.row(i) = X.row(i) + w * (m - X.row(i));
+      Y.row(i) = 0.5 * (X.row(i) + m);
     }, o.threads);
     X.swap(Y);
-  };
-  for (int k = 0; k < pairs; ++k) {
-    step(o.lambda);
-    step(o.mu);
   }
   return X;
 }

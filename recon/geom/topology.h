@@ -23,14 +23,14 @@ std::vector<std::vector<int>> VertexNeighbours(int num_vertices, const Eigen::Ma
 double MeanEdgeLength(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
 
 struct SmoothOptions {
-  double scale_mm = 3.0;   // features narrower than about this are removed; sets the iteration count
-  double lambda = 0.5;     // Taubin's shrink step
-  double mu = -0.53;       // Taubin's inflate step (|mu| > lambda: no net shrinkage)
+  double scale_mm = 3.0;   // Gaussian-like width: features narrower than about this are removed
   int threads = 0;         // 0 = all cores
 };
-// Taubin lambda|mu smoothing with the uniform umbrella Laplacian. Boundary vertices stay fixed.
-// Iterations: each lambda|mu pair diffuses by about one mean edge length, so
-// pairs = (scale_mm / mean_edge)^2, at least 1.
-Eigen::MatrixXd TaubinSmooth(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const SmoothOptions& options);
+// Laplacian smoothing (explicit diffusion with the uniform umbrella operator, step 1/2) of per-vertex
+// values `X` (#V by k, any k: heights, colours, positions) over the mesh (V, F). Each step spreads by
+// about half an edge length squared, so steps = ceil(2 (scale_mm / mean_edge)^2). Boundary values stay
+// fixed. (On positions this shrinks curved surfaces; recon smooths heights over a base instead.)
+Eigen::MatrixXd SmoothField(const Eigen::MatrixXd& X, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
+                            const SmoothOptions& options);
 
 }  // namespace facerig::recon

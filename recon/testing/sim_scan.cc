@@ -36,6 +36,9 @@ SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels) {
   out.scan.V = out.dense.positions;
   out.scan.F = out.dense.triangles;
   out.base_mm = base.topRows(IctRegions::kSkinEnd + 1);
+  for (int v = 0; v <= IctRegions::kSkinEnd; ++v) {  // on the smooth (Loop) skin, as Scene3d
+    if (out.dense.from_model[v] >= 0) out.base_mm.row(v) = out.dense.base.row(out.dense.from_model[v]);
+  }
   out.landmarks_mm.resize(68, 3);
   for (int i = 0; i < 68; ++i) {
     int d = out.dense.from_model[w.model.landmarks[i]];

@@ -1,0 +1,65 @@
+// Displacement maps (FaceScape supplementary B): the detail of a raw scan that its TU mesh does not
+// carry, as a scalar map in the TU mesh's UV layout.
+//
+//   0. B = the TU mesh butterfly-subdivided base_levels times: a smooth base surface through the TU
+//      vertices (with the TU UVs).
+//   1. S = the raw scan R Laplacian-smoothed as a height field over B: each raw vertex x_i has its
+//      closest base point c_i (normal n_i) and height h_i = (x_i - c_i) . n_i; the heights are
+//      Laplacian-smoothed over R's mesh (features narrower than smooth.scale_mm removed; vertices with
+//      no trustworthy base point carry weight 0) and S_i = c_i + h~_i n_i.
+//      Smoothing heights rather than positions removes detail without the residue that smoothing
+//      the geometry itself leaves at lips, nostrils and eyelids (curvature, not detail).
+//   2. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i.
+//   3. Cast p_i + t n_i for t in [-bound, +bound] against R and against S (Embree, one ray each way):
+//      t_R, t_S = the signed hit nearest p_i.
+//   4. d_i = t_R - t_S (mm, positive outward): the raw surface's height over the smoothed one.
+//   Texels where either cast misses, or |d_i| > max_detail_mm (the casts found different layers:
+//   lips, eyelids, ears), are invalid; invalid texels within fill_texels of valid ones are filled from
+//   their neighbours (flagged), the rest stay 0 and invalid.
+// The detailed surface is rebuilt as B + d n (rebuild.h); its error against R is |t_S| (the
+// smoothed registration residual, reported as gap_mean_mm) plus sampling.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <vector>
+
+#include "common/base/result.h"
+#include "recon/geom/topology.h"
+#include "recon/mesh/mesh.h"
+
+namespace facerig::recon {
+
+struct DpmapOptions {
+  int size = 4096;              // texels per side (FaceScape: 4096)
+  int base_levels = 2;          // butterfly subdivisions of the TU mesh for the base surface B
+  double bound_mm = 3.0;        // ray search along the normal, both ways
+  double max_detail_mm = 2.0;   // |raw - smooth| above this is a wrong-layer hit, not detail
+  SmoothOptions smooth{8.0};    // the smoothed scan: scale_mm = the widest detail kept (mm)
+  int fill_texels = 16;         // fill holes up to this far from valid texels
+  int threads = 0;              // 0 = all cores
+  Status Check() const;
+};
+
+struct DisplacementMap {
+  int size = 0;
+  int base_levels = 2;          // the B it was measured from (rebuild uses the same)
+  std::vector<float> mm;        // size^2, row 0 = top (v = 1)
+  std::vector<char> valid;      // size^2: measured (1) or filled (1, with filled = 1)
+  std::vector<char> filled;     // size^2
+  std::vector<char> covered;    // size^2: inside the UV layout
+  // Statistics over covered texels.
+  double valid_fraction = 0;    // measured / covered
+  double filled_fraction = 0;   // filled / covered
+  double gap_mean_mm = 0;       // mean |t_S| over measured texels
+  double min_mm = 0, max_mm = 0;
+};
+
+// The smooth base surface B of a TU mesh (UVs kept).
+Mesh BaseSurface(const Mesh& tu, int base_levels);
+
+// `tu` needs UVs (the template's). `raw` is the scan in mm. `smoothed`, if non-null, receives S.
+Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, const DpmapOptions& options,
+                                            Mesh* smoothed = nullptr);
+
+}  // namespace facerig::recon
