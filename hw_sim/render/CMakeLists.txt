@@ -1,6 +1,6 @@
 facerig_library(facerig_hw_sim_render
-  SOURCES camera_model.cc rig_io.cc renderer.cc scene.cc render_source.cc render_cli.cc
-  DEPS facerig_hw_sim_face facerig_hw_sim_rig facerig_image facerig_jpeg facerig_rig)
+  SOURCES rig_layout.cc renderer.cc scene.cc render_source.cc render_cli.cc
+  DEPS facerig_camera facerig_hw_sim_face facerig_hw_sim_rig facerig_image facerig_jpeg facerig_rig)
 
 
 add_executable(hwsim-render render_main.cc)

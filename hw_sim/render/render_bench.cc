@@ -6,6 +6,7 @@
 
 #include <filesystem>
 
+#include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/render_source.h"
 
 namespace facerig::sim {

@@ -1,4 +1,5 @@
 #include "hw_sim/render/render_source.h"
+#include "hw_sim/render/rig_layout.h"
 
 #include <fmt/format.h>
 

@@ -18,7 +18,7 @@
 #include <limits>
 #include <vector>
 
-#include "hw_sim/render/camera_model.h"
+#include "common/camera/camera_model.h"
 
 namespace facerig::sim {
 

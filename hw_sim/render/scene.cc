@@ -7,7 +7,7 @@
 
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
-#include "hw_sim/render/rig_io.h"
+#include "common/camera/rig_io.h"
 
 namespace facerig::sim {
 namespace fs = std::filesystem;

@@ -15,7 +15,7 @@
 #include "hw_sim/face/albedo.h"
 #include "hw_sim/face/dense_mesh.h"
 #include "hw_sim/face/subject.h"
-#include "hw_sim/render/camera_model.h"
+#include "common/camera/camera_model.h"
 #include "hw_sim/render/renderer.h"
 
 namespace facerig::sim {

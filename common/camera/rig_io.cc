@@ -1,4 +1,4 @@
-#include "hw_sim/render/rig_io.h"
+#include "common/camera/rig_io.h"
 
 #include <fmt/format.h>
 
@@ -8,7 +8,7 @@
 
 #include "common/fs/atomic_file.h"
 
-namespace facerig::sim {
+namespace facerig {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -128,4 +128,4 @@ Result<std::vector<RigCamera>> ReadColmapModel(const fs::path& dir) {
   return out;
 }
 
-}  // namespace facerig::sim
+}  // namespace facerig

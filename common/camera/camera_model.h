@@ -14,9 +14,8 @@
 #include <string>
 #include <vector>
 
-#include "common/rig/rig_spec.h"
 
-namespace facerig::sim {
+namespace facerig {
 
 struct RigCamera {
   int index = 0;
@@ -44,11 +43,4 @@ struct RigCamera {
   bool HasDistortion() const { return k1 != 0 || k2 != 0 || p1 != 0 || p2 != 0 || k3 != 0; }
 };
 
-// The FaceScape-like layout of `rig`'s 68 cameras around a head centred at `target_mm` (world, mm;
-// the face looks along +z, +y up): frontal bodies (F..) in 3 rows x 10 over +-50 deg azimuth at 1 m,
-// side bodies (S..) in 2 rows over 55..120 deg to either side at 1.1 m. Lenses: 85 mm on the 36 mm
-// full-frame bodies, 50 mm on the 22.3 mm APS-C bodies; seeded small principal-point offsets and
-// distortion. Full resolution (scale 1); use Scaled() for test images.
-std::vector<RigCamera> MakeRigCameras(const RigSpec& rig, const Eigen::Vector3d& target_mm, uint64_t seed = 1);
-
-}  // namespace facerig::sim
+}  // namespace facerig

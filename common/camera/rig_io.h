@@ -1,4 +1,4 @@
-// Calibration exports of the sim rig.
+// Rig calibration files (written by hw_sim and rigd's calibration, read by recon).
 //   FaceScape multi-view params.json: per view id i (0..67): "i_K" 4x4 intrinsics, "i_Rt" 3x4 [R | t]
 //     world-to-camera in OpenCV's frame (t in mm), "i_distortion" [k1, k2, p1, p2, k3], "i_width",
 //     "i_height", "i_valid", "i_sn" (body serial). K's principal point uses OpenCV's pixel-centre
@@ -12,9 +12,9 @@
 #include <vector>
 
 #include "common/base/result.h"
-#include "hw_sim/render/camera_model.h"
+#include "common/camera/camera_model.h"
 
-namespace facerig::sim {
+namespace facerig {
 
 Status WriteParamsJson(const std::filesystem::path& file, const std::vector<RigCamera>& cams);
 Result<std::vector<RigCamera>> ReadParamsJson(const std::filesystem::path& file);
@@ -24,4 +24,4 @@ Result<std::vector<RigCamera>> ReadColmapModel(const std::filesystem::path& dir)
 
 std::string ImageName(const RigCamera& cam);  // "F00_043100001021.jpg"
 
-}  // namespace facerig::sim
+}  // namespace facerig

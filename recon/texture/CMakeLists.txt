@@ -1,0 +1,5 @@
+facerig_library(facerig_recon_texture
+  SOURCES texture.cc
+  DEPS facerig_recon_dpmap facerig_recon_uvmap facerig_camera facerig_image facerig_fs fmt::fmt)
+facerig_test(texture_test SOURCES texture_test.cc
+  DEPS facerig_recon_texture facerig_recon_template facerig_hw_sim_render facerig_recon_testing LABEL unit TIMEOUT 600)

@@ -1,0 +1,63 @@
+// Texture maps: the TU mesh's UV layout coloured from the calibrated photos.
+//
+// The surface is the same base B as the displacement map's (dpmap/displacement.h); each texel's
+// point p and normal n are seen by camera c when
+//   - p projects inside the image (the lens model maps it to the distorted photo, which is sampling
+//     the undistorted photo exactly),
+//   - p is not occluded: its camera depth is within depth_tolerance_mm of a z-buffer of the
+//     occluder mesh (the raw scan if given, else B) rendered in that view,
+//   - cos(theta) = n . (center_c - p) / |center_c - p| >= min_cos.
+// Colour = sum_c w_c I_c(pixel) / sum_c w_c with w_c = cos(theta)^angle_power (bilinear samples, in
+// the photos' encoding). Texels no camera sees are invalid; those within fill_texels of valid ones
+// are filled from their neighbours.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <filesystem>
+#include <vector>
+
+#include "common/base/result.h"
+#include "common/camera/camera_model.h"
+#include "recon/mesh/mesh.h"
+
+namespace facerig::recon {
+
+struct Photo {
+  RigCamera camera;            // intrinsics at the photo's own resolution
+  int width = 0, height = 0;
+  std::vector<uint8_t> rgb;    // row-major RGB
+};
+
+struct TextureOptions {
+  int size = 4096;                 // texels per side
+  int base_levels = 2;             // butterfly subdivisions of the TU mesh (as the displacement map)
+  double min_cos = 0.25;           // grazing views (> ~75 deg) do not contribute
+  double angle_power = 2.0;        // weight = cos(theta)^angle_power
+  double depth_tolerance_mm = 1.5; // visibility test slack
+  int fill_texels = 8;
+  int threads = 0;
+  Status Check() const;
+};
+
+struct TextureMap {
+  int size = 0;
+  std::vector<uint8_t> rgb;        // size^2 * 3, row 0 = top (v = 1)
+  std::vector<char> valid;         // seen by a camera (or filled)
+  std::vector<uint8_t> views;      // size^2: how many cameras contributed
+  double coverage = 0;             // seen / covered texels
+};
+
+// `occluder` (e.g. the raw scan) may be null.
+Result<TextureMap> ComputeTexture(const Mesh& tu, const std::vector<Photo>& photos, const TextureOptions& options,
+                                  const Mesh* occluder = nullptr);
+// <stem>.png (RGB8) and <stem>_views.png (16-bit: contributing cameras), atomically.
+Status WriteTexture(const std::filesystem::path& stem, const TextureMap& map);
+
+// Camera z (mm) of the nearest surface of (V, F) at each pixel centre of `cam` (width x height), +inf
+// where empty. Vertices are projected with the lens model; depth is interpolated linearly in the image.
+std::vector<float> DepthBuffer(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const RigCamera& cam, int width,
+                               int height);
+
+}  // namespace facerig::recon
