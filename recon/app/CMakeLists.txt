@@ -1,0 +1,10 @@
+facerig_library(facerig_recon_app
+  SOURCES commands.cc
+  DEPS facerig_recon_register facerig_recon_dpmap facerig_recon_texture facerig_recon_report facerig_recon_landmarks
+       facerig_camera facerig_hw_sim_face facerig_rigd_store)
+target_compile_definitions(facerig_recon_app PRIVATE FACERIG_CONFIG_DIR="${CMAKE_SOURCE_DIR}/config")
+add_executable(recon main.cc)
+target_link_libraries(recon PRIVATE facerig_recon_app CLI11::CLI11)
+facerig_test(recon_cli_test SOURCES recon_cli_test.cc
+  DEPS facerig_recon_app facerig_recon_testing LABEL unit TIMEOUT 900)
+target_compile_definitions(recon_cli_test PRIVATE FACERIG_RECON_BIN="$<TARGET_FILE:recon>")

@@ -1,0 +1,329 @@
+#include "recon/app/commands.h"
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "common/base/log.h"
+#include "common/camera/rig_io.h"
+#include "common/fs/atomic_file.h"
+#include "common/image/image_io.h"
+#include "hw_sim/face/subject.h"
+#include "recon/dpmap/displacement.h"
+#include "recon/dpmap/dpmap_io.h"
+#include "recon/dpmap/rebuild.h"
+#include "recon/landmarks/landmark_file.h"
+#include "recon/register/register.h"
+#include "recon/report/quality_report.h"
+#include "recon/texture/texture.h"
+#include "rigd/store/store.h"
+
+namespace facerig::recon {
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+auto Log() { return Logger("recon"); }
+
+struct Timer {
+  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+  double s() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
+};
+
+Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit) {
+  ReadOptions ro;
+  ro.unit = unit;
+  ReadInfo info;
+  auto m = ReadMesh(p, ro, &info);
+  if (!m.ok()) return m.error();
+  Log()->info("scan {}: {} vertices, {} triangles, read as {}", p.string(), m->V.rows(), m->F.rows(),
+              LengthUnitName(info.unit));
+  return m;
+}
+
+Result<Template> LoadTmpl(const CommonArgs& c, bool identities) {
+  TemplateOptions to;
+  to.ict_dir = c.ict_dir;
+  to.identities = identities ? 100 : 0;
+  return LoadTemplate(to);
+}
+
+fs::path ExpressionsFile(const CommonArgs& c) {
+  if (!c.expressions_file.empty()) return c.expressions_file;
+  return fs::path(FACERIG_CONFIG_DIR) / "expressions.json";
+}
+
+Result<std::map<std::string, double>> ExpressionWeights(const CommonArgs& c, const Template& t, const std::string& name) {
+  auto defs = sim::LoadExpressions(ExpressionsFile(c), t.model->expression_names);
+  if (!defs.ok()) return defs.error();
+  const sim::ExpressionDef* d = sim::FindExpression(*defs, name);
+  if (!d) return MakeError(ErrorCode::kInvalidArgument, fmt::format("unknown expression '{}' (see {})", name, ExpressionsFile(c).string()));
+  return d->weights;
+}
+
+// Registers one scan; writes tu.obj and the report into `out`. Returns the TU mesh.
+Result<Mesh> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms, bool oracle,
+                         const std::map<std::string, double>* weights, const Mesh* neutral_tu, int modes,
+                         const std::string& name, const fs::path& out) {
+  Timer t;
+  SurfaceIndex index(scan.V, scan.F);
+  RegisterOptions ro;
+  ro.model.modes = modes;
+  Result<Registration> reg = MakeError(ErrorCode::kInternal, "unset");
+  if (weights) {
+    auto start = MakeExpressionStart(tmpl, neutral_tu->V, *weights);
+    if (!start.ok()) return start.error();
+    reg = RegisterScan(tmpl, index, lms, ro, &*start);
+  } else {
+    reg = RegisterScan(tmpl, index, lms, ro);
+  }
+  if (!reg.ok()) return reg.error().WithContext(name);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) return MakeError(ErrorCode::kIo, fmt::format("{}: {}", out.string(), ec.message()));
+  if (Status s = WriteMesh(out / "tu.obj", reg->tu); !s.ok()) return s.error();
+  QualityReport rep = MakeQualityReport(name, tmpl, *reg, lms, {});
+  rep.json["landmark_source"] = oracle ? "oracle (simulator truth; ablation only)" : "file";
+  rep.json["seconds"] = t.s();
+  if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}); !s.ok()) return s.error();
+  Log()->info("{}: registered in {:.1f} s; coverage {:.3f}, mean residual {:.3f} mm, {}", name, t.s(),
+              rep.json["coverage"].get<double>(), rep.json["residual"]["mean_mm"].get<double>(),
+              rep.ok() ? "pass" : "FLAGS: " + fmt::format("{}", fmt::join(rep.flags, ",")));
+  return reg->tu;
+}
+
+Status DpmapOne(const Mesh& tu, const Mesh& scan, int size, double scale_mm, int threads, const fs::path& stem) {
+  Timer t;
+  DpmapOptions o;
+  o.size = size;
+  o.smooth.scale_mm = scale_mm;
+  o.threads = threads;
+  auto map = ComputeDisplacement(tu, scan, o);
+  if (!map.ok()) return map.error();
+  if (Status s = WriteDisplacementMap(stem, *map); !s.ok()) return s;
+  Log()->info("displacement map {}^2 in {:.1f} s: valid {:.3f}, filled {:.4f}, range [{:.3f}, {:.3f}] mm -> {}.png",
+              size, t.s(), map->valid_fraction, map->filled_fraction, map->min_mm, map->max_mm, stem.string());
+  return OkStatus();
+}
+
+Result<std::vector<Photo>> LoadPhotos(const std::vector<RigCamera>& cams, const std::vector<fs::path>& files,
+                                      const std::vector<std::string>& serials) {
+  std::map<std::string, RigCamera> by_serial;
+  for (const auto& c : cams) by_serial[c.serial] = c;
+  std::vector<Photo> photos;
+  for (size_t i = 0; i < files.size(); ++i) {
+    auto it = by_serial.find(serials[i]);
+    if (it == by_serial.end()) {
+      Log()->warn("texture: no calibration for camera {} ({}); skipped", serials[i], files[i].string());
+      continue;
+    }
+    std::ifstream in(files[i], std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    Photo p;
+    auto rgb = DecodeJpegRgb(ss.str(), &p.width, &p.height);
+    if (!rgb.ok()) {
+      Log()->warn("texture: {} unreadable ({}); skipped", files[i].string(), rgb.error().ToString());
+      continue;
+    }
+    p.rgb = std::move(*rgb);
+    p.camera = it->second.width == p.width ? it->second : it->second.Scaled(double(p.width) / it->second.width);
+    photos.push_back(std::move(p));
+  }
+  if (photos.empty()) return MakeError(ErrorCode::kNotFound, "texture: no usable photos");
+  return photos;
+}
+
+Status TextureOne(const Mesh& tu, const std::vector<Photo>& photos, const Mesh* occluder, int size, int threads,
+                  const fs::path& stem) {
+  Timer t;
+  TextureOptions o;
+  o.size = size;
+  o.threads = threads;
+  auto tex = ComputeTexture(tu, photos, o, occluder);
+  if (!tex.ok()) return tex.error();
+  if (Status s = WriteTexture(stem, *tex); !s.ok()) return s;
+  Log()->info("texture map {}^2 from {} photos in {:.1f} s: coverage {:.3f} -> {}.png", size, photos.size(), t.s(),
+              tex->coverage, stem.string());
+  return OkStatus();
+}
+}  // namespace
+
+Status RunRegister(const RegisterArgs& a) {
+  if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "register: --out is required");
+  if (a.landmarks.empty()) return MakeError(ErrorCode::kInvalidArgument, "register: --landmarks (or --oracle-landmarks) is required");
+  const bool expr = a.expression != "neutral";
+  if (expr && a.neutral_tu.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument, "register: an expression needs the subject's --neutral-tu");
+  }
+  auto scan = LoadScan(a.scan, a.unit);
+  if (!scan.ok()) return scan.error();
+  auto lms = ReadLandmarks(a.landmarks);
+  if (!lms.ok()) return lms.error();
+  auto tmpl = LoadTmpl(a.common, !expr);
+  if (!tmpl.ok()) return tmpl.error();
+  if (!expr) {
+    auto tu = RegisterOne(*tmpl, *scan, *lms, a.landmarks_are_oracle, nullptr, nullptr, a.model_modes,
+                          a.scan.filename().string(), a.out);
+    return tu.ok() ? OkStatus() : Status(tu.error());
+  }
+  auto w = ExpressionWeights(a.common, *tmpl, a.expression);
+  if (!w.ok()) return w.error();
+  auto ntu = ReadMesh(a.neutral_tu, {});
+  if (!ntu.ok()) return ntu.error();
+  if (ntu->V.rows() != tmpl->num_vertices()) {
+    return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: not a TU mesh ({} vertices, the template has {})",
+                                                              a.neutral_tu.string(), ntu->V.rows(), tmpl->num_vertices()));
+  }
+  auto tu = RegisterOne(*tmpl, *scan, *lms, a.landmarks_are_oracle, &*w, &*ntu, a.model_modes, a.scan.filename().string(), a.out);
+  return tu.ok() ? OkStatus() : Status(tu.error());
+}
+
+Status RunDpmap(const DpmapArgs& a) {
+  auto tu = ReadMesh(a.tu, {});
+  if (!tu.ok()) return tu.error();
+  if (!tu->has_uv()) return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: no UVs (not a TU mesh?)", a.tu.string()));
+  auto scan = LoadScan(a.scan, a.unit);
+  if (!scan.ok()) return scan.error();
+  return DpmapOne(*tu, *scan, a.size, a.scale_mm, a.threads, a.out);
+}
+
+Status RunRebuild(const RebuildArgs& a) {
+  auto tu = ReadMesh(a.tu, {});
+  if (!tu.ok()) return tu.error();
+  auto map = ReadDisplacementMap(a.dpmap);
+  if (!map.ok()) return map.error();
+  auto m = RebuildDetailed(*tu, *map, a.levels);
+  if (!m.ok()) return m.error();
+  if (Status s = WriteMesh(a.out, *m); !s.ok()) return s;
+  Log()->info("rebuilt {} vertices, {} triangles -> {}", m->V.rows(), m->F.rows(), a.out.string());
+  return OkStatus();
+}
+
+Status RunTexture(const TextureArgs& a) {
+  auto tu = ReadMesh(a.tu, {});
+  if (!tu.ok()) return tu.error();
+  auto cams = ReadParamsJson(a.calibration);
+  if (!cams.ok()) return cams.error();
+  std::vector<fs::path> files;
+  std::vector<std::string> serials;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(a.photos, ec)) {
+    std::string n = e.path().filename().string();
+    auto us = n.find('_');
+    if (e.path().extension() != ".jpg" || us == std::string::npos) continue;
+    files.push_back(e.path());
+    serials.push_back(n.substr(us + 1, n.size() - us - 5));
+  }
+  if (ec) return MakeError(ErrorCode::kNotFound, fmt::format("{}: {}", a.photos.string(), ec.message()));
+  auto photos = LoadPhotos(*cams, files, serials);
+  if (!photos.ok()) return photos.error();
+  std::optional<Mesh> occ;
+  if (!a.scan.empty()) {
+    auto s = LoadScan(a.scan, LengthUnit::kAuto);
+    if (!s.ok()) return s.error();
+    occ = std::move(*s);
+  }
+  return TextureOne(*tu, *photos, occ ? &*occ : nullptr, a.size, a.threads, a.out);
+}
+
+Status RunSession(const SessionArgs& a) {
+  if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "session: --out is required");
+  if (a.scans.empty() && !a.scans_from_sim_truth) {
+    return MakeError(ErrorCode::kInvalidArgument, "session: give --scans DIR (or --scans-from-sim-truth on the simulated rig)");
+  }
+  auto store = rigd::Store::Open(a.db);
+  if (!store.ok()) return store.error();
+  int64_t sid = a.session;
+  if (sid == 0) {  // the newest: session ids are dense from 1
+    while ((*store)->GetSession(sid + 1).ok()) ++sid;
+    if (sid == 0) return MakeError(ErrorCode::kNotFound, fmt::format("{}: no sessions", a.db.string()));
+  }
+  auto session = (*store)->GetSession(sid);
+  if (!session.ok()) return session.error().WithContext("session");
+  auto caps = (*store)->CapturesOfSession(sid);
+  if (!caps.ok()) return caps.error();
+  // The latest take per expression.
+  std::map<std::string, rigd::CaptureRow> latest;
+  for (const auto& c : *caps) {
+    if (c.kind != "subject" || c.status == "failed" || c.status == "firing") continue;
+    auto it = latest.find(c.expression);
+    if (it == latest.end() || c.take > it->second.take) latest[c.expression] = c;
+  }
+  if (!latest.count("neutral")) return MakeError(ErrorCode::kFailedPrecondition, fmt::format("session {}: no neutral capture", session->name));
+  auto tmpl = LoadTmpl(a.common, true);
+  if (!tmpl.ok()) return tmpl.error();
+  std::vector<std::string> order{"neutral"};
+  for (const auto& [name, c] : latest) {
+    if (name != "neutral") order.push_back(name);
+  }
+  json summary = json::array();
+  std::optional<Mesh> neutral_tu;
+  Timer total;
+  int done = 0, failed = 0;
+  for (size_t k = 0; k < order.size(); ++k) {
+    const std::string& name = order[k];
+    const rigd::CaptureRow& c = latest[name];
+    Log()->info("[{}/{}] {} (capture {}, take {})", k + 1, order.size(), name, c.id, c.take);
+    fs::path folder(c.folder), out = a.out / name;
+    fs::path scan_path = a.scans_from_sim_truth ? folder / "truth/mesh_dense.ply" : a.scans / (name + ".ply");
+    fs::path lm_path = a.oracle_landmarks ? folder / "truth/landmarks3d.json" : a.scans / (name + ".json");
+    auto fail = [&](const Error& e) {
+      Log()->error("{}: {}", name, e.ToString());
+      summary.push_back({{"expression", name}, {"capture", c.id}, {"error", e.ToString()}});
+      ++failed;
+    };
+    auto scan = LoadScan(scan_path, LengthUnit::kAuto);
+    if (!scan.ok()) { fail(scan.error()); if (name == "neutral") break; continue; }
+    auto lms = ReadLandmarks(lm_path);
+    if (!lms.ok()) { fail(lms.error()); if (name == "neutral") break; continue; }
+    std::map<std::string, double> w;
+    if (name != "neutral") {
+      auto ew = ExpressionWeights(a.common, *tmpl, name);
+      if (!ew.ok()) { fail(ew.error()); continue; }
+      w = *ew;
+    }
+    auto tu = RegisterOne(*tmpl, *scan, *lms, a.oracle_landmarks, name == "neutral" ? nullptr : &w,
+                          neutral_tu ? &*neutral_tu : nullptr, 100, name, out);
+    if (!tu.ok()) { fail(tu.error()); if (name == "neutral") break; continue; }
+    if (name == "neutral") neutral_tu = *tu;
+    if (Status s = DpmapOne(*tu, *scan, a.dpmap_size, 8.0, a.common.threads, out / "dpmap"); !s.ok()) { fail(s.error()); continue; }
+    // Photos of this capture, matched to the calibration by serial.
+    fs::path calib = a.calibration.empty() ? folder / "truth/params.json" : a.calibration;
+    auto cams = ReadParamsJson(calib);
+    auto images = (*store)->ImagesOf(c.id);
+    if (!cams.ok() || !images.ok()) {
+      fail(!cams.ok() ? cams.error() : images.error());
+      continue;
+    }
+    std::vector<fs::path> files;
+    std::vector<std::string> serials;
+    for (const auto& im : *images) {
+      if (im.state != "verified" || im.path.empty()) continue;
+      files.push_back(im.path);
+      serials.push_back(im.serial);
+    }
+    auto photos = LoadPhotos(*cams, files, serials);
+    if (!photos.ok()) { fail(photos.error()); continue; }
+    if (Status s = TextureOne(*tu, *photos, &*scan, a.texture_size, a.common.threads, out / "texture"); !s.ok()) { fail(s.error()); continue; }
+    summary.push_back({{"expression", name}, {"capture", c.id}, {"take", c.take}, {"folder", out.string()}});
+    ++done;
+  }
+  json j{{"session", session->name}, {"subject", session->subject_code}, {"expressions", summary},
+         {"done", done}, {"failed", failed}, {"seconds", total.s()},
+         {"scans", a.scans_from_sim_truth ? "simulator truth (mesh_dense.ply)" : a.scans.string()},
+         {"landmarks", a.oracle_landmarks ? "oracle (simulator truth)" : "files"}};
+  std::error_code ec;
+  fs::create_directories(a.out, ec);
+  if (Status s = AtomicWriteFile(a.out / "session.json", j.dump(1)); !s.ok()) return s;
+  Log()->info("session {}: {} expressions reconstructed, {} failed, {:.0f} s -> {}", session->name, done, failed,
+              total.s(), a.out.string());
+  if (failed > 0) return MakeError(ErrorCode::kFailedPrecondition, fmt::format("session: {} expressions failed (see {})", failed, (a.out / "session.json").string()));
+  return OkStatus();
+}
+
+}  // namespace facerig::recon

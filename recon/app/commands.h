@@ -1,0 +1,75 @@
+// recon's commands, callable from the `recon` binary (main.cc only parses arguments) and from tests.
+// Every command logs its stages with timings, writes its outputs atomically, and returns a clear error
+// (missing or unreadable input, no overlap, ...) without leaving partial files behind.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include "common/base/result.h"
+#include "recon/mesh/mesh.h"
+
+namespace facerig::recon {
+
+struct CommonArgs {
+  std::filesystem::path ict_dir;            // empty = DefaultIctDir()
+  std::filesystem::path expressions_file;   // the 20 expressions (config/expressions.json)
+  int threads = 0;
+};
+
+struct RegisterArgs {
+  CommonArgs common;
+  std::filesystem::path scan;               // .ply / .obj
+  LengthUnit unit = LengthUnit::kAuto;
+  std::filesystem::path landmarks;          // 68 landmarks: .json or MeshLab .pp
+  bool landmarks_are_oracle = false;        // the file is simulator truth (ablation only); recorded in the report
+  std::string expression = "neutral";       // a name in expressions_file
+  std::filesystem::path neutral_tu;         // the subject's neutral TU mesh (required for expressions)
+  int model_modes = 100;
+  std::filesystem::path out;                // folder: tu.obj, report.json, report_heatmap.png
+};
+Status RunRegister(const RegisterArgs& args);
+
+struct DpmapArgs {
+  std::filesystem::path tu, scan;
+  LengthUnit unit = LengthUnit::kAuto;
+  int size = 4096;
+  double scale_mm = 8.0;
+  std::filesystem::path out;                // stem: <out>.png .json .exr _mask.png
+  int threads = 0;
+};
+Status RunDpmap(const DpmapArgs& args);
+
+struct RebuildArgs {
+  std::filesystem::path tu, dpmap;          // dpmap: the stem given to `recon dpmap`
+  int levels = 1;
+  std::filesystem::path out;                // .ply or .obj
+};
+Status RunRebuild(const RebuildArgs& args);
+
+struct TextureArgs {
+  std::filesystem::path tu;
+  std::filesystem::path calibration;        // params.json (FaceScape layout), cameras matched by serial
+  std::filesystem::path photos;             // folder of <position>_<serial>.jpg
+  std::filesystem::path scan;               // optional occluder for visibility
+  int size = 4096;
+  std::filesystem::path out;                // stem: <out>.png, <out>_views.png
+  int threads = 0;
+};
+Status RunTexture(const TextureArgs& args);
+
+// All captures of a rigd session: the latest take of each expression, neutral first.
+struct SessionArgs {
+  CommonArgs common;
+  std::filesystem::path db;                 // rigd's SQLite database
+  int64_t session = 0;                      // 0 = the newest session
+  std::filesystem::path scans;              // <scans>/<expression>.ply (+ <expression>.json landmarks)
+  bool scans_from_sim_truth = false;        // use each capture's truth/mesh_dense.ply as its scan (until MVS)
+  bool oracle_landmarks = false;            // use each capture's truth/landmarks3d.json (ablation; flagged)
+  std::filesystem::path calibration;        // params.json; empty = each capture's truth/params.json (sim)
+  int dpmap_size = 4096, texture_size = 4096;
+  std::filesystem::path out;                // <out>/<expression>/{tu.obj, dpmap.*, texture.*, report.*}
+};
+Status RunSession(const SessionArgs& args);
+
+}  // namespace facerig::recon

@@ -1,0 +1,99 @@
+// recon: the offline reconstruction commands (see recon/app/commands.h and README "Reconstruction").
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <map>
+
+#include "recon/app/commands.h"
+
+int main(int argc, char** argv) {
+  using namespace facerig::recon;
+  CLI::App app{"facerig recon: scans -> TU meshes, displacement and texture maps"};
+  app.require_subcommand(1);
+  std::map<std::string, LengthUnit> units{{"auto", LengthUnit::kAuto}, {"mm", LengthUnit::kMillimetre},
+                                          {"cm", LengthUnit::kCentimetre}, {"m", LengthUnit::kMetre}};
+  CommonArgs common;
+  auto add_common = [&](CLI::App* c) {
+    c->add_option("--ict-dir", common.ict_dir, "ICT FaceKit folder (default ../shared/ict-facekit)");
+    c->add_option("--expressions", common.expressions_file, "expression definitions (default config/expressions.json)");
+    c->add_option("--threads", common.threads, "worker threads (0 = all cores)");
+  };
+
+  RegisterArgs reg;
+  std::string oracle;
+  auto* r = app.add_subcommand("register", "register a scan to the template: the TU mesh and its quality report");
+  r->add_option("--scan", reg.scan, "raw scan (.ply/.obj)")->required()->check(CLI::ExistingFile);
+  r->add_option("--unit", reg.unit, "scan unit (auto detects from size)")->transform(CLI::CheckedTransformer(units));
+  r->add_option("--landmarks", reg.landmarks, "68 landmarks (.json or MeshLab .pp)");
+  r->add_option("--oracle-landmarks", oracle, "simulator truth landmarks3d.json (ablation only; recorded)");
+  r->add_option("--expression", reg.expression, "expression name (default neutral)");
+  r->add_option("--neutral-tu", reg.neutral_tu, "the subject's neutral TU mesh (expressions)");
+  r->add_option("--model-modes", reg.model_modes, "identity modes of the shape prior (0..100)");
+  r->add_option("--out", reg.out, "output folder")->required();
+  add_common(r);
+
+  DpmapArgs dp;
+  auto* d = app.add_subcommand("dpmap", "displacement map of a scan over its TU mesh");
+  d->add_option("--tu", dp.tu, "TU mesh (.obj with UVs)")->required()->check(CLI::ExistingFile);
+  d->add_option("--scan", dp.scan, "raw scan")->required()->check(CLI::ExistingFile);
+  d->add_option("--unit", dp.unit, "scan unit")->transform(CLI::CheckedTransformer(units));
+  d->add_option("--size", dp.size, "texels per side")->capture_default_str();
+  d->add_option("--scale-mm", dp.scale_mm, "widest detail kept (smoothing scale, mm)")->capture_default_str();
+  d->add_option("--out", dp.out, "output stem (<out>.png .json .exr _mask.png)")->required();
+  d->add_option("--threads", dp.threads, "worker threads (0 = all cores)");
+
+  RebuildArgs rb;
+  auto* b = app.add_subcommand("rebuild", "detailed mesh from a TU mesh and its displacement map");
+  b->add_option("--tu", rb.tu, "TU mesh")->required()->check(CLI::ExistingFile);
+  b->add_option("--dpmap", rb.dpmap, "displacement map stem (as given to dpmap --out)")->required();
+  b->add_option("--levels", rb.levels, "extra subdivisions (each x4 triangles)")->capture_default_str();
+  b->add_option("--out", rb.out, "output mesh (.ply or .obj)")->required();
+
+  TextureArgs tx;
+  auto* t = app.add_subcommand("texture", "texture map of a TU mesh from calibrated photos");
+  t->add_option("--tu", tx.tu, "TU mesh")->required()->check(CLI::ExistingFile);
+  t->add_option("--calibration", tx.calibration, "params.json")->required()->check(CLI::ExistingFile);
+  t->add_option("--photos", tx.photos, "folder of <position>_<serial>.jpg")->required()->check(CLI::ExistingDirectory);
+  t->add_option("--scan", tx.scan, "raw scan as occluder (optional)");
+  t->add_option("--size", tx.size, "texels per side")->capture_default_str();
+  t->add_option("--out", tx.out, "output stem")->required();
+  t->add_option("--threads", tx.threads, "worker threads (0 = all cores)");
+
+  SessionArgs se;
+  auto* s = app.add_subcommand("session", "reconstruct every expression of a rigd session");
+  s->add_option("--db", se.db, "rigd database (rigd.sqlite)")->required()->check(CLI::ExistingFile);
+  s->add_option("--session", se.session, "session id (default: the newest)");
+  s->add_option("--scans", se.scans, "folder of <expression>.ply and <expression>.json landmarks");
+  s->add_flag("--scans-from-sim-truth", se.scans_from_sim_truth, "simulated rig: each capture's truth/mesh_dense.ply");
+  s->add_flag("--oracle-landmarks", se.oracle_landmarks, "simulated rig: truth landmarks (ablation; recorded)");
+  s->add_option("--calibration", se.calibration, "params.json (default: each capture's truth/params.json)");
+  s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
+  s->add_option("--texture-size", se.texture_size, "texture map texels per side")->capture_default_str();
+  s->add_option("--out", se.out, "output folder")->required();
+  add_common(s);
+
+  CLI11_PARSE(app, argc, argv);
+  facerig::Status st;
+  if (*r) {
+    if (!oracle.empty()) {
+      reg.landmarks = oracle;
+      reg.landmarks_are_oracle = true;
+    }
+    reg.common = common;
+    st = RunRegister(reg);
+  } else if (*d) {
+    st = RunDpmap(dp);
+  } else if (*b) {
+    st = RunRebuild(rb);
+  } else if (*t) {
+    st = RunTexture(tx);
+  } else if (*s) {
+    se.common = common;
+    st = RunSession(se);
+  }
+  if (!st.ok()) {
+    std::fprintf(stderr, "recon: %s\n", st.error().ToString().c_str());
+    return 1;
+  }
+  return 0;
+}

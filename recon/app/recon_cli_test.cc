@@ -1,0 +1,114 @@
+// The `recon` binary end to end on files (a synthetic scan written as PLY + landmarks JSON).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "recon/dpmap/dpmap_io.h"
+#include "recon/landmarks/landmark_file.h"
+#include "recon/testing/sim_scan.h"
+
+namespace facerig::recon {
+namespace {
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int code = -1;
+  std::string err;
+};
+
+// Runs the recon binary with `args` (no shell), capturing its output (logs and errors).
+Outcome Recon(std::vector<std::string> args) {
+  fs::path err_file = fs::path(FACERIG_BINARY_DIR) / "test-tmp/recon_cli/stderr.txt";
+  args.insert(args.begin(), FACERIG_RECON_BIN);
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = fork();
+  if (pid == 0) {
+    FILE* f = std::freopen(err_file.c_str(), "w", stderr);
+    (void)f;
+    dup2(fileno(stderr), fileno(stdout));  // logs too
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  std::ifstream in(err_file);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
+}
+
+fs::path Dir() {
+  fs::path d = fs::path(FACERIG_BINARY_DIR) / "test-tmp/recon_cli";
+  fs::create_directories(d);
+  return d;
+}
+
+TEST(ReconCli, RegisterDpmapRebuild) {
+  auto s = testing::MakeSimScan(51, "neutral", 1);
+  // The scan in metres, to exercise unit detection.
+  Mesh metres = s.scan;
+  metres.V /= 1000;
+  ASSERT_TRUE(WriteMesh(Dir() / "scan.ply", metres).ok());
+  ASSERT_TRUE(WriteLandmarks(Dir() / "lm.json", s.landmarks_mm).ok());
+  Outcome r = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
+                 "--out", (Dir() / "neutral").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("read as m (detected"), std::string::npos) << r.err;  // the unit is said in the log
+  auto tu = ReadMesh(Dir() / "neutral/tu.obj");
+  ASSERT_TRUE(tu.ok()) << tu.error().ToString();
+  ASSERT_TRUE(tu->has_uv());
+  double err = 0;
+  for (int i = 0; i <= 9408; ++i) err += (tu->V.row(i) - s.base_mm.row(i)).norm() / 9409;
+  EXPECT_LT(err, 0.5);  // millimetres, in the scan's frame
+  std::ifstream rep(Dir() / "neutral/report.json");
+  auto j = nlohmann::json::parse(rep);
+  EXPECT_TRUE(j["pass"].get<bool>()) << j.dump(1);
+  EXPECT_GT(j["coverage"].get<double>(), 0.8);
+  EXPECT_TRUE(fs::exists(Dir() / "neutral/report_heatmap.png"));
+
+  r = Recon({"dpmap", "--tu", (Dir() / "neutral/tu.obj").string(), "--scan", (Dir() / "scan.ply").string(), "--size",
+             "256", "--out", (Dir() / "neutral/dpmap").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto map = ReadDisplacementMap(Dir() / "neutral/dpmap");
+  ASSERT_TRUE(map.ok());
+  EXPECT_GT(map->valid_fraction, 0.9);
+  r = Recon({"rebuild", "--tu", (Dir() / "neutral/tu.obj").string(), "--dpmap", (Dir() / "neutral/dpmap").string(),
+             "--levels", "1", "--out", (Dir() / "neutral/detailed.ply").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto det = ReadMesh(Dir() / "neutral/detailed.ply");
+  ASSERT_TRUE(det.ok());
+  EXPECT_EQ(det->F.rows(), tu->F.rows() * 64);
+}
+
+TEST(ReconCli, BadInputsFailClearly) {
+  Outcome r = Recon({"register", "--scan", (Dir() / "nope.ply").string(), "--landmarks", "x.json", "--out",
+                 (Dir() / "x").string()});
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("nope.ply"), std::string::npos) << r.err;
+  { std::ofstream(Dir() / "garbage.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nend_header\n1 2\n"; }
+  { std::ofstream(Dir() / "lm68.json") << "{\"landmarks\": []}"; }
+  r = Recon({"register", "--scan", (Dir() / "garbage.ply").string(), "--landmarks", (Dir() / "lm68.json").string(),
+             "--out", (Dir() / "x").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("recon:"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(Dir() / "x/tu.obj"));  // nothing half-written
+  r = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm68.json").string(),
+             "--out", (Dir() / "x").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("expected 68"), std::string::npos) << r.err;
+  r = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
+             "--expression", "smile", "--out", (Dir() / "x").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("neutral-tu"), std::string::npos) << r.err;
+  r = Recon({"frobnicate"});
+  EXPECT_NE(r.code, 0);
+}
+
+}  // namespace
+}  // namespace facerig::recon

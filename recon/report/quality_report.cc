@@ -1,0 +1,117 @@
+#include "recon/report/quality_report.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/fs/atomic_file.h"
+#include "common/image/image_io.h"
+#include "recon/uvmap/uv_raster.h"
+
+namespace facerig::recon {
+using json = nlohmann::json;
+
+QualityReport MakeQualityReport(const std::string& scan_name, const Template& tmpl, const Registration& reg,
+                                const Eigen::MatrixXd& lms, const ReportOptions& o) {
+  QualityReport r;
+  const int n = tmpl.num_vertices();
+  const std::vector<double> edges{0, 0.05, 0.1, 0.2, 0.5, 1, 2, 5};
+  std::vector<int> hist(edges.size(), 0);
+  int face = 0, matched = 0, unmatched = 0;
+  double sum = 0;
+  std::vector<double> res;
+  for (int i = 0; i < n; ++i) {
+    if (!tmpl.InFace(i)) continue;
+    ++face;
+    double d = reg.nicp.residual_mm.size() == n ? reg.nicp.residual_mm[i] : -1;
+    if (!reg.nicp.inlier.empty() && reg.nicp.inlier[i]) ++matched;
+    if (d < 0) {
+      ++unmatched;
+      continue;
+    }
+    sum += d;
+    res.push_back(d);
+    int b = static_cast<int>(std::upper_bound(edges.begin(), edges.end(), d) - edges.begin()) - 1;
+    ++hist[std::clamp(b, 0, static_cast<int>(hist.size()) - 1)];
+  }
+  const double mean = res.empty() ? -1 : sum / res.size();
+  std::sort(res.begin(), res.end());
+  const double p95 = res.empty() ? -1 : res[res.size() * 95 / 100];
+  const double coverage = face ? double(matched) / face : 0;
+  json bins = json::array();
+  for (size_t b = 0; b < edges.size(); ++b) {
+    bins.push_back({{"from_mm", edges[b]}, {"to_mm", b + 1 < edges.size() ? json(edges[b + 1]) : json("inf")},
+                    {"vertices", hist[b]}});
+  }
+  json lm = json::array();
+  int dropped = 0;
+  double lm_max = 0;
+  for (int l = 0; l < lms.rows(); ++l) {
+    if (!lms.row(l).allFinite()) {
+      lm.push_back(nullptr);
+      continue;
+    }
+    if (l < static_cast<int>(reg.landmark_used.size()) && !reg.landmark_used[l]) ++dropped;
+    double e = (reg.tu.V.row(tmpl.landmarks[l]) - lms.row(l)).norm();
+    lm_max = std::max(lm_max, e);
+    lm.push_back(e);
+  }
+  if (coverage < o.min_coverage) r.flags.push_back("low_coverage");
+  if (mean < 0 || mean > o.max_mean_residual_mm) r.flags.push_back("high_residual");
+  if (dropped > o.max_dropped_landmarks) r.flags.push_back("landmarks_dropped");
+  if (lm_max > o.max_landmark_mm) r.flags.push_back("landmark_far");
+  r.json = {{"scan", scan_name},
+            {"unit", "mm"},
+            {"face_vertices", face},
+            {"coverage", coverage},
+            {"residual", {{"mean_mm", mean}, {"p95_mm", p95}, {"unmatched_vertices", unmatched}, {"histogram", bins}}},
+            {"landmarks", {{"residual_mm", lm}, {"max_mm", lm_max}, {"dropped", dropped}}},
+            {"stages",
+             {{"landmark_scale", reg.initial.scale},
+              {"rigid_rms_mm", reg.rigid_rms_mm},
+              {"model_rms_mm", reg.model.rms_mm},
+              {"model_modes", reg.model.coefficients.size()},
+              {"nicp_solves", reg.nicp.steps},
+              {"nicp_seconds", reg.nicp.seconds_closest + reg.nicp.seconds_solve}}},
+            {"flags", r.flags},
+            {"pass", r.flags.empty()}};
+  return r;
+}
+
+void AddMapStats(QualityReport* r, const std::string& section, const json& stats) { r->json[section] = stats; }
+
+Status WriteQualityReport(const std::filesystem::path& stem, const QualityReport& r, const Template& tmpl,
+                          const Registration& reg, const ReportOptions& o) {
+  UvRaster ras = RasterizeUv(reg.tu, o.heatmap_size);
+  const int n = o.heatmap_size;
+  std::vector<uint8_t> rgb(static_cast<size_t>(n) * n * 3, 0);
+  for (int i = 0; i < n * n; ++i) {
+    int f = ras.tri[i];
+    if (f < 0) continue;
+    double d = 0, w = 0;
+    bool any = false;
+    for (int k = 0; k < 3; ++k) {
+      int v = reg.tu.F(f, k);
+      double rv = reg.nicp.residual_mm.size() == tmpl.num_vertices() ? reg.nicp.residual_mm[v] : -1;
+      if (rv < 0 || !tmpl.InFace(v)) continue;
+      d += ras.bary[i][k] * rv;
+      w += ras.bary[i][k];
+      any = true;
+    }
+    uint8_t* px = &rgb[static_cast<size_t>(i) * 3];
+    if (!any) {
+      px[0] = px[1] = px[2] = 96;
+      continue;
+    }
+    double t = std::clamp(d / w / o.heatmap_max_mm, 0.0, 1.0);
+    // blue -> green -> red
+    px[0] = static_cast<uint8_t>(255 * std::clamp(2 * t - 1, 0.0, 1.0));
+    px[1] = static_cast<uint8_t>(255 * (1 - std::abs(2 * t - 1)));
+    px[2] = static_cast<uint8_t>(255 * std::clamp(1 - 2 * t, 0.0, 1.0));
+  }
+  auto png = EncodePngRgb8(rgb, n, n);
+  if (!png.ok()) return png.error();
+  if (Status s = AtomicWriteFile(std::filesystem::path(stem.string() + "_heatmap.png"), *png); !s.ok()) return s;
+  return AtomicWriteFile(std::filesystem::path(stem.string() + ".json"), r.json.dump(1));
+}
+
+}  // namespace facerig::recon
