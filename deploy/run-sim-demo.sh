@@ -1,14 +1,17 @@
 #!/bin/sh
 # The main job on the simulated rig, end to end, on a fresh Debian bookworm machine: installs the
 # dependencies, builds, starts rigd on config/rigd-sim.json, pre-flights the 68 sim bodies, calibrates
-# their shutter lag, adds a synthetic subject, runs the 20-expression protocol and prints a summary.
+# their shutter lag, adds a synthetic subject, runs the 20-expression protocol, then reconstructs the
+# session with recon (TU meshes, displacement and texture maps, quality reports) and prints a summary.
+# Until multi-view stereo lands, each capture's scan is the simulator's dense truth mesh and its
+# landmarks are the truth landmarks (recon's explicitly named oracle options).
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
 BUILD="${1:-build}"
 deploy/install-deps.sh
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-ninja -C "$BUILD" rigd rigctl
+ninja -C "$BUILD" rigd rigctl recon
 STATE="$BUILD/sim-demo"
 rm -rf "$STATE"
 mkdir -p "$STATE"
@@ -28,6 +31,11 @@ done
 "$RIGCTL" subject add SIM0001 --consent research
 "$RIGCTL" protocol run --subject SIM0001 --yes
 "$RIGCTL" status
+kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
+trap - EXIT
+"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --oracle-landmarks \
+  --dpmap-size 1024 --texture-size 1024 --out "$STATE/recon"
 echo
 echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"
+echo "reconstruction (per expression: tu.obj, dpmap.*, texture.png, report.json): $STATE/recon/"
 echo "database: $STATE/rigd.sqlite   daemon log: $STATE/rigd.log"

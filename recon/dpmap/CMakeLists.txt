@@ -4,3 +4,4 @@ facerig_library(facerig_recon_dpmap
        OpenEXR::OpenEXR nlohmann_json::nlohmann_json fmt::fmt)
 facerig_test(dpmap_test SOURCES dpmap_test.cc
   DEPS facerig_recon_dpmap facerig_recon_register facerig_recon_scan facerig_recon_testing LABEL unit TIMEOUT 900)
+facerig_benchmark(dpmap_bench SOURCES dpmap_bench.cc DEPS facerig_recon_dpmap facerig_recon_register facerig_recon_testing)
