@@ -15,7 +15,7 @@ PACKAGES="
   nlohmann-json3-dev libcli11-dev
   libturbojpeg0-dev libjpeg-dev libpng-dev
   libeigen3-dev libtbb-dev libssl-dev
-  libopenmesh-dev libembree-dev libdlib-dev libopenexr-dev libsuitesparse-dev
+  libopenmesh-dev libembree-dev libopenexr-dev libsuitesparse-dev libopenblas-dev
   util-linux procps
 "
 

@@ -151,7 +151,9 @@ TEST(Subdivide, SameSurfaceFinerWithUvsAndAttributes) {
   EXPECT_EQ(attr[0].rows(), s.V.rows());
   // The midpoint of edge 0-3 carries the averaged attribute.
   for (int i = 0; i < s.V.rows(); ++i) {
-    if ((s.V.row(i) - Eigen::RowVector3d(0, 0.5, 0.5)).norm() < 1e-12) EXPECT_DOUBLE_EQ(attr[0](i, 0), 2.0);
+    if ((s.V.row(i) - Eigen::RowVector3d(0, 0.5, 0.5)).norm() < 1e-12) {
+      EXPECT_DOUBLE_EQ(attr[0](i, 0), 2.0);
+    }
   }
 }
 }  // namespace

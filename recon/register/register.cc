@@ -68,8 +68,12 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     for (int l = 0; l < lms.rows(); ++l) r.landmark_used[l] = r.landmark_used[l] && w[l] > 0;
   }
   Eigen::MatrixXd V = r.initial.Apply(V0);
-  say(fmt::format("landmark fit: scale {:.3f}, {} of {} landmarks used", r.initial.scale,
-                  std::count(r.landmark_used.begin(), r.landmark_used.end(), 1), present));
+  if (expression) {
+    say(fmt::format("rigid landmark fit on {} stable landmarks", present));
+  } else {
+    say(fmt::format("landmark fit: scale {:.3f}, {} of {} landmarks used", r.initial.scale,
+                    std::count(r.landmark_used.begin(), r.landmark_used.end(), 1), present));
+  }
 
   // 2. Rigid ICP on the face region.
   std::vector<int> face;

@@ -39,7 +39,7 @@ Errors Measure(const Eigen::MatrixXd& tu, const testing::SimScan& s) {
   return r;
 }
 
-Registration RegisterSim(const testing::SimScan& s, const Mesh& scan, const Eigen::MatrixXd& landmarks,
+Registration RegisterSim(const testing::SimScan& /*truth*/, const Mesh& scan, const Eigen::MatrixXd& landmarks,
                  const RegisterOptions& o = {}) {
   SurfaceIndex index(scan.V, scan.F);
   auto r = RegisterScan(Tmpl(), index, landmarks, o);
