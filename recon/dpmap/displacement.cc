@@ -4,8 +4,10 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 
+#include "common/base/log.h"
 #include "common/base/parallel.h"
 #include "recon/geom/subdivide.h"
 #include "recon/geom/surface_index.h"
@@ -25,32 +27,44 @@ Status DpmapOptions::Check() const {
 Mesh BaseSurface(const Mesh& tu, int base_levels) { return SubdivideButterfly(tu, base_levels); }
 
 namespace {
-// S: the raw scan with its heights over B smoothed (see the header).
-Mesh SmoothedScan(const Mesh& raw, const SurfaceIndex& base, const DpmapOptions& o) {
+// S: the raw scan with its heights over B smoothed (see the header). The heights are splatted onto B's
+// vertices (barycentric weights of each raw vertex's closest point), smoothed over B (normalised:
+// smooth(h w) / smooth(w)), and read back at the same barycentric points: B is fine enough (its edges
+// are ~1/4 of the TU mesh's) for the smoothing scale, and far smaller than the raw scan.
+Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SurfaceIndex& base, const DpmapOptions& o) {
   const int n = static_cast<int>(raw.V.rows());
-  // Columns: height * weight, weight (normalised smoothing: vertices without a trustworthy base
-  // point, e.g. inside the lips or on the other side of a fold, carry no height).
-  Eigen::MatrixXd hw = Eigen::MatrixXd::Zero(n, 2);
-  Eigen::MatrixXd C = raw.V, N = Eigen::MatrixXd::Zero(n, 3);
   Eigen::MatrixXd RN = VertexNormals(raw.V, raw.F);
-  std::vector<char> has(n, 0);
+  std::vector<SurfacePoint> hit(n);
+  std::vector<double> h(n, 0.0);
   ParallelFor(n, [&](int i) {
     SurfacePoint c = base.Closest(raw.V.row(i).transpose(), o.bound_mm);
     if (!c.found || c.on_boundary || c.normal.dot(RN.row(i).transpose()) < 0.5) return;
-    has[i] = 1;
-    C.row(i) = c.point.transpose();
-    N.row(i) = c.normal.transpose();
-    hw(i, 0) = (raw.V.row(i) - C.row(i)).dot(N.row(i));
-    hw(i, 1) = 1;
+    hit[i] = c;
+    h[i] = (raw.V.row(i).transpose() - c.point).dot(c.normal);
   }, o.threads);
+  Eigen::MatrixXd hw = Eigen::MatrixXd::Zero(B.V.rows(), 2);
+  for (int i = 0; i < n; ++i) {
+    if (!hit[i].found) continue;
+    for (int k = 0; k < 3; ++k) {
+      int v = B.F(hit[i].triangle, k);
+      hw(v, 0) += hit[i].bary[k] * h[i];
+      hw(v, 1) += hit[i].bary[k];
+    }
+  }
   SmoothOptions so = o.smooth;
   so.threads = o.threads;
-  Eigen::MatrixXd hs = SmoothField(hw, raw.V, raw.F, so);
+  Eigen::MatrixXd hs = SmoothField(hw, B.V, B.F, so);
   Mesh S{raw.V, raw.F, {}, {}};
-  for (int i = 0; i < n; ++i) {
-    if (has[i] && hs(i, 1) > 0.2) S.V.row(i) = C.row(i) + (hs(i, 0) / hs(i, 1)) * N.row(i);
-  }
-
+  ParallelFor(n, [&](int i) {
+    if (!hit[i].found) return;
+    double num = 0, den = 0;
+    for (int k = 0; k < 3; ++k) {
+      int v = B.F(hit[i].triangle, k);
+      num += hit[i].bary[k] * hs(v, 0);
+      den += hit[i].bary[k] * hs(v, 1);
+    }
+    if (den > 1e-6) S.V.row(i) = (hit[i].point + (num / den) * hit[i].normal).transpose();
+  }, o.threads);
   return S;
 }
 }  // namespace
@@ -60,11 +74,21 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
   if (Status s = CheckMesh(tu, "dpmap: TU mesh"); !s.ok()) return s.error();
   if (Status s = CheckMesh(raw, "dpmap: raw scan"); !s.ok()) return s.error();
   if (!tu.has_uv()) return MakeError(ErrorCode::kInvalidArgument, "dpmap: the TU mesh has no UVs");
+  auto t0 = std::chrono::steady_clock::now();
+  auto lap = [&t0](const char* what) {
+    auto t = std::chrono::steady_clock::now();
+    Logger("recon")->debug("dpmap: {} {:.2f} s", what, std::chrono::duration<double>(t - t0).count());
+    t0 = t;
+  };
   Mesh B = BaseSurface(tu, o.base_levels);
   SurfaceIndex base_index(B.V, B.F);
-  Mesh S = SmoothedScan(raw, base_index, o);
+  lap("base surface + index");
+  Mesh S = SmoothedScan(raw, B, base_index, o);
+  lap("smoothed scan");
   SurfaceIndex raw_index(raw.V, raw.F), smooth_index(S.V, S.F);
+  lap("raw + smoothed indexes");
   UvRaster r = RasterizeUv(B, o.size);
+  lap("UV raster");
   Eigen::MatrixXd N = VertexNormals(B.V, B.F);
   const int texels = o.size * o.size;
   DisplacementMap d;
@@ -93,6 +117,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
       d.valid[i] = 1;
     }
   }, o.threads);
+  lap("rays");
   int covered = 0, measured = 0;
   double gap_sum = 0;
   for (int i = 0; i < texels; ++i) {
@@ -116,6 +141,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
     d.min_mm = std::min(d.min_mm, double(d.mm[i]));
     d.max_mm = std::max(d.max_mm, double(d.mm[i]));
   }
+  lap("fill + stats");
   if (smoothed) *smoothed = std::move(S);
   return d;
 }

@@ -5,8 +5,9 @@
 //      vertices (with the TU UVs).
 //   1. S = the raw scan R Laplacian-smoothed as a height field over B: each raw vertex x_i has its
 //      closest base point c_i (normal n_i) and height h_i = (x_i - c_i) . n_i; the heights are
-//      Laplacian-smoothed over R's mesh (features narrower than smooth.scale_mm removed; vertices with
-//      no trustworthy base point carry weight 0) and S_i = c_i + h~_i n_i.
+//      Laplacian-smoothed (features narrower than smooth.scale_mm removed; raw vertices with no
+//      trustworthy base point carry weight 0) on B's vertices, splatted to and read back from them
+//      barycentrically, and S_i = c_i + h~_i n_i.
 //      Smoothing heights rather than positions removes detail without the residue that smoothing
 //      the geometry itself leaves at lips, nostrils and eyelids (curvature, not detail).
 //   2. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i.

@@ -67,7 +67,7 @@ SurfaceIndex::SurfaceIndex(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F)
     : impl_(std::make_unique<Impl>()), V_(V), F_(F) {
   N_ = VertexNormals(V, F);
   boundary_ = BoundaryVertices(static_cast<int>(V.rows()), F);
-  impl_->device = rtcNewDevice("threads=1");  // queries run on our own threads
+  impl_->device = rtcNewDevice(nullptr);  // BVH builds use Embree's threads; queries run on ours
   if (!impl_->device) throw std::runtime_error("Embree: cannot create a device");
   impl_->scene = rtcNewScene(impl_->device);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);

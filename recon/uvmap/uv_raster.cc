@@ -70,28 +70,35 @@ int FillFromNeighbours(int size, std::vector<float>* values, std::vector<char>* 
   int filled = 0;
   std::vector<float>& v = *values;
   std::vector<char>& ok = *valid;
-  for (int pass = 0; pass < max_texels; ++pass) {
+  // Only texels that may be filled are visited: invalid ones inside the mask.
+  std::vector<int> todo;
+  for (int i = 0; i < size * size; ++i) {
+    if (!ok[i] && (mask.empty() || mask[i])) todo.push_back(i);
+  }
+  std::vector<float> sum(channels);
+  for (int pass = 0; pass < max_texels && !todo.empty(); ++pass) {
     std::vector<std::pair<int, std::vector<float>>> add;
-    for (int y = 0; y < size; ++y) {
-      for (int x = 0; x < size; ++x) {
-        int i = y * size + x;
-        if (ok[i] || (!mask.empty() && !mask[i])) continue;
-        std::vector<float> sum(channels, 0.f);
-        int n = 0;
-        for (int dy = -1; dy <= 1; ++dy) {
-          for (int dx = -1; dx <= 1; ++dx) {
-            int xx = x + dx, yy = y + dy;
-            if (xx < 0 || yy < 0 || xx >= size || yy >= size) continue;
-            int j = yy * size + xx;
-            if (!ok[j]) continue;
-            for (int c = 0; c < channels; ++c) sum[c] += v[static_cast<size_t>(j) * channels + c];
-            ++n;
-          }
+    std::vector<int> left;
+    for (int i : todo) {
+      const int x = i % size, y = i / size;
+      std::fill(sum.begin(), sum.end(), 0.f);
+      int n = 0;
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          int xx = x + dx, yy = y + dy;
+          if (xx < 0 || yy < 0 || xx >= size || yy >= size) continue;
+          int j = yy * size + xx;
+          if (!ok[j]) continue;
+          for (int c = 0; c < channels; ++c) sum[c] += v[static_cast<size_t>(j) * channels + c];
+          ++n;
         }
-        if (n == 0) continue;
-        for (float& s : sum) s /= static_cast<float>(n);
-        add.emplace_back(i, std::move(sum));
       }
+      if (n == 0) {
+        left.push_back(i);
+        continue;
+      }
+      for (float& s : sum) s /= static_cast<float>(n);
+      add.emplace_back(i, sum);
     }
     if (add.empty()) break;
     for (auto& [i, val] : add) {
@@ -99,6 +106,7 @@ int FillFromNeighbours(int size, std::vector<float>* values, std::vector<char>* 
       ok[i] = 1;
     }
     filled += static_cast<int>(add.size());
+    todo.swap(left);
   }
   return filled;
 }
