@@ -99,18 +99,21 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
   d.filled.assign(texels, 0);
   d.covered.assign(texels, 0);
   std::vector<float> gap(texels, 0.f);
-  // Rows in parallel; per surface the hit nearest p along +-n (two rays).
+  // Rows in parallel.
   ParallelFor(o.size, [&](int y) {
     for (int x = 0; x < o.size; ++x) {
       const int i = y * o.size + x;
       if (r.tri[i] < 0) continue;
       d.covered[i] = 1;
       Eigen::Vector3d p = r.Position(i, B.V, B.F), n = r.Normal(i, N, B.F);
-      SurfacePoint hr = raw_index.RayBothWays(p, n, o.bound_mm);
+      // One ray per surface over [-bound, +bound] along n: the first hit from below.
+      const Eigen::Vector3d from = p - o.bound_mm * n;
+      SurfacePoint hr = raw_index.Ray(from, n, 0, 2 * o.bound_mm);
       if (!hr.found || hr.normal.dot(n) < 0.5) continue;  // a surface facing elsewhere: not this skin
-      SurfacePoint hs = smooth_index.RayBothWays(p, n, o.bound_mm);
+      SurfacePoint hs = smooth_index.Ray(from, n, 0, 2 * o.bound_mm);
       if (!hs.found || hs.normal.dot(n) < 0.5) continue;
-      double v = hr.distance - hs.distance;
+      hs.distance -= o.bound_mm;
+      double v = hr.distance - o.bound_mm - hs.distance;
       if (std::abs(v) > o.max_detail_mm) continue;  // two different layers (lips, eyelids, ears)
       d.mm[i] = static_cast<float>(v);
       gap[i] = static_cast<float>(std::abs(hs.distance));

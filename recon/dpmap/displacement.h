@@ -11,8 +11,9 @@
 //      Smoothing heights rather than positions removes detail without the residue that smoothing
 //      the geometry itself leaves at lips, nostrils and eyelids (curvature, not detail).
 //   2. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i.
-//   3. Cast p_i + t n_i for t in [-bound, +bound] against R and against S (Embree, one ray each way):
-//      t_R, t_S = the signed hit nearest p_i.
+//   3. Cast p_i + t n_i for t in [-bound, +bound] against R and against S (Embree, one ray per
+//      surface starting at t = -bound): t_R, t_S = the first hit, signed; a hit whose normal faces
+//      away from n_i (another layer) makes the texel invalid.
 //   4. d_i = t_R - t_S (mm, positive outward): the raw surface's height over the smoothed one.
 //   Texels where either cast misses, or |d_i| > max_detail_mm (the casts found different layers:
 //   lips, eyelids, ears), are invalid; invalid texels within fill_texels of valid ones are filled from
