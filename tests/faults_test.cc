@@ -23,7 +23,13 @@ class FaultsTest : public ::testing::Test {
     rig_->StartSubject("S0200");
     auto first = rig_->controller->Capture("neutral", false);
     ASSERT_TRUE(first.ok());
-    ASSERT_EQ(first->status, "complete");
+    // The baseline must have every image verified; a host stall on this shared 2-core machine can flag
+    // its timing (spread, late release, slow bus), which is not what these tests are about.
+    ASSERT_EQ(first->verified, first->expected) << Joined(first->flags);
+    for (const auto& f : first->flags) {
+      ASSERT_TRUE(f.rfind("spread", 0) == 0 || f.rfind("late_release", 0) == 0 || f.rfind("slow_bus", 0) == 0)
+          << Joined(first->flags);
+    }
     baseline_ = *rig_->store->ImagesOf(first->capture_id);
   }
   // Everything captured before the fault is still verified, on disk, with its checksum.
