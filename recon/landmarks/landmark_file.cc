@@ -16,14 +16,6 @@ namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 namespace {
-double ScaleToMm(LengthUnit u) {
-  switch (u) {
-    case LengthUnit::kCentimetre: return 10;
-    case LengthUnit::kMetre: return 1000;
-    default: return 1;
-  }
-}
-
 Error Bad(const fs::path& p, const std::string& why) {
   return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: {}", p.string(), why));
 }
@@ -34,7 +26,7 @@ Result<Eigen::MatrixXd> ReadJson(const fs::path& p, const std::string& text, Len
   if (!j.is_object() || !j.contains("landmarks") || !j["landmarks"].is_array()) {
     return Bad(p, "expected an object with a \"landmarks\" array");
   }
-  double scale = ScaleToMm(unit);
+  double scale = MillimetresPer(unit);
   if (j.contains("unit")) {
     std::string u = j["unit"].is_string() ? j["unit"].get<std::string>() : "";
     if (u == "mm") scale = 1;
@@ -94,7 +86,7 @@ Result<Eigen::MatrixXd> ReadPickedPoints(const fs::path& p, const std::string& t
     has_zero = has_zero || pt.name == "0";
   }
   Eigen::MatrixXd L = Eigen::MatrixXd::Constant(kNumLandmarks, 3, std::nan(""));
-  const double scale = ScaleToMm(unit);
+  const double scale = MillimetresPer(unit);
   for (size_t k = 0; k < pts.size(); ++k) {
     int idx = numeric ? std::stoi(pts[k].name) - (has_zero ? 0 : 1) : static_cast<int>(k);
     if (idx < 0 || idx >= kNumLandmarks) return Bad(p, fmt::format("point '{}' is not a landmark 0..67", pts[k].name));

@@ -89,6 +89,10 @@ double BoxDiagonal(const Eigen::MatrixXd& V) {
   return (V.colwise().maxCoeff() - V.colwise().minCoeff()).norm();
 }
 
+double MillimetresPer(LengthUnit u) {
+  return u == LengthUnit::kMetre ? 1000 : u == LengthUnit::kCentimetre ? 10 : 1;
+}
+
 LengthUnit GuessUnit(double d) {
   if (d < 3) return LengthUnit::kMetre;        // 0.1 - 1 m
   if (d < 80) return LengthUnit::kCentimetre;  // 10 - 100 cm
@@ -176,7 +180,7 @@ Result<Mesh> ReadMesh(const fs::path& path, const ReadOptions& o, ReadInfo* info
   FR_RETURN_IF_ERROR(CheckMesh(m, path.string()));
   double diag = BoxDiagonal(m.V);
   info.unit = o.unit == LengthUnit::kAuto ? GuessUnit(diag) : o.unit;
-  info.scale_to_mm = info.unit == LengthUnit::kMetre ? 1000 : info.unit == LengthUnit::kCentimetre ? 10 : 1;
+  info.scale_to_mm = MillimetresPer(info.unit);
   if (info.scale_to_mm != 1) {
     m.V *= info.scale_to_mm;
     Logger("recon.mesh")->info("{}: read as {} ({}; bounding-box diagonal {:.4g}), scaled x{} to mm", path.string(),

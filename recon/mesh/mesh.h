@@ -26,6 +26,8 @@ struct Mesh {
 
 enum class LengthUnit { kAuto, kMillimetre, kCentimetre, kMetre };
 const char* LengthUnitName(LengthUnit u);
+// Millimetres per unit (1 for kAuto and kMillimetre).
+double MillimetresPer(LengthUnit u);
 
 struct ReadOptions {
   LengthUnit unit = LengthUnit::kAuto;  // the file's unit; kAuto guesses from the bounding box
