@@ -41,6 +41,7 @@ find_package(PNG REQUIRED)
 find_package(OpenMesh REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(OpenEXR REQUIRED)
+find_package(dlib REQUIRED)  # HOG face detector and shape predictor (recon/detect)
 # CHOLMOD (SuiteSparse) for NICP's sparse Cholesky; Debian ships no CMake config for it.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)

@@ -16,6 +16,7 @@ PACKAGES="
   libturbojpeg0-dev libjpeg-dev libpng-dev
   libeigen3-dev libtbb-dev libssl-dev
   libopenmesh-dev libembree-dev libopenexr-dev libsuitesparse-dev libopenblas-dev
+  libdlib-dev libdlib-data
   util-linux procps
 "
 

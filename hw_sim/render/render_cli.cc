@@ -46,7 +46,15 @@ int RunRenderCli(const RenderCliOptions& o, std::ostream& out, std::ostream& err
                      (*s3)->dense().triangles.rows(), NsToMs(NowMono() - t0) / 1e3);
   std::vector<Image8> views;
   const auto& cams = (*src)->cameras();
+  auto chosen = [&](const RigCamera& c) {
+    if (o.views.empty()) return true;
+    for (const auto& p : o.views) {
+      if (c.name.rfind(p, 0) == 0) return true;
+    }
+    return false;
+  };
   for (const RigCamera& c : cams) {
+    if (!chosen(c)) continue;
     MonoNs t = NowMono();
     Image8 img = (*s3)->renderer().Render(c, (*src)->render_options(c.index));
     auto jpeg = CameraJpeg(img, c.model, c.serial, "2026:01:01 00:00:00");
@@ -60,6 +68,10 @@ int RunRenderCli(const RenderCliOptions& o, std::ostream& out, std::ostream& err
     views.push_back(std::move(img));
   }
   out << "\n";
+  if (views.empty()) {
+    err << "hwsim-render: no camera position starts with any of the --views given\n";
+    return 2;
+  }
   Image8 sheet = ContactSheet(views, 10, 240);
   auto sj = EncodeJpegRgb(sheet.rgb, sheet.width, sheet.height, 88);
   if (!sj.ok() || !AtomicWriteFile(o.out / "contact_sheet.jpg", *sj).ok()) {

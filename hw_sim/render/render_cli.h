@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 #include <string>
+#include <vector>
 
 namespace facerig::sim {
 
@@ -18,9 +19,10 @@ struct RenderCliOptions {
   std::filesystem::path rig_file = "config/rig.json";
   std::filesystem::path expressions_file = "config/expressions.json";
   std::filesystem::path ict_dir;  // empty: DefaultIctDir()
+  std::vector<std::string> views;  // positions to render, by prefix ("F", "F1", "S03"); empty = all 68
 };
 
-// Writes OUT/images/<position>_<serial>.jpg (68), OUT/truth/ (see WriteTruth) and OUT/contact_sheet.jpg.
+// Writes OUT/images/<position>_<serial>.jpg (68, or the chosen views), OUT/truth/ (see WriteTruth) and OUT/contact_sheet.jpg.
 int RunRenderCli(const RenderCliOptions& options, std::ostream& out, std::ostream& err);
 
 }  // namespace facerig::sim

@@ -1,6 +1,6 @@
 // hwsim-render: renders one synthetic subject in one expression as the 68-camera rig sees it, with
 // its ground truth and a contact sheet of all views.
-//   hwsim-render --out DIR [--seed 7] [--expression smile] [--scale 0.125] [--levels 2]
+//   hwsim-render --out DIR [--seed 7] [--expression smile] [--scale 0.125] [--levels 2] [--views F]
 #include <CLI/CLI.hpp>
 #include <iostream>
 
@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
   app.add_option("--texture", o.texture, "ground-truth map size (px)")->capture_default_str();
   app.add_option("--rig", o.rig_file, "rig config")->capture_default_str();
   app.add_option("--expressions", o.expressions_file, "expression definitions")->capture_default_str();
+  app.add_option("--views", o.views, "render only positions starting with these (F = the 30 frontal DSLRs); default all")
+      ->delimiter(',');
   app.add_option("--ict", o.ict_dir, "ICT FaceKit folder (default ../shared/ict-facekit, env FACERIG_ICT_DIR)");
   CLI11_PARSE(app, argc, argv);
   return facerig::sim::RunRenderCli(o, std::cout, std::cerr);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -16,7 +17,9 @@
 #include "recon/dpmap/displacement.h"
 #include "recon/dpmap/dpmap_io.h"
 #include "recon/dpmap/rebuild.h"
+#include "recon/detect/landmark_trainer.h"
 #include "recon/landmarks/landmark_file.h"
+#include "recon/triangulate/auto_landmarks.h"
 #include "recon/register/register.h"
 #include "recon/report/quality_report.h"
 #include "recon/texture/texture.h"
@@ -66,7 +69,10 @@ Result<std::map<std::string, double>> ExpressionWeights(const CommonArgs& c, con
 }
 
 // Registers one scan; writes tu.obj and the report into `out`. Returns the TU mesh.
-Result<Mesh> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms, bool oracle,
+json FileLandmarkSource(bool oracle) { return oracle ? "oracle (simulator truth; ablation only)" : "file"; }
+
+// `landmark_source` goes into the report as is (a string, or the automatic landmarks' report).
+Result<Mesh> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms, const json& landmark_source,
                          const std::map<std::string, double>* weights, const Mesh* neutral_tu, int modes,
                          const std::string& name, const fs::path& out) {
   Timer t;
@@ -87,7 +93,7 @@ Result<Mesh> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::Ma
   if (ec) return MakeError(ErrorCode::kIo, fmt::format("{}: {}", out.string(), ec.message()));
   if (Status s = WriteMesh(out / "tu.obj", reg->tu); !s.ok()) return s.error();
   QualityReport rep = MakeQualityReport(name, tmpl, *reg, lms, {});
-  rep.json["landmark_source"] = oracle ? "oracle (simulator truth; ablation only)" : "file";
+  rep.json["landmark_source"] = landmark_source;
   rep.json["seconds"] = t.s();
   if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}); !s.ok()) return s.error();
   Log()->info("{}: registered in {:.1f} s; coverage {:.3f}, mean residual {:.3f} mm, {}", name, t.s(),
@@ -110,32 +116,28 @@ Status DpmapOne(const Mesh& tu, const Mesh& scan, int size, double scale_mm, int
   return OkStatus();
 }
 
-Result<std::vector<Photo>> LoadPhotos(const std::vector<RigCamera>& cams, const std::vector<fs::path>& files,
-                                      const std::vector<std::string>& serials) {
-  std::map<std::string, RigCamera> by_serial;
-  for (const auto& c : cams) by_serial[c.serial] = c;
-  std::vector<Photo> photos;
-  for (size_t i = 0; i < files.size(); ++i) {
-    auto it = by_serial.find(serials[i]);
-    if (it == by_serial.end()) {
-      Log()->warn("texture: no calibration for camera {} ({}); skipped", serials[i], files[i].string());
-      continue;
-    }
-    std::ifstream in(files[i], std::ios::binary);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    Photo p;
-    auto rgb = DecodeJpegRgb(ss.str(), &p.width, &p.height);
-    if (!rgb.ok()) {
-      Log()->warn("texture: {} unreadable ({}); skipped", files[i].string(), rgb.error().ToString());
-      continue;
-    }
-    p.rgb = std::move(*rgb);
-    p.camera = it->second.width == p.width ? it->second : it->second.Scaled(double(p.width) / it->second.width);
-    photos.push_back(std::move(p));
-  }
-  if (photos.empty()) return MakeError(ErrorCode::kNotFound, "texture: no usable photos");
+Result<std::vector<Photo>> LoadPhotosLogged(const std::vector<RigCamera>& cams, const std::vector<fs::path>& files,
+                                            const std::vector<std::string>& serials) {
+  std::vector<std::string> skipped;
+  auto photos = LoadPhotos(cams, files, serials, &skipped);
+  for (const auto& s : skipped) Log()->warn("photo skipped: {}", s);
+  if (!photos.ok()) return photos.error().WithContext("photos");
   return photos;
+}
+
+// Photos of a folder of <position>_<serial>.jpg.
+Status ListPhotos(const fs::path& dir, std::vector<fs::path>* files, std::vector<std::string>* serials) {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.path().extension() != ".jpg") continue;
+    const std::string stem = e.path().stem().string();
+    const size_t us = stem.find('_');
+    if (us == std::string::npos) continue;
+    files->push_back(e.path());
+    serials->push_back(stem.substr(us + 1));
+  }
+  if (ec) return MakeError(ErrorCode::kNotFound, fmt::format("{}: {}", dir.string(), ec.message()));
+  return OkStatus();
 }
 
 Status TextureOne(const Mesh& tu, const std::vector<Photo>& photos, const Mesh* occluder, int size, int threads,
@@ -167,7 +169,7 @@ Status RunRegister(const RegisterArgs& a) {
   auto tmpl = LoadTmpl(a.common, !expr);
   if (!tmpl.ok()) return tmpl.error();
   if (!expr) {
-    auto tu = RegisterOne(*tmpl, *scan, *lms, a.landmarks_are_oracle, nullptr, nullptr, a.model_modes,
+    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, a.model_modes,
                           a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
@@ -179,7 +181,7 @@ Status RunRegister(const RegisterArgs& a) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: not a TU mesh ({} vertices, the template has {})",
                                                               a.neutral_tu.string(), ntu->V.rows(), tmpl->num_vertices()));
   }
-  auto tu = RegisterOne(*tmpl, *scan, *lms, a.landmarks_are_oracle, &*w, &*ntu, a.model_modes, a.scan.filename().string(), a.out);
+  auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), &*w, &*ntu, a.model_modes, a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -211,16 +213,8 @@ Status RunTexture(const TextureArgs& a) {
   if (!cams.ok()) return cams.error();
   std::vector<fs::path> files;
   std::vector<std::string> serials;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(a.photos, ec)) {
-    std::string n = e.path().filename().string();
-    auto us = n.find('_');
-    if (e.path().extension() != ".jpg" || us == std::string::npos) continue;
-    files.push_back(e.path());
-    serials.push_back(n.substr(us + 1, n.size() - us - 5));
-  }
-  if (ec) return MakeError(ErrorCode::kNotFound, fmt::format("{}: {}", a.photos.string(), ec.message()));
-  auto photos = LoadPhotos(*cams, files, serials);
+  if (Status s = ListPhotos(a.photos, &files, &serials); !s.ok()) return s;
+  auto photos = LoadPhotosLogged(*cams, files, serials);
   if (!photos.ok()) return photos.error();
   std::optional<Mesh> occ;
   if (!a.scan.empty()) {
@@ -229,6 +223,90 @@ Status RunTexture(const TextureArgs& a) {
     occ = std::move(*s);
   }
   return TextureOne(*tu, *photos, occ ? &*occ : nullptr, a.size, a.threads, a.out);
+}
+
+Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
+  if (a.renders.empty()) return MakeError(ErrorCode::kInvalidArgument, "train-landmarks: give --renders DIR...");
+  if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "train-landmarks: --out is required");
+  Timer t;
+  std::vector<LandmarkSample> samples;
+  for (const auto& d : a.renders) {
+    auto v = ReadRenderedViews(d, a.views);
+    if (!v.ok()) return v.error();
+    for (auto& s : *v) samples.push_back(std::move(s));
+  }
+  Log()->info("train-landmarks: {} views from {} renders read in {:.1f} s", samples.size(), a.renders.size(), t.s());
+  LandmarkTrainOptions o;
+  o.cascade_depth = a.cascade_depth;
+  o.tree_depth = a.tree_depth;
+  o.trees_per_level = a.trees_per_level;
+  o.oversampling = a.oversampling;
+  o.held_out_fraction = a.held_out_fraction;
+  o.threads = a.threads;
+  auto rep = TrainLandmarkModel(samples, o, a.out);
+  if (!rep.ok()) return rep.error();
+  auto errors = [](const LandmarkErrors& e) {
+    return json{{"faces", e.faces}, {"mean_px", e.mean_px}, {"p95_px", e.p95_px}, {"mean_interocular", e.mean_iod}};
+  };
+  std::vector<std::string> dirs;
+  for (const auto& d : a.renders) dirs.push_back(d.string());
+  json j{{"model", a.out.filename().string()},
+         {"renders", dirs},
+         {"views", a.views},
+         {"samples", rep->samples},
+         {"no_face", rep->no_face},
+         {"held_out_subjects", rep->held_out_groups},
+         {"train", errors(rep->train)},
+         {"held_out", errors(rep->held_out)},
+         {"options", {{"cascade_depth", o.cascade_depth}, {"tree_depth", o.tree_depth},
+                      {"trees_per_level", o.trees_per_level}, {"oversampling", o.oversampling}, {"nu", o.nu}}},
+         {"seconds", rep->seconds}};
+  fs::path report = fs::path(a.out).replace_extension(".json");
+  if (Status s = AtomicWriteFile(report, j.dump(1)); !s.ok()) return s;
+  Log()->info("train-landmarks: {} faces ({} without a detected face) in {:.0f} s; error train {:.2f} px, held-out {:.2f} px "
+              "({:.2f} % of the inter-ocular distance, {} faces) -> {}",
+              rep->train.faces, rep->no_face, rep->seconds, rep->train.mean_px, rep->held_out.mean_px,
+              100 * rep->held_out.mean_iod, rep->held_out.faces, a.out.string());
+  return OkStatus();
+}
+
+namespace {
+Result<AutoLandmarks> AutoLandmarksOf(const std::vector<Photo>& photos, const FaceLandmarker& model, const Mesh* scan) {
+  Timer t;
+  std::optional<SurfaceIndex> index;
+  if (scan) index.emplace(scan->V, scan->F);
+  auto lm = DetectLandmarks3d(photos, model, index ? &*index : nullptr, AutoLandmarkOptions{});
+  if (!lm.ok()) return lm.error();
+  const json r = lm->Report();
+  Log()->info("landmarks: face in {} photos ({} without, {} dropped as inconsistent), {} of 68 triangulated, {} snapped ({:.1f} s)",
+              lm->detected.size(), lm->no_face.size(), lm->dropped_views.size(), r["landmarks_present"].get<int>(),
+              r["landmarks_snapped"].get<int>(), t.s());
+  return lm;
+}
+}  // namespace
+
+Status RunLandmarks(const LandmarksArgs& a) {
+  if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "landmarks: --out is required");
+  auto model = FaceLandmarker::Load(a.model);
+  if (!model.ok()) return model.error();
+  auto cams = ReadParamsJson(a.calibration);
+  if (!cams.ok()) return cams.error();
+  std::vector<fs::path> files;
+  std::vector<std::string> serials;
+  if (Status s = ListPhotos(a.photos, &files, &serials); !s.ok()) return s;
+  auto photos = LoadPhotosLogged(*cams, files, serials);
+  if (!photos.ok()) return photos.error();
+  std::optional<Mesh> scan;
+  if (!a.scan.empty()) {
+    auto m = LoadScan(a.scan, a.unit);
+    if (!m.ok()) return m.error();
+    scan = std::move(*m);
+  }
+  auto lm = AutoLandmarksOf(*photos, *model, scan ? &*scan : nullptr);
+  if (!lm.ok()) return lm.error();
+  if (Status s = WriteLandmarks(a.out, lm->landmarks); !s.ok()) return s;
+  fs::path report = a.out.parent_path() / (a.out.stem().string() + "_report.json");
+  return AtomicWriteFile(report, lm->Report().dump(1));
 }
 
 Status RunSession(const SessionArgs& a) {
@@ -255,6 +333,20 @@ Status RunSession(const SessionArgs& a) {
     if (it == latest.end() || c.take > it->second.take) latest[c.expression] = c;
   }
   if (!latest.count("neutral")) return MakeError(ErrorCode::kFailedPrecondition, fmt::format("session {}: no neutral capture", session->name));
+  if (a.oracle_landmarks && !a.landmark_model.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument, "session: --landmark-model and --oracle-landmarks exclude each other");
+  }
+  if (!a.oracle_landmarks && a.landmark_model.empty() && a.scans.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "session: landmarks come from --landmark-model (automatic), --scans DIR (<expression>.json) "
+                     "or --oracle-landmarks (ablation)");
+  }
+  std::optional<FaceLandmarker> model;
+  if (!a.landmark_model.empty()) {
+    auto m = FaceLandmarker::Load(a.landmark_model);
+    if (!m.ok()) return m.error();
+    model = std::move(*m);
+  }
   auto tmpl = LoadTmpl(a.common, true);
   if (!tmpl.ok()) return tmpl.error();
   std::vector<std::string> order{"neutral"};
@@ -271,7 +363,6 @@ Status RunSession(const SessionArgs& a) {
     Log()->info("[{}/{}] {} (capture {}, take {})", k + 1, order.size(), name, c.id, c.take);
     fs::path folder(c.folder), out = a.out / name;
     fs::path scan_path = a.scans_from_sim_truth ? folder / "truth/mesh_dense.ply" : a.scans / (name + ".ply");
-    fs::path lm_path = a.oracle_landmarks ? folder / "truth/landmarks3d.json" : a.scans / (name + ".json");
     auto fail = [&](const Error& e) {
       Log()->error("{}: {}", name, e.ToString());
       summary.push_back({{"expression", name}, {"capture", c.id}, {"error", e.ToString()}});
@@ -279,25 +370,13 @@ Status RunSession(const SessionArgs& a) {
     };
     auto scan = LoadScan(scan_path, LengthUnit::kAuto);
     if (!scan.ok()) { fail(scan.error()); if (name == "neutral") break; continue; }
-    auto lms = ReadLandmarks(lm_path);
-    if (!lms.ok()) { fail(lms.error()); if (name == "neutral") break; continue; }
-    std::map<std::string, double> w;
-    if (name != "neutral") {
-      auto ew = ExpressionWeights(a.common, *tmpl, name);
-      if (!ew.ok()) { fail(ew.error()); continue; }
-      w = *ew;
-    }
-    auto tu = RegisterOne(*tmpl, *scan, *lms, a.oracle_landmarks, name == "neutral" ? nullptr : &w,
-                          neutral_tu ? &*neutral_tu : nullptr, 100, name, out);
-    if (!tu.ok()) { fail(tu.error()); if (name == "neutral") break; continue; }
-    if (name == "neutral") neutral_tu = *tu;
-    if (Status s = DpmapOne(*tu, *scan, a.dpmap_size, 8.0, a.common.threads, out / "dpmap"); !s.ok()) { fail(s.error()); continue; }
     // Photos of this capture, matched to the calibration by serial.
     fs::path calib = a.calibration.empty() ? folder / "truth/params.json" : a.calibration;
     auto cams = ReadParamsJson(calib);
     auto images = (*store)->ImagesOf(c.id);
     if (!cams.ok() || !images.ok()) {
       fail(!cams.ok() ? cams.error() : images.error());
+      if (name == "neutral") break;
       continue;
     }
     std::vector<fs::path> files;
@@ -307,8 +386,37 @@ Status RunSession(const SessionArgs& a) {
       files.push_back(im.path);
       serials.push_back(im.serial);
     }
-    auto photos = LoadPhotos(*cams, files, serials);
-    if (!photos.ok()) { fail(photos.error()); continue; }
+    auto photos = LoadPhotosLogged(*cams, files, serials);
+    if (!photos.ok()) { fail(photos.error()); if (name == "neutral") break; continue; }
+    // Landmarks: automatic from the photos, the oracle, or a file.
+    Result<Eigen::MatrixXd> lms = MakeError(ErrorCode::kInternal, "unset");
+    json lm_source;
+    if (model) {
+      auto auto_lm = AutoLandmarksOf(*photos, *model, &*scan);
+      if (auto_lm.ok()) {
+        lms = auto_lm->landmarks;
+        lm_source = auto_lm->Report();
+        if (Status s = WriteLandmarks(out / "landmarks.json", auto_lm->landmarks); !s.ok()) lms = s.error();
+      } else {
+        lms = auto_lm.error();
+      }
+    } else {
+      fs::path lm_path = a.oracle_landmarks ? folder / "truth/landmarks3d.json" : a.scans / (name + ".json");
+      lms = ReadLandmarks(lm_path);
+      lm_source = FileLandmarkSource(a.oracle_landmarks);
+    }
+    if (!lms.ok()) { fail(lms.error()); if (name == "neutral") break; continue; }
+    std::map<std::string, double> w;
+    if (name != "neutral") {
+      auto ew = ExpressionWeights(a.common, *tmpl, name);
+      if (!ew.ok()) { fail(ew.error()); continue; }
+      w = *ew;
+    }
+    auto tu = RegisterOne(*tmpl, *scan, *lms, lm_source, name == "neutral" ? nullptr : &w,
+                          neutral_tu ? &*neutral_tu : nullptr, 100, name, out);
+    if (!tu.ok()) { fail(tu.error()); if (name == "neutral") break; continue; }
+    if (name == "neutral") neutral_tu = *tu;
+    if (Status s = DpmapOne(*tu, *scan, a.dpmap_size, 8.0, a.common.threads, out / "dpmap"); !s.ok()) { fail(s.error()); continue; }
     if (Status s = TextureOne(*tu, *photos, &*scan, a.texture_size, a.common.threads, out / "texture"); !s.ok()) { fail(s.error()); continue; }
     summary.push_back({{"expression", name}, {"capture", c.id}, {"take", c.take}, {"folder", out.string()}});
     ++done;
@@ -316,7 +424,8 @@ Status RunSession(const SessionArgs& a) {
   json j{{"session", session->name}, {"subject", session->subject_code}, {"expressions", summary},
          {"done", done}, {"failed", failed}, {"seconds", total.s()},
          {"scans", a.scans_from_sim_truth ? "simulator truth (mesh_dense.ply)" : a.scans.string()},
-         {"landmarks", a.oracle_landmarks ? "oracle (simulator truth)" : "files"}};
+         {"landmarks", model ? "automatic (" + a.landmark_model.filename().string() + ")"
+                            : a.oracle_landmarks ? "oracle (simulator truth)" : "files"}};
   std::error_code ec;
   fs::create_directories(a.out, ec);
   if (Status s = AtomicWriteFile(a.out / "session.json", j.dump(1)); !s.ok()) return s;

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "common/base/result.h"
 #include "recon/mesh/mesh.h"
@@ -58,6 +59,29 @@ struct TextureArgs {
 };
 Status RunTexture(const TextureArgs& args);
 
+// Trains a 68-point shape predictor on hwsim-render folders (see detect/landmark_trainer.h); writes
+// the model and <model stem>.json (held-out errors, counts, options).
+struct TrainLandmarksArgs {
+  std::vector<std::filesystem::path> renders;   // hwsim-render --out folders
+  std::vector<std::string> views = {"F"};       // camera positions used (prefixes)
+  int cascade_depth = 10, tree_depth = 4, trees_per_level = 500, oversampling = 20;
+  double held_out_fraction = 0.2;
+  int threads = 0;
+  std::filesystem::path out;                    // model file (.dat)
+};
+Status RunTrainLandmarks(const TrainLandmarksArgs& args);
+
+// Automatic 3D landmarks of one capture: detector on the photos, triangulated, snapped to the scan.
+struct LandmarksArgs {
+  std::filesystem::path photos;                 // folder of <position>_<serial>.jpg
+  std::filesystem::path calibration;            // params.json, cameras matched by serial
+  std::filesystem::path model;                  // landmark model (.dat)
+  std::filesystem::path scan;                   // optional: snap to it
+  LengthUnit unit = LengthUnit::kAuto;
+  std::filesystem::path out;                    // landmarks JSON (recon/landmarks layout); <stem>_report.json beside
+};
+Status RunLandmarks(const LandmarksArgs& args);
+
 // All captures of a rigd session: the latest take of each expression, neutral first.
 struct SessionArgs {
   CommonArgs common;
@@ -65,7 +89,9 @@ struct SessionArgs {
   int64_t session = 0;                      // 0 = the newest session
   std::filesystem::path scans;              // <scans>/<expression>.ply (+ <expression>.json landmarks)
   bool scans_from_sim_truth = false;        // use each capture's truth/mesh_dense.ply as its scan (until MVS)
+  std::filesystem::path landmark_model;     // automatic landmarks from each capture's photos with this model
   bool oracle_landmarks = false;            // use each capture's truth/landmarks3d.json (ablation; flagged)
+                                            // neither: <scans>/<expression>.json
   std::filesystem::path calibration;        // params.json; empty = each capture's truth/params.json (sim)
   int dpmap_size = 4096, texture_size = 4096;
   std::filesystem::path out;                // <out>/<expression>/{tu.obj, dpmap.*, texture.*, report.*}

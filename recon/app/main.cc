@@ -59,12 +59,33 @@ int main(int argc, char** argv) {
   t->add_option("--out", tx.out, "output stem")->required();
   t->add_option("--threads", tx.threads, "worker threads (0 = all cores)");
 
+  TrainLandmarksArgs tl;
+  auto* tr = app.add_subcommand("train-landmarks", "train the 2D landmark model on hwsim-render folders of other subjects");
+  tr->add_option("--renders", tl.renders, "hwsim-render --out folders (images/ + truth/)")->required()->check(CLI::ExistingDirectory);
+  tr->add_option("--views", tl.views, "camera positions used, by prefix")->delimiter(',')->capture_default_str();
+  tr->add_option("--cascade-depth", tl.cascade_depth, "regressors in the cascade")->capture_default_str();
+  tr->add_option("--tree-depth", tl.tree_depth, "splits per tree")->capture_default_str();
+  tr->add_option("--trees", tl.trees_per_level, "trees per cascade level")->capture_default_str();
+  tr->add_option("--oversampling", tl.oversampling, "initial shapes per face")->capture_default_str();
+  tr->add_option("--held-out", tl.held_out_fraction, "fraction of subjects held out for the error report")->capture_default_str();
+  tr->add_option("--threads", tl.threads, "worker threads (0 = all cores)");
+  tr->add_option("--out", tl.out, "model file (.dat); the report goes to <stem>.json")->required();
+  LandmarksArgs la;
+  auto* lmc = app.add_subcommand("landmarks", "automatic 3D landmarks of a capture from its photos");
+  lmc->add_option("--photos", la.photos, "folder of <position>_<serial>.jpg")->required()->check(CLI::ExistingDirectory);
+  lmc->add_option("--calibration", la.calibration, "params.json")->required()->check(CLI::ExistingFile);
+  lmc->add_option("--model", la.model, "landmark model (recon train-landmarks, or dlib's shape_predictor_68_face_landmarks.dat)")
+      ->required();
+  lmc->add_option("--scan", la.scan, "raw scan to snap the points to (optional)");
+  lmc->add_option("--unit", la.unit, "scan unit")->transform(CLI::CheckedTransformer(units));
+  lmc->add_option("--out", la.out, "landmarks JSON (mm); <stem>_report.json beside")->required();
   SessionArgs se;
   auto* s = app.add_subcommand("session", "reconstruct every expression of a rigd session");
   s->add_option("--db", se.db, "rigd database (rigd.sqlite)")->required()->check(CLI::ExistingFile);
   s->add_option("--session", se.session, "session id (default: the newest)");
   s->add_option("--scans", se.scans, "folder of <expression>.ply and <expression>.json landmarks");
   s->add_flag("--scans-from-sim-truth", se.scans_from_sim_truth, "simulated rig: each capture's truth/mesh_dense.ply");
+  s->add_option("--landmark-model", se.landmark_model, "automatic landmarks from each capture's photos with this model");
   s->add_flag("--oracle-landmarks", se.oracle_landmarks, "simulated rig: truth landmarks (ablation; recorded)");
   s->add_option("--calibration", se.calibration, "params.json (default: each capture's truth/params.json)");
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
@@ -87,6 +108,10 @@ int main(int argc, char** argv) {
     st = RunRebuild(rb);
   } else if (*t) {
     st = RunTexture(tx);
+  } else if (*tr) {
+    st = RunTrainLandmarks(tl);
+  } else if (*lmc) {
+    st = RunLandmarks(la);
   } else if (*s) {
     se.common = common;
     st = RunSession(se);

@@ -20,15 +20,11 @@
 
 #include "common/base/result.h"
 #include "common/camera/camera_model.h"
+#include "common/camera/photo.h"
 #include "recon/mesh/mesh.h"
 
 namespace facerig::recon {
 
-struct Photo {
-  RigCamera camera;            // intrinsics at the photo's own resolution
-  int width = 0, height = 0;
-  std::vector<uint8_t> rgb;    // row-major RGB
-};
 
 struct TextureOptions {
   int size = 4096;                 // texels per side

@@ -1,0 +1,251 @@
+#include "recon/detect/landmark_trainer.h"
+
+#include <dlib/image_processing.h>
+#include <dlib/image_processing/frontal_face_detector.h>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "common/camera/rig_io.h"
+#include "common/fs/atomic_file.h"
+#include "common/image/image_io.h"
+
+namespace facerig::recon {
+namespace fs = std::filesystem;
+
+Status LandmarkTrainOptions::Check() const {
+  if (cascade_depth < 1 || tree_depth < 1 || tree_depth > 10 || trees_per_level < 1) {
+    return MakeError(ErrorCode::kInvalidArgument, "cascade_depth, trees_per_level >= 1 and tree_depth in 1..10");
+  }
+  if (!(nu > 0 && nu <= 1)) return MakeError(ErrorCode::kInvalidArgument, "nu must be in (0, 1]");
+  if (oversampling < 1 || feature_pool_size < 2) {
+    return MakeError(ErrorCode::kInvalidArgument, "oversampling >= 1 and feature_pool_size >= 2");
+  }
+  if (!(held_out_fraction >= 0 && held_out_fraction < 1)) {
+    return MakeError(ErrorCode::kInvalidArgument, "held_out_fraction must be in [0, 1)");
+  }
+  return detect.Check();
+}
+
+namespace {
+double InterOcular(const FacePoints& p) { return (p.row(36) - p.row(45)).norm(); }
+
+void AddErrors(const FacePoints& pred, const FacePoints& truth, std::vector<double>* px, double* iod_sum) {
+  double sum = 0;
+  for (int i = 0; i < kNumFacePoints; ++i) {
+    const double e = (pred.row(i) - truth.row(i)).norm();
+    px->push_back(e);
+    sum += e;
+  }
+  *iod_sum += sum / kNumFacePoints / std::max(InterOcular(truth), 1e-9);
+}
+
+LandmarkErrors Summarize(std::vector<double> px, double iod_sum, int faces) {
+  LandmarkErrors e;
+  e.faces = faces;
+  if (faces == 0) return e;
+  double s = 0;
+  for (double v : px) s += v;
+  e.mean_px = s / px.size();
+  e.mean_iod = iod_sum / faces;
+  std::sort(px.begin(), px.end());
+  e.p95_px = px[std::min(px.size() - 1, static_cast<size_t>(0.95 * px.size()))];
+  return e;
+}
+}  // namespace
+
+LandmarkErrors EvaluateLandmarks(const FaceLandmarker& model, const std::vector<LandmarkSample>& samples,
+                                 const DetectOptions& options, int* no_face) {
+  std::vector<double> px;
+  double iod = 0;
+  int faces = 0, missed = 0;
+  for (const auto& s : samples) {
+    auto f = model.Detect(s.image, options);
+    if (!f.ok()) {
+      ++missed;
+      continue;
+    }
+    AddErrors(f->points, s.points, &px, &iod);
+    ++faces;
+  }
+  if (no_face) *no_face = missed;
+  return Summarize(std::move(px), iod, faces);
+}
+
+Result<LandmarkTrainReport> TrainLandmarkModel(const std::vector<LandmarkSample>& samples,
+                                               const LandmarkTrainOptions& options, const fs::path& out_model) {
+  if (Status s = options.Check(); !s.ok()) return s.error();
+  const auto t0 = std::chrono::steady_clock::now();
+  LandmarkTrainReport rep;
+  rep.samples = static_cast<int>(samples.size());
+  // Held-out subjects.
+  std::vector<std::string> groups;
+  for (const auto& s : samples) {
+    if (std::find(groups.begin(), groups.end(), s.group) == groups.end()) groups.push_back(s.group);
+  }
+  std::set<std::string> held;
+  if (groups.size() >= 2 && options.held_out_fraction > 0) {
+    std::mt19937_64 rng(options.seed);
+    std::shuffle(groups.begin(), groups.end(), rng);
+    const size_t n = std::max<size_t>(1, static_cast<size_t>(options.held_out_fraction * groups.size()));
+    held.insert(groups.begin(), groups.begin() + std::min(n, groups.size() - 1));
+  }
+  rep.held_out_groups.assign(held.begin(), held.end());
+  // A detector to find the training boxes (the model file is not needed for detection).
+  dlib::frontal_face_detector detector = dlib::get_frontal_face_detector();
+  dlib::array<dlib::array2d<unsigned char>> images;
+  std::vector<std::vector<dlib::full_object_detection>> shapes;
+  std::vector<const LandmarkSample*> train, test;
+  for (const auto& s : samples) {
+    if (held.count(s.group)) {
+      test.push_back(&s);
+      continue;
+    }
+    // Detection as FaceLandmarker::DetectFaces does it (the same resampling).
+    const double sc = double(options.detect.detect_width) / s.image.width;
+    const int h = std::max(1, static_cast<int>(std::lround(s.image.height * sc)));
+    GrayImage small = Resample(s.image, Eigen::Vector2d::Zero(), sc, options.detect.detect_width, h);
+    dlib::array2d<unsigned char> a(small.height, small.width);
+    for (int y = 0; y < small.height; ++y) {
+      for (int x = 0; x < small.width; ++x) a[y][x] = small.At(x, y);
+    }
+    std::vector<dlib::rect_detection> dets;
+    detector(a, dets, options.detect.min_score);
+    if (dets.empty()) {
+      ++rep.no_face;
+      continue;
+    }
+    const auto best = std::max_element(dets.begin(), dets.end(), [](const auto& x, const auto& y) {
+      return x.detection_confidence < y.detection_confidence;
+    });
+    const auto& r = best->rect;
+    FaceBox box{r.left() / sc, r.top() / sc, (r.right() + 1) / sc, (r.bottom() + 1) / sc};
+    // The box must hold the face: drop detections of something else (true nose tip outside).
+    const Eigen::Vector2d nose = s.points.row(30).transpose();
+    if (nose.x() < box.x0 || nose.x() > box.x1 || nose.y() < box.y0 || nose.y() > box.y1) {
+      ++rep.no_face;
+      continue;
+    }
+    const FaceCrop c = CropFor(box);
+    GrayImage crop = Resample(s.image, c.origin, c.scale, c.width, c.height);
+    images.push_back(dlib::array2d<unsigned char>(crop.height, crop.width));
+    auto& img = images[images.size() - 1];
+    for (int y = 0; y < crop.height; ++y) {
+      for (int x = 0; x < crop.width; ++x) img[y][x] = crop.At(x, y);
+    }
+    const Eigen::Vector2d q0 = c.ToCrop({box.x0, box.y0}), q1 = c.ToCrop({box.x1, box.y1});
+    dlib::rectangle rect(std::lround(q0.x()), std::lround(q0.y()), std::lround(q1.x()) - 1, std::lround(q1.y()) - 1);
+    std::vector<dlib::point> parts;
+    for (int i = 0; i < kNumFacePoints; ++i) {
+      const Eigen::Vector2d q = c.ToCrop(s.points.row(i).transpose());
+      parts.emplace_back(std::lround(q.x() - 0.5), std::lround(q.y() - 0.5));
+    }
+    shapes.push_back({dlib::full_object_detection(rect, parts)});
+    train.push_back(&s);
+  }
+  if (train.size() < 4) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     fmt::format("train-landmarks: only {} usable training faces of {} views ({} without a detected face)",
+                                 train.size(), samples.size(), rep.no_face));
+  }
+  dlib::shape_predictor_trainer trainer;
+  trainer.set_cascade_depth(options.cascade_depth);
+  trainer.set_tree_depth(options.tree_depth);
+  trainer.set_num_trees_per_cascade_level(options.trees_per_level);
+  trainer.set_nu(options.nu);
+  trainer.set_oversampling_amount(options.oversampling);
+  trainer.set_feature_pool_size(options.feature_pool_size);
+  trainer.set_random_seed(std::to_string(options.seed));
+  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+  trainer.set_num_threads(options.threads > 0 ? options.threads : hw);
+  trainer.be_quiet();
+  dlib::shape_predictor sp;
+  try {
+    sp = trainer.train(images, shapes);
+  } catch (const std::exception& e) {
+    return MakeError(ErrorCode::kInternal, fmt::format("train-landmarks: dlib: {}", e.what()));
+  }
+  std::ostringstream bytes;
+  dlib::serialize(sp, bytes);
+  if (Status s = AtomicWriteFile(out_model, bytes.str()); !s.ok()) return s.error();
+  auto model = FaceLandmarker::Load(out_model);
+  if (!model.ok()) return model.error();
+  std::vector<LandmarkSample> tr, te;
+  for (const auto* s : train) tr.push_back(*s);
+  for (const auto* s : test) te.push_back(*s);
+  rep.train = EvaluateLandmarks(*model, tr, options.detect);
+  int missed = 0;
+  rep.held_out = EvaluateLandmarks(*model, te, options.detect, &missed);
+  rep.no_face += missed;
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+Result<std::vector<LandmarkSample>> ReadRenderedViews(const fs::path& dir, const std::vector<std::string>& prefixes) {
+  auto cams = ReadParamsJson(dir / "truth/params.json");
+  if (!cams.ok()) return cams.error().WithContext(dir.string());
+  auto l2 = ReadFile(dir / "truth/landmarks2d.json");
+  if (!l2.ok()) return l2.error().WithContext(dir.string());
+  auto tj = ReadFile(dir / "truth/truth.json");
+  if (!tj.ok()) return tj.error().WithContext(dir.string());
+  nlohmann::json views, truth;
+  try {
+    views = nlohmann::json::parse(*l2).at("views");
+    truth = nlohmann::json::parse(*tj);
+  } catch (const std::exception& e) {
+    return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: bad ground-truth json ({})", dir.string(), e.what()));
+  }
+  std::map<std::string, int> index_of_serial;
+  for (const auto& c : *cams) index_of_serial[c.serial] = c.index;
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir / "images", ec)) {
+    if (e.path().extension() == ".jpg") files.push_back(e.path());
+  }
+  if (ec) return MakeError(ErrorCode::kNotFound, fmt::format("{}: {}", (dir / "images").string(), ec.message()));
+  std::sort(files.begin(), files.end());
+  std::vector<LandmarkSample> out;
+  for (const auto& f : files) {
+    const std::string stem = f.stem().string();
+    const size_t us = stem.find('_');
+    if (us == std::string::npos) continue;
+    const std::string position = stem.substr(0, us), serial = stem.substr(us + 1);
+    if (!prefixes.empty() && std::none_of(prefixes.begin(), prefixes.end(), [&](const std::string& p) {
+          return position.rfind(p, 0) == 0;
+        })) {
+      continue;
+    }
+    auto it = index_of_serial.find(serial);
+    const std::string key = it == index_of_serial.end() ? "" : std::to_string(it->second);
+    if (key.empty() || !views.contains(key) || views[key].size() != kNumFacePoints) {
+      return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: no landmarks for camera {}", f.string(), serial));
+    }
+    auto bytes = ReadFile(f);
+    if (!bytes.ok()) return bytes.error();
+    int w = 0, h = 0;
+    auto rgb = DecodeJpegRgb(*bytes, &w, &h);
+    if (!rgb.ok()) return rgb.error().WithContext(f.string());
+    LandmarkSample s;
+    s.image = ToGray(*rgb, w, h);
+    const RigCamera& cam = (*cams)[static_cast<size_t>(it->second)];
+    const double k = cam.width > 0 ? double(w) / cam.width : 1.0;  // images may be smaller than the calibration
+    for (int i = 0; i < kNumFacePoints; ++i) {
+      s.points(i, 0) = views[key][i][0].get<double>() * k;
+      s.points(i, 1) = views[key][i][1].get<double>() * k;
+    }
+    s.group = truth.value("subject", dir.filename().string());
+    s.name = (dir.filename() / f.filename()).string();
+    out.push_back(std::move(s));
+  }
+  if (out.empty()) return MakeError(ErrorCode::kNotFound, fmt::format("{}: no matching views", dir.string()));
+  return out;
+}
+
+}  // namespace facerig::recon

@@ -1,0 +1,203 @@
+#include "recon/triangulate/triangulate.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <random>
+
+#include "common/config/config_reader.h"
+#include "common/rig/rig_spec.h"
+#include "hw_sim/render/rig_layout.h"
+#include "hw_sim/render/scene.h"
+#include "recon/register/register.h"
+#include "recon/template/template.h"
+#include "recon/testing/sim_scan.h"
+#include "recon/triangulate/auto_landmarks.h"
+
+namespace facerig::recon {
+namespace {
+namespace fs = std::filesystem;
+
+std::vector<RigCamera> FrontalCameras(double scale) {
+  auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
+  RigSpec rig = ReadRigSpec(*r, false);
+  std::vector<RigCamera> out;
+  for (const auto& c : sim::MakeRigCameras(rig, sim::RigTarget(testing::World().model))) {
+    if (c.name[0] == 'F') out.push_back(c.Scaled(scale));
+  }
+  return out;
+}
+
+// Views of known 3D points with Gaussian pixel noise.
+std::vector<LandmarkView> Project(const Eigen::MatrixXd& X, const std::vector<RigCamera>& cams, double noise_px,
+                                  uint64_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0, noise_px);
+  std::vector<LandmarkView> v;
+  for (const auto& c : cams) {
+    LandmarkView lv{c, FacePoints::Zero(), 200.0, c.name};
+    for (int l = 0; l < kNumFacePoints; ++l) {
+      Eigen::Vector2d p;
+      EXPECT_TRUE(c.Project(X.row(l).transpose(), &p));
+      lv.points.row(l) = (p + Eigen::Vector2d(n(rng), n(rng))).transpose();
+    }
+    v.push_back(lv);
+  }
+  return v;
+}
+
+double MaxError(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
+  double m = 0;
+  for (int i = 0; i < a.rows(); ++i) m = std::max(m, (a.row(i) - b.row(i)).norm());
+  return m;
+}
+
+TEST(Triangulate, ExactViewsGiveExactPoints) {
+  auto s = testing::MakeSimScan(21, "neutral", 1);
+  auto views = Project(s.landmarks_mm, FrontalCameras(1.0 / 16), 0.0, 1);
+  auto t = TriangulateLandmarks(views, {});
+  ASSERT_TRUE(t.ok()) << t.error().ToString();
+  EXPECT_LT(MaxError(t->points, s.landmarks_mm), 1e-6);  // lens distortion included
+  EXPECT_EQ(t->inliers.minCoeff(), 30);
+  EXPECT_TRUE(t->dropped_views.empty());
+}
+
+// Detector-like noise, one view with a wrong face (shifted 40 px) and single wild points.
+TEST(Triangulate, RobustToABadViewAndOutliers) {
+  auto s = testing::MakeSimScan(22, "neutral", 1);
+  auto views = Project(s.landmarks_mm, FrontalCameras(1.0 / 16), 1.0, 2);
+  views[7].points.rowwise() += Eigen::RowVector2d(40, -15);
+  views[3].points.row(30) += Eigen::RowVector2d(25, 25);
+  views[12].points.row(48) += Eigen::RowVector2d(-30, 0);
+  views[13].points.row(48) += Eigen::RowVector2d(0, 30);
+  auto t = TriangulateLandmarks(views, {});
+  ASSERT_TRUE(t.ok()) << t.error().ToString();
+  ASSERT_EQ(t->dropped_views.size(), 1u);
+  EXPECT_EQ(t->dropped_views[0], views[7].name);
+  double mean = 0;
+  for (int l = 0; l < kNumFacePoints; ++l) mean += (t->points.row(l) - s.landmarks_mm.row(l)).norm() / kNumFacePoints;
+  std::printf("1 px noise, a bad view and wild points: mean %.3f mm, max %.3f mm\n", mean,
+              MaxError(t->points, s.landmarks_mm));
+  EXPECT_LT(mean, 0.5);
+  EXPECT_LT(MaxError(t->points, s.landmarks_mm), 1.5);
+  EXPECT_LE(t->inliers(30), 28);  // the wild observations are not inliers
+  EXPECT_LE(t->inliers(48), 27);
+}
+
+TEST(Triangulate, BadInputs) {
+  auto s = testing::MakeSimScan(21, "neutral", 1);
+  auto views = Project(s.landmarks_mm, FrontalCameras(1.0 / 16), 0.0, 1);
+  views.resize(1);
+  EXPECT_EQ(TriangulateLandmarks(views, {}).error().code, ErrorCode::kInvalidArgument);
+  TriangulateOptions o;
+  o.min_views = 1;
+  EXPECT_FALSE(o.Check().ok());
+  // Two views 0.5 deg apart do not seed a point: nothing triangulates, no garbage.
+  auto cams = FrontalCameras(1.0 / 16);
+  std::vector<RigCamera> close{cams[0], cams[0]};
+  close[1].t += Eigen::Vector3d(5, 0, 0);
+  auto v2 = Project(s.landmarks_mm, close, 0.0, 1);
+  auto t = TriangulateLandmarks(v2, {});
+  ASSERT_TRUE(t.ok());
+  EXPECT_FALSE(t->points.allFinite());
+  EXPECT_EQ(t->inliers.maxCoeff(), 0);
+}
+
+// ---- The whole path on rendered photos: detector + trained model, triangulation, registration ----
+
+fs::path ModelPath() {
+  if (const char* e = std::getenv("FACERIG_LANDMARK_MODEL")) return e;
+  return fs::path(FACERIG_BINARY_DIR) / "landmark_model/model.dat";  // ctest fixture landmark_model
+}
+
+const Template& Tmpl() {
+  static Template* t = [] {
+    auto r = LoadTemplate();
+    if (!r.ok()) throw std::runtime_error(r.error().ToString());
+    return new Template(std::move(*r));
+  }();
+  return *t;
+}
+
+struct Rendered {
+  std::unique_ptr<sim::Scene3d> scene;
+  std::vector<Photo> photos;
+};
+
+Rendered RenderFrontal(uint64_t seed, const std::string& expression, double scale) {
+  const auto& w = testing::World();
+  Rendered r;
+  const sim::ExpressionDef* def = sim::FindExpression(w.expressions, expression);
+  r.scene = std::make_unique<sim::Scene3d>(w.model, sim::MakeSubject(seed, 100), def, sim::SceneOptions{2});
+  sim::RenderOptions ro;
+  ro.seed = seed;
+  for (const auto& c : FrontalCameras(scale)) {
+    sim::Image8 img = r.scene->renderer().Render(c, ro);
+    r.photos.push_back(Photo{c, img.width, img.height, img.rgb});
+  }
+  return r;
+}
+
+struct LandmarkErrors {
+  double inner_mean = 0, inner_max = 0;
+  int present = 0;
+};
+// Over the inner points (17..67; the jaw contour is left out by default).
+LandmarkErrors Compare(const Eigen::MatrixXd& lm, const Eigen::MatrixXd& truth) {
+  LandmarkErrors e;
+  for (int l = kNumContourPoints; l < kNumFacePoints; ++l) {
+    if (!lm.row(l).allFinite()) continue;
+    const double d = (lm.row(l) - truth.row(l)).norm();
+    e.inner_mean += d;
+    e.inner_max = std::max(e.inner_max, d);
+    ++e.present;
+  }
+  e.inner_mean /= std::max(e.present, 1);
+  return e;
+}
+
+
+
+TEST(AutoLandmarks, RenderedSubjectsRegisterWithinTheBars) {
+  auto model = FaceLandmarker::Load(ModelPath());
+  ASSERT_TRUE(model.ok()) << model.error().ToString() << " (ctest runs the landmark_model fixture first)";
+  for (uint64_t seed : {11, 12}) {
+    Rendered r = RenderFrontal(seed, "neutral", 1.0 / 16);
+    // A bad view: F14's file holds F17's image (a swapped cable): a face, in the wrong place.
+    if (seed == 12) r.photos[14].rgb = r.photos[17].rgb;
+    Mesh scan{r.scene->dense().positions, r.scene->dense().triangles, {}, {}};
+    SurfaceIndex index(scan.V, scan.F);
+    auto lm = DetectLandmarks3d(r.photos, *model, &index, {});
+    ASSERT_TRUE(lm.ok()) << lm.error().ToString();
+    LandmarkErrors le = Compare(lm->landmarks, r.scene->landmarks_mm());
+    std::printf("seed %lu: face in %zu of 30 photos, %zu dropped; %d inner landmarks, mean %.2f max %.2f mm\n",
+                static_cast<unsigned long>(seed), lm->detected.size(), lm->dropped_views.size(), le.present,
+                le.inner_mean, le.inner_max);
+    EXPECT_GE(lm->detected.size(), 12u);
+    EXPECT_GE(le.present, 48);
+    EXPECT_LT(le.inner_mean, 2.0);
+    EXPECT_FALSE(lm->landmarks.row(8).allFinite());  // jaw contour left out by default
+    if (seed == 12) {
+      EXPECT_NE(std::find(lm->dropped_views.begin(), lm->dropped_views.end(), "F14"), lm->dropped_views.end());
+    }
+    auto reg = RegisterScan(Tmpl(), index, lm->landmarks, {});
+    ASSERT_TRUE(reg.ok()) << reg.error().ToString();
+    double mean = 0, lmax = 0;
+    int n = 0;
+    for (int i = 0; i < Tmpl().num_vertices(); ++i) {
+      if (!Tmpl().InFace(i)) continue;
+      mean += (reg->tu.V.row(i) - r.scene->base_mm().row(i)).norm();
+      ++n;
+    }
+    mean /= n;
+    for (int v : Tmpl().landmarks) lmax = std::max(lmax, (reg->tu.V.row(v) - r.scene->base_mm().row(v)).norm());
+    std::printf("seed %lu with automatic landmarks: TU face mean %.3f mm, landmark max %.3f mm\n",
+                static_cast<unsigned long>(seed), mean, lmax);
+    EXPECT_LE(mean, 0.5);
+    EXPECT_LE(lmax, 2.0);
+  }
+}
+
+}  // namespace
+}  // namespace facerig::recon
