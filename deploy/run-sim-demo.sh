@@ -3,15 +3,17 @@
 # dependencies, builds, starts rigd on config/rigd-sim.json, pre-flights the 68 sim bodies, calibrates
 # their shutter lag, adds a synthetic subject, runs the 20-expression protocol, then reconstructs the
 # session with recon (TU meshes, displacement and texture maps, quality reports) and prints a summary.
-# Until multi-view stereo lands, each capture's scan is the simulator's dense truth mesh and its
-# landmarks are the truth landmarks (recon's explicitly named oracle options).
+# Landmarks are automatic: a 2D landmark model trained on renders of other synthetic subjects
+# (deploy/train-sim-landmarks.sh, cached in <build-dir>/landmark_model) runs on each capture's photos
+# and is triangulated. Until multi-view stereo lands, each capture's scan is the simulator's dense
+# truth mesh (recon's explicitly named --scans-from-sim-truth option).
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
 BUILD="${1:-build}"
 deploy/install-deps.sh
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-ninja -C "$BUILD" rigd rigctl recon
+ninja -C "$BUILD" rigd rigctl recon hwsim-render
 STATE="$BUILD/sim-demo"
 rm -rf "$STATE"
 mkdir -p "$STATE"
@@ -33,7 +35,9 @@ done
 "$RIGCTL" status
 kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
 trap - EXIT
-"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --oracle-landmarks \
+deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
+"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth \
+  --landmark-model "$BUILD/landmark_model/model.dat" \
   --dpmap-size 1024 --texture-size 1024 --out "$STATE/recon"
 echo
 echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"

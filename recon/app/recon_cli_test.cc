@@ -1,4 +1,5 @@
-// The `recon` binary end to end on files (a synthetic scan written as PLY + landmarks JSON).
+// The `recon` binary end to end on files (a synthetic scan written as PLY + landmarks JSON; rendered
+// photos + calibration for the automatic landmarks).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -7,6 +8,13 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "common/camera/rig_io.h"
+#include "common/config/config_reader.h"
+#include "common/fs/atomic_file.h"
+#include "common/image/image_io.h"
+#include "common/rig/rig_spec.h"
+#include "hw_sim/render/rig_layout.h"
+#include "hw_sim/render/scene.h"
 #include "recon/dpmap/dpmap_io.h"
 #include "recon/landmarks/landmark_file.h"
 #include "recon/testing/sim_scan.h"
@@ -84,6 +92,70 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   auto det = ReadMesh(Dir() / "neutral/detailed.ply");
   ASSERT_TRUE(det.ok());
   EXPECT_EQ(det->F.rows(), tu->F.rows() * 64);
+}
+
+// Photos of the 30 frontal cameras + params.json -> `recon landmarks` (model from the ctest fixture
+// landmark_model) -> `recon register` on those landmarks: the automatic path on files.
+TEST(ReconCli, AutomaticLandmarksFromPhotos) {
+  const auto& w = testing::World();
+  auto cfg = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
+  RigSpec rig = ReadRigSpec(*cfg, false);
+  sim::Scene3d scene(w.model, sim::MakeSubject(53, 100), nullptr, sim::SceneOptions{1});
+  fs::path d = Dir() / "photos53";
+  fs::create_directories(d / "images");
+  std::vector<RigCamera> cams;
+  sim::RenderOptions ro;
+  for (const auto& c0 : sim::MakeRigCameras(rig, sim::RigTarget(w.model))) {
+    if (c0.name[0] != 'F') continue;
+    RigCamera c = c0.Scaled(1.0 / 16);
+    cams.push_back(c);
+    sim::Image8 img = scene.renderer().Render(c, ro);
+    auto jpg = EncodeJpegRgb(img.rgb, img.width, img.height, 92);
+    ASSERT_TRUE(jpg.ok());
+    ASSERT_TRUE(AtomicWriteFile(d / "images" / ImageName(c), *jpg).ok());
+  }
+  ASSERT_TRUE(WriteParamsJson(d / "params.json", cams).ok());
+  Mesh scan{scene.dense().positions, scene.dense().triangles, {}, {}};
+  ASSERT_TRUE(WriteMesh(d / "scan.ply", scan).ok());
+  const fs::path model = fs::path(FACERIG_BINARY_DIR) / "landmark_model/model.dat";
+  Outcome r = Recon({"landmarks", "--photos", (d / "images").string(), "--calibration", (d / "params.json").string(),
+                     "--model", model.string(), "--scan", (d / "scan.ply").string(), "--out", (d / "lm.json").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto lm = ReadLandmarks(d / "lm.json");
+  ASSERT_TRUE(lm.ok()) << lm.error().ToString();
+  double mean = 0;
+  int n = 0;
+  for (int l = 17; l < 68; ++l) {
+    if (!lm->row(l).allFinite()) continue;
+    mean += (lm->row(l) - scene.landmarks_mm().row(l)).norm();
+    ++n;
+  }
+  mean /= std::max(n, 1);
+  EXPECT_GE(n, 48);
+  EXPECT_LT(mean, 2.0);
+  std::ifstream rep_in(d / "lm_report.json");
+  auto rep = nlohmann::json::parse(rep_in);
+  EXPECT_GE(rep["photos_with_face"].size(), 12u) << rep.dump(1);
+  r = Recon({"register", "--scan", (d / "scan.ply").string(), "--landmarks", (d / "lm.json").string(), "--out",
+             (d / "neutral").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto tu = ReadMesh(d / "neutral/tu.obj");
+  ASSERT_TRUE(tu.ok());
+  double err = 0;
+  for (int i = 0; i <= 9408; ++i) err += (tu->V.row(i) - scene.base_mm().row(i)).norm() / 9409;
+  std::printf("recon landmarks: %d inner points, mean %.2f mm; registered TU face mean %.3f mm\n", n, mean, err);
+  EXPECT_LT(err, 0.5);
+  // A file that is not a model: a clear error naming it.
+  { std::ofstream(d / "junk.dat") << "junk"; }
+  r = Recon({"landmarks", "--photos", (d / "images").string(), "--calibration", (d / "params.json").string(),
+             "--model", (d / "junk.dat").string(), "--out", (d / "lm2.json").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("junk.dat"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d / "lm2.json"));
+  // No renders to train on.
+  r = Recon({"train-landmarks", "--renders", d.string(), "--out", (d / "m.dat").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("truth/params.json"), std::string::npos) << r.err;
 }
 
 TEST(ReconCli, BadInputsFailClearly) {
