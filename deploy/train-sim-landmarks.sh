@@ -3,7 +3,7 @@
 # reconstruct): hwsim-render draws the 30 frontal views of seeds 101..108, neutral and one other
 # expression each, at 1/16 scale; `recon train-landmarks` fits a dlib shape predictor to them and
 # reports its error on held-out subjects in <out>/model.json.
-# Usage: deploy/train-sim-landmarks.sh BUILD_DIR OUT_DIR     (writes OUT_DIR/model.dat; ~3 min on 2 cores)
+# Usage: deploy/train-sim-landmarks.sh BUILD_DIR OUT_DIR     (writes OUT_DIR/model.dat; ~5 min on 2 cores)
 # Renders already in OUT_DIR/renders and an existing model are reused (delete OUT_DIR to retrain).
 set -eu
 BUILD=${1:?usage: $0 BUILD_DIR OUT_DIR}
@@ -20,7 +20,8 @@ if [ -s "$OUT/model.dat" ] && [ -s "$OUT/model.json" ]; then
 fi
 mkdir -p "$OUT/renders"
 # One non-neutral expression per subject, spread over the protocol.
-set -- smile mouth_stretch jaw_left lip_funneler brow_lower mouth_left lip_roll cheek_blowing
+set -- smile mouth_stretch jaw_left lip_funneler brow_raiser mouth_left lip_roll cheek_blowing chin_raiser anger \
+  eye_closed lip_puckerer
 dirs=""
 seed=101
 for expr in "$@"; do

@@ -160,7 +160,7 @@ TEST(LandmarkTrainer, LearnsBeyondTheMeanShape) {
   EXPECT_FALSE(fs::exists(TmpDir() / "few.dat"));
 }
 
-// The model the pipeline uses (ctest fixture landmark_model: renders of seeds 101..108) on new subjects.
+// The model the pipeline uses (ctest fixture landmark_model: renders of seeds 101..112) on new subjects.
 TEST(LandmarkModel, AccurateOnUnseenSubjects) {
   fs::path p = std::getenv("FACERIG_LANDMARK_MODEL") ? fs::path(std::getenv("FACERIG_LANDMARK_MODEL"))
                                                      : fs::path(FACERIG_BINARY_DIR) / "landmark_model/model.dat";

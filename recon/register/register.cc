@@ -110,6 +110,29 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     if (move < 0.005) break;
   }
   say(fmt::format("rigid ICP: rms {:.3f} mm", r.rigid_rms_mm));
+  if (expression) {
+    // Landmarks far from the aligned start (a detector's wrong point, not the expression's motion) do
+    // not guide the fits: the same rule as the neutral's robust Procrustes.
+    const Eigen::MatrixXd at = tmpl.LandmarkPositions(V);
+    std::vector<double> res;
+    for (int l = 0; l < lms.rows(); ++l) {
+      if (r.landmark_used[l]) res.push_back((lms.row(l) - at.row(l)).norm());
+    }
+    if (!res.empty()) {
+      std::vector<double> sorted = res;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      const double thr = std::max(o.landmark_outlier_mm, 3 * sorted[sorted.size() / 2]);
+      int dropped = 0;
+      for (int l = 0; l < lms.rows(); ++l) {
+        if (r.landmark_used[l] && (lms.row(l) - at.row(l)).norm() > thr) {
+          r.landmark_used[l] = 0;
+          ++dropped;
+        }
+      }
+      say(fmt::format("{} of {} landmarks guide the expression fit ({} farther than {:.1f} mm from the start dropped)",
+                      res.size() - dropped, res.size(), dropped, thr));
+    }
+  }
 
   // 3. Shape-model fit.
   LinearShapeModel model;

@@ -141,6 +141,40 @@ TEST(Register, AllExpressionsOfASubject) {
   std::printf("worst over 19 expressions: face mean %.3f mm, landmark %.3f mm\n", worst_mean, worst_lm);
 }
 
+// An expression with detector-like landmarks: 1 mm noise, the jaw contour missing and three points
+// 25-30 mm off (as a 2D detector gives on an unfamiliar expression): the wild ones are dropped and the
+// TU mesh stays within the bars.
+TEST(Register, ExpressionWithWrongLandmarks) {
+  auto neutral = testing::MakeSimScan(18, "neutral", 1);
+  Registration rn = RegisterSim(neutral, neutral.scan, neutral.landmarks_mm);
+  auto s = testing::MakeSimScan(18, "cheek_blowing", 1);
+  Eigen::MatrixXd lm = s.landmarks_mm;
+  std::mt19937 rng(18);
+  std::normal_distribution<double> noise(0, 1.0 / std::sqrt(3.0));
+  for (int l = 0; l < lm.rows(); ++l) {
+    for (int k = 0; k < 3; ++k) lm(l, k) += noise(rng);
+  }
+  for (int l = 0; l < 17; ++l) lm.row(l).setConstant(std::nan(""));
+  lm.row(66) += Eigen::RowVector3d(0, -30, 5);
+  lm.row(67) += Eigen::RowVector3d(3, -28, 0);
+  lm.row(56) += Eigen::RowVector3d(-20, -15, 0);
+  const auto* def = sim::FindExpression(testing::World().expressions, "cheek_blowing");
+  auto start = MakeExpressionStart(Tmpl(), rn.tu.V, def->weights);
+  ASSERT_TRUE(start.ok());
+  SurfaceIndex index(s.scan.V, s.scan.F);
+  auto r = RegisterScan(Tmpl(), index, lm, {}, &*start);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  Errors e = Measure(r->tu.V, s);
+  std::printf("cheek_blowing, wrong landmarks: TU face mean %.3f p95 %.3f landmark max %.3f\n", e.face_mean, e.face_p95,
+              e.landmark_max);
+  EXPECT_FALSE(r->landmark_used[66]);
+  EXPECT_FALSE(r->landmark_used[67]);
+  EXPECT_FALSE(r->landmark_used[56]);
+  EXPECT_TRUE(r->landmark_used[30]);
+  EXPECT_LE(e.face_mean, 0.6);     // the degraded-input tolerance
+  EXPECT_LE(e.landmark_max, 2.5);
+}
+
 TEST(Register, BadInputsAreClearErrors) {
   auto s = testing::MakeSimScan(16, "neutral", 1);
   SurfaceIndex index(s.scan.V, s.scan.F);
