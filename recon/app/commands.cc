@@ -74,11 +74,12 @@ json FileLandmarkSource(bool oracle) { return oracle ? "oracle (simulator truth;
 // `landmark_source` goes into the report as is (a string, or the automatic landmarks' report).
 Result<Mesh> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms, const json& landmark_source,
                          const std::map<std::string, double>* weights, const Mesh* neutral_tu, int modes,
-                         const std::string& name, const fs::path& out) {
+                         bool mobile_landmarks, const std::string& name, const fs::path& out) {
   Timer t;
   SurfaceIndex index(scan.V, scan.F);
   RegisterOptions ro;
   ro.model.modes = modes;
+  ro.expression_mobile_landmarks = mobile_landmarks;
   Result<Registration> reg = MakeError(ErrorCode::kInternal, "unset");
   if (weights) {
     auto start = MakeExpressionStart(tmpl, neutral_tu->V, *weights);
@@ -169,7 +170,7 @@ Status RunRegister(const RegisterArgs& a) {
   auto tmpl = LoadTmpl(a.common, !expr);
   if (!tmpl.ok()) return tmpl.error();
   if (!expr) {
-    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, a.model_modes,
+    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, a.model_modes, true,
                           a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
@@ -181,7 +182,7 @@ Status RunRegister(const RegisterArgs& a) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: not a TU mesh ({} vertices, the template has {})",
                                                               a.neutral_tu.string(), ntu->V.rows(), tmpl->num_vertices()));
   }
-  auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), &*w, &*ntu, a.model_modes, a.scan.filename().string(), a.out);
+  auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), &*w, &*ntu, a.model_modes, a.expression_landmarks != "stable", a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -413,7 +414,7 @@ Status RunSession(const SessionArgs& a) {
       w = *ew;
     }
     auto tu = RegisterOne(*tmpl, *scan, *lms, lm_source, name == "neutral" ? nullptr : &w,
-                          neutral_tu ? &*neutral_tu : nullptr, 100, name, out);
+                          neutral_tu ? &*neutral_tu : nullptr, 100, /*mobile_landmarks=*/!model, name, out);
     if (!tu.ok()) { fail(tu.error()); if (name == "neutral") break; continue; }
     if (name == "neutral") neutral_tu = *tu;
     if (Status s = DpmapOne(*tu, *scan, a.dpmap_size, 8.0, a.common.threads, out / "dpmap"); !s.ok()) { fail(s.error()); continue; }

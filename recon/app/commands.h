@@ -26,6 +26,8 @@ struct RegisterArgs {
   bool landmarks_are_oracle = false;        // the file is simulator truth (ablation only); recorded in the report
   std::string expression = "neutral";       // a name in expressions_file
   std::filesystem::path neutral_tu;         // the subject's neutral TU mesh (required for expressions)
+  std::string expression_landmarks = "all"; // "stable": only eye corners + nose bridge guide an expression
+                                            // (for detected landmarks; see RegisterOptions)
   int model_modes = 100;
   std::filesystem::path out;                // folder: tu.obj, report.json, report_heatmap.png
 };
@@ -90,6 +92,7 @@ struct SessionArgs {
   std::filesystem::path scans;              // <scans>/<expression>.ply (+ <expression>.json landmarks)
   bool scans_from_sim_truth = false;        // use each capture's truth/mesh_dense.ply as its scan (until MVS)
   std::filesystem::path landmark_model;     // automatic landmarks from each capture's photos with this model
+                                            // (expressions then use only the stable ones, see RegisterOptions)
   bool oracle_landmarks = false;            // use each capture's truth/landmarks3d.json (ablation; flagged)
                                             // neither: <scans>/<expression>.json
   std::filesystem::path calibration;        // params.json; empty = each capture's truth/params.json (sim)

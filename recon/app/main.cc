@@ -28,6 +28,10 @@ int main(int argc, char** argv) {
   r->add_option("--oracle-landmarks", oracle, "simulator truth landmarks3d.json (ablation only; recorded)");
   r->add_option("--expression", reg.expression, "expression name (default neutral)");
   r->add_option("--neutral-tu", reg.neutral_tu, "the subject's neutral TU mesh (expressions)");
+  r->add_option("--expression-landmarks", reg.expression_landmarks,
+                "all | stable: which landmarks guide an expression (stable for detected ones)")
+      ->check(CLI::IsMember({"all", "stable"}))
+      ->capture_default_str();
   r->add_option("--model-modes", reg.model_modes, "identity modes of the shape prior (0..100)");
   r->add_option("--out", reg.out, "output folder")->required();
   add_common(r);

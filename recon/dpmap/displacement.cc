@@ -27,44 +27,62 @@ Status DpmapOptions::Check() const {
 Mesh BaseSurface(const Mesh& tu, int base_levels) { return SubdivideButterfly(tu, base_levels); }
 
 namespace {
-// S: the raw scan with its heights over B smoothed (see the header). The heights are splatted onto B's
-// vertices (barycentric weights of each raw vertex's closest point), smoothed over B (normalised:
-// smooth(h w) / smooth(w)), and read back at the same barycentric points: B is fine enough (its edges
-// are ~1/4 of the TU mesh's) for the smoothing scale, and far smaller than the raw scan.
-Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SurfaceIndex& base, const DpmapOptions& o) {
+// The smoothed heights of the raw scan over B (see the header): each raw vertex's height over its
+// closest base point is splatted onto B's vertices (barycentric weights), smoothed over B
+// (normalised: smooth(h w) / smooth(w)). B is fine enough (edges ~1/4 of the TU mesh's) for the
+// smoothing scale and far smaller than the raw scan. S at a point of B with barycentrics b on
+// triangle f is p + h~ n with h~ = sum b_k num_k / sum b_k den_k.
+struct SmoothedHeights {
+  Eigen::MatrixXd num_den;                // #B.V by 2
+  std::vector<SurfacePoint> hit;          // per raw vertex (S's vertices, if asked for)
+  double At(const Eigen::MatrixXi& F, int tri, const Eigen::Vector3d& bary, double* weight) const {
+    double num = 0, den = 0;
+    for (int k = 0; k < 3; ++k) {
+      num += bary[k] * num_den(F(tri, k), 0);
+      den += bary[k] * num_den(F(tri, k), 1);
+    }
+    *weight = den;
+    return den > 1e-6 ? num / den : 0.0;
+  }
+};
+
+SmoothedHeights SmoothHeights(const Mesh& raw, const Mesh& B, const SurfaceIndex& base, const DpmapOptions& o) {
   const int n = static_cast<int>(raw.V.rows());
   Eigen::MatrixXd RN = VertexNormals(raw.V, raw.F);
-  std::vector<SurfacePoint> hit(n);
+  SmoothedHeights out;
+  out.hit.resize(n);
   std::vector<double> h(n, 0.0);
   ParallelFor(n, [&](int i) {
     SurfacePoint c = base.Closest(raw.V.row(i).transpose(), o.bound_mm);
     if (!c.found || c.on_boundary || c.normal.dot(RN.row(i).transpose()) < 0.5) return;
-    hit[i] = c;
+    out.hit[i] = c;
     h[i] = (raw.V.row(i).transpose() - c.point).dot(c.normal);
   }, o.threads);
   Eigen::MatrixXd hw = Eigen::MatrixXd::Zero(B.V.rows(), 2);
   for (int i = 0; i < n; ++i) {
-    if (!hit[i].found) continue;
+    if (!out.hit[i].found) continue;
     for (int k = 0; k < 3; ++k) {
-      int v = B.F(hit[i].triangle, k);
-      hw(v, 0) += hit[i].bary[k] * h[i];
-      hw(v, 1) += hit[i].bary[k];
+      int v = B.F(out.hit[i].triangle, k);
+      hw(v, 0) += out.hit[i].bary[k] * h[i];
+      hw(v, 1) += out.hit[i].bary[k];
     }
   }
   SmoothOptions so = o.smooth;
   so.threads = o.threads;
-  Eigen::MatrixXd hs = SmoothField(hw, B.V, B.F, so);
+  out.num_den = SmoothField(hw, B.V, B.F, so);
+  return out;
+}
+
+// S as a mesh: the raw scan's vertices moved to their smoothed heights over B.
+Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SmoothedHeights& sh) {
   Mesh S{raw.V, raw.F, {}, {}};
-  ParallelFor(n, [&](int i) {
-    if (!hit[i].found) return;
-    double num = 0, den = 0;
-    for (int k = 0; k < 3; ++k) {
-      int v = B.F(hit[i].triangle, k);
-      num += hit[i].bary[k] * hs(v, 0);
-      den += hit[i].bary[k] * hs(v, 1);
-    }
-    if (den > 1e-6) S.V.row(i) = (hit[i].point + (num / den) * hit[i].normal).transpose();
-  }, o.threads);
+  for (int i = 0; i < raw.V.rows(); ++i) {
+    const SurfacePoint& c = sh.hit[i];
+    if (!c.found) continue;
+    double w = 0;
+    const double hs = sh.At(B.F, c.triangle, c.bary, &w);
+    if (w > 1e-6) S.V.row(i) = (c.point + hs * c.normal).transpose();
+  }
   return S;
 }
 }  // namespace
@@ -83,10 +101,10 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
   Mesh B = BaseSurface(tu, o.base_levels);
   SurfaceIndex base_index(B.V, B.F);
   lap("base surface + index");
-  Mesh S = SmoothedScan(raw, B, base_index, o);
-  lap("smoothed scan");
-  SurfaceIndex raw_index(raw.V, raw.F), smooth_index(S.V, S.F);
-  lap("raw + smoothed indexes");
+  const SmoothedHeights sh = SmoothHeights(raw, B, base_index, o);
+  lap("smoothed heights");
+  SurfaceIndex raw_index(raw.V, raw.F);
+  lap("raw scan index");
   UvRaster r = RasterizeUv(B, o.size);
   lap("UV raster");
   Eigen::MatrixXd N = VertexNormals(B.V, B.F);
@@ -110,13 +128,14 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
       const Eigen::Vector3d from = p - o.bound_mm * n;
       SurfacePoint hr = raw_index.Ray(from, n, 0, 2 * o.bound_mm);
       if (!hr.found || hr.normal.dot(n) < 0.5) continue;  // a surface facing elsewhere: not this skin
-      SurfacePoint hs = smooth_index.Ray(from, n, 0, 2 * o.bound_mm);
-      if (!hs.found || hs.normal.dot(n) < 0.5) continue;
-      hs.distance -= o.bound_mm;
-      double v = hr.distance - o.bound_mm - hs.distance;
+      // S over this texel: the smoothed height field at the same point of B.
+      double w = 0;
+      const double t_s = sh.At(B.F, r.tri[i], r.bary[i].cast<double>(), &w);
+      if (w <= 1e-6) continue;  // no raw vertex near enough to say where the smoothed scan is
+      double v = hr.distance - o.bound_mm - t_s;
       if (std::abs(v) > o.max_detail_mm) continue;  // two different layers (lips, eyelids, ears)
       d.mm[i] = static_cast<float>(v);
-      gap[i] = static_cast<float>(std::abs(hs.distance));
+      gap[i] = static_cast<float>(std::abs(t_s));
       d.valid[i] = 1;
     }
   }, o.threads);
@@ -145,7 +164,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
     d.max_mm = std::max(d.max_mm, double(d.mm[i]));
   }
   lap("fill + stats");
-  if (smoothed) *smoothed = std::move(S);
+  if (smoothed) *smoothed = SmoothedScan(raw, B, sh);
   return d;
 }
 

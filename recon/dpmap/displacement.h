@@ -11,12 +11,13 @@
 //      Smoothing heights rather than positions removes detail without the residue that smoothing
 //      the geometry itself leaves at lips, nostrils and eyelids (curvature, not detail).
 //   2. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i.
-//   3. Cast p_i + t n_i for t in [-bound, +bound] against R and against S (Embree, one ray per
-//      surface starting at t = -bound): t_R, t_S = the first hit, signed; a hit whose normal faces
-//      away from n_i (another layer) makes the texel invalid.
+//   3. Cast p_i + t n_i for t in [-bound, +bound] against R (Embree, one ray starting at t = -bound):
+//      t_R = the first hit, signed; a hit whose normal faces away from n_i (another layer) makes the
+//      texel invalid. S's height over p_i is the smoothed height field itself at p_i: t_S = h~(p_i)
+//      (no second surface to intersect).
 //   4. d_i = t_R - t_S (mm, positive outward): the raw surface's height over the smoothed one.
-//   Texels where either cast misses, or |d_i| > max_detail_mm (the casts found different layers:
-//   lips, eyelids, ears), are invalid; invalid texels within fill_texels of valid ones are filled from
+//   Texels where the cast misses or no raw vertex says where S is, or |d_i| > max_detail_mm (the cast
+//   found another layer: lips, eyelids, ears), are invalid; invalid texels within fill_texels of valid ones are filled from
 //   their neighbours (flagged), the rest stay 0 and invalid.
 // The detailed surface is rebuilt as B + d n (rebuild.h); its error against R is |t_S| (the
 // smoothed registration residual, reported as gap_mean_mm) plus sampling.

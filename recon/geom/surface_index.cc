@@ -70,7 +70,7 @@ SurfaceIndex::SurfaceIndex(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F)
   impl_->device = rtcNewDevice(nullptr);  // BVH builds use Embree's threads; queries run on ours
   if (!impl_->device) throw std::runtime_error("Embree: cannot create a device");
   impl_->scene = rtcNewScene(impl_->device);
-  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_MEDIUM);  // SAH binning: builds several times faster than HIGH (spatial splits) for a few % slower queries
   RTCGeometry geom = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
   auto* vb = static_cast<float*>(
       rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), V.rows()));

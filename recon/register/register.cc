@@ -62,7 +62,9 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   if (expression) {
     r.initial = FitSimilarity(src, dst, w, /*with_scale=*/false);
     r.landmark_used.assign(lms.rows(), 0);
-    for (int l = 0; l < lms.rows(); ++l) r.landmark_used[l] = lms.row(l).allFinite();  // all guide NICP
+    for (int l = 0; l < lms.rows(); ++l) {
+      r.landmark_used[l] = lms.row(l).allFinite() && (o.expression_mobile_landmarks || Stable(l));  // guide NICP
+    }
   } else {
     r.initial = FitSimilarityRobust(src, dst, w, o.landmark_outlier_mm, &r.landmark_used);
     for (int l = 0; l < lms.rows(); ++l) r.landmark_used[l] = r.landmark_used[l] && w[l] > 0;

@@ -38,6 +38,11 @@ struct RegisterOptions {
   double head_neck_weight = 0.5;    // ... of scalp and neck vertices (hair, collars, crops)
   double contour_landmark_weight = 0.2;  // jawline landmarks 0..16 slide with pose: trust them less
   double landmark_outlier_mm = 12;  // Procrustes drops landmarks farther than this after the fit
+  // Expressions: whether the mobile landmarks (mouth, brows, eyelids) guide the model fit and NICP, or
+  // only the stable ones (eye corners, nose bridge) do. Hand-placed or exact landmarks: all. A 2D
+  // detector's mobile points drift towards its training shapes on unfamiliar expressions (measured
+  // 10-17 mm at the mouth corners), and the subject's own neutral already gives a close start.
+  bool expression_mobile_landmarks = true;
   Status Check() const;
 };
 
