@@ -6,6 +6,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "common/base/log.h"
 #include "common/base/parallel.h"
@@ -27,14 +28,11 @@ Status DpmapOptions::Check() const {
 Mesh BaseSurface(const Mesh& tu, int base_levels) { return SubdivideButterfly(tu, base_levels); }
 
 namespace {
-// The smoothed heights of the raw scan over B (see the header): each raw vertex's height over its
-// closest base point is splatted onto B's vertices (barycentric weights), smoothed over B
-// (normalised: smooth(h w) / smooth(w)). B is fine enough (edges ~1/4 of the TU mesh's) for the
-// smoothing scale and far smaller than the raw scan. S at a point of B with barycentrics b on
-// triangle f is p + h~ n with h~ = sum b_k num_k / sum b_k den_k.
+// The smoothed height field over B (see the header): num_den holds, per vertex of B, the smoothed
+// sum of splatted heights and of their weights; S at a point of B with barycentrics b on triangle f
+// is p + h~ n with h~ = sum b_k num_k / sum b_k den_k.
 struct SmoothedHeights {
-  Eigen::MatrixXd num_den;                // #B.V by 2
-  std::vector<SurfacePoint> hit;          // per raw vertex (S's vertices, if asked for)
+  Eigen::MatrixXd num_den;  // #B.V by 2
   double At(const Eigen::MatrixXi& F, int tri, const Eigen::Vector3d& bary, double* weight) const {
     double num = 0, den = 0;
     for (int k = 0; k < 3; ++k) {
@@ -46,43 +44,18 @@ struct SmoothedHeights {
   }
 };
 
-SmoothedHeights SmoothHeights(const Mesh& raw, const Mesh& B, const SurfaceIndex& base, const DpmapOptions& o) {
-  const int n = static_cast<int>(raw.V.rows());
-  Eigen::MatrixXd RN = VertexNormals(raw.V, raw.F);
-  SmoothedHeights out;
-  out.hit.resize(n);
-  std::vector<double> h(n, 0.0);
-  ParallelFor(n, [&](int i) {
-    SurfacePoint c = base.Closest(raw.V.row(i).transpose(), o.bound_mm);
-    if (!c.found || c.on_boundary || c.normal.dot(RN.row(i).transpose()) < 0.5) return;
-    out.hit[i] = c;
-    h[i] = (raw.V.row(i).transpose() - c.point).dot(c.normal);
-  }, o.threads);
-  Eigen::MatrixXd hw = Eigen::MatrixXd::Zero(B.V.rows(), 2);
-  for (int i = 0; i < n; ++i) {
-    if (!out.hit[i].found) continue;
-    for (int k = 0; k < 3; ++k) {
-      int v = B.F(out.hit[i].triangle, k);
-      hw(v, 0) += out.hit[i].bary[k] * h[i];
-      hw(v, 1) += out.hit[i].bary[k];
-    }
-  }
-  SmoothOptions so = o.smooth;
-  so.threads = o.threads;
-  out.num_den = SmoothField(hw, B.V, B.F, so);
-  return out;
-}
-
-// S as a mesh: the raw scan's vertices moved to their smoothed heights over B.
-Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SmoothedHeights& sh) {
+// S as a mesh (for inspection): the raw scan's vertices moved to the smoothed height over their
+// closest base points.
+Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SmoothedHeights& sh, double bound_mm, int threads) {
+  SurfaceIndex base(B.V, B.F);
   Mesh S{raw.V, raw.F, {}, {}};
-  for (int i = 0; i < raw.V.rows(); ++i) {
-    const SurfacePoint& c = sh.hit[i];
-    if (!c.found) continue;
+  ParallelFor(static_cast<int>(raw.V.rows()), [&](int i) {
+    const SurfacePoint c = base.Closest(raw.V.row(i).transpose(), bound_mm);
+    if (!c.found) return;
     double w = 0;
     const double hs = sh.At(B.F, c.triangle, c.bary, &w);
     if (w > 1e-6) S.V.row(i) = (c.point + hs * c.normal).transpose();
-  }
+  }, threads);
   return S;
 }
 }  // namespace
@@ -99,10 +72,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
     t0 = t;
   };
   Mesh B = BaseSurface(tu, o.base_levels);
-  SurfaceIndex base_index(B.V, B.F);
-  lap("base surface + index");
-  const SmoothedHeights sh = SmoothHeights(raw, B, base_index, o);
-  lap("smoothed heights");
+  lap("base surface");
   SurfaceIndex raw_index(raw.V, raw.F);
   lap("raw scan index");
   UvRaster r = RasterizeUv(B, o.size);
@@ -116,30 +86,61 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
   d.valid.assign(texels, 0);
   d.filled.assign(texels, 0);
   d.covered.assign(texels, 0);
-  std::vector<float> gap(texels, 0.f);
-  // Rows in parallel.
+  // t_R per texel: the raw surface's signed height over B along n (NaN: no hit, another layer, or a
+  // hole's edge).
+  std::vector<float> t_raw(texels, std::numeric_limits<float>::quiet_NaN());
+  std::vector<char> edge(texels, 0);
   ParallelFor(o.size, [&](int y) {
+    // The row's covered texels, traced together (coherent packets).
+    std::vector<int> ids;
+    std::vector<Eigen::Vector3d> from, dir;
     for (int x = 0; x < o.size; ++x) {
       const int i = y * o.size + x;
       if (r.tri[i] < 0) continue;
       d.covered[i] = 1;
-      Eigen::Vector3d p = r.Position(i, B.V, B.F), n = r.Normal(i, N, B.F);
-      // One ray per surface over [-bound, +bound] along n: the first hit from below.
-      const Eigen::Vector3d from = p - o.bound_mm * n;
-      SurfacePoint hr = raw_index.Ray(from, n, 0, 2 * o.bound_mm);
-      if (!hr.found || hr.normal.dot(n) < 0.5) continue;  // a surface facing elsewhere: not this skin
-      // S over this texel: the smoothed height field at the same point of B.
-      double w = 0;
-      const double t_s = sh.At(B.F, r.tri[i], r.bary[i].cast<double>(), &w);
-      if (w <= 1e-6) continue;  // no raw vertex near enough to say where the smoothed scan is
-      double v = hr.distance - o.bound_mm - t_s;
-      if (std::abs(v) > o.max_detail_mm) continue;  // two different layers (lips, eyelids, ears)
-      d.mm[i] = static_cast<float>(v);
-      gap[i] = static_cast<float>(std::abs(t_s));
-      d.valid[i] = 1;
+      const Eigen::Vector3d p = r.Position(i, B.V, B.F), n = r.Normal(i, N, B.F);
+      ids.push_back(i);
+      from.push_back(p - o.bound_mm * n);  // one ray over [-bound, +bound] along n: the first hit from below
+      dir.push_back(n);
+    }
+    std::vector<SurfacePoint> hits;
+    raw_index.Rays(from, dir, 0, 2 * o.bound_mm, &hits);
+    for (size_t k = 0; k < ids.size(); ++k) {
+      const SurfacePoint& hr = hits[k];
+      if (!hr.found || hr.normal.dot(dir[k]) < 0.5) continue;  // a surface facing elsewhere: not this skin
+      t_raw[ids[k]] = static_cast<float>(hr.distance - o.bound_mm);
+      edge[ids[k]] = hr.on_boundary;
     }
   }, o.threads);
   lap("rays");
+  // S: the heights splatted onto B's vertices (texel barycentrics; hole edges left out) and smoothed.
+  Eigen::MatrixXd hw = Eigen::MatrixXd::Zero(B.V.rows(), 2);
+  for (int i = 0; i < texels; ++i) {
+    if (std::isnan(t_raw[i]) || edge[i]) continue;
+    for (int k = 0; k < 3; ++k) {
+      const int v = B.F(r.tri[i], k);
+      hw(v, 0) += r.bary[i][k] * t_raw[i];
+      hw(v, 1) += r.bary[i][k];
+    }
+  }
+  SmoothOptions so = o.smooth;
+  so.threads = o.threads;
+  const SmoothedHeights sh{SmoothField(hw, B.V, B.F, so)};
+  lap("smoothed heights");
+  std::vector<float> gap(texels, 0.f);
+  ParallelFor(texels, [&](int i) {
+    if (std::isnan(t_raw[i])) return;
+    double w = 0;
+    const double t_s = sh.At(B.F, r.tri[i], r.bary[i].cast<double>(), &w);
+    if (w <= 1e-6) return;  // nothing measured near enough to say where the smoothed scan is
+    const double v = t_raw[i] - t_s;
+    if (std::abs(v) > o.max_detail_mm) return;  // two different layers (lips, eyelids, ears)
+    d.mm[i] = static_cast<float>(v);
+    gap[i] = static_cast<float>(std::abs(t_s));
+    d.valid[i] = 1;
+  }, o.threads);
+  lap("displacement");
+
   int covered = 0, measured = 0;
   double gap_sum = 0;
   for (int i = 0; i < texels; ++i) {
@@ -164,7 +165,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
     d.max_mm = std::max(d.max_mm, double(d.mm[i]));
   }
   lap("fill + stats");
-  if (smoothed) *smoothed = SmoothedScan(raw, B, sh);
+  if (smoothed) *smoothed = SmoothedScan(raw, B, sh, o.bound_mm, o.threads);
   return d;
 }
 

@@ -3,21 +3,19 @@
 //
 //   0. B = the TU mesh butterfly-subdivided base_levels times: a smooth base surface through the TU
 //      vertices (with the TU UVs).
-//   1. S = the raw scan R Laplacian-smoothed as a height field over B: each raw vertex x_i has its
-//      closest base point c_i (normal n_i) and height h_i = (x_i - c_i) . n_i; the heights are
-//      Laplacian-smoothed (features narrower than smooth.scale_mm removed; raw vertices with no
-//      trustworthy base point carry weight 0) on B's vertices, splatted to and read back from them
-//      barycentrically, and S_i = c_i + h~_i n_i.
+//   1. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i.
+//   2. Cast p_i + t n_i for t in [-bound, +bound] against the raw scan R (Embree, coherent packets of a
+//      texel row, starting at t = -bound): t_R,i = the first hit, signed; a hit whose normal faces away
+//      from n_i (another layer) leaves the texel unmeasured.
+//   3. S = R Laplacian-smoothed as a height field over B: the heights t_R,i are splatted onto B's
+//      vertices (texel barycentrics; hits on a hole's edge left out), smoothed over B (normalised:
+//      smooth(h w) / smooth(w); features narrower than smooth.scale_mm removed) and read back at each
+//      texel: t_S,i = h~(p_i).
 //      Smoothing heights rather than positions removes detail without the residue that smoothing
 //      the geometry itself leaves at lips, nostrils and eyelids (curvature, not detail).
-//   2. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i.
-//   3. Cast p_i + t n_i for t in [-bound, +bound] against R (Embree, one ray starting at t = -bound):
-//      t_R = the first hit, signed; a hit whose normal faces away from n_i (another layer) makes the
-//      texel invalid. S's height over p_i is the smoothed height field itself at p_i: t_S = h~(p_i)
-//      (no second surface to intersect).
-//   4. d_i = t_R - t_S (mm, positive outward): the raw surface's height over the smoothed one.
-//   Texels where the cast misses or no raw vertex says where S is, or |d_i| > max_detail_mm (the cast
-//   found another layer: lips, eyelids, ears), are invalid; invalid texels within fill_texels of valid ones are filled from
+//   4. d_i = t_R,i - t_S,i (mm, positive outward): the raw surface's height over the smoothed one.
+//   Texels with no hit or no smoothed height, or |d_i| > max_detail_mm (the cast found another layer:
+//   lips, eyelids, ears), are invalid; invalid texels within fill_texels of valid ones are filled from
 //   their neighbours (flagged), the rest stay 0 and invalid.
 // The detailed surface is rebuilt as B + d n (rebuild.h); its error against R is |t_S| (the
 // smoothed registration residual, reported as gap_mean_mm) plus sampling.

@@ -177,6 +177,44 @@ SurfacePoint SurfaceIndex::Ray(const Eigen::Vector3d& o, const Eigen::Vector3d& 
   return Complete(static_cast<int>(rh.hit.primID), bary, rh.ray.tfar);
 }
 
+void SurfaceIndex::Rays(const std::vector<Eigen::Vector3d>& o, const std::vector<Eigen::Vector3d>& d, double t_min,
+                        double t_max, std::vector<SurfacePoint>* out) const {
+  const size_t n = std::min(o.size(), d.size());
+  out->assign(n, SurfacePoint{});
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  for (size_t b = 0; b < n; b += 8) {
+    alignas(32) int valid[8];
+    alignas(32) RTCRayHit8 rh;
+    for (int k = 0; k < 8; ++k) {
+      const size_t i = b + k;
+      valid[k] = i < n ? -1 : 0;
+      const size_t j = i < n ? i : b;  // padding lanes repeat a real ray (masked off)
+      rh.ray.org_x[k] = static_cast<float>(o[j].x());
+      rh.ray.org_y[k] = static_cast<float>(o[j].y());
+      rh.ray.org_z[k] = static_cast<float>(o[j].z());
+      rh.ray.dir_x[k] = static_cast<float>(d[j].x());
+      rh.ray.dir_y[k] = static_cast<float>(d[j].y());
+      rh.ray.dir_z[k] = static_cast<float>(d[j].z());
+      rh.ray.tnear[k] = static_cast<float>(t_min);
+      rh.ray.tfar[k] = static_cast<float>(t_max);
+      rh.ray.time[k] = 0;
+      rh.ray.mask[k] = 0xFFFFFFFFu;
+      rh.ray.id[k] = 0;
+      rh.ray.flags[k] = 0;
+      rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect8(valid, impl_->scene, &ctx, &rh);
+    for (int k = 0; k < 8 && b + k < n; ++k) {
+      if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+      Eigen::Vector3d bary(1.0 - rh.hit.u[k] - rh.hit.v[k], rh.hit.u[k], rh.hit.v[k]);
+      (*out)[b + k] = Complete(static_cast<int>(rh.hit.primID[k]), bary, rh.ray.tfar[k]);
+    }
+  }
+}
+
 SurfacePoint SurfaceIndex::RayBothWays(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double bound) const {
   SurfacePoint plus = Ray(o, d, 0, bound);
   SurfacePoint minus = Ray(o, -d, 0, plus.found ? plus.distance : bound);

@@ -97,19 +97,37 @@ Eigen::MatrixXd SmoothField(const Eigen::MatrixXd& X0, const Eigen::MatrixXd& V,
   auto boundary = BoundaryVertices(n, F);
   double h = MeanEdgeLength(V, F);
   int steps = h > 0 ? std::max(1, static_cast<int>(std::ceil(2 * std::pow(o.scale_mm / h, 2)))) : 0;
-  Eigen::MatrixXd X = X0, Y(X0.rows(), X0.cols());
+  // Row-major copies and a CSR one-ring: no allocation inside the steps.
+  const int c = static_cast<int>(X0.cols());
+  std::vector<int> start(n + 1, 0), ring;
+  for (int i = 0; i < n; ++i) start[i + 1] = start[i] + static_cast<int>(nb[i].size());
+  ring.reserve(start[n]);
+  for (int i = 0; i < n; ++i) ring.insert(ring.end(), nb[i].begin(), nb[i].end());
+  std::vector<double> x(static_cast<size_t>(n) * c), y(x.size());
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < c; ++j) x[static_cast<size_t>(i) * c + j] = X0(i, j);
+  }
   for (int k = 0; k < steps; ++k) {
     ParallelFor(n, [&](int i) {
-      if (boundary[i] || nb[i].empty()) {
-        Y.row(i) = X.row(i);
+      double* yi = &y[static_cast<size_t>(i) * c];
+      const double* xi = &x[static_cast<size_t>(i) * c];
+      const int b = start[i], e = start[i + 1];
+      if (boundary[i] || b == e) {
+        for (int j = 0; j < c; ++j) yi[j] = xi[j];
         return;
       }
-      Eigen::RowVectorXd m = Eigen::RowVectorXd::Zero(X.cols());
-      for (int j : nb[i]) m += X.row(j);
-      m /= static_cast<double>(nb[i].size());
-      Y.row(i) = 0.5 * (X.row(i) + m);
+      const double w = 0.5 / (e - b);
+      for (int j = 0; j < c; ++j) yi[j] = 0.5 * xi[j];
+      for (int r = b; r < e; ++r) {
+        const double* xr = &x[static_cast<size_t>(ring[r]) * c];
+        for (int j = 0; j < c; ++j) yi[j] += w * xr[j];
+      }
     }, o.threads);
-    X.swap(Y);
+    x.swap(y);
+  }
+  Eigen::MatrixXd X(n, c);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < c; ++j) X(i, j) = x[static_cast<size_t>(i) * c + j];
   }
   return X;
 }
