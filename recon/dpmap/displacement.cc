@@ -127,28 +127,27 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
   so.threads = o.threads;
   const SmoothedHeights sh{SmoothField(hw, B.V, B.F, so)};
   lap("smoothed heights");
-  std::vector<float> gap(texels, 0.f);
-  ParallelFor(texels, [&](int i) {
-    if (std::isnan(t_raw[i])) return;
-    double w = 0;
-    const double t_s = sh.At(B.F, r.tri[i], r.bary[i].cast<double>(), &w);
-    if (w <= 1e-6) return;  // nothing measured near enough to say where the smoothed scan is
-    const double v = t_raw[i] - t_s;
-    if (std::abs(v) > o.max_detail_mm) return;  // two different layers (lips, eyelids, ears)
-    d.mm[i] = static_cast<float>(v);
-    gap[i] = static_cast<float>(std::abs(t_s));
-    d.valid[i] = 1;
+  std::vector<double> row_gap(o.size, 0.0);  // sum of |t_S| per texel row
+  ParallelFor(o.size, [&](int y) {
+    for (int i = y * o.size; i < (y + 1) * o.size; ++i) {
+      if (std::isnan(t_raw[i])) continue;
+      double w = 0;
+      const double t_s = sh.At(B.F, r.tri[i], r.bary[i].cast<double>(), &w);
+      if (w <= 1e-6) continue;  // nothing measured near enough to say where the smoothed scan is
+      const double v = t_raw[i] - t_s;
+      if (std::abs(v) > o.max_detail_mm) continue;  // two different layers (lips, eyelids, ears)
+      d.mm[i] = static_cast<float>(v);
+      row_gap[y] += std::abs(t_s);
+      d.valid[i] = 1;
+    }
   }, o.threads);
   lap("displacement");
-
   int covered = 0, measured = 0;
   double gap_sum = 0;
+  for (double g : row_gap) gap_sum += g;
   for (int i = 0; i < texels; ++i) {
     covered += d.covered[i];
-    if (d.valid[i]) {
-      ++measured;
-      gap_sum += gap[i];
-    }
+    measured += d.valid[i];
   }
   if (measured == 0) return MakeError(ErrorCode::kFailedPrecondition, "dpmap: no texel hit the scan (is the TU mesh registered to it?)");
   std::vector<char> before = d.valid;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <cmath>
 
 #include "common/base/parallel.h"
@@ -38,20 +39,22 @@ Eigen::MatrixXd FaceNormals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) 
 namespace {
 // Sorted (min, max, count) edge list.
 std::vector<std::array<int, 3>> EdgeCounts(const Eigen::MatrixXi& F) {
-  std::vector<std::pair<int, int>> e;
+  // Edges as 64-bit keys (min << 32 | max): one integer sort.
+  std::vector<uint64_t> e;
   e.reserve(F.rows() * 3);
   for (int f = 0; f < F.rows(); ++f) {
     for (int k = 0; k < 3; ++k) {
-      int a = F(f, k), b = F(f, (k + 1) % 3);
-      e.emplace_back(std::min(a, b), std::max(a, b));
+      const uint32_t a = static_cast<uint32_t>(F(f, k)), b = static_cast<uint32_t>(F(f, (k + 1) % 3));
+      e.push_back((static_cast<uint64_t>(std::min(a, b)) << 32) | std::max(a, b));
     }
   }
   std::sort(e.begin(), e.end());
   std::vector<std::array<int, 3>> out;
+  out.reserve(e.size() / 2 + 1);
   for (size_t i = 0; i < e.size();) {
     size_t j = i;
     while (j < e.size() && e[j] == e[i]) ++j;
-    out.push_back({e[i].first, e[i].second, static_cast<int>(j - i)});
+    out.push_back({static_cast<int>(e[i] >> 32), static_cast<int>(e[i] & 0xffffffffu), static_cast<int>(j - i)});
     i = j;
   }
   return out;
@@ -93,8 +96,14 @@ double MeanEdgeLength(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
 Eigen::MatrixXd SmoothField(const Eigen::MatrixXd& X0, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
                             const SmoothOptions& o) {
   const int n = static_cast<int>(V.rows());
-  auto nb = VertexNeighbours(n, F);
-  auto boundary = BoundaryVertices(n, F);
+  // One-rings and boundary from one edge count.
+  std::vector<std::vector<int>> nb(n);
+  std::vector<char> boundary(n, 0);
+  for (const auto& e : EdgeCounts(F)) {
+    nb[e[0]].push_back(e[1]);
+    nb[e[1]].push_back(e[0]);
+    if (e[2] == 1) boundary[e[0]] = boundary[e[1]] = 1;
+  }
   double h = MeanEdgeLength(V, F);
   int steps = h > 0 ? std::max(1, static_cast<int>(std::ceil(2 * std::pow(o.scale_mm / h, 2)))) : 0;
   // Row-major copies and a CSR one-ring: no allocation inside the steps.
