@@ -62,8 +62,11 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   if (expression) {
     r.initial = FitSimilarity(src, dst, w, /*with_scale=*/false);
     r.landmark_used.assign(lms.rows(), 0);
+    r.landmark_ignored.assign(lms.rows(), 0);
     for (int l = 0; l < lms.rows(); ++l) {
-      r.landmark_used[l] = lms.row(l).allFinite() && (o.expression_mobile_landmarks || Stable(l));  // guide NICP
+      const bool given = lms.row(l).allFinite();
+      r.landmark_used[l] = given && (o.expression_mobile_landmarks || Stable(l));  // guide NICP
+      r.landmark_ignored[l] = given && !r.landmark_used[l];
     }
   } else {
     r.initial = FitSimilarityRobust(src, dst, w, o.landmark_outlier_mm, &r.landmark_used);

@@ -50,6 +50,7 @@ struct Registration {
   Mesh tu;                          // the TU mesh: template topology and UVs, registered positions (mm)
   Similarity initial;               // template -> scan from the landmarks
   std::vector<char> landmark_used;  // #68: landmark kept by the robust Procrustes
+  std::vector<char> landmark_ignored;  // #68: present but left out by policy (expression_mobile_landmarks)
   ModelFit model;                   // empty coefficients when skipped
   NicpResult nicp;
   double rigid_rms_mm = 0;          // after rigid ICP

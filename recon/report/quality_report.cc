@@ -43,17 +43,21 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
                     {"vertices", hist[b]}});
   }
   json lm = json::array();
-  int dropped = 0;
-  double lm_max = 0;
+  int dropped = 0, ignored = 0;
+  double lm_max = 0;  // over the landmarks that guided the fit
   for (int l = 0; l < lms.rows(); ++l) {
     if (!lms.row(l).allFinite()) {
       lm.push_back(nullptr);
       continue;
     }
-    if (l < static_cast<int>(reg.landmark_used.size()) && !reg.landmark_used[l]) ++dropped;
-    double e = (reg.tu.V.row(tmpl.landmarks[l]) - lms.row(l)).norm();
-    lm_max = std::max(lm_max, e);
+    const double e = (reg.tu.V.row(tmpl.landmarks[l]) - lms.row(l)).norm();
     lm.push_back(e);
+    if (l < static_cast<int>(reg.landmark_ignored.size()) && reg.landmark_ignored[l]) {
+      ++ignored;  // left out by policy: neither a rejection nor a residual to flag
+      continue;
+    }
+    if (l < static_cast<int>(reg.landmark_used.size()) && !reg.landmark_used[l]) ++dropped;
+    lm_max = std::max(lm_max, e);
   }
   if (coverage < o.min_coverage) r.flags.push_back("low_coverage");
   if (mean < 0 || mean > o.max_mean_residual_mm) r.flags.push_back("high_residual");
@@ -64,7 +68,7 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
             {"face_vertices", face},
             {"coverage", coverage},
             {"residual", {{"mean_mm", mean}, {"p95_mm", p95}, {"unmatched_vertices", unmatched}, {"histogram", bins}}},
-            {"landmarks", {{"residual_mm", lm}, {"max_mm", lm_max}, {"dropped", dropped}}},
+            {"landmarks", {{"residual_mm", lm}, {"max_mm", lm_max}, {"dropped", dropped}, {"ignored_by_policy", ignored}}},
             {"stages",
              {{"landmark_scale", reg.initial.scale},
               {"rigid_rms_mm", reg.rigid_rms_mm},

@@ -6,7 +6,9 @@
 //   landmark residuals: |TU landmark vertex - input landmark| (mm) per landmark (null if missing);
 //   displacement / texture: valid fractions when given;
 //   failure flags: coverage < min_coverage, face residual mean > max_mean_residual_mm, more than
-//     max_dropped_landmarks landmarks dropped, any landmark residual > max_landmark_mm.
+//     max_dropped_landmarks landmarks dropped (rejected as outliers), any residual of a landmark that
+//     guided the fit > max_landmark_mm. Landmarks left out by policy (detected mobile points on an
+//     expression, Registration::landmark_ignored) count as neither.
 // Files: <stem>.json and <stem>_heatmap.png (the face residual painted into the UV layout, 0 mm blue
 // .. heatmap_max_mm red, grey where unmatched, black outside the layout).
 #pragma once

@@ -11,6 +11,7 @@
 #include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/scene.h"
 #include "recon/register/register.h"
+#include "recon/report/quality_report.h"
 #include "recon/template/template.h"
 #include "recon/testing/sim_scan.h"
 #include "recon/triangulate/auto_landmarks.h"
@@ -195,6 +196,10 @@ void ExpressionsOf(uint64_t seed, const Eigen::MatrixXd& neutral_tu, const FaceL
     TuErrors e = Measure(reg->tu.V, r.scene->base_mm());
     std::printf("seed %lu %s with automatic landmarks: TU face mean %.3f mm, landmark max %.3f mm\n",
                 static_cast<unsigned long>(seed), name, e.face_mean, e.landmark_max);
+    // The report flags neither the mobile points left out by policy nor their detector error.
+    QualityReport rep = MakeQualityReport(name, Tmpl(), *reg, lm->landmarks, {});
+    EXPECT_GE(rep.json["landmarks"]["ignored_by_policy"].get<int>(), 40) << name;
+    for (const auto& f : rep.flags) EXPECT_NE(f, "landmarks_dropped") << name;
     EXPECT_LE(e.face_mean, 0.5) << name;
     // Stated tolerance for detected landmarks on expressions: +0.5 mm on the landmark vertices (as for
     // degraded scans); measured 1.49 (mouth_right) and 2.41 mm (cheek_blowing: the mouth corners,
