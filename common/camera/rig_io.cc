@@ -14,6 +14,24 @@ using nlohmann::json;
 
 std::string ImageName(const RigCamera& c) { return fmt::format("{}_{}.jpg", c.name, c.serial); }
 
+bool PositionChosen(const std::string& position, const std::vector<std::string>& prefixes) {
+  if (prefixes.empty()) return true;
+  for (const auto& p : prefixes) {
+    if (position.rfind(p, 0) == 0) return true;
+  }
+  return false;
+}
+
+bool ParseImageName(const std::filesystem::path& file, std::string* position, std::string* serial) {
+  if (file.extension() != ".jpg") return false;
+  const std::string stem = file.stem().string();
+  const size_t us = stem.find('_');
+  if (us == std::string::npos || us == 0 || us + 1 == stem.size()) return false;
+  *position = stem.substr(0, us);
+  *serial = stem.substr(us + 1);
+  return true;
+}
+
 Status WriteParamsJson(const fs::path& file, const std::vector<RigCamera>& cams) {
   json j = json::object();
   for (const RigCamera& c : cams) {

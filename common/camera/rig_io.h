@@ -23,5 +23,9 @@ Status WriteColmapModel(const std::filesystem::path& dir, const std::vector<RigC
 Result<std::vector<RigCamera>> ReadColmapModel(const std::filesystem::path& dir);
 
 std::string ImageName(const RigCamera& cam);  // "F00_043100001021.jpg"
+// The inverse of ImageName: position and serial of "<position>_<serial>.jpg"; false for other names.
+bool ParseImageName(const std::filesystem::path& file, std::string* position, std::string* serial);
+// Whether camera position `position` ("F04") is chosen by `prefixes` ("F", "S0", ...); empty = all.
+bool PositionChosen(const std::string& position, const std::vector<std::string>& prefixes);
 
 }  // namespace facerig

@@ -46,15 +46,9 @@ int RunRenderCli(const RenderCliOptions& o, std::ostream& out, std::ostream& err
                      (*s3)->dense().triangles.rows(), NsToMs(NowMono() - t0) / 1e3);
   std::vector<Image8> views;
   const auto& cams = (*src)->cameras();
-  auto chosen = [&](const RigCamera& c) {
-    if (o.views.empty()) return true;
-    for (const auto& p : o.views) {
-      if (c.name.rfind(p, 0) == 0) return true;
-    }
-    return false;
-  };
+
   for (const RigCamera& c : cams) {
-    if (!chosen(c)) continue;
+    if (!PositionChosen(c.name, o.views)) continue;
     MonoNs t = NowMono();
     Image8 img = (*s3)->renderer().Render(c, (*src)->render_options(c.index));
     auto jpeg = CameraJpeg(img, c.model, c.serial, "2026:01:01 00:00:00");

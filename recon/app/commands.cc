@@ -74,9 +74,12 @@ json FileLandmarkSource(bool oracle) { return oracle ? "oracle (simulator truth;
 // `landmark_source` goes into the report as is (a string, or the automatic landmarks' report).
 Result<Mesh> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms, const json& landmark_source,
                          const std::map<std::string, double>* weights, const Mesh* neutral_tu, int modes,
-                         bool mobile_landmarks, const std::string& name, const fs::path& out) {
+                         bool mobile_landmarks, const std::string& name, const fs::path& out,
+                         const SurfaceIndex* scan_index = nullptr) {
   Timer t;
-  SurfaceIndex index(scan.V, scan.F);
+  std::optional<SurfaceIndex> own;
+  if (!scan_index) own.emplace(scan.V, scan.F);
+  const SurfaceIndex& index = scan_index ? *scan_index : *own;
   RegisterOptions ro;
   ro.model.modes = modes;
   ro.expression_mobile_landmarks = mobile_landmarks;
@@ -130,12 +133,10 @@ Result<std::vector<Photo>> LoadPhotosLogged(const std::vector<RigCamera>& cams, 
 Status ListPhotos(const fs::path& dir, std::vector<fs::path>* files, std::vector<std::string>* serials) {
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (e.path().extension() != ".jpg") continue;
-    const std::string stem = e.path().stem().string();
-    const size_t us = stem.find('_');
-    if (us == std::string::npos) continue;
+    std::string position, serial;
+    if (!ParseImageName(e.path(), &position, &serial)) continue;
     files->push_back(e.path());
-    serials->push_back(stem.substr(us + 1));
+    serials->push_back(serial);
   }
   if (ec) return MakeError(ErrorCode::kNotFound, fmt::format("{}: {}", dir.string(), ec.message()));
   return OkStatus();
@@ -272,11 +273,11 @@ Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
 }
 
 namespace {
-Result<AutoLandmarks> AutoLandmarksOf(const std::vector<Photo>& photos, const FaceLandmarker& model, const Mesh* scan) {
+// `scan` (optional) is the index of the scan the points are snapped to.
+Result<AutoLandmarks> AutoLandmarksOf(const std::vector<Photo>& photos, const FaceLandmarker& model,
+                                      const SurfaceIndex* scan) {
   Timer t;
-  std::optional<SurfaceIndex> index;
-  if (scan) index.emplace(scan->V, scan->F);
-  auto lm = DetectLandmarks3d(photos, model, index ? &*index : nullptr, AutoLandmarkOptions{});
+  auto lm = DetectLandmarks3d(photos, model, scan, AutoLandmarkOptions{});
   if (!lm.ok()) return lm.error();
   const json r = lm->Report();
   Log()->info("landmarks: face in {} photos ({} without, {} dropped as inconsistent), {} of 68 triangulated, {} snapped ({:.1f} s)",
@@ -297,11 +298,11 @@ Status RunLandmarks(const LandmarksArgs& a) {
   if (Status s = ListPhotos(a.photos, &files, &serials); !s.ok()) return s;
   auto photos = LoadPhotosLogged(*cams, files, serials);
   if (!photos.ok()) return photos.error();
-  std::optional<Mesh> scan;
+  std::optional<SurfaceIndex> scan;
   if (!a.scan.empty()) {
     auto m = LoadScan(a.scan, a.unit);
     if (!m.ok()) return m.error();
-    scan = std::move(*m);
+    scan.emplace(m->V, m->F);
   }
   auto lm = AutoLandmarksOf(*photos, *model, scan ? &*scan : nullptr);
   if (!lm.ok()) return lm.error();
@@ -371,6 +372,7 @@ Status RunSession(const SessionArgs& a) {
     };
     auto scan = LoadScan(scan_path, LengthUnit::kAuto);
     if (!scan.ok()) { fail(scan.error()); if (name == "neutral") break; continue; }
+    const SurfaceIndex scan_index(scan->V, scan->F);  // one BVH for the landmark snap and registration
     // Photos of this capture, matched to the calibration by serial.
     fs::path calib = a.calibration.empty() ? folder / "truth/params.json" : a.calibration;
     auto cams = ReadParamsJson(calib);
@@ -393,7 +395,7 @@ Status RunSession(const SessionArgs& a) {
     Result<Eigen::MatrixXd> lms = MakeError(ErrorCode::kInternal, "unset");
     json lm_source;
     if (model) {
-      auto auto_lm = AutoLandmarksOf(*photos, *model, &*scan);
+      auto auto_lm = AutoLandmarksOf(*photos, *model, &scan_index);
       if (auto_lm.ok()) {
         lms = auto_lm->landmarks;
         lm_source = auto_lm->Report();
@@ -414,7 +416,8 @@ Status RunSession(const SessionArgs& a) {
       w = *ew;
     }
     auto tu = RegisterOne(*tmpl, *scan, *lms, lm_source, name == "neutral" ? nullptr : &w,
-                          neutral_tu ? &*neutral_tu : nullptr, 100, /*mobile_landmarks=*/!model, name, out);
+                          neutral_tu ? &*neutral_tu : nullptr, 100, /*mobile_landmarks=*/!model, name, out,
+                          &scan_index);
     if (!tu.ok()) { fail(tu.error()); if (name == "neutral") break; continue; }
     if (name == "neutral") neutral_tu = *tu;
     if (Status s = DpmapOne(*tu, *scan, a.dpmap_size, 8.0, a.common.threads, out / "dpmap"); !s.ok()) { fail(s.error()); continue; }

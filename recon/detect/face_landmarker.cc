@@ -9,6 +9,8 @@
 #include <mutex>
 #include <system_error>
 
+#include "recon/detect/dlib_frame.h"
+
 namespace facerig::recon {
 
 Status DetectOptions::Check() const {
@@ -26,8 +28,8 @@ FaceCrop CropFor(const FaceBox& box) {
   return c;
 }
 
-namespace {
-// dlib works in pixel-centre coordinates on integer pixels.
+namespace detect_internal {
+
 dlib::array2d<unsigned char> ToDlib(const GrayImage& g) {
   dlib::array2d<unsigned char> a(g.height, g.width);
   for (int y = 0; y < g.height; ++y) {
@@ -35,16 +37,52 @@ dlib::array2d<unsigned char> ToDlib(const GrayImage& g) {
   }
   return a;
 }
-dlib::rectangle ToRect(const FaceBox& b) {
-  return dlib::rectangle(std::lround(b.x0), std::lround(b.y0), std::lround(b.x1) - 1, std::lround(b.y1) - 1);
+
+DlibCrop MakeDlibCrop(const GrayImage& image, const FaceBox& box) {
+  DlibCrop d;
+  d.crop = CropFor(box);
+  d.image = ToDlib(Resample(image, d.crop.origin, d.crop.scale, d.crop.width, d.crop.height));
+  const Eigen::Vector2d q0 = d.crop.ToCrop({box.x0, box.y0}), q1 = d.crop.ToCrop({box.x1, box.y1});
+  d.box = dlib::rectangle(std::lround(q0.x()), std::lround(q0.y()), std::lround(q1.x()) - 1, std::lround(q1.y()) - 1);
+  return d;
 }
-}  // namespace
+
+}  // namespace detect_internal
+
+using detect_internal::ToDlib;
+
+struct FaceDetector::Impl {
+  dlib::frontal_face_detector detector = dlib::get_frontal_face_detector();
+  mutable std::mutex mutex;
+};
+
+FaceDetector::FaceDetector() : impl_(std::make_unique<Impl>()) {}
+FaceDetector::~FaceDetector() = default;
+FaceDetector::FaceDetector(FaceDetector&&) noexcept = default;
+FaceDetector& FaceDetector::operator=(FaceDetector&&) noexcept = default;
+
+std::vector<std::pair<FaceBox, double>> FaceDetector::Detect(const GrayImage& image, const DetectOptions& options) const {
+  std::vector<std::pair<FaceBox, double>> out;
+  if (image.width < 2 || image.height < 2) return out;
+  const double s = double(options.detect_width) / image.width;
+  const int h = std::max(1, static_cast<int>(std::lround(image.height * s)));
+  auto img = ToDlib(Resample(image, Eigen::Vector2d::Zero(), s, options.detect_width, h));
+  std::vector<dlib::rect_detection> dets;
+  {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    impl_->detector(img, dets, options.min_score);
+  }
+  std::sort(dets.begin(), dets.end(), [](const auto& a, const auto& b) { return a.detection_confidence > b.detection_confidence; });
+  for (const auto& d : dets) {
+    const auto& r = d.rect;
+    out.emplace_back(FaceBox{r.left() / s, r.top() / s, (r.right() + 1) / s, (r.bottom() + 1) / s}, d.detection_confidence);
+  }
+  return out;
+}
 
 struct FaceLandmarker::Impl {
-  dlib::frontal_face_detector detector = dlib::get_frontal_face_detector();
+  FaceDetector detector;
   dlib::shape_predictor predictor;
-  // dlib's detector keeps scratch state; one call at a time.
-  mutable std::mutex detector_mutex;
 };
 
 FaceLandmarker::FaceLandmarker(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -74,36 +112,16 @@ Result<FaceLandmarker> FaceLandmarker::Load(const std::filesystem::path& model) 
 
 std::vector<std::pair<FaceBox, double>> FaceLandmarker::DetectFaces(const GrayImage& image,
                                                                      const DetectOptions& options) const {
-  std::vector<std::pair<FaceBox, double>> out;
-  if (image.width < 2 || image.height < 2) return out;
-  const double s = double(options.detect_width) / image.width;
-  const int h = std::max(1, static_cast<int>(std::lround(image.height * s)));
-  GrayImage small = Resample(image, Eigen::Vector2d::Zero(), s, options.detect_width, h);
-  auto img = ToDlib(small);
-  std::vector<dlib::rect_detection> dets;
-  {
-    std::lock_guard<std::mutex> lock(impl_->detector_mutex);
-    impl_->detector(img, dets, options.min_score);
-  }
-  std::sort(dets.begin(), dets.end(), [](const auto& a, const auto& b) { return a.detection_confidence > b.detection_confidence; });
-  for (const auto& d : dets) {
-    const auto& r = d.rect;
-    FaceBox b{r.left() / s, r.top() / s, (r.right() + 1) / s, (r.bottom() + 1) / s};
-    out.emplace_back(b, d.detection_confidence);
-  }
-  return out;
+  return impl_->detector.Detect(image, options);
 }
 
 FacePoints FaceLandmarker::Predict(const GrayImage& image, const FaceBox& box) const {
-  const FaceCrop c = CropFor(box);
-  GrayImage crop = Resample(image, c.origin, c.scale, c.width, c.height);
-  auto img = ToDlib(crop);
-  const Eigen::Vector2d q0 = c.ToCrop({box.x0, box.y0}), q1 = c.ToCrop({box.x1, box.y1});
-  dlib::full_object_detection shape = impl_->predictor(img, ToRect(FaceBox{q0.x(), q0.y(), q1.x(), q1.y()}));
+  const detect_internal::DlibCrop d = detect_internal::MakeDlibCrop(image, box);
+  dlib::full_object_detection shape = impl_->predictor(d.image, d.box);
   FacePoints p;
   for (int i = 0; i < kNumFacePoints; ++i) {
     const dlib::point& q = shape.part(i);
-    p.row(i) = c.ToImage(Eigen::Vector2d(q.x() + 0.5, q.y() + 0.5)).transpose();
+    p.row(i) = d.crop.ToImage(Eigen::Vector2d(q.x() + 0.5, q.y() + 0.5)).transpose();
   }
   return p;
 }

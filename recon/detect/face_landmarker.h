@@ -65,6 +65,23 @@ struct FaceCrop {
 };
 FaceCrop CropFor(const FaceBox& box);
 
+// dlib's HOG frontal face detector (its built-in model), on the image resampled to
+// DetectOptions::detect_width. Needs no model file. One call at a time per detector (dlib keeps
+// scratch state; calls are serialised).
+class FaceDetector {
+ public:
+  FaceDetector();
+  ~FaceDetector();
+  FaceDetector(FaceDetector&&) noexcept;
+  FaceDetector& operator=(FaceDetector&&) noexcept;
+  // Faces found, best first, with the detector's margin.
+  std::vector<std::pair<FaceBox, double>> Detect(const GrayImage& image, const DetectOptions& options) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 class FaceLandmarker {
  public:
   // Loads a 68-point shape predictor; kNotFound / kInvalidArgument with the file named when the file
@@ -74,7 +91,7 @@ class FaceLandmarker {
   FaceLandmarker(FaceLandmarker&&) noexcept;
   FaceLandmarker& operator=(FaceLandmarker&&) noexcept;
 
-  // Faces found by the HOG detector, best first.
+  // Faces found by the HOG detector, best first (FaceDetector::Detect).
   std::vector<std::pair<FaceBox, double>> DetectFaces(const GrayImage& image, const DetectOptions& options) const;
   // The 68 points inside `box`.
   FacePoints Predict(const GrayImage& image, const FaceBox& box) const;

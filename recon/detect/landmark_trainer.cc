@@ -1,7 +1,6 @@
 #include "recon/detect/landmark_trainer.h"
 
 #include <dlib/image_processing.h>
-#include <dlib/image_processing/frontal_face_detector.h>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -16,6 +15,7 @@
 #include "common/camera/rig_io.h"
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
+#include "recon/detect/dlib_frame.h"
 
 namespace facerig::recon {
 namespace fs = std::filesystem;
@@ -98,8 +98,8 @@ Result<LandmarkTrainReport> TrainLandmarkModel(const std::vector<LandmarkSample>
     held.insert(groups.begin(), groups.begin() + std::min(n, groups.size() - 1));
   }
   rep.held_out_groups.assign(held.begin(), held.end());
-  // A detector to find the training boxes (the model file is not needed for detection).
-  dlib::frontal_face_detector detector = dlib::get_frontal_face_detector();
+  // The training boxes come from the detector the pipeline runs (no model file needed for it).
+  const FaceDetector detector;
   dlib::array<dlib::array2d<unsigned char>> images;
   std::vector<std::vector<dlib::full_object_detection>> shapes;
   std::vector<const LandmarkSample*> train, test;
@@ -108,46 +108,26 @@ Result<LandmarkTrainReport> TrainLandmarkModel(const std::vector<LandmarkSample>
       test.push_back(&s);
       continue;
     }
-    // Detection as FaceLandmarker::DetectFaces does it (the same resampling).
-    const double sc = double(options.detect.detect_width) / s.image.width;
-    const int h = std::max(1, static_cast<int>(std::lround(s.image.height * sc)));
-    GrayImage small = Resample(s.image, Eigen::Vector2d::Zero(), sc, options.detect.detect_width, h);
-    dlib::array2d<unsigned char> a(small.height, small.width);
-    for (int y = 0; y < small.height; ++y) {
-      for (int x = 0; x < small.width; ++x) a[y][x] = small.At(x, y);
-    }
-    std::vector<dlib::rect_detection> dets;
-    detector(a, dets, options.detect.min_score);
-    if (dets.empty()) {
+    const auto faces = detector.Detect(s.image, options.detect);
+    if (faces.empty()) {
       ++rep.no_face;
       continue;
     }
-    const auto best = std::max_element(dets.begin(), dets.end(), [](const auto& x, const auto& y) {
-      return x.detection_confidence < y.detection_confidence;
-    });
-    const auto& r = best->rect;
-    FaceBox box{r.left() / sc, r.top() / sc, (r.right() + 1) / sc, (r.bottom() + 1) / sc};
+    const FaceBox& box = faces[0].first;
     // The box must hold the face: drop detections of something else (true nose tip outside).
     const Eigen::Vector2d nose = s.points.row(30).transpose();
     if (nose.x() < box.x0 || nose.x() > box.x1 || nose.y() < box.y0 || nose.y() > box.y1) {
       ++rep.no_face;
       continue;
     }
-    const FaceCrop c = CropFor(box);
-    GrayImage crop = Resample(s.image, c.origin, c.scale, c.width, c.height);
-    images.push_back(dlib::array2d<unsigned char>(crop.height, crop.width));
-    auto& img = images[images.size() - 1];
-    for (int y = 0; y < crop.height; ++y) {
-      for (int x = 0; x < crop.width; ++x) img[y][x] = crop.At(x, y);
-    }
-    const Eigen::Vector2d q0 = c.ToCrop({box.x0, box.y0}), q1 = c.ToCrop({box.x1, box.y1});
-    dlib::rectangle rect(std::lround(q0.x()), std::lround(q0.y()), std::lround(q1.x()) - 1, std::lround(q1.y()) - 1);
+    detect_internal::DlibCrop d = detect_internal::MakeDlibCrop(s.image, box);
     std::vector<dlib::point> parts;
     for (int i = 0; i < kNumFacePoints; ++i) {
-      const Eigen::Vector2d q = c.ToCrop(s.points.row(i).transpose());
+      const Eigen::Vector2d q = d.crop.ToCrop(s.points.row(i).transpose());
       parts.emplace_back(std::lround(q.x() - 0.5), std::lround(q.y() - 0.5));
     }
-    shapes.push_back({dlib::full_object_detection(rect, parts)});
+    shapes.push_back({dlib::full_object_detection(d.box, parts)});
+    images.push_back(std::move(d.image));
     train.push_back(&s);
   }
   if (train.size() < 4) {
@@ -207,21 +187,16 @@ Result<std::vector<LandmarkSample>> ReadRenderedViews(const fs::path& dir, const
   std::vector<fs::path> files;
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir / "images", ec)) {
-    if (e.path().extension() == ".jpg") files.push_back(e.path());
+    std::string position, serial;
+    if (ParseImageName(e.path(), &position, &serial)) files.push_back(e.path());
   }
   if (ec) return MakeError(ErrorCode::kNotFound, fmt::format("{}: {}", (dir / "images").string(), ec.message()));
   std::sort(files.begin(), files.end());
   std::vector<LandmarkSample> out;
   for (const auto& f : files) {
-    const std::string stem = f.stem().string();
-    const size_t us = stem.find('_');
-    if (us == std::string::npos) continue;
-    const std::string position = stem.substr(0, us), serial = stem.substr(us + 1);
-    if (!prefixes.empty() && std::none_of(prefixes.begin(), prefixes.end(), [&](const std::string& p) {
-          return position.rfind(p, 0) == 0;
-        })) {
-      continue;
-    }
+    std::string position, serial;
+    ParseImageName(f, &position, &serial);
+    if (!PositionChosen(position, prefixes)) continue;
     auto it = index_of_serial.find(serial);
     const std::string key = it == index_of_serial.end() ? "" : std::to_string(it->second);
     if (key.empty() || !views.contains(key) || views[key].size() != kNumFacePoints) {

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "common/camera/rig_io.h"
+
 namespace facerig::recon {
 
 Status AutoLandmarkOptions::Check() const {
@@ -20,13 +22,6 @@ Status AutoLandmarkOptions::Check() const {
 }
 
 namespace {
-bool Chosen(const std::string& name, const std::vector<std::string>& prefixes) {
-  if (prefixes.empty()) return true;
-  for (const auto& p : prefixes) {
-    if (name.rfind(p, 0) == 0) return true;
-  }
-  return false;
-}
 nlohmann::json Vec(const Eigen::VectorXd& v) {
   nlohmann::json a = nlohmann::json::array();
   for (int i = 0; i < v.size(); ++i) a.push_back(std::isfinite(v(i)) ? nlohmann::json(std::round(v(i) * 1e3) / 1e3) : nlohmann::json());
@@ -60,7 +55,7 @@ Result<AutoLandmarks> DetectLandmarks3d(const std::vector<Photo>& photos, const 
   out.contour = options.contour;
   std::vector<LandmarkView> views;
   for (const Photo& p : photos) {
-    if (!Chosen(p.camera.name, options.positions)) continue;
+    if (!PositionChosen(p.camera.name, options.positions)) continue;
     GrayImage g = ToGray(p.rgb, p.width, p.height);
     auto f = landmarker.Detect(g, options.detect);
     if (!f.ok()) {
