@@ -20,6 +20,7 @@
 #include "recon/detect/landmark_trainer.h"
 #include "recon/landmarks/landmark_file.h"
 #include "recon/triangulate/auto_landmarks.h"
+#include "recon/register/reference_surface.h"
 #include "recon/register/register.h"
 #include "recon/report/quality_report.h"
 #include "recon/texture/texture.h"
@@ -68,14 +69,43 @@ Result<std::map<std::string, double>> ExpressionWeights(const CommonArgs& c, con
   return d->weights;
 }
 
-// Registers one scan; writes tu.obj and the report into `out`. Returns the TU mesh.
 json FileLandmarkSource(bool oracle) { return oracle ? "oracle (simulator truth; ablation only)" : "file"; }
 
+json ReferenceJson(const ReferenceSurface& r) {
+  return {{"levels", r.levels}, {"rms_mm", r.rms_mm},
+          {"identity", std::vector<double>(r.identity.data(), r.identity.data() + r.identity.size())},
+          {"expression", std::vector<double>(r.expression.data(), r.expression.data() + r.expression.size())},
+          {"meaning", "control mesh (reference.obj) of the Loop surface the displacement map is measured against"}};
+}
+
+// The identity coefficients of a reference.json (the prior of an expression's reference).
+Result<ReferenceSurface> ReadReferenceJson(const fs::path& path) {
+  auto text = ReadFile(path);
+  if (!text.ok()) return text.error();
+  try {
+    json j = json::parse(*text);
+    ReferenceSurface r;
+    r.levels = j.at("levels").get<int>();
+    auto id = j.at("identity").get<std::vector<double>>();
+    r.identity = Eigen::Map<Eigen::VectorXd>(id.data(), static_cast<Eigen::Index>(id.size()));
+    return r;
+  } catch (const std::exception& e) {
+    return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: not a reference.json ({})", path.string(), e.what()));
+  }
+}
+
+struct Registered {
+  Mesh tu;
+  std::optional<ReferenceSurface> reference;  // empty if its fit failed (the map then uses the TU mesh)
+};
+
+// Registers one scan and fits its reference surface; writes tu.obj, reference.obj/.json and the
+// report into `out`.
 // `landmark_source` goes into the report as is (a string, or the automatic landmarks' report).
-Result<Mesh> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms, const json& landmark_source,
-                         const std::map<std::string, double>* weights, const Mesh* neutral_tu, int modes,
-                         bool mobile_landmarks, const std::string& name, const fs::path& out,
-                         const SurfaceIndex* scan_index = nullptr) {
+Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms, const json& landmark_source,
+                               const std::map<std::string, double>* weights, const Mesh* neutral_tu,
+                               const ReferenceSurface* neutral_reference, int modes, bool mobile_landmarks,
+                               const std::string& name, const fs::path& out, const SurfaceIndex* scan_index = nullptr) {
   Timer t;
   std::optional<SurfaceIndex> own;
   if (!scan_index) own.emplace(scan.V, scan.F);
@@ -96,27 +126,47 @@ Result<Mesh> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::Ma
   fs::create_directories(out, ec);
   if (ec) return MakeError(ErrorCode::kIo, fmt::format("{}: {}", out.string(), ec.message()));
   if (Status s = WriteMesh(out / "tu.obj", reg->tu); !s.ok()) return s.error();
+  Registered result{reg->tu, std::nullopt};
+  ReferenceOptions rfo;
+  rfo.identity_modes = modes;
+  auto ref = FitReferenceSurface(tmpl, index, reg->tu, weights, neutral_reference, rfo);
+  json ref_json;
+  if (ref.ok()) {
+    if (Status s = WriteMesh(out / "reference.obj", ref->control); !s.ok()) return s.error();
+    ref_json = ReferenceJson(*ref);
+    if (Status s = AtomicWriteFile(out / "reference.json", ref_json.dump(1)); !s.ok()) return s.error();
+    ref_json.erase("identity");
+    ref_json.erase("expression");
+    Log()->info("{}: reference surface: fit rms {:.4f} mm", name, ref->rms_mm);
+    result.reference = std::move(*ref);
+  } else {
+    Log()->warn("{}: no reference surface ({}); the displacement map will use the TU mesh", name, ref.error().ToString());
+    ref_json = {{"error", ref.error().ToString()}};
+  }
   QualityReport rep = MakeQualityReport(name, tmpl, *reg, lms, {});
   rep.json["landmark_source"] = landmark_source;
+  rep.json["reference"] = ref_json;
   rep.json["seconds"] = t.s();
   if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}); !s.ok()) return s.error();
   Log()->info("{}: registered in {:.1f} s; coverage {:.3f}, mean residual {:.3f} mm, {}", name, t.s(),
               rep.json["coverage"].get<double>(), rep.json["residual"]["mean_mm"].get<double>(),
               rep.ok() ? "pass" : "FLAGS: " + fmt::format("{}", fmt::join(rep.flags, ",")));
-  return reg->tu;
+  return result;
 }
 
-Status DpmapOne(const Mesh& tu, const Mesh& scan, int size, double scale_mm, int threads, const fs::path& stem) {
+Status DpmapOne(const Mesh& tu, const SurfaceIndex& scan, const Mesh* reference, int size, double scale_mm, int threads,
+                const fs::path& stem) {
   Timer t;
   DpmapOptions o;
   o.size = size;
   o.smooth.scale_mm = scale_mm;
   o.threads = threads;
-  auto map = ComputeDisplacement(tu, scan, o);
+  auto map = ComputeDisplacement(tu, scan, o, reference);
   if (!map.ok()) return map.error();
   if (Status s = WriteDisplacementMap(stem, *map); !s.ok()) return s;
-  Log()->info("displacement map {}^2 in {:.1f} s: valid {:.3f}, filled {:.4f}, range [{:.3f}, {:.3f}] mm -> {}.png",
-              size, t.s(), map->valid_fraction, map->filled_fraction, map->min_mm, map->max_mm, stem.string());
+  Log()->info("displacement map {}^2 over {} in {:.1f} s: valid {:.3f}, filled {:.4f}, range [{:.3f}, {:.3f}] mm -> {}.png",
+              size, reference ? "the reference surface" : "the TU mesh", t.s(), map->valid_fraction,
+              map->filled_fraction, map->min_mm, map->max_mm, stem.string());
   return OkStatus();
 }
 
@@ -171,8 +221,8 @@ Status RunRegister(const RegisterArgs& a) {
   auto tmpl = LoadTmpl(a.common, !expr);
   if (!tmpl.ok()) return tmpl.error();
   if (!expr) {
-    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, a.model_modes, true,
-                          a.scan.filename().string(), a.out);
+    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, nullptr,
+                          a.model_modes, true, a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
   auto w = ExpressionWeights(a.common, *tmpl, a.expression);
@@ -183,7 +233,15 @@ Status RunRegister(const RegisterArgs& a) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: not a TU mesh ({} vertices, the template has {})",
                                                               a.neutral_tu.string(), ntu->V.rows(), tmpl->num_vertices()));
   }
-  auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), &*w, &*ntu, a.model_modes, a.expression_landmarks != "stable", a.scan.filename().string(), a.out);
+  std::optional<ReferenceSurface> nref;
+  if (!a.neutral_reference.empty()) {
+    auto r = ReadReferenceJson(a.neutral_reference);
+    if (!r.ok()) return r.error();
+    nref = std::move(*r);
+  }
+  auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), &*w, &*ntu,
+                        nref ? &*nref : nullptr, a.model_modes, a.expression_landmarks != "stable",
+                        a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -191,9 +249,20 @@ Status RunDpmap(const DpmapArgs& a) {
   auto tu = ReadMesh(a.tu, {});
   if (!tu.ok()) return tu.error();
   if (!tu->has_uv()) return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: no UVs (not a TU mesh?)", a.tu.string()));
+  std::optional<Mesh> reference;
+  if (!a.reference.empty()) {
+    auto r = ReadMesh(a.reference, {});
+    if (!r.ok()) return r.error();
+    if (r->V.rows() != tu->V.rows()) {
+      return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: {} vertices, the TU mesh has {} (not its reference?)",
+                                                                a.reference.string(), r->V.rows(), tu->V.rows()));
+    }
+    reference = std::move(*r);
+  }
   auto scan = LoadScan(a.scan, a.unit);
   if (!scan.ok()) return scan.error();
-  return DpmapOne(*tu, *scan, a.size, a.scale_mm, a.threads, a.out);
+  const SurfaceIndex index(scan->V, scan->F);
+  return DpmapOne(*tu, index, reference ? &*reference : nullptr, a.size, a.scale_mm, a.threads, a.out);
 }
 
 Status RunRebuild(const RebuildArgs& a) {
@@ -357,6 +426,7 @@ Status RunSession(const SessionArgs& a) {
   }
   json summary = json::array();
   std::optional<Mesh> neutral_tu;
+  std::optional<ReferenceSurface> neutral_reference;
   Timer total;
   int done = 0, failed = 0;
   for (size_t k = 0; k < order.size(); ++k) {
@@ -415,12 +485,21 @@ Status RunSession(const SessionArgs& a) {
       if (!ew.ok()) { fail(ew.error()); continue; }
       w = *ew;
     }
-    auto tu = RegisterOne(*tmpl, *scan, *lms, lm_source, name == "neutral" ? nullptr : &w,
-                          neutral_tu ? &*neutral_tu : nullptr, 100, /*mobile_landmarks=*/!model, name, out,
-                          &scan_index);
-    if (!tu.ok()) { fail(tu.error()); if (name == "neutral") break; continue; }
-    if (name == "neutral") neutral_tu = *tu;
-    if (Status s = DpmapOne(*tu, *scan, a.dpmap_size, 8.0, a.common.threads, out / "dpmap"); !s.ok()) { fail(s.error()); continue; }
+    auto reg = RegisterOne(*tmpl, *scan, *lms, lm_source, name == "neutral" ? nullptr : &w,
+                           neutral_tu ? &*neutral_tu : nullptr, neutral_reference ? &*neutral_reference : nullptr, 100,
+                           /*mobile_landmarks=*/!model, name, out, &scan_index);
+    if (!reg.ok()) { fail(reg.error()); if (name == "neutral") break; continue; }
+    const Mesh* tu = &reg->tu;
+    if (name == "neutral") {
+      neutral_tu = reg->tu;
+      neutral_reference = reg->reference;
+    }
+    if (Status s = DpmapOne(*tu, scan_index, reg->reference ? &reg->reference->control : nullptr, a.dpmap_size,
+                            a.dpmap_scale_mm, a.common.threads, out / "dpmap");
+        !s.ok()) {
+      fail(s.error());
+      continue;
+    }
     if (Status s = TextureOne(*tu, *photos, &*scan, a.texture_size, a.common.threads, out / "texture"); !s.ok()) { fail(s.error()); continue; }
     summary.push_back({{"expression", name}, {"capture", c.id}, {"take", c.take}, {"folder", out.string()}});
     ++done;

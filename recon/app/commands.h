@@ -26,18 +26,21 @@ struct RegisterArgs {
   bool landmarks_are_oracle = false;        // the file is simulator truth (ablation only); recorded in the report
   std::string expression = "neutral";       // a name in expressions_file
   std::filesystem::path neutral_tu;         // the subject's neutral TU mesh (required for expressions)
+  std::filesystem::path neutral_reference;  // the neutral's reference.json (optional: its identity is
+                                            // the prior of the expression's reference surface)
   std::string expression_landmarks = "all"; // "stable": only eye corners + nose bridge guide an expression
                                             // (for detected landmarks; see RegisterOptions)
   int model_modes = 100;
-  std::filesystem::path out;                // folder: tu.obj, report.json, report_heatmap.png
+  std::filesystem::path out;                // folder: tu.obj, reference.obj/.json, report.json, report_heatmap.png
 };
 Status RunRegister(const RegisterArgs& args);
 
 struct DpmapArgs {
   std::filesystem::path tu, scan;
+  std::filesystem::path reference;          // reference.obj from `recon register` (empty: heights over the TU mesh)
   LengthUnit unit = LengthUnit::kAuto;
   int size = 4096;
-  double scale_mm = 8.0;
+  double scale_mm = 16.0;
   std::filesystem::path out;                // stem: <out>.png .json .exr _mask.png
   int threads = 0;
 };
@@ -97,6 +100,7 @@ struct SessionArgs {
                                             // neither: <scans>/<expression>.json
   std::filesystem::path calibration;        // params.json; empty = each capture's truth/params.json (sim)
   int dpmap_size = 4096, texture_size = 4096;
+  double dpmap_scale_mm = 16.0;             // the displacement map's smoothing scale (widest detail kept)
   std::filesystem::path out;                // <out>/<expression>/{tu.obj, dpmap.*, texture.*, report.*}
 };
 Status RunSession(const SessionArgs& args);

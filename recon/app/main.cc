@@ -28,6 +28,9 @@ int main(int argc, char** argv) {
   r->add_option("--oracle-landmarks", oracle, "simulator truth landmarks3d.json (ablation only; recorded)");
   r->add_option("--expression", reg.expression, "expression name (default neutral)");
   r->add_option("--neutral-tu", reg.neutral_tu, "the subject's neutral TU mesh (expressions)");
+  r->add_option("--neutral-reference", reg.neutral_reference,
+                "the neutral's reference.json: its identity guides the expression's reference surface")
+      ->check(CLI::ExistingFile);
   r->add_option("--expression-landmarks", reg.expression_landmarks,
                 "all | stable: which landmarks guide an expression (stable for detected ones)")
       ->check(CLI::IsMember({"all", "stable"}))
@@ -40,6 +43,8 @@ int main(int argc, char** argv) {
   auto* d = app.add_subcommand("dpmap", "displacement map of a scan over its TU mesh");
   d->add_option("--tu", dp.tu, "TU mesh (.obj with UVs)")->required()->check(CLI::ExistingFile);
   d->add_option("--scan", dp.scan, "raw scan")->required()->check(CLI::ExistingFile);
+  d->add_option("--reference", dp.reference, "reference.obj from `recon register` (heights over it; default: over the TU mesh)")
+      ->check(CLI::ExistingFile);
   d->add_option("--unit", dp.unit, "scan unit")->transform(CLI::CheckedTransformer(units));
   d->add_option("--size", dp.size, "texels per side")->capture_default_str();
   d->add_option("--scale-mm", dp.scale_mm, "widest detail kept (smoothing scale, mm)")->capture_default_str();
@@ -93,6 +98,7 @@ int main(int argc, char** argv) {
   s->add_flag("--oracle-landmarks", se.oracle_landmarks, "simulated rig: truth landmarks (ablation; recorded)");
   s->add_option("--calibration", se.calibration, "params.json (default: each capture's truth/params.json)");
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
+  s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
   s->add_option("--texture-size", se.texture_size, "texture map texels per side")->capture_default_str();
   s->add_option("--out", se.out, "output folder")->required();
   add_common(s);

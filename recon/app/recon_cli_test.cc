@@ -79,10 +79,24 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   EXPECT_TRUE(j["pass"].get<bool>()) << j.dump(1);
   EXPECT_GT(j["coverage"].get<double>(), 0.8);
   EXPECT_TRUE(fs::exists(Dir() / "neutral/report_heatmap.png"));
+  // The reference surface: its control mesh and coefficients beside the TU mesh, its fit in the report.
+  EXPECT_LT(j["reference"]["rms_mm"].get<double>(), 0.1) << j.dump(1);
+  std::ifstream ref_in(Dir() / "neutral/reference.json");
+  auto ref = nlohmann::json::parse(ref_in);
+  EXPECT_EQ(ref["identity"].size(), 100u);
+  EXPECT_EQ(ref["levels"].get<int>(), 2);
 
-  r = Recon({"dpmap", "--tu", (Dir() / "neutral/tu.obj").string(), "--scan", (Dir() / "scan.ply").string(), "--size",
-             "256", "--out", (Dir() / "neutral/dpmap").string()});
+  r = Recon({"dpmap", "--tu", (Dir() / "neutral/tu.obj").string(), "--scan", (Dir() / "scan.ply").string(),
+             "--reference", (Dir() / "neutral/reference.obj").string(), "--size", "256", "--out",
+             (Dir() / "neutral/dpmap").string()});
   ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("over the reference surface"), std::string::npos) << r.err;
+  // A reference that is not this TU mesh's: a clear error naming it.
+  Outcome bad = Recon({"dpmap", "--tu", (Dir() / "neutral/tu.obj").string(), "--scan", (Dir() / "scan.ply").string(),
+                       "--reference", (Dir() / "scan.ply").string(), "--size", "64", "--out",
+                       (Dir() / "neutral/bad").string()});
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("not its reference"), std::string::npos) << bad.err;
   auto map = ReadDisplacementMap(Dir() / "neutral/dpmap");
   ASSERT_TRUE(map.ok());
   EXPECT_GT(map->valid_fraction, 0.9);

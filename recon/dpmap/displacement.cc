@@ -60,11 +60,21 @@ Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SmoothedHeights& sh, dou
 }
 }  // namespace
 
-Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, const DpmapOptions& o, Mesh* smoothed) {
+Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, const DpmapOptions& o,
+                                            const Mesh* reference, Mesh* smoothed) {
+  if (Status s = CheckMesh(raw, "dpmap: raw scan"); !s.ok()) return s.error();
+  const SurfaceIndex index(raw.V, raw.F);
+  return ComputeDisplacement(tu, index, o, reference, smoothed);
+}
+
+Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& raw_index, const DpmapOptions& o,
+                                            const Mesh* reference, Mesh* smoothed) {
   if (Status s = o.Check(); !s.ok()) return s.error();
   if (Status s = CheckMesh(tu, "dpmap: TU mesh"); !s.ok()) return s.error();
-  if (Status s = CheckMesh(raw, "dpmap: raw scan"); !s.ok()) return s.error();
   if (!tu.has_uv()) return MakeError(ErrorCode::kInvalidArgument, "dpmap: the TU mesh has no UVs");
+  if (reference && (reference->V.rows() != tu.V.rows() || !reference->V.allFinite())) {
+    return MakeError(ErrorCode::kInvalidArgument, "dpmap: the reference surface does not match the TU mesh's topology");
+  }
   auto t0 = std::chrono::steady_clock::now();
   auto lap = [&t0](const char* what) {
     auto t = std::chrono::steady_clock::now();
@@ -72,12 +82,15 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
     t0 = t;
   };
   Mesh B = BaseSurface(tu, o.base_levels);
-  lap("base surface");
-  SurfaceIndex raw_index(raw.V, raw.F);
-  lap("raw scan index");
+  // H: the surface heights are measured over and smoothed on (see the header).
+  Mesh Mref;
+  if (reference) Mref = SubdivideLoop(Mesh{reference->V, tu.F, {}, {}}, o.base_levels);
+  const Mesh& H = reference ? Mref : B;
+  lap("base surfaces");
   UvRaster r = RasterizeUv(B, o.size);
   lap("UV raster");
   Eigen::MatrixXd N = VertexNormals(B.V, B.F);
+  Eigen::MatrixXd NH = reference ? VertexNormals(H.V, H.F) : Eigen::MatrixXd();
   const int texels = o.size * o.size;
   DisplacementMap d;
   d.size = o.size;
@@ -87,8 +100,11 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
   d.filled.assign(texels, 0);
   d.covered.assign(texels, 0);
   // t_R per texel: the raw surface's signed height over B along n (NaN: no hit, another layer, or a
-  // hole's edge).
+  // hole's edge); h: the hit's height over the reference's tangent plane at the texel (= t_R without
+  // a reference).
   std::vector<float> t_raw(texels, std::numeric_limits<float>::quiet_NaN());
+  std::vector<float> h_ref = reference ? t_raw : std::vector<float>();
+  std::vector<float>& h = reference ? h_ref : t_raw;
   std::vector<char> edge(texels, 0);
   ParallelFor(o.size, [&](int y) {
     // The row's covered texels, traced together (coherent packets).
@@ -107,37 +123,42 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
     raw_index.Rays(from, dir, 0, 2 * o.bound_mm, &hits);
     for (size_t k = 0; k < ids.size(); ++k) {
       const SurfacePoint& hr = hits[k];
+      const int i = ids[k];
       if (!hr.found || hr.normal.dot(dir[k]) < 0.5) continue;  // a surface facing elsewhere: not this skin
-      t_raw[ids[k]] = static_cast<float>(hr.distance - o.bound_mm);
-      edge[ids[k]] = hr.on_boundary;
+      t_raw[i] = static_cast<float>(hr.distance - o.bound_mm);
+      edge[i] = hr.on_boundary;
+      if (reference) {
+        const Eigen::Vector3d m = r.Position(i, H.V, H.F), nm = r.Normal(i, NH, H.F);
+        h_ref[i] = static_cast<float>(nm.dot(hr.point - m));
+      }
     }
   }, o.threads);
   lap("rays");
   // S: the heights splatted onto B's vertices (texel barycentrics; hole edges left out) and smoothed.
-  Eigen::MatrixXd hw = Eigen::MatrixXd::Zero(B.V.rows(), 2);
+  Eigen::MatrixXd hw = Eigen::MatrixXd::Zero(H.V.rows(), 2);
   for (int i = 0; i < texels; ++i) {
     if (std::isnan(t_raw[i]) || edge[i]) continue;
     for (int k = 0; k < 3; ++k) {
-      const int v = B.F(r.tri[i], k);
-      hw(v, 0) += r.bary[i][k] * t_raw[i];
+      const int v = H.F(r.tri[i], k);
+      hw(v, 0) += r.bary[i][k] * h[i];
       hw(v, 1) += r.bary[i][k];
     }
   }
   SmoothOptions so = o.smooth;
   so.threads = o.threads;
-  const SmoothedHeights sh{SmoothField(hw, B.V, B.F, so)};
+  const SmoothedHeights sh{SmoothField(hw, H.V, H.F, so)};
   lap("smoothed heights");
   std::vector<double> row_gap(o.size, 0.0);  // sum of |t_S| per texel row
   ParallelFor(o.size, [&](int y) {
     for (int i = y * o.size; i < (y + 1) * o.size; ++i) {
       if (std::isnan(t_raw[i])) continue;
       double w = 0;
-      const double t_s = sh.At(B.F, r.tri[i], r.bary[i].cast<double>(), &w);
+      const double t_s = sh.At(H.F, r.tri[i], r.bary[i].cast<double>(), &w);
       if (w <= 1e-6) continue;  // nothing measured near enough to say where the smoothed scan is
-      const double v = t_raw[i] - t_s;
+      const double v = h[i] - t_s;
       if (std::abs(v) > o.max_detail_mm) continue;  // two different layers (lips, eyelids, ears)
       d.mm[i] = static_cast<float>(v);
-      row_gap[y] += std::abs(t_s);
+      row_gap[y] += std::abs(t_raw[i] - v);  // B's distance from the smoothed scan
       d.valid[i] = 1;
     }
   }, o.threads);
@@ -164,7 +185,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, con
     d.max_mm = std::max(d.max_mm, double(d.mm[i]));
   }
   lap("fill + stats");
-  if (smoothed) *smoothed = SmoothedScan(raw, B, sh, o.bound_mm, o.threads);
+  if (smoothed) *smoothed = SmoothedScan(Mesh{raw_index.V(), raw_index.F(), {}, {}}, H, sh, o.bound_mm, o.threads);
   return d;
 }
 

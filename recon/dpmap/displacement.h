@@ -1,24 +1,29 @@
 // Displacement maps (FaceScape supplementary B): the detail of a raw scan that its TU mesh does not
 // carry, as a scalar map in the TU mesh's UV layout.
 //
-//   0. B = the TU mesh butterfly-subdivided base_levels times: a smooth base surface through the TU
-//      vertices (with the TU UVs).
-//   1. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i.
+//   0. B = the TU mesh butterfly-subdivided base_levels times: a smooth surface through the TU
+//      vertices (with the TU UVs). H = the surface heights are measured over: the reference's Loop
+//      surface (register/reference_surface.h; same topology, so the same triangle and barycentrics at
+//      every texel), or B itself without a reference.
+//   1. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i, and
+//      the point q_i with normal m_i on H.
 //   2. Cast p_i + t n_i for t in [-bound, +bound] against the raw scan R (Embree, coherent packets of a
-//      texel row, starting at t = -bound): t_R,i = the first hit, signed; a hit whose normal faces away
-//      from n_i (another layer) leaves the texel unmeasured.
-//   3. S = R Laplacian-smoothed as a height field over B: the heights t_R,i are splatted onto B's
-//      vertices (texel barycentrics; hits on a hole's edge left out), smoothed over B (normalised:
+//      texel row, starting at t = -bound): x_i = the first hit, t_R,i its signed t; a hit whose normal
+//      faces away from n_i (another layer) leaves the texel unmeasured.
+//   3. h_i = m_i . (x_i - q_i): the hit's height over H (= t_R,i without a reference).
+//   4. S = R Laplacian-smoothed as a height field over H: the heights are splatted onto H's vertices
+//      (texel barycentrics; hits on a hole's edge left out), smoothed over H (normalised:
 //      smooth(h w) / smooth(w); features narrower than smooth.scale_mm removed) and read back at each
-//      texel: t_S,i = h~(p_i).
-//      Smoothing heights rather than positions removes detail without the residue that smoothing
-//      the geometry itself leaves at lips, nostrils and eyelids (curvature, not detail).
-//   4. d_i = t_R,i - t_S,i (mm, positive outward): the raw surface's height over the smoothed one.
+//      texel: h~_i. Smoothing heights rather than positions removes detail without the residue that
+//      smoothing the geometry itself leaves at lips, nostrils and eyelids (curvature, not detail).
+//   5. d_i = h_i - h~_i (mm, positive outward): the raw surface's height over the smoothed one at x_i.
+//   Why a reference: B carries the TU mesh's vertex-scale normal noise (non-rigid ICP), as large as
+//   the skin detail itself; H's errors are at the scale of the model's modes, which step 4 removes.
 //   Texels with no hit or no smoothed height, or |d_i| > max_detail_mm (the cast found another layer:
 //   lips, eyelids, ears), are invalid; invalid texels within fill_texels of valid ones are filled from
 //   their neighbours (flagged), the rest stay 0 and invalid.
-// The detailed surface is rebuilt as B + d n (rebuild.h); its error against R is |t_S| (the
-// smoothed registration residual, reported as gap_mean_mm) plus sampling.
+// The detailed surface is rebuilt as B + d n (rebuild.h); its error against R is |t_R - d| (B's
+// distance from the smoothed scan, reported as gap_mean_mm) plus sampling.
 #pragma once
 
 #include <Eigen/Core>
@@ -26,6 +31,7 @@
 #include <vector>
 
 #include "common/base/result.h"
+#include "recon/geom/surface_index.h"
 #include "recon/geom/topology.h"
 #include "recon/mesh/mesh.h"
 
@@ -36,7 +42,7 @@ struct DpmapOptions {
   int base_levels = 2;          // butterfly subdivisions of the TU mesh for the base surface B
   double bound_mm = 3.0;        // ray search along the normal, both ways
   double max_detail_mm = 2.0;   // |raw - smooth| above this is a wrong-layer hit, not detail
-  SmoothOptions smooth{8.0};    // the smoothed scan: scale_mm = the widest detail kept (mm)
+  SmoothOptions smooth{16.0};   // the smoothed scan: scale_mm = the widest detail kept (mm)
   int fill_texels = 16;         // fill holes up to this far from valid texels
   int threads = 0;              // 0 = all cores
   Status Check() const;
@@ -59,8 +65,13 @@ struct DisplacementMap {
 // The smooth base surface B of a TU mesh (UVs kept).
 Mesh BaseSurface(const Mesh& tu, int base_levels);
 
-// `tu` needs UVs (the template's). `raw` is the scan in mm. `smoothed`, if non-null, receives S.
+// `tu` needs UVs (the template's). `raw` is the scan in mm (its index, as registration built it).
+// `reference`, if non-null, is the control mesh of the scan's reference surface (same topology as
+// `tu`; Loop-subdivided base_levels times). `smoothed`, if non-null, receives S.
+Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& raw, const DpmapOptions& options,
+                                            const Mesh* reference = nullptr, Mesh* smoothed = nullptr);
+// The same, indexing `raw` first.
 Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, const DpmapOptions& options,
-                                            Mesh* smoothed = nullptr);
+                                            const Mesh* reference = nullptr, Mesh* smoothed = nullptr);
 
 }  // namespace facerig::recon

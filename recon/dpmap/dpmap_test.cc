@@ -7,6 +7,7 @@
 #include "recon/dpmap/dpmap_io.h"
 #include "recon/dpmap/rebuild.h"
 #include "recon/geom/surface_index.h"
+#include "recon/register/reference_surface.h"
 #include "recon/register/register.h"
 #include "recon/scan/degrade.h"
 #include "recon/testing/sim_scan.h"
@@ -36,21 +37,34 @@ bool FaceTriangle(int f) {
   return Tmpl().InFace(F(f, 0)) && Tmpl().InFace(F(f, 1)) && Tmpl().InFace(F(f, 2));
 }
 
-// Registers `s` (neutral, or through the subject's neutral for an expression) on `scan`.
-Mesh RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan) {
+// Registers `s` (neutral, or through the subject's neutral for an expression) on `scan` and fits its
+// reference surface (the expression's through the neutral's, as `recon session` does).
+struct Registered {
+  Mesh tu;
+  ReferenceSurface reference;
+};
+Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan) {
   auto neutral = s.expression == "neutral" ? s : testing::MakeSimScan(seed, "neutral", 1);
   SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
   auto rn = RegisterScan(Tmpl(), ni, neutral.landmarks_mm, {});
   EXPECT_TRUE(rn.ok()) << rn.error().ToString();
-  if (s.expression == "neutral" && &scan == &s.scan) return rn->tu;
   SurfaceIndex si(scan.V, scan.F);
-  if (s.expression == "neutral") return RegisterScan(Tmpl(), si, s.landmarks_mm, {})->tu;
+  if (s.expression == "neutral") {
+    Mesh tu = &scan == &s.scan ? rn->tu : RegisterScan(Tmpl(), si, s.landmarks_mm, {})->tu;
+    auto ref = FitReferenceSurface(Tmpl(), si, tu, nullptr, nullptr, {});
+    EXPECT_TRUE(ref.ok()) << ref.error().ToString();
+    return {tu, *ref};
+  }
+  auto nref = FitReferenceSurface(Tmpl(), ni, rn->tu, nullptr, nullptr, {});
+  EXPECT_TRUE(nref.ok());
   const auto* def = sim::FindExpression(testing::World().expressions, s.expression);
   auto start = MakeExpressionStart(Tmpl(), rn->tu.V, def->weights);
   EXPECT_TRUE(start.ok());
   auto r = RegisterScan(Tmpl(), si, s.landmarks_mm, {}, &*start);
   EXPECT_TRUE(r.ok()) << r.error().ToString();
-  return r->tu;
+  auto ref = FitReferenceSurface(Tmpl(), si, r->tu, &def->weights, &*nref, {});
+  EXPECT_TRUE(ref.ok()) << ref.error().ToString();
+  return {r->tu, *ref};
 }
 
 struct DetailScore {
@@ -115,21 +129,29 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
 }
 
 // Detail of two expressions with wrinkles, on registered TU meshes. The rebuild bar (0.15 mm) is the
-// issue's; the correlation with the true detail field is far below the issue's 0.9 (see the note on
-// issue #4): asserted here at the measured level so that it cannot silently get worse.
+// issue's; the correlation with the true detail field is below the issue's 0.9 (0.81-0.82 measured,
+// see the note on issue #4) and asserted at the measured level so that it cannot silently get worse.
+// Heights over the TU mesh itself (no reference) correlate far less: its vertex-scale normal noise.
 TEST(Dpmap, ExpressionDetailOnRegisteredMeshes) {
   for (const char* expr : {"smile", "brow_raiser"}) {
     auto s = testing::MakeSimScan(31, expr, 2);
-    Mesh tu = RegisterTu(31, s, s.scan);
+    Registered reg = RegisterTu(31, s, s.scan);
+    const SurfaceIndex index(s.scan.V, s.scan.F);
     DpmapOptions o;
     o.size = 1024;
-    auto map = ComputeDisplacement(tu, s.scan, o);
+    auto map = ComputeDisplacement(reg.tu, index, o, &reg.reference.control);
     ASSERT_TRUE(map.ok()) << map.error().ToString();
-    DetailScore sc = Score(tu, *map, s, s.scan);
-    std::printf("%s: valid %.3f, base-smooth gap %.3f mm, rebuild MAE %.4f mm, correlation %.3f, range [%.3f, %.3f]\n",
-                expr, sc.valid, map->gap_mean_mm, sc.rebuild_mae_mm, sc.correlation, map->min_mm, map->max_mm);
+    DetailScore sc = Score(reg.tu, *map, s, s.scan);
+    auto tu_only = ComputeDisplacement(reg.tu, index, o);
+    ASSERT_TRUE(tu_only.ok());
+    const double tu_corr = Score(reg.tu, *tu_only, s, s.scan).correlation;
+    std::printf("%s: valid %.3f, base-smooth gap %.3f mm, rebuild MAE %.4f mm, correlation %.3f (TU only %.3f), "
+                "range [%.3f, %.3f], reference rms %.4f mm\n",
+                expr, sc.valid, map->gap_mean_mm, sc.rebuild_mae_mm, sc.correlation, tu_corr, map->min_mm,
+                map->max_mm, reg.reference.rms_mm);
     EXPECT_LE(sc.rebuild_mae_mm, 0.15) << expr;
-    EXPECT_GT(sc.correlation, 0.25) << expr;
+    EXPECT_GT(sc.correlation, 0.78) << expr;
+    EXPECT_LT(tu_corr, sc.correlation - 0.2) << expr;
     EXPECT_GT(sc.valid, 0.95) << expr;
     EXPECT_GE(map->min_mm, -o.max_detail_mm);
     EXPECT_LE(map->max_mm, o.max_detail_mm);
@@ -151,17 +173,19 @@ TEST(Dpmap, ExtractionOnTheTrueTuMesh) {
 }
 
 // Holes, noise and outliers: texels over holes are invalid or filled, the rest still rebuild the scan.
+// The scan's noise (sd 0.05 mm, per vertex) is larger than the detail (sd ~0.014 mm) and lands in the
+// map as detail would: the correlation is only printed.
 TEST(Dpmap, DegradedScan) {
   auto s = testing::MakeSimScan(33, "neutral", 2);
   Mesh raw = Degrade(s.scan, TypicalDefects(s.landmarks_mm, 33));
-  Mesh tu = RegisterTu(33, s, raw);
+  Registered reg = RegisterTu(33, s, raw);
   DpmapOptions o;
   o.size = 512;
-  auto map = ComputeDisplacement(tu, raw, o);
+  auto map = ComputeDisplacement(reg.tu, raw, o, &reg.reference.control);
   ASSERT_TRUE(map.ok()) << map.error().ToString();
-  DetailScore sc = Score(tu, *map, s, raw);
-  std::printf("degraded: valid %.3f filled %.4f rebuild MAE %.4f mm\n", map->valid_fraction, map->filled_fraction,
-              sc.rebuild_mae_mm);
+  DetailScore sc = Score(reg.tu, *map, s, raw);
+  std::printf("degraded: valid %.3f filled %.4f rebuild MAE %.4f mm correlation %.3f\n", map->valid_fraction,
+              map->filled_fraction, sc.rebuild_mae_mm, sc.correlation);
   EXPECT_LT(map->valid_fraction, 0.99);  // the holes show
   EXPECT_LE(sc.rebuild_mae_mm, 0.15 + 0.05);  // stated tolerance: +0.05 mm (noise sd 0.05 mm)
 }
@@ -212,6 +236,11 @@ TEST(Dpmap, BadInputs) {
   EXPECT_NE(miss.error().message.find("registered"), std::string::npos);
   o.size = 3;
   EXPECT_FALSE(ComputeDisplacement(tu, s.scan, o).ok());
+  o.size = 64;
+  Mesh wrong_reference{s.base_mm.topRows(100), Tmpl().mesh.F.topRows(10), {}, {}};
+  auto bad_ref = ComputeDisplacement(tu, s.scan, o, &wrong_reference);
+  ASSERT_FALSE(bad_ref.ok());
+  EXPECT_NE(bad_ref.error().message.find("reference"), std::string::npos);
   EXPECT_FALSE(ReadDisplacementMap(Dir() / "does-not-exist").ok());
 }
 

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <random>
 
+#include "recon/geom/subdivide.h"
 #include "recon/geom/surface_index.h"
 #include "recon/geom/topology.h"
 
@@ -179,6 +180,38 @@ TEST(Subdivide, LoopConvergesTowardsTheSphere) {
   };
   // Midpoints keep the coarse facets' creases; Loop smooths them.
   EXPECT_LT(crease(loop), 0.5 * crease(mid));
+}
+}  // namespace
+}  // namespace facerig::recon
+
+namespace facerig::recon {
+namespace {
+// The Loop operator is SubdivideLoop as a matrix: same old-vertex positions, on an open mesh too
+// (boundary rules), and rows that sum to 1 (affine).
+TEST(Subdivide, LoopVertexOperatorMatchesSubdivideLoop) {
+  Eigen::MatrixXd V;
+  Eigen::MatrixXi F;
+  Sphere(50, 12, 6, &V, &F);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0, 2);
+  for (int i = 0; i < V.rows(); ++i) V.row(i) += Eigen::RowVector3d(g(rng), g(rng), g(rng));
+  Eigen::MatrixXi open(F.rows() - 12, 3);  // the north cap removed: a boundary
+  open = F.bottomRows(F.rows() - 12);
+  for (const Eigen::MatrixXi* tris : {&F, &open}) {
+    for (int levels : {1, 2, 3}) {
+      Mesh sub = SubdivideLoop(Mesh{V, *tris, {}, {}}, levels);
+      Eigen::SparseMatrix<double> P = LoopVertexOperator(*tris, static_cast<int>(V.rows()), levels);
+      ASSERT_EQ(P.rows(), V.rows());
+      Eigen::MatrixXd moved = P * V;
+      EXPECT_LT((moved - sub.V.topRows(V.rows())).cwiseAbs().maxCoeff(), 1e-9) << levels;
+      Eigen::VectorXd ones = P * Eigen::VectorXd::Ones(V.rows());
+      EXPECT_LT((ones.array() - 1).abs().maxCoeff(), 1e-12);
+      if (levels == 1) {  // one step: exactly the matrix of the step, rows of the old vertices
+        Eigen::SparseMatrix<double> S = LoopStepMatrix(*tris, static_cast<int>(V.rows()));
+        EXPECT_LT((Eigen::MatrixXd(S * V) - sub.V).cwiseAbs().maxCoeff(), 1e-9);
+      }
+    }
+  }
 }
 }  // namespace
 }  // namespace facerig::recon

@@ -35,10 +35,11 @@ Eigen::MatrixXi SplitOnce(const Eigen::MatrixXi& F, std::vector<Eigen::MatrixXd*
   return out;
 }
 
-// Loop's positions for the mesh (V, F) split by SplitOnce into (Vs, Fs): old vertices are the first
-// #V rows of Vs, edge points follow in SplitOnce's order.
-void LoopPositions(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, Eigen::MatrixXd* Vs) {
-  const int n = static_cast<int>(V.rows());
+}  // namespace
+
+// One Loop step as a matrix (see the header): rows = old vertices, then edge points in SplitOnce's
+// first-seen order over faces and corners (a, b), (b, c), (c, a).
+Eigen::SparseMatrix<double> LoopStepMatrix(const Eigen::MatrixXi& F, int n) {
   std::unordered_map<long long, std::array<int, 4>> edges;  // a, b, opposite c, d (-1 on boundary)
   std::vector<long long> order;
   for (int f = 0; f < F.rows(); ++f) {
@@ -50,40 +51,64 @@ void LoopPositions(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, Eigen::Ma
       else it->second[3] = c;
     }
   }
-  Eigen::MatrixXd ring = Eigen::MatrixXd::Zero(n, 3), bnd = Eigen::MatrixXd::Zero(n, 3);
-  std::vector<int> valence(n, 0), nb(n, 0);
-  for (const auto& [key, e] : edges) {
-    ring.row(e[0]) += V.row(e[1]);
-    ring.row(e[1]) += V.row(e[0]);
-    ++valence[e[0]];
-    ++valence[e[1]];
+  std::vector<std::vector<int>> ring(n), bnd(n);
+  for (long long key : order) {
+    const auto& e = edges.at(key);
+    ring[e[0]].push_back(e[1]);
+    ring[e[1]].push_back(e[0]);
     if (e[3] < 0) {
-      bnd.row(e[0]) += V.row(e[1]);
-      bnd.row(e[1]) += V.row(e[0]);
-      ++nb[e[0]];
-      ++nb[e[1]];
+      bnd[e[0]].push_back(e[1]);
+      bnd[e[1]].push_back(e[0]);
     }
   }
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(7 * n + 4 * order.size());
   for (int v = 0; v < n; ++v) {
-    if (nb[v] == 2) {
-      Vs->row(v) = 0.75 * V.row(v) + 0.125 * bnd.row(v);
-    } else if (nb[v] > 0 || valence[v] < 3) {
-      Vs->row(v) = V.row(v);  // corners and non-manifold vertices stay
+    const int k = static_cast<int>(ring[v].size());
+    if (bnd[v].size() == 2) {
+      t.emplace_back(v, v, 0.75);
+      for (int b : bnd[v]) t.emplace_back(v, b, 0.125);
+    } else if (!bnd[v].empty() || k < 3) {
+      t.emplace_back(v, v, 1.0);  // corners and non-manifold vertices stay
     } else {
-      const int k = valence[v];
       const double beta = k == 3 ? 3.0 / 16.0 : 3.0 / (8.0 * k);
-      Vs->row(v) = (1 - k * beta) * V.row(v) + beta * ring.row(v);
+      t.emplace_back(v, v, 1 - k * beta);
+      for (int b : ring[v]) t.emplace_back(v, b, beta);
     }
   }
-  // SplitOnce numbers edge points in first-seen order over faces and corners (a, b), (b, c), (c, a),
-  // which is the order above.
   for (size_t i = 0; i < order.size(); ++i) {
     const auto& e = edges.at(order[i]);
-    Vs->row(n + i) = e[3] < 0 ? Eigen::RowVector3d(0.5 * (V.row(e[0]) + V.row(e[1])))
-                              : Eigen::RowVector3d(0.375 * (V.row(e[0]) + V.row(e[1])) + 0.125 * (V.row(e[2]) + V.row(e[3])));
+    const int row = n + static_cast<int>(i);
+    if (e[3] < 0) {
+      t.emplace_back(row, e[0], 0.5);
+      t.emplace_back(row, e[1], 0.5);
+    } else {
+      t.emplace_back(row, e[0], 0.375);
+      t.emplace_back(row, e[1], 0.375);
+      t.emplace_back(row, e[2], 0.125);
+      t.emplace_back(row, e[3], 0.125);
+    }
   }
+  Eigen::SparseMatrix<double> S(n + static_cast<int>(order.size()), n);
+  S.setFromTriplets(t.begin(), t.end());
+  return S;
 }
 
+Eigen::SparseMatrix<double> LoopVertexOperator(const Eigen::MatrixXi& F, int n, int levels) {
+  Eigen::SparseMatrix<double> P(n, n);
+  P.setIdentity();
+  Eigen::MatrixXi Fl = F;
+  for (int l = 0; l < levels; ++l) {
+    const int nl = static_cast<int>(P.rows());  // vertices of level l
+    Eigen::SparseMatrix<double> S = LoopStepMatrix(Fl, nl);
+    P = (S * P).pruned();
+    Eigen::MatrixXd none(nl, 0);  // SplitOnce numbers the new vertices from nl
+    Fl = SplitOnce(Fl, {&none});
+  }
+  return P.topRows(n);
+}
+
+namespace {
 // Butterfly edge points for (V, F) split by SplitOnce: old vertices stay; an interior edge (a, b) with
 // opposite vertices c, d and wing vertices e..h (opposite the edges ac, bc, ad, bd) gets
 // 1/2 (a + b) + 1/8 (c + d) - 1/16 (e + f + g + h); edges without a full stencil take the midpoint.
@@ -133,7 +158,7 @@ Mesh Subdivide(const Mesh& mesh, int levels, std::vector<Eigen::MatrixXd>* attri
       for (auto& a : *attributes) pos.push_back(&a);
     }
     Eigen::MatrixXi F = SplitOnce(m.F, pos);
-    if (scheme == Scheme::kLoop) LoopPositions(V0, m.F, &m.V);
+    if (scheme == Scheme::kLoop) m.V = LoopStepMatrix(m.F, static_cast<int>(V0.rows())) * V0;
     if (scheme == Scheme::kButterfly) ButterflyPositions(V0, m.F, &m.V);
     if (uv) m.FUV = SplitOnce(m.FUV, {&m.UV});
     m.F = std::move(F);

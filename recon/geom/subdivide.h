@@ -11,6 +11,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 
 #include <vector>
 
@@ -22,5 +23,12 @@ namespace facerig::recon {
 Mesh SubdivideMidpoint(const Mesh& mesh, int levels, std::vector<Eigen::MatrixXd>* attributes = nullptr);
 Mesh SubdivideLoop(const Mesh& mesh, int levels, std::vector<Eigen::MatrixXd>* attributes = nullptr);
 Mesh SubdivideButterfly(const Mesh& mesh, int levels, std::vector<Eigen::MatrixXd>* attributes = nullptr);
+
+// One Loop step of the triangles F over n vertices as a linear map: (n + #edges) by n, rows in
+// SubdivideLoop's vertex order (the n old vertices first, then the edge points).
+Eigen::SparseMatrix<double> LoopStepMatrix(const Eigen::MatrixXi& F, int n);
+// Where the n control vertices of F end up after `levels` Loop steps: n by n, X_moved = P X_control.
+// (A control mesh's Loop surface passes through P X, not through X itself.)
+Eigen::SparseMatrix<double> LoopVertexOperator(const Eigen::MatrixXi& F, int n, int levels);
 
 }  // namespace facerig::recon

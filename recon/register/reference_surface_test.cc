@@ -1,0 +1,100 @@
+#include "recon/register/reference_surface.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "recon/geom/subdivide.h"
+#include "recon/geom/topology.h"
+#include "recon/testing/sim_scan.h"
+
+namespace facerig::recon {
+namespace {
+
+const Template& Tmpl() {
+  static Template* t = [] {
+    auto r = LoadTemplate();
+    if (!r.ok()) throw std::runtime_error(r.error().ToString());
+    return new Template(std::move(*r));
+  }();
+  return *t;
+}
+
+// The reference's Loop surface at the template vertices against the true base (the simulator's Loop
+// surface of the subject's ICT control mesh): rms along the true normal and mean 3D distance, face
+// region, mm.
+struct RefError {
+  double normal_rms = 0, mean = 0;
+};
+RefError Measure(const ReferenceSurface& r, const testing::SimScan& s) {
+  const int n = Tmpl().num_vertices();
+  const Eigen::MatrixXd X = LoopVertexOperator(Tmpl().mesh.F, n, r.levels) * r.control.V;
+  const Eigen::MatrixXd N = VertexNormals(s.base_mm, Tmpl().mesh.F);
+  RefError e;
+  int count = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!Tmpl().InFace(i)) continue;
+    const Eigen::RowVector3d d = X.row(i) - s.base_mm.row(i);
+    e.normal_rms += std::pow(N.row(i).dot(d), 2);
+    e.mean += d.norm();
+    ++count;
+  }
+  e.normal_rms = std::sqrt(e.normal_rms / count);
+  e.mean /= count;
+  return e;
+}
+
+// A TU mesh as registration leaves it, for the start pose: the truth moved by a few mm and rotated.
+Mesh RoughTu(const testing::SimScan& s) {
+  Mesh tu = Tmpl().mesh;
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.03, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  tu.V = (s.base_mm * R.transpose()).rowwise() + Eigen::RowVector3d(2, -1, 1.5);
+  return tu;
+}
+
+// Neutral and expression scans at test scale (2 Loop levels, as the reference): the fitted surface
+// lies within a few microns of the truth along the normal, against ~0.3 mm for registered TU meshes
+// and 0.014 mm of detail sd (what the displacement map needs).
+TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
+  auto neutral = testing::MakeSimScan(41, "neutral", 2);
+  SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
+  auto rn = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, {});
+  ASSERT_TRUE(rn.ok()) << rn.error().ToString();
+  RefError en = Measure(*rn, neutral);
+  std::printf("neutral: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", en.normal_rms, en.mean, rn->rms_mm);
+  EXPECT_LT(en.normal_rms, 0.01);
+  EXPECT_LT(en.mean, 0.03);
+  EXPECT_EQ(rn->identity.size(), 100);
+  EXPECT_EQ(rn->expression.size(), 0);
+  for (const char* expr : {"smile", "brow_raiser"}) {
+    auto s = testing::MakeSimScan(41, expr, 2);
+    SurfaceIndex si(s.scan.V, s.scan.F);
+    const auto* def = sim::FindExpression(testing::World().expressions, expr);
+    auto re = FitReferenceSurface(Tmpl(), si, RoughTu(s), &def->weights, &*rn, {});
+    ASSERT_TRUE(re.ok()) << re.error().ToString();
+    RefError e = Measure(*re, s);
+    std::printf("%s: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", expr, e.normal_rms, e.mean, re->rms_mm);
+    EXPECT_LT(e.normal_rms, 0.012) << expr;
+    EXPECT_LT(e.mean, 0.03) << expr;
+    EXPECT_EQ(re->expression.size(), static_cast<int>(Tmpl().model->expression_names.size()));
+  }
+}
+
+TEST(ReferenceSurface, BadInputs) {
+  auto s = testing::MakeSimScan(42, "neutral", 0);
+  SurfaceIndex si(s.scan.V, s.scan.F);
+  Mesh small{s.base_mm.topRows(10), Tmpl().mesh.F.topRows(2), {}, {}};
+  auto r = FitReferenceSurface(Tmpl(), si, small, nullptr, nullptr, {});
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("topology"), std::string::npos);
+  std::map<std::string, double> bad{{"noSuchShape", 1.0}};
+  auto u = FitReferenceSurface(Tmpl(), si, RoughTu(s), &bad, nullptr, {});
+  ASSERT_FALSE(u.ok());
+  EXPECT_NE(u.error().message.find("noSuchShape"), std::string::npos);
+  ReferenceOptions o;
+  o.levels = 7;
+  EXPECT_FALSE(FitReferenceSurface(Tmpl(), si, RoughTu(s), nullptr, nullptr, o).ok());
+}
+
+}  // namespace
+}  // namespace facerig::recon
