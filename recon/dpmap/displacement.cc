@@ -28,16 +28,40 @@ Status DpmapOptions::Check() const {
 Mesh BaseSurface(const Mesh& tu, int base_levels) { return SubdivideButterfly(tu, base_levels); }
 
 namespace {
-// The smoothed height field over B (see the header): num_den holds, per vertex of B, the smoothed
-// sum of splatted heights and of their weights; S at a point of B with barycentrics b on triangle f
-// is p + h~ n with h~ = sum b_k num_k / sum b_k den_k.
+// A point of a mesh subdivided `levels` times by SplitOnce (triangle f's children 4f..4f+3 are
+// (a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca)), in its level-0 ancestor: the triangle id, and
+// `bary` rewritten in place.
+int ToCoarse(int tri, Eigen::Vector3d* bary, int levels) {
+  static const double kCorner[4][3][3] = {
+      {{1, 0, 0}, {.5, .5, 0}, {.5, 0, .5}},
+      {{.5, .5, 0}, {0, 1, 0}, {0, .5, .5}},
+      {{.5, 0, .5}, {0, .5, .5}, {0, 0, 1}},
+      {{.5, .5, 0}, {0, .5, .5}, {.5, 0, .5}}};
+  for (int l = 0; l < levels; ++l) {
+    const int c = tri & 3;
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) b += (*bary)[k] * Eigen::Vector3d(kCorner[c][k][0], kCorner[c][k][1], kCorner[c][k][2]);
+    *bary = b;
+    tri >>= 2;
+  }
+  return tri;
+}
+
+// The smoothed height field (see the header), held on the level-0 mesh (the TU topology): heights
+// smoothed over millimetres need no finer sampling, and diffusion on the coarse mesh takes
+// (edge ratio)^4 fewer vertex-steps. num_den holds, per level-0 vertex, the smoothed sum of splatted
+// heights and of their weights; at a point of H with barycentrics b on (fine) triangle f the smoothed
+// height is sum b'_k num_k / sum b'_k den_k with (f', b') its level-0 ancestor.
 struct SmoothedHeights {
-  Eigen::MatrixXd num_den;  // #B.V by 2
-  double At(const Eigen::MatrixXi& F, int tri, const Eigen::Vector3d& bary, double* weight) const {
+  Eigen::MatrixXd num_den;  // #V0 by 2
+  const Eigen::MatrixXi* F0 = nullptr;
+  int levels = 0;
+  double At(int tri, Eigen::Vector3d bary, double* weight) const {
+    const int t0 = ToCoarse(tri, &bary, levels);
     double num = 0, den = 0;
     for (int k = 0; k < 3; ++k) {
-      num += bary[k] * num_den(F(tri, k), 0);
-      den += bary[k] * num_den(F(tri, k), 1);
+      num += bary[k] * num_den((*F0)(t0, k), 0);
+      den += bary[k] * num_den((*F0)(t0, k), 1);
     }
     *weight = den;
     return den > 1e-6 ? num / den : 0.0;
@@ -53,7 +77,7 @@ Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SmoothedHeights& sh, dou
     const SurfacePoint c = base.Closest(raw.V.row(i).transpose(), bound_mm);
     if (!c.found) return;
     double w = 0;
-    const double hs = sh.At(B.F, c.triangle, c.bary, &w);
+    const double hs = sh.At(c.triangle, c.bary, &w);
     if (w > 1e-6) S.V.row(i) = (c.point + hs * c.normal).transpose();
   }, threads);
   return S;
@@ -134,26 +158,36 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
     }
   }, o.threads);
   lap("rays");
-  // S: the heights splatted onto B's vertices (texel barycentrics; hole edges left out) and smoothed.
-  Eigen::MatrixXd hw = Eigen::MatrixXd::Zero(H.V.rows(), 2);
-  for (int i = 0; i < texels; ++i) {
-    if (std::isnan(t_raw[i]) || edge[i]) continue;
-    for (int k = 0; k < 3; ++k) {
-      const int v = H.F(r.tri[i], k);
-      hw(v, 0) += r.bary[i][k] * h[i];
-      hw(v, 1) += r.bary[i][k];
+  // S: the heights splatted onto the level-0 vertices (texel barycentrics; hole edges left out) and
+  // smoothed there. Fixed row chunks, summed in order: the same result on any thread count.
+  const int v0 = static_cast<int>(tu.V.rows());
+  constexpr int kChunks = 16;
+  std::vector<Eigen::MatrixXd> acc(kChunks, Eigen::MatrixXd::Zero(v0, 2));
+  ParallelFor(kChunks, [&](int c) {
+    for (int y = o.size * c / kChunks; y < o.size * (c + 1) / kChunks; ++y) {
+      for (int i = y * o.size; i < (y + 1) * o.size; ++i) {
+        if (std::isnan(t_raw[i]) || edge[i]) continue;
+        Eigen::Vector3d b = r.bary[i].cast<double>();
+        const int t0 = ToCoarse(r.tri[i], &b, o.base_levels);
+        for (int k = 0; k < 3; ++k) {
+          acc[c](tu.F(t0, k), 0) += b[k] * h[i];
+          acc[c](tu.F(t0, k), 1) += b[k];
+        }
+      }
     }
-  }
+  }, o.threads);
+  for (int c = 1; c < kChunks; ++c) acc[0] += acc[c];
   SmoothOptions so = o.smooth;
   so.threads = o.threads;
-  const SmoothedHeights sh{SmoothField(hw, H.V, H.F, so)};
+  const Eigen::MatrixXd& V0 = reference ? reference->V : tu.V;
+  const SmoothedHeights sh{SmoothField(acc[0], V0, tu.F, so), &tu.F, o.base_levels};
   lap("smoothed heights");
   std::vector<double> row_gap(o.size, 0.0);  // sum of |t_S| per texel row
   ParallelFor(o.size, [&](int y) {
     for (int i = y * o.size; i < (y + 1) * o.size; ++i) {
       if (std::isnan(t_raw[i])) continue;
       double w = 0;
-      const double t_s = sh.At(H.F, r.tri[i], r.bary[i].cast<double>(), &w);
+      const double t_s = sh.At(r.tri[i], r.bary[i].cast<double>(), &w);
       if (w <= 1e-6) continue;  // nothing measured near enough to say where the smoothed scan is
       const double v = h[i] - t_s;
       if (std::abs(v) > o.max_detail_mm) continue;  // two different layers (lips, eyelids, ears)
