@@ -105,16 +105,19 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
     Logger("recon")->debug("dpmap: {} {:.2f} s", what, std::chrono::duration<double>(t - t0).count());
     t0 = t;
   };
-  Mesh B = BaseSurface(tu, o.base_levels);
-  // H: the surface heights are measured over and smoothed on (see the header).
-  Mesh Mref;
-  if (reference) Mref = SubdivideLoop(Mesh{reference->V, tu.F, {}, {}}, o.base_levels);
+  // B, and H: the surface heights are measured over and smoothed on (see the header); side by side.
+  Mesh B, Mref;
+  ParallelFor(2, [&](int k) {
+    if (k == 0) B = BaseSurface(tu, o.base_levels);
+    if (k == 1 && reference) Mref = SubdivideLoop(Mesh{reference->V, tu.F, {}, {}}, o.base_levels);
+  }, o.threads);
   const Mesh& H = reference ? Mref : B;
   lap("base surfaces");
   UvRaster r = RasterizeUv(B, o.size);
   lap("UV raster");
-  Eigen::MatrixXd N = VertexNormals(B.V, B.F);
-  Eigen::MatrixXd NH = reference ? VertexNormals(H.V, H.F) : Eigen::MatrixXd();
+  // Row-major copies for the per-texel lookups.
+  const RowMatrix3d BV = B.V, N = VertexNormals(B.V, B.F);
+  const RowMatrix3d HV = reference ? RowMatrix3d(H.V) : RowMatrix3d(), NH = reference ? RowMatrix3d(VertexNormals(H.V, H.F)) : RowMatrix3d();
   const int texels = o.size * o.size;
   DisplacementMap d;
   d.size = o.size;
@@ -138,7 +141,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
       const int i = y * o.size + x;
       if (r.tri[i] < 0) continue;
       d.covered[i] = 1;
-      const Eigen::Vector3d p = r.Position(i, B.V, B.F), n = r.Normal(i, N, B.F);
+      const Eigen::Vector3d p = r.Position(i, BV, B.F), n = r.Normal(i, N, B.F);
       ids.push_back(i);
       from.push_back(p - o.bound_mm * n);  // one ray over [-bound, +bound] along n: the first hit from below
       dir.push_back(n);
@@ -152,7 +155,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
       t_raw[i] = static_cast<float>(hr.distance - o.bound_mm);
       edge[i] = hr.on_boundary;
       if (reference) {
-        const Eigen::Vector3d m = r.Position(i, H.V, H.F), nm = r.Normal(i, NH, H.F);
+        const Eigen::Vector3d m = r.Position(i, HV, H.F), nm = r.Normal(i, NH, H.F);
         h_ref[i] = static_cast<float>(nm.dot(hr.point - m));
       }
     }
@@ -182,9 +185,17 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
   const Eigen::MatrixXd& V0 = reference ? reference->V : tu.V;
   const SmoothedHeights sh{SmoothField(acc[0], V0, tu.F, so), &tu.F, o.base_levels};
   lap("smoothed heights");
-  std::vector<double> row_gap(o.size, 0.0);  // sum of |t_S| per texel row
+  // Per row: sum of B's gap from S, covered and measured texels, detail range (filled texels are
+  // averages of measured ones, so the range holds for them too).
+  struct RowStats {
+    double gap = 0, lo = 1e9, hi = -1e9;
+    int covered = 0, measured = 0;
+  };
+  std::vector<RowStats> rows(o.size);
   ParallelFor(o.size, [&](int y) {
+    RowStats& st = rows[y];
     for (int i = y * o.size; i < (y + 1) * o.size; ++i) {
+      st.covered += d.covered[i];
       if (std::isnan(t_raw[i])) continue;
       double w = 0;
       const double t_s = sh.At(r.tri[i], r.bary[i].cast<double>(), &w);
@@ -192,32 +203,34 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
       const double v = h[i] - t_s;
       if (std::abs(v) > o.max_detail_mm) continue;  // two different layers (lips, eyelids, ears)
       d.mm[i] = static_cast<float>(v);
-      row_gap[y] += std::abs(t_raw[i] - v);  // B's distance from the smoothed scan
       d.valid[i] = 1;
+      st.gap += std::abs(t_raw[i] - v);  // B's distance from the smoothed scan
+      st.lo = std::min(st.lo, double(d.mm[i]));
+      st.hi = std::max(st.hi, double(d.mm[i]));
+      ++st.measured;
     }
   }, o.threads);
   lap("displacement");
   int covered = 0, measured = 0;
   double gap_sum = 0;
-  for (double g : row_gap) gap_sum += g;
-  for (int i = 0; i < texels; ++i) {
-    covered += d.covered[i];
-    measured += d.valid[i];
+  d.min_mm = 1e9;
+  d.max_mm = -1e9;
+  for (const RowStats& st : rows) {
+    covered += st.covered;
+    measured += st.measured;
+    gap_sum += st.gap;
+    d.min_mm = std::min(d.min_mm, st.lo);
+    d.max_mm = std::max(d.max_mm, st.hi);
   }
   if (measured == 0) return MakeError(ErrorCode::kFailedPrecondition, "dpmap: no texel hit the scan (is the TU mesh registered to it?)");
   std::vector<char> before = d.valid;
   int filled = FillFromNeighbours(o.size, &d.mm, &d.valid, d.covered, o.fill_texels);
-  for (int i = 0; i < texels; ++i) d.filled[i] = d.valid[i] && !before[i];
+  ParallelFor(o.size, [&](int y) {
+    for (int i = y * o.size; i < (y + 1) * o.size; ++i) d.filled[i] = d.valid[i] && !before[i];
+  }, o.threads);
   d.valid_fraction = double(measured) / covered;
   d.filled_fraction = double(filled) / covered;
   d.gap_mean_mm = gap_sum / measured;
-  d.min_mm = 1e9;
-  d.max_mm = -1e9;
-  for (int i = 0; i < texels; ++i) {
-    if (!d.valid[i]) continue;
-    d.min_mm = std::min(d.min_mm, double(d.mm[i]));
-    d.max_mm = std::max(d.max_mm, double(d.mm[i]));
-  }
   lap("fill + stats");
   if (smoothed) *smoothed = SmoothedScan(Mesh{raw_index.V(), raw_index.F(), {}, {}}, H, sh, o.bound_mm, o.threads);
   return d;

@@ -67,6 +67,9 @@ SurfaceIndex::SurfaceIndex(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F)
     : impl_(std::make_unique<Impl>()), V_(V), F_(F) {
   N_ = VertexNormals(V, F);
   boundary_ = BoundaryVertices(static_cast<int>(V.rows()), F);
+  vn_.resize(V.rows(), 6);
+  vn_.leftCols(3) = V;
+  vn_.rightCols(3) = N_;
   impl_->device = rtcNewDevice(nullptr);  // BVH builds use Embree's threads; queries run on ours
   if (!impl_->device) throw std::runtime_error("Embree: cannot create a device");
   impl_->scene = rtcNewScene(impl_->device);
@@ -98,9 +101,12 @@ SurfacePoint SurfaceIndex::Complete(int tri, const Eigen::Vector3d& bary, double
   s.distance = distance;
   Eigen::Vector3d n = Eigen::Vector3d::Zero();
   for (int k = 0; k < 3; ++k) {
-    int v = F_(tri, k);
-    s.point += bary[k] * V_.row(v).transpose();
-    n += bary[k] * N_.row(v).transpose();
+    const int v = F_(tri, k);
+    const double* x = vn_.data() + 6 * static_cast<size_t>(v);  // position, normal: one cache line
+    for (int c = 0; c < 3; ++c) {
+      s.point[c] += bary[k] * x[c];
+      n[c] += bary[k] * x[3 + c];
+    }
     s.on_boundary = s.on_boundary || boundary_[v];
   }
   double l = n.norm();
@@ -184,10 +190,10 @@ void SurfaceIndex::Rays(const std::vector<Eigen::Vector3d>& o, const std::vector
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  for (size_t b = 0; b < n; b += 8) {
-    alignas(32) int valid[8];
-    alignas(32) RTCRayHit8 rh;
-    for (int k = 0; k < 8; ++k) {
+  for (size_t b = 0; b < n; b += 16) {
+    alignas(64) int valid[16];
+    alignas(64) RTCRayHit16 rh;
+    for (int k = 0; k < 16; ++k) {
       const size_t i = b + k;
       valid[k] = i < n ? -1 : 0;
       const size_t j = i < n ? i : b;  // padding lanes repeat a real ray (masked off)
@@ -206,8 +212,8 @@ void SurfaceIndex::Rays(const std::vector<Eigen::Vector3d>& o, const std::vector
       rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
     }
-    rtcIntersect8(valid, impl_->scene, &ctx, &rh);
-    for (int k = 0; k < 8 && b + k < n; ++k) {
+    rtcIntersect16(valid, impl_->scene, &ctx, &rh);
+    for (int k = 0; k < 16 && b + k < n; ++k) {
       if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
       Eigen::Vector3d bary(1.0 - rh.hit.u[k] - rh.hit.v[k], rh.hit.u[k], rh.hit.v[k]);
       (*out)[b + k] = Complete(static_cast<int>(rh.hit.primID[k]), bary, rh.ray.tfar[k]);

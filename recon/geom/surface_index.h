@@ -33,8 +33,8 @@ class SurfaceIndex {
   // The first hit of origin + t * dir (dir need not be unit; t is in units of |dir|) for t in
   // [t_min, t_max]. Back faces count as hits.
   SurfacePoint Ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min, double t_max) const;
-  // Ray(origins[i], dirs[i], t_min, t_max) for all i, traced in coherent packets of 8 (Embree's
-  // rtcIntersect8): neighbouring rays (a row of texels) share traversal. `out` is resized.
+  // Ray(origins[i], dirs[i], t_min, t_max) for all i, traced in coherent packets of 16 (Embree's
+  // rtcIntersect16; 8-wide was ~15 % slower): neighbouring rays (a row of texels) share traversal. `out` is resized.
   void Rays(const std::vector<Eigen::Vector3d>& origins, const std::vector<Eigen::Vector3d>& dirs, double t_min,
             double t_max, std::vector<SurfacePoint>* out) const;
   // The hit with the smallest |t| of the two rays origin +- s * dir, s in [0, bound]; distance is the
@@ -52,6 +52,7 @@ class SurfaceIndex {
   Eigen::MatrixXd V_;
   Eigen::MatrixXi F_;
   Eigen::MatrixXd N_;
+  Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor> vn_;  // V_ and N_ interleaved, for hits
   std::vector<char> boundary_;
 };
 

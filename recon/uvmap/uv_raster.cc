@@ -7,18 +7,6 @@
 
 namespace facerig::recon {
 
-Eigen::Vector3d UvRaster::Position(int i, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) const {
-  const int f = tri[i];
-  const Eigen::Vector3f& b = bary[i];
-  return b[0] * V.row(F(f, 0)).transpose() + b[1] * V.row(F(f, 1)).transpose() + b[2] * V.row(F(f, 2)).transpose();
-}
-
-Eigen::Vector3d UvRaster::Normal(int i, const Eigen::MatrixXd& N, const Eigen::MatrixXi& F) const {
-  Eigen::Vector3d n = Position(i, N, F);
-  double l = n.norm();
-  return l > 0 ? Eigen::Vector3d(n / l) : n;
-}
-
 UvRaster RasterizeUv(const Mesh& m, int size, const std::vector<char>& faces) {
   UvRaster r;
   r.size = size;

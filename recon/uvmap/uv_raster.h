@@ -20,9 +20,25 @@ struct UvRaster {
 
   int Index(int x, int y) const { return y * size + x; }
   // 3D position and interpolated vertex normal (unit) at texel i of mesh (V, F) with vertex normals N.
-  Eigen::Vector3d Position(int i, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) const;
-  Eigen::Vector3d Normal(int i, const Eigen::MatrixXd& N, const Eigen::MatrixXi& F) const;
+  // Any #V by 3 matrix type (a row-major copy is faster for per-texel loops: one cache line a vertex).
+  template <typename Mat>
+  Eigen::Vector3d Position(int i, const Mat& V, const Eigen::MatrixXi& F) const {
+    const int f = tri[i];
+    const Eigen::Vector3f& b = bary[i];
+    const int a = F(f, 0), c = F(f, 1), e = F(f, 2);
+    Eigen::Vector3d p;
+    for (int k = 0; k < 3; ++k) p[k] = b[0] * V(a, k) + b[1] * V(c, k) + b[2] * V(e, k);
+    return p;
+  }
+  template <typename Mat>
+  Eigen::Vector3d Normal(int i, const Mat& N, const Eigen::MatrixXi& F) const {
+    Eigen::Vector3d n = Position(i, N, F);
+    const double l = n.norm();
+    return l > 0 ? Eigen::Vector3d(n / l) : n;
+  }
 };
+
+using RowMatrix3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 // Rasterises `mesh`'s UV triangles (mesh.has_uv() required) at size^2. `faces`, if non-empty, limits
 // the triangles drawn. Parallel over rows.
