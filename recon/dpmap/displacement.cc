@@ -171,10 +171,10 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
       for (int i = y * o.size; i < (y + 1) * o.size; ++i) {
         if (std::isnan(t_raw[i]) || edge[i]) continue;
         Eigen::Vector3d b = r.bary[i].cast<double>();
-        const int t0 = ToCoarse(r.tri[i], &b, o.base_levels);
+        const int coarse = ToCoarse(r.tri[i], &b, o.base_levels);
         for (int k = 0; k < 3; ++k) {
-          acc[c](tu.F(t0, k), 0) += b[k] * h[i];
-          acc[c](tu.F(t0, k), 1) += b[k];
+          acc[c](tu.F(coarse, k), 0) += b[k] * h[i];
+          acc[c](tu.F(coarse, k), 1) += b[k];
         }
       }
     }
