@@ -41,5 +41,5 @@ deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
   --dpmap-size 1024 --texture-size 1024 --out "$STATE/recon"
 echo
 echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"
-echo "reconstruction (per expression: tu.obj, dpmap.*, texture.png, report.json): $STATE/recon/"
+echo "reconstruction (per expression: tu.obj, reference.obj, dpmap.*, texture.png, report.json): $STATE/recon/"
 echo "database: $STATE/rigd.sqlite   daemon log: $STATE/rigd.log"

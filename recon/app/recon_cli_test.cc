@@ -99,6 +99,7 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   EXPECT_NE(bad.err.find("not its reference"), std::string::npos) << bad.err;
   auto map = ReadDisplacementMap(Dir() / "neutral/dpmap");
   ASSERT_TRUE(map.ok());
+  EXPECT_TRUE(map->over_reference);
   EXPECT_GT(map->valid_fraction, 0.9);
   r = Recon({"rebuild", "--tu", (Dir() / "neutral/tu.obj").string(), "--dpmap", (Dir() / "neutral/dpmap").string(),
              "--levels", "1", "--out", (Dir() / "neutral/detailed.ply").string()});

@@ -122,6 +122,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
   DisplacementMap d;
   d.size = o.size;
   d.base_levels = o.base_levels;
+  d.over_reference = reference != nullptr;
   d.mm.assign(texels, 0.f);
   d.valid.assign(texels, 0);
   d.filled.assign(texels, 0);

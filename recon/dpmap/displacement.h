@@ -51,6 +51,7 @@ struct DpmapOptions {
 struct DisplacementMap {
   int size = 0;
   int base_levels = 2;          // the B it was measured from (rebuild uses the same)
+  bool over_reference = false;  // heights were taken over a reference surface (else over B)
   std::vector<float> mm;        // size^2, row 0 = top (v = 1)
   std::vector<char> valid;      // size^2: measured (1) or filled (1, with filled = 1)
   std::vector<char> filled;     // size^2

@@ -95,9 +95,10 @@ Status WriteDisplacementMap(const fs::path& stem, const DisplacementMap& m) {
   if (Status s = AtomicWriteFile(With(stem, "_mask.png"), *mpng); !s.ok()) return s;
   if (Status s = WriteExr(With(stem, ".exr"), m.mm, m.size); !s.ok()) return s;
   json j{{"unit", "mm"},
-         {"meaning", "raw scan minus Laplacian-smoothed scan, along the TU mesh normal; positive outward"},
+         {"meaning", "raw scan minus Laplacian-smoothed scan (heights over the reference surface), at the hit of the TU base normal; positive outward"},
          {"size", m.size},
          {"base_levels", m.base_levels},
+         {"heights_over", m.over_reference ? "reference surface" : "TU base"},
          {"scale_mm", scale},
          {"offset_mm", offset},
          {"decode", "d_mm = offset_mm + scale_mm * png_value (where the mask is non-zero)"},
@@ -153,6 +154,7 @@ Result<DisplacementMap> ReadDisplacementMap(const fs::path& stem) {
     m.mm[i] = static_cast<float>(offset + scale * (*q)[i]);
   }
   m.base_levels = j.value("base_levels", 2);
+  m.over_reference = j.value("heights_over", std::string()) == "reference surface";
   m.valid_fraction = j.value("valid_fraction", 0.0);
   m.filled_fraction = j.value("filled_fraction", 0.0);
   m.gap_mean_mm = j.value("gap_mean_mm", 0.0);
