@@ -68,6 +68,27 @@ struct SmoothedHeights {
   }
 };
 
+// The height of x over triangle f of the mesh (V, F) with vertex normals N, at x's foot point in the
+// triangle's plane (clamped to the triangle): x was found along another surface's normal, so it lies
+// up to the registration's tangential error (~0.3 mm) away from the texel's own point on f.
+double HeightOver(const RowMatrix3d& V, const RowMatrix3d& N, const Eigen::MatrixXi& F, int f, const Eigen::Vector3d& x) {
+  const Eigen::Vector3d a = V.row(F(f, 0)).transpose(), e1 = V.row(F(f, 1)).transpose() - a,
+                        e2 = V.row(F(f, 2)).transpose() - a, q = x - a;
+  const double d11 = e1.dot(e1), d12 = e1.dot(e2), d22 = e2.dot(e2), det = d11 * d22 - d12 * d12;
+  Eigen::Vector3d b(1, 0, 0);
+  if (det > 1e-18) {
+    const double b1 = (d22 * e1.dot(q) - d12 * e2.dot(q)) / det, b2 = (d11 * e2.dot(q) - d12 * e1.dot(q)) / det;
+    b = Eigen::Vector3d(1 - b1 - b2, b1, b2).cwiseMax(0.0);
+    b /= b.sum();
+  }
+  Eigen::Vector3d p = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 3; ++k) {
+    p += b[k] * V.row(F(f, k)).transpose();
+    n += b[k] * N.row(F(f, k)).transpose();
+  }
+  return n.normalized().dot(x - p);
+}
+
 // S as a mesh (for inspection): the raw scan's vertices moved to the smoothed height over their
 // closest base points.
 Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SmoothedHeights& sh, double bound_mm, int threads) {
@@ -155,10 +176,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
       if (!hr.found || hr.normal.dot(dir[k]) < 0.5) continue;  // a surface facing elsewhere: not this skin
       t_raw[i] = static_cast<float>(hr.distance - o.bound_mm);
       edge[i] = hr.on_boundary;
-      if (reference) {
-        const Eigen::Vector3d m = r.Position(i, HV, H.F), nm = r.Normal(i, NH, H.F);
-        h_ref[i] = static_cast<float>(nm.dot(hr.point - m));
-      }
+      if (reference) h_ref[i] = static_cast<float>(HeightOver(HV, NH, H.F, r.tri[i], hr.point));
     }
   }, o.threads);
   lap("rays");

@@ -6,11 +6,13 @@
 //      surface (register/reference_surface.h; same topology, so the same triangle and barycentrics at
 //      every texel), or B itself without a reference.
 //   1. Rasterise B's UVs at size^2; texel i has a point p_i on B and the interpolated normal n_i, and
-//      the point q_i with normal m_i on H.
+//      a triangle of H (the same barycentrics).
 //   2. Cast p_i + t n_i for t in [-bound, +bound] against the raw scan R (Embree, coherent packets of a
 //      texel row, starting at t = -bound): x_i = the first hit, t_R,i its signed t; a hit whose normal
 //      faces away from n_i (another layer) leaves the texel unmeasured.
-//   3. h_i = m_i . (x_i - q_i): the hit's height over H (= t_R,i without a reference).
+//   3. h_i = m_i . (x_i - q_i): the hit's height over H (= t_R,i without a reference), with q_i, m_i
+//      taken at x_i's foot point in the texel's triangle of H (clamped to it): x_i lies up to the
+//      registration's tangential error away from the texel's own point on H.
 //   4. S = R Laplacian-smoothed as a height field over H: the heights are splatted onto H's vertices
 //      (texel barycentrics; hits on a hole's edge left out), smoothed over H (normalised:
 //      smooth(h w) / smooth(w); features narrower than smooth.scale_mm removed) and read back at each

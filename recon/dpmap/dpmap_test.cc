@@ -129,7 +129,7 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
 }
 
 // Detail of two expressions with wrinkles, on registered TU meshes. The rebuild bar (0.15 mm) is the
-// issue's; the correlation with the true detail field is below the issue's 0.9 (0.81-0.82 measured,
+// issue's; the correlation with the true detail field is below the issue's 0.9 (0.83-0.85 measured,
 // see the note on issue #4) and asserted at the measured level so that it cannot silently get worse.
 // Heights over the TU mesh itself (no reference) correlate far less: its vertex-scale normal noise.
 TEST(Dpmap, ExpressionDetailOnRegisteredMeshes) {
@@ -150,7 +150,7 @@ TEST(Dpmap, ExpressionDetailOnRegisteredMeshes) {
                 expr, sc.valid, map->gap_mean_mm, sc.rebuild_mae_mm, sc.correlation, tu_corr, map->min_mm,
                 map->max_mm, reg.reference.rms_mm);
     EXPECT_LE(sc.rebuild_mae_mm, 0.15) << expr;
-    EXPECT_GT(sc.correlation, 0.78) << expr;
+    EXPECT_GT(sc.correlation, 0.8) << expr;
     EXPECT_LT(tu_corr, sc.correlation - 0.2) << expr;
     EXPECT_GT(sc.valid, 0.95) << expr;
     EXPECT_GE(map->min_mm, -o.max_detail_mm);
