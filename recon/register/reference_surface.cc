@@ -8,8 +8,10 @@
 namespace facerig::recon {
 
 Status ReferenceOptions::Check() const {
-  if (levels < 0 || levels > 4) return MakeError(ErrorCode::kInvalidArgument, "reference: levels must be in 0..4");
-  if (identity_modes < 0) return MakeError(ErrorCode::kInvalidArgument, "reference: identity_modes must be >= 0");
+  if (levels < 0 || levels > 4)
+    return MakeError(ErrorCode::kInvalidArgument, "reference: levels must be in 0..4");
+  if (identity_modes < 0)
+    return MakeError(ErrorCode::kInvalidArgument, "reference: identity_modes must be >= 0");
   if (!(identity_sigma > 0) || !(expression_sigma > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "reference: prior sigmas must be > 0");
   }
@@ -32,7 +34,8 @@ LinearShapeModel OnLoopSurface(const LinearShapeModel& m, const Eigen::SparseMat
 }
 
 // The control-space model: identity modes, plus blendshapes for an expression.
-Result<LinearShapeModel> ControlModel(const Template& tmpl, const std::map<std::string, double>* weights,
+Result<LinearShapeModel> ControlModel(const Template& tmpl,
+                                      const std::map<std::string, double>* weights,
                                       const ReferenceSurface* neutral, const ReferenceOptions& o) {
   LinearShapeModel id = IdentityModel(tmpl, o.identity_modes);
   if (!weights) return id;
@@ -41,7 +44,8 @@ Result<LinearShapeModel> ControlModel(const Template& tmpl, const std::map<std::
   const int e = static_cast<int>(names.size());
   for (const auto& [name, w] : *weights) {
     if (!tmpl.model->expression.count(name)) {
-      return MakeError(ErrorCode::kInvalidArgument, fmt::format("reference: unknown blendshape '{}'", name));
+      return MakeError(ErrorCode::kInvalidArgument,
+                       fmt::format("reference: unknown blendshape '{}'", name));
     }
   }
   LinearShapeModel x;
@@ -67,21 +71,27 @@ Result<LinearShapeModel> ControlModel(const Template& tmpl, const std::map<std::
 }
 }  // namespace
 
-Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const SurfaceIndex& scan, const Mesh& tu,
+Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const SurfaceIndex& scan,
+                                             const Mesh& tu,
                                              const std::map<std::string, double>* weights,
-                                             const ReferenceSurface* neutral, const ReferenceOptions& o) {
+                                             const ReferenceSurface* neutral,
+                                             const ReferenceOptions& o) {
   if (Status s = o.Check(); !s.ok()) return s.error();
   const int n = tmpl.num_vertices();
-  if (tu.V.rows() != n) return MakeError(ErrorCode::kInvalidArgument, "reference: the TU mesh is not in the template's topology");
+  if (tu.V.rows() != n)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "reference: the TU mesh is not in the template's topology");
   auto control = ControlModel(tmpl, weights, neutral, o);
   if (!control.ok()) return control.error();
-  const LinearShapeModel surface = OnLoopSurface(*control, LoopVertexOperator(tmpl.mesh.F, n, o.levels));
+  const LinearShapeModel surface =
+      OnLoopSurface(*control, LoopVertexOperator(tmpl.mesh.F, n, o.levels));
   // Start: the prior shape similarity-fitted to the TU mesh's face region.
   Eigen::VectorXd w(n);
   for (int i = 0; i < n; ++i) w[i] = tmpl.InFace(i) ? 1.0 : 0.0;
   const Similarity start = FitSimilarity(surface.Shape(surface.prior_mean), tu.V, w, true);
-  auto fit = FitLinearModel(surface, tmpl, scan, start, Eigen::MatrixXd::Constant(68, 3, std::nan("")),
-                            Eigen::VectorXd::Zero(68), o.fit);
+  auto fit =
+      FitLinearModel(surface, tmpl, scan, start, Eigen::MatrixXd::Constant(68, 3, std::nan("")),
+                     Eigen::VectorXd::Zero(68), o.fit);
   if (!fit.ok()) return fit.error().WithContext("reference surface");
   ReferenceSurface r;
   r.levels = o.levels;

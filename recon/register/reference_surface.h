@@ -1,6 +1,6 @@
 // The reference surface of a scan: the smooth surface its displacement map is measured against
-// (dpmap/displacement.h). It is the template's linear model fitted to the scan as a Loop subdivision
-// surface rather than as a mesh through the scan:
+// (dpmap/displacement.h). It is the template's linear model fitted to the scan as a Loop
+// subdivision surface rather than as a mesh through the scan:
 //   X(c) = P (T + sum_k c_k B_k)            (#n by 3 mm, template frame)
 // with T the template's neutral control mesh, B_k its identity modes (and, for an expression, its
 // blendshape deltas Posed(b) - T), and P = LoopVertexOperator(F, n, levels): where each control
@@ -9,13 +9,12 @@
 // Why not the TU mesh itself: non-rigid ICP leaves vertex-scale normal noise (~0.04 mm on the
 // simulated rig) that is as large as skin detail (~0.014 mm sd at test scale) and lands in the map;
 // a model fit has errors only at the scale of its modes, which the map's height smoothing removes.
-// Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral reference,
-// identity_sigma^2) (or N(0, 1) without one), c_blend ~ N(w_b, expression_sigma^2) with w_b the
-// expression's weights. Units: mm.
+// Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral
+// reference, identity_sigma^2) (or N(0, 1) without one), c_blend ~ N(w_b, expression_sigma^2) with
+// w_b the expression's weights. Units: mm.
 #pragma once
 
 #include <Eigen/Core>
-
 #include <map>
 #include <string>
 
@@ -28,27 +27,31 @@
 namespace facerig::recon {
 
 struct ReferenceOptions {
-  int levels = 2;                  // Loop steps of the surface (= the displacement map's base_levels)
-  int identity_modes = 100;        // at most the template's
-  double identity_sigma = 0.3;     // expressions: prior sd of identity around the neutral's coefficients
-  double expression_sigma = 0.3;   // expressions: prior sd of blendshape weights around the expression's
-  ModelFitOptions fit;             // correspondences, iterations, noise levels
+  int levels = 2;            // Loop steps of the surface (= the displacement map's base_levels)
+  int identity_modes = 100;  // at most the template's
+  double identity_sigma =
+      0.3;  // expressions: prior sd of identity around the neutral's coefficients
+  double expression_sigma =
+      0.3;              // expressions: prior sd of blendshape weights around the expression's
+  ModelFitOptions fit;  // correspondences, iterations, noise levels
   Status Check() const;
 };
 
 struct ReferenceSurface {
-  Mesh control;                    // template topology and UVs, scan frame (mm): Loop it `levels` times
+  Mesh control;  // template topology and UVs, scan frame (mm): Loop it `levels` times
   int levels = 2;
-  Eigen::VectorXd identity;        // #identity_modes coefficients
-  Eigen::VectorXd expression;      // #blendshapes (template order); empty for a neutral scan
-  double rms_mm = 0;               // point-to-plane rms of the fit (includes the scan's own detail)
+  Eigen::VectorXd identity;    // #identity_modes coefficients
+  Eigen::VectorXd expression;  // #blendshapes (template order); empty for a neutral scan
+  double rms_mm = 0;           // point-to-plane rms of the fit (includes the scan's own detail)
 };
 
 // Fits the reference of `scan`. `tu` (the scan's registered TU mesh) gives the start pose.
 // `weights` = the expression's blendshape weights, or null for a neutral scan; `neutral` = the
 // subject's neutral reference (optional, expressions only).
-Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const SurfaceIndex& scan, const Mesh& tu,
+Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const SurfaceIndex& scan,
+                                             const Mesh& tu,
                                              const std::map<std::string, double>* weights,
-                                             const ReferenceSurface* neutral, const ReferenceOptions& options);
+                                             const ReferenceSurface* neutral,
+                                             const ReferenceOptions& options);
 
 }  // namespace facerig::recon

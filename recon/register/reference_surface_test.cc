@@ -61,7 +61,8 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
   auto rn = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, {});
   ASSERT_TRUE(rn.ok()) << rn.error().ToString();
   RefError en = Measure(*rn, neutral);
-  std::printf("neutral: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", en.normal_rms, en.mean, rn->rms_mm);
+  std::printf("neutral: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", en.normal_rms,
+              en.mean, rn->rms_mm);
   EXPECT_LT(en.normal_rms, 0.01);
   EXPECT_LT(en.mean, 0.03);
   EXPECT_EQ(rn->identity.size(), 100);
@@ -73,7 +74,8 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
     auto re = FitReferenceSurface(Tmpl(), si, RoughTu(s), &def->weights, &*rn, {});
     ASSERT_TRUE(re.ok()) << re.error().ToString();
     RefError e = Measure(*re, s);
-    std::printf("%s: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", expr, e.normal_rms, e.mean, re->rms_mm);
+    std::printf("%s: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", expr, e.normal_rms,
+                e.mean, re->rms_mm);
     EXPECT_LT(e.normal_rms, 0.012) << expr;
     EXPECT_LT(e.mean, 0.03) << expr;
     EXPECT_EQ(re->expression.size(), static_cast<int>(Tmpl().model->expression_names.size()));
