@@ -54,7 +54,13 @@ Result<LinearShapeModel> ControlModel(const Template& tmpl,
   x.basis.leftCols(m) = id.basis;
   x.prior_mean = Eigen::VectorXd::Zero(m + e);
   x.prior_sigma = Eigen::VectorXd::Ones(m + e);
-  if (neutral && neutral->identity.size() == m) {
+  if (neutral && neutral->identity.size() != m) {
+    return MakeError(
+        ErrorCode::kInvalidArgument,
+        fmt::format("reference: the neutral reference has {} identity coefficients, the model {}",
+                    neutral->identity.size(), m));
+  }
+  if (neutral) {
     x.prior_mean.head(m) = neutral->identity;
     x.prior_sigma.head(m).setConstant(o.identity_sigma);
   }

@@ -93,6 +93,12 @@ TEST(ReferenceSurface, BadInputs) {
   auto u = FitReferenceSurface(Tmpl(), si, RoughTu(s), &bad, nullptr, {});
   ASSERT_FALSE(u.ok());
   EXPECT_NE(u.error().message.find("noSuchShape"), std::string::npos);
+  ReferenceSurface short_neutral;
+  short_neutral.identity = Eigen::VectorXd::Zero(5);
+  std::map<std::string, double> smile{{"mouthSmile_L", 0.5}};
+  auto m = FitReferenceSurface(Tmpl(), si, RoughTu(s), &smile, &short_neutral, {});
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.error().message.find("identity coefficients"), std::string::npos);
   ReferenceOptions o;
   o.levels = 7;
   EXPECT_FALSE(FitReferenceSurface(Tmpl(), si, RoughTu(s), nullptr, nullptr, o).ok());
