@@ -28,25 +28,6 @@ Status DpmapOptions::Check() const {
 Mesh BaseSurface(const Mesh& tu, int base_levels) { return SubdivideButterfly(tu, base_levels); }
 
 namespace {
-// A point of a mesh subdivided `levels` times by SplitOnce (triangle f's children 4f..4f+3 are
-// (a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca)), in its level-0 ancestor: the triangle id, and
-// `bary` rewritten in place.
-int ToCoarse(int tri, Eigen::Vector3d* bary, int levels) {
-  static const double kCorner[4][3][3] = {
-      {{1, 0, 0}, {.5, .5, 0}, {.5, 0, .5}},
-      {{.5, .5, 0}, {0, 1, 0}, {0, .5, .5}},
-      {{.5, 0, .5}, {0, .5, .5}, {0, 0, 1}},
-      {{.5, .5, 0}, {0, .5, .5}, {.5, 0, .5}}};
-  for (int l = 0; l < levels; ++l) {
-    const int c = tri & 3;
-    Eigen::Vector3d b = Eigen::Vector3d::Zero();
-    for (int k = 0; k < 3; ++k) b += (*bary)[k] * Eigen::Vector3d(kCorner[c][k][0], kCorner[c][k][1], kCorner[c][k][2]);
-    *bary = b;
-    tri >>= 2;
-  }
-  return tri;
-}
-
 // The smoothed height field (see the header), held on the level-0 mesh (the TU topology): heights
 // smoothed over millimetres need no finer sampling, and diffusion on the coarse mesh takes
 // (edge ratio)^4 fewer vertex-steps. num_den holds, per level-0 vertex, the smoothed sum of splatted
@@ -57,7 +38,7 @@ struct SmoothedHeights {
   const Eigen::MatrixXi* F0 = nullptr;
   int levels = 0;
   double At(int tri, Eigen::Vector3d bary, double* weight) const {
-    const int t0 = ToCoarse(tri, &bary, levels);
+    const int t0 = CoarseAncestor(tri, &bary, levels);
     double num = 0, den = 0;
     for (int k = 0; k < 3; ++k) {
       num += bary[k] * num_den((*F0)(t0, k), 0);
@@ -190,7 +171,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
       for (int i = y * o.size; i < (y + 1) * o.size; ++i) {
         if (std::isnan(t_raw[i]) || edge[i]) continue;
         Eigen::Vector3d b = r.bary[i].cast<double>();
-        const int coarse = ToCoarse(r.tri[i], &b, o.base_levels);
+        const int coarse = CoarseAncestor(r.tri[i], &b, o.base_levels);
         for (int k = 0; k < 3; ++k) {
           acc[c](tu.F(coarse, k), 0) += b[k] * h[i];
           acc[c](tu.F(coarse, k), 1) += b[k];

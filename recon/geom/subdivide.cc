@@ -94,6 +94,25 @@ Eigen::SparseMatrix<double> LoopStepMatrix(const Eigen::MatrixXi& F, int n) {
   return S;
 }
 
+int CoarseAncestor(int tri, Eigen::Vector3d* bary, int levels) {
+  // SplitOnce's children of (a, b, c): (a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca); their
+  // corners in the parent's barycentrics.
+  static const double kCorner[4][3][3] = {{{1, 0, 0}, {.5, .5, 0}, {.5, 0, .5}},
+                                          {{.5, .5, 0}, {0, 1, 0}, {0, .5, .5}},
+                                          {{.5, 0, .5}, {0, .5, .5}, {0, 0, 1}},
+                                          {{.5, .5, 0}, {0, .5, .5}, {.5, 0, .5}}};
+  for (int l = 0; l < levels; ++l) {
+    const int c = tri & 3;
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) {
+      b += (*bary)[k] * Eigen::Vector3d(kCorner[c][k][0], kCorner[c][k][1], kCorner[c][k][2]);
+    }
+    *bary = b;
+    tri >>= 2;
+  }
+  return tri;
+}
+
 Eigen::SparseMatrix<double> LoopVertexOperator(const Eigen::MatrixXi& F, int n, int levels) {
   Eigen::SparseMatrix<double> P(n, n);
   P.setIdentity();

@@ -24,6 +24,11 @@ Mesh SubdivideMidpoint(const Mesh& mesh, int levels, std::vector<Eigen::MatrixXd
 Mesh SubdivideLoop(const Mesh& mesh, int levels, std::vector<Eigen::MatrixXd>* attributes = nullptr);
 Mesh SubdivideButterfly(const Mesh& mesh, int levels, std::vector<Eigen::MatrixXd>* attributes = nullptr);
 
+// A point on triangle `tri` of a mesh subdivided `levels` times by any of the above (triangle f's
+// children are 4f..4f+3), in its level-0 ancestor: returns the ancestor's id and rewrites `bary`
+// (weights of the triangle's corners) in place.
+int CoarseAncestor(int tri, Eigen::Vector3d* bary, int levels);
+
 // One Loop step of the triangles F over n vertices as a linear map: (n + #edges) by n, rows in
 // SubdivideLoop's vertex order (the n old vertices first, then the edge points).
 Eigen::SparseMatrix<double> LoopStepMatrix(const Eigen::MatrixXi& F, int n);
