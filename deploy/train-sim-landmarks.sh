@@ -1,6 +1,6 @@
 #!/bin/sh
 # Trains facerig's 2D landmark model on simulated-rig renders (subjects the tests and the demo never
-# reconstruct): hwsim-render draws the 30 frontal views of seeds 101..108, neutral and one other
+# reconstruct): hwsim-render draws the 30 frontal views of seeds 101..112, neutral and one other
 # expression each, at 1/16 scale; `recon train-landmarks` fits a dlib shape predictor to them and
 # reports its error on held-out subjects in <out>/model.json.
 # Usage: deploy/train-sim-landmarks.sh BUILD_DIR OUT_DIR     (writes OUT_DIR/model.dat; ~5 min on 2 cores)
