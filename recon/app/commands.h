@@ -40,7 +40,7 @@ struct DpmapArgs {
   std::filesystem::path reference;          // reference.obj from `recon register` (empty: heights over the TU mesh)
   LengthUnit unit = LengthUnit::kAuto;
   int size = 4096;
-  double scale_mm = 16.0;
+  double scale_mm = 32.0;
   std::filesystem::path out;                // stem: <out>.png .json .exr _mask.png
   int threads = 0;
 };
@@ -100,7 +100,7 @@ struct SessionArgs {
                                             // neither: <scans>/<expression>.json
   std::filesystem::path calibration;        // params.json; empty = each capture's truth/params.json (sim)
   int dpmap_size = 4096, texture_size = 4096;
-  double dpmap_scale_mm = 16.0;             // the displacement map's smoothing scale (widest detail kept)
+  double dpmap_scale_mm = 32.0;             // the displacement map's smoothing scale (widest detail kept)
   std::filesystem::path out;                // <out>/<expression>/{tu.obj, dpmap.*, texture.*, report.*}
 };
 Status RunSession(const SessionArgs& args);

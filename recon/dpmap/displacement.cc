@@ -49,19 +49,36 @@ struct SmoothedHeights {
   }
 };
 
-// The height of x over triangle f of the mesh (V, F) with vertex normals N, at x's foot point in the
-// triangle's plane (clamped to the triangle): x was found along another surface's normal, so it lies
-// up to the registration's tangential error (~0.3 mm) away from the texel's own point on f.
-double HeightOver(const RowMatrix3d& V, const RowMatrix3d& N, const Eigen::MatrixXi& F, int f, const Eigen::Vector3d& x) {
+// Barycentrics of x's foot point in the plane of triangle f (unclamped; (1, 0, 0) if degenerate).
+Eigen::Vector3d PlaneBarycentrics(const RowMatrix3d& V, const Eigen::MatrixXi& F, int f, const Eigen::Vector3d& x) {
   const Eigen::Vector3d a = V.row(F(f, 0)).transpose(), e1 = V.row(F(f, 1)).transpose() - a,
                         e2 = V.row(F(f, 2)).transpose() - a, q = x - a;
   const double d11 = e1.dot(e1), d12 = e1.dot(e2), d22 = e2.dot(e2), det = d11 * d22 - d12 * d12;
-  Eigen::Vector3d b(1, 0, 0);
-  if (det > 1e-18) {
-    const double b1 = (d22 * e1.dot(q) - d12 * e2.dot(q)) / det, b2 = (d11 * e2.dot(q) - d12 * e1.dot(q)) / det;
-    b = Eigen::Vector3d(1 - b1 - b2, b1, b2).cwiseMax(0.0);
-    b /= b.sum();
+  if (!(det > 1e-18)) return {1, 0, 0};
+  const double b1 = (d22 * e1.dot(q) - d12 * e2.dot(q)) / det, b2 = (d11 * e2.dot(q) - d12 * e1.dot(q)) / det;
+  return {1 - b1 - b2, b1, b2};
+}
+
+// The height of x over the mesh (V, F) with vertex normals N at x's foot point, searched from
+// triangle f: x was found along another surface's normal, so it lies up to the registration's
+// tangential error (~0.3 mm, comparable with H's 0.5-1 mm triangles) away from the texel's own point
+// on f. While the foot point falls outside the triangle the walk crosses the edge it lies beyond
+// (adjacency A, TriangleAdjacency), at most kSteps times; the last triangle's foot point is clamped.
+double HeightOver(const RowMatrix3d& V, const RowMatrix3d& N, const Eigen::MatrixXi& F, const Eigen::MatrixXi& A,
+                  int f, const Eigen::Vector3d& x) {
+  constexpr int kSteps = 8;
+  Eigen::Vector3d b = PlaneBarycentrics(V, F, f, x);
+  for (int step = 0, from = -1; step < kSteps; ++step) {
+    int k = 0;
+    b.minCoeff(&k);
+    const int next = A(f, k);
+    if (b[k] >= 0 || next < 0 || next == from) break;
+    from = f;
+    f = next;
+    b = PlaneBarycentrics(V, F, f, x);
   }
+  b = b.cwiseMax(0.0);
+  b /= b.sum();
   Eigen::Vector3d p = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
   for (int k = 0; k < 3; ++k) {
     p += b[k] * V.row(F(f, k)).transpose();
@@ -120,6 +137,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
   // Row-major copies for the per-texel lookups.
   const RowMatrix3d BV = B.V, N = VertexNormals(B.V, B.F);
   const RowMatrix3d HV = reference ? RowMatrix3d(H.V) : RowMatrix3d(), NH = reference ? RowMatrix3d(VertexNormals(H.V, H.F)) : RowMatrix3d();
+  const Eigen::MatrixXi HA = reference ? TriangleAdjacency(H.F) : Eigen::MatrixXi();
   const int texels = o.size * o.size;
   DisplacementMap d;
   d.size = o.size;
@@ -157,7 +175,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
       if (!hr.found || hr.normal.dot(dir[k]) < 0.5) continue;  // a surface facing elsewhere: not this skin
       t_raw[i] = static_cast<float>(hr.distance - o.bound_mm);
       edge[i] = hr.on_boundary;
-      if (reference) h_ref[i] = static_cast<float>(HeightOver(HV, NH, H.F, r.tri[i], hr.point));
+      if (reference) h_ref[i] = static_cast<float>(HeightOver(HV, NH, H.F, HA, r.tri[i], hr.point));
     }
   }, o.threads);
   lap("rays");

@@ -11,8 +11,10 @@
 //      texel row, starting at t = -bound): x_i = the first hit, t_R,i its signed t; a hit whose normal
 //      faces away from n_i (another layer) leaves the texel unmeasured.
 //   3. h_i = m_i . (x_i - q_i): the hit's height over H (= t_R,i without a reference), with q_i, m_i
-//      taken at x_i's foot point in the texel's triangle of H (clamped to it): x_i lies up to the
-//      registration's tangential error away from the texel's own point on H.
+//      taken at x_i's foot point on H, found by walking from the texel's triangle of H across the
+//      edges the foot point lies beyond: x_i lies up to the registration's tangential error (~0.3 mm,
+//      about H's triangle size) away from the texel's own point on H, and a foot point clamped to the
+//      texel's triangle misses H's bend at the edge by about as much as the skin detail.
 //   4. S = R Laplacian-smoothed as a height field over H: the heights are splatted onto H's vertices
 //      (texel barycentrics; hits on a hole's edge left out), smoothed over H (normalised:
 //      smooth(h w) / smooth(w); features narrower than smooth.scale_mm removed) and read back at each
@@ -44,7 +46,10 @@ struct DpmapOptions {
   int base_levels = 2;          // butterfly subdivisions of the TU mesh for the base surface B
   double bound_mm = 3.0;        // ray search along the normal, both ways
   double max_detail_mm = 2.0;   // |raw - smooth| above this is a wrong-layer hit, not detail
-  SmoothOptions smooth{16.0};   // the smoothed scan: scale_mm = the widest detail kept (mm)
+  SmoothOptions smooth{32.0};   // the smoothed scan: scale_mm = the widest detail kept (mm); with a
+                                // reference, wider keeps more of the folds (correlation 0.93 / 0.95 /
+                                // 0.95 at 16 / 24 / 32 mm, smile) while the reference's errors stay
+                                // beyond it; it must exceed the TU mesh's edges (2-5 mm)
   int fill_texels = 16;         // fill holes up to this far from valid texels
   int threads = 0;              // 0 = all cores
   Status Check() const;

@@ -43,7 +43,7 @@ struct Registered {
   Mesh tu;
   ReferenceSurface reference;
 };
-Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan) {
+Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan, const ReferenceOptions& ro = {}) {
   auto neutral = s.expression == "neutral" ? s : testing::MakeSimScan(seed, "neutral", 1);
   SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
   auto rn = RegisterScan(Tmpl(), ni, neutral.landmarks_mm, {});
@@ -51,18 +51,18 @@ Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan
   SurfaceIndex si(scan.V, scan.F);
   if (s.expression == "neutral") {
     Mesh tu = &scan == &s.scan ? rn->tu : RegisterScan(Tmpl(), si, s.landmarks_mm, {})->tu;
-    auto ref = FitReferenceSurface(Tmpl(), si, tu, nullptr, nullptr, {});
+    auto ref = FitReferenceSurface(Tmpl(), si, tu, nullptr, nullptr, ro);
     EXPECT_TRUE(ref.ok()) << ref.error().ToString();
     return {tu, *ref};
   }
-  auto nref = FitReferenceSurface(Tmpl(), ni, rn->tu, nullptr, nullptr, {});
+  auto nref = FitReferenceSurface(Tmpl(), ni, rn->tu, nullptr, nullptr, ro);
   EXPECT_TRUE(nref.ok());
   const auto* def = sim::FindExpression(testing::World().expressions, s.expression);
   auto start = MakeExpressionStart(Tmpl(), rn->tu.V, def->weights);
   EXPECT_TRUE(start.ok());
   auto r = RegisterScan(Tmpl(), si, s.landmarks_mm, {}, &*start);
   EXPECT_TRUE(r.ok()) << r.error().ToString();
-  auto ref = FitReferenceSurface(Tmpl(), si, r->tu, &def->weights, &*nref, {});
+  auto ref = FitReferenceSurface(Tmpl(), si, r->tu, &def->weights, &*nref, ro);
   EXPECT_TRUE(ref.ok()) << ref.error().ToString();
   return {r->tu, *ref};
 }
@@ -128,10 +128,10 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
   return sc;
 }
 
-// Detail of two expressions with wrinkles, on registered TU meshes. The rebuild bar (0.15 mm) is the
-// issue's; the correlation with the true detail field is below the issue's 0.9 (0.83-0.85 measured,
-// see the note on issue #4) and asserted at the measured level so that it cannot silently get worse.
-// Heights over the TU mesh itself (no reference) correlate far less: its vertex-scale normal noise.
+// Detail of two expressions with wrinkles, on registered TU meshes: the issue's bars, rebuild within
+// 0.15 mm of the raw scan and correlation with the true detail field >= 0.9 (measured 0.95 / 0.93,
+// smile / brow_raiser; issue #4's note). Heights over the TU mesh itself (no reference) correlate far
+// less: its vertex-scale normal noise.
 TEST(Dpmap, ExpressionDetailOnRegisteredMeshes) {
   for (const char* expr : {"smile", "brow_raiser"}) {
     auto s = testing::MakeSimScan(31, expr, 2);
@@ -150,7 +150,7 @@ TEST(Dpmap, ExpressionDetailOnRegisteredMeshes) {
                 expr, sc.valid, map->gap_mean_mm, sc.rebuild_mae_mm, sc.correlation, tu_corr, map->min_mm,
                 map->max_mm, reg.reference.rms_mm);
     EXPECT_LE(sc.rebuild_mae_mm, 0.15) << expr;
-    EXPECT_GT(sc.correlation, 0.8) << expr;
+    EXPECT_GE(sc.correlation, 0.9) << expr;
     EXPECT_LT(tu_corr, sc.correlation - 0.2) << expr;
     EXPECT_GT(sc.valid, 0.95) << expr;
     EXPECT_GE(map->min_mm, -o.max_detail_mm);

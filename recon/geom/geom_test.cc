@@ -101,6 +101,41 @@ TEST(Topology, BoundaryAndEdges) {
   EXPECT_NEAR(VertexNormals(V, F).row(0).z(), 1.0, 1e-12);
 }
 
+// Across-edge neighbours: the quad's two triangles see each other across the shared diagonal only;
+// on a closed sphere every entry is a triangle that shares exactly that edge, and the map is symmetric.
+TEST(Topology, TriangleAdjacencyAcrossEachEdge) {
+  Eigen::MatrixXi F(2, 3);
+  F << 0, 1, 2, 0, 2, 3;
+  const Eigen::MatrixXi A = TriangleAdjacency(F);
+  // Triangle 0's edge opposite corner 1 is (2, 0): shared with triangle 1 (opposite its corner 2).
+  EXPECT_EQ(A(0, 1), 1);
+  EXPECT_EQ(A(1, 2), 0);
+  EXPECT_EQ((A.array() == -1).count(), 4);
+  Eigen::MatrixXd V;
+  Eigen::MatrixXi S;
+  Sphere(50, 24, 12, &V, &S);
+  const Eigen::MatrixXi B = TriangleAdjacency(S);
+  ASSERT_EQ(B.rows(), S.rows());
+  for (int f = 0; f < S.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int g = B(f, k);
+      ASSERT_GE(g, 0);
+      const int a = S(f, (k + 1) % 3), b = S(f, (k + 2) % 3);
+      int shared = 0, back = 0;
+      for (int j = 0; j < 3; ++j) {
+        shared += S(g, j) == a || S(g, j) == b;
+        back += B(g, j) == f;
+      }
+      EXPECT_EQ(shared, 2);
+      EXPECT_EQ(back, 1);
+    }
+  }
+  // A third triangle on one edge makes it non-manifold: no neighbour there.
+  Eigen::MatrixXi N(3, 3);
+  N << 0, 1, 2, 0, 2, 3, 2, 0, 4;
+  EXPECT_EQ(TriangleAdjacency(N)(0, 1), -1);
+}
+
 TEST(Topology, SmoothFieldRemovesFineBumpsKeepsBroadShape) {
   Eigen::MatrixXd V;
   Eigen::MatrixXi F;

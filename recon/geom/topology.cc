@@ -85,6 +85,35 @@ std::vector<std::vector<int>> VertexNeighbours(int n, const Eigen::MatrixXi& F) 
   return nb;
 }
 
+Eigen::MatrixXi TriangleAdjacency(const Eigen::MatrixXi& F) {
+  // Half-edges keyed by their undirected edge, sorted: the two halves of a manifold edge are adjacent.
+  struct Half {
+    int64_t key;
+    int face, corner;
+  };
+  const int64_t nv = F.size() ? F.maxCoeff() + 1 : 0;
+  std::vector<Half> h;
+  h.reserve(3 * F.rows());
+  for (int f = 0; f < F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int64_t a = F(f, (k + 1) % 3), b = F(f, (k + 2) % 3);
+      h.push_back({std::min(a, b) * nv + std::max(a, b), f, k});
+    }
+  }
+  std::sort(h.begin(), h.end(), [](const Half& x, const Half& y) { return x.key < y.key; });
+  Eigen::MatrixXi A = Eigen::MatrixXi::Constant(F.rows(), 3, -1);
+  for (size_t i = 0; i < h.size();) {
+    size_t j = i;
+    while (j < h.size() && h[j].key == h[i].key) ++j;
+    if (j - i == 2) {
+      A(h[i].face, h[i].corner) = h[i + 1].face;
+      A(h[i + 1].face, h[i + 1].corner) = h[i].face;
+    }
+    i = j;
+  }
+  return A;
+}
+
 double MeanEdgeLength(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   double sum = 0;
   for (int f = 0; f < F.rows(); ++f) {

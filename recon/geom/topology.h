@@ -19,6 +19,9 @@ Eigen::MatrixXi UniqueEdges(const Eigen::MatrixXi& F);
 std::vector<char> BoundaryVertices(int num_vertices, const Eigen::MatrixXi& F);
 // Vertex -> neighbouring vertices (one ring).
 std::vector<std::vector<int>> VertexNeighbours(int num_vertices, const Eigen::MatrixXi& F);
+// Triangle -> the triangle across each of its edges, #F by 3: entry (f, k) is across the edge
+// opposite corner k (corners k+1, k+2), -1 on a boundary or a non-manifold edge (used 3+ times).
+Eigen::MatrixXi TriangleAdjacency(const Eigen::MatrixXi& F);
 // Mean edge length (mesh units).
 double MeanEdgeLength(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
 

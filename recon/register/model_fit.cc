@@ -13,7 +13,7 @@ namespace facerig::recon {
 
 Status ModelFitOptions::Check() const {
   if (modes < 0 || iterations < 1 || !(data_sigma_mm > 0) || !(landmark_sigma_mm > 0) || !(max_distance_mm > 0) ||
-      !(max_normal_angle_deg > 0)) {
+      !(max_normal_angle_deg > 0) || !(robust_scale_mm >= 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "model fit: options out of range");
   }
   return OkStatus();
@@ -85,6 +85,8 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       H(k, k) += p;
       g[k] += p * model.prior_mean[k];
     }
+    // Least squares first (the start may be millimetres off), then the robust weights.
+    const bool robust = o.robust_scale_mm > 0 && it >= o.iterations / 2;
     double sq = 0;
     int used = 0;
     for (size_t k = 0; k < face.size(); ++k) {
@@ -98,9 +100,10 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       a.segment<3>(m) = (xbar - cen).cross(nm).transpose();
       a.tail<3>() = nm.transpose();
       double b = nm.dot(hit[k].point - fit.pose.t) - mt.dot(T.row(i).transpose());
-      H.noalias() += inv_d2 * a.transpose() * a;
-      g.noalias() += inv_d2 * b * a.transpose();
       double r = nm.dot(xbar - hit[k].point);
+      const double wr = robust ? inv_d2 / (1 + (r / o.robust_scale_mm) * (r / o.robust_scale_mm)) : inv_d2;
+      H.noalias() += wr * a.transpose() * a;
+      g.noalias() += wr * b * a.transpose();
       sq += r * r;
       ++used;
     }

@@ -43,6 +43,10 @@ struct ModelFitOptions {
   double landmark_sigma_mm = 2;  // sigma_l: landmark error
   double max_distance_mm = 10;   // correspondence cut-off
   double max_normal_angle_deg = 60;
+  double robust_scale_mm = 0;    // > 0: each point's w_i *= 1 / (1 + (r_i / scale)^2) (Cauchy, r_i its
+                                 // current point-to-plane residual) in the second half of the
+                                 // iterations (the first converge by least squares): skin detail
+                                 // (folds, pores) does not pull a smooth model into it; 0 = off
   Status Check() const;
 };
 

@@ -9,6 +9,8 @@
 // Why not the TU mesh itself: non-rigid ICP leaves vertex-scale normal noise (~0.04 mm on the
 // simulated rig) that is as large as skin detail (~0.014 mm sd at test scale) and lands in the map;
 // a model fit has errors only at the scale of its modes, which the map's height smoothing removes.
+// The data term is robust (ModelFitOptions::robust_scale_mm): the surface follows the skin between
+// the detail, not a least-squares average of skin and grooves.
 // Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral
 // reference, identity_sigma^2) (or N(0, 1) without one), c_blend ~ N(w_b, expression_sigma^2) with
 // w_b the expression's weights. Units: mm.
@@ -33,7 +35,16 @@ struct ReferenceOptions {
       0.3;  // expressions: prior sd of identity around the neutral's coefficients
   double expression_sigma =
       0.3;              // expressions: prior sd of blendshape weights around the expression's
-  ModelFitOptions fit;  // correspondences, iterations, noise levels
+  // Correspondences, iterations, noise levels. Robust by default (Cauchy, 0.04 mm): the scan's detail
+  // is one-sided and local (pores are pits, folds are grooves up to 0.5 mm deep), and a least-squares
+  // fit bends the model's broad modes into it, which the map then misses (correlation with the true
+  // detail 0.87 / 0.89 least squares, 0.93 / 0.91 robust: smile / brow_raiser, issue #4's note).
+  ModelFitOptions fit = RobustFit(0.04);
+  static ModelFitOptions RobustFit(double scale_mm) {
+    ModelFitOptions f;
+    f.robust_scale_mm = scale_mm;
+    return f;
+  }
   Status Check() const;
 };
 

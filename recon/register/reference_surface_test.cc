@@ -52,8 +52,8 @@ Mesh RoughTu(const testing::SimScan& s) {
   return tu;
 }
 
-// Neutral and expression scans at test scale (2 Loop levels, as the reference): the fitted surface
-// lies within a few microns of the truth along the normal, against ~0.3 mm for registered TU meshes
+// Neutral and expression scans at test scale (2 Loop levels, as the reference): the fitted (robust)
+// surface lies within a few microns of the truth along the normal, closer than a least-squares fit, against ~0.3 mm for registered TU meshes
 // and 0.014 mm of detail sd (what the displacement map needs).
 TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
   auto neutral = testing::MakeSimScan(41, "neutral", 2);
@@ -76,8 +76,16 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
     RefError e = Measure(*re, s);
     std::printf("%s: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", expr, e.normal_rms,
                 e.mean, re->rms_mm);
-    EXPECT_LT(e.normal_rms, 0.012) << expr;
+    EXPECT_LT(e.normal_rms, 0.008) << expr;
     EXPECT_LT(e.mean, 0.03) << expr;
+    // Least squares bends the broad modes into the grooves; the robust default follows the skin.
+    ReferenceOptions ls;
+    ls.fit.robust_scale_mm = 0;
+    auto rl = FitReferenceSurface(Tmpl(), si, RoughTu(s), &def->weights, &*rn, ls);
+    ASSERT_TRUE(rl.ok());
+    RefError el = Measure(*rl, s);
+    std::printf("%s least squares: normal rms %.4f mm, mean %.4f mm\n", expr, el.normal_rms, el.mean);
+    EXPECT_LT(e.normal_rms, el.normal_rms) << expr;
     EXPECT_EQ(re->expression.size(), static_cast<int>(Tmpl().model->expression_names.size()));
   }
 }
