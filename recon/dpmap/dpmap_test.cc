@@ -190,6 +190,25 @@ TEST(Dpmap, DegradedScan) {
   EXPECT_LE(sc.rebuild_mae_mm, 0.15 + 0.05);  // stated tolerance: +0.05 mm (noise sd 0.05 mm)
 }
 
+// A degraded expression: holes, noise and spikes, rebuilt within the stated tolerance. The correlation
+// is only printed (0.21 measured): per-vertex noise of sd 0.05 mm is larger than this scale's detail
+// (noise alone: 0.39, the signal-to-noise bound) and the spike outliers (alone: 0.23) are not yet
+// removed before the map is taken (see issue #4's note).
+TEST(Dpmap, DegradedExpression) {
+  auto s = testing::MakeSimScan(33, "smile", 2);
+  Mesh raw = Degrade(s.scan, TypicalDefects(s.landmarks_mm, 34));
+  Registered reg = RegisterTu(33, s, raw);
+  DpmapOptions o;
+  o.size = 1024;
+  auto map = ComputeDisplacement(reg.tu, raw, o, &reg.reference.control);
+  ASSERT_TRUE(map.ok()) << map.error().ToString();
+  DetailScore sc = Score(reg.tu, *map, s, raw);
+  std::printf("degraded smile: valid %.3f filled %.4f rebuild MAE %.4f mm correlation %.3f\n", map->valid_fraction,
+              map->filled_fraction, sc.rebuild_mae_mm, sc.correlation);
+  EXPECT_LT(map->valid_fraction, 0.99);       // the holes show
+  EXPECT_LE(sc.rebuild_mae_mm, 0.15 + 0.05);  // the stated tolerance, as for the neutral
+}
+
 TEST(Dpmap, FilesRoundTripAndRebuild) {
   auto s = testing::MakeSimScan(34, "neutral", 1);
   Mesh tu{s.base_mm, Tmpl().mesh.F, Tmpl().mesh.UV, Tmpl().mesh.FUV};

@@ -202,8 +202,9 @@ void ExpressionsOf(uint64_t seed, const Eigen::MatrixXd& neutral_tu, const FaceL
     for (const auto& f : rep.flags) EXPECT_NE(f, "landmarks_dropped") << name;
     EXPECT_LE(e.face_mean, 0.5) << name;
     // Stated tolerance for detected landmarks on expressions: +0.5 mm on the landmark vertices (as for
-    // degraded scans); measured 1.49 (mouth_right) and 2.41 mm (cheek_blowing: the mouth corners,
-    // which no trusted landmark pins down) against 1.9 mm with exact landmarks.
+    // degraded scans); measured 1.49 (mouth_right) and 2.41 mm (cheek_blowing: the chin tip, point 8,
+    // which slides up the chin in the expression's model stage; the detector's own chin is 6 mm off
+    // there) against 1.9 mm with exact landmarks.
     EXPECT_LE(e.landmark_max, 2.5) << name;
   }
 }
