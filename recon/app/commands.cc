@@ -23,6 +23,7 @@
 #include "recon/register/reference_surface.h"
 #include "recon/register/register.h"
 #include "recon/report/quality_report.h"
+#include "recon/scan/despike.h"
 #include "recon/texture/texture.h"
 #include "rigd/store/store.h"
 
@@ -46,7 +47,14 @@ Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit) {
   if (!m.ok()) return m.error();
   Log()->info("scan {}: {} vertices, {} triangles, read as {}", p.string(), m->V.rows(), m->F.rows(),
               LengthUnitName(info.unit));
-  return m;
+  // Spikes (stereo outliers) would read as skin detail in the displacement map: dropped here, once.
+  auto clean = RemoveSpikes(*m);
+  if (!clean.ok()) return clean.error().WithContext(p.string());
+  if (!clean->spikes.empty()) {
+    Log()->info("scan {}: removed {} spike vertices ({} triangles)", p.string(), clean->spikes.size(),
+                clean->triangles_removed);
+  }
+  return std::move(clean->mesh);
 }
 
 Result<Template> LoadTmpl(const CommonArgs& c, bool identities) {

@@ -10,6 +10,7 @@
 #include "recon/register/reference_surface.h"
 #include "recon/register/register.h"
 #include "recon/scan/degrade.h"
+#include "recon/scan/despike.h"
 #include "recon/testing/sim_scan.h"
 #include "recon/uvmap/uv_raster.h"
 
@@ -65,6 +66,13 @@ Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan
   auto ref = FitReferenceSurface(Tmpl(), si, r->tu, &def->weights, &*nref, ro);
   EXPECT_TRUE(ref.ok()) << ref.error().ToString();
   return {r->tu, *ref};
+}
+
+// The scan as `recon` loads it: spikes removed (scan/despike.h).
+Mesh Despiked(const Mesh& raw) {
+  auto r = RemoveSpikes(raw);
+  EXPECT_TRUE(r.ok());
+  return r->mesh;
 }
 
 struct DetailScore {
@@ -173,11 +181,11 @@ TEST(Dpmap, ExtractionOnTheTrueTuMesh) {
 }
 
 // Holes, noise and outliers: texels over holes are invalid or filled, the rest still rebuild the scan.
-// The scan's noise (sd 0.05 mm, per vertex) is larger than the detail (sd ~0.014 mm) and lands in the
-// map as detail would: the correlation is only printed.
+// The scan's noise (sd 0.05 mm, per vertex) is larger than the neutral's detail (pores, sd ~0.014 mm)
+// and lands in the map as detail would: the correlation is only printed (0.18 despiked, 0.11 not).
 TEST(Dpmap, DegradedScan) {
   auto s = testing::MakeSimScan(33, "neutral", 2);
-  Mesh raw = Degrade(s.scan, TypicalDefects(s.landmarks_mm, 33));
+  Mesh raw = Despiked(Degrade(s.scan, TypicalDefects(s.landmarks_mm, 33)));
   Registered reg = RegisterTu(33, s, raw);
   DpmapOptions o;
   o.size = 512;
@@ -190,13 +198,13 @@ TEST(Dpmap, DegradedScan) {
   EXPECT_LE(sc.rebuild_mae_mm, 0.15 + 0.05);  // stated tolerance: +0.05 mm (noise sd 0.05 mm)
 }
 
-// A degraded expression: holes, noise and spikes, rebuilt within the stated tolerance. The correlation
-// is only printed (0.21 measured): per-vertex noise of sd 0.05 mm is larger than this scale's detail
-// (noise alone: 0.39, the signal-to-noise bound) and the spike outliers (alone: 0.23) are not yet
-// removed before the map is taken (see issue #4's note).
+// A degraded expression (holes, noise, spikes), despiked as `recon` loads it: rebuilt within the stated
+// tolerance, and correlated with the true detail as well as the noise allows. Per-vertex noise of sd
+// 0.05 mm is larger than this scale's detail: on the scan with noise only (no spikes, no holes) the map
+// correlates 0.39, the signal-to-noise bound; measured here 0.39 (0.21 with the spikes left in).
 TEST(Dpmap, DegradedExpression) {
   auto s = testing::MakeSimScan(33, "smile", 2);
-  Mesh raw = Degrade(s.scan, TypicalDefects(s.landmarks_mm, 34));
+  Mesh raw = Despiked(Degrade(s.scan, TypicalDefects(s.landmarks_mm, 34)));
   Registered reg = RegisterTu(33, s, raw);
   DpmapOptions o;
   o.size = 1024;
@@ -207,6 +215,7 @@ TEST(Dpmap, DegradedExpression) {
               map->filled_fraction, sc.rebuild_mae_mm, sc.correlation);
   EXPECT_LT(map->valid_fraction, 0.99);       // the holes show
   EXPECT_LE(sc.rebuild_mae_mm, 0.15 + 0.05);  // the stated tolerance, as for the neutral
+  EXPECT_GE(sc.correlation, 0.33);            // stated tolerance: the noise bound (0.39) less 0.06
 }
 
 TEST(Dpmap, FilesRoundTripAndRebuild) {

@@ -1,0 +1,81 @@
+#include "recon/scan/despike.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/base/parallel.h"
+#include "recon/geom/topology.h"
+
+namespace facerig::recon {
+
+Status DespikeOptions::Check() const {
+  if (!(min_offset_mm > 0) || !(edge_ratio > 0) || !(mad_factor > 0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "despike: thresholds must be > 0");
+  }
+  return OkStatus();
+}
+
+namespace {
+double Median(std::vector<double>* v) {
+  if (v->empty()) return 0;
+  auto mid = v->begin() + v->size() / 2;
+  std::nth_element(v->begin(), mid, v->end());
+  return *mid;
+}
+}  // namespace
+
+Result<DespikeResult> RemoveSpikes(const Mesh& scan, const DespikeOptions& o) {
+  if (Status s = o.Check(); !s.ok()) return s.error();
+  if (Status s = CheckMesh(scan, "despike: scan"); !s.ok()) return s.error();
+  const int n = static_cast<int>(scan.V.rows());
+  const Eigen::MatrixXd N = VertexNormals(scan.V, scan.F);
+  const auto ring = VertexNeighbours(n, scan.F);
+  // o_i and l_i per vertex (NaN: fewer than 3 neighbours, no verdict).
+  std::vector<double> offset(n, std::nan("")), edge(n, 0);
+  ParallelFor(n, [&](int i) {
+    const auto& nb = ring[i];
+    if (nb.size() < 3) return;
+    std::vector<double> c[3];
+    for (int k : nb) {
+      for (int d = 0; d < 3; ++d) c[d].push_back(scan.V(k, d));
+    }
+    const Eigen::RowVector3d med(Median(&c[0]), Median(&c[1]), Median(&c[2]));
+    offset[i] = N.row(i).dot(scan.V.row(i) - med);
+    double len = 0;  // the ring's own size (a spike's edges to the ring are as long as the spike)
+    for (int k : nb) len += (scan.V.row(k) - med).norm();
+    edge[i] = len / nb.size();
+  });
+  std::vector<double> abs_off;
+  abs_off.reserve(n);
+  for (double v : offset) {
+    if (!std::isnan(v)) abs_off.push_back(std::abs(v));
+  }
+  const double mad_sd = 1.4826 * Median(&abs_off);
+  DespikeResult r;
+  std::vector<char> spike(n, 0);
+  for (int i = 0; i < n; ++i) {
+    if (std::isnan(offset[i])) continue;
+    const double limit = std::max({o.min_offset_mm, o.edge_ratio * edge[i], o.mad_factor * mad_sd});
+    if (std::abs(offset[i]) > limit) {
+      spike[i] = 1;
+      r.spikes.push_back(i);
+    }
+  }
+  r.mesh = scan;
+  if (r.spikes.empty()) return r;
+  int kept = 0;
+  Eigen::MatrixXi F(scan.F.rows(), 3), FUV(scan.FUV.rows() == scan.F.rows() ? scan.F.rows() : 0, 3);
+  for (int f = 0; f < scan.F.rows(); ++f) {
+    if (spike[scan.F(f, 0)] || spike[scan.F(f, 1)] || spike[scan.F(f, 2)]) continue;
+    F.row(kept) = scan.F.row(f);
+    if (FUV.rows()) FUV.row(kept) = scan.FUV.row(f);
+    ++kept;
+  }
+  if (kept == 0) return MakeError(ErrorCode::kInvalidArgument, "despike: every triangle of the scan touches a spike");
+  r.triangles_removed = static_cast<int>(scan.F.rows()) - kept;
+  r.mesh.F = F.topRows(kept);
+  if (FUV.rows()) r.mesh.FUV = FUV.topRows(kept);
+  return r;
+}
+
+}  // namespace facerig::recon
