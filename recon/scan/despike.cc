@@ -71,7 +71,9 @@ Result<DespikeResult> RemoveSpikes(const Mesh& scan, const DespikeOptions& o) {
     if (FUV.rows()) FUV.row(kept) = scan.FUV.row(f);
     ++kept;
   }
-  if (kept == 0) return MakeError(ErrorCode::kInvalidArgument, "despike: every triangle of the scan touches a spike");
+  if (kept == 0)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "despike: every triangle of the scan touches a spike");
   r.triangles_removed = static_cast<int>(scan.F.rows()) - kept;
   r.mesh.F = F.topRows(kept);
   if (FUV.rows()) r.mesh.FUV = FUV.topRows(kept);

@@ -35,8 +35,8 @@ TEST(Despike, FindsTheOutliersOfADegradedScan) {
   const std::set<int> truth(outliers.begin(), outliers.end());
   int hit = 0, wrong = 0;
   for (int v : r->spikes) (truth.count(v) ? hit : wrong) += 1;
-  std::printf("%zu outliers: %d found, %d other vertices flagged of %ld; %d triangles removed\n", truth.size(),
-              hit, wrong, static_cast<long>(raw.V.rows()), r->triangles_removed);
+  std::printf("%zu outliers: %d found, %d other vertices flagged of %ld; %d triangles removed\n",
+              truth.size(), hit, wrong, static_cast<long>(raw.V.rows()), r->triangles_removed);
   EXPECT_GE(hit, 0.95 * truth.size());
   EXPECT_LE(wrong, 0.001 * raw.V.rows());
   EXPECT_GT(r->triangles_removed, 0);
