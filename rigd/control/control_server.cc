@@ -68,8 +68,11 @@ struct ControlServer::Impl {
         resp = Response::Error("permission denied: missing or wrong token");
         log->warn("TCP request '{}' refused: bad token", req->command);
       } else if (req->command == "subscribe") {
-        resp = Response::Ok("subscribed: events follow, one per line");
+        // The acknowledgement goes out before the first event can: an event published between
+        // subscribing and acknowledging would otherwise reach the client in the ack's place.
+        if (!conn->write(Response::Ok("subscribed: events follow, one per line").ToLine())) break;
         conn->subscribed = true;
+        continue;
       } else {
         resp = registry->Dispatch(*req);
       }

@@ -1,6 +1,8 @@
 #include "rigd/control/protocol.h"
 
 #include <gtest/gtest.h>
+
+#include <atomic>
 #include <sys/stat.h>
 
 #include <filesystem>
@@ -133,6 +135,38 @@ TEST(ControlServer, UnixSocketModeHostileLinesAndTcpToken) {
   EXPECT_EQ(got, "hello");
   server.Stop();
   EXPECT_FALSE(fs::exists(o.socket));
+}
+
+// Subscribing while events are being published (a capture's downloads): every subscription is
+// acknowledged before its first event, so the client never reads an event as the ack.
+TEST(ControlServer, SubscribeDuringAStreamOfEvents) {
+  fs::path dir = fs::path(FACERIG_BINARY_DIR) / "test-tmp/control_server_stream";
+  fs::remove_all(dir);
+  CommandRegistry reg;
+  ControlServer::Options o;
+  o.socket = dir / "rigd.sock";
+  ControlServer server(o, &reg);
+  ASSERT_TRUE(server.Start().ok());
+  std::atomic<bool> stop{false};
+  std::thread publisher([&] {
+    for (int i = 0; !stop; ++i) server.Publish({{"event", "download"}, {"done", i}});
+  });
+  int acknowledged = 0;
+  for (int k = 0; k < 200; ++k) {
+    auto sub = ControlClient::Connect(o.socket.string());
+    ASSERT_TRUE(sub.ok());
+    int events = 0;
+    Status s = (*sub)->Subscribe([&](const nlohmann::json& ev) {
+      EXPECT_EQ(ev.value("event", ""), "download");
+      return ++events < 3;
+    });
+    EXPECT_TRUE(s.ok()) << "subscription " << k << ": " << s.error().ToString();
+    acknowledged += s.ok();
+  }
+  stop = true;
+  publisher.join();
+  EXPECT_EQ(acknowledged, 200);
+  server.Stop();
 }
 
 TEST(ControlServer, ConstantTimeEquals) {
