@@ -48,7 +48,7 @@ Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit) {
   Log()->info("scan {}: {} vertices, {} triangles, read as {}", p.string(), m->V.rows(), m->F.rows(),
               LengthUnitName(info.unit));
   // Spikes (stereo outliers) would read as skin detail in the displacement map: dropped here, once.
-  auto clean = RemoveSpikes(*m);
+  auto clean = RemoveSpikes(std::move(*m));
   if (!clean.ok()) return clean.error().WithContext(p.string());
   if (!clean->spikes.empty()) {
     Log()->info("scan {}: removed {} spike vertices ({} triangles)", p.string(), clean->spikes.size(),

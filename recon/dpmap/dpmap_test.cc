@@ -71,8 +71,11 @@ Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan
 // The scan as `recon` loads it: spikes removed (scan/despike.h).
 Mesh Despiked(const Mesh& raw) {
   auto r = RemoveSpikes(raw);
-  EXPECT_TRUE(r.ok());
-  return r->mesh;
+  if (!r.ok()) {
+    ADD_FAILURE() << r.error().ToString();
+    return raw;
+  }
+  return std::move(r->mesh);
 }
 
 struct DetailScore {

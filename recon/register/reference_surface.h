@@ -31,10 +31,10 @@ namespace facerig::recon {
 struct ReferenceOptions {
   int levels = 2;            // Loop steps of the surface (= the displacement map's base_levels)
   int identity_modes = 100;  // at most the template's
-  double identity_sigma =
-      0.3;  // expressions: prior sd of identity around the neutral's coefficients
-  double expression_sigma =
-      0.3;              // expressions: prior sd of blendshape weights around the expression's
+  // Expressions: prior sd of identity around the neutral's coefficients.
+  double identity_sigma = 0.3;
+  // Expressions: prior sd of blendshape weights around the expression's.
+  double expression_sigma = 0.3;
   // Correspondences, iterations, noise levels. Robust by default (Cauchy, 0.04 mm): the scan's detail
   // is one-sided and local (pores are pits, folds are grooves up to 0.5 mm deep), and a least-squares
   // fit bends the model's broad modes into it, which the map then misses (correlation with the true

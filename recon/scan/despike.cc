@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "common/base/parallel.h"
 #include "recon/geom/topology.h"
@@ -24,7 +25,7 @@ double Median(std::vector<double>* v) {
 }
 }  // namespace
 
-Result<DespikeResult> RemoveSpikes(const Mesh& scan, const DespikeOptions& o) {
+Result<DespikeResult> RemoveSpikes(Mesh scan, const DespikeOptions& o) {
   if (Status s = o.Check(); !s.ok()) return s.error();
   if (Status s = CheckMesh(scan, "despike: scan"); !s.ok()) return s.error();
   const int n = static_cast<int>(scan.V.rows());
@@ -61,22 +62,24 @@ Result<DespikeResult> RemoveSpikes(const Mesh& scan, const DespikeOptions& o) {
       r.spikes.push_back(i);
     }
   }
-  r.mesh = scan;
-  if (r.spikes.empty()) return r;
-  int kept = 0;
-  Eigen::MatrixXi F(scan.F.rows(), 3), FUV(scan.FUV.rows() == scan.F.rows() ? scan.F.rows() : 0, 3);
-  for (int f = 0; f < scan.F.rows(); ++f) {
-    if (spike[scan.F(f, 0)] || spike[scan.F(f, 1)] || spike[scan.F(f, 2)]) continue;
-    F.row(kept) = scan.F.row(f);
-    if (FUV.rows()) FUV.row(kept) = scan.FUV.row(f);
-    ++kept;
+  if (!r.spikes.empty()) {
+    // Kept triangles moved to the front in place (row kept <= row f).
+    const bool uv = scan.FUV.rows() == scan.F.rows();
+    int kept = 0;
+    for (int f = 0; f < scan.F.rows(); ++f) {
+      if (spike[scan.F(f, 0)] || spike[scan.F(f, 1)] || spike[scan.F(f, 2)]) continue;
+      scan.F.row(kept) = scan.F.row(f);
+      if (uv) scan.FUV.row(kept) = scan.FUV.row(f);
+      ++kept;
+    }
+    if (kept == 0)
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "despike: every triangle of the scan touches a spike");
+    r.triangles_removed = static_cast<int>(scan.F.rows()) - kept;
+    scan.F.conservativeResize(kept, 3);
+    if (uv) scan.FUV.conservativeResize(kept, 3);
   }
-  if (kept == 0)
-    return MakeError(ErrorCode::kInvalidArgument,
-                     "despike: every triangle of the scan touches a spike");
-  r.triangles_removed = static_cast<int>(scan.F.rows()) - kept;
-  r.mesh.F = F.topRows(kept);
-  if (FUV.rows()) r.mesh.FUV = FUV.topRows(kept);
+  r.mesh = std::move(scan);
   return r;
 }
 

@@ -32,7 +32,8 @@ struct DespikeResult {
   int triangles_removed = 0;
 };
 
-// Finds the spikes of `scan` (mm) and drops every triangle that uses one (the rest unchanged).
-Result<DespikeResult> RemoveSpikes(const Mesh& scan, const DespikeOptions& options = {});
+// Finds the spikes of `scan` (mm) and drops every triangle that uses one (the rest unchanged; the
+// scan is taken by value so that a loader can move it in).
+Result<DespikeResult> RemoveSpikes(Mesh scan, const DespikeOptions& options = {});
 
 }  // namespace facerig::recon
