@@ -13,7 +13,8 @@ namespace facerig::recon {
 
 Status ModelFitOptions::Check() const {
   if (modes < 0 || iterations < 1 || !(data_sigma_mm > 0) || !(landmark_sigma_mm > 0) || !(max_distance_mm > 0) ||
-      !(max_normal_angle_deg > 0) || !(robust_scale_mm >= 0)) {
+      !(max_normal_angle_deg > 0) || !(robust_scale_mm >= 0) || !(head_neck_weight >= 0) ||
+      !(head_neck_margin_mm >= 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "model fit: options out of range");
   }
   return OkStatus();
@@ -23,6 +24,89 @@ Eigen::MatrixXd LinearShapeModel::Shape(const Eigen::VectorXd& c) const {
   Eigen::VectorXd dv = basis * c;
   return mean + Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(dv.data(), mean.rows(), 3);
 }
+
+namespace {
+
+// argmin 0.5 x^T H x - g^T x subject to lo_k <= x_k <= hi_k for k < lo.size() (the rest free); H
+// symmetric positive definite. Primal active set: bind the variables that leave their box, release
+// a bound one whose multiplier has the wrong sign, until the KKT conditions hold.
+Eigen::VectorXd SolveBoxed(const Eigen::MatrixXd& H, const Eigen::VectorXd& g, const Eigen::VectorXd& lo,
+                           const Eigen::VectorXd& hi) {
+  const int u = static_cast<int>(g.size()), m = static_cast<int>(lo.size());
+  std::vector<signed char> bound(m, 0);  // -1 at lo, +1 at hi, 0 free
+  Eigen::VectorXd x = H.ldlt().solve(g);
+  for (int pass = 0; pass < 4 * m + 4; ++pass) {
+    bool changed = false;
+    for (int k = 0; k < m; ++k) {
+      if (bound[k] == 0 && (x[k] < lo[k] || x[k] > hi[k])) {
+        bound[k] = x[k] < lo[k] ? -1 : 1;
+        changed = true;
+      }
+    }
+    if (!changed) {
+      // Feasible: release the bound variable that most wants to move inside (gradient H x - g).
+      const Eigen::VectorXd grad = H * x - g;
+      int worst = -1;
+      double most = 1e-12;
+      for (int k = 0; k < m; ++k) {
+        const double pull = bound[k] < 0 ? -grad[k] : bound[k] > 0 ? grad[k] : 0.0;
+        if (pull > most) {
+          most = pull;
+          worst = k;
+        }
+      }
+      if (worst < 0) break;
+      bound[worst] = 0;
+    }
+    // Solve for the free variables with the bound ones held at their bounds.
+    std::vector<int> free_ids;
+    Eigen::VectorXd fixed = Eigen::VectorXd::Zero(u);
+    for (int k = 0; k < u; ++k) {
+      if (k < m && bound[k] != 0) {
+        fixed[k] = bound[k] < 0 ? lo[k] : hi[k];
+      } else {
+        free_ids.push_back(k);
+      }
+    }
+    const int f = static_cast<int>(free_ids.size());
+    Eigen::MatrixXd Hf(f, f);
+    Eigen::VectorXd gf(f);
+    const Eigen::VectorXd rhs = g - H * fixed;
+    for (int a = 0; a < f; ++a) {
+      gf[a] = rhs[free_ids[a]];
+      for (int b = 0; b < f; ++b) Hf(a, b) = H(free_ids[a], free_ids[b]);
+    }
+    const Eigen::VectorXd xf = Hf.ldlt().solve(gf);
+    x = fixed;
+    for (int a = 0; a < f; ++a) x[free_ids[a]] = xf[a];
+  }
+  for (int k = 0; k < m; ++k) x[k] = std::clamp(x[k], lo[k], hi[k]);
+  return x;
+}
+
+// #n: head/neck vertices of the template within `margin_mm` of a face-region vertex (none if < 0).
+std::vector<char> NearFace(const Template& tmpl, double margin_mm) {
+  const int n = tmpl.num_vertices();
+  std::vector<char> near(n, 0);
+  if (margin_mm < 0) return near;
+  std::vector<int> face;
+  for (int i = 0; i < n; ++i) {
+    if (tmpl.InFace(i)) face.push_back(i);
+  }
+  const double m2 = margin_mm * margin_mm;
+  ParallelFor(n, [&](int i) {
+    if (tmpl.InFace(i)) return;
+    for (int j : face) {
+      if ((tmpl.mesh.V.row(i) - tmpl.mesh.V.row(j)).squaredNorm() <= m2) {
+        near[i] = 1;
+        return;
+      }
+    }
+  });
+  return near;
+}
+
+}  // namespace
 
 LinearShapeModel IdentityModel(const Template& tmpl, int modes) {
   const int n = tmpl.num_vertices();
@@ -49,17 +133,26 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       model.prior_sigma.size() != m || (m > 0 && !(model.prior_sigma.minCoeff() > 0))) {
     return MakeError(ErrorCode::kInvalidArgument, "model fit: inconsistent shape model");
   }
+  const bool bounded = model.lower.size() > 0 || model.upper.size() > 0;
+  if (bounded && (model.lower.size() != m || model.upper.size() != m || !(model.upper - model.lower).allFinite() ||
+                  (model.upper - model.lower).minCoeff() < 0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "model fit: inconsistent coefficient bounds");
+  }
   const Eigen::MatrixXd& B = model.basis;
   const Eigen::MatrixXd& T = model.mean;
-  std::vector<int> face;
-  for (int i = 0; i < n; ++i) {
-    if (tmpl.InFace(i)) face.push_back(i);
+  std::vector<int> face;  // the vertices that give data
+  {
+    const std::vector<char> near = NearFace(tmpl, o.head_neck_weight > 0 ? o.head_neck_margin_mm : -1);
+    for (int i = 0; i < n; ++i) {
+      if (tmpl.InFace(i) || near[i]) face.push_back(i);
+    }
   }
   const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
   const double inv_d2 = 1.0 / (o.data_sigma_mm * o.data_sigma_mm);
   const double inv_l2 = 1.0 / (o.landmark_sigma_mm * o.landmark_sigma_mm);
   ModelFit fit;
   fit.coefficients = model.prior_mean;
+  if (bounded) fit.coefficients = fit.coefficients.cwiseMax(model.lower).cwiseMin(model.upper);
   fit.pose = initial;
   fit.pose.scale = 1;  // the modes carry head size
   Eigen::MatrixXd S = model.Shape(fit.coefficients);  // current shape, model frame
@@ -78,7 +171,7 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
     const Eigen::Vector3d cen = X.colwise().mean().transpose();
     const int u = m + 6;
     Eigen::MatrixXd H = Eigen::MatrixXd::Zero(u, u);
-    H.bottomRightCorner(6, 6) = 1e-6 * Eigen::MatrixXd::Identity(6, 6);
+    H.bottomRightCorner(6, 6) = 1e-6 * Eigen::MatrixXd::Identity(6, 6);  // keeps the pose block definite
     Eigen::VectorXd g = Eigen::VectorXd::Zero(u);
     for (int k = 0; k < m; ++k) {
       double p = 1.0 / (model.prior_sigma[k] * model.prior_sigma[k]);
@@ -101,7 +194,8 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       a.tail<3>() = nm.transpose();
       double b = nm.dot(hit[k].point - fit.pose.t) - mt.dot(T.row(i).transpose());
       double r = nm.dot(xbar - hit[k].point);
-      const double wr = robust ? inv_d2 / (1 + (r / o.robust_scale_mm) * (r / o.robust_scale_mm)) : inv_d2;
+      const double wi = tmpl.InFace(i) ? inv_d2 : o.head_neck_weight * inv_d2;
+      const double wr = robust ? wi / (1 + (r / o.robust_scale_mm) * (r / o.robust_scale_mm)) : wi;
       H.noalias() += wr * a.transpose() * a;
       g.noalias() += wr * b * a.transpose();
       sq += r * r;
@@ -124,7 +218,14 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       H.noalias() += lw[l] * inv_l2 * A.transpose() * A;
       g.noalias() += lw[l] * inv_l2 * A.transpose() * b;
     }
-    Eigen::VectorXd sol = H.ldlt().solve(g);
+    // A held pose drops (omega, tau) from the system.
+    const int k = o.fit_pose ? u : m;
+    Eigen::VectorXd sol = Eigen::VectorXd::Zero(u);
+    if (bounded) {
+      sol.head(k) = SolveBoxed(H.topLeftCorner(k, k), g.head(k), model.lower, model.upper);
+    } else {
+      sol.head(k) = H.topLeftCorner(k, k).ldlt().solve(g.head(k));
+    }
     fit.coefficients = sol.head(m);
     Eigen::Vector3d omega = sol.segment<3>(m), tau = sol.tail<3>();
     Eigen::Matrix3d dR = omega.norm() > 0 ? Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix()

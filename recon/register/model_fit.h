@@ -12,7 +12,10 @@
 // Each iteration takes new correspondences, then one Gauss-Newton step in (c, omega, tau) jointly: c
 // enters linearly, and the pose is updated by a small rotation omega about the shape's centroid and a
 // translation tau (linearised, then applied as an exact rotation). The scale s is fixed to 1: the
-// modes carry head size (letting s free trades off against them).
+// modes carry head size (letting s free trades off against them). A model with bounds (blendshape
+// weights live in [0, 1]) solves each step as a box-constrained quadratic program (active set on c).
+// w_i is 1 on the face region and head_neck_weight on the head and neck next to it: the surface under
+// the chin is what fixes the chin's height, which the face region alone sees only edge-on.
 #pragma once
 
 #include <Eigen/Core>
@@ -29,6 +32,7 @@ struct LinearShapeModel {
   Eigen::MatrixXd basis;         // #3n by #m: mode k as column (x0, y0, z0, x1, ...), mm per unit
   Eigen::VectorXd prior_mean;    // #m
   Eigen::VectorXd prior_sigma;   // #m, > 0
+  Eigen::VectorXd lower, upper;  // #m bounds on c (lower <= upper), or both empty = unbounded
   int num_modes() const { return static_cast<int>(basis.cols()); }
   Eigen::MatrixXd Shape(const Eigen::VectorXd& c) const;  // #n by 3 mm
 };
@@ -43,6 +47,13 @@ struct ModelFitOptions {
   double landmark_sigma_mm = 2;  // sigma_l: landmark error
   double max_distance_mm = 10;   // correspondence cut-off
   double max_normal_angle_deg = 60;
+  double head_neck_weight = 0.5; // w_i of the template's head and neck vertices near the face (face: 1;
+                                 // 0 = face only)
+  double head_neck_margin_mm = 30;  // ... those within this of a face vertex (template frame): under
+                                    // the chin, the jaw's edge, the hairline. Not the whole scalp: a
+                                    // model that cannot express the subject would bend to fit the skull.
+  bool fit_pose = true;          // refine the pose with c; false = keep `initial` (an expression's pose
+                                 // comes from rigid ICP: a head pitch and jaw blendshapes trade off)
   double robust_scale_mm = 0;    // > 0: each point's w_i *= 1 / (1 + (r_i / scale)^2) (Cauchy, r_i its
                                  // current point-to-plane residual) in the second half of the
                                  // iterations (the first converge by least squares): skin detail

@@ -20,7 +20,7 @@ Status NicpOptions::Check() const {
       return MakeError(ErrorCode::kInvalidArgument, "nicp: the stiffness schedule must decrease");
     }
   }
-  if (!(gamma > 0) || !(length_scale_mm > 0) || landmark_weight < 0 || landmark_final < 0 || max_iterations < 1 ||
+  if (!(gamma > 0) || !(length_scale_mm > 0) || landmark_weight < 0 || landmark_final < 0 || !(tangent_anchor >= 0) || max_iterations < 1 ||
       !(converge_mm > 0) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "nicp: options out of range");
   }
@@ -91,7 +91,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
     std::vector<double> lmw(n, 0.0);
     for (int l = 0; l < L; ++l) lmw[in.landmark_vertices[l]] += beta * lw[l];
     for (int i = 0; i < n; ++i) {
-      double wi = w[i] + lmw[i];
+      double wi = w[i] + lmw[i] + o.tangent_anchor;
       for (int a = 0; a < 4; ++a) {
         for (int b = 0; b < 4; ++b) {
           double v = wi * D(i, a) * D(i, b);
@@ -139,6 +139,14 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
         if (w[i] > 0) {
           Eigen::RowVector3d u = (targets.row(i) - centroid) / s;
           for (int a = 0; a < 4; ++a) B.row(4 * i + a) += w[i] * D(i, a) * u;
+        }
+      }
+      if (o.tangent_anchor > 0) {
+        for (int i = 0; i < n; ++i) {
+          Eigen::RowVector3d a = V0.row(i);
+          if (acc[i]) a += N.row(i) * N.row(i).dot(targets.row(i) - V0.row(i));
+          const Eigen::RowVector3d u = (a - centroid) / s;
+          for (int k = 0; k < 4; ++k) B.row(4 * i + k) += o.tangent_anchor * D(i, k) * u;
         }
       }
       for (int l = 0; l < L; ++l) {

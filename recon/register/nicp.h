@@ -7,6 +7,10 @@
 //   E(X) = sum_i w_i |[v_i 1] X_i - u_i|^2                     (data: u_i = closest scan point)
 //        + alpha sum_(i,j) in edges |G (X_i - X_j)|_F^2,  G = diag(1, 1, 1, gamma)   (stiffness)
 //        + beta sum_l |[v_l 1] X_l - p_l|^2                     (landmarks, p_l = scan landmark)
+//        + kappa sum_i |[v_i 1] X_i - a_i|^2,  a_i = x0_i + n_i n_i^T (u_i - x0_i)   (tangent anchor)
+// where x0_i is the start and n_i the current normal: a_i is the start slid along its normal onto the
+// plane of its correspondence, so the anchor lets the surface move onto the scan but resists sliding
+// along it (which the data cannot see on smooth skin); a_i = x0_i without a correspondence.
 // a sparse 4n by 4n normal system (A^T A) X = A^T B with three right-hand sides; its sparsity pattern
 // does not change, so the symbolic factorisation (AMD ordering + elimination tree) is computed once and
 // only the numeric Cholesky (CHOLMOD supernodal LL^T) is redone per iteration. alpha runs through a decreasing schedule;
@@ -34,6 +38,9 @@ struct NicpOptions {
   double length_scale_mm = 100.0;       // coordinate normalisation (about a face's size)
   double landmark_weight = 10.0;        // beta at the first alpha
   double landmark_final = 0.5;          // beta at the last alpha
+  double tangent_anchor = 0;            // kappa (data weights are <= 1); 0 = Amberg's energy. Only for a
+                                        // start already right along the skin (an expression's model
+                                        // fit): from a template far off it holds the error in place
   int max_iterations = 6;               // steps per alpha at most
   double converge_mm = 0.02;            // a level ends when no vertex moves more than this
   double max_distance_mm = 8.0;         // correspondence rejection: distance

@@ -43,6 +43,7 @@ struct ReferenceOptions {
   static ModelFitOptions RobustFit(double scale_mm) {
     ModelFitOptions f;
     f.robust_scale_mm = scale_mm;
+    f.head_neck_weight = 0;  // the map covers the face; a fit there needs no scalp
     return f;
   }
   Status Check() const;

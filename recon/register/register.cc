@@ -13,7 +13,7 @@ namespace facerig::recon {
 Status RegisterOptions::Check() const {
   if (Status s = nicp.Check(); !s.ok()) return s;
   if (rigid_iterations < 0 || !(rigid_max_distance_mm > 0) || face_weight < 0 || head_neck_weight < 0 ||
-      contour_landmark_weight < 0 || !(landmark_outlier_mm > 0)) {
+      contour_landmark_weight < 0 || !(landmark_outlier_mm > 0) || !(expression_tangent_anchor >= 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "register: options out of range");
   }
   return OkStatus();
@@ -149,7 +149,9 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     }
     // The pose so far: the model's start shape mapped onto V.
     Similarity pose = FitSimilarity(model.Shape(model.prior_mean), V, {}, true);
-    auto fit = FitLinearModel(model, tmpl, scan, pose, lms, lwm, o.model);
+    ModelFitOptions mo = o.model;
+    if (expression) mo.fit_pose = false;  // the pose is rigid ICP's (see ModelFitOptions::fit_pose)
+    auto fit = FitLinearModel(model, tmpl, scan, pose, lms, lwm, mo);
     if (!fit.ok()) return fit.error();
     r.model = std::move(*fit);
     V = r.model.V;
@@ -181,7 +183,9 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   in.progress = [&](int level, int step, double motion) {
     Logger("recon")->debug("nicp: stiffness {} step {} max motion {:.3f} mm", o.nicp.stiffness[level], step, motion);
   };
-  auto nicp = NonRigidIcp(in, o.nicp);
+  NicpOptions no = o.nicp;
+  if (expression) no.tangent_anchor = o.expression_tangent_anchor;
+  auto nicp = NonRigidIcp(in, no);
   if (!nicp.ok()) return nicp.error();
   r.nicp = std::move(*nicp);
   r.tu = tmpl.mesh;
@@ -212,6 +216,8 @@ Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::M
   es.model.basis.resize(3 * n, names.size());
   es.model.prior_mean.resize(names.size());
   es.model.prior_sigma = Eigen::VectorXd::Constant(names.size(), sigma);
+  es.model.lower = Eigen::VectorXd::Zero(names.size());  // blendshape weights live in [0, 1]
+  es.model.upper = Eigen::VectorXd::Ones(names.size());
   for (size_t b = 0; b < names.size(); ++b) {
     auto posed = tmpl.Posed({{names[b], 1.0}});
     if (!posed.ok()) return posed.error();

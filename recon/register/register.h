@@ -6,7 +6,8 @@
 //      the model cannot express.
 // For an expression, the start is the subject's neutral TU mesh carried into the expression by
 // deformation transfer (transfer.h); step 1 is then a rigid fit on the stable landmarks (eye corners,
-// nose), step 2 as before, step 3 is skipped (identity is fixed by the neutral). Units: mm.
+// nose), step 2 as before, step 3 fits the expression model (its blendshape weights, bounded to
+// [0, 1], around the expression's) with the pose held at step 2's. Units: mm.
 #pragma once
 
 #include <Eigen/Core>
@@ -43,6 +44,10 @@ struct RegisterOptions {
   // detector's mobile points drift towards its training shapes on unfamiliar expressions (measured
   // 10-17 mm at the mouth corners), and the subject's own neutral already gives a close start.
   bool expression_mobile_landmarks = true;
+  // Expressions: NicpOptions::tangent_anchor of the non-rigid stage. The expression's model fit is
+  // right along the skin where the scan cannot tell (the chin, the cheeks); NICP alone slides there
+  // (issue #4's note: the chin tip 1.74 -> 1.94 mm without it, 1.79 with 0.3).
+  double expression_tangent_anchor = 0.3;
   Status Check() const;
 };
 
@@ -72,8 +77,8 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
 
 // The expression model of a subject: mean = `neutral_tu` (#n by 3 mm), one mode per template
 // blendshape b: DT(template + blend_b) - neutral_tu (deformation transfer onto the subject), prior
-// N(w_b, sigma^2) with w_b the expression's weight (0 if unused). The start shape is the model at
-// its prior mean. `weights`: blendshape name -> weight of the expression definition.
+// N(w_b, sigma^2) with w_b the expression's weight (0 if unused), bounds [0, 1] (a blendshape weight
+// below 0 is no expression at all). The start shape is the transfer of the whole expression. `weights`: blendshape name -> weight of the expression definition.
 Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::MatrixXd& neutral_tu,
                                             const std::map<std::string, double>& weights, double sigma = 0.3);
 
