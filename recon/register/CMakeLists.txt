@@ -7,3 +7,4 @@ facerig_benchmark(register_bench SOURCES register_bench.cc DEPS facerig_recon_re
 facerig_test(reference_surface_test SOURCES reference_surface_test.cc
   DEPS facerig_recon_register facerig_recon_testing LABEL unit TIMEOUT 600)
 facerig_test(model_fit_test SOURCES model_fit_test.cc DEPS facerig_recon_register facerig_recon_geom LABEL unit TIMEOUT 300)
+facerig_test(nicp_test SOURCES nicp_test.cc DEPS facerig_recon_register facerig_recon_geom LABEL unit TIMEOUT 300)

@@ -20,8 +20,8 @@ Status NicpOptions::Check() const {
       return MakeError(ErrorCode::kInvalidArgument, "nicp: the stiffness schedule must decrease");
     }
   }
-  if (!(gamma > 0) || !(length_scale_mm > 0) || landmark_weight < 0 || landmark_final < 0 || !(tangent_anchor >= 0) || max_iterations < 1 ||
-      !(converge_mm > 0) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0)) {
+  if (!(gamma > 0) || !(length_scale_mm > 0) || landmark_weight < 0 || landmark_final < 0 || !(tangent_anchor >= 0) ||
+      max_iterations < 1 || !(converge_mm > 0) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "nicp: options out of range");
   }
   return OkStatus();

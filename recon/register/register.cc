@@ -184,7 +184,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     Logger("recon")->debug("nicp: stiffness {} step {} max motion {:.3f} mm", o.nicp.stiffness[level], step, motion);
   };
   NicpOptions no = o.nicp;
-  if (expression) no.tangent_anchor = o.expression_tangent_anchor;
+  if (expression && !o.expression_mobile_landmarks) no.tangent_anchor = o.expression_tangent_anchor;
   auto nicp = NonRigidIcp(in, no);
   if (!nicp.ok()) return nicp.error();
   r.nicp = std::move(*nicp);

@@ -44,9 +44,12 @@ struct RegisterOptions {
   // detector's mobile points drift towards its training shapes on unfamiliar expressions (measured
   // 10-17 mm at the mouth corners), and the subject's own neutral already gives a close start.
   bool expression_mobile_landmarks = true;
-  // Expressions: NicpOptions::tangent_anchor of the non-rigid stage. The expression's model fit is
-  // right along the skin where the scan cannot tell (the chin, the cheeks); NICP alone slides there
-  // (issue #4's note: the chin tip 1.74 -> 1.94 mm without it, 1.79 with 0.3).
+  // Expressions guided by the stable landmarks only: NicpOptions::tangent_anchor of the non-rigid
+  // stage. Nothing else holds the skin's position along itself where the scan cannot tell (the chin,
+  // the cheeks), and NICP alone slides there (seed 12 cheek_blowing, detected landmarks: the chin tip
+  // 1.74 mm after the model fit, 1.94 after NICP, 1.80 with 0.3). With mobile landmarks they hold it,
+  // and an anchor would hold the model fit's errors against them (exact landmarks, mouth_right: TU
+  // face mean 0.34 -> 0.42 mm at 0.1), so it is not applied.
   double expression_tangent_anchor = 0.3;
   Status Check() const;
 };

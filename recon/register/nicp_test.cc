@@ -1,0 +1,131 @@
+#include "recon/register/nicp.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "recon/geom/subdivide.h"
+#include "recon/geom/topology.h"
+#include "recon/template/template.h"
+
+namespace facerig::recon {
+namespace {
+
+const Template& Tmpl() {
+  static Template* t = [] {
+    TemplateOptions o;
+    o.expressions = false;
+    o.identities = 0;
+    auto r = LoadTemplate(o);
+    if (!r.ok()) throw std::runtime_error(r.error().ToString());
+    return new Template(std::move(*r));
+  }();
+  return *t;
+}
+
+// The scan: the template's own surface, sampled finer (so that closest points are not its vertices).
+struct Scan {
+  Mesh mesh = SubdivideMidpoint(Mesh{Tmpl().mesh.V, Tmpl().mesh.F, {}, {}}, 1);
+  SurfaceIndex index{mesh.V, mesh.F};
+};
+const Scan& TheScan() {
+  static Scan* s = new Scan;
+  return *s;
+}
+
+double MedianFaceResidual(const NicpResult& r) {
+  std::vector<double> res;
+  for (int i = 0; i < r.residual_mm.size(); ++i) {
+    if (Tmpl().InFace(i) && r.residual_mm[i] >= 0) res.push_back(r.residual_mm[i]);
+  }
+  std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+  return res[res.size() / 2];
+}
+
+Result<NicpResult> RunNicp(const Eigen::MatrixXd& start, double anchor, const std::vector<int>& lm_vertices = {},
+                           const Eigen::MatrixXd& lm_targets = Eigen::MatrixXd(0, 3)) {
+  NicpInput in;
+  in.V = &start;
+  in.F = &Tmpl().mesh.F;
+  in.scan = &TheScan().index;
+  in.landmark_vertices = lm_vertices;
+  in.landmark_targets = lm_targets;
+  NicpOptions o;
+  o.tangent_anchor = anchor;
+  return NonRigidIcp(in, o);
+}
+
+// A start 1 mm off the scan along its normals, where the truth is the start moved straight back: both
+// reach the scan; without the anchor the skin also slides along it on the way.
+TEST(Nicp, TangentAnchorLetsTheSurfaceOntoTheScan) {
+  const Eigen::MatrixXd& V = Tmpl().mesh.V;
+  const Eigen::MatrixXd start = V + VertexNormals(V, Tmpl().mesh.F);
+  double off[2];
+  for (double anchor : {0.0, 0.3}) {
+    auto r = RunNicp(start, anchor);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    double mean = 0;
+    int n = 0;
+    for (int i = 0; i < V.rows(); ++i) {
+      if (!Tmpl().InFace(i)) continue;
+      mean += (r->V.row(i) - V.row(i)).norm();
+      ++n;
+    }
+    mean /= n;
+    std::printf("anchor %.1f: median residual %.4f mm, mean distance to the true positions %.3f mm\n", anchor,
+                MedianFaceResidual(*r), mean);
+    EXPECT_LT(MedianFaceResidual(*r), 0.05) << anchor;
+    off[anchor > 0] = mean;
+  }
+  EXPECT_LT(off[1], 0.25);
+  EXPECT_LT(off[1], 0.6 * off[0]);
+}
+
+// A start already on the scan and a landmark 4 mm along the skin from its vertex (the chin tip): NICP
+// drags the skin around it along the surface; the anchor holds it, and both stay on the scan.
+TEST(Nicp, TangentAnchorResistsSliding) {
+  const Eigen::MatrixXd& V = Tmpl().mesh.V;
+  const int chin = Tmpl().landmarks[8];
+  // The vertex nearest to 4 mm from the chin tip, upwards along the profile.
+  int target = -1;
+  double best = 1e9;
+  for (int i = 0; i < V.rows(); ++i) {
+    const Eigen::RowVector3d d = V.row(i) - V.row(chin);
+    if (d.y() <= 0) continue;
+    const double e = std::abs(d.norm() - 4);
+    if (e < best) {
+      best = e;
+      target = i;
+    }
+  }
+  ASSERT_GE(target, 0);
+  Eigen::MatrixXd lm = V.row(target);
+  double moved[2];
+  for (int k = 0; k < 2; ++k) {
+    auto r = RunNicp(V, k == 0 ? 0.0 : 0.3, {chin}, lm);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    // Mean motion of the skin 5..20 mm from the chin tip (not the landmark's own vertex).
+    double sum = 0;
+    int n = 0;
+    for (int i = 0; i < V.rows(); ++i) {
+      const double d = (V.row(i) - V.row(chin)).norm();
+      if (d < 5 || d > 20) continue;
+      sum += (r->V.row(i) - V.row(i)).norm();
+      ++n;
+    }
+    moved[k] = sum / n;
+    EXPECT_LT(MedianFaceResidual(*r), 0.05) << k;
+  }
+  std::printf("skin around the chin dragged %.3f mm without the anchor, %.3f mm with 0.3\n", moved[0], moved[1]);
+  EXPECT_GT(moved[0], 0.2);             // the landmark does drag the skin ...
+  EXPECT_LT(moved[1], 0.3 * moved[0]);  // ... and the anchor holds it
+}
+
+TEST(Nicp, NegativeAnchorIsAnError) {
+  NicpOptions o;
+  o.tangent_anchor = -0.1;
+  EXPECT_FALSE(o.Check().ok());
+}
+
+}  // namespace
+}  // namespace facerig::recon
