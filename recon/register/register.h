@@ -7,7 +7,8 @@
 // For an expression, the start is the subject's neutral TU mesh carried into the expression by
 // deformation transfer (transfer.h); step 1 is then a rigid fit on the stable landmarks (eye corners,
 // nose), step 2 as before, step 3 fits the expression model (its blendshape weights, bounded to
-// [0, 1], around the expression's) with the pose held at step 2's. Units: mm.
+// [0, 1], around the expression's) with the pose held at step 2's, and step 4 (when only the stable
+// landmarks guide it) adds a tangent anchor to step 3's fit. Units: mm.
 #pragma once
 
 #include <Eigen/Core>
