@@ -7,8 +7,7 @@
 // For an expression, the start is the subject's neutral TU mesh carried into the expression by
 // deformation transfer (transfer.h); step 1 is then a rigid fit on the stable landmarks (eye corners,
 // nose), step 2 as before, step 3 fits the expression model (its blendshape weights, bounded to
-// [0, 1], around the expression's) with the pose held at step 2's, and step 4 (when only the stable
-// landmarks guide it) adds a tangent anchor to step 3's fit. Units: mm.
+// [0, 1], around the expression's) with the pose held at step 2's. Units: mm.
 #pragma once
 
 #include <Eigen/Core>
@@ -46,12 +45,11 @@ struct RegisterOptions {
   // 10-17 mm at the mouth corners), and the subject's own neutral already gives a close start.
   bool expression_mobile_landmarks = true;
   // Expressions guided by the stable landmarks only: NicpOptions::tangent_anchor of the non-rigid
-  // stage. Nothing else holds the skin's position along itself where the scan cannot tell (the chin,
-  // the cheeks), and NICP alone slides there (seed 12 cheek_blowing, detected landmarks: the chin tip
-  // 1.74 mm after the model fit, 1.94 after NICP, 1.80 with 0.3). With mobile landmarks they hold it,
-  // and an anchor would hold the model fit's errors against them (exact landmarks, mouth_right: TU
-  // face mean 0.34 -> 0.42 mm at 0.1), so it is not applied.
-  double expression_tangent_anchor = 0.3;
+  // stage (never applied with mobile landmarks, which hold the skin's position themselves). Off by
+  // default: it holds the model fit's position along the skin, which helps where that fit is right
+  // (seed 12 cheek_blowing, detected landmarks: the chin tip 1.94 -> 1.80 mm at 0.3) and costs where
+  // it is not (the demo subject's 20 expressions: TU face mean worse on 17, smile 0.41 -> 0.45 mm).
+  double expression_tangent_anchor = 0;
   Status Check() const;
 };
 

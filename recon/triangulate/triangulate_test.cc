@@ -201,10 +201,9 @@ void ExpressionsOf(uint64_t seed, const Eigen::MatrixXd& neutral_tu, const FaceL
     EXPECT_GE(rep.json["landmarks"]["ignored_by_policy"].get<int>(), 40) << name;
     for (const auto& f : rep.flags) EXPECT_NE(f, "landmarks_dropped") << name;
     EXPECT_LE(e.face_mean, 0.5) << name;
-    // The bar. Measured 1.33 (mouth_right) and 1.80 mm (cheek_blowing); the worst point is
-    // the chin tip (point 8), which no detected landmark guides: it was 2.41 mm before the model stage
-    // bounded the blendshape weights to [0, 1], held rigid ICP's pose and took data under the chin,
-    // and NICP got its tangent anchor (RegisterOptions::expression_tangent_anchor).
+    // The bar. The worst point is the chin tip (point 8) of cheek_blowing, which no detected
+    // landmark guides: 2.41 mm before the model stage bounded the blendshape weights to [0, 1], held
+    // rigid ICP's pose and took data under the chin; 1.94 mm since (mouth_right 1.49 -> 1.37).
     EXPECT_LE(e.landmark_max, 2.0) << name;
   }
 }
