@@ -5,8 +5,8 @@
 #include <chrono>
 #include <fstream>
 #include <map>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "common/base/log.h"
@@ -14,17 +14,18 @@
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
 #include "hw_sim/face/subject.h"
+#include "recon/detect/landmark_trainer.h"
 #include "recon/dpmap/displacement.h"
 #include "recon/dpmap/dpmap_io.h"
 #include "recon/dpmap/rebuild.h"
-#include "recon/detect/landmark_trainer.h"
+#include "recon/eval/truth_error.h"
 #include "recon/landmarks/landmark_file.h"
-#include "recon/triangulate/auto_landmarks.h"
 #include "recon/register/reference_surface.h"
 #include "recon/register/register.h"
 #include "recon/report/quality_report.h"
 #include "recon/scan/despike.h"
 #include "recon/texture/texture.h"
+#include "recon/triangulate/auto_landmarks.h"
 #include "rigd/store/store.h"
 
 namespace facerig::recon {
@@ -523,6 +524,110 @@ Status RunSession(const SessionArgs& a) {
   Log()->info("session {}: {} expressions reconstructed, {} failed, {:.0f} s -> {}", session->name, done, failed,
               total.s(), a.out.string());
   if (failed > 0) return MakeError(ErrorCode::kFailedPrecondition, fmt::format("session: {} expressions failed (see {})", failed, (a.out / "session.json").string()));
+  return OkStatus();
+}
+
+namespace {
+struct EvalItem {
+  std::string name;
+  fs::path tu, truth;
+};
+
+void LogEvalRow(const std::string& name, const TruthError& e, const TruthBars& bars) {
+  std::string over;
+  for (int l : e.LandmarksOver(bars)) over += fmt::format(" {}:{:.2f}", l, e.landmark_mm(l));
+  Log()->info("{:<14} face mean {:.3f} p95 {:.3f} max {:.3f} | narrow {:.3f} | worst landmark {:2d} {:.2f} mm{}{}",
+              name, e.face_mean_mm, e.face_p95_mm, e.face_max_mm, e.narrow_face_mean_mm, e.worst_landmark,
+              e.landmark_max_mm(), e.Within(bars) ? "" : "  OVER", over.empty() ? "" : " (" + over.substr(1) + ")");
+}
+
+// The expressions of a `recon session` output, each with its capture's truth mesh.
+Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, const fs::path& db) {
+  std::ifstream in(session_out / "session.json");
+  if (!in)
+    return MakeError(ErrorCode::kNotFound,
+                     fmt::format("{}: no session.json (not a `recon session` output?)", session_out.string()));
+  json sj = json::parse(in, nullptr, false);
+  if (sj.is_discarded() || !sj.contains("expressions")) {
+    return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: malformed session.json", session_out.string()));
+  }
+  auto store = rigd::Store::Open(db);
+  if (!store.ok()) return store.error();
+  std::vector<EvalItem> items;
+  for (const auto& e : sj["expressions"]) {
+    if (e.contains("error") || !e.contains("capture")) continue;  // failed in the session: nothing to compare
+    const std::string name = e.value("expression", "");
+    auto cap = (*store)->GetCapture(e["capture"].get<int64_t>());
+    if (!cap.ok()) return cap.error().WithContext(name);
+    items.push_back({name, session_out / name / "tu.obj", fs::path(cap->folder) / "truth/mesh_base.obj"});
+  }
+  if (items.empty())
+    return MakeError(ErrorCode::kNotFound, fmt::format("{}: no reconstructed expressions", session_out.string()));
+  return items;
+}
+}  // namespace
+
+Status RunEval(const EvalArgs& a) {
+  const TruthBars bars{a.max_face_mean_mm, a.max_landmark_mm};
+  if (Status s = bars.Check(); !s.ok()) return s;
+  std::vector<EvalItem> items;
+  if (!a.session_out.empty()) {
+    if (!a.tu.empty() || !a.truth.empty())
+      return MakeError(ErrorCode::kInvalidArgument, "eval: give --session-out or --tu/--truth, not both");
+    if (a.db.empty())
+      return MakeError(ErrorCode::kInvalidArgument, "eval: --session-out needs --db (the rigd database)");
+    auto it = SessionEvalItems(a.session_out, a.db);
+    if (!it.ok()) return it.error();
+    items = std::move(*it);
+  } else {
+    if (a.tu.empty() || a.truth.empty())
+      return MakeError(ErrorCode::kInvalidArgument, "eval: give --tu and --truth, or --session-out and --db");
+    items.push_back({a.tu.stem().string(), a.tu, a.truth});
+  }
+  TemplateOptions to;
+  to.ict_dir = a.common.ict_dir;
+  to.expressions = false;
+  to.identities = 0;
+  auto tmpl = LoadTemplate(to);
+  if (!tmpl.ok()) return tmpl.error();
+  json rows = json::array();
+  int over = 0;
+  double worst_mean = 0, worst_landmark = 0;
+  for (const auto& item : items) {
+    auto tu = ReadMesh(item.tu, {});
+    if (!tu.ok()) return tu.error().WithContext(item.name);
+    auto truth = ReadMesh(item.truth, {});
+    if (!truth.ok()) return truth.error().WithContext(item.name);
+    auto e = CompareToTruth(*tmpl, tu->V, truth->V);
+    if (!e.ok()) return e.error().WithContext(item.name + " (" + item.tu.string() + ")");
+    LogEvalRow(item.name, *e, bars);
+    json r = e->ToJson(bars);
+    r["expression"] = item.name;
+    r["tu"] = item.tu.string();
+    r["truth"] = item.truth.string();
+    rows.push_back(r);
+    over += !e->Within(bars);
+    worst_mean = std::max(worst_mean, e->face_mean_mm);
+    worst_landmark = std::max(worst_landmark, e->landmark_max_mm());
+  }
+  Log()->info(
+      "eval: {} of {} within the bars (face mean <= {} mm, landmarks <= {} mm); worst face mean {:.3f}, worst landmark "
+      "{:.2f} mm",
+      items.size() - over, items.size(), bars.face_mean_mm, bars.landmark_mm, worst_mean, worst_landmark);
+  fs::path out = a.out.empty() && !a.session_out.empty() ? a.session_out / "eval.json" : a.out;
+  if (!out.empty()) {
+    json j{{"expressions", rows},
+           {"within_bars", items.size() - over},
+           {"count", items.size()},
+           {"worst_face_mean_mm", worst_mean},
+           {"worst_landmark_mm", worst_landmark}};
+    if (Status s = AtomicWriteFile(out, j.dump(1)); !s.ok()) return s;
+    Log()->info("eval -> {}", out.string());
+  }
+  if (a.check && over > 0) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("eval: {} of {} outside the bars", over, items.size()));
+  }
   return OkStatus();
 }
 

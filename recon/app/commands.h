@@ -105,4 +105,18 @@ struct SessionArgs {
 };
 Status RunSession(const SessionArgs& args);
 
+// Accuracy against the simulated rig's ground truth (recon/eval/truth_error.h): either one TU mesh
+// against one truth mesh, or every expression of a `recon session` output against its capture's
+// truth/mesh_base.obj (found through the rigd database). Writes a JSON report and logs a table.
+struct EvalArgs {
+  CommonArgs common;
+  std::filesystem::path tu, truth;                       // one pair, or:
+  std::filesystem::path session_out;                     // a `recon session --out` folder (its session.json) ...
+  std::filesystem::path db;                              // ... and the rigd database it came from
+  double max_face_mean_mm = 0.5, max_landmark_mm = 2.0;  // the bars (TruthBars)
+  bool check = false;                                    // an error when any expression is outside the bars
+  std::filesystem::path out;                             // report; empty = <session_out>/eval.json (pair: log only)
+};
+Status RunEval(const EvalArgs& args);
+
 }  // namespace facerig::recon

@@ -103,6 +103,20 @@ int main(int argc, char** argv) {
   s->add_option("--out", se.out, "output folder")->required();
   add_common(s);
 
+  EvalArgs ev;
+  auto* e =
+      app.add_subcommand("eval", "accuracy against the simulated rig's ground truth (TU mesh vs truth mesh_base)");
+  e->add_option("--session-out", ev.session_out, "a `recon session --out` folder")->check(CLI::ExistingDirectory);
+  e->add_option("--db", ev.db, "the rigd database the session came from")->check(CLI::ExistingFile);
+  e->add_option("--tu", ev.tu, "one TU mesh (instead of a session)")->check(CLI::ExistingFile);
+  e->add_option("--truth", ev.truth, "its truth mesh (hw_sim truth/mesh_base.obj)")->check(CLI::ExistingFile);
+  e->add_option("--max-face-mean-mm", ev.max_face_mean_mm, "bar: mean error over the face region")
+      ->capture_default_str();
+  e->add_option("--max-landmark-mm", ev.max_landmark_mm, "bar: every landmark vertex")->capture_default_str();
+  e->add_flag("--check", ev.check, "exit non-zero when any expression is outside the bars");
+  e->add_option("--out", ev.out, "report JSON (default <session-out>/eval.json)");
+  add_common(e);
+
   CLI11_PARSE(app, argc, argv);
   facerig::Status st;
   if (*r) {
@@ -125,6 +139,9 @@ int main(int argc, char** argv) {
   } else if (*s) {
     se.common = common;
     st = RunSession(se);
+  } else if (*e) {
+    ev.common = common;
+    st = RunEval(ev);
   }
   if (!st.ok()) {
     std::fprintf(stderr, "recon: %s\n", st.error().ToString().c_str());

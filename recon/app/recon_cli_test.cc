@@ -85,6 +85,23 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   auto ref = nlohmann::json::parse(ref_in);
   EXPECT_EQ(ref["identity"].size(), 100u);
   EXPECT_EQ(ref["levels"].get<int>(), 2);
+  // `recon eval` against the truth agrees with the error computed here, and --check enforces the bars.
+  ASSERT_TRUE(WriteMesh(Dir() / "truth.ply", Mesh{s.base_mm, tu->F, {}, {}}).ok());
+  r = Recon({"eval", "--tu", (Dir() / "neutral/tu.obj").string(), "--truth", (Dir() / "truth.ply").string(), "--check",
+             "--out", (Dir() / "eval.json").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::ifstream ev_in(Dir() / "eval.json");
+  auto ev = nlohmann::json::parse(ev_in);
+  ASSERT_EQ(ev["expressions"].size(), 1u);
+  EXPECT_NEAR(ev["expressions"][0]["face_mean_mm"].get<double>(), err, 1e-4);
+  EXPECT_EQ(ev["expressions"][0]["landmark_mm"].size(), 68u);
+  r = Recon({"eval", "--tu", (Dir() / "neutral/tu.obj").string(), "--truth", (Dir() / "truth.ply").string(), "--check",
+             "--max-landmark-mm", "0.01"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("outside the bars"), std::string::npos) << r.err;
+  r = Recon({"eval", "--tu", (Dir() / "scan.ply").string(), "--truth", (Dir() / "truth.ply").string()});
+  EXPECT_EQ(r.code, 1);  // a scan is not a TU mesh: said, not compared
+  EXPECT_NE(r.err.find("vertices"), std::string::npos) << r.err;
 
   r = Recon({"dpmap", "--tu", (Dir() / "neutral/tu.obj").string(), "--scan", (Dir() / "scan.ply").string(),
              "--reference", (Dir() / "neutral/reference.obj").string(), "--size", "256", "--out",

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <random>
 
+#include "recon/eval/truth_error.h"
 #include "recon/scan/degrade.h"
 #include "recon/testing/sim_scan.h"
 
@@ -26,17 +27,10 @@ struct Errors {
 };
 
 Errors Measure(const Eigen::MatrixXd& tu, const testing::SimScan& s) {
-  const Template& t = Tmpl();
-  std::vector<double> e;
-  for (int i = 0; i < t.num_vertices(); ++i) {
-    if (t.InFace(i)) e.push_back((tu.row(i) - s.base_mm.row(i)).norm());
-  }
-  Errors r;
-  for (double x : e) r.face_mean += x / e.size();
-  std::sort(e.begin(), e.end());
-  r.face_p95 = e[e.size() * 95 / 100];
-  for (int v : t.landmarks) r.landmark_max = std::max(r.landmark_max, (tu.row(v) - s.base_mm.row(v)).norm());
-  return r;
+  auto e = CompareToTruth(Tmpl(), tu, s.base_mm);
+  EXPECT_TRUE(e.ok()) << e.error().ToString();
+  if (!e.ok()) return {1e9, 1e9, 1e9};
+  return {e->face_mean_mm, e->face_p95_mm, e->landmark_max_mm()};
 }
 
 Registration RegisterSim(const testing::SimScan& /*truth*/, const Mesh& scan, const Eigen::MatrixXd& landmarks,

@@ -10,6 +10,7 @@
 #include "common/rig/rig_spec.h"
 #include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/scene.h"
+#include "recon/eval/truth_error.h"
 #include "recon/register/register.h"
 #include "recon/report/quality_report.h"
 #include "recon/template/template.h"
@@ -158,22 +159,14 @@ LandmarkErrors Compare(const Eigen::MatrixXd& lm, const Eigen::MatrixXd& truth) 
   return e;
 }
 
-
-
 struct TuErrors {
   double face_mean = 0, landmark_max = 0;
 };
 TuErrors Measure(const Eigen::MatrixXd& tu, const Eigen::MatrixXd& truth) {
-  TuErrors e;
-  int n = 0;
-  for (int i = 0; i < Tmpl().num_vertices(); ++i) {
-    if (!Tmpl().InFace(i)) continue;
-    e.face_mean += (tu.row(i) - truth.row(i)).norm();
-    ++n;
-  }
-  e.face_mean /= n;
-  for (int v : Tmpl().landmarks) e.landmark_max = std::max(e.landmark_max, (tu.row(v) - truth.row(v)).norm());
-  return e;
+  auto e = CompareToTruth(Tmpl(), tu, truth);
+  EXPECT_TRUE(e.ok()) << e.error().ToString();
+  if (!e.ok()) return {1e9, 1e9};
+  return {e->face_mean_mm, e->landmark_max_mm()};
 }
 
 // Expressions from rendered photos: one the landmark model saw in training (cheek_blowing, on other
@@ -232,15 +225,8 @@ TEST(AutoLandmarks, RenderedSubjectsRegisterWithinTheBars) {
     }
     auto reg = RegisterScan(Tmpl(), index, lm->landmarks, {});
     ASSERT_TRUE(reg.ok()) << reg.error().ToString();
-    double mean = 0, lmax = 0;
-    int n = 0;
-    for (int i = 0; i < Tmpl().num_vertices(); ++i) {
-      if (!Tmpl().InFace(i)) continue;
-      mean += (reg->tu.V.row(i) - r.scene->base_mm().row(i)).norm();
-      ++n;
-    }
-    mean /= n;
-    for (int v : Tmpl().landmarks) lmax = std::max(lmax, (reg->tu.V.row(v) - r.scene->base_mm().row(v)).norm());
+    TuErrors e = Measure(reg->tu.V, r.scene->base_mm());
+    const double mean = e.face_mean, lmax = e.landmark_max;
     std::printf("seed %lu with automatic landmarks: TU face mean %.3f mm, landmark max %.3f mm\n",
                 static_cast<unsigned long>(seed), mean, lmax);
     EXPECT_LE(mean, 0.5);

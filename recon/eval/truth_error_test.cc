@@ -1,0 +1,72 @@
+#include "recon/eval/truth_error.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace facerig::recon {
+namespace {
+
+const Template& Tmpl() {
+  static Template* t = [] {
+    TemplateOptions o;
+    o.expressions = false;
+    o.identities = 0;
+    auto r = LoadTemplate(o);
+    if (!r.ok()) throw std::runtime_error(r.error().ToString());
+    return new Template(std::move(*r));
+  }();
+  return *t;
+}
+
+TEST(TruthError, KnownOffsets) {
+  const Template& t = Tmpl();
+  // The truth holds more vertices than the template (hw_sim writes the whole ICT mesh).
+  Eigen::MatrixXd truth(t.num_vertices() + 10, 3);
+  truth.topRows(t.num_vertices()) = t.mesh.V;
+  truth.bottomRows(10).setZero();
+  Eigen::MatrixXd tu = t.mesh.V;
+  // Every vertex 0.3 mm off along x; the head and neck 5 mm more (outside the face region).
+  tu.col(0).array() += 0.3;
+  for (int i = 0; i < t.num_vertices(); ++i) {
+    if (!t.InFace(i)) tu(i, 0) += 5;
+  }
+  // Landmark 64 (inner lip corner) 2.4 mm more along z.
+  tu(t.landmarks[64], 2) += 2.4;
+  auto e = CompareToTruth(t, tu, truth);
+  ASSERT_TRUE(e.ok()) << e.error().ToString();
+  int nface = 0;
+  for (int i = 0; i < t.num_vertices(); ++i) nface += t.InFace(i);
+  const double lm_err = std::hypot(0.3, 2.4);
+  EXPECT_NEAR(e->face_mean_mm, 0.3 + (lm_err - 0.3) / nface, 1e-9);
+  EXPECT_NEAR(e->face_p95_mm, 0.3, 1e-9);
+  EXPECT_NEAR(e->face_max_mm, lm_err, 1e-9);
+  EXPECT_EQ(e->worst_landmark, 64);
+  EXPECT_NEAR(e->landmark_max_mm(), lm_err, 1e-9);
+  EXPECT_NEAR(e->landmark_mm(30), 0.3, 1e-9);
+  TruthBars bars;
+  EXPECT_EQ(e->LandmarksOver(bars), std::vector<int>{64});
+  EXPECT_FALSE(e->Within(bars));
+  bars.landmark_mm = 2.5;
+  EXPECT_TRUE(e->Within(bars));
+  bars.face_mean_mm = 0.25;
+  EXPECT_FALSE(e->Within(bars));
+  const auto j = e->ToJson(TruthBars{});
+  EXPECT_EQ(j["landmark_mm"].size(), 68u);
+  EXPECT_EQ(j["landmarks_over_bar"], nlohmann::json::array({64}));
+  EXPECT_FALSE(j["within_bars"].get<bool>());
+}
+
+TEST(TruthError, BadInputs) {
+  const Template& t = Tmpl();
+  Eigen::MatrixXd tu = t.mesh.V;
+  EXPECT_EQ(CompareToTruth(t, tu.topRows(100), tu).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(CompareToTruth(t, tu, tu.topRows(100)).error().code, ErrorCode::kInvalidArgument);
+  tu(5, 1) = std::nan("");
+  EXPECT_EQ(CompareToTruth(t, tu, t.mesh.V).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_FALSE((TruthBars{0, 2}.Check().ok()));
+  EXPECT_TRUE(TruthBars{}.Check().ok());
+}
+
+}  // namespace
+}  // namespace facerig::recon
