@@ -39,7 +39,10 @@ deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
 "$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth \
   --landmark-model "$BUILD/landmark_model/model.dat" \
   --dpmap-size 1024 --texture-size 1024 --out "$STATE/recon"
+# Accuracy against the simulator's truth (the pipeline above never read it): a table per expression,
+# and $STATE/recon/eval.json.
+"$BUILD/recon/app/recon" eval --session-out "$STATE/recon" --db "$STATE/rigd.sqlite"
 echo
 echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"
-echo "reconstruction (per expression: tu.obj, reference.obj, dpmap.*, texture.png, report.json): $STATE/recon/"
+echo "reconstruction (per expression: tu.obj, reference.obj, dpmap.*, texture.png, report.json; eval.json): $STATE/recon/"
 echo "database: $STATE/rigd.sqlite   daemon log: $STATE/rigd.log"

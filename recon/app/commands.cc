@@ -111,17 +111,15 @@ struct Registered {
 // Registers one scan and fits its reference surface; writes tu.obj, reference.obj/.json and the
 // report into `out`.
 // `landmark_source` goes into the report as is (a string, or the automatic landmarks' report).
-Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms, const json& landmark_source,
-                               const std::map<std::string, double>* weights, const Mesh* neutral_tu,
-                               const ReferenceSurface* neutral_reference, int modes, bool mobile_landmarks,
-                               const std::string& name, const fs::path& out, const SurfaceIndex* scan_index = nullptr) {
+Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms,
+                               const json& landmark_source, const std::map<std::string, double>* weights,
+                               const Mesh* neutral_tu, const ReferenceSurface* neutral_reference,
+                               const RegisterOptions& ro, const std::string& name, const fs::path& out,
+                               const SurfaceIndex* scan_index = nullptr) {
   Timer t;
   std::optional<SurfaceIndex> own;
   if (!scan_index) own.emplace(scan.V, scan.F);
   const SurfaceIndex& index = scan_index ? *scan_index : *own;
-  RegisterOptions ro;
-  ro.model.modes = modes;
-  ro.expression_mobile_landmarks = mobile_landmarks;
   Result<Registration> reg = MakeError(ErrorCode::kInternal, "unset");
   if (weights) {
     auto start = MakeExpressionStart(tmpl, neutral_tu->V, *weights);
@@ -137,7 +135,7 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
   if (Status s = WriteMesh(out / "tu.obj", reg->tu); !s.ok()) return s.error();
   Registered result{reg->tu, std::nullopt};
   ReferenceOptions rfo;
-  rfo.identity_modes = modes;
+  rfo.identity_modes = ro.model.modes;
   auto ref = FitReferenceSurface(tmpl, index, reg->tu, weights, neutral_reference, rfo);
   json ref_json;
   if (ref.ok()) {
@@ -229,9 +227,12 @@ Status RunRegister(const RegisterArgs& a) {
   if (!lms.ok()) return lms.error();
   auto tmpl = LoadTmpl(a.common, !expr);
   if (!tmpl.ok()) return tmpl.error();
+  RegisterOptions ro;
+  ro.model.modes = a.model_modes;
+  ro.expression_basis = a.expression_basis;
   if (!expr) {
-    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, nullptr,
-                          a.model_modes, true, a.scan.filename().string(), a.out);
+    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, nullptr, ro,
+                          a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
   auto w = ExpressionWeights(a.common, *tmpl, a.expression);
@@ -248,9 +249,9 @@ Status RunRegister(const RegisterArgs& a) {
     if (!r.ok()) return r.error();
     nref = std::move(*r);
   }
+  ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
   auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), &*w, &*ntu,
-                        nref ? &*nref : nullptr, a.model_modes, a.expression_landmarks != "stable",
-                        a.scan.filename().string(), a.out);
+                        nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -494,9 +495,12 @@ Status RunSession(const SessionArgs& a) {
       if (!ew.ok()) { fail(ew.error()); continue; }
       w = *ew;
     }
+    RegisterOptions ro;
+    ro.expression_mobile_landmarks = !model;  // detected landmarks: the stable ones guide expressions
+    ro.expression_basis = a.expression_basis;
     auto reg = RegisterOne(*tmpl, *scan, *lms, lm_source, name == "neutral" ? nullptr : &w,
-                           neutral_tu ? &*neutral_tu : nullptr, neutral_reference ? &*neutral_reference : nullptr, 100,
-                           /*mobile_landmarks=*/!model, name, out, &scan_index);
+                           neutral_tu ? &*neutral_tu : nullptr, neutral_reference ? &*neutral_reference : nullptr, ro,
+                           name, out, &scan_index);
     if (!reg.ok()) { fail(reg.error()); if (name == "neutral") break; continue; }
     const Mesh* tu = &reg->tu;
     if (name == "neutral") {

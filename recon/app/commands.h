@@ -9,6 +9,7 @@
 
 #include "common/base/result.h"
 #include "recon/mesh/mesh.h"
+#include "recon/register/register.h"
 
 namespace facerig::recon {
 
@@ -31,6 +32,7 @@ struct RegisterArgs {
   std::string expression_landmarks = "all"; // "stable": only eye corners + nose bridge guide an expression
                                             // (for detected landmarks; see RegisterOptions)
   int model_modes = 100;
+  ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
   std::filesystem::path out;                // folder: tu.obj, reference.obj/.json, report.json, report_heatmap.png
 };
 Status RunRegister(const RegisterArgs& args);
@@ -101,6 +103,7 @@ struct SessionArgs {
   std::filesystem::path calibration;        // params.json; empty = each capture's truth/params.json (sim)
   int dpmap_size = 4096, texture_size = 4096;
   double dpmap_scale_mm = 32.0;             // the displacement map's smoothing scale (widest detail kept)
+  ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
   std::filesystem::path out;                // <out>/<expression>/{tu.obj, dpmap.*, texture.*, report.*}
 };
 Status RunSession(const SessionArgs& args);

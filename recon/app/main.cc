@@ -12,6 +12,10 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   std::map<std::string, LengthUnit> units{{"auto", LengthUnit::kAuto}, {"mm", LengthUnit::kMillimetre},
                                           {"cm", LengthUnit::kCentimetre}, {"m", LengthUnit::kMetre}};
+  std::map<std::string, ExpressionBasis> bases{{"best", ExpressionBasis::kBest},
+                                               {"transfer", ExpressionBasis::kTransfer},
+                                               {"additive", ExpressionBasis::kAdditive}};
+  const char* basis_help = "expression model basis: best (the one closer to the scan) | transfer | additive";
   CommonArgs common;
   auto add_common = [&](CLI::App* c) {
     c->add_option("--ict-dir", common.ict_dir, "ICT FaceKit folder (default ../shared/ict-facekit)");
@@ -36,6 +40,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"all", "stable"}))
       ->capture_default_str();
   r->add_option("--model-modes", reg.model_modes, "identity modes of the shape prior (0..100)");
+  r->add_option("--expression-basis", reg.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));
   r->add_option("--out", reg.out, "output folder")->required();
   add_common(r);
 
@@ -99,6 +104,7 @@ int main(int argc, char** argv) {
   s->add_option("--calibration", se.calibration, "params.json (default: each capture's truth/params.json)");
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
   s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
+  s->add_option("--expression-basis", se.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));
   s->add_option("--texture-size", se.texture_size, "texture map texels per side")->capture_default_str();
   s->add_option("--out", se.out, "output folder")->required();
   add_common(s);

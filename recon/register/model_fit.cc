@@ -84,28 +84,6 @@ Eigen::VectorXd SolveBoxed(const Eigen::MatrixXd& H, const Eigen::VectorXd& g, c
   return x;
 }
 
-// #n: head/neck vertices of the template within `margin_mm` of a face-region vertex (none if < 0).
-std::vector<char> NearFace(const Template& tmpl, double margin_mm) {
-  const int n = tmpl.num_vertices();
-  std::vector<char> near(n, 0);
-  if (margin_mm < 0) return near;
-  std::vector<int> face;
-  for (int i = 0; i < n; ++i) {
-    if (tmpl.InFace(i)) face.push_back(i);
-  }
-  const double m2 = margin_mm * margin_mm;
-  ParallelFor(n, [&](int i) {
-    if (tmpl.InFace(i)) return;
-    for (int j : face) {
-      if ((tmpl.mesh.V.row(i) - tmpl.mesh.V.row(j)).squaredNorm() <= m2) {
-        near[i] = 1;
-        return;
-      }
-    }
-  });
-  return near;
-}
-
 }  // namespace
 
 LinearShapeModel IdentityModel(const Template& tmpl, int modes) {
@@ -142,9 +120,9 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
   const Eigen::MatrixXd& T = model.mean;
   std::vector<int> face;  // the vertices that give data
   {
-    const std::vector<char> near = NearFace(tmpl, o.head_neck_weight > 0 ? o.head_neck_margin_mm : -1);
+    const double margin = o.head_neck_weight > 0 ? o.head_neck_margin_mm : -1;
     for (int i = 0; i < n; ++i) {
-      if (tmpl.InFace(i) || near[i]) face.push_back(i);
+      if (tmpl.InFace(i) || tmpl.face_distance_mm[i] <= margin) face.push_back(i);
     }
   }
   const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);

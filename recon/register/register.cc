@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <limits>
 
 #include "common/base/log.h"
 #include "common/base/parallel.h"
@@ -17,6 +18,31 @@ Status RegisterOptions::Check() const {
     return MakeError(ErrorCode::kInvalidArgument, "register: options out of range");
   }
   return OkStatus();
+}
+
+const char* ExpressionBasisName(ExpressionBasis b) {
+  switch (b) {
+    case ExpressionBasis::kTransfer:
+      return "transfer";
+    case ExpressionBasis::kAdditive:
+      return "additive";
+    case ExpressionBasis::kBest:
+      return "best";
+  }
+  return "?";
+}
+
+double ScanMisfit(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& V, double cutoff_mm) {
+  double sq = 0;
+  int n = 0;
+  for (int i = 0; i < tmpl.num_vertices(); ++i) {
+    if (!tmpl.InFace(i)) continue;
+    const SurfacePoint p = scan.Closest(V.row(i).transpose(), cutoff_mm);
+    const double d = p.found ? std::min(p.distance, cutoff_mm) : cutoff_mm;
+    sq += d * d;
+    ++n;
+  }
+  return n ? std::sqrt(sq / n) : 0;
 }
 
 namespace {
@@ -140,22 +166,47 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   }
 
   // 3. Shape-model fit.
-  LinearShapeModel model;
-  if (o.use_model) model = expression ? expr->model : IdentityModel(tmpl, o.model.modes);
-  if (model.num_modes() > 0) {
+  std::vector<std::pair<const char*, const LinearShapeModel*>> models;
+  LinearShapeModel identity;
+  if (o.use_model && expression) {
+    const bool additive = expr->additive.num_modes() > 0;
+    if (o.expression_basis != ExpressionBasis::kAdditive || !additive) models.push_back({"transfer", &expr->model});
+    if (o.expression_basis != ExpressionBasis::kTransfer && additive) models.push_back({"additive", &expr->additive});
+  } else if (o.use_model) {
+    identity = IdentityModel(tmpl, o.model.modes);
+    models.push_back({"identity", &identity});
+  }
+  if (!models.empty() && models[0].second->num_modes() > 0) {
     Eigen::VectorXd lwm(lms.rows());
     for (int l = 0; l < lms.rows(); ++l) {
       lwm[l] = r.landmark_used[l] ? (l <= 16 ? o.contour_landmark_weight : 1.0) : 0.0;
     }
-    // The pose so far: the model's start shape mapped onto V.
-    Similarity pose = FitSimilarity(model.Shape(model.prior_mean), V, {}, true);
     ModelFitOptions mo = o.model;
     if (expression) mo.fit_pose = false;  // the pose is rigid ICP's (see ModelFitOptions::fit_pose)
-    auto fit = FitLinearModel(model, tmpl, scan, pose, lms, lwm, mo);
-    if (!fit.ok()) return fit.error();
-    r.model = std::move(*fit);
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& [name, model] : models) {
+      // The pose so far: the start mapped onto V (an expression's start is exactly rigid-aligned to V;
+      // a neutral's is the model's mean, which the similarity carries onto the landmark fit).
+      Similarity pose = expression ? FitSimilarity(expr->shape, V, {}, false)
+                                   : FitSimilarity(model->Shape(model->prior_mean), V, {}, true);
+      auto fit = FitLinearModel(*model, tmpl, scan, pose, lms, lwm, mo);
+      if (!fit.ok()) return fit.error();
+      double misfit = 0;
+      if (expression) {
+        misfit = ScanMisfit(tmpl, scan, fit->V);
+        (std::string(name) == "transfer" ? r.expression_misfit_transfer_mm : r.expression_misfit_additive_mm) = misfit;
+        say(fmt::format("expression model ({} basis): rms {:.3f} mm, scan misfit {:.3f} mm", name, fit->rms_mm,
+                        misfit));
+      }
+      if (misfit < best) {
+        best = misfit;
+        r.model = std::move(*fit);
+        if (expression) r.expression_basis = name;
+      }
+    }
     V = r.model.V;
-    say(fmt::format("shape model: {} modes, rms {:.3f} mm, |c| {:.2f}", r.model.coefficients.size(), r.model.rms_mm,
+    say(fmt::format("shape model: {} modes{}, rms {:.3f} mm, |c| {:.2f}", r.model.coefficients.size(),
+                    expression ? " (" + r.expression_basis + " basis)" : "", r.model.rms_mm,
                     r.model.coefficients.norm()));
   }
 
@@ -218,15 +269,19 @@ Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::M
   es.model.prior_sigma = Eigen::VectorXd::Constant(names.size(), sigma);
   es.model.lower = Eigen::VectorXd::Zero(names.size());  // blendshape weights live in [0, 1]
   es.model.upper = Eigen::VectorXd::Ones(names.size());
+  es.additive = es.model;  // same mean, prior and bounds
   for (size_t b = 0; b < names.size(); ++b) {
     auto posed = tmpl.Posed({{names[b], 1.0}});
     if (!posed.ok()) return posed.error();
     auto moved = dt->Transfer(*posed);
     if (!moved.ok()) return moved.error();
-    Eigen::MatrixXd d = *moved - neutral_tu;
-    for (int i = 0; i < n; ++i) es.model.basis.block<3, 1>(3 * i, b) = d.row(i).transpose();
+    const Eigen::MatrixXd d = *moved - neutral_tu, offset = *posed - tmpl.mesh.V;
+    for (int i = 0; i < n; ++i) {
+      es.model.basis.block<3, 1>(3 * i, b) = d.row(i).transpose();
+      es.additive.basis.block<3, 1>(3 * i, b) = offset.row(i).transpose();
+    }
     auto it = weights.find(names[b]);
-    es.model.prior_mean[b] = it == weights.end() ? 0.0 : it->second;
+    es.model.prior_mean[b] = es.additive.prior_mean[b] = it == weights.end() ? 0.0 : it->second;
   }
   // The start is the transfer of the whole expression (not the sum of the modes: transfer is not linear).
   auto posed = tmpl.Posed(weights);

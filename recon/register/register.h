@@ -8,6 +8,10 @@
 // deformation transfer (transfer.h); step 1 is then a rigid fit on the stable landmarks (eye corners,
 // nose), step 2 as before, step 3 fits the expression model (its blendshape weights, bounded to
 // [0, 1], around the expression's) with the pose held at step 2's. Units: mm.
+// An expression's model has two bases (MakeExpressionStart): the template's blendshapes carried onto the
+// subject by deformation transfer, and the same blendshapes added as offsets (the ICT model's own
+// identity-independent convention). By default both are fitted and the one closer to the scan is kept
+// (ExpressionBasis::kBest); the choice is in Registration::expression_basis.
 #pragma once
 
 #include <Eigen/Core>
@@ -27,6 +31,14 @@
 #include "recon/transfer/deformation_transfer.h"
 
 namespace facerig::recon {
+
+// The expression model's modes (see ExpressionStart).
+enum class ExpressionBasis {
+  kTransfer,  // DT(template + blend_b) - neutral_tu
+  kAdditive,  // 10 * blend_b, the template's own offset (mm)
+  kBest,      // fit both, keep the one with the lower scan misfit (ScanMisfit)
+};
+const char* ExpressionBasisName(ExpressionBasis b);
 
 struct RegisterOptions {
   ModelFitOptions model;            // the shape-model stage
@@ -50,6 +62,10 @@ struct RegisterOptions {
   // (seed 12 cheek_blowing, detected landmarks: the chin tip 1.94 -> 1.80 mm at 0.3) and costs where
   // it is not (the demo subject's 20 expressions: TU face mean worse on 17, smile 0.41 -> 0.45 mm).
   double expression_tangent_anchor = 0;
+  // Expressions: the model stage's basis. hw_sim poses expressions with the offsets, so on the
+  // simulated rig the offset basis wins (19 of 19 expressions with detected landmarks, 17 of 19 with
+  // exact ones); on real faces which one fits better is the scan's to say, hence kBest.
+  ExpressionBasis expression_basis = ExpressionBasis::kBest;
   Status Check() const;
 };
 
@@ -61,13 +77,17 @@ struct Registration {
   ModelFit model;                   // empty coefficients when skipped
   NicpResult nicp;
   double rigid_rms_mm = 0;          // after rigid ICP
+  std::string expression_basis;     // expressions: the basis the model stage kept ("transfer", "additive")
+  double expression_misfit_transfer_mm = -1,
+         expression_misfit_additive_mm = -1;  // ScanMisfit of each fit (-1: not fitted)
 };
 
 // An expression's start: the subject's neutral TU mesh carried into the expression, and the linear
-// model around it (see ExpressionModel).
+// models around it (see MakeExpressionStart).
 struct ExpressionStart {
   Eigen::MatrixXd shape;     // #n by 3 mm
-  LinearShapeModel model;    // empty basis = skip the model stage
+  LinearShapeModel model;    // the transfer basis; empty basis = skip the model stage
+  LinearShapeModel additive;  // the offset basis (same mean, prior and bounds); empty = transfer only
 };
 
 // `scan_landmarks` is #68 by 3 mm in the template's landmark order; rows with NaN are missing.
@@ -77,11 +97,19 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
                                   const RegisterOptions& options, const ExpressionStart* expression = nullptr,
                                   const std::function<void(const std::string&)>& progress = {});
 
-// The expression model of a subject: mean = `neutral_tu` (#n by 3 mm), one mode per template
-// blendshape b: DT(template + blend_b) - neutral_tu (deformation transfer onto the subject), prior
-// N(w_b, sigma^2) with w_b the expression's weight (0 if unused), bounds [0, 1] (a blendshape weight
-// below 0 is no expression at all). The start shape is the transfer of the whole expression. `weights`: blendshape name -> weight of the expression definition.
+// The expression models of a subject: mean = `neutral_tu` (#n by 3 mm), one mode per template
+// blendshape b, prior N(w_b, sigma^2) with w_b the expression's weight (0 if unused), bounds [0, 1] (a
+// blendshape weight below 0 is no expression at all). Transfer basis: DT(template + blend_b) -
+// neutral_tu (deformation transfer onto the subject); additive basis: 10 * blend_b (the template posed
+// with b at 1 minus the template, the same for every subject).
+// The start shape is the transfer of the whole expression. `weights`: blendshape name -> weight of
+// the expression definition.
 Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::MatrixXd& neutral_tu,
                                             const std::map<std::string, double>& weights, double sigma = 0.3);
+
+// How far `V` (#n by 3 mm, template topology) is from the scan: the rms over the template's face
+// vertices of the closest-point distance, each clamped to `cutoff_mm` (a vertex with no scan within
+// it counts as the cut-off), so that fits with different accepted correspondences compare fairly.
+double ScanMisfit(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& V, double cutoff_mm = 5);
 
 }  // namespace facerig::recon

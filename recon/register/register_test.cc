@@ -125,8 +125,8 @@ TEST(Register, AllExpressionsOfASubject) {
     auto r = RegisterScan(Tmpl(), index, s.landmarks_mm, {}, &*start);
     ASSERT_TRUE(r.ok()) << def.name << ": " << r.error().ToString();
     Errors st = Measure(start->shape, s), e = Measure(r->tu.V, s);
-    std::printf("%-14s start %.3f mm -> TU face mean %.3f p95 %.3f landmark max %.3f\n", def.name.c_str(),
-                st.face_mean, e.face_mean, e.face_p95, e.landmark_max);
+    std::printf("%-14s start %.3f mm -> TU face mean %.3f p95 %.3f landmark max %.3f (%s basis)\n", def.name.c_str(),
+                st.face_mean, e.face_mean, e.face_p95, e.landmark_max, r->expression_basis.c_str());
     EXPECT_LE(e.face_mean, 0.5) << def.name;
     EXPECT_LE(e.landmark_max, 2.0) << def.name;
     worst_mean = std::max(worst_mean, e.face_mean);
@@ -167,6 +167,55 @@ TEST(Register, ExpressionWithWrongLandmarks) {
   EXPECT_TRUE(r->landmark_used[30]);
   EXPECT_LE(e.face_mean, 0.6);     // the degraded-input tolerance
   EXPECT_LE(e.landmark_max, 2.5);
+}
+
+// kBest keeps whichever expression basis the scan supports: a scan made by the transfer basis picks
+// it, one made by the offset basis picks that, and each single-basis run fits only its own.
+TEST(Register, ExpressionBasisIsTheScansChoice) {
+  auto neutral = testing::MakeSimScan(19, "neutral", 1);
+  Registration rn = RegisterSim(neutral, neutral.scan, neutral.landmarks_mm);
+  const auto* def = sim::FindExpression(testing::World().expressions, "mouth_stretch");
+  auto start = MakeExpressionStart(Tmpl(), rn.tu.V, def->weights);
+  ASSERT_TRUE(start.ok());
+  ASSERT_EQ(start->additive.num_modes(), start->model.num_modes());
+  // The two bases differ where the mouth opens (mm at the inner lip corners of this subject).
+  const Eigen::MatrixXd by_transfer = start->model.Shape(start->model.prior_mean);
+  const Eigen::MatrixXd by_offset = start->additive.Shape(start->additive.prior_mean);
+  const int corner = Tmpl().landmarks[64];
+  std::printf("mouth_stretch, seed 19: the bases' inner lip corners %.2f mm apart\n",
+              (by_transfer.row(corner) - by_offset.row(corner)).norm());
+  EXPECT_GT((by_transfer.row(corner) - by_offset.row(corner)).norm(), 1.0);
+  RegisterOptions o;
+  o.nicp.stiffness = {50};  // the basis is chosen before NICP: a short schedule keeps the test quick
+  o.nicp.max_iterations = 2;
+  for (const auto* made : {&by_transfer, &by_offset}) {
+    const bool transfer = made == &by_transfer;
+    SurfaceIndex index(*made, Tmpl().mesh.F);  // the model's own shape as the scan
+    o.expression_basis = ExpressionBasis::kBest;
+    auto r = RegisterScan(Tmpl(), index, Tmpl().LandmarkPositions(*made), o, &*start);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    std::printf("made by the %s basis: misfit transfer %.3f, additive %.3f mm\n", transfer ? "transfer" : "offset",
+                r->expression_misfit_transfer_mm, r->expression_misfit_additive_mm);
+    EXPECT_EQ(r->expression_basis, transfer ? "transfer" : "additive");
+    // (Its own basis reaches it up to the pose, which rigid ICP takes from the transfer start.)
+    EXPECT_LT(transfer ? r->expression_misfit_transfer_mm : r->expression_misfit_additive_mm, 0.1);
+    EXPECT_GT(transfer ? r->expression_misfit_additive_mm : r->expression_misfit_transfer_mm, 0.2);
+    // Asked for the other basis, it fits only that one.
+    o.expression_basis = transfer ? ExpressionBasis::kAdditive : ExpressionBasis::kTransfer;
+    auto one = RegisterScan(Tmpl(), index, Tmpl().LandmarkPositions(*made), o, &*start);
+    ASSERT_TRUE(one.ok());
+    EXPECT_EQ(one->expression_basis, ExpressionBasisName(o.expression_basis));
+    EXPECT_EQ(one->expression_misfit_transfer_mm < 0, transfer);
+    EXPECT_EQ(one->expression_misfit_additive_mm < 0, !transfer);
+  }
+  // Without an offset basis (a caller's own model), the transfer basis is used whatever is asked.
+  ExpressionStart only = *start;
+  only.additive = {};
+  o.expression_basis = ExpressionBasis::kAdditive;
+  SurfaceIndex index(by_offset, Tmpl().mesh.F);
+  auto r = RegisterScan(Tmpl(), index, Tmpl().LandmarkPositions(by_offset), o, &only);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->expression_basis, "transfer");
 }
 
 TEST(Register, BadInputsAreClearErrors) {

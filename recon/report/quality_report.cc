@@ -78,6 +78,11 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
               {"nicp_seconds", reg.nicp.seconds_closest + reg.nicp.seconds_solve}}},
             {"flags", r.flags},
             {"pass", r.flags.empty()}};
+  if (!reg.expression_basis.empty()) {
+    r.json["stages"]["expression_basis"] = reg.expression_basis;
+    r.json["stages"]["expression_misfit_mm"] = {{"transfer", reg.expression_misfit_transfer_mm},
+                                                {"additive", reg.expression_misfit_additive_mm}};
+  }
   return r;
 }
 

@@ -4,6 +4,8 @@
 //     NICP cut-off); histogram over face vertices in fixed bins (0, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, inf);
 //   coverage: fraction of face vertices whose correspondence was accepted;
 //   landmark residuals: |TU landmark vertex - input landmark| (mm) per landmark (null if missing);
+//   stages: landmark scale, rigid and model rms, NICP solves; for an expression, the model basis kept
+//     and each basis's scan misfit (RegisterOptions::expression_basis);
 //   displacement / texture: valid fractions when given;
 //   failure flags: coverage < min_coverage, face residual mean > max_mean_residual_mm, more than
 //     max_dropped_landmarks landmarks dropped (rejected as outliers), any residual of a landmark that

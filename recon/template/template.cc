@@ -2,7 +2,11 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
+#include <limits>
+
 #include "common/base/log.h"
+#include "common/base/parallel.h"
 
 namespace facerig::recon {
 
@@ -45,6 +49,18 @@ Result<Template> LoadTemplate(const TemplateOptions& o) {
     t.region[v] = v <= 6705 ? Region::kNarrowFace : v <= IctRegions::kFaceEnd ? Region::kFace : Region::kHeadNeck;
   }
   if (Status s = CheckMesh(t.mesh, "template"); !s.ok()) return s.error();
+  // Distance of each head/neck vertex to the face region (brute force over the face's vertices, once).
+  std::vector<int> face;
+  for (int v = 0; v < n; ++v) {
+    if (t.InFace(v)) face.push_back(v);
+  }
+  t.face_distance_mm.assign(n, 0.0);
+  ParallelFor(n, [&](int i) {
+    if (t.InFace(i)) return;
+    double best = std::numeric_limits<double>::infinity();
+    for (int j : face) best = std::min(best, (t.mesh.V.row(i) - t.mesh.V.row(j)).squaredNorm());
+    t.face_distance_mm[i] = std::sqrt(best);
+  });
   Logger("recon")->info("template: {} vertices, {} triangles, {} UVs from {}", n, t.mesh.F.rows(), t.mesh.UV.rows(),
                      (o.ict_dir.empty() ? DefaultIctDir() : o.ict_dir).string());
   return t;

@@ -39,6 +39,7 @@ struct Template {
   Mesh mesh;                       // #V by 3 mm (V = 11,248), #F by 3, UVs with seams
   std::vector<int> landmarks;      // 68 vertex ids
   std::vector<Region> region;      // per vertex
+  std::vector<double> face_distance_mm;   // per vertex: distance to the nearest face-region vertex (0 on the face)
   std::shared_ptr<const IctModel> model;  // the loaded model (identity modes, blendshapes)
 
   int num_vertices() const { return static_cast<int>(mesh.V.rows()); }

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "recon/geom/topology.h"
 
 namespace facerig::recon {
@@ -29,6 +31,26 @@ TEST(Template, SkinOfIctInMillimetres) {
   EXPECT_EQ(t->region[0], Region::kNarrowFace);
   EXPECT_EQ(t->region[9000], Region::kFace);
   EXPECT_EQ(t->region[11000], Region::kHeadNeck);
+  // Distances to the face: 0 on it; on the head and neck the true nearest face vertex's distance (a
+  // few checked by brute force), some within the model fit's 30 mm band, the back of the head far.
+  ASSERT_EQ(t->face_distance_mm.size(), 11248u);
+  EXPECT_EQ(t->face_distance_mm[100], 0.0);
+  int band = 0;
+  for (int v = 0; v < t->num_vertices(); ++v) {
+    if (!t->InFace(v)) {
+      EXPECT_GT(t->face_distance_mm[v], 0.0) << v;
+      band += t->face_distance_mm[v] <= 30;
+    }
+  }
+  EXPECT_GT(band, 100);
+  EXPECT_GT(*std::max_element(t->face_distance_mm.begin(), t->face_distance_mm.end()), 100);
+  for (int v : {9409, 10000, 11000, 11247}) {
+    double best = 1e9;
+    for (int j = 0; j < t->num_vertices(); ++j) {
+      if (t->InFace(j)) best = std::min(best, (t->mesh.V.row(v) - t->mesh.V.row(j)).norm());
+    }
+    EXPECT_NEAR(t->face_distance_mm[v], best, 1e-9) << v;
+  }
 }
 
 TEST(Template, PosedMovesTheJaw) {

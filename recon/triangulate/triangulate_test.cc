@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <random>
 
 #include "common/config/config_reader.h"
@@ -169,36 +170,55 @@ TuErrors Measure(const Eigen::MatrixXd& tu, const Eigen::MatrixXd& truth) {
   return {e->face_mean_mm, e->landmark_max_mm()};
 }
 
-// Expressions from rendered photos: one the landmark model saw in training (cheek_blowing, on other
-// subjects) and one it never saw (mouth_right); detected landmarks guide expressions through the
+// All 19 expressions from rendered photos (the landmark model saw some of them in training, on other
+// subjects; mouth_right, for one, it never saw); detected landmarks guide expressions through the
 // stable points only (RegisterOptions::expression_mobile_landmarks = false, as `recon session` does).
 void ExpressionsOf(uint64_t seed, const Eigen::MatrixXd& neutral_tu, const FaceLandmarker& model) {
-  for (const char* name : {"mouth_right", "cheek_blowing"}) {
+  double worst_mean = 0, worst_landmark = 0;
+  std::map<std::string, int> bases;
+  for (const auto& def : testing::World().expressions) {
+    const std::string& name = def.name;
+    if (name == "neutral") continue;
     Rendered r = RenderFrontal(seed, name, 1.0 / 16);
     Mesh scan{r.scene->dense().positions, r.scene->dense().triangles, {}, {}};
     SurfaceIndex index(scan.V, scan.F);
     auto lm = DetectLandmarks3d(r.photos, model, &index, {});
     ASSERT_TRUE(lm.ok()) << name << ": " << lm.error().ToString();
-    const auto* def = sim::FindExpression(testing::World().expressions, name);
-    auto start = MakeExpressionStart(Tmpl(), neutral_tu, def->weights);
+    auto start = MakeExpressionStart(Tmpl(), neutral_tu, def.weights);
     ASSERT_TRUE(start.ok());
     RegisterOptions o;
     o.expression_mobile_landmarks = false;
     auto reg = RegisterScan(Tmpl(), index, lm->landmarks, o, &*start);
     ASSERT_TRUE(reg.ok()) << name << ": " << reg.error().ToString();
-    TuErrors e = Measure(reg->tu.V, r.scene->base_mm());
-    std::printf("seed %lu %s with automatic landmarks: TU face mean %.3f mm, landmark max %.3f mm\n",
-                static_cast<unsigned long>(seed), name, e.face_mean, e.landmark_max);
+    auto e = CompareToTruth(Tmpl(), reg->tu.V, r.scene->base_mm());
+    ASSERT_TRUE(e.ok());
+    std::printf(
+        "seed %lu %-14s automatic landmarks, %s basis (misfit %.3f / %.3f mm): TU face mean %.3f mm, "
+        "worst landmark %d %.3f mm\n",
+        static_cast<unsigned long>(seed), name.c_str(), reg->expression_basis.c_str(),
+        reg->expression_misfit_transfer_mm, reg->expression_misfit_additive_mm, e->face_mean_mm, e->worst_landmark,
+        e->landmark_max_mm());
+    // kBest keeps the basis that fits the scan better.
+    const double kept =
+        reg->expression_basis == "additive" ? reg->expression_misfit_additive_mm : reg->expression_misfit_transfer_mm;
+    EXPECT_LE(kept, std::min(reg->expression_misfit_additive_mm, reg->expression_misfit_transfer_mm)) << name;
+    ++bases[reg->expression_basis];
     // The report flags neither the mobile points left out by policy nor their detector error.
     QualityReport rep = MakeQualityReport(name, Tmpl(), *reg, lm->landmarks, {});
     EXPECT_GE(rep.json["landmarks"]["ignored_by_policy"].get<int>(), 40) << name;
     for (const auto& f : rep.flags) EXPECT_NE(f, "landmarks_dropped") << name;
-    EXPECT_LE(e.face_mean, 0.5) << name;
-    // The bar. The worst point is the chin tip (point 8) of cheek_blowing, which no detected
-    // landmark guides: 2.41 mm before the model stage bounded the blendshape weights to [0, 1], held
-    // rigid ICP's pose and took data under the chin; 1.94 mm since (mouth_right 1.49 -> 1.37).
-    EXPECT_LE(e.landmark_max, 2.0) << name;
+    // The bars, every expression. Before the offset basis, the inner lip corners (60, 64) of
+    // wide mouths were over them (the demo subject's mouth_stretch 3.82 mm), and cheek_blowing's chin
+    // tip (point 8) sat at 1.94 mm.
+    EXPECT_LE(e->face_mean_mm, 0.5) << name;
+    EXPECT_LE(e->landmark_max_mm(), 2.0) << name << " (landmark " << e->worst_landmark << ")";
+    worst_mean = std::max(worst_mean, e->face_mean_mm);
+    worst_landmark = std::max(worst_landmark, e->landmark_max_mm());
   }
+  std::printf(
+      "seed %lu, 19 expressions with automatic landmarks: worst face mean %.3f mm, worst landmark %.3f mm; "
+      "bases: %d additive, %d transfer\n",
+      static_cast<unsigned long>(seed), worst_mean, worst_landmark, bases["additive"], bases["transfer"]);
 }
 
 TEST(AutoLandmarks, RenderedSubjectsRegisterWithinTheBars) {
