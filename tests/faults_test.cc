@@ -89,6 +89,39 @@ TEST_F(FaultsTest, Hang) {
   ExpectBaselineIntact();
 }
 
+// A restart between an image's 'verified' and its card delete (SIGKILL, power loss) leaves the file
+// on the card. Resume deletes it once the image is verified, and only then: F05 is put back as a
+// verified image left on its card; F06's copy on disk was written but not yet verified.
+TEST_F(FaultsTest, RestartBetweenVerifyAndCardDelete) {
+  auto r = rig_->controller->Capture("smile", false);
+  ASSERT_TRUE(r.ok());
+  auto imgs = *rig_->store->ImagesOf(r->capture_id);
+  const ImageRow& left = imgs[Cam("F05").index];
+  const ImageRow& pending = imgs[Cam("F06").index];
+  ASSERT_EQ(left.state, "verified");
+  ASSERT_FALSE(left.card_name.empty());
+  const fs::path on_card = rig_->hw->world->CardPath(Cam("F05").index) / left.card_name;
+  ASSERT_TRUE(fs::is_empty(rig_->hw->world->CardPath(Cam("F05").index)));
+  fs::copy_file(left.path, on_card);
+  // The other camera's card keeps its file too, as it would before its read-back verification.
+  const fs::path pending_card = rig_->hw->world->CardPath(Cam("F06").index) / pending.card_name;
+  fs::copy_file(pending.path, pending_card);
+  ASSERT_TRUE(rig_->store->SetImageState(pending.id, "downloaded").ok());
+  // A file on the card that no image of this capture took is not touched.
+  const fs::path stranger = rig_->hw->world->CardPath(Cam("F05").index) / "IMG_9999.JPG";
+  fs::copy_file(left.path, stranger);
+  auto resumed = rig_->downloader->Resume();
+  ASSERT_TRUE(resumed.ok()) << resumed.error().ToString();
+  EXPECT_FALSE(fs::exists(on_card));
+  EXPECT_FALSE(fs::exists(pending_card));
+  EXPECT_TRUE(fs::exists(stranger));
+  imgs = *rig_->store->ImagesOf(r->capture_id);
+  EXPECT_EQ(imgs[Cam("F06").index].state, "verified");
+  EXPECT_EQ(*Sha256File(imgs[Cam("F05").index].path), left.sha256);  // the host copy is untouched
+  fs::remove(stranger);
+  ExpectBaselineIntact();
+}
+
 TEST_F(FaultsTest, CorruptFile) {
   auto r = CaptureWith({FaultKind::kCorruptFile, "F10", 1}, "smile");
   ASSERT_TRUE(r.ok());

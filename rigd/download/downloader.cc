@@ -230,6 +230,35 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
   return result;
 }
 
+Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
+  // camera index -> (capture, card file) of its verified images
+  std::map<int, std::vector<std::pair<int64_t, CardFile>>> left;
+  for (int64_t id : captures) {
+    FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(id));
+    for (const ImageRow& im : imgs) {
+      if (im.state == "verified" && !im.card_name.empty()) {
+        left[im.camera_index].push_back({id, CardFile{im.card_folder, im.card_name, 0}});
+      }
+    }
+  }
+  for (const auto& [index, files] : left) {
+    CameraWorker* w = cameras_.at(index);
+    if (!w->ready()) (void)w->Connect();
+    auto listed = w->Post([](Camera& c) { return c.ListFiles(); }).get();
+    if (!listed.ok()) continue;  // the card keeps them; nothing is lost
+    std::set<std::string> on_card;
+    for (const auto& f : *listed) on_card.insert(f.folder + "/" + f.name);
+    for (const auto& [capture_id, f] : files) {
+      if (!on_card.count(f.folder + "/" + f.name)) continue;
+      Status del = w->Post([f](Camera& c) { return c.DeleteFile(f); }).get();
+      store_->LogEvent(del.ok() ? "card_swept" : "card_delete_failed", w->spec().position, capture_id,
+                       del.ok() ? fmt::format("{}/{}: verified before the restart, deleted now", f.folder, f.name)
+                                : del.error().ToString());
+    }
+  }
+  return OkStatus();
+}
+
 Result<std::vector<int64_t>> Downloader::Resume() {
   FR_ASSIGN_OR_RETURN(auto rows, store_->UnfinishedImages());
   std::set<int64_t> touched;
@@ -278,6 +307,7 @@ Result<std::vector<int64_t>> Downloader::Resume() {
     Status st = FetchOne(cap, row, file, &flag);
     if (!st.ok()) Logger("rigd.download")->warn("resume: {}", st.error().ToString());
   }
+  if (options_.delete_after_verify) FR_RETURN_IF_ERROR(SweepVerifiedOffCards(touched));
   // Re-derive each touched capture's status.
   for (int64_t id : touched) {
     FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(id));

@@ -8,7 +8,9 @@
 //
 // Resume(): after a restart, every image SQLite does not call verified is finished from what is on
 // disk and on the cards: a downloaded file is re-verified, an on_camera file re-read, and an expected
-// image takes the oldest card file no image has claimed.
+// image takes the oldest card file no image has claimed. A restart can also come between an image's
+// 'verified' and its card delete: the verified images of the captures it resumes that are still on
+// their cards are deleted then (event card_swept).
 #pragma once
 
 #include <atomic>
@@ -17,10 +19,10 @@
 #include <functional>
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "common/base/result.h"
 #include "rigd/camera/camera_worker.h"
@@ -65,6 +67,8 @@ class Downloader {
   // Downloads, checks, stores and verifies the file of `row` from `file`; updates SQLite.
   Status FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag);
   std::filesystem::path ImagePath(const CaptureRow& capture, const ImageRow& row) const;
+  // Deletes the verified images of `captures` still on their cards (a restart between verify and delete).
+  Status SweepVerifiedOffCards(const std::set<int64_t>& captures);
 
   DownloadOptions options_;
   uint64_t reserve_bytes_;
