@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 
+#include "common/base/huge_pages.h"
 #include "common/base/log.h"
 #include "common/base/parallel.h"
 #include "recon/geom/subdivide.h"
@@ -143,17 +144,19 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
   d.size = o.size;
   d.base_levels = o.base_levels;
   d.over_reference = reference != nullptr;
-  d.mm.assign(texels, 0.f);
-  d.valid.assign(texels, 0);
-  d.filled.assign(texels, 0);
-  d.covered.assign(texels, 0);
+  AssignHuge(&d.mm, texels, 0.f);
+  AssignHuge(&d.valid, texels, char{0});
+  AssignHuge(&d.filled, texels, char{0});
+  AssignHuge(&d.covered, texels, char{0});
   // t_R per texel: the raw surface's signed height over B along n (NaN: no hit, another layer, or a
   // hole's edge); h: the hit's height over the reference's tangent plane at the texel (= t_R without
   // a reference).
-  std::vector<float> t_raw(texels, std::numeric_limits<float>::quiet_NaN());
-  std::vector<float> h_ref = reference ? t_raw : std::vector<float>();
+  std::vector<float> t_raw, h_ref;
+  AssignHuge(&t_raw, texels, std::numeric_limits<float>::quiet_NaN());
+  if (reference) AssignHuge(&h_ref, texels, std::numeric_limits<float>::quiet_NaN());
   std::vector<float>& h = reference ? h_ref : t_raw;
-  std::vector<char> edge(texels, 0);
+  std::vector<char> edge;
+  AssignHuge(&edge, texels, char{0});
   ParallelFor(o.size, [&](int y) {
     // The row's covered texels, traced together (coherent packets).
     std::vector<int> ids;
@@ -241,7 +244,9 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
     d.max_mm = std::max(d.max_mm, st.hi);
   }
   if (measured == 0) return MakeError(ErrorCode::kFailedPrecondition, "dpmap: no texel hit the scan (is the TU mesh registered to it?)");
-  std::vector<char> before = d.valid;
+  std::vector<char> before;
+  ReserveHuge(&before, d.valid.size());
+  before.assign(d.valid.begin(), d.valid.end());
   int filled = FillFromNeighbours(o.size, &d.mm, &d.valid, d.covered, o.fill_texels);
   ParallelFor(o.size, [&](int y) {
     for (int i = y * o.size; i < (y + 1) * o.size; ++i) d.filled[i] = d.valid[i] && !before[i];

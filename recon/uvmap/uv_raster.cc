@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "common/base/huge_pages.h"
 #include "common/base/parallel.h"
 
 namespace facerig::recon {
@@ -10,8 +11,8 @@ namespace facerig::recon {
 UvRaster RasterizeUv(const Mesh& m, int size, const std::vector<char>& faces) {
   UvRaster r;
   r.size = size;
-  r.tri.assign(static_cast<size_t>(size) * size, -1);
-  r.bary.assign(static_cast<size_t>(size) * size, Eigen::Vector3f::Zero());
+  AssignHuge(&r.tri, static_cast<size_t>(size) * size, -1);
+  AssignHuge(&r.bary, static_cast<size_t>(size) * size, Eigen::Vector3f(Eigen::Vector3f::Zero()));
   if (!m.has_uv() || size <= 0) return r;
   // Bin triangles by the texel rows they touch, so rows rasterise independently.
   const int nf = static_cast<int>(m.F.rows());
