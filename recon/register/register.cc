@@ -166,17 +166,26 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   }
 
   // 3. Shape-model fit.
-  std::vector<std::pair<const char*, const LinearShapeModel*>> models;
+  struct Candidate {
+    const char* name;
+    const LinearShapeModel* model;
+    double* misfit;  // where an expression's scan misfit is reported
+  };
+  std::vector<Candidate> models;
   LinearShapeModel identity;
   if (o.use_model && expression) {
     const bool additive = expr->additive.num_modes() > 0;
-    if (o.expression_basis != ExpressionBasis::kAdditive || !additive) models.push_back({"transfer", &expr->model});
-    if (o.expression_basis != ExpressionBasis::kTransfer && additive) models.push_back({"additive", &expr->additive});
+    if (o.expression_basis != ExpressionBasis::kAdditive || !additive) {
+      models.push_back({"transfer", &expr->model, &r.expression_misfit_transfer_mm});
+    }
+    if (o.expression_basis != ExpressionBasis::kTransfer && additive) {
+      models.push_back({"additive", &expr->additive, &r.expression_misfit_additive_mm});
+    }
   } else if (o.use_model) {
     identity = IdentityModel(tmpl, o.model.modes);
-    models.push_back({"identity", &identity});
+    models.push_back({"identity", &identity, nullptr});
   }
-  if (!models.empty() && models[0].second->num_modes() > 0) {
+  if (!models.empty() && models[0].model->num_modes() > 0) {
     Eigen::VectorXd lwm(lms.rows());
     for (int l = 0; l < lms.rows(); ++l) {
       lwm[l] = r.landmark_used[l] ? (l <= 16 ? o.contour_landmark_weight : 1.0) : 0.0;
@@ -184,7 +193,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     ModelFitOptions mo = o.model;
     if (expression) mo.fit_pose = false;  // the pose is rigid ICP's (see ModelFitOptions::fit_pose)
     double best = std::numeric_limits<double>::infinity();
-    for (const auto& [name, model] : models) {
+    for (const auto& [name, model, misfit_out] : models) {
       // The pose so far: the start mapped onto V (an expression's start is exactly rigid-aligned to V;
       // a neutral's is the model's mean, which the similarity carries onto the landmark fit).
       Similarity pose = expression ? FitSimilarity(expr->shape, V, {}, false)
@@ -193,8 +202,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
       if (!fit.ok()) return fit.error();
       double misfit = 0;
       if (expression) {
-        misfit = ScanMisfit(tmpl, scan, fit->V);
-        (std::string(name) == "transfer" ? r.expression_misfit_transfer_mm : r.expression_misfit_additive_mm) = misfit;
+        misfit = *misfit_out = ScanMisfit(tmpl, scan, fit->V);
         say(fmt::format("expression model ({} basis): rms {:.3f} mm, scan misfit {:.3f} mm", name, fit->rms_mm,
                         misfit));
       }
