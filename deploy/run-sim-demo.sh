@@ -36,11 +36,13 @@ done
 kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
 trap - EXIT
 deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
-"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth \
+# Until multi-view stereo exists (issue #15) the scans and the rig calibration come from the
+# simulator's truth, through the two named ablation flags; the landmarks come from the photos.
+"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --calibration-from-sim-truth \
   --landmark-model "$BUILD/landmark_model/model.dat" \
   --dpmap-size 1024 --texture-size 1024 --out "$STATE/recon"
-# Accuracy against the simulator's truth (the pipeline above never read it): a table per expression,
-# and $STATE/recon/eval.json.
+# Accuracy against the simulator's truth: a table per expression, and $STATE/recon/eval.json. The
+# session above read truth/ only through the flags it names (recorded in session.json).
 "$BUILD/recon/app/recon" eval --session-out "$STATE/recon" --db "$STATE/rigd.sqlite"
 echo
 echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"

@@ -1,7 +1,7 @@
 #!/bin/sh
 # Trains facerig's 2D landmark model on simulated-rig renders (subjects the tests and the demo never
-# reconstruct): hwsim-render draws the 30 frontal views of seeds 101..112, neutral and one other
-# expression each, at 1/16 scale; `recon train-landmarks` fits a dlib shape predictor to them and
+# reconstruct): hwsim-render draws the 30 frontal views of seeds 101..112, each in two takes of neutral
+# and one of another expression (every take has its own head pose and performance), at 1/16 scale; `recon train-landmarks` fits a dlib shape predictor to them and
 # reports its error on held-out subjects in <out>/model.json.
 # Usage: deploy/train-sim-landmarks.sh BUILD_DIR OUT_DIR     (writes OUT_DIR/model.dat; ~5 min on 2 cores)
 # Renders already in OUT_DIR/renders and an existing model are reused (delete OUT_DIR to retrain).
@@ -25,11 +25,13 @@ set -- smile mouth_stretch jaw_left lip_funneler brow_raiser mouth_left lip_roll
 dirs=""
 seed=101
 for expr in "$@"; do
-  for e in neutral "$expr"; do
-    d="$OUT/renders/s${seed}_$e"
+  for et in neutral:0 neutral:1 "$expr:0"; do
+    e=${et%:*}
+    take=${et#*:}
+    d="$OUT/renders/s${seed}_${e}_t$take"
     if [ ! -s "$d/truth/truth.json" ]; then
-      echo "train-sim-landmarks: rendering seed $seed $e"
-      "$RENDER" --out "$d" --seed "$seed" --expression "$e" --scale 0.0625 --levels 1 --views F --texture 256 \
+      echo "train-sim-landmarks: rendering seed $seed $e take $take"
+      "$RENDER" --out "$d" --seed "$seed" --expression "$e" --take "$take" --scale 0.0625 --levels 1 --views F --texture 256 \
         --rig "$HERE/config/rig.json" --expressions "$HERE/config/expressions.json" >"$OUT/render.log" 2>&1 ||
         { cat "$OUT/render.log" >&2; exit 1; }
     fi

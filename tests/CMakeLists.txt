@@ -10,3 +10,9 @@ add_dependencies(daemon_test rigd)
 facerig_test(usb_trigger_test SOURCES usb_trigger_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 300)
 facerig_test(rigctl_test SOURCES rigctl_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_rigctl LABEL integration TIMEOUT 600)
 add_dependencies(rigctl_test rigd)
+# The truth boundary: recon links no hw_sim library and reads truth/ only where allowed.
+if(FACERIG_BUILD_TESTS)
+  add_test(NAME truth_boundary_test
+    COMMAND sh ${CMAKE_SOURCE_DIR}/tests/truth_boundary_test.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+  set_tests_properties(truth_boundary_test PROPERTIES LABELS unit TIMEOUT 60)
+endif()

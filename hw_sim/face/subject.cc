@@ -4,47 +4,13 @@
 
 #include <algorithm>
 #include <functional>
+#include <cmath>
 #include <random>
 
-#include "common/config/config_reader.h"
 
 namespace facerig::sim {
 
-Result<std::vector<ExpressionDef>> LoadExpressions(const std::filesystem::path& file,
-                                                   const std::vector<std::string>& model_names) {
-  FR_ASSIGN_OR_RETURN(ConfigReader r, ConfigReader::Load(file));
-  std::vector<ExpressionDef> out;
-  const auto& root = *r.Root().json;
-  if (!root.is_object()) return MakeError(ErrorCode::kInvalidArgument, file.string() + ": must be an object");
-  for (auto it = root.begin(); it != root.end(); ++it) {
-    ExpressionDef d;
-    d.name = it.key();
-    ConfigReader::Node node{&it.value(), "/" + it.key()};
-    if (!it.value().is_object()) {
-      r.Fail(node, "", "must be an object of blendshape weights");
-      continue;
-    }
-    for (auto w = it.value().begin(); w != it.value().end(); ++w) {
-      if (!model_names.empty() && std::find(model_names.begin(), model_names.end(), w.key()) == model_names.end()) {
-        r.Fail(node, w.key(), "not a blendshape of the model");
-        continue;
-      }
-      d.weights[w.key()] = r.Number(node, w.key(), std::nullopt, 0, 1);
-    }
-    out.push_back(std::move(d));
-  }
-  FR_RETURN_IF_ERROR(r.Finish());
-  return out;
-}
-
-const ExpressionDef* FindExpression(const std::vector<ExpressionDef>& defs, const std::string& name) {
-  for (const auto& d : defs) {
-    if (d.name == name) return &d;
-  }
-  return nullptr;
-}
-
-Subject MakeSubject(uint64_t seed, int num_modes, const std::string& id) {
+Subject MakeSubject(uint64_t seed, int num_modes, const std::string& id, const RealismOptions& o) {
   Subject s;
   s.seed = seed;
   s.id = id.empty() ? fmt::format("SIM{:04d}", seed % 10000) : id;
@@ -52,6 +18,13 @@ Subject MakeSubject(uint64_t seed, int num_modes, const std::string& id) {
   std::normal_distribution<double> n01(0, 1);
   s.identity.resize(num_modes);
   for (int i = 0; i < num_modes; ++i) s.identity[i] = n01(rng);
+  if (o.out_of_model_shape) {
+    // Student t, 6 dof: z / sqrt(chi2_6 / 6), drawn from its own stream so the N(0, 1) draws above
+    // (and everything after them) stay those of the in-span generator.
+    std::mt19937_64 tr(seed * 0xD1B54A32D192ED03ull + 5);
+    std::chi_squared_distribution<double> chi2(6);
+    for (int i = 0; i < num_modes; ++i) s.identity[i] = std::clamp(s.identity[i] / std::sqrt(chi2(tr) / 6), -4.5, 4.5);
+  }
   std::uniform_int_distribution<int> age(18, 70);
   s.age = age(rng);
   s.gender = (rng() & 1) ? "female" : "male";

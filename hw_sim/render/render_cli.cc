@@ -35,7 +35,7 @@ int RunRenderCli(const RenderCliOptions& o, std::ostream& out, std::ostream& err
     err << "hwsim-render: " << src.error().ToString() << "\n";
     return 1;
   }
-  Scene scene{fmt::format("SIM{:04d}", o.subject_seed % 10000), o.expression, o.subject_seed};
+  Scene scene{fmt::format("SIM{:04d}", o.subject_seed % 10000), o.expression, o.subject_seed, o.take};
   auto s3 = (*src)->SceneFor(scene);
   if (!s3.ok()) {
     err << "hwsim-render: " << s3.error().ToString() << "\n";

@@ -12,6 +12,7 @@ struct RenderCliOptions {
   std::filesystem::path out;
   uint64_t subject_seed = 7;
   std::string expression = "neutral";
+  uint64_t take = 0;  // which take: head pose and performance differ per take
   double scale = 0.125;
   int levels = 2;
   int supersample = 2;

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--out", o.out, "output folder (images/, truth/, contact_sheet.jpg)")->required();
   app.add_option("--seed", o.subject_seed, "subject seed")->capture_default_str();
   app.add_option("--expression", o.expression, "one of config/expressions.json")->capture_default_str();
+  app.add_option("--take", o.take, "take number (each take has its own head pose and performance)")->capture_default_str();
   app.add_option("--scale", o.scale, "image scale (1 = 8688x5792 / 5184x3456)")->capture_default_str();
   app.add_option("--levels", o.levels, "skin subdivision levels (4 = full setting, >= 1 M vertices)")->capture_default_str();
   app.add_option("--supersample", o.supersample, "samples per pixel axis")->capture_default_str();

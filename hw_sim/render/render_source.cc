@@ -28,12 +28,15 @@ RenderOptions RenderSource::render_options(int camera) const {
 }
 
 Result<const Scene3d*> RenderSource::SceneFor(const Scene& scene) {
-  std::string key = fmt::format("{}|{}", scene.subject, scene.expression);
+  std::string key = fmt::format("{}|{}|{}", scene.subject, scene.expression, scene.take);
   if (cached_ && cached_key_ == key) return cached_.get();
   uint64_t seed = scene.subject_seed ? scene.subject_seed : std::hash<std::string>{}(scene.subject);
   Subject s = MakeSubject(seed, static_cast<int>(model_->identity.size()), scene.subject.empty() ? "" : scene.subject);
   const ExpressionDef* e = FindExpression(expressions_, scene.expression);
-  cached_ = std::make_unique<Scene3d>(*model_, s, e, SceneOptions{opt_.levels});
+  SceneOptions so;
+  so.levels = opt_.levels;
+  so.take = scene.take;
+  cached_ = std::make_unique<Scene3d>(*model_, s, e, so);
   cached_key_ = key;
   return cached_.get();
 }

@@ -1,6 +1,6 @@
 // The sim cameras' ImageSource backed by the renderer: each exposure of body i returns view i of the
 // subject in the expression being captured, rendered at the sim's image scale, as the JPEG a body
-// writes (EXIF model, serial, time). Scenes are cached per (subject, expression). With
+// writes (EXIF model, serial, time). Scenes are cached per (subject, expression, take). With
 // motion_mm_per_s > 0 the head drifts (seeded direction) from the first exposure of a scene on, so a
 // badly synchronised capture really is inconsistent across views.
 #pragma once

@@ -21,24 +21,20 @@ Eigen::MatrixXi Rows(const Eigen::MatrixXi& M, const std::vector<int>& rows) {
 }
 }  // namespace
 
-Eigen::Vector3d RigTarget(const IctModel& m) {
-  Eigen::Vector3d c = m.neutral.topRows(IctRegions::kFaceEnd + 1).colwise().mean().transpose() * kMmPerCm;
-  return c;
-}
+Eigen::Vector3d RigTarget(const IctModel& m) { return FaceCentroidMm(m); }
 
 Scene3d::Scene3d(const IctModel& model, Subject subject, const ExpressionDef* expression, const SceneOptions& o)
     : model_(model), subject_(std::move(subject)), expression_(expression ? expression->name : "neutral") {
-  weights_ = EffectiveWeights(subject_, expression);
-  base_ = BaseMeshMm(model, subject_, expression);
-  Eigen::MatrixXd neutral = expression ? BaseMeshMm(model, subject_, nullptr) : base_;
-  detail_ = std::make_unique<DetailField>(model, subject_, neutral);
+  detail_ = std::make_unique<DetailField>(model, subject_, NeutralBaseMm(model, subject_));
   albedo_ = std::make_unique<AlbedoField>(model, subject_, *detail_);
-  dense_ = Subdivide(model, base_, model.TrianglesInRange(0, IctRegions::kSkinEnd), o.levels);
-  Displace(&dense_, *detail_, weights_);
-  // The skin vertices of the base mesh move onto the smooth (Loop) surface the cameras see.
-  for (int v = 0; v <= IctRegions::kSkinEnd; ++v) {
-    if (dense_.from_model[v] >= 0) base_.row(v) = dense_.base.row(dense_.from_model[v]);
-  }
+  Skin skin = BuildSkin(model, subject_, expression, o.take, o.levels, *detail_, o.realism);
+  take_ = o.take;
+  weights_ = std::move(skin.performance.weights);
+  pose_R_ = skin.performance.R;
+  pose_t_ = skin.performance.t;
+  base_ = std::move(skin.base);
+  dense_ = std::move(skin.dense);
+  landmarks_ = std::move(skin.landmarks);
   mesh_.Append(dense_.positions, dense_.triangles, dense_.triangle_uvs, dense_.uvs, Material::kSkin, &dense_.normals);
   // Eyeballs and mouth socket at base resolution, in their own vertex blocks.
   auto part = [&](int first, int last, Material mat) {
@@ -53,11 +49,6 @@ Scene3d::Scene3d(const IctModel& model, Subject subject, const ExpressionDef* ex
   part(IctRegions::kSkinEnd + 1, IctRegions::kMouthSocketEnd, Material::kMouth);
   const AlbedoField* alb = albedo_.get();
   renderer_ = std::make_unique<Renderer>(&mesh_, [alb](double u, double v) { return alb->At(u, v); });
-  landmarks_.resize(68, 3);
-  for (int i = 0; i < 68; ++i) {
-    int d = dense_.from_model[model.landmarks[i]];
-    landmarks_.row(i) = d >= 0 ? dense_.positions.row(d) : base_.row(model.landmarks[i]);
-  }
 }
 
 std::vector<std::array<double, 3>> ProjectLandmarks(const Scene3d& s, const RigCamera& cam, const DepthMap* depth) {
@@ -175,7 +166,13 @@ Status WriteTruth(const Scene3d& s, const IctModel& m, const std::vector<RigCame
                {"age", s.subject().age ? json(*s.subject().age) : json(nullptr)},
                {"gender", s.subject().gender},
                {"expression", s.expression()},
+               {"take", s.take()},
                {"blendshape_weights", s.weights()},
+               {"head_pose", {{"R", {{s.pose_R()(0, 0), s.pose_R()(0, 1), s.pose_R()(0, 2)},
+                                     {s.pose_R()(1, 0), s.pose_R()(1, 1), s.pose_R()(1, 2)},
+                                     {s.pose_R()(2, 0), s.pose_R()(2, 1), s.pose_R()(2, 2)}}},
+                              {"t_mm", {s.pose_t().x(), s.pose_t().y(), s.pose_t().z()}},
+                              {"convention", "X_world = R (X - pivot) + pivot + t, pivot = the generic face centroid"}}},
                {"unit", "mm"},
                {"dense_vertices", s.dense().positions.rows()},
                {"dense_triangles", s.dense().triangles.rows()},

@@ -14,6 +14,7 @@
 
 #include "hw_sim/face/albedo.h"
 #include "hw_sim/face/dense_mesh.h"
+#include "hw_sim/face/skin.h"
 #include "hw_sim/face/subject.h"
 #include "common/camera/camera_model.h"
 #include "hw_sim/render/renderer.h"
@@ -21,7 +22,10 @@
 namespace facerig::sim {
 
 struct SceneOptions {
-  int levels = 2;  // subdivision levels of the skin (4 = full setting, ~2.9 M vertices)
+  SceneOptions(int subdivision_levels = 2) : levels(subdivision_levels) {}  // NOLINT: SceneOptions{levels}
+  int levels = 2;         // subdivision levels of the skin (4 = full setting, ~2.9 M vertices)
+  uint64_t take = 0;      // which take of (subject, expression): pose and performance differ per take
+  RealismOptions realism; // hw_sim/face/anatomy.h; all on by default
 };
 
 class Scene3d {
@@ -30,7 +34,12 @@ class Scene3d {
 
   const Subject& subject() const { return subject_; }
   const std::string& expression() const { return expression_; }
+  // The blendshape weights the subject performed in this take (not the protocol's nominal ones).
   const std::map<std::string, double>& weights() const { return weights_; }
+  uint64_t take() const { return take_; }
+  // Head pose of the take: X_world = R (X - RigTarget) + RigTarget + t.
+  const Eigen::Matrix3d& pose_R() const { return pose_R_; }
+  const Eigen::Vector3d& pose_t() const { return pose_t_; }
   const Eigen::MatrixXd& base_mm() const { return base_; }   // #V by 3, ICT topology
   const DenseMesh& dense() const { return dense_; }
   const RenderMesh& render_mesh() const { return mesh_; }
@@ -45,6 +54,9 @@ class Scene3d {
   Subject subject_;
   std::string expression_;
   std::map<std::string, double> weights_;
+  uint64_t take_ = 0;
+  Eigen::Matrix3d pose_R_ = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d pose_t_ = Eigen::Vector3d::Zero();
   Eigen::MatrixXd base_;
   DenseMesh dense_;
   RenderMesh mesh_;
@@ -54,7 +66,8 @@ class Scene3d {
   Eigen::MatrixXd landmarks_;
 };
 
-// The centre the rig cameras aim at: the centroid of the generic neutral face region, mm.
+// The centre the rig cameras aim at: the centroid of the generic neutral face region, mm (the head
+// pose pivot too).
 Eigen::Vector3d RigTarget(const IctModel& model);
 
 struct TruthOptions {

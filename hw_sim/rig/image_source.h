@@ -17,6 +17,7 @@ struct Scene {
   std::string subject;     // pseudonymous subject id ("" = empty rig)
   std::string expression;  // protocol expression name ("" = none)
   uint64_t subject_seed = 0;
+  uint64_t take = 0;       // counts the captures of (subject, expression): each take is posed and performed anew
 };
 
 struct Shot {

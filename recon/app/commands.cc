@@ -13,11 +13,12 @@
 #include "common/camera/rig_io.h"
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
-#include "hw_sim/face/subject.h"
+#include "common/protocol/expression_protocol.h"
 #include "recon/detect/landmark_trainer.h"
 #include "recon/dpmap/displacement.h"
 #include "recon/dpmap/dpmap_io.h"
 #include "recon/dpmap/rebuild.h"
+#include "recon/eval/session_truth.h"
 #include "recon/eval/truth_error.h"
 #include "recon/landmarks/landmark_file.h"
 #include "recon/register/reference_surface.h"
@@ -71,9 +72,9 @@ fs::path ExpressionsFile(const CommonArgs& c) {
 }
 
 Result<std::map<std::string, double>> ExpressionWeights(const CommonArgs& c, const Template& t, const std::string& name) {
-  auto defs = sim::LoadExpressions(ExpressionsFile(c), t.model->expression_names);
+  auto defs = LoadExpressions(ExpressionsFile(c), t.model->expression_names);
   if (!defs.ok()) return defs.error();
-  const sim::ExpressionDef* d = sim::FindExpression(*defs, name);
+  const ExpressionDef* d = FindExpression(*defs, name);
   if (!d) return MakeError(ErrorCode::kInvalidArgument, fmt::format("unknown expression '{}' (see {})", name, ExpressionsFile(c).string()));
   return d->weights;
 }
@@ -395,6 +396,11 @@ Status RunSession(const SessionArgs& a) {
   if (a.scans.empty() && !a.scans_from_sim_truth) {
     return MakeError(ErrorCode::kInvalidArgument, "session: give --scans DIR (or --scans-from-sim-truth on the simulated rig)");
   }
+  if (a.calibration.empty() == !a.calibration_from_sim_truth) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "session: give the rig's --calibration params.json (or --calibration-from-sim-truth on the "
+                     "simulated rig, an ablation), not both");
+  }
   auto store = rigd::Store::Open(a.db);
   if (!store.ok()) return store.error();
   int64_t sid = a.session;
@@ -454,7 +460,7 @@ Status RunSession(const SessionArgs& a) {
     if (!scan.ok()) { fail(scan.error()); if (name == "neutral") break; continue; }
     const SurfaceIndex scan_index(scan->V, scan->F);  // one BVH for the landmark snap and registration
     // Photos of this capture, matched to the calibration by serial.
-    fs::path calib = a.calibration.empty() ? folder / "truth/params.json" : a.calibration;
+    fs::path calib = a.calibration_from_sim_truth ? folder / "truth/params.json" : a.calibration;
     auto cams = ReadParamsJson(calib);
     auto images = (*store)->ImagesOf(c.id);
     if (!cams.ok() || !images.ok()) {
@@ -520,6 +526,7 @@ Status RunSession(const SessionArgs& a) {
   json j{{"session", session->name}, {"subject", session->subject_code}, {"expressions", summary},
          {"done", done}, {"failed", failed}, {"seconds", total.s()},
          {"scans", a.scans_from_sim_truth ? "simulator truth (mesh_dense.ply)" : a.scans.string()},
+         {"calibration", a.calibration_from_sim_truth ? "simulator truth (params.json)" : a.calibration.string()},
          {"landmarks", model ? "automatic (" + a.landmark_model.filename().string() + ")"
                             : a.oracle_landmarks ? "oracle (simulator truth)" : "files"}};
   std::error_code ec;
@@ -532,11 +539,6 @@ Status RunSession(const SessionArgs& a) {
 }
 
 namespace {
-struct EvalItem {
-  std::string name;
-  fs::path tu, truth;
-};
-
 void LogEvalRow(const std::string& name, const TruthError& e, const TruthBars& bars) {
   std::string over;
   for (int l : e.LandmarksOver(bars)) over += fmt::format(" {}:{:.2f}", l, e.landmark_mm(l));
@@ -545,30 +547,6 @@ void LogEvalRow(const std::string& name, const TruthError& e, const TruthBars& b
               e.landmark_max_mm(), e.Within(bars) ? "" : "  OVER", over.empty() ? "" : " (" + over.substr(1) + ")");
 }
 
-// The expressions of a `recon session` output, each with its capture's truth mesh.
-Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, const fs::path& db) {
-  std::ifstream in(session_out / "session.json");
-  if (!in)
-    return MakeError(ErrorCode::kNotFound,
-                     fmt::format("{}: no session.json (not a `recon session` output?)", session_out.string()));
-  json sj = json::parse(in, nullptr, false);
-  if (sj.is_discarded() || !sj.contains("expressions")) {
-    return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: malformed session.json", session_out.string()));
-  }
-  auto store = rigd::Store::Open(db);
-  if (!store.ok()) return store.error();
-  std::vector<EvalItem> items;
-  for (const auto& e : sj["expressions"]) {
-    if (e.contains("error") || !e.contains("capture")) continue;  // failed in the session: nothing to compare
-    const std::string name = e.value("expression", "");
-    auto cap = (*store)->GetCapture(e["capture"].get<int64_t>());
-    if (!cap.ok()) return cap.error().WithContext(name);
-    items.push_back({name, session_out / name / "tu.obj", fs::path(cap->folder) / "truth/mesh_base.obj"});
-  }
-  if (items.empty())
-    return MakeError(ErrorCode::kNotFound, fmt::format("{}: no reconstructed expressions", session_out.string()));
-  return items;
-}
 }  // namespace
 
 Status RunEval(const EvalArgs& a) {

@@ -100,7 +100,9 @@ struct SessionArgs {
                                             // (expressions then use only the stable ones, see RegisterOptions)
   bool oracle_landmarks = false;            // use each capture's truth/landmarks3d.json (ablation; flagged)
                                             // neither: <scans>/<expression>.json
-  std::filesystem::path calibration;        // params.json; empty = each capture's truth/params.json (sim)
+  std::filesystem::path calibration;        // params.json of the rig (required unless the ablation below)
+  bool calibration_from_sim_truth = false;  // simulated rig: each capture's truth/params.json (ablation until
+                                            // the rig is calibrated from its own photos; recorded)
   int dpmap_size = 4096, texture_size = 4096;
   double dpmap_scale_mm = 32.0;             // the displacement map's smoothing scale (widest detail kept)
   ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)

@@ -58,7 +58,8 @@ fs::path Dir() {
 }
 
 TEST(ReconCli, RegisterDpmapRebuild) {
-  auto s = testing::MakeSimScan(51, "neutral", 1);
+  // In-span (sim::RealismOptions::InSpan()): the commands' plumbing, held to issue #4's bars.
+  auto s = testing::MakeSimScan(51, "neutral", 1, 0, sim::RealismOptions::InSpan());
   // The scan in metres, to exercise unit detection.
   Mesh metres = s.scan;
   metres.V /= 1000;
@@ -132,7 +133,9 @@ TEST(ReconCli, AutomaticLandmarksFromPhotos) {
   const auto& w = testing::World();
   auto cfg = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
   RigSpec rig = ReadRigSpec(*cfg, false);
-  sim::Scene3d scene(w.model, sim::MakeSubject(53, 100), nullptr, sim::SceneOptions{1});
+  sim::SceneOptions so{1};
+  so.realism = sim::RealismOptions::InSpan();  // the CLI's plumbing, held to issue #4's in-span bars
+  sim::Scene3d scene(w.model, sim::MakeSubject(53, 100, "", so.realism), nullptr, so);
   fs::path d = Dir() / "photos53";
   fs::create_directories(d / "images");
   std::vector<RigCamera> cams;

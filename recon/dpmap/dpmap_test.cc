@@ -16,6 +16,15 @@
 
 namespace facerig::recon {
 namespace {
+
+// The tests on registered meshes use hw_sim's in-span subjects (sim::RealismOptions::InSpan()): the
+// reference surface can then follow the true base exactly and these figures measure the map's own
+// extraction. On out-of-model subjects (the simulator's default) the map does not hold yet: smile /
+// brow_raiser of seed 31 correlate 0.07 / 0.07 with the true detail (rebuild MAE 0.19 mm), issue #12's
+// note. ExtractionOnTheTrueTuMesh and the file tests run on the default (out-of-model) subjects.
+testing::SimScan InSpanScan(uint64_t seed, const std::string& expression, int levels) {
+  return testing::MakeSimScan(seed, expression, levels, 0, sim::RealismOptions::InSpan());
+}
 namespace fs = std::filesystem;
 
 const Template& Tmpl() {
@@ -45,7 +54,7 @@ struct Registered {
   ReferenceSurface reference;
 };
 Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan, const ReferenceOptions& ro = {}) {
-  auto neutral = s.expression == "neutral" ? s : testing::MakeSimScan(seed, "neutral", 1);
+  auto neutral = s.expression == "neutral" ? s : InSpanScan(seed, "neutral", 1);
   SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
   auto rn = RegisterScan(Tmpl(), ni, neutral.landmarks_mm, {});
   EXPECT_TRUE(rn.ok()) << rn.error().ToString();
@@ -145,7 +154,7 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
 // less: its vertex-scale normal noise.
 TEST(Dpmap, ExpressionDetailOnRegisteredMeshes) {
   for (const char* expr : {"smile", "brow_raiser"}) {
-    auto s = testing::MakeSimScan(31, expr, 2);
+    auto s = InSpanScan(31, expr, 2);
     Registered reg = RegisterTu(31, s, s.scan);
     const SurfaceIndex index(s.scan.V, s.scan.F);
     DpmapOptions o;
@@ -187,7 +196,7 @@ TEST(Dpmap, ExtractionOnTheTrueTuMesh) {
 // The scan's noise (sd 0.05 mm, per vertex) is larger than the neutral's detail (pores, sd ~0.014 mm)
 // and lands in the map as detail would: the correlation is only printed (0.18 despiked, 0.11 not).
 TEST(Dpmap, DegradedScan) {
-  auto s = testing::MakeSimScan(33, "neutral", 2);
+  auto s = InSpanScan(33, "neutral", 2);
   Mesh raw = Despiked(Degrade(s.scan, TypicalDefects(s.landmarks_mm, 33)));
   Registered reg = RegisterTu(33, s, raw);
   DpmapOptions o;
@@ -206,7 +215,7 @@ TEST(Dpmap, DegradedScan) {
 // 0.05 mm is larger than this scale's detail: on the scan with noise only (no spikes, no holes) the map
 // correlates 0.39, the signal-to-noise bound; measured here 0.39 (0.21 with the spikes left in).
 TEST(Dpmap, DegradedExpression) {
-  auto s = testing::MakeSimScan(33, "smile", 2);
+  auto s = InSpanScan(33, "smile", 2);
   Mesh raw = Despiked(Degrade(s.scan, TypicalDefects(s.landmarks_mm, 34)));
   Registered reg = RegisterTu(33, s, raw);
   DpmapOptions o;

@@ -52,11 +52,15 @@ Mesh RoughTu(const testing::SimScan& s) {
   return tu;
 }
 
+// In-span subjects (sim::RealismOptions::InSpan()), where the true base is exactly a Loop surface of an
+// ICT combination, so the fit has an exact answer to converge to: a test of the fitting machinery.
+// On out-of-model subjects the reference cannot follow the shape the model lacks (0.45 mm rms along
+// the normal on seed 41, issue #12's note); the displacement map's figures there are dpmap_test's.
 // Neutral and expression scans at test scale (2 Loop levels, as the reference): the fitted (robust)
 // surface lies within a few microns of the truth along the normal, closer than a least-squares fit, against ~0.3 mm for registered TU meshes
 // and 0.014 mm of detail sd (what the displacement map needs).
 TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
-  auto neutral = testing::MakeSimScan(41, "neutral", 2);
+  auto neutral = testing::MakeSimScan(41, "neutral", 2, 0, sim::RealismOptions::InSpan());
   SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
   auto rn = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, {});
   ASSERT_TRUE(rn.ok()) << rn.error().ToString();
@@ -68,7 +72,7 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
   EXPECT_EQ(rn->identity.size(), 100);
   EXPECT_EQ(rn->expression.size(), 0);
   for (const char* expr : {"smile", "brow_raiser"}) {
-    auto s = testing::MakeSimScan(41, expr, 2);
+    auto s = testing::MakeSimScan(41, expr, 2, 0, sim::RealismOptions::InSpan());
     SurfaceIndex si(s.scan.V, s.scan.F);
     const auto* def = sim::FindExpression(testing::World().expressions, expr);
     auto re = FitReferenceSurface(Tmpl(), si, RoughTu(s), &def->weights, &*rn, {});

@@ -13,6 +13,15 @@
 namespace facerig::recon {
 namespace {
 
+// These tests exercise the registration machinery (model fit, NICP, expression bases, robustness to
+// bad input) on hw_sim's in-span subjects (sim::RealismOptions::InSpan(): identities of the template's
+// own model, exact additive expressions, template frame), where an exact answer exists. They are not
+// the product's accuracy on real faces: out_of_model_test.cc registers subjects the model cannot
+// express, and issue #12's bars there are not met yet (README "Accuracy").
+testing::SimScan InSpanScan(uint64_t seed, const std::string& expression, int levels) {
+  return testing::MakeSimScan(seed, expression, levels, 0, sim::RealismOptions::InSpan());
+}
+
 const Template& Tmpl() {
   static Template* t = [] {
     auto r = LoadTemplate();
@@ -50,7 +59,7 @@ void Report(const char* what, const Registration& r, const testing::SimScan& s, 
 // Neutral scans of three subjects, exact landmarks (the oracle, to separate registration from detection).
 TEST(Register, NeutralScansMatchTruth) {
   for (uint64_t seed : {11, 12, 13}) {
-    auto s = testing::MakeSimScan(seed, "neutral", 2);
+    auto s = InSpanScan(seed, "neutral", 2);
     Registration r = RegisterSim(s, s.scan, s.landmarks_mm);
     Errors e = Measure(r.tu.V, s);
     Report(("seed " + std::to_string(seed)).c_str(), r, s, e);
@@ -67,7 +76,7 @@ TEST(Register, NeutralScansMatchTruth) {
 // surface but cannot see tangential sliding on smooth skin, so the bar is the measured 0.86 mm plus
 // margin, and at least a 40% cut of the model stage's error (see the issue note).
 TEST(Register, NicpClosesWhatTheModelCannotExpress) {
-  auto s = testing::MakeSimScan(14, "neutral", 2);
+  auto s = InSpanScan(14, "neutral", 2);
   RegisterOptions o;
   o.model.modes = 20;
   Registration r = RegisterSim(s, s.scan, s.landmarks_mm, o);
@@ -89,7 +98,7 @@ TEST(Register, NicpClosesWhatTheModelCannotExpress) {
 // Real-scan defects: noise, outliers, chin and ear holes, cropped neck; landmarks with detector-like
 // noise (1 mm) and one landmark 25 mm off.
 TEST(Register, DegradedScanAndNoisyLandmarks) {
-  auto s = testing::MakeSimScan(15, "neutral", 2);
+  auto s = InSpanScan(15, "neutral", 2);
   DegradeOptions d = TypicalDefects(s.landmarks_mm, 15);
   Mesh scan = Degrade(s.scan, d);
   Eigen::MatrixXd lm = s.landmarks_mm;
@@ -113,12 +122,12 @@ TEST(Register, DegradedScanAndNoisyLandmarks) {
 // All 19 expressions of one subject: neutral registration, deformation transfer of the template's
 // expression onto the subject's TU mesh as the start, then the expression model and NICP.
 TEST(Register, AllExpressionsOfASubject) {
-  auto neutral = testing::MakeSimScan(17, "neutral", 1);
+  auto neutral = InSpanScan(17, "neutral", 1);
   Registration rn = RegisterSim(neutral, neutral.scan, neutral.landmarks_mm);
   double worst_mean = 0, worst_lm = 0;
   for (const auto& def : testing::World().expressions) {
     if (def.name == "neutral") continue;
-    auto s = testing::MakeSimScan(17, def.name, 1);
+    auto s = InSpanScan(17, def.name, 1);
     auto start = MakeExpressionStart(Tmpl(), rn.tu.V, def.weights);
     ASSERT_TRUE(start.ok()) << start.error().ToString();
     SurfaceIndex index(s.scan.V, s.scan.F);
@@ -139,9 +148,9 @@ TEST(Register, AllExpressionsOfASubject) {
 // 25-30 mm off (as a 2D detector gives on an unfamiliar expression): the wild ones are dropped and the
 // TU mesh stays within the bars.
 TEST(Register, ExpressionWithWrongLandmarks) {
-  auto neutral = testing::MakeSimScan(18, "neutral", 1);
+  auto neutral = InSpanScan(18, "neutral", 1);
   Registration rn = RegisterSim(neutral, neutral.scan, neutral.landmarks_mm);
-  auto s = testing::MakeSimScan(18, "cheek_blowing", 1);
+  auto s = InSpanScan(18, "cheek_blowing", 1);
   Eigen::MatrixXd lm = s.landmarks_mm;
   std::mt19937 rng(18);
   std::normal_distribution<double> noise(0, 1.0 / std::sqrt(3.0));
@@ -172,7 +181,7 @@ TEST(Register, ExpressionWithWrongLandmarks) {
 // kBest keeps whichever expression basis the scan supports: a scan made by the transfer basis picks
 // it, one made by the offset basis picks that, and each single-basis run fits only its own.
 TEST(Register, ExpressionBasisIsTheScansChoice) {
-  auto neutral = testing::MakeSimScan(19, "neutral", 1);
+  auto neutral = InSpanScan(19, "neutral", 1);
   Registration rn = RegisterSim(neutral, neutral.scan, neutral.landmarks_mm);
   const auto* def = sim::FindExpression(testing::World().expressions, "mouth_stretch");
   auto start = MakeExpressionStart(Tmpl(), rn.tu.V, def->weights);
@@ -219,7 +228,7 @@ TEST(Register, ExpressionBasisIsTheScansChoice) {
 }
 
 TEST(Register, BadInputsAreClearErrors) {
-  auto s = testing::MakeSimScan(16, "neutral", 1);
+  auto s = InSpanScan(16, "neutral", 1);
   SurfaceIndex index(s.scan.V, s.scan.F);
   auto few = RegisterScan(Tmpl(), index, s.landmarks_mm.topRows(10), {});
   ASSERT_FALSE(few.ok());

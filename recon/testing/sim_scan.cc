@@ -12,7 +12,7 @@ const SimWorldData& World() {
   std::call_once(once, [] {
     auto m = LoadIctModel(DefaultIctDir());
     if (!m.ok()) throw std::runtime_error(m.error().ToString());
-    auto e = sim::LoadExpressions(std::filesystem::path(FACERIG_SOURCE_DIR_RECON) / "config/expressions.json",
+    auto e = LoadExpressions(std::filesystem::path(FACERIG_SOURCE_DIR_RECON) / "config/expressions.json",
                                   m->expression_names);
     if (!e.ok()) throw std::runtime_error(e.error().ToString());
     data = new SimWorldData{std::move(*m), std::move(*e)};
@@ -20,30 +20,24 @@ const SimWorldData& World() {
   return *data;
 }
 
-SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels) {
+SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels, uint64_t take,
+                    const sim::RealismOptions& realism) {
   const SimWorldData& w = World();
   const sim::ExpressionDef* def = expression == "neutral" ? nullptr : sim::FindExpression(w.expressions, expression);
   if (expression != "neutral" && !def) throw std::runtime_error("no expression " + expression);
-  sim::Subject s = sim::MakeSubject(seed, static_cast<int>(w.model.identity.size()));
-  auto weights = sim::EffectiveWeights(s, def);
-  Eigen::MatrixXd base = sim::BaseMeshMm(w.model, s, def);
-  Eigen::MatrixXd neutral = def ? sim::BaseMeshMm(w.model, s, nullptr) : base;
-  sim::DetailField detail(w.model, s, neutral);
+  sim::Subject s = sim::MakeSubject(seed, static_cast<int>(w.model.identity.size()), "", realism);
+  sim::DetailField detail(w.model, s, sim::NeutralBaseMm(w.model, s));
+  sim::Skin skin = sim::BuildSkin(w.model, s, def, take, levels, detail, realism);
   SimScan out;
   out.expression = expression;
-  out.dense = sim::Subdivide(w.model, base, w.model.TrianglesInRange(0, IctRegions::kSkinEnd), levels);
-  sim::Displace(&out.dense, detail, weights);
+  out.weights = skin.performance.weights;
+  out.pose_R = skin.performance.R;
+  out.pose_t = skin.performance.t;
+  out.dense = std::move(skin.dense);
   out.scan.V = out.dense.positions;
   out.scan.F = out.dense.triangles;
-  out.base_mm = base.topRows(IctRegions::kSkinEnd + 1);
-  for (int v = 0; v <= IctRegions::kSkinEnd; ++v) {  // on the smooth (Loop) skin, as Scene3d
-    if (out.dense.from_model[v] >= 0) out.base_mm.row(v) = out.dense.base.row(out.dense.from_model[v]);
-  }
-  out.landmarks_mm.resize(68, 3);
-  for (int i = 0; i < 68; ++i) {
-    int d = out.dense.from_model[w.model.landmarks[i]];
-    out.landmarks_mm.row(i) = d >= 0 ? out.dense.positions.row(d) : base.row(w.model.landmarks[i]);
-  }
+  out.base_mm = skin.base.topRows(IctRegions::kSkinEnd + 1);
+  out.landmarks_mm = std::move(skin.landmarks);
   return out;
 }
 

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include <map>
 #include <memory>
@@ -14,6 +15,7 @@
 #include "common/base/result.h"
 #include "hw_sim/face/dense_mesh.h"
 #include "hw_sim/face/detail.h"
+#include "hw_sim/face/skin.h"
 #include "hw_sim/face/subject.h"
 #include "recon/mesh/mesh.h"
 
@@ -25,6 +27,9 @@ struct SimScan {
   Eigen::MatrixXd base_mm;      // #11248 by 3: true TU positions (template topology)
   Eigen::MatrixXd landmarks_mm; // #68 by 3 on the dense surface
   sim::DenseMesh dense;         // per scan vertex: base, displacement_mm, vertex_uv
+  std::map<std::string, double> weights;  // the blendshape weights performed (truth, not the nominal ones)
+  Eigen::Matrix3d pose_R = Eigen::Matrix3d::Identity();  // head pose of the take (truth)
+  Eigen::Vector3d pose_t = Eigen::Vector3d::Zero();
 };
 
 // The ICT model (identities and blendshapes) and the 20 expressions, loaded once per process.
@@ -35,7 +40,10 @@ struct SimWorldData {
 const SimWorldData& World();
 
 // `expression` is "neutral" or a name in config/expressions.json; `levels` of subdivision (2 ~ 0.18 M
-// vertices, 3 ~ 0.7 M, 4 ~ 2.9 M).
-SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels);
+// vertices, 3 ~ 0.7 M, 4 ~ 2.9 M). The subject is hw_sim's realistic one (out-of-model shape, the
+// take's own performance and head pose) unless `realism` says otherwise (sim::RealismOptions::InSpan()
+// for tests of fitting machinery on faces inside the template's model).
+SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels, uint64_t take = 0,
+                    const sim::RealismOptions& realism = {});
 
 }  // namespace facerig::recon::testing

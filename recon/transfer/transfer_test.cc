@@ -21,13 +21,14 @@ double MeanFaceError(const Template& t, const Eigen::MatrixXd& A, const Eigen::M
 }
 
 // ICT's blendshape deltas do not depend on identity, so the subject's neutral plus the same deltas is
-// the exact answer for a transferred expression.
+// the exact answer for a transferred expression. That answer exists only for a subject inside the
+// model, in the template's frame: the in-span generator (a test of the transfer's machinery).
 TEST(DeformationTransfer, CarriesTemplateExpressionsOntoASubject) {
   TemplateOptions to;
   to.identities = 0;
   auto t = LoadTemplate(to);
   ASSERT_TRUE(t.ok()) << t.error().ToString();
-  auto s = testing::MakeSimScan(21, "neutral", 0);
+  auto s = testing::MakeSimScan(21, "neutral", 0, 0, sim::RealismOptions::InSpan());
   auto dt = DeformationTransfer::Create(t->mesh.V, s.base_mm, t->mesh.F);
   ASSERT_TRUE(dt.ok()) << dt.error().ToString();
   // No deformation in, none out.

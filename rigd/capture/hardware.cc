@@ -1,5 +1,7 @@
 #include "rigd/capture/hardware.h"
 
+#include <map>
+
 #include "common/fs/atomic_file.h"
 #include "hw_sim/render/render_source.h"
 
@@ -20,7 +22,8 @@ class SimStage : public Stage {
  public:
   SimStage(sim::SimWorld* w, sim::RenderSource* renders) : world_(w), renders_(renders) {}
   void Pose(const std::string& subject, const std::string& expression) override {
-    scene_ = {subject, expression, std::hash<std::string>{}(subject)};
+    // Each capture of (subject, expression) is a new take: the subject sits and performs anew.
+    scene_ = {subject, expression, std::hash<std::string>{}(subject), takes_[subject + "|" + expression]++};
     world_->SetScene(scene_);
   }
   Status ExportTruth(const std::filesystem::path& dir) override {
@@ -32,6 +35,7 @@ class SimStage : public Stage {
   sim::SimWorld* world_;
   sim::RenderSource* renders_;
   sim::Scene scene_;
+  std::map<std::string, uint64_t> takes_;
 };
 }  // namespace
 

@@ -8,15 +8,6 @@
 
 namespace facerig::rigd {
 
-const std::vector<std::string>& FaceScapeProtocol() {
-  static const std::vector<std::string> p = {
-      "neutral",      "smile",       "mouth_stretch", "anger",        "jaw_left",
-      "jaw_right",    "jaw_forward", "mouth_left",    "mouth_right",  "dimpler",
-      "chin_raiser",  "lip_puckerer", "lip_funneler", "sadness",      "lip_roll",
-      "grin",         "cheek_blowing", "eye_closed",  "brow_raiser",  "brow_lower"};
-  return p;
-}
-
 namespace {
 
 const std::vector<Migration>& Migrations() {

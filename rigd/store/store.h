@@ -18,11 +18,12 @@
 
 #include "common/base/result.h"
 #include "common/db/sqlite.h"
+#include "common/protocol/expression_protocol.h"
 
 namespace facerig::rigd {
 
-// The 20 FaceScape expressions, in capture order.
-const std::vector<std::string>& FaceScapeProtocol();
+// The 20 FaceScape expressions, in capture order (common/protocol).
+using ::facerig::FaceScapeProtocol;
 
 struct SubjectInfo {
   int64_t id = 0;

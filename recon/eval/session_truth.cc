@@ -1,0 +1,39 @@
+#include "recon/eval/session_truth.h"
+
+#include <fmt/format.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "rigd/store/store.h"
+
+namespace facerig::recon {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// The expressions of a `recon session` output, each with its capture's truth mesh.
+Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, const fs::path& db) {
+  std::ifstream in(session_out / "session.json");
+  if (!in)
+    return MakeError(ErrorCode::kNotFound,
+                     fmt::format("{}: no session.json (not a `recon session` output?)", session_out.string()));
+  json sj = json::parse(in, nullptr, false);
+  if (sj.is_discarded() || !sj.contains("expressions")) {
+    return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: malformed session.json", session_out.string()));
+  }
+  auto store = rigd::Store::Open(db);
+  if (!store.ok()) return store.error();
+  std::vector<EvalItem> items;
+  for (const auto& e : sj["expressions"]) {
+    if (e.contains("error") || !e.contains("capture")) continue;  // failed in the session: nothing to compare
+    const std::string name = e.value("expression", "");
+    auto cap = (*store)->GetCapture(e["capture"].get<int64_t>());
+    if (!cap.ok()) return cap.error().WithContext(name);
+    items.push_back({name, session_out / name / "tu.obj", fs::path(cap->folder) / "truth/mesh_base.obj"});
+  }
+  if (items.empty())
+    return MakeError(ErrorCode::kNotFound, fmt::format("{}: no reconstructed expressions", session_out.string()));
+  return items;
+}
+
+}  // namespace facerig::recon
