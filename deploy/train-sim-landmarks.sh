@@ -3,7 +3,7 @@
 # reconstruct): hwsim-render draws the 30 frontal views of seeds 101..112, each in two takes of neutral
 # and one of another expression (every take has its own head pose and performance), at 1/16 scale; `recon train-landmarks` fits a dlib shape predictor to them and
 # reports its error on held-out subjects in <out>/model.json.
-# Usage: deploy/train-sim-landmarks.sh BUILD_DIR OUT_DIR     (writes OUT_DIR/model.dat; ~5 min on 2 cores)
+# Usage: deploy/train-sim-landmarks.sh BUILD_DIR OUT_DIR     (writes OUT_DIR/model.dat; ~11 min on 2 cores)
 # Renders already in OUT_DIR/renders and an existing model are reused (delete OUT_DIR to retrain).
 set -eu
 BUILD=${1:?usage: $0 BUILD_DIR OUT_DIR}
