@@ -21,14 +21,7 @@
 namespace facerig::recon {
 namespace {
 
-const Template& Tmpl() {
-  static Template* t = [] {
-    auto r = LoadTemplate();
-    if (!r.ok()) throw std::runtime_error(r.error().ToString());
-    return new Template(std::move(*r));
-  }();
-  return *t;
-}
+const Template& Tmpl() { return testing::SharedTemplate(); }
 
 struct Scored {
   double face_mean = 1e9, landmark_max = 1e9;

@@ -1,5 +1,5 @@
 # Synthetic scans with ground truth, for recon's tests and benchmarks only.
 facerig_library(facerig_recon_testing
   SOURCES sim_scan.cc
-  DEPS facerig_hw_sim_face facerig_recon_mesh)
+  DEPS facerig_hw_sim_face facerig_recon_mesh facerig_recon_template)
 target_compile_definitions(facerig_recon_testing PRIVATE FACERIG_SOURCE_DIR_RECON="${CMAKE_SOURCE_DIR}")

@@ -20,6 +20,17 @@ const SimWorldData& World() {
   return *data;
 }
 
+const Template& SharedTemplate() {
+  static std::once_flag once;
+  static Template* t = nullptr;
+  std::call_once(once, [] {
+    auto r = LoadTemplate();
+    if (!r.ok()) throw std::runtime_error(r.error().ToString());
+    t = new Template(std::move(*r));
+  });
+  return *t;
+}
+
 SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels, uint64_t take,
                     const sim::RealismOptions& realism) {
   const SimWorldData& w = World();

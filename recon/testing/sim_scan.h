@@ -1,7 +1,7 @@
 // Synthetic scans with exact ground truth for recon's tests and benchmarks: a seeded hw_sim subject in
 // one expression, its dense detailed skin as the "raw scan", the ICT-topology base mesh (the TU mesh a
-// perfect registration would produce) and the true landmarks and detail. Only tests, benchmarks and the
-// named oracle option read the truth; the pipeline itself never does.
+// perfect registration would produce) and the true landmarks and detail. Only tests and benchmarks link
+// this library; the recon binary does not (tests/truth_boundary_test.sh).
 #pragma once
 
 #include <Eigen/Core>
@@ -18,6 +18,7 @@
 #include "hw_sim/face/skin.h"
 #include "hw_sim/face/subject.h"
 #include "recon/mesh/mesh.h"
+#include "recon/template/template.h"
 
 namespace facerig::recon::testing {
 
@@ -38,6 +39,10 @@ struct SimWorldData {
   std::vector<sim::ExpressionDef> expressions;
 };
 const SimWorldData& World();
+
+// The registration template (recon/template, default options), loaded once per process; throws if the
+// ICT FaceKit is missing.
+const Template& SharedTemplate();
 
 // `expression` is "neutral" or a name in config/expressions.json; `levels` of subdivision (2 ~ 0.18 M
 // vertices, 3 ~ 0.7 M, 4 ~ 2.9 M). The subject is hw_sim's realistic one (out-of-model shape, the
