@@ -213,6 +213,17 @@ TEST(ReconCli, BadInputsFailClearly) {
              "--expression", "smile", "--out", (Dir() / "x").string()});
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("neutral-tu"), std::string::npos) << r.err;
+  // A session's calibration never falls back to the simulator's truth: the rig's params.json or the
+  // named ablation, not neither and not both.
+  r = Recon({"session", "--db", (Dir() / "lm68.json").string(), "--scans-from-sim-truth", "--out",
+             (Dir() / "s").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--calibration-from-sim-truth"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--calibration params.json"), std::string::npos) << r.err;
+  r = Recon({"session", "--db", (Dir() / "lm68.json").string(), "--scans-from-sim-truth", "--calibration",
+             (Dir() / "lm68.json").string(), "--calibration-from-sim-truth", "--out", (Dir() / "s").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("not both"), std::string::npos) << r.err;
   r = Recon({"frobnicate"});
   EXPECT_NE(r.code, 0);
 }
