@@ -6,7 +6,8 @@
 # Landmarks are automatic: a 2D landmark model trained on renders of other synthetic subjects
 # (deploy/train-sim-landmarks.sh, cached in <build-dir>/landmark_model) runs on each capture's photos
 # and is triangulated. Until multi-view stereo lands, each capture's scan is the simulator's dense
-# truth mesh (recon's explicitly named --scans-from-sim-truth option).
+# truth mesh and the camera calibration the simulator's (recon's explicitly named ablations
+# --scans-from-sim-truth and --calibration-from-sim-truth, recorded in session.json).
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
