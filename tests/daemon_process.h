@@ -1,11 +1,11 @@
 // Runs the real rigd binary as a child process (posix_spawn, no shell) for end-to-end tests.
 #pragma once
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
-#include <fcntl.h>
 
 #include <chrono>
 #include <filesystem>
@@ -28,8 +28,9 @@ class DaemonProcess {
   }
   std::string socket() const { return (state_ / "rigd.sock").string(); }
 
-  // Starts rigd and waits until its socket answers.
-  void Start() {
+  // Starts rigd and waits until its socket answers; with `signal_when_socket_appears` > 0, sends that
+  // signal the moment the socket file exists (before waiting for it to answer).
+  void Start(int signal_when_socket_appears = 0) {
     std::string bin = std::string(FACERIG_BINARY_DIR) + "/rigd/daemon/rigd";
     std::vector<std::string> args = {bin, "--config", config_.string(), "--state-dir", state_.string()};
     std::vector<char*> argv;
@@ -42,6 +43,12 @@ class DaemonProcess {
     posix_spawn_file_actions_addopen(&fa, 2, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
     ASSERT_EQ(posix_spawn(&pid_, bin.c_str(), &fa, nullptr, argv.data(), environ), 0);
     posix_spawn_file_actions_destroy(&fa);
+    if (signal_when_socket_appears > 0) {
+      for (int i = 0; i < 30000 && !std::filesystem::exists(socket()); ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+      Signal(signal_when_socket_appears);
+    }
     for (int i = 0; i < 600; ++i) {
       if (auto c = ControlClient::Connect(socket()); c.ok()) return;
       std::this_thread::sleep_for(std::chrono::milliseconds(50));

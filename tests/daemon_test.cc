@@ -28,8 +28,8 @@ struct Env {
 TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   // Slow buses (0.5 MB/s) so that a capture's downloads take seconds.
   // (Resume of images still 'expected', matched by card listing, is covered in-process in faults_test.)
-  Env env("daemon_sigkill", {{"sim", {{"image_scale", 1.0 / 16}, {"bus_mb_per_s", 0.5}}},
-                             {"capture", {{"file_timeout_ms", 20000}}}});
+  Env env("daemon_sigkill",
+          {{"sim", {{"image_scale", 1.0 / 16}, {"bus_mb_per_s", 0.5}}}, {"capture", {{"file_timeout_ms", 20000}}}});
   env.daemon->Start();
   auto c = env.daemon->Client();
   ASSERT_EQ(c->Call("subject-add", {{"subject", "S0300"}, {"consent", "research"}})->result, kResultSuccess);
@@ -58,8 +58,9 @@ TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
     auto db = Database::Open(env.dir / "state/rigd.sqlite", ro);
     ASSERT_TRUE(db.ok());
     for (int i = 0; i < 1000; ++i) {
-      auto st = db->Prepare("SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
-                            "WHERE c.kind = 'subject' AND i.state = 'expected'");
+      auto st = db->Prepare(
+          "SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
+          "WHERE c.kind = 'subject' AND i.state = 'expected'");
       if (st.ok() && st->Step().value_or(false) && st->ColumnInt(0) == 0) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
@@ -72,8 +73,9 @@ TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   {  // Mid-download state as SQLite recorded it.
     auto db = Database::Open(env.dir / "state/rigd.sqlite");
     ASSERT_TRUE(db.ok());
-    auto st = db->Prepare("SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
-                          "WHERE c.kind = 'subject' AND i.state != 'verified'");
+    auto st = db->Prepare(
+        "SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
+        "WHERE c.kind = 'subject' AND i.state != 'verified'");
     ASSERT_TRUE(st->Step().value());
     EXPECT_GT(st->ColumnInt(0), 0) << "the kill came too late to test a resume";
   }
@@ -152,6 +154,21 @@ TEST(Daemon, HostileCommandsGetClearErrorsAndNeverCrashIt) {
   EXPECT_GE(list->arguments["commands"].size(), 15u);
   env.daemon->Signal(SIGTERM);
   EXPECT_EQ(env.daemon->Wait(), 0);
+}
+
+// A SIGHUP the moment the socket exists (systemd's reload right after start) reloads; it used to kill
+// rigd (the signal handlers were installed after the socket opened: 12 of 15 starts died by hand, and
+// SighupWithABadFileKeepsTheOldConfig failed once under CI load).
+TEST(Daemon, SighupAsSoonAsTheSocketExists) {
+  for (int i = 0; i < 5; ++i) {
+    Env env("daemon_early_hup");
+    env.daemon->Start(SIGHUP);
+    auto c = env.daemon->Client();
+    ASSERT_TRUE(c);
+    ASSERT_EQ(c->Call("status")->result, kResultSuccess) << i;
+    env.daemon->Signal(SIGTERM);
+    EXPECT_EQ(env.daemon->Wait(), 0) << i;
+  }
 }
 
 TEST(Daemon, SighupWithABadFileKeepsTheOldConfig) {
