@@ -3,10 +3,10 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <utility>
 #include <boost/asio.hpp>
 #include <csignal>
 #include <iostream>
-#include <utility>
 
 #include "common/base/log.h"
 #include "common/fs/atomic_file.h"
@@ -22,8 +22,8 @@ namespace {
 
 Response FromError(const Error& e) { return Response::Error(e.ToString()); }
 
-#define ARG_OR_RESPOND(lhs, expr)                                                       \
-  auto FR_CONCAT(a_, __LINE__) = (expr);                                                \
+#define ARG_OR_RESPOND(lhs, expr)        \
+  auto FR_CONCAT(a_, __LINE__) = (expr); \
   if (!FR_CONCAT(a_, __LINE__).ok()) return FromError(FR_CONCAT(a_, __LINE__).error()); \
   lhs = std::move(FR_CONCAT(a_, __LINE__)).value()
 
@@ -69,10 +69,8 @@ class Daemon {
     if (unfinished.ok() && !unfinished->empty()) {
       log_->info("resuming {} unfinished image(s) from the previous run", unfinished->size());
       auto resumed = downloader_->Resume();
-      if (!resumed.ok())
-        log_->error("resume: {}", resumed.error().ToString());
-      else
-        log_->info("resume done: {} capture(s) updated", resumed->size());
+      if (!resumed.ok()) log_->error("resume: {}", resumed.error().ToString());
+      else log_->info("resume done: {} capture(s) updated", resumed->size());
     }
     // 4. Signals, before the socket opens: a client that sees the socket may signal at once (systemd's
     //    reload, a test), and a SIGHUP before the handlers exist would end the process (default action).
@@ -116,15 +114,13 @@ class Daemon {
   void Reload() {
     auto cfg = LoadDaemonConfig(config_.source, config_.state_dir);
     if (!cfg.ok()) {
-      log_->error("SIGHUP: {} is invalid, keeping the running config:\n{}", config_.source.string(),
-                  cfg.error().message);
+      log_->error("SIGHUP: {} is invalid, keeping the running config:\n{}", config_.source.string(), cfg.error().message);
       store_->LogEvent("reload_failed", "", 0, cfg.error().message);
       return;
     }
     // Thresholds and timing apply at once; rig, backends, storage and control need a restart.
     std::lock_guard lock(busy_);
-    bool restart = cfg->backends.camera != config_.backends.camera ||
-                   cfg->backends.trigger != config_.backends.trigger ||
+    bool restart = cfg->backends.camera != config_.backends.camera || cfg->backends.trigger != config_.backends.trigger ||
                    cfg->rig.cameras.size() != config_.rig.cameras.size() || cfg->storage.root != config_.storage.root ||
                    cfg->control.socket != config_.control.socket;
     config_.capture = cfg->capture;
@@ -165,11 +161,8 @@ class Daemon {
   void RegisterCommands() {
     auto& r = registry_;
     r.Register("status", "daemon, session and image counts", [this](const json&) {
-      json a = {{"rig", config_.rig.name},
-                {"cameras", hw_->cameras.size()},
-                {"camera_backend", config_.backends.camera},
-                {"trigger", hw_->trigger->name()},
-                {"feedback", hw_->feedback->name()},
+      json a = {{"rig", config_.rig.name}, {"cameras", hw_->cameras.size()}, {"camera_backend", config_.backends.camera},
+                {"trigger", hw_->trigger->name()}, {"feedback", hw_->feedback->name()},
                 {"compensate_lag", controller_->compensation()}};
       int ready = 0;
       for (const auto& w : hw_->cameras) ready += w->ready();
@@ -185,31 +178,29 @@ class Daemon {
       a["calibration_id"] = cal.ok() ? cal->first : 0;
       return Response::Ok(fmt::format("{}: {}/{} cameras ready", config_.rig.name, ready, hw_->cameras.size()), a);
     });
-    r.Register("cameras", "per camera: serial, position, state, battery, card, lag, last offset",
-               [this](const json& a) {
-                 ARG_OR_RESPOND(bool refresh, ArgBool(a, "refresh", true));
-                 if (refresh) {
-                   return Exclusive([&] {
-                     std::vector<std::thread> ts;
-                     for (auto& w : hw_->cameras) ts.emplace_back([&w] { (void)w->RefreshStatus(); });
-                     for (auto& t : ts) t.join();
-                     return Response::Ok("cameras", {{"cameras", CamerasJson()}});
-                   });
-                 }
-                 return Response::Ok("cameras", {{"cameras", CamerasJson()}});
-               });
-    r.Register(
-        "preflight", "checks every body, setting, battery, card and the disk before a subject", [this](const json&) {
-          return Exclusive([&] {
-            PreflightReport p = controller_->Preflight();
-            store_->LogEvent("preflight", "", 0, p.ok ? "passed" : fmt::format("{} problem(s)", p.problems.size()));
-            last_preflight_ok_ns_ = p.ok ? NowMono() : 0;
-            return Response{p.ok ? kResultSuccess : kResultError,
-                            p.ok ? "pre-flight passed: all cameras ready"
-                                 : fmt::format("pre-flight failed: {} problem(s)", p.problems.size()),
-                            p.ToJson()};
-          });
+    r.Register("cameras", "per camera: serial, position, state, battery, card, lag, last offset", [this](const json& a) {
+      ARG_OR_RESPOND(bool refresh, ArgBool(a, "refresh", true));
+      if (refresh) {
+        return Exclusive([&] {
+          std::vector<std::thread> ts;
+          for (auto& w : hw_->cameras) ts.emplace_back([&w] { (void)w->RefreshStatus(); });
+          for (auto& t : ts) t.join();
+          return Response::Ok("cameras", {{"cameras", CamerasJson()}});
         });
+      }
+      return Response::Ok("cameras", {{"cameras", CamerasJson()}});
+    });
+    r.Register("preflight", "checks every body, setting, battery, card and the disk before a subject", [this](const json&) {
+      return Exclusive([&] {
+        PreflightReport p = controller_->Preflight();
+        store_->LogEvent("preflight", "", 0, p.ok ? "passed" : fmt::format("{} problem(s)", p.problems.size()));
+        last_preflight_ok_ns_ = p.ok ? NowMono() : 0;
+        return Response{p.ok ? kResultSuccess : kResultError,
+                        p.ok ? "pre-flight passed: all cameras ready"
+                             : fmt::format("pre-flight failed: {} problem(s)", p.problems.size()),
+                        p.ToJson()};
+      });
+    });
     r.Register("subject-add", "adds a subject: subject (pseudonymous id), consent, age, gender, occupation",
                [this](const json& a) {
                  SubjectInfo s;
@@ -239,31 +230,26 @@ class Daemon {
                    }
                    out.push_back(j);
                  }
-                 return Response{out.empty() ? kResultEmpty : kResultSuccess,
-                                 fmt::format("{} subject(s)", out.size()),
+                 return Response{out.empty() ? kResultEmpty : kResultSuccess, fmt::format("{} subject(s)", out.size()),
                                  {{"subjects", out}}};
                });
-    r.Register("session-start", "opens a session for a subject (after a passing preflight): subject, force",
-               [this](const json& a) {
-                 ARG_OR_RESPOND(std::string subject, ArgString(a, "subject"));
-                 ARG_OR_RESPOND(bool force, ArgBool(a, "force", false));
-                 return Exclusive([&] {
-                   // The pre-flight gate: no subject sits down unless every body passed within the last 30 minutes.
-                   bool fresh = last_preflight_ok_ns_ && NowMono() - last_preflight_ok_ns_ < 30 * 60 * kNsPerS;
-                   if (!fresh && !force) {
-                     return Response::Error(
-                         "pre-flight has not passed in the last 30 minutes: run rigctl preflight "
-                         "(or start with force, which is logged)");
-                   }
-                   if (!fresh)
-                     store_->LogEvent("session_forced", "", 0, "session started without a passing pre-flight");
-                   auto s = store_->StartSession(subject, config_.storage.root, FaceScapeProtocol());
-                   if (!s.ok()) return FromError(s.error());
-                   store_->LogEvent("session_start", "", 0, s->name);
-                   return Response::Ok(fmt::format("session {} started", s->name),
-                                       {{"session", s->name}, {"folder", s->folder}});
-                 });
-               });
+    r.Register("session-start", "opens a session for a subject (after a passing preflight): subject, force", [this](const json& a) {
+      ARG_OR_RESPOND(std::string subject, ArgString(a, "subject"));
+      ARG_OR_RESPOND(bool force, ArgBool(a, "force", false));
+      return Exclusive([&] {
+        // The pre-flight gate: no subject sits down unless every body passed within the last 30 minutes.
+        bool fresh = last_preflight_ok_ns_ && NowMono() - last_preflight_ok_ns_ < 30 * 60 * kNsPerS;
+        if (!fresh && !force) {
+          return Response::Error("pre-flight has not passed in the last 30 minutes: run rigctl preflight "
+                                 "(or start with force, which is logged)");
+        }
+        if (!fresh) store_->LogEvent("session_forced", "", 0, "session started without a passing pre-flight");
+        auto s = store_->StartSession(subject, config_.storage.root, FaceScapeProtocol());
+        if (!s.ok()) return FromError(s.error());
+        store_->LogEvent("session_start", "", 0, s->name);
+        return Response::Ok(fmt::format("session {} started", s->name), {{"session", s->name}, {"folder", s->folder}});
+      });
+    });
     r.Register("session-close", "closes the open session", [this](const json&) {
       return Exclusive([&] {
         auto s = store_->OpenSession();
@@ -294,17 +280,15 @@ class Daemon {
       return Exclusive([&] {
         auto rep = controller_->Capture(expr, retake);
         if (!rep.ok()) return FromError(rep.error());
-        std::string text = fmt::format(
-            "{} take {}: {} ({}/{} verified, spread {})", rep->expression, rep->take, rep->status, rep->verified,
-            rep->expected, rep->spread_ms < 0 ? std::string("unmeasured") : fmt::format("{:.2f} ms", rep->spread_ms));
+        std::string text = fmt::format("{} take {}: {} ({}/{} verified, spread {})", rep->expression, rep->take,
+                                       rep->status, rep->verified, rep->expected,
+                                       rep->spread_ms < 0 ? std::string("unmeasured") : fmt::format("{:.2f} ms", rep->spread_ms));
         if (rep->retake_recommended) text += fmt::format("; retake recommended: {}", fmt::join(rep->flags, ", "));
         return Response{rep->status == "failed" ? kResultError : kResultSuccess, text, rep->ToJson()};
       });
     };
-    r.Register("capture", "captures an expression of the open session: expression",
-               [capture](const json& a) { return capture(a, false); });
-    r.Register("retake", "another take of an expression: expression",
-               [capture](const json& a) { return capture(a, true); });
+    r.Register("capture", "captures an expression of the open session: expression", [capture](const json& a) { return capture(a, false); });
+    r.Register("retake", "another take of an expression: expression", [capture](const json& a) { return capture(a, true); });
     r.Register("calibrate-lag", "fires test shots and stores each body's shutter lag: shots", [this](const json& a) {
       ARG_OR_RESPOND(int64_t shots, ArgInt(a, "shots", config_.capture.calibration_shots, 1, 1000));
       return Exclusive([&] {
@@ -327,8 +311,7 @@ class Daemon {
       if (!ev.ok()) return FromError(ev.error());
       json out = json::array();
       for (const auto& e : *ev) {
-        out.push_back(
-            {{"at", e.at}, {"kind", e.kind}, {"camera", e.camera}, {"capture", e.capture_id}, {"message", e.message}});
+        out.push_back({{"at", e.at}, {"kind", e.kind}, {"camera", e.camera}, {"capture", e.capture_id}, {"message", e.message}});
       }
       return Response::Ok(fmt::format("{} event(s)", out.size()), {{"events", out}});
     });
@@ -339,18 +322,12 @@ class Daemon {
       auto imgs = store_->ImagesOf(id);
       json list = json::array();
       for (const auto& im : imgs.value_or({})) {
-        list.push_back({{"camera", im.position},
-                        {"state", im.state},
-                        {"path", im.path},
-                        {"sha256", im.sha256},
-                        {"bytes", im.bytes},
-                        {"error", im.error}});
+        list.push_back({{"camera", im.position}, {"state", im.state}, {"path", im.path}, {"sha256", im.sha256},
+                        {"bytes", im.bytes}, {"error", im.error}});
       }
-      return Response::Ok(fmt::format("capture {}: {}", c->trigger_id, c->status), {{"trigger_id", c->trigger_id},
-                                                                                    {"status", c->status},
-                                                                                    {"spread_ms", c->spread_ms},
-                                                                                    {"flags", c->flags},
-                                                                                    {"images", list}});
+      return Response::Ok(fmt::format("capture {}: {}", c->trigger_id, c->status),
+                          {{"trigger_id", c->trigger_id}, {"status", c->status}, {"spread_ms", c->spread_ms},
+                           {"flags", c->flags}, {"images", list}});
     });
     if (hw_->world) {
       r.Register("sim-fault", "injects a sim fault: kind, camera, count, factor", [this](const json& a) {
@@ -362,8 +339,7 @@ class Daemon {
         ARG_OR_RESPOND(f.camera, ArgString(a, "camera", std::string()));
         ARG_OR_RESPOND(int64_t count, ArgInt(a, "count", 1, 1, 1000000));
         f.count = static_cast<int>(count);
-        if (a.contains("factor") && a["factor"].is_number())
-          f.factor = std::clamp(a["factor"].get<double>(), 1e-4, 1.0);
+        if (a.contains("factor") && a["factor"].is_number()) f.factor = std::clamp(a["factor"].get<double>(), 1e-4, 1.0);
         if (Status st = hw_->world->Inject(f); !st.ok()) return FromError(st.error());
         store_->LogEvent("sim_fault", f.camera, 0, kind);
         return Response::Ok(fmt::format("fault {} on {}", kind, f.camera.empty() ? "host" : f.camera));
