@@ -103,8 +103,7 @@ int main(int argc, char** argv) {
   s->add_flag("--oracle-landmarks", se.oracle_landmarks, "simulated rig: truth landmarks (ablation; recorded)");
   s->add_option("--calibration", se.calibration, "the rig's params.json (cameras matched by serial)")
       ->check(CLI::ExistingFile);
-  s->add_flag("--calibration-from-sim-truth", se.calibration_from_sim_truth,
-              "simulated rig: each capture's truth/params.json (ablation; recorded)");
+  s->add_flag("--calibration-from-sim-truth", se.calibration_from_sim_truth, "simulated rig: each capture's truth/params.json (ablation; recorded)");
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
   s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
   s->add_option("--expression-basis", se.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));

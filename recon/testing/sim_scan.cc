@@ -42,8 +42,6 @@ SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels, ui
   SimScan out;
   out.expression = expression;
   out.weights = skin.performance.weights;
-  out.pose_R = skin.performance.R;
-  out.pose_t = skin.performance.t;
   out.dense = std::move(skin.dense);
   out.scan.V = out.dense.positions;
   out.scan.F = out.dense.triangles;

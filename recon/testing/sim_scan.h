@@ -5,7 +5,6 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include <map>
 #include <memory>
@@ -29,8 +28,6 @@ struct SimScan {
   Eigen::MatrixXd landmarks_mm; // #68 by 3 on the dense surface
   sim::DenseMesh dense;         // per scan vertex: base, displacement_mm, vertex_uv
   std::map<std::string, double> weights;  // the blendshape weights performed (truth, not the nominal ones)
-  Eigen::Matrix3d pose_R = Eigen::Matrix3d::Identity();  // head pose of the take (truth)
-  Eigen::Vector3d pose_t = Eigen::Vector3d::Zero();
 };
 
 // The ICT model (identities and blendshapes) and the 20 expressions, loaded once per process.
