@@ -122,6 +122,35 @@ TEST_F(FaultsTest, RestartBetweenVerifyAndCardDelete) {
   ExpectBaselineIntact();
 }
 
+// The trigger's verdict is stored before the download: a capture flagged for its timing stays flagged
+// with the same spread and flags when a restart's Resume finishes its download (it used to be rebuilt
+// from the image states alone and come out 'complete').
+TEST(TimingVerdict, SurvivesAResumeOfTheDownload) {
+  // A 0.5 ms limit under the 1 ms flash: every capture is flagged "spread" for its timing alone.
+  testing::SimRig rig("verdict", {{"capture", {{"spread_limit_ms", 0.5}}}});
+  ASSERT_TRUE(rig.controller->Preflight().ok);
+  ASSERT_TRUE(rig.controller->CalibrateLag(2).ok());
+  rig.StartSubject("S0210");
+  ASSERT_TRUE(rig.hw->world->Inject({FaultKind::kHang, "S05"}).ok());  // S05's download is left to the resume
+  auto r = rig.controller->Capture("neutral", false);
+  rig.hw->world->ClearFaults();
+  ASSERT_TRUE(r.ok());
+  ASSERT_EQ(r->status, "flagged");
+  ASSERT_EQ(r->flags.at(0), "spread") << Joined(r->flags);
+  auto before = *rig.store->GetCapture(r->capture_id);
+  EXPECT_EQ(before.timing_flags.rfind("spread", 0), 0u) << before.timing_flags;
+  EXPECT_EQ(before.sync, "flash_window");
+  EXPECT_GT(before.flash_ns, 0);
+  // rigd dies before the download ends: the capture row is as the trigger left it.
+  ASSERT_TRUE(rig.store->FinishCapture(r->capture_id, "downloading", before.spread_ms, "").ok());
+  ASSERT_TRUE(rig.downloader->Resume().ok());
+  auto after = *rig.store->GetCapture(r->capture_id);
+  EXPECT_EQ((*rig.store->ImagesOf(r->capture_id))[rig.config.rig.Find("S05")->index].state, "verified");
+  EXPECT_EQ(after.status, "flagged");  // not 'complete': the timing was over the limit
+  EXPECT_EQ(after.spread_ms, before.spread_ms);
+  EXPECT_EQ(after.flags, before.timing_flags);  // every image verified now: the timing flags are what is left
+}
+
 TEST_F(FaultsTest, CorruptFile) {
   auto r = CaptureWith({FaultKind::kCorruptFile, "F10", 1}, "smile");
   ASSERT_TRUE(r.ok());

@@ -29,8 +29,10 @@ inline std::filesystem::path WriteSimConfig(const std::filesystem::path& dir, co
       {"backends", {{"camera", "sim"}, {"trigger", "sim"}, {"feedback", "sim"}, {"stage", "sim"}}},
       // Tests other than sync_test check behaviour, not timing: host stalls on a loaded CI machine must
       // not turn their captures into late_release retakes.
+      // The sim's bodies have the measured shutter jitter of real ones (3-7 ms sd), so the rig uses
+      // flash-window sync as config/rigd-sim.json does.
       {"capture", {{"lead_ms", 20}, {"file_timeout_ms", 3000}, {"feedback_timeout_ms", 300}, {"pulse_ms", 10},
-                   {"max_release_late_ms", 1000}}},
+                   {"max_release_late_ms", 1000}, {"sync", "flash_window"}}},
       {"storage", {{"reserve_mb", 1}}},
       {"preflight", {{"min_card_free_mb", 100}}},
       {"sim", {{"image_scale", 1.0 / 32}, {"write_ms", 20}, {"usb_timeout_ms", 300}, {"images", "pattern"},

@@ -7,7 +7,7 @@ namespace facerig::rigd {
 namespace {
 
 TEST(UsbTrigger, CapturesCompleteWithTheirSpreadMeasuredAndFlagged) {
-  testing::SimRig rig("usb_trigger", {{"backends", {{"trigger", "usb"}}}});
+  testing::SimRig rig("usb_trigger", {{"backends", {{"trigger", "usb"}}}, {"capture", {{"sync", "shutter"}}}});
   ASSERT_EQ(rig.hw->trigger->name(), "usb");
   ASSERT_TRUE(rig.controller->Preflight().ok);
   rig.StartSubject("S0400");

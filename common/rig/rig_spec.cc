@@ -13,6 +13,22 @@ const CameraSpec* RigSpec::Find(const std::string& key) const {
   return nullptr;
 }
 
+const std::vector<std::string>& DriveModeNames() {
+  static const std::vector<std::string> names = {"viewfinder", "mirror_lockup", "live_view"};
+  return names;
+}
+
+Result<DriveMode> ParseDriveMode(const std::string& name) {
+  const auto& names = DriveModeNames();
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (names[i] == name) return static_cast<DriveMode>(i);
+  }
+  return MakeError(ErrorCode::kInvalidArgument,
+                   fmt::format("unknown drive mode '{}' (one of {})", name, fmt::join(names, ", ")));
+}
+
+std::string DriveModeName(DriveMode mode) { return DriveModeNames()[static_cast<size_t>(mode)]; }
+
 std::optional<int> UsbBusOfPort(const std::string& port) {
   int bus = 0, dev = 0;
   if (std::sscanf(port.c_str(), "usb:%d,%d", &bus, &dev) == 2 && bus > 0) return bus;
@@ -112,7 +128,35 @@ RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
     check_line(c, "feedback", cs.feedback, who);
     spec.cameras.push_back(cs);
   }
+  spec.strobe = ReadLine(r, root, "strobe");
+  check_line(root, "strobe", spec.strobe, "the rig's");
   return spec;
+}
+
+std::optional<double> ShutterSpeedSeconds(const std::string& value) {
+  std::string v = value;
+  if (!v.empty() && (v.back() == 's' || v.back() == '"')) v.pop_back();
+  if (v.empty()) return std::nullopt;
+  try {
+    size_t used = 0;
+    size_t slash = v.find('/');
+    double t;
+    if (slash != std::string::npos) {
+      double num = std::stod(v.substr(0, slash), &used);
+      if (used != slash) return std::nullopt;
+      std::string den_s = v.substr(slash + 1);
+      double den = std::stod(den_s, &used);
+      if (used != den_s.size() || den <= 0) return std::nullopt;
+      t = num / den;
+    } else {
+      t = std::stod(v, &used);
+      if (used != v.size()) return std::nullopt;
+    }
+    if (!(t > 0 && t < 3600)) return std::nullopt;
+    return t;
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
 }
 
 }  // namespace facerig

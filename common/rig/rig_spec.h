@@ -2,7 +2,9 @@
 // GPIO chips. Shared by rigd (which drives it), hw_sim (which simulates it) and recon (which names views).
 //
 // Wiring per camera: `focus` (half-press, held to keep the body awake) and `release` (full press) are
-// outputs; `feedback` is the hot-shoe X-sync input whose edge marks the exposure instant.
+// outputs; `feedback` is the hot-shoe X-sync input whose edge marks the exposure instant. The rig's
+// `strobe` output (optional) fires the flash units: its rising edge is the flash, which flash-window
+// sync puts where every open shutter sees it.
 #pragma once
 
 #include <cstdint>
@@ -23,6 +25,15 @@ struct CameraModel {
   double jpeg_mb = 0;        // typical size of one full-resolution JPEG, MB
   double nominal_lag_ms = 0; // typical release-to-exposure shutter lag when awake
 };
+
+// How a body releases its shutter (a body setting, made through libgphoto2 config):
+//   viewfinder     the mirror flips up on each release;
+//   mirror_lockup  a first release press raises the mirror, the next one exposes;
+//   live_view      the mirror stays up; the release only runs the shutter.
+enum class DriveMode { kViewfinder, kMirrorLockup, kLiveView };
+const std::vector<std::string>& DriveModeNames();  // "viewfinder", "mirror_lockup", "live_view"
+Result<DriveMode> ParseDriveMode(const std::string& name);
+std::string DriveModeName(DriveMode mode);
 
 struct GpioLine {
   std::string chip;  // gpiochip name ("gpiochip1")
@@ -53,6 +64,7 @@ struct RigSpec {
   std::map<std::string, CameraModel> models;
   std::vector<GpioChip> chips;
   std::vector<CameraSpec> cameras;
+  std::optional<GpioLine> strobe;  // the flash trigger line ("strobe" at the document root)
 
   const CameraModel& ModelOf(const CameraSpec& c) const { return models.at(c.model); }
   // The camera with this serial or position name; nullptr if none.
@@ -63,6 +75,10 @@ struct RigSpec {
 // USB ports; known models; every GPIO line on a declared chip, within range and used only once; a
 // release line for every camera when `require_gpio`. Errors go to the reader (see ConfigReader).
 RigSpec ReadRigSpec(ConfigReader& reader, bool require_gpio);
+
+// The exposure time of a libgphoto2 "shutterspeed" value ("1/125", "0.3", "2", "1/10s"), in seconds;
+// nullopt for "bulb", "auto" or anything else that is not a time.
+std::optional<double> ShutterSpeedSeconds(const std::string& value);
 
 // The bus number of a libgphoto2 "usb:BBB,DDD" port, or nullopt.
 std::optional<int> UsbBusOfPort(const std::string& port);

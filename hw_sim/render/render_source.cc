@@ -64,6 +64,12 @@ Result<std::string> RenderSource::Capture(const Shot& shot) {
     cam.t += cam.R * (dir * opt_.motion_mm_per_s * dt_s);  // X' = X + d  ->  t' = t + R d
   }
   Image8 img = scene->renderer().Render(cam, render_options(shot.camera));
+  if (shot.light < 1) {
+    // The frame missed the rig's flash: the sensor saw only the modelling light (linear in the
+    // scene's radiance, so the display values scale by light^(1/2.2)).
+    const double k = std::pow(std::max(0.0, shot.light), 1 / 2.2);
+    for (auto& v : img.rgb) v = static_cast<uint8_t>(std::lround(v * k));
+  }
   return CameraJpeg(img, shot.model, shot.serial, shot.wall_time);
 }
 

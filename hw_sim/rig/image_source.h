@@ -29,7 +29,8 @@ struct Shot {
   int height_px = 0;
   size_t target_bytes = 0; // realistic file size at this scale (full-scale MB x scale^2)
   int64_t shot_number = 0; // the body's shutter count
-  MonoNs exposure_ns = 0;  // exposure instant, CLOCK_MONOTONIC
+  MonoNs exposure_ns = 0;  // exposure instant, CLOCK_MONOTONIC (the flash's, when a strobe lit the frame)
+  double light = 1;        // exposure against a normal one (< 1: the frame missed the rig's flash)
   std::string wall_time;   // "YYYY:MM:DD HH:MM:SS" for EXIF
   Scene scene;
 };

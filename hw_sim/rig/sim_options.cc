@@ -25,8 +25,19 @@ std::string FaultKindName(FaultKind kind) { return FaultKindNames()[static_cast<
 Status SimOptions::Check() const {
   if (!(image_scale > 0 && image_scale <= 1)) return MakeError(ErrorCode::kInvalidArgument, "image_scale must be in (0, 1]");
   if (bus_mb_per_s <= 0) return MakeError(ErrorCode::kInvalidArgument, "bus_mb_per_s must be positive");
-  if (jitter_ms < 0 || unit_lag_spread_ms < 0) return MakeError(ErrorCode::kInvalidArgument, "negative jitter or spread");
+  if (unit_lag_spread_ms < 0) return MakeError(ErrorCode::kInvalidArgument, "unit_lag_spread_ms is negative");
+  if (flash_duration_ms <= 0) return MakeError(ErrorCode::kInvalidArgument, "flash_duration_ms must be positive");
+  if (!(ambient_light >= 0 && ambient_light <= 1)) return MakeError(ErrorCode::kInvalidArgument, "ambient_light must be in [0, 1]");
   return OkStatus();
+}
+
+ShutterTiming SimOptions::TimingOf(const std::string& model, double nominal_lag_ms, DriveMode mode) const {
+  ShutterTiming t = DefaultShutterTiming(model, nominal_lag_ms).at(mode);
+  if (auto it = timing.find(model); it != timing.end()) {
+    if (auto m = it->second.find(mode); m != it->second.end()) t = m->second;
+  }
+  if (jitter_ms >= 0) t.jitter_ms = jitter_ms;
+  return t;
 }
 
 Fault ReadFault(ConfigReader& r, const ConfigReader::Node& n) {
@@ -45,12 +56,33 @@ SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   r.KnownKeys(n, {"seed", "image_scale", "unit_lag_spread_ms", "jitter_ms", "sleep_after_s", "sleep_extra_ms",
                   "bus_mb_per_s", "write_ms", "card_mb", "battery_percent", "usb_timeout_ms", "motion_mm_per_s",
                   "card_dir", "faults", "usb_release_min_ms", "usb_release_max_ms", "images", "mesh_levels", "supersample", "truth_texture", "ict_dir",
-                  "expressions_file"});
+                  "expressions_file", "timing", "flash_duration_ms", "ambient_light"});
   SimOptions o;
   o.seed = static_cast<uint64_t>(r.Integer(n, "seed", 1, 0));
   o.image_scale = r.Number(n, "image_scale", o.image_scale, 1e-3, 1);
   o.unit_lag_spread_ms = r.Number(n, "unit_lag_spread_ms", o.unit_lag_spread_ms, 0, 50);
-  o.jitter_ms = r.Number(n, "jitter_ms", o.jitter_ms, 0, 20);
+  o.jitter_ms = r.Number(n, "jitter_ms", o.jitter_ms, -1, 50);
+  o.flash_duration_ms = r.Number(n, "flash_duration_ms", o.flash_duration_ms, 0.01, 50);
+  o.ambient_light = r.Number(n, "ambient_light", o.ambient_light, 0, 1);
+  if (auto t = r.Object(n, "timing", false)) {
+    for (const auto& [model, modes] : t->json->items()) {
+      ConfigReader::Node mn{&modes, t->path + "/" + model};
+      if (!modes.is_object()) {
+        r.Fail(*t, model, "must be an object of drive modes");
+        continue;
+      }
+      for (const auto& [mode, v] : modes.items()) {
+        auto dm = ParseDriveMode(mode);
+        if (!dm.ok()) {
+          r.Fail(mn, mode, dm.error().message);
+          continue;
+        }
+        ConfigReader::Node vn{&v, mn.path + "/" + mode};
+        r.KnownKeys(vn, {"lag_ms", "jitter_ms"});
+        o.timing[model][*dm] = {r.Number(vn, "lag_ms", std::nullopt, 1, 1000), r.Number(vn, "jitter_ms", std::nullopt, 0, 100)};
+      }
+    }
+  }
   o.sleep_after_s = r.Number(n, "sleep_after_s", o.sleep_after_s, 0);
   o.sleep_extra_ms = r.Number(n, "sleep_extra_ms", o.sleep_extra_ms, 0, 5000);
   o.bus_mb_per_s = r.Number(n, "bus_mb_per_s", o.bus_mb_per_s, 0.01, 10000);

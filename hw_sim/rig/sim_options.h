@@ -2,11 +2,13 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
 #include "common/base/result.h"
 #include "common/config/config_reader.h"
+#include "hw_sim/rig/shutter_timing.h"
 
 namespace facerig::sim {
 
@@ -35,8 +37,15 @@ struct Fault {
 struct SimOptions {
   uint64_t seed = 1;               // seeds per-unit lag offsets, jitter and image content
   double image_scale = 1.0 / 16;   // linear image size factor against full resolution (1 = 8K/5K bodies)
-  double unit_lag_spread_ms = 4;   // per-body lag offset, uniform in +-spread around the model's nominal
-  double jitter_ms = 0.08;         // per-shot lag jitter, standard deviation
+  double unit_lag_spread_ms = 4;   // per-body lag offset, uniform in +-spread around the model's lag
+  double jitter_ms = -1;           // per-shot lag spread (sd, ms) for every body; < 0: the body model's
+                                   //   measured spread in its drive mode (shutter_timing.h)
+  // Per body model (libgphoto2 name): lag and spread per drive mode, replacing DefaultShutterTiming's
+  // entries it names. Config: "timing": {"Canon EOS 5DS R": {"viewfinder": {"lag_ms": 55, "jitter_ms": 3}}}
+  std::map<std::string, ShutterTimingTable> timing;
+  double flash_duration_ms = 1.0;  // the strobe's light pulse (t.1 time), from the strobe line's edge
+  double ambient_light = 0.03;     // with the rig lit by strobes: a frame that missed the flash gets this
+                                   //   fraction of a normal exposure (the modelling lights)
   double sleep_after_s = 30;       // a body without focus held falls asleep after this long
   double sleep_extra_ms = 180;     // extra shutter lag of a sleeping body
   double bus_mb_per_s = 35;        // effective USB 2.0 throughput shared by the bodies of one bus
@@ -58,6 +67,9 @@ struct SimOptions {
   std::vector<Fault> faults;       // faults active from the start
 
   Status Check() const;
+  // The timing of `model` in `mode`: `timing` if it names them, else DefaultShutterTiming; jitter_ms >= 0
+  // replaces the spread.
+  ShutterTiming TimingOf(const std::string& model, double nominal_lag_ms, DriveMode mode) const;
 };
 
 // Reads a "sim" object; errors go to the reader.

@@ -11,6 +11,7 @@
 
 #include "common/base/log.h"
 #include "common/fs/atomic_file.h"
+#include "common/rig/rig_spec.h"
 
 namespace facerig::sim {
 namespace fs = std::filesystem;
@@ -53,7 +54,22 @@ struct SimWorld::Body {
   std::deque<CardFile> added;  // FILE_ADDED events not yet taken
   std::map<std::string, std::string> settings;
   uint64_t card_used_bytes = 0;
+  bool mirror_up = false;  // mirror lock-up: raised by a release press, lowered by the exposure
 };
+
+DriveMode SimWorld::ModeLocked(const Body& b) const {
+  auto on = [&](const char* key) {
+    auto it = b.settings.find(key);
+    return it != b.settings.end() && it->second == "1";
+  };
+  if (on("viewfinder")) return DriveMode::kLiveView;
+  if (on("mirrorlockup")) return DriveMode::kMirrorLockup;
+  return DriveMode::kViewfinder;
+}
+
+ShutterTiming SimWorld::TimingLocked(const Body& b) const {
+  return options_.TimingOf(b.model.name, b.model.nominal_lag_ms, ModeLocked(b));
+}
 
 SimWorld::SimWorld(const RigSpec& rig, const SimOptions& options, const fs::path& state_dir,
                    std::unique_ptr<ImageSource> images)
@@ -75,7 +91,9 @@ SimWorld::SimWorld(const RigSpec& rig, const SimOptions& options, const fs::path
                    {"shutterspeed", "1/125"},
                    {"aperture", "8"},
                    {"whitebalance", "Daylight"},
-                   {"imageformat", "Large Fine JPEG"}};
+                   {"imageformat", "Large Fine JPEG"},
+                   {"viewfinder", "0"},     // libgphoto2's EOS live-view switch
+                   {"mirrorlockup", "0"}};  // mirror lock-up (a custom function on Canon bodies)
     buses_[c.usb_bus];
     // A card keeps its files across daemon restarts; the shutter count continues after the last file.
     fs::path dir = card_root_ / c.serial / std::string(kDcim).substr(1);
@@ -190,11 +208,49 @@ void SimWorld::Release(int camera, MonoNs now) {
   cv_.notify_all();
 }
 
+void SimWorld::Strobe(MonoNs now) {
+  // The same lock-free hand-off as Release(); camera -1 marks the strobe line.
+  size_t head = ring_head_.load(std::memory_order_relaxed);
+  if (head - ring_tail_.load(std::memory_order_acquire) >= kRingSize) {
+    ring_overflow_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  ring_[head % kRingSize] = {-1, now};
+  ring_head_.store(head + 1, std::memory_order_release);
+  cv_.notify_all();
+}
+
 void SimWorld::DrainReleasesLocked() {
   size_t tail = ring_tail_.load(std::memory_order_relaxed);
   size_t head = ring_head_.load(std::memory_order_acquire);
-  for (; tail != head; ++tail) ExposeLocked(ring_[tail % kRingSize].first, ring_[tail % kRingSize].second);
+  for (; tail != head; ++tail) {
+    auto [camera, t] = ring_[tail % kRingSize];
+    if (camera < 0) {
+      strobes_.push_back(t);
+      while (strobes_.size() > 1 && strobes_.front() < t - 10 * kNsPerS) strobes_.pop_front();
+    } else {
+      ExposeLocked(camera, t);
+    }
+  }
   ring_tail_.store(tail, std::memory_order_release);
+}
+
+void SimWorld::LightLocked(Timed& ev) {
+  const MonoNs flash = MsToNs(options_.flash_duration_ms);
+  bool strobe_rig = false;
+  double lit = 0;
+  MonoNs lit_at = ev.open_ns;
+  for (MonoNs s : strobes_) {
+    if (std::llabs(s - ev.open_ns) < kNsPerS) strobe_rig = true;
+    // The part of the flash [s, s + flash) the open shutter [open, close) saw.
+    MonoNs a = std::max(s, ev.open_ns), b = std::min(s + flash, ev.close_ns);
+    if (b > a) {
+      double f = static_cast<double>(b - a) / static_cast<double>(flash);
+      if (f > lit) lit = f, lit_at = s;
+    }
+  }
+  ev.shot.exposure_ns = strobe_rig && lit > 0 ? lit_at : ev.open_ns;
+  ev.shot.light = strobe_rig ? std::min(1.0, options_.ambient_light + lit) : 1.0;
 }
 
 bool SimWorld::ReleasesPending() const {
@@ -215,10 +271,17 @@ void SimWorld::ExposeLocked(int camera, MonoNs release_ns) {
   }
   bool asleep = !b.focus_held &&
                 (release_ns - b.last_awake_ns) > static_cast<MonoNs>(options_.sleep_after_s * 1e9);
-  std::normal_distribution<double> jitter(0, options_.jitter_ms);
-  double lag_ms = b.model.nominal_lag_ms + b.offset_ms + (options_.jitter_ms > 0 ? jitter(rng_) : 0) +
-                  (asleep ? options_.sleep_extra_ms : 0);
   b.last_awake_ns = release_ns;
+  const DriveMode mode = ModeLocked(b);
+  if (mode == DriveMode::kMirrorLockup && !b.mirror_up) {
+    b.mirror_up = true;  // this press only raises the mirror
+    return;
+  }
+  b.mirror_up = false;
+  const ShutterTiming timing = TimingLocked(b);
+  std::normal_distribution<double> jitter(0, timing.jitter_ms);
+  double lag_ms = timing.lag_ms + b.offset_ms + (timing.jitter_ms > 0 ? jitter(rng_) : 0) +
+                  (asleep ? options_.sleep_extra_ms : 0);
   Timed ev{release_ns + MsToNs(lag_ms), 0, camera, {}};
   events_.push(std::move(ev));
   cv_.notify_all();
@@ -255,8 +318,11 @@ void SimWorld::EventLoop() {
       s.exposure_ns = ev.t;
       s.wall_time = ExifTimeNow();
       s.scene = scene_;
-      events_.push(Timed{ev.t + MsToNs(options_.write_ms), 1, ev.camera, s});
+      auto shutter_s = ShutterSpeedSeconds(b.settings["shutterspeed"]);
+      MonoNs close = ev.t + static_cast<MonoNs>(shutter_s.value_or(1.0 / 125) * 1e9);
+      events_.push(Timed{close + MsToNs(options_.write_ms), 1, ev.camera, s, ev.t, close});
     } else {
+      LightLocked(ev);
       // Images are made on the writer thread: a slow render must not delay X-sync edges.
       {
         std::lock_guard wl(write_mu_);
@@ -444,8 +510,19 @@ Status SimWorld::DeleteFile(int camera, const CardFile& file) {
 }
 
 double SimWorld::TrueLagMs(int camera) const {
+  std::lock_guard lock(mu_);
   const Body& b = *bodies_.at(camera);
-  return b.model.nominal_lag_ms + b.offset_ms;
+  return TimingLocked(b).lag_ms + b.offset_ms;
+}
+
+double SimWorld::TrueJitterMs(int camera) const {
+  std::lock_guard lock(mu_);
+  return TimingLocked(*bodies_.at(camera)).jitter_ms;
+}
+
+DriveMode SimWorld::TrueDriveMode(int camera) const {
+  std::lock_guard lock(mu_);
+  return ModeLocked(*bodies_.at(camera));
 }
 
 fs::path SimWorld::CardPath(int camera) const {

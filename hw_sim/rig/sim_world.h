@@ -2,11 +2,19 @@
 // with shared bandwidth, X-sync feedback, and injectable faults. rigd's `sim` camera, trigger, feedback
 // and stage backends are thin adapters over one SimWorld, so the daemon runs unchanged against it.
 //
-// Timing model, per release pulse at CLOCK_MONOTONIC instant r (ns) for body i:
-//   exposure_i = r + lag_i + e,  lag_i = nominal_lag(model_i) + offset_i (+ sleep_extra if asleep),
-//   offset_i ~ U(-unit_lag_spread, +unit_lag_spread) seeded per body, e ~ N(0, jitter^2) per shot.
-// The feedback edge is emitted at exposure_i; the file lands on the card write_ms later and the body
-// reports FILE_ADDED. A body is asleep when focus has not been held for sleep_after_s.
+// Timing model, per release pulse at CLOCK_MONOTONIC instant r (ns) for body i in drive mode m_i:
+//   open_i = r + lag_i + e,  lag_i = lag(model_i, m_i) + offset_i (+ sleep_extra if asleep),
+//   offset_i ~ U(-unit_lag_spread, +unit_lag_spread) seeded per body, e ~ N(0, jitter(model_i, m_i)^2)
+//   per shot, lag and jitter from shutter_timing.h (published measurements). The shutter stays open
+//   for the body's "shutterspeed" setting T_i: [open_i, open_i + T_i].
+// Drive mode from the body's settings: "viewfinder" = "1" is live view, else "mirrorlockup" = "1" is
+// mirror lock-up (a release press first raises the mirror without exposing; the next press exposes).
+// The X-sync feedback edge is emitted at open_i; the file lands on the card write_ms after the shutter
+// closes and the body reports FILE_ADDED. A body is asleep when focus has not been held for sleep_after_s.
+// Strobe: a pulse on the strobe line at s lights the rig for flash_duration_ms. A frame whose open
+// shutter holds the whole flash is exposed by it (its image shows the subject at s); once the rig has
+// fired a strobe within a second of a frame, a frame that missed the flash gets ambient_light of a
+// normal exposure (it comes out dark).
 #pragma once
 
 #include <array>
@@ -71,6 +79,8 @@ class SimWorld {
   // ---- GPIO side (called at the instant the line changes) -----------------------------------------
   void SetFocus(int camera, bool held, MonoNs now);
   void Release(int camera, MonoNs now);
+  // The strobe line's pulse (the rig's flash); called at the instant the line changes, lock-free.
+  void Strobe(MonoNs now);
   // Waits for the next X-sync edge until `deadline`; false on timeout.
   bool WaitExposure(ExposureEvent* event, MonoNs deadline);
 
@@ -93,7 +103,9 @@ class SimWorld {
   bool HostDiskFull() const;
 
   // ---- Ground truth for tests -----------------------------------------------------------------------
-  double TrueLagMs(int camera) const;  // awake lag without jitter
+  double TrueLagMs(int camera) const;     // awake lag without jitter, in the body's drive mode
+  double TrueJitterMs(int camera) const;  // its per-shot spread (sd)
+  DriveMode TrueDriveMode(int camera) const;
   std::filesystem::path CardPath(int camera) const;
   int64_t ExposuresEmitted() const;
 
@@ -107,6 +119,8 @@ class SimWorld {
     int kind;  // 0 exposure, 1 file write
     int camera;
     Shot shot;
+    MonoNs open_ns = 0;  // file write: the shutter's open interval
+    MonoNs close_ns = 0;
     bool operator>(const Timed& o) const { return t > o.t; }
   };
 
@@ -115,6 +129,10 @@ class SimWorld {
   // Fails like a disconnected or hung body would; call without mu_ held.
   Status UsbGate(int camera);
   void ExposeLocked(int camera, MonoNs release_ns);
+  // The light a frame open over [open, close) received: sets shot.exposure_ns and shot.light. mu_ held.
+  void LightLocked(Timed& ev);
+  DriveMode ModeLocked(const Body& b) const;
+  ShutterTiming TimingLocked(const Body& b) const;
   void DrainReleasesLocked();
   bool ReleasesPending() const;
   // The active fault of `kind` on `camera`, or nullptr. mu_ held.
@@ -138,6 +156,7 @@ class SimWorld {
   std::vector<Fault> faults_;
   std::priority_queue<Timed, std::vector<Timed>, std::greater<>> events_;
   std::deque<ExposureEvent> feedback_;
+  std::deque<MonoNs> strobes_;  // strobe pulses of the last seconds
   Scene scene_;
   std::mt19937_64 rng_;
   int64_t exposures_ = 0;

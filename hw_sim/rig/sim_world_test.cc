@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <mutex>
 
 #include "common/jpeg/jpeg_file.h"
 
@@ -43,9 +45,13 @@ TEST_F(SimWorldTest, ExposesAfterTheBodysLagAndWritesAValidJpeg) {
   ExposureEvent ev;
   ASSERT_TRUE(w->WaitExposure(&ev, r + MsToNs(500)));
   EXPECT_EQ(ev.camera, 0);
-  EXPECT_NEAR(NsToMs(ev.time_ns - r), w->TrueLagMs(0), 0.5);  // jitter sd 0.08 ms
-  EXPECT_NEAR(w->TrueLagMs(0), 60, opts_.unit_lag_spread_ms);
-  EXPECT_NEAR(w->TrueLagMs(40), 95, opts_.unit_lag_spread_ms);
+  // One shot of a body with 3 ms sd: within 5 sd of its lag.
+  EXPECT_NEAR(NsToMs(ev.time_ns - r), w->TrueLagMs(0), 5 * w->TrueJitterMs(0));
+  // The measured timings of shutter_timing.h, not the rig file's nominal lags (60 and 95 ms).
+  EXPECT_NEAR(w->TrueLagMs(0), 55, opts_.unit_lag_spread_ms);
+  EXPECT_NEAR(w->TrueLagMs(40), 97, opts_.unit_lag_spread_ms);
+  EXPECT_EQ(w->TrueJitterMs(0), 3);
+  EXPECT_EQ(w->TrueJitterMs(40), 7);
   auto added = w->WaitFileAdded(0, NowMono() + MsToNs(2000));
   ASSERT_TRUE(added.ok());
   ASSERT_TRUE(added->has_value());
@@ -78,6 +84,98 @@ TEST_F(SimWorldTest, SleepingBodyIsSlowerUntilFocusHeld) {
   w->Release(3, r);
   ASSERT_TRUE(w->WaitExposure(&ev, r + MsToNs(1000)));
   EXPECT_NEAR(NsToMs(ev.time_ns - r), w->TrueLagMs(3), 0.01);
+}
+
+// Shot-to-shot lag of one body: the sample mean and sd of n shots against the model's lag and sd.
+// Bounds: the mean of n draws is within 4 sd/sqrt(n); the sample variance of n draws of a Gaussian has
+// relative sd sqrt(2/(n-1)), so s/sd is within 1 +- 4 sqrt(1/(2(n-1))) (delta method).
+void ExpectLagStatistics(SimWorld& w, int camera, int n) {
+  const bool lockup = w.TrueDriveMode(camera) == DriveMode::kMirrorLockup;
+  std::vector<double> lags;
+  for (int k = 0; k < n; ++k) {
+    ExposureEvent ev;
+    if (lockup) {  // the raising press: no exposure
+      w.Release(camera, NowMono());
+      ASSERT_FALSE(w.WaitExposure(&ev, NowMono() + MsToNs(20)));
+    }
+    MonoNs r = NowMono();
+    w.Release(camera, r);
+    ASSERT_TRUE(w.WaitExposure(&ev, r + MsToNs(1000)));
+    lags.push_back(NsToMs(ev.time_ns - r));
+  }
+  double mean = 0, var = 0;
+  for (double x : lags) mean += x / n;
+  for (double x : lags) var += (x - mean) * (x - mean) / (n - 1);
+  const double sd = w.TrueJitterMs(camera);
+  EXPECT_NEAR(mean, w.TrueLagMs(camera), 4 * sd / std::sqrt(n)) << DriveModeName(w.TrueDriveMode(camera));
+  EXPECT_NEAR(std::sqrt(var) / sd, 1.0, 4 * std::sqrt(0.5 / (n - 1))) << DriveModeName(w.TrueDriveMode(camera));
+}
+
+TEST_F(SimWorldTest, DriveModesChangeLagAndJitterAsMeasured) {
+  auto w = Make();
+  w->SetFocus(40, true, NowMono());
+  ASSERT_EQ(w->TrueDriveMode(40), DriveMode::kViewfinder);
+  const double offset = w->TrueLagMs(40) - 97;  // the unit's own offset, the same in every mode
+  ExpectLagStatistics(*w, 40, 40);
+  // Mirror lock-up: a press first raises the mirror; lag and spread drop to 66/115 of the
+  // viewfinder's (doc-diy.net's 400D).
+  ASSERT_TRUE(w->SetSetting(40, "mirrorlockup", "1").ok());
+  ASSERT_EQ(w->TrueDriveMode(40), DriveMode::kMirrorLockup);
+  EXPECT_NEAR(w->TrueLagMs(40), 97 * 66.0 / 115 + offset, 1e-9);
+  EXPECT_NEAR(w->TrueJitterMs(40), 7 * 66.0 / 115, 1e-9);
+  ExpectLagStatistics(*w, 40, 40);
+  // Live view wins over the lock-up setting: the mirror is up already, every press exposes.
+  ASSERT_TRUE(w->SetSetting(40, "viewfinder", "1").ok());
+  ASSERT_EQ(w->TrueDriveMode(40), DriveMode::kLiveView);
+  EXPECT_NEAR(w->TrueLagMs(40), 97 * 52.0 / 123 + offset, 1e-9);
+  ExpectLagStatistics(*w, 40, 40);
+}
+
+// Records the light of each frame it is asked for.
+class LightProbe : public ImageSource {
+ public:
+  Result<std::string> Capture(const Shot& shot) override {
+    std::lock_guard lock(mu);
+    shots.push_back(shot);
+    return inner->Capture(shot);
+  }
+  std::unique_ptr<ImageSource> inner = MakePatternSource(1);
+  std::mutex mu;
+  std::vector<Shot> shots;
+};
+
+TEST_F(SimWorldTest, TheStrobeExposesTheFramesWhoseShutterHoldsIt) {
+  auto probe_owner = std::make_unique<LightProbe>();
+  LightProbe* probe = probe_owner.get();
+  auto w = std::make_unique<SimWorld>(LoadRig(), opts_, dir_, std::move(probe_owner));
+  w->SetFocus(0, true, NowMono());
+  w->SetFocus(1, true, NowMono());
+  ASSERT_TRUE(w->SetSetting(0, "shutterspeed", "1/10").ok());  // open 100 ms
+  // Body 1 keeps 1/125 s (8 ms): the strobe 50 ms after it opened misses it.
+  MonoNs r = NowMono();
+  w->Release(0, r);
+  w->Release(1, r);
+  ExposureEvent e0, e1;
+  ASSERT_TRUE(w->WaitExposure(&e0, r + MsToNs(1000)));
+  ASSERT_TRUE(w->WaitExposure(&e1, r + MsToNs(1000)));
+  MonoNs later = std::max(e0.time_ns, e1.time_ns);
+  SleepUntilMono(later + MsToNs(10));
+  MonoNs s = NowMono();
+  w->Strobe(s);
+  ASSERT_TRUE(w->WaitFileAdded(0, NowMono() + MsToNs(2000))->has_value());
+  ASSERT_TRUE(w->WaitFileAdded(1, NowMono() + MsToNs(2000))->has_value());
+  std::lock_guard lock(probe->mu);
+  ASSERT_EQ(probe->shots.size(), 2u);
+  for (const Shot& shot : probe->shots) {
+    MonoNs open = shot.camera == e0.camera ? e0.time_ns : e1.time_ns;
+    if (shot.camera == 0) {
+      EXPECT_EQ(shot.exposure_ns, s);  // the frame shows the subject at the flash
+      EXPECT_DOUBLE_EQ(shot.light, 1.0);
+    } else {
+      EXPECT_EQ(shot.exposure_ns, open);
+      EXPECT_DOUBLE_EQ(shot.light, opts_.ambient_light);  // dark: the modelling light only
+    }
+  }
 }
 
 TEST_F(SimWorldTest, FaultsBehaveAsDocumented) {

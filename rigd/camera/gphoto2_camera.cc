@@ -124,7 +124,9 @@ class Gphoto2Camera : public Camera {
       if (any) s.card_free_mb = free_kb / 1000.0;
       free(sis);
     }
-    for (const char* key : {"iso", "shutterspeed", "aperture", "whitebalance", "imageformat"}) {
+    // The exposure settings pre-flight compares, and the drive-mode switches it sets.
+    for (const char* key : {"iso", "shutterspeed", "aperture", "whitebalance", "imageformat", "viewfinder",
+                            "mirrorlockup"}) {
       if (auto v = GetText(key)) s.settings[key] = *v;
     }
     return s;

@@ -33,7 +33,8 @@ nlohmann::json CaptureReport::ToJson() const {
   return {{"capture_id", capture_id}, {"trigger_id", trigger_id}, {"expression", expression}, {"take", take},
           {"status", status},         {"spread_ms", spread_ms},   {"retake_recommended", retake_recommended},
           {"verified", verified},     {"expected", expected},     {"flags", flags},
-          {"errors", errors},         {"folder", folder},         {"offsets_ms", offsets_ms}};
+          {"errors", errors},         {"folder", folder},         {"offsets_ms", offsets_ms},
+          {"sync", sync},             {"shutter_spread_ms", shutter_spread_ms}, {"flash", flash}};
 }
 
 nlohmann::json CalibrationReport::ToJson() const {
@@ -101,6 +102,47 @@ PreflightReport CaptureController::Preflight() {
                             "download and format the card, or insert an empty one"});
     }
   }
+  // The drive mode (and, for flash-window sync, the long shutter) on every body that answered: written
+  // through the camera's config, then read back.
+  std::map<std::string, std::string> wanted;
+  if (auto it = config_.capture.drive_mode_settings.find(DriveModeName(config_.capture.drive_mode));
+      it != config_.capture.drive_mode_settings.end()) {
+    wanted = it->second;
+  }
+  if (config_.capture.sync == SyncMode::kFlashWindow) wanted["shutterspeed"] = config_.capture.flash_shutter;
+  if (!wanted.empty()) {
+    std::vector<std::future<Status>> sets(hw_->cameras.size());
+    for (size_t i = 0; i < hw_->cameras.size(); ++i) {
+      if (!st[i]) continue;
+      sets[i] = hw_->cameras[i]->Post([wanted](Camera& c) -> Status {
+        for (const auto& [key, value] : wanted) FR_RETURN_IF_ERROR(c.SetSetting(key, value));
+        return OkStatus();
+      });
+    }
+    for (size_t i = 0; i < hw_->cameras.size(); ++i) {
+      if (!st[i]) continue;
+      const std::string& pos = hw_->cameras[i]->spec().position;
+      Status set = sets[i].get();
+      hw_->cameras[i]->Note(set);
+      auto again = set.ok() ? hw_->cameras[i]->RefreshStatus() : Result<CameraStatus>(set.error());
+      if (!again.ok()) {
+        r.problems.push_back({pos, "cannot set the drive mode / shutter: " + again.error().ToString(),
+                              "check capture.drive_mode_settings and capture.flash_shutter against this body's "
+                              "config names (gphoto2 --list-config)"});
+        continue;
+      }
+      st[i] = *again;
+      for (const auto& [key, value] : wanted) {
+        auto got = again->settings.find(key);
+        if (got == again->settings.end() || got->second != value) {
+          r.problems.push_back({pos, fmt::format("{} reads back as '{}', not '{}'", key,
+                                                 got == again->settings.end() ? "(unset)" : got->second, value),
+                                fmt::format("set {} on the body by hand, or fix capture.{}", key,
+                                            key == "shutterspeed" ? "flash_shutter" : "drive_mode_settings")});
+        }
+      }
+    }
+  }
   // Identical exposure settings: the majority value is the reference.
   for (const std::string& key : p.settings) {
     std::map<std::string, int> votes;
@@ -145,9 +187,18 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     lag[i] = it != calib.second.end() ? it->second.lag_ms : config_.rig.ModelOf(s).nominal_lag_ms;
     max_lag = std::max(max_lag, lag[i]);
   }
+  std::vector<double> lag_sd(n, 0);
+  for (int i = 0; i < n; ++i) {
+    auto it = calib.second.find(cams[i]->spec().serial);
+    if (it != calib.second.end()) lag_sd[i] = it->second.stddev_ms;
+  }
+  const bool flash = config_.capture.sync == SyncMode::kFlashWindow;
+  const double shutter_ms = ShutterSpeedSeconds(config_.capture.flash_shutter).value_or(0.1) * 1e3;
+  const double flash_ms = config_.capture.flash_duration_ms;
   Fired f;
   row.wall_time = WallNowIso8601();
   row.status = "firing";
+  row.sync = flash ? "flash_window" : "shutter";
   std::vector<ImageRow> images(n);
   std::vector<Release> plan;
   std::vector<int> plan_index(n, -1);
@@ -160,6 +211,16 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
   // then missing if it does not deliver. The records exist before the shutters fire.
   FR_ASSIGN_OR_RETURN(f.capture_id, store_->CreateCapture(row, images));
   row.id = f.capture_id;
+  if (config_.capture.drive_mode == DriveMode::kMirrorLockup) {
+    // Mirror lock-up: one press raises every mirror, the exposing press follows once the mirror's
+    // vibration has died down.
+    std::vector<Release> raise;
+    MonoNs at = NowMono() + MsToNs(config_.capture.lead_ms);
+    for (int i = 0; i < n; ++i) raise.push_back({i, at});
+    FR_ASSIGN_OR_RETURN(FireResult up, hw_->trigger->Fire(raise));
+    (void)up;
+    SleepUntilMono(NowMono() + MsToNs(config_.capture.mirror_settle_ms));
+  }
   // Plan only now: the SQLite commit above may take longer than the lead time.
   MonoNs t0 = NowMono() + MsToNs(config_.capture.lead_ms + max_lag);
   for (int i = 0; i < n; ++i) images[i].planned_release_ns = t0 - MsToNs(compensate ? lag[i] : max_lag);
@@ -167,14 +228,38 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     plan_index[i] = static_cast<int>(plan.size());
     plan.push_back({i, images[i].planned_release_ns});
   }
+  FirePlan fire_plan(plan);
+  double planned_margin_ms = 0, max_sd = 0;
+  if (flash) {
+    // Each body's shutter is planned open over [release_i + lag_i, + shutter]; the strobe goes in the
+    // middle of the window all of them share, so that the jitter may move each opening either way.
+    double open_max = -1e300, close_min = 1e300;
+    for (int i = 0; i < n; ++i) {
+      double open = NsToMs(images[i].planned_release_ns - t0) + lag[i];
+      open_max = std::max(open_max, open);
+      close_min = std::min(close_min, open + shutter_ms);
+      max_sd = std::max(max_sd, lag_sd[i]);
+    }
+    planned_margin_ms = 0.5 * (close_min - open_max - flash_ms);
+    fire_plan.strobe_ns = t0 + MsToNs(open_max + planned_margin_ms);
+    if (planned_margin_ms <= 0 || (max_sd > 0 && planned_margin_ms < config_.capture.flash_min_margin_sd * max_sd)) {
+      std::string msg = fmt::format(
+          "flash window margin {:.1f} ms is {:.1f} sd of the bodies' measured jitter ({:.2f} ms): some shutters "
+          "may miss the flash; lengthen capture.flash_shutter ({})",
+          planned_margin_ms, max_sd > 0 ? planned_margin_ms / max_sd : 0.0, max_sd, config_.capture.flash_shutter);
+      store_->LogEvent("flash_margin", "", f.capture_id, msg);
+      f.errors.push_back(msg);
+    }
+  }
   hw_->feedback->Flush();
-  FR_ASSIGN_OR_RETURN(FireResult fired, hw_->trigger->Fire(plan));
+  FR_ASSIGN_OR_RETURN(FireResult fired, hw_->trigger->Fire(fire_plan));
   if (fired.shift_ns > 0) {
     store_->LogEvent("plan_shifted", "", f.capture_id,
                      fmt::format("the host stalled before firing; plan shifted by {:.2f} ms", NsToMs(fired.shift_ns)));
     t0 += fired.shift_ns;
     for (auto& p : plan) p.at_ns += fired.shift_ns;
     for (int i = 0; i < n; ++i) images[i].planned_release_ns += fired.shift_ns;
+    if (fire_plan.strobe_ns) fire_plan.strobe_ns += fired.shift_ns;
   }
   row.t0_ns = t0;
   FR_RETURN_IF_ERROR(store_->SetCaptureT0(f.capture_id, t0));
@@ -193,12 +278,20 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     f.flags.push_back("late_release:" + images[worst_i].position);
     f.errors.push_back(msg);
   }
+  if (flash && !fired.strobe_fired_ns) {
+    std::string msg = "the strobe did not fire: " + fired.strobe_error;
+    store_->LogEvent("strobe_failed", "", f.capture_id, msg);
+    f.flags.push_back("strobe_failed");
+    f.errors.push_back(msg);
+  }
   std::set<int> expect;
   for (int i = 0; i < n; ++i) {
     if (fired.fired_ns[plan_index[i]]) expect.insert(i);
     else f.errors.push_back(fmt::format("{}: not fired: {}", images[i].position, fired.errors[plan_index[i]]));
   }
   f.exposure_ns.assign(n, 0);
+  CaptureTiming timing;
+  timing.sync = row.sync;
   if (hw_->feedback->measures()) {
     MonoNs deadline = t0 + MsToNs(config_.capture.feedback_timeout_ms);
     std::vector<Edge> edges = hw_->feedback->Collect(expect, deadline);
@@ -221,14 +314,51 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     }
     if (!ex_ms.empty()) {
       auto [mn, mx] = std::minmax_element(ex_ms.begin(), ex_ms.end());
-      f.spread_ms = *mx - *mn;
+      f.shutter_spread_ms = *mx - *mn;
       double med = Median(ex_ms);
       std::lock_guard lock(mu_);
       for (int i = 0; i < n; ++i) {
         if (f.exposure_ns[i]) last_offsets_[images[i].position] = NsToMs(f.exposure_ns[i] - t0) - med;
       }
     }
+    f.spread_ms = f.shutter_spread_ms;
+    if (flash && fired.strobe_fired_ns && !ex_ms.empty()) {
+      // The flash lit [s, s + flash] on the rig; a body saw it whole iff its shutter, open from its
+      // X-sync edge for the set shutter time, held that interval.
+      const MonoNs s = fired.strobe_fired_ns, s_end = s + MsToNs(flash_ms);
+      MonoNs open_max = 0, close_min = INT64_MAX;
+      std::vector<std::string> missed;
+      for (int i = 0; i < n; ++i) {
+        if (!f.exposure_ns[i]) continue;
+        MonoNs open = f.exposure_ns[i], close = open + MsToNs(shutter_ms);
+        open_max = std::max(open_max, open);
+        close_min = std::min(close_min, close);
+        if (open > s || close < s_end) {
+          missed.push_back(images[i].position);
+          f.flags.push_back("flash_missed:" + images[i].position);
+          f.errors.push_back(fmt::format("{}: shutter open {:+.1f} .. {:+.1f} ms from the flash: it missed the flash "
+                                         "(lengthen capture.flash_shutter or calibrate-lag)",
+                                         images[i].position, NsToMs(open - s), NsToMs(close - s)));
+        }
+      }
+      f.flash_ns = s;
+      f.flash_window_ms = NsToMs(close_min - open_max);
+      // Every frame saw the same flash: the effective exposure spread is the flash itself.
+      if (missed.empty()) f.spread_ms = flash_ms;
+    }
+    if (f.spread_ms > config_.capture.spread_limit_ms) {
+      f.flags.insert(f.flags.begin(), "spread");
+      f.errors.push_back(fmt::format("exposure spread {:.2f} ms is over the {:.1f} ms limit", f.spread_ms,
+                                     config_.capture.spread_limit_ms));
+    }
   }
+  timing.spread_ms = f.spread_ms;
+  timing.flags = fmt::format("{}", fmt::join(f.flags, ","));
+  timing.shutter_spread_ms = f.shutter_spread_ms;
+  timing.flash_ns = f.flash_ns;
+  timing.flash_window_ms = f.flash_window_ms;
+  f.planned_margin_ms = planned_margin_ms;
+  FR_RETURN_IF_ERROR(store_->SetCaptureTiming(f.capture_id, timing));
   for (int i = 0; i < n; ++i) {
     images[i].fired_ns = fired.fired_ns[plan_index[i]];
     images[i].exposure_ns = f.exposure_ns[i];
@@ -296,10 +426,14 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   rep.verified = d.verified;
   rep.flags = f.flags;
   rep.errors = f.errors;
-  if (f.spread_ms > config_.capture.spread_limit_ms) {
-    rep.flags.insert(rep.flags.begin(), "spread");
-    rep.errors.push_back(fmt::format("exposure spread {:.2f} ms is over the {:.1f} ms limit", f.spread_ms,
-                                     config_.capture.spread_limit_ms));
+  rep.sync = f.row.sync;
+  rep.shutter_spread_ms = f.shutter_spread_ms;
+  if (f.flash_ns) {
+    rep.flash = {{"offset_ms", NsToMs(f.flash_ns - f.row.t0_ns)},
+                 {"duration_ms", config_.capture.flash_duration_ms},
+                 {"window_ms", f.flash_window_ms},
+                 {"planned_margin_ms", f.planned_margin_ms},
+                 {"shutter", config_.capture.flash_shutter}};
   }
   if (f.spread_ms < 0) rep.flags.push_back("spread_unmeasured");
   rep.flags.insert(rep.flags.end(), d.flags.begin(), d.flags.end());

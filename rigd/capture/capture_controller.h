@@ -2,9 +2,17 @@
 //
 // Sync: with lags lag_i from the latest calibration (ms, release-to-exposure), a capture plans
 //   t0 = now + lead + max_i lag_i,   release_i = t0 - lag_i,
-// so every exposure lands at t0. The X-sync edges give each exposure e_i; the capture's spread is
-// max_i e_i - min_i e_i over the bodies that reported, and a spread above spread_limit_ms flags it for
-// a retake. With compensate_lag off every body is released at t0 - max lag (all at once).
+// so every exposure lands at t0. The X-sync edges give each exposure e_i; the shutter spread is
+// max_i e_i - min_i e_i over the bodies that reported. With compensate_lag off every body is released
+// at t0 - max lag (all at once).
+// Flash-window sync (capture.sync flash_window): each shutter is open over [o_i, o_i + T] (T =
+// flash_shutter) and the strobe fires at the middle of the planned common window,
+//   s = (max_i o^_i + min_i o^_i + T - d) / 2,  o^_i = release_i + lag_i,  d = flash_duration_ms,
+// so the jitter may move each opening by the margin (min o^ + T - max o^ - d) / 2 either way. After the
+// shot a body whose measured window [e_i, e_i + T] does not hold [s, s + d] is flagged flash_missed;
+// when none is, every frame saw the same flash and the effective spread is d.
+// The spread (effective) above spread_limit_ms flags the capture for a retake. The timing verdict is
+// stored (Store::SetCaptureTiming) before the download starts.
 #pragma once
 
 #include <map>
@@ -40,7 +48,13 @@ struct CaptureReport {
   std::string expression;
   int take = 0;
   std::string status;             // complete | flagged | failed
-  double spread_ms = -1;          // -1 when feedback cannot measure
+  std::string sync;               // shutter | flash_window (config capture.sync)
+  double spread_ms = -1;          // effective exposure spread, ms; -1 when feedback cannot measure.
+                                  //   shutter sync: the X-sync range; flash_window: the flash's duration
+                                  //   when every shutter held the whole flash, else the X-sync range
+  double shutter_spread_ms = -1;  // range of the X-sync edges (when the shutters opened), ms
+  nlohmann::json flash;           // flash_window: offset_ms (from t0), duration_ms, window_ms (every
+                                  //   shutter open), planned_margin_ms, shutter; null otherwise
   bool retake_recommended = false;
   int verified = 0;
   int expected = 0;
@@ -84,7 +98,11 @@ class CaptureController {
     std::vector<MonoNs> exposure_ns;  // per rig index, 0 = no edge
     std::vector<std::string> flags;
     std::vector<std::string> errors;
-    double spread_ms = -1;
+    double spread_ms = -1;          // effective: the flash's duration when every shutter saw it
+    double shutter_spread_ms = -1;  // range of the X-sync edges
+    MonoNs flash_ns = 0;
+    double flash_window_ms = -1;
+    double planned_margin_ms = 0;
   };
   // Plans, records and fires one trigger; collects the X-sync edges. Does not download.
   Result<Fired> Fire(CaptureRow row, bool compensate);

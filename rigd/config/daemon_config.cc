@@ -12,6 +12,11 @@ fs::path Resolve(const fs::path& base, const std::string& p) {
 }
 }  // namespace
 
+const std::vector<std::string>& SyncModeNames() {
+  static const std::vector<std::string> names = {"shutter", "flash_window"};
+  return names;
+}
+
 Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& state_dir) {
   FR_ASSIGN_OR_RETURN(ConfigReader r, ConfigReader::Load(file));
   DaemonConfig c;
@@ -47,7 +52,8 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
 
   if (auto n = r.Object(root, "capture", false)) {
     r.KnownKeys(*n, {"spread_limit_ms", "max_release_late_ms", "lead_ms", "pulse_ms", "feedback_timeout_ms", "file_timeout_ms",
-                     "compensate_lag", "realtime", "max_retakes", "calibration_shots"});
+                     "compensate_lag", "realtime", "max_retakes", "calibration_shots", "sync", "flash_shutter",
+                     "flash_duration_ms", "flash_min_margin_sd", "drive_mode", "drive_mode_settings", "mirror_settle_ms"});
     auto& o = c.capture;
     o.spread_limit_ms = r.Number(*n, "spread_limit_ms", o.spread_limit_ms, 0.01, 1000);
     o.max_release_late_ms = r.Number(*n, "max_release_late_ms", o.max_release_late_ms, 0.01, 1000);
@@ -59,6 +65,43 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     o.realtime = r.Bool(*n, "realtime", o.realtime);
     o.max_retakes = static_cast<int>(r.Integer(*n, "max_retakes", o.max_retakes, 0, 100));
     o.calibration_shots = static_cast<int>(r.Integer(*n, "calibration_shots", o.calibration_shots, 1, 1000));
+    std::string sync = r.Enum(*n, "sync", SyncModeNames(), SyncModeNames()[static_cast<size_t>(o.sync)]);
+    o.sync = sync == "flash_window" ? SyncMode::kFlashWindow : SyncMode::kShutter;
+    o.flash_shutter = r.String(*n, "flash_shutter", o.flash_shutter);
+    if (!ShutterSpeedSeconds(o.flash_shutter)) {
+      r.Fail(*n, "flash_shutter", fmt::format("'{}' is not a shutter speed (e.g. \"1/10\" or \"0.25\")", o.flash_shutter));
+    }
+    o.flash_duration_ms = r.Number(*n, "flash_duration_ms", o.flash_duration_ms, 0.01, 100);
+    o.flash_min_margin_sd = r.Number(*n, "flash_min_margin_sd", o.flash_min_margin_sd, 0, 100);
+    std::string mode = r.Enum(*n, "drive_mode", DriveModeNames(), DriveModeName(o.drive_mode));
+    if (auto m = ParseDriveMode(mode); m.ok()) o.drive_mode = *m;
+    if (auto dm = r.Object(*n, "drive_mode_settings", false)) {
+      for (const auto& [name, kv] : dm->json->items()) {
+        if (!ParseDriveMode(name).ok()) {
+          r.Fail(*dm, name, fmt::format("not a drive mode (one of {})", fmt::join(DriveModeNames(), ", ")));
+          continue;
+        }
+        if (!kv.is_object()) {
+          r.Fail(*dm, name, "must be an object of libgphoto2 config names and values");
+          continue;
+        }
+        auto& out = o.drive_mode_settings[name];
+        out.clear();
+        for (const auto& [key, value] : kv.items()) {
+          if (!value.is_string()) r.Fail(ConfigReader::Node{&kv, dm->path + "/" + name}, key, "must be a string");
+          else out[key] = value.get<std::string>();
+        }
+      }
+    }
+    o.mirror_settle_ms = r.Number(*n, "mirror_settle_ms", o.mirror_settle_ms, 0, 5000);
+    if (o.sync == SyncMode::kFlashWindow && !r.has_errors()) {
+      if (c.backends.trigger == "usb") {
+        r.Fail(*n, "sync", "flash_window needs a line trigger with a strobe output (backends.trigger gpio or sim)");
+      } else if (!c.rig.strobe) {
+        r.Fail(*n, "sync", fmt::format("flash_window needs the rig's strobe line: add \"strobe\": {{\"chip\": ..., "
+                                       "\"offset\": ...}} to {}", rig_file));
+      }
+    }
   }
   if (auto n = r.Object(root, "download", false)) {
     r.KnownKeys(*n, {"per_bus", "retries", "delete_after_verify", "min_mb_per_s"});

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,15 @@ struct BackendOptions {
   bool verify_serial = true;     // refuse a body whose reported serial differs from the config
 };
 
+// How the 68 exposures are synchronised.
+//   shutter       the shutters themselves: releases compensated by the calibrated lags, spread = the range
+//                 of the X-sync edges (the shot-to-shot jitter of the bodies is what is left);
+//   flash_window  every body holds its shutter open for `flash_shutter` in a dark rig and the strobe fires
+//                 where every planned window is open: the effective sync is the flash (flash_duration_ms),
+//                 checked per body against its measured X-sync edge.
+enum class SyncMode { kShutter, kFlashWindow };
+const std::vector<std::string>& SyncModeNames();  // "shutter", "flash_window"
+
 struct CaptureOptions {
   double spread_limit_ms = 5;        // a capture whose exposure spread exceeds this is flagged for retake
   double max_release_late_ms = 0.3;  // a release line set later than this after its deadline flags the capture
@@ -32,6 +42,20 @@ struct CaptureOptions {
   bool realtime = true;              // SCHED_FIFO fire thread and mlockall (best effort, logged)
   int max_retakes = 3;               // retakes offered per expression before the console gives up
   int calibration_shots = 10;        // default N for calibrate-lag
+  SyncMode sync = SyncMode::kShutter;
+  std::string flash_shutter = "1/10";  // flash_window: shutterspeed pre-flight sets on every body
+  double flash_duration_ms = 1.0;    // flash_window: the strobe's light pulse (t.1), the effective sync
+  double flash_min_margin_sd = 4;    // flash_window: warn when the window's margin is below this many sd
+                                     //   of the calibrated jitter (the shutter is too short for the bodies)
+  DriveMode drive_mode = DriveMode::kViewfinder;  // set and verified on every body in pre-flight
+  // libgphoto2 config (key -> value) that puts a body in each drive mode; pre-flight writes the entry of
+  // drive_mode and reads it back. Canon bodies: "viewfinder" is live view; mirror lock-up is a custom
+  // function whose config name depends on the body (set it here for the rig's bodies).
+  std::map<std::string, std::map<std::string, std::string>> drive_mode_settings = {
+      {"viewfinder", {{"viewfinder", "0"}, {"mirrorlockup", "0"}}},
+      {"mirror_lockup", {{"viewfinder", "0"}, {"mirrorlockup", "1"}}},
+      {"live_view", {{"viewfinder", "1"}}}};
+  double mirror_settle_ms = 250;     // mirror_lockup: the mirror-raising press comes this long before the plan
 };
 
 struct DownloadOptions {

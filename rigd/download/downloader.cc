@@ -54,6 +54,18 @@ fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) c
   return fs::path(capture.folder) / fmt::format("{}_{}.jpg", row.position, row.serial);
 }
 
+std::vector<std::string> SplitFlags(const std::string& csv) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start < csv.size()) {
+    size_t end = csv.find(',', start);
+    if (end == std::string::npos) end = csv.size();
+    if (end > start) out.push_back(csv.substr(start, end - start));
+    start = end + 1;
+  }
+  return out;
+}
+
 std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images) {
   std::vector<std::string> flags;
   for (const ImageRow& r : images) {
@@ -312,10 +324,10 @@ Result<std::vector<int64_t>> Downloader::Resume() {
   for (int64_t id : touched) {
     FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(id));
     FR_ASSIGN_OR_RETURN(CaptureRow cap, store_->GetCapture(id));
-    std::vector<std::string> flags = ImageFlags(imgs);
-    std::string old = cap.flags;
-    bool spread_flag = old.find("spread") != std::string::npos;
-    if (spread_flag) flags.insert(flags.begin(), "spread");
+    // The trigger's verdict was stored before the download: it stands whatever the images did.
+    std::vector<std::string> flags;
+    for (const std::string& f : SplitFlags(cap.timing_flags)) flags.push_back(f);
+    for (const std::string& f : ImageFlags(imgs)) flags.push_back(f);
     FR_RETURN_IF_ERROR(store_->FinishCapture(id, flags.empty() ? "complete" : "flagged", cap.spread_ms,
                                              fmt::format("{}", fmt::join(flags, ","))));
     store_->LogEvent("resumed", "", id, fmt::format("capture {} resumed after restart", cap.trigger_id));

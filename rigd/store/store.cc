@@ -88,6 +88,15 @@ CREATE TABLE events(
   capture_id INTEGER NOT NULL DEFAULT 0,
   message TEXT NOT NULL);
 )sql"},
+      // The capture's timing verdict, written when the trigger is done and before the download, so that a
+      // crash mid-download cannot lose it; and how the capture was synchronised.
+      {2, R"sql(
+ALTER TABLE captures ADD COLUMN timing_flags TEXT NOT NULL DEFAULT '';
+ALTER TABLE captures ADD COLUMN sync TEXT NOT NULL DEFAULT 'shutter' CHECK (sync IN ('shutter','flash_window'));
+ALTER TABLE captures ADD COLUMN shutter_spread_ms REAL NOT NULL DEFAULT -1;
+ALTER TABLE captures ADD COLUMN flash_ns INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE captures ADD COLUMN flash_window_ms REAL NOT NULL DEFAULT -1;
+)sql"},
   };
   return m;
 }
@@ -118,7 +127,8 @@ ImageRow ReadImage(const Statement& s) {
 
 constexpr const char* kCaptureCols =
     "c.id, c.expression_id, COALESCE(e.name,''), c.kind, c.take, c.trigger_id, c.t0_ns, c.wall_time, c.spread_ms, "
-    "c.status, c.flags, c.folder, COALESCE(c.session_id,0)";
+    "c.status, c.flags, c.folder, COALESCE(c.session_id,0), c.timing_flags, c.sync, c.shutter_spread_ms, c.flash_ns, "
+    "c.flash_window_ms";
 
 CaptureRow ReadCapture(const Statement& s) {
   CaptureRow c;
@@ -135,6 +145,11 @@ CaptureRow ReadCapture(const Statement& s) {
   c.flags = s.ColumnText(10);
   c.folder = s.ColumnText(11);
   c.session_id = s.ColumnInt(12);
+  c.timing_flags = s.ColumnText(13);
+  c.sync = s.ColumnText(14);
+  c.shutter_spread_ms = s.ColumnDouble(15);
+  c.flash_ns = s.ColumnInt(16);
+  c.flash_window_ms = s.ColumnDouble(17);
   return c;
 }
 
@@ -356,6 +371,15 @@ Status Store::FinishCapture(int64_t capture_id, const std::string& status, doubl
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET status = ?, spread_ms = ?, flags = ? WHERE id = ?"));
   st.Bind(1, status).Bind(2, spread_ms).Bind(3, flags).Bind(4, capture_id);
+  return st.Run();
+}
+
+Status Store::SetCaptureTiming(int64_t capture_id, const CaptureTiming& t) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET spread_ms = ?, timing_flags = ?, sync = ?, "
+                                                "shutter_spread_ms = ?, flash_ns = ?, flash_window_ms = ? WHERE id = ?"));
+  st.Bind(1, t.spread_ms).Bind(2, t.flags).Bind(3, t.sync).Bind(4, t.shutter_spread_ms).Bind(5, t.flash_ns);
+  st.Bind(6, t.flash_window_ms).Bind(7, capture_id);
   return st.Run();
 }
 

@@ -85,6 +85,21 @@ struct CaptureRow {
   std::string flags;              // comma-separated reasons ("spread,missing:F03")
   std::string folder;             // absolute capture folder
   int64_t session_id = 0;
+  std::string timing_flags;       // the trigger's verdict, stored before the download ("spread,late_release:F03")
+  std::string sync = "shutter";   // shutter | flash_window
+  double shutter_spread_ms = -1;  // range of the X-sync edges (the shutters' opening), -1: not measured
+  int64_t flash_ns = 0;           // flash_window: when the strobe fired (CLOCK_MONOTONIC), 0: no flash
+  double flash_window_ms = -1;    // flash_window: the measured window every shutter was open (-1: none)
+};
+
+// What the trigger measured about one capture (Store::SetCaptureTiming).
+struct CaptureTiming {
+  double spread_ms = -1;          // the capture's effective exposure spread
+  std::string flags;              // timing flags, comma-separated
+  std::string sync = "shutter";
+  double shutter_spread_ms = -1;
+  int64_t flash_ns = 0;
+  double flash_window_ms = -1;
 };
 
 class Store {
@@ -111,6 +126,8 @@ class Store {
   Result<std::vector<CaptureRow>> CapturesOfSession(int64_t session_id);
   Status FinishCapture(int64_t capture_id, const std::string& status, double spread_ms, const std::string& flags);
   Status SetCaptureStatus(int64_t capture_id, const std::string& status);
+  // The trigger's verdict, before the download starts (a restart's resume keeps it).
+  Status SetCaptureTiming(int64_t capture_id, const CaptureTiming& timing);
   Result<std::vector<ImageRow>> ImagesOf(int64_t capture_id);
   Status SetImageTiming(int64_t image_id, int64_t planned_ns, int64_t fired_ns, int64_t exposure_ns);
   Status SetCaptureT0(int64_t capture_id, int64_t t0_ns);

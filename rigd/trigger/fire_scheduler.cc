@@ -84,7 +84,13 @@ bool FireScheduler::realtime_active() const {
   return impl_->rt;
 }
 
-Result<FireResult> FireScheduler::Run(const std::vector<Release>& plan, LineDriver& driver, MonoNs pulse_ns) {
+Result<FireResult> FireScheduler::Run(const FirePlan& fire_plan, LineDriver& driver, MonoNs pulse_ns) {
+  const std::vector<Release>& plan = fire_plan.releases;
+  for (const Release& r : plan) {
+    if (fire_plan.strobe_ns && r.at_ns > fire_plan.strobe_ns) {
+      return MakeError(ErrorCode::kInvalidArgument, "the strobe is planned before a release");
+    }
+  }
   FireResult result;
   result.fired_ns.assign(plan.size(), 0);
   result.errors.assign(plan.size(), "");
@@ -116,8 +122,15 @@ Result<FireResult> FireScheduler::Run(const std::vector<Release>& plan, LineDriv
       }
       all.insert(all.end(), cams.begin(), cams.end());
     }
+    if (fire_plan.strobe_ns) {
+      SleepUntilMonoSpin(fire_plan.strobe_ns + result.shift_ns, kSpinNs);
+      MonoNs now = NowMono();
+      if (Status st = driver.SetStrobe(true); st.ok()) result.strobe_fired_ns = now;
+      else result.strobe_error = st.error().ToString();
+    }
     SleepUntilMono(NowMono() + pulse_ns);
     if (Status st = driver.SetRelease(all, false); !st.ok()) failed = st;
+    if (result.strobe_fired_ns) (void)driver.SetStrobe(false);  // the flash fired on the rising edge
   };
   {
     std::unique_lock lock(impl_->mu);

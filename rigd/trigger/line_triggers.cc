@@ -94,20 +94,36 @@ class GpioDriver : public LineDriver {
       foc.push_back(c.focus);
     }
     FR_RETURN_IF_ERROR(release_.Request(rel, "release"));
+    if (rig.strobe) {
+      FR_RETURN_IF_ERROR(strobe_.Request({rig.strobe}, "strobe"));
+      has_strobe_ = true;
+    }
     return focus_.Request(foc, "focus");
   }
   Status SetRelease(const std::vector<int>& cameras, bool active) override {
     return release_.Set(cameras, false, active ? 1 : 0);
   }
   Status SetFocus(bool held) override { return focus_.Set({}, true, held ? 1 : 0); }
+  Status SetStrobe(bool active) override {
+    if (!has_strobe_) return LineDriver::SetStrobe(active);
+    return strobe_.Set({}, true, active ? 1 : 0);
+  }
+  bool has_strobe() const override { return has_strobe_; }
 
  private:
-  GpioOutputs release_, focus_;
+  GpioOutputs release_, focus_, strobe_;
+  bool has_strobe_ = false;
 };
 
 class SimDriver : public LineDriver {
  public:
-  explicit SimDriver(sim::SimWorld* world) : world_(world) {}
+  SimDriver(sim::SimWorld* world, bool strobe) : world_(world), strobe_(strobe) {}
+  Status SetStrobe(bool active) override {
+    if (!strobe_) return LineDriver::SetStrobe(active);
+    if (active) world_->Strobe(NowMono());
+    return OkStatus();
+  }
+  bool has_strobe() const override { return strobe_; }
   Status SetRelease(const std::vector<int>& cameras, bool active) override {
     if (!active) return OkStatus();
     MonoNs now = NowMono();
@@ -122,6 +138,7 @@ class SimDriver : public LineDriver {
 
  private:
   sim::SimWorld* world_;
+  bool strobe_;
 };
 
 class LineTrigger : public Trigger {
@@ -130,9 +147,8 @@ class LineTrigger : public Trigger {
       : name_(std::move(name)), driver_(std::move(driver)), scheduler_(ctx.realtime), pulse_ns_(MsToNs(ctx.pulse_ms)) {}
   std::string name() const override { return name_; }
   Status SetFocus(bool held) override { return driver_->SetFocus(held); }
-  Result<FireResult> Fire(const std::vector<Release>& plan) override {
-    return scheduler_.Run(plan, *driver_, pulse_ns_);
-  }
+  Result<FireResult> Fire(const FirePlan& plan) override { return scheduler_.Run(plan, *driver_, pulse_ns_); }
+  bool has_strobe() const override { return driver_->has_strobe(); }
 
  private:
   std::string name_;
@@ -148,7 +164,13 @@ class UsbTrigger : public Trigger {
   explicit UsbTrigger(std::vector<CameraWorker*> cams) : cams_(std::move(cams)) {}
   std::string name() const override { return "usb"; }
   Status SetFocus(bool) override { return OkStatus(); }  // bodies stay awake via their own settings
-  Result<FireResult> Fire(const std::vector<Release>& plan) override {
+  Result<FireResult> Fire(const FirePlan& fire_plan) override {
+    if (fire_plan.strobe_ns) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       "the usb trigger cannot fire a strobe: flash_window sync needs backends.trigger gpio with a "
+                       "strobe line in the rig file");
+    }
+    const std::vector<Release>& plan = fire_plan.releases;
     FireResult r;
     r.fired_ns.assign(plan.size(), 0);
     r.errors.assign(plan.size(), "");
@@ -186,7 +208,7 @@ std::vector<std::string> TriggerNames() { return {"gpio", "sim", "usb"}; }
 Result<std::unique_ptr<Trigger>> CreateTrigger(const std::string& name, const TriggerContext& ctx) {
   if (name == "sim") {
     if (!ctx.world) return MakeError(ErrorCode::kFailedPrecondition, "sim trigger without a sim world");
-    return std::unique_ptr<Trigger>(new LineTrigger("sim", std::make_unique<SimDriver>(ctx.world), ctx));
+    return std::unique_ptr<Trigger>(new LineTrigger("sim", std::make_unique<SimDriver>(ctx.world, ctx.rig && ctx.rig->strobe.has_value()), ctx));
   }
   if (name == "gpio") {
     if (!ctx.rig) return MakeError(ErrorCode::kFailedPrecondition, "gpio trigger without a rig");

@@ -27,6 +27,15 @@ struct Release {
   MonoNs at_ns = 0;  // planned release instant
 };
 
+// What one trigger does: the release of each body and, for flash-window sync, the strobe line's edge
+// (after every release: the flash comes while the shutters are open).
+struct FirePlan {
+  FirePlan() = default;
+  FirePlan(std::vector<Release> r) : releases(std::move(r)) {}  // NOLINT(google-explicit-constructor)
+  std::vector<Release> releases;
+  MonoNs strobe_ns = 0;  // planned strobe instant; 0 = no strobe
+};
+
 struct FireResult {
   // When the fire thread starts too late for the plan's first release (the host stalled between
   // planning and firing), the whole plan is shifted later by this much: relative timing, which is
@@ -34,6 +43,8 @@ struct FireResult {
   MonoNs shift_ns = 0;
   std::vector<MonoNs> fired_ns;  // actual release instant per entry of the plan (0 = not fired)
   std::vector<std::string> errors;  // per entry: why it did not fire ("" = fired)
+  MonoNs strobe_fired_ns = 0;       // when the strobe line rose (0 = not fired / not planned)
+  std::string strobe_error;         // why it did not ("" = fired or not planned)
 };
 
 class Trigger {
@@ -42,8 +53,10 @@ class Trigger {
   virtual std::string name() const = 0;
   // Half-press on every body (keeps them awake and metered), or let go.
   virtual Status SetFocus(bool held) = 0;
-  // Fires the plan; returns when every release is done (or failed).
-  virtual Result<FireResult> Fire(const std::vector<Release>& plan) = 0;
+  // Fires the plan; returns when every release (and the strobe) is done or failed.
+  virtual Result<FireResult> Fire(const FirePlan& plan) = 0;
+  // Whether Fire can drive a strobe line.
+  virtual bool has_strobe() const { return false; }
 };
 
 struct TriggerContext {
@@ -65,6 +78,11 @@ class LineDriver {
   virtual ~LineDriver() = default;
   virtual Status SetRelease(const std::vector<int>& cameras, bool active) = 0;
   virtual Status SetFocus(bool held) = 0;
+  virtual Status SetStrobe(bool active) {
+    (void)active;
+    return MakeError(ErrorCode::kUnavailable, "this trigger has no strobe line (\"strobe\" in the rig file)");
+  }
+  virtual bool has_strobe() const { return false; }
 };
 
 // Runs release plans on one dedicated thread: SCHED_FIFO (priority 80) when permitted, otherwise the
@@ -76,7 +94,8 @@ class FireScheduler {
   explicit FireScheduler(bool realtime);
   ~FireScheduler();
   bool realtime_active() const;
-  Result<FireResult> Run(const std::vector<Release>& plan, LineDriver& driver, MonoNs pulse_ns);
+  // Releases in time order, then the strobe (which must not come before the last release).
+  Result<FireResult> Run(const FirePlan& plan, LineDriver& driver, MonoNs pulse_ns);
 
  private:
   struct Impl;

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <mutex>
 
@@ -44,10 +45,24 @@ TEST(FireScheduler, ReleasesEachLineAtItsInstantThenLetsGo) {
   for (const auto& e : d.events) (e.active ? activations : deactivations)++;
   EXPECT_EQ(activations, 68);
   EXPECT_EQ(deactivations, 68);
+  std::vector<MonoNs> late;
   for (size_t i = 0; i < plan.size(); ++i) {
-    EXPECT_GE(r->fired_ns[i], plan[i].at_ns) << i;          // never early
-    // Only a sanity bound: the deadline error distribution is measured by trigger_bench, not here.
-    EXPECT_LT(r->fired_ns[i] - plan[i].at_ns, MsToNs(50)) << i;
+    EXPECT_GE(r->fired_ns[i], plan[i].at_ns) << i;  // never early
+    late.push_back(r->fired_ns[i] - plan[i].at_ns);
+  }
+  // The spec is 0.3 ms (capture.max_release_late_ms): the spinning fire thread meets it for the plan as
+  // a whole (median); a single release a host stall delays beyond it is what the capture controller
+  // flags as late_release (sync_test), so it is counted here, not bounded. trigger_bench measures the
+  // distribution.
+  std::sort(late.begin(), late.end());
+  EXPECT_LE(late[late.size() / 2], MsToNs(0.3));
+  int over = static_cast<int>(std::count_if(late.begin(), late.end(), [](MonoNs x) { return x > MsToNs(0.3); }));
+  RecordProperty("releases_later_than_0_3_ms", over);
+  // The stamp is when the driver was called: the driver saw the lines change at that instant.
+  for (size_t i = 0; i < 68; ++i) {
+    const auto& e = d.events[i];
+    size_t k = std::find_if(plan.begin(), plan.end(), [&](const Release& x) { return x.camera == e.camera; }) - plan.begin();
+    EXPECT_GE(e.t, r->fired_ns[k]);
   }
   // Activations come in deadline order; the releases all end after the last activation.
   for (size_t i = 1; i < 68; ++i) EXPECT_LE(d.events[i - 1].t, d.events[i].t);
@@ -60,13 +75,14 @@ TEST(Triggers, SimTriggerExposesTheSimBodies) {
   sim::SimOptions o;
   o.write_ms = 1;
   o.image_scale = 1.0 / 64;
+  o.jitter_ms = 0;  // the trigger's plumbing, not the bodies' jitter (sim_world_test, sync_test)
   sim::SimWorld world(rig, o, fs::path(FACERIG_BINARY_DIR) / "test-tmp/trigger", sim::MakePatternSource(1));
   TriggerContext ctx{&rig, &world, {}, false, 10};
   auto t = CreateTrigger("sim", ctx);
   ASSERT_TRUE(t.ok());
   ASSERT_TRUE((*t)->SetFocus(true).ok());
   MonoNs at = NowMono() + MsToNs(10);
-  auto fired = (*t)->Fire({{3, at}, {50, at}});
+  auto fired = (*t)->Fire(std::vector<Release>{{3, at}, {50, at}});
   ASSERT_TRUE(fired.ok());
   sim::ExposureEvent a, b;
   ASSERT_TRUE(world.WaitExposure(&a, NowMono() + MsToNs(500)));
@@ -74,6 +90,43 @@ TEST(Triggers, SimTriggerExposesTheSimBodies) {
   EXPECT_EQ(a.camera, 3);  // 60 ms body before the 95 ms body
   EXPECT_EQ(b.camera, 50);
   EXPECT_NEAR(NsToMs(a.time_ns - fired->fired_ns[0]), world.TrueLagMs(3), 0.5);
+}
+
+TEST(Triggers, TheStrobeFiresAfterTheReleasesWhereThePlanPutsIt) {
+  auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
+  RigSpec rig = ReadRigSpec(*r, true);
+  ASSERT_TRUE(rig.strobe.has_value());
+  sim::SimOptions o;
+  o.write_ms = 1;
+  o.image_scale = 1.0 / 64;
+  sim::SimWorld world(rig, o, fs::path(FACERIG_BINARY_DIR) / "test-tmp/trigger_strobe", sim::MakePatternSource(1));
+  auto t = CreateTrigger("sim", TriggerContext{&rig, &world, {}, false, 10});
+  ASSERT_TRUE(t.ok());
+  EXPECT_TRUE((*t)->has_strobe());
+  MonoNs at = NowMono() + MsToNs(10);
+  FirePlan plan(std::vector<Release>{{0, at}, {1, at + MsToNs(3)}});
+  plan.strobe_ns = at + MsToNs(60);
+  auto fired = (*t)->Fire(plan);
+  ASSERT_TRUE(fired.ok());
+  EXPECT_TRUE(fired->strobe_error.empty());
+  EXPECT_GE(fired->strobe_fired_ns, plan.strobe_ns);
+  EXPECT_GE(fired->strobe_fired_ns, fired->fired_ns[1]);
+  // A strobe before a release is refused whole: nothing fires.
+  FirePlan bad(std::vector<Release>{{0, at + MsToNs(500)}});
+  bad.strobe_ns = at + MsToNs(400);
+  EXPECT_FALSE((*t)->Fire(bad).ok());
+  // A rig file without a strobe line: the trigger says so.
+  RigSpec bare = rig;
+  bare.strobe.reset();
+  auto t2 = CreateTrigger("sim", TriggerContext{&bare, &world, {}, false, 10});
+  ASSERT_TRUE(t2.ok());
+  EXPECT_FALSE((*t2)->has_strobe());
+  FirePlan p2(std::vector<Release>{{0, NowMono() + MsToNs(10)}});
+  p2.strobe_ns = NowMono() + MsToNs(80);
+  auto f2 = (*t2)->Fire(p2);
+  ASSERT_TRUE(f2.ok());
+  EXPECT_EQ(f2->strobe_fired_ns, 0);
+  EXPECT_NE(f2->strobe_error.find("strobe"), std::string::npos) << f2->strobe_error;
 }
 
 TEST(Triggers, UnknownOrUnavailableBackendsAreClearErrors) {
