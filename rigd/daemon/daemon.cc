@@ -283,6 +283,10 @@ class Daemon {
         std::string text = fmt::format("{} take {}: {} ({}/{} verified, spread {})", rep->expression, rep->take,
                                        rep->status, rep->verified, rep->expected,
                                        rep->spread_ms < 0 ? std::string("unmeasured") : fmt::format("{:.2f} ms", rep->spread_ms));
+        if (!rep->flash.is_null() && rep->shutter_spread_ms >= 0) {
+          text += fmt::format(" [flash window: shutters {:.1f} ms apart, all open {:.1f} ms around the flash]",
+                              rep->shutter_spread_ms, rep->flash.value("window_ms", -1.0));
+        }
         if (rep->retake_recommended) text += fmt::format("; retake recommended: {}", fmt::join(rep->flags, ", "));
         return Response{rep->status == "failed" ? kResultError : kResultSuccess, text, rep->ToJson()};
       });
@@ -327,7 +331,10 @@ class Daemon {
       }
       return Response::Ok(fmt::format("capture {}: {}", c->trigger_id, c->status),
                           {{"trigger_id", c->trigger_id}, {"status", c->status}, {"spread_ms", c->spread_ms},
-                           {"flags", c->flags}, {"images", list}});
+                           {"flags", c->flags}, {"timing_flags", c->timing_flags}, {"sync", c->sync},
+                           {"shutter_spread_ms", c->shutter_spread_ms}, {"flash_window_ms", c->flash_window_ms},
+                           {"flash_offset_ms", c->flash_ns ? NsToMs(c->flash_ns - c->t0_ns) : 0.0},
+                           {"images", list}});
     });
     if (hw_->world) {
       r.Register("sim-fault", "injects a sim fault: kind, camera, count, factor", [this](const json& a) {
