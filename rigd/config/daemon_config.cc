@@ -135,7 +135,8 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   }
   c.control.socket = c.state_dir / "rigd.sock";
   if (auto n = r.Object(root, "control", false)) {
-    r.KnownKeys(*n, {"socket", "socket_mode", "tcp", "max_line_bytes"});
+    r.KnownKeys(*n, {"socket", "socket_mode", "tcp", "max_line_bytes", "max_connections", "idle_timeout_s",
+                     "max_queued_mb"});
     c.control.socket = Resolve(c.state_dir, r.String(*n, "socket", std::string("rigd.sock")));
     std::string mode = r.String(*n, "socket_mode", std::string("0660"));
     try {
@@ -145,6 +146,10 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     }
     if (c.control.socket_mode & 0007) r.Fail(*n, "socket_mode", "must not give access to others (o=---)");
     c.control.max_line_bytes = static_cast<size_t>(r.Integer(*n, "max_line_bytes", 65536, 256, 16 << 20));
+    c.control.max_connections = static_cast<int>(r.Integer(*n, "max_connections", c.control.max_connections, 1, 1024));
+    c.control.idle_timeout_s = r.Number(*n, "idle_timeout_s", c.control.idle_timeout_s, 1, 86400);
+    c.control.max_queued_bytes =
+        static_cast<size_t>(r.Number(*n, "max_queued_mb", static_cast<double>(c.control.max_queued_bytes) / 1e6, 0.01, 1024) * 1e6);
     if (auto t = r.Object(*n, "tcp", false)) {
       r.KnownKeys(*t, {"enabled", "port", "token_file"});
       c.control.tcp_enabled = r.Bool(*t, "enabled", false);

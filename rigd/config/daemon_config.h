@@ -85,6 +85,9 @@ struct ControlOptions {
   int tcp_port = 7470;
   std::filesystem::path token_file;  // TCP clients must send this token (required when TCP is on)
   size_t max_line_bytes = 65536;     // longer requests are refused
+  int max_connections = 32;          // open control connections; the next is refused with an error line
+  double idle_timeout_s = 600;       // a connection silent this long (not subscribed) is closed
+  size_t max_queued_bytes = 4000000; // "max_queued_mb": unread events per subscriber before it is dropped
 };
 
 struct DaemonConfig {

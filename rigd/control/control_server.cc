@@ -3,7 +3,11 @@
 #include <fmt/format.h>
 #include <sys/stat.h>
 
+#include <chrono>
+#include <condition_variable>
+#include <deque>
 #include <utility>
+#include <vector>
 #include <boost/asio.hpp>
 
 #include "common/base/log.h"
@@ -24,14 +28,52 @@ bool ConstantTimeEquals(const std::string& a, const std::string& b) {
 }
 
 namespace {
-// A connection's socket, type-erased enough for Publish and Stop.
+// A connection: its socket (type-erased for Publish and Stop), the queue of events for a subscriber and
+// the writer thread that drains it.
 struct Conn {
-  std::mutex write_mu;
-  std::function<bool(const std::string&)> write;  // false on error
-  std::function<void()> close;
+  std::mutex write_mu;                            // one writer on the socket at a time
+  std::function<bool(const std::string&)> write;  // blocking write; false on error
+  std::function<void()> close;                    // shuts the socket down (unblocks reads and writes)
   std::atomic<bool> subscribed{false};
   std::atomic<bool> done{false};
+  std::atomic<int64_t> last_active_ns{0};
   std::thread thread;
+  // Events for a subscriber.
+  std::mutex q_mu;
+  std::condition_variable q_cv;
+  std::deque<std::string> queue;
+  size_t queued_bytes = 0;
+  bool closing = false;
+  std::thread writer;
+};
+
+int64_t SteadyNowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+// At most one line per second per kind of message; the suppressed count goes into the next one.
+class RateLimitedLog {
+ public:
+  template <typename... Args>
+  void Warn(fmt::format_string<Args...> f, Args&&... args) {
+    int64_t now = SteadyNowNs();
+    std::lock_guard lock(mu_);
+    if (now - last_ns_ < 1'000'000'000) {
+      ++suppressed_;
+      return;
+    }
+    std::string msg = fmt::format(f, std::forward<Args>(args)...);
+    if (suppressed_) msg += fmt::format(" ({} more like it suppressed)", suppressed_);
+    Logger("rigd.control")->warn("{}", msg);
+    last_ns_ = now;
+    suppressed_ = 0;
+  }
+
+ private:
+  std::mutex mu_;
+  int64_t last_ns_ = 0;
+  int suppressed_ = 0;
 };
 }  // namespace
 
@@ -41,56 +83,108 @@ struct ControlServer::Impl {
   asio::io_context io;
   std::unique_ptr<stream_protocol::acceptor> unix_acceptor;
   std::unique_ptr<tcp::acceptor> tcp_acceptor;
+  std::unique_ptr<asio::steady_timer> housekeeping;
   std::thread io_thread;
   mutable std::mutex mu;
   std::list<std::shared_ptr<Conn>> conns;
   bool stopped = false;
+  RateLimitedLog refused_log, accept_log, full_log;
+
+  static void StartWriter(const std::shared_ptr<Conn>& conn) {
+    conn->writer = std::thread([conn] {
+      std::unique_lock lock(conn->q_mu);
+      while (true) {
+        conn->q_cv.wait(lock, [&] { return conn->closing || !conn->queue.empty(); });
+        if (conn->closing) return;
+        std::string line = std::move(conn->queue.front());
+        conn->queue.pop_front();
+        conn->queued_bytes -= line.size();
+        lock.unlock();
+        bool ok = conn->write(line);
+        lock.lock();
+        if (!ok) {
+          conn->subscribed = false;
+          conn->close();
+          return;
+        }
+      }
+    });
+  }
+
+  static void StopWriter(const std::shared_ptr<Conn>& conn) {
+    {
+      std::lock_guard lock(conn->q_mu);
+      conn->closing = true;
+    }
+    conn->q_cv.notify_all();
+    if (conn->writer.joinable()) conn->writer.join();
+  }
+
+  // One request line: never throws.
+  Response Handle(const std::string& line, bool needs_token, const std::shared_ptr<Conn>& conn, bool* subscribe) {
+    auto req = ParseRequest(line, opt.max_line_bytes);
+    if (!req.ok()) return Response::Error(req.error().message);
+    if (needs_token && !ConstantTimeEquals(req->token, opt.token)) {
+      refused_log.Warn("TCP request '{}' refused: bad token", req->command.substr(0, 64));
+      return Response::Error("permission denied: missing or wrong token");
+    }
+    if (req->command == "subscribe") {
+      *subscribe = true;
+      return Response::Ok("subscribed: events follow, one per line");
+    }
+    (void)conn;
+    return registry->Dispatch(*req);
+  }
 
   template <typename Socket>
   void Serve(std::shared_ptr<Socket> sock, std::shared_ptr<Conn> conn, bool needs_token) {
-    auto log = Logger("rigd.control");
-    asio::streambuf buf(opt.max_line_bytes + 1);
-    while (true) {
-      boost::system::error_code ec;
-      size_t n = asio::read_until(*sock, buf, '\n', ec);
-      if (ec == asio::error::not_found) {
-        conn->write(Response::Error(fmt::format("request over the {} byte limit; closing", opt.max_line_bytes)).ToLine());
-        break;
-      }
-      if (ec) break;  // closed
-      std::string line(asio::buffers_begin(buf.data()), asio::buffers_begin(buf.data()) + n - 1);
-      buf.consume(n);
-      auto req = ParseRequest(line, opt.max_line_bytes);
-      Response resp;
-      if (!req.ok()) {
-        resp = Response::Error(req.error().message);
-      } else if (needs_token && !ConstantTimeEquals(req->token, opt.token)) {
-        resp = Response::Error("permission denied: missing or wrong token");
-        log->warn("TCP request '{}' refused: bad token", req->command);
-      } else if (req->command == "subscribe") {
+    try {
+      asio::streambuf buf(opt.max_line_bytes + 1);
+      while (true) {
+        boost::system::error_code ec;
+        size_t n = asio::read_until(*sock, buf, '\n', ec);
+        if (ec == asio::error::not_found) {
+          conn->write(Response::Error(fmt::format("request over the {} byte limit; closing", opt.max_line_bytes)).ToLine());
+          break;
+        }
+        if (ec) break;  // closed (or shut down by Stop, the idle check or a full queue)
+        conn->last_active_ns = SteadyNowNs();
+        std::string line(asio::buffers_begin(buf.data()), asio::buffers_begin(buf.data()) + n - 1);
+        buf.consume(n);
+        bool subscribe = false;
+        Response resp;
+        try {
+          resp = Handle(line, needs_token, conn, &subscribe);
+        } catch (const std::exception& e) {
+          resp = Response::Error(fmt::format("internal error: {}", e.what()));
+        } catch (...) {
+          resp = Response::Error("internal error");
+        }
         // The acknowledgement goes out before the first event can: an event published between
         // subscribing and acknowledging would otherwise reach the client in the ack's place.
-        if (!conn->write(Response::Ok("subscribed: events follow, one per line").ToLine())) break;
-        conn->subscribed = true;
-        continue;
-      } else {
-        resp = registry->Dispatch(*req);
+        if (!conn->write(resp.ToLine())) break;
+        if (subscribe && !conn->subscribed) {
+          StartWriter(conn);
+          conn->subscribed = true;
+        }
       }
-      if (!conn->write(resp.ToLine())) break;
+    } catch (const std::exception& e) {
+      Logger("rigd.control")->error("connection ended by an error: {}", e.what());
+    } catch (...) {
+      Logger("rigd.control")->error("connection ended by an unknown error");
     }
     conn->subscribed = false;
     conn->close();
+    StopWriter(conn);
     conn->done = true;
   }
 
   template <typename Socket>
   std::shared_ptr<Conn> MakeConn(std::shared_ptr<Socket> sock) {
     auto c = std::make_shared<Conn>();
-    std::weak_ptr<Conn> weak = c;
-    c->write = [sock, weak](const std::string& line) {
-      auto self = weak.lock();
-      if (!self) return false;
-      std::lock_guard lock(self->write_mu);
+    Conn* raw = c.get();  // the socket's functions live in (and die with) the Conn
+    c->write = [sock, raw](const std::string& line) {
+      std::lock_guard lock(raw->write_mu);
       boost::system::error_code ec;
       asio::write(*sock, asio::buffer(line), ec);
       return !ec;
@@ -99,29 +193,73 @@ struct ControlServer::Impl {
       boost::system::error_code ec;
       sock->shutdown(asio::socket_base::shutdown_both, ec);
     };
+    c->last_active_ns = SteadyNowNs();
     return c;
+  }
+
+  // Joins finished connections; closes idle ones. mu held.
+  void ReapLocked() {
+    const int64_t now = SteadyNowNs();
+    const auto idle = static_cast<int64_t>(opt.idle_timeout_s * 1e9);
+    for (auto it = conns.begin(); it != conns.end();) {
+      Conn& c = **it;
+      if (c.done) {
+        if (c.thread.joinable()) c.thread.join();
+        it = conns.erase(it);
+        continue;
+      }
+      if (!c.subscribed && now - c.last_active_ns > idle) c.close();
+      ++it;
+    }
+  }
+
+  void Housekeeping() {
+    housekeeping->expires_after(std::chrono::seconds(1));
+    housekeeping->async_wait([this](boost::system::error_code ec) {
+      if (ec) return;
+      {
+        std::lock_guard lock(mu);
+        if (stopped) return;
+        ReapLocked();
+      }
+      Housekeeping();
+    });
   }
 
   template <typename Acceptor, typename Socket>
   void Accept(Acceptor* acc, bool needs_token) {
     acc->async_accept([this, acc, needs_token](boost::system::error_code ec, Socket s) {
-      if (ec) return;  // acceptor closed
+      if (ec == asio::error::operation_aborted) return;  // acceptor closed
+      if (ec) {
+        // Out of file descriptors (or another transient error): try again shortly; the housekeeping
+        // timer reaps finished connections meanwhile.
+        accept_log.Warn("accept failed: {}; retrying", ec.message());
+        auto t = std::make_shared<asio::steady_timer>(io, std::chrono::milliseconds(100));
+        t->async_wait([this, acc, needs_token, t](boost::system::error_code) {
+          std::lock_guard lock(mu);
+          if (!stopped) Accept<Acceptor, Socket>(acc, needs_token);
+        });
+        return;
+      }
       auto sock = std::make_shared<Socket>(std::move(s));
-      auto conn = MakeConn(sock);
       {
         std::lock_guard lock(mu);
         if (stopped) return;
-        // Reap finished connections.
-        for (auto it = conns.begin(); it != conns.end();) {
-          if ((*it)->done) {
-            (*it)->thread.join();
-            it = conns.erase(it);
-          } else {
-            ++it;
-          }
+        ReapLocked();
+        if (static_cast<int>(conns.size()) >= opt.max_connections) {
+          full_log.Warn("connection refused: {} connections open (control.max_connections)", conns.size());
+          boost::system::error_code wec;
+          asio::write(*sock,
+                      asio::buffer(Response::Error(fmt::format("busy: {} connections open, the limit; try again later",
+                                                               conns.size()))
+                                       .ToLine()),
+                      wec);
+          sock->close(wec);
+        } else {
+          auto conn = MakeConn(sock);
+          conns.push_back(conn);
+          conn->thread = std::thread([this, sock, conn, needs_token] { Serve(sock, conn, needs_token); });
         }
-        conns.push_back(conn);
-        conn->thread = std::thread([this, sock, conn, needs_token] { Serve(sock, conn, needs_token); });
       }
       Accept<Acceptor, Socket>(acc, needs_token);
     });
@@ -166,6 +304,8 @@ Status ControlServer::Start() {
   } catch (const boost::system::system_error& e) {
     return MakeError(ErrorCode::kIo, fmt::format("control socket: {}", e.what()));
   }
+  s.housekeeping = std::make_unique<asio::steady_timer>(s.io);
+  s.Housekeeping();
   s.io_thread = std::thread([&s] { s.io.run(); });
   Logger("rigd.control")->info("listening on {} (mode {:o}){}", s.opt.socket.string(), s.opt.socket_mode,
                                s.opt.tcp_enabled ? fmt::format(" and 127.0.0.1:{} (token)", s.opt.tcp_port) : "");
@@ -185,6 +325,7 @@ void ControlServer::Stop() {
     boost::system::error_code ec;
     if (s.unix_acceptor) s.unix_acceptor->close(ec);
     if (s.tcp_acceptor) s.tcp_acceptor->close(ec);
+    if (s.housekeeping) s.housekeeping->cancel();
   });
   if (s.io_thread.joinable()) s.io_thread.join();
   for (auto& c : conns) c->close();
@@ -197,10 +338,37 @@ void ControlServer::Stop() {
 
 void ControlServer::Publish(const nlohmann::json& event) {
   std::string line = event.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
-  std::lock_guard lock(impl_->mu);
-  for (auto& c : impl_->conns) {
-    if (c->subscribed && !c->done && !c->write(line)) c->subscribed = false;
+  std::vector<std::shared_ptr<Conn>> subs;
+  {
+    std::lock_guard lock(impl_->mu);
+    for (auto& c : impl_->conns) {
+      if (c->subscribed && !c->done) subs.push_back(c);
+    }
   }
+  // Only queues: a subscriber's socket is written by its own writer thread.
+  for (auto& c : subs) {
+    std::unique_lock lock(c->q_mu);
+    if (c->closing) continue;
+    if (c->queued_bytes + line.size() > impl_->opt.max_queued_bytes) {
+      lock.unlock();
+      impl_->full_log.Warn("subscriber dropped: {} bytes of events unread (control.max_queued_bytes)",
+                           c->queued_bytes);
+      c->subscribed = false;
+      c->close();
+      continue;
+    }
+    c->queued_bytes += line.size();
+    c->queue.push_back(line);
+    lock.unlock();
+    c->q_cv.notify_one();
+  }
+}
+
+size_t ControlServer::connections() const {
+  std::lock_guard lock(impl_->mu);
+  size_t n = 0;
+  for (auto& c : impl_->conns) n += c->done ? 0 : 1;
+  return n;
 }
 
 size_t ControlServer::subscribers() const {

@@ -57,6 +57,9 @@ Result<Request> ParseRequest(std::string_view line, size_t max_bytes) {
     j = nlohmann::json::parse(line);
   } catch (const nlohmann::json::parse_error& e) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("malformed JSON at byte {}", e.byte));
+  } catch (const nlohmann::json::exception& e) {
+    // out_of_range (a number beyond a double, e.g. 1e400) and the library's other errors.
+    return MakeError(ErrorCode::kInvalidArgument, fmt::format("unreadable JSON (error {})", e.id));
   }
   if (!j.is_object()) return MakeError(ErrorCode::kInvalidArgument, "a request must be a JSON object");
   for (auto it = j.begin(); it != j.end(); ++it) {
@@ -90,6 +93,8 @@ Result<Response> ParseResponse(std::string_view line) {
     j = nlohmann::json::parse(line);
   } catch (const nlohmann::json::parse_error& e) {
     return MakeError(ErrorCode::kCorrupt, fmt::format("rigd sent malformed JSON at byte {}", e.byte));
+  } catch (const nlohmann::json::exception& e) {
+    return MakeError(ErrorCode::kCorrupt, fmt::format("rigd sent unreadable JSON (error {})", e.id));
   }
   if (!j.is_object() || !j.contains("result") || !j["result"].is_number_integer()) {
     return MakeError(ErrorCode::kCorrupt, "rigd sent a reply without a result code");
@@ -166,6 +171,8 @@ Response CommandRegistry::Dispatch(const Request& request) const {
     return h(request.arguments);
   } catch (const std::exception& e) {
     return Response::Error(fmt::format("{}: {}", request.command, e.what()));
+  } catch (...) {
+    return Response::Error(fmt::format("{}: internal error", request.command));
   }
 }
 

@@ -3,9 +3,15 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <fcntl.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
 
+#include <chrono>
 #include <filesystem>
+#include <future>
 #include <fstream>
 #include <sstream>
 #include <thread>
@@ -45,6 +51,8 @@ TEST(Protocol, RefusesHostileInputWithClearErrors) {
       {"\xff\xfe{\"command\":\"x\"}", "malformed JSON"},
       {"", "empty request"},
       {std::string(2000, ' ') + "{}", "over the"},
+      {R"({"x":1e400})", "unreadable JSON"},  // a number beyond a double: used to abort rigd
+      {R"({"command":"status","arguments":{"n":-1e999}})", "unreadable JSON"},
   };
   for (const auto& c : cases) {
     auto r = ParseRequest(c.line, 1000);
@@ -167,6 +175,143 @@ TEST(ControlServer, SubscribeDuringAStreamOfEvents) {
   publisher.join();
   EXPECT_EQ(acknowledged, 200);
   server.Stop();
+}
+
+// A raw Unix-socket client (no reads unless asked): what a careless or hostile client does.
+int RawConnect(const fs::path& socket) {
+  int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", socket.c_str());
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  timeval tv{10, 0};  // a read the server never answers fails the test instead of hanging it
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  return fd;
+}
+
+// Polls `pred` for up to `seconds` (a liveness bound: the daemon answers at all, not how fast).
+template <typename P>
+bool Eventually(P pred, double seconds = 10) {
+  auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return pred();
+}
+
+struct TestServer {
+  explicit TestServer(const std::string& name, ControlServer::Options o = {}) {
+    dir = fs::path(FACERIG_BINARY_DIR) / "test-tmp" / name;
+    fs::remove_all(dir);
+    reg.Register("ping", "", [](const nlohmann::json&) { return Response::Ok("pong"); });
+    o.socket = dir / "rigd.sock";
+    server = std::make_unique<ControlServer>(o, &reg);
+    EXPECT_TRUE(server->Start().ok());
+    socket = o.socket;
+  }
+  bool Pings() {
+    auto c = ControlClient::Connect(socket.string());
+    if (!c.ok()) return false;
+    auto r = (*c)->Call("ping");
+    return r.ok() && r->text == "pong";
+  }
+  fs::path dir, socket;
+  CommandRegistry reg;
+  std::unique_ptr<ControlServer> server;
+};
+
+TEST(ControlServer, AnOverflowingNumberGetsAnErrorAndTheConnectionLives) {
+  TestServer t("control_overflow");
+  auto c = ControlClient::Connect(t.socket.string());
+  ASSERT_TRUE(c.ok());
+  auto r = (*c)->RawCall(R"({"x":1e400})");
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_NE(r->find("unreadable JSON"), std::string::npos) << *r;
+  EXPECT_EQ((*c)->Call("ping")->text, "pong");
+}
+
+TEST(ControlServer, ASubscriberThatNeverReadsIsDroppedAndFreezesNothing) {
+  ControlServer::Options o;
+  o.max_queued_bytes = 1 << 20;
+  TestServer t("control_stuck_subscriber", o);
+  int fd = RawConnect(t.socket);
+  ASSERT_GE(fd, 0);
+  const std::string sub = "{\"command\":\"subscribe\"}\n";
+  ASSERT_EQ(::write(fd, sub.data(), sub.size()), static_cast<ssize_t>(sub.size()));
+  ASSERT_TRUE(Eventually([&] { return t.server->subscribers() == 1; }));
+  // ~3 captures' worth of 7 kB events used to fill the socket and block Publish under the server lock;
+  // 2000 of them (14 MB) are far past the socket buffers and the 1 MB queue.
+  const nlohmann::json ev = {{"event", "download"}, {"pad", std::string(7000, 'x')}};
+  auto publisher = std::async(std::launch::async, [&] {
+    for (int i = 0; i < 2000; ++i) t.server->Publish(ev);
+  });
+  ASSERT_EQ(publisher.wait_for(std::chrono::seconds(30)), std::future_status::ready) << "Publish blocked";
+  EXPECT_TRUE(Eventually([&] { return t.server->subscribers() == 0; }));  // dropped
+  EXPECT_TRUE(t.Pings());  // and everyone else is served
+  ::close(fd);
+}
+
+TEST(ControlServer, ConnectionsAreBoundedAndIdleOnesClosed) {
+  ControlServer::Options o;
+  o.max_connections = 4;
+  o.idle_timeout_s = 1;
+  TestServer t("control_bounded", o);
+  std::vector<int> fds;
+  for (int i = 0; i < 4; ++i) fds.push_back(RawConnect(t.socket));
+  ASSERT_TRUE(Eventually([&] { return t.server->connections() == 4; }));
+  // The fifth is told why and closed.
+  auto c = ControlClient::Connect(t.socket.string());
+  ASSERT_TRUE(c.ok());
+  auto r = (*c)->Call("ping");
+  if (r.ok()) {
+    EXPECT_EQ(r->result, kResultError);
+    EXPECT_NE(r->text.find("connections open"), std::string::npos) << r->text;
+  }
+  // The four idle ones are closed after idle_timeout_s; then the daemon answers again.
+  for (int fd : fds) {
+    char b;
+    EXPECT_EQ(::read(fd, &b, 1), 0);  // EOF: the server closed it (read blocks until then)
+    ::close(fd);
+  }
+  EXPECT_TRUE(Eventually([&] { return t.Pings(); }));
+}
+
+TEST(ControlServer, TheAcceptLoopSurvivesRunningOutOfFileDescriptors) {
+  TestServer t("control_emfile");
+  rlimit old{};
+  ASSERT_EQ(getrlimit(RLIMIT_NOFILE, &old), 0);
+  // Use up every descriptor but a few, so the server's accept fails with EMFILE.
+  std::vector<int> hogs;
+  rlimit low = old;
+  low.rlim_cur = std::min<rlim_t>(old.rlim_cur, 256);
+  ASSERT_EQ(setrlimit(RLIMIT_NOFILE, &low), 0);
+  while (true) {
+    int fd = ::open("/dev/null", O_RDONLY);
+    if (fd < 0) break;
+    hogs.push_back(fd);
+  }
+  ASSERT_FALSE(hogs.empty());
+  ::close(hogs.back());  // one for the client's socket; none left for the server's accept
+  hogs.pop_back();
+  int fd = RawConnect(t.socket);
+  ASSERT_GE(fd, 0);
+  const std::string ping = "{\"command\":\"ping\"}\n";
+  ASSERT_EQ(::write(fd, ping.data(), ping.size()), static_cast<ssize_t>(ping.size()));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // accept fails and re-arms meanwhile
+  for (int h : hogs) ::close(h);
+  ASSERT_EQ(setrlimit(RLIMIT_NOFILE, &old), 0);
+  // Once descriptors are free the pending connection is accepted and answered.
+  std::string reply;
+  char buf[256];
+  ssize_t n;
+  while (reply.find('\n') == std::string::npos && (n = ::read(fd, buf, sizeof buf)) > 0) reply.append(buf, n);
+  EXPECT_NE(reply.find("pong"), std::string::npos) << reply;
+  ::close(fd);
+  EXPECT_TRUE(t.Pings());
 }
 
 TEST(ControlServer, ConstantTimeEquals) {

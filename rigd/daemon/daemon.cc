@@ -7,6 +7,7 @@
 #include <boost/asio.hpp>
 #include <csignal>
 #include <iostream>
+#include <sys/stat.h>
 
 #include "common/base/log.h"
 #include "common/fs/atomic_file.h"
@@ -50,6 +51,13 @@ class Daemon {
     hw_ = std::move(hw).value();
     std::string token;
     if (config_.control.tcp_enabled) {
+      struct stat tst{};
+      if (stat(config_.control.token_file.c_str(), &tst) == 0 && (tst.st_mode & 0077)) {
+        return Fail(Error{ErrorCode::kPermissionDenied,
+                          fmt::format("control.tcp.token_file {} is readable by other users (mode {:04o}); "
+                                      "chmod 600 it",
+                                      config_.control.token_file.string(), tst.st_mode & 07777)});
+      }
       auto t = ReadFile(config_.control.token_file);
       if (!t.ok()) return Fail(t.error().WithContext("control.tcp.token_file"));
       token = *t;
@@ -57,7 +65,9 @@ class Daemon {
     }
     server_ = std::make_unique<ControlServer>(
         ControlServer::Options{config_.control.socket, config_.control.socket_mode, config_.control.tcp_enabled,
-                               config_.control.tcp_port, token, config_.control.max_line_bytes},
+                               config_.control.tcp_port, token, config_.control.max_line_bytes,
+                               config_.control.max_connections, config_.control.idle_timeout_s,
+                               config_.control.max_queued_bytes},
         &registry_);
     EventSink sink = [this](const json& ev) { server_->Publish(ev); };
     downloader_ = std::make_unique<Downloader>(config_.download, config_.storage.reserve_mb, store_.get(),
