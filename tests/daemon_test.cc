@@ -114,6 +114,42 @@ TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   EXPECT_EQ(env.daemon->Wait(), 0);
 }
 
+// A console polling `cameras` never blocks a capture, and reads are answered during a capture (from
+// the last known status) instead of "busy".
+TEST(Daemon, PollingReadsAndCapturesDoNotStarveEachOther) {
+  Env env("daemon_polling");
+  env.daemon->Start();
+  auto c = env.daemon->Client();
+  ASSERT_EQ(c->Call("subject-add", {{"subject", "S0310"}, {"consent", "research"}})->result, kResultSuccess);
+  ASSERT_EQ(c->Call("preflight")->result, kResultSuccess);
+  ASSERT_EQ(c->Call("session-start", {{"subject", "S0310"}})->result, kResultSuccess);
+  std::atomic<bool> stop{false};
+  std::atomic<int> reads{0}, refused_reads{0}, cached{0};
+  std::thread poller([&] {
+    auto p = env.daemon->Client();
+    while (!stop) {
+      auto r = p->Call("cameras");
+      if (!r.ok()) continue;
+      ++reads;
+      if (r->result != kResultSuccess) ++refused_reads;
+      if (r->arguments.value("cached", false)) ++cached;
+    }
+  });
+  int busy = 0;
+  for (const char* e : {"neutral", "smile", "mouth_stretch"}) {
+    auto r = c->Call("capture", {{"expression", e}});
+    ASSERT_TRUE(r.ok());
+    if (r->text.find("busy") != std::string::npos) ++busy;
+    else EXPECT_EQ(r->result, kResultSuccess) << r->text;
+  }
+  stop = true;
+  poller.join();
+  EXPECT_EQ(busy, 0);           // used to be 50 of 50 with a polling console
+  EXPECT_EQ(refused_reads, 0);  // reads are never refused
+  EXPECT_GT(reads, 3);
+  EXPECT_GT(cached, 0);         // some were answered during a capture
+}
+
 TEST(Daemon, HostileCommandsGetClearErrorsAndNeverCrashIt) {
   Env env("daemon_hostile");
   env.daemon->Start();

@@ -144,7 +144,9 @@ class Daemon {
   // Rig operations run one at a time; a second one gets "busy" at once.
   template <typename F>
   Response Exclusive(F&& f) {
-    std::unique_lock lock(busy_, std::try_to_lock);
+    // Rig operations queue for a short while (a console's camera refresh ahead of a capture), but not
+    // behind a capture or a protocol run.
+    std::unique_lock lock(busy_, std::chrono::milliseconds(kRigWaitMs));
     if (!lock.owns_lock()) return Response::Error("busy: another rig operation is running");
     if (downloader_->stopping()) return Response::Error("rigd is shutting down");
     return f();
@@ -191,12 +193,16 @@ class Daemon {
     r.Register("cameras", "per camera: serial, position, state, battery, card, lag, last offset", [this](const json& a) {
       ARG_OR_RESPOND(bool refresh, ArgBool(a, "refresh", true));
       if (refresh) {
-        return Exclusive([&] {
-          std::vector<std::thread> ts;
-          for (auto& w : hw_->cameras) ts.emplace_back([&w] { (void)w->RefreshStatus(); });
-          for (auto& t : ts) t.join();
-          return Response::Ok("cameras", {{"cameras", CamerasJson()}});
-        });
+        // A read never waits for the rig: while a rig operation runs, the bodies' last known status.
+        std::unique_lock lock(busy_, std::try_to_lock);
+        if (!lock.owns_lock()) {
+          return Response::Ok("cameras (last known status: a rig operation is running)",
+                              {{"cameras", CamerasJson()}, {"cached", true}});
+        }
+        std::vector<std::thread> ts;
+        for (auto& w : hw_->cameras) ts.emplace_back([&w] { (void)w->RefreshStatus(); });
+        for (auto& t : ts) t.join();
+        return Response::Ok("cameras", {{"cameras", CamerasJson()}});
       }
       return Response::Ok("cameras", {{"cameras", CamerasJson()}});
     });
@@ -377,7 +383,8 @@ class Daemon {
   std::unique_ptr<CaptureController> controller_;
   CommandRegistry registry_;
   std::unique_ptr<ControlServer> server_;
-  std::mutex busy_;
+  static constexpr int kRigWaitMs = 5000;  // how long a rig operation waits for the one in flight
+  std::timed_mutex busy_;
   MonoNs last_preflight_ok_ns_ = 0;  // when pre-flight last passed (0 = never, or failed since)
 };
 
