@@ -148,6 +148,17 @@ TEST(Daemon, PollingReadsAndCapturesDoNotStarveEachOther) {
   EXPECT_EQ(refused_reads, 0);  // reads are never refused
   EXPECT_GT(reads, 3);
   EXPECT_GT(cached, 0);         // some were answered during a capture
+  // Personal data on disk is not readable by other users.
+  struct stat st{};
+  ASSERT_EQ(stat((env.dir / "state/rigd.sqlite").c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0007, 0u) << std::oct << st.st_mode;
+  int photos = 0;
+  for (const auto& e : fs::recursive_directory_iterator(env.dir / "state/sessions")) {
+    ASSERT_EQ(stat(e.path().c_str(), &st), 0);
+    EXPECT_EQ(st.st_mode & 0007, 0u) << e.path() << " " << std::oct << st.st_mode;
+    photos += e.path().extension() == ".jpg";
+  }
+  EXPECT_GE(photos, 3 * 68);
 }
 
 TEST(Daemon, HostileCommandsGetClearErrorsAndNeverCrashIt) {

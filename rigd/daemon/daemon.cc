@@ -39,6 +39,9 @@ class Daemon {
       std::cerr << "rigd: " << cfg.error().message << "\n";
       return 2;
     }
+    // Subjects' photos and the database are personal data: nothing rigd writes is readable by other
+    // users (files 0640, folders 0750; the control socket's mode is set on its own).
+    umask(027);
     config_ = *cfg;
     if (Status st = MakeDirsDurable(config_.state_dir); !st.ok()) return Fail(st.error());
     if (config_.capture.realtime) LockMemory();

@@ -99,8 +99,29 @@ void Console::Render(const std::string& command, int result, const std::string& 
       out_ << fmt::format("  {} {:<18} {:<4} {}\n", e["at"].get<std::string>(), e["kind"].get<std::string>(),
                           e["camera"].get<std::string>(), e["message"].get<std::string>());
     }
-  } else if (command == "status" || command == "list-commands") {
-    out_ << a.dump(2) << "\n";
+  } else if (command == "status" && a.is_object()) {
+    auto str = [&](const char* k) { return a.contains(k) && a[k].is_string() ? a[k].get<std::string>() : std::string("-"); };
+    out_ << fmt::format("  backends     camera {}, trigger {}, feedback {}\n", str("camera_backend"), str("trigger"),
+                        str("feedback"));
+    out_ << fmt::format("  calibration  {}{}\n", a.value("calibration_id", 0) ? fmt::format("#{}", a.value("calibration_id", 0)) : "none (rigctl calibrate-lag)",
+                        a.value("compensate_lag", true) ? ", lag compensation on" : ", lag compensation OFF");
+    if (a.contains("session") && a["session"].is_object()) {
+      out_ << fmt::format("  session      {} (subject {})\n               {}\n", a["session"].value("name", ""),
+                          a["session"].value("subject", ""), a["session"].value("folder", ""));
+    } else {
+      out_ << "  session      none open (rigctl session start SUBJECT)\n";
+    }
+    if (a.contains("images") && a["images"].is_object()) {
+      std::vector<std::string> parts;
+      for (auto it = a["images"].begin(); it != a["images"].end(); ++it) {
+        if (it.value().is_number_integer()) parts.push_back(fmt::format("{} {}", it.value().get<int64_t>(), it.key()));
+      }
+      out_ << fmt::format("  images       {}\n", fmt::join(parts, ", "));
+    }
+  } else if (command == "list-commands" && a.contains("help")) {
+    for (auto it = a["help"].begin(); it != a["help"].end(); ++it) {
+      out_ << fmt::format("  {:<18} {}\n", it.key(), it.value().is_string() ? it.value().get<std::string>() : "");
+    }
   }
 }
 
