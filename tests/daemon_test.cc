@@ -240,3 +240,50 @@ TEST(Daemon, SighupWithABadFileKeepsTheOldConfig) {
 
 }  // namespace
 }  // namespace facerig::rigd
+
+namespace facerig::rigd {
+namespace {
+
+// Reloads in a loop while clients hammer the read commands (run it under the asan preset for memory
+// errors): rigd keeps answering, and a reload keeps the operator's set-compensation. The controller
+// used to be replaced under the connection threads' feet and the toggle silently undone.
+TEST(Daemon, ReloadInALoopWhileClientsReadKeepsAnsweringAndKeepsCompensation) {
+  Env env("daemon_reload_stress");
+  env.daemon->Start();
+  auto c = env.daemon->Client();
+  ASSERT_EQ(c->Call("set-compensation", {{"enabled", false}})->result, kResultSuccess);
+  std::atomic<bool> stop{false};
+  std::atomic<int> answered{0}, failed{0};
+  std::vector<std::thread> readers;
+  for (int t = 0; t < 3; ++t) {
+    readers.emplace_back([&, t] {
+      auto r = env.daemon->Client();
+      const char* cmds[] = {"status", "cameras", "events", "session-status"};
+      for (int i = 0; !stop; ++i) {
+        auto rep = r->Call(cmds[(i + t) % 4], i % 2 ? json{{"refresh", false}} : json::object());
+        if (!rep.ok()) {
+          ++failed;
+          r = env.daemon->Client();
+          continue;
+        }
+        ++answered;
+      }
+    });
+  }
+  for (int k = 0; k < 40; ++k) {
+    env.daemon->Signal(SIGHUP);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  stop = true;
+  for (auto& t : readers) t.join();
+  EXPECT_EQ(failed, 0);
+  EXPECT_GT(answered, 40);
+  auto st = c->Call("status");
+  ASSERT_TRUE(st.ok());
+  EXPECT_EQ(st->arguments["compensate_lag"], false);  // the operator's toggle survived 40 reloads
+  env.daemon->Signal(SIGTERM);
+  EXPECT_EQ(env.daemon->Wait(), 0);
+}
+
+}  // namespace
+}  // namespace facerig::rigd

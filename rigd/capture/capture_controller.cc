@@ -53,6 +53,12 @@ void CaptureController::SetCompensation(bool on) {
   std::lock_guard lock(mu_);
   compensate_ = on;
 }
+void CaptureController::Reconfigure(const CaptureOptions& capture, const PreflightOptions& preflight) {
+  std::lock_guard lock(mu_);
+  config_.capture = capture;
+  config_.preflight = preflight;
+}
+
 bool CaptureController::compensation() const {
   std::lock_guard lock(mu_);
   return compensate_;

@@ -88,6 +88,9 @@ class CaptureController {
   std::map<std::string, double> CurrentLags();
   std::map<std::string, double> LastOffsets();
   void SetCompensation(bool on);
+  // A reloaded config's capture and pre-flight options. Call only while no rig operation runs (the
+  // daemon holds its rig lock); the compensation toggle and the last offsets are kept.
+  void Reconfigure(const CaptureOptions& capture, const PreflightOptions& preflight);
   bool compensation() const;
 
  private:

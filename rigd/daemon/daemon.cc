@@ -136,10 +136,14 @@ class Daemon {
     bool restart = cfg->backends.camera != config_.backends.camera || cfg->backends.trigger != config_.backends.trigger ||
                    cfg->rig.cameras.size() != config_.rig.cameras.size() || cfg->storage.root != config_.storage.root ||
                    cfg->control.socket != config_.control.socket;
-    config_.capture = cfg->capture;
-    config_.preflight = cfg->preflight;
-    controller_ = std::make_unique<CaptureController>(config_, hw_.get(), store_.get(), downloader_.get(),
-                                                      [this](const json& ev) { server_->Publish(ev); });
+    {
+      std::lock_guard cl(config_mu_);
+      config_.capture = cfg->capture;
+      config_.preflight = cfg->preflight;
+    }
+    // In place: connection threads keep using the same controller (it used to be replaced under their
+    // feet), and the operator's set-compensation and the last exposure offsets survive.
+    controller_->Reconfigure(cfg->capture, cfg->preflight);
     log_->info("SIGHUP: config reloaded{}", restart ? " (rig/backend/storage/control changes need a restart)" : "");
     store_->LogEvent("reload", "", 0, "config reloaded");
   }
@@ -313,7 +317,12 @@ class Daemon {
     r.Register("capture", "captures an expression of the open session: expression", [capture](const json& a) { return capture(a, false); });
     r.Register("retake", "another take of an expression: expression", [capture](const json& a) { return capture(a, true); });
     r.Register("calibrate-lag", "fires test shots and stores each body's shutter lag: shots", [this](const json& a) {
-      ARG_OR_RESPOND(int64_t shots, ArgInt(a, "shots", config_.capture.calibration_shots, 1, 1000));
+      int default_shots;
+      {
+        std::lock_guard cl(config_mu_);
+        default_shots = config_.capture.calibration_shots;
+      }
+      ARG_OR_RESPOND(int64_t shots, ArgInt(a, "shots", default_shots, 1, 1000));
       return Exclusive([&] {
         auto rep = controller_->CalibrateLag(static_cast<int>(shots));
         if (!rep.ok()) return FromError(rep.error());
@@ -388,6 +397,7 @@ class Daemon {
   std::unique_ptr<ControlServer> server_;
   static constexpr int kRigWaitMs = 5000;  // how long a rig operation waits for the one in flight
   std::timed_mutex busy_;
+  std::mutex config_mu_;  // config_.capture / preflight, which a reload replaces
   MonoNs last_preflight_ok_ns_ = 0;  // when pre-flight last passed (0 = never, or failed since)
 };
 
