@@ -6,6 +6,7 @@
 
 #include <filesystem>
 
+#include <map>
 #include <set>
 
 #include "common/fs/atomic_file.h"
@@ -39,7 +40,13 @@ void BM_FetchCapture(benchmark::State& state) {
   Downloader d(dopt, 1, store.get(), ptrs, [dir](const fs::path&) { return FreeBytes(dir); },
                nullptr);
   std::set<std::string> buses;
-  for (const auto& c : rig.cameras) buses.insert(std::to_string(c.usb_bus));
+  std::map<int, double> bus_mb;  // one capture's bytes per bus
+  for (const auto& c : rig.cameras) {
+    buses.insert(std::to_string(c.usb_bus));
+    bus_mb[c.usb_bus] += rig.ModelOf(c).jpeg_mb * o.image_scale * o.image_scale;
+  }
+  double busiest_mb = 0;
+  for (const auto& [b, mb] : bus_mb) busiest_mb = std::max(busiest_mb, mb);
   int n = 0;
   uint64_t bytes0 = 0;
   for (auto _ : state) {
@@ -77,6 +84,12 @@ void BM_FetchCapture(benchmark::State& state) {
   state.counters["bus_aggregate_MBps"] = aggregate;
   state.counters["MBps"] = benchmark::Counter(static_cast<double>(state.bytes_processed()) / 1e6,
                                               benchmark::Counter::kIsRate);
+  // The rig's cameras do not load the 8 buses equally (8.8 MB on the busiest, 7.3 on the lightest per
+  // capture here): no pipeline beats the busiest bus's transfer time, which caps the aggregate ratio
+  // at 94 %. This is the fraction of that bound reached (1 = the bus is the only cost).
+  state.counters["of_busiest_bus_bound"] =
+      benchmark::Counter(busiest_mb / bus_mb_per_s * static_cast<double>(state.iterations()),
+                         benchmark::Counter::kIsRate);
   fs::remove_all(dir);
 }
 BENCHMARK(BM_FetchCapture)->Arg(10)->Arg(35)->Arg(200)->Iterations(3)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -153,9 +153,11 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   bytes_written_ += data.size();
   std::string sha = Sha256Hex(data);
   FR_RETURN_IF_ERROR(store_->SetImageDownloaded(row.id, path.string(), static_cast<int64_t>(data.size()), sha));
-  // Verify the copy on disk, not the buffer.
-  auto disk = Sha256File(path);
-  if (!disk.ok() || *disk != sha) {
+  // Verify the copy on disk, not the buffer: read it back and compare byte for byte with what the body
+  // sent (whose SHA-256 is the one stored). A second hash would find the same and cost a core at 35 MB/s
+  // per bus.
+  auto disk = ReadFile(path);
+  if (!disk.ok() || *disk != data) {
     *flag = "failed:" + row.position;
     FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "downloaded", "read-back checksum mismatch"));
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: read-back checksum mismatch", path.string()));
@@ -213,18 +215,21 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
       }
       CardFile file = **added;
       (void)store_->SetImageOnCamera(row.id, file.folder, file.name);
-      // Exactly one file per body per trigger: a second one shortly after is an extra (left on the card).
-      auto extra = w->Post([](Camera& c) { return c.WaitFileAdded(NowMono() + 30 * kNsPerMs); }).get();
+      if (stop_) return;  // stays on_camera, finished by Resume() on the next start
+      // The transfer starts at once: the bus is the bottleneck, so nothing waits in front of it.
+      const MonoNs extra_until = NowMono() + 30 * kNsPerMs;
+      Status st = FetchOne(capture, row, file, &flag);
+      if (!st.ok()) error = st.error().ToString();
+      record(flag, error);
+      // Exactly one file per body per trigger: a second one within 30 ms of the first is an extra (left
+      // on the card). Checked after the transfer, which takes longer than that.
+      auto extra = w->Post([extra_until](Camera& c) { return c.WaitFileAdded(extra_until); }).get();
       if (extra.ok() && extra->has_value()) {
         std::string msg = fmt::format("{}: extra file {} for one trigger (left on the card)", row.position,
                                       (*extra)->name);
         store_->LogEvent("extra_file", row.position, capture.id, msg);
         record("extra:" + row.position, msg);
       }
-      if (stop_) return;  // stays on_camera, finished by Resume() on the next start
-      Status st = FetchOne(capture, row, file, &flag);
-      if (!st.ok()) error = st.error().ToString();
-      record(flag, error);
       int n = ++done;
       if (events_) {
         events_({{"event", "download"}, {"capture", capture.id}, {"camera", row.position}, {"done", n},
