@@ -50,6 +50,7 @@ target_include_directories(facerig_cholmod SYSTEM INTERFACE ${CHOLMOD_INCLUDE_DI
 target_link_libraries(facerig_cholmod INTERFACE ${CHOLMOD_LIBRARY})
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
 pkg_check_modules(GPHOTO2 REQUIRED IMPORTED_TARGET libgphoto2)
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 pkg_check_modules(GPIOD REQUIRED IMPORTED_TARGET libgpiod>=1.6)
 pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 

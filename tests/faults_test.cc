@@ -89,6 +89,57 @@ TEST_F(FaultsTest, Hang) {
   ExpectBaselineIntact();
 }
 
+// The USB recovery ladder during a capture: a body whose hang a USB reset cures is back for this very
+// capture (nothing to resume); one that needs its hub port power-cycled too; one that neither cures is
+// quarantined and named in pre-flight (the Hang case above), and its image stays resumable.
+TEST_F(FaultsTest, HangCuredByAUsbReset) {
+  sim::Fault f{FaultKind::kHang, "S05"};
+  f.cure = sim::Cure::kReset;
+  auto r = CaptureWith(f, "smile");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->verified, 68) << Joined(r->errors);
+  EXPECT_FALSE(Has(r->flags, "failed:S05")) << Joined(r->flags);
+  EXPECT_EQ(rig_->hw->world->UsbResets(Cam("S05").index), 1);
+  EXPECT_EQ(rig_->hw->world->UsbPowerCycles(Cam("S05").index), 0);
+  auto ev = *rig_->store->RecentEvents(20);
+  EXPECT_TRUE(std::any_of(ev.begin(), ev.end(), [](auto& e) { return e.kind == "usb_recovered" && e.camera == "S05"; }));
+  ExpectBaselineIntact();
+}
+
+TEST_F(FaultsTest, HangCuredByAPowerCycleOfItsHubPort) {
+  sim::Fault f{FaultKind::kHang, "F07"};
+  f.cure = sim::Cure::kPowerCycle;
+  auto r = CaptureWith(f, "smile");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->verified, 68) << Joined(r->errors);
+  EXPECT_EQ(rig_->hw->world->UsbResets(Cam("F07").index), 1);       // the reset came first and did not help
+  EXPECT_EQ(rig_->hw->world->UsbPowerCycles(Cam("F07").index), 1);
+  EXPECT_EQ(rig_->hw->cameras[Cam("F07").index]->Snapshot().state, CameraState::kReady);
+  ExpectBaselineIntact();
+}
+
+TEST_F(FaultsTest, AnIncurableHangIsQuarantinedAndNamedInPreflight) {
+  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kHang, "S11"}).ok());
+  auto r = rig_->controller->Capture("smile", false);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->verified, 67);
+  EXPECT_EQ(rig_->hw->cameras[Cam("S11").index]->Snapshot().state, CameraState::kQuarantined);
+  EXPECT_EQ(rig_->hw->world->UsbPowerCycles(Cam("S11").index), 1);
+  PreflightReport pre = rig_->controller->Preflight();
+  EXPECT_FALSE(pre.ok);
+  bool named = false;
+  for (const auto& p : pre.problems) named |= p.camera == "S11" && p.problem.rfind("quarantined", 0) == 0;
+  EXPECT_TRUE(named) << pre.ToJson().dump();
+  EXPECT_EQ(rig_->hw->world->UsbPowerCycles(Cam("S11").index), 1);  // the ladder is not climbed again
+  // Fixed by hand: pre-flight finds it answering and it is back; its image is resumed.
+  rig_->hw->world->ClearFaults();
+  EXPECT_TRUE(rig_->controller->Preflight().ok);
+  EXPECT_EQ(rig_->hw->cameras[Cam("S11").index]->Snapshot().state, CameraState::kReady);
+  ASSERT_TRUE(rig_->downloader->Resume().ok());
+  EXPECT_EQ((*rig_->store->ImagesOf(r->capture_id))[Cam("S11").index].state, "verified");
+  ExpectBaselineIntact();
+}
+
 // A restart between an image's 'verified' and its card delete (SIGKILL, power loss) leaves the file
 // on the card. Resume deletes it once the image is verified, and only then: F05 is put back as a
 // verified image left on its card; F06's copy on disk was written but not yet verified.

@@ -34,6 +34,7 @@ inline std::filesystem::path WriteSimConfig(const std::filesystem::path& dir, co
       {"capture", {{"lead_ms", 20}, {"file_timeout_ms", 3000}, {"feedback_timeout_ms", 300}, {"pulse_ms", 10},
                    {"max_release_late_ms", 1000}, {"sync", "flash_window"}}},
       {"storage", {{"reserve_mb", 1}}},
+      {"usb_recovery", {{"power_off_ms", 50}, {"settle_ms", 20}}},
       {"preflight", {{"min_card_free_mb", 100}}},
       {"sim", {{"image_scale", 1.0 / 32}, {"write_ms", 20}, {"usb_timeout_ms", 300}, {"images", "pattern"},
                {"mesh_levels", 1}, {"truth_texture", 256},
@@ -62,6 +63,12 @@ struct SimRig {
     downloader = std::make_unique<Downloader>(config.download, config.storage.reserve_mb, store.get(),
                                               hw->camera_ptrs(), hw->free_space, nullptr);
     controller = std::make_unique<CaptureController>(config, hw.get(), store.get(), downloader.get(), nullptr);
+    recovery = MakeRecoveryLadder(config, hw.get(), [s = store.get()](const std::string& kind, const std::string& camera,
+                                                                       const std::string& msg) {
+      s->LogEvent(kind, camera, 0, msg);
+    });
+    downloader->SetRecovery(recovery.get());
+    controller->SetRecovery(recovery.get());
   }
   void StartSubject(const std::string& code) {
     SubjectInfo s;
@@ -76,6 +83,7 @@ struct SimRig {
   std::unique_ptr<Store> store;
   std::unique_ptr<Downloader> downloader;
   std::unique_ptr<CaptureController> controller;
+  std::unique_ptr<RecoveryLadder> recovery;
 };
 
 }  // namespace facerig::rigd::testing

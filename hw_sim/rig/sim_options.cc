@@ -41,7 +41,7 @@ ShutterTiming SimOptions::TimingOf(const std::string& model, double nominal_lag_
 }
 
 Fault ReadFault(ConfigReader& r, const ConfigReader::Node& n) {
-  r.KnownKeys(n, {"kind", "camera", "count", "factor"});
+  r.KnownKeys(n, {"kind", "camera", "count", "factor", "cure"});
   Fault f;
   std::string kind = r.Enum(n, "kind", FaultKindNames());
   if (auto k = ParseFaultKind(kind); k.ok()) f.kind = *k;
@@ -49,6 +49,8 @@ Fault ReadFault(ConfigReader& r, const ConfigReader::Node& n) {
   if (f.kind != FaultKind::kHostDiskFull && f.camera.empty()) r.Fail(n, "camera", "this fault needs a camera");
   f.count = static_cast<int>(r.Integer(n, "count", 1, 1, 1000000));
   f.factor = r.Number(n, "factor", 0.05, 1e-4, 1);
+  std::string cure = r.Enum(n, "cure", {"none", "reset", "power_cycle"}, "none");
+  f.cure = cure == "reset" ? Cure::kReset : cure == "power_cycle" ? Cure::kPowerCycle : Cure::kNone;
   return f;
 }
 

@@ -27,11 +27,16 @@ const std::vector<std::string>& FaultKindNames();
 Result<FaultKind> ParseFaultKind(const std::string& name);
 std::string FaultKindName(FaultKind kind);
 
+// What brings a hung body back (hang faults): nothing, a USB reset of the device, or switching its hub
+// port's power off and on (a firmware lock-up only a power cycle clears).
+enum class Cure { kNone, kReset, kPowerCycle };
+
 struct Fault {
   FaultKind kind = FaultKind::kDisconnect;
   std::string camera;   // serial or position of the target body; empty for host_disk_full
   int count = 1;        // corrupt_file / missed_trigger: how many shots it affects
   double factor = 0.05; // slow_bus: fraction of the bus bandwidth left
+  Cure cure = Cure::kNone;  // hang: "cure" = "none" | "reset" | "power_cycle"
 };
 
 struct SimOptions {

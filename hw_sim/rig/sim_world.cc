@@ -509,6 +509,43 @@ Status SimWorld::DeleteFile(int camera, const CardFile& file) {
   return OkStatus();
 }
 
+Status SimWorld::UsbReset(int camera) {
+  std::lock_guard lock(mu_);
+  if (camera < 0 || camera >= num_cameras()) return MakeError(ErrorCode::kNotFound, "no such sim camera");
+  ++usb_recoveries_[camera].first;
+  if (FindFault(FaultKind::kDisconnect, camera)) {
+    return MakeError(ErrorCode::kUnavailable, fmt::format("no device on {} to reset", rig_.cameras[camera].usb_port));
+  }
+  std::erase_if(faults_, [&](const Fault& f) {
+    return f.kind == FaultKind::kHang && f.cure == Cure::kReset && Resolve(f.camera) == camera;
+  });
+  return OkStatus();
+}
+
+Status SimWorld::UsbPowerCycle(int camera) {
+  std::lock_guard lock(mu_);
+  if (camera < 0 || camera >= num_cameras()) return MakeError(ErrorCode::kNotFound, "no such sim camera");
+  ++usb_recoveries_[camera].second;
+  std::erase_if(faults_, [&](const Fault& f) {
+    return f.kind == FaultKind::kHang && f.cure != Cure::kNone && Resolve(f.camera) == camera;
+  });
+  body(camera).focus_held = false;  // rebooted
+  body(camera).mirror_up = false;
+  return OkStatus();
+}
+
+int64_t SimWorld::UsbResets(int camera) const {
+  std::lock_guard lock(mu_);
+  auto it = usb_recoveries_.find(camera);
+  return it == usb_recoveries_.end() ? 0 : it->second.first;
+}
+
+int64_t SimWorld::UsbPowerCycles(int camera) const {
+  std::lock_guard lock(mu_);
+  auto it = usb_recoveries_.find(camera);
+  return it == usb_recoveries_.end() ? 0 : it->second.second;
+}
+
 double SimWorld::TrueLagMs(int camera) const {
   std::lock_guard lock(mu_);
   const Body& b = *bodies_.at(camera);

@@ -95,6 +95,14 @@ class SimWorld {
   // Reads a file over the body's bus (bandwidth shared with the other bodies of that bus).
   Result<std::string> ReadFile(int camera, const CardFile& file);
   Status DeleteFile(int camera, const CardFile& file);
+  // ---- The host's USB recovery (what libusb_reset_device and a hub port power cycle do) ----------------
+  // A reset clears a hang whose cure is kReset; fails kUnavailable when no device is on the port.
+  Status UsbReset(int camera);
+  // Power off and on: clears hangs cured by a reset or a power cycle; the body re-enumerates (it is
+  // awake again only once focus is held).
+  Status UsbPowerCycle(int camera);
+  int64_t UsbResets(int camera) const;        // how many of each the host did (tests)
+  int64_t UsbPowerCycles(int camera) const;
 
   // ---- Faults ----------------------------------------------------------------------------------------
   Status Inject(const Fault& fault);
@@ -157,6 +165,7 @@ class SimWorld {
   std::priority_queue<Timed, std::vector<Timed>, std::greater<>> events_;
   std::deque<ExposureEvent> feedback_;
   std::deque<MonoNs> strobes_;  // strobe pulses of the last seconds
+  std::map<int, std::pair<int64_t, int64_t>> usb_recoveries_;  // camera -> (resets, power cycles)
   Scene scene_;
   std::mt19937_64 rng_;
   int64_t exposures_ = 0;

@@ -56,6 +56,8 @@ class Camera {
   virtual Result<std::optional<CardFile>> WaitFileAdded(MonoNs deadline) = 0;
   virtual Result<std::string> ReadFile(const CardFile& file) = 0;
   virtual Status DeleteFile(const CardFile& file) = 0;
+  // The body re-enumerated at another libgphoto2 port (after a power cycle); the next Open() uses it.
+  virtual void SetPort(const std::string& port) { (void)port; }
 };
 
 // What a backend may need besides the camera's spec.

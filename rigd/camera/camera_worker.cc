@@ -11,6 +11,7 @@ const char* CameraStateName(CameraState s) {
     case CameraState::kOffline: return "offline";
     case CameraState::kReady: return "ready";
     case CameraState::kRefused: return "refused";
+    case CameraState::kQuarantined: return "quarantined";
   }
   return "?";
 }
@@ -57,7 +58,7 @@ Status CameraWorker::Connect() {
   std::unique_lock lock(mu_);
   Status refused;
   if (!id.ok()) {
-    snap_.state = CameraState::kOffline;
+    if (snap_.state != CameraState::kQuarantined) snap_.state = CameraState::kOffline;
     snap_.last_error = id.error().ToString();
     return id.error().WithContext(fmt::format("camera {} ({})", spec_.position, spec_.serial));
   }
@@ -105,9 +106,32 @@ void CameraWorker::Note(const Status& outcome) {
   if (outcome.ok()) return;
   std::lock_guard lock(mu_);
   snap_.last_error = outcome.error().ToString();
-  if (outcome.error().code == ErrorCode::kUnavailable || outcome.error().code == ErrorCode::kTimeout) {
+  if ((outcome.error().code == ErrorCode::kUnavailable || outcome.error().code == ErrorCode::kTimeout) &&
+      snap_.state != CameraState::kQuarantined) {
     snap_.state = CameraState::kOffline;
   }
+}
+
+void CameraWorker::Quarantine(const std::string& why) {
+  std::lock_guard lock(mu_);
+  snap_.state = CameraState::kQuarantined;
+  snap_.last_error = why;
+}
+
+bool CameraWorker::quarantined() const {
+  std::lock_guard lock(mu_);
+  return snap_.state == CameraState::kQuarantined;
+}
+
+void CameraWorker::MovePort(const std::string& port) {
+  Post([port](Camera& c) {
+    c.Close();
+    c.SetPort(port);
+    return 0;
+  }).wait();
+  std::lock_guard lock(mu_);
+  snap_.spec.usb_port = port;
+  if (snap_.state == CameraState::kReady) snap_.state = CameraState::kOffline;
 }
 
 CameraSnapshot CameraWorker::Snapshot() const {

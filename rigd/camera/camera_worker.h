@@ -3,6 +3,8 @@
 //
 //   kOffline --Connect() ok, serial matches--> kReady --call fails unavailable/timeout--> kOffline
 //   kOffline --Connect() serial differs-----> kRefused (stays until a Connect() finds the right body)
+//   any      --Quarantine() (the USB recovery ladder gave up)--> kQuarantined (not used until a
+//                                                              Connect() finds it answering again)
 //
 // Work is posted as closures and runs in order on the worker's thread.
 #pragma once
@@ -21,7 +23,7 @@
 
 namespace facerig::rigd {
 
-enum class CameraState { kOffline, kReady, kRefused };
+enum class CameraState { kOffline, kReady, kRefused, kQuarantined };
 const char* CameraStateName(CameraState s);
 
 struct CameraSnapshot {
@@ -59,6 +61,12 @@ class CameraWorker {
   Result<CameraStatus> RefreshStatus();
   // Records the outcome of a call made through Post: unavailable/timeout errors take the body offline.
   void Note(const Status& outcome);
+  // Takes the body out of use (the recovery ladder failed); `why` is its last error.
+  void Quarantine(const std::string& why);
+  bool quarantined() const;
+  // The body is on another port now (re-enumerated after a power cycle): closes it; the next Connect()
+  // opens the new port.
+  void MovePort(const std::string& port);
 
   CameraSnapshot Snapshot() const;
   bool ready() const;

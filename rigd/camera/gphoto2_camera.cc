@@ -142,6 +142,8 @@ class Gphoto2Camera : public Camera {
     return st;
   }
 
+  void SetPort(const std::string& port) override { spec_.usb_port = port; }
+
   Status TriggerCapture() override {
     FR_RETURN_IF_ERROR(Ready());
     return Gp(gp_camera_trigger_capture(cam_, ctx_), "trigger_capture");

@@ -81,7 +81,15 @@ PreflightReport CaptureController::Preflight() {
   const auto& p = config_.preflight;
   std::vector<std::future<Result<CameraStatus>>> futs;
   for (auto& w : hw_->cameras) {
-    futs.push_back(std::async(std::launch::async, [&w] { return w->RefreshStatus(); }));
+    futs.push_back(std::async(std::launch::async, [this, &w]() -> Result<CameraStatus> {
+      auto s = w->RefreshStatus();
+      if (s.ok() || !recovery_ || w->Snapshot().state == CameraState::kRefused) return s;
+      if (s.error().code != ErrorCode::kUnavailable && s.error().code != ErrorCode::kTimeout) return s;
+      // A body that does not answer: reset, power-cycle its hub port, else quarantine (named below).
+      RecoveryOutcome o = recovery_->Recover(*w, s.error().ToString());
+      if (o == RecoveryOutcome::kReset || o == RecoveryOutcome::kPowerCycle) return w->RefreshStatus();
+      return s;
+    }));
   }
   std::vector<std::optional<CameraStatus>> st(hw_->cameras.size());
   for (size_t i = 0; i < futs.size(); ++i) {
@@ -91,8 +99,15 @@ PreflightReport CaptureController::Preflight() {
       CameraSnapshot snap = hw_->cameras[i]->Snapshot();
       std::string fix = snap.state == CameraState::kRefused
                             ? "check which body is on this port; fix the cable or the serial in rig.json"
+                        : snap.state == CameraState::kQuarantined
+                            ? fmt::format("quarantined after a USB reset and a hub port power cycle: check the body's "
+                                          "battery, its cable and hub on {} (bus {}), then run pre-flight again",
+                                          spec.usb_port, spec.usb_bus)
                             : fmt::format("check power and the USB cable on {} (bus {})", spec.usb_port, spec.usb_bus);
-      r.problems.push_back({spec.position, s.error().ToString(), fix});
+      r.problems.push_back({spec.position,
+                            snap.state == CameraState::kQuarantined ? "quarantined: " + s.error().ToString()
+                                                                      : s.error().ToString(),
+                            fix});
       continue;
     }
     st[i] = *s;

@@ -88,6 +88,8 @@ class CaptureController {
   std::map<std::string, double> CurrentLags();
   std::map<std::string, double> LastOffsets();
   void SetCompensation(bool on);
+  // Pre-flight runs the USB recovery ladder on a body that does not answer (nullptr: it does not).
+  void SetRecovery(RecoveryLadder* ladder) { recovery_ = ladder; }
   // A reloaded config's capture and pre-flight options. Call only while no rig operation runs (the
   // daemon holds its rig lock); the compensation toggle and the last offsets are kept.
   void Reconfigure(const CaptureOptions& capture, const PreflightOptions& preflight);
@@ -114,6 +116,7 @@ class CaptureController {
 
   DaemonConfig config_;
   Hardware* hw_;
+  RecoveryLadder* recovery_ = nullptr;
   Store* store_;
   Downloader* downloader_;
   EventSink events_;

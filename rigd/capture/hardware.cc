@@ -2,6 +2,7 @@
 
 #include <map>
 
+#include "common/base/log.h"
 #include "common/fs/atomic_file.h"
 #include "hw_sim/render/render_source.h"
 
@@ -79,6 +80,14 @@ Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
   } else {
     hw->stage = std::make_unique<NoStage>();
   }
+  if (auto ports = CreatePortControl(b.usb_control, PortControlContext{hw->world.get()}); ports.ok()) {
+    hw->ports = std::move(ports).value();
+  } else {
+    // Capture works without it; only the recovery of a hung body is lost, so say so and go on.
+    Logger("rigd")->warn("USB recovery unavailable ({}): a hung body will be marked offline only "
+                         "(backends.usb_control)", ports.error().ToString());
+    hw->ports = std::move(CreatePortControl("none", {})).value();
+  }
   sim::SimWorld* world = hw->world.get();
   hw->free_space = [world](const std::filesystem::path& p) -> Result<uint64_t> {
     if (world && world->HostDiskFull()) return uint64_t{0};
@@ -89,6 +98,16 @@ Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
     return FreeBytes(q.empty() ? std::filesystem::path(".") : q);
   };
   return hw;
+}
+
+std::unique_ptr<RecoveryLadder> MakeRecoveryLadder(const DaemonConfig& config, Hardware* hw,
+                                                   RecoveryLadder::EventLog log) {
+  RecoveryOptions o;
+  o.enabled = config.usb_recovery.enabled;
+  o.power_off_ms = config.usb_recovery.power_off_ms;
+  o.reenumerate_s = config.usb_recovery.reenumerate_s;
+  o.settle_ms = config.usb_recovery.settle_ms;
+  return std::make_unique<RecoveryLadder>(hw->ports.get(), o, std::move(log));
 }
 
 }  // namespace facerig::rigd

@@ -13,6 +13,8 @@
 #include "rigd/download/downloader.h"
 #include "rigd/feedback/feedback.h"
 #include "rigd/trigger/trigger.h"
+#include "rigd/usb/port_control.h"
+#include "rigd/usb/recovery.h"
 
 namespace facerig::rigd {
 
@@ -32,6 +34,7 @@ struct Hardware {
   std::unique_ptr<Trigger> trigger;
   std::unique_ptr<Feedback> feedback;
   std::unique_ptr<Stage> stage;
+  std::unique_ptr<PortControl> ports;  // USB reset / hub port power (backends.usb_control)
   FreeSpaceFn free_space;
 
   std::vector<CameraWorker*> camera_ptrs() const;
@@ -39,5 +42,8 @@ struct Hardware {
 
 // Builds the backends; cameras start offline (Connect() happens in preflight or on first use).
 Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config);
+
+// The recovery ladder over `hw`'s port control, logging each step through `log`.
+std::unique_ptr<RecoveryLadder> MakeRecoveryLadder(const DaemonConfig& config, Hardware* hw, RecoveryLadder::EventLog log);
 
 }  // namespace facerig::rigd

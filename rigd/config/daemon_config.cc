@@ -23,15 +23,20 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   c.source = fs::absolute(file);
   c.state_dir = fs::absolute(state_dir);
   auto root = r.Root();
-  r.KnownKeys(root, {"rig_file", "backends", "capture", "download", "storage", "preflight", "control", "sim"});
+  r.KnownKeys(root, {"rig_file", "backends", "capture", "download", "storage", "preflight", "control", "sim",
+                     "usb_recovery"});
 
   if (auto b = r.Object(root, "backends", false)) {
-    r.KnownKeys(*b, {"camera", "trigger", "feedback", "stage", "verify_serial"});
+    r.KnownKeys(*b, {"camera", "trigger", "feedback", "stage", "verify_serial", "usb_control"});
     c.backends.camera = r.Enum(*b, "camera", {"gphoto2", "sim"}, c.backends.camera);
     c.backends.trigger = r.Enum(*b, "trigger", {"gpio", "usb", "sim"}, c.backends.trigger);
     c.backends.feedback = r.Enum(*b, "feedback", {"gpio", "sim", "none"}, c.backends.feedback);
     c.backends.stage = r.Enum(*b, "stage", {"sim", "none"}, c.backends.stage);
     c.backends.verify_serial = r.Bool(*b, "verify_serial", true);
+    if (b->json->contains("usb_control")) c.backends.usb_control = r.Enum(*b, "usb_control", {"libusb", "sim", "none"});
+    if (c.backends.usb_control == "sim" && c.backends.camera != "sim") {
+      r.Fail(*b, "usb_control", "usb_control sim needs the sim camera backend");
+    }
     bool sim_any = c.backends.camera == "sim" || c.backends.trigger == "sim" || c.backends.feedback == "sim";
     if (sim_any && (c.backends.camera != "sim" || (c.backends.trigger != "sim" && c.backends.trigger != "usb"))) {
       r.Fail(*b, "", "sim backends must be used together (camera sim with trigger sim or usb)");
@@ -158,6 +163,15 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
       if (c.control.tcp_enabled && tok.empty()) r.Fail(*t, "token_file", "TCP control needs a token file");
       if (!tok.empty()) c.control.token_file = Resolve(c.state_dir, tok);
     }
+  }
+  if (c.backends.usb_control.empty()) c.backends.usb_control = c.backends.camera == "sim" ? "sim" : "libusb";
+  if (auto n = r.Object(root, "usb_recovery", false)) {
+    r.KnownKeys(*n, {"enabled", "power_off_ms", "reenumerate_s", "settle_ms"});
+    auto& u = c.usb_recovery;
+    u.enabled = r.Bool(*n, "enabled", u.enabled);
+    u.power_off_ms = r.Number(*n, "power_off_ms", u.power_off_ms, 0, 60000);
+    u.reenumerate_s = r.Number(*n, "reenumerate_s", u.reenumerate_s, 0.1, 600);
+    u.settle_ms = r.Number(*n, "settle_ms", u.settle_ms, 0, 60000);
   }
   if (auto n = r.Object(root, "sim", false)) c.sim = sim::ReadSimOptions(r, *n);
   c.sim.expressions_file = Resolve(r.base_dir(), c.sim.expressions_file).string();

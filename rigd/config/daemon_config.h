@@ -20,6 +20,16 @@ struct BackendOptions {
   std::string feedback = "sim";  // "gpio" | "sim" | "none"
   std::string stage = "sim";     // what poses the subject: "sim" | "none" (a person in the rig)
   bool verify_serial = true;     // refuse a body whose reported serial differs from the config
+  std::string usb_control;       // USB recovery: "libusb" | "sim" | "none"; "" = sim for sim cameras,
+                                 //   libusb for gphoto2 (rigd/usb/port_control.h)
+};
+
+// The USB recovery ladder for a body that stops answering (rigd/usb/recovery.h).
+struct UsbRecoveryOptions {
+  bool enabled = true;           // false: such a body is only marked offline
+  double power_off_ms = 1000;    // hub port power off time
+  double reenumerate_s = 8;      // how long to wait for the body to come back after power-on
+  double settle_ms = 500;        // after a reset, before reconnecting
 };
 
 // How the 68 exposures are synchronised.
@@ -100,6 +110,7 @@ struct DaemonConfig {
   StorageOptions storage;
   PreflightOptions preflight;
   ControlOptions control;
+  UsbRecoveryOptions usb_recovery;
   sim::SimOptions sim;
 };
 

@@ -76,6 +76,13 @@ class Daemon {
     downloader_ = std::make_unique<Downloader>(config_.download, config_.storage.reserve_mb, store_.get(),
                                                hw_->camera_ptrs(), hw_->free_space, sink);
     controller_ = std::make_unique<CaptureController>(config_, hw_.get(), store_.get(), downloader_.get(), sink);
+    recovery_ = MakeRecoveryLadder(config_, hw_.get(), [this](const std::string& kind, const std::string& camera,
+                                                              const std::string& msg) {
+      store_->LogEvent(kind, camera, 0, msg);
+      server_->Publish({{"event", kind}, {"camera", camera}, {"message", msg}});
+    });
+    downloader_->SetRecovery(recovery_.get());
+    controller_->SetRecovery(recovery_.get());
     store_->LogEvent("start", "", 0, fmt::format("rigd started with {}", config_.source.string()));
     // 3. Resume.
     auto unfinished = store_->UnfinishedImages();
@@ -393,6 +400,7 @@ class Daemon {
   std::unique_ptr<Hardware> hw_;
   std::unique_ptr<Downloader> downloader_;
   std::unique_ptr<CaptureController> controller_;
+  std::unique_ptr<RecoveryLadder> recovery_;
   CommandRegistry registry_;
   std::unique_ptr<ControlServer> server_;
   static constexpr int kRigWaitMs = 5000;  // how long a rig operation waits for the one in flight

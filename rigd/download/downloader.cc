@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <set>
 #include <thread>
 
@@ -54,6 +55,8 @@ fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) c
   return fs::path(capture.folder) / fmt::format("{}_{}.jpg", row.position, row.serial);
 }
 
+bool IsTransportError(const Error& e) { return e.code == ErrorCode::kUnavailable || e.code == ErrorCode::kTimeout; }
+
 std::vector<std::string> SplitFlags(const std::string& csv) {
   std::vector<std::string> out;
   size_t start = 0;
@@ -72,6 +75,12 @@ std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images) {
     if (r.state != "verified") flags.push_back(fmt::format("{}:{}", r.state, r.position));
   }
   return flags;
+}
+
+bool Downloader::Recovered(CameraWorker* w, const Error& error) {
+  if (!recovery_ || !IsTransportError(error) || stop_) return false;
+  RecoveryOutcome o = recovery_->Recover(*w, error.ToString());
+  return o == RecoveryOutcome::kReset || o == RecoveryOutcome::kPowerCycle;
 }
 
 Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag) {
@@ -100,7 +109,10 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
     if (!got.ok()) {
       w->Note(got.error());
       last = got.error();
-      if (got.error().code == ErrorCode::kUnavailable || got.error().code == ErrorCode::kTimeout) break;
+      if (got.error().code == ErrorCode::kUnavailable || got.error().code == ErrorCode::kTimeout) {
+        if (attempt < options_.retries && Recovered(w, got.error())) continue;  // the ladder brought it back
+        break;
+      }
       continue;
     }
     data = std::move(got).value();
@@ -189,7 +201,10 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
     tasks.emplace_back([&, row] {
       CameraWorker* w = cameras_.at(row.camera_index);
       std::string flag, error;
-      if (!w->ready() && !w->Connect().ok()) {
+      if (!w->ready() && !w->quarantined()) {
+        if (Status c = w->Connect(); !c.ok()) (void)Recovered(w, c.error());
+      }
+      if (!w->ready()) {
         // An offline or refused body is not read from (a refused one is not who we think it is); whatever it
         // wrote stays on its card.
         error = fmt::format("{}: camera {}: {}", row.position, CameraStateName(w->Snapshot().state),
@@ -199,6 +214,23 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
         return;
       }
       auto added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
+      if (!added.ok() && Recovered(w, added.error())) {
+        // Back after a reset or power cycle: the file the body wrote is on its card.
+        added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
+        if (added.ok() && !added->has_value()) {
+          // Its FILE_ADDED event went with the hang: take the newest unclaimed file on the card.
+          auto claimed = store_->ClaimedCardFiles(row.serial);
+          auto files = w->Post([](Camera& c) { return c.ListFiles(); }).get();
+          if (files.ok() && claimed.ok() && !files->empty()) {
+            for (auto it = files->rbegin(); it != files->rend(); ++it) {
+              if (std::find(claimed->begin(), claimed->end(), it->name) == claimed->end()) {
+                added = std::optional<CardFile>(*it);
+                break;
+              }
+            }
+          }
+        }
+      }
       if (!added.ok() || !added->has_value()) {
         if (!added.ok()) w->Note(added.error());
         error = added.ok() ? fmt::format("{}: no file within {:.1f} s of the trigger", row.position,

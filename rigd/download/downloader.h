@@ -26,6 +26,7 @@
 
 #include "common/base/result.h"
 #include "rigd/camera/camera_worker.h"
+#include "rigd/usb/recovery.h"
 #include "rigd/config/daemon_config.h"
 #include "rigd/store/store.h"
 
@@ -59,6 +60,9 @@ class Downloader {
   // Stop taking new files (SIGTERM): transfers in flight finish, the rest stays on_camera/expected.
   void RequestStop() { stop_ = true; }
   bool stopping() const { return stop_; }
+  // A body that stops answering mid-capture climbs this ladder (reset, power cycle, quarantine) before
+  // its image is given up as resumable; nullptr: it is only marked offline.
+  void SetRecovery(RecoveryLadder* ladder) { recovery_ = ladder; }
   // Bytes written since start (for throughput benchmarks).
   uint64_t bytes_written() const { return bytes_written_; }
 
@@ -70,7 +74,11 @@ class Downloader {
   // Deletes the verified images of `captures` still on their cards (a restart between verify and delete).
   Status SweepVerifiedOffCards(const std::set<int64_t>& captures);
 
+  // Runs the ladder for `w` after `error` if it is a transport failure; true if the body answers again.
+  bool Recovered(CameraWorker* w, const Error& error);
+
   DownloadOptions options_;
+  RecoveryLadder* recovery_ = nullptr;
   uint64_t reserve_bytes_;
   Store* store_;
   std::vector<CameraWorker*> cameras_;
