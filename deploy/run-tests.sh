@@ -11,3 +11,5 @@ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 ninja -C "$BUILD"
 # Timing-sensitive tests are RUN_SERIAL; the rest share the cores.
 ctest --test-dir "$BUILD" --output-on-failure -j "$(nproc)"
+# The control protocol's fuzz target, for a bounded time (clang + libFuzzer).
+deploy/run-fuzz.sh "$BUILD" "${FACERIG_FUZZ_SECONDS:-60}"
