@@ -41,14 +41,30 @@ struct Timer {
   double s() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
 };
 
-Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit) {
+// What reading a scan did to it, for the report.
+struct ScanInput {
+  std::string unit;
+  int split_vertices = 0, dropped_faces = 0, spikes_removed = 0;
+  nlohmann::json ToJson() const {
+    return {{"unit", unit}, {"nonmanifold_vertices_split", split_vertices},
+            {"nonmanifold_faces_dropped", dropped_faces}, {"spike_vertices_removed", spikes_removed}};
+  }
+};
+
+Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit, bool strict_manifold = false, ScanInput* input = nullptr) {
   ReadOptions ro;
   ro.unit = unit;
+  ro.strict_manifold = strict_manifold;
   ReadInfo info;
   auto m = ReadMesh(p, ro, &info);
   if (!m.ok()) return m.error();
   Log()->info("scan {}: {} vertices, {} triangles, read as {}", p.string(), m->V.rows(), m->F.rows(),
               LengthUnitName(info.unit));
+  if (input) {
+    input->unit = LengthUnitName(info.unit);
+    input->split_vertices = info.split_vertices;
+    input->dropped_faces = info.dropped_faces;
+  }
   // Spikes (stereo outliers) would read as skin detail in the displacement map: dropped here, once.
   auto clean = RemoveSpikes(std::move(*m));
   if (!clean.ok()) return clean.error().WithContext(p.string());
@@ -56,7 +72,20 @@ Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit) {
     Log()->info("scan {}: removed {} spike vertices ({} triangles)", p.string(), clean->spikes.size(),
                 clean->triangles_removed);
   }
+  if (input) input->spikes_removed = static_cast<int>(clean->spikes.size());
   return std::move(clean->mesh);
+}
+
+// Adds what reading the scan did to it to `dir`/report.json (written by the registration).
+void AnnotateReport(const fs::path& dir, const ScanInput& input) {
+  auto text = ReadFile(dir / "report.json");
+  if (!text.ok()) return;
+  try {
+    auto j = nlohmann::json::parse(*text);
+    j["scan_input"] = input.ToJson();
+    (void)AtomicWriteFile(dir / "report.json", j.dump(2) + "\n");
+  } catch (const nlohmann::json::exception&) {
+  }
 }
 
 Result<Template> LoadTmpl(const CommonArgs& c, bool identities) {
@@ -222,7 +251,8 @@ Status RunRegister(const RegisterArgs& a) {
   if (expr && a.neutral_tu.empty()) {
     return MakeError(ErrorCode::kInvalidArgument, "register: an expression needs the subject's --neutral-tu");
   }
-  auto scan = LoadScan(a.scan, a.unit);
+  ScanInput input;
+  auto scan = LoadScan(a.scan, a.unit, a.common.strict_manifold, &input);
   if (!scan.ok()) return scan.error();
   auto lms = ReadLandmarks(a.landmarks);
   if (!lms.ok()) return lms.error();
@@ -234,6 +264,7 @@ Status RunRegister(const RegisterArgs& a) {
   if (!expr) {
     auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, nullptr, ro,
                           a.scan.filename().string(), a.out);
+    if (tu.ok()) AnnotateReport(a.out, input);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
   auto w = ExpressionWeights(a.common, *tmpl, a.expression);
@@ -253,6 +284,7 @@ Status RunRegister(const RegisterArgs& a) {
   ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
   auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), &*w, &*ntu,
                         nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
+  if (tu.ok()) AnnotateReport(a.out, input);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -456,7 +488,8 @@ Status RunSession(const SessionArgs& a) {
       summary.push_back({{"expression", name}, {"capture", c.id}, {"error", e.ToString()}});
       ++failed;
     };
-    auto scan = LoadScan(scan_path, LengthUnit::kAuto);
+    ScanInput scan_input;
+    auto scan = LoadScan(scan_path, LengthUnit::kAuto, a.common.strict_manifold, &scan_input);
     if (!scan.ok()) { fail(scan.error()); if (name == "neutral") break; continue; }
     const SurfaceIndex scan_index(scan->V, scan->F);  // one BVH for the landmark snap and registration
     // Photos of this capture, matched to the calibration by serial.
@@ -508,6 +541,7 @@ Status RunSession(const SessionArgs& a) {
                            neutral_tu ? &*neutral_tu : nullptr, neutral_reference ? &*neutral_reference : nullptr, ro,
                            name, out, &scan_index);
     if (!reg.ok()) { fail(reg.error()); if (name == "neutral") break; continue; }
+    AnnotateReport(out, scan_input);
     const Mesh* tu = &reg->tu;
     if (name == "neutral") {
       neutral_tu = reg->tu;

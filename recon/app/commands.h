@@ -17,6 +17,7 @@ struct CommonArgs {
   std::filesystem::path ict_dir;            // empty = DefaultIctDir()
   std::filesystem::path expressions_file;   // the 20 expressions (config/expressions.json)
   int threads = 0;
+  bool strict_manifold = false;             // refuse non-manifold scans instead of repairing them
 };
 
 struct RegisterArgs {

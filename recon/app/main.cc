@@ -21,6 +21,8 @@ int main(int argc, char** argv) {
     c->add_option("--ict-dir", common.ict_dir, "ICT FaceKit folder (default ../shared/ict-facekit)");
     c->add_option("--expressions", common.expressions_file, "expression definitions (default config/expressions.json)");
     c->add_option("--threads", common.threads, "worker threads (0 = all cores)");
+    c->add_flag("--strict-manifold", common.strict_manifold,
+                "refuse a non-manifold scan (default: repair it as it is read and report the repair)");
   };
 
   RegisterArgs reg;

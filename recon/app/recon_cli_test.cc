@@ -62,8 +62,30 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   auto s = testing::MakeSimScan(51, "neutral", 1, 0, sim::RealismOptions::InSpan());
   // The scan in metres, to exercise unit detection.
   Mesh metres = s.scan;
+  // Real scans are often non-manifold: two more triangles on one edge make it a complex edge (4 faces),
+  // which the reader repairs by default and the report counts.
+  {
+    const int a = metres.F(0, 0), b = metres.F(0, 1), n = static_cast<int>(metres.V.rows());
+    Eigen::RowVector3d mid = 0.5 * (metres.V.row(a) + metres.V.row(b));
+    metres.V.conservativeResize(n + 2, 3);
+    metres.V.row(n) = mid + Eigen::RowVector3d(0.5, 0, 0);
+    metres.V.row(n + 1) = mid + Eigen::RowVector3d(0, 0.5, 0);
+    metres.F.conservativeResize(metres.F.rows() + 2, 3);
+    metres.F.row(metres.F.rows() - 2) << a, b, n;
+    metres.F.row(metres.F.rows() - 1) << b, a, n + 1;
+  }
   metres.V /= 1000;
-  ASSERT_TRUE(WriteMesh(Dir() / "scan.ply", metres).ok());
+  {
+    // Written by hand: WriteMesh (rightly) writes only meshes it can read back as manifold.
+    std::ofstream ply(Dir() / "scan.ply");
+    ply << "ply\nformat ascii 1.0\nelement vertex " << metres.V.rows()
+        << "\nproperty float x\nproperty float y\nproperty float z\nelement face " << metres.F.rows()
+        << "\nproperty list uchar int vertex_indices\nend_header\n";
+    ply.precision(9);
+    for (int i = 0; i < metres.V.rows(); ++i) ply << metres.V(i, 0) << " " << metres.V(i, 1) << " " << metres.V(i, 2) << "\n";
+    for (int f = 0; f < metres.F.rows(); ++f) ply << "3 " << metres.F(f, 0) << " " << metres.F(f, 1) << " " << metres.F(f, 2) << "\n";
+    ASSERT_TRUE(ply.good());
+  }
   ASSERT_TRUE(WriteLandmarks(Dir() / "lm.json", s.landmarks_mm).ok());
   Outcome r = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
                  "--out", (Dir() / "neutral").string()});
@@ -78,6 +100,15 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   std::ifstream rep(Dir() / "neutral/report.json");
   auto j = nlohmann::json::parse(rep);
   EXPECT_TRUE(j["pass"].get<bool>()) << j.dump(1);
+  EXPECT_GE(j["scan_input"]["nonmanifold_faces_dropped"].get<int>() +
+                j["scan_input"]["nonmanifold_vertices_split"].get<int>(), 1) << j.dump(1);
+  EXPECT_NE(r.err.find("repaired"), std::string::npos);  // and the log says so
+  // --strict-manifold refuses the same file, naming the option.
+  Outcome strict = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks",
+                          (Dir() / "lm.json").string(), "--strict-manifold", "--out", (Dir() / "strict").string()});
+  EXPECT_NE(strict.code, 0);
+  EXPECT_NE(strict.err.find("non-manifold"), std::string::npos) << strict.err;
+  EXPECT_NE(strict.err.find("--strict-manifold"), std::string::npos) << strict.err;
   EXPECT_GT(j["coverage"].get<double>(), 0.8);
   EXPECT_TRUE(fs::exists(Dir() / "neutral/report_heatmap.png"));
   // The reference surface: its control mesh and coefficients beside the TU mesh, its fit in the report.

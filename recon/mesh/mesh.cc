@@ -145,12 +145,14 @@ Result<Mesh> ReadMesh(const fs::path& path, const ReadOptions& o, ReadInfo* info
   long dropped = declared.triangles >= 0 ? declared.triangles - static_cast<long>(om.n_faces()) : 0;
   if (split > 0 || dropped > 0) {
     info.dropped_faces = static_cast<int>(std::max(0L, dropped));
+    info.split_vertices = static_cast<int>(std::max(0L, split));
     std::string what = fmt::format("{}: non-manifold ({} vertices had to be split, {} faces dropped)", path.string(),
                                    std::max(0L, split), std::max(0L, dropped));
-    if (!o.allow_nonmanifold) {
-      return MakeError(ErrorCode::kInvalidArgument, what + "; repair the scan or allow non-manifold input");
+    if (o.strict_manifold) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       what + "; repair the scan, or leave out --strict-manifold to have it repaired as it is read");
     }
-    Logger("recon.mesh")->warn("{}", what);
+    Logger("recon.mesh")->warn("{}: repaired", what);
   }
   Mesh m;
   m.V.resize(static_cast<int>(om.n_vertices()), 3);

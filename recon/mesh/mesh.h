@@ -31,17 +31,21 @@ double MillimetresPer(LengthUnit u);
 
 struct ReadOptions {
   LengthUnit unit = LengthUnit::kAuto;  // the file's unit; kAuto guesses from the bounding box
-  bool allow_nonmanifold = false;       // drop faces OpenMesh cannot add (complex edges) with a warning
+  // Real scans are often non-manifold. By default such a file is repaired as it is read: a vertex whose
+  // fans do not join is split, a face on an edge shared by 3+ faces is dropped (counted in ReadInfo and
+  // logged). strict_manifold refuses the file instead.
+  bool strict_manifold = false;
 };
 
 struct ReadInfo {
   LengthUnit unit = LengthUnit::kMillimetre;  // the unit the file was taken to be in
   double scale_to_mm = 1;
-  int dropped_faces = 0;                      // non-manifold faces dropped (allow_nonmanifold)
+  int split_vertices = 0;                     // non-manifold vertices split (repair)
+  int dropped_faces = 0;                      // non-manifold faces dropped (repair)
 };
 
 // Reads `path` (.ply or .obj). Errors: unreadable or unknown format, no faces, NaN/Inf coordinates,
-// non-manifold faces (unless allowed), faces referencing missing vertices.
+// non-manifold input with strict_manifold, faces referencing missing vertices.
 Result<Mesh> ReadMesh(const std::filesystem::path& path, const ReadOptions& options = {}, ReadInfo* info = nullptr);
 // Writes .ply (binary) or .obj (with UVs if present), atomically.
 Status WriteMesh(const std::filesystem::path& path, const Mesh& mesh);

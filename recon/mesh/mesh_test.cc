@@ -100,15 +100,19 @@ TEST(Mesh, BadInputGetsClearErrors) {
   // Three triangles on one edge: a complex (non-manifold) edge.
   ASSERT_TRUE(AtomicWriteFile(Dir() / "nm.obj", "v 0 0 0\nv 100 0 0\nv 0 100 0\nv 0 -100 0\nv 0 0 100\n"
                                                  "f 1 2 3\nf 2 1 4\nf 1 2 5\n").ok());
-  auto nm = ReadMesh(Dir() / "nm.obj");
+  // Repaired by default (real scans are often non-manifold), with the repair counted.
+  ReadInfo info;
+  auto kept = ReadMesh(Dir() / "nm.obj", {}, &info);
+  ASSERT_TRUE(kept.ok()) << kept.error().ToString();
+  EXPECT_EQ(kept->F.rows() + info.dropped_faces, 3);
+  EXPECT_GT(info.dropped_faces + info.split_vertices, 0);
+  // --strict-manifold refuses it, naming the option.
+  ReadOptions strict;
+  strict.strict_manifold = true;
+  auto nm = ReadMesh(Dir() / "nm.obj", strict);
   ASSERT_FALSE(nm.ok());
   EXPECT_NE(nm.error().message.find("non-manifold"), std::string::npos) << nm.error().message;
-  ReadOptions allow;
-  allow.allow_nonmanifold = true;
-  ReadInfo info;
-  auto kept = ReadMesh(Dir() / "nm.obj", allow, &info);
-  ASSERT_TRUE(kept.ok());
-  EXPECT_EQ(kept->F.rows() + info.dropped_faces, 3);
+  EXPECT_NE(nm.error().message.find("--strict-manifold"), std::string::npos) << nm.error().message;
 }
 
 }  // namespace
