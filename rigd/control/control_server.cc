@@ -44,6 +44,7 @@ struct Conn {
   std::deque<std::string> queue;
   size_t queued_bytes = 0;
   bool closing = false;
+  int64_t lagged_at_ns = 0;  // the subscriber fell behind: only the final `lagged` event is left to write
   std::thread writer;
 };
 
@@ -102,7 +103,8 @@ struct ControlServer::Impl {
         lock.unlock();
         bool ok = conn->write(line);
         lock.lock();
-        if (!ok) {
+        if (!ok || (conn->lagged_at_ns && conn->queue.empty())) {
+          // A write failed, or the final `lagged` event is out: the subscription ends here.
           conn->subscribed = false;
           conn->close();
           return;
@@ -209,6 +211,11 @@ struct ControlServer::Impl {
         continue;
       }
       if (!c.subscribed && now - c.last_active_ns > idle) c.close();
+      {
+        // A lagging subscriber that does not read even its final event within 5 s is cut off.
+        std::lock_guard q(c.q_mu);
+        if (c.lagged_at_ns && now - c.lagged_at_ns > 5'000'000'000LL) c.close();
+      }
       ++it;
     }
   }
@@ -348,13 +355,22 @@ void ControlServer::Publish(const nlohmann::json& event) {
   // Only queues: a subscriber's socket is written by its own writer thread.
   for (auto& c : subs) {
     std::unique_lock lock(c->q_mu);
-    if (c->closing) continue;
+    if (c->closing || c->lagged_at_ns) continue;
     if (c->queued_bytes + line.size() > impl_->opt.max_queued_bytes) {
-      lock.unlock();
-      impl_->full_log.Warn("subscriber dropped: {} bytes of events unread (control.max_queued_bytes)",
-                           c->queued_bytes);
+      // It fell behind: what it has not read is dropped, it gets one last event saying so, and the
+      // subscription ends (the client can read what it missed with `events`).
+      const size_t unread = c->queue.size();
+      c->queue.clear();
+      c->queue.push_back(nlohmann::json{{"event", "lagged"}, {"dropped_events", unread + 1},
+                                        {"text", "this subscriber fell behind; subscription ended (see events)"}}
+                             .dump() +
+                         "\n");
+      c->queued_bytes = c->queue.back().size();
+      c->lagged_at_ns = SteadyNowNs();
       c->subscribed = false;
-      c->close();
+      lock.unlock();
+      c->q_cv.notify_one();
+      impl_->full_log.Warn("subscriber dropped: {} events unread (control.max_queued_mb)", unread);
       continue;
     }
     c->queued_bytes += line.size();

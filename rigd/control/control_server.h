@@ -6,8 +6,9 @@
 //   - a request that cannot be parsed, or a handler that throws, gets an error reply; nothing escapes a
 //     connection's thread;
 //   - events go to each subscriber through its own bounded queue and writer thread: Publish never
-//     waits for a socket, and a subscriber whose queue passes max_queued_bytes (it stopped reading) is
-//     disconnected;
+//     waits for a socket, and a subscriber whose queue passes max_queued_bytes (it stopped reading) loses
+//     what it has not read and gets a final {"event": "lagged"}; the subscription then ends (cut off
+//     after 5 s if it does not read even that);
 //   - at most max_connections connections at once (the next gets an error line and is closed); a
 //     connection that sends nothing for idle_timeout_s (and is not subscribed) is closed;
 //   - the accept loop re-arms after any error (e.g. out of file descriptors) and finished connections

@@ -252,6 +252,16 @@ TEST(ControlServer, ASubscriberThatNeverReadsIsDroppedAndFreezesNothing) {
   ASSERT_EQ(publisher.wait_for(std::chrono::seconds(30)), std::future_status::ready) << "Publish blocked";
   EXPECT_TRUE(Eventually([&] { return t.server->subscribers() == 0; }));  // dropped
   EXPECT_TRUE(t.Pings());  // and everyone else is served
+  // When it reads at last, the stream ends with a `lagged` event saying how much it missed.
+  std::string all;
+  char buf[65536];
+  ssize_t n;
+  while ((n = ::read(fd, buf, sizeof buf)) > 0) all.append(buf, static_cast<size_t>(n));
+  ASSERT_GE(all.size(), 2u);
+  size_t last = all.rfind('\n', all.size() - 2);
+  auto tail = nlohmann::json::parse(all.substr(last == std::string::npos ? 0 : last + 1));
+  EXPECT_EQ(tail["event"], "lagged") << tail.dump();
+  EXPECT_GT(tail["dropped_events"].get<int>(), 0);
   ::close(fd);
 }
 
