@@ -114,6 +114,67 @@ TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   EXPECT_EQ(env.daemon->Wait(), 0);
 }
 
+// A capture flagged for its timing alone, rigd SIGKILLed in the middle of its download: after the restart's
+// resume it is still flagged, with the spread and the flags the trigger measured, and every image is
+// verified. (It used to come out `complete`: the verdict lived in memory until the download ended.)
+TEST(Daemon, SigkillMidDownloadKeepsTheTimingVerdict) {
+  // 0.5 ms under the 1 ms flash: flagged "spread" by its timing only; slow buses make the download long.
+  Env env("daemon_sigkill_verdict", {{"sim", {{"image_scale", 1.0 / 16}, {"bus_mb_per_s", 0.5}}},
+                                     {"capture", {{"file_timeout_ms", 20000}, {"spread_limit_ms", 0.5}}}});
+  env.daemon->Start();
+  auto c = env.daemon->Client();
+  ASSERT_EQ(c->Call("subject-add", {{"subject", "S0320"}, {"consent", "research"}})->result, kResultSuccess);
+  ASSERT_EQ(c->Call("preflight")->result, kResultSuccess);
+  ASSERT_EQ(c->Call("session-start", {{"subject", "S0320"}})->result, kResultSuccess);
+  std::atomic<int> seen{0};
+  std::thread watcher([&] {
+    auto sub = env.daemon->Client();
+    (void)sub->Subscribe([&](const json& ev) {
+      if (ev.value("event", "") == "download") seen = ev["done"].get<int>();
+      return seen < 10;
+    });
+  });
+  std::thread capturer([&] { (void)env.daemon->Client()->Call("capture", {{"expression", "neutral"}}); });
+  watcher.join();
+  double spread_before = -2;
+  std::string flags_before;
+  {
+    Database::Options ro;
+    ro.read_only = true;
+    auto db = Database::Open(env.dir / "state/rigd.sqlite", ro);
+    ASSERT_TRUE(db.ok());
+    // The sim bodies live inside rigd, but real ones finish writing their cards whatever the host does:
+    // kill once every body has reported its file, in the middle of the transfers.
+    for (int i = 0; i < 1000; ++i) {
+      auto q = db->Prepare(
+          "SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
+          "WHERE c.kind = 'subject' AND i.state = 'expected'");
+      if (q.ok() && q->Step().value_or(false) && q->ColumnInt(0) == 0) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    auto st = db->Prepare("SELECT spread_ms, timing_flags, status FROM captures WHERE kind = 'subject'");
+    ASSERT_TRUE(st.ok() && st->Step().value_or(false));
+    spread_before = st->ColumnDouble(0);
+    flags_before = st->ColumnText(1);
+    EXPECT_EQ(st->ColumnText(2), "downloading");
+  }
+  env.daemon->Signal(SIGKILL);
+  env.daemon->Wait();
+  capturer.join();
+  EXPECT_EQ(flags_before.rfind("spread", 0), 0u) << flags_before;
+  EXPECT_GT(spread_before, 0.5);
+  env.daemon->Start();
+  auto c2 = env.daemon->Client();
+  auto cap = c2->Call("capture-info", {{"capture", 1}});
+  ASSERT_TRUE(cap.ok());
+  EXPECT_EQ(cap->arguments["status"], "flagged") << cap->arguments.dump();
+  EXPECT_EQ(cap->arguments["spread_ms"].get<double>(), spread_before);
+  EXPECT_EQ(cap->arguments["flags"].get<std::string>(), flags_before);  // every image verified: timing flags only
+  EXPECT_EQ(c2->Call("status")->arguments["images"]["verified"], 68);
+  env.daemon->Signal(SIGTERM);
+  EXPECT_EQ(env.daemon->Wait(), 0);
+}
+
 // A console polling `cameras` never blocks a capture, and reads are answered during a capture (from
 // the last known status) instead of "busy".
 TEST(Daemon, PollingReadsAndCapturesDoNotStarveEachOther) {
