@@ -17,9 +17,9 @@ ShutterTimingTable FromViewfinder(double lag_ms, double jitter_ms) {
 
 ShutterTimingTable DefaultShutterTiming(const std::string& model, double fallback_lag_ms) {
   if (model == "Canon EOS 5DS R" || model == "Canon EOS 5DS") return FromViewfinder(55, 3);  // [IR1], [B14] 400D
-  if (model == "Canon EOS 1300D") return FromViewfinder(97, 7);                               // [B14] 700D
-  if (model == "Canon EOS 700D") return FromViewfinder(97, 7);                                // [B14]
-  if (model == "Canon EOS 400D") return FromViewfinder(117, 3);                               // [B14], [D]
+  if (model == "Canon EOS 1300D") return FromViewfinder(97, 7);                              // [B14] 700D
+  if (model == "Canon EOS 700D") return FromViewfinder(97, 7);                               // [B14]
+  if (model == "Canon EOS 400D") return FromViewfinder(117, 3);                              // [B14], [D]
   return FromViewfinder(fallback_lag_ms, 7);
 }
 

@@ -93,8 +93,8 @@ class LibusbPortControl : public PortControl {
                                    1000);
       if (rc >= 0) {
         SleepUntilMono(NowMono() + MsToNs(off_ms));
-        rc = libusb_control_transfer(h, kHubPortRequestType, LIBUSB_REQUEST_SET_FEATURE, kPortPower, port, nullptr,
-                                     0, 1000);
+        rc = libusb_control_transfer(h, kHubPortRequestType, LIBUSB_REQUEST_SET_FEATURE, kPortPower, port, nullptr, 0,
+                                     1000);
       }
       libusb_close(h);
       st = rc >= 0 ? OkStatus()

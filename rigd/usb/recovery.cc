@@ -8,10 +8,14 @@ namespace facerig::rigd {
 
 const char* RecoveryOutcomeName(RecoveryOutcome o) {
   switch (o) {
-    case RecoveryOutcome::kReset: return "reset";
-    case RecoveryOutcome::kPowerCycle: return "power_cycle";
-    case RecoveryOutcome::kQuarantined: return "quarantined";
-    case RecoveryOutcome::kDisabled: return "disabled";
+    case RecoveryOutcome::kReset:
+      return "reset";
+    case RecoveryOutcome::kPowerCycle:
+      return "power_cycle";
+    case RecoveryOutcome::kQuarantined:
+      return "quarantined";
+    case RecoveryOutcome::kDisabled:
+      return "disabled";
   }
   return "?";
 }
@@ -65,9 +69,10 @@ RecoveryOutcome RecoveryLadder::Recover(CameraWorker& w, const std::string& why)
     }
   }
   // 3. Quarantine.
-  std::string msg = fmt::format("quarantined: no answer after a USB reset and a hub port power cycle (first "
-                                "error: {}); check its cable, hub and battery, then run pre-flight",
-                                why);
+  std::string msg = fmt::format(
+      "quarantined: no answer after a USB reset and a hub port power cycle (first "
+      "error: {}); check its cable, hub and battery, then run pre-flight",
+      why);
   w.Quarantine(msg);
   note("usb_quarantine", msg);
   return RecoveryOutcome::kQuarantined;

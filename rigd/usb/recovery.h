@@ -20,10 +20,10 @@
 namespace facerig::rigd {
 
 struct RecoveryOptions {
-  bool enabled = true;          // false: a failing body is only marked offline, as before the ladder
-  double power_off_ms = 1000;   // hub port power off time
-  double reenumerate_s = 8;     // wait for the body to come back after power-on
-  double settle_ms = 500;       // after a reset, before reconnecting
+  bool enabled = true;         // false: a failing body is only marked offline, as before the ladder
+  double power_off_ms = 1000;  // hub port power off time
+  double reenumerate_s = 8;    // wait for the body to come back after power-on
+  double settle_ms = 500;      // after a reset, before reconnecting
 };
 
 enum class RecoveryOutcome { kReset, kPowerCycle, kQuarantined, kDisabled };
