@@ -25,6 +25,34 @@ struct Env {
   std::unique_ptr<testing::DaemonProcess> daemon;
 };
 
+// Starts a capture of "neutral" on `env`'s rigd (in `capturer`) and returns once `downloads` images are
+// in and every body has reported its file (no image 'expected'): the sim bodies live inside rigd, but
+// real bodies finish writing their cards whatever the host does, so that is when a kill is realistic.
+void CaptureUntilMidDownload(Env& env, int downloads, std::thread* capturer) {
+  std::atomic<int> seen{0};
+  std::thread watcher([&] {
+    auto sub = env.daemon->Client();
+    (void)sub->Subscribe([&](const json& ev) {
+      if (ev.value("event", "") == "download") seen = ev["done"].get<int>();
+      return seen < downloads;
+    });
+  });
+  *capturer = std::thread([&env] { (void)env.daemon->Client()->Call("capture", {{"expression", "neutral"}}); });
+  watcher.join();
+  Database::Options ro;
+  ro.read_only = true;
+  auto db = Database::Open(env.dir / "state/rigd.sqlite", ro);
+  ASSERT_TRUE(db.ok());
+  for (int i = 0; i < 1000; ++i) {
+    auto st = db->Prepare(
+        "SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
+        "WHERE c.kind = 'subject' AND i.state = 'expected'");
+    if (st.ok() && st->Step().value_or(false) && st->ColumnInt(0) == 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_GE(seen.load(), downloads);
+}
+
 TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   // Slow buses (0.5 MB/s) so that a capture's downloads take seconds.
   // (Resume of images still 'expected', matched by card listing, is covered in-process in faults_test.)
@@ -39,36 +67,12 @@ TEST(Daemon, SigkillMidDownloadThenRestartVerifiesEveryImageOnce) {
   EXPECT_NE(gated->text.find("pre-flight has not passed"), std::string::npos) << gated->text;
   ASSERT_EQ(c->Call("preflight")->result, kResultSuccess);
   ASSERT_EQ(c->Call("session-start", {{"subject", "S0300"}})->result, kResultSuccess);
-  // Watch the download events; kill as soon as a third of the files are in.
-  std::atomic<int> seen{0};
-  std::thread watcher([&] {
-    auto sub = env.daemon->Client();
-    (void)sub->Subscribe([&](const json& ev) {
-      if (ev.value("event", "") == "download") seen = ev["done"].get<int>();
-      return seen < 20;
-    });
-  });
-  std::thread capturer([&] { (void)env.daemon->Client()->Call("capture", {{"expression", "neutral"}}); });
-  watcher.join();
-  // The sim bodies live inside rigd, but real bodies finish writing their cards whatever the host does:
-  // kill once every body has reported its file (no image 'expected'), in the middle of the transfers.
-  {
-    Database::Options ro;
-    ro.read_only = true;
-    auto db = Database::Open(env.dir / "state/rigd.sqlite", ro);
-    ASSERT_TRUE(db.ok());
-    for (int i = 0; i < 1000; ++i) {
-      auto st = db->Prepare(
-          "SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
-          "WHERE c.kind = 'subject' AND i.state = 'expected'");
-      if (st.ok() && st->Step().value_or(false) && st->ColumnInt(0) == 0) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-  }
+  // Kill once 20 files are in and every body has reported its file.
+  std::thread capturer;
+  CaptureUntilMidDownload(env, 20, &capturer);
   env.daemon->Signal(SIGKILL);
   env.daemon->Wait();
   capturer.join();
-  ASSERT_GE(seen.load(), 20);
 
   {  // Mid-download state as SQLite recorded it.
     auto db = Database::Open(env.dir / "state/rigd.sqlite");
@@ -126,16 +130,8 @@ TEST(Daemon, SigkillMidDownloadKeepsTheTimingVerdict) {
   ASSERT_EQ(c->Call("subject-add", {{"subject", "S0320"}, {"consent", "research"}})->result, kResultSuccess);
   ASSERT_EQ(c->Call("preflight")->result, kResultSuccess);
   ASSERT_EQ(c->Call("session-start", {{"subject", "S0320"}})->result, kResultSuccess);
-  std::atomic<int> seen{0};
-  std::thread watcher([&] {
-    auto sub = env.daemon->Client();
-    (void)sub->Subscribe([&](const json& ev) {
-      if (ev.value("event", "") == "download") seen = ev["done"].get<int>();
-      return seen < 10;
-    });
-  });
-  std::thread capturer([&] { (void)env.daemon->Client()->Call("capture", {{"expression", "neutral"}}); });
-  watcher.join();
+  std::thread capturer;
+  CaptureUntilMidDownload(env, 10, &capturer);
   double spread_before = -2;
   std::string flags_before;
   {
@@ -143,15 +139,6 @@ TEST(Daemon, SigkillMidDownloadKeepsTheTimingVerdict) {
     ro.read_only = true;
     auto db = Database::Open(env.dir / "state/rigd.sqlite", ro);
     ASSERT_TRUE(db.ok());
-    // The sim bodies live inside rigd, but real ones finish writing their cards whatever the host does:
-    // kill once every body has reported its file, in the middle of the transfers.
-    for (int i = 0; i < 1000; ++i) {
-      auto q = db->Prepare(
-          "SELECT COUNT(*) FROM images i JOIN captures c ON c.id = i.capture_id "
-          "WHERE c.kind = 'subject' AND i.state = 'expected'");
-      if (q.ok() && q->Step().value_or(false) && q->ColumnInt(0) == 0) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
     auto st = db->Prepare("SELECT spread_ms, timing_flags, status FROM captures WHERE kind = 'subject'");
     ASSERT_TRUE(st.ok() && st->Step().value_or(false));
     spread_before = st->ColumnDouble(0);
