@@ -12,6 +12,8 @@
 #include "common/fs/atomic_file.h"
 #include "hw_sim/rig/sim_world.h"
 #include "rigd/download/downloader.h"
+#include "rigd/usb/port_control.h"
+#include "rigd/usb/recovery.h"
 
 namespace facerig::rigd {
 namespace {
@@ -39,6 +41,12 @@ void BM_FetchCapture(benchmark::State& state) {
   DownloadOptions dopt;
   Downloader d(dopt, 1, store.get(), ptrs, [dir](const fs::path&) { return FreeBytes(dir); },
                nullptr);
+  // Second argument 1: one body (F00) hangs before each capture's download and a USB reset cures it:
+  // capture-to-verified with the recovery ladder at its default timings.
+  const bool recovering = state.range(1) != 0;
+  auto ports = std::move(CreatePortControl("sim", PortControlContext{&world})).value();
+  RecoveryLadder ladder(ports.get(), RecoveryOptions{}, nullptr);
+  if (recovering) d.SetRecovery(&ladder);
   std::set<std::string> buses;
   std::map<int, double> bus_mb;  // one capture's bytes per bus
   for (const auto& c : rig.cameras) {
@@ -72,6 +80,11 @@ void BM_FetchCapture(benchmark::State& state) {
       while (world.ListFiles(static_cast<int>(i))->empty()) SleepUntilMono(NowMono() + MsToNs(10));
     }
     bytes0 = d.bytes_written();
+    if (recovering) {
+      sim::Fault hang{sim::FaultKind::kHang, rig.cameras[0].serial};
+      hang.cure = sim::Cure::kReset;
+      (void)world.Inject(hang);
+    }
     state.ResumeTiming();
     DownloadResult res = d.FetchCapture(row, rows, NowMono() + MsToNs(5000));
     state.PauseTiming();
@@ -92,7 +105,14 @@ void BM_FetchCapture(benchmark::State& state) {
                          benchmark::Counter::kIsRate);
   fs::remove_all(dir);
 }
-BENCHMARK(BM_FetchCapture)->Arg(10)->Arg(35)->Arg(200)->Iterations(3)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_FetchCapture)
+    ->Args({10, 0})
+    ->Args({35, 0})
+    ->Args({200, 0})
+    ->Args({35, 1})
+    ->Iterations(3)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace facerig::rigd
