@@ -55,6 +55,8 @@ struct SimWorld::Body {
   std::map<std::string, std::string> settings;
   uint64_t card_used_bytes = 0;
   bool mirror_up = false;  // mirror lock-up: raised by a release press, lowered by the exposure
+  std::map<DriveMode, ShutterTiming> timing;  // per drive mode, from the options (fixed at start)
+  int64_t usb_resets = 0, usb_power_cycles = 0;  // what the host did to it (tests)
 };
 
 DriveMode SimWorld::ModeLocked(const Body& b) const {
@@ -67,9 +69,7 @@ DriveMode SimWorld::ModeLocked(const Body& b) const {
   return DriveMode::kViewfinder;
 }
 
-ShutterTiming SimWorld::TimingLocked(const Body& b) const {
-  return options_.TimingOf(b.model.name, b.model.nominal_lag_ms, ModeLocked(b));
-}
+ShutterTiming SimWorld::TimingLocked(const Body& b) const { return b.timing.at(ModeLocked(b)); }
 
 SimWorld::SimWorld(const RigSpec& rig, const SimOptions& options, const fs::path& state_dir,
                    std::unique_ptr<ImageSource> images)
@@ -86,6 +86,9 @@ SimWorld::SimWorld(const RigSpec& rig, const SimOptions& options, const fs::path
     b->spec = c;
     b->model = rig_.ModelOf(c);
     b->offset_ms = unit(unit_rng);
+    for (DriveMode m : {DriveMode::kViewfinder, DriveMode::kMirrorLockup, DriveMode::kLiveView}) {
+      b->timing[m] = options_.TimingOf(b->model.name, b->model.nominal_lag_ms, m);
+    }
     b->last_awake_ns = now;
     b->settings = {{"iso", "100"},
                    {"shutterspeed", "1/125"},
@@ -195,7 +198,7 @@ void SimWorld::SetFocus(int camera, bool held, MonoNs now) {
   b.last_awake_ns = now;
 }
 
-void SimWorld::Release(int camera, MonoNs now) {
+void SimWorld::PushRing(int camera, MonoNs now) {
   // Called from the real-time fire thread: no locks at all (a preempted lock holder would delay the
   // next release line). A single-producer ring hands the pulse to the event thread.
   size_t head = ring_head_.load(std::memory_order_relaxed);
@@ -208,24 +211,16 @@ void SimWorld::Release(int camera, MonoNs now) {
   cv_.notify_all();
 }
 
-void SimWorld::Strobe(MonoNs now) {
-  // The same lock-free hand-off as Release(); camera -1 marks the strobe line.
-  size_t head = ring_head_.load(std::memory_order_relaxed);
-  if (head - ring_tail_.load(std::memory_order_acquire) >= kRingSize) {
-    ring_overflow_.fetch_add(1, std::memory_order_relaxed);
-    return;
-  }
-  ring_[head % kRingSize] = {-1, now};
-  ring_head_.store(head + 1, std::memory_order_release);
-  cv_.notify_all();
-}
+void SimWorld::Release(int camera, MonoNs now) { PushRing(camera, now); }
+
+void SimWorld::Strobe(MonoNs now) { PushRing(kStrobeLine, now); }
 
 void SimWorld::DrainReleasesLocked() {
   size_t tail = ring_tail_.load(std::memory_order_relaxed);
   size_t head = ring_head_.load(std::memory_order_acquire);
   for (; tail != head; ++tail) {
     auto [camera, t] = ring_[tail % kRingSize];
-    if (camera < 0) {
+    if (camera == kStrobeLine) {
       strobes_.push_back(t);
       while (strobes_.size() > 1 && strobes_.front() < t - 10 * kNsPerS) strobes_.pop_front();
     } else {
@@ -512,7 +507,7 @@ Status SimWorld::DeleteFile(int camera, const CardFile& file) {
 Status SimWorld::UsbReset(int camera) {
   std::lock_guard lock(mu_);
   if (camera < 0 || camera >= num_cameras()) return MakeError(ErrorCode::kNotFound, "no such sim camera");
-  ++usb_recoveries_[camera].first;
+  ++body(camera).usb_resets;
   if (FindFault(FaultKind::kDisconnect, camera)) {
     return MakeError(ErrorCode::kUnavailable, fmt::format("no device on {} to reset", rig_.cameras[camera].usb_port));
   }
@@ -525,7 +520,7 @@ Status SimWorld::UsbReset(int camera) {
 Status SimWorld::UsbPowerCycle(int camera) {
   std::lock_guard lock(mu_);
   if (camera < 0 || camera >= num_cameras()) return MakeError(ErrorCode::kNotFound, "no such sim camera");
-  ++usb_recoveries_[camera].second;
+  ++body(camera).usb_power_cycles;
   std::erase_if(faults_, [&](const Fault& f) {
     return f.kind == FaultKind::kHang && f.cure != Cure::kNone && Resolve(f.camera) == camera;
   });
@@ -536,14 +531,12 @@ Status SimWorld::UsbPowerCycle(int camera) {
 
 int64_t SimWorld::UsbResets(int camera) const {
   std::lock_guard lock(mu_);
-  auto it = usb_recoveries_.find(camera);
-  return it == usb_recoveries_.end() ? 0 : it->second.first;
+  return bodies_.at(camera)->usb_resets;
 }
 
 int64_t SimWorld::UsbPowerCycles(int camera) const {
   std::lock_guard lock(mu_);
-  auto it = usb_recoveries_.find(camera);
-  return it == usb_recoveries_.end() ? 0 : it->second.second;
+  return bodies_.at(camera)->usb_power_cycles;
 }
 
 double SimWorld::TrueLagMs(int camera) const {

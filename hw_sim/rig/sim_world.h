@@ -136,6 +136,9 @@ class SimWorld {
   int Resolve(const std::string& serial_or_position) const;
   // Fails like a disconnected or hung body would; call without mu_ held.
   Status UsbGate(int camera);
+  static constexpr int kStrobeLine = -1;  // ring entry of the strobe line
+  // Hands a line edge to the event thread, lock-free (the fire thread calls it).
+  void PushRing(int camera, MonoNs now);
   void ExposeLocked(int camera, MonoNs release_ns);
   // The light a frame open over [open, close) received: sets shot.exposure_ns and shot.light. mu_ held.
   void LightLocked(Timed& ev);
@@ -165,7 +168,6 @@ class SimWorld {
   std::priority_queue<Timed, std::vector<Timed>, std::greater<>> events_;
   std::deque<ExposureEvent> feedback_;
   std::deque<MonoNs> strobes_;  // strobe pulses of the last seconds
-  std::map<int, std::pair<int64_t, int64_t>> usb_recoveries_;  // camera -> (resets, power cycles)
   Scene scene_;
   std::mt19937_64 rng_;
   int64_t exposures_ = 0;

@@ -76,18 +76,6 @@ Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit, bool strict_manifold =
   return std::move(clean->mesh);
 }
 
-// Adds what reading the scan did to it to `dir`/report.json (written by the registration).
-void AnnotateReport(const fs::path& dir, const ScanInput& input) {
-  auto text = ReadFile(dir / "report.json");
-  if (!text.ok()) return;
-  try {
-    auto j = nlohmann::json::parse(*text);
-    j["scan_input"] = input.ToJson();
-    (void)AtomicWriteFile(dir / "report.json", j.dump(2) + "\n");
-  } catch (const nlohmann::json::exception&) {
-  }
-}
-
 Result<Template> LoadTmpl(const CommonArgs& c, bool identities) {
   TemplateOptions to;
   to.ict_dir = c.ict_dir;
@@ -140,9 +128,11 @@ struct Registered {
 
 // Registers one scan and fits its reference surface; writes tu.obj, reference.obj/.json and the
 // report into `out`.
-// `landmark_source` goes into the report as is (a string, or the automatic landmarks' report).
+// `landmark_source` goes into the report as is (a string, or the automatic landmarks' report), and so
+// does `scan_input` (what reading the scan did to it).
 Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms,
-                               const json& landmark_source, const std::map<std::string, double>* weights,
+                               const json& landmark_source, const ScanInput& scan_input,
+                               const std::map<std::string, double>* weights,
                                const Mesh* neutral_tu, const ReferenceSurface* neutral_reference,
                                const RegisterOptions& ro, const std::string& name, const fs::path& out,
                                const SurfaceIndex* scan_index = nullptr) {
@@ -182,6 +172,7 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
   }
   QualityReport rep = MakeQualityReport(name, tmpl, *reg, lms, {});
   rep.json["landmark_source"] = landmark_source;
+  rep.json["scan_input"] = scan_input.ToJson();
   rep.json["reference"] = ref_json;
   rep.json["seconds"] = t.s();
   if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}); !s.ok()) return s.error();
@@ -262,9 +253,8 @@ Status RunRegister(const RegisterArgs& a) {
   ro.model.modes = a.model_modes;
   ro.expression_basis = a.expression_basis;
   if (!expr) {
-    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), nullptr, nullptr, nullptr, ro,
-                          a.scan.filename().string(), a.out);
-    if (tu.ok()) AnnotateReport(a.out, input);
+    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), input, nullptr, nullptr,
+                          nullptr, ro, a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
   auto w = ExpressionWeights(a.common, *tmpl, a.expression);
@@ -282,9 +272,8 @@ Status RunRegister(const RegisterArgs& a) {
     nref = std::move(*r);
   }
   ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
-  auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), &*w, &*ntu,
+  auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), input, &*w, &*ntu,
                         nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
-  if (tu.ok()) AnnotateReport(a.out, input);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -537,11 +526,10 @@ Status RunSession(const SessionArgs& a) {
     RegisterOptions ro;
     ro.expression_mobile_landmarks = !model;  // detected landmarks: the stable ones guide expressions
     ro.expression_basis = a.expression_basis;
-    auto reg = RegisterOne(*tmpl, *scan, *lms, lm_source, name == "neutral" ? nullptr : &w,
+    auto reg = RegisterOne(*tmpl, *scan, *lms, lm_source, scan_input, name == "neutral" ? nullptr : &w,
                            neutral_tu ? &*neutral_tu : nullptr, neutral_reference ? &*neutral_reference : nullptr, ro,
                            name, out, &scan_index);
     if (!reg.ok()) { fail(reg.error()); if (name == "neutral") break; continue; }
-    AnnotateReport(out, scan_input);
     const Mesh* tu = &reg->tu;
     if (name == "neutral") {
       neutral_tu = reg->tu;

@@ -33,6 +33,10 @@ struct CameraStatus {
   std::map<std::string, std::string> settings;  // exposure settings by libgphoto2 widget name
 };
 
+// A body that stopped answering over USB (gone or hung), as opposed to a refused or failed request: what
+// takes it offline and what the USB recovery ladder acts on.
+inline bool IsTransportError(const Error& e) { return e.code == ErrorCode::kUnavailable || e.code == ErrorCode::kTimeout; }
+
 struct CardFile {
   std::string folder;  // "/DCIM/100CANON"
   std::string name;    // "IMG_0042.JPG"

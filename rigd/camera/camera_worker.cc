@@ -94,7 +94,7 @@ Result<CameraStatus> CameraWorker::RefreshStatus() {
   if (s.ok()) {
     snap_.status = *s;
   } else {
-    if (s.error().code == ErrorCode::kUnavailable || s.error().code == ErrorCode::kTimeout) {
+    if (IsTransportError(s.error())) {
       snap_.state = CameraState::kOffline;
     }
     snap_.last_error = s.error().ToString();
@@ -106,8 +106,7 @@ void CameraWorker::Note(const Status& outcome) {
   if (outcome.ok()) return;
   std::lock_guard lock(mu_);
   snap_.last_error = outcome.error().ToString();
-  if ((outcome.error().code == ErrorCode::kUnavailable || outcome.error().code == ErrorCode::kTimeout) &&
-      snap_.state != CameraState::kQuarantined) {
+  if (IsTransportError(outcome.error()) && snap_.state != CameraState::kQuarantined) {
     snap_.state = CameraState::kOffline;
   }
 }

@@ -84,7 +84,7 @@ PreflightReport CaptureController::Preflight() {
     futs.push_back(std::async(std::launch::async, [this, &w]() -> Result<CameraStatus> {
       auto s = w->RefreshStatus();
       if (s.ok() || !recovery_ || w->Snapshot().state == CameraState::kRefused) return s;
-      if (s.error().code != ErrorCode::kUnavailable && s.error().code != ErrorCode::kTimeout) return s;
+      if (!IsTransportError(s.error())) return s;
       // A body that does not answer: reset, power-cycle its hub port, else quarantine (named below).
       RecoveryOutcome o = recovery_->Recover(*w, s.error().ToString());
       if (o == RecoveryOutcome::kReset || o == RecoveryOutcome::kPowerCycle) return w->RefreshStatus();
@@ -132,20 +132,24 @@ PreflightReport CaptureController::Preflight() {
   }
   if (config_.capture.sync == SyncMode::kFlashWindow) wanted["shutterspeed"] = config_.capture.flash_shutter;
   if (!wanted.empty()) {
-    std::vector<std::future<Status>> sets(hw_->cameras.size());
+    // Every body at once, as the status refresh above: set, then read back.
+    std::vector<std::future<Result<CameraStatus>>> sets(hw_->cameras.size());
     for (size_t i = 0; i < hw_->cameras.size(); ++i) {
       if (!st[i]) continue;
-      sets[i] = hw_->cameras[i]->Post([wanted](Camera& c) -> Status {
-        for (const auto& [key, value] : wanted) FR_RETURN_IF_ERROR(c.SetSetting(key, value));
-        return OkStatus();
+      sets[i] = std::async(std::launch::async, [&wanted, w = hw_->cameras[i].get()]() -> Result<CameraStatus> {
+        Status set = w->Post([&wanted](Camera& c) -> Status {
+                        for (const auto& [key, value] : wanted) FR_RETURN_IF_ERROR(c.SetSetting(key, value));
+                        return OkStatus();
+                      }).get();
+        w->Note(set);
+        if (!set.ok()) return set.error();
+        return w->RefreshStatus();
       });
     }
     for (size_t i = 0; i < hw_->cameras.size(); ++i) {
       if (!st[i]) continue;
       const std::string& pos = hw_->cameras[i]->spec().position;
-      Status set = sets[i].get();
-      hw_->cameras[i]->Note(set);
-      auto again = set.ok() ? hw_->cameras[i]->RefreshStatus() : Result<CameraStatus>(set.error());
+      auto again = sets[i].get();
       if (!again.ok()) {
         r.problems.push_back({pos, "cannot set the drive mode / shutter: " + again.error().ToString(),
                               "check capture.drive_mode_settings and capture.flash_shutter against this body's "
@@ -201,17 +205,13 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
   const int n = static_cast<int>(cams.size());
   FR_ASSIGN_OR_RETURN(auto calib, store_->LatestCalibration());
   std::vector<double> lag(n);
-  double max_lag = 0;
+  double max_lag = 0, max_sd = 0;  // ms; max_sd: the largest calibrated jitter
   for (int i = 0; i < n; ++i) {
     const CameraSpec& s = cams[i]->spec();
     auto it = calib.second.find(s.serial);
     lag[i] = it != calib.second.end() ? it->second.lag_ms : config_.rig.ModelOf(s).nominal_lag_ms;
+    if (it != calib.second.end()) max_sd = std::max(max_sd, it->second.stddev_ms);
     max_lag = std::max(max_lag, lag[i]);
-  }
-  std::vector<double> lag_sd(n, 0);
-  for (int i = 0; i < n; ++i) {
-    auto it = calib.second.find(cams[i]->spec().serial);
-    if (it != calib.second.end()) lag_sd[i] = it->second.stddev_ms;
   }
   const bool flash = config_.capture.sync == SyncMode::kFlashWindow;
   const double shutter_ms = ShutterSpeedSeconds(config_.capture.flash_shutter).value_or(0.1) * 1e3;
@@ -250,7 +250,6 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     plan.push_back({i, images[i].planned_release_ns});
   }
   FirePlan fire_plan(plan);
-  double planned_margin_ms = 0, max_sd = 0;
   if (flash) {
     // Each body's shutter is planned open over [release_i + lag_i, + shutter]; the strobe goes in the
     // middle of the window all of them share, so that the jitter may move each opening either way.
@@ -259,9 +258,9 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
       double open = NsToMs(images[i].planned_release_ns - t0) + lag[i];
       open_max = std::max(open_max, open);
       close_min = std::min(close_min, open + shutter_ms);
-      max_sd = std::max(max_sd, lag_sd[i]);
     }
-    planned_margin_ms = 0.5 * (close_min - open_max - flash_ms);
+    const double planned_margin_ms = 0.5 * (close_min - open_max - flash_ms);
+    f.planned_margin_ms = planned_margin_ms;
     fire_plan.strobe_ns = t0 + MsToNs(open_max + planned_margin_ms);
     if (planned_margin_ms <= 0 || (max_sd > 0 && planned_margin_ms < config_.capture.flash_min_margin_sd * max_sd)) {
       std::string msg = fmt::format(
@@ -280,7 +279,6 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     t0 += fired.shift_ns;
     for (auto& p : plan) p.at_ns += fired.shift_ns;
     for (int i = 0; i < n; ++i) images[i].planned_release_ns += fired.shift_ns;
-    if (fire_plan.strobe_ns) fire_plan.strobe_ns += fired.shift_ns;
   }
   row.t0_ns = t0;
   FR_RETURN_IF_ERROR(store_->SetCaptureT0(f.capture_id, t0));
@@ -311,7 +309,7 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     else f.errors.push_back(fmt::format("{}: not fired: {}", images[i].position, fired.errors[plan_index[i]]));
   }
   f.exposure_ns.assign(n, 0);
-  CaptureTiming timing;
+  CaptureTiming& timing = f.timing;
   timing.sync = row.sync;
   if (hw_->feedback->measures()) {
     MonoNs deadline = t0 + MsToNs(config_.capture.feedback_timeout_ms);
@@ -335,50 +333,45 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     }
     if (!ex_ms.empty()) {
       auto [mn, mx] = std::minmax_element(ex_ms.begin(), ex_ms.end());
-      f.shutter_spread_ms = *mx - *mn;
+      timing.shutter_spread_ms = *mx - *mn;
       double med = Median(ex_ms);
       std::lock_guard lock(mu_);
       for (int i = 0; i < n; ++i) {
         if (f.exposure_ns[i]) last_offsets_[images[i].position] = NsToMs(f.exposure_ns[i] - t0) - med;
       }
     }
-    f.spread_ms = f.shutter_spread_ms;
+    timing.spread_ms = timing.shutter_spread_ms;
     if (flash && fired.strobe_fired_ns && !ex_ms.empty()) {
       // The flash lit [s, s + flash] on the rig; a body saw it whole iff its shutter, open from its
       // X-sync edge for the set shutter time, held that interval.
       const MonoNs s = fired.strobe_fired_ns, s_end = s + MsToNs(flash_ms);
       MonoNs open_max = 0, close_min = INT64_MAX;
-      std::vector<std::string> missed;
+      bool all_saw_it = true;
       for (int i = 0; i < n; ++i) {
         if (!f.exposure_ns[i]) continue;
         MonoNs open = f.exposure_ns[i], close = open + MsToNs(shutter_ms);
         open_max = std::max(open_max, open);
         close_min = std::min(close_min, close);
         if (open > s || close < s_end) {
-          missed.push_back(images[i].position);
+          all_saw_it = false;
           f.flags.push_back("flash_missed:" + images[i].position);
           f.errors.push_back(fmt::format("{}: shutter open {:+.1f} .. {:+.1f} ms from the flash: it missed the flash "
                                          "(lengthen capture.flash_shutter or calibrate-lag)",
                                          images[i].position, NsToMs(open - s), NsToMs(close - s)));
         }
       }
-      f.flash_ns = s;
-      f.flash_window_ms = NsToMs(close_min - open_max);
+      timing.flash_ns = s;
+      timing.flash_window_ms = NsToMs(close_min - open_max);
       // Every frame saw the same flash: the effective exposure spread is the flash itself.
-      if (missed.empty()) f.spread_ms = flash_ms;
+      if (all_saw_it) timing.spread_ms = flash_ms;
     }
-    if (f.spread_ms > config_.capture.spread_limit_ms) {
+    if (timing.spread_ms > config_.capture.spread_limit_ms) {
       f.flags.insert(f.flags.begin(), "spread");
-      f.errors.push_back(fmt::format("exposure spread {:.2f} ms is over the {:.1f} ms limit", f.spread_ms,
+      f.errors.push_back(fmt::format("exposure spread {:.2f} ms is over the {:.1f} ms limit", timing.spread_ms,
                                      config_.capture.spread_limit_ms));
     }
   }
-  timing.spread_ms = f.spread_ms;
   timing.flags = fmt::format("{}", fmt::join(f.flags, ","));
-  timing.shutter_spread_ms = f.shutter_spread_ms;
-  timing.flash_ns = f.flash_ns;
-  timing.flash_window_ms = f.flash_window_ms;
-  f.planned_margin_ms = planned_margin_ms;
   FR_RETURN_IF_ERROR(store_->SetCaptureTiming(f.capture_id, timing));
   for (int i = 0; i < n; ++i) {
     images[i].fired_ns = fired.fired_ns[plan_index[i]];
@@ -441,22 +434,22 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   rep.trigger_id = row.trigger_id;
   rep.expression = expression;
   rep.take = row.take;
-  rep.spread_ms = f.spread_ms;
+  rep.spread_ms = f.timing.spread_ms;
   rep.folder = row.folder;
   rep.expected = d.total;
   rep.verified = d.verified;
   rep.flags = f.flags;
   rep.errors = f.errors;
   rep.sync = f.row.sync;
-  rep.shutter_spread_ms = f.shutter_spread_ms;
-  if (f.flash_ns) {
-    rep.flash = {{"offset_ms", NsToMs(f.flash_ns - f.row.t0_ns)},
+  rep.shutter_spread_ms = f.timing.shutter_spread_ms;
+  if (f.timing.flash_ns) {
+    rep.flash = {{"offset_ms", NsToMs(f.timing.flash_ns - f.row.t0_ns)},
                  {"duration_ms", config_.capture.flash_duration_ms},
-                 {"window_ms", f.flash_window_ms},
+                 {"window_ms", f.timing.flash_window_ms},
                  {"planned_margin_ms", f.planned_margin_ms},
                  {"shutter", config_.capture.flash_shutter}};
   }
-  if (f.spread_ms < 0) rep.flags.push_back("spread_unmeasured");
+  if (rep.spread_ms < 0) rep.flags.push_back("spread_unmeasured");
   rep.flags.insert(rep.flags.end(), d.flags.begin(), d.flags.end());
   rep.errors.insert(rep.errors.end(), d.errors.begin(), d.errors.end());
   bool bad = d.verified != d.total || std::any_of(rep.flags.begin(), rep.flags.end(), [](const std::string& s) {
@@ -524,7 +517,7 @@ Result<CalibrationReport> CaptureController::CalibrateLag(int shots) {
     }
     // The test shots land on the cards too: fetch them (keeps the cards and the event queues clean).
     DownloadResult d = downloader_->FetchCapture(f.row, f.images, f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms));
-    (void)store_->FinishCapture(f.capture_id, d.verified == d.total ? "complete" : "flagged", f.spread_ms,
+    (void)store_->FinishCapture(f.capture_id, d.verified == d.total ? "complete" : "flagged", f.timing.spread_ms,
                                 fmt::format("{}", fmt::join(d.flags, ",")));
     if (events_) events_({{"event", "calibration_shot"}, {"shot", k + 1}, {"of", shots}});
   }

@@ -103,11 +103,8 @@ class CaptureController {
     std::vector<MonoNs> exposure_ns;  // per rig index, 0 = no edge
     std::vector<std::string> flags;
     std::vector<std::string> errors;
-    double spread_ms = -1;          // effective: the flash's duration when every shutter saw it
-    double shutter_spread_ms = -1;  // range of the X-sync edges
-    MonoNs flash_ns = 0;
-    double flash_window_ms = -1;
-    double planned_margin_ms = 0;
+    CaptureTiming timing;           // what Store::SetCaptureTiming stored (flags: those above)
+    double planned_margin_ms = 0;   // flash_window: the strobe's planned margin either way
   };
   // Plans, records and fires one trigger; collects the X-sync edges. Does not download.
   Result<Fired> Fire(CaptureRow row, bool compensate);

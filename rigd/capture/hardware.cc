@@ -102,12 +102,7 @@ Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
 
 std::unique_ptr<RecoveryLadder> MakeRecoveryLadder(const DaemonConfig& config, Hardware* hw,
                                                    RecoveryLadder::EventLog log) {
-  RecoveryOptions o;
-  o.enabled = config.usb_recovery.enabled;
-  o.power_off_ms = config.usb_recovery.power_off_ms;
-  o.reenumerate_s = config.usb_recovery.reenumerate_s;
-  o.settle_ms = config.usb_recovery.settle_ms;
-  return std::make_unique<RecoveryLadder>(hw->ports.get(), o, std::move(log));
+  return std::make_unique<RecoveryLadder>(hw->ports.get(), config.usb_recovery, std::move(log));
 }
 
 }  // namespace facerig::rigd

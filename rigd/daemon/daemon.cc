@@ -155,7 +155,7 @@ class Daemon {
     store_->LogEvent("reload", "", 0, "config reloaded");
   }
 
-  // Rig operations run one at a time; a second one gets "busy" at once.
+  // Rig operations run one at a time; a second one waits up to kRigWaitMs, then gets "busy".
   template <typename F>
   Response Exclusive(F&& f) {
     // Rig operations queue for a short while (a console's camera refresh ahead of a capture), but not

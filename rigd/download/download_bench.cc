@@ -45,7 +45,7 @@ void BM_FetchCapture(benchmark::State& state) {
   // capture-to-verified with the recovery ladder at its default timings.
   const bool recovering = state.range(1) != 0;
   auto ports = std::move(CreatePortControl("sim", PortControlContext{&world})).value();
-  RecoveryLadder ladder(ports.get(), RecoveryOptions{}, nullptr);
+  RecoveryLadder ladder(ports.get(), UsbRecoveryOptions{}, nullptr);
   if (recovering) d.SetRecovery(&ladder);
   std::set<std::string> buses;
   std::map<int, double> bus_mb;  // one capture's bytes per bus

@@ -55,8 +55,6 @@ fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) c
   return fs::path(capture.folder) / fmt::format("{}_{}.jpg", row.position, row.serial);
 }
 
-bool IsTransportError(const Error& e) { return e.code == ErrorCode::kUnavailable || e.code == ErrorCode::kTimeout; }
-
 std::vector<std::string> SplitFlags(const std::string& csv) {
   std::vector<std::string> out;
   size_t start = 0;
@@ -109,7 +107,7 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
     if (!got.ok()) {
       w->Note(got.error());
       last = got.error();
-      if (got.error().code == ErrorCode::kUnavailable || got.error().code == ErrorCode::kTimeout) {
+      if (IsTransportError(got.error())) {
         if (attempt < options_.retries && Recovered(w, got.error())) continue;  // the ladder brought it back
         break;
       }
@@ -362,9 +360,8 @@ Result<std::vector<int64_t>> Downloader::Resume() {
     FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(id));
     FR_ASSIGN_OR_RETURN(CaptureRow cap, store_->GetCapture(id));
     // The trigger's verdict was stored before the download: it stands whatever the images did.
-    std::vector<std::string> flags;
-    for (const std::string& f : SplitFlags(cap.timing_flags)) flags.push_back(f);
-    for (const std::string& f : ImageFlags(imgs)) flags.push_back(f);
+    std::vector<std::string> flags = SplitFlags(cap.timing_flags);
+    for (std::string& f : ImageFlags(imgs)) flags.push_back(std::move(f));
     FR_RETURN_IF_ERROR(store_->FinishCapture(id, flags.empty() ? "complete" : "flagged", cap.spread_ms,
                                              fmt::format("{}", fmt::join(flags, ","))));
     store_->LogEvent("resumed", "", id, fmt::format("capture {} resumed after restart", cap.trigger_id));

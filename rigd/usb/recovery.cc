@@ -6,26 +6,12 @@
 
 namespace facerig::rigd {
 
-const char* RecoveryOutcomeName(RecoveryOutcome o) {
-  switch (o) {
-    case RecoveryOutcome::kReset:
-      return "reset";
-    case RecoveryOutcome::kPowerCycle:
-      return "power_cycle";
-    case RecoveryOutcome::kQuarantined:
-      return "quarantined";
-    case RecoveryOutcome::kDisabled:
-      return "disabled";
-  }
-  return "?";
-}
-
-RecoveryLadder::RecoveryLadder(PortControl* ports, RecoveryOptions options, EventLog log)
+RecoveryLadder::RecoveryLadder(PortControl* ports, UsbRecoveryOptions options, EventLog log)
     : ports_(ports), opt_(options), log_(std::move(log)) {}
 
 RecoveryOutcome RecoveryLadder::Recover(CameraWorker& w, const std::string& why) {
   if (!opt_.enabled || !ports_) return RecoveryOutcome::kDisabled;
-  const CameraSpec& spec = w.spec();
+  const CameraSpec& spec = w.spec();  // its identity; the port it is on now is the snapshot's
   std::shared_ptr<std::mutex> body_mu;
   {
     std::lock_guard lock(mu_);
@@ -47,7 +33,7 @@ RecoveryOutcome RecoveryLadder::Recover(CameraWorker& w, const std::string& why)
     if (log_) log_(kind, spec.position, msg);
   };
   // 1. Reset the device.
-  Status reset = ports_->Reset(spec);
+  Status reset = ports_->Reset(w.Snapshot().spec);
   note("usb_reset", reset.ok() ? fmt::format("reset after: {}", why)
                                : fmt::format("reset failed ({}) after: {}", reset.error().message, why));
   if (reset.ok()) {
@@ -58,7 +44,7 @@ RecoveryOutcome RecoveryLadder::Recover(CameraWorker& w, const std::string& why)
     }
   }
   // 2. Power-cycle its hub port.
-  auto port = ports_->PowerCycle(spec, opt_.power_off_ms, NowMono() + MsToNs(opt_.reenumerate_s * 1e3));
+  auto port = ports_->PowerCycle(w.Snapshot().spec, opt_.power_off_ms, NowMono() + MsToNs(opt_.reenumerate_s * 1e3));
   note("usb_power_cycle", port.ok() ? fmt::format("hub port power-cycled; the body is back on {}", *port)
                                     : fmt::format("power cycle failed: {}", port.error().message));
   if (port.ok()) {

@@ -15,32 +15,25 @@
 #include <string>
 
 #include "rigd/camera/camera_worker.h"
+#include "rigd/config/daemon_config.h"
 #include "rigd/usb/port_control.h"
 
 namespace facerig::rigd {
 
-struct RecoveryOptions {
-  bool enabled = true;         // false: a failing body is only marked offline, as before the ladder
-  double power_off_ms = 1000;  // hub port power off time
-  double reenumerate_s = 8;    // wait for the body to come back after power-on
-  double settle_ms = 500;      // after a reset, before reconnecting
-};
-
 enum class RecoveryOutcome { kReset, kPowerCycle, kQuarantined, kDisabled };
-const char* RecoveryOutcomeName(RecoveryOutcome o);
 
 class RecoveryLadder {
  public:
   // `log(kind, camera position, message)` records each step (the store's event log).
   using EventLog = std::function<void(const std::string&, const std::string&, const std::string&)>;
-  RecoveryLadder(PortControl* ports, RecoveryOptions options, EventLog log);
+  RecoveryLadder(PortControl* ports, UsbRecoveryOptions options, EventLog log);
 
   // Brings `w` back or quarantines it. kReset / kPowerCycle: the body answers again (Connect() ok).
   RecoveryOutcome Recover(CameraWorker& w, const std::string& why);
 
  private:
   PortControl* ports_;
-  RecoveryOptions opt_;
+  UsbRecoveryOptions opt_;
   EventLog log_;
   std::mutex mu_;
   std::map<std::string, std::shared_ptr<std::mutex>> per_body_;
