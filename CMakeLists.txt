@@ -42,6 +42,16 @@ find_package(OpenMesh REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(OpenEXR REQUIRED)
 find_package(dlib REQUIRED)  # HOG face detector and shape predictor (recon/detect)
+# OpenCV's core, imgproc and calib3d (recon/mvs: undistortion, pyramids, masks). Debian ships the CMake
+# config only in libopencv-dev, which pulls every module (VTK, Qt, GDAL...); the three -dev packages
+# suffice, found here.
+find_path(OPENCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
+add_library(facerig_opencv INTERFACE)
+target_include_directories(facerig_opencv SYSTEM INTERFACE ${OPENCV_INCLUDE_DIR})
+foreach(m core imgproc calib3d)
+  find_library(OPENCV_${m}_LIBRARY opencv_${m} REQUIRED)
+  target_link_libraries(facerig_opencv INTERFACE ${OPENCV_${m}_LIBRARY})
+endforeach()
 # CHOLMOD (SuiteSparse) for NICP's sparse Cholesky; Debian ships no CMake config for it.
 find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_library(CHOLMOD_LIBRARY cholmod REQUIRED)

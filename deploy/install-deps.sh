@@ -17,6 +17,7 @@ PACKAGES="
   libeigen3-dev libtbb-dev libssl-dev
   libopenmesh-dev libembree-dev libopenexr-dev libsuitesparse-dev libopenblas-dev
   libdlib-dev libdlib-data
+  libopencv-core-dev libopencv-imgproc-dev libopencv-calib3d-dev colmap
   util-linux procps
 "
 

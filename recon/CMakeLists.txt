@@ -1,6 +1,7 @@
 add_subdirectory(geom)
 add_subdirectory(mesh)
 add_subdirectory(scan)
+add_subdirectory(mvs)
 add_subdirectory(template)
 add_subdirectory(eval)
 add_subdirectory(landmarks)

@@ -16,3 +16,6 @@ if(FACERIG_BUILD_TESTS)
     COMMAND sh ${CMAKE_SOURCE_DIR}/tests/truth_boundary_test.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
   set_tests_properties(truth_boundary_test PROPERTIES LABELS unit TIMEOUT 60)
 endif()
+# Multi-view stereo from rendered photos against the dense truth (issue #15; needs Debian's colmap).
+facerig_test(mvs_scan_test SOURCES mvs_scan_test.cc
+  DEPS facerig_recon_mvs facerig_recon_eval facerig_recon_testing facerig_hw_sim_render LABEL integration TIMEOUT 1200)

@@ -412,10 +412,38 @@ Status RunLandmarks(const LandmarksArgs& a) {
   return AtomicWriteFile(report, lm->Report().dump(1));
 }
 
+Status RunMvsCommand(const MvsArgs& a) {
+  if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "mvs: --out is required");
+  if (Status s = a.mvs.Check(); !s.ok()) return s;
+  auto cams = ReadParamsJson(a.calibration);
+  if (!cams.ok()) return cams.error();
+  std::vector<fs::path> files;
+  std::vector<std::string> serials;
+  if (Status s = ListPhotos(a.photos, &files, &serials); !s.ok()) return s;
+  auto photos = LoadPhotosLogged(*cams, files, serials);
+  if (!photos.ok()) return photos.error();
+  fs::path ws = a.workspace.empty() ? a.out.parent_path() / (a.out.stem().string() + "_mvs") : a.workspace;
+  Timer t;
+  Mesh scan;
+  auto rep = RunMvs(*photos, ws, a.mvs, &scan, [&](const std::string& stage, int d, int n) {
+    if (stage != "depth") Log()->info("mvs: {}", stage);
+    else if (d % 5 == 0 || d == n) Log()->info("mvs: depth maps {}/{} ({:.0f} s)", d, n, t.s());
+  });
+  if (!rep.ok()) return rep.error();
+  if (Status s = WriteMesh(a.out, scan); !s.ok()) return s;
+  Log()->info("mvs: {} views {}x{} -> {} fused points -> scan {} vertices, {} faces in {:.0f} s ({}; workspace {})",
+              rep->views.size(), rep->width, rep->height, rep->fused_points, rep->scan_vertices, rep->scan_faces, t.s(),
+              a.out.string(), ws.string());
+  return OkStatus();
+}
+
 Status RunSession(const SessionArgs& a) {
   if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "session: --out is required");
-  if (a.scans.empty() && !a.scans_from_sim_truth) {
-    return MakeError(ErrorCode::kInvalidArgument, "session: give --scans DIR (or --scans-from-sim-truth on the simulated rig)");
+  if (!a.scans.empty() && a.scans_from_sim_truth)
+    return MakeError(ErrorCode::kInvalidArgument, "session: --scans and --scans-from-sim-truth exclude each other");
+  const bool from_photos = a.scans.empty() && !a.scans_from_sim_truth;  // multi-view stereo (default)
+  if (from_photos) {
+    if (Status s = a.mvs.Check(); !s.ok()) return s;
   }
   if (a.calibration.empty() == !a.calibration_from_sim_truth) {
     return MakeError(ErrorCode::kInvalidArgument,
@@ -471,16 +499,14 @@ Status RunSession(const SessionArgs& a) {
     const rigd::CaptureRow& c = latest[name];
     Log()->info("[{}/{}] {} (capture {}, take {})", k + 1, order.size(), name, c.id, c.take);
     fs::path folder(c.folder), out = a.out / name;
-    fs::path scan_path = a.scans_from_sim_truth ? folder / "truth/mesh_dense.ply" : a.scans / (name + ".ply");
+    fs::path scan_path = a.scans_from_sim_truth ? folder / "truth/mesh_dense.ply"
+                         : from_photos           ? out / "scan.ply"
+                                                 : a.scans / (name + ".ply");
     auto fail = [&](const Error& e) {
       Log()->error("{}: {}", name, e.ToString());
       summary.push_back({{"expression", name}, {"capture", c.id}, {"error", e.ToString()}});
       ++failed;
     };
-    ScanInput scan_input;
-    auto scan = LoadScan(scan_path, LengthUnit::kAuto, a.common.strict_manifold, &scan_input);
-    if (!scan.ok()) { fail(scan.error()); if (name == "neutral") break; continue; }
-    const SurfaceIndex scan_index(scan->V, scan->F);  // one BVH for the landmark snap and registration
     // Photos of this capture, matched to the calibration by serial.
     fs::path calib = a.calibration_from_sim_truth ? folder / "truth/params.json" : a.calibration;
     auto cams = ReadParamsJson(calib);
@@ -499,6 +525,23 @@ Status RunSession(const SessionArgs& a) {
     }
     auto photos = LoadPhotosLogged(*cams, files, serials);
     if (!photos.ok()) { fail(photos.error()); if (name == "neutral") break; continue; }
+    // The scan: multi-view stereo of the photos (default), a file, or the simulator's truth (ablation).
+    if (from_photos) {
+      Timer tm;
+      Mesh mvs_scan;
+      auto rep = RunMvs(*photos, out / "mvs", a.mvs, &mvs_scan, [&](const std::string& stage, int d, int n) {
+        if (stage == "depth" && (d % 10 == 0 || d == n)) Log()->info("{}: mvs depth maps {}/{}", name, d, n);
+      });
+      Status ws = rep.ok() ? WriteMesh(scan_path, mvs_scan) : Status(rep.error());
+      if (!ws.ok()) { fail(ws.error().WithContext("mvs")); if (name == "neutral") break; continue; }
+      Log()->info("{}: mvs scan {} vertices from {} fused points in {:.0f} s", name, rep->scan_vertices,
+                  rep->fused_points, tm.s());
+    }
+    ScanInput scan_input;
+    auto scan = LoadScan(scan_path, from_photos ? LengthUnit::kMillimetre : LengthUnit::kAuto, a.common.strict_manifold,
+                         &scan_input);
+    if (!scan.ok()) { fail(scan.error()); if (name == "neutral") break; continue; }
+    const SurfaceIndex scan_index(scan->V, scan->F);  // one BVH for the landmark snap and registration
     // Landmarks: automatic from the photos, the oracle, or a file.
     Result<Eigen::MatrixXd> lms = MakeError(ErrorCode::kInternal, "unset");
     json lm_source;
@@ -547,7 +590,9 @@ Status RunSession(const SessionArgs& a) {
   }
   json j{{"session", session->name}, {"subject", session->subject_code}, {"expressions", summary},
          {"done", done}, {"failed", failed}, {"seconds", total.s()},
-         {"scans", a.scans_from_sim_truth ? "simulator truth (mesh_dense.ply)" : a.scans.string()},
+         {"scans", a.scans_from_sim_truth ? "simulator truth (mesh_dense.ply)"
+                   : from_photos         ? "multi-view stereo of the photos (recon/mvs, colmap stereo_fusion)"
+                                         : a.scans.string()},
          {"calibration", a.calibration_from_sim_truth ? "simulator truth (params.json)" : a.calibration.string()},
          {"landmarks", model ? "automatic (" + a.landmark_model.filename().string() + ")"
                             : a.oracle_landmarks ? "oracle (simulator truth)" : "files"}};

@@ -9,6 +9,7 @@
 
 #include "common/base/result.h"
 #include "recon/mesh/mesh.h"
+#include "recon/mvs/mvs.h"
 #include "recon/register/register.h"
 
 namespace facerig::recon {
@@ -90,13 +91,26 @@ struct LandmarksArgs {
 };
 Status RunLandmarks(const LandmarksArgs& args);
 
+// Multi-view stereo of one capture's photos (recon/mvs/mvs.h): the raw scan and its COLMAP workspace.
+struct MvsArgs {
+  std::filesystem::path photos;                 // folder of <position>_<serial>.jpg
+  std::filesystem::path calibration;            // params.json, cameras matched by serial
+  std::filesystem::path workspace;              // COLMAP dense workspace (default <out stem>_mvs)
+  MvsOptions mvs;                               // colmap executable, patch match, fusion, meshing
+  std::filesystem::path out;                    // the scan (.ply, mm); <workspace>/mvs_report.json beside
+};
+Status RunMvsCommand(const MvsArgs& args);
+
 // All captures of a rigd session: the latest take of each expression, neutral first.
 struct SessionArgs {
   CommonArgs common;
   std::filesystem::path db;                 // rigd's SQLite database
   int64_t session = 0;                      // 0 = the newest session
   std::filesystem::path scans;              // <scans>/<expression>.ply (+ <expression>.json landmarks)
-  bool scans_from_sim_truth = false;        // use each capture's truth/mesh_dense.ply as its scan (until MVS)
+  bool scans_from_sim_truth = false;        // use each capture's truth/mesh_dense.ply as its scan (ablation)
+                                            // neither: multi-view stereo of each capture's photos (default),
+                                            // <out>/<expression>/scan.ply and its workspace mvs/
+  MvsOptions mvs;                           // for the default scan source
   std::filesystem::path landmark_model;     // automatic landmarks from each capture's photos with this model
                                             // (expressions then use only the stable ones, see RegisterOptions)
   bool oracle_landmarks = false;            // use each capture's truth/landmarks3d.json (ablation; flagged)

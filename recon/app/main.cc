@@ -95,11 +95,33 @@ int main(int argc, char** argv) {
   lmc->add_option("--scan", la.scan, "raw scan to snap the points to (optional)");
   lmc->add_option("--unit", la.unit, "scan unit")->transform(CLI::CheckedTransformer(units));
   lmc->add_option("--out", la.out, "landmarks JSON (mm); <stem>_report.json beside")->required();
+  // Multi-view stereo options shared by `mvs` and `session`.
+  auto add_mvs = [](CLI::App* c, MvsOptions* m) {
+    c->add_option("--colmap", m->colmap, "COLMAP executable (Debian's colmap 3.8; PATH lookup)")->capture_default_str();
+    c->add_option("--pm-window-radius", m->patch_match.window_radius, "patch match window radius (px)")->capture_default_str();
+    c->add_option("--pm-iterations", m->patch_match.iterations, "patch match sweeps at the coarsest level")->capture_default_str();
+    c->add_option("--pm-levels", m->patch_match.levels, "patch match pyramid levels")->capture_default_str();
+    c->add_option("--pm-sources", m->patch_match.num_sources, "source views per view")->capture_default_str();
+    c->add_option("--pm-scene-radius-mm", m->patch_match.scene_radius_mm, "depth range about the rig centre (mm)")
+        ->capture_default_str();
+    c->add_option("--poisson-depth", m->poisson_depth, "Poisson octree depth")->capture_default_str();
+    c->add_option("--poisson-trim", m->poisson_trim, "Poisson density trim")->capture_default_str();
+  };
+  MvsArgs mv;
+  auto* mvc = app.add_subcommand("mvs", "raw scan of one capture from its photos (multi-view stereo; COLMAP fusion)");
+  mvc->add_option("--photos", mv.photos, "folder of <position>_<serial>.jpg")->required()->check(CLI::ExistingDirectory);
+  mvc->add_option("--calibration", mv.calibration, "params.json")->required()->check(CLI::ExistingFile);
+  mvc->add_option("--workspace", mv.workspace, "COLMAP dense workspace (default <out stem>_mvs)");
+  mvc->add_option("--threads", mv.mvs.threads, "worker threads (0 = all cores)");
+  mvc->add_option("--out", mv.out, "the scan (.ply, mm)")->required();
+  add_mvs(mvc, &mv.mvs);
   SessionArgs se;
   auto* s = app.add_subcommand("session", "reconstruct every expression of a rigd session");
+  add_mvs(s, &se.mvs);
   s->add_option("--db", se.db, "rigd database (rigd.sqlite)")->required()->check(CLI::ExistingFile);
   s->add_option("--session", se.session, "session id (default: the newest)");
-  s->add_option("--scans", se.scans, "folder of <expression>.ply and <expression>.json landmarks");
+  s->add_option("--scans", se.scans, "folder of <expression>.ply and <expression>.json landmarks (default: multi-view "
+                                     "stereo of each capture's photos)");
   s->add_flag("--scans-from-sim-truth", se.scans_from_sim_truth, "simulated rig: each capture's truth/mesh_dense.ply");
   s->add_option("--landmark-model", se.landmark_model, "automatic landmarks from each capture's photos with this model");
   s->add_flag("--oracle-landmarks", se.oracle_landmarks, "simulated rig: truth landmarks (ablation; recorded)");
@@ -146,6 +168,8 @@ int main(int argc, char** argv) {
     st = RunTrainLandmarks(tl);
   } else if (*lmc) {
     st = RunLandmarks(la);
+  } else if (*mvc) {
+    st = RunMvsCommand(mv);
   } else if (*s) {
     se.common = common;
     st = RunSession(se);

@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -16,6 +17,7 @@
 #include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/scene.h"
 #include "recon/dpmap/dpmap_io.h"
+#include "recon/geom/surface_index.h"
 #include "recon/landmarks/landmark_file.h"
 #include "recon/testing/sim_scan.h"
 
@@ -211,6 +213,36 @@ TEST(ReconCli, AutomaticLandmarksFromPhotos) {
   for (int i = 0; i <= 9408; ++i) err += (tu->V.row(i) - scene.base_mm().row(i)).norm() / 9409;
   std::printf("recon landmarks: %d inner points, mean %.2f mm; registered TU face mean %.3f mm\n", n, mean, err);
   EXPECT_LT(err, 0.5);
+  // Multi-view stereo of the same 30 photos. Without COLMAP: a clear error naming --colmap, nothing written.
+  r = Recon({"mvs", "--photos", (d / "images").string(), "--calibration", (d / "params.json").string(), "--colmap",
+             "/nonexistent/colmap", "--out", (d / "mvs_scan.ply").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--colmap"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d / "mvs_scan.ply"));
+  // With Debian's colmap (single-scale patch match to keep the test short): the scan lies on the
+  // subject's surface within half the frontal cameras' pixel footprint (0.78 mm here) at the median.
+  r = Recon({"mvs", "--photos", (d / "images").string(), "--calibration", (d / "params.json").string(), "--pm-levels",
+             "1", "--pm-iterations", "3", "--out", (d / "mvs_scan.ply").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(d / "mvs_scan_mvs/mvs_report.json"));
+  EXPECT_TRUE(fs::exists(d / "mvs_scan_mvs/stereo/depth_maps" / (ImageName(cams[0]) + ".geometric.bin")));
+  {
+    ReadOptions mm;
+    mm.unit = LengthUnit::kMillimetre;
+    auto ms = ReadMesh(d / "mvs_scan.ply", mm);
+    ASSERT_TRUE(ms.ok()) << ms.error().ToString();
+    ASSERT_GT(ms->V.rows(), 10000);
+    SurfaceIndex truth(scene.dense().positions, scene.dense().triangles);
+    std::vector<double> dist;
+    for (int i = 0; i < ms->V.rows(); ++i) {
+      auto p = truth.Closest(ms->V.row(i).transpose(), 50);
+      dist.push_back(p.found ? p.distance : 50);
+    }
+    std::nth_element(dist.begin(), dist.begin() + long(dist.size() / 2), dist.end());
+    std::printf("recon mvs: %ld scan vertices, median distance to the truth %.3f mm\n", long(ms->V.rows()),
+                dist[dist.size() / 2]);
+    EXPECT_LT(dist[dist.size() / 2], 0.39);
+  }
   // A file that is not a model: a clear error naming it.
   { std::ofstream(d / "junk.dat") << "junk"; }
   r = Recon({"landmarks", "--photos", (d / "images").string(), "--calibration", (d / "params.json").string(),
