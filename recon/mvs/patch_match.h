@@ -42,14 +42,14 @@ struct MvsView {
 };
 
 struct PatchMatchOptions {
-  int window_radius = 5;      // px; the window is (2 r + 1)^2 px
+  int window_radius = 3;      // px; the window is (2 r + 1)^2 px (at 1/16 scale, 3 beat 2 and 5)
   int window_step = 2;        // px between the window's samples
   double sigma_color = 0.1;   // intensity units (images in [0, 1])
   double sigma_spatial = -1;  // px; -1 = window_radius
   int iterations = 4;         // red-black sweeps at the coarsest level
   int fine_iterations = 2;    // sweeps at each finer level
   int levels = 2;             // pyramid levels, >= 1
-  int num_sources = 6;        // source views per reference view
+  int num_sources = 8;        // source views per reference view
   int top_k = 3;              // source costs averaged per hypothesis, <= num_sources
   double min_angle_deg = 5;   // source selection: triangulation angle at the scene centre
   double max_angle_deg = 50;
