@@ -5,9 +5,11 @@
 # session with recon (TU meshes, displacement and texture maps, quality reports) and prints a summary.
 # Landmarks are automatic: a 2D landmark model trained on renders of other synthetic subjects
 # (deploy/train-sim-landmarks.sh, cached in <build-dir>/landmark_model) runs on each capture's photos
-# and is triangulated. Until multi-view stereo lands, each capture's scan is the simulator's dense
-# truth mesh and the camera calibration the simulator's (recon's explicitly named ablations
-# --scans-from-sim-truth and --calibration-from-sim-truth, recorded in session.json).
+# and is triangulated. Each capture's scan is the simulator's dense truth mesh and the camera
+# calibration the simulator's (recon's explicitly named ablations --scans-from-sim-truth and
+# --calibration-from-sim-truth, recorded in session.json): recon's multi-view stereo (the default of
+# `recon session` without --scans-from-sim-truth) takes about 2 minutes per capture on 2 cores, 40 for
+# the 20 captures, and calibration from images does not exist yet (issue #15).
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
@@ -37,8 +39,8 @@ done
 kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
 trap - EXIT
 deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
-# Until multi-view stereo exists (issue #15) the scans and the rig calibration come from the
-# simulator's truth, through the two named ablation flags; the landmarks come from the photos.
+# The scans and the rig calibration come from the simulator's truth, through the two named ablation
+# flags (see the top); the landmarks come from the photos.
 "$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --calibration-from-sim-truth \
   --landmark-model "$BUILD/landmark_model/model.dat" \
   --dpmap-size 1024 --texture-size 1024 --out "$STATE/recon"

@@ -220,6 +220,16 @@ Status ListPhotos(const fs::path& dir, std::vector<fs::path>* files, std::vector
   return OkStatus();
 }
 
+// The photos of a folder of <position>_<serial>.jpg with the cameras of a params.json.
+Result<std::vector<Photo>> LoadFolderPhotos(const fs::path& calibration, const fs::path& dir) {
+  auto cams = ReadParamsJson(calibration);
+  if (!cams.ok()) return cams.error();
+  std::vector<fs::path> files;
+  std::vector<std::string> serials;
+  if (Status s = ListPhotos(dir, &files, &serials); !s.ok()) return s.error();
+  return LoadPhotosLogged(*cams, files, serials);
+}
+
 Status TextureOne(const Mesh& tu, const std::vector<Photo>& photos, const Mesh* occluder, int size, int threads,
                   const fs::path& stem) {
   Timer t;
@@ -312,12 +322,7 @@ Status RunRebuild(const RebuildArgs& a) {
 Status RunTexture(const TextureArgs& a) {
   auto tu = ReadMesh(a.tu, {});
   if (!tu.ok()) return tu.error();
-  auto cams = ReadParamsJson(a.calibration);
-  if (!cams.ok()) return cams.error();
-  std::vector<fs::path> files;
-  std::vector<std::string> serials;
-  if (Status s = ListPhotos(a.photos, &files, &serials); !s.ok()) return s;
-  auto photos = LoadPhotosLogged(*cams, files, serials);
+  auto photos = LoadFolderPhotos(a.calibration, a.photos);
   if (!photos.ok()) return photos.error();
   std::optional<Mesh> occ;
   if (!a.scan.empty()) {
@@ -392,12 +397,7 @@ Status RunLandmarks(const LandmarksArgs& a) {
   if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "landmarks: --out is required");
   auto model = FaceLandmarker::Load(a.model);
   if (!model.ok()) return model.error();
-  auto cams = ReadParamsJson(a.calibration);
-  if (!cams.ok()) return cams.error();
-  std::vector<fs::path> files;
-  std::vector<std::string> serials;
-  if (Status s = ListPhotos(a.photos, &files, &serials); !s.ok()) return s;
-  auto photos = LoadPhotosLogged(*cams, files, serials);
+  auto photos = LoadFolderPhotos(a.calibration, a.photos);
   if (!photos.ok()) return photos.error();
   std::optional<SurfaceIndex> scan;
   if (!a.scan.empty()) {
@@ -415,12 +415,7 @@ Status RunLandmarks(const LandmarksArgs& a) {
 Status RunMvsCommand(const MvsArgs& a) {
   if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "mvs: --out is required");
   if (Status s = a.mvs.Check(); !s.ok()) return s;
-  auto cams = ReadParamsJson(a.calibration);
-  if (!cams.ok()) return cams.error();
-  std::vector<fs::path> files;
-  std::vector<std::string> serials;
-  if (Status s = ListPhotos(a.photos, &files, &serials); !s.ok()) return s;
-  auto photos = LoadPhotosLogged(*cams, files, serials);
+  auto photos = LoadFolderPhotos(a.calibration, a.photos);
   if (!photos.ok()) return photos.error();
   fs::path ws = a.workspace.empty() ? a.out.parent_path() / (a.out.stem().string() + "_mvs") : a.workspace;
   Timer t;

@@ -26,9 +26,10 @@ struct Capture {
   std::vector<Photo> photos;
 };
 
-const Capture& Rendered(double scale) {
-  static std::map<double, std::unique_ptr<Capture>> cache;
-  auto& slot = cache[scale];
+// All 68 views, or only the 30 frontal ones (F14's sources are frontal).
+const Capture& Rendered(double scale, bool frontal_only) {
+  static std::map<std::pair<double, bool>, std::unique_ptr<Capture>> cache;
+  auto& slot = cache[{scale, frontal_only}];
   if (!slot) {
     const auto& w = testing::World();
     auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
@@ -38,6 +39,7 @@ const Capture& Rendered(double scale) {
     slot = std::make_unique<Capture>();
     sim::RenderOptions ro;
     for (const auto& c0 : sim::MakeRigCameras(rig, sim::RigTarget(w.model))) {
+      if (frontal_only && c0.name[0] != 'F') continue;
       RigCamera c = c0.Scaled(scale);
       sim::Image8 img = scene.renderer().Render(c, ro);
       slot->photos.push_back(Photo{c, img.width, img.height, img.rgb});
@@ -48,7 +50,7 @@ const Capture& Rendered(double scale) {
 
 void BM_DepthMap(benchmark::State& state) {
   const double scale = 1.0 / double(state.range(0));
-  const Capture& cap = Rendered(scale);
+  const Capture& cap = Rendered(scale, true);
   // The undistorted views as RunMvs makes them (here: the photos are taken as undistorted; speed only).
   std::vector<MvsView> views;
   std::vector<RigCamera> cams;
@@ -86,7 +88,7 @@ void BM_DepthMap(benchmark::State& state) {
 BENCHMARK(BM_DepthMap)->Arg(16)->Arg(8)->Arg(4)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 
 void BM_WholeCapture(benchmark::State& state) {
-  const Capture& cap = Rendered(1.0 / 16);
+  const Capture& cap = Rendered(1.0 / 16, false);
   fs::path ws = fs::path(FACERIG_BINARY_DIR) / "test-tmp/mvs_bench_capture";
   for (auto _ : state) {
     fs::remove_all(ws);
