@@ -214,6 +214,7 @@ TEST(ReconCli, AutomaticLandmarksFromPhotos) {
   std::printf("recon landmarks: %d inner points, mean %.2f mm; registered TU face mean %.3f mm\n", n, mean, err);
   EXPECT_LT(err, 0.5);
   // Multi-view stereo of the same 30 photos. Without COLMAP: a clear error naming --colmap, nothing written.
+  fs::remove(d / "mvs_scan.ply");  // from an earlier run in this build tree
   r = Recon({"mvs", "--photos", (d / "images").string(), "--calibration", (d / "params.json").string(), "--colmap",
              "/nonexistent/colmap", "--out", (d / "mvs_scan.ply").string()});
   EXPECT_EQ(r.code, 1);
