@@ -21,6 +21,12 @@ void SleepUntilMonoSpin(MonoNs t, MonoNs spin_ns);
 inline double NsToMs(MonoNs ns) { return static_cast<double>(ns) / 1e6; }
 inline MonoNs MsToNs(double ms) { return static_cast<MonoNs>(ms * 1e6); }
 
+// Seconds since construction, for stage timings in logs and reports.
+struct Stopwatch {
+  MonoNs t0 = NowMono();
+  double s() const { return static_cast<double>(NowMono() - t0) / 1e9; }
+};
+
 // Wall-clock time as UTC ISO 8601 with milliseconds ("2026-12-13T03:50:58.123Z").
 std::string WallNowIso8601();
 // Wall-clock time as a compact stamp for names ("20261213T035058").

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "common/base/log.h"
+#include "common/base/time.h"
 #include "common/camera/rig_io.h"
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
@@ -36,10 +37,7 @@ using json = nlohmann::json;
 namespace {
 auto Log() { return Logger("recon"); }
 
-struct Timer {
-  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
-  double s() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
-};
+using Timer = Stopwatch;
 
 // What reading a scan did to it, for the report.
 struct ScanInput {

@@ -121,7 +121,6 @@ Result<ScanError> CompareScanToTruth(const Template& tmpl, const Eigen::MatrixXd
     bool in = p.found && face[truth_F(p.triangle, 0)] && face[truth_F(p.triangle, 1)] && face[truth_F(p.triangle, 2)];
     acc[i] = in ? d : -1;
   });
-  std::vector<double> comp;
   std::vector<double> all_comp(truth_V.rows(), -1);
   ParallelFor(int(truth_V.rows()), [&](int i) {
     if (!face[i] || (!observed.empty() && !observed[i])) return;
@@ -142,15 +141,14 @@ Result<ScanError> CompareScanToTruth(const Template& tmpl, const Eigen::MatrixXd
   double total_area = 0, covered_area = 0;
   for (int i = 0; i < truth_V.rows(); ++i) {
     if (all_comp[i] < 0) continue;
-    comp.push_back(all_comp[i]);
     comp_w.push_back({all_comp[i], area(i)});
     total_area += area(i);
     if (all_comp[i] <= o.complete_within_mm) covered_area += area(i);
   }
   ScanError e;
   e.scan_points = int(a.size());
-  e.truth_points = int(comp.size());
-  if (a.empty() || comp.empty())
+  e.truth_points = int(comp_w.size());
+  if (a.empty() || comp_w.empty())
     return MakeError(ErrorCode::kFailedPrecondition, "scan error: the scan misses the face region");
   e.accuracy_median_mm = Quantile(a, 0.5);
   e.accuracy_p90_mm = Quantile(a, 0.9);

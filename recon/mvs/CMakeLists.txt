@@ -1,6 +1,6 @@
 facerig_library(facerig_recon_mvs
   SOURCES colmap_format.cc colmap_runner.cc patch_match.cc mvs.cc
-  DEPS facerig_recon_mesh facerig_camera facerig_image facerig_fs facerig_opencv
+  DEPS facerig_recon_mesh facerig_camera facerig_image facerig_fs facerig_base facerig_opencv
        nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt)
 facerig_test(mvs_test SOURCES mvs_test.cc
   DEPS facerig_recon_mvs facerig_recon_geom LABEL unit TIMEOUT 600)

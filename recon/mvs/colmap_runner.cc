@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "common/base/time.h"
 #include "common/fs/atomic_file.h"
 
 extern char** environ;
@@ -69,7 +70,7 @@ Result<ColmapRun> RunColmap(const std::string& executable, const ColmapStep& ste
   posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
   posix_spawn_file_actions_adddup2(&fa, 1, 2);
   posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-  auto t0 = std::chrono::steady_clock::now();
+  Stopwatch t;
   pid_t pid = 0;
   int rc = posix_spawn(&pid, exe.c_str(), &fa, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&fa);
@@ -81,7 +82,7 @@ Result<ColmapRun> RunColmap(const std::string& executable, const ColmapStep& ste
       return MakeError(ErrorCode::kIo, fmt::format("colmap {}: waitpid: {}", step.command, strerror(errno)));
   }
   ColmapRun run;
-  run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  run.seconds = t.s();
   run.log = log;
   if (WIFSIGNALED(status))
     return MakeError(ErrorCode::kInternal, fmt::format("colmap {} was killed by signal {} (log {}):{}", step.command,

@@ -12,6 +12,7 @@
 #include <unordered_map>
 
 #include "common/base/parallel.h"
+#include "common/base/time.h"
 #include "common/camera/rig_io.h"
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
@@ -21,10 +22,6 @@
 namespace facerig::recon {
 namespace fs = std::filesystem;
 namespace {
-
-double Since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 // Undistorts `photo` onto a pinhole camera with the same intrinsics and size.
 void Undistort(const Photo& photo, RigCamera* cam, cv::Mat* rgb_out) {
@@ -58,11 +55,6 @@ cv::Mat Foreground(const cv::Mat& gray8, double threshold, int erode_px) {
   return mask;
 }
 
-Eigen::Vector3d BackProject(const RigCamera& c, int row, int col, double depth) {
-  Eigen::Vector3d xc((col + 0.5 - c.cx) / c.fx * depth, (row + 0.5 - c.cy) / c.fy * depth, depth);
-  return c.R.transpose() * (xc - c.t);
-}
-
 // Track seeds on a grid of each view's filtered depth map, observed by the view and by every source
 // whose depth agrees at the point's projection (the geometric filter's test).
 std::vector<Track> MakeTracks(const std::vector<MvsView>& views, const std::vector<std::vector<int>>& sources,
@@ -77,7 +69,7 @@ std::vector<Track> MakeTracks(const std::vector<MvsView>& views, const std::vect
         float z = d.at(row, col);
         if (z <= 0) continue;
         Track t;
-        t.X = BackProject(rc, row, col, z);
+        t.X = PixelPoint(rc, row, col, z);
         const cv::Vec3b px = rgb[v].at<cv::Vec3b>(row, col);
         t.rgb = {px[0], px[1], px[2]};
         t.observations.push_back({int(v), Eigen::Vector2d(col + 0.5, row + 0.5)});
@@ -279,7 +271,7 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
   const int n = int(photos.size());
 
   // 1. Undistort, masks.
-  auto t0 = std::chrono::steady_clock::now();
+  Stopwatch t0;
   std::vector<MvsView> views(n);
   std::vector<cv::Mat> rgb(n);
   std::vector<std::string> names(n);
@@ -300,7 +292,7 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
       o.threads);
   for (int i = 0; i < n; ++i)
     if (!errors[i].ok()) return errors[i].error().WithContext("mvs: undistort " + names[i]);
-  rep.undistort_seconds = Since(t0);
+  rep.undistort_seconds = t0.s();
   for (const auto& v : views) {
     rep.width = std::max(rep.width, v.camera.width);
     rep.height = std::max(rep.height, v.camera.height);
@@ -321,28 +313,28 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
   }
 
   // 3. PatchMatch, one view after another (each uses every core).
-  t0 = std::chrono::steady_clock::now();
+  t0 = Stopwatch();
   std::vector<DepthEstimate> est(n);
   rep.views.resize(n);
   for (int i = 0; i < n; ++i) {
-    auto tv = std::chrono::steady_clock::now();
+    Stopwatch tv;
     double zc = cams[i].ToCamera(centre).z();
     double dmin = std::max(1.0, zc - pm.scene_radius_mm), dmax = zc + pm.scene_radius_mm;
     est[i] = EstimateDepth(views, i, sources[i], dmin, dmax, pm);
     rep.views[i].name = names[i];
     for (int s : sources[i]) rep.views[i].sources.push_back(names[s]);
-    rep.views[i].seconds = Since(tv);
+    rep.views[i].seconds = tv.s();
     rep.views[i].foreground_fraction = double(cv::countNonZero(views[i].mask)) / double(views[i].mask.total());
     if (progress) progress("depth", i + 1, n);
     spdlog::debug("mvs: depth {} ({}/{}) in {:.1f} s", names[i], i + 1, n, rep.views[i].seconds);
   }
   FilterGeometric(views, sources, pm, &est);
-  rep.depth_seconds = Since(t0);
+  rep.depth_seconds = t0.s();
   for (int i = 0; i < n; ++i) {
     size_t valid = 0;
     for (float d : est[i].depth.data) valid += d > 0;
-    size_t fg = size_t(cv::countNonZero(views[i].mask));
-    rep.views[i].valid_fraction = fg ? double(valid) / double(fg) : 0.0;
+    double fg = rep.views[i].foreground_fraction * double(views[i].mask.total());
+    rep.views[i].valid_fraction = fg > 0 ? double(valid) / fg : 0.0;
     std::string file = names[i] + ".geometric.bin";
     FR_RETURN_IF_ERROR(WriteColmapMap(ws / "stereo/depth_maps" / file, est[i].depth));
     FR_RETURN_IF_ERROR(WriteColmapMap(ws / "stereo/normal_maps" / file, est[i].normal));
@@ -399,9 +391,9 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
   if (!poisson.ok())
     return poisson.error().WithContext("mvs: colmap poisson_mesher output (log " + mesh.log.string() + ")");
   rep.poisson_vertices = int(poisson->V.rows());
-  auto t1 = std::chrono::steady_clock::now();
+  Stopwatch t1;
   *scan = CropToPoints(*poisson, fused, o.crop_distance_mm);
-  rep.mesh_seconds = mesh.seconds + Since(t1);
+  rep.mesh_seconds = mesh.seconds + t1.s();
   rep.scan_vertices = int(scan->V.rows());
   rep.scan_faces = int(scan->F.rows());
   if (scan->F.rows() == 0)

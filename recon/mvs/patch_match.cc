@@ -93,13 +93,12 @@ class Searcher {
         seed_(seed) {
     K_ << float(cam.fx), 0, float(cam.cx), 0, float(cam.fy), float(cam.cy), 0, 0, 1;
     Kinv_ = K_.inverse();
-    r_ = o.window_radius;
-    step_ = o.window_step;
+    const int r = o.window_radius, step = o.window_step;
     float ss = float(o.sigma_spatial > 0 ? o.sigma_spatial : o.window_radius);
     inv2ss_ = 1.0f / (2.0f * ss * ss);
     inv2sc_ = float(1.0 / (2.0 * o.sigma_color * o.sigma_color));
-    for (int dy = -r_; dy <= r_; dy += step_)
-      for (int dx = -r_; dx <= r_; dx += step_) offsets_.push_back({float(dx), float(dy)});
+    for (int dy = -r; dy <= r; dy += step)
+      for (int dx = -r; dx <= r; dx += step) offsets_.push_back({float(dx), float(dy)});
     depth_.assign(size_t(ref.w) * ref.h, 0.0f);
     normal_.assign(size_t(ref.w) * ref.h, Vec3f(0, 0, -1));
     cost_.assign(size_t(ref.w) * ref.h, kMaxCost);
@@ -130,7 +129,7 @@ class Searcher {
   struct Window {
     std::array<float, kMaxSamples> v, w;
     int n = 0;
-    float sum_w = 0, mean = 0, var = 0;
+    float mean = 0, var = 0;
   };
 
   void FillWindow(int row, int col, Window* win) const {
@@ -149,7 +148,6 @@ class Searcher {
       swv += wt * val;
       swvv += wt * val * val;
     }
-    win->sum_w = sw;
     win->mean = swv / sw;
     win->var = std::max(swvv / sw - win->mean * win->mean, 0.0f);
   }
@@ -318,7 +316,7 @@ class Searcher {
     }
   }
 
-  DepthEstimate Result() const {
+  DepthEstimate Estimate() const {
     DepthEstimate e;
     e.depth = FloatMap(ref_.w, ref_.h, 1);
     e.normal = FloatMap(ref_.w, ref_.h, 3);
@@ -341,7 +339,6 @@ class Searcher {
   const PatchMatchOptions& o_;
   uint64_t seed_;
   Mat3f K_, Kinv_;
-  int r_, step_;
   float inv2ss_, inv2sc_;
   std::vector<std::array<float, 2>> offsets_;
   std::vector<float> depth_;
@@ -374,6 +371,11 @@ Status PatchMatchOptions::Check() const {
   if (!(geom_max_reproj_px > 0) || !(geom_max_rel_depth > 0) || geom_min_views < 0)
     return bad("geometric thresholds must be > 0 (geom_min_views >= 0)");
   return OkStatus();
+}
+
+Eigen::Vector3d PixelPoint(const RigCamera& c, int row, int col, double depth) {
+  Eigen::Vector3d xc((col + 0.5 - c.cx) / c.fx * depth, (row + 0.5 - c.cy) / c.fy * depth, depth);
+  return c.R.transpose() * (xc - c.t);
 }
 
 Eigen::Vector3d ConvergencePoint(const std::vector<RigCamera>& cams) {
@@ -469,7 +471,7 @@ DepthEstimate EstimateDepth(const std::vector<MvsView>& views, int ref, const st
     }
     prev = std::move(cur);
   }
-  return prev->Result();
+  return prev->Estimate();
 }
 
 void FilterGeometric(const std::vector<MvsView>& views, const std::vector<std::vector<int>>& sources,
@@ -491,8 +493,7 @@ void FilterGeometric(const std::vector<MvsView>& views, const std::vector<std::v
               continue;
             }
             Eigen::Vector2d p(col + 0.5, row + 0.5);
-            Eigen::Vector3d xc((p.x() - rc.cx) / rc.fx * d, (p.y() - rc.cy) / rc.fy * d, d);
-            Eigen::Vector3d X = rc.R.transpose() * (xc - rc.t);
+            Eigen::Vector3d X = PixelPoint(rc, row, col, d);
             int agree = 0;
             for (int s : sources[ref]) {
               const RigCamera& sc = views[s].camera;
@@ -503,8 +504,7 @@ void FilterGeometric(const std::vector<MvsView>& views, const std::vector<std::v
               if (sx < 0 || sy < 0 || sx >= sd.width || sy >= sd.height) continue;
               float ds = sd.at(sy, sx);
               if (ds <= 0.0f) continue;
-              Eigen::Vector3d xs((sx + 0.5 - sc.cx) / sc.fx * ds, (sy + 0.5 - sc.cy) / sc.fy * ds, ds);
-              Eigen::Vector3d Xs = sc.R.transpose() * (xs - sc.t);
+              Eigen::Vector3d Xs = PixelPoint(sc, sy, sx, ds);
               Eigen::Vector2d back;
               double zb = 0;
               if (!rc.Project(Xs, &back, &zb)) continue;

@@ -70,6 +70,10 @@ struct DepthEstimate {
   FloatMap cost;    // W x H x 1, aggregate 1 - NCC; 2 where no depth
 };
 
+// The world point (mm) at camera-frame depth `depth` through the centre of pixel (row, col) of the
+// undistorted camera `c`.
+Eigen::Vector3d PixelPoint(const RigCamera& c, int row, int col, double depth);
+
 // The point that the views' optical axes pass closest to (least squares), world mm.
 Eigen::Vector3d ConvergencePoint(const std::vector<RigCamera>& cams);
 
