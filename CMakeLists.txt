@@ -42,6 +42,7 @@ find_package(OpenMesh REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(OpenEXR REQUIRED)
 find_package(dlib REQUIRED)  # HOG face detector and shape predictor (recon/detect)
+find_package(Ceres 2.1 REQUIRED)  # bounded least squares (recon/rig weights)
 # OpenCV's core, imgproc and calib3d (recon/mvs: undistortion, pyramids, masks). Debian ships the CMake
 # config only in libopencv-dev, which pulls every module (VTK, Qt, GDAL...); the three -dev packages
 # suffice, found here.

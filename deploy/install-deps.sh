@@ -16,7 +16,7 @@ PACKAGES="
   libturbojpeg0-dev libjpeg-dev libpng-dev
   libeigen3-dev libtbb-dev libssl-dev
   libopenmesh-dev libembree-dev libopenexr-dev libsuitesparse-dev libopenblas-dev
-  libdlib-dev libdlib-data
+  libdlib-dev libdlib-data libceres-dev python3-numpy
   libopencv-core-dev libopencv-imgproc-dev libopencv-calib3d-dev colmap
   util-linux procps
 "

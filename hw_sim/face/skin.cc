@@ -14,8 +14,14 @@ Eigen::MatrixXd NeutralBaseMm(const IctModel& m, const Subject& s) { return Base
 Skin BuildSkin(const IctModel& m, const Subject& s, const ExpressionDef* e, uint64_t take, int levels,
                const DetailField& detail, const RealismOptions& o) {
   const RestFrame rest = MakeRestFrame(m);
+  return BuildSkinPerformed(m, s, MakePerformance(m, rest, s, e, take, o), levels, detail, o);
+}
+
+Skin BuildSkinPerformed(const IctModel& m, const Subject& s, const Performance& performance, int levels,
+                        const DetailField& detail, const RealismOptions& o) {
+  const RestFrame rest = MakeRestFrame(m);
   Skin out;
-  out.performance = MakePerformance(m, rest, s, e, take, o);
+  out.performance = performance;
   const Performance& p = out.performance;
   Anatomy anatomy;
   if (o.out_of_model_shape) anatomy = MakeAnatomy(m, rest, s);

@@ -36,4 +36,10 @@ Eigen::MatrixXd NeutralBaseMm(const IctModel& model, const Subject& subject);
 Skin BuildSkin(const IctModel& model, const Subject& subject, const ExpressionDef* expression, uint64_t take,
                int levels, const DetailField& detail, const RealismOptions& options);
 
+// The same for a given performance (weights, asymmetry, correctives, pose). With exactly one weight
+// of 1 and nothing else, its base is the subject's own blendshape: the truth that rigging
+// (recon/rig) is evaluated against.
+Skin BuildSkinPerformed(const IctModel& model, const Subject& subject, const Performance& performance, int levels,
+                        const DetailField& detail, const RealismOptions& options);
+
 }  // namespace facerig::sim

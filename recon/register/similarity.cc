@@ -37,10 +37,10 @@ Similarity FitSimilarity(const Eigen::MatrixXd& src, const Eigen::MatrixXd& dst,
 }
 
 Similarity FitSimilarityRobust(const Eigen::MatrixXd& src, const Eigen::MatrixXd& dst, const Eigen::VectorXd& weights,
-                               double min_threshold_mm, std::vector<char>* inlier) {
+                               double min_threshold_mm, std::vector<char>* inlier, bool with_scale) {
   const int n = static_cast<int>(src.rows());
   Eigen::VectorXd w = weights.size() == n ? weights : Eigen::VectorXd::Ones(n);
-  Similarity S = FitSimilarity(src, dst, w);
+  Similarity S = FitSimilarity(src, dst, w, with_scale);
   std::vector<char> keep(n, 1);
   for (int round = 0; round < 5; ++round) {
     std::vector<double> r(n);
@@ -57,7 +57,7 @@ Similarity FitSimilarityRobust(const Eigen::MatrixXd& src, const Eigen::MatrixXd
       if (!k) wk[i] = 0;
     }
     if (!changed && round > 0) break;
-    S = FitSimilarity(src, dst, wk);
+    S = FitSimilarity(src, dst, wk, with_scale);
   }
   if (inlier) *inlier = keep;
   return S;

@@ -23,8 +23,8 @@ Similarity FitSimilarity(const Eigen::MatrixXd& src, const Eigen::MatrixXd& dst,
 
 // FitSimilarity with the worst pairs dropped: repeated fits, each ignoring pairs whose residual
 // exceeds max(`min_threshold_mm`, 3 x the median residual). `inlier` (optional, #N) receives 1 for
-// pairs kept.
+// pairs kept. `with_scale` = false fits a rigid motion.
 Similarity FitSimilarityRobust(const Eigen::MatrixXd& src, const Eigen::MatrixXd& dst, const Eigen::VectorXd& weights,
-                               double min_threshold_mm, std::vector<char>* inlier = nullptr);
+                               double min_threshold_mm, std::vector<char>* inlier = nullptr, bool with_scale = true);
 
 }  // namespace facerig::recon

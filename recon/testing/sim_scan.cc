@@ -50,4 +50,15 @@ SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels, ui
   return out;
 }
 
+Eigen::MatrixXd SubjectShapeMm(uint64_t seed, const std::map<std::string, double>& ict_weights, int levels,
+                               const sim::RealismOptions& realism) {
+  const SimWorldData& w = World();
+  sim::Subject s = sim::MakeSubject(seed, static_cast<int>(w.model.identity.size()), "", realism);
+  sim::DetailField detail(w.model, s, sim::NeutralBaseMm(w.model, s));
+  sim::Performance p;
+  p.weights = ict_weights;
+  sim::Skin skin = sim::BuildSkinPerformed(w.model, s, p, levels, detail, realism);
+  return skin.base.topRows(IctRegions::kSkinEnd + 1);
+}
+
 }  // namespace facerig::recon::testing

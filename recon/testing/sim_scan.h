@@ -48,4 +48,11 @@ const Template& SharedTemplate();
 SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels, uint64_t take = 0,
                     const sim::RealismOptions& realism = {});
 
+// The subject's own blendshapes (hw_sim truth): the base mesh (#11248 by 3 mm, unposed) of subject
+// `seed` performing exactly `ict_weights` (ICT blendshape name -> weight; empty = its neutral), with
+// the subject's soft tissue but no per-take noise, asymmetry, correctives or pose, at `levels` of
+// subdivision (what MakeSimScan's base_mm is measured on).
+Eigen::MatrixXd SubjectShapeMm(uint64_t seed, const std::map<std::string, double>& ict_weights, int levels,
+                               const sim::RealismOptions& realism = {});
+
 }  // namespace facerig::recon::testing
