@@ -1,0 +1,328 @@
+#include "recon/bilinear/bilinear_model.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+
+#include "common/base/parallel.h"
+#include "common/fs/array_file.h"
+#include "recon/rig/blendshapes.h"
+#include "recon/rig/rig_io.h"
+
+namespace facerig::recon {
+
+Status ModelOptions::Check() const {
+  if (identity_rank < 1) return MakeError(ErrorCode::kInvalidArgument, "model: --identity-rank must be >= 1");
+  if (chunk < 1024) return MakeError(ErrorCode::kInvalidArgument, "model: chunk must be >= 1024 columns");
+  return OkStatus();
+}
+
+namespace {
+
+class RigFiles final : public ShapeSource {
+ public:
+  std::vector<ArrayFileReader> readers;
+  std::vector<std::string> ids;
+  int64_t m = 0;
+  int subjects() const override { return static_cast<int>(readers.size()); }
+  int64_t row_length() const override { return m; }
+  Status Read(int n, int64_t first, int64_t count, double* out) const override {
+    return readers[n].Read(kRigShapesArray, first, count, out);
+  }
+  std::string SubjectId(int n) const override { return ids[n]; }
+};
+
+class Matrix final : public ShapeSource {
+ public:
+  Eigen::MatrixXd X;
+  std::vector<std::string> ids;
+  int subjects() const override { return static_cast<int>(X.rows()); }
+  int64_t row_length() const override { return X.cols(); }
+  Status Read(int n, int64_t first, int64_t count, double* out) const override {
+    for (int64_t k = 0; k < count; ++k) out[k] = X(n, first + k);
+    return OkStatus();
+  }
+  std::string SubjectId(int n) const override {
+    return n < static_cast<int>(ids.size()) ? ids[n] : fmt::format("S{:04d}", n);
+  }
+};
+
+class Function final : public ShapeSource {
+ public:
+  int n = 0;
+  int64_t m = 0;
+  std::function<void(int, int64_t, int64_t, double*)> fn;
+  int subjects() const override { return n; }
+  int64_t row_length() const override { return m; }
+  Status Read(int k, int64_t first, int64_t count, double* out) const override {
+    fn(k, first, count, out);
+    return OkStatus();
+  }
+  std::string SubjectId(int k) const override { return fmt::format("SYN{:04d}", k); }
+};
+
+// Rows [r0, r1) of X, columns [c0, c0 + w): (r1 - r0) by w.
+Status ReadBlock(const ShapeSource& s, int r0, int r1, int64_t c0, int64_t w, Eigen::MatrixXd* out, int threads) {
+  out->resize(r1 - r0, w);
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> buf(r1 - r0, w);
+  std::vector<Status> st(r1 - r0);
+  ParallelFor(
+      r1 - r0, [&](int k) { st[k] = s.Read(r0 + k, c0, w, buf.row(k).data()); }, threads);
+  for (int k = 0; k < r1 - r0; ++k) {
+    if (!st[k].ok()) return st[k].error().WithContext(s.SubjectId(r0 + k));
+  }
+  *out = buf;
+  return OkStatus();
+}
+
+// G rows [r0, N) against all columns 0..N-1 (the lower block for an update, everything for a build).
+Status GramPass(const ShapeSource& s, int r0, const ModelOptions& o, const ModelProgress& progress,
+                Eigen::MatrixXd* G) {
+  const int N = s.subjects();
+  const int64_t M = s.row_length();
+  Eigen::MatrixXd Xc, Xn;
+  for (int64_t c0 = 0; c0 < M; c0 += o.chunk) {
+    const int64_t w = std::min<int64_t>(o.chunk, M - c0);
+    if (Status st = ReadBlock(s, 0, N, c0, w, &Xc, o.threads); !st.ok()) return st;
+    if (r0 == 0) {
+      G->selfadjointView<Eigen::Lower>().rankUpdate(Xc);
+    } else {
+      G->bottomRows(N - r0).noalias() += Xc.bottomRows(N - r0) * Xc.transpose();
+    }
+    if (progress) progress("gram", c0 + w, M);
+  }
+  if (r0 == 0) {
+    *G = G->selfadjointView<Eigen::Lower>();
+  } else {
+    G->topRightCorner(r0, N - r0) = G->bottomLeftCorner(N - r0, r0).transpose();
+  }
+  return OkStatus();
+}
+
+Result<BilinearModel> Finish(const ShapeSource& s, Eigen::MatrixXd G, const ModelOptions& o,
+                             const ModelProgress& progress) {
+  const int N = s.subjects();
+  const int64_t M = s.row_length();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(G);
+  if (es.info() != Eigen::Success) return MakeError(ErrorCode::kInternal, "model: eigen-decomposition failed");
+  const int K = std::min(o.identity_rank, N);
+  BilinearModel m;
+  m.vertices = static_cast<int>(M / (3 * kModelExpressions));
+  for (int n = 0; n < N; ++n) m.subjects.push_back(s.SubjectId(n));
+  m.gram = std::move(G);
+  m.eigenvalues = es.eigenvalues().reverse();
+  m.identity.resize(N, K);
+  for (int k = 0; k < K; ++k) {
+    Eigen::VectorXd u = es.eigenvectors().col(N - 1 - k);
+    Eigen::Index big;
+    u.cwiseAbs().maxCoeff(&big);
+    if (u[big] < 0) u = -u;
+    m.identity.col(k) = u;
+  }
+  m.id_mean = m.identity.colwise().mean().transpose();
+  m.id_var = (m.identity.rowwise() - m.id_mean.transpose()).colwise().squaredNorm().transpose() / std::max(1, N);
+  m.core.resize(M, K);
+  Eigen::MatrixXd Xc;
+  for (int64_t c0 = 0; c0 < M; c0 += o.chunk) {
+    const int64_t w = std::min<int64_t>(o.chunk, M - c0);
+    if (Status st = ReadBlock(s, 0, N, c0, w, &Xc, o.threads); !st.ok()) return st.error();
+    m.core.middleRows(c0, w) = (Xc.transpose() * m.identity).cast<float>();
+    if (progress) progress("core", c0 + w, M);
+  }
+  return m;
+}
+
+Status CheckSource(const ShapeSource& s) {
+  if (s.subjects() < 1) return MakeError(ErrorCode::kInvalidArgument, "model: no subjects");
+  if (s.row_length() <= 0 || s.row_length() % (3 * kModelExpressions) != 0) {
+    return MakeError(ErrorCode::kInvalidArgument, "model: rows are not 52 shapes of 3V coordinates");
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<ShapeSource>> RigFileSource(const std::vector<std::filesystem::path>& rigs) {
+  auto src = std::make_unique<RigFiles>();
+  for (const auto& p : rigs) {
+    auto r = ArrayFileReader::Open(p);
+    if (!r.ok()) return r.error();
+    if (r->meta().value("format", "") != "facerig-rig") {
+      return MakeError(ErrorCode::kCorrupt, fmt::format("{}: not a rig file (from `recon rig`)", p.string()));
+    }
+    auto shape = r->Shape(kRigShapesArray);
+    if (!shape.ok()) return shape.error();
+    if (shape->size() != 3 || (*shape)[0] != kRigShapes || (*shape)[2] != 3) {
+      return MakeError(ErrorCode::kCorrupt, fmt::format("{}: shapes are not 52 by V by 3", p.string()));
+    }
+    const int64_t m = kRigShapes * (*shape)[1] * 3;
+    if (src->m != 0 && m != src->m) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       fmt::format("{}: {} vertices, the other rigs {} (mismatched topology)", p.string(), (*shape)[1],
+                                   src->m / (3 * kRigShapes)));
+    }
+    src->m = m;
+    src->ids.push_back(r->meta().value("subject", p.stem().string()));
+    src->readers.push_back(std::move(*r));
+  }
+  return std::unique_ptr<ShapeSource>(std::move(src));
+}
+
+std::unique_ptr<ShapeSource> MatrixSource(Eigen::MatrixXd X, std::vector<std::string> ids) {
+  auto s = std::make_unique<Matrix>();
+  s->X = std::move(X);
+  s->ids = std::move(ids);
+  return s;
+}
+
+std::unique_ptr<ShapeSource> FunctionSource(int subjects, int64_t row_length,
+                                            std::function<void(int, int64_t, int64_t, double*)> row) {
+  auto s = std::make_unique<Function>();
+  s->n = subjects;
+  s->m = row_length;
+  s->fn = std::move(row);
+  return s;
+}
+
+Result<BilinearModel> BuildModel(const ShapeSource& s, const ModelOptions& o, const ModelProgress& progress) {
+  if (Status st = o.Check(); !st.ok()) return st.error();
+  if (Status st = CheckSource(s); !st.ok()) return st.error();
+  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(s.subjects(), s.subjects());
+  if (Status st = GramPass(s, 0, o, progress, &G); !st.ok()) return st.error();
+  return Finish(s, std::move(G), o, progress);
+}
+
+Result<BilinearModel> UpdateModel(const BilinearModel& model, const ShapeSource& s, const ModelOptions& o,
+                                  const ModelProgress& progress) {
+  if (Status st = o.Check(); !st.ok()) return st.error();
+  if (Status st = CheckSource(s); !st.ok()) return st.error();
+  const int n0 = static_cast<int>(model.subjects.size());
+  if (s.row_length() != model.row_length()) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     fmt::format("model update: rigs of {} vertices, the model {} (mismatched topology)",
+                                 s.row_length() / (3 * kModelExpressions), model.vertices));
+  }
+  if (s.subjects() <= n0) return MakeError(ErrorCode::kInvalidArgument, "model update: no new subject");
+  for (int n = 0; n < n0; ++n) {
+    if (s.SubjectId(n) != model.subjects[n]) {
+      return MakeError(
+          ErrorCode::kInvalidArgument,
+          fmt::format("model update: subject {} is {}, the model has {} there", n, s.SubjectId(n), model.subjects[n]));
+    }
+  }
+  for (int n = n0; n < s.subjects(); ++n) {
+    for (int k = 0; k < n; ++k) {
+      if (s.SubjectId(k) == s.SubjectId(n)) {
+        return MakeError(ErrorCode::kAlreadyExists,
+                         fmt::format("model update: subject {} is in the model already (use `recon model rebuild` to "
+                                     "replace its rig)",
+                                     s.SubjectId(n)));
+      }
+    }
+  }
+  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(s.subjects(), s.subjects());
+  G.topLeftCorner(n0, n0) = model.gram;
+  if (Status st = GramPass(s, n0, o, progress, &G); !st.ok()) return st.error();
+  return Finish(s, std::move(G), o, progress);
+}
+
+Eigen::MatrixXd BilinearModel::Shape(const Eigen::VectorXd& w, int e) const {
+  const int64_t n3 = 3 * static_cast<int64_t>(vertices);
+  Eigen::VectorXd x = core.middleRows(e * n3, n3).cast<double>() * w;
+  return Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(x.data(), vertices, 3);
+}
+
+Eigen::MatrixXd BilinearModel::Evaluate(const Eigen::VectorXd& w, const Eigen::VectorXd& x) const {
+  Eigen::MatrixXd B0 = Shape(w, 0), V = x.size() > 0 ? Eigen::MatrixXd(x[0] * B0) : B0;
+  for (int e = 1; e < std::min<int>(kModelExpressions, static_cast<int>(x.size())); ++e) {
+    if (x[e] != 0) V += x[e] * (Shape(w, e) - B0);
+  }
+  return V;
+}
+
+double BilinearModel::Explained() const {
+  const double total = eigenvalues.sum();
+  return total > 0 ? eigenvalues.head(rank()).sum() / total : 0;
+}
+
+Result<double> ReconstructionRmsMm(const BilinearModel& m, const ShapeSource& s, int n) {
+  const int64_t M = s.row_length();
+  if (M != m.row_length()) return MakeError(ErrorCode::kInvalidArgument, "model: source of another topology");
+  Eigen::VectorXd row(M);
+  if (Status st = s.Read(n, 0, M, row.data()); !st.ok()) return st.error();
+  // Identity weights by projection onto the core's columns: u = argmin |C u - x| (C has orthogonal
+  // columns, C^T C = diag(lambda_K), when x is one of the model's subjects).
+  Eigen::MatrixXd C = m.core.cast<double>();
+  Eigen::VectorXd u = (C.transpose() * C).ldlt().solve(C.transpose() * row);
+  return std::sqrt((C * u - row).squaredNorm() / (static_cast<double>(M) / 3));
+}
+
+Status WriteModelFile(const std::filesystem::path& path, const BilinearModel& m) {
+  ArrayFileContents c;
+  NdArray core = ToArray(m.core.cast<double>(), DType::kF32);
+  core.shape = {kModelExpressions, 3 * static_cast<int64_t>(m.vertices), m.rank()};
+  c.arrays["core"] = std::move(core);
+  c.arrays["gram"] = ToArray(m.gram);
+  c.arrays["eigenvalues"] = ToArray(Eigen::MatrixXd(m.eigenvalues));
+  c.arrays["identity"] = ToArray(m.identity);
+  c.arrays["id_mean"] = ToArray(Eigen::MatrixXd(m.id_mean));
+  c.arrays["id_var"] = ToArray(Eigen::MatrixXd(m.id_var));
+  std::vector<std::string> names;
+  for (const auto& d : RigShapes()) names.push_back(d.name);
+  c.meta = {{"format", "facerig-bilinear"},
+            {"version", 1},
+            {"subjects", m.subjects},
+            {"vertices", m.vertices},
+            {"identity_rank", m.rank()},
+            {"expressions", names},
+            {"units", "mm"},
+            {"modes", "core [expression e, coordinate 3v + c, identity k]; T = C x3 U_K"},
+            {"explained", m.Explained()}};
+  return WriteArrayFile(path, c);
+}
+
+Result<BilinearModel> ReadModelFile(const std::filesystem::path& path) {
+  auto c = ReadArrayFile(path);
+  if (!c.ok()) return c.error();
+  if (c->meta.value("format", "") != "facerig-bilinear") {
+    return MakeError(ErrorCode::kCorrupt, fmt::format("{}: not a bilinear model file", path.string()));
+  }
+  BilinearModel m;
+  try {
+    m.subjects = c->meta.at("subjects").get<std::vector<std::string>>();
+    m.vertices = c->meta.at("vertices").get<int>();
+  } catch (const std::exception& e) {
+    return MakeError(ErrorCode::kCorrupt, fmt::format("{}: bad model metadata: {}", path.string(), e.what()));
+  }
+  auto get = [&](const char* name, Eigen::MatrixXd* out) -> Status {
+    auto a = c->Get(name);
+    if (!a.ok()) return a.error().WithContext(path.string());
+    NdArray flat = **a;
+    if (std::string(name) == "core" && flat.shape.size() == 3)
+      flat.shape = {flat.shape[0] * flat.shape[1], flat.shape[2]};
+    auto mat = ToMatrixD(flat);
+    if (!mat.ok()) return mat.error().WithContext(path.string());
+    *out = std::move(*mat);
+    return OkStatus();
+  };
+  Eigen::MatrixXd core, ev, mean, var;
+  for (auto [name, out] :
+       {std::pair{"core", &core}, std::pair{"gram", &m.gram}, std::pair{"eigenvalues", &ev},
+        std::pair{"identity", &m.identity}, std::pair{"id_mean", &mean}, std::pair{"id_var", &var}}) {
+    if (Status s = get(name, out); !s.ok()) return s.error();
+  }
+  const int N = static_cast<int>(m.subjects.size());
+  if (m.gram.rows() != N || m.identity.rows() != N || core.rows() != m.row_length() ||
+      core.cols() != m.identity.cols()) {
+    return MakeError(ErrorCode::kCorrupt, fmt::format("{}: arrays of inconsistent sizes", path.string()));
+  }
+  m.core = core.cast<float>();
+  m.eigenvalues = ev.col(0);
+  m.id_mean = mean.col(0);
+  m.id_var = var.col(0);
+  return m;
+}
+
+}  // namespace facerig::recon
