@@ -203,6 +203,7 @@ ArrayFileReader::ArrayFileReader(ArrayFileReader&& o) noexcept
       fd_(o.fd_),
       payload_(o.payload_),
       meta_(std::move(o.meta_)),
+      payload_sha256_(std::move(o.payload_sha256_)),
       entries_(std::move(o.entries_)) {
   o.fd_ = -1;
 }
@@ -213,6 +214,7 @@ ArrayFileReader& ArrayFileReader::operator=(ArrayFileReader&& o) noexcept {
     fd_ = o.fd_;
     payload_ = o.payload_;
     meta_ = std::move(o.meta_);
+    payload_sha256_ = std::move(o.payload_sha256_);
     entries_ = std::move(o.entries_);
     o.fd_ = -1;
   }
@@ -249,6 +251,7 @@ Result<ArrayFileReader> ArrayFileReader::Open(const std::filesystem::path& path)
   const off_t file_size = ::lseek(r.fd_, 0, SEEK_END);
   try {
     r.meta_ = h->first.value("meta", nlohmann::json::object());
+    r.payload_sha256_ = h->first.value("payload_sha256", "");
     for (const auto& e : h->first["arrays"]) {
       auto dt = ParseDType(e.at("dtype").get<std::string>());
       if (!dt.ok()) return dt.error().WithContext(path.string());

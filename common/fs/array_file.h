@@ -56,6 +56,7 @@ class ArrayFileReader {
   ArrayFileReader& operator=(ArrayFileReader&&) noexcept;
   ~ArrayFileReader();
   const nlohmann::json& meta() const { return meta_; }
+  const std::string& payload_sha256() const { return payload_sha256_; }  // as the header states it
   Result<std::vector<int64_t>> Shape(const std::string& name) const;
   // Elements [first, first + count) of the flattened array `name`, converted to double.
   Status Read(const std::string& name, int64_t first, int64_t count, double* out) const;
@@ -71,6 +72,7 @@ class ArrayFileReader {
   int fd_ = -1;
   int64_t payload_ = 0;
   nlohmann::json meta_;
+  std::string payload_sha256_;
   std::map<std::string, Entry> entries_;
 };
 

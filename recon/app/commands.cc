@@ -410,6 +410,8 @@ Status RunLandmarks(const LandmarksArgs& a) {
   return AtomicWriteFile(report, lm->Report().dump(1));
 }
 
+fs::path ExpressionsFileOf(const CommonArgs& c) { return ExpressionsFile(c); }
+
 Status RunMvsCommand(const MvsArgs& a) {
   if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "mvs: --out is required");
   if (Status s = a.mvs.Check(); !s.ok()) return s;

@@ -21,6 +21,9 @@ struct CommonArgs {
   bool strict_manifold = false;             // refuse non-manifold scans instead of repairing them
 };
 
+// The expression definitions in use: --expressions, else config/expressions.json.
+std::filesystem::path ExpressionsFileOf(const CommonArgs& c);
+
 struct RegisterArgs {
   CommonArgs common;
   std::filesystem::path scan;               // .ply / .obj

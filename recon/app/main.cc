@@ -5,6 +5,7 @@
 #include <map>
 
 #include "recon/app/commands.h"
+#include "recon/app/model_commands.h"
 
 int main(int argc, char** argv) {
   using namespace facerig::recon;
@@ -149,6 +150,47 @@ int main(int argc, char** argv) {
   e->add_option("--out", ev.out, "report JSON (default <session-out>/eval.json)");
   add_common(e);
 
+  RigArgs rg;
+  bool no_obj = false;
+  auto* rgc = app.add_subcommand("rig", "a subject's 52 blendshapes from its session's TU meshes (example-based rigging)");
+  rgc->add_option("--session-out", rg.session_out, "a `recon session --out` folder (session.json, <expression>/tu.obj)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  rgc->add_option("--subject", rg.subject, "subject id (default: session.json's)");
+  rgc->add_flag("--allow-missing", rg.allow_missing, "rig from the expressions there when some of the 20 are missing");
+  rgc->add_option("--iterations", rg.rig.iterations, "weight / blendshape alternations")->capture_default_str();
+  rgc->add_option("--beta", rg.rig.beta, "blendshape prior weight (towards the generic shapes carried onto the subject)")
+      ->capture_default_str();
+  rgc->add_option("--gamma-mm2", rg.rig.gamma_mm2, "weight prior (towards the protocol's weights), mm^2")->capture_default_str();
+  rgc->add_option("--stable-max-mm", rg.rig.stable_max_mm, "alignment: vertices no generic shape moves more than this")
+      ->capture_default_str();
+  rgc->add_flag("--no-obj", no_obj, "do not write the 52 shapes as OBJ files");
+  rgc->add_option("--out", rg.out, "rig file (default <session-out>/rig/rig.frrig; rig.json beside)");
+  add_common(rgc);
+
+  ModelArgs md;
+  auto* mdc = app.add_subcommand("model", "the bilinear model: versions in a folder, updated as subjects are rigged");
+  mdc->require_subcommand(1);
+  auto add_model = [&](CLI::App* c) {
+    c->add_option("--model-dir", md.model_dir, "model folder (versions v0001.frbm ..., models.sqlite)")->required();
+    c->add_option("--identity-rank", md.model.identity_rank, "identity components kept (e.g. 50 or 300)")->capture_default_str();
+    add_common(c);
+  };
+  auto* mu = mdc->add_subcommand("update", "add subjects' rigs to the current model (a new version)");
+  add_model(mu);
+  mu->add_option("--rig", md.rigs, "rig files of the new subjects (`recon rig`)")->required()->check(CLI::ExistingFile);
+  auto* mr = mdc->add_subcommand("rebuild", "a new version from scratch (default: the current version's subjects)");
+  add_model(mr);
+  mr->add_option("--rig", md.rigs, "rig files of every subject (default: the current version's)")->check(CLI::ExistingFile);
+  auto* mi = mdc->add_subcommand("info", "the versions and their subjects, as JSON");
+  mi->add_option("--model-dir", md.model_dir, "model folder")->required()->check(CLI::ExistingDirectory);
+  auto* mf = mdc->add_subcommand("fit", "fit the current model to a TU mesh (identity, expression, pose)");
+  add_model(mf);
+  mf->add_option("--tu", md.tu, "TU mesh (template topology)")->required()->check(CLI::ExistingFile);
+  mf->add_option("--fit-rank", md.fit.identity_rank, "identity components used (0 = all of the model's)")->capture_default_str();
+  mf->add_option("--prior-mm2", md.fit.prior_mm2, "identity prior weight (mm^2)")->capture_default_str();
+  mf->add_option("--out", md.out, "report JSON; the fitted mesh goes to <stem>.obj");
+
   CLI11_PARSE(app, argc, argv);
   facerig::Status st;
   if (*r) {
@@ -176,6 +218,15 @@ int main(int argc, char** argv) {
   } else if (*e) {
     ev.common = common;
     st = RunEval(ev);
+  } else if (*rgc) {
+    rg.common = common;
+    rg.write_obj = !no_obj;
+    auto out = RunRig(rg);
+    if (!out.ok()) st = out.error();
+  } else if (*mdc) {
+    md.common = common;
+    md.action = *mu ? ModelAction::kUpdate : *mr ? ModelAction::kRebuild : *mf ? ModelAction::kFit : ModelAction::kInfo;
+    st = RunModel(md);
   }
   if (!st.ok()) {
     std::fprintf(stderr, "recon: %s\n", st.error().ToString().c_str());

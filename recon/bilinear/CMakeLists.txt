@@ -1,5 +1,6 @@
-#The bilinear model : Tucker(HOSVD on the identity mode) of the subjects' rigs, incremental updates,
-#versioned model files and their SQLite registry.
-facerig_library(facerig_recon_bilinear SOURCES bilinear_model.cc DEPS facerig_recon_rig facerig_fs facerig_db
-                    facerig_base Eigen3::Eigen)
-    facerig_test(bilinear_test SOURCES bilinear_test.cc DEPS facerig_recon_bilinear LABEL unit TIMEOUT 300)
+# The bilinear model: Tucker (HOSVD on the identity mode) of the subjects' rigs, incremental updates,
+# versioned model files and their SQLite registry; fitting it to a TU mesh.
+facerig_library(facerig_recon_bilinear
+  SOURCES bilinear_model.cc model_store.cc bilinear_fit.cc representation.cc
+  DEPS facerig_recon_rig facerig_recon_register facerig_fs facerig_db facerig_image facerig_opencv facerig_base Eigen3::Eigen)
+facerig_test(bilinear_test SOURCES bilinear_test.cc DEPS facerig_recon_bilinear LABEL unit TIMEOUT 300)

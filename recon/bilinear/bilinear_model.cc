@@ -32,6 +32,7 @@ class RigFiles final : public ShapeSource {
     return readers[n].Read(kRigShapesArray, first, count, out);
   }
   std::string SubjectId(int n) const override { return ids[n]; }
+  std::string Fingerprint(int n) const override { return readers[n].payload_sha256(); }
 };
 
 class Matrix final : public ShapeSource {

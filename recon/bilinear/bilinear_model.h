@@ -48,6 +48,8 @@ class ShapeSource {
   // Elements [first, first + count) of subject n's row (mm).
   virtual Status Read(int n, int64_t first, int64_t count, double* out) const = 0;
   virtual std::string SubjectId(int n) const = 0;
+  // What identifies subject n's data (a rig file's payload SHA-256; empty when not from a file).
+  virtual std::string Fingerprint(int /*n*/) const { return ""; }
 };
 
 // Rig files written by `recon rig` (recon/rig/rig_io.h), one per subject, read by range.

@@ -1,9 +1,7 @@
 #include "recon/rig/example_rig.h"
 
-#include <ceres/ceres.h>
 #include <fmt/format.h>
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <set>
@@ -12,6 +10,7 @@
 #include "common/base/parallel.h"
 #include "common/base/time.h"
 #include "recon/register/similarity.h"
+#include "recon/rig/bounded_ls.h"
 #include "recon/transfer/deformation_transfer.h"
 
 namespace facerig::recon {
@@ -54,26 +53,6 @@ Eigen::MatrixXd Rows(const Eigen::MatrixXd& V, const std::vector<int>& idx) {
   for (size_t k = 0; k < idx.size(); ++k) R.row(static_cast<Eigen::Index>(k)) = V.row(idx[k]);
   return R;
 }
-
-// The weight step's exact quadratic: |L^T a - L^-1 g|^2 = a^T H a - 2 g^T a + const, H = L L^T.
-class QuadraticCost final : public ceres::SizedCostFunction<kRigExpressions, kRigExpressions> {
- public:
-  QuadraticCost(Eigen::MatrixXd Lt, Eigen::VectorXd c) : Lt_(std::move(Lt)), c_(std::move(c)) {}
-  bool Evaluate(double const* const* p, double* r, double** J) const override {
-    Eigen::Map<const Eigen::VectorXd> a(p[0], kRigExpressions);
-    Eigen::Map<Eigen::VectorXd>(r, kRigExpressions) = Lt_ * a - c_;
-    if (J && J[0]) {
-      using Jacobian = Eigen::Matrix<double, kRigExpressions, kRigExpressions, Eigen::RowMajor>;
-      Eigen::Map<Jacobian> jac(J[0]);
-      jac = Lt_;
-    }
-    return true;
-  }
-
- private:
-  Eigen::MatrixXd Lt_;
-  Eigen::VectorXd c_;
-};
 
 }  // namespace
 
@@ -238,39 +217,15 @@ Result<RigResult> RigSubject(const Template& tmpl, const GenericRig& g, const st
     }
     Eigen::MatrixXd H = D.transpose() * D / nface;
     H.diagonal().array() += gamma + 1e-9;
-    Eigen::LLT<Eigen::MatrixXd> llt(H);
-    if (llt.info() != Eigen::Success) return MakeError(ErrorCode::kInternal, "rig: weight step not positive definite");
-    const Eigen::MatrixXd L = llt.matrixL();
-    const Eigen::MatrixXd Lt = L.transpose();
     for (int j = 0; j < m; ++j) {
       Eigen::VectorXd r(3 * face.size());
       for (size_t k = 0; k < face.size(); ++k) {
         r.segment<3>(3 * static_cast<Eigen::Index>(k)) = (S[j].row(face[k]) - S0.row(face[k])).transpose();
       }
       Eigen::VectorXd gv = D.transpose() * r / nface + gamma * nominal.row(j).transpose();
-      Eigen::VectorXd c = L.triangularView<Eigen::Lower>().solve(gv);
-      Eigen::VectorXd a = alpha.row(j).transpose().cwiseMax(0.0).cwiseMin(1.0);
-      ceres::Problem problem;
-      problem.AddResidualBlock(new QuadraticCost(Lt, c), nullptr, a.data());
-      for (int i = 0; i < kRigExpressions; ++i) {
-        problem.SetParameterLowerBound(a.data(), i, 0.0);
-        problem.SetParameterUpperBound(a.data(), i, 1.0);
-      }
-      ceres::Solver::Options so;
-      so.linear_solver_type = ceres::DENSE_QR;
-      so.max_num_iterations = 100;
-      so.function_tolerance = 1e-12;
-      so.gradient_tolerance = 1e-12;
-      so.parameter_tolerance = 1e-10;
-      so.logging_type = ceres::SILENT;
-      so.num_threads = 1;
-      ceres::Solver::Summary summary;
-      ceres::Solve(so, &problem, &summary);
-      if (!summary.IsSolutionUsable()) {
-        return MakeError(ErrorCode::kInternal,
-                         fmt::format("rig: weight solve of {} failed: {}", res.expressions[j], summary.message));
-      }
-      alpha.row(j) = a.transpose();
+      auto a = SolveBoundedQuadratic(H, gv, alpha.row(j).transpose(), 0.0, 1.0);
+      if (!a.ok()) return a.error().WithContext(fmt::format("rig: weights of {}", res.expressions[j]));
+      alpha.row(j) = a->transpose();
     }
     return OkStatus();
   };

@@ -1,0 +1,234 @@
+#include "recon/app/model_commands.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "common/base/log.h"
+#include "common/fs/atomic_file.h"
+#include "common/protocol/expression_protocol.h"
+#include "recon/bilinear/model_store.h"
+#include "recon/mesh/mesh.h"
+#include "recon/rig/blendshapes.h"
+#include "recon/rig/rig_io.h"
+#include "recon/template/template.h"
+
+namespace facerig::recon {
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+auto Log() { return Logger("recon"); }
+
+Result<Template> RigTemplate(const CommonArgs& c) {
+  TemplateOptions to;
+  to.ict_dir = c.ict_dir;
+  to.identities = 0;
+  to.expressions = true;
+  return LoadTemplate(to);
+}
+}  // namespace
+
+Result<fs::path> RunRig(const RigArgs& a) {
+  if (a.session_out.empty())
+    return MakeError(ErrorCode::kInvalidArgument, "rig: give --session-out (a `recon session --out` folder)");
+  auto sj_text = ReadFile(a.session_out / "session.json");
+  if (!sj_text.ok())
+    return sj_text.error().WithContext("rig: --session-out has no session.json (run `recon session` first)");
+  json sj = json::parse(*sj_text, nullptr, false);
+  if (sj.is_discarded() || !sj.is_object()) {
+    return MakeError(ErrorCode::kCorrupt, fmt::format("{}: unreadable", (a.session_out / "session.json").string()));
+  }
+  const std::string subject = !a.subject.empty() ? a.subject : sj.value("subject", std::string());
+  if (subject.empty()) return MakeError(ErrorCode::kInvalidArgument, "rig: no subject in session.json; give --subject");
+  // The reconstructed expressions (no error in session.json, a tu.obj on disk), in protocol order.
+  std::set<std::string> done;
+  for (const auto& e : sj.value("expressions", json::array())) {
+    if (!e.contains("error") && e.contains("expression")) done.insert(e["expression"].get<std::string>());
+  }
+  auto tmpl = RigTemplate(a.common);
+  if (!tmpl.ok()) return tmpl.error();
+  std::vector<RigExpression> in;
+  std::vector<std::string> missing, others;
+  for (const auto& name : FaceScapeProtocol()) {
+    const fs::path tu = a.session_out / name / "tu.obj";
+    if (!done.count(name) || !fs::exists(tu)) {
+      missing.push_back(name);
+      continue;
+    }
+    auto mesh = ReadMesh(tu, {LengthUnit::kMillimetre});
+    if (!mesh.ok()) return mesh.error().WithContext("rig");
+    if (mesh->V.rows() != tmpl->num_vertices()) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       fmt::format("rig: {} has {} vertices, the template {} (not a TU mesh of this template)",
+                                   tu.string(), mesh->V.rows(), tmpl->num_vertices()));
+    }
+    in.push_back({name, mesh->V});
+    if (name != "neutral") others.push_back(name);
+  }
+  if (std::find(missing.begin(), missing.end(), "neutral") != missing.end()) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("rig: {} has no neutral TU mesh", a.session_out.string()));
+  }
+  if (!missing.empty()) {
+    std::string list;
+    for (const auto& m : missing) list += (list.empty() ? "" : ", ") + m;
+    if (!a.allow_missing) {
+      return MakeError(ErrorCode::kFailedPrecondition,
+                       fmt::format("rig: {} lacks {} of the 20 expressions ({}); reconstruct them, or rig from the {} "
+                                   "there with --allow-missing",
+                                   a.session_out.string(), missing.size(), list, in.size()));
+    }
+    Log()->warn("rig: {} expressions missing ({}), rigging from {}", missing.size(), list, in.size());
+  }
+  auto defs = LoadExpressions(ExpressionsFileOf(a.common), tmpl->model->expression_names);
+  if (!defs.ok()) return defs.error();
+  auto nominal = ProtocolRigWeights(*defs, others);
+  if (!nominal.ok()) return nominal.error();
+  auto generic = MakeGenericRig(*tmpl);
+  if (!generic.ok()) return generic.error();
+  RigOptions ro = a.rig;
+  if (a.common.threads > 0) ro.threads = a.common.threads;
+  Log()->info("rig {}: {} expressions, {} iterations", subject, in.size(), ro.iterations);
+  auto rig = RigSubject(*tmpl, *generic, in, *nominal, ro);
+  if (!rig.ok()) return rig.error();
+  const fs::path out = a.out.empty() ? a.session_out / "rig" / "rig.frrig" : a.out;
+  if (Status s = WriteRigFile(out, subject, *rig, ro); !s.ok()) return s.error();
+  json rows = json::array();
+  double worst = 0;
+  for (size_t j = 0; j < rig->expressions.size(); ++j) {
+    json w = json::object();
+    for (int i = 0; i < kRigExpressions; ++i) {
+      if (rig->weights(static_cast<Eigen::Index>(j), i) >= 0.05)
+        w[RigShapes()[i + 1].name] = rig->weights(static_cast<Eigen::Index>(j), i);
+    }
+    rows.push_back({{"expression", rig->expressions[j]},
+                    {"residual_face_mean_mm", rig->residual_mm[j]},
+                    {"residual_face_max_mm", rig->residual_max_mm[j]},
+                    {"align_rms_mm", rig->align_rms_mm[j]},
+                    {"weights", w}});
+    worst = std::max(worst, rig->residual_mm[j]);
+    Log()->info("  {:<14} residual face mean {:.3f} mm, max {:.2f} mm", rig->expressions[j], rig->residual_mm[j],
+                rig->residual_max_mm[j]);
+  }
+  json report{{"subject", subject},
+              {"rig", out.string()},
+              {"expressions", rows},
+              {"missing", missing},
+              {"worst_residual_face_mean_mm", worst},
+              {"seconds", rig->seconds},
+              {"stable_vertices", rig->stable_vertices}};
+  if (Status s = AtomicWriteFile(out.parent_path() / (out.stem().string() + ".json"), report.dump(1)); !s.ok())
+    return s.error();
+  if (a.write_obj) {
+    Mesh m = tmpl->mesh;
+    for (int e = 0; e < kRigShapes; ++e) {
+      m.V = rig->Shape(e);
+      if (Status s = WriteMesh(out.parent_path() / "shapes" / fmt::format("{:02d}_{}.obj", e, RigShapes()[e].name), m);
+          !s.ok()) {
+        return s.error();
+      }
+    }
+  }
+  Log()->info("rig {}: 52 blendshapes in {:.1f} s, worst expression residual {:.3f} mm face mean -> {}", subject,
+              rig->seconds, worst, out.string());
+  return out;
+}
+
+namespace {
+json VersionJson(const ModelVersion& v) {
+  return {{"version", v.version},
+          {"file", v.file.string()},
+          {"created", v.created},
+          {"kind", v.kind},
+          {"identity_rank", v.identity_rank},
+          {"subjects", v.subjects},
+          {"explained", v.explained},
+          {"seconds", v.seconds},
+          {"sha256", v.sha256}};
+}
+}  // namespace
+
+Status RunModel(const ModelArgs& a) {
+  if (a.model_dir.empty()) return MakeError(ErrorCode::kInvalidArgument, "model: give --model-dir");
+  auto store = ModelStore::Open(a.model_dir);
+  if (!store.ok()) return store.error();
+  ModelOptions mo = a.model;
+  if (a.common.threads > 0) mo.threads = a.common.threads;
+  int64_t last_pct = -1;
+  auto progress = [&](const std::string& stage, int64_t done, int64_t total) {
+    int64_t pct = 100 * done / std::max<int64_t>(1, total);
+    if (pct / 25 != last_pct / 25 || done == total) Log()->info("model: {} {}%", stage, pct);
+    last_pct = pct;
+  };
+  switch (a.action) {
+    case ModelAction::kUpdate: {
+      auto v = (*store).Update(a.rigs, mo, progress);
+      if (!v.ok()) return v.error();
+      return OkStatus();
+    }
+    case ModelAction::kRebuild: {
+      auto v = (*store).Rebuild(a.rigs, mo, progress);
+      if (!v.ok()) return v.error();
+      return OkStatus();
+    }
+    case ModelAction::kInfo: {
+      auto all = (*store).Versions();
+      if (!all.ok()) return all.error();
+      json j = json::array();
+      for (const auto& v : *all) j.push_back(VersionJson(v));
+      std::printf("%s\n", j.dump(1).c_str());
+      if (all->empty())
+        Log()->info("model: {} holds no version yet (`recon model update --rig ...`)", a.model_dir.string());
+      return OkStatus();
+    }
+    case ModelAction::kFit: {
+      if (a.tu.empty()) return MakeError(ErrorCode::kInvalidArgument, "model fit: give --tu (a TU mesh)");
+      auto cur = (*store).Current();
+      if (!cur.ok()) return cur.error();
+      if (!*cur)
+        return MakeError(ErrorCode::kFailedPrecondition, "model fit: no model version yet (`recon model update`)");
+      auto model = (*store).Load(**cur);
+      if (!model.ok()) return model.error();
+      auto mesh = ReadMesh(a.tu, {LengthUnit::kMillimetre});
+      if (!mesh.ok()) return mesh.error();
+      TemplateOptions to;
+      to.ict_dir = a.common.ict_dir;
+      to.identities = 0;
+      to.expressions = false;
+      auto tmpl = LoadTemplate(to);
+      if (!tmpl.ok()) return tmpl.error();
+      std::vector<int> face;
+      for (int v = 0; v < tmpl->num_vertices(); ++v) {
+        if (tmpl->InFace(v)) face.push_back(v);
+      }
+      auto fit = FitBilinear(*model, mesh->V, face, a.fit);
+      if (!fit.ok()) return fit.error();
+      Log()->info("model fit: version {}, identity rank {}: face mean {:.3f} mm, rms {:.3f} mm", (*cur)->version,
+                  fit->identity.size(), fit->mean_mm, fit->rms_mm);
+      if (!a.out.empty()) {
+        json w = json::object();
+        for (int e = 1; e < kModelExpressions; ++e) {
+          if (fit->expression[e] >= 0.05) w[RigShapes()[e].name] = fit->expression[e];
+        }
+        json j{{"model_version", (*cur)->version},
+               {"tu", a.tu.string()},
+               {"identity_rank", fit->identity.size()},
+               {"face_mean_mm", fit->mean_mm},
+               {"face_rms_mm", fit->rms_mm},
+               {"identity", std::vector<double>(fit->identity.data(), fit->identity.data() + fit->identity.size())},
+               {"expression_weights", w}};
+        if (Status s = AtomicWriteFile(a.out, j.dump(1)); !s.ok()) return s;
+        Mesh m = tmpl->mesh;
+        m.V = fit->fitted;
+        if (Status s = WriteMesh(a.out.parent_path() / (a.out.stem().string() + ".obj"), m); !s.ok()) return s;
+      }
+      return OkStatus();
+    }
+  }
+  return OkStatus();
+}
+
+}  // namespace facerig::recon

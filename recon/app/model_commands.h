@@ -1,0 +1,43 @@
+// recon's rigging and bilinear-model commands (recon/rig, recon/bilinear), callable from the binary
+// and from tests, like commands.h.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "recon/app/commands.h"
+#include "recon/bilinear/bilinear_fit.h"
+#include "recon/bilinear/bilinear_model.h"
+#include "recon/rig/example_rig.h"
+
+namespace facerig::recon {
+
+// A subject's 52 blendshapes from a `recon session --out` folder's TU meshes (<expr>/tu.obj).
+struct RigArgs {
+  CommonArgs common;
+  std::filesystem::path session_out;  // holds session.json (its subject) and <expression>/tu.obj
+  std::string subject;                // default: session.json's subject
+  bool allow_missing = false;         // rig from the expressions there when some of the 20 are missing
+  RigOptions rig;
+  bool write_obj = true;      // <out folder>/shapes/<ee>_<name>.obj, with the template's UVs
+  std::filesystem::path out;  // rig file; default <session_out>/rig/rig.frrig (+ rig.json beside)
+};
+// The rig file written (RigArgs::out or its default).
+Result<std::filesystem::path> RunRig(const RigArgs& args);
+
+enum class ModelAction { kUpdate, kRebuild, kInfo, kFit };
+struct ModelArgs {
+  ModelAction action = ModelAction::kInfo;
+  CommonArgs common;
+  std::filesystem::path model_dir;          // versions + models.sqlite (model_store.h)
+  std::vector<std::filesystem::path> rigs;  // update: the new subjects; rebuild: all (empty = current's)
+  ModelOptions model;
+  std::filesystem::path tu;  // fit: a TU mesh (template topology)
+  FitOptions fit;
+  std::filesystem::path out;  // fit: report JSON (and <stem>.obj, the fitted mesh)
+};
+Status RunModel(const ModelArgs& args);
+
+}  // namespace facerig::recon

@@ -1,0 +1,101 @@
+#include "recon/bilinear/representation.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <opencv2/imgproc.hpp>
+
+#include "common/fs/atomic_file.h"
+#include "common/image/image_io.h"
+
+namespace facerig::recon {
+
+double CurveRow::FractionWithin(double mm) const {
+  if (errors_mm.empty()) return 0;
+  return static_cast<double>(std::upper_bound(errors_mm.begin(), errors_mm.end(), mm) - errors_mm.begin()) /
+         static_cast<double>(errors_mm.size());
+}
+
+Result<std::vector<CurveRow>> RepresentationPower(const BilinearModel& model,
+                                                  const std::vector<Eigen::MatrixXd>& meshes,
+                                                  const std::vector<int>& ranks, const std::vector<int>& mask,
+                                                  const FitOptions& options) {
+  if (meshes.empty()) return MakeError(ErrorCode::kInvalidArgument, "representation: no held-out meshes");
+  std::vector<CurveRow> rows;
+  for (int k : ranks) {
+    if (k < 1 || k > model.rank()) {
+      return MakeError(
+          ErrorCode::kInvalidArgument,
+          fmt::format("representation: rank {} outside 1..{} (the model's identity rank)", k, model.rank()));
+    }
+    CurveRow row;
+    row.rank = k;
+    FitOptions o = options;
+    o.identity_rank = k;
+    for (const auto& Y : meshes) {
+      auto fit = FitBilinear(model, Y, mask, o);
+      if (!fit.ok()) return fit.error();
+      if (mask.empty()) {
+        row.errors_mm.insert(row.errors_mm.end(), fit->per_vertex_mm.begin(), fit->per_vertex_mm.end());
+      } else {
+        for (int v : mask) row.errors_mm.push_back(fit->per_vertex_mm[v]);
+      }
+    }
+    std::sort(row.errors_mm.begin(), row.errors_mm.end());
+    double s = 0;
+    for (double e : row.errors_mm) s += e;
+    row.mean_mm = s / static_cast<double>(row.errors_mm.size());
+    row.median_mm = row.errors_mm[row.errors_mm.size() / 2];
+    row.p90_mm = row.errors_mm[row.errors_mm.size() * 9 / 10];
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveRow>& rows, double max_mm) {
+  const int W = 720, H = 480, x0 = 70, y0 = 420, x1 = 690, y1 = 30;
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Scalar axis(60, 60, 60), grid(225, 225, 225);
+  auto px = [&](double mm) { return x0 + static_cast<int>((x1 - x0) * std::clamp(mm / max_mm, 0.0, 1.0)); };
+  auto py = [&](double f) { return y0 - static_cast<int>((y0 - y1) * f); };
+  for (int i = 0; i <= 10; ++i) {
+    cv::line(img, {x0, py(i / 10.0)}, {x1, py(i / 10.0)}, grid, 1);
+    cv::putText(img, fmt::format("{:.1f}", i / 10.0), {x0 - 40, py(i / 10.0) + 5}, cv::FONT_HERSHEY_SIMPLEX, 0.4, axis,
+                1);
+  }
+  for (int i = 0; i <= 6; ++i) {
+    const double mm = max_mm * i / 6;
+    cv::line(img, {px(mm), y0}, {px(mm), y1}, grid, 1);
+    cv::putText(img, fmt::format("{:.1f}", mm), {px(mm) - 12, y0 + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, axis, 1);
+  }
+  cv::rectangle(img, {x0, y1}, {x1, y0}, axis, 1);
+  cv::putText(img, "error (mm)", {(x0 + x1) / 2 - 40, y0 + 42}, cv::FONT_HERSHEY_SIMPLEX, 0.5, axis, 1);
+  cv::putText(img, "fraction of face vertices", {8, y1 - 10}, cv::FONT_HERSHEY_SIMPLEX, 0.5, axis, 1);
+  const cv::Scalar colours[] = {{200, 60, 30},  {30, 140, 30},  {30, 60, 200},
+                                {150, 30, 150}, {20, 150, 170}, {90, 90, 90}};
+  for (size_t r = 0; r < rows.size(); ++r) {
+    const cv::Scalar c = colours[r % 6];
+    cv::Point prev{px(0), py(rows[r].FractionWithin(0))};
+    for (int i = 1; i <= 300; ++i) {
+      const double mm = max_mm * i / 300;
+      cv::Point p{px(mm), py(rows[r].FractionWithin(mm))};
+      cv::line(img, prev, p, c, 2, cv::LINE_AA);
+      prev = p;
+    }
+    cv::line(img, {x1 - 200, y0 - 30 - 22 * static_cast<int>(r)}, {x1 - 170, y0 - 30 - 22 * static_cast<int>(r)}, c, 2);
+    cv::putText(img, fmt::format("{} identity params: mean {:.2f} mm", rows[r].rank, rows[r].mean_mm),
+                {x1 - 165, y0 - 26 - 22 * static_cast<int>(r)}, cv::FONT_HERSHEY_SIMPLEX, 0.4, axis, 1);
+  }
+  std::vector<uint8_t> rgb(static_cast<size_t>(W) * H * 3);
+  for (int y = 0; y < H; ++y) {
+    for (int x = 0; x < W; ++x) {
+      const cv::Vec3b& b = img.at<cv::Vec3b>(y, x);  // stored as given: (r, g, b) channel order here
+      for (int c = 0; c < 3; ++c) rgb[(static_cast<size_t>(y) * W + x) * 3 + c] = b[c];
+    }
+  }
+  auto png = EncodePngRgb8(rgb, W, H);
+  if (!png.ok()) return png.error();
+  return AtomicWriteFile(path, *png);
+}
+
+}  // namespace facerig::recon
