@@ -13,7 +13,7 @@ PACKAGES="
   libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libcli11-dev
-  libturbojpeg0-dev libjpeg-dev libpng-dev
+  libturbojpeg0-dev libjpeg-dev libpng-dev zlib1g-dev
   libeigen3-dev libtbb-dev libssl-dev
   libopenmesh-dev libembree-dev libopenexr-dev libsuitesparse-dev libopenblas-dev
   libdlib-dev libdlib-data libceres-dev python3-numpy

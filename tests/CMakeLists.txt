@@ -22,3 +22,13 @@ facerig_test(mvs_scan_test SOURCES mvs_scan_test.cc
 # Rigging and the bilinear model on simulated subjects (issue #14).
 facerig_test(bilinear_model_test SOURCES bilinear_model_test.cc
   DEPS facerig_recon_app facerig_recon_testing LABEL integration TIMEOUT 900)
+# The exported .npz read with Debian's numpy the way the FaceScape toolkit's loader reads it.
+if(FACERIG_BUILD_TESTS)
+  set_tests_properties(bilinear_model_test PROPERTIES FIXTURES_SETUP bilinear_export)
+  add_test(NAME facescape_npz_numpy_test
+    COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/facescape_npz_check.py
+            ${CMAKE_BINARY_DIR}/test-tmp/bilinear_model/export/facescape_bm.npz
+            ${CMAKE_BINARY_DIR}/test-tmp/bilinear_model/export/reference.npz)
+  set_tests_properties(facescape_npz_numpy_test PROPERTIES LABELS integration TIMEOUT 120
+    FIXTURES_REQUIRED bilinear_export PASS_REGULAR_EXPRESSION "facescape_npz_check: OK")
+endif()

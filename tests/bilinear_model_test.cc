@@ -15,6 +15,7 @@
 #include "recon/app/model_commands.h"
 #include "recon/bilinear/model_store.h"
 #include "recon/bilinear/representation.h"
+#include "recon/export/npz.h"
 #include "recon/mesh/mesh.h"
 #include "recon/rig/rig_io.h"
 #include "recon/testing/sim_scan.h"
@@ -103,6 +104,38 @@ TEST(BilinearModel, RigsUpdateTheModelAndHeldOutSubjectsAreFitted) {
       const Eigen::MatrixXd B = rebuilt->Shape(rebuilt->identity.row(n).transpose(), e);
       EXPECT_LT((B - r.Shape(e)).cwiseAbs().maxCoeff(), 1e-3) << n << " " << e;
     }
+  }
+
+  // FaceScape's .npz and TU layout; facescape_npz_check.py (numpy) reproduces these references.
+  {
+    ExportArgs ex;
+    ex.model_dir = model_dir;
+    ex.session_outs = {Work() / "session_1500"};
+    ex.out = Work() / "export";
+    ASSERT_TRUE(RunExport(ex).ok());
+    EXPECT_TRUE(fs::exists(ex.out / "1/models_reg/2_smile.obj"));
+    auto info = nlohmann::json::parse(*ReadFile(ex.out / "facescape_bm_info.json"));
+    EXPECT_EQ(info["identities"].size(), static_cast<size_t>(kSubjects));
+    EXPECT_FALSE(info["identities"][0].contains("age"));  // personal fields only when asked
+    std::vector<int32_t> ns, es;
+    std::vector<double> verts;
+    for (int n : {0, 4}) {
+      RigResult r;
+      ASSERT_TRUE(ReadRigFile(rigs[n], &r).ok());
+      for (int e : {0, 27, 46}) {
+        ns.push_back(n);
+        es.push_back(e);
+        const Eigen::MatrixXd B = r.Shape(e);
+        for (int v = 0; v < B.rows(); ++v) {
+          for (int c = 0; c < 3; ++c) verts.push_back(B(v, c));
+        }
+      }
+    }
+    NpzWriter ref;
+    ref.AddI32("n", {static_cast<int64_t>(ns.size())}, ns);
+    ref.AddI32("e", {static_cast<int64_t>(es.size())}, es);
+    ref.AddF64("verts", {static_cast<int64_t>(ns.size()), testing::SharedTemplate().num_vertices(), 3}, verts);
+    ASSERT_TRUE(ref.Write(ex.out / "reference.npz").ok());
   }
 
   // Bad inputs leave the current version as it was and say what to do.

@@ -191,6 +191,15 @@ int main(int argc, char** argv) {
   mf->add_option("--prior-mm2", md.fit.prior_mm2, "identity prior weight (mm^2)")->capture_default_str();
   mf->add_option("--out", md.out, "report JSON; the fitted mesh goes to <stem>.obj");
 
+  ExportArgs ex;
+  auto* exc = app.add_subcommand("export", "FaceScape-format exports (the toolkit's .npz, the TU layout)");
+  exc->add_option("--model-dir", ex.model_dir, "model folder (its current version is exported)")->required()->check(CLI::ExistingDirectory);
+  exc->add_option("--session-out", ex.session_outs, "`recon session --out` folders whose TU meshes to export");
+  exc->add_flag("--with-personal", ex.with_personal, "gender and age in the info list (default: left out)");
+  exc->add_option("--db", ex.db, "rigd database (for --with-personal)")->check(CLI::ExistingFile);
+  exc->add_option("--out", ex.out, "output folder")->required();
+  add_common(exc);
+
   CLI11_PARSE(app, argc, argv);
   facerig::Status st;
   if (*r) {
@@ -227,6 +236,9 @@ int main(int argc, char** argv) {
     md.common = common;
     md.action = *mu ? ModelAction::kUpdate : *mr ? ModelAction::kRebuild : *mf ? ModelAction::kFit : ModelAction::kInfo;
     st = RunModel(md);
+  } else if (*exc) {
+    ex.common = common;
+    st = RunExport(ex);
   }
   if (!st.ok()) {
     std::fprintf(stderr, "recon: %s\n", st.error().ToString().c_str());

@@ -10,10 +10,12 @@
 #include "common/fs/atomic_file.h"
 #include "common/protocol/expression_protocol.h"
 #include "recon/bilinear/model_store.h"
+#include "recon/export/facescape_export.h"
 #include "recon/mesh/mesh.h"
 #include "recon/rig/blendshapes.h"
 #include "recon/rig/rig_io.h"
 #include "recon/template/template.h"
+#include "rigd/store/store.h"
 
 namespace facerig::recon {
 namespace fs = std::filesystem;
@@ -227,6 +229,61 @@ Status RunModel(const ModelArgs& a) {
       }
       return OkStatus();
     }
+  }
+  return OkStatus();
+}
+
+Status RunExport(const ExportArgs& a) {
+  if (a.model_dir.empty() || a.out.empty())
+    return MakeError(ErrorCode::kInvalidArgument, "export: give --model-dir and --out");
+  if (a.with_personal && a.db.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "export: --with-personal needs --db (the rigd database holding them)");
+  }
+  auto store = ModelStore::Open(a.model_dir);
+  if (!store.ok()) return store.error();
+  auto cur = store->Current();
+  if (!cur.ok()) return cur.error();
+  if (!*cur) return MakeError(ErrorCode::kFailedPrecondition, "export: no model version yet (`recon model update`)");
+  auto model = store->Load(**cur);
+  if (!model.ok()) return model.error();
+  TemplateOptions to;
+  to.ict_dir = a.common.ict_dir;
+  to.identities = 0;
+  to.expressions = false;
+  auto tmpl = LoadTemplate(to);
+  if (!tmpl.ok()) return tmpl.error();
+  std::vector<SubjectRecord> records;
+  if (a.with_personal) {
+    auto db = rigd::Store::Open(a.db);
+    if (!db.ok()) return db.error();
+    for (const auto& code : model->subjects) {
+      auto s = (*db)->FindSubject(code);
+      if (s.ok()) records.push_back({code, s->age, s->gender});
+    }
+  }
+  NpzExportOptions no;
+  no.with_personal = a.with_personal;
+  no.model_version = (*cur)->version;
+  if (Status s = ExportBilinearNpz(*model, *tmpl, records, a.out / "facescape_bm.npz", no); !s.ok()) return s;
+  Log()->info("export: model version {} ({} identities, rank {}) -> {}", (*cur)->version, model->subjects.size(),
+              model->rank(), (a.out / "facescape_bm.npz").string());
+  for (const auto& so : a.session_outs) {
+    auto sj = ReadFile(so / "session.json");
+    if (!sj.ok()) return sj.error().WithContext("export: --session-out");
+    json j = json::parse(*sj, nullptr, false);
+    const std::string subject = j.is_object() ? j.value("subject", std::string()) : std::string();
+    auto it = std::find(model->subjects.begin(), model->subjects.end(), subject);
+    if (it == model->subjects.end()) {
+      return MakeError(ErrorCode::kNotFound,
+                       fmt::format("export: subject '{}' of {} is not in model version {} (`recon rig`, then `recon "
+                                   "model update`)",
+                                   subject, so.string(), (*cur)->version));
+    }
+    const int index = static_cast<int>(it - model->subjects.begin()) + 1;
+    auto n = ExportTuLayout(so, index, a.out);
+    if (!n.ok()) return n.error();
+    Log()->info("export: {} as identity {}: {} expressions", subject, index, *n);
   }
   return OkStatus();
 }

@@ -40,4 +40,16 @@ struct ModelArgs {
 };
 Status RunModel(const ModelArgs& args);
 
+// The current model as FaceScape's .npz (recon/export/facescape_export.h) and, for each session
+// given, its TU meshes in FaceScape's layout under the subject's model index.
+struct ExportArgs {
+  CommonArgs common;
+  std::filesystem::path model_dir;
+  std::vector<std::filesystem::path> session_outs;  // `recon session --out` folders (optional)
+  bool with_personal = false;                       // gender and age in the info list (needs db)
+  std::filesystem::path db;                         // rigd database for those fields
+  std::filesystem::path out;                        // folder: facescape_bm.npz, facescape_bm_info.json, <index>/...
+};
+Status RunExport(const ExportArgs& args);
+
 }  // namespace facerig::recon
