@@ -43,11 +43,17 @@ deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
 # flags (see the top); the landmarks come from the photos.
 "$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --calibration-from-sim-truth \
   --landmark-model "$BUILD/landmark_model/model.dat" \
-  --dpmap-size 1024 --texture-size 1024 --out "$STATE/recon"
+  --dpmap-size 1024 --texture-size 1024 --model-dir "$STATE/model" --out "$STATE/recon"
 # Accuracy against the simulator's truth: a table per expression, and $STATE/recon/eval.json. The
 # session above read truth/ only through the flags it names (recorded in session.json).
 "$BUILD/recon/app/recon" eval --session-out "$STATE/recon" --db "$STATE/rigd.sqlite"
+# The session's last stage rigged the subject (52 blendshapes) and added it to the bilinear model in
+# $STATE/model; export that model and the TU meshes in FaceScape's layout (.npz for its toolkit).
+"$BUILD/recon/app/recon" model info --model-dir "$STATE/model" | head -n 12
+"$BUILD/recon/app/recon" export --model-dir "$STATE/model" --session-out "$STATE/recon" --out "$STATE/facescape"
 echo
 echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"
 echo "reconstruction (per expression: tu.obj, reference.obj, dpmap.*, texture.png, report.json; eval.json): $STATE/recon/"
+echo "rig (52 blendshapes: rig.frrig, rig.json, shapes/*.obj): $STATE/recon/rig/"
+echo "bilinear model versions: $STATE/model/   FaceScape-format export: $STATE/facescape/"
 echo "database: $STATE/rigd.sqlite   daemon log: $STATE/rigd.log"

@@ -102,6 +102,15 @@ NdArray ToArray(const Eigen::MatrixXd& M, DType dtype) {
   return a;
 }
 
+NdArray ToArrayF(const Eigen::MatrixXf& M) {
+  NdArray a;
+  a.dtype = DType::kF32;
+  a.shape = {M.rows(), M.cols()};
+  const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> R = M;
+  a.bytes.assign(reinterpret_cast<const char*>(R.data()), static_cast<size_t>(R.size()) * sizeof(float));
+  return a;
+}
+
 NdArray ToArrayI(const Eigen::MatrixXi& M) {
   NdArray a;
   a.dtype = DType::kI32;
@@ -293,7 +302,12 @@ Status ArrayFileReader::Read(const std::string& name, int64_t first, int64_t cou
     if (n <= 0) return MakeError(ErrorCode::kIo, fmt::format("{}: read failed", path_.string()));
     done += static_cast<size_t>(n);
   }
-  for (int64_t k = 0; k < count; ++k) out[k] = ElementAsDouble(e.dtype, buf.data() + k * es);
+  if (e.dtype == DType::kF32) {
+    const float* f = reinterpret_cast<const float*>(buf.data());  // buf is suitably aligned (std::string)
+    for (int64_t k = 0; k < count; ++k) out[k] = f[k];
+  } else {
+    for (int64_t k = 0; k < count; ++k) out[k] = ElementAsDouble(e.dtype, buf.data() + k * es);
+  }
   return OkStatus();
 }
 

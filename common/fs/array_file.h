@@ -35,6 +35,7 @@ struct NdArray {
 // Row-major arrays from Eigen (any storage order; element (r, c) at r * cols + c).
 NdArray ToArray(const Eigen::MatrixXd& M, DType dtype = DType::kF64);
 NdArray ToArrayI(const Eigen::MatrixXi& M);
+NdArray ToArrayF(const Eigen::MatrixXf& M);  // f4
 // Back to a #rows by #cols matrix (the array's first dimension is the rows, the rest the columns).
 Result<Eigen::MatrixXd> ToMatrixD(const NdArray& a);
 Result<Eigen::MatrixXi> ToMatrixI(const NdArray& a);

@@ -29,6 +29,7 @@
 #include "recon/texture/texture.h"
 #include "recon/triangulate/auto_landmarks.h"
 #include "rigd/store/store.h"
+#include "recon/app/model_commands.h"
 
 namespace facerig::recon {
 namespace fs = std::filesystem;
@@ -597,6 +598,21 @@ Status RunSession(const SessionArgs& a) {
   Log()->info("session {}: {} expressions reconstructed, {} failed, {:.0f} s -> {}", session->name, done, failed,
               total.s(), a.out.string());
   if (failed > 0) return MakeError(ErrorCode::kFailedPrecondition, fmt::format("session: {} expressions failed (see {})", failed, (a.out / "session.json").string()));
+  // Rigging, then the bilinear model, once every expression is in.
+  if (a.rig && done >= 2) {
+    RigArgs ra;
+    ra.common = a.common;
+    ra.session_out = a.out;
+    ra.allow_missing = true;  // a session of fewer than 20 expressions is rigged from what it has (logged)
+    ra.write_obj = true;
+    auto rig = RunRig(ra);
+    if (!rig.ok()) return rig.error().WithContext("session: rig");
+    if (!a.model_dir.empty()) {
+      if (Status st = AddToModel(a.model_dir, *rig, a.identity_rank, a.common.threads); !st.ok()) {
+        return st.error().WithContext("session: model");
+      }
+    }
+  }
   return OkStatus();
 }
 

@@ -124,6 +124,9 @@ struct SessionArgs {
   int dpmap_size = 4096, texture_size = 4096;
   double dpmap_scale_mm = 32.0;             // the displacement map's smoothing scale (widest detail kept)
   ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
+  bool rig = true;                          // last stage: the subject's 52 blendshapes (<out>/rig/rig.frrig)
+  std::filesystem::path model_dir;          // and then this bilinear model updated with them (optional)
+  int identity_rank = 50;                   // the model's identity rank
   std::filesystem::path out;                // <out>/<expression>/{tu.obj, dpmap.*, texture.*, report.*}
 };
 Status RunSession(const SessionArgs& args);

@@ -133,6 +133,10 @@ int main(int argc, char** argv) {
   s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
   s->add_option("--expression-basis", se.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));
   s->add_option("--texture-size", se.texture_size, "texture map texels per side")->capture_default_str();
+  bool no_rig = false;
+  s->add_flag("--no-rig", no_rig, "skip the last stage (rigging the subject's 52 blendshapes)");
+  s->add_option("--model-dir", se.model_dir, "after rigging, add the subject to this bilinear model folder");
+  s->add_option("--identity-rank", se.identity_rank, "the model's identity rank")->capture_default_str();
   s->add_option("--out", se.out, "output folder")->required();
   add_common(s);
 
@@ -223,6 +227,7 @@ int main(int argc, char** argv) {
     st = RunMvsCommand(mv);
   } else if (*s) {
     se.common = common;
+    se.rig = !no_rig;
     st = RunSession(se);
   } else if (*e) {
     ev.common = common;

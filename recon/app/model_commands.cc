@@ -233,6 +233,31 @@ Status RunModel(const ModelArgs& a) {
   return OkStatus();
 }
 
+Status AddToModel(const fs::path& model_dir, const fs::path& rig, int identity_rank, int threads) {
+  auto store = ModelStore::Open(model_dir);
+  if (!store.ok()) return store.error();
+  auto info = ReadRigFile(rig, nullptr);
+  if (!info.ok()) return info.error();
+  ModelOptions mo;
+  mo.identity_rank = identity_rank;
+  mo.threads = threads;
+  auto cur = store->Current();
+  if (!cur.ok()) return cur.error();
+  if (*cur) {
+    auto& v = **cur;
+    auto it = std::find(v.subjects.begin(), v.subjects.end(), info->subject);
+    if (it != v.subjects.end()) {
+      std::vector<fs::path> rigs = v.rigs;
+      rigs[static_cast<size_t>(it - v.subjects.begin())] = rig;
+      Log()->info("model: {} is in version {} already: rebuilding with its new rig", info->subject, v.version);
+      auto r = store->Rebuild(rigs, mo);
+      return r.ok() ? OkStatus() : Status(r.error());
+    }
+  }
+  auto u = store->Update({rig}, mo);
+  return u.ok() ? OkStatus() : Status(u.error());
+}
+
 Status RunExport(const ExportArgs& a) {
   if (a.model_dir.empty() || a.out.empty())
     return MakeError(ErrorCode::kInvalidArgument, "export: give --model-dir and --out");

@@ -40,6 +40,11 @@ struct ModelArgs {
 };
 Status RunModel(const ModelArgs& args);
 
+// A subject's rig into the model folder's next version: an update, or, when its subject is in the
+// current version already (a session reconstructed again), a rebuild with its rig replaced.
+Status AddToModel(const std::filesystem::path& model_dir, const std::filesystem::path& rig, int identity_rank,
+                  int threads);
+
 // The current model as FaceScape's .npz (recon/export/facescape_export.h) and, for each session
 // given, its TU meshes in FaceScape's layout under the subject's model index.
 struct ExportArgs {

@@ -64,26 +64,31 @@ class Function final : public ShapeSource {
   std::string SubjectId(int k) const override { return fmt::format("SYN{:04d}", k); }
 };
 
+// A block of X: rows are subjects (row-major, so each subject's columns are read in place).
+using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
 // Rows [r0, r1) of X, columns [c0, c0 + w): (r1 - r0) by w.
-Status ReadBlock(const ShapeSource& s, int r0, int r1, int64_t c0, int64_t w, Eigen::MatrixXd* out, int threads) {
+Status ReadBlock(const ShapeSource& s, int r0, int r1, int64_t c0, int64_t w, Block* out, int threads) {
   out->resize(r1 - r0, w);
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> buf(r1 - r0, w);
   std::vector<Status> st(r1 - r0);
   ParallelFor(
-      r1 - r0, [&](int k) { st[k] = s.Read(r0 + k, c0, w, buf.row(k).data()); }, threads);
+      r1 - r0, [&](int k) { st[k] = s.Read(r0 + k, c0, w, out->row(k).data()); }, threads);
   for (int k = 0; k < r1 - r0; ++k) {
     if (!st[k].ok()) return st[k].error().WithContext(s.SubjectId(r0 + k));
   }
-  *out = buf;
   return OkStatus();
 }
 
 // G rows [r0, N) against all columns 0..N-1 (the lower block for an update, everything for a build).
+// The chunks of X read by the Gram pass, kept for the core pass when they fit (ModelOptions::cache_bytes).
+using ChunkCache = std::vector<Block>;
+
 Status GramPass(const ShapeSource& s, int r0, const ModelOptions& o, const ModelProgress& progress,
-                Eigen::MatrixXd* G) {
+                Eigen::MatrixXd* G, ChunkCache* cache) {
   const int N = s.subjects();
   const int64_t M = s.row_length();
-  Eigen::MatrixXd Xc, Xn;
+  const bool keep = static_cast<double>(N) * static_cast<double>(M) * 8.0 <= static_cast<double>(o.cache_bytes);
+  Block Xc;
   for (int64_t c0 = 0; c0 < M; c0 += o.chunk) {
     const int64_t w = std::min<int64_t>(o.chunk, M - c0);
     if (Status st = ReadBlock(s, 0, N, c0, w, &Xc, o.threads); !st.ok()) return st;
@@ -92,6 +97,7 @@ Status GramPass(const ShapeSource& s, int r0, const ModelOptions& o, const Model
     } else {
       G->bottomRows(N - r0).noalias() += Xc.bottomRows(N - r0) * Xc.transpose();
     }
+    if (keep) cache->push_back(Xc);
     if (progress) progress("gram", c0 + w, M);
   }
   if (r0 == 0) {
@@ -103,7 +109,7 @@ Status GramPass(const ShapeSource& s, int r0, const ModelOptions& o, const Model
 }
 
 Result<BilinearModel> Finish(const ShapeSource& s, Eigen::MatrixXd G, const ModelOptions& o,
-                             const ModelProgress& progress) {
+                             const ModelProgress& progress, ChunkCache* cache) {
   const int N = s.subjects();
   const int64_t M = s.row_length();
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(G);
@@ -125,10 +131,15 @@ Result<BilinearModel> Finish(const ShapeSource& s, Eigen::MatrixXd G, const Mode
   m.id_mean = m.identity.colwise().mean().transpose();
   m.id_var = (m.identity.rowwise() - m.id_mean.transpose()).colwise().squaredNorm().transpose() / std::max(1, N);
   m.core.resize(M, K);
-  Eigen::MatrixXd Xc;
-  for (int64_t c0 = 0; c0 < M; c0 += o.chunk) {
+  Block Xc;
+  size_t chunk_index = 0;
+  for (int64_t c0 = 0; c0 < M; c0 += o.chunk, ++chunk_index) {
     const int64_t w = std::min<int64_t>(o.chunk, M - c0);
-    if (Status st = ReadBlock(s, 0, N, c0, w, &Xc, o.threads); !st.ok()) return st.error();
+    if (chunk_index < cache->size()) {
+      Xc = std::move((*cache)[chunk_index]);
+    } else if (Status st = ReadBlock(s, 0, N, c0, w, &Xc, o.threads); !st.ok()) {
+      return st.error();
+    }
     m.core.middleRows(c0, w) = (Xc.transpose() * m.identity).cast<float>();
     if (progress) progress("core", c0 + w, M);
   }
@@ -191,8 +202,9 @@ Result<BilinearModel> BuildModel(const ShapeSource& s, const ModelOptions& o, co
   if (Status st = o.Check(); !st.ok()) return st.error();
   if (Status st = CheckSource(s); !st.ok()) return st.error();
   Eigen::MatrixXd G = Eigen::MatrixXd::Zero(s.subjects(), s.subjects());
-  if (Status st = GramPass(s, 0, o, progress, &G); !st.ok()) return st.error();
-  return Finish(s, std::move(G), o, progress);
+  ChunkCache cache;
+  if (Status st = GramPass(s, 0, o, progress, &G, &cache); !st.ok()) return st.error();
+  return Finish(s, std::move(G), o, progress, &cache);
 }
 
 Result<BilinearModel> UpdateModel(const BilinearModel& model, const ShapeSource& s, const ModelOptions& o,
@@ -225,8 +237,9 @@ Result<BilinearModel> UpdateModel(const BilinearModel& model, const ShapeSource&
   }
   Eigen::MatrixXd G = Eigen::MatrixXd::Zero(s.subjects(), s.subjects());
   G.topLeftCorner(n0, n0) = model.gram;
-  if (Status st = GramPass(s, n0, o, progress, &G); !st.ok()) return st.error();
-  return Finish(s, std::move(G), o, progress);
+  ChunkCache cache;
+  if (Status st = GramPass(s, n0, o, progress, &G, &cache); !st.ok()) return st.error();
+  return Finish(s, std::move(G), o, progress, &cache);
 }
 
 Eigen::MatrixXd BilinearModel::Shape(const Eigen::VectorXd& w, int e) const {
@@ -262,7 +275,7 @@ Result<double> ReconstructionRmsMm(const BilinearModel& m, const ShapeSource& s,
 
 Status WriteModelFile(const std::filesystem::path& path, const BilinearModel& m) {
   ArrayFileContents c;
-  NdArray core = ToArray(m.core.cast<double>(), DType::kF32);
+  NdArray core = ToArrayF(m.core);
   core.shape = {kModelExpressions, 3 * static_cast<int64_t>(m.vertices), m.rank()};
   c.arrays["core"] = std::move(core);
   c.arrays["gram"] = ToArray(m.gram);

@@ -4,3 +4,4 @@ facerig_library(facerig_recon_rig
   DEPS facerig_recon_template facerig_recon_transfer facerig_recon_register facerig_protocol facerig_fs facerig_base Ceres::ceres)
 facerig_test(rig_test SOURCES rig_test.cc
   DEPS facerig_recon_rig facerig_recon_testing LABEL unit TIMEOUT 600)
+facerig_benchmark(rig_bench SOURCES rig_bench.cc DEPS facerig_recon_rig facerig_recon_testing)

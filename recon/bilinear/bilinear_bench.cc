@@ -1,0 +1,116 @@
+// Bilinear-model speed and memory (the machine's figures go into README):
+//  - AddOneSubject: `ModelStore::Update` of one subject into a 100-subject model (template topology,
+//    V = 11,248, identity rank 50), rig files on disk (synthetic rigs, written once under
+//    build/bench-tmp/bilinear/); the goal is <= 10 s.
+//  - FullScale: a synthetic tensor at FaceScape's full scale (26,317 vertices x 3 x 52 expressions x
+//    938 identities, rank 300), rows made on the fly (the tensor is never held), time and peak RSS;
+//    the goal is to fit in 24 GiB.
+//   build/recon/bilinear/bilinear_bench [--benchmark_filter=AddOne]
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+#include <sys/resource.h>
+
+#include <filesystem>
+#include <random>
+
+#include "recon/bilinear/model_store.h"
+#include "recon/rig/rig_io.h"
+
+namespace facerig::recon {
+namespace {
+namespace fs = std::filesystem;
+
+double PeakRssGiB() {
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return static_cast<double>(ru.ru_maxrss) / (1024.0 * 1024.0);
+}
+
+// Synthetic rigs: a mean face plus 12 identity directions and per-subject noise.
+std::vector<fs::path> SyntheticRigs(int n, int V) {
+  const fs::path dir = fs::path(FACERIG_BINARY_DIR) / "bench-tmp" / "bilinear";
+  fs::create_directories(dir);
+  std::vector<fs::path> out;
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0, 1);
+  Eigen::MatrixXd mean = Eigen::MatrixXd::NullaryExpr(V, 3, [&] { return 80 * g(rng); });
+  std::vector<Eigen::MatrixXd> dirs;
+  for (int k = 0; k < 12; ++k) dirs.push_back(Eigen::MatrixXd::NullaryExpr(V, 3, [&] { return 3 * g(rng); }));
+  for (int s = 0; s < n; ++s) {
+    const fs::path p = dir / fmt::format("s{:04d}.frrig", s);
+    out.push_back(p);
+    if (fs::exists(p)) continue;
+    RigResult r;
+    r.neutral = mean;
+    for (int k = 0; k < 12; ++k) r.neutral += g(rng) * dirs[k];
+    for (int i = 0; i < kRigExpressions; ++i) r.delta.push_back(Eigen::MatrixXd::NullaryExpr(V, 3, [&] { return 0.5 * g(rng); }));
+    r.weights = r.nominal = Eigen::MatrixXd::Zero(1, kRigExpressions);
+    r.expressions = {"smile"};
+    r.residual_mm = {0};
+    if (!WriteRigFile(p, fmt::format("B{:04d}", s), r, {}).ok()) return {};
+  }
+  return out;
+}
+
+void BM_AddOneSubject(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  auto rigs = SyntheticRigs(n + 1, 11248);
+  ModelOptions o;
+  o.identity_rank = 50;
+  for (auto _ : state) {
+    state.PauseTiming();
+    const fs::path dir = fs::path(FACERIG_BINARY_DIR) / "bench-tmp" / "bilinear_model";
+    fs::remove_all(dir);
+    auto store = ModelStore::Open(dir);
+    auto v = store->Rebuild(std::vector<fs::path>(rigs.begin(), rigs.begin() + n), o);
+    if (!v.ok()) {
+      state.SkipWithError(v.error().ToString().c_str());
+      return;
+    }
+    state.ResumeTiming();
+    auto u = store->Update({rigs[n]}, o);
+    if (!u.ok()) {
+      state.SkipWithError(u.error().ToString().c_str());
+      return;
+    }
+  }
+  state.counters["peak_rss_gib"] = PeakRssGiB();
+}
+BENCHMARK(BM_AddOneSubject)->Arg(100)->Unit(benchmark::kSecond)->Iterations(1);
+
+// splitmix64: cheap, seeded values in [-1, 1).
+inline double Hash(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ull;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
+  x ^= x >> 31;
+  return static_cast<double>(x >> 11) * (2.0 / 9007199254740992.0) - 1.0;
+}
+
+void BM_FullScale(benchmark::State& state) {
+  const int N = 938, V = 26317, K = 300;
+  const int64_t M = int64_t{kModelExpressions} * 3 * V;
+  auto src = FunctionSource(N, M, [](int n, int64_t first, int64_t count, double* out) {
+    for (int64_t k = 0; k < count; ++k) {
+      const uint64_t j = static_cast<uint64_t>(first + k);
+      out[k] = 100 * Hash(j) + Hash((static_cast<uint64_t>(n) << 40) ^ j);
+    }
+  });
+  ModelOptions o;
+  o.identity_rank = K;
+  for (auto _ : state) {
+    auto m = BuildModel(*src, o);
+    if (!m.ok()) {
+      state.SkipWithError(m.error().ToString().c_str());
+      return;
+    }
+    state.counters["explained"] = m->Explained();
+  }
+  state.counters["peak_rss_gib"] = PeakRssGiB();
+}
+BENCHMARK(BM_FullScale)->Unit(benchmark::kSecond)->Iterations(1);
+
+}  // namespace
+}  // namespace facerig::recon
+
+BENCHMARK_MAIN();
