@@ -5,16 +5,25 @@
 //  - FullScale: a synthetic tensor at FaceScape's full scale (26,317 vertices x 3 x 52 expressions x
 //    938 identities, rank 300), rows made on the fly (the tensor is never held), time and peak RSS;
 //    the goal is to fit in 24 GiB.
+//  - Representation: FaceScape figure 3 on simulated subjects: 60 subjects rigged from their 20 TU
+//    meshes (hw_sim's true base meshes, rigs cached under build/bench-tmp/representation/), a model of
+//    identity rank 50, fitted to 5 held-out subjects (neutral, smile, jaw_left) with 5, 10, 25 and 50
+//    identity parameters; curve and table in build/bench-tmp/representation/.
 //   build/recon/bilinear/bilinear_bench [--benchmark_filter=AddOne]
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <sys/resource.h>
 
 #include <filesystem>
 #include <random>
 
+#include "common/fs/atomic_file.h"
+#include "common/protocol/expression_protocol.h"
 #include "recon/bilinear/model_store.h"
+#include "recon/bilinear/representation.h"
 #include "recon/rig/rig_io.h"
+#include "recon/testing/sim_scan.h"
 
 namespace facerig::recon {
 namespace {
@@ -109,6 +118,64 @@ void BM_FullScale(benchmark::State& state) {
   state.counters["peak_rss_gib"] = PeakRssGiB();
 }
 BENCHMARK(BM_FullScale)->Unit(benchmark::kSecond)->Iterations(1);
+
+void BM_Representation(benchmark::State& state) {
+  const int kModel = 60, kHeldOut = 5;
+  const fs::path dir = fs::path(FACERIG_BINARY_DIR) / "bench-tmp" / "representation";
+  const Template& t = testing::SharedTemplate();
+  auto g = MakeGenericRig(t);
+  std::vector<std::string> others;
+  for (const auto& name : FaceScapeProtocol()) {
+    if (name != "neutral") others.push_back(name);
+  }
+  auto nominal = ProtocolRigWeights(testing::World().expressions, others);
+  std::vector<fs::path> rigs;
+  for (int n = 0; n < kModel; ++n) {
+    const fs::path p = dir / fmt::format("sim{:04d}.frrig", 1800 + n);
+    rigs.push_back(p);
+    if (fs::exists(p)) continue;
+    std::vector<RigExpression> in;
+    for (const auto& name : FaceScapeProtocol()) in.push_back({name, testing::MakeSimScan(1800 + n, name, 1).base_mm});
+    auto r = RigSubject(t, *g, in, *nominal);
+    if (!r.ok() || !WriteRigFile(p, fmt::format("SIM{}", 1800 + n), *r, {}).ok()) {
+      state.SkipWithError("rigging failed");
+      return;
+    }
+  }
+  std::vector<Eigen::MatrixXd> held_out;
+  for (int n = 0; n < kHeldOut; ++n) {
+    for (const char* e : {"neutral", "smile", "jaw_left"}) held_out.push_back(testing::MakeSimScan(1900 + n, e, 1).base_mm);
+  }
+  std::vector<int> face;
+  for (int v = 0; v < t.num_vertices(); ++v) {
+    if (t.InFace(v)) face.push_back(v);
+  }
+  for (auto _ : state) {
+    auto src = RigFileSource(rigs);
+    ModelOptions o;
+    o.identity_rank = 50;
+    auto m = BuildModel(**src, o);
+    if (!m.ok()) {
+      state.SkipWithError(m.error().ToString().c_str());
+      return;
+    }
+    auto curve = RepresentationPower(*m, held_out, {5, 10, 25, 50}, face);
+    if (!curve.ok()) {
+      state.SkipWithError(curve.error().ToString().c_str());
+      return;
+    }
+    nlohmann::json rows = nlohmann::json::array();
+    for (const auto& row : *curve) {
+      state.counters[fmt::format("mean_mm_k{}", row.rank)] = row.mean_mm;
+      rows.push_back({{"identity_params", row.rank}, {"mean_mm", row.mean_mm}, {"median_mm", row.median_mm},
+                      {"p90_mm", row.p90_mm}, {"within_1mm", row.FractionWithin(1.0)}});
+    }
+    (void)WriteCurvePng(dir / "representation.png", *curve);
+    (void)AtomicWriteFile(dir / "representation.json",
+                          nlohmann::json{{"model_subjects", kModel}, {"held_out_subjects", kHeldOut}, {"rows", rows}}.dump(1));
+  }
+}
+BENCHMARK(BM_Representation)->Unit(benchmark::kSecond)->Iterations(1);
 
 }  // namespace
 }  // namespace facerig::recon

@@ -64,6 +64,9 @@ class Function final : public ShapeSource {
   std::string SubjectId(int k) const override { return fmt::format("SYN{:04d}", k); }
 };
 
+// Work split of the passes: fixed, so the results do not depend on the thread count.
+constexpr int kParts = 8;
+
 // A block of X: rows are subjects (row-major, so each subject's columns are read in place).
 using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
@@ -92,16 +95,28 @@ Status GramPass(const ShapeSource& s, int r0, const ModelOptions& o, const Model
   for (int64_t c0 = 0; c0 < M; c0 += o.chunk) {
     const int64_t w = std::min<int64_t>(o.chunk, M - c0);
     if (Status st = ReadBlock(s, 0, N, c0, w, &Xc, o.threads); !st.ok()) return st;
-    if (r0 == 0) {
-      G->selfadjointView<Eigen::Lower>().rankUpdate(Xc);
-    } else {
-      G->bottomRows(N - r0).noalias() += Xc.bottomRows(N - r0) * Xc.transpose();
+    // G's lower triangle (or its new rows) in kParts row blocks of about equal work, in parallel; the
+    // blocks do not depend on the thread count, so neither does G.
+    std::vector<int> b(kParts + 1);
+    for (int t = 0; t <= kParts; ++t) {
+      b[t] = r0 == 0 ? static_cast<int>(std::lround(N * std::sqrt(static_cast<double>(t) / kParts)))
+                     : r0 + static_cast<int>((static_cast<int64_t>(N - r0) * t) / kParts);
     }
+    ParallelFor(
+        kParts,
+        [&](int t) {
+          const int rows = b[t + 1] - b[t];
+          if (rows <= 0) return;
+          const int cols = r0 == 0 ? b[t + 1] : N;
+          G->block(b[t], 0, rows, cols).noalias() += Xc.middleRows(b[t], rows) * Xc.topRows(cols).transpose();
+        },
+        o.threads);
     if (keep) cache->push_back(Xc);
     if (progress) progress("gram", c0 + w, M);
   }
   if (r0 == 0) {
-    *G = G->selfadjointView<Eigen::Lower>();
+    *G = G->triangularView<Eigen::Lower>();
+    G->triangularView<Eigen::StrictlyUpper>() = G->transpose();
   } else {
     G->topRightCorner(r0, N - r0) = G->bottomLeftCorner(N - r0, r0).transpose();
   }
@@ -140,7 +155,13 @@ Result<BilinearModel> Finish(const ShapeSource& s, Eigen::MatrixXd G, const Mode
     } else if (Status st = ReadBlock(s, 0, N, c0, w, &Xc, o.threads); !st.ok()) {
       return st.error();
     }
-    m.core.middleRows(c0, w) = (Xc.transpose() * m.identity).cast<float>();
+    ParallelFor(
+        kParts,
+        [&](int t) {
+          const int64_t a = w * t / kParts, len = w * (t + 1) / kParts - a;
+          if (len > 0) m.core.middleRows(c0 + a, len) = (Xc.middleCols(a, len).transpose() * m.identity).cast<float>();
+        },
+        o.threads);
     if (progress) progress("core", c0 + w, M);
   }
   return m;

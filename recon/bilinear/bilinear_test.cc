@@ -122,6 +122,19 @@ TEST(Bilinear, IncrementalUpdateAgreesWithRebuild) {
   EXPECT_FALSE(UpdateModel(*m0, *first, Opt(K)).ok());  // nothing new
 }
 
+TEST(Bilinear, ResultDoesNotDependOnTheThreadCount) {
+  auto src = MatrixSource(Synthetic(30, 40, 6, 0.1, 9));
+  ModelOptions one = Opt(10), two = Opt(10);
+  one.threads = 1;
+  two.threads = 2;
+  auto a = BuildModel(*src, one), b = BuildModel(*src, two);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->gram, b->gram);
+  EXPECT_EQ(a->identity, b->identity);
+  EXPECT_EQ(a->core, b->core);
+  EXPECT_EQ(a->gram, a->gram.transpose());
+}
+
 TEST(Bilinear, ModelFilesRoundTripAndRefuseDamage) {
   auto src = MatrixSource(Synthetic(6, 40, 4, 0.1, 3));
   auto m = BuildModel(*src, Opt(4));

@@ -53,6 +53,13 @@ Result<std::vector<CurveRow>> RepresentationPower(const BilinearModel& model,
 }
 
 Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveRow>& rows, double max_mm) {
+  if (max_mm <= 0) {  // auto: past every row's 95th percentile
+    max_mm = 0.5;
+    for (const auto& r : rows) {
+      if (!r.errors_mm.empty()) max_mm = std::max(max_mm, r.errors_mm[r.errors_mm.size() * 95 / 100] * 1.1);
+    }
+    max_mm = std::ceil(max_mm * 2) / 2;
+  }
   const int W = 720, H = 480, x0 = 70, y0 = 420, x1 = 690, y1 = 30;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   const cv::Scalar axis(60, 60, 60), grid(225, 225, 225);
@@ -82,9 +89,10 @@ Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveR
       cv::line(img, prev, p, c, 2, cv::LINE_AA);
       prev = p;
     }
-    cv::line(img, {x1 - 200, y0 - 30 - 22 * static_cast<int>(r)}, {x1 - 170, y0 - 30 - 22 * static_cast<int>(r)}, c, 2);
-    cv::putText(img, fmt::format("{} identity params: mean {:.2f} mm", rows[r].rank, rows[r].mean_mm),
-                {x1 - 165, y0 - 26 - 22 * static_cast<int>(r)}, cv::FONT_HERSHEY_SIMPLEX, 0.4, axis, 1);
+    const int ly = y1 + 22 + 22 * static_cast<int>(r);
+    cv::line(img, {x0 + 15, ly}, {x0 + 45, ly}, c, 2);
+    cv::putText(img, fmt::format("{} identity params: mean {:.2f} mm", rows[r].rank, rows[r].mean_mm), {x0 + 52, ly + 4},
+                cv::FONT_HERSHEY_SIMPLEX, 0.45, axis, 1);
   }
   std::vector<uint8_t> rgb(static_cast<size_t>(W) * H * 3);
   for (int y = 0; y < H; ++y) {

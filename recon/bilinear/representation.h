@@ -27,7 +27,7 @@ Result<std::vector<CurveRow>> RepresentationPower(const BilinearModel& model,
                                                   const FitOptions& options = {});
 
 // The cumulative error curves as a PNG plot (x: error 0..max_mm, y: fraction of vertices), one
-// coloured line per rank with a legend.
-Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveRow>& rows, double max_mm = 3.0);
+// coloured line per rank with a legend; max_mm 0 = past every row's 95th percentile.
+Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveRow>& rows, double max_mm = 0);
 
 }  // namespace facerig::recon

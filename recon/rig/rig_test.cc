@@ -109,7 +109,7 @@ double FaceMean(const Template& t, const Eigen::MatrixXd& A, const Eigen::Matrix
 }
 
 // The issue's bars: each captured expression reproduced from its fitted weights within 0.3 mm face
-// mean; the rigged blendshapes the protocol exercises (a nominal weight > 0 in some expression: 44 of
+// mean; the rigged blendshapes the protocol exercises (a nominal weight > 0 in some expression: 43 of
 // the 51) within 0.5 mm face mean of the subject's own.
 //
 // Known gap (issue #14 note): a few large shapes seen in one or two takes miss the 0.5 mm bar
