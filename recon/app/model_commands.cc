@@ -24,12 +24,27 @@ using json = nlohmann::json;
 namespace {
 auto Log() { return Logger("recon"); }
 
-Result<Template> RigTemplate(const CommonArgs& c) {
+// The template without identity modes; with its blendshapes when `expressions` (rigging needs them).
+Result<Template> RigTemplate(const CommonArgs& c, bool expressions = true) {
   TemplateOptions to;
   to.ict_dir = c.ict_dir;
   to.identities = 0;
-  to.expressions = true;
+  to.expressions = expressions;
   return LoadTemplate(to);
+}
+
+// The current version of a model folder and its model; `what` names the command in errors.
+struct CurrentModel {
+  ModelVersion version;
+  BilinearModel model;
+};
+Result<CurrentModel> LoadCurrent(ModelStore& store, const char* what) {
+  auto cur = store.Current();
+  if (!cur.ok()) return cur.error();
+  if (!*cur) return MakeError(ErrorCode::kFailedPrecondition, fmt::format("{}: no model version yet (`recon model update`)", what));
+  auto model = store.Load(**cur);
+  if (!model.ok()) return model.error();
+  return CurrentModel{std::move(**cur), std::move(*model)};
 }
 }  // namespace
 
@@ -188,19 +203,13 @@ Status RunModel(const ModelArgs& a) {
     }
     case ModelAction::kFit: {
       if (a.tu.empty()) return MakeError(ErrorCode::kInvalidArgument, "model fit: give --tu (a TU mesh)");
-      auto cur = (*store).Current();
-      if (!cur.ok()) return cur.error();
-      if (!*cur)
-        return MakeError(ErrorCode::kFailedPrecondition, "model fit: no model version yet (`recon model update`)");
-      auto model = (*store).Load(**cur);
-      if (!model.ok()) return model.error();
+      auto cm = LoadCurrent(*store, "model fit");
+      if (!cm.ok()) return cm.error();
+      const ModelVersion* cur = &cm->version;
+      const BilinearModel* model = &cm->model;
       auto mesh = ReadMesh(a.tu, {LengthUnit::kMillimetre});
       if (!mesh.ok()) return mesh.error();
-      TemplateOptions to;
-      to.ict_dir = a.common.ict_dir;
-      to.identities = 0;
-      to.expressions = false;
-      auto tmpl = LoadTemplate(to);
+      auto tmpl = RigTemplate(a.common, false);
       if (!tmpl.ok()) return tmpl.error();
       std::vector<int> face;
       for (int v = 0; v < tmpl->num_vertices(); ++v) {
@@ -208,14 +217,14 @@ Status RunModel(const ModelArgs& a) {
       }
       auto fit = FitBilinear(*model, mesh->V, face, a.fit);
       if (!fit.ok()) return fit.error();
-      Log()->info("model fit: version {}, identity rank {}: face mean {:.3f} mm, rms {:.3f} mm", (*cur)->version,
+      Log()->info("model fit: version {}, identity rank {}: face mean {:.3f} mm, rms {:.3f} mm", cur->version,
                   fit->identity.size(), fit->mean_mm, fit->rms_mm);
       if (!a.out.empty()) {
         json w = json::object();
         for (int e = 1; e < kModelExpressions; ++e) {
           if (fit->expression[e] >= 0.05) w[RigShapes()[e].name] = fit->expression[e];
         }
-        json j{{"model_version", (*cur)->version},
+        json j{{"model_version", cur->version},
                {"tu", a.tu.string()},
                {"identity_rank", fit->identity.size()},
                {"face_mean_mm", fit->mean_mm},
@@ -267,16 +276,11 @@ Status RunExport(const ExportArgs& a) {
   }
   auto store = ModelStore::Open(a.model_dir);
   if (!store.ok()) return store.error();
-  auto cur = store->Current();
-  if (!cur.ok()) return cur.error();
-  if (!*cur) return MakeError(ErrorCode::kFailedPrecondition, "export: no model version yet (`recon model update`)");
-  auto model = store->Load(**cur);
-  if (!model.ok()) return model.error();
-  TemplateOptions to;
-  to.ict_dir = a.common.ict_dir;
-  to.identities = 0;
-  to.expressions = false;
-  auto tmpl = LoadTemplate(to);
+  auto cm = LoadCurrent(*store, "export");
+  if (!cm.ok()) return cm.error();
+  const ModelVersion* cur = &cm->version;
+  const BilinearModel* model = &cm->model;
+  auto tmpl = RigTemplate(a.common, false);
   if (!tmpl.ok()) return tmpl.error();
   std::vector<SubjectRecord> records;
   if (a.with_personal) {
@@ -289,9 +293,9 @@ Status RunExport(const ExportArgs& a) {
   }
   NpzExportOptions no;
   no.with_personal = a.with_personal;
-  no.model_version = (*cur)->version;
+  no.model_version = cur->version;
   if (Status s = ExportBilinearNpz(*model, *tmpl, records, a.out / "facescape_bm.npz", no); !s.ok()) return s;
-  Log()->info("export: model version {} ({} identities, rank {}) -> {}", (*cur)->version, model->subjects.size(),
+  Log()->info("export: model version {} ({} identities, rank {}) -> {}", cur->version, model->subjects.size(),
               model->rank(), (a.out / "facescape_bm.npz").string());
   for (const auto& so : a.session_outs) {
     auto sj = ReadFile(so / "session.json");
@@ -303,7 +307,7 @@ Status RunExport(const ExportArgs& a) {
       return MakeError(ErrorCode::kNotFound,
                        fmt::format("export: subject '{}' of {} is not in model version {} (`recon rig`, then `recon "
                                    "model update`)",
-                                   subject, so.string(), (*cur)->version));
+                                   subject, so.string(), cur->version));
     }
     const int index = static_cast<int>(it - model->subjects.begin()) + 1;
     auto n = ExportTuLayout(so, index, a.out);

@@ -171,14 +171,7 @@ Result<ModelVersion> ModelStore::Update(const std::vector<fs::path>& rigs, const
   Stopwatch sw;
   auto cur = Current();
   if (!cur.ok()) return cur.error();
-  if (!*cur) {
-    auto src = RigFileSource(rigs);
-    if (!src.ok()) return src.error();
-    if (Status s = CheckUnique(**src, "model update"); !s.ok()) return s.error();
-    auto m = BuildModel(**src, o, progress);
-    if (!m.ok()) return m.error();
-    return Commit(*m, **src, rigs, "update", sw.s());
-  }
+  if (!*cur) return BuildFrom(rigs, o, progress, "update");  // the first version
   auto model = Load(**cur);
   if (!model.ok()) return model.error();
   std::vector<fs::path> all = (*cur)->rigs;
@@ -200,7 +193,6 @@ Result<ModelVersion> ModelStore::Update(const std::vector<fs::path>& rigs, const
 
 Result<ModelVersion> ModelStore::Rebuild(const std::vector<fs::path>& rigs_in, const ModelOptions& o,
                                          const ModelProgress& progress) {
-  Stopwatch sw;
   std::vector<fs::path> rigs = rigs_in;
   if (rigs.empty()) {
     auto cur = Current();
@@ -209,12 +201,18 @@ Result<ModelVersion> ModelStore::Rebuild(const std::vector<fs::path>& rigs_in, c
       return MakeError(ErrorCode::kFailedPrecondition, "model rebuild: no model yet; give the subjects' --rig files");
     rigs = (*cur)->rigs;
   }
+  return BuildFrom(rigs, o, progress, "rebuild");
+}
+
+Result<ModelVersion> ModelStore::BuildFrom(const std::vector<fs::path>& rigs, const ModelOptions& o,
+                                           const ModelProgress& progress, const std::string& kind) {
+  Stopwatch sw;
   auto src = RigFileSource(rigs);
   if (!src.ok()) return src.error();
-  if (Status s = CheckUnique(**src, "model rebuild"); !s.ok()) return s.error();
+  if (Status s = CheckUnique(**src, ("model " + kind).c_str()); !s.ok()) return s.error();
   auto m = BuildModel(**src, o, progress);
   if (!m.ok()) return m.error();
-  return Commit(*m, **src, rigs, "rebuild", sw.s());
+  return Commit(*m, **src, rigs, kind, sw.s());
 }
 
 }  // namespace facerig::recon

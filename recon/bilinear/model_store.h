@@ -53,6 +53,9 @@ class ModelStore {
 
  private:
   ModelStore();
+  // A version from scratch from `rigs` ("update" for the first version, or "rebuild").
+  Result<ModelVersion> BuildFrom(const std::vector<std::filesystem::path>& rigs, const ModelOptions& options,
+                                 const ModelProgress& progress, const std::string& kind);
   Result<ModelVersion> Commit(const BilinearModel& m, const ShapeSource& src,
                               const std::vector<std::filesystem::path>& rigs, const std::string& kind, double seconds);
   struct Impl;
