@@ -26,8 +26,9 @@
 // (d_i = B_i - B_0, n the face's vertex count, alpha_hat the protocol's nominal weights, gamma in mm^2
 // per unit weight^2), solved as its exact quadratic form: residual L^T alpha - L^-1 g with
 // L L^T = D^T D / n + gamma I.
-// The two steps alternate `iterations` times from alpha = alpha_hat, beta and gamma shrinking by
-// `schedule` each time (the data are trusted more as the weights settle), ending with a blendshape step.
+// Order: a blendshape step at alpha = alpha_hat, then `iterations` rounds of (weight step, blendshape
+// step) with beta and gamma multiplied by `schedule` after each weight step (the data are trusted
+// more as the weights settle), then a last weight step for the final blendshapes.
 #pragma once
 
 #include <Eigen/Core>
