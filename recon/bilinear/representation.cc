@@ -70,10 +70,17 @@ Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveR
     cv::putText(img, fmt::format("{:.1f}", i / 10.0), {x0 - 40, py(i / 10.0) + 5}, cv::FONT_HERSHEY_SIMPLEX, 0.4, axis,
                 1);
   }
-  for (int i = 0; i <= 6; ++i) {
-    const double mm = max_mm * i / 6;
+  // x ticks at a round step giving 5 to 10 intervals.
+  double step = 0.1;
+  for (double c : {0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 2.5, 5.0}) {
+    if (max_mm / c <= 10) {
+      step = c;
+      break;
+    }
+  }
+  for (double mm = 0; mm <= max_mm + 1e-9; mm += step) {
     cv::line(img, {px(mm), y0}, {px(mm), y1}, grid, 1);
-    cv::putText(img, fmt::format("{:.1f}", mm), {px(mm) - 12, y0 + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, axis, 1);
+    cv::putText(img, fmt::format("{:g}", mm), {px(mm) - 8, y0 + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, axis, 1);
   }
   cv::rectangle(img, {x0, y1}, {x1, y0}, axis, 1);
   cv::putText(img, "error (mm)", {(x0 + x1) / 2 - 40, y0 + 42}, cv::FONT_HERSHEY_SIMPLEX, 0.5, axis, 1);
@@ -89,10 +96,11 @@ Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveR
       cv::line(img, prev, p, c, 2, cv::LINE_AA);
       prev = p;
     }
-    const int ly = y1 + 22 + 22 * static_cast<int>(r);
-    cv::line(img, {x0 + 15, ly}, {x0 + 45, ly}, c, 2);
-    cv::putText(img, fmt::format("{} identity params: mean {:.2f} mm", rows[r].rank, rows[r].mean_mm), {x0 + 52, ly + 4},
-                cv::FONT_HERSHEY_SIMPLEX, 0.45, axis, 1);
+    // The legend in the lower right, where cumulative curves do not go.
+    const int ly = y0 - 20 - 22 * static_cast<int>(rows.size() - 1 - r);
+    cv::line(img, {x1 - 300, ly}, {x1 - 270, ly}, c, 2);
+    cv::putText(img, fmt::format("{} identity params: mean {:.2f} mm", rows[r].rank, rows[r].mean_mm),
+                {x1 - 263, ly + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.45, axis, 1);
   }
   std::vector<uint8_t> rgb(static_cast<size_t>(W) * H * 3);
   for (int y = 0; y < H; ++y) {
