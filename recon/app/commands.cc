@@ -525,7 +525,9 @@ Status RunSession(const SessionArgs& a) {
     if (from_photos) {
       Timer tm;
       Mesh mvs_scan;
-      auto rep = RunMvs(*photos, out / "mvs", a.mvs, &mvs_scan, [&](const std::string& stage, int d, int n) {
+      MvsOptions mo = a.mvs;
+      if (a.common.threads > 0 && mo.threads == 0) mo.threads = a.common.threads;  // session --threads
+      auto rep = RunMvs(*photos, out / "mvs", mo, &mvs_scan, [&](const std::string& stage, int d, int n) {
         if (stage == "depth" && (d % 10 == 0 || d == n)) Log()->info("{}: mvs depth maps {}/{}", name, d, n);
       });
       Status ws = rep.ok() ? WriteMesh(scan_path, mvs_scan) : Status(rep.error());
