@@ -41,7 +41,9 @@ struct CurrentModel {
 Result<CurrentModel> LoadCurrent(ModelStore& store, const char* what) {
   auto cur = store.Current();
   if (!cur.ok()) return cur.error();
-  if (!*cur) return MakeError(ErrorCode::kFailedPrecondition, fmt::format("{}: no model version yet (`recon model update`)", what));
+  if (!*cur)
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("{}: no model version yet (`recon model update`)", what));
   auto model = store.Load(**cur);
   if (!model.ok()) return model.error();
   return CurrentModel{std::move(**cur), std::move(*model)};

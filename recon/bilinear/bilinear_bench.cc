@@ -12,10 +12,10 @@
 //   build/recon/bilinear/bilinear_bench [--benchmark_filter=AddOne]
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <sys/resource.h>
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "common/fs/atomic_file.h"
@@ -52,7 +52,8 @@ std::vector<fs::path> SyntheticRigs(int n, int V) {
     RigResult r;
     r.neutral = mean;
     for (int k = 0; k < 12; ++k) r.neutral += g(rng) * dirs[k];
-    for (int i = 0; i < kRigExpressions; ++i) r.delta.push_back(Eigen::MatrixXd::NullaryExpr(V, 3, [&] { return 0.5 * g(rng); }));
+    for (int i = 0; i < kRigExpressions; ++i)
+      r.delta.push_back(Eigen::MatrixXd::NullaryExpr(V, 3, [&] { return 0.5 * g(rng); }));
     r.weights = r.nominal = Eigen::MatrixXd::Zero(1, kRigExpressions);
     r.expressions = {"smile"};
     r.residual_mm = {0};
@@ -144,7 +145,8 @@ void BM_Representation(benchmark::State& state) {
   }
   std::vector<Eigen::MatrixXd> held_out;
   for (int n = 0; n < kHeldOut; ++n) {
-    for (const char* e : {"neutral", "smile", "jaw_left"}) held_out.push_back(testing::MakeSimScan(1900 + n, e, 1).base_mm);
+    for (const char* e : {"neutral", "smile", "jaw_left"})
+      held_out.push_back(testing::MakeSimScan(1900 + n, e, 1).base_mm);
   }
   std::vector<int> face;
   for (int v = 0; v < t.num_vertices(); ++v) {
@@ -167,12 +169,16 @@ void BM_Representation(benchmark::State& state) {
     nlohmann::json rows = nlohmann::json::array();
     for (const auto& row : *curve) {
       state.counters[fmt::format("mean_mm_k{}", row.rank)] = row.mean_mm;
-      rows.push_back({{"identity_params", row.rank}, {"mean_mm", row.mean_mm}, {"median_mm", row.median_mm},
-                      {"p90_mm", row.p90_mm}, {"within_1mm", row.FractionWithin(1.0)}});
+      rows.push_back({{"identity_params", row.rank},
+                      {"mean_mm", row.mean_mm},
+                      {"median_mm", row.median_mm},
+                      {"p90_mm", row.p90_mm},
+                      {"within_1mm", row.FractionWithin(1.0)}});
     }
     (void)WriteCurvePng(dir / "representation.png", *curve);
-    (void)AtomicWriteFile(dir / "representation.json",
-                          nlohmann::json{{"model_subjects", kModel}, {"held_out_subjects", kHeldOut}, {"rows", rows}}.dump(1));
+    (void)AtomicWriteFile(
+        dir / "representation.json",
+        nlohmann::json{{"model_subjects", kModel}, {"held_out_subjects", kHeldOut}, {"rows", rows}}.dump(1));
   }
 }
 BENCHMARK(BM_Representation)->Unit(benchmark::kSecond)->Iterations(1);

@@ -86,8 +86,8 @@ Status ReadBlock(const ShapeSource& s, int r0, int r1, int64_t c0, int64_t w, Bl
 // The chunks of X read by the Gram pass, kept for the core pass when they fit (ModelOptions::cache_bytes).
 using ChunkCache = std::vector<Block>;
 
-Status GramPass(const ShapeSource& s, int r0, const ModelOptions& o, const ModelProgress& progress,
-                Eigen::MatrixXd* G, ChunkCache* cache) {
+Status GramPass(const ShapeSource& s, int r0, const ModelOptions& o, const ModelProgress& progress, Eigen::MatrixXd* G,
+                ChunkCache* cache) {
   const int N = s.subjects();
   const int64_t M = s.row_length();
   const bool keep = static_cast<double>(N) * static_cast<double>(M) * 8.0 <= static_cast<double>(o.cache_bytes);

@@ -61,11 +61,11 @@ std::unique_ptr<ShapeSource> FunctionSource(int subjects, int64_t row_length,
                                             std::function<void(int, int64_t, int64_t, double*)> row);
 
 struct ModelOptions {
-  int identity_rank = 50;   // K, clipped to the subject count
-  int64_t chunk = 1 << 16;  // columns of X per pass step (memory: N * chunk doubles)
+  int identity_rank = 50;                  // K, clipped to the subject count
+  int64_t chunk = 1 << 16;                 // columns of X per pass step (memory: N * chunk doubles)
   int64_t cache_bytes = int64_t{4} << 30;  // X is kept from the Gram pass for the core pass when its
                                            // N * M doubles fit in this (one read of the rigs, not two)
-  int threads = 0;          // 0 = all cores
+  int threads = 0;                         // 0 = all cores
   Status Check() const;
 };
 
