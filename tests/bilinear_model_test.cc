@@ -47,14 +47,7 @@ fs::path FakeSessionOut(uint64_t seed, const std::string& skip = "") {
   return out;
 }
 
-std::vector<int> FaceMask() {
-  const Template& t = testing::SharedTemplate();
-  std::vector<int> face;
-  for (int v = 0; v < t.num_vertices(); ++v) {
-    if (t.InFace(v)) face.push_back(v);
-  }
-  return face;
-}
+std::vector<int> FaceMask() { return testing::SharedTemplate().face_vertices; }
 
 TEST(BilinearModel, RigsUpdateTheModelAndHeldOutSubjectsAreFitted) {
   const fs::path model_dir = Work() / "model";

@@ -11,15 +11,26 @@ Eigen::Vector3d FaceCentroidMm(const IctModel& m) {
 
 Eigen::MatrixXd NeutralBaseMm(const IctModel& m, const Subject& s) { return BaseMeshMm(m, s, nullptr); }
 
+namespace {
+// The skin of a performance over a rest frame made once by the caller.
+Skin BuildSkinAt(const IctModel& m, const RestFrame& rest, const Subject& s, const Performance& performance,
+                 int levels, const DetailField& detail, const RealismOptions& o);
+}  // namespace
+
 Skin BuildSkin(const IctModel& m, const Subject& s, const ExpressionDef* e, uint64_t take, int levels,
                const DetailField& detail, const RealismOptions& o) {
   const RestFrame rest = MakeRestFrame(m);
-  return BuildSkinPerformed(m, s, MakePerformance(m, rest, s, e, take, o), levels, detail, o);
+  return BuildSkinAt(m, rest, s, MakePerformance(m, rest, s, e, take, o), levels, detail, o);
 }
 
 Skin BuildSkinPerformed(const IctModel& m, const Subject& s, const Performance& performance, int levels,
                         const DetailField& detail, const RealismOptions& o) {
-  const RestFrame rest = MakeRestFrame(m);
+  return BuildSkinAt(m, MakeRestFrame(m), s, performance, levels, detail, o);
+}
+
+namespace {
+Skin BuildSkinAt(const IctModel& m, const RestFrame& rest, const Subject& s, const Performance& performance,
+                 int levels, const DetailField& detail, const RealismOptions& o) {
   Skin out;
   out.performance = performance;
   const Performance& p = out.performance;
@@ -85,5 +96,7 @@ Skin BuildSkinPerformed(const IctModel& m, const Subject& s, const Performance& 
   }
   return out;
 }
+
+}  // namespace
 
 }  // namespace facerig::sim

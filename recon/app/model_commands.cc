@@ -213,11 +213,7 @@ Status RunModel(const ModelArgs& a) {
       if (!mesh.ok()) return mesh.error();
       auto tmpl = RigTemplate(a.common, false);
       if (!tmpl.ok()) return tmpl.error();
-      std::vector<int> face;
-      for (int v = 0; v < tmpl->num_vertices(); ++v) {
-        if (tmpl->InFace(v)) face.push_back(v);
-      }
-      auto fit = FitBilinear(*model, mesh->V, face, a.fit);
+      auto fit = FitBilinear(*model, mesh->V, tmpl->face_vertices, a.fit);
       if (!fit.ok()) return fit.error();
       Log()->info("model fit: version {}, identity rank {}: face mean {:.3f} mm, rms {:.3f} mm", cur->version,
                   fit->identity.size(), fit->mean_mm, fit->rms_mm);

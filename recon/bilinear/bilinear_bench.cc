@@ -148,10 +148,7 @@ void BM_Representation(benchmark::State& state) {
     for (const char* e : {"neutral", "smile", "jaw_left"})
       held_out.push_back(testing::MakeSimScan(1900 + n, e, 1).base_mm);
   }
-  std::vector<int> face;
-  for (int v = 0; v < t.num_vertices(); ++v) {
-    if (t.InFace(v)) face.push_back(v);
-  }
+  const std::vector<int>& face = t.face_vertices;
   for (auto _ : state) {
     auto src = RigFileSource(rigs);
     ModelOptions o;

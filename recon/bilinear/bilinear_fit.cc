@@ -17,7 +17,44 @@ Status FitOptions::Check() const {
   return OkStatus();
 }
 
-Result<FitResult> FitBilinear(const BilinearModel& m, const Eigen::MatrixXd& Y, const std::vector<int>& mask_in,
+Result<MaskedCore> MakeMaskedCore(const BilinearModel& m, const std::vector<int>& mask_in, int identity_rank) {
+  MaskedCore mc;
+  mc.k = identity_rank == 0 ? m.rank() : identity_rank;
+  if (mc.k < 1 || mc.k > m.rank()) {
+    return MakeError(ErrorCode::kInvalidArgument, fmt::format("fit: identity rank {} is outside 1..{}, the model's "
+                                                              "(--identity-rank)",
+                                                              mc.k, m.rank()));
+  }
+  mc.mask = mask_in;
+  if (mc.mask.empty()) {
+    for (int v = 0; v < m.vertices; ++v) mc.mask.push_back(v);
+  }
+  for (int v : mc.mask) {
+    if (v < 0 || v >= m.vertices) return MakeError(ErrorCode::kInvalidArgument, "fit: mask vertex outside the model");
+  }
+  const int nm = static_cast<int>(mc.mask.size());
+  const int64_t n3 = 3 * static_cast<int64_t>(m.vertices);
+  mc.Cm.assign(kModelExpressions, Eigen::MatrixXd(3 * nm, mc.k));
+  for (int e = 0; e < kModelExpressions; ++e) {
+    for (int i = 0; i < nm; ++i) {
+      for (int c = 0; c < 3; ++c) {
+        mc.Cm[e].row(3 * i + c) = m.core.row(e * n3 + 3 * mc.mask[i] + c).head(mc.k).cast<double>();
+      }
+    }
+    if (e > 0) mc.Cm[e] -= mc.Cm[0];
+  }
+  return mc;
+}
+
+Result<FitResult> FitBilinear(const BilinearModel& m, const Eigen::MatrixXd& Y, const std::vector<int>& mask,
+                              const FitOptions& o) {
+  if (Status s = o.Check(); !s.ok()) return s.error();
+  auto mc = MakeMaskedCore(m, mask, o.identity_rank);
+  if (!mc.ok()) return mc.error();
+  return FitBilinear(m, *mc, Y, o);
+}
+
+Result<FitResult> FitBilinear(const BilinearModel& m, const MaskedCore& mc, const Eigen::MatrixXd& Y,
                               const FitOptions& o) {
   if (Status s = o.Check(); !s.ok()) return s.error();
   if (Y.rows() != m.vertices || Y.cols() != 3) {
@@ -26,27 +63,10 @@ Result<FitResult> FitBilinear(const BilinearModel& m, const Eigen::MatrixXd& Y, 
         fmt::format("fit: the mesh has {} vertices, the model {} (another topology?)", Y.rows(), m.vertices));
   }
   if (!Y.allFinite()) return MakeError(ErrorCode::kInvalidArgument, "fit: the mesh has NaN vertices");
-  const int k = o.identity_rank == 0 ? m.rank() : o.identity_rank;
-  if (k > m.rank()) {
-    return MakeError(ErrorCode::kInvalidArgument,
-                     fmt::format("fit: identity rank {} is more than the model's {} (--identity-rank)", k, m.rank()));
-  }
-  std::vector<int> mask = mask_in;
-  if (mask.empty()) {
-    for (int v = 0; v < m.vertices; ++v) mask.push_back(v);
-  }
+  const int k = mc.k;
+  const std::vector<int>& mask = mc.mask;
+  const std::vector<Eigen::MatrixXd>& Cm = mc.Cm;
   const int nm = static_cast<int>(mask.size());
-  // The core's rows at the mask, per expression: Cm[e] is 3 nm by k.
-  std::vector<Eigen::MatrixXd> Cm(kModelExpressions, Eigen::MatrixXd(3 * nm, k));
-  const int64_t n3 = 3 * static_cast<int64_t>(m.vertices);
-  for (int e = 0; e < kModelExpressions; ++e) {
-    for (int i = 0; i < nm; ++i) {
-      for (int c = 0; c < 3; ++c) {
-        Cm[e].row(3 * i + c) = m.core.row(e * n3 + 3 * mask[i] + c).head(k).cast<double>();
-      }
-    }
-    if (e > 0) Cm[e] -= Cm[0];
-  }
   const Eigen::VectorXd mu = m.id_mean.head(k), var = m.id_var.head(k).cwiseMax(1e-12);
   FitResult r;
   r.identity = mu;

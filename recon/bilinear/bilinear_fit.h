@@ -41,4 +41,17 @@ struct FitResult {
 Result<FitResult> FitBilinear(const BilinearModel& model, const Eigen::MatrixXd& mesh, const std::vector<int>& mask,
                               const FitOptions& options = {});
 
+// The core's rows at a mask for the first k identity components, per expression in residual form
+// (Cm[0] = C_0, Cm[e] = C_e - C_0; each 3 #mask by k): made once, then reused for many meshes.
+struct MaskedCore {
+  std::vector<int> mask;
+  int k = 0;
+  std::vector<Eigen::MatrixXd> Cm;
+};
+// `identity_rank` 0 = the model's rank.
+Result<MaskedCore> MakeMaskedCore(const BilinearModel& model, const std::vector<int>& mask, int identity_rank);
+// The fit with a prepared core (options.identity_rank is the core's).
+Result<FitResult> FitBilinear(const BilinearModel& model, const MaskedCore& core, const Eigen::MatrixXd& mesh,
+                              const FitOptions& options = {});
+
 }  // namespace facerig::recon

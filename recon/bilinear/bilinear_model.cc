@@ -222,6 +222,13 @@ std::unique_ptr<ShapeSource> FunctionSource(int subjects, int64_t row_length,
 Result<BilinearModel> BuildModel(const ShapeSource& s, const ModelOptions& o, const ModelProgress& progress) {
   if (Status st = o.Check(); !st.ok()) return st.error();
   if (Status st = CheckSource(s); !st.ok()) return st.error();
+  for (int n = 0; n < s.subjects(); ++n) {
+    for (int k = 0; k < n; ++k) {
+      if (s.SubjectId(k) == s.SubjectId(n)) {
+        return MakeError(ErrorCode::kAlreadyExists, fmt::format("model: subject {} given twice", s.SubjectId(n)));
+      }
+    }
+  }
   Eigen::MatrixXd G = Eigen::MatrixXd::Zero(s.subjects(), s.subjects());
   ChunkCache cache;
   if (Status st = GramPass(s, 0, o, progress, &G, &cache); !st.ok()) return st.error();

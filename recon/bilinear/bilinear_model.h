@@ -88,7 +88,8 @@ struct BilinearModel {
   double Explained() const;
 };
 
-// From scratch: Gram pass, eigen-decomposition, core pass. `progress(stage, done, total)` optional.
+// From scratch: Gram pass, eigen-decomposition, core pass (a subject given twice is kAlreadyExists).
+// `progress(stage, done, total)` optional.
 using ModelProgress = std::function<void(const std::string&, int64_t, int64_t)>;
 Result<BilinearModel> BuildModel(const ShapeSource& source, const ModelOptions& options,
                                  const ModelProgress& progress = {});

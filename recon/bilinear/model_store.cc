@@ -37,16 +37,6 @@ CREATE TABLE version_subjects(
   PRIMARY KEY (version, position),
   UNIQUE (version, subject));
 )"}};
-Status CheckUnique(const ShapeSource& src, const char* what) {
-  for (int n = 0; n < src.subjects(); ++n) {
-    for (int k = 0; k < n; ++k) {
-      if (src.SubjectId(k) == src.SubjectId(n)) {
-        return MakeError(ErrorCode::kAlreadyExists, fmt::format("{}: subject {} given twice", what, src.SubjectId(n)));
-      }
-    }
-  }
-  return OkStatus();
-}
 }  // namespace
 
 struct ModelStore::Impl {
@@ -69,10 +59,16 @@ Result<ModelStore> ModelStore::Open(const fs::path& dir) {
   return st;
 }
 
-Result<std::vector<ModelVersion>> ModelStore::Versions() {
+Result<std::vector<ModelVersion>> ModelStore::Versions() { return Query(false); }
+
+Result<std::vector<ModelVersion>> ModelStore::Query(bool newest_only) {
   std::vector<ModelVersion> out;
   auto q = impl_->db.Prepare(
-      "SELECT version, file, created, kind, identity_rank, explained, seconds, sha256 FROM versions ORDER BY version");
+      newest_only
+          ? "SELECT version, file, created, kind, identity_rank, explained, seconds, sha256 FROM versions ORDER BY "
+            "version DESC LIMIT 1"
+          : "SELECT version, file, created, kind, identity_rank, explained, seconds, sha256 FROM versions ORDER BY "
+            "version");
   if (!q.ok()) return q.error();
   while (true) {
     auto row = q->Step();
@@ -108,7 +104,7 @@ Result<std::vector<ModelVersion>> ModelStore::Versions() {
 }
 
 Result<std::optional<ModelVersion>> ModelStore::Current() {
-  auto all = Versions();
+  auto all = Query(true);  // the newest row and its subjects only
   if (!all.ok()) return all.error();
   if (all->empty()) return std::optional<ModelVersion>();
   return std::optional<ModelVersion>(all->back());
@@ -209,7 +205,6 @@ Result<ModelVersion> ModelStore::BuildFrom(const std::vector<fs::path>& rigs, co
   Stopwatch sw;
   auto src = RigFileSource(rigs);
   if (!src.ok()) return src.error();
-  if (Status s = CheckUnique(**src, ("model " + kind).c_str()); !s.ok()) return s.error();
   auto m = BuildModel(**src, o, progress);
   if (!m.ok()) return m.error();
   return Commit(*m, **src, rigs, kind, sw.s());

@@ -53,6 +53,8 @@ class ModelStore {
 
  private:
   ModelStore();
+  // Every version, or only the newest, with their subjects.
+  Result<std::vector<ModelVersion>> Query(bool newest_only);
   // A version from scratch from `rigs` ("update" for the first version, or "rebuild").
   Result<ModelVersion> BuildFrom(const std::vector<std::filesystem::path>& rigs, const ModelOptions& options,
                                  const ModelProgress& progress, const std::string& kind);

@@ -32,8 +32,10 @@ Result<std::vector<CurveRow>> RepresentationPower(const BilinearModel& model,
     row.rank = k;
     FitOptions o = options;
     o.identity_rank = k;
+    auto core = MakeMaskedCore(model, mask, k);  // once per rank, for every mesh
+    if (!core.ok()) return core.error();
     for (const auto& Y : meshes) {
-      auto fit = FitBilinear(model, Y, mask, o);
+      auto fit = FitBilinear(model, *core, Y, o);
       if (!fit.ok()) return fit.error();
       if (mask.empty()) {
         row.errors_mm.insert(row.errors_mm.end(), fit->per_vertex_mm.begin(), fit->per_vertex_mm.end());

@@ -153,10 +153,7 @@ Result<RigResult> RigSubject(const Template& tmpl, const GenericRig& g, const st
   for (int j = 0; j < m; ++j) R[j] = poisson->Edges(S[j]) - E0;
 
   // Face vertices for the weight step.
-  std::vector<int> face;
-  for (int v = 0; v < nv; ++v) {
-    if (tmpl.InFace(v)) face.push_back(v);
-  }
+  const std::vector<int>& face = tmpl.face_vertices;
   const double nface = static_cast<double>(face.size());
 
   Eigen::MatrixXd alpha = nominal;  // m by 51

@@ -50,10 +50,10 @@ Result<Template> LoadTemplate(const TemplateOptions& o) {
   }
   if (Status s = CheckMesh(t.mesh, "template"); !s.ok()) return s.error();
   // Distance of each head/neck vertex to the face region (brute force over the face's vertices, once).
-  std::vector<int> face;
   for (int v = 0; v < n; ++v) {
-    if (t.InFace(v)) face.push_back(v);
+    if (t.InFace(v)) t.face_vertices.push_back(v);
   }
+  const std::vector<int>& face = t.face_vertices;
   t.face_distance_mm.assign(n, 0.0);
   ParallelFor(n, [&](int i) {
     if (t.InFace(i)) return;

@@ -40,6 +40,7 @@ struct Template {
   std::vector<int> landmarks;      // 68 vertex ids
   std::vector<Region> region;      // per vertex
   std::vector<double> face_distance_mm;   // per vertex: distance to the nearest face-region vertex (0 on the face)
+  std::vector<int> face_vertices;         // the vertices with InFace, ascending
   std::shared_ptr<const IctModel> model;  // the loaded model (identity modes, blendshapes)
 
   int num_vertices() const { return static_cast<int>(mesh.V.rows()); }
