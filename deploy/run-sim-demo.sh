@@ -1,15 +1,16 @@
 #!/bin/sh
 # The main job on the simulated rig, end to end, on a fresh Debian bookworm machine: installs the
 # dependencies, builds, starts rigd on config/rigd-sim.json, pre-flights the 68 sim bodies, calibrates
-# their shutter lag, adds a synthetic subject, runs the 20-expression protocol, then reconstructs the
-# session with recon (TU meshes, displacement and texture maps, quality reports) and prints a summary.
+# their shutter lag, photographs the calibration target, adds a synthetic subject, runs the
+# 20-expression protocol, then calibrates the rig's cameras from the target photos (recon calibrate,
+# COLMAP) and reconstructs the session with recon (TU meshes, displacement and texture maps, quality
+# reports, the subject's rig and the bilinear model) and prints a summary.
 # Landmarks are automatic: a 2D landmark model trained on renders of other synthetic subjects
 # (deploy/train-sim-landmarks.sh, cached in <build-dir>/landmark_model) runs on each capture's photos
-# and is triangulated. Each capture's scan is the simulator's dense truth mesh and the camera
-# calibration the simulator's (recon's explicitly named ablations --scans-from-sim-truth and
-# --calibration-from-sim-truth, recorded in session.json): recon's multi-view stereo (the default of
-# `recon session` without --scans-from-sim-truth) takes about 2 minutes per capture on 2 cores, 40 for
-# the 20 captures, and calibration from images does not exist yet (issue #15).
+# and is triangulated with the cameras calibrated from the photos. Each capture's scan is the
+# simulator's dense truth mesh (recon's explicitly named ablation --scans-from-sim-truth, recorded in
+# session.json): recon's multi-view stereo (the default of `recon session` without it) takes about 2
+# minutes per capture on 2 cores, 40 for the 20 captures.
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
@@ -33,15 +34,18 @@ until "$RIGCTL" status >/dev/null 2>&1; do
 done
 "$RIGCTL" preflight
 "$RIGCTL" calibrate-lag --shots 5 | head -n 1
+"$RIGCTL" calibrate-rig
 "$RIGCTL" subject add SIM0001 --consent research
 "$RIGCTL" protocol run --subject SIM0001 --yes
 "$RIGCTL" status
 kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
 trap - EXIT
 deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
-# The scans and the rig calibration come from the simulator's truth, through the two named ablation
-# flags (see the top); the landmarks come from the photos.
-"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --calibration-from-sim-truth \
+# The cameras from the target photos (COLMAP; recorded in the database, which the session then uses).
+"$BUILD/recon/app/recon" calibrate --db "$STATE/rigd.sqlite"
+# The scans come from the simulator's truth, through the named ablation flag (see the top); the
+# landmarks and the cameras come from the photos.
+"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth \
   --landmark-model "$BUILD/landmark_model/model.dat" \
   --dpmap-size 1024 --texture-size 1024 --model-dir "$STATE/model" --out "$STATE/recon"
 # Accuracy against the simulator's truth: a table per expression, and $STATE/recon/eval.json. The

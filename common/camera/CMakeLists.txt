@@ -1,3 +1,3 @@
 facerig_library(facerig_camera
-  SOURCES camera_model.cc rig_io.cc photo.cc
-  DEPS facerig_fs facerig_image Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt)
+  SOURCES camera_model.cc rig_io.cc photo.cc rig_design.cc
+  DEPS facerig_rig facerig_fs facerig_image Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt)

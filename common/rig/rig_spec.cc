@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <set>
 
 namespace facerig {
@@ -47,6 +48,18 @@ std::optional<GpioLine> ReadLine(ConfigReader& r, const ConfigReader::Node& cam,
   return l;
 }
 
+// A member that is an array of 3 numbers.
+bool ReadVec3(ConfigReader& r, const ConfigReader::Node& obj, std::string_view key, double out[3]) {
+  auto it = obj.json->find(std::string(key));
+  if (it == obj.json->end() || !it->is_array() || it->size() != 3 ||
+      !std::all_of(it->begin(), it->end(), [](const nlohmann::json& v) { return v.is_number(); })) {
+    r.Fail(obj, key, "must be an array of 3 numbers (mm)");
+    return false;
+  }
+  for (int k = 0; k < 3; ++k) out[k] = (*it)[k].get<double>();
+  return true;
+}
+
 }  // namespace
 
 RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
@@ -57,13 +70,15 @@ RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
   if (auto models = r.Object(root, "models")) {
     for (auto it = models->json->begin(); it != models->json->end(); ++it) {
       ConfigReader::Node m{&*it, models->path + "/" + EscapePointerToken(it.key())};
-      r.KnownKeys(m, {"width_px", "height_px", "jpeg_mb", "nominal_lag_ms"});
+      r.KnownKeys(m, {"width_px", "height_px", "jpeg_mb", "nominal_lag_ms", "lens_mm", "sensor_width_mm"});
       CameraModel cm;
       cm.name = it.key();
       cm.width_px = static_cast<int>(r.Integer(m, "width_px", {}, 16, 20000));
       cm.height_px = static_cast<int>(r.Integer(m, "height_px", {}, 16, 20000));
       cm.jpeg_mb = r.Number(m, "jpeg_mb", {}, 0.01, 500);
       cm.nominal_lag_ms = r.Number(m, "nominal_lag_ms", {}, 0, 2000);
+      cm.lens_mm = r.Number(m, "lens_mm", 0.0, 0, 2000);
+      cm.sensor_width_mm = r.Number(m, "sensor_width_mm", 0.0, 0, 200);
       spec.models[cm.name] = cm;
     }
   }
@@ -102,7 +117,7 @@ RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
   auto cams = r.Array(root, "cameras");
   if (cams.empty()) r.Fail(root, "cameras", "the rig needs at least one camera");
   for (auto& c : cams) {
-    r.KnownKeys(c, {"serial", "model", "position", "usb_port", "usb_bus", "focus", "release", "feedback"});
+    r.KnownKeys(c, {"serial", "model", "position", "usb_port", "usb_bus", "focus", "release", "feedback", "nominal"});
     CameraSpec cs;
     cs.index = static_cast<int>(spec.cameras.size());
     cs.serial = r.String(c, "serial");
@@ -121,6 +136,15 @@ RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
     cs.focus = ReadLine(r, c, "focus");
     cs.release = ReadLine(r, c, "release");
     cs.feedback = ReadLine(r, c, "feedback");
+    if (auto nom = r.Object(c, "nominal", /*required=*/false)) {
+      r.KnownKeys(*nom, {"center_mm", "aim_mm"});
+      NominalPose p;
+      bool ok = ReadVec3(r, *nom, "center_mm", p.center_mm) && ReadVec3(r, *nom, "aim_mm", p.aim_mm);
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k) d2 += (p.aim_mm[k] - p.center_mm[k]) * (p.aim_mm[k] - p.center_mm[k]);
+      if (ok && d2 < 1) r.Fail(*nom, "aim_mm", "must differ from center_mm");
+      if (ok) cs.nominal = p;
+    }
     if (require_gpio && !cs.release) r.Fail(c, "release", "a gpio trigger needs a release line per camera");
     std::string who = cs.position.empty() ? cs.serial : cs.position;
     check_line(c, "focus", cs.focus, who);
@@ -129,6 +153,11 @@ RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
     spec.cameras.push_back(cs);
   }
   spec.strobe = ReadLine(r, root, "strobe");
+  if (auto t = r.Object(root, "calibration_target", /*required=*/false)) {
+    r.KnownKeys(*t, {"shape", "radius_mm"});
+    spec.calibration_target.shape = r.Enum(*t, "shape", {"sphere"}, std::string("sphere"));
+    spec.calibration_target.radius_mm = r.Number(*t, "radius_mm", {}, 10, 2000);
+  }
   check_line(root, "strobe", spec.strobe, "the rig's");
   return spec;
 }

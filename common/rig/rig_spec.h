@@ -24,6 +24,28 @@ struct CameraModel {
   int height_px = 0;
   double jpeg_mb = 0;        // typical size of one full-resolution JPEG, MB
   double nominal_lag_ms = 0; // typical release-to-exposure shutter lag when awake
+  // The lens and sensor the rig was designed with (nominal: a real lens is within about 1 % of its
+  // marked focal length). 0 = not given. Nominal focal length in pixels = lens_mm / sensor_width_mm *
+  // width_px.
+  double lens_mm = 0;
+  double sensor_width_mm = 0;
+  double NominalFocalPx() const { return lens_mm > 0 && sensor_width_mm > 0 ? lens_mm / sensor_width_mm * width_px : 0; }
+};
+
+// Where the rig's design puts a camera (world = rig frame, mm: +y up, the subject faces +z). The camera
+// looks from `center_mm` at `aim_mm` without roll (image x along aim x up, image y down). Mounted
+// cameras deviate from it by a few mm and about a degree: calibration from images measures them.
+struct NominalPose {
+  double center_mm[3] = {0, 0, 0};
+  double aim_mm[3] = {0, 0, 0};
+};
+
+// The object photographed for the geometric calibration of the rig (recon calibrate): a sphere of
+// known radius carrying a dense random speckle (features from every side). Its size gives the metric
+// scale.
+struct CalibrationTarget {
+  std::string shape = "sphere";
+  double radius_mm = 0;  // 0 = the rig has no target
 };
 
 // How a body releases its shutter (a body setting, made through libgphoto2 config):
@@ -57,6 +79,7 @@ struct CameraSpec {
   std::optional<GpioLine> focus;
   std::optional<GpioLine> release;
   std::optional<GpioLine> feedback;
+  std::optional<NominalPose> nominal;  // "nominal": {"center_mm": [x, y, z], "aim_mm": [x, y, z]}
 };
 
 struct RigSpec {
@@ -65,6 +88,7 @@ struct RigSpec {
   std::vector<GpioChip> chips;
   std::vector<CameraSpec> cameras;
   std::optional<GpioLine> strobe;  // the flash trigger line ("strobe" at the document root)
+  CalibrationTarget calibration_target;  // "calibration_target" at the document root
 
   const CameraModel& ModelOf(const CameraSpec& c) const { return models.at(c.model); }
   // The camera with this serial or position name; nullptr if none.

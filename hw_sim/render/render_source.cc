@@ -5,6 +5,10 @@
 
 #include <cmath>
 
+#include <nlohmann/json.hpp>
+
+#include "common/camera/rig_io.h"
+#include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
 #include "common/jpeg/jpeg_file.h"
 
@@ -16,8 +20,20 @@ Result<std::unique_ptr<RenderSource>> RenderSource::Create(const RigSpec& rig, c
   FR_ASSIGN_OR_RETURN(IctModel m, LoadIctModel(o.ict_dir));
   src->model_ = std::make_shared<IctModel>(std::move(m));
   FR_ASSIGN_OR_RETURN(src->expressions_, LoadExpressions(o.expressions_file, src->model_->expression_names));
-  for (const RigCamera& c : MakeRigCameras(rig, RigTarget(*src->model_), o.seed)) src->scaled_.push_back(c.Scaled(o.image_scale));
+  src->aim_ = RigTarget(*src->model_);
+  src->target_spec_ = rig.calibration_target;
+  for (const RigCamera& c : MakeRigCameras(rig, src->aim_, o.seed, o.mounting, o.moved)) {
+    src->scaled_.push_back(c.Scaled(o.image_scale));
+  }
   return src;
+}
+
+Result<const TargetScene*> RenderSource::TargetFor(int pose) {
+  if (target_spec_.radius_mm <= 0) {
+    return MakeError(ErrorCode::kFailedPrecondition, "the rig file has no calibration_target to photograph");
+  }
+  if (!target_ || target_->pose() != pose) target_ = std::make_unique<TargetScene>(target_spec_, aim_, pose, opt_.seed);
+  return target_.get();
 }
 
 RenderOptions RenderSource::render_options(int camera) const {
@@ -45,6 +61,11 @@ Result<std::string> RenderSource::Capture(const Shot& shot) {
   std::lock_guard lock(mu_);
   if (shot.camera < 0 || shot.camera >= static_cast<int>(scaled_.size())) {
     return MakeError(ErrorCode::kInvalidArgument, "shot of an unknown camera");
+  }
+  if (shot.scene.target_pose >= 0) {
+    FR_ASSIGN_OR_RETURN(const TargetScene* target, TargetFor(shot.scene.target_pose));
+    Image8 img = target->renderer().Render(scaled_[shot.camera], render_options(shot.camera));
+    return CameraJpeg(img, shot.model, shot.serial, shot.wall_time);
   }
   if (shot.scene.subject.empty()) {
     // Nobody in the rig (calibration shots): the dark, evenly lit background.
@@ -75,6 +96,18 @@ Result<std::string> RenderSource::Capture(const Shot& shot) {
 
 Status RenderSource::WriteTruthFor(const Scene& scene, const std::filesystem::path& dir) {
   std::lock_guard lock(mu_);
+  if (scene.target_pose >= 0) {
+    FR_ASSIGN_OR_RETURN(const TargetScene* t, TargetFor(scene.target_pose));
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    FR_RETURN_IF_ERROR(WriteParamsJson(dir / "params.json", scaled_));
+    FR_RETURN_IF_ERROR(WriteColmapModel(dir / "colmap", scaled_));
+    nlohmann::json j{{"target", "sphere"},
+                     {"center_mm", {t->center_mm().x(), t->center_mm().y(), t->center_mm().z()}},
+                     {"radius_mm", t->radius_mm()},
+                     {"pose", t->pose()}};
+    return AtomicWriteFile(dir / "target.json", j.dump(1) + "\n");
+  }
   FR_ASSIGN_OR_RETURN(const Scene3d* s, SceneFor(scene));
   return WriteTruth(*s, *model_, scaled_, dir, TruthOptions{opt_.truth_texture, true});
 }

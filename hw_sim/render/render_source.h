@@ -12,7 +12,9 @@
 
 #include "common/rig/rig_spec.h"
 #include "hw_sim/rig/image_source.h"
+#include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/scene.h"
+#include "hw_sim/render/target.h"
 
 namespace facerig::sim {
 
@@ -23,18 +25,24 @@ struct RenderSourceOptions {
   int levels = 2;                         // skin subdivision levels
   int supersample = 2;
   double motion_mm_per_s = 0;
-  uint64_t seed = 1;                      // rig calibration and sensor noise
+  uint64_t seed = 1;                      // the rig as mounted, its calibration target, sensor noise
   int truth_texture = 1024;
+  MountingTolerance mounting;             // how the mounted cameras deviate from the rig's design
+  std::map<std::string, CameraDisplacement> moved;  // cameras knocked out of place (by position)
 };
 
 class RenderSource : public ImageSource {
  public:
   static Result<std::unique_ptr<RenderSource>> Create(const RigSpec& rig, const RenderSourceOptions& options);
   Result<std::string> Capture(const Shot& shot) override;
-  // Writes the ground truth of (subject, expression) as rendered into `dir`.
+  // Writes the ground truth of (subject, expression) as rendered into `dir`; for the calibration target,
+  // the cameras (params.json, colmap/) and target.json (true centre and radius, mm).
   Status WriteTruthFor(const Scene& scene, const std::filesystem::path& dir);
   // The scene (built on first use).
   Result<const Scene3d*> SceneFor(const Scene& scene);
+  // The calibration target in pose `pose` (built on first use); kFailedPrecondition if the rig file has
+  // no calibration_target.
+  Result<const TargetScene*> TargetFor(int pose);
   const std::vector<RigCamera>& cameras() const { return scaled_; }  // at image scale
   const IctModel& model() const { return *model_; }
   RenderOptions render_options(int camera) const;
@@ -48,6 +56,9 @@ class RenderSource : public ImageSource {
   std::mutex mu_;
   std::string cached_key_;
   std::unique_ptr<Scene3d> cached_;
+  CalibrationTarget target_spec_;
+  Eigen::Vector3d aim_ = Eigen::Vector3d::Zero();
+  std::unique_ptr<TargetScene> target_;  // the last target pose rendered
   std::map<std::string, MonoNs> first_exposure_;
 };
 

@@ -18,6 +18,7 @@ struct Scene {
   std::string expression;  // protocol expression name ("" = none)
   uint64_t subject_seed = 0;
   uint64_t take = 0;       // counts the captures of (subject, expression): each take is posed and performed anew
+  int target_pose = -1;    // >= 0: the rig's calibration target (rig file), placed anew for each pose; no subject
 };
 
 struct Shot {

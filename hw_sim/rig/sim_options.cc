@@ -1,5 +1,7 @@
 #include "hw_sim/rig/sim_options.h"
 
+#include <algorithm>
+
 #include <fmt/format.h>
 
 namespace facerig::sim {
@@ -58,7 +60,7 @@ SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   r.KnownKeys(n, {"seed", "image_scale", "unit_lag_spread_ms", "jitter_ms", "sleep_after_s", "sleep_extra_ms",
                   "bus_mb_per_s", "write_ms", "card_mb", "battery_percent", "usb_timeout_ms", "motion_mm_per_s",
                   "card_dir", "faults", "usb_release_min_ms", "usb_release_max_ms", "images", "mesh_levels", "supersample", "truth_texture", "ict_dir",
-                  "expressions_file", "timing", "flash_duration_ms", "ambient_light"});
+                  "expressions_file", "timing", "flash_duration_ms", "ambient_light", "moved_cameras"});
   SimOptions o;
   o.seed = static_cast<uint64_t>(r.Integer(n, "seed", 1, 0));
   o.image_scale = r.Number(n, "image_scale", o.image_scale, 1e-3, 1);
@@ -103,6 +105,29 @@ SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   o.ict_dir = r.String(n, "ict_dir", o.ict_dir);
   o.expressions_file = r.String(n, "expressions_file", o.expressions_file);
   for (const auto& f : r.Array(n, "faults", false)) o.faults.push_back(ReadFault(r, f));
+  if (auto m = r.Object(n, "moved_cameras", false)) {
+    for (const auto& [pos, v] : m->json->items()) {
+      ConfigReader::Node vn{&v, m->path + "/" + pos};
+      if (!v.is_object()) {
+        r.Fail(*m, pos, "must be an object with shift_mm and/or rotate_deg");
+        continue;
+      }
+      r.KnownKeys(vn, {"shift_mm", "rotate_deg"});
+      MovedCamera mc;
+      for (const char* key : {"shift_mm", "rotate_deg"}) {
+        auto it = v.find(key);
+        if (it == v.end()) continue;
+        if (!it->is_array() || it->size() != 3 ||
+            !std::all_of(it->begin(), it->end(), [](const nlohmann::json& x) { return x.is_number(); })) {
+          r.Fail(vn, key, "must be an array of 3 numbers");
+          continue;
+        }
+        double* out = std::string(key) == "shift_mm" ? mc.shift_mm : mc.rotate_deg;
+        for (int k = 0; k < 3; ++k) out[k] = (*it)[k].get<double>();
+      }
+      o.moved_cameras[pos] = mc;
+    }
+  }
   return o;
 }
 

@@ -39,6 +39,14 @@ struct Fault {
   Cure cure = Cure::kNone;  // hang: "cure" = "none" | "reset" | "power_cycle"
 };
 
+// A camera knocked out of place after the rig was calibrated: its centre shifted (world, mm) and the
+// body turned about its own x, y, z axes (deg). Config: "moved_cameras": {"F07": {"shift_mm": [3, 0, 0],
+// "rotate_deg": [0, 0.3, 0]}}.
+struct MovedCamera {
+  double shift_mm[3] = {0, 0, 0};
+  double rotate_deg[3] = {0, 0, 0};
+};
+
 struct SimOptions {
   uint64_t seed = 1;               // seeds per-unit lag offsets, jitter and image content
   double image_scale = 1.0 / 16;   // linear image size factor against full resolution (1 = 8K/5K bodies)
@@ -70,6 +78,7 @@ struct SimOptions {
                                    // to the config file's folder
   std::string expressions_file = "expressions.json";  // relative to the config file's folder
   std::vector<Fault> faults;       // faults active from the start
+  std::map<std::string, MovedCamera> moved_cameras;  // by position; renders see them moved
 
   Status Check() const;
   // The timing of `model` in `mode`: `timing` if it names them, else DefaultShutterTiming; jitter_ms >= 0

@@ -1,4 +1,6 @@
 #include "recon/app/commands.h"
+#include "recon/app/calibrate_command.h"
+#include "recon/register/similarity.h"
 
 #include <fmt/format.h>
 
@@ -441,10 +443,10 @@ Status RunSession(const SessionArgs& a) {
   if (from_photos) {
     if (Status s = a.mvs.Check(); !s.ok()) return s;
   }
-  if (a.calibration.empty() == !a.calibration_from_sim_truth) {
+  if (!a.calibration.empty() && a.calibration_from_sim_truth) {
     return MakeError(ErrorCode::kInvalidArgument,
-                     "session: give the rig's --calibration params.json (or --calibration-from-sim-truth on the "
-                     "simulated rig, an ablation), not both");
+                     "session: --calibration and --calibration-from-sim-truth exclude each other (default: the rig "
+                     "calibration recon calibrate made before the session)");
   }
   auto store = rigd::Store::Open(a.db);
   if (!store.ok()) return store.error();
@@ -457,6 +459,23 @@ Status RunSession(const SessionArgs& a) {
   if (!session.ok()) return session.error().WithContext("session");
   auto caps = (*store)->CapturesOfSession(sid);
   if (!caps.ok()) return caps.error();
+  // The cameras: --calibration, the ablation, or (default) the rig calibration from before the session.
+  fs::path calibration = a.calibration;
+  json calibration_source = a.calibration.string();
+  if (a.calibration_from_sim_truth) {
+    calibration_source = "simulator truth (params.json)";
+  } else if (a.calibration.empty()) {
+    int64_t first = caps->empty() ? 0 : caps->front().id;
+    for (const auto& c : *caps) first = std::min(first, c.id);
+    auto cal = FindSessionCalibration(**store, first);
+    if (!cal.ok()) return cal.error().WithContext(fmt::format("session {}", session->name));
+    calibration = cal->params;
+    calibration_source = {{"rig_calibration", cal->id}, {"params", cal->params.string()},
+                          {"median_reproj_px", cal->median_reproj_px}, {"moved", cal->moved}};
+    Log()->info("session {}: cameras from rig calibration {} ({}; median reprojection {:.3f} px{})", session->name,
+                cal->id, cal->params.string(), cal->median_reproj_px,
+                cal->moved.empty() ? "" : "; cameras found moved: " + cal->moved);
+  }
   // The latest take per expression.
   std::map<std::string, rigd::CaptureRow> latest;
   for (const auto& c : *caps) {
@@ -504,7 +523,7 @@ Status RunSession(const SessionArgs& a) {
       ++failed;
     };
     // Photos of this capture, matched to the calibration by serial.
-    fs::path calib = a.calibration_from_sim_truth ? folder / "truth/params.json" : a.calibration;
+    fs::path calib = a.calibration_from_sim_truth ? folder / "truth/params.json" : calibration;
     auto cams = ReadParamsJson(calib);
     auto images = (*store)->ImagesOf(c.id);
     if (!cams.ok() || !images.ok()) {
@@ -591,7 +610,7 @@ Status RunSession(const SessionArgs& a) {
          {"scans", a.scans_from_sim_truth ? "simulator truth (mesh_dense.ply)"
                    : from_photos         ? "multi-view stereo of the photos (recon/mvs, colmap stereo_fusion)"
                                          : a.scans.string()},
-         {"calibration", a.calibration_from_sim_truth ? "simulator truth (params.json)" : a.calibration.string()},
+         {"calibration", calibration_source},
          {"landmarks", model ? "automatic (" + a.landmark_model.filename().string() + ")"
                             : a.oracle_landmarks ? "oracle (simulator truth)" : "files"}};
   std::error_code ec;
@@ -644,7 +663,7 @@ Status RunEval(const EvalArgs& a) {
   } else {
     if (a.tu.empty() || a.truth.empty())
       return MakeError(ErrorCode::kInvalidArgument, "eval: give --tu and --truth, or --session-out and --db");
-    items.push_back({a.tu.stem().string(), a.tu, a.truth});
+    items.push_back({a.tu.stem().string(), a.tu, a.truth, {}, {}});
   }
   TemplateOptions to;
   to.ict_dir = a.common.ict_dir;
@@ -660,6 +679,22 @@ Status RunEval(const EvalArgs& a) {
     if (!tu.ok()) return tu.error().WithContext(item.name);
     auto truth = ReadMesh(item.truth, {});
     if (!truth.ok()) return truth.error().WithContext(item.name);
+    if (!item.calibration.empty()) {
+      // The calibrated rig frame into the truth's, through the cameras.
+      auto est = ReadParamsJson(item.calibration);
+      auto tru = ReadParamsJson(item.truth_params);
+      if (!est.ok() || !tru.ok()) return (!est.ok() ? est.error() : tru.error()).WithContext(item.name + ": eval gauge");
+      Eigen::MatrixXd A(est->size(), 3), B(est->size(), 3);
+      int n = 0;
+      for (const auto& c : *est) {
+        auto it = std::find_if(tru->begin(), tru->end(), [&](const RigCamera& t) { return t.serial == c.serial; });
+        if (it == tru->end()) continue;
+        A.row(n) = c.Center().transpose();
+        B.row(n++) = it->Center().transpose();
+      }
+      if (n < 3) return MakeError(ErrorCode::kInvalidArgument, item.name + ": eval gauge: fewer than 3 common cameras");
+      tu->V = FitSimilarity(A.topRows(n), B.topRows(n)).Apply(tu->V);
+    }
     auto e = CompareToTruth(*tmpl, tu->V, truth->V);
     if (!e.ok()) return e.error().WithContext(item.name + " (" + item.tu.string() + ")");
     LogEvalRow(item.name, *e, bars);

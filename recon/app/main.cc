@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <map>
 
+#include "recon/app/calibrate_command.h"
 #include "recon/app/commands.h"
 #include "recon/app/model_commands.h"
 
@@ -116,6 +117,20 @@ int main(int argc, char** argv) {
   mvc->add_option("--threads", mv.mvs.threads, "worker threads (0 = all cores)");
   mvc->add_option("--out", mv.out, "the scan (.ply, mm)")->required();
   add_mvs(mvc, &mv.mvs);
+  CalibrateArgs ca;
+  auto* cac = app.add_subcommand("calibrate", "the rig's cameras from photos of its calibration target (rigctl calibrate-rig)");
+  cac->add_option("--db", ca.db, "rigd database (rigd.sqlite); the calibration is recorded in it")->required()->check(CLI::ExistingFile);
+  cac->add_option("--capture", ca.capture, "target capture id (default: placement 0 of the newest target run)");
+  cac->add_option("--rig-file", ca.rig_file, "rig file with the nominal design and the target (default config/rig.json)")
+      ->check(CLI::ExistingFile);
+  cac->add_option("--out", ca.out, "workspace and params.json (default <capture folder>/geometry)");
+  cac->add_option("--colmap", ca.options.colmap, "COLMAP executable (Debian's colmap 3.8; PATH lookup)")->capture_default_str();
+  cac->add_option("--threads", ca.options.threads, "COLMAP threads (0 = all cores)");
+  cac->add_option("--moved-mm", ca.options.moved_mm, "a camera whose centre moved more than this since the last calibration is named")
+      ->capture_default_str();
+  cac->add_option("--moved-deg", ca.options.moved_deg, "... or that turned more than this")->capture_default_str();
+  cac->add_option("--max-reproj-px", ca.options.max_median_reproj_px, "refuse a calibration with a worse median reprojection error")
+      ->capture_default_str();
   SessionArgs se;
   auto* s = app.add_subcommand("session", "reconstruct every expression of a rigd session");
   add_mvs(s, &se.mvs);
@@ -126,7 +141,8 @@ int main(int argc, char** argv) {
   s->add_flag("--scans-from-sim-truth", se.scans_from_sim_truth, "simulated rig: each capture's truth/mesh_dense.ply");
   s->add_option("--landmark-model", se.landmark_model, "automatic landmarks from each capture's photos with this model");
   s->add_flag("--oracle-landmarks", se.oracle_landmarks, "simulated rig: truth landmarks (ablation; recorded)");
-  s->add_option("--calibration", se.calibration, "the rig's params.json (cameras matched by serial)")
+  s->add_option("--calibration", se.calibration, "the rig's params.json (cameras matched by serial; default: the "
+                                               "rig calibration `recon calibrate` made before the session)")
       ->check(CLI::ExistingFile);
   s->add_flag("--calibration-from-sim-truth", se.calibration_from_sim_truth, "simulated rig: each capture's truth/params.json (ablation; recorded)");
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
@@ -225,6 +241,9 @@ int main(int argc, char** argv) {
     st = RunLandmarks(la);
   } else if (*mvc) {
     st = RunMvsCommand(mv);
+  } else if (*cac) {
+    if (ca.options.threads == 0) ca.options.threads = common.threads;
+    st = RunCalibrate(ca);
   } else if (*s) {
     se.common = common;
     se.rig = !no_rig;

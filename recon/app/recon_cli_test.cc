@@ -1,6 +1,8 @@
 // The `recon` binary end to end on files (a synthetic scan written as PLY + landmarks JSON; rendered
 // photos + calibration for the automatic landmarks).
 #include <gtest/gtest.h>
+
+#include "rigd/store/store.h"
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -277,17 +279,33 @@ TEST(ReconCli, BadInputsFailClearly) {
              "--expression", "smile", "--out", (Dir() / "x").string()});
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("neutral-tu"), std::string::npos) << r.err;
-  // A session's calibration never falls back to the simulator's truth: the rig's params.json or the
-  // named ablation, not neither and not both.
-  r = Recon({"session", "--db", (Dir() / "lm68.json").string(), "--scans-from-sim-truth", "--out",
+  // A session's calibration never falls back to the simulator's truth: by default the rig calibration
+  // `recon calibrate` recorded before the session; none there is an error naming how to make one.
+  {
+    fs::path db = Dir() / "nocal.sqlite";
+    fs::remove(db);
+    auto st = rigd::Store::Open(db);
+    ASSERT_TRUE(st.ok()) << st.error().ToString();
+    rigd::SubjectInfo subj;
+    subj.code = "NOCAL1";
+    subj.consent_scope = "research";
+    ASSERT_TRUE((*st)->AddSubject(subj).ok());
+    ASSERT_TRUE((*st)->StartSession("NOCAL1", Dir() / "nocal_sessions", {"neutral"}).ok());
+  }
+  r = Recon({"session", "--db", (Dir() / "nocal.sqlite").string(), "--scans-from-sim-truth", "--out",
              (Dir() / "s").string()});
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("--calibration-from-sim-truth"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("rigctl calibrate-rig"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("recon calibrate"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("--calibration params.json"), std::string::npos) << r.err;
   r = Recon({"session", "--db", (Dir() / "lm68.json").string(), "--scans-from-sim-truth", "--calibration",
              (Dir() / "lm68.json").string(), "--calibration-from-sim-truth", "--out", (Dir() / "s").string()});
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("not both"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("exclude each other"), std::string::npos) << r.err;
+  // recon calibrate on a database without target photos names rigctl calibrate-rig.
+  r = Recon({"calibrate", "--db", (Dir() / "nocal.sqlite").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("rigctl calibrate-rig"), std::string::npos) << r.err;
   r = Recon({"frobnicate"});
   EXPECT_NE(r.code, 0);
 }

@@ -24,12 +24,20 @@ Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, cons
   auto store = rigd::Store::Open(db);
   if (!store.ok()) return store.error();
   std::vector<EvalItem> items;
+  fs::path calibration;
+  // Only scans made from the photos are in the calibration's frame (a scan file or the simulator's truth
+  // scan keeps its own).
+  const bool mvs_scans = sj.value("scans", "").rfind("multi-view stereo", 0) == 0;
+  if (mvs_scans && sj.contains("calibration") && sj["calibration"].is_object()) {
+    calibration = sj["calibration"].value("params", "");
+  }
   for (const auto& e : sj["expressions"]) {
     if (e.contains("error") || !e.contains("capture")) continue;  // failed in the session: nothing to compare
     const std::string name = e.value("expression", "");
     auto cap = (*store)->GetCapture(e["capture"].get<int64_t>());
     if (!cap.ok()) return cap.error().WithContext(name);
-    items.push_back({name, session_out / name / "tu.obj", fs::path(cap->folder) / "truth/mesh_base.obj"});
+    items.push_back({name, session_out / name / "tu.obj", fs::path(cap->folder) / "truth/mesh_base.obj", calibration,
+                     calibration.empty() ? fs::path() : fs::path(cap->folder) / "truth/params.json"});
   }
   if (items.empty())
     return MakeError(ErrorCode::kNotFound, fmt::format("{}: no reconstructed expressions", session_out.string()));

@@ -14,6 +14,11 @@ namespace facerig::recon {
 struct EvalItem {
   std::string name;                 // expression
   std::filesystem::path tu, truth;  // <session_out>/<name>/tu.obj, <capture>/truth/mesh_base.obj
+  // When the scans came from the photos and the cameras from a rig calibration (its own gauge: the rig's design frame,
+  // the target's scale): that params.json and the capture's truth/params.json, so that the TU mesh is
+  // compared in the truth's frame through the cameras (a similarity of the camera centres), never
+  // through the face itself.
+  std::filesystem::path calibration, truth_params;
 };
 
 // Reads <session_out>/session.json (written by `recon session`) and the captures it names from `db`.

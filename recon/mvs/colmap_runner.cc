@@ -59,7 +59,8 @@ Result<ColmapRun> RunColmap(const std::string& executable, const ColmapStep& ste
   if (exe.empty()) return Missing(executable);
   std::error_code ec;
   std::filesystem::create_directories(log.parent_path(), ec);
-  std::vector<std::string> argv_s{exe, step.command};
+  // glog writes to files under /tmp unless told otherwise: the step's log is its stderr.
+  std::vector<std::string> argv_s{exe, step.command, "--log_to_stderr", "1"};
   argv_s.insert(argv_s.end(), step.args.begin(), step.args.end());
   std::vector<char*> argv;
   for (auto& a : argv_s) argv.push_back(a.data());

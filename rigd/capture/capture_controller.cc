@@ -546,6 +546,53 @@ Result<CalibrationReport> CaptureController::CalibrateLag(int shots) {
   return rep;
 }
 
+nlohmann::json TargetCaptureReport::ToJson() const {
+  nlohmann::json a = nlohmann::json::array();
+  for (const auto& p : placements) {
+    a.push_back({{"pose", p.pose}, {"capture_id", p.capture_id}, {"status", p.status}, {"folder", p.folder},
+                 {"verified", p.verified}, {"expected", p.expected}});
+  }
+  return {{"placements", a}};
+}
+
+Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int count) {
+  if (first < 0 || first > 99 || count < 1 || count > 100) {
+    return MakeError(ErrorCode::kInvalidArgument, "calibrate-rig: first must be 0..99 and placements 1..100");
+  }
+  auto free_b = hw_->free_space(config_.storage.root);
+  uint64_t need = CaptureBytes() * static_cast<uint64_t>(count) + static_cast<uint64_t>(config_.storage.reserve_mb * 1e6);
+  if (!free_b.ok() || *free_b < need) {
+    return MakeError(ErrorCode::kResourceExhausted,
+                     fmt::format("host disk: {} target captures need {} MB with the reserve under {}; not firing",
+                                 count, need / 1000000, config_.storage.root.string()));
+  }
+  TargetCaptureReport rep;
+  for (int k = first; k < first + count; ++k) {
+    hw_->stage->PoseTarget(k);
+    if (events_) events_({{"event", "target_capture_start"}, {"pose", k}});
+    CaptureRow row;
+    row.kind = "calibration";
+    row.target_pose = k;
+    row.trigger_id = NextTriggerId();
+    row.folder = (config_.storage.root / "calibration" / fmt::format("target_{}", row.trigger_id)).string();
+    FR_ASSIGN_OR_RETURN(Fired f, Fire(row, compensation()));
+    DownloadResult d = downloader_->FetchCapture(f.row, f.images, f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms));
+    std::string status = d.verified == 0 ? "failed" : d.verified == d.total ? "complete" : "flagged";
+    FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, status, f.timing.spread_ms,
+                                             fmt::format("{}", fmt::join(d.flags, ","))));
+    if (hw_->stage->has_truth()) {
+      if (Status st = hw_->stage->ExportTruth(fs::path(row.folder) / "truth"); !st.ok()) {
+        Logger("rigd.capture")->warn("target ground truth: {}", st.error().ToString());
+      }
+    }
+    rep.placements.push_back({k, f.capture_id, status, row.folder, d.verified, d.total});
+    store_->LogEvent("target_capture", "", f.capture_id,
+                     fmt::format("placement {}: {} ({}/{} verified)", k, status, d.verified, d.total));
+    if (events_) events_({{"event", "target_capture_done"}, {"pose", k}, {"status", status}});
+  }
+  return rep;
+}
+
 std::map<std::string, double> CaptureController::CurrentLags() {
   std::map<std::string, double> out;
   auto calib = store_->LatestCalibration();

@@ -74,6 +74,18 @@ struct CalibrationReport {
   nlohmann::json ToJson() const;
 };
 
+// Photos of the calibration target for the rig's geometric calibration (recon calibrate).
+struct TargetCaptureReport {
+  struct Placement {
+    int pose = 0;
+    int64_t capture_id = 0;
+    std::string status, folder;
+    int verified = 0, expected = 0;
+  };
+  std::vector<Placement> placements;
+  nlohmann::json ToJson() const;
+};
+
 class CaptureController {
  public:
   CaptureController(const DaemonConfig& config, Hardware* hw, Store* store, Downloader* downloader, EventSink events);
@@ -81,6 +93,9 @@ class CaptureController {
   PreflightReport Preflight();
   // Fires `shots` test shots at once (no compensation), stores each body's median lag.
   Result<CalibrationReport> CalibrateLag(int shots);
+  // Captures the calibration target in placements first .. first + count - 1 (the stage places it; an
+  // operator moves it between one-placement calls). Placement 0 starts a new calibration run.
+  Result<TargetCaptureReport> CaptureTarget(int first, int count);
   // Captures `expression` of the open session. `retake` allows a further take of a captured expression.
   Result<CaptureReport> Capture(const std::string& expression, bool retake);
 

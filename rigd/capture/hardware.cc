@@ -27,6 +27,11 @@ class SimStage : public Stage {
     scene_ = {subject, expression, std::hash<std::string>{}(subject), takes_[subject + "|" + expression]++};
     world_->SetScene(scene_);
   }
+  void PoseTarget(int pose) override {
+    scene_ = sim::Scene{};
+    scene_.target_pose = pose;
+    world_->SetScene(scene_);
+  }
   Status ExportTruth(const std::filesystem::path& dir) override {
     return renders_ ? renders_->WriteTruthFor(scene_, dir) : OkStatus();
   }
@@ -56,6 +61,9 @@ Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
       ro.motion_mm_per_s = config.sim.motion_mm_per_s;
       ro.seed = config.sim.seed;
       ro.truth_texture = config.sim.truth_texture;
+      for (const auto& [pos, m] : config.sim.moved_cameras) {
+        ro.moved[pos] = {Eigen::Vector3d(m.shift_mm), Eigen::Vector3d(m.rotate_deg)};
+      }
       FR_ASSIGN_OR_RETURN(auto src, sim::RenderSource::Create(config.rig, ro));
       renders = src.get();
       images = std::move(src);

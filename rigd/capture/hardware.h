@@ -23,6 +23,9 @@ class Stage {
  public:
   virtual ~Stage() = default;
   virtual void Pose(const std::string& subject, const std::string& expression) = 0;
+  // The rig's calibration target in placement `pose` (0, 1, ...) instead of a subject (the operator
+  // places it as prompted; the sim stage places it).
+  virtual void PoseTarget(int pose) { (void)pose; }
   // Writes what the rig photographed as ground truth into `dir` (the sim stage; a person has none).
   virtual Status ExportTruth(const std::filesystem::path& dir) { (void)dir; return OkStatus(); }
   virtual bool has_truth() const { return false; }

@@ -338,6 +338,21 @@ class Daemon {
                             rep->ToJson());
       });
     });
+    r.Register("calibrate-rig", "photographs the calibration target for recon calibrate: first, placements",
+               [this](const json& a) {
+      ARG_OR_RESPOND(int64_t first, ArgInt(a, "first", 0, 0, 99));
+      ARG_OR_RESPOND(int64_t count, ArgInt(a, "placements", 1, 1, 100));
+      return Exclusive([&] {
+        auto rep = controller_->CaptureTarget(static_cast<int>(first), static_cast<int>(count));
+        if (!rep.ok()) return FromError(rep.error());
+        int verified = 0, expected = 0;
+        for (const auto& p : rep->placements) verified += p.verified, expected += p.expected;
+        return Response{verified == expected ? kResultSuccess : kResultError,
+                        fmt::format("calibration target: {} placement(s), {}/{} photos verified; next: recon calibrate",
+                                    rep->placements.size(), verified, expected),
+                        rep->ToJson()};
+      });
+    });
     r.Register("set-compensation", "lag compensation on or off: enabled", [this](const json& a) {
       ARG_OR_RESPOND(bool on, ArgBool(a, "enabled"));
       controller_->SetCompensation(on);

@@ -89,6 +89,16 @@ int main(int argc, char** argv) {
     args = {{"shots", shots}};
   });
 
+  int target_first = 0, target_count = 1;
+  auto* tgt = app.add_subcommand("calibrate-rig", "photograph the calibration target (then: recon calibrate)");
+  tgt->add_option("--first", target_first, "placement number of the first photo set (0 starts a new run)")
+      ->capture_default_str();
+  tgt->add_option("--placements", target_count, "placements to capture back to back")->capture_default_str();
+  tgt->callback([&] {
+    command = "calibrate-rig";
+    args = {{"first", target_first}, {"placements", target_count}};
+  });
+
   std::string on_off;
   auto* comp = app.add_subcommand("compensation", "lag compensation on|off");
   comp->add_option("state", on_off)->required()->check(CLI::IsMember({"on", "off"}));

@@ -97,6 +97,33 @@ ALTER TABLE captures ADD COLUMN shutter_spread_ms REAL NOT NULL DEFAULT -1;
 ALTER TABLE captures ADD COLUMN flash_ns INTEGER NOT NULL DEFAULT 0;
 ALTER TABLE captures ADD COLUMN flash_window_ms REAL NOT NULL DEFAULT -1;
 )sql"},
+      // Geometric calibration: captures of the rig's calibration target (target_pose >= 0), and what
+      // recon calibrate measured from them (per camera: reprojection error, pose, movement since the
+      // calibration before).
+      {3, R"sql(
+ALTER TABLE captures ADD COLUMN target_pose INTEGER NOT NULL DEFAULT -1;
+CREATE TABLE rig_calibrations(
+  id INTEGER PRIMARY KEY,
+  created_at TEXT NOT NULL,
+  first_capture_id INTEGER NOT NULL REFERENCES captures(id),
+  last_capture_id INTEGER NOT NULL REFERENCES captures(id),
+  folder TEXT NOT NULL,
+  cameras INTEGER NOT NULL,
+  median_reproj_px REAL NOT NULL,
+  scale_source TEXT NOT NULL,
+  previous_id INTEGER NOT NULL DEFAULT 0,
+  moved TEXT NOT NULL DEFAULT '');
+CREATE TABLE camera_geometry(
+  calibration_id INTEGER NOT NULL REFERENCES rig_calibrations(id),
+  serial TEXT NOT NULL,
+  position TEXT NOT NULL,
+  reproj_px REAL NOT NULL,
+  observations INTEGER NOT NULL,
+  center_x REAL NOT NULL, center_y REAL NOT NULL, center_z REAL NOT NULL,
+  moved_mm REAL NOT NULL DEFAULT -1,
+  moved_deg REAL NOT NULL DEFAULT -1,
+  PRIMARY KEY (calibration_id, serial));
+)sql"},
   };
   return m;
 }
@@ -128,7 +155,7 @@ ImageRow ReadImage(const Statement& s) {
 constexpr const char* kCaptureCols =
     "c.id, c.expression_id, COALESCE(e.name,''), c.kind, c.take, c.trigger_id, c.t0_ns, c.wall_time, c.spread_ms, "
     "c.status, c.flags, c.folder, COALESCE(c.session_id,0), c.timing_flags, c.sync, c.shutter_spread_ms, c.flash_ns, "
-    "c.flash_window_ms";
+    "c.flash_window_ms, c.target_pose";
 
 CaptureRow ReadCapture(const Statement& s) {
   CaptureRow c;
@@ -150,6 +177,7 @@ CaptureRow ReadCapture(const Statement& s) {
   c.shutter_spread_ms = s.ColumnDouble(15);
   c.flash_ns = s.ColumnInt(16);
   c.flash_window_ms = s.ColumnDouble(17);
+  c.target_pose = static_cast<int>(s.ColumnInt(18));
   return c;
 }
 
@@ -320,12 +348,12 @@ Result<int64_t> Store::CreateCapture(CaptureRow c, const std::vector<ImageRow>& 
   Transaction tx(db_);
   FR_RETURN_IF_ERROR(tx.begun());
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
-      "INSERT INTO captures(session_id, expression_id, kind, take, trigger_id, t0_ns, wall_time, status, folder) "
-      "VALUES (?,?,?,?,?,?,?,?,?)"));
+      "INSERT INTO captures(session_id, expression_id, kind, take, trigger_id, t0_ns, wall_time, status, folder, "
+      "target_pose) VALUES (?,?,?,?,?,?,?,?,?,?)"));
   st.Bind(1, c.session_id ? std::optional<int64_t>(c.session_id) : std::nullopt);
   st.Bind(2, c.expression_id ? std::optional<int64_t>(c.expression_id) : std::nullopt);
   st.Bind(3, c.kind).Bind(4, c.take).Bind(5, c.trigger_id).Bind(6, c.t0_ns).Bind(7, c.wall_time);
-  st.Bind(8, c.status).Bind(9, c.folder);
+  st.Bind(8, c.status).Bind(9, c.folder).Bind(10, static_cast<int64_t>(c.target_pose));
   FR_RETURN_IF_ERROR(st.Run());
   int64_t id = db_.LastInsertId();
   FR_ASSIGN_OR_RETURN(Statement im, db_.Prepare(
@@ -499,6 +527,69 @@ Result<std::pair<int64_t, std::map<std::string, Store::Lag>>> Store::LatestCalib
     out.second[l.ColumnText(0)] = Lag{l.ColumnDouble(1), l.ColumnDouble(2), static_cast<int>(l.ColumnInt(3))};
   }
   return out;
+}
+
+Result<std::vector<CaptureRow>> Store::LatestTargetRun() {
+  std::lock_guard lock(mu_);
+  // The newest first placement, and the placements after it.
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(fmt::format(
+      "SELECT {} FROM captures c LEFT JOIN expressions e ON e.id = c.expression_id WHERE c.target_pose >= 0 AND "
+      "c.id >= (SELECT COALESCE(MAX(id), 0) FROM captures WHERE target_pose = 0) ORDER BY c.id", kCaptureCols)));
+  std::vector<CaptureRow> out;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back(ReadCapture(st));
+  }
+  return out;
+}
+
+Result<int64_t> Store::SaveRigCalibration(const RigCalibrationRow& c, const std::vector<CameraGeometryRow>& cams) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  FR_RETURN_IF_ERROR(tx.begun());
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
+      "INSERT INTO rig_calibrations(created_at, first_capture_id, last_capture_id, folder, cameras, "
+      "median_reproj_px, scale_source, previous_id, moved) VALUES (?,?,?,?,?,?,?,?,?)"));
+  st.Bind(1, c.created_at.empty() ? WallNowIso8601() : c.created_at).Bind(2, c.first_capture_id);
+  st.Bind(3, c.last_capture_id).Bind(4, c.folder).Bind(5, static_cast<int64_t>(c.cameras));
+  st.Bind(6, c.median_reproj_px).Bind(7, c.scale_source).Bind(8, c.previous_id).Bind(9, c.moved);
+  FR_RETURN_IF_ERROR(st.Run());
+  int64_t id = db_.LastInsertId();
+  FR_ASSIGN_OR_RETURN(Statement g, db_.Prepare(
+      "INSERT INTO camera_geometry(calibration_id, serial, position, reproj_px, observations, center_x, center_y, "
+      "center_z, moved_mm, moved_deg) VALUES (?,?,?,?,?,?,?,?,?,?)"));
+  for (const auto& r : cams) {
+    g.Reset();
+    g.Bind(1, id).Bind(2, r.serial).Bind(3, r.position).Bind(4, r.reproj_px).Bind(5, r.observations);
+    g.Bind(6, r.center_mm[0]).Bind(7, r.center_mm[1]).Bind(8, r.center_mm[2]).Bind(9, r.moved_mm).Bind(10, r.moved_deg);
+    FR_RETURN_IF_ERROR(g.Run());
+  }
+  FR_RETURN_IF_ERROR(tx.Commit());
+  return id;
+}
+
+Result<std::optional<RigCalibrationRow>> Store::LatestRigCalibration(int64_t before_capture_id) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
+      "SELECT id, created_at, first_capture_id, last_capture_id, folder, cameras, median_reproj_px, scale_source, "
+      "previous_id, moved FROM rig_calibrations WHERE ? = 0 OR last_capture_id < ? ORDER BY last_capture_id DESC, id DESC "
+      "LIMIT 1"));
+  st.Bind(1, before_capture_id).Bind(2, before_capture_id);
+  FR_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return std::optional<RigCalibrationRow>();
+  RigCalibrationRow r;
+  r.id = st.ColumnInt(0);
+  r.created_at = st.ColumnText(1);
+  r.first_capture_id = st.ColumnInt(2);
+  r.last_capture_id = st.ColumnInt(3);
+  r.folder = st.ColumnText(4);
+  r.cameras = static_cast<int>(st.ColumnInt(5));
+  r.median_reproj_px = st.ColumnDouble(6);
+  r.scale_source = st.ColumnText(7);
+  r.previous_id = st.ColumnInt(8);
+  r.moved = st.ColumnText(9);
+  return std::optional<RigCalibrationRow>(r);
 }
 
 void Store::LogEvent(const std::string& kind, const std::string& camera, int64_t capture_id,

@@ -90,6 +90,27 @@ struct CaptureRow {
   double shutter_spread_ms = -1;  // range of the X-sync edges (the shutters' opening), -1: not measured
   int64_t flash_ns = 0;           // flash_window: when the strobe fired (CLOCK_MONOTONIC), 0: no flash
   double flash_window_ms = -1;    // flash_window: the measured window every shutter was open (-1: none)
+  int target_pose = -1;           // a photo of the calibration target in this placement (-1: not one)
+};
+
+// One geometric calibration of the rig (recon calibrate) from a run of target captures.
+struct RigCalibrationRow {
+  int64_t id = 0;
+  std::string created_at;         // ISO 8601; "" = now
+  int64_t first_capture_id = 0, last_capture_id = 0;
+  std::string folder;             // params.json, colmap/, calibration.json
+  int cameras = 0;                // cameras calibrated
+  double median_reproj_px = 0;
+  std::string scale_source;       // "target" | "nominal"
+  int64_t previous_id = 0;        // the calibration it was compared with (0: none)
+  std::string moved;              // comma-separated positions found moved since `previous_id`
+};
+struct CameraGeometryRow {
+  std::string serial, position;
+  double reproj_px = 0;           // median reprojection error, px at the photos' scale
+  int64_t observations = 0;
+  double center_mm[3] = {0, 0, 0};
+  double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none)
 };
 
 // What the trigger measured about one capture (Store::SetCaptureTiming).
@@ -149,6 +170,14 @@ class Store {
   Result<int64_t> SaveCalibration(int shots, const std::map<std::string, Lag>& lags);
   // The newest calibration (empty map if none) and its id.
   Result<std::pair<int64_t, std::map<std::string, Lag>>> LatestCalibration();
+
+  // Geometric calibration. The newest run of target captures (the newest placement 0 and those after it).
+  Result<std::vector<CaptureRow>> LatestTargetRun();
+  // One calibration and its cameras, in one transaction.
+  Result<int64_t> SaveRigCalibration(const RigCalibrationRow& c, const std::vector<CameraGeometryRow>& cameras);
+  // The calibration from the newest target photos taken before capture `before_capture_id` (0 = the
+  // newest of all); nullopt if none.
+  Result<std::optional<RigCalibrationRow>> LatestRigCalibration(int64_t before_capture_id = 0);
 
   // Events / audit log.
   void LogEvent(const std::string& kind, const std::string& camera, int64_t capture_id, const std::string& message);

@@ -1,0 +1,129 @@
+#include "recon/app/calibrate_command.h"
+
+#include <fmt/format.h>
+
+#include "common/base/log.h"
+#include "common/camera/rig_io.h"
+#include "common/config/config_reader.h"
+#include "common/rig/rig_spec.h"
+#include "rigd/store/store.h"
+
+namespace facerig::recon {
+
+namespace fs = std::filesystem;
+
+namespace {
+std::shared_ptr<spdlog::logger> Log() { return Logger("recon"); }
+}  // namespace
+
+fs::path RigFileOf(const fs::path& rig_file) {
+  return rig_file.empty() ? fs::path(FACERIG_CONFIG_DIR) / "rig.json" : rig_file;
+}
+
+Status RunCalibrate(const CalibrateArgs& a) {
+  FR_RETURN_IF_ERROR(a.options.Check());
+  FR_ASSIGN_OR_RETURN(auto reader, ConfigReader::Load(RigFileOf(a.rig_file)));
+  RigSpec rig = ReadRigSpec(reader, /*require_gpio=*/false);
+  FR_RETURN_IF_ERROR(reader.Finish());
+  FR_ASSIGN_OR_RETURN(auto store, rigd::Store::Open(a.db));
+  rigd::CaptureRow cap;
+  if (a.capture > 0) {
+    FR_ASSIGN_OR_RETURN(cap, store->GetCapture(a.capture));
+    if (cap.target_pose < 0) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       fmt::format("calibrate: capture {} is not of the calibration target (--capture)", a.capture));
+    }
+  } else {
+    FR_ASSIGN_OR_RETURN(auto run, store->LatestTargetRun());
+    if (run.empty()) {
+      return MakeError(ErrorCode::kFailedPrecondition,
+                       fmt::format("calibrate: {} holds no photos of the calibration target; take them with "
+                                   "`rigctl calibrate-rig`", a.db.string()));
+    }
+    cap = run.front();
+    if (run.size() > 1) {
+      Log()->warn("calibrate: the run has {} placements; this calibration uses placement 0 (capture {}); pick "
+                  "another with --capture", run.size(), cap.id);
+    }
+  }
+  FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(cap.id));
+  std::vector<TargetPhoto> photos;
+  for (const auto& im : images) {
+    if (im.state != "verified" || im.path.empty()) {
+      Log()->warn("calibrate: {} ({}) has no verified photo in capture {}: not calibrated", im.position, im.serial, cap.id);
+      continue;
+    }
+    photos.push_back({im.position, im.serial, im.path});
+  }
+  // The calibration before (for moved cameras).
+  std::vector<RigCamera> previous;
+  FR_ASSIGN_OR_RETURN(auto prev, store->LatestRigCalibration(cap.id));
+  if (prev) {
+    auto cams = ReadParamsJson(fs::path(prev->folder) / "params.json");
+    if (cams.ok()) {
+      previous = *cams;
+    } else {
+      Log()->warn("calibrate: previous calibration {}: {}", prev->id, cams.error().ToString());
+    }
+  }
+  fs::path out = a.out.empty() ? fs::path(cap.folder) / "geometry" : a.out;
+  Log()->info("calibrate: capture {} (target placement {}), {} photos -> {}", cap.id, cap.target_pose, photos.size(),
+              out.string());
+  FR_ASSIGN_OR_RETURN(RigCalibration cal, CalibrateRig(rig, photos, out, a.options, previous.empty() ? nullptr : &previous));
+  rigd::RigCalibrationRow row;
+  row.first_capture_id = row.last_capture_id = cap.id;
+  row.folder = fs::absolute(out).string();
+  row.cameras = static_cast<int>(cal.cameras.size());
+  row.median_reproj_px = cal.median_reproj_px;
+  row.scale_source = cal.scale_source;
+  row.previous_id = prev && !previous.empty() ? prev->id : 0;
+  row.moved = fmt::format("{}", fmt::join(cal.moved, ","));
+  std::vector<rigd::CameraGeometryRow> geo;
+  for (const auto& c : cal.cameras) {
+    rigd::CameraGeometryRow g;
+    g.serial = c.camera.serial;
+    g.position = c.camera.name;
+    g.reproj_px = c.reproj_px;
+    g.observations = c.observations;
+    Eigen::Vector3d ctr = c.camera.Center();
+    for (int k = 0; k < 3; ++k) g.center_mm[k] = ctr(k);
+    g.moved_mm = c.moved_mm;
+    g.moved_deg = c.moved_deg;
+    geo.push_back(g);
+  }
+  FR_ASSIGN_OR_RETURN(int64_t id, store->SaveRigCalibration(row, geo));
+  Log()->info("calibration {}: {} cameras, median reprojection {:.3f} px, {} target points, scale from the {} "
+              "(target/design {:.5f}), {:.0f} s -> {}",
+              id, cal.cameras.size(), cal.median_reproj_px, cal.points, cal.scale_source, cal.nominal_scale_ratio,
+              cal.seconds, (out / "params.json").string());
+  for (const auto& m : cal.missing) Log()->error("calibration {}: camera {} did not register (no params for it)", id, m);
+  for (const auto& c : cal.cameras) {
+    if (c.moved) {
+      Log()->warn("calibration {}: camera {} ({}) MOVED since calibration {}: {:.2f} mm, {:.3f} deg", id, c.camera.name,
+                  c.camera.serial, row.previous_id, c.moved_mm, c.moved_deg);
+    }
+  }
+  if (!cal.missing.empty()) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("calibration {}: {} camera(s) not calibrated: {} (see {})", id, cal.missing.size(),
+                                 fmt::join(cal.missing, ", "), (out / "calibration.json").string()));
+  }
+  return OkStatus();
+}
+
+Result<SessionCalibration> FindSessionCalibration(rigd::Store& store, int64_t first_capture_id) {
+  FR_ASSIGN_OR_RETURN(auto row, store.LatestRigCalibration(first_capture_id));
+  if (!row) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     "no rig calibration from before this session's captures: photograph the target "
+                     "(`rigctl calibrate-rig`), run `recon calibrate --db ...`, or give --calibration params.json");
+  }
+  SessionCalibration s;
+  s.id = row->id;
+  s.params = fs::path(row->folder) / "params.json";
+  s.median_reproj_px = row->median_reproj_px;
+  s.moved = row->moved;
+  return s;
+}
+
+}  // namespace facerig::recon

@@ -1,0 +1,116 @@
+// Geometric calibration of the rig from photos of its calibration target, never from truth.
+//
+// Pipeline (COLMAP 3.8 on CPU, by argv; recon/mvs/colmap_runner.h):
+//   1. The photos of one placement of the target are copied into <workspace>/images as
+//      <position>_<serial>.jpg.
+//   2. `colmap feature_extractor` per camera model, with the OPENCV camera model (fx fy cx cy k1 k2 p1
+//      p2), one camera per image, initialised at the model's nominal focal length (rig file: lens_mm /
+//      sensor_width_mm x width, at the photos' scale), centred, no distortion.
+//   3. `colmap matches_importer` on the pairs whose design optical axes are within 70 deg (the rig's
+//      layout decides which views overlap), `colmap mapper` (incremental SfM with the intrinsics held:
+//      a two-view start cannot tell focal length from distance), `colmap bundle_adjuster` (focal length
+//      refined per camera with all views; principal point and distortion stay at the design's, because
+//      refining them on one placement at 1/16 scale diverged: k2 of -560 on a side body), then
+//      `colmap model_converter`.
+//      KNOWN LIMIT (issue #15 part 1): one placement of a sphere does not fix each body's focal length
+//      against its distance (the target's depth is small against 1 m): on the test's rig at 1/16 the
+//      side bodies' focal lengths came out 17 % apart from the truth while reprojecting at 0.18 px.
+//      Several placements at different depths with intrinsics shared per body (or a rig bundle
+//      adjustment) are the known cure; not built yet.
+//   4. The gauge. COLMAP's frame and unit are arbitrary. The rig frame comes from the nominal design:
+//      the similarity that maps the calibrated camera centres onto the design's (robust: cameras off
+//      their design by more than max(30 mm, 3 x the median) do not steer it). The metric scale comes
+//      from the target: a sphere fitted to the triangulated points (algebraic fit, then Gauss-Newton on
+//      the geometric distance) has radius r_fit in the model's unit, and scale = radius_mm / r_fit;
+//      without a target in the rig file, the design's scale is used (scale_source "nominal").
+//      With the scale fixed, rotation and translation are refitted onto the design centres.
+//   5. Per camera: the median reprojection error of its observations (px, at the photos' scale,
+//      through RigCamera's own model, so that the conversion itself is checked), its number of
+//      observations, its centre in the rig frame and its offset from the design.
+//   6. Against a previous calibration (optional): both sets of centres are aligned by a robust rigid
+//      fit (each is in its own gauge); a camera whose centre moved by more than `moved_mm` or which
+//      turned by more than `moved_deg` is named.
+// Output in <workspace>: params.json (FaceScape convention, rig_io.h), colmap/ (the calibrated model
+// in the rig frame, mm), calibration.json (the report below), sparse/ and the COLMAP logs.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "common/base/result.h"
+#include "common/camera/camera_model.h"
+#include "common/rig/rig_spec.h"
+
+namespace facerig::recon {
+
+struct CalibrateOptions {
+  std::string colmap = "colmap";  // the COLMAP executable (PATH lookup without a '/')
+  int threads = 0;                // 0 = all cores
+  // Movement since the previous calibration that names a camera as moved. Chosen against the
+  // calibration's own precision (the test's bars: centres within 1 mm, rotations within 0.05 deg).
+  double moved_mm = 1.5;
+  double moved_deg = 0.15;
+  double max_median_reproj_px = 1.0;  // a calibration worse than this is refused (kFailedPrecondition)
+  double pair_max_angle_deg = 70;     // images matched when their design optical axes are this close
+  Status Check() const;
+};
+
+// One photo of the target: the body (position, serial) and the file.
+struct TargetPhoto {
+  std::string position, serial;
+  std::filesystem::path file;
+};
+
+struct CameraFit {
+  RigCamera camera;           // rig frame, mm; intrinsics at the photos' scale
+  double reproj_px = 0;       // median reprojection error of its observations
+  int observations = 0;
+  double design_offset_mm = 0;   // centre against the rig's nominal design
+  double design_angle_deg = 0;   // optical axis against the design's
+  double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none given)
+  bool moved = false;
+};
+
+struct RigCalibration {
+  std::vector<CameraFit> cameras;     // registered cameras, in rig order
+  std::vector<std::string> missing;   // positions COLMAP did not register
+  double median_reproj_px = 0;        // over all observations
+  int points = 0;                     // triangulated target points
+  std::string scale_source;           // "target" | "nominal"
+  double target_radius_fit = 0;       // mm, after scaling (the rig file's radius when the scale is the target's)
+  double target_fit_rms_mm = 0;       // of the points about the fitted sphere
+  double nominal_scale_ratio = 0;     // target scale / design scale (1 = the design's size)
+  std::vector<std::string> moved;     // positions found moved since the previous calibration
+  std::map<std::string, double> step_seconds;
+  double seconds = 0;
+
+  std::vector<RigCamera> Cameras() const;
+  nlohmann::json ToJson() const;
+};
+
+// Calibrates from one placement's photos into `workspace` (created; replaced files). `previous`
+// (optional) is the last calibration's cameras, for the moved-camera check. Errors: kNotFound when
+// colmap is missing (naming --colmap), kInternal when a COLMAP step fails (its log), kFailedPrecondition
+// when fewer than 3 cameras register or the median reprojection error exceeds the option's.
+Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<TargetPhoto>& photos,
+                                    const std::filesystem::path& workspace, const CalibrateOptions& options,
+                                    const std::vector<RigCamera>* previous = nullptr);
+
+// Cameras of `rig`'s nominal design at full resolution (rig frame, mm), or kFailedPrecondition naming
+// the first camera without a `nominal` pose or a model without lens_mm / sensor_width_mm.
+Result<std::vector<RigCamera>> DesignCameras(const RigSpec& rig);
+
+// The centre offset (mm) and rotation (deg) of each camera of `b` against the one of `a` with the same
+// serial, after a robust rigid fit of b's centres onto a's. Cameras missing from either are skipped.
+struct CameraChange {
+  std::string position, serial;
+  double moved_mm = 0, moved_deg = 0;
+};
+std::vector<CameraChange> CompareCalibrations(const std::vector<RigCamera>& a, const std::vector<RigCamera>& b,
+                                              bool with_scale = false);
+
+}  // namespace facerig::recon
