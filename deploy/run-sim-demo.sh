@@ -7,10 +7,12 @@
 # reports, the subject's rig and the bilinear model) and prints a summary.
 # Landmarks are automatic: a 2D landmark model trained on renders of other synthetic subjects
 # (deploy/train-sim-landmarks.sh, cached in <build-dir>/landmark_model) runs on each capture's photos
-# and is triangulated with the cameras calibrated from the photos. Each capture's scan is the
-# simulator's dense truth mesh (recon's explicitly named ablation --scans-from-sim-truth, recorded in
-# session.json): recon's multi-view stereo (the default of `recon session` without it) takes about 2
-# minutes per capture on 2 cores, 40 for the 20 captures.
+# and is triangulated. Each capture's scan is the simulator's dense truth mesh and the camera
+# calibration the simulator's (recon's explicitly named ablations --scans-from-sim-truth and
+# --calibration-from-sim-truth, recorded in session.json): recon's multi-view stereo (the default of
+# `recon session` without --scans-from-sim-truth) takes about 2 minutes per capture on 2 cores, 40 for
+# the 20 captures, and `recon calibrate` (run here on the target photos) does not yet meet its
+# accuracy bars, so it refuses its own result (issue #15).
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
@@ -41,11 +43,14 @@ done
 kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
 trap - EXIT
 deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
-# The cameras from the target photos (COLMAP; recorded in the database, which the session then uses).
-"$BUILD/recon/app/recon" calibrate --db "$STATE/rigd.sqlite"
-# The scans come from the simulator's truth, through the named ablation flag (see the top); the
-# landmarks and the cameras come from the photos.
-"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth \
+# The cameras from the target photos (COLMAP; recorded in the database for `recon session`). Not yet
+# accurate enough (issue #15 part 1: one placement leaves focal length against distance free), so it
+# refuses its result, and the session below takes the simulator's cameras through the named ablation.
+"$BUILD/recon/app/recon" calibrate --db "$STATE/rigd.sqlite" ||
+  echo "recon calibrate refused its result (see above); the session uses --calibration-from-sim-truth"
+# The scans and the cameras come from the simulator's truth, through the two named ablation flags (see
+# the top); the landmarks come from the photos.
+"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --calibration-from-sim-truth \
   --landmark-model "$BUILD/landmark_model/model.dat" \
   --dpmap-size 1024 --texture-size 1024 --model-dir "$STATE/model" --out "$STATE/recon"
 # Accuracy against the simulator's truth: a table per expression, and $STATE/recon/eval.json. The

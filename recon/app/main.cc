@@ -129,6 +129,9 @@ int main(int argc, char** argv) {
   cac->add_option("--moved-mm", ca.options.moved_mm, "a camera whose centre moved more than this since the last calibration is named")
       ->capture_default_str();
   cac->add_option("--moved-deg", ca.options.moved_deg, "... or that turned more than this")->capture_default_str();
+  cac->add_option("--max-focal-deviation", ca.options.max_focal_deviation,
+                  "refuse a calibration whose focal lengths are further than this fraction from the lenses'")
+      ->capture_default_str();
   cac->add_option("--max-reproj-px", ca.options.max_median_reproj_px, "refuse a calibration with a worse median reprojection error")
       ->capture_default_str();
   SessionArgs se;

@@ -115,6 +115,7 @@ Status CalibrateOptions::Check() const {
   if (!(moved_mm > 0) || !(moved_deg > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "calibrate: --moved-mm and --moved-deg must be > 0");
   }
+  if (!(max_focal_deviation > 0)) return MakeError(ErrorCode::kInvalidArgument, "calibrate: --max-focal-deviation must be > 0");
   if (!(max_median_reproj_px > 0)) return MakeError(ErrorCode::kInvalidArgument, "calibrate: --max-reproj-px must be > 0");
   return OkStatus();
 }
@@ -133,7 +134,7 @@ json RigCalibration::ToJson() const {
                     {"observations", c.observations}, {"center_mm", {ctr.x(), ctr.y(), ctr.z()}},
                     {"fx", c.camera.fx}, {"fy", c.camera.fy}, {"cx", c.camera.cx}, {"cy", c.camera.cy},
                     {"distortion", {c.camera.k1, c.camera.k2, c.camera.p1, c.camera.p2, c.camera.k3}},
-                    {"design_offset_mm", c.design_offset_mm}, {"design_angle_deg", c.design_angle_deg},
+                    {"design_offset_mm", c.design_offset_mm}, {"focal_vs_design", c.focal_vs_design}, {"design_angle_deg", c.design_angle_deg},
                     {"moved_mm", c.moved_mm}, {"moved_deg", c.moved_deg}, {"moved", c.moved}});
   }
   return {{"cameras", cams},
@@ -377,6 +378,7 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     fit.reproj_px = Median(err);
     const RigCamera& d = design[fit.camera.index];
     fit.design_offset_mm = (fit.camera.Center() - d.Center()).norm();
+    fit.focal_vs_design = fit.camera.fx / (d.fx * fit.camera.width / d.width) - 1;
     fit.design_angle_deg = std::acos(std::clamp(fit.camera.R.row(2).dot(d.R.row(2)), -1.0, 1.0)) * 180 / kPi;
     out.cameras.push_back(fit);
   }
@@ -403,6 +405,21 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     return MakeError(ErrorCode::kFailedPrecondition,
                      fmt::format("calibrate: median reprojection error {:.2f} px is above --max-reproj-px {:.2f} (report {})",
                                  out.median_reproj_px, o.max_median_reproj_px, (ws / "calibration.json").string()));
+  }
+  std::vector<std::string> off_lens;
+  for (const auto& c : out.cameras) {
+    if (std::abs(c.focal_vs_design) > o.max_focal_deviation) {
+      off_lens.push_back(fmt::format("{} {:+.1f} %", c.camera.name, 100 * c.focal_vs_design));
+    }
+  }
+  if (!off_lens.empty()) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("calibrate: {} bodies' focal lengths are further than --max-focal-deviation {:.0f} % "
+                                 "from their lenses' ({}{}): the target photos do not fix focal length against "
+                                 "distance; not used (report {})",
+                                 off_lens.size(), 100 * o.max_focal_deviation,
+                                 fmt::join(off_lens.begin(), off_lens.begin() + std::min<size_t>(6, off_lens.size()), ", "),
+                                 off_lens.size() > 6 ? ", ..." : "", (ws / "calibration.json").string()));
   }
   FR_RETURN_IF_ERROR(WriteParamsJson(ws / "params.json", out.Cameras()));
   return out;

@@ -55,6 +55,9 @@ struct CalibrateOptions {
   double moved_mm = 1.5;
   double moved_deg = 0.15;
   double max_median_reproj_px = 1.0;  // a calibration worse than this is refused (kFailedPrecondition)
+  // A body whose calibrated focal length is further than this fraction from its lens's marked one
+  // (lenses are within +-1 %) makes the calibration suspect: it is refused, naming the bodies.
+  double max_focal_deviation = 0.03;
   double pair_max_angle_deg = 70;     // images matched when their design optical axes are this close
   Status Check() const;
 };
@@ -71,6 +74,7 @@ struct CameraFit {
   int observations = 0;
   double design_offset_mm = 0;   // centre against the rig's nominal design
   double design_angle_deg = 0;   // optical axis against the design's
+  double focal_vs_design = 0;    // fx / the design's fx - 1
   double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none given)
   bool moved = false;
 };
