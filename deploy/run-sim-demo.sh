@@ -11,8 +11,9 @@
 # calibration the simulator's (recon's explicitly named ablations --scans-from-sim-truth and
 # --calibration-from-sim-truth, recorded in session.json): recon's multi-view stereo (the default of
 # `recon session` without --scans-from-sim-truth) takes about 2 minutes per capture on 2 cores, 40 for
-# the 20 captures, and `recon calibrate` (run here on the target photos) does not yet meet its
-# accuracy bars, so it refuses its own result (issue #15).
+# the 20 captures, and `recon calibrate` (run here on the target photos, recorded in the database)
+# does not yet meet its accuracy bars: camera centres 4.5 mm off (median) where the issue asks 1 mm
+# (issue #15).
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
@@ -43,11 +44,10 @@ done
 kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
 trap - EXIT
 deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
-# The cameras from the target photos (COLMAP; recorded in the database for `recon session`). Not yet
-# accurate enough (issue #15 part 1: one placement leaves focal length against distance free), so it
-# refuses its result, and the session below takes the simulator's cameras through the named ablation.
-"$BUILD/recon/app/recon" calibrate --db "$STATE/rigd.sqlite" ||
-  echo "recon calibrate refused its result (see above); the session uses --calibration-from-sim-truth"
+# The cameras from the target photos (COLMAP; recorded in the database, where `recon session` finds
+# them by default). Not yet accurate enough (see the top), so the session below takes the simulator's
+# cameras through the named ablation.
+"$BUILD/recon/app/recon" calibrate --db "$STATE/rigd.sqlite"
 # The scans and the cameras come from the simulator's truth, through the two named ablation flags (see
 # the top); the landmarks come from the photos.
 "$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --calibration-from-sim-truth \

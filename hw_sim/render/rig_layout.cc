@@ -51,33 +51,23 @@ Eigen::Matrix3d SmallRotation(const Eigen::Vector3d& deg) {
 }  // namespace
 
 std::vector<RigCamera> NominalRigCameras(const RigSpec& rig, const Eigen::Vector3d& target) {
-  std::vector<RigCamera> out;
-  for (const CameraSpec& spec : rig.cameras) {
-    if (auto d = DesignCamera(rig, spec)) {
-      out.push_back(*d);
-      continue;
-    }
-    const CameraModel& model = rig.ModelOf(spec);
-    RigCamera c;
-    c.index = spec.index;
-    c.name = spec.position;
-    c.serial = spec.serial;
-    c.model = model.name;
-    c.width = model.width_px;
-    c.height = model.height_px;
-    double f = model.NominalFocalPx();
-    if (f <= 0) {
-      bool full_frame = model.width_px > 8000;
-      f = (full_frame ? 85.0 / 36.0 : 50.0 / 22.3) * c.width;
-    }
-    c.fx = c.fy = f;
-    c.cx = 0.5 * c.width;
-    c.cy = 0.5 * c.height;
-    Eigen::Vector3d center = spec.nominal ? Eigen::Vector3d(spec.nominal->center_mm) : FormulaCenter(rig, spec, target);
-    Eigen::Vector3d aim = spec.nominal ? Eigen::Vector3d(spec.nominal->aim_mm) : target;
-    LookAt(center, aim, &c);
-    out.push_back(c);
+  // A rig file without a design gets the FaceScape-like one: the formula's poses and the usual lenses.
+  RigSpec design = rig;
+  for (auto& [name, model] : design.models) {
+    if (model.NominalFocalPx() > 0) continue;
+    bool full_frame = model.width_px > 8000;
+    model.lens_mm = full_frame ? 85.0 : 50.0;
+    model.sensor_width_mm = full_frame ? 36.0 : 22.3;
   }
+  for (CameraSpec& spec : design.cameras) {
+    if (spec.nominal) continue;
+    Eigen::Vector3d c = FormulaCenter(rig, spec, target);
+    NominalPose p;
+    for (int k = 0; k < 3; ++k) p.center_mm[k] = c(k), p.aim_mm[k] = target(k);
+    spec.nominal = p;
+  }
+  std::vector<RigCamera> out;
+  for (const CameraSpec& spec : design.cameras) out.push_back(*DesignCamera(design, spec));
   return out;
 }
 

@@ -91,12 +91,15 @@ TargetScene::TargetScene(const CalibrationTarget& spec, const Eigen::Vector3d& a
   std::normal_distribution<double> n01(0, 1);
   radius_ = spec.radius_mm + pl.radius_sd_mm * n01(rng);
   pattern_seed_ = rng();
+  std::uniform_real_distribution<double> uniform(0, 2 * kPi);
+  const double spin0 = uniform(rng);  // how the operator first set it down
   std::mt19937_64 place(Mix(seed * 0x9E3779B1ULL + static_cast<uint64_t>(pose) + 1));  // this placement
-  center_ = aim + pl.position_sd_mm * Eigen::Vector3d(n01(place), n01(place), n01(place));
-  std::uniform_real_distribution<double> spin(0, 2 * kPi);
+  const double move = pose == 0 ? pl.position_sd_mm : pl.move_sd_mm;
+  center_ = aim + move * Eigen::Vector3d(n01(place), n01(place), n01(place));
+  double spin = spin0 + (pose == 0 ? 0.0 : pl.turn_sd_deg * kPi / 180 * n01(place));
   Eigen::Vector3d tilt_axis(n01(place), 0, n01(place));
   double tilt = pl.tilt_sd_deg * kPi / 180 * n01(place);
-  R_ = (Eigen::AngleAxisd(tilt, tilt_axis.normalized()) * Eigen::AngleAxisd(spin(place), Eigen::Vector3d::UnitY()))
+  R_ = (Eigen::AngleAxisd(tilt, tilt_axis.normalized()) * Eigen::AngleAxisd(spin, Eigen::Vector3d::UnitY()))
            .toRotationMatrix();
 
   // About 2 mm edges: a sagitta of e^2 / 8r, about 0.005 mm at r = 120 mm.

@@ -26,34 +26,34 @@ Status RunCalibrate(const CalibrateArgs& a) {
   RigSpec rig = ReadRigSpec(reader, /*require_gpio=*/false);
   FR_RETURN_IF_ERROR(reader.Finish());
   FR_ASSIGN_OR_RETURN(auto store, rigd::Store::Open(a.db));
-  rigd::CaptureRow cap;
+  std::vector<rigd::CaptureRow> run;
   if (a.capture > 0) {
-    FR_ASSIGN_OR_RETURN(cap, store->GetCapture(a.capture));
-    if (cap.target_pose < 0) {
+    FR_ASSIGN_OR_RETURN(auto one, store->GetCapture(a.capture));
+    if (one.target_pose < 0) {
       return MakeError(ErrorCode::kInvalidArgument,
                        fmt::format("calibrate: capture {} is not of the calibration target (--capture)", a.capture));
     }
+    run.push_back(one);
   } else {
-    FR_ASSIGN_OR_RETURN(auto run, store->LatestTargetRun());
+    FR_ASSIGN_OR_RETURN(run, store->LatestTargetRun());
     if (run.empty()) {
       return MakeError(ErrorCode::kFailedPrecondition,
                        fmt::format("calibrate: {} holds no photos of the calibration target; take them with "
                                    "`rigctl calibrate-rig`", a.db.string()));
     }
-    cap = run.front();
-    if (run.size() > 1) {
-      Log()->warn("calibrate: the run has {} placements; this calibration uses placement 0 (capture {}); pick "
-                  "another with --capture", run.size(), cap.id);
-    }
   }
-  FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(cap.id));
+  const rigd::CaptureRow& cap = run.front();
   std::vector<TargetPhoto> photos;
-  for (const auto& im : images) {
-    if (im.state != "verified" || im.path.empty()) {
-      Log()->warn("calibrate: {} ({}) has no verified photo in capture {}: not calibrated", im.position, im.serial, cap.id);
-      continue;
+  for (const auto& c : run) {
+    FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(c.id));
+    for (const auto& im : images) {
+      if (im.state != "verified" || im.path.empty()) {
+        Log()->warn("calibrate: {} ({}) has no verified photo in capture {} (placement {})", im.position, im.serial, c.id,
+                    c.target_pose);
+        continue;
+      }
+      photos.push_back({im.position, im.serial, im.path, c.target_pose});
     }
-    photos.push_back({im.position, im.serial, im.path});
   }
   // The calibration before (for moved cameras).
   std::vector<RigCamera> previous;
@@ -67,11 +67,12 @@ Status RunCalibrate(const CalibrateArgs& a) {
     }
   }
   fs::path out = a.out.empty() ? fs::path(cap.folder) / "geometry" : a.out;
-  Log()->info("calibrate: capture {} (target placement {}), {} photos -> {}", cap.id, cap.target_pose, photos.size(),
-              out.string());
+  Log()->info("calibrate: captures {}..{} ({} target placement(s)), {} photos -> {}", run.front().id, run.back().id,
+              run.size(), photos.size(), out.string());
   FR_ASSIGN_OR_RETURN(RigCalibration cal, CalibrateRig(rig, photos, out, a.options, previous.empty() ? nullptr : &previous));
   rigd::RigCalibrationRow row;
-  row.first_capture_id = row.last_capture_id = cap.id;
+  row.first_capture_id = run.front().id;
+  row.last_capture_id = run.back().id;
   row.folder = fs::absolute(out).string();
   row.cameras = static_cast<int>(cal.cameras.size());
   row.median_reproj_px = cal.median_reproj_px;
@@ -92,10 +93,10 @@ Status RunCalibrate(const CalibrateArgs& a) {
     geo.push_back(g);
   }
   FR_ASSIGN_OR_RETURN(int64_t id, store->SaveRigCalibration(row, geo));
-  Log()->info("calibration {}: {} cameras, median reprojection {:.3f} px, {} target points, scale from the {} "
-              "(target/design {:.5f}), {:.0f} s -> {}",
-              id, cal.cameras.size(), cal.median_reproj_px, cal.points, cal.scale_source, cal.nominal_scale_ratio,
-              cal.seconds, (out / "params.json").string());
+  Log()->info("calibration {}: {} cameras from {} placement(s), median reprojection {:.3f} px, {} target points, "
+              "centres agree across placements to {:.2f} mm (median), scale from the {} (target/design {:.5f}), {:.0f} s -> {}",
+              id, cal.cameras.size(), cal.placements, cal.median_reproj_px, cal.points, cal.placement_spread_mm,
+              cal.scale_source, cal.nominal_scale_ratio, cal.seconds, (out / "params.json").string());
   for (const auto& m : cal.missing) Log()->error("calibration {}: camera {} did not register (no params for it)", id, m);
   for (const auto& c : cal.cameras) {
     if (c.moved) {

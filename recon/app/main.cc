@@ -129,6 +129,8 @@ int main(int argc, char** argv) {
   cac->add_option("--moved-mm", ca.options.moved_mm, "a camera whose centre moved more than this since the last calibration is named")
       ->capture_default_str();
   cac->add_option("--moved-deg", ca.options.moved_deg, "... or that turned more than this")->capture_default_str();
+  cac->add_flag("--refine-intrinsics", ca.options.refine_intrinsics,
+                "refine each body's focal length (measured worse than the lenses' marked ones; see README)");
   cac->add_option("--max-focal-deviation", ca.options.max_focal_deviation,
                   "refuse a calibration whose focal lengths are further than this fraction from the lenses'")
       ->capture_default_str();

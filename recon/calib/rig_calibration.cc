@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 #include <thread>
 
 #include "common/base/log.h"
@@ -41,7 +42,7 @@ double AngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return std::abs(d.angle()) * 180 / kPi;
 }
 
-// Sphere through points: algebraic least squares (|x|^2 = 2 c.x + k), then Gauss-Newton on the
+// Sphere through points: from the centroid and the median distance to it, Gauss-Newton on the
 // geometric distance | |x - c| - r |, with points beyond 3 x the median residual dropped.
 struct SphereFit {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
@@ -51,15 +52,12 @@ struct SphereFit {
 SphereFit FitSphere(const std::vector<Eigen::Vector3d>& pts) {
   SphereFit f;
   if (pts.size() < 10) return f;
-  Eigen::MatrixXd A(pts.size(), 4);
-  Eigen::VectorXd b(pts.size());
-  for (size_t i = 0; i < pts.size(); ++i) {
-    A.row(static_cast<Eigen::Index>(i)) << 2 * pts[i].x(), 2 * pts[i].y(), 2 * pts[i].z(), 1;
-    b(static_cast<Eigen::Index>(i)) = pts[i].squaredNorm();
-  }
-  Eigen::Vector4d s = A.colPivHouseholderQr().solve(b);
-  f.center = s.head<3>();
-  f.radius = std::sqrt(std::max(0.0, s(3) + f.center.squaredNorm()));
+  // Start at the centroid and the median distance to it (the points cover most of the sphere; an
+  // algebraic fit is ill-conditioned far from the origin and was seen to land at 14 x the radius).
+  for (const auto& p : pts) f.center += p / static_cast<double>(pts.size());
+  std::vector<double> dist;
+  for (const auto& p : pts) dist.push_back((p - f.center).norm());
+  f.radius = Median(dist);
   std::vector<char> keep(pts.size(), 1);
   for (int it = 0; it < 20; ++it) {
     std::vector<double> res;
@@ -134,7 +132,8 @@ json RigCalibration::ToJson() const {
                     {"observations", c.observations}, {"center_mm", {ctr.x(), ctr.y(), ctr.z()}},
                     {"fx", c.camera.fx}, {"fy", c.camera.fy}, {"cx", c.camera.cx}, {"cy", c.camera.cy},
                     {"distortion", {c.camera.k1, c.camera.k2, c.camera.p1, c.camera.p2, c.camera.k3}},
-                    {"design_offset_mm", c.design_offset_mm}, {"focal_vs_design", c.focal_vs_design}, {"design_angle_deg", c.design_angle_deg},
+                    {"design_offset_mm", c.design_offset_mm}, {"focal_vs_design", c.focal_vs_design},
+                    {"placement_spread_mm", c.placement_spread_mm}, {"design_angle_deg", c.design_angle_deg},
                     {"moved_mm", c.moved_mm}, {"moved_deg", c.moved_deg}, {"moved", c.moved}});
   }
   return {{"cameras", cams},
@@ -142,6 +141,8 @@ json RigCalibration::ToJson() const {
           {"missing", missing},
           {"median_reproj_px", median_reproj_px},
           {"points", points},
+          {"placements", placements},
+          {"placement_spread_mm", placement_spread_mm},
           {"scale_source", scale_source},
           {"target_radius_fit_mm", target_radius_fit},
           {"target_fit_rms_mm", target_fit_rms_mm},
@@ -197,6 +198,26 @@ std::vector<CameraChange> CompareCalibrations(const std::vector<RigCamera>& a, c
   return out;
 }
 
+namespace {
+// The mean of rotations (chordal L2: the SO(3) projection of their sum).
+Eigen::Matrix3d MeanRotation(const std::vector<Eigen::Matrix3d>& Rs) {
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  for (const auto& R : Rs) sum += R;
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d R = svd.matrixU() * svd.matrixV().transpose();
+  if (R.determinant() < 0) {
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    D(2, 2) = -1;
+    R = svd.matrixU() * D * svd.matrixV().transpose();
+  }
+  return R;
+}
+
+std::string PlacementImageName(const RigCamera& d, int placement) {
+  return fmt::format("{}/p{}.jpg", ImageName(d).substr(0, ImageName(d).size() - 4), placement);
+}
+}  // namespace
+
 Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<TargetPhoto>& photos, const fs::path& ws,
                                     const CalibrateOptions& o, const std::vector<RigCamera>* previous) {
   FR_RETURN_IF_ERROR(o.Check());
@@ -211,34 +232,45 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   fs::create_directories(ws / "logs", ec);
   if (ec) return MakeError(ErrorCode::kUnavailable, fmt::format("calibrate: {}: {}", ws.string(), ec.message()));
 
-  // 1. The photos, named <position>_<serial>.jpg, grouped by camera model.
+  // 1. The photos: images/<position>_<serial>/p<placement>.jpg (one COLMAP camera per body: its
+  // intrinsics are shared by its photos of every placement), grouped by camera model.
+  struct Shot {
+    const RigCamera* design;
+    int placement;
+  };
   std::map<std::string, std::vector<std::string>> by_model;  // model -> image names
   std::map<std::string, std::pair<int, int>> size_of_model;
-  std::map<std::string, const RigCamera*> design_of;         // image name -> design camera
+  std::map<std::string, Shot> shot_of;                       // image name -> body and placement
+  std::set<int> placements;
   for (const auto& p : photos) {
     auto it = std::find_if(design.begin(), design.end(), [&](const RigCamera& d) { return d.serial == p.serial; });
     if (it == design.end()) {
       return MakeError(ErrorCode::kInvalidArgument,
                        fmt::format("calibrate: photo {} is of body {} which the rig file does not list", p.file.string(), p.serial));
     }
+    if (p.placement < 0) return MakeError(ErrorCode::kInvalidArgument, "calibrate: a placement number is negative");
     FR_ASSIGN_OR_RETURN(std::string bytes, ReadFile(p.file));
     auto info = CheckJpeg(bytes);
     if (!info.ok()) return info.error().WithContext(fmt::format("calibrate: photo {} ({})", p.file.string(), p.position));
-    std::string name = ImageName(*it);
-    if (design_of.count(name)) {
-      return MakeError(ErrorCode::kInvalidArgument, fmt::format("calibrate: two photos of {} ({})", p.position, p.serial));
+    std::string name = PlacementImageName(*it, p.placement);
+    if (shot_of.count(name)) {
+      return MakeError(ErrorCode::kInvalidArgument, fmt::format("calibrate: two photos of {} ({}) in placement {}",
+                                                                p.position, p.serial, p.placement));
     }
+    fs::create_directories((ws / "images" / name).parent_path(), ec);
     FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "images" / name, bytes));
-    design_of[name] = &*it;
+    shot_of[name] = {&*it, p.placement};
+    placements.insert(p.placement);
     auto [sz, fresh] = size_of_model.emplace(it->model, std::make_pair(info->width, info->height));
     if (!fresh && sz->second != std::make_pair(info->width, info->height)) {
       return MakeError(ErrorCode::kInvalidArgument, fmt::format("calibrate: photos of {} bodies differ in size", it->model));
     }
     by_model[it->model].push_back(name);
   }
-  if (design_of.size() < 3) {
-    return MakeError(ErrorCode::kFailedPrecondition, fmt::format("calibrate: {} photos; at least 3 are needed", design_of.size()));
+  if (shot_of.size() < 3) {
+    return MakeError(ErrorCode::kFailedPrecondition, fmt::format("calibrate: {} photos; at least 3 are needed", shot_of.size()));
   }
+  out.placements = static_cast<int>(placements.size());
   const int threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const std::string db = (ws / "database.db").string(), images = (ws / "images").string();
   auto run = [&](const std::string& label, ColmapStep step) -> Status {
@@ -252,7 +284,7 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   // 2. Features, per camera model with its nominal intrinsics at the photos' scale.
   int group = 0;
   for (const auto& [model, names] : by_model) {
-    const RigCamera& d = *design_of.at(names.front());
+    const RigCamera& d = *shot_of.at(names.front()).design;
     auto [w, h] = size_of_model.at(model);
     double f = d.fx * w / d.width;
     std::string label = fmt::format("feature_extractor_{}", group++);
@@ -264,26 +296,30 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
         {"feature_extractor",
          {"--database_path", db, "--image_path", images, "--image_list_path", list.string(),
           "--ImageReader.camera_model", "OPENCV", "--ImageReader.single_camera", "0",
+          "--ImageReader.single_camera_per_folder", "1",
           "--ImageReader.camera_params", fmt::format("{:.4f},{:.4f},{:.4f},{:.4f},0,0,0,0", f, f, 0.5 * w, 0.5 * h),
           "--SiftExtraction.use_gpu", "0", "--SiftExtraction.num_threads", std::to_string(threads)}}));
   }
-  // 3. Matching of the pairs the design says overlap (optical axes within `pair_max_angle_deg`), then
-  // incremental SfM with the intrinsics held (a two-view start cannot tell focal length from distance),
-  // then a global bundle adjustment that refines them, then text.
+  // 3. Matching of the pairs the design says overlap: within a placement, optical axes within
+  // `pair_max_angle_deg`; across placements (the target moved and turned a little), within
+  // `cross_pair_max_angle_deg`. Then incremental SfM with the intrinsics held (a two-view start cannot
+  // tell focal length from distance), then a global bundle adjustment that refines them, then text.
   {
     std::string pairs;
     int n_pairs = 0;
-    std::vector<std::pair<std::string, const RigCamera*>> named(design_of.begin(), design_of.end());
-    const double cos_max = std::cos(o.pair_max_angle_deg * kPi / 180);
+    std::vector<std::pair<std::string, Shot>> named(shot_of.begin(), shot_of.end());
+    const double cos_in = std::cos(o.pair_max_angle_deg * kPi / 180), cos_x = std::cos(o.cross_pair_max_angle_deg * kPi / 180);
     for (size_t i = 0; i < named.size(); ++i) {
       for (size_t j = i + 1; j < named.size(); ++j) {
-        if (named[i].second->R.row(2).dot(named[j].second->R.row(2)) < cos_max) continue;
+        const Shot &a = named[i].second, &b = named[j].second;
+        double c = a.design->R.row(2).dot(b.design->R.row(2));
+        if (c < (a.placement == b.placement ? cos_in : cos_x)) continue;
         pairs += named[i].first + " " + named[j].first + "\n";
         ++n_pairs;
       }
     }
     FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "pairs.txt", pairs));
-    Log()->info("calibrate: {} image pairs within {} deg of each other by design", n_pairs, o.pair_max_angle_deg);
+    Log()->info("calibrate: {} photos of {} placement(s), {} image pairs to match", shot_of.size(), placements.size(), n_pairs);
   }
   FR_RETURN_IF_ERROR(run("matches_importer", {"matches_importer",
       {"--database_path", db, "--match_list_path", (ws / "pairs.txt").string(), "--match_type", "pairs",
@@ -302,34 +338,86 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   fs::create_directories(ws / "sparse" / "ba", ec);
   FR_RETURN_IF_ERROR(run("bundle_adjuster", {"bundle_adjuster",
       {"--input_path", model0.string(), "--output_path", (ws / "sparse" / "ba").string(),
-       "--BundleAdjustment.refine_focal_length", "1", "--BundleAdjustment.refine_principal_point", "0",
-       "--BundleAdjustment.refine_extra_params", "0", "--BundleAdjustment.max_num_iterations", "200"}}));
+       "--BundleAdjustment.refine_focal_length", o.refine_intrinsics ? "1" : "0",
+       "--BundleAdjustment.refine_principal_point", "0", "--BundleAdjustment.refine_extra_params", "0",
+       "--BundleAdjustment.max_num_iterations", "200"}}));
   fs::create_directories(ws / "sparse" / "txt", ec);
   FR_RETURN_IF_ERROR(run("model_converter", {"model_converter",
       {"--input_path", (ws / "sparse" / "ba").string(), "--output_path", (ws / "sparse" / "txt").string(),
        "--output_type", "TXT"}}));
   FR_ASSIGN_OR_RETURN(SparseModel sm, ReadSparseModel(ws / "sparse" / "txt"));
 
-  // Registered images in rig order.
-  std::vector<const SparseImage*> reg;
+  // Registered images per body and placement.
+  std::map<int, std::map<int, const SparseImage*>> reg;  // body index -> placement -> image
+  for (const auto& im : sm.images) {
+    auto it = shot_of.find(im.name);
+    if (it != shot_of.end()) reg[it->second.design->index][it->second.placement] = &im;
+  }
+  // The rig in the model frame: each placement's registered bodies rigidly onto the reference
+  // placement's (the one with most bodies), then per body the mean pose over its placements.
+  int ref = *placements.begin();
+  {
+    std::map<int, int> count;
+    for (const auto& [body, per] : reg)
+      for (const auto& [pl, im] : per) ++count[pl];
+    for (const auto& [pl, n] : count)
+      if (n > count[ref]) ref = pl;
+  }
+  std::map<int, Similarity> to_ref;  // placement -> rigid map of its camera centres onto ref's
+  for (int pl : placements) {
+    std::vector<Eigen::Vector3d> a, b;
+    for (const auto& [body, per] : reg) {
+      if (per.count(pl) && per.count(ref)) {
+        a.push_back(per.at(pl)->camera.Center());
+        b.push_back(per.at(ref)->camera.Center());
+      }
+    }
+    if (a.size() < 3) continue;
+    Eigen::MatrixXd A(a.size(), 3), B(b.size(), 3);
+    for (size_t i = 0; i < a.size(); ++i) A.row(i) = a[i].transpose(), B.row(i) = b[i].transpose();
+    to_ref[pl] = FitSimilarityRobust(A, B, {}, 0.0, nullptr, /*with_scale=*/false);
+  }
   std::vector<RigCamera> cams_model;
+  std::vector<double> spread;  // per body: rms of its placements' centres about their mean (model units)
   for (const RigCamera& d : design) {
-    auto it = std::find_if(sm.images.begin(), sm.images.end(), [&](const SparseImage& im) { return im.name == ImageName(d); });
-    if (it == sm.images.end()) {
-      if (design_of.count(ImageName(d))) out.missing.push_back(d.name);
+    auto it = reg.find(d.index);
+    if (it == reg.end()) {
+      bool photographed = std::any_of(shot_of.begin(), shot_of.end(), [&](const auto& s) { return s.second.design == &d; });
+      if (photographed) out.missing.push_back(d.name);
       continue;
     }
-    RigCamera c = it->camera;
+    std::vector<Eigen::Matrix3d> Rs;
+    std::vector<Eigen::Vector3d> Cs;
+    const SparseImage* any = nullptr;
+    for (const auto& [pl, im] : it->second) {
+      auto g = to_ref.find(pl);
+      if (g == to_ref.end()) continue;
+      // The pose moved with its placement onto the reference: centre g(C), rotation R g.R^T.
+      Rs.push_back(im->camera.R * g->second.R.transpose());
+      Cs.push_back(g->second.Apply(im->camera.Center()));
+      any = im;
+    }
+    if (!any) {
+      out.missing.push_back(d.name);
+      continue;
+    }
+    RigCamera c = any->camera;  // intrinsics: shared by the body's photos
     c.index = d.index;
     c.name = d.name;
     c.serial = d.serial;
     c.model = d.model;
-    reg.push_back(&*it);
+    c.R = MeanRotation(Rs);
+    Eigen::Vector3d C = Eigen::Vector3d::Zero();
+    for (const auto& x : Cs) C += x / static_cast<double>(Cs.size());
+    c.t = -c.R * C;
+    double ss = 0;
+    for (const auto& x : Cs) ss += (x - C).squaredNorm();
+    spread.push_back(Cs.size() > 1 ? std::sqrt(ss / static_cast<double>(Cs.size() - 1)) : 0.0);
     cams_model.push_back(c);
   }
-  if (reg.size() < 3) {
+  if (cams_model.size() < 3) {
     return MakeError(ErrorCode::kFailedPrecondition, fmt::format("calibrate: only {} cameras registered (log {})",
-                                                                 reg.size(), (ws / "logs" / "mapper.log").string()));
+                                                                 cams_model.size(), (ws / "logs" / "mapper.log").string()));
   }
   out.points = static_cast<int>(sm.points.size());
 
@@ -339,39 +427,51 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     C_design.row(static_cast<Eigen::Index>(i)) = design[cams_model[i].index].Center().transpose();
   }
   Similarity g = FitSimilarityRobust(C_model, C_design, {}, 30.0);
+  // The target's points are fixed in the model frame (the rig moved around it); take them to the
+  // reference placement's rig frame... they already are: the reference placement's cameras are the
+  // model frame's. Only the scale is read from them.
   std::vector<Eigen::Vector3d> pts;
-  for (const auto& [id, X] : sm.points) pts.push_back(g.Apply(X));
+  for (const auto& [id, X] : sm.points) pts.push_back(X);
   SphereFit sphere = FitSphere(pts);
-  if (rig.calibration_target.radius_mm > 0 && sphere.inliers >= 100 && sphere.radius > 0) {
-    double k = rig.calibration_target.radius_mm / sphere.radius;
+  const double r_model = sphere.radius;
+  if (rig.calibration_target.radius_mm > 0 && sphere.inliers >= 100 && r_model > 0) {
+    double s_target = rig.calibration_target.radius_mm / r_model;
     out.scale_source = "target";
-    out.nominal_scale_ratio = k;
+    out.nominal_scale_ratio = s_target / g.scale;
     // Refit rotation and translation onto the design with the scale fixed at the target's.
-    Eigen::MatrixXd scaled = C_model * (g.scale * k);
+    Eigen::MatrixXd scaled = C_model * s_target;
     Similarity r = FitSimilarityRobust(scaled, C_design, {}, 30.0, nullptr, /*with_scale=*/false);
-    g = Similarity{g.scale * k, r.R, r.t};
+    g = Similarity{s_target, r.R, r.t};
     out.target_radius_fit = rig.calibration_target.radius_mm;
-    out.target_fit_rms_mm = sphere.rms * k;
+    out.target_fit_rms_mm = sphere.rms * s_target;
   } else {
     out.scale_source = "nominal";
     out.nominal_scale_ratio = 1;
-    out.target_radius_fit = sphere.radius;
-    out.target_fit_rms_mm = sphere.rms;
+    out.target_radius_fit = r_model * g.scale;
+    out.target_fit_rms_mm = sphere.rms * g.scale;
     Log()->warn("calibrate: no target sphere fitted ({} inliers); the metric scale is the design's", sphere.inliers);
   }
+  std::vector<double> spread_mm;
+  for (double x : spread) spread_mm.push_back(x * g.scale);
+  out.placement_spread_mm = Median(spread_mm);
 
-  // 5. Cameras in the rig frame, reprojection errors through RigCamera's model.
+  // 5. Cameras in the rig frame; reprojection errors of each photo with its own pose, through
+  // RigCamera's model.
   std::vector<double> all_err;
-  for (size_t i = 0; i < reg.size(); ++i) {
+  for (size_t i = 0; i < cams_model.size(); ++i) {
     CameraFit fit;
     fit.camera = ToRigFrame(cams_model[i], g);
+    fit.placement_spread_mm = spread_mm[i];
     std::vector<double> err;
-    for (size_t k = 0; k < reg[i]->points2d.size(); ++k) {
-      auto it = sm.points.find(reg[i]->point3d_ids[k]);
-      if (it == sm.points.end()) continue;
-      Eigen::Vector2d px;
-      if (!fit.camera.Project(g.Apply(it->second), &px)) continue;
-      err.push_back((px - reg[i]->points2d[k]).norm());
+    for (const auto& [pl, im] : reg.at(cams_model[i].index)) {
+      RigCamera own = im->camera;  // this photo's pose, model frame
+      for (size_t k = 0; k < im->points2d.size(); ++k) {
+        auto it = sm.points.find(im->point3d_ids[k]);
+        if (it == sm.points.end()) continue;
+        Eigen::Vector2d px;
+        if (!own.Project(it->second, &px)) continue;
+        err.push_back((px - im->points2d[k]).norm());
+      }
     }
     fit.observations = static_cast<int>(err.size());
     all_err.insert(all_err.end(), err.begin(), err.end());
@@ -383,7 +483,6 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     out.cameras.push_back(fit);
   }
   out.median_reproj_px = Median(all_err);
-
   // 6. Against the previous calibration.
   if (previous && !previous->empty()) {
     auto changes = CompareCalibrations(*previous, out.Cameras());

@@ -6,21 +6,24 @@
 //   2. `colmap feature_extractor` per camera model, with the OPENCV camera model (fx fy cx cy k1 k2 p1
 //      p2), one camera per image, initialised at the model's nominal focal length (rig file: lens_mm /
 //      sensor_width_mm x width, at the photos' scale), centred, no distortion.
-//   3. `colmap matches_importer` on the pairs whose design optical axes are within 70 deg (the rig's
-//      layout decides which views overlap), `colmap mapper` (incremental SfM with the intrinsics held:
-//      a two-view start cannot tell focal length from distance), `colmap bundle_adjuster` (focal length
-//      refined per camera with all views; principal point and distortion stay at the design's, because
-//      refining them on one placement at 1/16 scale diverged: k2 of -560 on a side body), then
-//      `colmap model_converter`.
-//      KNOWN LIMIT (issue #15 part 1): one placement of a sphere does not fix each body's focal length
-//      against its distance (the target's depth is small against 1 m): on the test's rig at 1/16 the
-//      side bodies' focal lengths came out 17 % apart from the truth while reprojecting at 0.18 px.
-//      Several placements at different depths with intrinsics shared per body (or a rig bundle
-//      adjustment) are the known cure; not built yet.
+//   3. `colmap matches_importer` on the pairs the design says overlap (within a placement, optical axes
+//      within 70 deg; across placements, within 40 deg), `colmap mapper` (incremental SfM with the
+//      intrinsics held at the design's), `colmap bundle_adjuster` (poses and points; focal lengths only
+//      with `refine_intrinsics`), `colmap model_converter`. With several placements (each body's
+//      photos share one COLMAP camera), each placement's rig is aligned rigidly onto the fullest
+//      placement's and each body's pose is the mean over its placements.
+//      KNOWN LIMIT (issue #15 part 1): these photos do not fix a body's focal length against its
+//      distance (the sphere's depth is small against 1 m through 85 mm and 50 mm lenses; the side
+//      bodies' images are 324 x 216 at 1/16). Measured on the sim rig at 1/16 against the truth
+//      (after a similarity): with the marked focal lengths held, centres 4.4 mm median / 14 mm worst,
+//      rotations 0.13 deg median; refining focal length made it worse (1 placement: 22 mm median;
+//      3 placements 40 mm apart: 8.2 mm median), as did principal point and distortion (k2 of -560).
+//      The issue's bars (1 mm, 0.05 deg) need per-body intrinsics from close-range target photos
+//      (boards filling each view at several angles) or a much deeper target; not built.
 //   4. The gauge. COLMAP's frame and unit are arbitrary. The rig frame comes from the nominal design:
 //      the similarity that maps the calibrated camera centres onto the design's (robust: cameras off
 //      their design by more than max(30 mm, 3 x the median) do not steer it). The metric scale comes
-//      from the target: a sphere fitted to the triangulated points (algebraic fit, then Gauss-Newton on
+//      from the target: a sphere fitted to the triangulated points (from the centroid, Gauss-Newton on
 //      the geometric distance) has radius r_fit in the model's unit, and scale = radius_mm / r_fit;
 //      without a target in the rig file, the design's scale is used (scale_source "nominal").
 //      With the scale fixed, rotation and translation are refitted onto the design centres.
@@ -58,7 +61,12 @@ struct CalibrateOptions {
   // A body whose calibrated focal length is further than this fraction from its lens's marked one
   // (lenses are within +-1 %) makes the calibration suspect: it is refused, naming the bodies.
   double max_focal_deviation = 0.03;
-  double pair_max_angle_deg = 70;     // images matched when their design optical axes are this close
+  double pair_max_angle_deg = 70;     // images of one placement matched when their design optical axes are this close
+  double cross_pair_max_angle_deg = 40;  // ... of two placements (the target moved and turned)
+  // Refine each body's focal length in the final bundle adjustment (principal point and distortion
+  // stay at the design's). Off by default: measured worse than the lenses' marked focal lengths (see
+  // the known limit above).
+  bool refine_intrinsics = false;
   Status Check() const;
 };
 
@@ -66,6 +74,7 @@ struct CalibrateOptions {
 struct TargetPhoto {
   std::string position, serial;
   std::filesystem::path file;
+  int placement = 0;  // which placement of the target (the run's target_pose)
 };
 
 struct CameraFit {
@@ -75,6 +84,7 @@ struct CameraFit {
   double design_offset_mm = 0;   // centre against the rig's nominal design
   double design_angle_deg = 0;   // optical axis against the design's
   double focal_vs_design = 0;    // fx / the design's fx - 1
+  double placement_spread_mm = 0;  // rms of the centre over the placements (each rigidly aligned): precision
   double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none given)
   bool moved = false;
 };
@@ -84,6 +94,8 @@ struct RigCalibration {
   std::vector<std::string> missing;   // positions COLMAP did not register
   double median_reproj_px = 0;        // over all observations
   int points = 0;                     // triangulated target points
+  int placements = 0;                 // target placements photographed
+  double placement_spread_mm = 0;     // median over bodies of CameraFit::placement_spread_mm
   std::string scale_source;           // "target" | "nominal"
   double target_radius_fit = 0;       // mm, after scaling (the rig file's radius when the scale is the target's)
   double target_fit_rms_mm = 0;       // of the points about the fitted sphere
