@@ -4,7 +4,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <optional>
 
 #include "common/camera/camera_model.h"

@@ -1,11 +1,10 @@
 #include "hw_sim/render/rig_layout.h"
 
-#include "common/camera/rig_design.h"
-
 #include <Eigen/Geometry>
-
 #include <cmath>
 #include <random>
+
+#include "common/camera/rig_design.h"
 
 namespace facerig::sim {
 

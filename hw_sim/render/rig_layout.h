@@ -3,7 +3,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <map>
 #include <string>
 #include <vector>
@@ -18,17 +17,17 @@ namespace facerig::sim {
 // +-1 % of the marked one (2 sd), a principal point off centre by a fraction of a percent, and the
 // lens's own radial/tangential distortion.
 struct MountingTolerance {
-  double position_mm = 2.0;        // per axis: |offset| averages 3.2 mm
-  double rotation_deg = 0.6;       // per axis: about 1 deg in all
-  double focal_fraction = 0.005;   // +-1 % at 2 sd
+  double position_mm = 2.0;           // per axis: |offset| averages 3.2 mm
+  double rotation_deg = 0.6;          // per axis: about 1 deg in all
+  double focal_fraction = 0.005;      // +-1 % at 2 sd
   double principal_fraction = 0.002;  // of the image width / height
   double k1 = 0.02, k2 = 0.05, p = 2e-4;
 };
 
 // A camera knocked out of place after the rig was calibrated (a fault to detect).
 struct CameraDisplacement {
-  Eigen::Vector3d shift_mm = Eigen::Vector3d::Zero();  // of the centre, world
-  Eigen::Vector3d rotate_deg = Eigen::Vector3d::Zero(); // about the camera's own x, y, z axes
+  Eigen::Vector3d shift_mm = Eigen::Vector3d::Zero();    // of the centre, world
+  Eigen::Vector3d rotate_deg = Eigen::Vector3d::Zero();  // about the camera's own x, y, z axes
 };
 
 // The design of `rig` around the design aim point: the cameras' `nominal` poses from the rig file, or,

@@ -1,7 +1,6 @@
 #include "hw_sim/render/target.h"
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -50,13 +49,12 @@ double ValueNoise(const Eigen::Vector3d& p, double cell, uint64_t seed) {
 // Icosphere of unit radius, `levels` subdivisions.
 void Icosphere(int levels, Eigen::MatrixXd* V, Eigen::MatrixXi* F) {
   const double t = (1 + std::sqrt(5.0)) / 2;
-  std::vector<Eigen::Vector3d> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-                                    {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<Eigen::Vector3d> v = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
+                                    {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
   for (auto& x : v) x.normalize();
-  std::vector<Eigen::Vector3i> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
-                                    {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-                                    {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
-                                    {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
+  std::vector<Eigen::Vector3i> f = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                                    {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                                    {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
   for (int l = 0; l < levels; ++l) {
     std::map<std::pair<int, int>, int> mid;
     auto midpoint = [&](int a, int b) {
@@ -132,7 +130,8 @@ TargetScene::TargetScene(const CalibrationTarget& spec, const Eigen::Vector3d& a
   const uint64_t ps = pattern_seed_;
   renderer_ = std::make_unique<Renderer>(&mesh_, [r, ps](double u, double v) {
     double lon = u * 2 * kPi, lat = v * kPi;
-    Eigen::Vector3d p = r * Eigen::Vector3d(std::cos(lat) * std::cos(lon), std::sin(lat), std::cos(lat) * std::sin(lon));
+    Eigen::Vector3d p =
+        r * Eigen::Vector3d(std::cos(lat) * std::cos(lon), std::sin(lat), std::cos(lat) * std::sin(lon));
     double n = 0.5 * ValueNoise(p, 12, ps) + 0.3 * ValueNoise(p, 6, ps + 1) + 0.2 * ValueNoise(p, 3, ps + 2);
     double s = 0.5 + 0.5 * std::tanh(6 * (n - 0.5));  // contrast-stretched speckle
     double a = 0.04 + 0.8 * s;

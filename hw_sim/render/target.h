@@ -10,7 +10,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <memory>
 
 #include "common/rig/rig_spec.h"
@@ -23,11 +22,11 @@ namespace facerig::sim {
 // stand around the capture volume (the calibration procedure asks for positions a few cm apart) and
 // turns the sphere a little, so that views of different placements share parts of its surface.
 struct TargetPlacement {
-  double radius_sd_mm = 0.05;     // a painted precision sphere
-  double position_sd_mm = 10;     // placement 0, per axis, about the rig's aim point
-  double move_sd_mm = 40;         // later placements, per axis, about the aim point
-  double turn_sd_deg = 15;        // later placements: spin about the vertical against placement 0's
-  double tilt_sd_deg = 10;        // of its polar axis from vertical
+  double radius_sd_mm = 0.05;  // a painted precision sphere
+  double position_sd_mm = 10;  // placement 0, per axis, about the rig's aim point
+  double move_sd_mm = 40;      // later placements, per axis, about the aim point
+  double turn_sd_deg = 15;     // later placements: spin about the vertical against placement 0's
+  double tilt_sd_deg = 10;     // of its polar axis from vertical
 };
 
 class TargetScene {

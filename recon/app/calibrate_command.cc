@@ -39,7 +39,8 @@ Status RunCalibrate(const CalibrateArgs& a) {
     if (run.empty()) {
       return MakeError(ErrorCode::kFailedPrecondition,
                        fmt::format("calibrate: {} holds no photos of the calibration target; take them with "
-                                   "`rigctl calibrate-rig`", a.db.string()));
+                                   "`rigctl calibrate-rig`",
+                                   a.db.string()));
     }
   }
   const rigd::CaptureRow& cap = run.front();
@@ -48,8 +49,8 @@ Status RunCalibrate(const CalibrateArgs& a) {
     FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(c.id));
     for (const auto& im : images) {
       if (im.state != "verified" || im.path.empty()) {
-        Log()->warn("calibrate: {} ({}) has no verified photo in capture {} (placement {})", im.position, im.serial, c.id,
-                    c.target_pose);
+        Log()->warn("calibrate: {} ({}) has no verified photo in capture {} (placement {})", im.position, im.serial,
+                    c.id, c.target_pose);
         continue;
       }
       photos.push_back({im.position, im.serial, im.path, c.target_pose});
@@ -69,7 +70,8 @@ Status RunCalibrate(const CalibrateArgs& a) {
   fs::path out = a.out.empty() ? fs::path(cap.folder) / "geometry" : a.out;
   Log()->info("calibrate: captures {}..{} ({} target placement(s)), {} photos -> {}", run.front().id, run.back().id,
               run.size(), photos.size(), out.string());
-  FR_ASSIGN_OR_RETURN(RigCalibration cal, CalibrateRig(rig, photos, out, a.options, previous.empty() ? nullptr : &previous));
+  FR_ASSIGN_OR_RETURN(RigCalibration cal,
+                      CalibrateRig(rig, photos, out, a.options, previous.empty() ? nullptr : &previous));
   rigd::RigCalibrationRow row;
   row.first_capture_id = run.front().id;
   row.last_capture_id = run.back().id;
@@ -93,11 +95,13 @@ Status RunCalibrate(const CalibrateArgs& a) {
     geo.push_back(g);
   }
   FR_ASSIGN_OR_RETURN(int64_t id, store->SaveRigCalibration(row, geo));
-  Log()->info("calibration {}: {} cameras from {} placement(s), median reprojection {:.3f} px, {} target points, "
-              "centres agree across placements to {:.2f} mm (median), scale from the {} (target/design {:.5f}), {:.0f} s -> {}",
-              id, cal.cameras.size(), cal.placements, cal.median_reproj_px, cal.points, cal.placement_spread_mm,
-              cal.scale_source, cal.nominal_scale_ratio, cal.seconds, (out / "params.json").string());
-  for (const auto& m : cal.missing) Log()->error("calibration {}: camera {} did not register (no params for it)", id, m);
+  Log()->info(
+      "calibration {}: {} cameras from {} placement(s), median reprojection {:.3f} px, {} target points, "
+      "centres agree across placements to {:.2f} mm (median), scale from the {} (target/design {:.5f}), {:.0f} s -> {}",
+      id, cal.cameras.size(), cal.placements, cal.median_reproj_px, cal.points, cal.placement_spread_mm,
+      cal.scale_source, cal.nominal_scale_ratio, cal.seconds, (out / "params.json").string());
+  for (const auto& m : cal.missing)
+    Log()->error("calibration {}: camera {} did not register (no params for it)", id, m);
   for (const auto& c : cal.cameras) {
     if (c.moved) {
       Log()->warn("calibration {}: camera {} ({}) MOVED since calibration {}: {:.2f} mm, {:.3f} deg", id, c.camera.name,

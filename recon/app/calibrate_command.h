@@ -15,10 +15,10 @@ class Store;
 namespace facerig::recon {
 
 struct CalibrateArgs {
-  std::filesystem::path db;         // rigd's SQLite database
-  int64_t capture = 0;              // a target capture id (0 = placement 0 of the newest target run)
-  std::filesystem::path rig_file;   // the rig file (empty = config/rig.json of this build)
-  std::filesystem::path out;        // workspace and outputs (empty = <the capture's folder>/geometry)
+  std::filesystem::path db;        // rigd's SQLite database
+  int64_t capture = 0;             // a target capture id (0 = placement 0 of the newest target run)
+  std::filesystem::path rig_file;  // the rig file (empty = config/rig.json of this build)
+  std::filesystem::path out;       // workspace and outputs (empty = <the capture's folder>/geometry)
   CalibrateOptions options;
 };
 Status RunCalibrate(const CalibrateArgs& args);
@@ -32,7 +32,7 @@ struct SessionCalibration {
   int64_t id = 0;
   std::filesystem::path params;  // its params.json
   double median_reproj_px = 0;
-  std::string moved;             // cameras it found moved
+  std::string moved;  // cameras it found moved
 };
 Result<SessionCalibration> FindSessionCalibration(rigd::Store& store, int64_t first_capture_id);
 

@@ -1,9 +1,9 @@
 #include "recon/calib/rig_calibration.h"
 
-#include <Eigen/Dense>
-#include <Eigen/Geometry>
 #include <fmt/format.h>
 
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <set>
@@ -113,8 +113,10 @@ Status CalibrateOptions::Check() const {
   if (!(moved_mm > 0) || !(moved_deg > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "calibrate: --moved-mm and --moved-deg must be > 0");
   }
-  if (!(max_focal_deviation > 0)) return MakeError(ErrorCode::kInvalidArgument, "calibrate: --max-focal-deviation must be > 0");
-  if (!(max_median_reproj_px > 0)) return MakeError(ErrorCode::kInvalidArgument, "calibrate: --max-reproj-px must be > 0");
+  if (!(max_focal_deviation > 0))
+    return MakeError(ErrorCode::kInvalidArgument, "calibrate: --max-focal-deviation must be > 0");
+  if (!(max_median_reproj_px > 0))
+    return MakeError(ErrorCode::kInvalidArgument, "calibrate: --max-reproj-px must be > 0");
   return OkStatus();
 }
 
@@ -128,13 +130,23 @@ json RigCalibration::ToJson() const {
   json cams = json::array();
   for (const auto& c : cameras) {
     Eigen::Vector3d ctr = c.camera.Center();
-    cams.push_back({{"position", c.camera.name}, {"serial", c.camera.serial}, {"reproj_px", c.reproj_px},
-                    {"observations", c.observations}, {"center_mm", {ctr.x(), ctr.y(), ctr.z()}},
-                    {"fx", c.camera.fx}, {"fy", c.camera.fy}, {"cx", c.camera.cx}, {"cy", c.camera.cy},
+    cams.push_back({{"position", c.camera.name},
+                    {"serial", c.camera.serial},
+                    {"reproj_px", c.reproj_px},
+                    {"observations", c.observations},
+                    {"center_mm", {ctr.x(), ctr.y(), ctr.z()}},
+                    {"fx", c.camera.fx},
+                    {"fy", c.camera.fy},
+                    {"cx", c.camera.cx},
+                    {"cy", c.camera.cy},
                     {"distortion", {c.camera.k1, c.camera.k2, c.camera.p1, c.camera.p2, c.camera.k3}},
-                    {"design_offset_mm", c.design_offset_mm}, {"focal_vs_design", c.focal_vs_design},
-                    {"placement_spread_mm", c.placement_spread_mm}, {"design_angle_deg", c.design_angle_deg},
-                    {"moved_mm", c.moved_mm}, {"moved_deg", c.moved_deg}, {"moved", c.moved}});
+                    {"design_offset_mm", c.design_offset_mm},
+                    {"focal_vs_design", c.focal_vs_design},
+                    {"placement_spread_mm", c.placement_spread_mm},
+                    {"design_angle_deg", c.design_angle_deg},
+                    {"moved_mm", c.moved_mm},
+                    {"moved_deg", c.moved_deg},
+                    {"moved", c.moved}});
   }
   return {{"cameras", cams},
           {"registered", cameras.size()},
@@ -190,7 +202,8 @@ std::vector<CameraChange> CompareCalibrations(const std::vector<RigCamera>& a, c
     c.position = pb[i]->name;
     c.serial = pb[i]->serial;
     c.moved_mm = (g.Apply(Eigen::Vector3d(B.row(static_cast<Eigen::Index>(i)).transpose())) -
-                  A.row(static_cast<Eigen::Index>(i)).transpose()).norm();
+                  A.row(static_cast<Eigen::Index>(i)).transpose())
+                     .norm();
     // b's rotation in a's frame: R_b g.R^T.
     c.moved_deg = AngleDeg(pb[i]->R * g.R.transpose(), pa[i]->R);
     out.push_back(c);
@@ -240,18 +253,20 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   };
   std::map<std::string, std::vector<std::string>> by_model;  // model -> image names
   std::map<std::string, std::pair<int, int>> size_of_model;
-  std::map<std::string, Shot> shot_of;                       // image name -> body and placement
+  std::map<std::string, Shot> shot_of;  // image name -> body and placement
   std::set<int> placements;
   for (const auto& p : photos) {
     auto it = std::find_if(design.begin(), design.end(), [&](const RigCamera& d) { return d.serial == p.serial; });
     if (it == design.end()) {
-      return MakeError(ErrorCode::kInvalidArgument,
-                       fmt::format("calibrate: photo {} is of body {} which the rig file does not list", p.file.string(), p.serial));
+      return MakeError(
+          ErrorCode::kInvalidArgument,
+          fmt::format("calibrate: photo {} is of body {} which the rig file does not list", p.file.string(), p.serial));
     }
     if (p.placement < 0) return MakeError(ErrorCode::kInvalidArgument, "calibrate: a placement number is negative");
     FR_ASSIGN_OR_RETURN(std::string bytes, ReadFile(p.file));
     auto info = CheckJpeg(bytes);
-    if (!info.ok()) return info.error().WithContext(fmt::format("calibrate: photo {} ({})", p.file.string(), p.position));
+    if (!info.ok())
+      return info.error().WithContext(fmt::format("calibrate: photo {} ({})", p.file.string(), p.position));
     std::string name = PlacementImageName(*it, p.placement);
     if (shot_of.count(name)) {
       return MakeError(ErrorCode::kInvalidArgument, fmt::format("calibrate: two photos of {} ({}) in placement {}",
@@ -263,12 +278,14 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     placements.insert(p.placement);
     auto [sz, fresh] = size_of_model.emplace(it->model, std::make_pair(info->width, info->height));
     if (!fresh && sz->second != std::make_pair(info->width, info->height)) {
-      return MakeError(ErrorCode::kInvalidArgument, fmt::format("calibrate: photos of {} bodies differ in size", it->model));
+      return MakeError(ErrorCode::kInvalidArgument,
+                       fmt::format("calibrate: photos of {} bodies differ in size", it->model));
     }
     by_model[it->model].push_back(name);
   }
   if (shot_of.size() < 3) {
-    return MakeError(ErrorCode::kFailedPrecondition, fmt::format("calibrate: {} photos; at least 3 are needed", shot_of.size()));
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("calibrate: {} photos; at least 3 are needed", shot_of.size()));
   }
   out.placements = static_cast<int>(placements.size());
   const int threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -292,13 +309,13 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     std::string text;
     for (const auto& n : names) text += n + "\n";
     FR_RETURN_IF_ERROR(AtomicWriteFile(list, text));
-    FR_RETURN_IF_ERROR(run(label,
-        {"feature_extractor",
-         {"--database_path", db, "--image_path", images, "--image_list_path", list.string(),
-          "--ImageReader.camera_model", "OPENCV", "--ImageReader.single_camera", "0",
-          "--ImageReader.single_camera_per_folder", "1",
-          "--ImageReader.camera_params", fmt::format("{:.4f},{:.4f},{:.4f},{:.4f},0,0,0,0", f, f, 0.5 * w, 0.5 * h),
-          "--SiftExtraction.use_gpu", "0", "--SiftExtraction.num_threads", std::to_string(threads)}}));
+    FR_RETURN_IF_ERROR(
+        run(label, {"feature_extractor",
+                    {"--database_path", db, "--image_path", images, "--image_list_path", list.string(),
+                     "--ImageReader.camera_model", "OPENCV", "--ImageReader.single_camera", "0",
+                     "--ImageReader.single_camera_per_folder", "1", "--ImageReader.camera_params",
+                     fmt::format("{:.4f},{:.4f},{:.4f},{:.4f},0,0,0,0", f, f, 0.5 * w, 0.5 * h),
+                     "--SiftExtraction.use_gpu", "0", "--SiftExtraction.num_threads", std::to_string(threads)}}));
   }
   // 3. Matching of the pairs the design says overlap: within a placement, optical axes within
   // `pair_max_angle_deg`; across placements (the target moved and turned a little), within
@@ -308,7 +325,8 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     std::string pairs;
     int n_pairs = 0;
     std::vector<std::pair<std::string, Shot>> named(shot_of.begin(), shot_of.end());
-    const double cos_in = std::cos(o.pair_max_angle_deg * kPi / 180), cos_x = std::cos(o.cross_pair_max_angle_deg * kPi / 180);
+    const double cos_in = std::cos(o.pair_max_angle_deg * kPi / 180),
+                 cos_x = std::cos(o.cross_pair_max_angle_deg * kPi / 180);
     for (size_t i = 0; i < named.size(); ++i) {
       for (size_t j = i + 1; j < named.size(); ++j) {
         const Shot &a = named[i].second, &b = named[j].second;
@@ -319,32 +337,38 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
       }
     }
     FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "pairs.txt", pairs));
-    Log()->info("calibrate: {} photos of {} placement(s), {} image pairs to match", shot_of.size(), placements.size(), n_pairs);
+    Log()->info("calibrate: {} photos of {} placement(s), {} image pairs to match", shot_of.size(), placements.size(),
+                n_pairs);
   }
   FR_RETURN_IF_ERROR(run("matches_importer", {"matches_importer",
-      {"--database_path", db, "--match_list_path", (ws / "pairs.txt").string(), "--match_type", "pairs",
-       "--SiftMatching.use_gpu", "0", "--SiftMatching.num_threads", std::to_string(threads)}}));
+                                              {"--database_path", db, "--match_list_path", (ws / "pairs.txt").string(),
+                                               "--match_type", "pairs", "--SiftMatching.use_gpu", "0",
+                                               "--SiftMatching.num_threads", std::to_string(threads)}}));
   fs::create_directories(ws / "sparse" / "mapper", ec);
-  FR_RETURN_IF_ERROR(run("mapper", {"mapper",
-      {"--database_path", db, "--image_path", images, "--output_path", (ws / "sparse" / "mapper").string(),
-       "--Mapper.multiple_models", "0", "--Mapper.ba_refine_focal_length", "0", "--Mapper.ba_refine_principal_point", "0",
-       "--Mapper.ba_refine_extra_params", "0", "--Mapper.num_threads", std::to_string(threads)}}));
+  FR_RETURN_IF_ERROR(run(
+      "mapper",
+      {"mapper",
+       {"--database_path", db, "--image_path", images, "--output_path", (ws / "sparse" / "mapper").string(),
+        "--Mapper.multiple_models", "0", "--Mapper.ba_refine_focal_length", "0", "--Mapper.ba_refine_principal_point",
+        "0", "--Mapper.ba_refine_extra_params", "0", "--Mapper.num_threads", std::to_string(threads)}}));
   fs::path model0 = ws / "sparse" / "mapper" / "0";
   if (!fs::exists(model0 / "cameras.bin")) {
     return MakeError(ErrorCode::kFailedPrecondition,
                      fmt::format("calibrate: colmap mapper reconstructed nothing (log {}); are the photos of the "
-                                 "calibration target (rigctl calibrate-rig)?", (ws / "logs" / "mapper.log").string()));
+                                 "calibration target (rigctl calibrate-rig)?",
+                                 (ws / "logs" / "mapper.log").string()));
   }
   fs::create_directories(ws / "sparse" / "ba", ec);
-  FR_RETURN_IF_ERROR(run("bundle_adjuster", {"bundle_adjuster",
-      {"--input_path", model0.string(), "--output_path", (ws / "sparse" / "ba").string(),
-       "--BundleAdjustment.refine_focal_length", o.refine_intrinsics ? "1" : "0",
-       "--BundleAdjustment.refine_principal_point", "0", "--BundleAdjustment.refine_extra_params", "0",
-       "--BundleAdjustment.max_num_iterations", "200"}}));
+  FR_RETURN_IF_ERROR(run("bundle_adjuster",
+                         {"bundle_adjuster",
+                          {"--input_path", model0.string(), "--output_path", (ws / "sparse" / "ba").string(),
+                           "--BundleAdjustment.refine_focal_length", o.refine_intrinsics ? "1" : "0",
+                           "--BundleAdjustment.refine_principal_point", "0", "--BundleAdjustment.refine_extra_params",
+                           "0", "--BundleAdjustment.max_num_iterations", "200"}}));
   fs::create_directories(ws / "sparse" / "txt", ec);
   FR_RETURN_IF_ERROR(run("model_converter", {"model_converter",
-      {"--input_path", (ws / "sparse" / "ba").string(), "--output_path", (ws / "sparse" / "txt").string(),
-       "--output_type", "TXT"}}));
+                                             {"--input_path", (ws / "sparse" / "ba").string(), "--output_path",
+                                              (ws / "sparse" / "txt").string(), "--output_type", "TXT"}}));
   FR_ASSIGN_OR_RETURN(SparseModel sm, ReadSparseModel(ws / "sparse" / "txt"));
 
   // Registered images per body and placement.
@@ -382,7 +406,8 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   for (const RigCamera& d : design) {
     auto it = reg.find(d.index);
     if (it == reg.end()) {
-      bool photographed = std::any_of(shot_of.begin(), shot_of.end(), [&](const auto& s) { return s.second.design == &d; });
+      bool photographed =
+          std::any_of(shot_of.begin(), shot_of.end(), [&](const auto& s) { return s.second.design == &d; });
       if (photographed) out.missing.push_back(d.name);
       continue;
     }
@@ -416,8 +441,9 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     cams_model.push_back(c);
   }
   if (cams_model.size() < 3) {
-    return MakeError(ErrorCode::kFailedPrecondition, fmt::format("calibrate: only {} cameras registered (log {})",
-                                                                 cams_model.size(), (ws / "logs" / "mapper.log").string()));
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("calibrate: only {} cameras registered (log {})", cams_model.size(),
+                                 (ws / "logs" / "mapper.log").string()));
   }
   out.points = static_cast<int>(sm.points.size());
 
@@ -487,7 +513,8 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   if (previous && !previous->empty()) {
     auto changes = CompareCalibrations(*previous, out.Cameras());
     for (auto& fit : out.cameras) {
-      auto it = std::find_if(changes.begin(), changes.end(), [&](const CameraChange& c) { return c.serial == fit.camera.serial; });
+      auto it = std::find_if(changes.begin(), changes.end(),
+                             [&](const CameraChange& c) { return c.serial == fit.camera.serial; });
       if (it == changes.end()) continue;
       fit.moved_mm = it->moved_mm;
       fit.moved_deg = it->moved_deg;
@@ -501,9 +528,10 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   FR_RETURN_IF_ERROR(WriteColmapModel(ws / "colmap", out.Cameras()));
   FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "calibration.json", out.ToJson().dump(1) + "\n"));
   if (out.median_reproj_px > o.max_median_reproj_px) {
-    return MakeError(ErrorCode::kFailedPrecondition,
-                     fmt::format("calibrate: median reprojection error {:.2f} px is above --max-reproj-px {:.2f} (report {})",
-                                 out.median_reproj_px, o.max_median_reproj_px, (ws / "calibration.json").string()));
+    return MakeError(
+        ErrorCode::kFailedPrecondition,
+        fmt::format("calibrate: median reprojection error {:.2f} px is above --max-reproj-px {:.2f} (report {})",
+                    out.median_reproj_px, o.max_median_reproj_px, (ws / "calibration.json").string()));
   }
   std::vector<std::string> off_lens;
   for (const auto& c : out.cameras) {
@@ -512,13 +540,14 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     }
   }
   if (!off_lens.empty()) {
-    return MakeError(ErrorCode::kFailedPrecondition,
-                     fmt::format("calibrate: {} bodies' focal lengths are further than --max-focal-deviation {:.0f} % "
-                                 "from their lenses' ({}{}): the target photos do not fix focal length against "
-                                 "distance; not used (report {})",
-                                 off_lens.size(), 100 * o.max_focal_deviation,
-                                 fmt::join(off_lens.begin(), off_lens.begin() + std::min<size_t>(6, off_lens.size()), ", "),
-                                 off_lens.size() > 6 ? ", ..." : "", (ws / "calibration.json").string()));
+    return MakeError(
+        ErrorCode::kFailedPrecondition,
+        fmt::format("calibrate: {} bodies' focal lengths are further than --max-focal-deviation {:.0f} % "
+                    "from their lenses' ({}{}): the target photos do not fix focal length against "
+                    "distance; not used (report {})",
+                    off_lens.size(), 100 * o.max_focal_deviation,
+                    fmt::join(off_lens.begin(), off_lens.begin() + std::min<size_t>(6, off_lens.size()), ", "),
+                    off_lens.size() > 6 ? ", ..." : "", (ws / "calibration.json").string()));
   }
   FR_RETURN_IF_ERROR(WriteParamsJson(ws / "params.json", out.Cameras()));
   return out;

@@ -39,10 +39,9 @@
 
 #include <filesystem>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "common/base/result.h"
 #include "common/camera/camera_model.h"
@@ -61,7 +60,7 @@ struct CalibrateOptions {
   // A body whose calibrated focal length is further than this fraction from its lens's marked one
   // (lenses are within +-1 %) makes the calibration suspect: it is refused, naming the bodies.
   double max_focal_deviation = 0.03;
-  double pair_max_angle_deg = 70;     // images of one placement matched when their design optical axes are this close
+  double pair_max_angle_deg = 70;  // images of one placement matched when their design optical axes are this close
   double cross_pair_max_angle_deg = 40;  // ... of two placements (the target moved and turned)
   // Refine each body's focal length in the final bundle adjustment (principal point and distortion
   // stay at the design's). Off by default: measured worse than the lenses' marked focal lengths (see
@@ -78,29 +77,29 @@ struct TargetPhoto {
 };
 
 struct CameraFit {
-  RigCamera camera;           // rig frame, mm; intrinsics at the photos' scale
-  double reproj_px = 0;       // median reprojection error of its observations
+  RigCamera camera;      // rig frame, mm; intrinsics at the photos' scale
+  double reproj_px = 0;  // median reprojection error of its observations
   int observations = 0;
-  double design_offset_mm = 0;   // centre against the rig's nominal design
-  double design_angle_deg = 0;   // optical axis against the design's
-  double focal_vs_design = 0;    // fx / the design's fx - 1
-  double placement_spread_mm = 0;  // rms of the centre over the placements (each rigidly aligned): precision
+  double design_offset_mm = 0;           // centre against the rig's nominal design
+  double design_angle_deg = 0;           // optical axis against the design's
+  double focal_vs_design = 0;            // fx / the design's fx - 1
+  double placement_spread_mm = 0;        // rms of the centre over the placements (each rigidly aligned): precision
   double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none given)
   bool moved = false;
 };
 
 struct RigCalibration {
-  std::vector<CameraFit> cameras;     // registered cameras, in rig order
-  std::vector<std::string> missing;   // positions COLMAP did not register
-  double median_reproj_px = 0;        // over all observations
-  int points = 0;                     // triangulated target points
-  int placements = 0;                 // target placements photographed
-  double placement_spread_mm = 0;     // median over bodies of CameraFit::placement_spread_mm
-  std::string scale_source;           // "target" | "nominal"
-  double target_radius_fit = 0;       // mm, after scaling (the rig file's radius when the scale is the target's)
-  double target_fit_rms_mm = 0;       // of the points about the fitted sphere
-  double nominal_scale_ratio = 0;     // target scale / design scale (1 = the design's size)
-  std::vector<std::string> moved;     // positions found moved since the previous calibration
+  std::vector<CameraFit> cameras;    // registered cameras, in rig order
+  std::vector<std::string> missing;  // positions COLMAP did not register
+  double median_reproj_px = 0;       // over all observations
+  int points = 0;                    // triangulated target points
+  int placements = 0;                // target placements photographed
+  double placement_spread_mm = 0;    // median over bodies of CameraFit::placement_spread_mm
+  std::string scale_source;          // "target" | "nominal"
+  double target_radius_fit = 0;      // mm, after scaling (the rig file's radius when the scale is the target's)
+  double target_fit_rms_mm = 0;      // of the points about the fitted sphere
+  double nominal_scale_ratio = 0;    // target scale / design scale (1 = the design's size)
+  std::vector<std::string> moved;    // positions found moved since the previous calibration
   std::map<std::string, double> step_seconds;
   double seconds = 0;
 

@@ -1,8 +1,8 @@
 #include "recon/calib/sparse_model.h"
 
-#include <Eigen/Geometry>
 #include <fmt/format.h>
 
+#include <Eigen/Geometry>
 #include <sstream>
 
 #include "common/fs/atomic_file.h"
@@ -32,7 +32,8 @@ Result<RigCamera> ParseCamera(const std::string& model, int w, int h, const std:
     c.fx = p[0], c.fy = p[1], c.cx = p[2], c.cy = p[3], c.k1 = p[4], c.k2 = p[5], c.p1 = p[6], c.p2 = p[7];
     c.k3 = p[8];
   } else {
-    return MakeError(ErrorCode::kCorrupt, fmt::format("camera model {} with {} parameters is not supported", model, p.size()));
+    return MakeError(ErrorCode::kCorrupt,
+                     fmt::format("camera model {} with {} parameters is not supported", model, p.size()));
   }
   return c;
 }

@@ -10,7 +10,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <filesystem>
 #include <map>
 #include <string>
