@@ -68,6 +68,7 @@ std::vector<RigCamera> Photograph(const RigSpec& rig, uint64_t seed, const std::
 
 struct Errors {
   double max_center_mm = 0, max_rotation_deg = 0, max_focal_fraction = 0;
+  double median_center_mm = 0, median_rotation_deg = 0;
   std::string worst_center, worst_rotation;
 };
 
@@ -80,6 +81,7 @@ Errors Compare(const std::vector<RigCamera>& est, const std::vector<RigCamera>& 
   }
   Similarity g = FitSimilarity(A, B);
   Errors e;
+  std::vector<double> dcs, drs;
   for (size_t i = 0; i < est.size(); ++i) {
     const RigCamera& t = truth[est[i].index];
     double dc = (g.Apply(Eigen::Vector3d(A.row(i).transpose())) - t.Center()).norm();
@@ -88,7 +90,13 @@ Errors Compare(const std::vector<RigCamera>& est, const std::vector<RigCamera>& 
     if (dc > e.max_center_mm) e.max_center_mm = dc, e.worst_center = est[i].name;
     if (std::abs(dr) > e.max_rotation_deg) e.max_rotation_deg = std::abs(dr), e.worst_rotation = est[i].name;
     e.max_focal_fraction = std::max(e.max_focal_fraction, df);
+    dcs.push_back(dc);
+    drs.push_back(std::abs(dr));
   }
+  std::sort(dcs.begin(), dcs.end());
+  std::sort(drs.begin(), drs.end());
+  e.median_center_mm = dcs[dcs.size() / 2];
+  e.median_rotation_deg = drs[drs.size() / 2];
   return e;
 }
 
@@ -122,11 +130,12 @@ TEST(RigCalibration, EveryCameraRegistersAndReprojectsWithinHalfAPixel) {
   const RigCalibration& cal = *f.cal;
   Errors e = Compare(cal.Cameras(), f.truth);
   std::fprintf(stderr,
-               "calibration: %d placement(s), median reprojection %.3f px, %d points, max centre error %.3f mm "
-               "(%s), max rotation error %.4f deg (%s), max focal error %.3f %%, target/design scale %.5f, %.0f s\n",
-               cal.placements, cal.median_reproj_px, cal.points, e.max_center_mm, e.worst_center.c_str(),
-               e.max_rotation_deg, e.worst_rotation.c_str(), 100 * e.max_focal_fraction, cal.nominal_scale_ratio,
-               cal.seconds);
+               "calibration: %d placement(s), median reprojection %.3f px, %d points, centre error median %.2f max "
+               "%.3f mm (%s), rotation error median %.3f max %.4f deg (%s), max focal error %.3f %%, target/design "
+               "scale %.5f, %.0f s\n",
+               cal.placements, cal.median_reproj_px, cal.points, e.median_center_mm, e.max_center_mm,
+               e.worst_center.c_str(), e.median_rotation_deg, e.max_rotation_deg, e.worst_rotation.c_str(),
+               100 * e.max_focal_fraction, cal.nominal_scale_ratio, cal.seconds);
   EXPECT_TRUE(cal.missing.empty()) << fmt::format("{}", fmt::join(cal.missing, ","));
   ASSERT_EQ(cal.cameras.size(), f.rig.cameras.size());
   EXPECT_EQ(cal.scale_source, "target");

@@ -96,9 +96,12 @@ Status RunCalibrate(const CalibrateArgs& a) {
   }
   FR_ASSIGN_OR_RETURN(int64_t id, store->SaveRigCalibration(row, geo));
   Log()->info(
-      "calibration {}: {} cameras from {} placement(s), median reprojection {:.3f} px, {} target points, "
-      "centres agree across placements to {:.2f} mm (median), scale from the {} (target/design {:.5f}), {:.0f} s -> {}",
-      id, cal.cameras.size(), cal.placements, cal.median_reproj_px, cal.points, cal.placement_spread_mm,
+      "calibration {}: {} cameras from {} placement(s), median reprojection {:.3f} px, {} target points, {}scale "
+      "from the {} (target/design {:.5f}), {:.0f} s -> {}",
+      id, cal.cameras.size(), cal.placements, cal.median_reproj_px, cal.points,
+      cal.placements > 1
+          ? fmt::format("centres agree across placements to {:.2f} mm (median), ", cal.placement_spread_mm)
+          : std::string(),
       cal.scale_source, cal.nominal_scale_ratio, cal.seconds, (out / "params.json").string());
   for (const auto& m : cal.missing)
     Log()->error("calibration {}: camera {} did not register (no params for it)", id, m);
