@@ -1,6 +1,5 @@
 #include "recon/app/commands.h"
 #include "recon/app/calibrate_command.h"
-#include "recon/register/similarity.h"
 
 #include <fmt/format.h>
 
@@ -684,16 +683,9 @@ Status RunEval(const EvalArgs& a) {
       auto est = ReadParamsJson(item.calibration);
       auto tru = ReadParamsJson(item.truth_params);
       if (!est.ok() || !tru.ok()) return (!est.ok() ? est.error() : tru.error()).WithContext(item.name + ": eval gauge");
-      Eigen::MatrixXd A(est->size(), 3), B(est->size(), 3);
-      int n = 0;
-      for (const auto& c : *est) {
-        auto it = std::find_if(tru->begin(), tru->end(), [&](const RigCamera& t) { return t.serial == c.serial; });
-        if (it == tru->end()) continue;
-        A.row(n) = c.Center().transpose();
-        B.row(n++) = it->Center().transpose();
-      }
-      if (n < 3) return MakeError(ErrorCode::kInvalidArgument, item.name + ": eval gauge: fewer than 3 common cameras");
-      tu->V = FitSimilarity(A.topRows(n), B.topRows(n)).Apply(tu->V);
+      auto g = FitCameraCentres(*est, *tru, /*with_scale=*/true);
+      if (!g) return MakeError(ErrorCode::kInvalidArgument, item.name + ": eval gauge: fewer than 3 common cameras");
+      tu->V = g->Apply(tu->V);
     }
     auto e = CompareToTruth(*tmpl, tu->V, truth->V);
     if (!e.ok()) return e.error().WithContext(item.name + " (" + item.tu.string() + ")");

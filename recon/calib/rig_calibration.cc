@@ -58,7 +58,6 @@ SphereFit FitSphere(const std::vector<Eigen::Vector3d>& pts) {
   std::vector<double> dist;
   for (const auto& p : pts) dist.push_back((p - f.center).norm());
   f.radius = Median(dist);
-  std::vector<char> keep(pts.size(), 1);
   for (int it = 0; it < 20; ++it) {
     std::vector<double> res;
     for (const auto& p : pts) res.push_back(std::abs((p - f.center).norm() - f.radius));
@@ -68,8 +67,7 @@ SphereFit FitSphere(const std::vector<Eigen::Vector3d>& pts) {
     double ss = 0;
     int n = 0;
     for (size_t i = 0; i < pts.size(); ++i) {
-      keep[i] = res[i] <= thr;
-      if (!keep[i]) continue;
+      if (res[i] > thr) continue;
       Eigen::Vector3d d = pts[i] - f.center;
       double nd = d.norm();
       if (nd == 0) continue;
@@ -179,33 +177,38 @@ Result<std::vector<RigCamera>> DesignCameras(const RigSpec& rig) {
   return out;
 }
 
+std::optional<Similarity> FitCameraCentres(const std::vector<RigCamera>& from, const std::vector<RigCamera>& to,
+                                           bool with_scale, double robust_floor_mm,
+                                           std::vector<std::pair<const RigCamera*, const RigCamera*>>* pairs) {
+  std::vector<std::pair<const RigCamera*, const RigCamera*>> matched;
+  for (const auto& f : from) {
+    auto it = std::find_if(to.begin(), to.end(), [&](const RigCamera& t) { return t.serial == f.serial; });
+    if (it != to.end()) matched.emplace_back(&f, &*it);
+  }
+  if (pairs) *pairs = matched;
+  if (matched.size() < 3) return std::nullopt;
+  Eigen::MatrixXd A(matched.size(), 3), B(matched.size(), 3);
+  for (size_t i = 0; i < matched.size(); ++i) {
+    A.row(static_cast<Eigen::Index>(i)) = matched[i].first->Center().transpose();
+    B.row(static_cast<Eigen::Index>(i)) = matched[i].second->Center().transpose();
+  }
+  return robust_floor_mm >= 0 ? FitSimilarityRobust(A, B, {}, robust_floor_mm, nullptr, with_scale)
+                              : FitSimilarity(A, B, {}, with_scale);
+}
+
 std::vector<CameraChange> CompareCalibrations(const std::vector<RigCamera>& a, const std::vector<RigCamera>& b,
                                               bool with_scale) {
-  std::vector<const RigCamera*> pa, pb;
-  for (const auto& cb : b) {
-    auto it = std::find_if(a.begin(), a.end(), [&](const RigCamera& ca) { return ca.serial == cb.serial; });
-    if (it == a.end()) continue;
-    pa.push_back(&*it);
-    pb.push_back(&cb);
-  }
-  std::vector<CameraChange> out;
-  if (pa.size() < 3) return out;
-  Eigen::MatrixXd A(pa.size(), 3), B(pa.size(), 3);
-  for (size_t i = 0; i < pa.size(); ++i) {
-    A.row(static_cast<Eigen::Index>(i)) = pa[i]->Center().transpose();
-    B.row(static_cast<Eigen::Index>(i)) = pb[i]->Center().transpose();
-  }
   // b's gauge onto a's; a moved camera must not steer the fit (0.5 mm floor on the rejection).
-  Similarity g = FitSimilarityRobust(B, A, {}, 0.5, nullptr, with_scale);
-  for (size_t i = 0; i < pa.size(); ++i) {
+  std::vector<std::pair<const RigCamera*, const RigCamera*>> pairs;
+  auto g = FitCameraCentres(b, a, with_scale, 0.5, &pairs);
+  std::vector<CameraChange> out;
+  if (!g) return out;
+  for (const auto& [cb, ca] : pairs) {
     CameraChange c;
-    c.position = pb[i]->name;
-    c.serial = pb[i]->serial;
-    c.moved_mm = (g.Apply(Eigen::Vector3d(B.row(static_cast<Eigen::Index>(i)).transpose())) -
-                  A.row(static_cast<Eigen::Index>(i)).transpose())
-                     .norm();
-    // b's rotation in a's frame: R_b g.R^T.
-    c.moved_deg = AngleDeg(pb[i]->R * g.R.transpose(), pa[i]->R);
+    c.position = cb->name;
+    c.serial = cb->serial;
+    c.moved_mm = (g->Apply(cb->Center()) - ca->Center()).norm();
+    c.moved_deg = AngleDeg(cb->R * g->R.transpose(), ca->R);  // b's rotation in a's frame: R_b g.R^T
     out.push_back(c);
   }
   return out;
@@ -241,6 +244,7 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   fs::remove_all(ws / "images", ec);
   fs::remove_all(ws / "sparse", ec);
   fs::remove(ws / "database.db", ec);
+  fs::remove(ws / "params.json", ec);  // a refused run must not leave an earlier result behind
   fs::create_directories(ws / "images", ec);
   fs::create_directories(ws / "logs", ec);
   if (ec) return MakeError(ErrorCode::kUnavailable, fmt::format("calibrate: {}: {}", ws.string(), ec.message()));
@@ -320,7 +324,8 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   // 3. Matching of the pairs the design says overlap: within a placement, optical axes within
   // `pair_max_angle_deg`; across placements (the target moved and turned a little), within
   // `cross_pair_max_angle_deg`. Then incremental SfM with the intrinsics held (a two-view start cannot
-  // tell focal length from distance), then a global bundle adjustment that refines them, then text.
+  // tell focal length from distance), a global bundle adjustment (focal lengths only with
+  // `refine_intrinsics`), then text.
   {
     std::string pairs;
     int n_pairs = 0;
@@ -453,9 +458,8 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     C_design.row(static_cast<Eigen::Index>(i)) = design[cams_model[i].index].Center().transpose();
   }
   Similarity g = FitSimilarityRobust(C_model, C_design, {}, 30.0);
-  // The target's points are fixed in the model frame (the rig moved around it); take them to the
-  // reference placement's rig frame... they already are: the reference placement's cameras are the
-  // model frame's. Only the scale is read from them.
+  // The target is fixed in the model frame (the rig moved around it between placements): its points
+  // give the model's scale.
   std::vector<Eigen::Vector3d> pts;
   for (const auto& [id, X] : sm.points) pts.push_back(X);
   SphereFit sphere = FitSphere(pts);
@@ -525,7 +529,8 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   out.seconds = total.s();
 
   // Outputs (params.json last: its presence marks a finished calibration).
-  FR_RETURN_IF_ERROR(WriteColmapModel(ws / "colmap", out.Cameras()));
+  const std::vector<RigCamera> cams = out.Cameras();
+  FR_RETURN_IF_ERROR(WriteColmapModel(ws / "colmap", cams));
   FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "calibration.json", out.ToJson().dump(1) + "\n"));
   if (out.median_reproj_px > o.max_median_reproj_px) {
     return MakeError(
@@ -549,7 +554,7 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
                     fmt::join(off_lens.begin(), off_lens.begin() + std::min<size_t>(6, off_lens.size()), ", "),
                     off_lens.size() > 6 ? ", ..." : "", (ws / "calibration.json").string()));
   }
-  FR_RETURN_IF_ERROR(WriteParamsJson(ws / "params.json", out.Cameras()));
+  FR_RETURN_IF_ERROR(WriteParamsJson(ws / "params.json", cams));
   return out;
 }
 

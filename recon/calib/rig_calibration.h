@@ -40,12 +40,14 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "common/base/result.h"
 #include "common/camera/camera_model.h"
 #include "common/rig/rig_spec.h"
+#include "recon/register/similarity.h"
 
 namespace facerig::recon {
 
@@ -118,6 +120,13 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
 // Cameras of `rig`'s nominal design at full resolution (rig frame, mm), or kFailedPrecondition naming
 // the first camera without a `nominal` pose or a model without lens_mm / sensor_width_mm.
 Result<std::vector<RigCamera>> DesignCameras(const RigSpec& rig);
+
+// The similarity that maps the centres of `from`'s cameras onto those of `to`'s with the same serial
+// (least squares; `robust_floor_mm` >= 0: FitSimilarityRobust with that floor). nullopt with fewer
+// than 3 cameras in common. `pairs` (optional) receives the matched cameras.
+std::optional<Similarity> FitCameraCentres(const std::vector<RigCamera>& from, const std::vector<RigCamera>& to,
+                                           bool with_scale, double robust_floor_mm = -1,
+                                           std::vector<std::pair<const RigCamera*, const RigCamera*>>* pairs = nullptr);
 
 // The centre offset (mm) and rotation (deg) of each camera of `b` against the one of `a` with the same
 // serial, after a robust rigid fit of b's centres onto a's. Cameras missing from either are skipped.
