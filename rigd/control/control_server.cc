@@ -4,11 +4,11 @@
 #include <sys/stat.h>
 
 #include <chrono>
-#include <condition_variable>
 #include <deque>
 #include <utility>
 #include <vector>
 #include <boost/asio.hpp>
+#include <boost/asio/thread_pool.hpp>
 
 #include "common/base/log.h"
 
@@ -28,26 +28,6 @@ bool ConstantTimeEquals(const std::string& a, const std::string& b) {
 }
 
 namespace {
-// A connection: its socket (type-erased for Publish and Stop), the queue of events for a subscriber and
-// the writer thread that drains it.
-struct Conn {
-  std::mutex write_mu;                            // one writer on the socket at a time
-  std::function<bool(const std::string&)> write;  // blocking write; false on error
-  std::function<void()> close;                    // shuts the socket down (unblocks reads and writes)
-  std::atomic<bool> subscribed{false};
-  std::atomic<bool> done{false};
-  std::atomic<int64_t> last_active_ns{0};
-  std::thread thread;
-  // Events for a subscriber.
-  std::mutex q_mu;
-  std::condition_variable q_cv;
-  std::deque<std::string> queue;
-  size_t queued_bytes = 0;
-  bool closing = false;
-  int64_t lagged_at_ns = 0;  // the subscriber fell behind: only the final `lagged` event is left to write
-  std::thread writer;
-};
-
 int64_t SteadyNowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
       .count();
@@ -76,202 +56,425 @@ class RateLimitedLog {
   int64_t last_ns_ = 0;
   int suppressed_ = 0;
 };
+
+// One line waiting to be written: a reply (event_id 0) or an event, shared by every subscriber.
+struct OutLine {
+  std::shared_ptr<const std::string> text;
+  int64_t event_id = 0;
+};
+
+// What the server sees of a connection, whatever its socket. Fields under `mu` are touched by Publish
+// (any thread) and the I/O thread; the rest by the I/O thread only.
+struct Conn : std::enable_shared_from_this<Conn> {
+  virtual ~Conn() = default;
+  virtual void Close() = 0;      // I/O thread
+  virtual void KickWrite() = 0;  // any thread: starts the writer unless it runs
+  virtual void Read() = 0;       // I/O thread: reads the next request line
+
+  std::mutex mu;
+  std::deque<OutLine> out;  // front = being written
+  size_t out_bytes = 0;
+  bool writing = false;
+  bool subscribed = false;
+  bool lagged = false;
+  int64_t lagged_at_ns = 0;
+  int64_t written_event_id = 0;  // the last event fully written
+
+  // I/O thread only.
+  bool tcp = false;
+  bool authenticated = false;  // Unix connections are; TCP ones after their first valid token
+  bool closed = false;
+  bool in_flight = false;      // a request is with a worker
+  bool read_paused = false;    // the client does not read its replies
+  bool close_after_write = false;
+  int64_t accepted_ns = 0;
+  int64_t last_active_ns = 0;
+  double tokens = 0;           // rate limit bucket
+  int64_t tokens_at_ns = 0;
+};
 }  // namespace
 
 struct ControlServer::Impl {
   Options opt;
   CommandRegistry* registry;
   asio::io_context io;
+  std::unique_ptr<asio::thread_pool> read_pool, rig_pool;
   std::unique_ptr<stream_protocol::acceptor> unix_acceptor;
   std::unique_ptr<tcp::acceptor> tcp_acceptor;
   std::unique_ptr<asio::steady_timer> housekeeping;
   std::thread io_thread;
-  mutable std::mutex mu;
-  std::list<std::shared_ptr<Conn>> conns;
+  mutable std::mutex mu;  // conns, stopped
+  std::vector<std::shared_ptr<Conn>> conns;
   bool stopped = false;
-  RateLimitedLog refused_log, accept_log, full_log;
+  // Events: ids and the history for `subscribe since`; Publish delivers under publish_mu so that every
+  // subscriber sees ids in order.
+  mutable std::mutex publish_mu;
+  int64_t next_event_id = 1;
+  std::deque<std::pair<int64_t, std::shared_ptr<const std::string>>> history;
+  std::atomic<int64_t> rate_limited{0}, refused_connections{0};
+  RateLimitedLog refused_log, accept_log, full_log, rate_log;
 
-  static void StartWriter(const std::shared_ptr<Conn>& conn) {
-    conn->writer = std::thread([conn] {
-      std::unique_lock lock(conn->q_mu);
-      while (true) {
-        conn->q_cv.wait(lock, [&] { return conn->closing || !conn->queue.empty(); });
-        if (conn->closing) return;
-        std::string line = std::move(conn->queue.front());
-        conn->queue.pop_front();
-        conn->queued_bytes -= line.size();
-        lock.unlock();
-        bool ok = conn->write(line);
-        lock.lock();
-        if (!ok || (conn->lagged_at_ns && conn->queue.empty())) {
-          // A write failed, or the final `lagged` event is out: the subscription ends here.
-          conn->subscribed = false;
-          conn->close();
-          return;
-        }
-      }
-    });
-  }
-
-  static void StopWriter(const std::shared_ptr<Conn>& conn) {
-    {
-      std::lock_guard lock(conn->q_mu);
-      conn->closing = true;
-    }
-    conn->q_cv.notify_all();
-    if (conn->writer.joinable()) conn->writer.join();
-  }
-
-  // One request line: never throws.
-  Response Handle(const std::string& line, bool needs_token, const std::shared_ptr<Conn>& conn, bool* subscribe) {
-    auto req = ParseRequest(line, opt.max_line_bytes);
-    if (!req.ok()) return Response::Error(req.error().message);
-    if (needs_token && !ConstantTimeEquals(req->token, opt.token)) {
-      refused_log.Warn("TCP request '{}' refused: bad token", req->command.substr(0, 64));
-      return Response::Error("permission denied: missing or wrong token");
-    }
-    if (req->command == "subscribe") {
-      *subscribe = true;
-      return Response::Ok("subscribed: events follow, one per line");
-    }
-    (void)conn;
-    return registry->Dispatch(*req);
-  }
-
-  template <typename Socket>
-  void Serve(std::shared_ptr<Socket> sock, std::shared_ptr<Conn> conn, bool needs_token) {
-    try {
-      asio::streambuf buf(opt.max_line_bytes + 1);
-      while (true) {
-        boost::system::error_code ec;
-        size_t n = asio::read_until(*sock, buf, '\n', ec);
-        if (ec == asio::error::not_found) {
-          conn->write(Response::Error(fmt::format("request over the {} byte limit; closing", opt.max_line_bytes)).ToLine());
-          break;
-        }
-        if (ec) break;  // closed (or shut down by Stop, the idle check or a full queue)
-        conn->last_active_ns = SteadyNowNs();
-        std::string line(asio::buffers_begin(buf.data()), asio::buffers_begin(buf.data()) + n - 1);
-        buf.consume(n);
-        bool subscribe = false;
-        Response resp;
-        try {
-          resp = Handle(line, needs_token, conn, &subscribe);
-        } catch (const std::exception& e) {
-          resp = Response::Error(fmt::format("internal error: {}", e.what()));
-        } catch (...) {
-          resp = Response::Error("internal error");
-        }
-        // The acknowledgement goes out before the first event can: an event published between
-        // subscribing and acknowledging would otherwise reach the client in the ack's place.
-        if (!conn->write(resp.ToLine())) break;
-        if (subscribe && !conn->subscribed) {
-          StartWriter(conn);
-          conn->subscribed = true;
-        }
-      }
-    } catch (const std::exception& e) {
-      Logger("rigd.control")->error("connection ended by an error: {}", e.what());
-    } catch (...) {
-      Logger("rigd.control")->error("connection ended by an unknown error");
-    }
-    conn->subscribed = false;
-    conn->close();
-    StopWriter(conn);
-    conn->done = true;
-  }
-
-  template <typename Socket>
-  std::shared_ptr<Conn> MakeConn(std::shared_ptr<Socket> sock) {
-    auto c = std::make_shared<Conn>();
-    Conn* raw = c.get();  // the socket's functions live in (and die with) the Conn
-    c->write = [sock, raw](const std::string& line) {
-      std::lock_guard lock(raw->write_mu);
-      boost::system::error_code ec;
-      asio::write(*sock, asio::buffer(line), ec);
-      return !ec;
-    };
-    c->close = [sock] {
-      boost::system::error_code ec;
-      sock->shutdown(asio::socket_base::shutdown_both, ec);
-    };
-    c->last_active_ns = SteadyNowNs();
-    return c;
-  }
-
-  // Joins finished connections; closes idle ones. mu held.
-  void ReapLocked() {
-    const int64_t now = SteadyNowNs();
-    const auto idle = static_cast<int64_t>(opt.idle_timeout_s * 1e9);
-    for (auto it = conns.begin(); it != conns.end();) {
-      Conn& c = **it;
-      if (c.done) {
-        if (c.thread.joinable()) c.thread.join();
-        it = conns.erase(it);
-        continue;
-      }
-      if (!c.subscribed && now - c.last_active_ns > idle) c.close();
-      {
-        // A lagging subscriber that does not read even its final event within 5 s is cut off.
-        std::lock_guard q(c.q_mu);
-        if (c.lagged_at_ns && now - c.lagged_at_ns > 5'000'000'000LL) c.close();
-      }
-      ++it;
+  // Queues a line on `c`; mu of c held. Events past the queue bound turn the subscriber lagged.
+  void QueueLocked(Conn& c, OutLine line) {
+    c.out_bytes += line.text->size();
+    c.out.push_back(std::move(line));
+    if (!c.writing) {
+      c.writing = true;
+      c.KickWrite();
     }
   }
 
-  void Housekeeping() {
-    housekeeping->expires_after(std::chrono::seconds(1));
-    housekeeping->async_wait([this](boost::system::error_code ec) {
-      if (ec) return;
-      {
-        std::lock_guard lock(mu);
-        if (stopped) return;
-        ReapLocked();
-      }
-      Housekeeping();
-    });
+  void DeliverLocked(Conn& c, const OutLine& ev) {
+    if (!c.subscribed) return;
+    if (c.out_bytes + ev.text->size() <= opt.max_queued_bytes) {
+      QueueLocked(c, ev);
+      return;
+    }
+    // It fell behind: what it has not read is dropped (all but the line being written), it gets one
+    // last event saying so and where to resume, and the subscription ends.
+    size_t dropped = 1;
+    int64_t resume_id = c.written_event_id;
+    while (c.out.size() > (c.writing ? 1u : 0u)) {
+      dropped += c.out.back().event_id ? 1 : 0;
+      c.out_bytes -= c.out.back().text->size();
+      c.out.pop_back();
+    }
+    if (!c.out.empty() && c.out.front().event_id) resume_id = c.out.front().event_id;
+    QueueLocked(c, {std::make_shared<const std::string>(
+                        nlohmann::json{{"event", "lagged"},
+                                       {"dropped_events", dropped},
+                                       {"resume_id", resume_id},
+                                       {"text", fmt::format("this subscriber fell behind; subscription ended "
+                                                            "(subscribe with since={} to resume)",
+                                                            resume_id)}}
+                                .dump() +
+                            "\n"),
+                    0});
+    c.lagged = true;
+    c.lagged_at_ns = SteadyNowNs();
+    c.subscribed = false;
+    full_log.Warn("subscriber dropped: {} events unread (control.max_queued_mb)", dropped);
   }
 
-  template <typename Acceptor, typename Socket>
-  void Accept(Acceptor* acc, bool needs_token) {
-    acc->async_accept([this, acc, needs_token](boost::system::error_code ec, Socket s) {
-      if (ec == asio::error::operation_aborted) return;  // acceptor closed
-      if (ec) {
-        // Out of file descriptors (or another transient error): try again shortly; the housekeeping
-        // timer reaps finished connections meanwhile.
-        accept_log.Warn("accept failed: {}; retrying", ec.message());
-        auto t = std::make_shared<asio::steady_timer>(io, std::chrono::milliseconds(100));
-        t->async_wait([this, acc, needs_token, t](boost::system::error_code) {
-          std::lock_guard lock(mu);
-          if (!stopped) Accept<Acceptor, Socket>(acc, needs_token);
-        });
+  // `subscribe` (I/O thread): the ack, then the history after `since`, then live events, in order.
+  void Subscribe(Conn& c, const nlohmann::json& args) {
+    int64_t since = -1;
+    if (args.contains("since")) {
+      if (!args["since"].is_number_integer() || args["since"].get<int64_t>() < 0) {
+        std::lock_guard lock(c.mu);
+        QueueLocked(c, {std::make_shared<const std::string>(
+                            Response::Error("argument 'since' must be an event id (an integer >= 0)").ToLine())});
         return;
       }
-      auto sock = std::make_shared<Socket>(std::move(s));
-      {
-        std::lock_guard lock(mu);
-        if (stopped) return;
-        ReapLocked();
-        if (static_cast<int>(conns.size()) >= opt.max_connections) {
-          full_log.Warn("connection refused: {} connections open (control.max_connections)", conns.size());
-          boost::system::error_code wec;
-          asio::write(*sock,
-                      asio::buffer(Response::Error(fmt::format("busy: {} connections open, the limit; try again later",
-                                                               conns.size()))
-                                       .ToLine()),
-                      wec);
-          sock->close(wec);
-        } else {
-          auto conn = MakeConn(sock);
-          conns.push_back(conn);
-          conn->thread = std::thread([this, sock, conn, needs_token] { Serve(sock, conn, needs_token); });
-        }
+      since = args["since"].get<int64_t>();
+    }
+    std::lock_guard plock(publish_mu);
+    std::lock_guard lock(c.mu);
+    if (c.lagged) return;  // its connection ends once the `lagged` event is out
+    const int64_t oldest = history.empty() ? next_event_id : history.front().first;
+    nlohmann::json a = {{"next_id", next_event_id}, {"oldest_id", oldest}};
+    std::string text = "subscribed: events follow, one per line";
+    if (since >= 0) {
+      const int64_t missed = std::max<int64_t>(0, oldest - since - 1);
+      a["missed"] = missed;
+      text = missed ? fmt::format("subscribed from event {}; events {}..{} are gone (control.event_history), "
+                                  "see the `events` command",
+                                  oldest, since + 1, oldest - 1)
+                    : fmt::format("subscribed from event {}", since + 1);
+    }
+    QueueLocked(c, {std::make_shared<const std::string>(Response::Ok(text, a).ToLine())});
+    c.subscribed = true;
+    if (since >= 0) {
+      for (const auto& [id, line] : history) {
+        if (id > since) DeliverLocked(c, {line, id});
       }
-      Accept<Acceptor, Socket>(acc, needs_token);
+    }
+  }
+
+  bool RateLimited(Conn& c) {
+    if (opt.max_requests_per_s <= 0) return false;
+    const int64_t now = SteadyNowNs();
+    const double burst = std::max(1.0, opt.max_requests_per_s);
+    c.tokens = std::min(burst, c.tokens + static_cast<double>(now - c.tokens_at_ns) * 1e-9 * opt.max_requests_per_s);
+    c.tokens_at_ns = now;
+    if (c.tokens >= 1) {
+      c.tokens -= 1;
+      return false;
+    }
+    ++rate_limited;
+    rate_log.Warn("request refused: over {:g} requests/s on one connection (control.max_requests_per_s)",
+                  opt.max_requests_per_s);
+    return true;
+  }
+
+  // One request line, on the I/O thread. Returns true when a worker took it (it continues reading when
+  // the reply is queued).
+  bool OnLine(const std::shared_ptr<Conn>& cp, const std::string& line) {
+    Conn& c = *cp;
+    auto reply = [&](const Response& r) {
+      std::lock_guard lock(c.mu);
+      QueueLocked(c, {std::make_shared<const std::string>(r.ToLine())});
+    };
+    if (RateLimited(c)) {
+      reply(Response::Error(fmt::format("rate limited: over {:g} requests/s on this connection "
+                                        "(control.max_requests_per_s); slow down",
+                                        opt.max_requests_per_s)));
+      return false;
+    }
+    auto req = ParseRequest(line, opt.max_line_bytes);
+    if (!req.ok()) {
+      reply(Response::Error(req.error().message));
+      return false;
+    }
+    if (c.tcp) {
+      if (!ConstantTimeEquals(req->token, opt.token)) {
+        refused_log.Warn("TCP request '{}' refused: bad token; connection closed", req->command.substr(0, 64));
+        reply(Response::Error("permission denied: missing or wrong token; connection closed"));
+        c.close_after_write = true;
+        return false;
+      }
+      c.authenticated = true;
+    }
+    if (req->command == "subscribe") {
+      Subscribe(c, req->arguments);
+      return false;
+    }
+    asio::thread_pool& pool = registry->Kind(req->command) == CommandKind::kRig ? *rig_pool : *read_pool;
+    c.in_flight = true;
+    asio::post(pool, [this, cp, r = std::move(req).value()] {
+      Response resp;
+      try {
+        resp = registry->Dispatch(r);
+      } catch (const std::exception& e) {
+        resp = Response::Error(fmt::format("internal error: {}", e.what()));
+      } catch (...) {
+        resp = Response::Error("internal error");
+      }
+      auto text = std::make_shared<const std::string>(resp.ToLine());
+      asio::post(io, [this, cp, text] {
+        cp->in_flight = false;
+        if (cp->closed) return;
+        cp->last_active_ns = SteadyNowNs();
+        {
+          std::lock_guard lock(cp->mu);
+          QueueLocked(*cp, {text});
+        }
+        ContinueReading(cp);
+      });
+    });
+    return true;
+  }
+
+  void ContinueReading(const std::shared_ptr<Conn>& c);
+
+  void Forget(const std::shared_ptr<Conn>& c) {
+    std::lock_guard lock(mu);
+    std::erase(conns, c);
+  }
+
+  // Closes idle, slow-to-authenticate and lagging connections (I/O thread, every 250 ms).
+  void Housekeep() {
+    const int64_t now = SteadyNowNs();
+    const auto idle = static_cast<int64_t>(opt.idle_timeout_s * 1e9);
+    const auto handshake = static_cast<int64_t>(opt.handshake_timeout_s * 1e9);
+    std::vector<std::shared_ptr<Conn>> all;
+    {
+      std::lock_guard lock(mu);
+      all = conns;
+    }
+    for (auto& c : all) {
+      bool subscribed, lag_expired;
+      {
+        std::lock_guard lock(c->mu);
+        subscribed = c->subscribed;
+        lag_expired = c->lagged && now - c->lagged_at_ns > 5'000'000'000LL;
+      }
+      if (lag_expired) c->Close();
+      else if (c->tcp && !c->authenticated && now - c->accepted_ns > handshake) c->Close();
+      else if (!subscribed && !c->in_flight && now - c->last_active_ns > idle) c->Close();
+    }
+  }
+
+  void ArmHousekeeping() {
+    housekeeping->expires_after(std::chrono::milliseconds(250));
+    housekeeping->async_wait([this](boost::system::error_code ec) {
+      if (ec) return;
+      Housekeep();
+      ArmHousekeeping();
+    });
+  }
+
+  template <typename Socket>
+  struct Session;
+
+  template <typename Acceptor, typename Socket>
+  void Accept(Acceptor* acc, bool is_tcp);
+};
+
+template <typename Socket>
+struct ControlServer::Impl::Session final : Conn {
+  Session(Impl* server, Socket s) : srv(server), sock(std::move(s)), buf(server->opt.max_line_bytes + 1) {}
+  Impl* srv;
+  Socket sock;
+  asio::streambuf buf;
+
+  std::shared_ptr<Session> self() { return std::static_pointer_cast<Session>(shared_from_this()); }
+
+  void Close() override {
+    if (closed) return;
+    closed = true;
+    boost::system::error_code ec;
+    sock.shutdown(asio::socket_base::shutdown_both, ec);
+    sock.close(ec);
+    {
+      std::lock_guard lock(mu);
+      subscribed = false;
+    }
+    srv->Forget(shared_from_this());
+  }
+
+  void KickWrite() override {
+    asio::post(srv->io, [s = self()] { s->WriteNext(); });
+  }
+
+  void WriteNext() {
+    std::shared_ptr<const std::string> text;
+    bool close_now = false;
+    {
+      std::lock_guard lock(mu);
+      if (closed) {
+        writing = false;
+        return;
+      }
+      if (out.empty()) {
+        writing = false;
+        close_now = close_after_write;
+      } else {
+        text = out.front().text;
+      }
+    }
+    if (close_now) Close();
+    if (!text) return;
+    asio::async_write(sock, asio::buffer(*text), [s = self(), text](boost::system::error_code ec, size_t) {
+      bool end = false;
+      {
+        std::lock_guard lock(s->mu);
+        if (!s->out.empty()) {
+          if (s->out.front().event_id) s->written_event_id = s->out.front().event_id;
+          s->out_bytes -= s->out.front().text->size();
+          s->out.pop_front();
+        }
+        // A failed write, or the final `lagged` event is out: the connection ends here.
+        end = ec || (s->lagged && s->out.empty());
+      }
+      if (end) {
+        s->Close();
+        return;
+      }
+      if (s->read_paused && s->out_bytes < s->srv->opt.max_queued_bytes / 2) {
+        s->read_paused = false;
+        s->Read();
+      }
+      s->WriteNext();
+    });
+  }
+
+  void Read() override {
+    if (closed) return;
+    asio::async_read_until(sock, buf, '\n', [s = self()](boost::system::error_code ec, size_t n) {
+      if (s->closed) return;
+      if (ec == asio::error::not_found) {
+        std::lock_guard lock(s->mu);
+        s->srv->QueueLocked(*s, {std::make_shared<const std::string>(
+                                    Response::Error(fmt::format("request over the {} byte limit; closing",
+                                                                s->srv->opt.max_line_bytes))
+                                        .ToLine())});
+        s->close_after_write = true;
+        return;
+      }
+      if (ec) {  // closed by the client (or by Stop, the housekeeping)
+        s->Close();
+        return;
+      }
+      s->last_active_ns = SteadyNowNs();
+      std::string line(asio::buffers_begin(s->buf.data()), asio::buffers_begin(s->buf.data()) + n - 1);
+      s->buf.consume(n);
+      bool taken = false;
+      try {
+        taken = s->srv->OnLine(s, line);
+      } catch (const std::exception& e) {
+        Logger("rigd.control")->error("request ended by an error: {}", e.what());
+        std::lock_guard lock(s->mu);
+        s->srv->QueueLocked(*s, {std::make_shared<const std::string>(
+                                    Response::Error(fmt::format("internal error: {}", e.what())).ToLine())});
+      }
+      if (!taken && !s->close_after_write) s->srv->ContinueReading(s);
     });
   }
 };
+
+void ControlServer::Impl::ContinueReading(const std::shared_ptr<Conn>& c) {
+  if (c->closed || c->close_after_write) return;
+  size_t waiting;
+  {
+    std::lock_guard lock(c->mu);
+    waiting = c->out_bytes;
+  }
+  if (waiting > opt.max_queued_bytes) {
+    c->read_paused = true;  // the writer resumes reading once the client has read its replies
+    return;
+  }
+  c->Read();
+}
+
+template <typename Acceptor, typename Socket>
+void ControlServer::Impl::Accept(Acceptor* acc, bool is_tcp) {
+  acc->async_accept([this, acc, is_tcp](boost::system::error_code ec, Socket s) {
+    if (ec == asio::error::operation_aborted) return;  // acceptor closed
+    if (ec) {
+      // Out of file descriptors (or another transient error): try again shortly.
+      accept_log.Warn("accept failed: {}; retrying", ec.message());
+      auto t = std::make_shared<asio::steady_timer>(io, std::chrono::milliseconds(100));
+      t->async_wait([this, acc, is_tcp, t](boost::system::error_code) {
+        std::lock_guard lock(mu);
+        if (!stopped) Accept<Acceptor, Socket>(acc, is_tcp);
+      });
+      return;
+    }
+    std::string refuse;
+    {
+      std::lock_guard lock(mu);
+      if (stopped) return;
+      int unauthenticated = 0;
+      for (const auto& c : conns) unauthenticated += c->tcp && !c->authenticated;
+      if (static_cast<int>(conns.size()) >= opt.max_connections) {
+        full_log.Warn("connection refused: {} connections open (control.max_connections)", conns.size());
+        refuse = fmt::format("busy: {} connections open, the limit; try again later", conns.size());
+      } else if (is_tcp && unauthenticated >= opt.max_unauthenticated) {
+        full_log.Warn("TCP connection refused: {} connections have not sent their token yet "
+                      "(control.tcp.max_unauthenticated)",
+                      unauthenticated);
+        refuse = fmt::format("busy: {} TCP connections are not yet authenticated; try again later", unauthenticated);
+      } else {
+        auto conn = std::make_shared<Session<Socket>>(this, std::move(s));
+        conn->tcp = is_tcp;
+        conn->authenticated = !is_tcp;
+        conn->accepted_ns = conn->last_active_ns = conn->tokens_at_ns = SteadyNowNs();
+        conn->tokens = std::max(1.0, opt.max_requests_per_s);
+        conns.push_back(conn);
+        conn->Read();
+      }
+    }
+    if (!refuse.empty()) {
+      ++refused_connections;
+      // A fresh socket's send buffer is empty: this short write cannot block.
+      boost::system::error_code wec;
+      asio::write(s, asio::buffer(Response::Error(refuse).ToLine()), wec);
+      s.close(wec);
+    }
+    Accept<Acceptor, Socket>(acc, is_tcp);
+  });
+}
 
 ControlServer::ControlServer(Options options, CommandRegistry* registry) : impl_(std::make_unique<Impl>()) {
   impl_->opt = std::move(options);
@@ -279,7 +482,6 @@ ControlServer::ControlServer(Options options, CommandRegistry* registry) : impl_
 }
 
 ControlServer::~ControlServer() { Stop(); }
-
 Status ControlServer::Start() {
   Impl& s = *impl_;
   std::error_code fec;
@@ -311,8 +513,10 @@ Status ControlServer::Start() {
   } catch (const boost::system::system_error& e) {
     return MakeError(ErrorCode::kIo, fmt::format("control socket: {}", e.what()));
   }
+  s.read_pool = std::make_unique<asio::thread_pool>(static_cast<size_t>(std::max(1, s.opt.read_threads)));
+  s.rig_pool = std::make_unique<asio::thread_pool>(static_cast<size_t>(std::max(1, s.opt.rig_threads)));
   s.housekeeping = std::make_unique<asio::steady_timer>(s.io);
-  s.Housekeeping();
+  s.ArmHousekeeping();
   s.io_thread = std::thread([&s] { s.io.run(); });
   Logger("rigd.control")->info("listening on {} (mode {:o}){}", s.opt.socket.string(), s.opt.socket_mode,
                                s.opt.tcp_enabled ? fmt::format(" and 127.0.0.1:{} (token)", s.opt.tcp_port) : "");
@@ -321,77 +525,76 @@ Status ControlServer::Start() {
 
 void ControlServer::Stop() {
   Impl& s = *impl_;
-  std::list<std::shared_ptr<Conn>> conns;
   {
     std::lock_guard lock(s.mu);
     if (s.stopped) return;
     s.stopped = true;
-    conns = s.conns;
   }
+  if (!s.io_thread.joinable()) return;  // never started
   asio::post(s.io, [&s] {
     boost::system::error_code ec;
     if (s.unix_acceptor) s.unix_acceptor->close(ec);
     if (s.tcp_acceptor) s.tcp_acceptor->close(ec);
     if (s.housekeeping) s.housekeeping->cancel();
+    std::vector<std::shared_ptr<Conn>> all;
+    {
+      std::lock_guard lock(s.mu);
+      all = s.conns;
+    }
+    for (auto& c : all) c->Close();
   });
-  if (s.io_thread.joinable()) s.io_thread.join();
-  for (auto& c : conns) c->close();
-  for (auto& c : conns) {
-    if (c->thread.joinable()) c->thread.join();
-  }
+  // Handlers already running finish (their replies go nowhere); queued ones are dropped.
+  s.read_pool->stop();
+  s.rig_pool->stop();
+  s.read_pool->join();
+  s.rig_pool->join();
+  s.io_thread.join();
   std::error_code ec;
   std::filesystem::remove(s.opt.socket, ec);
 }
 
-void ControlServer::Publish(const nlohmann::json& event) {
-  std::string line = event.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+int64_t ControlServer::Publish(nlohmann::json event) {
+  Impl& s = *impl_;
+  std::lock_guard plock(s.publish_mu);
+  const int64_t id = s.next_event_id++;
+  event["id"] = id;
+  auto line = std::make_shared<const std::string>(
+      event.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  s.history.emplace_back(id, line);
+  while (s.history.size() > s.opt.event_history) s.history.pop_front();
   std::vector<std::shared_ptr<Conn>> subs;
   {
-    std::lock_guard lock(impl_->mu);
-    for (auto& c : impl_->conns) {
-      if (c->subscribed && !c->done) subs.push_back(c);
-    }
+    std::lock_guard lock(s.mu);
+    subs = s.conns;
   }
-  // Only queues: a subscriber's socket is written by its own writer thread.
+  // Only queues: sockets are written by the I/O thread.
   for (auto& c : subs) {
-    std::unique_lock lock(c->q_mu);
-    if (c->closing || c->lagged_at_ns) continue;
-    if (c->queued_bytes + line.size() > impl_->opt.max_queued_bytes) {
-      // It fell behind: what it has not read is dropped, it gets one last event saying so, and the
-      // subscription ends (the client can read what it missed with `events`).
-      const size_t unread = c->queue.size();
-      c->queue.clear();
-      c->queue.push_back(nlohmann::json{{"event", "lagged"}, {"dropped_events", unread + 1},
-                                        {"text", "this subscriber fell behind; subscription ended (see events)"}}
-                             .dump() +
-                         "\n");
-      c->queued_bytes = c->queue.back().size();
-      c->lagged_at_ns = SteadyNowNs();
-      c->subscribed = false;
-      lock.unlock();
-      c->q_cv.notify_one();
-      impl_->full_log.Warn("subscriber dropped: {} events unread (control.max_queued_mb)", unread);
-      continue;
-    }
-    c->queued_bytes += line.size();
-    c->queue.push_back(line);
-    lock.unlock();
-    c->q_cv.notify_one();
+    std::lock_guard lock(c->mu);
+    s.DeliverLocked(*c, {line, id});
   }
+  return id;
 }
 
 size_t ControlServer::connections() const {
   std::lock_guard lock(impl_->mu);
-  size_t n = 0;
-  for (auto& c : impl_->conns) n += c->done ? 0 : 1;
-  return n;
+  return impl_->conns.size();
 }
 
 size_t ControlServer::subscribers() const {
-  std::lock_guard lock(impl_->mu);
+  std::vector<std::shared_ptr<Conn>> all;
+  {
+    std::lock_guard lock(impl_->mu);
+    all = impl_->conns;
+  }
   size_t n = 0;
-  for (auto& c : impl_->conns) n += c->subscribed ? 1 : 0;
+  for (auto& c : all) {
+    std::lock_guard lock(c->mu);
+    n += c->subscribed ? 1 : 0;
+  }
   return n;
 }
+
+int64_t ControlServer::rate_limited() const { return impl_->rate_limited; }
+int64_t ControlServer::refused_connections() const { return impl_->refused_connections; }
 
 }  // namespace facerig::rigd

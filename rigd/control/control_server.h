@@ -1,27 +1,33 @@
 // The control socket: a Unix stream socket (file mode from the config, 0660 by default) and, optionally,
-// a TCP listener on 127.0.0.1 whose every request must carry the token. One thread per connection runs
-// its requests in order; "subscribe" turns a connection into a stream of event lines.
+// a TCP listener on 127.0.0.1 whose every request must carry the token. "subscribe" turns a connection
+// into a stream of event lines.
+//
+// Threads, fixed whatever the number of clients: one Boost.Asio I/O thread does every socket read and
+// write asynchronously; handlers run on two bounded pools, `read_threads` for read commands and
+// `rig_threads` for commands that move hardware (CommandKind), so a console polling `status` never waits
+// behind a capture and a capture never waits behind readers. A connection has at most one request in
+// flight; its replies and events go out through one queue, in order.
 //
 // No client can crash, freeze or starve the daemon through it:
-//   - a request that cannot be parsed, or a handler that throws, gets an error reply; nothing escapes a
-//     connection's thread;
-//   - events go to each subscriber through its own bounded queue and writer thread: Publish never
-//     waits for a socket, and a subscriber whose queue passes max_queued_bytes (it stopped reading) loses
-//     what it has not read and gets a final {"event": "lagged"}; the subscription then ends (cut off
-//     after 5 s if it does not read even that);
-//   - at most max_connections connections at once (the next gets an error line and is closed); a
-//     connection that sends nothing for idle_timeout_s (and is not subscribed) is closed;
-//   - the accept loop re-arms after any error (e.g. out of file descriptors) and finished connections
-//     are reaped every second, so the daemon answers again once clients leave.
+//   - a request that cannot be parsed, or a handler that throws, gets an error reply;
+//   - Publish only queues: each subscriber has a queue of at most max_queued_bytes; one that falls
+//     behind loses what it has not read, gets a final {"event": "lagged", "resume_id": N} and is
+//     unsubscribed (cut off after 5 s if it does not read even that). Every event carries an "id";
+//     the last event_history are kept, and {"command": "subscribe", "arguments": {"since": N}} replays
+//     those after N before the live stream (the ack says if some are gone);
+//   - at most max_connections connections at once, of which at most max_unauthenticated are TCP
+//     connections that have not yet sent a valid token (the next gets an error line and is closed);
+//     a TCP connection must send a valid token within handshake_timeout_s, and one wrong token closes
+//     it; a connection silent for idle_timeout_s (and not subscribed) is closed;
+//   - each connection may send max_requests_per_s (a token bucket of that depth); more get an error;
+//     a client that does not read its replies stops being read once max_queued_bytes are waiting;
+//   - the accept loop re-arms after any error (e.g. out of file descriptors), and a connection is
+//     forgotten as soon as it closes.
 #pragma once
 
-#include <atomic>
 #include <filesystem>
-#include <list>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -41,7 +47,13 @@ class ControlServer {
     size_t max_line_bytes = 65536;
     int max_connections = 32;      // open connections (both listeners together)
     double idle_timeout_s = 600;   // a connection silent this long (not subscribed) is closed
-    size_t max_queued_bytes = 4 << 20;  // per subscriber: events not yet written before it is dropped
+    size_t max_queued_bytes = 4 << 20;  // per connection: bytes not yet written (events: drop; replies: stop reading)
+    int max_unauthenticated = 4;   // TCP connections that have not yet sent a valid token
+    double handshake_timeout_s = 5;  // TCP: a valid token within this, or the connection is closed
+    double max_requests_per_s = 100;  // per connection (burst of the same size); 0 = no limit
+    int read_threads = 4;          // workers for read commands
+    int rig_threads = 2;           // workers for rig commands (they queue on the rig themselves)
+    size_t event_history = 10000;  // events kept for `subscribe since`
   };
   ControlServer(Options options, CommandRegistry* registry);
   ~ControlServer();
@@ -49,10 +61,14 @@ class ControlServer {
   Status Start();
   // Stops accepting, closes every connection, joins their threads.
   void Stop();
-  // Sends `event` as one line to every subscriber (drops subscribers that cannot keep up).
-  void Publish(const nlohmann::json& event);
+  // Stamps `event` with the next "id" and queues it as one line for every subscriber (drops subscribers
+  // that cannot keep up). Never waits for a socket. Returns the id.
+  int64_t Publish(nlohmann::json event);
   size_t subscribers() const;
   size_t connections() const;  // open connections
+  // Requests refused for the per-connection rate, and connections refused at a limit, so far.
+  int64_t rate_limited() const;
+  int64_t refused_connections() const;
 
  private:
   struct Impl;

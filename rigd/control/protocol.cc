@@ -152,9 +152,15 @@ CommandRegistry::CommandRegistry() {
   });
 }
 
-void CommandRegistry::Register(const std::string& name, const std::string& help, Handler handler) {
+void CommandRegistry::Register(const std::string& name, const std::string& help, Handler handler, CommandKind kind) {
   std::lock_guard lock(mu_);
-  handlers_[name] = {help, std::move(handler)};
+  handlers_[name] = {help, std::move(handler), kind};
+}
+
+CommandKind CommandRegistry::Kind(const std::string& name) const {
+  std::lock_guard lock(mu_);
+  auto it = handlers_.find(name);
+  return it == handlers_.end() ? CommandKind::kRead : it->second.kind;
 }
 
 Response CommandRegistry::Dispatch(const Request& request) const {
@@ -165,7 +171,7 @@ Response CommandRegistry::Dispatch(const Request& request) const {
     if (it == handlers_.end()) {
       return {kResultUnsupported, fmt::format("unknown command '{}' (see list-commands)", request.command), {}};
     }
-    h = it->second.second;
+    h = it->second.handler;
   }
   try {
     return h(request.arguments);
@@ -179,7 +185,7 @@ Response CommandRegistry::Dispatch(const Request& request) const {
 std::vector<std::pair<std::string, std::string>> CommandRegistry::List() const {
   std::lock_guard lock(mu_);
   std::vector<std::pair<std::string, std::string>> out;
-  for (const auto& [k, v] : handlers_) out.push_back({k, v.first});
+  for (const auto& [k, v] : handlers_) out.push_back({k, v.help});
   return out;
 }
 

@@ -53,19 +53,32 @@ Result<int64_t> ArgInt(const nlohmann::json& args, const std::string& key, std::
                        int64_t max);
 Result<bool> ArgBool(const nlohmann::json& args, const std::string& key, std::optional<bool> def = {});
 
+// What a command does, which decides where the control server runs it: reads answer at any time (from
+// the daemon's state and database) on the read workers; rig commands move hardware, are exclusive
+// among themselves and run on their own workers, so neither kind can wait behind the other.
+enum class CommandKind { kRead, kRig };
+
 // Command handlers by name.
 class CommandRegistry {
  public:
   using Handler = std::function<Response(const nlohmann::json& arguments)>;
   CommandRegistry();
-  void Register(const std::string& name, const std::string& help, Handler handler);
+  void Register(const std::string& name, const std::string& help, Handler handler,
+                CommandKind kind = CommandKind::kRead);
+  // kRead for unknown commands (their reply is immediate).
+  CommandKind Kind(const std::string& name) const;
   // Runs the handler; unknown commands give kResultUnsupported, exceptions in handlers an error.
   Response Dispatch(const Request& request) const;
   std::vector<std::pair<std::string, std::string>> List() const;
 
  private:
   mutable std::mutex mu_;
-  std::map<std::string, std::pair<std::string, Handler>> handlers_;
+  struct Entry {
+    std::string help;
+    Handler handler;
+    CommandKind kind = CommandKind::kRead;
+  };
+  std::map<std::string, Entry> handlers_;
 };
 
 }  // namespace facerig::rigd
