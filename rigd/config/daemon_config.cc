@@ -141,7 +141,7 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   c.control.socket = c.state_dir / "rigd.sock";
   if (auto n = r.Object(root, "control", false)) {
     r.KnownKeys(*n, {"socket", "socket_mode", "tcp", "max_line_bytes", "max_connections", "idle_timeout_s",
-                     "max_queued_mb"});
+                     "max_queued_mb", "max_requests_per_s", "read_threads", "rig_threads", "event_history"});
     c.control.socket = Resolve(c.state_dir, r.String(*n, "socket", std::string("rigd.sock")));
     std::string mode = r.String(*n, "socket_mode", std::string("0660"));
     try {
@@ -155,8 +155,15 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     c.control.idle_timeout_s = r.Number(*n, "idle_timeout_s", c.control.idle_timeout_s, 1, 86400);
     c.control.max_queued_bytes =
         static_cast<size_t>(r.Number(*n, "max_queued_mb", static_cast<double>(c.control.max_queued_bytes) / 1e6, 0.01, 1024) * 1e6);
+    c.control.max_requests_per_s = r.Number(*n, "max_requests_per_s", c.control.max_requests_per_s, 0, 1e6);
+    c.control.read_threads = static_cast<int>(r.Integer(*n, "read_threads", c.control.read_threads, 1, 64));
+    c.control.rig_threads = static_cast<int>(r.Integer(*n, "rig_threads", c.control.rig_threads, 1, 16));
+    c.control.event_history = static_cast<int>(r.Integer(*n, "event_history", c.control.event_history, 0, 10'000'000));
     if (auto t = r.Object(*n, "tcp", false)) {
-      r.KnownKeys(*t, {"enabled", "port", "token_file"});
+      r.KnownKeys(*t, {"enabled", "port", "token_file", "max_unauthenticated", "handshake_timeout_s"});
+      c.control.max_unauthenticated =
+          static_cast<int>(r.Integer(*t, "max_unauthenticated", c.control.max_unauthenticated, 1, 1024));
+      c.control.handshake_timeout_s = r.Number(*t, "handshake_timeout_s", c.control.handshake_timeout_s, 0.1, 600);
       c.control.tcp_enabled = r.Bool(*t, "enabled", false);
       c.control.tcp_port = static_cast<int>(r.Integer(*t, "port", 7470, 1, 65535));
       std::string tok = r.String(*t, "token_file", std::string());

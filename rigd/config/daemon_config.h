@@ -98,6 +98,12 @@ struct ControlOptions {
   int max_connections = 32;          // open control connections; the next is refused with an error line
   double idle_timeout_s = 600;       // a connection silent this long (not subscribed) is closed
   size_t max_queued_bytes = 4000000; // "max_queued_mb": unread events per subscriber before it is dropped
+  double max_requests_per_s = 100;   // per connection (a bucket of that depth); more get an error reply
+  int read_threads = 4;              // workers answering read commands (status, cameras, events, ...)
+  int rig_threads = 2;               // workers running rig commands (capture, preflight, calibrate-*)
+  int event_history = 10000;         // events kept for `subscribe` with since (resume after `lagged`)
+  int max_unauthenticated = 4;       // "tcp.max_unauthenticated": TCP connections yet to send the token
+  double handshake_timeout_s = 5;    // "tcp.handshake_timeout_s": the token must come within this
 };
 
 struct DaemonConfig {

@@ -71,8 +71,10 @@ Result<std::string> ControlClient::RawCall(const std::string& line) {
   return impl_->ReadLine();
 }
 
-Status ControlClient::Subscribe(const std::function<bool(const nlohmann::json&)>& on_event) {
-  FR_ASSIGN_OR_RETURN(Response r, Call("subscribe"));
+Status ControlClient::Subscribe(const std::function<bool(const nlohmann::json&)>& on_event, int64_t since) {
+  nlohmann::json args = nlohmann::json::object();
+  if (since >= 0) args["since"] = since;
+  FR_ASSIGN_OR_RETURN(Response r, Call("subscribe", args));
   if (r.result != kResultSuccess) return MakeError(ErrorCode::kFailedPrecondition, r.text);
   while (true) {
     FR_ASSIGN_OR_RETURN(std::string line, impl_->ReadLine());

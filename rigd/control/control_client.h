@@ -20,7 +20,9 @@ class ControlClient {
   // Sends a raw line (tests of hostile input) and reads one reply line.
   Result<std::string> RawCall(const std::string& line);
   // Subscribes and calls `on_event` for each event line until it returns false or the socket closes.
-  Status Subscribe(const std::function<bool(const nlohmann::json&)>& on_event);
+  // since >= 0: first the events after that id still in rigd's history (a resume after `lagged`, whose
+  // "resume_id" is the id to pass).
+  Status Subscribe(const std::function<bool(const nlohmann::json&)>& on_event, int64_t since = -1);
 
  private:
   struct Impl;

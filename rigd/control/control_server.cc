@@ -79,6 +79,7 @@ struct Conn : std::enable_shared_from_this<Conn> {
   bool lagged = false;
   int64_t lagged_at_ns = 0;
   int64_t written_event_id = 0;  // the last event fully written
+  int64_t replay_next = 0;       // > 0: catching up from the history, this id next (live events wait)
 
   // I/O thread only.
   bool tcp = false;
@@ -125,15 +126,18 @@ struct ControlServer::Impl {
   }
 
   void DeliverLocked(Conn& c, const OutLine& ev) {
-    if (!c.subscribed) return;
+    if (!c.subscribed || c.replay_next) return;  // a catching-up subscriber reads it from the history
     if (c.out_bytes + ev.text->size() <= opt.max_queued_bytes) {
       QueueLocked(c, ev);
       return;
     }
-    // It fell behind: what it has not read is dropped (all but the line being written), it gets one
-    // last event saying so and where to resume, and the subscription ends.
-    size_t dropped = 1;
-    int64_t resume_id = c.written_event_id;
+    LagLocked(c, 1);
+  }
+
+  // It fell behind: what it has not read is dropped (all but the line being written), it gets one last
+  // event saying so and where to resume, and the subscription ends. mu of c held.
+  void LagLocked(Conn& c, size_t dropped) {
+    int64_t resume_id = c.replay_next ? c.replay_next - 1 : c.written_event_id;
     while (c.out.size() > (c.writing ? 1u : 0u)) {
       dropped += c.out.back().event_id ? 1 : 0;
       c.out_bytes -= c.out.back().text->size();
@@ -153,7 +157,27 @@ struct ControlServer::Impl {
     c.lagged = true;
     c.lagged_at_ns = SteadyNowNs();
     c.subscribed = false;
+    c.replay_next = 0;
     full_log.Warn("subscriber dropped: {} events unread (control.max_queued_mb)", dropped);
+  }
+
+  // A catching-up subscriber's next events from the history, up to half its queue bound; live from the
+  // moment it has caught up. publish_mu and mu of c held.
+  void RefillLocked(Conn& c) {
+    while (c.replay_next && c.out_bytes < opt.max_queued_bytes / 2) {
+      if (c.replay_next >= next_event_id) {
+        c.replay_next = 0;  // caught up
+        return;
+      }
+      const int64_t oldest = history.front().first;  // ids in the history are consecutive
+      if (c.replay_next < oldest) {                   // trimmed under it while it read slowly
+        LagLocked(c, static_cast<size_t>(oldest - c.replay_next));
+        return;
+      }
+      const auto& [id, line] = history[static_cast<size_t>(c.replay_next - oldest)];
+      QueueLocked(c, {line, id});
+      ++c.replay_next;
+    }
   }
 
   // `subscribe` (I/O thread): the ack, then the history after `since`, then live events, in order.
@@ -185,9 +209,8 @@ struct ControlServer::Impl {
     QueueLocked(c, {std::make_shared<const std::string>(Response::Ok(text, a).ToLine())});
     c.subscribed = true;
     if (since >= 0) {
-      for (const auto& [id, line] : history) {
-        if (id > since) DeliverLocked(c, {line, id});
-      }
+      c.replay_next = std::max(since + 1, oldest);
+      RefillLocked(c);
     }
   }
 
@@ -370,6 +393,16 @@ struct ControlServer::Impl::Session final : Conn {
       if (end) {
         s->Close();
         return;
+      }
+      bool replaying;
+      {
+        std::lock_guard lock(s->mu);
+        replaying = s->replay_next != 0;
+      }
+      if (replaying) {
+        std::lock_guard plock(s->srv->publish_mu);
+        std::lock_guard lock(s->mu);
+        s->srv->RefillLocked(*s);
       }
       if (s->read_paused && s->out_bytes < s->srv->opt.max_queued_bytes / 2) {
         s->read_paused = false;

@@ -8,6 +8,8 @@
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
+#include <netinet/in.h>
+#include <arpa/inet.h>
 
 #include <chrono>
 #include <filesystem>
@@ -322,6 +324,253 @@ TEST(ControlServer, TheAcceptLoopSurvivesRunningOutOfFileDescriptors) {
   EXPECT_NE(reply.find("pong"), std::string::npos) << reply;
   ::close(fd);
   EXPECT_TRUE(t.Pings());
+}
+
+// Raw TCP connection to 127.0.0.1:port (no reads unless asked).
+int RawTcpConnect(int port) {
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  timeval tv{10, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  return fd;
+}
+
+std::string ReadAll(int fd) {
+  std::string all;
+  char buf[65536];
+  ssize_t n;
+  while ((n = ::read(fd, buf, sizeof buf)) > 0) all.append(buf, static_cast<size_t>(n));
+  return all;
+}
+
+int ThreadCount() {
+  int n = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator("/proc/self/task")) ++n;
+  return n;
+}
+
+TEST(ControlServer, EventsCarryIdsAndASubscriberResumesAfterTheLastItSaw) {
+  ControlServer::Options o;
+  o.event_history = 5;
+  TestServer t("control_resume", o);
+  std::vector<int64_t> ids;
+  for (int i = 0; i < 8; ++i) ids.push_back(t.server->Publish({{"event", "download"}, {"done", i}}));
+  for (size_t i = 1; i < ids.size(); ++i) EXPECT_EQ(ids[i], ids[i - 1] + 1);
+  // Resume after the 6th: the 7th and 8th come from the history, then live events.
+  auto c = ControlClient::Connect(t.socket.string());
+  ASSERT_TRUE(c.ok());
+  std::vector<int64_t> got;
+  std::thread live([&] {
+    ASSERT_TRUE(Eventually([&] { return t.server->subscribers() == 1; }));
+    t.server->Publish({{"event", "download"}, {"done", 8}});
+  });
+  ASSERT_TRUE((*c)->Subscribe(
+                      [&](const nlohmann::json& ev) {
+                        got.push_back(ev["id"].get<int64_t>());
+                        return got.size() < 3;
+                      },
+                      ids[5])
+                  .ok());
+  live.join();
+  EXPECT_EQ(got, (std::vector<int64_t>{ids[6], ids[7], ids[7] + 1}));
+  // From before the history: the ack says how many are gone and names the option.
+  auto old = ControlClient::Connect(t.socket.string());
+  auto ack = (*old)->Call("subscribe", {{"since", ids[0]}});
+  ASSERT_TRUE(ack.ok());
+  EXPECT_EQ(ack->result, kResultSuccess);
+  EXPECT_EQ(ack->arguments["missed"].get<int64_t>(), 3);  // 9 published, the last 5 kept: ids 2..4 are gone
+  EXPECT_NE(ack->text.find("control.event_history"), std::string::npos) << ack->text;
+  auto bad = ControlClient::Connect(t.socket.string());
+  auto refused = (*bad)->Call("subscribe", {{"since", "yesterday"}});
+  ASSERT_TRUE(refused.ok());
+  EXPECT_EQ(refused->result, kResultError);
+}
+
+TEST(ControlServer, ALaggedSubscriberIsToldWhereToResumeAndLosesNothingThatWay) {
+  ControlServer::Options o;
+  o.max_queued_bytes = 256 << 10;
+  o.event_history = 100000;
+  TestServer t("control_lag_resume", o);
+  int fd = RawConnect(t.socket);
+  ASSERT_GE(fd, 0);
+  const std::string sub = "{\"command\":\"subscribe\"}\n";
+  ASSERT_EQ(::write(fd, sub.data(), sub.size()), static_cast<ssize_t>(sub.size()));
+  ASSERT_TRUE(Eventually([&] { return t.server->subscribers() == 1; }));
+  const int kEvents = 1000;  // 7 MB: past the socket buffers and the queue
+  int64_t last = 0;
+  for (int i = 0; i < kEvents; ++i) last = t.server->Publish({{"event", "download"}, {"pad", std::string(7000, 'x')}});
+  ASSERT_TRUE(Eventually([&] { return t.server->subscribers() == 0; }));
+  // What it read, then the `lagged` event with the id to resume after.
+  std::string all = ReadAll(fd);
+  ::close(fd);
+  std::vector<int64_t> seen;
+  nlohmann::json lagged;
+  std::istringstream lines(all);
+  std::string line;
+  std::getline(lines, line);  // the ack
+  while (std::getline(lines, line)) {
+    auto ev = nlohmann::json::parse(line);
+    if (ev["event"] == "lagged") lagged = ev;
+    else seen.push_back(ev["id"].get<int64_t>());
+  }
+  ASSERT_FALSE(lagged.is_null());
+  ASSERT_FALSE(seen.empty());
+  EXPECT_EQ(lagged["resume_id"].get<int64_t>(), seen.back());
+  EXPECT_LT(seen.size(), static_cast<size_t>(kEvents));
+  // Resuming from there delivers the rest: together, every event once, in order.
+  auto c = ControlClient::Connect(t.socket.string());
+  ASSERT_TRUE((*c)->Subscribe(
+                      [&](const nlohmann::json& ev) {
+                        seen.push_back(ev["id"].get<int64_t>());
+                        return seen.back() < last;
+                      },
+                      lagged["resume_id"].get<int64_t>())
+                  .ok());
+  ASSERT_EQ(seen.size(), static_cast<size_t>(kEvents));
+  for (size_t i = 1; i < seen.size(); ++i) ASSERT_EQ(seen[i], seen[i - 1] + 1) << i;
+}
+
+// Rig commands that take long (a capture) never hold up reads, however many are queued: they run on
+// their own workers. With one shared pool the pings below would wait behind the blocked rig commands.
+TEST(ControlServer, ReadsAreAnsweredWhileRigCommandsBlock) {
+  ControlServer::Options o;
+  o.read_threads = 2;
+  o.rig_threads = 2;
+  TestServer t("control_pools", o);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::atomic<int> rig_started{0};
+  t.reg.Register(
+      "slow-capture", "",
+      [&](const nlohmann::json&) {
+        ++rig_started;
+        released.wait();
+        return Response::Ok("captured");
+      },
+      CommandKind::kRig);
+  std::vector<std::future<std::string>> rig;
+  for (int i = 0; i < 4; ++i) {  // more than every worker of both pools together
+    rig.push_back(std::async(std::launch::async, [&] {
+      auto c = ControlClient::Connect(t.socket.string());
+      auto r = (*c)->Call("slow-capture");
+      return r.ok() ? r->text : r.error().message;
+    }));
+  }
+  ASSERT_TRUE(Eventually([&] { return rig_started == 2; }));
+  for (int i = 0; i < 20; ++i) EXPECT_TRUE(t.Pings()) << i;
+  release.set_value();
+  for (auto& f : rig) EXPECT_EQ(f.get(), "captured");
+}
+
+TEST(ControlServer, ThreadsDoNotGrowWithConnections) {
+  TestServer t("control_threads");
+  ASSERT_TRUE(t.Pings());
+  const int before = ThreadCount();
+  std::vector<int> fds;
+  for (int i = 0; i < 30; ++i) fds.push_back(RawConnect(t.socket));
+  ASSERT_TRUE(Eventually([&] { return t.server->connections() == 30; }));
+  EXPECT_EQ(ThreadCount(), before);  // a thread per connection used to add 30 (8 MB stacks each)
+  for (int fd : fds) ::close(fd);
+  EXPECT_TRUE(Eventually([&] { return t.server->connections() == 0; }));  // forgotten as they close
+}
+
+TEST(ControlServer, RequestRateIsBoundedPerConnection) {
+  ControlServer::Options o;
+  o.max_requests_per_s = 10;
+  TestServer t("control_rate", o);
+  auto c = ControlClient::Connect(t.socket.string());
+  ASSERT_TRUE(c.ok());
+  int ok = 0, limited = 0;
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < 40; ++i) {
+    auto r = (*c)->Call("ping");
+    ASSERT_TRUE(r.ok());
+    if (r->result == kResultSuccess) ++ok;
+    else if (r->text.find("control.max_requests_per_s") != std::string::npos) ++limited;
+  }
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  // A bucket of 10 refilled at 10/s: at most 10 + 10 * secs get through.
+  EXPECT_LE(ok, 10 + static_cast<int>(10 * secs) + 1);
+  EXPECT_EQ(ok + limited, 40);
+  EXPECT_GE(t.server->rate_limited(), limited);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // 3 tokens back
+  EXPECT_EQ((*c)->Call("ping")->text, "pong");                  // the connection lives
+  EXPECT_TRUE(t.Pings());                                       // others have their own bucket
+}
+
+TEST(ControlServer, UnauthenticatedTcpIsBoundedAndTimedOut) {
+  ControlServer::Options o;
+  o.tcp_enabled = true;
+  o.tcp_port = 18470 + (getpid() % 1000);
+  o.token = "0123456789abcdef0123";
+  o.max_unauthenticated = 2;
+  o.handshake_timeout_s = 0.5;
+  TestServer t("control_unauth", o);
+  int a = RawTcpConnect(o.tcp_port), b = RawTcpConnect(o.tcp_port);
+  ASSERT_GE(a, 0);
+  ASSERT_GE(b, 0);
+  ASSERT_TRUE(Eventually([&] { return t.server->connections() == 2; }));
+  // A third that has not authenticated is refused at once; Unix clients are not affected.
+  auto third = ControlClient::Connect(fmt::format("tcp:127.0.0.1:{}", o.tcp_port), o.token);
+  ASSERT_TRUE(third.ok());
+  auto r = (*third)->Call("ping");
+  if (r.ok()) {
+    EXPECT_NE(r->text.find("not yet authenticated"), std::string::npos) << r->text;
+  }
+  EXPECT_TRUE(t.Pings());
+  // The two silent ones are closed after the handshake timeout (EOF), long before the idle timeout.
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_EQ(ReadAll(a), "");
+  EXPECT_EQ(ReadAll(b), "");
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 5.0);
+  ::close(a);
+  ::close(b);
+  // A wrong token closes the connection after its reply.
+  int w = RawTcpConnect(o.tcp_port);
+  const std::string bad = "{\"command\":\"ping\",\"token\":\"nope\"}\n{\"command\":\"ping\",\"token\":\"nope\"}\n";
+  ASSERT_EQ(::write(w, bad.data(), bad.size()), static_cast<ssize_t>(bad.size()));
+  std::string reply = ReadAll(w);
+  ::close(w);
+  EXPECT_NE(reply.find("permission denied"), std::string::npos);
+  EXPECT_EQ(std::count(reply.begin(), reply.end(), '\n'), 1) << reply;  // one reply, then closed
+  auto good = ControlClient::Connect(fmt::format("tcp:127.0.0.1:{}", o.tcp_port), o.token);
+  EXPECT_EQ((*good)->Call("ping")->text, "pong");
+}
+
+// A client that sends requests and never reads the replies: the server stops reading from it once
+// max_queued_bytes of replies wait, instead of buffering without bound; everyone else is served.
+TEST(ControlServer, AClientThatNeverReadsItsRepliesIsNotBuffered) {
+  ControlServer::Options o;
+  o.max_queued_bytes = 64 << 10;
+  o.max_requests_per_s = 0;
+  TestServer t("control_unread_replies", o);
+  t.reg.Register("big", "", [](const nlohmann::json&) { return Response::Ok(std::string(4000, 'y')); });
+  int fd = RawConnect(t.socket);
+  ASSERT_GE(fd, 0);
+  int flags = fcntl(fd, F_GETFL);
+  fcntl(fd, F_SETFL, flags | O_NONBLOCK);
+  const std::string req = "{\"command\":\"big\"}\n";
+  size_t sent = 0;
+  // Write until the socket refuses more (the server stopped reading) or 64 MB of replies were asked.
+  for (int i = 0; i < 16000; ++i) {
+    ssize_t n = ::write(fd, req.data(), req.size());
+    if (n <= 0) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      n = ::write(fd, req.data(), req.size());
+      if (n <= 0) break;
+    }
+    sent += static_cast<size_t>(n);
+  }
+  EXPECT_LT(sent, 16000 * req.size()) << "the server kept reading requests whose replies nobody reads";
+  EXPECT_TRUE(t.Pings());
+  ::close(fd);
 }
 
 TEST(ControlServer, ConstantTimeEquals) {

@@ -66,12 +66,24 @@ class Daemon {
       token = *t;
       while (!token.empty() && (token.back() == '\n' || token.back() == ' ')) token.pop_back();
     }
-    server_ = std::make_unique<ControlServer>(
-        ControlServer::Options{config_.control.socket, config_.control.socket_mode, config_.control.tcp_enabled,
-                               config_.control.tcp_port, token, config_.control.max_line_bytes,
-                               config_.control.max_connections, config_.control.idle_timeout_s,
-                               config_.control.max_queued_bytes},
-        &registry_);
+    ControlServer::Options co;
+    const ControlOptions& cc = config_.control;
+    co.socket = cc.socket;
+    co.socket_mode = cc.socket_mode;
+    co.tcp_enabled = cc.tcp_enabled;
+    co.tcp_port = cc.tcp_port;
+    co.token = token;
+    co.max_line_bytes = cc.max_line_bytes;
+    co.max_connections = cc.max_connections;
+    co.idle_timeout_s = cc.idle_timeout_s;
+    co.max_queued_bytes = cc.max_queued_bytes;
+    co.max_unauthenticated = cc.max_unauthenticated;
+    co.handshake_timeout_s = cc.handshake_timeout_s;
+    co.max_requests_per_s = cc.max_requests_per_s;
+    co.read_threads = cc.read_threads;
+    co.rig_threads = cc.rig_threads;
+    co.event_history = static_cast<size_t>(cc.event_history);
+    server_ = std::make_unique<ControlServer>(co, &registry_);
     EventSink sink = [this](const json& ev) { server_->Publish(ev); };
     downloader_ = std::make_unique<Downloader>(config_.download, config_.storage.reserve_mb, store_.get(),
                                                hw_->camera_ptrs(), hw_->free_space, sink);
@@ -230,7 +242,7 @@ class Daemon {
                              : fmt::format("pre-flight failed: {} problem(s)", p.problems.size()),
                         p.ToJson()};
       });
-    });
+    }, CommandKind::kRig);
     r.Register("subject-add", "adds a subject: subject (pseudonymous id), consent, age, gender, occupation",
                [this](const json& a) {
                  SubjectInfo s;
@@ -279,7 +291,7 @@ class Daemon {
         store_->LogEvent("session_start", "", 0, s->name);
         return Response::Ok(fmt::format("session {} started", s->name), {{"session", s->name}, {"folder", s->folder}});
       });
-    });
+    }, CommandKind::kRig);
     r.Register("session-close", "closes the open session", [this](const json&) {
       return Exclusive([&] {
         auto s = store_->OpenSession();
@@ -289,7 +301,7 @@ class Daemon {
         store_->LogEvent("session_close", "", 0, (*s)->name);
         return Response::Ok(fmt::format("session {} closed", (*s)->name));
       });
-    });
+    }, CommandKind::kRig);
     r.Register("session-status", "the open session's expressions and their takes", [this](const json&) {
       auto s = store_->OpenSession();
       if (!s.ok()) return FromError(s.error());
@@ -321,8 +333,8 @@ class Daemon {
         return Response{rep->status == "failed" ? kResultError : kResultSuccess, text, rep->ToJson()};
       });
     };
-    r.Register("capture", "captures an expression of the open session: expression", [capture](const json& a) { return capture(a, false); });
-    r.Register("retake", "another take of an expression: expression", [capture](const json& a) { return capture(a, true); });
+    r.Register("capture", "captures an expression of the open session: expression", [capture](const json& a) { return capture(a, false); }, CommandKind::kRig);
+    r.Register("retake", "another take of an expression: expression", [capture](const json& a) { return capture(a, true); }, CommandKind::kRig);
     r.Register("calibrate-lag", "fires test shots and stores each body's shutter lag: shots", [this](const json& a) {
       int default_shots;
       {
@@ -337,7 +349,7 @@ class Daemon {
                                         rep->lags.size(), rep->max_stddev_ms),
                             rep->ToJson());
       });
-    });
+    }, CommandKind::kRig);
     r.Register("calibrate-rig", "photographs the calibration target for recon calibrate: first, placements",
                [this](const json& a) {
       ARG_OR_RESPOND(int64_t first, ArgInt(a, "first", 0, 0, 99));
@@ -352,7 +364,7 @@ class Daemon {
                                     rep->placements.size(), verified, expected),
                         rep->ToJson()};
       });
-    });
+    }, CommandKind::kRig);
     r.Register("set-compensation", "lag compensation on or off: enabled", [this](const json& a) {
       ARG_OR_RESPOND(bool on, ArgBool(a, "enabled"));
       controller_->SetCompensation(on);

@@ -174,17 +174,32 @@ int Console::RunProtocol(const std::string& subject) {
   bool tty = isatty(STDERR_FILENO) && !opt_.json;
   if (tty) {
     progress = std::thread([&] {
-      auto sub = ControlClient::Connect(opt_.address, opt_.token);
-      if (!sub.ok()) return;
-      (void)(*sub)->Subscribe([&](const json& ev) {
-        if (stop) return false;
-        if (ev.value("event", "") == "download") {
-          err_ << fmt::format("\r    downloading {} {}/{}   ", ProgressBar(ev["done"], ev["total"], 30),
-                              ev["done"].get<int>(), ev["total"].get<int>())
-               << std::flush;
-        }
-        return true;
-      });
+      // A stream that ends with `lagged` (this console fell behind) resumes after the last event it saw.
+      int64_t since = -1;
+      while (!stop) {
+        auto sub = ControlClient::Connect(opt_.address, opt_.token);
+        if (!sub.ok()) return;
+        bool lagged = false;
+        (void)(*sub)->Subscribe(
+            [&](const json& ev) {
+              if (stop) return false;
+              const std::string kind = ev.value("event", "");
+              if (kind == "lagged") {
+                since = ev.value("resume_id", since);
+                lagged = true;
+                return false;
+              }
+              since = ev.value("id", since);
+              if (kind == "download") {
+                err_ << fmt::format("\r    downloading {} {}/{}   ", ProgressBar(ev["done"], ev["total"], 30),
+                                    ev["done"].get<int>(), ev["total"].get<int>())
+                     << std::flush;
+              }
+              return true;
+            },
+            since);
+        if (!lagged) return;
+      }
     });
   }
   const json exprs = status->arguments["expressions"];
