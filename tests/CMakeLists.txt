@@ -10,6 +10,11 @@ add_dependencies(daemon_test rigd)
 facerig_test(usb_trigger_test SOURCES usb_trigger_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 300)
 facerig_test(rigctl_test SOURCES rigctl_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_rigctl LABEL integration TIMEOUT 600)
 add_dependencies(rigctl_test rigd)
+# Issue #17: 20 hammering clients and a stuck subscriber during a protocol run (serial: it holds the
+# daemon to its 0.3 ms release bar).
+facerig_test(control_load_test SOURCES control_load_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control
+  LABEL integration TIMEOUT 600 SERIAL)
+add_dependencies(control_load_test rigd)
 # The truth boundary: recon links no hw_sim library and reads truth/ only where allowed.
 if(FACERIG_BUILD_TESTS)
   add_test(NAME truth_boundary_test

@@ -56,6 +56,7 @@ class DaemonProcess {
     FAIL() << "rigd did not open its socket; see " << log;
   }
   void Signal(int sig) { ::kill(pid_, sig); }
+  pid_t pid() const { return pid_; }
   int Wait() {
     int status = 0;
     waitpid(pid_, &status, 0);

@@ -176,9 +176,7 @@ TEST(Daemon, PollingReadsAndCapturesDoNotStarveEachOther) {
   std::thread poller([&] {
     auto p = env.daemon->Client();
     while (!stop) {
-      // 50 polls a second: a busy console, inside control.max_requests_per_s (100) so that every
-      // refusal counted here would be the rig's doing, not the rate limit's.
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      // As fast as it can: the server paces it (control.max_requests_per_s), it never refuses it.
       auto r = p->Call("cameras");
       if (!r.ok()) continue;
       ++reads;

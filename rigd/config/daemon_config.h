@@ -98,7 +98,10 @@ struct ControlOptions {
   int max_connections = 32;          // open control connections; the next is refused with an error line
   double idle_timeout_s = 600;       // a connection silent this long (not subscribed) is closed
   size_t max_queued_bytes = 4000000; // "max_queued_mb": unread events per subscriber before it is dropped
-  double max_requests_per_s = 100;   // per connection (a bucket of that depth); more get an error reply
+  // Per connection (a bucket of that depth); faster clients are paced. A console needs a few a second;
+  // 20 clients at 100/s (2000 requests/s) saturated a 2-core host: the operator's status p99 rose to
+  // 54-67 ms (control_load_test), against 17 ms at 20/s.
+  double max_requests_per_s = 20;
   int read_threads = 4;              // workers answering read commands (status, cameras, events, ...)
   int rig_threads = 2;               // workers running rig commands (capture, preflight, calibrate-*)
   int event_history = 10000;         // events kept for `subscribe` with since (resume after `lagged`)

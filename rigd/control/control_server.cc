@@ -70,6 +70,7 @@ struct Conn : std::enable_shared_from_this<Conn> {
   virtual void Close() = 0;      // I/O thread
   virtual void KickWrite() = 0;  // any thread: starts the writer unless it runs
   virtual void Read() = 0;       // I/O thread: reads the next request line
+  virtual void Defer(std::string line, double seconds) = 0;  // I/O thread: handles `line` later
 
   std::mutex mu;
   std::deque<OutLine> out;  // front = being written
@@ -214,35 +215,36 @@ struct ControlServer::Impl {
     }
   }
 
-  bool RateLimited(Conn& c) {
-    if (opt.max_requests_per_s <= 0) return false;
+  // Seconds until the connection may send its next request (0: now, and a token is taken).
+  double PaceDelay(Conn& c) {
+    if (opt.max_requests_per_s <= 0) return 0;
     const int64_t now = SteadyNowNs();
     const double burst = std::max(1.0, opt.max_requests_per_s);
     c.tokens = std::min(burst, c.tokens + static_cast<double>(now - c.tokens_at_ns) * 1e-9 * opt.max_requests_per_s);
     c.tokens_at_ns = now;
     if (c.tokens >= 1) {
       c.tokens -= 1;
-      return false;
+      return 0;
     }
     ++rate_limited;
-    rate_log.Warn("request refused: over {:g} requests/s on one connection (control.max_requests_per_s)",
+    rate_log.Warn("a client is over {:g} requests/s (control.max_requests_per_s): its requests wait their turn",
                   opt.max_requests_per_s);
-    return true;
+    return (1 - c.tokens) / opt.max_requests_per_s;
   }
 
-  // One request line, on the I/O thread. Returns true when a worker took it (it continues reading when
-  // the reply is queued).
+  // One request line, on the I/O thread. Returns true when it continues elsewhere (a worker, or the
+  // pacing timer), which then resumes reading.
   bool OnLine(const std::shared_ptr<Conn>& cp, const std::string& line) {
     Conn& c = *cp;
     auto reply = [&](const Response& r) {
       std::lock_guard lock(c.mu);
       QueueLocked(c, {std::make_shared<const std::string>(r.ToLine())});
     };
-    if (RateLimited(c)) {
-      reply(Response::Error(fmt::format("rate limited: over {:g} requests/s on this connection "
-                                        "(control.max_requests_per_s); slow down",
-                                        opt.max_requests_per_s)));
-      return false;
+    if (double wait = PaceDelay(c); wait > 0) {
+      // Over the rate: this request waits for its turn, and nothing more is read from this client
+      // meanwhile (its socket fills up and it blocks): paced, not refused.
+      c.Defer(line, wait);
+      return true;
     }
     auto req = ParseRequest(line, opt.max_line_bytes);
     if (!req.ok()) {
@@ -336,16 +338,43 @@ struct ControlServer::Impl {
 
 template <typename Socket>
 struct ControlServer::Impl::Session final : Conn {
-  Session(Impl* server, Socket s) : srv(server), sock(std::move(s)), buf(server->opt.max_line_bytes + 1) {}
+  Session(Impl* server, Socket s)
+      : srv(server), sock(std::move(s)), pace(sock.get_executor()), buf(server->opt.max_line_bytes + 1) {}
   Impl* srv;
   Socket sock;
+  asio::steady_timer pace;  // a request over the rate waits on it
   asio::streambuf buf;
+
+  // A request line: handled, then the next one read unless a worker or the pacing timer has it.
+  void Handle(const std::string& line) {
+    bool taken = false;
+    try {
+      taken = srv->OnLine(shared_from_this(), line);
+    } catch (const std::exception& e) {
+      Logger("rigd.control")->error("request ended by an error: {}", e.what());
+      std::lock_guard lock(mu);
+      srv->QueueLocked(*this, {std::make_shared<const std::string>(
+                                  Response::Error(fmt::format("internal error: {}", e.what())).ToLine())});
+    }
+    if (!taken && !close_after_write) srv->ContinueReading(shared_from_this());
+  }
+
+  void Defer(std::string line, double seconds) override {
+    in_flight = true;  // not idle: it is waiting for its turn
+    pace.expires_after(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::duration<double>(seconds)));
+    pace.async_wait([s = self(), line = std::move(line)](boost::system::error_code ec) {
+      s->in_flight = false;
+      if (ec || s->closed) return;
+      s->Handle(line);
+    });
+  }
 
   std::shared_ptr<Session> self() { return std::static_pointer_cast<Session>(shared_from_this()); }
 
   void Close() override {
     if (closed) return;
     closed = true;
+    pace.cancel();
     boost::system::error_code ec;
     sock.shutdown(asio::socket_base::shutdown_both, ec);
     sock.close(ec);
@@ -432,16 +461,7 @@ struct ControlServer::Impl::Session final : Conn {
       s->last_active_ns = SteadyNowNs();
       std::string line(asio::buffers_begin(s->buf.data()), asio::buffers_begin(s->buf.data()) + n - 1);
       s->buf.consume(n);
-      bool taken = false;
-      try {
-        taken = s->srv->OnLine(s, line);
-      } catch (const std::exception& e) {
-        Logger("rigd.control")->error("request ended by an error: {}", e.what());
-        std::lock_guard lock(s->mu);
-        s->srv->QueueLocked(*s, {std::make_shared<const std::string>(
-                                    Response::Error(fmt::format("internal error: {}", e.what())).ToLine())});
-      }
-      if (!taken && !s->close_after_write) s->srv->ContinueReading(s);
+      s->Handle(line);
     });
   }
 };

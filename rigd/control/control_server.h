@@ -19,7 +19,8 @@
 //     connections that have not yet sent a valid token (the next gets an error line and is closed);
 //     a TCP connection must send a valid token within handshake_timeout_s, and one wrong token closes
 //     it; a connection silent for idle_timeout_s (and not subscribed) is closed;
-//   - each connection may send max_requests_per_s (a token bucket of that depth); more get an error;
+//   - each connection is read no faster than max_requests_per_s (a token bucket of that depth): a request
+//     over the rate waits for its turn, and the client, unread meanwhile, blocks (paced, not refused);
 //     a client that does not read its replies stops being read once max_queued_bytes are waiting;
 //   - the accept loop re-arms after any error (e.g. out of file descriptors), and a connection is
 //     forgotten as soon as it closes.
@@ -50,7 +51,7 @@ class ControlServer {
     size_t max_queued_bytes = 4 << 20;  // per connection: bytes not yet written (events: drop; replies: stop reading)
     int max_unauthenticated = 4;   // TCP connections that have not yet sent a valid token
     double handshake_timeout_s = 5;  // TCP: a valid token within this, or the connection is closed
-    double max_requests_per_s = 100;  // per connection (burst of the same size); 0 = no limit
+    double max_requests_per_s = 20;  // per connection (burst of the same size); faster ones are paced; 0 = no limit
     int read_threads = 4;          // workers for read commands
     int rig_threads = 2;           // workers for rig commands (they queue on the rig themselves)
     size_t event_history = 10000;  // events kept for `subscribe since`
@@ -66,7 +67,7 @@ class ControlServer {
   int64_t Publish(nlohmann::json event);
   size_t subscribers() const;
   size_t connections() const;  // open connections
-  // Requests refused for the per-connection rate, and connections refused at a limit, so far.
+  // Requests held back for the per-connection rate, and connections refused at a limit, so far.
   int64_t rate_limited() const;
   int64_t refused_connections() const;
 

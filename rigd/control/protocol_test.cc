@@ -481,28 +481,24 @@ TEST(ControlServer, ThreadsDoNotGrowWithConnections) {
   EXPECT_TRUE(Eventually([&] { return t.server->connections() == 0; }));  // forgotten as they close
 }
 
+// Over the rate a client is paced, not refused: every request is answered, no faster than the bucket
+// refills, and other connections have buckets of their own.
 TEST(ControlServer, RequestRateIsBoundedPerConnection) {
   ControlServer::Options o;
-  o.max_requests_per_s = 10;
+  o.max_requests_per_s = 20;
   TestServer t("control_rate", o);
   auto c = ControlClient::Connect(t.socket.string());
   ASSERT_TRUE(c.ok());
-  int ok = 0, limited = 0;
   const auto start = std::chrono::steady_clock::now();
-  for (int i = 0; i < 40; ++i) {
-    auto r = (*c)->Call("ping");
-    ASSERT_TRUE(r.ok());
-    if (r->result == kResultSuccess) ++ok;
-    else if (r->text.find("control.max_requests_per_s") != std::string::npos) ++limited;
-  }
+  for (int i = 0; i < 60; ++i) ASSERT_EQ((*c)->Call("ping")->text, "pong") << i;
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  // A bucket of 10 refilled at 10/s: at most 10 + 10 * secs get through.
-  EXPECT_LE(ok, 10 + static_cast<int>(10 * secs) + 1);
-  EXPECT_EQ(ok + limited, 40);
-  EXPECT_GE(t.server->rate_limited(), limited);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // 3 tokens back
-  EXPECT_EQ((*c)->Call("ping")->text, "pong");                  // the connection lives
-  EXPECT_TRUE(t.Pings());                                       // others have their own bucket
+  // A bucket of 20 refilled at 20/s: the other 40 take at least 40/20 s, less one token's slack.
+  EXPECT_GE(secs, 39.0 / 20);
+  EXPECT_GE(t.server->rate_limited(), 39);
+  // Another client is not held back by this one's pace.
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_TRUE(t.Pings());
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
 }
 
 TEST(ControlServer, UnauthenticatedTcpIsBoundedAndTimedOut) {

@@ -219,16 +219,24 @@ class Daemon {
     r.Register("cameras", "per camera: serial, position, state, battery, card, lag, last offset", [this](const json& a) {
       ARG_OR_RESPOND(bool refresh, ArgBool(a, "refresh", true));
       if (refresh) {
-        // A read never waits for the rig: while a rig operation runs, the bodies' last known status.
-        std::unique_lock lock(busy_, std::try_to_lock);
-        if (!lock.owns_lock()) {
-          return Response::Ok("cameras (last known status: a rig operation is running)",
-                              {{"cameras", CamerasJson()}, {"cached", true}});
+        // One refresh at a time, shared by every caller within kCamerasMaxAgeNs of it: consoles polling
+        // `cameras` cost the bodies one status query per body per interval, not one per call (each
+        // refresh asks all 68 in parallel). A read never waits for the rig: while a rig operation runs,
+        // the bodies' last known status.
+        std::lock_guard rl(cameras_refresh_mu_);
+        if (NowMono() - cameras_refreshed_ns_ >= kCamerasMaxAgeNs) {
+          std::unique_lock lock(busy_, std::try_to_lock);
+          if (!lock.owns_lock()) {
+            return Response::Ok("cameras (last known status: a rig operation is running)",
+                                {{"cameras", CamerasJson()}, {"cached", true}});
+          }
+          std::vector<std::thread> ts;
+          for (auto& w : hw_->cameras) ts.emplace_back([&w] { (void)w->RefreshStatus(); });
+          for (auto& t : ts) t.join();
+          cameras_refreshed_ns_ = NowMono();
         }
-        std::vector<std::thread> ts;
-        for (auto& w : hw_->cameras) ts.emplace_back([&w] { (void)w->RefreshStatus(); });
-        for (auto& t : ts) t.join();
-        return Response::Ok("cameras", {{"cameras", CamerasJson()}});
+        return Response::Ok("cameras", {{"cameras", CamerasJson()},
+                                        {"age_ms", NsToMs(NowMono() - cameras_refreshed_ns_)}});
       }
       return Response::Ok("cameras", {{"cameras", CamerasJson()}});
     });
@@ -432,6 +440,10 @@ class Daemon {
   std::unique_ptr<ControlServer> server_;
   static constexpr int kRigWaitMs = 5000;  // how long a rig operation waits for the one in flight
   std::timed_mutex busy_;
+  // `cameras`: the last status refresh of the bodies, shared by callers for kCamerasMaxAgeNs.
+  static constexpr MonoNs kCamerasMaxAgeNs = 500 * kNsPerMs;
+  std::mutex cameras_refresh_mu_;
+  MonoNs cameras_refreshed_ns_ = 0;
   std::mutex config_mu_;  // config_.capture / preflight, which a reload replaces
   MonoNs last_preflight_ok_ns_ = 0;  // when pre-flight last passed (0 = never, or failed since)
 };

@@ -23,6 +23,13 @@ constexpr MonoNs kMinLeadNs = 2 * kNsPerMs;
 constexpr MonoNs kSpinNs = 50 * kNsPerMs;
 
 bool LockMemory() {
+  pthread_attr_t attr;
+  if (pthread_attr_init(&attr) == 0) {
+    if (pthread_attr_setstacksize(&attr, kLockedThreadStackBytes) != 0 || pthread_setattr_default_np(&attr) != 0) {
+      Logger("rigd.trigger")->warn("could not shrink the default thread stack; locked stacks stay 8 MB each");
+    }
+    pthread_attr_destroy(&attr);
+  }
   if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
     Logger("rigd.trigger")->warn("mlockall failed ({}); page faults may delay releases", std::strerror(errno));
     return false;

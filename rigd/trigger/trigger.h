@@ -102,7 +102,13 @@ class FireScheduler {
   std::unique_ptr<Impl> impl_;
 };
 
-// Tries mlockall(MCL_CURRENT | MCL_FUTURE); false (and a warning) when not permitted.
+// Tries mlockall(MCL_CURRENT | MCL_FUTURE); false (and a warning) when not permitted. Call it before the
+// process starts its threads: it first makes kLockedThreadStackBytes the default stack of threads created
+// afterwards (std::thread included), because MCL_FUTURE makes every stack resident: with glibc's 8 MB
+// default, rigd's ~80 long-lived threads (68 camera workers, downloads, control workers) held over 600 MB.
+// No rigd thread recurses deeply (parsing is depth-limited to kMaxJsonDepth; libjpeg and SQLite use the
+// heap), and an overflow hits the guard page rather than memory.
+constexpr size_t kLockedThreadStackBytes = 512 * 1024;
 bool LockMemory();
 
 }  // namespace facerig::rigd
