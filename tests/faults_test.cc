@@ -1,5 +1,7 @@
 // Every sim fault kind gives a clear error and a flagged capture or camera, and loses nothing captured
 // before it.
+#include <atomic>
+#include <thread>
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -258,6 +260,33 @@ TEST_F(FaultsTest, SlowBus) {
   EXPECT_TRUE(Has(r->flags, fmt::format("slow_bus:{}", bus))) << Joined(r->flags);
   EXPECT_NE(rig_->hw->cameras[0]->Snapshot().last_error.find("slow USB transfer"), std::string::npos);
   ExpectBaselineIntact();
+}
+
+// A host whose every core is busy (4 spinning threads per core, at the daemon's priority) makes every
+// transfer slower in wall time: the threads that wait on the bus wait for a CPU after each wake-up.
+// slow_bus is judged from the transfer's own time, so healthy buses are not flagged; the slow bus
+// above still is.
+TEST_F(FaultsTest, ABusyHostIsNotASlowBus) {
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> hogs;
+  for (unsigned i = 0; i < 4 * std::max(1u, std::thread::hardware_concurrency()); ++i) {
+    hogs.emplace_back([&] {
+      while (!stop) {
+      }
+    });
+  }
+  std::vector<std::string> slow;
+  for (const char* e : {"smile", "mouth_stretch"}) {
+    auto r = rig_->controller->Capture(e, false);
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(r->verified, 68);
+    for (const auto& f : r->flags) {
+      if (f.rfind("slow_bus", 0) == 0) slow.push_back(f);
+    }
+  }
+  stop = true;
+  for (auto& h : hogs) h.join();
+  EXPECT_TRUE(slow.empty()) << Joined(slow);
 }
 
 TEST_F(FaultsTest, WrongSerial) {

@@ -1,11 +1,37 @@
 #include "common/base/time.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <ctime>
 
 #include <fmt/format.h>
 
 namespace facerig {
+
+MonoNs ThreadRunDelayNs() {
+  // "<on-cpu ns> <run-queue wait ns> <timeslices>\n"
+  int fd = ::open("/proc/thread-self/schedstat", O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return -1;
+  char buf[96];
+  ssize_t n = ::read(fd, buf, sizeof buf - 1);
+  ::close(fd);
+  if (n <= 0) return -1;
+  buf[n] = 0;
+  unsigned long long on_cpu = 0, waited = 0;
+  if (std::sscanf(buf, "%llu %llu", &on_cpu, &waited) != 2) return -1;
+  return static_cast<MonoNs>(waited);
+}
+
+MonoNs OwnTimer::ns() const {
+  const MonoNs wall = NowMono() - wall0;
+  const MonoNs delay = ThreadRunDelayNs();
+  if (delay0 < 0 || delay < delay0) return wall;
+  return std::max<MonoNs>(0, wall - (delay - delay0));
+}
 
 MonoNs NowMono() {
   timespec ts{};

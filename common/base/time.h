@@ -27,6 +27,19 @@ struct Stopwatch {
   double s() const { return static_cast<double>(NowMono() - t0) / 1e9; }
 };
 
+// Time the calling thread has spent runnable but waiting for a CPU since it started (the kernel's
+// run_delay, field 2 of /proc/thread-self/schedstat), in ns; -1 where the kernel does not report it.
+MonoNs ThreadRunDelayNs();
+
+// How long work on this thread took by itself: wall time less the time the thread waited for a CPU
+// meanwhile. For work that waits on a device (a USB transfer), it is the device's time whatever the
+// host's load; where run_delay is not reported it is the wall time.
+struct OwnTimer {
+  MonoNs wall0 = NowMono();
+  MonoNs delay0 = ThreadRunDelayNs();
+  MonoNs ns() const;
+};
+
 // Wall-clock time as UTC ISO 8601 with milliseconds ("2026-12-13T03:50:58.123Z").
 std::string WallNowIso8601();
 // Wall-clock time as a compact stamp for names ("20261213T035058").

@@ -81,7 +81,45 @@ bool Downloader::Recovered(CameraWorker* w, const Error& error) {
   return o == RecoveryOutcome::kReset || o == RecoveryOutcome::kPowerCycle;
 }
 
-Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag) {
+std::vector<std::pair<int, double>> SlowBuses(const std::vector<TransferSample>& samples, double min_mb_per_s) {
+  std::map<int, std::pair<double, double>> per_bus;  // bus -> (bytes, own seconds)
+  for (const TransferSample& t : samples) {
+    auto& [bytes, secs] = per_bus[t.bus];
+    bytes += static_cast<double>(t.bytes);
+    secs += static_cast<double>(t.own_ns) / 1e9;
+  }
+  std::vector<std::pair<int, double>> rates;
+  for (const auto& [bus, bs] : per_bus) {
+    if (bs.second > 0.005) rates.push_back({bus, bs.first / 1e6 / bs.second});  // too short to judge otherwise
+  }
+  if (rates.empty() || min_mb_per_s <= 0) return {};
+  std::vector<double> r;
+  for (const auto& [bus, mbps] : rates) r.push_back(mbps);
+  std::nth_element(r.begin(), r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2), r.end());
+  const double median = r[r.size() / 2];
+  std::vector<std::pair<int, double>> slow;
+  for (const auto& [bus, mbps] : rates) {
+    if (mbps < min_mb_per_s && (rates.size() < 3 || mbps < 0.5 * median)) slow.push_back({bus, mbps});
+  }
+  return slow;
+}
+
+void Downloader::JudgeBuses(const CaptureRow& capture, const std::vector<TransferSample>& samples,
+                            DownloadResult* result) {
+  for (const auto& [bus, mbps] : SlowBuses(samples, options_.min_mb_per_s)) {
+    std::string msg = fmt::format("slow USB transfer: bus {} moved {:.2f} MB/s (download.min_mb_per_s {:.1f}, and "
+                                  "under half the other buses' rate): check its hub and cable",
+                                  bus, mbps, options_.min_mb_per_s);
+    for (const TransferSample& t : samples) {
+      if (t.bus == bus) cameras_.at(t.camera_index)->Note(MakeError(ErrorCode::kIo, msg));
+    }
+    store_->LogEvent("slow_bus", "", capture.id, msg);
+    result->flags.push_back(fmt::format("slow_bus:{}", bus));
+  }
+}
+
+Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag,
+                            TransferSample* sample) {
   CameraWorker* w = cameras_.at(row.camera_index);
   fs::path path = ImagePath(capture, row);
   std::string data;
@@ -89,21 +127,17 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   for (int attempt = 0; attempt <= options_.retries; ++attempt) {
     BusSlots& slots = *slots_.at(w->spec().usb_bus);
     slots.Acquire();
-    MonoNs t_start = NowMono();
-    auto got = w->Post([file](Camera& c) { return c.ReadFile(file); }).get();
-    double secs = NsToMs(NowMono() - t_start) / 1e3;
+    // The transfer's own time, timed on the body's thread: not its wait in that thread's queue, nor
+    // the time the thread waited for a CPU, so that a busy host does not pass for a slow bus.
+    MonoNs own_ns = 0;
+    auto got = w->Post([file, &own_ns](Camera& c) {
+                  OwnTimer t;
+                  auto r = c.ReadFile(file);
+                  own_ns = t.ns();
+                  return r;
+                }).get();
     slots.Release();
-    if (got.ok() && got->size() > 0 && secs > 0.005 && options_.min_mb_per_s > 0) {
-      double mbps = static_cast<double>(got->size()) / 1e6 / secs;
-      if (mbps < options_.min_mb_per_s) {
-        std::string msg = fmt::format("slow USB transfer: {:.2f} MB/s from {} on bus {} (expected >= {:.1f} MB/s): "
-                                      "check the hub and cable",
-                                      mbps, row.position, w->spec().usb_bus, options_.min_mb_per_s);
-        w->Note(MakeError(ErrorCode::kIo, msg));
-        store_->LogEvent("slow_bus", row.position, capture.id, msg);
-        *flag = fmt::format("slow_bus:{}", w->spec().usb_bus);
-      }
-    }
+    if (got.ok() && sample) *sample = {w->spec().usb_bus, row.camera_index, got->size(), own_ns};
     if (!got.ok()) {
       w->Note(got.error());
       last = got.error();
@@ -189,6 +223,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
   std::mutex mu;
   std::atomic<int> done{0};
   std::vector<std::thread> tasks;
+  std::vector<TransferSample> samples;
   auto record = [&](const std::string& flag, const std::string& error) {
     std::lock_guard lock(mu);
     if (!flag.empty()) result.flags.push_back(flag);
@@ -248,9 +283,14 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
       if (stop_) return;  // stays on_camera, finished by Resume() on the next start
       // The transfer starts at once: the bus is the bottleneck, so nothing waits in front of it.
       const MonoNs extra_until = NowMono() + 30 * kNsPerMs;
-      Status st = FetchOne(capture, row, file, &flag);
+      TransferSample sample{-1};
+      Status st = FetchOne(capture, row, file, &flag, &sample);
       if (!st.ok()) error = st.error().ToString();
       record(flag, error);
+      if (sample.bus >= 0) {
+        std::lock_guard lock(mu);
+        samples.push_back(sample);
+      }
       // Exactly one file per body per trigger: a second one within 30 ms of the first is an extra (left
       // on the card). Checked after the transfer, which takes longer than that.
       auto extra = w->Post([extra_until](Camera& c) { return c.WaitFileAdded(extra_until); }).get();
@@ -268,6 +308,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
     });
   }
   for (auto& t : tasks) t.join();
+  JudgeBuses(capture, samples, &result);
   auto final_rows = store_->ImagesOf(capture.id);
   if (final_rows.ok()) {
     result.verified = 0;

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "common/base/result.h"
+#include "common/base/time.h"
 #include "rigd/camera/camera_worker.h"
 #include "rigd/usb/recovery.h"
 #include "rigd/config/daemon_config.h"
@@ -36,6 +37,20 @@ namespace facerig::rigd {
 using FreeSpaceFn = std::function<Result<uint64_t>(const std::filesystem::path&)>;
 // Progress and problems, as JSON events for the control socket's subscribers.
 using EventSink = std::function<void(const nlohmann::json&)>;
+
+// One transfer's bus and its own time (OwnTimer: not its wait for a CPU).
+struct TransferSample {
+  int bus = 0;
+  int camera_index = 0;
+  uint64_t bytes = 0;
+  MonoNs own_ns = 0;
+};
+
+// The buses of one capture's transfers that are slow in themselves. A bus's rate is its bytes over its
+// transfers' own time. It is slow when under `min_mb_per_s` and, on a rig of 3 or more buses, also under
+// half the median rate of the buses: a host too busy to keep up (its threads queued for a CPU, lock
+// holders preempted) slows every bus alike, a bad hub or cable one. Returns (bus, MB/s) pairs.
+std::vector<std::pair<int, double>> SlowBuses(const std::vector<TransferSample>& samples, double min_mb_per_s);
 
 struct DownloadResult {
   int verified = 0;
@@ -69,7 +84,11 @@ class Downloader {
  private:
   class BusSlots;
   // Downloads, checks, stores and verifies the file of `row` from `file`; updates SQLite.
-  Status FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag);
+  // `sample` (may be null) gets the successful transfer's bytes and own time.
+  Status FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag,
+                  TransferSample* sample = nullptr);
+  // Flags, notes and logs the slow buses of a capture's transfers (SlowBuses).
+  void JudgeBuses(const CaptureRow& capture, const std::vector<TransferSample>& samples, DownloadResult* result);
   std::filesystem::path ImagePath(const CaptureRow& capture, const ImageRow& row) const;
   // Deletes the verified images of `captures` still on their cards (a restart between verify and delete).
   Status SweepVerifiedOffCards(const std::set<int64_t>& captures);
