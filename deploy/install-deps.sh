@@ -5,7 +5,7 @@
 set -eu
 
 PACKAGES="
-  build-essential cmake ninja-build pkg-config clang libclang-rt-14-dev
+  build-essential cmake ninja-build pkg-config clang libclang-rt-14-dev llvm
   libgphoto2-dev libusb-1.0-0-dev libexif-dev
   libgpiod-dev gpiod
   libboost-dev libboost-system-dev

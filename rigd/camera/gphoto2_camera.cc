@@ -7,6 +7,9 @@
 // Binding: the body is bound by its port ("usb:001,004"; "disk:/path" for the Directory Browse camera
 // that tests use); its serial comes from the "serialnumber" / "eosserialnumber" config widget and the
 // caller refuses a body that answers with another one.
+#include <cstdio>
+#include <optional>
+#include <filesystem>
 #include <fmt/format.h>
 #include <gphoto2/gphoto2.h>
 
@@ -44,6 +47,15 @@ Status Gp(int rc, const std::string& what) {
   return MakeError(code, fmt::format("{}: {} ({})", what, gp_result_as_string(rc), rc));
 }
 
+// The device node of a libgphoto2 USB port path "usb:BBB,DDD" (/dev/bus/usb/BBB/DDD); nullopt for
+// other ports (disk:, the generic "usb:").
+std::optional<std::filesystem::path> UsbDeviceNode(const std::string& port) {
+  unsigned bus = 0, dev = 0;
+  char tail = 0;
+  if (std::sscanf(port.c_str(), "usb:%u,%u%c", &bus, &dev, &tail) != 2) return std::nullopt;
+  return std::filesystem::path(fmt::format("/dev/bus/usb/{:03d}/{:03d}", bus, dev));
+}
+
 class Gphoto2Camera : public Camera {
  public:
   explicit Gphoto2Camera(const CameraSpec& spec) : spec_(spec) {}
@@ -51,6 +63,26 @@ class Gphoto2Camera : public Camera {
 
   Result<CameraIdentity> Open() override {
     Close();
+    auto id = OpenCamera();
+    // A body that failed half-way (no port, init refused) is closed again: what libgphoto2 allocated
+    // for it is freed, and Ready() does not take it for open.
+    if (!id.ok()) Close();
+    return id;
+  }
+
+  void Close() override {
+    if (!cam_ && !ctx_) return;
+    std::lock_guard lock(GlobalLock());
+    if (cam_) {
+      gp_camera_exit(cam_, ctx_);
+      gp_camera_unref(cam_);
+    }
+    if (ctx_) gp_context_unref(ctx_);
+    cam_ = nullptr;
+    ctx_ = nullptr;
+  }
+
+  Result<CameraIdentity> OpenCamera() {
     std::lock_guard lock(GlobalLock());
     ctx_ = gp_context_new();
     FR_RETURN_IF_ERROR(Gp(gp_camera_new(&cam_), "gp_camera_new"));
@@ -79,6 +111,15 @@ class Gphoto2Camera : public Camera {
     if (st.ok()) st = Gp(gp_camera_set_port_info(cam_, info), "gp_camera_set_port_info");
     gp_port_info_list_free(pl);
     FR_RETURN_IF_ERROR(st);
+    // A body that is not on its port is told here, not by gp_camera_init: libgphoto2 2.5's init, when
+    // it finds no USB device, decrements the camera's in-use count it never raised (CRS ->
+    // CAMERA_UNUSED in gphoto2-camera.c), after which gp_camera_unref never frees the camera: ~7 kB
+    // lost per attempt, and rigd retries missing bodies.
+    if (auto dev = UsbDeviceNode(spec_.usb_port); dev && !std::filesystem::exists(*dev)) {
+      return MakeError(ErrorCode::kUnavailable,
+                       fmt::format("no device at {} ({} is absent; is the body connected?)", spec_.usb_port,
+                                   dev->string()));
+    }
     FR_RETURN_IF_ERROR(Gp(gp_camera_init(cam_, ctx_), fmt::format("connecting to {}", spec_.usb_port)));
     seen_.clear();
     poll_for_files_ = false;
@@ -94,16 +135,6 @@ class Gphoto2Camera : public Camera {
       for (const auto& f : *files) seen_.insert(f.folder + "/" + f.name);
     }
     return id;
-  }
-
-  void Close() override {
-    if (!cam_) return;
-    std::lock_guard lock(GlobalLock());
-    gp_camera_exit(cam_, ctx_);
-    gp_camera_unref(cam_);
-    gp_context_unref(ctx_);
-    cam_ = nullptr;
-    ctx_ = nullptr;
   }
 
   Result<CameraStatus> GetStatus() override {

@@ -104,6 +104,7 @@ struct ControlServer::Impl {
   std::unique_ptr<stream_protocol::acceptor> unix_acceptor;
   std::unique_ptr<tcp::acceptor> tcp_acceptor;
   std::unique_ptr<asio::steady_timer> housekeeping;
+  std::unique_ptr<asio::steady_timer> accept_retry[2];  // per listener (Unix, TCP): a retry after an error
   std::thread io_thread;
   mutable std::mutex mu;  // conns, stopped
   std::vector<std::shared_ptr<Conn>> conns;
@@ -487,8 +488,10 @@ void ControlServer::Impl::Accept(Acceptor* acc, bool is_tcp) {
     if (ec) {
       // Out of file descriptors (or another transient error): try again shortly.
       accept_log.Warn("accept failed: {}; retrying", ec.message());
-      auto t = std::make_shared<asio::steady_timer>(io, std::chrono::milliseconds(100));
-      t->async_wait([this, acc, is_tcp, t](boost::system::error_code) {
+      asio::steady_timer& t = *accept_retry[is_tcp ? 1 : 0];
+      t.expires_after(std::chrono::milliseconds(100));
+      t.async_wait([this, acc, is_tcp](boost::system::error_code wec) {
+        if (wec) return;  // cancelled by Stop
         std::lock_guard lock(mu);
         if (!stopped) Accept<Acceptor, Socket>(acc, is_tcp);
       });
@@ -537,6 +540,7 @@ ControlServer::ControlServer(Options options, CommandRegistry* registry) : impl_
 ControlServer::~ControlServer() { Stop(); }
 Status ControlServer::Start() {
   Impl& s = *impl_;
+  for (auto& t : s.accept_retry) t = std::make_unique<asio::steady_timer>(s.io);
   std::error_code fec;
   std::filesystem::create_directories(s.opt.socket.parent_path(), fec);
   // A stale socket from a killed daemon would make bind fail; a live one means another rigd.
@@ -589,6 +593,7 @@ void ControlServer::Stop() {
     if (s.unix_acceptor) s.unix_acceptor->close(ec);
     if (s.tcp_acceptor) s.tcp_acceptor->close(ec);
     if (s.housekeeping) s.housekeeping->cancel();
+    for (auto& t : s.accept_retry) t->cancel();
     std::vector<std::shared_ptr<Conn>> all;
     {
       std::lock_guard lock(s.mu);

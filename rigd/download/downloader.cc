@@ -338,7 +338,7 @@ Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
     for (const auto& f : *listed) on_card.insert(f.folder + "/" + f.name);
     for (const auto& [capture_id, f] : files) {
       if (!on_card.count(f.folder + "/" + f.name)) continue;
-      Status del = w->Post([f](Camera& c) { return c.DeleteFile(f); }).get();
+      Status del = w->Post([file = f](Camera& c) { return c.DeleteFile(file); }).get();
       store_->LogEvent(del.ok() ? "card_swept" : "card_delete_failed", w->spec().position, capture_id,
                        del.ok() ? fmt::format("{}/{}: verified before the restart, deleted now", f.folder, f.name)
                                 : del.error().ToString());
