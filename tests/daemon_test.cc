@@ -334,5 +334,46 @@ TEST(Daemon, ReloadInALoopWhileClientsReadKeepsAnsweringAndKeepsCompensation) {
   EXPECT_EQ(env.daemon->Wait(), 0);
 }
 
+// config-test and config-reload (Kea's staged reload, from rigctl): a bad file is reported with its
+// field and keeps the running config; a good one applies in place and names what needs a restart.
+TEST(Daemon, ConfigTestAndReloadCommands) {
+  Env env("daemon_config_cmds");
+  env.daemon->Start();
+  auto c = env.daemon->Client();
+  auto ok = c->Call("config-test");
+  ASSERT_TRUE(ok.ok());
+  EXPECT_EQ(ok->result, kResultSuccess) << ok->text;
+  EXPECT_TRUE(ok->arguments["needs_restart"].empty());
+  const std::string good = *ReadFile(env.config);
+  json bad = json::parse(good);
+  bad["capture"]["spread_limit_ms"] = "five";
+  ASSERT_TRUE(AtomicWriteFile(env.config, bad.dump(2)).ok());
+  auto t = c->Call("config-test");
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(t->result, kResultError);
+  EXPECT_NE(t->text.find("spread_limit_ms"), std::string::npos) << t->text;
+  auto r = c->Call("config-reload");
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->result, kResultError);
+  EXPECT_NE(r->text.find("running config is kept"), std::string::npos) << r->text;
+  EXPECT_NE(r->text.find("spread_limit_ms"), std::string::npos) << r->text;
+  EXPECT_EQ(c->Call("status")->result, kResultSuccess);  // still running, on the old config
+  // A good file with a change that needs a restart: applied in place, the restart named.
+  json changed = json::parse(good);
+  changed["storage"]["root"] = (env.dir / "elsewhere").string();
+  ASSERT_TRUE(AtomicWriteFile(env.config, changed.dump(2)).ok());
+  auto t2 = c->Call("config-test");
+  ASSERT_TRUE(t2.ok());
+  ASSERT_EQ(t2->result, kResultSuccess) << t2->text;
+  EXPECT_EQ(t2->arguments["needs_restart"], json::array({"storage"})) << t2->arguments.dump();
+  auto r2 = c->Call("config-reload");
+  ASSERT_TRUE(r2.ok());
+  EXPECT_EQ(r2->result, kResultSuccess) << r2->text;
+  EXPECT_NE(r2->text.find("need a restart"), std::string::npos) << r2->text;
+  EXPECT_FALSE(fs::exists(env.dir / "elsewhere"));  // the running storage is not moved
+  env.daemon->Signal(SIGTERM);
+  EXPECT_EQ(env.daemon->Wait(), 0);
+}
+
 }  // namespace
 }  // namespace facerig::rigd

@@ -116,7 +116,7 @@ class Daemon {
       signals.async_wait([&](const boost::system::error_code& ec, int sig) {
         if (ec) return;
         if (sig == SIGHUP) {
-          Reload();
+          (void)Reload("SIGHUP");
           wait();
         } else {
           log_->info("signal {}: finishing downloads in flight, then exiting", sig);
@@ -143,18 +143,35 @@ class Daemon {
     return 1;
   }
 
-  void Reload() {
+  // What differs in `cfg` from the running config that a reload cannot apply in place.
+  std::vector<std::string> NeedsRestart(const DaemonConfig& cfg) const {
+    std::vector<std::string> out;
+    if (cfg.backends.camera != config_.backends.camera || cfg.backends.trigger != config_.backends.trigger) {
+      out.push_back("backends");
+    }
+    if (cfg.rig.cameras.size() != config_.rig.cameras.size()) out.push_back("rig_file");
+    if (cfg.storage.root != config_.storage.root) out.push_back("storage");
+    if (cfg.control.socket != config_.control.socket) out.push_back("control");
+    return out;
+  }
+
+  // Kea's staged reload: the file is parsed and validated into a staging config; if that fails the
+  // running config is kept and the reply says why (file, line and field); if it passes, thresholds and
+  // timing apply in place (the operator's set-compensation and the last offsets survive), and what
+  // needs a restart is named. `how`: "SIGHUP" or "config-reload".
+  Response Reload(const char* how) {
     auto cfg = LoadDaemonConfig(config_.source, config_.state_dir);
     if (!cfg.ok()) {
-      log_->error("SIGHUP: {} is invalid, keeping the running config:\n{}", config_.source.string(), cfg.error().message);
+      log_->error("{}: {} is invalid, keeping the running config:\n{}", how, config_.source.string(),
+                  cfg.error().message);
       store_->LogEvent("reload_failed", "", 0, cfg.error().message);
-      return;
+      return Response{kResultError,
+                      fmt::format("{} is invalid; the running config is kept: {}", config_.source.string(),
+                                  cfg.error().message),
+                      {{"file", config_.source.string()}}};
     }
-    // Thresholds and timing apply at once; rig, backends, storage and control need a restart.
     std::lock_guard lock(busy_);
-    bool restart = cfg->backends.camera != config_.backends.camera || cfg->backends.trigger != config_.backends.trigger ||
-                   cfg->rig.cameras.size() != config_.rig.cameras.size() || cfg->storage.root != config_.storage.root ||
-                   cfg->control.socket != config_.control.socket;
+    const std::vector<std::string> restart = NeedsRestart(*cfg);
     {
       std::lock_guard cl(config_mu_);
       config_.capture = cfg->capture;
@@ -163,8 +180,11 @@ class Daemon {
     // In place: connection threads keep using the same controller (it used to be replaced under their
     // feet), and the operator's set-compensation and the last exposure offsets survive.
     controller_->Reconfigure(cfg->capture, cfg->preflight);
-    log_->info("SIGHUP: config reloaded{}", restart ? " (rig/backend/storage/control changes need a restart)" : "");
-    store_->LogEvent("reload", "", 0, "config reloaded");
+    std::string text = fmt::format("config {} reloaded", config_.source.string());
+    if (!restart.empty()) text += fmt::format(" (changes to {} need a restart)", fmt::join(restart, ", "));
+    log_->info("{}: {}", how, text);
+    store_->LogEvent("reload", "", 0, text);
+    return Response::Ok(text, {{"file", config_.source.string()}, {"needs_restart", restart}});
   }
 
   // Rig operations run one at a time; a second one waits up to kRigWaitMs, then gets "busy".
@@ -379,6 +399,22 @@ class Daemon {
       store_->LogEvent("set_compensation", "", 0, on ? "on" : "off");
       return Response::Ok(fmt::format("lag compensation {}", on ? "on" : "off"));
     });
+    r.Register("config-test", "validates the config file on disk without applying it", [this](const json&) {
+      auto cfg = LoadDaemonConfig(config_.source, config_.state_dir);
+      if (!cfg.ok()) {
+        return Response{kResultError,
+                        fmt::format("{} is invalid: {}", config_.source.string(), cfg.error().message),
+                        {{"file", config_.source.string()}}};
+      }
+      const std::vector<std::string> restart = NeedsRestart(*cfg);
+      return Response::Ok(
+          restart.empty() ? fmt::format("{} is valid", config_.source.string())
+                          : fmt::format("{} is valid; its changes to {} need a restart", config_.source.string(),
+                                        fmt::join(restart, ", ")),
+          {{"file", config_.source.string()}, {"needs_restart", restart}});
+    });
+    r.Register("config-reload", "reloads the config file (a bad file keeps the running config)",
+               [this](const json&) { return Reload("config-reload"); }, CommandKind::kRig);
     r.Register("events", "the audit log, newest first: limit", [this](const json& a) {
       ARG_OR_RESPOND(int64_t limit, ArgInt(a, "limit", 50, 1, 10000));
       auto ev = store_->RecentEvents(static_cast<int>(limit));

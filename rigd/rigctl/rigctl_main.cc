@@ -108,6 +108,15 @@ int main(int argc, char** argv) {
   });
 
   int limit = 30;
+  auto* conf = app.add_subcommand("config", "rigd's config file");
+  conf->require_subcommand(1);
+  conf->add_subcommand("test", "validate the file on disk without applying it")->callback([&] {
+    command = "config-test";
+  });
+  conf->add_subcommand("reload", "apply the file (a bad one keeps the running config)")->callback([&] {
+    command = "config-reload";
+  });
+
   auto* ev = app.add_subcommand("events", "the audit log");
   ev->add_option("--limit", limit)->capture_default_str();
   ev->callback([&] {
