@@ -11,6 +11,7 @@
 // plus the request buffers (max_line_bytes, 64 kB, each): 32 x (4 MB + 64 kB) = 130 MB over the
 // daemon's RSS before the clients came. Under the old thread-per-connection server 200 idle
 // connections added 1.6 GB (8 MB locked stacks).
+#include <fmt/format.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <unistd.h>
@@ -19,7 +20,6 @@
 #include <atomic>
 #include <fstream>
 #include <map>
-#include <fmt/format.h>
 #include <thread>
 
 #include "tests/daemon_process.h"
@@ -186,11 +186,11 @@ TEST(ControlLoad, TwentyReadersAndAStuckSubscriberDuringAProtocolRun) {
   ::close(stuck);
 
   const double p99 = Percentile(status_ms, 0.99);
-  std::printf("control load: %lld calls, console's status p50 %.1f ms p99 %.1f ms over %zu, "
-              "RSS %.0f -> peak %.0f MB, refusal at the limit in %.1f ms, %d/%d verified, %d late\n",
-              static_cast<long long>(calls.load()),
-              Percentile(status_ms, 0.5), p99, status_ms.size(), rss_before, rss_peak.load(), limit_reply_ms,
-              verified, expected, late);
+  std::printf(
+      "control load: %lld calls, console's status p50 %.1f ms p99 %.1f ms over %zu, "
+      "RSS %.0f -> peak %.0f MB, refusal at the limit in %.1f ms, %d/%d verified, %d late\n",
+      static_cast<long long>(calls.load()), Percentile(status_ms, 0.5), p99, status_ms.size(), rss_before,
+      rss_peak.load(), limit_reply_ms, verified, expected, late);
   EXPECT_EQ(late, 0);
   EXPECT_EQ(verified, 20 * 68);
   EXPECT_EQ(expected, 20 * 68);

@@ -1,10 +1,10 @@
 #include "common/base/time.h"
 
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 namespace facerig {
 namespace {

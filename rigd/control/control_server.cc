@@ -3,12 +3,12 @@
 #include <fmt/format.h>
 #include <sys/stat.h>
 
+#include <boost/asio.hpp>
+#include <boost/asio/thread_pool.hpp>
 #include <chrono>
 #include <deque>
 #include <utility>
 #include <vector>
-#include <boost/asio.hpp>
-#include <boost/asio/thread_pool.hpp>
 
 #include "common/base/log.h"
 
@@ -67,9 +67,9 @@ struct OutLine {
 // (any thread) and the I/O thread; the rest by the I/O thread only.
 struct Conn : std::enable_shared_from_this<Conn> {
   virtual ~Conn() = default;
-  virtual void Close() = 0;      // I/O thread
-  virtual void KickWrite() = 0;  // any thread: starts the writer unless it runs
-  virtual void Read() = 0;       // I/O thread: reads the next request line
+  virtual void Close() = 0;                                  // I/O thread
+  virtual void KickWrite() = 0;                              // any thread: starts the writer unless it runs
+  virtual void Read() = 0;                                   // I/O thread: reads the next request line
   virtual void Defer(std::string line, double seconds) = 0;  // I/O thread: handles `line` later
 
   std::mutex mu;
@@ -86,12 +86,12 @@ struct Conn : std::enable_shared_from_this<Conn> {
   bool tcp = false;
   bool authenticated = false;  // Unix connections are; TCP ones after their first valid token
   bool closed = false;
-  bool in_flight = false;      // a request is with a worker
-  bool read_paused = false;    // the client does not read its replies
+  bool in_flight = false;    // a request is with a worker
+  bool read_paused = false;  // the client does not read its replies
   bool close_after_write = false;
   int64_t accepted_ns = 0;
   int64_t last_active_ns = 0;
-  double tokens = 0;           // rate limit bucket
+  double tokens = 0;  // rate limit bucket
   int64_t tokens_at_ns = 0;
 };
 }  // namespace
@@ -153,8 +153,8 @@ struct ControlServer::Impl {
                                        {"text", fmt::format("this subscriber fell behind; subscription ended "
                                                             "(subscribe with since={} to resume)",
                                                             resume_id)}}
-                                .dump() +
-                            "\n"),
+                            .dump() +
+                        "\n"),
                     0});
     c.lagged = true;
     c.lagged_at_ns = SteadyNowNs();
@@ -172,7 +172,7 @@ struct ControlServer::Impl {
         return;
       }
       const int64_t oldest = history.front().first;  // ids in the history are consecutive
-      if (c.replay_next < oldest) {                   // trimmed under it while it read slowly
+      if (c.replay_next < oldest) {                  // trimmed under it while it read slowly
         LagLocked(c, static_cast<size_t>(oldest - c.replay_next));
         return;
       }
@@ -189,7 +189,7 @@ struct ControlServer::Impl {
       if (!args["since"].is_number_integer() || args["since"].get<int64_t>() < 0) {
         std::lock_guard lock(c.mu);
         QueueLocked(c, {std::make_shared<const std::string>(
-                            Response::Error("argument 'since' must be an event id (an integer >= 0)").ToLine())});
+                           Response::Error("argument 'since' must be an event id (an integer >= 0)").ToLine())});
         return;
       }
       since = args["since"].get<int64_t>();
@@ -203,9 +203,10 @@ struct ControlServer::Impl {
     if (since >= 0) {
       const int64_t missed = std::max<int64_t>(0, oldest - since - 1);
       a["missed"] = missed;
-      text = missed ? fmt::format("subscribed from event {}; events {}..{} are gone (control.event_history), "
-                                  "see the `events` command",
-                                  oldest, since + 1, oldest - 1)
+      text = missed ? fmt::format(
+                          "subscribed from event {}; events {}..{} are gone (control.event_history), "
+                          "see the `events` command",
+                          oldest, since + 1, oldest - 1)
                     : fmt::format("subscribed from event {}", since + 1);
     }
     QueueLocked(c, {std::make_shared<const std::string>(Response::Ok(text, a).ToLine())});
@@ -315,9 +316,12 @@ struct ControlServer::Impl {
         subscribed = c->subscribed;
         lag_expired = c->lagged && now - c->lagged_at_ns > 5'000'000'000LL;
       }
-      if (lag_expired) c->Close();
-      else if (c->tcp && !c->authenticated && now - c->accepted_ns > handshake) c->Close();
-      else if (!subscribed && !c->in_flight && now - c->last_active_ns > idle) c->Close();
+      if (lag_expired)
+        c->Close();
+      else if (c->tcp && !c->authenticated && now - c->accepted_ns > handshake)
+        c->Close();
+      else if (!subscribed && !c->in_flight && now - c->last_active_ns > idle)
+        c->Close();
     }
   }
 
@@ -354,8 +358,9 @@ struct ControlServer::Impl::Session final : Conn {
     } catch (const std::exception& e) {
       Logger("rigd.control")->error("request ended by an error: {}", e.what());
       std::lock_guard lock(mu);
-      srv->QueueLocked(*this, {std::make_shared<const std::string>(
-                                  Response::Error(fmt::format("internal error: {}", e.what())).ToLine())});
+      srv->QueueLocked(
+          *this,
+          {std::make_shared<const std::string>(Response::Error(fmt::format("internal error: {}", e.what())).ToLine())});
     }
     if (!taken && !close_after_write) srv->ContinueReading(shared_from_this());
   }
@@ -448,10 +453,10 @@ struct ControlServer::Impl::Session final : Conn {
       if (s->closed) return;
       if (ec == asio::error::not_found) {
         std::lock_guard lock(s->mu);
-        s->srv->QueueLocked(*s, {std::make_shared<const std::string>(
-                                    Response::Error(fmt::format("request over the {} byte limit; closing",
-                                                                s->srv->opt.max_line_bytes))
-                                        .ToLine())});
+        s->srv->QueueLocked(
+            *s, {std::make_shared<const std::string>(
+                    Response::Error(fmt::format("request over the {} byte limit; closing", s->srv->opt.max_line_bytes))
+                        .ToLine())});
         s->close_after_write = true;
         return;
       }
@@ -507,9 +512,10 @@ void ControlServer::Impl::Accept(Acceptor* acc, bool is_tcp) {
         full_log.Warn("connection refused: {} connections open (control.max_connections)", conns.size());
         refuse = fmt::format("busy: {} connections open, the limit; try again later", conns.size());
       } else if (is_tcp && unauthenticated >= opt.max_unauthenticated) {
-        full_log.Warn("TCP connection refused: {} connections have not sent their token yet "
-                      "(control.tcp.max_unauthenticated)",
-                      unauthenticated);
+        full_log.Warn(
+            "TCP connection refused: {} connections have not sent their token yet "
+            "(control.tcp.max_unauthenticated)",
+            unauthenticated);
         refuse = fmt::format("busy: {} TCP connections are not yet authenticated; try again later", unauthenticated);
       } else {
         auto conn = std::make_shared<Session<Socket>>(this, std::move(s));
@@ -549,20 +555,23 @@ Status ControlServer::Start() {
     stream_protocol::socket probe(s.io);
     probe.connect(stream_protocol::endpoint(s.opt.socket.string()), ec);
     if (!ec) {
-      return MakeError(ErrorCode::kAlreadyExists, fmt::format("another rigd is listening on {}", s.opt.socket.string()));
+      return MakeError(ErrorCode::kAlreadyExists,
+                       fmt::format("another rigd is listening on {}", s.opt.socket.string()));
     }
     std::filesystem::remove(s.opt.socket, fec);
   }
   try {
     mode_t old = umask(0777 & ~s.opt.socket_mode);
-    s.unix_acceptor = std::make_unique<stream_protocol::acceptor>(s.io, stream_protocol::endpoint(s.opt.socket.string()));
+    s.unix_acceptor =
+        std::make_unique<stream_protocol::acceptor>(s.io, stream_protocol::endpoint(s.opt.socket.string()));
     umask(old);
     if (chmod(s.opt.socket.c_str(), static_cast<mode_t>(s.opt.socket_mode)) != 0) {
       return MakeError(ErrorCode::kIo, fmt::format("chmod {}: {}", s.opt.socket.string(), std::strerror(errno)));
     }
     s.Accept<stream_protocol::acceptor, stream_protocol::socket>(s.unix_acceptor.get(), false);
     if (s.opt.tcp_enabled) {
-      if (s.opt.token.size() < 16) return MakeError(ErrorCode::kInvalidArgument, "TCP control needs a token of >= 16 characters");
+      if (s.opt.token.size() < 16)
+        return MakeError(ErrorCode::kInvalidArgument, "TCP control needs a token of >= 16 characters");
       s.tcp_acceptor = std::make_unique<tcp::acceptor>(
           s.io, tcp::endpoint(asio::ip::make_address("127.0.0.1"), static_cast<unsigned short>(s.opt.tcp_port)));
       s.Accept<tcp::acceptor, tcp::socket>(s.tcp_acceptor.get(), true);
@@ -575,8 +584,9 @@ Status ControlServer::Start() {
   s.housekeeping = std::make_unique<asio::steady_timer>(s.io);
   s.ArmHousekeeping();
   s.io_thread = std::thread([&s] { s.io.run(); });
-  Logger("rigd.control")->info("listening on {} (mode {:o}){}", s.opt.socket.string(), s.opt.socket_mode,
-                               s.opt.tcp_enabled ? fmt::format(" and 127.0.0.1:{} (token)", s.opt.tcp_port) : "");
+  Logger("rigd.control")
+      ->info("listening on {} (mode {:o}){}", s.opt.socket.string(), s.opt.socket_mode,
+             s.opt.tcp_enabled ? fmt::format(" and 127.0.0.1:{} (token)", s.opt.tcp_port) : "");
   return OkStatus();
 }
 
@@ -616,8 +626,8 @@ int64_t ControlServer::Publish(nlohmann::json event) {
   std::lock_guard plock(s.publish_mu);
   const int64_t id = s.next_event_id++;
   event["id"] = id;
-  auto line = std::make_shared<const std::string>(
-      event.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  auto line =
+      std::make_shared<const std::string>(event.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   s.history.emplace_back(id, line);
   while (s.history.size() > s.opt.event_history) s.history.pop_front();
   std::vector<std::shared_ptr<Conn>> subs;

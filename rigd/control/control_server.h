@@ -28,9 +28,8 @@
 
 #include <filesystem>
 #include <memory>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "common/base/result.h"
 #include "rigd/control/protocol.h"
@@ -44,17 +43,17 @@ class ControlServer {
     int socket_mode = 0660;
     bool tcp_enabled = false;
     int tcp_port = 7470;
-    std::string token;             // TCP only
+    std::string token;  // TCP only
     size_t max_line_bytes = 65536;
-    int max_connections = 32;      // open connections (both listeners together)
-    double idle_timeout_s = 600;   // a connection silent this long (not subscribed) is closed
+    int max_connections = 32;           // open connections (both listeners together)
+    double idle_timeout_s = 600;        // a connection silent this long (not subscribed) is closed
     size_t max_queued_bytes = 4 << 20;  // per connection: bytes not yet written (events: drop; replies: stop reading)
-    int max_unauthenticated = 4;   // TCP connections that have not yet sent a valid token
-    double handshake_timeout_s = 5;  // TCP: a valid token within this, or the connection is closed
-    double max_requests_per_s = 20;  // per connection (burst of the same size); faster ones are paced; 0 = no limit
-    int read_threads = 4;          // workers for read commands
-    int rig_threads = 2;           // workers for rig commands (they queue on the rig themselves)
-    size_t event_history = 10000;  // events kept for `subscribe since`
+    int max_unauthenticated = 4;        // TCP connections that have not yet sent a valid token
+    double handshake_timeout_s = 5;     // TCP: a valid token within this, or the connection is closed
+    double max_requests_per_s = 20;     // per connection (burst of the same size); faster ones are paced; 0 = no limit
+    int read_threads = 4;               // workers for read commands
+    int rig_threads = 2;                // workers for rig commands (they queue on the rig themselves)
+    size_t event_history = 10000;       // events kept for `subscribe since`
   };
   ControlServer(Options options, CommandRegistry* registry);
   ~ControlServer();

@@ -9,16 +9,22 @@
 namespace facerig::rigd {
 
 inline void RegisterFuzzCommands(CommandRegistry& reg) {
-  reg.Register("capture", "", [](const nlohmann::json& a) {
-    auto e = ArgString(a, "expression");
-    if (!e.ok()) return Response::Error(e.error().message);
-    return Response::Ok("captured " + *e);
-  }, CommandKind::kRig);
-  reg.Register("calibrate-lag", "", [](const nlohmann::json& a) {
-    auto n = ArgInt(a, "shots", 10, 1, 1000);
-    if (!n.ok()) return Response::Error(n.error().message);
-    return Response::Ok("shots", {{"shots", *n}});
-  }, CommandKind::kRig);
+  reg.Register(
+      "capture", "",
+      [](const nlohmann::json& a) {
+        auto e = ArgString(a, "expression");
+        if (!e.ok()) return Response::Error(e.error().message);
+        return Response::Ok("captured " + *e);
+      },
+      CommandKind::kRig);
+  reg.Register(
+      "calibrate-lag", "",
+      [](const nlohmann::json& a) {
+        auto n = ArgInt(a, "shots", 10, 1, 1000);
+        if (!n.ok()) return Response::Error(n.error().message);
+        return Response::Ok("shots", {{"shots", *n}});
+      },
+      CommandKind::kRig);
   reg.Register("set-compensation", "", [](const nlohmann::json& a) {
     auto b = ArgBool(a, "enabled");
     if (!b.ok()) return Response::Error(b.error().message);
