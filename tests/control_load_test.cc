@@ -22,6 +22,7 @@
 #include <map>
 #include <thread>
 
+#include "rigd/control/raw_socket_testing.h"
 #include "tests/daemon_process.h"
 #include "tests/sim_rig_fixture.h"
 
@@ -40,19 +41,7 @@ double RssMb(pid_t pid) {
   return -1;
 }
 
-int RawConnect(const std::string& socket) {
-  int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
-  sockaddr_un addr{};
-  addr.sun_family = AF_UNIX;
-  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", socket.c_str());
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  timeval tv{10, 0};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  return fd;
-}
+using testing::RawConnect;
 
 double Percentile(std::vector<double> v, double q) {
   if (v.empty()) return -1;

@@ -264,9 +264,16 @@ TEST_F(FaultsTest, SlowBus) {
 
 // A host whose every core is busy (4 spinning threads per core, at the daemon's priority) makes every
 // transfer slower in wall time: the threads that wait on the bus wait for a CPU after each wake-up.
-// slow_bus is judged from the transfer's own time, so healthy buses are not flagged; the slow bus
-// above still is.
-TEST_F(FaultsTest, ABusyHostIsNotASlowBus) {
+// slow_bus is judged from the transfers' own time and against the other buses, so healthy buses are
+// not flagged; the slow bus above still is. Its own rig at 1/8 image scale: a transfer takes ~10 ms
+// there, as a real one takes about a second, so that a few ms of scheduling noise on the sim's shared
+// lock is not most of it (at the fixture's 1/32 a transfer is ~1 ms).
+TEST(BusJudgement, ABusyHostIsNotASlowBus) {
+  // (The sim bodies encode their larger images on the busy host too: more time for the files.)
+  testing::SimRig rig("faults_busy_host",
+                      {{"sim", {{"image_scale", 1.0 / 8}}}, {"capture", {{"file_timeout_ms", 20000}}}});
+  ASSERT_TRUE(rig.controller->Preflight().ok);
+  rig.StartSubject("S0201");
   std::atomic<bool> stop{false};
   std::vector<std::thread> hogs;
   for (unsigned i = 0; i < 4 * std::max(1u, std::thread::hardware_concurrency()); ++i) {
@@ -276,10 +283,10 @@ TEST_F(FaultsTest, ABusyHostIsNotASlowBus) {
     });
   }
   std::vector<std::string> slow;
-  for (const char* e : {"smile", "mouth_stretch"}) {
-    auto r = rig_->controller->Capture(e, false);
+  for (const char* e : {"neutral", "smile", "mouth_stretch"}) {
+    auto r = rig.controller->Capture(e, false);
     ASSERT_TRUE(r.ok());
-    EXPECT_EQ(r->verified, 68);
+    EXPECT_EQ(r->verified, 68) << Joined(r->flags) << " / " << Joined(r->errors);
     for (const auto& f : r->flags) {
       if (f.rfind("slow_bus", 0) == 0) slow.push_back(f);
     }

@@ -22,6 +22,7 @@
 
 #include "rigd/control/control_client.h"
 #include "rigd/control/control_server.h"
+#include "rigd/control/raw_socket_testing.h"
 
 namespace facerig::rigd {
 namespace {
@@ -179,20 +180,9 @@ TEST(ControlServer, SubscribeDuringAStreamOfEvents) {
   server.Stop();
 }
 
-// A raw Unix-socket client (no reads unless asked): what a careless or hostile client does.
-int RawConnect(const fs::path& socket) {
-  int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
-  sockaddr_un addr{};
-  addr.sun_family = AF_UNIX;
-  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", socket.c_str());
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  timeval tv{10, 0};  // a read the server never answers fails the test instead of hanging it
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  return fd;
-}
+using testing::RawConnect;
+using testing::RawTcpConnect;
+using testing::ReadAll;
 
 // Polls `pred` for up to `seconds` (a liveness bound: the daemon answers at all, not how fast).
 template <typename P>
@@ -240,7 +230,7 @@ TEST(ControlServer, ASubscriberThatNeverReadsIsDroppedAndFreezesNothing) {
   ControlServer::Options o;
   o.max_queued_bytes = 1 << 20;
   TestServer t("control_stuck_subscriber", o);
-  int fd = RawConnect(t.socket);
+  int fd = RawConnect(t.socket.string());
   ASSERT_GE(fd, 0);
   const std::string sub = "{\"command\":\"subscribe\"}\n";
   ASSERT_EQ(::write(fd, sub.data(), sub.size()), static_cast<ssize_t>(sub.size()));
@@ -273,7 +263,7 @@ TEST(ControlServer, ConnectionsAreBoundedAndIdleOnesClosed) {
   o.idle_timeout_s = 1;
   TestServer t("control_bounded", o);
   std::vector<int> fds;
-  for (int i = 0; i < 4; ++i) fds.push_back(RawConnect(t.socket));
+  for (int i = 0; i < 4; ++i) fds.push_back(RawConnect(t.socket.string()));
   ASSERT_TRUE(Eventually([&] { return t.server->connections() == 4; }));
   // The fifth is told why and closed.
   auto c = ControlClient::Connect(t.socket.string());
@@ -309,7 +299,7 @@ TEST(ControlServer, TheAcceptLoopSurvivesRunningOutOfFileDescriptors) {
   ASSERT_FALSE(hogs.empty());
   ::close(hogs.back());  // one for the client's socket; none left for the server's accept
   hogs.pop_back();
-  int fd = RawConnect(t.socket);
+  int fd = RawConnect(t.socket.string());
   ASSERT_GE(fd, 0);
   const std::string ping = "{\"command\":\"ping\"}\n";
   ASSERT_EQ(::write(fd, ping.data(), ping.size()), static_cast<ssize_t>(ping.size()));
@@ -324,30 +314,6 @@ TEST(ControlServer, TheAcceptLoopSurvivesRunningOutOfFileDescriptors) {
   EXPECT_NE(reply.find("pong"), std::string::npos) << reply;
   ::close(fd);
   EXPECT_TRUE(t.Pings());
-}
-
-// Raw TCP connection to 127.0.0.1:port (no reads unless asked).
-int RawTcpConnect(int port) {
-  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  timeval tv{10, 0};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  return fd;
-}
-
-std::string ReadAll(int fd) {
-  std::string all;
-  char buf[65536];
-  ssize_t n;
-  while ((n = ::read(fd, buf, sizeof buf)) > 0) all.append(buf, static_cast<size_t>(n));
-  return all;
 }
 
 int ThreadCount() {
@@ -398,7 +364,7 @@ TEST(ControlServer, ALaggedSubscriberIsToldWhereToResumeAndLosesNothingThatWay) 
   o.max_queued_bytes = 256 << 10;
   o.event_history = 100000;
   TestServer t("control_lag_resume", o);
-  int fd = RawConnect(t.socket);
+  int fd = RawConnect(t.socket.string());
   ASSERT_GE(fd, 0);
   const std::string sub = "{\"command\":\"subscribe\"}\n";
   ASSERT_EQ(::write(fd, sub.data(), sub.size()), static_cast<ssize_t>(sub.size()));
@@ -474,7 +440,7 @@ TEST(ControlServer, ThreadsDoNotGrowWithConnections) {
   ASSERT_TRUE(t.Pings());
   const int before = ThreadCount();
   std::vector<int> fds;
-  for (int i = 0; i < 30; ++i) fds.push_back(RawConnect(t.socket));
+  for (int i = 0; i < 30; ++i) fds.push_back(RawConnect(t.socket.string()));
   ASSERT_TRUE(Eventually([&] { return t.server->connections() == 30; }));
   EXPECT_EQ(ThreadCount(), before);  // a thread per connection used to add 30 (8 MB stacks each)
   for (int fd : fds) ::close(fd);
@@ -548,7 +514,7 @@ TEST(ControlServer, AClientThatNeverReadsItsRepliesIsNotBuffered) {
   o.max_requests_per_s = 0;
   TestServer t("control_unread_replies", o);
   t.reg.Register("big", "", [](const nlohmann::json&) { return Response::Ok(std::string(4000, 'y')); });
-  int fd = RawConnect(t.socket);
+  int fd = RawConnect(t.socket.string());
   ASSERT_GE(fd, 0);
   int flags = fcntl(fd, F_GETFL);
   fcntl(fd, F_SETFL, flags | O_NONBLOCK);

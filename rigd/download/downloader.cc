@@ -82,24 +82,30 @@ bool Downloader::Recovered(CameraWorker* w, const Error& error) {
 }
 
 std::vector<std::pair<int, double>> SlowBuses(const std::vector<TransferSample>& samples, double min_mb_per_s) {
-  std::map<int, std::pair<double, double>> per_bus;  // bus -> (bytes, own seconds)
+  if (min_mb_per_s <= 0) return {};
+  // A bus's rate is the median of its transfers' rates: a transfer whose thread slept on a lock held by
+  // a preempted thread (time OwnTimer cannot tell from the bus's) is an outlier, not the bus.
+  std::map<int, std::vector<double>> per_bus;  // bus -> MB/s of each transfer
   for (const TransferSample& t : samples) {
-    auto& [bytes, secs] = per_bus[t.bus];
-    bytes += static_cast<double>(t.bytes);
-    secs += static_cast<double>(t.own_ns) / 1e9;
+    if (t.own_ns > 0 && t.bytes > 0) {
+      per_bus[t.bus].push_back(static_cast<double>(t.bytes) / 1e6 / (static_cast<double>(t.own_ns) / 1e9));
+    }
   }
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
   std::vector<std::pair<int, double>> rates;
-  for (const auto& [bus, bs] : per_bus) {
-    if (bs.second > 0.005) rates.push_back({bus, bs.first / 1e6 / bs.second});  // too short to judge otherwise
-  }
-  if (rates.empty() || min_mb_per_s <= 0) return {};
   std::vector<double> r;
-  for (const auto& [bus, mbps] : rates) r.push_back(mbps);
-  std::nth_element(r.begin(), r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2), r.end());
-  const double median = r[r.size() / 2];
+  for (auto& [bus, v] : per_bus) {
+    rates.push_back({bus, median(v)});
+    r.push_back(rates.back().second);
+  }
+  if (rates.empty()) return {};
+  const double rig_median = median(r);
   std::vector<std::pair<int, double>> slow;
   for (const auto& [bus, mbps] : rates) {
-    if (mbps < min_mb_per_s && (rates.size() < 3 || mbps < 0.5 * median)) slow.push_back({bus, mbps});
+    if (mbps < min_mb_per_s && (rates.size() < 3 || mbps < 0.5 * rig_median)) slow.push_back({bus, mbps});
   }
   return slow;
 }

@@ -46,10 +46,11 @@ struct TransferSample {
   MonoNs own_ns = 0;
 };
 
-// The buses of one capture's transfers that are slow in themselves. A bus's rate is its bytes over its
-// transfers' own time. It is slow when under `min_mb_per_s` and, on a rig of 3 or more buses, also under
-// half the median rate of the buses: a host too busy to keep up (its threads queued for a CPU, lock
-// holders preempted) slows every bus alike, a bad hub or cable one. Returns (bus, MB/s) pairs.
+// The buses of one capture's transfers that are slow in themselves. A bus's rate is the median of its
+// transfers' rates (bytes over own time): robust to the few transfers whose thread slept on a lock held
+// by a preempted thread. It is slow when under `min_mb_per_s` and, on a rig of 3 or more buses, also
+// under half the median rate of the buses: a host too busy to keep up slows every bus alike, a bad hub
+// or cable one. Returns (bus, MB/s) pairs.
 std::vector<std::pair<int, double>> SlowBuses(const std::vector<TransferSample>& samples, double min_mb_per_s);
 
 struct DownloadResult {
