@@ -361,6 +361,7 @@ TEST(Daemon, ConfigTestAndReloadCommands) {
   // A good file with a change that needs a restart: applied in place, the restart named.
   json changed = json::parse(good);
   changed["storage"]["root"] = (env.dir / "elsewhere").string();
+  changed["capture"]["calibration_shots"] = 2;  // reloadable: applies at once
   ASSERT_TRUE(AtomicWriteFile(env.config, changed.dump(2)).ok());
   auto t2 = c->Call("config-test");
   ASSERT_TRUE(t2.ok());
@@ -371,6 +372,9 @@ TEST(Daemon, ConfigTestAndReloadCommands) {
   EXPECT_EQ(r2->result, kResultSuccess) << r2->text;
   EXPECT_NE(r2->text.find("need a restart"), std::string::npos) << r2->text;
   EXPECT_FALSE(fs::exists(env.dir / "elsewhere"));  // the running storage is not moved
+  auto lag = c->Call("calibrate-lag");                // its default shots come from the new snapshot
+  ASSERT_TRUE(lag.ok());
+  EXPECT_EQ(lag->arguments["shots"], 2) << lag->text;
   env.daemon->Signal(SIGTERM);
   EXPECT_EQ(env.daemon->Wait(), 0);
 }

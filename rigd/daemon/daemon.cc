@@ -43,6 +43,7 @@ class Daemon {
     // users (files 0640, folders 0750; the control socket's mode is set on its own).
     umask(027);
     config_ = *cfg;
+    live_ = std::make_shared<const DaemonConfig>(config_);
     if (Status st = MakeDirsDurable(config_.state_dir); !st.ok()) return Fail(st.error());
     if (config_.capture.realtime) LockMemory();
     // 2. Store and hardware.
@@ -172,10 +173,14 @@ class Daemon {
     }
     std::lock_guard lock(busy_);
     const std::vector<std::string> restart = NeedsRestart(*cfg);
+    // The reloadable sections go into a new immutable snapshot, published in one step: a reader holds
+    // either the old one or the new one, never a half-written config.
+    auto next = std::make_shared<DaemonConfig>(*Live());
+    next->capture = cfg->capture;
+    next->preflight = cfg->preflight;
     {
-      std::lock_guard cl(config_mu_);
-      config_.capture = cfg->capture;
-      config_.preflight = cfg->preflight;
+      std::lock_guard cl(live_mu_);
+      live_ = std::move(next);
     }
     // In place: connection threads keep using the same controller (it used to be replaced under their
     // feet), and the operator's set-compensation and the last exposure offsets survive.
@@ -364,11 +369,7 @@ class Daemon {
     r.Register("capture", "captures an expression of the open session: expression", [capture](const json& a) { return capture(a, false); }, CommandKind::kRig);
     r.Register("retake", "another take of an expression: expression", [capture](const json& a) { return capture(a, true); }, CommandKind::kRig);
     r.Register("calibrate-lag", "fires test shots and stores each body's shutter lag: shots", [this](const json& a) {
-      int default_shots;
-      {
-        std::lock_guard cl(config_mu_);
-        default_shots = config_.capture.calibration_shots;
-      }
+      const int default_shots = Live()->capture.calibration_shots;
       ARG_OR_RESPOND(int64_t shots, ArgInt(a, "shots", default_shots, 1, 1000));
       return Exclusive([&] {
         auto rep = controller_->CalibrateLag(static_cast<int>(shots));
@@ -480,7 +481,15 @@ class Daemon {
   static constexpr MonoNs kCamerasMaxAgeNs = 500 * kNsPerMs;
   std::mutex cameras_refresh_mu_;
   MonoNs cameras_refreshed_ns_ = 0;
-  std::mutex config_mu_;  // config_.capture / preflight, which a reload replaces
+  // The running config: an immutable snapshot that a reload replaces whole (Live()). config_ is the
+  // config rigd started with and never changes; what differs from it in rig, backends, storage or
+  // control needs a restart (NeedsRestart).
+  mutable std::mutex live_mu_;
+  std::shared_ptr<const DaemonConfig> live_;
+  std::shared_ptr<const DaemonConfig> Live() const {
+    std::lock_guard lock(live_mu_);
+    return live_;
+  }
   MonoNs last_preflight_ok_ns_ = 0;  // when pre-flight last passed (0 = never, or failed since)
 };
 
