@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "common/base/log.h"
+#include "common/base/stats.h"
 #include "common/base/time.h"
 #include "common/camera/rig_design.h"
 #include "common/camera/rig_io.h"
@@ -28,13 +29,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 std::shared_ptr<spdlog::logger> Log() { return Logger("recon.calib"); }
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
 
 // Angle between two rotations, deg.
 double AngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
@@ -57,11 +51,11 @@ SphereFit FitSphere(const std::vector<Eigen::Vector3d>& pts) {
   for (const auto& p : pts) f.center += p / static_cast<double>(pts.size());
   std::vector<double> dist;
   for (const auto& p : pts) dist.push_back((p - f.center).norm());
-  f.radius = Median(dist);
+  f.radius = UpperMedian(dist);
   for (int it = 0; it < 20; ++it) {
     std::vector<double> res;
     for (const auto& p : pts) res.push_back(std::abs((p - f.center).norm() - f.radius));
-    double thr = 3 * Median(res) + 1e-12;
+    double thr = 3 * UpperMedian(res) + 1e-12;
     Eigen::Matrix4d JtJ = Eigen::Matrix4d::Zero();
     Eigen::Vector4d Jtr = Eigen::Vector4d::Zero();
     double ss = 0;
@@ -483,7 +477,7 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   }
   std::vector<double> spread_mm;
   for (double x : spread) spread_mm.push_back(x * g.scale);
-  out.placement_spread_mm = Median(spread_mm);
+  out.placement_spread_mm = UpperMedian(spread_mm);
 
   // 5. Cameras in the rig frame; reprojection errors of each photo with its own pose, through
   // RigCamera's model.
@@ -505,14 +499,14 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     }
     fit.observations = static_cast<int>(err.size());
     all_err.insert(all_err.end(), err.begin(), err.end());
-    fit.reproj_px = Median(err);
+    fit.reproj_px = UpperMedian(err);
     const RigCamera& d = design[fit.camera.index];
     fit.design_offset_mm = (fit.camera.Center() - d.Center()).norm();
     fit.focal_vs_design = fit.camera.fx / (d.fx * fit.camera.width / d.width) - 1;
     fit.design_angle_deg = std::acos(std::clamp(fit.camera.R.row(2).dot(d.R.row(2)), -1.0, 1.0)) * 180 / kPi;
     out.cameras.push_back(fit);
   }
-  out.median_reproj_px = Median(all_err);
+  out.median_reproj_px = UpperMedian(all_err);
   // 6. Against the previous calibration.
   if (previous && !previous->empty()) {
     auto changes = CompareCalibrations(*previous, out.Cameras());

@@ -5,6 +5,7 @@
 #include <utility>
 
 #include "common/base/parallel.h"
+#include "common/base/stats.h"
 #include "recon/geom/topology.h"
 
 namespace facerig::recon {
@@ -15,15 +16,6 @@ Status DespikeOptions::Check() const {
   }
   return OkStatus();
 }
-
-namespace {
-double Median(std::vector<double>* v) {
-  if (v->empty()) return 0;
-  auto mid = v->begin() + v->size() / 2;
-  std::nth_element(v->begin(), mid, v->end());
-  return *mid;
-}
-}  // namespace
 
 Result<DespikeResult> RemoveSpikes(Mesh scan, const DespikeOptions& o) {
   if (Status s = o.Check(); !s.ok()) return s.error();
@@ -40,7 +32,7 @@ Result<DespikeResult> RemoveSpikes(Mesh scan, const DespikeOptions& o) {
     for (int k : nb) {
       for (int d = 0; d < 3; ++d) c[d].push_back(scan.V(k, d));
     }
-    const Eigen::RowVector3d med(Median(&c[0]), Median(&c[1]), Median(&c[2]));
+    const Eigen::RowVector3d med(UpperMedianInPlace(&c[0]), UpperMedianInPlace(&c[1]), UpperMedianInPlace(&c[2]));
     offset[i] = N.row(i).dot(scan.V.row(i) - med);
     double len = 0;  // the ring's own size (a spike's edges to the ring are as long as the spike)
     for (int k : nb) len += (scan.V.row(k) - med).norm();
@@ -51,7 +43,7 @@ Result<DespikeResult> RemoveSpikes(Mesh scan, const DespikeOptions& o) {
   for (double v : offset) {
     if (!std::isnan(v)) abs_off.push_back(std::abs(v));
   }
-  const double mad_sd = 1.4826 * Median(&abs_off);
+  const double mad_sd = 1.4826 * UpperMedianInPlace(&abs_off);
   DespikeResult r;
   std::vector<char> spike(n, 0);
   for (int i = 0; i < n; ++i) {

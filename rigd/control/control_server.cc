@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "common/base/log.h"
+#include "common/base/time.h"
 
 namespace facerig::rigd {
 namespace asio = boost::asio;
@@ -28,19 +29,15 @@ bool ConstantTimeEquals(const std::string& a, const std::string& b) {
 }
 
 namespace {
-int64_t SteadyNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 // At most one line per second per kind of message; the suppressed count goes into the next one.
 class RateLimitedLog {
  public:
   template <typename... Args>
   void Warn(fmt::format_string<Args...> f, Args&&... args) {
-    int64_t now = SteadyNowNs();
+    int64_t now = NowMono();
     std::lock_guard lock(mu_);
-    if (now - last_ns_ < 1'000'000'000) {
+    if (now - last_ns_ < kNsPerS) {
       ++suppressed_;
       return;
     }
@@ -157,7 +154,7 @@ struct ControlServer::Impl {
                         "\n"),
                     0});
     c.lagged = true;
-    c.lagged_at_ns = SteadyNowNs();
+    c.lagged_at_ns = NowMono();
     c.subscribed = false;
     c.replay_next = 0;
     full_log.Warn("subscriber dropped: {} events unread (control.max_queued_mb)", dropped);
@@ -220,7 +217,7 @@ struct ControlServer::Impl {
   // Seconds until the connection may send its next request (0: now, and a token is taken).
   double PaceDelay(Conn& c) {
     if (opt.max_requests_per_s <= 0) return 0;
-    const int64_t now = SteadyNowNs();
+    const int64_t now = NowMono();
     const double burst = std::max(1.0, opt.max_requests_per_s);
     c.tokens = std::min(burst, c.tokens + static_cast<double>(now - c.tokens_at_ns) * 1e-9 * opt.max_requests_per_s);
     c.tokens_at_ns = now;
@@ -281,7 +278,7 @@ struct ControlServer::Impl {
       asio::post(io, [this, cp, text] {
         cp->in_flight = false;
         if (cp->closed) return;
-        cp->last_active_ns = SteadyNowNs();
+        cp->last_active_ns = NowMono();
         {
           std::lock_guard lock(cp->mu);
           QueueLocked(*cp, {text});
@@ -301,7 +298,7 @@ struct ControlServer::Impl {
 
   // Closes idle, slow-to-authenticate and lagging connections (I/O thread, every 250 ms).
   void Housekeep() {
-    const int64_t now = SteadyNowNs();
+    const int64_t now = NowMono();
     const auto idle = static_cast<int64_t>(opt.idle_timeout_s * 1e9);
     const auto handshake = static_cast<int64_t>(opt.handshake_timeout_s * 1e9);
     std::vector<std::shared_ptr<Conn>> all;
@@ -314,7 +311,7 @@ struct ControlServer::Impl {
       {
         std::lock_guard lock(c->mu);
         subscribed = c->subscribed;
-        lag_expired = c->lagged && now - c->lagged_at_ns > 5'000'000'000LL;
+        lag_expired = c->lagged && now - c->lagged_at_ns > 5 * kNsPerS;
       }
       if (lag_expired)
         c->Close();
@@ -414,7 +411,8 @@ struct ControlServer::Impl::Session final : Conn {
     if (close_now) Close();
     if (!text) return;
     asio::async_write(sock, asio::buffer(*text), [s = self(), text](boost::system::error_code ec, size_t) {
-      bool end = false;
+      bool end = false, replaying = false;
+      size_t waiting = 0;
       {
         std::lock_guard lock(s->mu);
         if (!s->out.empty()) {
@@ -424,22 +422,19 @@ struct ControlServer::Impl::Session final : Conn {
         }
         // A failed write, or the final `lagged` event is out: the connection ends here.
         end = ec || (s->lagged && s->out.empty());
+        replaying = s->replay_next != 0;
+        waiting = s->out_bytes;
       }
       if (end) {
         s->Close();
         return;
-      }
-      bool replaying;
-      {
-        std::lock_guard lock(s->mu);
-        replaying = s->replay_next != 0;
       }
       if (replaying) {
         std::lock_guard plock(s->srv->publish_mu);
         std::lock_guard lock(s->mu);
         s->srv->RefillLocked(*s);
       }
-      if (s->read_paused && s->out_bytes < s->srv->opt.max_queued_bytes / 2) {
+      if (s->read_paused && waiting < s->srv->opt.max_queued_bytes / 2) {
         s->read_paused = false;
         s->Read();
       }
@@ -464,7 +459,7 @@ struct ControlServer::Impl::Session final : Conn {
         s->Close();
         return;
       }
-      s->last_active_ns = SteadyNowNs();
+      s->last_active_ns = NowMono();
       std::string line(asio::buffers_begin(s->buf.data()), asio::buffers_begin(s->buf.data()) + n - 1);
       s->buf.consume(n);
       s->Handle(line);
@@ -521,7 +516,7 @@ void ControlServer::Impl::Accept(Acceptor* acc, bool is_tcp) {
         auto conn = std::make_shared<Session<Socket>>(this, std::move(s));
         conn->tcp = is_tcp;
         conn->authenticated = !is_tcp;
-        conn->accepted_ns = conn->last_active_ns = conn->tokens_at_ns = SteadyNowNs();
+        conn->accepted_ns = conn->last_active_ns = conn->tokens_at_ns = NowMono();
         conn->tokens = std::max(1.0, opt.max_requests_per_s);
         conns.push_back(conn);
         conn->Read();

@@ -8,11 +8,8 @@
 //   CC=clang CXX=clang++ cmake -S . -B build-fuzz -DFACERIG_FUZZ=ON && ninja -C build-fuzz control_server_fuzz
 //   build-fuzz/rigd/control/control_server_fuzz -max_total_time=60 rigd/control/fuzz_corpus
 // (deploy/run-fuzz.sh does both).
-#include <arpa/inet.h>
-#include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
-#include <sys/un.h>
 #include <unistd.h>
 
 #include <cstddef>
@@ -26,6 +23,7 @@
 #include "rigd/control/control_server.h"
 #include "rigd/control/fuzz_commands.h"
 #include "rigd/control/protocol.h"
+#include "rigd/control/raw_socket_testing.h"
 
 namespace {
 using namespace facerig::rigd;
@@ -54,21 +52,8 @@ struct Harness {
     std::filesystem::remove_all(opt.socket.parent_path());
   }
   int Connect(bool tcp) const {
-    int fd;
-    if (tcp) {
-      fd = ::socket(AF_INET, SOCK_STREAM, 0);
-      sockaddr_in a{};
-      a.sin_family = AF_INET;
-      a.sin_port = htons(static_cast<uint16_t>(opt.tcp_port));
-      a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-      if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) std::abort();
-    } else {
-      fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
-      sockaddr_un a{};
-      a.sun_family = AF_UNIX;
-      std::snprintf(a.sun_path, sizeof a.sun_path, "%s", opt.socket.c_str());
-      if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) std::abort();
-    }
+    int fd = tcp ? testing::RawTcpConnect(opt.tcp_port) : testing::RawConnect(opt.socket.string());
+    if (fd < 0) std::abort();
     return fd;
   }
 };

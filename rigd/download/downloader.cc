@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "common/base/log.h"
+#include "common/base/stats.h"
 #include "common/fs/atomic_file.h"
 #include "common/fs/checksum.h"
 #include "common/jpeg/jpeg_file.h"
@@ -91,18 +92,14 @@ std::vector<std::pair<int, double>> SlowBuses(const std::vector<TransferSample>&
       per_bus[t.bus].push_back(static_cast<double>(t.bytes) / 1e6 / (static_cast<double>(t.own_ns) / 1e9));
     }
   }
-  auto median = [](std::vector<double> v) {
-    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-    return v[v.size() / 2];
-  };
   std::vector<std::pair<int, double>> rates;
   std::vector<double> r;
   for (auto& [bus, v] : per_bus) {
-    rates.push_back({bus, median(v)});
+    rates.push_back({bus, UpperMedian(v)});
     r.push_back(rates.back().second);
   }
   if (rates.empty()) return {};
-  const double rig_median = median(r);
+  const double rig_median = UpperMedian(r);
   std::vector<std::pair<int, double>> slow;
   for (const auto& [bus, mbps] : rates) {
     if (mbps < min_mb_per_s && (rates.size() < 3 || mbps < 0.5 * rig_median)) slow.push_back({bus, mbps});
