@@ -35,7 +35,28 @@ AlbedoField::AlbedoField(const IctModel& m, const Subject& s, const DetailField&
   Eigen::MatrixXd vuv = m.VertexUvs();
   for (int i = 0; i < 12; ++i) lip_[i] = vuv.row(m.landmarks[48 + i]);
   for (int i = 0; i < 10; ++i) brow_[i] = vuv.row(m.landmarks[17 + i]);
+  const Eigen::Vector2d mid_brow = 0.5 * (brow_[2] + brow_[7]);
+  nose_ = vuv.row(m.landmarks[30]);
+  chin_ = vuv.row(m.landmarks[8]);
+  forehead_ = mid_brow + 0.6 * (mid_brow - nose_);
+  oil_ = 0.7 + 0.6 * U01(Mix(seed_ + 31));
 }
+
+double AlbedoField::Specular(double u, double v) const {
+  const Eigen::Vector2d p(u, v);
+  auto bump = [&](const Eigen::Vector2d& c, double radius_mm) {
+    return std::exp(-(p - c).squaredNorm() * mm_per_uv_ * mm_per_uv_ / (radius_mm * radius_mm));
+  };
+  const double tzone = std::max({bump(forehead_, 30), bump(nose_, 14), bump(chin_, 12)});
+  double rho = 0.12 + 0.18 * tzone;
+  if (InPolygon(p, lip_, 12)) rho = 0.2;
+  const double bd = std::min(std::min(SegDist(p, brow_[0], brow_[2]), SegDist(p, brow_[2], brow_[4])),
+                             std::min(SegDist(p, brow_[5], brow_[7]), SegDist(p, brow_[7], brow_[9]))) * mm_per_uv_;
+  if (bd < 4) rho *= 0.3 + 0.7 * bd / 4;
+  return oil_ * rho;
+}
+
+double AlbedoField::Roughness(double u, double v) const { return InPolygon({u, v}, lip_, 12) ? 0.25 : 0.35; }
 
 double AlbedoField::Noise(double u, double v, double cell_mm, uint64_t salt) const {
   double x = u * mm_per_uv_ / cell_mm, y = v * mm_per_uv_ / cell_mm;
@@ -47,7 +68,7 @@ double AlbedoField::Noise(double u, double v, double cell_mm, uint64_t salt) con
   return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy - 0.5;  // [-0.5, 0.5]
 }
 
-Eigen::Vector3d AlbedoField::At(double u, double v) const {
+Eigen::Vector3d AlbedoField::At(double u, double v, double footprint_mm) const {
   Eigen::Vector3d c = tone_;
   double var = 0.08 * Noise(u, v, 20, seed_) + 0.05 * Noise(u, v, 5, seed_ + 1) + 0.04 * Noise(u, v, 1.2, seed_ + 2);
   c *= 1 + var;
@@ -55,7 +76,7 @@ Eigen::Vector3d AlbedoField::At(double u, double v) const {
   double red = std::max(0.0, Noise(u, v, 12, seed_ + 3));
   c += Eigen::Vector3d(0.06, -0.02, -0.02) * red;
   // Pores: darker with depth (a 0.05 mm pore is ~12 % darker).
-  double pore = std::min(0.0, detail_.StaticMm(u, v));
+  double pore = std::min(0.0, footprint_mm > 0 ? detail_.FilteredMm(u, v, {}, footprint_mm) : detail_.StaticMm(u, v));
   c *= 1 + 2.5 * pore;
   // Freckles: sparse small brown spots.
   if (freckles_ > 0) {

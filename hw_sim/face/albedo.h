@@ -2,6 +2,13 @@
 // multi-scale variation (3 octaves of value noise, +-8 %), pores (darker with their depth), freckles,
 // redder and darker lips (inside the outer lip contour, landmarks 48-59) and darker brows (bands along
 // landmarks 17-21 and 22-26). Exact at any (u, v), so MVS has texture and tests have truth.
+//
+// Specular (the rho_s and Beckmann roughness m of the renderer's skin lobe): a per-subject oiliness
+// in [0.7, 1.3] times a base rho_s of 0.12, raised towards 0.3 in the T-zone (forehead, nose, chin),
+// where skin is oiliest, smoother on the lips (m 0.25) and low in the brows' hair. The magnitudes are
+// of the order of the per-region Torrance-Sparrow fits of Weyrich et al. 2006 ("Analysis of human
+// faces using a measurement-based skin reflectance model", SIGGRAPH): brighter, sharper highlights
+// on forehead and nose than on the cheeks; the exact values here are assumptions, not their table.
 #pragma once
 
 #include <Eigen/Core>
@@ -15,7 +22,12 @@ namespace facerig::sim {
 class AlbedoField {
  public:
   AlbedoField(const IctModel& model, const Subject& subject, const DetailField& detail);
-  Eigen::Vector3d At(double u, double v) const;
+  Eigen::Vector3d At(double u, double v) const { return At(u, v, 0); }
+  // As a sample covering `footprint_mm` of skin sees it: pores' darkening fades out once they are
+  // under two samples across (DetailField::FilteredMm).
+  Eigen::Vector3d At(double u, double v, double footprint_mm) const;
+  double Specular(double u, double v) const;   // rho_s
+  double Roughness(double u, double v) const;  // Beckmann m
 
  private:
   double Noise(double u, double v, double cell_mm, uint64_t salt) const;
@@ -26,6 +38,8 @@ class AlbedoField {
   double mm_per_uv_;
   Eigen::Vector2d lip_[12];
   Eigen::Vector2d brow_[10];
+  Eigen::Vector2d forehead_, nose_, chin_;  // T-zone centres, UV
+  double oil_ = 1.0;
 };
 
 }  // namespace facerig::sim

@@ -69,26 +69,65 @@ double DetailField::Pores(double u, double v) const {
   return d;
 }
 
-double DetailField::FineLines(double u, double v) const {
+namespace {
+// 1 for features of size `size_mm` seen by a sample of `footprint_mm`, fading to 0 from a quarter
+// to a half of the feature per sample (the sampling limit of the feature).
+double Resolved(double size_mm, double footprint_mm) { return Smooth((footprint_mm / size_mm - 0.25) / 0.25); }
+
+}  // namespace
+
+double DetailField::FineLines(double u, double v, double footprint_mm) const {
   double d = 0;
   for (int k = 0; k < 3; ++k) {
+    const double lambda_mm = 1.2 + 0.6 * k;
+    const double keep = footprint_mm > 0 ? Resolved(lambda_mm, footprint_mm) : 1.0;
+    if (keep <= 0) continue;
     double ang = 3.14159265 * U01(Mix(seed_ + 10 + k));
-    double lambda = (1.2 + 0.6 * k) / mm_per_uv_;
+    double lambda = lambda_mm / mm_per_uv_;
     double phase = 6.2831853 * U01(Mix(seed_ + 20 + k));
-    d += 0.005 * std::sin(6.2831853 * (u * std::cos(ang) + v * std::sin(ang)) / lambda + phase);
+    d += keep * 0.005 * std::sin(6.2831853 * (u * std::cos(ang) + v * std::sin(ang)) / lambda + phase);
   }
   return d;  // |d| <= 0.015 mm
 }
 
 double DetailField::StaticMm(double u, double v) const { return Pores(u, v) + FineLines(u, v); }
 
+DetailWeights DetailWeights::From(const std::map<std::string, double>& w) {
+  DetailWeights d;
+  if (w.empty()) return d;
+  d.brow = 0.25 * (W(w, "browInnerUp_L") + W(w, "browInnerUp_R") + W(w, "browOuterUp_L") + W(w, "browOuterUp_R"));
+  d.squint_l = std::max({W(w, "mouthSmile_L"), W(w, "eyeSquint_L"), W(w, "cheekSquint_L")});
+  d.squint_r = std::max({W(w, "mouthSmile_R"), W(w, "eyeSquint_R"), W(w, "cheekSquint_R")});
+  d.smile_l = std::max(W(w, "mouthSmile_L"), W(w, "mouthUpperUp_L"));
+  d.smile_r = std::max(W(w, "mouthSmile_R"), W(w, "mouthUpperUp_R"));
+  d.chin = W(w, "mouthShrugLower");
+  return d;
+}
+
+double DetailField::FilteredMm(double u, double v, const DetailWeights& w, double footprint_mm) const {
+  // Pores are 0.16-0.4 mm across.
+  const double pores = Resolved(0.3, footprint_mm);
+  return (pores > 0 ? pores * Pores(u, v) : 0.0) + FineLines(u, v, footprint_mm) + DynamicMm(u, v, w);
+}
+
+Eigen::Vector2d DetailField::GradientUv(double u, double v, const DetailWeights& w, double footprint_mm) const {
+  const double h = std::max(footprint_mm, 0.02) / mm_per_uv_;
+  return Eigen::Vector2d(FilteredMm(u + h / 2, v, w, footprint_mm) - FilteredMm(u - h / 2, v, w, footprint_mm),
+                         FilteredMm(u, v + h / 2, w, footprint_mm) - FilteredMm(u, v - h / 2, w, footprint_mm)) / h;
+}
+
 double DetailField::DynamicMm(double u, double v, const std::map<std::string, double>& w) const {
   if (w.empty()) return 0;
+  return DynamicMm(u, v, DetailWeights::From(w));
+}
+
+double DetailField::DynamicMm(double u, double v, const DetailWeights& w) const {
+  if (!w.any()) return 0;
   const Eigen::Vector2d p(u, v);
   const double mm = mm_per_uv_;
   double d = 0;
   // Forehead lines: above the brows, horizontal, 8 mm apart.
-  double brow = 0.25 * (W(w, "browInnerUp_L") + W(w, "browInnerUp_R") + W(w, "browOuterUp_L") + W(w, "browOuterUp_R"));
+  const double brow = w.brow;
   if (brow > 0) {
     Eigen::Vector2d c = 0.5 * (lm_[19] + lm_[24]) + up_ * (22.0 / mm);
     Eigen::Vector2d q = p - c;
@@ -97,8 +136,7 @@ double DetailField::DynamicMm(double u, double v, const std::map<std::string, do
     if (win > 0) d -= 0.35 * brow * win * std::pow(0.5 + 0.5 * std::cos(6.2831853 * y / 8.0), 3);
   }
   // Crow's feet: radial lines fanning out of the outer eye corners.
-  double squint_l = std::max({W(w, "mouthSmile_L"), W(w, "eyeSquint_L"), W(w, "cheekSquint_L")});
-  double squint_r = std::max({W(w, "mouthSmile_R"), W(w, "eyeSquint_R"), W(w, "cheekSquint_R")});
+  const double squint_l = w.squint_l, squint_r = w.squint_r;
   for (int side = 0; side < 2; ++side) {
     double a = side == 0 ? squint_r : squint_l;  // landmark 36 is the subject's right eye corner
     if (a <= 0) continue;
@@ -112,8 +150,7 @@ double DetailField::DynamicMm(double u, double v, const std::map<std::string, do
     if (win > 0) d -= 0.25 * a * win * std::pow(0.5 + 0.5 * std::cos(th * 9.0), 4);
   }
   // Nasolabial folds: grooves from the nose wings to beyond the mouth corners.
-  double smile_l = std::max(W(w, "mouthSmile_L"), W(w, "mouthUpperUp_L"));
-  double smile_r = std::max(W(w, "mouthSmile_R"), W(w, "mouthUpperUp_R"));
+  const double smile_l = w.smile_l, smile_r = w.smile_r;
   for (int side = 0; side < 2; ++side) {
     double a = side == 0 ? smile_r : smile_l;
     if (a <= 0) continue;
@@ -126,7 +163,7 @@ double DetailField::DynamicMm(double u, double v, const std::map<std::string, do
     d -= 0.5 * a * std::exp(-(dist * dist) / (1.6 * 1.6)) * std::sin(3.14159265 * std::clamp(t, 0.0, 1.0));
   }
   // Chin dimpling: a cellular bump field on the chin.
-  double chin = W(w, "mouthShrugLower");
+  const double chin = w.chin;
   if (chin > 0) {
     Eigen::Vector2d c = 0.5 * (lm_[8] + lm_[57]);
     Eigen::Vector2d q = p - c;

@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "common/base/hash.h"
 #include "common/camera/rig_io.h"
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
@@ -24,6 +25,7 @@ Result<std::unique_ptr<RenderSource>> RenderSource::Create(const RigSpec& rig, c
   src->target_spec_ = rig.calibration_target;
   for (const RigCamera& c : MakeRigCameras(rig, src->aim_, o.seed, o.mounting, o.moved)) {
     src->scaled_.push_back(c.Scaled(o.image_scale));
+    src->bodies_.push_back(MakeBodyPhotometry(c.model, c.index, o.seed, o.photometry));
   }
   return src;
 }
@@ -40,6 +42,10 @@ RenderOptions RenderSource::render_options(int camera) const {
   RenderOptions r;
   r.supersample = opt_.supersample;
   r.seed = opt_.seed * 1000003 + static_cast<uint64_t>(camera);
+  if (camera >= 0 && camera < static_cast<int>(bodies_.size())) {
+    r.exposure = bodies_[camera].exposure;
+    r.white_balance = bodies_[camera].white_balance;
+  }
   return r;
 }
 
@@ -52,6 +58,7 @@ Result<const Scene3d*> RenderSource::SceneFor(const Scene& scene) {
   SceneOptions so;
   so.levels = opt_.levels;
   so.take = scene.take;
+  so.photometry = opt_.photometry;
   cached_ = std::make_unique<Scene3d>(*model_, s, e, so);
   cached_key_ = key;
   return cached_.get();
@@ -64,7 +71,9 @@ Result<std::string> RenderSource::Capture(const Shot& shot) {
   }
   if (shot.scene.target_pose >= 0) {
     FR_ASSIGN_OR_RETURN(const TargetScene* target, TargetFor(shot.scene.target_pose));
-    Image8 img = target->renderer().Render(scaled_[shot.camera], render_options(shot.camera));
+    RenderOptions ro = render_options(shot.camera);
+    ro.exposure *= ShotFlicker(opt_.seed, shot.camera, Mix64(0x7A59E7ull + static_cast<uint64_t>(shot.scene.target_pose)), opt_.photometry);
+    Image8 img = target->renderer().Render(scaled_[shot.camera], ro);
     return CameraJpeg(img, shot.model, shot.serial, shot.wall_time);
   }
   if (shot.scene.subject.empty()) {
@@ -84,7 +93,9 @@ Result<std::string> RenderSource::Capture(const Shot& shot) {
     Eigen::Vector3d dir = Eigen::Vector3d(0.6, 0.3, 0.74).normalized();
     cam.t += cam.R * (dir * opt_.motion_mm_per_s * dt_s);  // X' = X + d  ->  t' = t + R d
   }
-  Image8 img = scene->renderer().Render(cam, render_options(shot.camera));
+  RenderOptions ro = render_options(shot.camera);
+  ro.exposure *= ShotFlicker(opt_.seed, shot.camera, std::hash<std::string>{}(cached_key_), opt_.photometry);
+  Image8 img = scene->renderer().Render(cam, ro);
   if (shot.light < 1) {
     // The frame missed the rig's flash: the sensor saw only the modelling light (linear in the
     // scene's radiance, so the display values scale by light^(1/2.2)).
@@ -109,7 +120,22 @@ Status RenderSource::WriteTruthFor(const Scene& scene, const std::filesystem::pa
     return AtomicWriteFile(dir / "target.json", j.dump(1) + "\n");
   }
   FR_ASSIGN_OR_RETURN(const Scene3d* s, SceneFor(scene));
-  return WriteTruth(*s, *model_, scaled_, dir, TruthOptions{opt_.truth_texture, true});
+  FR_RETURN_IF_ERROR(WriteTruth(*s, *model_, scaled_, dir, TruthOptions{opt_.truth_texture, true}));
+  // What each body's photo of this take was exposed with (the shot's flicker included).
+  nlohmann::json cams = nlohmann::json::object();
+  for (size_t c = 0; c < scaled_.size(); ++c) {
+    const double flicker = ShotFlicker(opt_.seed, static_cast<int>(c), std::hash<std::string>{}(cached_key_), opt_.photometry);
+    const BodyPhotometry& b = bodies_[c];
+    cams[std::to_string(c)] = {{"body_exposure", b.exposure}, {"shot_flicker", flicker}, {"exposure", b.exposure * flicker},
+                               {"white_balance", {b.white_balance.x(), b.white_balance.y(), b.white_balance.z()}}};
+  }
+  nlohmann::json lights = nlohmann::json::array();
+  for (const Light& l : s->renderer().lighting().lights) {
+    lights.push_back({{"direction", {l.direction.x(), l.direction.y(), l.direction.z()}}, {"intensity", l.intensity}});
+  }
+  nlohmann::json j{{"model", "linear I_c = exposure_c * white_balance_c (x) radiance; see hw_sim/rig/photometry.h"},
+                   {"cameras", cams}, {"ambient", s->renderer().lighting().ambient}, {"lights", lights}};
+  return AtomicWriteFile(dir / "photometry.json", j.dump(1) + "\n");
 }
 
 Result<std::string> CameraJpeg(const Image8& img, const std::string& model, const std::string& serial,

@@ -2,7 +2,8 @@
 // subject in the expression being captured, rendered at the sim's image scale, as the JPEG a body
 // writes (EXIF model, serial, time). Scenes are cached per (subject, expression, take). With
 // motion_mm_per_s > 0 the head drifts (seeded direction) from the first exposure of a scene on, so a
-// badly synchronised capture really is inconsistent across views.
+// badly synchronised capture really is inconsistent across views. Each body renders through its own
+// exposure and white balance, each shot with its own aperture flicker (hw_sim/rig/photometry.h).
 #pragma once
 
 #include <filesystem>
@@ -12,6 +13,7 @@
 
 #include "common/rig/rig_spec.h"
 #include "hw_sim/rig/image_source.h"
+#include "hw_sim/rig/photometry.h"
 #include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/scene.h"
 #include "hw_sim/render/target.h"
@@ -29,6 +31,7 @@ struct RenderSourceOptions {
   int truth_texture = 1024;
   MountingTolerance mounting;             // how the mounted cameras deviate from the rig's design
   std::map<std::string, CameraDisplacement> moved;  // cameras knocked out of place (by position)
+  PhotometryOptions photometry;           // bodies' exposure and colour, flash output (photometry.h)
 };
 
 class RenderSource : public ImageSource {
@@ -45,7 +48,9 @@ class RenderSource : public ImageSource {
   Result<const TargetScene*> TargetFor(int pose);
   const std::vector<RigCamera>& cameras() const { return scaled_; }  // at image scale
   const IctModel& model() const { return *model_; }
+  // Body `camera`'s render settings: its fixed exposure and white balance, without a shot's flicker.
   RenderOptions render_options(int camera) const;
+  const BodyPhotometry& photometry(int camera) const { return bodies_[camera]; }
 
  private:
   RenderSource() = default;
@@ -53,6 +58,7 @@ class RenderSource : public ImageSource {
   std::shared_ptr<IctModel> model_;
   std::vector<ExpressionDef> expressions_;
   std::vector<RigCamera> scaled_;
+  std::vector<BodyPhotometry> bodies_;  // per camera
   std::mutex mu_;
   std::string cached_key_;
   std::unique_ptr<Scene3d> cached_;

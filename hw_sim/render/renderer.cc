@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "common/base/parallel.h"
+#include "common/image/srgb.h"
 #include "hw_sim/face/dense_mesh.h"
 
 namespace facerig::sim {
@@ -17,16 +18,7 @@ constexpr int kBandRows = 32;
 
 uint64_t Mix(uint64_t x) { return Mix64(x); }
 
-double Gauss(uint64_t h) {  // Box-Muller from one hash
-  double u1 = (static_cast<double>(h >> 11) + 0.5) * (1.0 / 9007199254740992.0);
-  double u2 = static_cast<double>(Mix(h) >> 11) * (1.0 / 9007199254740992.0);
-  return std::sqrt(-2 * std::log(u1)) * std::cos(6.283185307179586 * u2);
-}
 
-double ToSrgb(double x) {
-  x = std::clamp(x, 0.0, 1.0);
-  return x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1 / 2.4) - 0.055;
-}
 
 }  // namespace
 
@@ -113,39 +105,101 @@ void Renderer::Raster(const RigCamera& cam, int s, int threads,
   }, threads);
 }
 
-Eigen::Vector3d Renderer::Shade(const Hit& h, const Eigen::Vector3d& cam_center) const {
+std::vector<Light> Lighting::DefaultLights() {
+  return {{Eigen::Vector3d(-0.5, 0.4, 1).normalized(), 0.2}, {Eigen::Vector3d(0.5, 0.4, 1).normalized(), 0.2},
+          {Eigen::Vector3d(0, -0.3, 1).normalized(), 0.2}, {Eigen::Vector3d(0, 0.8, 0.6).normalized(), 0.2}};
+}
+
+Renderer::Renderer(const RenderMesh* mesh, AlbedoFn skin_albedo) : mesh_(mesh) {
+  skin_ = [a = std::move(skin_albedo)](double u, double v, double) {
+    SkinSample s;
+    s.albedo = a(u, v);
+    return s;
+  };
+}
+
+namespace {
+constexpr double kF0 = 0.028;  // Fresnel reflectance at normal incidence, n = 1.38
+
+// The specular lobe of one head (see the header), without rho_s.
+double SpecularLobe(const Eigen::Vector3d& n, const Eigen::Vector3d& l, const Eigen::Vector3d& view, double m) {
+  const double nl = n.dot(l);
+  if (nl <= 0) return 0;
+  const Eigen::Vector3d hv = (l + view).normalized();
+  const double nh = n.dot(hv);
+  if (nh <= 0) return 0;
+  const double e = std::max(1.0, 2 / (m * m) - 2);
+  const double vh = std::clamp(view.dot(hv), 0.0, 1.0);
+  const double fresnel = (kF0 + (1 - kF0) * std::pow(1 - vh, 5)) / kF0;
+  return fresnel * (e + 8) / (8 * 3.141592653589793) * std::pow(nh, e) * nl;
+}
+
+// The surface gradients of u and v over triangle (A, B, C) with UVs (a, b, c): the vectors in the
+// triangle's plane with grad u . (B - A) = b.u - a.u, and so on.
+void UvGradients(const Eigen::Vector3d& A, const Eigen::Vector3d& B, const Eigen::Vector3d& C, const Eigen::Vector2d& a,
+                 const Eigen::Vector2d& b, const Eigen::Vector2d& c, Eigen::Vector3d* gu, Eigen::Vector3d* gv) {
+  const Eigen::Vector3d e1 = B - A, e2 = C - A;
+  const double g11 = e1.dot(e1), g12 = e1.dot(e2), g22 = e2.dot(e2), det = g11 * g22 - g12 * g12;
+  if (std::abs(det) < 1e-18) {
+    gu->setZero();
+    gv->setZero();
+    return;
+  }
+  const Eigen::Vector2d du(b.x() - a.x(), c.x() - a.x()), dv(b.y() - a.y(), c.y() - a.y());
+  // grad = [e1 e2] G^-1 d
+  auto solve = [&](const Eigen::Vector2d& d) {
+    const double x = (g22 * d.x() - g12 * d.y()) / det, y = (-g12 * d.x() + g11 * d.y()) / det;
+    return Eigen::Vector3d(x * e1 + y * e2);
+  };
+  *gu = solve(du);
+  *gv = solve(dv);
+}
+}  // namespace
+
+Eigen::Vector3d Renderer::Shade(const Hit& h, const Eigen::Vector3d& cam_center, double mm_per_depth,
+                                bool specular) const {
   const RenderMesh& m = *mesh_;
   const int a = m.triangles(h.tri, 0), b = m.triangles(h.tri, 1), c = m.triangles(h.tri, 2);
   Eigen::Vector3d X = h.b0 * m.positions.row(a) + h.b1 * m.positions.row(b) + h.b2 * m.positions.row(c);
-  Eigen::Vector3d n = (h.b0 * m.normals.row(a) + h.b1 * m.normals.row(b) + h.b2 * m.normals.row(c)).normalized();
+  const bool detailed = m.shading_normals.rows() == m.positions.rows();
+  const Eigen::MatrixXd& N = detailed ? m.shading_normals : m.normals;
+  Eigen::Vector3d n = (h.b0 * N.row(a) + h.b1 * N.row(b) + h.b2 * N.row(c)).normalized();
   Eigen::Vector3d view = (cam_center - X).normalized();
-  if (n.dot(view) < 0) n = -n;
   Eigen::Vector3d albedo = Eigen::Vector3d::Zero();
+  double rho_s = 0, rough = 0.35;
   switch (m.material[h.tri]) {
     case Material::kSkin: {
-      Eigen::Vector2d uv = h.b0 * m.uvs.row(m.triangle_uvs(h.tri, 0)) + h.b1 * m.uvs.row(m.triangle_uvs(h.tri, 1)) +
-                           h.b2 * m.uvs.row(m.triangle_uvs(h.tri, 2));
-      albedo = albedo_(uv.x(), uv.y());
+      const Eigen::Vector2d ua = m.uvs.row(m.triangle_uvs(h.tri, 0)), ub = m.uvs.row(m.triangle_uvs(h.tri, 1)),
+                            uc = m.uvs.row(m.triangle_uvs(h.tri, 2));
+      const Eigen::Vector2d uv = h.b0 * ua + h.b1 * ub + h.b2 * uc;
+      const SkinSample s = skin_(uv.x(), uv.y(), h.z * mm_per_depth);
+      albedo = s.albedo;
+      rho_s = s.specular;
+      rough = s.roughness;
+      if (detailed && (s.detail_gradient.x() != 0 || s.detail_gradient.y() != 0)) {
+        Eigen::Vector3d gu, gv;
+        UvGradients(m.positions.row(a), m.positions.row(b), m.positions.row(c), ua, ub, uc, &gu, &gv);
+        n = (n - s.detail_gradient.x() * gu - s.detail_gradient.y() * gv).normalized();
+      }
       break;
     }
     case Material::kEyeball: {
       double f = n.z();  // the eyes look along +z
       albedo = f > 0.995 ? Eigen::Vector3d(0.02, 0.02, 0.02) : f > 0.975 ? Eigen::Vector3d(0.25, 0.15, 0.08)
                                                                           : Eigen::Vector3d(0.8, 0.78, 0.75);
+      rho_s = 0.5;
+      rough = 0.1;
       break;
     }
     case Material::kMouth: albedo = Eigen::Vector3d(0.12, 0.04, 0.04); break;
   }
-  // The rig's light set: near-uniform frontal softboxes (world directions towards the lights).
-  static const Eigen::Vector3d L[4] = {Eigen::Vector3d(-0.5, 0.4, 1).normalized(), Eigen::Vector3d(0.5, 0.4, 1).normalized(),
-                                       Eigen::Vector3d(0, -0.3, 1).normalized(), Eigen::Vector3d(0, 0.8, 0.6).normalized()};
-  double diffuse = 0.32, spec = 0;
-  for (const auto& l : L) {
-    diffuse += 0.2 * std::max(0.0, n.dot(l));
-    Eigen::Vector3d hv = (l + view).normalized();
-    spec += std::pow(std::max(0.0, n.dot(hv)), 40);
+  if (n.dot(view) < 0) n = -n;
+  double diffuse = lighting_.ambient, spec = 0;
+  for (const Light& l : lighting_.lights) {
+    diffuse += l.intensity * std::max(0.0, n.dot(l.direction));
+    if (specular && rho_s > 0) spec += l.intensity * SpecularLobe(n, l.direction, view, rough);
   }
-  return albedo * diffuse + Eigen::Vector3d::Constant(0.03 * spec);
+  return albedo * diffuse + Eigen::Vector3d::Constant(rho_s * spec);
 }
 
 Image8 Renderer::Render(const RigCamera& cam, const RenderOptions& o) const {
@@ -156,6 +210,8 @@ Image8 Renderer::Render(const RigCamera& cam, const RenderOptions& o) const {
   const int s = std::max(1, o.supersample);
   const Eigen::Vector3d center = cam.Center();
   const Eigen::Vector3d background(0.02, 0.02, 0.022);
+  const double mm_per_depth = 1.0 / (cam.fx * s);
+  const Eigen::Vector3d gain = o.exposure * o.white_balance;
   Raster(cam, s, o.threads, [&](int y0, int y1, const std::vector<Hit>& hits) {
     const int W = cam.width * s;
     for (int y = y0; y < y1; ++y) {
@@ -164,15 +220,15 @@ Image8 Renderer::Render(const RigCamera& cam, const RenderOptions& o) const {
         for (int j = 0; j < s; ++j) {
           for (int i = 0; i < s; ++i) {
             const Hit& h = hits[static_cast<size_t>((y - y0) * s + j) * W + x * s + i];
-            sum += h.tri >= 0 ? Shade(h, center) : background;
+            sum += h.tri >= 0 ? Shade(h, center, mm_per_depth, o.specular) : background;
           }
         }
-        sum *= o.exposure / (s * s);
+        sum = sum.cwiseProduct(gain) / (s * s);
         uint8_t* p = &img.rgb[(static_cast<size_t>(y) * cam.width + x) * 3];
         for (int c = 0; c < 3; ++c) {
           uint64_t hsh = Mix(o.seed ^ Mix(static_cast<uint64_t>(cam.index) * 1000003 + c) ^
                              (static_cast<uint64_t>(y) << 32 | static_cast<uint32_t>(x)));
-          double v = 255 * ToSrgb(sum[c]) + o.noise_sigma * Gauss(hsh);
+          double v = 255 * LinearToSrgb(sum[c]) + o.noise_sigma * HashToGauss(hsh);
           p[c] = static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L));
         }
       }

@@ -5,8 +5,10 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "common/base/hash.h"
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
+#include "common/image/srgb.h"
 #include "common/camera/rig_io.h"
 
 namespace facerig::sim {
@@ -36,6 +38,7 @@ Scene3d::Scene3d(const IctModel& model, Subject subject, const ExpressionDef* ex
   dense_ = std::move(skin.dense);
   landmarks_ = std::move(skin.landmarks);
   mesh_.Append(dense_.positions, dense_.triangles, dense_.triangle_uvs, dense_.uvs, Material::kSkin, &dense_.normals);
+  mesh_.shading_normals = VertexNormals(dense_.base, dense_.triangles);
   // Eyeballs and mouth socket at base resolution, in their own vertex blocks.
   auto part = [&](int first, int last, Material mat) {
     std::vector<int> tris = model.TrianglesInRange(first, last);
@@ -47,8 +50,28 @@ Scene3d::Scene3d(const IctModel& model, Subject subject, const ExpressionDef* ex
   };
   part(IctRegions::kEyeballLeftBegin, IctRegions::kEyeballRightEnd, Material::kEyeball);
   part(IctRegions::kSkinEnd + 1, IctRegions::kMouthSocketEnd, Material::kMouth);
+  // The eyes and the socket carry no detail: their shading normals are their own.
+  mesh_.shading_normals.conservativeResize(mesh_.positions.rows(), 3);
+  mesh_.shading_normals.bottomRows(mesh_.positions.rows() - dense_.positions.rows()) =
+      mesh_.normals.bottomRows(mesh_.positions.rows() - dense_.positions.rows());
+  Lighting lighting;
+  const uint64_t take_key = Mix64(subject_.seed ^ Mix64(std::hash<std::string>{}(expression_) ^ Mix64(take_ + 1)));
+  for (size_t k = 0; k < lighting.lights.size(); ++k) {
+    lighting.lights[k].intensity *= FlashOutput(take_key, static_cast<int>(k), o.photometry);
+  }
   const AlbedoField* alb = albedo_.get();
-  renderer_ = std::make_unique<Renderer>(&mesh_, [alb](double u, double v) { return alb->At(u, v); });
+  const DetailField* det = detail_.get();
+  renderer_ = std::make_unique<Renderer>(
+      &mesh_,
+      [alb, det, w = DetailWeights::From(weights_)](double u, double v, double footprint_mm) {
+        SkinSample s;
+        s.albedo = alb->At(u, v, footprint_mm);
+        s.specular = alb->Specular(u, v);
+        s.roughness = alb->Roughness(u, v);
+        s.detail_gradient = det->GradientUv(u, v, w, footprint_mm);
+        return s;
+      },
+      lighting);
 }
 
 std::vector<std::array<double, 3>> ProjectLandmarks(const Scene3d& s, const RigCamera& cam, const DepthMap* depth) {
@@ -145,7 +168,7 @@ Status WriteTruth(const Scene3d& s, const IctModel& m, const std::vector<RigCame
       disp[static_cast<size_t>(y) * n + x] = static_cast<uint16_t>(std::clamp(std::lround((d - offset) / scale), 0L, 65535L));
       Eigen::Vector3d a = s.albedo().At(u, v);
       for (int c = 0; c < 3; ++c) {
-        double lin = a[c], srgb = lin <= 0.0031308 ? 12.92 * lin : 1.055 * std::pow(lin, 1 / 2.4) - 0.055;
+        const double srgb = LinearToSrgb(a[c]);
         alb[(static_cast<size_t>(y) * n + x) * 3 + c] = static_cast<uint8_t>(std::clamp(std::lround(srgb * 255), 0L, 255L));
       }
     }

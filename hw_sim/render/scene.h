@@ -2,6 +2,8 @@
 // mesh, the detailed (subdivided + displaced) skin, eyeballs and mouth socket for the renderer, the
 // detail and albedo fields, and the 68 landmarks on the detailed surface.
 //
+// Skin shading: albedo and specular from AlbedoField, the detail layer's gradient tilting the normal
+// of the surface before detail (renderer.h), under the rig's four heads at this take's output.
 // What cameras see: the detailed skin (ICT vertices 0..11247), the eyeballs (base resolution, a
 // simple sclera/iris/pupil albedo, no detail) and the mouth socket (dark, base resolution). Teeth,
 // gums and tongue are not rendered (masked by the socket).
@@ -17,6 +19,7 @@
 #include "hw_sim/face/skin.h"
 #include "hw_sim/face/subject.h"
 #include "common/camera/camera_model.h"
+#include "hw_sim/rig/photometry.h"
 #include "hw_sim/render/renderer.h"
 
 namespace facerig::sim {
@@ -26,6 +29,7 @@ struct SceneOptions {
   int levels = 2;         // subdivision levels of the skin (4 = full setting, ~2.9 M vertices)
   uint64_t take = 0;      // which take of (subject, expression): pose and performance differ per take
   RealismOptions realism; // hw_sim/face/anatomy.h; all on by default
+  PhotometryOptions photometry;  // the flash heads' output per take (photometry.h)
 };
 
 class Scene3d {

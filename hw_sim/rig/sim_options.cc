@@ -60,7 +60,7 @@ SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   r.KnownKeys(n, {"seed", "image_scale", "unit_lag_spread_ms", "jitter_ms", "sleep_after_s", "sleep_extra_ms",
                   "bus_mb_per_s", "write_ms", "card_mb", "battery_percent", "usb_timeout_ms", "motion_mm_per_s",
                   "card_dir", "faults", "usb_release_min_ms", "usb_release_max_ms", "images", "mesh_levels", "supersample", "truth_texture", "ict_dir",
-                  "expressions_file", "timing", "flash_duration_ms", "ambient_light", "moved_cameras"});
+                  "expressions_file", "timing", "flash_duration_ms", "ambient_light", "moved_cameras", "photometry"});
   SimOptions o;
   o.seed = static_cast<uint64_t>(r.Integer(n, "seed", 1, 0));
   o.image_scale = r.Number(n, "image_scale", o.image_scale, 1e-3, 1);
@@ -68,6 +68,20 @@ SimOptions ReadSimOptions(ConfigReader& r, const ConfigReader::Node& n) {
   o.jitter_ms = r.Number(n, "jitter_ms", o.jitter_ms, -1, 50);
   o.flash_duration_ms = r.Number(n, "flash_duration_ms", o.flash_duration_ms, 0.01, 50);
   o.ambient_light = r.Number(n, "ambient_light", o.ambient_light, 0, 1);
+  if (n.json->contains("photometry") && (*n.json)["photometry"].is_string()) {
+    if (r.Enum(n, "photometry", {"identical"}, "identical") == "identical") o.photometry = PhotometryOptions::Identical();
+  } else if (auto p = r.Object(n, "photometry", false)) {
+    PhotometryOptions& ph = o.photometry;
+    r.KnownKeys(*p, {"model_ev_min", "model_ev_max", "body_ev_sd", "flicker_ev_sd", "model_wb_sd", "body_wb_sd",
+                     "flash_ev_sd"});
+    ph.model_ev_min = r.Number(*p, "model_ev_min", ph.model_ev_min, -3, 3);
+    ph.model_ev_max = r.Number(*p, "model_ev_max", ph.model_ev_max, ph.model_ev_min, 3);
+    ph.body_ev_sd = r.Number(*p, "body_ev_sd", ph.body_ev_sd, 0, 1);
+    ph.flicker_ev_sd = r.Number(*p, "flicker_ev_sd", ph.flicker_ev_sd, 0, 1);
+    ph.model_wb_sd = r.Number(*p, "model_wb_sd", ph.model_wb_sd, 0, 0.3);
+    ph.body_wb_sd = r.Number(*p, "body_wb_sd", ph.body_wb_sd, 0, 0.3);
+    ph.flash_ev_sd = r.Number(*p, "flash_ev_sd", ph.flash_ev_sd, 0, 1);
+  }
   if (auto t = r.Object(n, "timing", false)) {
     for (const auto& [model, modes] : t->json->items()) {
       ConfigReader::Node mn{&modes, t->path + "/" + model};

@@ -8,6 +8,7 @@
 
 #include "common/base/result.h"
 #include "common/config/config_reader.h"
+#include "hw_sim/rig/photometry.h"
 #include "hw_sim/rig/shutter_timing.h"
 
 namespace facerig::sim {
@@ -58,6 +59,9 @@ struct SimOptions {
   std::map<std::string, ShutterTimingTable> timing;
   double flash_duration_ms = 1.0;  // the strobe's light pulse (t.1 time), from the strobe line's edge
   double ambient_light = 0.03;     // with the rig lit by strobes: a frame that missed the flash gets this
+  // How bodies and flash heads differ in exposure and colour (photometry.h). Config: "photometry":
+  // {"body_ev_sd": 0.05, ...} with PhotometryOptions' field names, or "identical" for none.
+  PhotometryOptions photometry;
                                    //   fraction of a normal exposure (the modelling lights)
   double sleep_after_s = 30;       // a body without focus held falls asleep after this long
   double sleep_extra_ms = 180;     // extra shutter lag of a sleeping body

@@ -231,14 +231,39 @@ Result<std::vector<Photo>> LoadFolderPhotos(const fs::path& calibration, const f
 }
 
 Status TextureOne(const Mesh& tu, const std::vector<Photo>& photos, const Mesh* occluder, int size, int threads,
-                  const fs::path& stem) {
+                  bool exposure_compensation, const fs::path& stem) {
   Timer t;
   TextureOptions o;
   o.size = size;
   o.threads = threads;
+  o.exposure_compensation = exposure_compensation;
   auto tex = ComputeTexture(tu, photos, o, occluder);
   if (!tex.ok()) return tex.error();
   if (Status s = WriteTexture(stem, *tex); !s.ok()) return s;
+  // The gains divided out, per camera (the body's exposure and white balance against the rig's mean).
+  json cams = json::object();
+  double lo = 1e9, hi = -1e9;
+  int own = 0;
+  for (size_t c = 0; c < photos.size(); ++c) {
+    const Eigen::Vector3d& g = tex->camera_gain[c];
+    const bool estimated = tex->gain_samples[c] >= o.min_gain_samples && exposure_compensation;
+    cams[photos[c].camera.name.empty() ? std::to_string(c) : photos[c].camera.name] = {
+        {"gain_rgb", {g.x(), g.y(), g.z()}}, {"texels", tex->gain_samples[c]}, {"estimated", estimated}};
+    if (estimated) {
+      ++own;
+      lo = std::min(lo, std::log2(g.y()));
+      hi = std::max(hi, std::log2(g.y()));
+    }
+  }
+  json gj{{"exposure_compensation", exposure_compensation},
+          {"meaning", "linear per-channel gain divided out of each photo before blending (recon/texture/texture.h); "
+                      "1 = not estimated (too few shared texels) or compensation off"},
+          {"cameras", cams}};
+  if (Status s = AtomicWriteFile(fs::path(stem.string() + "_gains.json"), gj.dump(1) + "\n"); !s.ok()) return s;
+  if (exposure_compensation) {
+    Log()->info("texture: per-camera gains for {} of {} photos, green spread {:.2f} EV", own, photos.size(),
+                own ? hi - lo : 0.0);
+  }
   Log()->info("texture map {}^2 from {} photos in {:.1f} s: coverage {:.3f} -> {}.png", size, photos.size(), t.s(),
               tex->coverage, stem.string());
   return OkStatus();
@@ -330,7 +355,7 @@ Status RunTexture(const TextureArgs& a) {
     if (!s.ok()) return s.error();
     occ = std::move(*s);
   }
-  return TextureOne(*tu, *photos, occ ? &*occ : nullptr, a.size, a.threads, a.out);
+  return TextureOne(*tu, *photos, occ ? &*occ : nullptr, a.size, a.threads, a.exposure_compensation, a.out);
 }
 
 Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
@@ -600,7 +625,7 @@ Status RunSession(const SessionArgs& a) {
       fail(s.error());
       continue;
     }
-    if (Status s = TextureOne(*tu, *photos, &*scan, a.texture_size, a.common.threads, out / "texture"); !s.ok()) { fail(s.error()); continue; }
+    if (Status s = TextureOne(*tu, *photos, &*scan, a.texture_size, a.common.threads, a.texture_exposure_compensation, out / "texture"); !s.ok()) { fail(s.error()); continue; }
     summary.push_back({{"expression", name}, {"capture", c.id}, {"take", c.take}, {"folder", out.string()}});
     ++done;
   }

@@ -66,7 +66,8 @@ struct TextureArgs {
   std::filesystem::path photos;             // folder of <position>_<serial>.jpg
   std::filesystem::path scan;               // optional occluder for visibility
   int size = 4096;
-  std::filesystem::path out;                // stem: <out>.png, <out>_views.png
+  bool exposure_compensation = true;        // per-camera gains divided out (texture.h)
+  std::filesystem::path out;                // stem: <out>.png, <out>_views.png, <out>_gains.json
   int threads = 0;
 };
 Status RunTexture(const TextureArgs& args);
@@ -122,6 +123,7 @@ struct SessionArgs {
   bool calibration_from_sim_truth = false;  // simulated rig: each capture's truth/params.json (ablation until
                                             // the rig is calibrated from its own photos; recorded)
   int dpmap_size = 4096, texture_size = 4096;
+  bool texture_exposure_compensation = true;  // texture.h
   double dpmap_scale_mm = 32.0;             // the displacement map's smoothing scale (widest detail kept)
   ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
   bool rig = true;                          // last stage: the subject's 52 blendshapes (<out>/rig/rig.frrig)

@@ -74,6 +74,8 @@ int main(int argc, char** argv) {
   t->add_option("--photos", tx.photos, "folder of <position>_<serial>.jpg")->required()->check(CLI::ExistingDirectory);
   t->add_option("--scan", tx.scan, "raw scan as occluder (optional)");
   t->add_option("--size", tx.size, "texels per side")->capture_default_str();
+  bool tx_raw = false;
+  t->add_flag("--no-exposure-compensation", tx_raw, "blend the photos as they are, without per-camera gains");
   t->add_option("--out", tx.out, "output stem")->required();
   t->add_option("--threads", tx.threads, "worker threads (0 = all cores)");
 
@@ -154,6 +156,8 @@ int main(int argc, char** argv) {
   s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
   s->add_option("--expression-basis", se.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));
   s->add_option("--texture-size", se.texture_size, "texture map texels per side")->capture_default_str();
+  bool se_raw = false;
+  s->add_flag("--no-exposure-compensation", se_raw, "texture maps: blend the photos without per-camera gains");
   bool no_rig = false;
   s->add_flag("--no-rig", no_rig, "skip the last stage (rigging the subject's 52 blendshapes)");
   s->add_option("--model-dir", se.model_dir, "after rigging, add the subject to this bilinear model folder");
@@ -239,6 +243,7 @@ int main(int argc, char** argv) {
   } else if (*b) {
     st = RunRebuild(rb);
   } else if (*t) {
+    tx.exposure_compensation = !tx_raw;
     st = RunTexture(tx);
   } else if (*tr) {
     st = RunTrainLandmarks(tl);
@@ -252,6 +257,7 @@ int main(int argc, char** argv) {
   } else if (*s) {
     se.common = common;
     se.rig = !no_rig;
+    se.texture_exposure_compensation = !se_raw;
     st = RunSession(se);
   } else if (*e) {
     ev.common = common;

@@ -4,11 +4,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 
 #include "common/base/parallel.h"
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
+#include "common/image/srgb.h"
 #include "recon/dpmap/displacement.h"
 #include "recon/geom/topology.h"
 #include "recon/uvmap/uv_raster.h"
@@ -18,7 +20,8 @@ namespace facerig::recon {
 Status TextureOptions::Check() const {
   if (size < 16 || size > 16384) return MakeError(ErrorCode::kInvalidArgument, "texture: size must be in 16..16384");
   if (base_levels < 0 || base_levels > 4) return MakeError(ErrorCode::kInvalidArgument, "texture: base_levels must be in 0..4");
-  if (!(min_cos >= 0 && min_cos < 1) || angle_power < 0 || !(depth_tolerance_mm > 0) || fill_texels < 0) {
+  if (!(min_cos >= 0 && min_cos < 1) || angle_power < 0 || !(depth_tolerance_mm > 0) || fill_texels < 0 ||
+      gain_grid < 8 || gain_iterations < 1 || min_gain_samples < 1) {
     return MakeError(ErrorCode::kInvalidArgument, "texture: options out of range");
   }
   return OkStatus();
@@ -75,6 +78,100 @@ Eigen::Vector3d Bilinear(const Photo& p, double x, double y) {
 }
 }  // namespace
 
+namespace {
+// A camera's view of one texel: its weight and colour (the photos' encoding, 0..255).
+struct TexelView {
+  int camera;
+  double weight;
+  Eigen::Vector3d colour;
+};
+using ObserveFn = std::function<void(int texel, std::vector<TexelView>* views)>;
+
+// The median of `x` (reordered); the mean of the middle two for an even count.
+double Median(std::vector<double>* x) {
+  const size_t n = x->size(), h = n / 2;
+  std::nth_element(x->begin(), x->begin() + h, x->end());
+  if (n % 2) return (*x)[h];
+  return ((*x)[h] + *std::max_element(x->begin(), x->begin() + h)) / 2;
+}
+
+// The per-camera, per-channel gains of the header, from a grid of texels seen by several cameras.
+void EstimateGains(const TextureOptions& o, const UvRaster& r, const ObserveFn& observe, TextureMap* t) {
+  const int ncam = static_cast<int>(t->camera_gain.size());
+  const int stride = std::max(1, o.size / o.gain_grid);
+  struct Group {
+    std::vector<int> camera;
+    std::vector<Eigen::Vector3d> y;  // log linear colour
+  };
+  const int rows = (o.size + stride - 1) / stride;
+  std::vector<std::vector<Group>> per_row(rows);
+  ParallelFor(rows, [&](int ry) {
+    std::vector<TexelView> views;
+    const int y = ry * stride;
+    for (int x = 0; x < o.size; x += stride) {
+      const int i = y * o.size + x;
+      if (r.tri[i] < 0) continue;
+      observe(i, &views);
+      Group g;
+      for (const TexelView& v : views) {
+        // Clipped or nearly black values say nothing about the gain.
+        if (v.colour.minCoeff() < 8 || v.colour.maxCoeff() > 247) continue;
+        if (v.weight < std::pow(o.gain_min_cos, o.angle_power)) continue;
+        Eigen::Vector3d lin;
+        for (int k = 0; k < 3; ++k) lin[k] = std::log(SrgbToLinear(v.colour[k] / 255));
+        g.camera.push_back(v.camera);
+        g.y.push_back(lin);
+      }
+      if (g.camera.size() >= 2) per_row[ry].push_back(std::move(g));
+    }
+  }, o.threads);
+  std::vector<Group> groups;
+  for (auto& row : per_row) {
+    for (auto& g : row) groups.push_back(std::move(g));
+  }
+  for (const Group& g : groups) {
+    for (int c : g.camera) ++t->gain_samples[c];
+  }
+  std::vector<Eigen::Vector3d> lg(ncam, Eigen::Vector3d::Zero());
+  std::vector<Eigen::Vector3d> a(groups.size());
+  std::vector<std::vector<double>> res(ncam);
+  for (int it = 0; it < o.gain_iterations; ++it) {
+    ParallelFor(static_cast<int>(groups.size()), [&](int k) {
+      // The texel's value: the median over its views (a highlight in one view must not move it).
+      std::vector<double> col(groups[k].camera.size());
+      for (int ch = 0; ch < 3; ++ch) {
+        for (size_t j = 0; j < col.size(); ++j) col[j] = groups[k].y[j][ch] - lg[groups[k].camera[j]][ch];
+        a[k][ch] = Median(&col);
+      }
+    }, o.threads);
+    for (int ch = 0; ch < 3; ++ch) {
+      for (auto& v : res) v.clear();
+      for (size_t k = 0; k < groups.size(); ++k) {
+        for (size_t j = 0; j < groups[k].camera.size(); ++j) {
+          res[groups[k].camera[j]].push_back(groups[k].y[j][ch] - a[k][ch]);
+        }
+      }
+      double mean = 0;
+      int used = 0;
+      for (int c = 0; c < ncam; ++c) {
+        if (t->gain_samples[c] < o.min_gain_samples) continue;
+        lg[c][ch] = Median(&res[c]);
+        mean += lg[c][ch];
+        ++used;
+      }
+      if (used == 0) return;
+      mean /= used;
+      for (int c = 0; c < ncam; ++c) {
+        if (t->gain_samples[c] >= o.min_gain_samples) lg[c][ch] -= mean;
+      }
+    }
+  }
+  for (int c = 0; c < ncam; ++c) {
+    t->camera_gain[c] = t->gain_samples[c] >= o.min_gain_samples ? Eigen::Vector3d(lg[c].array().exp()) : Eigen::Vector3d::Ones();
+  }
+}
+}  // namespace
+
 Result<TextureMap> ComputeTexture(const Mesh& tu, const std::vector<Photo>& photos, const TextureOptions& o,
                                   const Mesh* occluder) {
   if (Status s = o.Check(); !s.ok()) return s.error();
@@ -101,37 +198,51 @@ Result<TextureMap> ComputeTexture(const Mesh& tu, const std::vector<Photo>& phot
   t.rgb.assign(static_cast<size_t>(texels) * 3, 0);
   t.valid.assign(texels, 0);
   t.views.assign(texels, 0);
+  // The cameras that see texel i.
+  const ObserveFn observe = [&](int i, std::vector<TexelView>* out) {
+    out->clear();
+    Eigen::Vector3d p = r.Position(i, B.V, B.F), n = r.Normal(i, N, B.F);
+    for (size_t c = 0; c < photos.size(); ++c) {
+      const Photo& ph = photos[c];
+      Eigen::Vector3d to = ph.camera.Center() - p;
+      double cosv = n.dot(to) / to.norm();
+      if (cosv < o.min_cos) continue;
+      Eigen::Vector2d px;
+      double z = 0;
+      if (!ph.camera.Project(p, &px, &z)) continue;
+      if (px.x() < 0.5 || px.y() < 0.5 || px.x() > ph.width - 0.5 || px.y() > ph.height - 0.5) continue;
+      int ix = std::min(ph.width - 1, static_cast<int>(px.x())), iy = std::min(ph.height - 1, static_cast<int>(px.y()));
+      if (z > depth[c][static_cast<size_t>(iy) * ph.width + ix] + o.depth_tolerance_mm) continue;  // occluded
+      out->push_back({static_cast<int>(c), std::pow(cosv, o.angle_power), Bilinear(ph, px.x(), px.y())});
+    }
+  };
+  t.camera_gain.assign(photos.size(), Eigen::Vector3d::Ones());
+  t.gain_samples.assign(photos.size(), 0);
+  if (o.exposure_compensation && photos.size() > 1) EstimateGains(o, r, observe, &t);
   std::vector<float> colour(static_cast<size_t>(texels) * 3, 0.f);
   std::vector<char> covered(texels, 0);
   ParallelFor(o.size, [&](int y) {
+    std::vector<TexelView> seen;
     for (int x = 0; x < o.size; ++x) {
       const int i = y * o.size + x;
       if (r.tri[i] < 0) continue;
       covered[i] = 1;
-      Eigen::Vector3d p = r.Position(i, B.V, B.F), n = r.Normal(i, N, B.F);
+      observe(i, &seen);
       Eigen::Vector3d sum = Eigen::Vector3d::Zero();
       double wsum = 0;
-      int views = 0;
-      for (size_t c = 0; c < photos.size(); ++c) {
-        const Photo& ph = photos[c];
-        Eigen::Vector3d to = ph.camera.Center() - p;
-        double cosv = n.dot(to) / to.norm();
-        if (cosv < o.min_cos) continue;
-        Eigen::Vector2d px;
-        double z = 0;
-        if (!ph.camera.Project(p, &px, &z)) continue;
-        if (px.x() < 0.5 || px.y() < 0.5 || px.x() > ph.width - 0.5 || px.y() > ph.height - 0.5) continue;
-        int ix = std::min(ph.width - 1, static_cast<int>(px.x())), iy = std::min(ph.height - 1, static_cast<int>(px.y()));
-        if (z > depth[c][static_cast<size_t>(iy) * ph.width + ix] + o.depth_tolerance_mm) continue;  // occluded
-        double w = std::pow(cosv, o.angle_power);
-        sum += w * Bilinear(ph, px.x(), px.y());
-        wsum += w;
-        ++views;
+      for (const TexelView& s : seen) {
+        const Eigen::Vector3d& g = t.camera_gain[s.camera];
+        Eigen::Vector3d c = s.colour;
+        if (g != Eigen::Vector3d::Ones()) {
+          for (int k = 0; k < 3; ++k) c[k] = 255 * LinearToSrgb(SrgbToLinear(c[k] / 255) / g[k]);
+        }
+        sum += s.weight * c;
+        wsum += s.weight;
       }
       if (wsum <= 0) continue;
       for (int k = 0; k < 3; ++k) colour[static_cast<size_t>(i) * 3 + k] = static_cast<float>(sum[k] / wsum);
       t.valid[i] = 1;
-      t.views[i] = static_cast<uint8_t>(std::min(views, 255));
+      t.views[i] = static_cast<uint8_t>(std::min(static_cast<int>(seen.size()), 255));
     }
   }, o.threads);
   int seen = 0, cov = 0;

@@ -7,6 +7,8 @@
 #include "common/config/config_reader.h"
 #include "common/rig/rig_spec.h"
 #include "hw_sim/render/rig_layout.h"
+#include "hw_sim/rig/photometry.h"
+#include "common/image/srgb.h"
 #include "hw_sim/render/scene.h"
 #include "recon/template/template.h"
 #include "recon/testing/sim_scan.h"
@@ -18,23 +20,31 @@ namespace fs = std::filesystem;
 struct Views {
   std::unique_ptr<sim::Scene3d> scene;
   std::vector<Photo> photos;
+  std::vector<Eigen::Vector3d> true_gain;  // per photo: exposure x white balance, linear
   Mesh tu;
 };
 
-// Renders the frontal cameras of the sim rig (1/16 scale) for subject `seed`.
-Views Render(uint64_t seed) {
+// Renders the frontal cameras of the sim rig (1/16 scale) for subject `seed`, each body with the
+// sim's default photometric differences (hw_sim/rig/photometry.h) and a shot's flicker.
+Views Render(uint64_t seed, bool specular = true) {
   const auto& w = testing::World();
   auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
   RigSpec rig = ReadRigSpec(*r, false);
   Views v;
   v.scene = std::make_unique<sim::Scene3d>(w.model, sim::MakeSubject(seed, 100), nullptr, sim::SceneOptions{2});
   auto cams = sim::MakeRigCameras(rig, sim::RigTarget(w.model));
-  sim::RenderOptions ro;
+  const sim::PhotometryOptions ph;
   for (const auto& c : cams) {
     if (c.name[0] != 'F') continue;
     RigCamera s = c.Scaled(1.0 / 16);
+    sim::BodyPhotometry body = sim::MakeBodyPhotometry(c.model, c.index, seed, ph);
+    sim::RenderOptions ro;
+    ro.exposure = body.exposure * sim::ShotFlicker(seed, c.index, 1, ph);
+    ro.white_balance = body.white_balance;
+    ro.specular = specular;
     sim::Image8 img = v.scene->renderer().Render(s, ro);
     v.photos.push_back(Photo{s, img.width, img.height, img.rgb});
+    v.true_gain.push_back(ro.exposure * ro.white_balance);
   }
   TemplateOptions to;
   to.identities = 0;
@@ -86,6 +96,72 @@ TEST(Texture, MatchesTheTrueAlbedo) {
   EXPECT_GT(corr, 0.85);
   EXPECT_GT(t->coverage, 0.5);
   ASSERT_TRUE(WriteTexture(fs::path(FACERIG_BINARY_DIR) / "test-tmp/texture", *t).ok());
+}
+
+// Each body's gain is recovered up to the common factor (the gauge): e_ck = log(g_est / g_true),
+// centred over the cameras.
+//  - On diffuse-only photos (the estimator's model, header): |e_ck| < 1 %, the bar because it is
+//    about the smallest brightness step a viewer sees (Weber fraction of luminance, ~1-2 %): a seam
+//    under it is invisible.
+//  - On the sim's skin with its specular lobe, the highlights move the medians: the 1 % bar holds
+//    for the rms over the cameras (asserted), NOT for every camera (worst 1.1 / 1.5 / 2.2 % in
+//    R / G / B on this subject, printed).
+// The bodies differ by several times the bar, which the test checks too so that it cannot pass on
+// identical bodies.
+TEST(Texture, RecoversEachBodysGain) {
+  Views v = Render(43);
+  Views d = Render(43, /*specular=*/false);
+  TextureOptions o;
+  o.size = 512;
+  Mesh occ{v.scene->dense().positions, v.scene->dense().triangles, {}, {}};
+  auto t = ComputeTexture(v.tu, v.photos, o, &occ);
+  auto td = ComputeTexture(d.tu, d.photos, o, &occ);
+  ASSERT_TRUE(t.ok()) << t.error().ToString();
+  ASSERT_TRUE(td.ok()) << td.error().ToString();
+  ASSERT_EQ(t->camera_gain.size(), v.photos.size());
+  auto centre = [](std::vector<double>* x) {
+    double m = 0;
+    for (double e : *x) m += e / x->size();
+    double worst = 0;
+    for (double& e : *x) worst = std::max(worst, std::abs(e -= m));
+    return worst;
+  };
+  for (int ch = 0; ch < 3; ++ch) {
+    for (const auto* tex : {&*td, &*t}) {
+      const bool diffuse = tex == &*td;
+      std::vector<double> err, truth;
+      std::vector<size_t> cam;
+      for (size_t c = 0; c < v.photos.size(); ++c) {
+        if (tex->gain_samples[c] < o.min_gain_samples) continue;
+        err.push_back(std::log(tex->camera_gain[c][ch]) - std::log(v.true_gain[c][ch]));
+        truth.push_back(std::log(v.true_gain[c][ch]));
+        cam.push_back(c);
+      }
+      ASSERT_GE(err.size(), v.photos.size() * 3 / 4) << "cameras with too few shared texels";
+      const double worst_err = centre(&err), worst_spread = centre(&truth);
+      double rms_err = 0, rms_truth = 0;
+      for (size_t k = 0; k < err.size(); ++k) {
+        rms_err += err[k] * err[k] / err.size();
+        rms_truth += truth[k] * truth[k] / err.size();
+        if (diffuse) {
+          EXPECT_LT(std::abs(err[k]), 0.01) << "channel " << ch << ", camera " << v.photos[cam[k]].camera.name;
+        }
+      }
+      rms_err = std::sqrt(rms_err);
+      rms_truth = std::sqrt(rms_truth);
+      EXPECT_LT(rms_err, 0.01) << "channel " << ch;
+      std::printf("%s photos, channel %d: %zu cameras, true gains within +-%.1f %% (rms %.1f %%), estimate off by at "
+                  "most %.2f %% (rms %.2f %%)\n",
+                  diffuse ? "diffuse " : "specular", ch, err.size(), 100 * worst_spread, 100 * rms_truth,
+                  100 * worst_err, 100 * rms_err);
+      EXPECT_GT(worst_spread, 0.05) << "the rig's bodies should differ (photometry.h)";
+    }
+  }
+  // Without it the gains are left as they are.
+  o.exposure_compensation = false;
+  auto raw = ComputeTexture(v.tu, v.photos, o, &occ);
+  ASSERT_TRUE(raw.ok());
+  for (const auto& g : raw->camera_gain) EXPECT_EQ(g, Eigen::Vector3d::Ones());
 }
 
 TEST(Texture, BadInputs) {

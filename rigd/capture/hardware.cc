@@ -61,6 +61,7 @@ Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
       ro.motion_mm_per_s = config.sim.motion_mm_per_s;
       ro.seed = config.sim.seed;
       ro.truth_texture = config.sim.truth_texture;
+      ro.photometry = config.sim.photometry;
       for (const auto& [pos, m] : config.sim.moved_cameras) {
         ro.moved[pos] = {Eigen::Vector3d(m.shift_mm), Eigen::Vector3d(m.rotate_deg)};
       }
