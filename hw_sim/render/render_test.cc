@@ -6,6 +6,7 @@
 
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
+#include "common/image/srgb.h"
 #include "hw_sim/render/render_source.h"
 #include "common/camera/rig_io.h"
 
@@ -249,6 +250,134 @@ TEST(Render, SubjectMotionMakesLateExposuresDiffer) {
   ASSERT_TRUE(a.ok() && b.ok() && still.ok());
   EXPECT_EQ(*a, *still);  // at the scene's first exposure nothing has moved yet
   EXPECT_NE(*a, *b);
+}
+
+// A 100 mm square facing camera F14 at the rig's aim point, u along the camera's x axis (1 per 100 mm),
+// lit by one head along the centre pixel's view ray, no ambient light.
+struct PlaneScene {
+  RenderMesh mesh;
+  RigCamera cam;
+  Lighting light;
+  Eigen::Vector3d centre;
+  PlaneScene() {
+    cam = F().src->cameras()[14];
+    cam.k1 = cam.k2 = cam.p1 = cam.p2 = cam.k3 = 0;
+    centre = RigTarget(F().src->model());
+    const Eigen::Vector3d n = (cam.Center() - centre).normalized();
+    const Eigen::Vector3d x = cam.R.row(0).transpose(), y = n.cross(x).normalized();
+    Eigen::MatrixXd V(4, 3), UV(4, 2);
+    Eigen::MatrixXi Fc(2, 3);
+    int k = 0;
+    for (int j : {-1, 1}) {
+      for (int i : {-1, 1}) {
+        V.row(k) = (centre + 50.0 * i * x + 50.0 * j * y).transpose();
+        UV.row(k++) = Eigen::RowVector2d(0.5 + 0.5 * i, 0.5 + 0.5 * j);
+      }
+    }
+    Fc << 0, 1, 3, 0, 3, 2;
+    mesh.Append(V, Fc, Fc, UV, Material::kSkin);
+    light.ambient = 0;
+    light.lights = {{n, 1.0}};
+  }
+  // Linear value of the centre pixel's green channel.
+  double Centre(const SkinFn& skin, const RenderOptions& o) const {
+    Renderer r(&mesh, skin, light);
+    Image8 img = r.Render(cam, o);
+    Eigen::Vector2d px;
+    double z;
+    cam.Project(centre, &px, &z);
+    const uint8_t v = img.rgb[(static_cast<size_t>(px.y()) * img.width + static_cast<size_t>(px.x())) * 3 + 1];
+    return SrgbToLinear(v / 255.0);
+  }
+};
+
+// One 8-bit step of the sRGB curve near the linear value x, in linear units: the rounding bound.
+double Step(double x) { return SrgbToLinear(LinearToSrgb(x) + 1 / 255.0) - x; }
+
+TEST(Render, DetailGradientTiltsTheShadingNormalAsDerived) {
+  PlaneScene p;
+  RenderOptions o;
+  o.noise_sigma = 0;
+  // dd/du = 100 tan(30 deg) mm per UV unit over 100 mm per UV unit: a 30 deg slope, so the normal
+  // tilts by 30 deg from the light: 0.5 cos 30 deg.
+  const double g = 100 * std::tan(30 * 3.141592653589793 / 180);
+  SkinFn tilted = [g](double, double, double) {
+    SkinSample s;
+    s.albedo = Eigen::Vector3d::Constant(0.5);
+    s.detail_gradient = {g, 0};
+    return s;
+  };
+  // Without shading normals, the gradient is not used (the geometry is the detail).
+  EXPECT_NEAR(p.Centre(tilted, o), 0.5, Step(0.5));
+  p.mesh.shading_normals = p.mesh.normals;
+  const double want = 0.5 * std::cos(30 * 3.141592653589793 / 180);
+  EXPECT_NEAR(p.Centre(tilted, o), want, Step(want));
+}
+
+TEST(Render, SpecularLobeAtNormalIncidenceIsAsDerived) {
+  PlaneScene p;
+  RenderOptions o;
+  o.noise_sigma = 0;
+  SkinFn shiny = [](double, double, double) {
+    SkinSample s;
+    s.albedo = Eigen::Vector3d::Constant(0.3);
+    s.specular = 0.2;
+    s.roughness = 0.35;
+    return s;
+  };
+  // Light, view and normal aligned: F / F0 = 1, n.h = n.l = 1, e = 2 / m^2 - 2, lobe (e + 8) / (8 pi).
+  const double e = 2 / (0.35 * 0.35) - 2;
+  const double want = 0.3 + 0.2 * (e + 8) / (8 * 3.141592653589793);
+  EXPECT_NEAR(p.Centre(shiny, o), want, Step(want));
+  o.specular = false;
+  EXPECT_NEAR(p.Centre(shiny, o), 0.3, Step(0.3));
+}
+
+TEST(Render, ExposureAndWhiteBalanceScaleTheLinearImage) {
+  PlaneScene p;
+  SkinFn grey = [](double, double, double) {
+    SkinSample s;
+    s.albedo = Eigen::Vector3d::Constant(0.4);
+    return s;
+  };
+  RenderOptions o;
+  o.noise_sigma = 0;
+  o.exposure = 1.3;
+  o.white_balance = {1.1, 0.95, 0.9};
+  EXPECT_NEAR(p.Centre(grey, o), 0.4 * 1.3 * 0.95, Step(0.4 * 1.3 * 0.95));
+}
+
+// Within one body model, log2 exposure is body_ev ~ N(0, body_ev_sd); pooled over the rig's models
+// the sample variance s^2 has (n - k) s^2 / sd^2 ~ chi^2 with n - k degrees of freedom (n bodies,
+// k models). Bounds: that chi^2's mean +- 4 sd (sqrt(2 (n - k))), P(outside) < 1e-4.
+TEST(Photometry, BodiesSpreadAsTheModelSays) {
+  const PhotometryOptions ph;
+  std::map<std::string, std::vector<double>> ev;
+  for (const RigCamera& c : F().src->cameras()) ev[c.model].push_back(std::log2(MakeBodyPhotometry(c.model, c.index, 1, ph).exposure));
+  double ss = 0;
+  int n = 0, k = 0;
+  for (const auto& [model, v] : ev) {
+    double m = 0;
+    for (double x : v) m += x / v.size();
+    for (double x : v) ss += (x - m) * (x - m);
+    n += static_cast<int>(v.size());
+    ++k;
+    // The model's own offset is within its range.
+    EXPECT_GT(m, ph.model_ev_min - 4 * ph.body_ev_sd / std::sqrt(v.size())) << model;
+    EXPECT_LT(m, ph.model_ev_max + 4 * ph.body_ev_sd / std::sqrt(v.size())) << model;
+  }
+  const double df = n - k, chi2 = ss / (ph.body_ev_sd * ph.body_ev_sd);
+  EXPECT_GT(chi2, df - 4 * std::sqrt(2 * df));
+  EXPECT_LT(chi2, df + 4 * std::sqrt(2 * df));
+  // Flicker: 4000 shots of one body, sd within 4 sd of its sampling distribution (sd / sqrt(2 n)).
+  double s2 = 0;
+  const int shots = 4000;
+  for (int i = 0; i < shots; ++i) s2 += std::pow(std::log2(ShotFlicker(1, 3, static_cast<uint64_t>(i), ph)), 2) / shots;
+  EXPECT_NEAR(std::sqrt(s2), ph.flicker_ev_sd, 4 * ph.flicker_ev_sd / std::sqrt(2.0 * shots));
+  // The identical rig is identical.
+  const BodyPhotometry same = MakeBodyPhotometry("Canon EOS 5DS R", 0, 1, PhotometryOptions::Identical());
+  EXPECT_EQ(same.exposure, 1.0);
+  EXPECT_EQ(same.white_balance, Eigen::Vector3d::Ones());
 }
 
 }  // namespace

@@ -11,8 +11,7 @@ uint64_t Key(uint64_t a, uint64_t b) { return Mix64(a ^ Mix64(b + 0x5151ull)); }
 uint64_t ModelKey(const std::string& model) { return Mix64(std::hash<std::string>{}(model) ^ 0xB0D1ull); }
 }  // namespace
 
-BodyPhotometry MakeBodyPhotometry(const std::string& model, int camera, uint64_t rig_seed,
-                                  const PhotometryOptions& o) {
+BodyPhotometry MakeBodyPhotometry(const std::string& model, int camera, uint64_t rig_seed, const PhotometryOptions& o) {
   const uint64_t mk = ModelKey(model);  // the same for every body of the model, in every rig
   const uint64_t bk = Key(rig_seed, static_cast<uint64_t>(camera) + 1);
   BodyPhotometry p;
@@ -20,8 +19,8 @@ BodyPhotometry MakeBodyPhotometry(const std::string& model, int camera, uint64_t
   const double body_ev = o.body_ev_sd * HashToGauss(Mix64(bk + 1));
   p.exposure = std::exp2(model_ev + body_ev);
   for (int ch : {0, 2}) {
-    p.white_balance[ch] = (1 + o.model_wb_sd * HashToGauss(Mix64(mk + 10 + ch))) *
-                          (1 + o.body_wb_sd * HashToGauss(Mix64(bk + 10 + ch)));
+    p.white_balance[ch] =
+        (1 + o.model_wb_sd * HashToGauss(Mix64(mk + 10 + ch))) * (1 + o.body_wb_sd * HashToGauss(Mix64(bk + 10 + ch)));
   }
   return p;
 }

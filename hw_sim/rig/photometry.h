@@ -25,7 +25,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <cstdint>
 #include <string>
 
@@ -45,7 +44,7 @@ struct PhotometryOptions {
 
 // One body's fixed response: linear gain and white balance (channel gains).
 struct BodyPhotometry {
-  double exposure = 1.0;                       // linear, 2^(model_ev + body_ev)
+  double exposure = 1.0;  // linear, 2^(model_ev + body_ev)
   Eigen::Vector3d white_balance{1.0, 1.0, 1.0};
 };
 
