@@ -15,6 +15,13 @@ add_dependencies(rigctl_test rigd)
 facerig_test(control_load_test SOURCES control_load_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control
   LABEL integration TIMEOUT 600 SERIAL)
 add_dependencies(control_load_test rigd)
+# recon session and recon eval --session-out on a sim rig capture (issue #12 part 7).
+facerig_test(recon_session_test SOURCES recon_session_test.cc DEPS ${FACERIG_IT_DEPS} facerig_recon_template
+  LABEL integration TIMEOUT 900)
+if(TARGET recon_session_test)
+  target_compile_definitions(recon_session_test PRIVATE FACERIG_RECON_BIN="$<TARGET_FILE:recon>")
+  add_dependencies(recon_session_test recon)
+endif()
 # The truth boundary: recon links no hw_sim library and reads truth/ only where allowed.
 if(FACERIG_BUILD_TESTS)
   add_test(NAME truth_boundary_test

@@ -3,8 +3,6 @@
 #include <gtest/gtest.h>
 
 #include "rigd/store/store.h"
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <fstream>
@@ -22,6 +20,7 @@
 #include "recon/geom/surface_index.h"
 #include "recon/landmarks/landmark_file.h"
 #include "recon/testing/sim_scan.h"
+#include "tests/child_process.h"
 
 namespace facerig::recon {
 namespace {
@@ -34,25 +33,9 @@ struct Outcome {
 
 // Runs the recon binary with `args` (no shell), capturing its output (logs and errors).
 Outcome Recon(std::vector<std::string> args) {
-  fs::path err_file = fs::path(FACERIG_BINARY_DIR) / "test-tmp/recon_cli/stderr.txt";
-  args.insert(args.begin(), FACERIG_RECON_BIN);
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  pid_t pid = fork();
-  if (pid == 0) {
-    FILE* f = std::freopen(err_file.c_str(), "w", stderr);
-    (void)f;
-    dup2(fileno(stderr), fileno(stdout));  // logs too
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  int status = 0;
-  waitpid(pid, &status, 0);
-  std::ifstream in(err_file);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
+  auto r = facerig::testing::RunChild(FACERIG_RECON_BIN, std::move(args),
+                                      fs::path(FACERIG_BINARY_DIR) / "test-tmp/recon_cli/stderr.txt");
+  return {r.code, r.output};
 }
 
 fs::path Dir() {
