@@ -57,9 +57,11 @@ deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
 # session above read truth/ only through the flags it names (recorded in session.json).
 "$BUILD/recon/app/recon" eval --session-out "$STATE/recon" --db "$STATE/rigd.sqlite"
 # The session's last stage rigged the subject (52 blendshapes) and added it to the bilinear model in
-# $STATE/model; export that model and the TU meshes in FaceScape's layout (.npz for its toolkit).
+# $STATE/model; export that model, the TU meshes and (asked for: they are photos of a face) the
+# multi-view photos with their cameras in FaceScape's layout (.npz for its toolkit).
 "$BUILD/recon/app/recon" model info --model-dir "$STATE/model" | head -n 12
-"$BUILD/recon/app/recon" export --model-dir "$STATE/model" --session-out "$STATE/recon" --out "$STATE/facescape"
+"$BUILD/recon/app/recon" export --model-dir "$STATE/model" --session-out "$STATE/recon" --with-photos \
+  --db "$STATE/rigd.sqlite" --out "$STATE/facescape"
 echo
 echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"
 echo "reconstruction (per expression: tu.obj, reference.obj, dpmap.*, texture.png, report.json; eval.json): $STATE/recon/"

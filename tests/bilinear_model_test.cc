@@ -124,7 +124,10 @@ TEST(BilinearModel, RigsUpdateTheModelAndHeldOutSubjectsAreFitted) {
         }
       }
     }
+    // The reference archive in ZIP64 form, so that numpy reading it checks the ZIP64 records a
+    // full-scale model (core over 4 GiB) gets.
     NpzWriter ref;
+    ref.ForceZip64(true);
     ref.AddI32("n", {static_cast<int64_t>(ns.size())}, ns);
     ref.AddI32("e", {static_cast<int64_t>(es.size())}, es);
     ref.AddF64("verts", {static_cast<int64_t>(ns.size()), testing::SharedTemplate().num_vertices(), 3}, verts);

@@ -54,7 +54,9 @@ Status MakeDirsDurable(const fs::path& dir) {
   return FsyncDir(parent);
 }
 
-Status AtomicWriteFile(const fs::path& path, std::string_view data) {
+Status AtomicWriteFile(const fs::path& path, std::string_view data) { return AtomicWriteFileParts(path, {data}); }
+
+Status AtomicWriteFileParts(const fs::path& path, const std::vector<std::string_view>& parts) {
   fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
   FR_RETURN_IF_ERROR(MakeDirsDurable(dir));
   fs::path tmp = path;
@@ -66,14 +68,16 @@ Status AtomicWriteFile(const fs::path& path, std::string_view data) {
     ::unlink(tmp.c_str());
     return ErrnoError(err, what + " " + path.string());
   };
-  size_t off = 0;
-  while (off < data.size()) {
-    ssize_t n = ::write(fd, data.data() + off, data.size() - off);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      return fail(errno, "write");
+  for (std::string_view data : parts) {
+    size_t off = 0;
+    while (off < data.size()) {
+      ssize_t n = ::write(fd, data.data() + off, data.size() - off);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        return fail(errno, "write");
+      }
+      off += static_cast<size_t>(n);
     }
-    off += static_cast<size_t>(n);
   }
   if (::fsync(fd) != 0) return fail(errno, "fsync");
   if (::close(fd) != 0) {

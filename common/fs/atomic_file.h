@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "common/base/result.h"
 
@@ -15,6 +16,8 @@ namespace facerig {
 // Writes `data` to `path` atomically. Creates missing parent folders (and fsyncs them).
 // ENOSPC/EDQUOT come back as kResourceExhausted; the temporary file is removed on any failure.
 Status AtomicWriteFile(const std::filesystem::path& path, std::string_view data);
+// The same for a file made of `parts` written one after another (large files assembled without a copy).
+Status AtomicWriteFileParts(const std::filesystem::path& path, const std::vector<std::string_view>& parts);
 
 // Reads a whole file. kNotFound if it does not exist.
 Result<std::string> ReadFile(const std::filesystem::path& path);

@@ -626,7 +626,8 @@ Status RunSession(const SessionArgs& a) {
       continue;
     }
     if (Status s = TextureOne(*tu, *photos, &*scan, a.texture_size, a.common.threads, a.texture_exposure_compensation, out / "texture"); !s.ok()) { fail(s.error()); continue; }
-    summary.push_back({{"expression", name}, {"capture", c.id}, {"take", c.take}, {"folder", out.string()}});
+    summary.push_back({{"expression", name}, {"capture", c.id}, {"take", c.take}, {"folder", out.string()},
+                       {"params", calib.string()}});
     ++done;
   }
   json j{{"session", session->name}, {"subject", session->subject_code}, {"expressions", summary},

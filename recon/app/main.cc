@@ -225,7 +225,9 @@ int main(int argc, char** argv) {
   exc->add_option("--model-dir", ex.model_dir, "model folder (its current version is exported)")->required()->check(CLI::ExistingDirectory);
   exc->add_option("--session-out", ex.session_outs, "`recon session --out` folders whose TU meshes to export");
   exc->add_flag("--with-personal", ex.with_personal, "gender and age in the info list (default: left out)");
-  exc->add_option("--db", ex.db, "rigd database (for --with-personal)")->check(CLI::ExistingFile);
+  exc->add_flag("--with-photos", ex.with_photos,
+                "the multi-view layout too: each session's photos and cameras (faces: default left out; needs --db)");
+  exc->add_option("--db", ex.db, "rigd database (for --with-personal and --with-photos)")->check(CLI::ExistingFile);
   exc->add_option("--out", ex.out, "output folder")->required();
   add_common(exc);
 

@@ -268,9 +268,13 @@ Status AddToModel(const fs::path& model_dir, const fs::path& rig, int identity_r
 Status RunExport(const ExportArgs& a) {
   if (a.model_dir.empty() || a.out.empty())
     return MakeError(ErrorCode::kInvalidArgument, "export: give --model-dir and --out");
-  if (a.with_personal && a.db.empty()) {
+  if ((a.with_personal || a.with_photos) && a.db.empty()) {
     return MakeError(ErrorCode::kInvalidArgument,
-                     "export: --with-personal needs --db (the rigd database holding them)");
+                     fmt::format("export: {} needs --db (the rigd database holding them)",
+                                 a.with_personal ? "--with-personal" : "--with-photos"));
+  }
+  if (a.with_photos && a.session_outs.empty()) {
+    return MakeError(ErrorCode::kInvalidArgument, "export: --with-photos exports the photos of --session-out folders: give one");
   }
   auto store = ModelStore::Open(a.model_dir);
   if (!store.ok()) return store.error();
@@ -311,6 +315,28 @@ Status RunExport(const ExportArgs& a) {
     auto n = ExportTuLayout(so, index, a.out);
     if (!n.ok()) return n.error();
     Log()->info("export: {} as identity {}: {} expressions", subject, index, *n);
+    if (a.with_photos) {
+      auto db = rigd::Store::Open(a.db);
+      if (!db.ok()) return db.error();
+      std::vector<MultiViewTake> takes;
+      for (const auto& e : j.value("expressions", json::array())) {
+        if (!e.contains("params") || !e.contains("capture")) continue;  // failed, or a session before params were recorded
+        MultiViewTake t{e.value("expression", std::string()), e.value("params", std::string()), {}};
+        auto images = (*db)->ImagesOf(e["capture"].get<int64_t>());
+        if (!images.ok()) return images.error().WithContext("export: " + t.expression);
+        for (const auto& im : *images) {
+          if (im.state == "verified" && !im.path.empty()) t.photos.emplace_back(im.serial, im.path);
+        }
+        takes.push_back(std::move(t));
+      }
+      if (takes.empty()) {
+        return MakeError(ErrorCode::kNotFound, fmt::format("export: {}/session.json names no capture with its cameras "
+                                                           "(re-run `recon session`)", so.string()));
+      }
+      auto photos = ExportMultiView(takes, index, a.out);
+      if (!photos.ok()) return photos.error();
+      Log()->info("export: {} as identity {}: {} photos of {} captures", subject, index, *photos, takes.size());
+    }
   }
   return OkStatus();
 }

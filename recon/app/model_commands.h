@@ -52,6 +52,7 @@ struct ExportArgs {
   std::filesystem::path model_dir;
   std::vector<std::filesystem::path> session_outs;  // `recon session --out` folders (optional)
   bool with_personal = false;                       // gender and age in the info list (needs db)
+  bool with_photos = false;                         // the multi-view layout (photos of faces; needs db)
   std::filesystem::path db;                         // rigd database for those fields
   std::filesystem::path out;                        // folder: facescape_bm.npz, facescape_bm_info.json, <index>/...
 };

@@ -3,9 +3,11 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "common/camera/rig_io.h"
 #include "common/fs/atomic_file.h"
 #include "common/protocol/expression_protocol.h"
 #include "recon/export/npz.h"
@@ -215,6 +217,43 @@ Result<int> ExportTuLayout(const fs::path& session_out, int index, const fs::pat
                      fmt::format("export: {} holds no <expression>/tu.obj", session_out.string()));
   }
   return done;
+}
+
+Result<int> ExportMultiView(const std::vector<MultiViewTake>& takes, int index, const fs::path& out) {
+  const auto& protocol = FaceScapeProtocol();
+  int written = 0;
+  for (const MultiViewTake& t : takes) {
+    auto it = std::find(protocol.begin(), protocol.end(), t.expression);
+    if (it == protocol.end()) {
+      return MakeError(ErrorCode::kInvalidArgument, fmt::format("export: '{}' is not a protocol expression", t.expression));
+    }
+    const fs::path dir = out / std::to_string(index) / fmt::format("{}_{}", (it - protocol.begin()) + 1, t.expression);
+    auto cams = ReadParamsJson(t.params);
+    if (!cams.ok()) return cams.error().WithContext("export: " + t.expression);
+    std::map<std::string, int> by_serial;
+    for (size_t c = 0; c < cams->size(); ++c) by_serial[(*cams)[c].serial] = static_cast<int>(c);
+    std::vector<char> have(cams->size(), 0);
+    for (const auto& [serial, photo] : t.photos) {
+      auto c = by_serial.find(serial);
+      if (c == by_serial.end()) {
+        return MakeError(ErrorCode::kNotFound, fmt::format("export: {}: body {} is not a camera of {}", photo.string(),
+                                                           serial, t.params.string()));
+      }
+      auto bytes = ReadFile(photo);
+      if (!bytes.ok()) return bytes.error().WithContext("export");
+      FR_RETURN_IF_ERROR(AtomicWriteFile(dir / fmt::format("{}.jpg", (*cams)[c->second].index), *bytes));
+      have[c->second] = 1;
+      ++written;
+    }
+    // The session's cameras, _valid only where a photo is here.
+    auto text = ReadFile(t.params);
+    if (!text.ok()) return text.error();
+    nlohmann::json pj = nlohmann::json::parse(*text, nullptr, false);
+    if (!pj.is_object()) return MakeError(ErrorCode::kInvalidArgument, "export: " + t.params.string() + " is not JSON");
+    for (size_t c = 0; c < cams->size(); ++c) pj[fmt::format("{}_valid", (*cams)[c].index)] = have[c] != 0;
+    FR_RETURN_IF_ERROR(AtomicWriteFile(dir / "params.json", pj.dump(1) + "\n"));
+  }
+  return written;
 }
 
 }  // namespace facerig::recon

@@ -24,6 +24,11 @@
 // Info list (<stem>_info.json): per identity its index (1-based, identity order), subject code and
 // a valid flag; gender and age only with `with_personal` (from the rigd database).
 //
+// Multi-view layout (FaceScape's multi-view data): <out>/<index>/<k>_<exp>/<view>.jpg, the capture's
+// photos byte for byte, named by each camera's index in the params.json the session used, which is
+// copied beside them (FaceScape's convention: <view>_K, _Rt, _distortion, _width, _height, _valid,
+// _sn, with _valid true only for the views with a photo here).
+//
 // TU layout: <out>/<index>/models_reg/<k>_<exp>.obj (+ .mtl naming its texture), the texture
 // <k>_<exp>.png beside it, and <out>/<index>/dpmap/<k>_<exp>.png (k the 1-based protocol index),
 // from a `recon session --out` folder.
@@ -57,6 +62,17 @@ struct NpzExportOptions {
 // missing ones get code only).
 Status ExportBilinearNpz(const BilinearModel& model, const Template& tmpl, const std::vector<SubjectRecord>& subjects,
                          const std::filesystem::path& npz, const NpzExportOptions& options = {});
+
+// One capture of a subject for the multi-view layout.
+struct MultiViewTake {
+  std::string expression;                  // protocol name; its 1-based protocol index is k
+  std::filesystem::path params;            // the cameras the session reconstructed it with
+  std::vector<std::pair<std::string, std::filesystem::path>> photos;  // (body serial, JPEG)
+};
+
+// Writes the takes of identity `index`; returns the number of photos written. A photo whose serial
+// no camera of its params.json has is an error naming both.
+Result<int> ExportMultiView(const std::vector<MultiViewTake>& takes, int index, const std::filesystem::path& out);
 
 // One subject's TU meshes, textures and displacement maps in FaceScape's layout, as identity `index`.
 // Returns the number of expressions exported.

@@ -56,64 +56,122 @@ void NpzWriter::AddU8(const std::string& n, const std::vector<int64_t>& s, const
   Add(n, "|u1", s, Bytes(v));
 }
 
+namespace {
+uint32_t Crc32(const std::string& data) {
+  uLong crc = crc32(0L, Z_NULL, 0);
+  for (size_t off = 0; off < data.size();) {
+    const size_t n = std::min<size_t>(data.size() - off, 1u << 30);
+    crc = crc32(crc, reinterpret_cast<const Bytef*>(data.data() + off), static_cast<uInt>(n));
+    off += n;
+  }
+  return static_cast<uint32_t>(crc);
+}
+}  // namespace
+
 Status NpzWriter::Write(const std::filesystem::path& path) const {
-  std::string zip, central;
-  constexpr uint64_t kLimit = 0xFFFFFFFFull;
-  for (const auto& e : entries_) {
-    if (e.npy.size() >= kLimit || zip.size() + e.npy.size() + 100 >= kLimit) {
-      return MakeError(
-          ErrorCode::kResourceExhausted,
-          fmt::format("{}: the archive would pass 4 GiB (ZIP64 is not written); lower --identity-rank", path.string()));
-    }
-    const uint32_t crc =
-        static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(e.npy.data()), static_cast<uInt>(e.npy.size())));
-    const uint32_t offset = static_cast<uint32_t>(zip.size());
-    const uint32_t size = static_cast<uint32_t>(e.npy.size());
-    // Local file header.
+  constexpr uint64_t k32 = 0xFFFFFFFFull;
+  // Every header goes into its own string, the entries' bytes are written from where they are.
+  std::vector<std::string> headers(entries_.size());
+  std::string central, tail;
+  uint64_t offset = 0;
+  bool any64 = force_zip64_;
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    const Entry& e = entries_[i];
+    const uint32_t crc = Crc32(e.npy);
+    const uint64_t size = e.npy.size();
+    const bool big = force_zip64_ || size >= k32;       // sizes in the ZIP64 extra field
+    const bool far = force_zip64_ || offset >= k32;     // offset in the ZIP64 extra field
+    any64 |= big || far;
+    const uint16_t needed = big || far ? 45 : 20;
+    std::string& zip = headers[i];
+    // Local file header; with ZIP64 both sizes are 0xFFFFFFFF and the extra field (id 1) holds them.
     Put<uint32_t>(&zip, 0x04034b50);
-    Put<uint16_t>(&zip, 20);    // version needed
+    Put<uint16_t>(&zip, needed);
     Put<uint16_t>(&zip, 0);     // flags
     Put<uint16_t>(&zip, 0);     // stored
     Put<uint16_t>(&zip, 0);     // time
     Put<uint16_t>(&zip, 0x21);  // date: 1980-01-01
     Put<uint32_t>(&zip, crc);
-    Put<uint32_t>(&zip, size);
-    Put<uint32_t>(&zip, size);
+    Put<uint32_t>(&zip, big ? static_cast<uint32_t>(k32) : static_cast<uint32_t>(size));
+    Put<uint32_t>(&zip, big ? static_cast<uint32_t>(k32) : static_cast<uint32_t>(size));
     Put<uint16_t>(&zip, static_cast<uint16_t>(e.name.size()));
-    Put<uint16_t>(&zip, 0);
+    Put<uint16_t>(&zip, big ? 20 : 0);
     zip += e.name;
-    zip += e.npy;
-    // Central directory record.
+    if (big) {
+      Put<uint16_t>(&zip, 0x0001);
+      Put<uint16_t>(&zip, 16);
+      Put<uint64_t>(&zip, size);
+      Put<uint64_t>(&zip, size);
+    }
+    // Central directory record: the extra field holds, in this order, the sizes and the offset that
+    // are 0xFFFFFFFF in the record.
+    std::string extra;
+    if (big) {
+      Put<uint64_t>(&extra, size);
+      Put<uint64_t>(&extra, size);
+    }
+    if (far) Put<uint64_t>(&extra, offset);
     Put<uint32_t>(&central, 0x02014b50);
-    Put<uint16_t>(&central, 20);  // made by
-    Put<uint16_t>(&central, 20);  // needed
+    Put<uint16_t>(&central, needed);  // made by
+    Put<uint16_t>(&central, needed);  // needed
     Put<uint16_t>(&central, 0);
     Put<uint16_t>(&central, 0);
     Put<uint16_t>(&central, 0);
     Put<uint16_t>(&central, 0x21);
     Put<uint32_t>(&central, crc);
-    Put<uint32_t>(&central, size);
-    Put<uint32_t>(&central, size);
+    Put<uint32_t>(&central, big ? static_cast<uint32_t>(k32) : static_cast<uint32_t>(size));
+    Put<uint32_t>(&central, big ? static_cast<uint32_t>(k32) : static_cast<uint32_t>(size));
     Put<uint16_t>(&central, static_cast<uint16_t>(e.name.size()));
-    Put<uint16_t>(&central, 0);  // extra
+    Put<uint16_t>(&central, static_cast<uint16_t>(extra.empty() ? 0 : extra.size() + 4));
     Put<uint16_t>(&central, 0);  // comment
     Put<uint16_t>(&central, 0);  // disk
     Put<uint16_t>(&central, 0);  // internal attributes
     Put<uint32_t>(&central, 0);  // external attributes
-    Put<uint32_t>(&central, offset);
+    Put<uint32_t>(&central, far ? static_cast<uint32_t>(k32) : static_cast<uint32_t>(offset));
     central += e.name;
+    if (!extra.empty()) {
+      Put<uint16_t>(&central, 0x0001);
+      Put<uint16_t>(&central, static_cast<uint16_t>(extra.size()));
+      central += extra;
+    }
+    offset += zip.size() + size;
   }
-  const uint32_t cd_offset = static_cast<uint32_t>(zip.size());
-  zip += central;
-  Put<uint32_t>(&zip, 0x06054b50);
-  Put<uint16_t>(&zip, 0);
-  Put<uint16_t>(&zip, 0);
-  Put<uint16_t>(&zip, static_cast<uint16_t>(entries_.size()));
-  Put<uint16_t>(&zip, static_cast<uint16_t>(entries_.size()));
-  Put<uint32_t>(&zip, static_cast<uint32_t>(central.size()));
-  Put<uint32_t>(&zip, cd_offset);
-  Put<uint16_t>(&zip, 0);
-  return AtomicWriteFile(path, zip);
+  const uint64_t cd_offset = offset, cd_size = central.size(), n = entries_.size();
+  any64 |= cd_offset >= k32 || n >= 0xFFFF;
+  if (any64) {
+    // ZIP64 end of central directory record and its locator.
+    const uint64_t eocd64 = cd_offset + cd_size;
+    Put<uint32_t>(&tail, 0x06064b50);
+    Put<uint64_t>(&tail, 44);  // size of the rest of this record
+    Put<uint16_t>(&tail, 45);
+    Put<uint16_t>(&tail, 45);
+    Put<uint32_t>(&tail, 0);  // this disk
+    Put<uint32_t>(&tail, 0);  // disk of the central directory
+    Put<uint64_t>(&tail, n);
+    Put<uint64_t>(&tail, n);
+    Put<uint64_t>(&tail, cd_size);
+    Put<uint64_t>(&tail, cd_offset);
+    Put<uint32_t>(&tail, 0x07064b50);
+    Put<uint32_t>(&tail, 0);
+    Put<uint64_t>(&tail, eocd64);
+    Put<uint32_t>(&tail, 1);  // disks
+  }
+  Put<uint32_t>(&tail, 0x06054b50);
+  Put<uint16_t>(&tail, 0);
+  Put<uint16_t>(&tail, 0);
+  Put<uint16_t>(&tail, any64 ? 0xFFFF : static_cast<uint16_t>(n));
+  Put<uint16_t>(&tail, any64 ? 0xFFFF : static_cast<uint16_t>(n));
+  Put<uint32_t>(&tail, any64 ? static_cast<uint32_t>(k32) : static_cast<uint32_t>(cd_size));
+  Put<uint32_t>(&tail, any64 ? static_cast<uint32_t>(k32) : static_cast<uint32_t>(cd_offset));
+  Put<uint16_t>(&tail, 0);
+  std::vector<std::string_view> parts;
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    parts.push_back(headers[i]);
+    parts.push_back(entries_[i].npy);
+  }
+  parts.push_back(central);
+  parts.push_back(tail);
+  return AtomicWriteFileParts(path, parts);
 }
 
 }  // namespace facerig::recon

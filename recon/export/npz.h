@@ -2,8 +2,10 @@
 // array. .npy format 1.0: "\x93NUMPY", 1, 0, a little-endian uint16 header length, a Python dict
 // literal {'descr': '<f4', 'fortran_order': False, 'shape': (a, b), } padded with spaces and a '\n'
 // so the data starts at a multiple of 64, then the elements in C order. ZIP entries carry CRC-32
-// (zlib); the archive is written atomically. Entries and the archive are limited to 4 GiB (no
-// ZIP64): a larger model is refused with an error naming --identity-rank.
+// (zlib); the archive is written atomically, straight from the entries (no copy of the archive in
+// memory). An entry of 4 GiB or more, or one that starts past 4 GiB, gets ZIP64 sizes and offsets
+// (APPNOTE 4.5.3: extra field id 1), and the archive a ZIP64 end of central directory record and
+// locator, which numpy's zipfile reads.
 #pragma once
 
 #include <cstdint>
@@ -25,6 +27,8 @@ class NpzWriter {
   void AddI32(const std::string& name, const std::vector<int64_t>& shape, const std::vector<int32_t>& v);
   void AddU8(const std::string& name, const std::vector<int64_t>& shape, const std::vector<uint8_t>& v);
   Status Write(const std::filesystem::path& path) const;
+  // Writes ZIP64 records for every entry whatever its size (tests of the ZIP64 path on small data).
+  void ForceZip64(bool on) { force_zip64_ = on; }
 
  private:
   struct Entry {
@@ -32,6 +36,7 @@ class NpzWriter {
     std::string npy;
   };
   std::vector<Entry> entries_;
+  bool force_zip64_ = false;
 };
 
 // The .npy bytes of one array (header + data).
