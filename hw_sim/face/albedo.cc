@@ -40,6 +40,7 @@ AlbedoField::AlbedoField(const IctModel& m, const Subject& s, const DetailField&
   chin_ = vuv.row(m.landmarks[8]);
   forehead_ = mid_brow + 0.6 * (mid_brow - nose_);
   oil_ = 0.7 + 0.6 * U01(Mix(seed_ + 31));
+  follicle_density_ = 2.0 + 1.8 * U01(Mix(seed_ + 32));
 }
 
 double AlbedoField::Specular(double u, double v) const {
@@ -89,6 +90,18 @@ Eigen::Vector3d AlbedoField::At(double u, double v, double footprint_mm) const {
       double q = ((u - px) * (u - px) + (v - py) * (v - py)) / (r * r);
       if (q < 4) c = c.cwiseProduct(Eigen::Vector3d(1 - 0.25 * std::exp(-q), 1 - 0.32 * std::exp(-q), 1 - 0.38 * std::exp(-q)));
     }
+  }
+  // Vellus hair follicles: orifices 0.06-0.1 mm across, up to 15 % darker, at follicle_density_ per mm^2
+  // on a jittered grid (one per cell, kept inside it). Under a sample of about 0.2 mm they are gone:
+  // their mean darkening is then ~0.2 % (area fraction ~1.5 % x contrast), below the sensor's noise.
+  const double fol = footprint_mm <= 0 ? 1.0 : std::clamp((0.2 - footprint_mm) / 0.1, 0.0, 1.0);
+  if (fol > 0) {
+    const double cell = 1.0 / std::sqrt(follicle_density_) / mm_per_uv_;
+    const int ix = static_cast<int>(std::floor(u / cell)), iy = static_cast<int>(std::floor(v / cell));
+    const double px = (ix + 0.15 + 0.7 * Hash2(ix, iy, seed_ + 8)) * cell, py = (iy + 0.15 + 0.7 * Hash2(ix, iy, seed_ + 9)) * cell;
+    const double r = (0.03 + 0.02 * Hash2(ix, iy, seed_ + 10)) / mm_per_uv_;
+    const double q = ((u - px) * (u - px) + (v - py) * (v - py)) / (r * r);
+    if (q < 9) c *= 1 - fol * 0.15 * std::exp(-q);
   }
   const Eigen::Vector2d p(u, v);
   if (InPolygon(p, lip_, 12)) c = c.cwiseProduct(Eigen::Vector3d(0.95, 0.62, 0.62));

@@ -1,5 +1,7 @@
 // The ground-truth skin albedo (linear RGB in [0, 1]) as a function of UV: the subject's tone,
-// multi-scale variation (3 octaves of value noise, +-8 %), pores (darker with their depth), freckles,
+// multi-scale variation (3 octaves of value noise, +-8 %), pores (darker with their depth), vellus
+// hair follicles (200-380 per cm^2 per subject, around the 292 +- 75 per cm^2 Otberg et al. 2004
+// counted on the forehead, J Invest Dermatol 122:14), freckles,
 // redder and darker lips (inside the outer lip contour, landmarks 48-59) and darker brows (bands along
 // landmarks 17-21 and 22-26). Exact at any (u, v), so MVS has texture and tests have truth.
 //
@@ -40,6 +42,7 @@ class AlbedoField {
   Eigen::Vector2d brow_[10];
   Eigen::Vector2d forehead_, nose_, chin_;  // T-zone centres, UV
   double oil_ = 1.0;
+  double follicle_density_ = 2.9;  // per mm^2
 };
 
 }  // namespace facerig::sim

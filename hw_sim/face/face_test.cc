@@ -128,5 +128,34 @@ TEST(Albedo, InRangeWithRedderLips) {
   }
 }
 
+// Follicles (albedo.h): one per cell of a jittered grid at 2.0-3.8 per mm^2, each darkening by
+// 0.15 f exp(-q), q = d^2 / r^2, r in [0.03, 0.05] mm, f = clamp((0.2 - footprint) / 0.1, 0, 1).
+// A 0.15 mm sample sees them at f = 1/2 and no pores (faded by then), a 0.2 mm one neither, so their
+// ratio isolates the follicles: darker by more than 5 % where q < ln 1.5, pi ln1.5 r^2 per follicle,
+// a fraction of the skin within [2.0 pi ln1.5 0.03^2, 3.8 pi ln1.5 0.05^2] = [0.23 %, 1.21 %] whatever
+// the draws. From 0.2 mm on, nothing changes.
+TEST(Albedo, FolliclesAtTheirDensityAndGoneUnderTheirSize) {
+  const IctModel& m = Model();
+  Subject s = MakeSubject(5, 100);
+  DetailField field(m, s, BaseMeshMm(m, s, nullptr));
+  AlbedoField alb(m, s, field);
+  const double mm = field.mm_per_uv(), u0 = 0.3, v0 = 0.5;  // a 10 x 10 mm square of UV-mm
+  int dark = 0, n = 0;
+  for (int j = 0; j < 1000; ++j) {
+    for (int i = 0; i < 1000; ++i) {
+      const double u = u0 + i * 0.01 / mm, v = v0 + j * 0.01 / mm;
+      const Eigen::Vector3d sharp = alb.At(u, v, 0.15), blurred = alb.At(u, v, 0.2);
+      ASSERT_EQ(blurred, alb.At(u, v, 0.3));
+      dark += sharp.y() < 0.95 * blurred.y();
+      ++n;
+    }
+  }
+  const double k = 3.141592653589793 * std::log(1.5);
+  const double frac = static_cast<double>(dark) / n;
+  std::printf("follicles darken %.3f %% of the skin by more than 5 %% at half contrast\n", 100 * frac);
+  EXPECT_GT(frac, 2.0 * k * 0.03 * 0.03);
+  EXPECT_LT(frac, 3.8 * k * 0.05 * 0.05);
+}
+
 }  // namespace
 }  // namespace facerig::sim
