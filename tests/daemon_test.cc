@@ -271,18 +271,25 @@ TEST(Daemon, SighupWithABadFileKeepsTheOldConfig) {
   Env env("daemon_sighup");
   env.daemon->Start();
   std::string good = *ReadFile(env.config);
+  auto c = env.daemon->Client();
+  // The newest event's kind once it is `want`, polled (a reload takes longer on a loaded or
+  // sanitizer-instrumented build than any fixed sleep would allow).
+  auto newest_becomes = [&](const std::string& want) {
+    std::string kind;
+    for (int i = 0; i < 200 && kind != want; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      auto ev = c->Call("events", {{"limit", 1}});
+      if (ev.ok() && !ev->arguments["events"].empty()) kind = ev->arguments["events"][0]["kind"];
+    }
+    return kind;
+  };
   ASSERT_TRUE(AtomicWriteFile(env.config, "{ \"capture\": { \"spread_limit_ms\": \"five\" } ").ok());
   env.daemon->Signal(SIGHUP);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  auto c = env.daemon->Client();
+  EXPECT_EQ(newest_becomes("reload_failed"), "reload_failed");
   ASSERT_EQ(c->Call("status")->result, kResultSuccess);
-  auto ev = c->Call("events", {{"limit", 5}});
-  ASSERT_TRUE(ev.ok());
-  EXPECT_EQ(ev->arguments["events"][0]["kind"], "reload_failed") << ev->arguments.dump();
   ASSERT_TRUE(AtomicWriteFile(env.config, good).ok());
   env.daemon->Signal(SIGHUP);
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  EXPECT_EQ(c->Call("events", {{"limit", 1}})->arguments["events"][0]["kind"], "reload");
+  EXPECT_EQ(newest_becomes("reload"), "reload");
   env.daemon->Signal(SIGTERM);
   EXPECT_EQ(env.daemon->Wait(), 0);
 }

@@ -472,7 +472,7 @@ Status RunSession(const SessionArgs& a) {
                      "session: --calibration and --calibration-from-sim-truth exclude each other (default: the rig "
                      "calibration recon calibrate made before the session)");
   }
-  auto store = rigd::Store::Open(a.db);
+  auto store = rigd::Store::OpenReadOnly(a.db);
   if (!store.ok()) return store.error();
   int64_t sid = a.session;
   if (sid == 0) {  // the newest: session ids are dense from 1

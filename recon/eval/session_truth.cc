@@ -21,7 +21,7 @@ Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, cons
   if (sj.is_discarded() || !sj.contains("expressions")) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: malformed session.json", session_out.string()));
   }
-  auto store = rigd::Store::Open(db);
+  auto store = rigd::Store::OpenReadOnly(db);
   if (!store.ok()) return store.error();
   std::vector<EvalItem> items;
   fs::path calibration;

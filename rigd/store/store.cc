@@ -197,6 +197,34 @@ Result<std::unique_ptr<Store>> Store::Open(const std::filesystem::path& db_path)
   return std::unique_ptr<Store>(new Store(std::move(db)));
 }
 
+Result<std::unique_ptr<Store>> Store::OpenReadOnly(const std::filesystem::path& db_path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(db_path, ec)) {
+    return MakeError(ErrorCode::kNotFound, fmt::format("no rigd database at {}", db_path.string()));
+  }
+  Database::Options o;
+  o.read_only = true;
+  FR_ASSIGN_OR_RETURN(Database db, Database::Open(db_path, o));
+  auto version = db.SchemaVersion();
+  if (!version.ok()) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("{} is not a rigd database (it has no schema_version table)", db_path.string()));
+  }
+  const int latest = Migrations().back().version;
+  if (*version > latest) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("{}: schema version {} is newer than this facerig's {}; upgrade facerig",
+                                 db_path.string(), *version, latest));
+  }
+  if (*version < latest) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     fmt::format("{}: schema version {} is older than this facerig's {}; start rigd on it once (it "
+                                 "migrates the database), then read it",
+                                 db_path.string(), *version, latest));
+  }
+  return std::unique_ptr<Store>(new Store(std::move(db)));
+}
+
 Result<SubjectInfo> Store::AddSubject(const SubjectInfo& in) {
   FR_RETURN_IF_ERROR(CheckSafeName(in.code, "subject id"));
   if (in.consent_scope.empty()) {

@@ -126,6 +126,11 @@ struct CaptureTiming {
 class Store {
  public:
   static Result<std::unique_ptr<Store>> Open(const std::filesystem::path& db_path);
+  // An existing database for reading only (what recon opens: it never migrates or writes rigd's
+  // database, except `recon calibrate`, which records a calibration through Open). A database of an
+  // older schema (rigd not started since an upgrade) or a newer one (an older facerig) is refused
+  // with what to do; every write through the result fails.
+  static Result<std::unique_ptr<Store>> OpenReadOnly(const std::filesystem::path& db_path);
 
   // Subjects
   Result<SubjectInfo> AddSubject(const SubjectInfo& s);

@@ -100,5 +100,49 @@ TEST(Store, CalibrationsNewestWins) {
   EXPECT_DOUBLE_EQ(latest->second.at("A").lag_ms, 61.5);
 }
 
+// What recon opens: rigd's database, read only, at this build's schema.
+TEST(Store, ReadOnlyOpenReadsRefusesWritesAndOtherSchemas) {
+  const fs::path db = fs::path(FACERIG_BINARY_DIR) / "test-tmp/store/readonly.sqlite";
+  {
+    auto rw = Fresh("readonly");
+    SubjectInfo s;
+    s.code = "S0001";
+    s.consent_scope = "research";
+    ASSERT_TRUE(rw->AddSubject(s).ok());
+  }
+  auto ro = Store::OpenReadOnly(db);
+  ASSERT_TRUE(ro.ok()) << ro.error().ToString();
+  auto subjects = (*ro)->ListSubjects();
+  ASSERT_TRUE(subjects.ok());
+  EXPECT_EQ(subjects->size(), 1u);
+  SubjectInfo other;
+  other.code = "S0002";
+  other.consent_scope = "research";
+  auto w = (*ro)->AddSubject(other);
+  ASSERT_FALSE(w.ok());
+  EXPECT_NE(w.error().message.find("readonly"), std::string::npos) << w.error().ToString();
+  ro->reset();
+  EXPECT_EQ((*Store::OpenReadOnly(db))->ListSubjects()->size(), 1u);  // nothing was written
+
+  // A newer schema (written by a later facerig), an older one, and no database at all.
+  {
+    auto d = Database::Open(db);
+    ASSERT_TRUE(d.ok());
+    ASSERT_TRUE(d->ExecScript("INSERT INTO schema_version(version) VALUES (999);").ok());
+  }
+  auto newer = Store::OpenReadOnly(db);
+  ASSERT_FALSE(newer.ok());
+  EXPECT_NE(newer.error().message.find("newer"), std::string::npos) << newer.error().ToString();
+  {
+    auto d = Database::Open(db);
+    ASSERT_TRUE(d.ok());
+    ASSERT_TRUE(d->ExecScript("DELETE FROM schema_version WHERE version >= 2;").ok());
+  }
+  auto older = Store::OpenReadOnly(db);
+  ASSERT_FALSE(older.ok());
+  EXPECT_NE(older.error().message.find("start rigd"), std::string::npos) << older.error().ToString();
+  EXPECT_EQ(Store::OpenReadOnly(db.parent_path() / "none.sqlite").error().code, ErrorCode::kNotFound);
+}
+
 }  // namespace
 }  // namespace facerig::rigd
