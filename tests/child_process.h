@@ -20,7 +20,8 @@ struct ChildOutcome {
 };
 
 // `log` receives the output (and is read back); it is overwritten.
-inline ChildOutcome RunChild(const std::string& binary, std::vector<std::string> args, const std::filesystem::path& log) {
+inline ChildOutcome RunChild(const std::string& binary, std::vector<std::string> args,
+                             const std::filesystem::path& log) {
   args.insert(args.begin(), binary);
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());

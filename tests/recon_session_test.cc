@@ -43,11 +43,11 @@ TEST(ReconSession, ReconstructsTheSessionAndEvalReadsItBack) {
 
   const fs::path out = rig.dir / "recon", log = rig.dir / "recon.log";
   const std::string db = rig.config.storage.database.string();
-  auto r = facerig::testing::RunChild(FACERIG_RECON_BIN,
-                                      {"session", "--db", db, "--scans-from-sim-truth", "--calibration-from-sim-truth",
-                                       "--oracle-landmarks", "--dpmap-size", "256", "--texture-size", "256", "--no-rig",
-                                       "--out", out.string()},
-                                      log);
+  auto r = facerig::testing::RunChild(
+      FACERIG_RECON_BIN,
+      {"session", "--db", db, "--scans-from-sim-truth", "--calibration-from-sim-truth", "--oracle-landmarks",
+       "--dpmap-size", "256", "--texture-size", "256", "--no-rig", "--out", out.string()},
+      log);
   ASSERT_EQ(r.code, 0) << r.output;
   json sj = ReadJson(out / "session.json");
   ASSERT_EQ(sj["expressions"].size(), 2u) << sj.dump(1);
@@ -86,7 +86,8 @@ TEST(ReconSession, ReconstructsTheSessionAndEvalReadsItBack) {
     const double mean = sum / static_cast<double>(tmpl->face_vertices.size());
     EXPECT_NEAR(row["face_mean_mm"].get<double>(), mean, 1e-6) << e;
     EXPECT_EQ(row["landmark_mm"].size(), 68u);
-    std::printf("%s: face mean %.3f mm, worst landmark %.2f mm\n", e.c_str(), mean, row["landmark_max_mm"].get<double>());
+    std::printf("%s: face mean %.3f mm, worst landmark %.2f mm\n", e.c_str(), mean,
+                row["landmark_max_mm"].get<double>());
   }
   // A session folder that is not one is refused with the option named.
   r = facerig::testing::RunChild(FACERIG_RECON_BIN, {"eval", "--session-out", rig.dir.string(), "--db", db}, log);
