@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "common/base/parallel.h"
+#include "common/base/stats.h"
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
 #include "common/image/srgb.h"
@@ -87,14 +88,6 @@ struct TexelView {
 };
 using ObserveFn = std::function<void(int texel, std::vector<TexelView>* views)>;
 
-// The median of `x` (reordered); the mean of the middle two for an even count.
-double Median(std::vector<double>* x) {
-  const size_t n = x->size(), h = n / 2;
-  std::nth_element(x->begin(), x->begin() + h, x->end());
-  if (n % 2) return (*x)[h];
-  return ((*x)[h] + *std::max_element(x->begin(), x->begin() + h)) / 2;
-}
-
 // The per-camera, per-channel gains of the header, from a grid of texels seen by several cameras.
 void EstimateGains(const TextureOptions& o, const UvRaster& r, const ObserveFn& observe, TextureMap* t) {
   const int ncam = static_cast<int>(t->camera_gain.size());
@@ -141,7 +134,7 @@ void EstimateGains(const TextureOptions& o, const UvRaster& r, const ObserveFn& 
       std::vector<double> col(groups[k].camera.size());
       for (int ch = 0; ch < 3; ++ch) {
         for (size_t j = 0; j < col.size(); ++j) col[j] = groups[k].y[j][ch] - lg[groups[k].camera[j]][ch];
-        a[k][ch] = Median(&col);
+        a[k][ch] = MedianInPlace(&col);
       }
     }, o.threads);
     for (int ch = 0; ch < 3; ++ch) {
@@ -155,7 +148,7 @@ void EstimateGains(const TextureOptions& o, const UvRaster& r, const ObserveFn& 
       int used = 0;
       for (int c = 0; c < ncam; ++c) {
         if (t->gain_samples[c] < o.min_gain_samples) continue;
-        lg[c][ch] = Median(&res[c]);
+        lg[c][ch] = MedianInPlace(&res[c]);
         mean += lg[c][ch];
         ++used;
       }

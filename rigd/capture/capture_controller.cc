@@ -8,20 +8,12 @@
 #include <set>
 
 #include "common/base/log.h"
+#include "common/base/stats.h"
 #include "common/fs/atomic_file.h"
 #include "common/fs/names.h"
 
 namespace facerig::rigd {
 namespace fs = std::filesystem;
-
-namespace {
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-}  // namespace
 
 nlohmann::json PreflightReport::ToJson() const {
   nlohmann::json p = nlohmann::json::array();
