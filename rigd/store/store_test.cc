@@ -125,22 +125,18 @@ TEST(Store, ReadOnlyOpenReadsRefusesWritesAndOtherSchemas) {
   EXPECT_EQ((*Store::OpenReadOnly(db))->ListSubjects()->size(), 1u);  // nothing was written
 
   // A newer schema (written by a later facerig), an older one, and no database at all.
-  {
-    auto d = Database::Open(db);
-    ASSERT_TRUE(d.ok());
-    ASSERT_TRUE(d->ExecScript("INSERT INTO schema_version(version) VALUES (999);").ok());
-  }
-  auto newer = Store::OpenReadOnly(db);
-  ASSERT_FALSE(newer.ok());
-  EXPECT_NE(newer.error().message.find("newer"), std::string::npos) << newer.error().ToString();
-  {
-    auto d = Database::Open(db);
-    ASSERT_TRUE(d.ok());
-    ASSERT_TRUE(d->ExecScript("DELETE FROM schema_version WHERE version >= 2;").ok());
-  }
-  auto older = Store::OpenReadOnly(db);
-  ASSERT_FALSE(older.ok());
-  EXPECT_NE(older.error().message.find("start rigd"), std::string::npos) << older.error().ToString();
+  auto refused_after = [&](const char* sql, const std::string& says) {
+    {
+      auto d = Database::Open(db);
+      ASSERT_TRUE(d.ok());
+      ASSERT_TRUE(d->ExecScript(sql).ok());
+    }
+    auto r = Store::OpenReadOnly(db);
+    ASSERT_FALSE(r.ok()) << sql;
+    EXPECT_NE(r.error().message.find(says), std::string::npos) << r.error().ToString();
+  };
+  refused_after("INSERT INTO schema_version(version) VALUES (999);", "newer");
+  refused_after("DELETE FROM schema_version WHERE version >= 2;", "start rigd");
   EXPECT_EQ(Store::OpenReadOnly(db.parent_path() / "none.sqlite").error().code, ErrorCode::kNotFound);
 }
 
