@@ -50,7 +50,7 @@ int RunRenderCli(const RenderCliOptions& o, std::ostream& out, std::ostream& err
   for (const RigCamera& c : cams) {
     if (!PositionChosen(c.name, o.views)) continue;
     MonoNs t = NowMono();
-    Image8 img = (*s3)->renderer().Render(c, (*src)->render_options(c.index));
+    Image8 img = (*s3)->renderer().Render(c, (*src)->shot_options(c.index, scene));
     auto jpeg = CameraJpeg(img, c.model, c.serial, "2026:01:01 00:00:00");
     if (!jpeg.ok() || !AtomicWriteFile(o.out / "images" / ImageName(c), *jpeg).ok()) {
       err << "hwsim-render: cannot write view " << c.name << "\n";

@@ -49,8 +49,18 @@ RenderOptions RenderSource::render_options(int camera) const {
   return r;
 }
 
+std::string RenderSource::SceneKey(const Scene& scene) {
+  return fmt::format("{}|{}|{}", scene.subject, scene.expression, scene.take);
+}
+
+RenderOptions RenderSource::shot_options(int camera, const Scene& scene) const {
+  RenderOptions r = render_options(camera);
+  r.exposure *= ShotFlicker(opt_.seed, camera, std::hash<std::string>{}(SceneKey(scene)), opt_.photometry);
+  return r;
+}
+
 Result<const Scene3d*> RenderSource::SceneFor(const Scene& scene) {
-  std::string key = fmt::format("{}|{}|{}", scene.subject, scene.expression, scene.take);
+  std::string key = SceneKey(scene);
   if (cached_ && cached_key_ == key) return cached_.get();
   uint64_t seed = scene.subject_seed ? scene.subject_seed : std::hash<std::string>{}(scene.subject);
   Subject s = MakeSubject(seed, static_cast<int>(model_->identity.size()), scene.subject.empty() ? "" : scene.subject);
@@ -93,9 +103,7 @@ Result<std::string> RenderSource::Capture(const Shot& shot) {
     Eigen::Vector3d dir = Eigen::Vector3d(0.6, 0.3, 0.74).normalized();
     cam.t += cam.R * (dir * opt_.motion_mm_per_s * dt_s);  // X' = X + d  ->  t' = t + R d
   }
-  RenderOptions ro = render_options(shot.camera);
-  ro.exposure *= ShotFlicker(opt_.seed, shot.camera, std::hash<std::string>{}(cached_key_), opt_.photometry);
-  Image8 img = scene->renderer().Render(cam, ro);
+  Image8 img = scene->renderer().Render(cam, shot_options(shot.camera, shot.scene));
   if (shot.light < 1) {
     // The frame missed the rig's flash: the sensor saw only the modelling light (linear in the
     // scene's radiance, so the display values scale by light^(1/2.2)).
@@ -124,9 +132,9 @@ Status RenderSource::WriteTruthFor(const Scene& scene, const std::filesystem::pa
   // What each body's photo of this take was exposed with (the shot's flicker included).
   nlohmann::json cams = nlohmann::json::object();
   for (size_t c = 0; c < scaled_.size(); ++c) {
-    const double flicker = ShotFlicker(opt_.seed, static_cast<int>(c), std::hash<std::string>{}(cached_key_), opt_.photometry);
     const BodyPhotometry& b = bodies_[c];
-    cams[std::to_string(c)] = {{"body_exposure", b.exposure}, {"shot_flicker", flicker}, {"exposure", b.exposure * flicker},
+    const double exposure = shot_options(static_cast<int>(c), scene).exposure;
+    cams[std::to_string(c)] = {{"body_exposure", b.exposure}, {"shot_flicker", exposure / b.exposure}, {"exposure", exposure},
                                {"white_balance", {b.white_balance.x(), b.white_balance.y(), b.white_balance.z()}}};
   }
   nlohmann::json lights = nlohmann::json::array();

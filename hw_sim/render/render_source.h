@@ -51,9 +51,12 @@ class RenderSource : public ImageSource {
   // Body `camera`'s render settings: its fixed exposure and white balance, without a shot's flicker.
   RenderOptions render_options(int camera) const;
   const BodyPhotometry& photometry(int camera) const { return bodies_[camera]; }
+  // ... and with the aperture flicker of its shot of `scene` (what Capture renders with).
+  RenderOptions shot_options(int camera, const Scene& scene) const;
 
  private:
   RenderSource() = default;
+  static std::string SceneKey(const Scene& scene);
   RenderSourceOptions opt_;
   std::shared_ptr<IctModel> model_;
   std::vector<ExpressionDef> expressions_;
