@@ -43,22 +43,6 @@ AlbedoField::AlbedoField(const IctModel& m, const Subject& s, const DetailField&
   follicle_density_ = 2.0 + 1.8 * U01(Mix(seed_ + 32));
 }
 
-double AlbedoField::Specular(double u, double v) const {
-  const Eigen::Vector2d p(u, v);
-  auto bump = [&](const Eigen::Vector2d& c, double radius_mm) {
-    return std::exp(-(p - c).squaredNorm() * mm_per_uv_ * mm_per_uv_ / (radius_mm * radius_mm));
-  };
-  const double tzone = std::max({bump(forehead_, 30), bump(nose_, 14), bump(chin_, 12)});
-  double rho = 0.12 + 0.18 * tzone;
-  if (InPolygon(p, lip_, 12)) rho = 0.2;
-  const double bd = std::min(std::min(SegDist(p, brow_[0], brow_[2]), SegDist(p, brow_[2], brow_[4])),
-                             std::min(SegDist(p, brow_[5], brow_[7]), SegDist(p, brow_[7], brow_[9]))) * mm_per_uv_;
-  if (bd < 4) rho *= 0.3 + 0.7 * bd / 4;
-  return oil_ * rho;
-}
-
-double AlbedoField::Roughness(double u, double v) const { return InPolygon({u, v}, lip_, 12) ? 0.25 : 0.35; }
-
 double AlbedoField::Noise(double u, double v, double cell_mm, uint64_t salt) const {
   double x = u * mm_per_uv_ / cell_mm, y = v * mm_per_uv_ / cell_mm;
   int ix = static_cast<int>(std::floor(x)), iy = static_cast<int>(std::floor(y));
@@ -69,7 +53,37 @@ double AlbedoField::Noise(double u, double v, double cell_mm, uint64_t salt) con
   return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy - 0.5;  // [-0.5, 0.5]
 }
 
+bool AlbedoField::InLips(const Eigen::Vector2d& p) const { return InPolygon(p, lip_, 12); }
+
+double AlbedoField::BrowMm(const Eigen::Vector2d& p) const {
+  return std::min(SegDist(p, brow_[0], brow_[2]), std::min(SegDist(p, brow_[2], brow_[4]),
+                  std::min(SegDist(p, brow_[5], brow_[7]), SegDist(p, brow_[7], brow_[9])))) * mm_per_uv_;
+}
+
+double AlbedoField::Rho(const Eigen::Vector2d& p, bool lips, double brow_mm) const {
+  auto bump = [&](const Eigen::Vector2d& c, double radius_mm) {
+    return std::exp(-(p - c).squaredNorm() * mm_per_uv_ * mm_per_uv_ / (radius_mm * radius_mm));
+  };
+  const double tzone = std::max({bump(forehead_, 30), bump(nose_, 14), bump(chin_, 12)});
+  double rho = 0.12 + 0.18 * tzone;
+  if (lips) rho = 0.2;
+  if (brow_mm < 4) rho *= 0.3 + 0.7 * brow_mm / 4;
+  return oil_ * rho;
+}
+
 Eigen::Vector3d AlbedoField::At(double u, double v, double footprint_mm) const {
+  const Eigen::Vector2d p(u, v);
+  return Albedo(u, v, footprint_mm, InLips(p), BrowMm(p));
+}
+
+AlbedoField::Reflectance AlbedoField::Sample(double u, double v, double footprint_mm) const {
+  const Eigen::Vector2d p(u, v);
+  const bool lips = InLips(p);
+  const double brow_mm = BrowMm(p);
+  return {Albedo(u, v, footprint_mm, lips, brow_mm), Rho(p, lips, brow_mm), lips ? 0.25 : 0.35};
+}
+
+Eigen::Vector3d AlbedoField::Albedo(double u, double v, double footprint_mm, bool lips, double bd) const {
   Eigen::Vector3d c = tone_;
   double var = 0.08 * Noise(u, v, 20, seed_) + 0.05 * Noise(u, v, 5, seed_ + 1) + 0.04 * Noise(u, v, 1.2, seed_ + 2);
   c *= 1 + var;
@@ -103,10 +117,7 @@ Eigen::Vector3d AlbedoField::At(double u, double v, double footprint_mm) const {
     const double q = ((u - px) * (u - px) + (v - py) * (v - py)) / (r * r);
     if (q < 9) c *= 1 - fol * 0.15 * std::exp(-q);
   }
-  const Eigen::Vector2d p(u, v);
-  if (InPolygon(p, lip_, 12)) c = c.cwiseProduct(Eigen::Vector3d(0.95, 0.62, 0.62));
-  double bd = std::min(SegDist(p, brow_[0], brow_[2]), std::min(SegDist(p, brow_[2], brow_[4]),
-                       std::min(SegDist(p, brow_[5], brow_[7]), SegDist(p, brow_[7], brow_[9])))) * mm_per_uv_;
+  if (lips) c = c.cwiseProduct(Eigen::Vector3d(0.95, 0.62, 0.62));
   if (bd < 4) {
     double hair = 0.5 + 0.5 * std::sin(u * mm_per_uv_ * 9.0 + 3 * Noise(u, v, 1, seed_ + 7));
     c *= 1 - 0.55 * (1 - bd / 4) * (0.6 + 0.4 * hair);

@@ -28,10 +28,19 @@ class AlbedoField {
   // As a sample covering `footprint_mm` of skin sees it: pores' darkening fades out once they are
   // under two samples across (DetailField::FilteredMm).
   Eigen::Vector3d At(double u, double v, double footprint_mm) const;
-  double Specular(double u, double v) const;   // rho_s
-  double Roughness(double u, double v) const;  // Beckmann m
+  // Albedo, rho_s and Beckmann m at one point, the lip and brow tests made once (the renderer's skin).
+  struct Reflectance {
+    Eigen::Vector3d albedo;
+    double specular;
+    double roughness;
+  };
+  Reflectance Sample(double u, double v, double footprint_mm) const;
 
  private:
+  bool InLips(const Eigen::Vector2d& p) const;
+  double BrowMm(const Eigen::Vector2d& p) const;  // distance to the brows' lines, mm
+  double Rho(const Eigen::Vector2d& p, bool lips, double brow_mm) const;
+  Eigen::Vector3d Albedo(double u, double v, double footprint_mm, bool lips, double brow_mm) const;
   double Noise(double u, double v, double cell_mm, uint64_t salt) const;
   const DetailField& detail_;
   Eigen::Vector3d tone_;

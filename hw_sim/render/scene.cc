@@ -64,10 +64,11 @@ Scene3d::Scene3d(const IctModel& model, Subject subject, const ExpressionDef* ex
   renderer_ = std::make_unique<Renderer>(
       &mesh_,
       [alb, det, w = DetailWeights::From(weights_)](double u, double v, double footprint_mm) {
+        const AlbedoField::Reflectance r = alb->Sample(u, v, footprint_mm);
         SkinSample s;
-        s.albedo = alb->At(u, v, footprint_mm);
-        s.specular = alb->Specular(u, v);
-        s.roughness = alb->Roughness(u, v);
+        s.albedo = r.albedo;
+        s.specular = r.specular;
+        s.roughness = r.roughness;
         s.detail_gradient = det->GradientUv(u, v, w, footprint_mm);
         return s;
       },

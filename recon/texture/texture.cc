@@ -109,7 +109,6 @@ void EstimateGains(const TextureOptions& o, const UvRaster& r, const ObserveFn& 
       for (const TexelView& v : views) {
         // Clipped or nearly black values say nothing about the gain.
         if (v.colour.minCoeff() < 8 || v.colour.maxCoeff() > 247) continue;
-        if (v.weight < std::pow(o.gain_min_cos, o.angle_power)) continue;
         Eigen::Vector3d lin;
         for (int k = 0; k < 3; ++k) lin[k] = std::log(SrgbToLinear(v.colour[k] / 255));
         g.camera.push_back(v.camera);

@@ -46,7 +46,6 @@ struct TextureOptions {
   int gain_grid = 256;             // texels per side of the gain estimation grid (>= 8)
   int gain_iterations = 15;        // alternation rounds
   int min_gain_samples = 50;       // texels a camera must see to get its own gain
-  double gain_min_cos = 0.25;      // views more oblique than this (~53 deg) are left out of the estimate
   int threads = 0;
   Status Check() const;
 };
