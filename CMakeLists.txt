@@ -84,6 +84,12 @@ function(facerig_library name)
   target_link_libraries(${name} PUBLIC ${ARG_DEPS})
 endfunction()
 
+# Every test's environment. ctest -j N runs N tests at once, one core each; OpenBLAS's and OpenMP's own
+# pools (CHOLMOD's supernodal factorisation) on top of that oversubscribe the cores and spin in
+# sched_yield: two register_test cases side by side on 2 cores took 48.6 s with the pools, 30.3 s
+# without. The product keeps the libraries' defaults.
+set(FACERIG_TEST_ENVIRONMENT "OPENBLAS_NUM_THREADS=1;OMP_NUM_THREADS=1")
+
 # facerig_test(NAME SOURCES ... DEPS ... [LABEL unit|integration] [TIMEOUT s] [SERIAL])
 function(facerig_test name)
   cmake_parse_arguments(ARG "SERIAL" "LABEL;TIMEOUT" "SOURCES;DEPS" ${ARGN})
@@ -102,7 +108,8 @@ function(facerig_test name)
     FACERIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     FACERIG_BINARY_DIR="${CMAKE_BINARY_DIR}")
   add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES LABELS ${ARG_LABEL} TIMEOUT ${ARG_TIMEOUT})
+  set_tests_properties(${name} PROPERTIES LABELS ${ARG_LABEL} TIMEOUT ${ARG_TIMEOUT}
+    ENVIRONMENT "${FACERIG_TEST_ENVIRONMENT}")
   if(ARG_SERIAL)
     set_tests_properties(${name} PROPERTIES RUN_SERIAL TRUE)
   endif()

@@ -26,7 +26,8 @@ endif()
 if(FACERIG_BUILD_TESTS)
   add_test(NAME truth_boundary_test
     COMMAND sh ${CMAKE_SOURCE_DIR}/tests/truth_boundary_test.sh ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
-  set_tests_properties(truth_boundary_test PROPERTIES LABELS unit TIMEOUT 60)
+  set_tests_properties(truth_boundary_test PROPERTIES LABELS unit TIMEOUT 60
+    ENVIRONMENT "${FACERIG_TEST_ENVIRONMENT}")
 endif()
 # Multi-view stereo from rendered photos against the dense truth (issue #15; needs Debian's colmap).
 facerig_test(mvs_scan_test SOURCES mvs_scan_test.cc
@@ -42,6 +43,7 @@ if(FACERIG_BUILD_TESTS)
             ${CMAKE_BINARY_DIR}/test-tmp/bilinear_model/export/facescape_bm.npz
             ${CMAKE_BINARY_DIR}/test-tmp/bilinear_model/export/reference.npz)
   set_tests_properties(facescape_npz_numpy_test PROPERTIES LABELS integration TIMEOUT 120
+    ENVIRONMENT "${FACERIG_TEST_ENVIRONMENT}"
     FIXTURES_REQUIRED bilinear_export PASS_REGULAR_EXPRESSION "facescape_npz_check: OK")
 endif()
 # Rig calibration from photos of the calibration target (issue #15 part 1; needs Debian's colmap).

@@ -8,6 +8,7 @@ if(FACERIG_BUILD_TESTS)
   # (deploy/train-sim-landmarks.sh, ~3 min on 2 cores); tests that need it name the fixture.
   add_test(NAME landmark_model
     COMMAND sh ${CMAKE_SOURCE_DIR}/deploy/train-sim-landmarks.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/landmark_model)
-  set_tests_properties(landmark_model PROPERTIES FIXTURES_SETUP landmark_model LABELS integration TIMEOUT 1200)
+  set_tests_properties(landmark_model PROPERTIES FIXTURES_SETUP landmark_model LABELS integration TIMEOUT 1200
+    ENVIRONMENT "${FACERIG_TEST_ENVIRONMENT}")
   set_tests_properties(detect_test PROPERTIES FIXTURES_REQUIRED landmark_model)
 endif()
