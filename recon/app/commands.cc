@@ -172,6 +172,7 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
   }
   QualityReport rep = MakeQualityReport(name, tmpl, *reg, lms, {});
   rep.json["landmark_source"] = landmark_source;
+  rep.json["landmark_trust"] = LandmarkSourceName(ro.landmark_source);
   rep.json["scan_input"] = scan_input.ToJson();
   rep.json["reference"] = ref_json;
   rep.json["seconds"] = t.s();
@@ -285,6 +286,7 @@ Status RunRegister(const RegisterArgs& a) {
   auto tmpl = LoadTmpl(a.common, !expr);
   if (!tmpl.ok()) return tmpl.error();
   RegisterOptions ro;
+  ro.landmark_source = a.landmark_source;
   ro.model.modes = a.model_modes;
   ro.expression_basis = a.expression_basis;
   if (!expr) {
@@ -608,6 +610,8 @@ Status RunSession(const SessionArgs& a) {
       w = *ew;
     }
     RegisterOptions ro;
+    // Landmarks from the photos are a detector's; a file's (or the oracle's) were placed on the scan.
+    ro.landmark_source = model ? LandmarkSource::kDetected : LandmarkSource::kAnnotated;
     ro.expression_mobile_landmarks = !model;  // detected landmarks: the stable ones guide expressions
     ro.expression_basis = a.expression_basis;
     auto reg = RegisterOne(*tmpl, *scan, *lms, lm_source, scan_input, name == "neutral" ? nullptr : &w,

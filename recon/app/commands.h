@@ -30,6 +30,7 @@ struct RegisterArgs {
   LengthUnit unit = LengthUnit::kAuto;
   std::filesystem::path landmarks;          // 68 landmarks: .json or MeshLab .pp
   bool landmarks_are_oracle = false;        // the file is simulator truth (ablation only); recorded in the report
+  LandmarkSource landmark_source = LandmarkSource::kAnnotated;  // how far the fit trusts them (register.h)
   std::string expression = "neutral";       // a name in expressions_file
   std::filesystem::path neutral_tu;         // the subject's neutral TU mesh (required for expressions)
   std::filesystem::path neutral_reference;  // the neutral's reference.json (optional: its identity is

@@ -29,6 +29,8 @@ int main(int argc, char** argv) {
 
   RegisterArgs reg;
   std::string oracle;
+  std::map<std::string, LandmarkSource> sources{{"annotated", LandmarkSource::kAnnotated},
+                                                {"detected", LandmarkSource::kDetected}};
   auto* r = app.add_subcommand("register", "register a scan to the template: the TU mesh and its quality report");
   r->add_option("--scan", reg.scan, "raw scan (.ply/.obj)")->required()->check(CLI::ExistingFile);
   r->add_option("--unit", reg.unit, "scan unit (auto detects from size)")->transform(CLI::CheckedTransformer(units));
@@ -43,6 +45,10 @@ int main(int argc, char** argv) {
                 "all | stable: which landmarks guide an expression (stable for detected ones)")
       ->check(CLI::IsMember({"all", "stable"}))
       ->capture_default_str();
+  r->add_option("--landmark-source", reg.landmark_source,
+                "annotated (placed on the scan: held through the fit) | detected (a detector's: they fade)")
+      ->transform(CLI::CheckedTransformer(sources))
+      ->default_str("annotated");
   r->add_option("--model-modes", reg.model_modes, "identity modes of the shape prior (0..100)");
   r->add_option("--expression-basis", reg.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));
   r->add_option("--out", reg.out, "output folder")->required();

@@ -87,6 +87,7 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   std::ifstream rep(Dir() / "neutral/report.json");
   auto j = nlohmann::json::parse(rep);
   EXPECT_TRUE(j["pass"].get<bool>()) << j.dump(1);
+  EXPECT_EQ(j["landmark_trust"], "annotated");  // a landmark file is held by default
   EXPECT_GE(j["scan_input"]["nonmanifold_faces_dropped"].get<int>() +
                 j["scan_input"]["nonmanifold_vertices_split"].get<int>(), 1) << j.dump(1);
   EXPECT_NE(r.err.find("repaired"), std::string::npos);  // and the log says so
@@ -189,8 +190,8 @@ TEST(ReconCli, AutomaticLandmarksFromPhotos) {
   std::ifstream rep_in(d / "lm_report.json");
   auto rep = nlohmann::json::parse(rep_in);
   EXPECT_GE(rep["photos_with_face"].size(), 12u) << rep.dump(1);
-  r = Recon({"register", "--scan", (d / "scan.ply").string(), "--landmarks", (d / "lm.json").string(), "--out",
-             (d / "neutral").string()});
+  r = Recon({"register", "--scan", (d / "scan.ply").string(), "--landmarks", (d / "lm.json").string(),
+             "--landmark-source", "detected", "--out", (d / "neutral").string()});
   ASSERT_EQ(r.code, 0) << r.err;
   auto tu = ReadMesh(d / "neutral/tu.obj");
   ASSERT_TRUE(tu.ok());

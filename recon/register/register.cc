@@ -32,6 +32,16 @@ const char* ExpressionBasisName(ExpressionBasis b) {
   return "?";
 }
 
+const char* LandmarkSourceName(LandmarkSource s) {
+  switch (s) {
+    case LandmarkSource::kDetected:
+      return "detected";
+    case LandmarkSource::kAnnotated:
+      return "annotated";
+  }
+  return "?";
+}
+
 double ScanMisfit(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& V, double cutoff_mm) {
   double sq = 0;
   int n = 0;
@@ -225,10 +235,11 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   in.scan = &scan;
   in.vertex_weight.resize(n);
   for (int i = 0; i < n; ++i) in.vertex_weight[i] = tmpl.InFace(i) ? o.face_weight : o.head_neck_weight;
+  const bool annotated = o.landmark_source == LandmarkSource::kAnnotated;
   std::vector<int> lm_ids;
   for (int l = 0; l < lms.rows(); ++l) {
     if (!lms.row(l).allFinite() || !r.landmark_used[l]) continue;
-    if (expression && l <= 16) continue;  // the contour slides with the jaw
+    if (expression && l <= 16 && !annotated) continue;  // a detector's contour slides with the jaw
     lm_ids.push_back(l);
   }
   in.landmark_targets.resize(lm_ids.size(), 3);
@@ -244,6 +255,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   };
   NicpOptions no = o.nicp;
   if (expression && !o.expression_mobile_landmarks) no.tangent_anchor = o.expression_tangent_anchor;
+  if (annotated) no.landmark_final = no.landmark_weight;  // held: the landmarks are the correspondence
   auto nicp = NonRigidIcp(in, no);
   if (!nicp.ok()) return nicp.error();
   r.nicp = std::move(*nicp);

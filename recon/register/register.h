@@ -40,8 +40,31 @@ enum class ExpressionBasis {
 };
 const char* ExpressionBasisName(ExpressionBasis b);
 
+// Where the scan's landmarks came from: how far the fit trusts them (issue #13 part 2).
+enum class LandmarkSource {
+  kDetected,   // a detector's points (2D detections triangulated or snapped onto the scan), millimetres
+               // off: they align the start and fade during NICP (NicpOptions::landmark_final); an
+               // expression's jaw contour (0..16) does not guide NICP
+  kAnnotated,  // placed on the scan (a landmark file, or the simulator's truth in an ablation): they are
+               // the correspondence. NICP's landmark term keeps NicpOptions::landmark_weight through the
+               // whole stiffness schedule, so landmark vertices stay on them when the data term would
+               // slide the mesh along the skin, and the jaw contour guides expressions too
+};
+const char* LandmarkSourceName(LandmarkSource s);
+
+// The shape-model stage's defaults in registration: ModelFitOptions' with the robust data term on at the
+// data noise scale (robust_scale_mm = data_sigma_mm). A face's own shape that the modes cannot express
+// (a nose, a chin, a cheekbone of its own) then leaves a residual instead of bending the whole model
+// towards it, which would move every vertex along the skin where no later stage sees it.
+inline ModelFitOptions RegistrationModelFitOptions() {
+  ModelFitOptions m;
+  m.robust_scale_mm = m.data_sigma_mm;
+  return m;
+}
+
 struct RegisterOptions {
-  ModelFitOptions model;            // the shape-model stage
+  LandmarkSource landmark_source = LandmarkSource::kDetected;
+  ModelFitOptions model = RegistrationModelFitOptions();  // the shape-model stage
   bool use_model = true;            // run it (neutral scans; needs the template's identity modes)
   NicpOptions nicp;                 // the non-rigid stage
   int rigid_iterations = 30;        // rigid ICP steps at most

@@ -31,6 +31,13 @@ const Template& Tmpl() {
   return *t;
 }
 
+// Options for the oracle's landmarks: exact points on the scan, as an annotator places them.
+RegisterOptions Annotated() {
+  RegisterOptions o;
+  o.landmark_source = LandmarkSource::kAnnotated;
+  return o;
+}
+
 struct Errors {
   double face_mean = 0, face_p95 = 0, landmark_max = 0;
 };
@@ -60,7 +67,7 @@ void Report(const char* what, const Registration& r, const testing::SimScan& s, 
 TEST(Register, NeutralScansMatchTruth) {
   for (uint64_t seed : {11, 12, 13}) {
     auto s = InSpanScan(seed, "neutral", 2);
-    Registration r = RegisterSim(s, s.scan, s.landmarks_mm);
+    Registration r = RegisterSim(s, s.scan, s.landmarks_mm, Annotated());
     Errors e = Measure(r.tu.V, s);
     Report(("seed " + std::to_string(seed)).c_str(), r, s, e);
     EXPECT_LE(e.face_mean, 0.5) << seed;
@@ -123,7 +130,7 @@ TEST(Register, DegradedScanAndNoisyLandmarks) {
 // expression onto the subject's TU mesh as the start, then the expression model and NICP.
 TEST(Register, AllExpressionsOfASubject) {
   auto neutral = InSpanScan(17, "neutral", 1);
-  Registration rn = RegisterSim(neutral, neutral.scan, neutral.landmarks_mm);
+  Registration rn = RegisterSim(neutral, neutral.scan, neutral.landmarks_mm, Annotated());
   double worst_mean = 0, worst_lm = 0;
   for (const auto& def : testing::World().expressions) {
     if (def.name == "neutral") continue;
@@ -131,7 +138,7 @@ TEST(Register, AllExpressionsOfASubject) {
     auto start = MakeExpressionStart(Tmpl(), rn.tu.V, def.weights);
     ASSERT_TRUE(start.ok()) << start.error().ToString();
     SurfaceIndex index(s.scan.V, s.scan.F);
-    auto r = RegisterScan(Tmpl(), index, s.landmarks_mm, {}, &*start);
+    auto r = RegisterScan(Tmpl(), index, s.landmarks_mm, Annotated(), &*start);
     ASSERT_TRUE(r.ok()) << def.name << ": " << r.error().ToString();
     Errors st = Measure(start->shape, s), e = Measure(r->tu.V, s);
     std::printf("%-14s start %.3f mm -> TU face mean %.3f p95 %.3f landmark max %.3f (%s basis)\n", def.name.c_str(),
