@@ -176,6 +176,12 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
   rep.json["scan_input"] = scan_input.ToJson();
   rep.json["reference"] = ref_json;
   rep.json["seconds"] = t.s();
+  rep.json["seconds_by_stage"] = {{"landmarks", reg->seconds.landmarks},
+                                  {"rigid", reg->seconds.rigid},
+                                  {"model", reg->seconds.model},
+                                  {"nicp", reg->seconds.nicp},
+                                  {"nicp_closest_points", reg->nicp.seconds_closest},
+                                  {"nicp_solves", reg->nicp.seconds_solve}};
   if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}); !s.ok()) return s.error();
   Log()->info("{}: registered in {:.1f} s; coverage {:.3f}, mean residual {:.3f} mm, {}", name, t.s(),
               rep.json["coverage"].get<double>(), rep.json["residual"]["mean_mm"].get<double>(),

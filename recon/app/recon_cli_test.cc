@@ -88,6 +88,12 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   auto j = nlohmann::json::parse(rep);
   EXPECT_TRUE(j["pass"].get<bool>()) << j.dump(1);
   EXPECT_EQ(j["landmark_trust"], "annotated");  // a landmark file is held by default
+  // Where the time went: the stages add up to no more than the whole.
+  double stages = 0;
+  for (const char* k : {"landmarks", "rigid", "model", "nicp"}) stages += j["seconds_by_stage"][k].get<double>();
+  EXPECT_GT(j["seconds_by_stage"]["nicp"].get<double>(), 0);
+  EXPECT_LE(stages, j["seconds"].get<double>());
+  EXPECT_LE(j["seconds_by_stage"]["nicp_solves"].get<double>(), j["seconds_by_stage"]["nicp"].get<double>());
   EXPECT_GE(j["scan_input"]["nonmanifold_faces_dropped"].get<int>() +
                 j["scan_input"]["nonmanifold_vertices_split"].get<int>(), 1) << j.dump(1);
   EXPECT_NE(r.err.find("repaired"), std::string::npos);  // and the log says so

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "common/base/log.h"
+#include "common/base/time.h"
 #include "common/base/parallel.h"
 #include "recon/geom/topology.h"
 
@@ -76,6 +77,11 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     if (progress) progress(m);
   };
   const Eigen::MatrixXd& V0 = expression ? expr->shape : tmpl.mesh.V;
+  Stopwatch stage;
+  auto lap = [&stage](double* to) {
+    *to = stage.s();
+    stage = Stopwatch{};
+  };
 
   // 1. Landmark Procrustes (present landmarks only; stable ones for expressions).
   Eigen::MatrixXd src = tmpl.LandmarkPositions(V0);
@@ -109,6 +115,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     for (int l = 0; l < lms.rows(); ++l) r.landmark_used[l] = r.landmark_used[l] && w[l] > 0;
   }
   Eigen::MatrixXd V = r.initial.Apply(V0);
+  lap(&r.seconds.landmarks);
   if (expression) {
     say(fmt::format("rigid landmark fit on {} stable landmarks", present));
   } else {
@@ -151,6 +158,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     if (move < 0.005) break;
   }
   say(fmt::format("rigid ICP: rms {:.3f} mm", r.rigid_rms_mm));
+  lap(&r.seconds.rigid);
   if (expression) {
     // Landmarks far from the aligned start (a detector's wrong point, not the expression's motion) do
     // not guide the fits: the same rule as the neutral's robust Procrustes.
@@ -228,6 +236,8 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
                     r.model.coefficients.norm()));
   }
 
+  lap(&r.seconds.model);
+
   // 4. Non-rigid ICP.
   NicpInput in;
   in.V = &V;
@@ -259,6 +269,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   auto nicp = NonRigidIcp(in, no);
   if (!nicp.ok()) return nicp.error();
   r.nicp = std::move(*nicp);
+  lap(&r.seconds.nicp);
   r.tu = tmpl.mesh;
   r.tu.V = r.nicp.V;
   int inl = static_cast<int>(std::count(r.nicp.inlier.begin(), r.nicp.inlier.end(), 1));

@@ -100,6 +100,11 @@ struct Registration {
   ModelFit model;                   // empty coefficients when skipped
   NicpResult nicp;
   double rigid_rms_mm = 0;          // after rigid ICP
+  // Wall time of each stage (s): landmark fit, rigid ICP, shape model (both bases for an expression
+  // with kBest), non-rigid ICP (its closest points and solves are in `nicp`).
+  struct StageSeconds {
+    double landmarks = 0, rigid = 0, model = 0, nicp = 0;
+  } seconds;
   std::string expression_basis;     // expressions: the basis the model stage kept ("transfer", "additive")
   double expression_misfit_transfer_mm = -1,
          expression_misfit_additive_mm = -1;  // ScanMisfit of each fit (-1: not fitted)
