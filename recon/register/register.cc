@@ -6,8 +6,8 @@
 #include <limits>
 
 #include "common/base/log.h"
-#include "common/base/time.h"
 #include "common/base/parallel.h"
+#include "common/base/time.h"
 #include "recon/geom/topology.h"
 
 namespace facerig::recon {
