@@ -7,6 +7,7 @@ option(FACERIG_WERROR "Treat warnings as errors" OFF)
 option(FACERIG_BUILD_TESTS "Build unit and integration tests" ON)
 option(FACERIG_BUILD_BENCHMARKS "Build Google Benchmark programs" ON)
 option(FACERIG_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+option(FACERIG_SIM_BACKEND "Build rigd's sim plug-in backend (rigd/sim over hw_sim) and link it into rigd" ON)
 set(FACERIG_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH
     "Folder holding ict-facekit/ (read-only data shared beside the checkout)")
 

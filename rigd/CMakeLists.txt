@@ -1,13 +1,45 @@
-# rigd, bottom-up: config -> camera/usb/trigger/feedback (hardware behind interfaces) -> store -> download ->
-# capture -> control -> daemon; rigctl is the operators' console.
+# rigd, bottom-up: config -> camera/usb/trigger/feedback (hardware behind interfaces) -> backend (the
+# plug-in hook) -> store -> download -> capture -> control -> daemon; rigctl is the operators' console.
+# sim is a plug-in backend over hw_sim, built with FACERIG_SIM_BACKEND; nothing in the core links it.
 add_subdirectory(config)
 add_subdirectory(camera)
 add_subdirectory(usb)
 add_subdirectory(trigger)
 add_subdirectory(feedback)
+add_subdirectory(backend)
+if(FACERIG_SIM_BACKEND)
+  add_subdirectory(sim)
+endif()
 add_subdirectory(store)
 add_subdirectory(download)
 add_subdirectory(capture)
 add_subdirectory(control)
 add_subdirectory(daemon)
 add_subdirectory(rigctl)
+
+# The core must not depend on hw_sim: checked over each core library's link closure at configure time.
+function(facerig_link_closure target out)
+  set(seen "")
+  set(todo ${target})
+  while(todo)
+    list(POP_FRONT todo t)
+    if(NOT TARGET ${t} OR t IN_LIST seen)
+      continue()
+    endif()
+    list(APPEND seen ${t})
+    get_target_property(deps ${t} INTERFACE_LINK_LIBRARIES)
+    if(deps)
+      list(APPEND todo ${deps})
+    endif()
+  endwhile()
+  set(${out} ${seen} PARENT_SCOPE)
+endfunction()
+foreach(core config camera usb trigger feedback backend store download capture control daemon rigctl)
+  facerig_link_closure(facerig_rigd_${core} closure)
+  foreach(t ${closure})
+    if(t MATCHES "hw_sim|rigd_sim")
+      message(FATAL_ERROR "facerig_rigd_${core} links ${t}: rigd's core must not depend on the simulator "
+                          "(put sim code in rigd/sim)")
+    endif()
+  endforeach()
+endforeach()

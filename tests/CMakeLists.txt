@@ -1,26 +1,28 @@
-# Integration tests against the simulated rig.
-set(FACERIG_IT_DEPS facerig_rigd_capture facerig_jpeg)
-facerig_test(capture_protocol_test SOURCES capture_protocol_test.cc DEPS ${FACERIG_IT_DEPS}
-  LABEL integration TIMEOUT 600)
-facerig_test(sync_test SOURCES sync_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 900 SERIAL)
-facerig_test(faults_test SOURCES faults_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 600)
-facerig_test(daemon_test SOURCES daemon_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control facerig_db
-  LABEL integration TIMEOUT 600)
-add_dependencies(daemon_test rigd)
-facerig_test(usb_trigger_test SOURCES usb_trigger_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 300)
-facerig_test(rigctl_test SOURCES rigctl_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_rigctl LABEL integration TIMEOUT 600)
-add_dependencies(rigctl_test rigd)
-# Issue #17: 20 hammering clients and a stuck subscriber during a protocol run (serial: it holds the
-# daemon to its 0.3 ms release bar).
-facerig_test(control_load_test SOURCES control_load_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control
-  LABEL integration TIMEOUT 600 SERIAL)
-add_dependencies(control_load_test rigd)
-# recon session and recon eval --session-out on a sim rig capture (issue #12 part 7).
-facerig_test(recon_session_test SOURCES recon_session_test.cc DEPS ${FACERIG_IT_DEPS} facerig_recon_template
-  LABEL integration TIMEOUT 900)
-if(TARGET recon_session_test)
-  target_compile_definitions(recon_session_test PRIVATE FACERIG_RECON_BIN="$<TARGET_FILE:recon>")
-  add_dependencies(recon_session_test recon)
+# Integration tests against the simulated rig (rigd with its sim plug-in backend).
+if(FACERIG_SIM_BACKEND)
+  set(FACERIG_IT_DEPS facerig_rigd_capture facerig_rigd_sim facerig_jpeg)
+  facerig_test(capture_protocol_test SOURCES capture_protocol_test.cc DEPS ${FACERIG_IT_DEPS}
+    LABEL integration TIMEOUT 600)
+  facerig_test(sync_test SOURCES sync_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 900 SERIAL)
+  facerig_test(faults_test SOURCES faults_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 600)
+  facerig_test(daemon_test SOURCES daemon_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control facerig_db
+    LABEL integration TIMEOUT 600)
+  add_dependencies(daemon_test rigd)
+  facerig_test(usb_trigger_test SOURCES usb_trigger_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 300)
+  facerig_test(rigctl_test SOURCES rigctl_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_rigctl LABEL integration TIMEOUT 600)
+  add_dependencies(rigctl_test rigd)
+  # Issue #17: 20 hammering clients and a stuck subscriber during a protocol run (serial: it holds the
+  # daemon to its 0.3 ms release bar).
+  facerig_test(control_load_test SOURCES control_load_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control
+    LABEL integration TIMEOUT 600 SERIAL)
+  add_dependencies(control_load_test rigd)
+  # recon session and recon eval --session-out on a sim rig capture (issue #12 part 7).
+  facerig_test(recon_session_test SOURCES recon_session_test.cc DEPS ${FACERIG_IT_DEPS} facerig_recon_template
+    LABEL integration TIMEOUT 900)
+  if(TARGET recon_session_test)
+    target_compile_definitions(recon_session_test PRIVATE FACERIG_RECON_BIN="$<TARGET_FILE:recon>")
+    add_dependencies(recon_session_test recon)
+  endif()
 endif()
 # The truth boundary: recon links no hw_sim library and reads truth/ only where allowed.
 if(FACERIG_BUILD_TESTS)

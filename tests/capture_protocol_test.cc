@@ -57,7 +57,7 @@ TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
   }
   EXPECT_EQ(paths.size(), 1360u);
   // The cards were emptied only after verification.
-  for (int i = 0; i < 68; ++i) EXPECT_TRUE(fs::is_empty(rig.hw->world->CardPath(i))) << i;
+  for (int i = 0; i < 68; ++i) EXPECT_TRUE(fs::is_empty(rig.world()->CardPath(i))) << i;
   EXPECT_EQ(*rig.store->IntegrityCheck(), "ok");
   // A second take of a captured expression needs "retake".
   EXPECT_EQ(rig.controller->Capture("smile", false).error().code, ErrorCode::kAlreadyExists);

@@ -44,9 +44,9 @@ class FaultsTest : public ::testing::Test {
     }
   }
   Result<CaptureReport> CaptureWith(const sim::Fault& f, const std::string& expression) {
-    EXPECT_TRUE(rig_->hw->world->Inject(f).ok());
+    EXPECT_TRUE(rig_->world()->Inject(f).ok());
     auto r = rig_->controller->Capture(expression, false);
-    rig_->hw->world->ClearFaults();
+    rig_->world()->ClearFaults();
     return r;
   }
   const CameraSpec& Cam(const std::string& pos) { return *rig_->config.rig.Find(pos); }
@@ -55,13 +55,13 @@ class FaultsTest : public ::testing::Test {
 };
 
 TEST_F(FaultsTest, Disconnect) {
-  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kDisconnect, "F03"}).ok());
+  ASSERT_TRUE(rig_->world()->Inject({FaultKind::kDisconnect, "F03"}).ok());
   PreflightReport pre = rig_->controller->Preflight();
   EXPECT_FALSE(pre.ok);
   ASSERT_FALSE(pre.problems.empty());
   EXPECT_EQ(pre.problems[0].camera, "F03");
   EXPECT_NE(pre.problems[0].problem.find("disconnected"), std::string::npos) << pre.problems[0].problem;
-  rig_->hw->world->ClearFaults();
+  rig_->world()->ClearFaults();
   auto r = CaptureWith({FaultKind::kDisconnect, "F03"}, "smile");
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->status, "flagged");
@@ -79,7 +79,7 @@ TEST_F(FaultsTest, Hang) {
   EXPECT_EQ(r->verified, 67);
   // The file is still on the hung body's card and its image stays 'expected': once the body answers
   // again, Resume() (what a restart runs) finds the unclaimed card file and verifies it.
-  EXPECT_FALSE(fs::is_empty(rig_->hw->world->CardPath(Cam("S05").index)));
+  EXPECT_FALSE(fs::is_empty(rig_->world()->CardPath(Cam("S05").index)));
   auto imgs = *rig_->store->ImagesOf(r->capture_id);
   EXPECT_EQ(imgs[Cam("S05").index].state, "expected");
   auto resumed = rig_->downloader->Resume();
@@ -87,7 +87,7 @@ TEST_F(FaultsTest, Hang) {
   imgs = *rig_->store->ImagesOf(r->capture_id);
   EXPECT_EQ(imgs[Cam("S05").index].state, "verified") << imgs[Cam("S05").index].error;
   EXPECT_EQ(rig_->store->GetCapture(r->capture_id)->status, "complete");
-  EXPECT_TRUE(fs::is_empty(rig_->hw->world->CardPath(Cam("S05").index)));
+  EXPECT_TRUE(fs::is_empty(rig_->world()->CardPath(Cam("S05").index)));
   ExpectBaselineIntact();
 }
 
@@ -101,8 +101,8 @@ TEST_F(FaultsTest, HangCuredByAUsbReset) {
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->verified, 68) << Joined(r->errors);
   EXPECT_FALSE(Has(r->flags, "failed:S05")) << Joined(r->flags);
-  EXPECT_EQ(rig_->hw->world->UsbResets(Cam("S05").index), 1);
-  EXPECT_EQ(rig_->hw->world->UsbPowerCycles(Cam("S05").index), 0);
+  EXPECT_EQ(rig_->world()->UsbResets(Cam("S05").index), 1);
+  EXPECT_EQ(rig_->world()->UsbPowerCycles(Cam("S05").index), 0);
   auto ev = *rig_->store->RecentEvents(20);
   EXPECT_TRUE(std::any_of(ev.begin(), ev.end(), [](auto& e) { return e.kind == "usb_recovered" && e.camera == "S05"; }));
   ExpectBaselineIntact();
@@ -114,27 +114,27 @@ TEST_F(FaultsTest, HangCuredByAPowerCycleOfItsHubPort) {
   auto r = CaptureWith(f, "smile");
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->verified, 68) << Joined(r->errors);
-  EXPECT_EQ(rig_->hw->world->UsbResets(Cam("F07").index), 1);       // the reset came first and did not help
-  EXPECT_EQ(rig_->hw->world->UsbPowerCycles(Cam("F07").index), 1);
+  EXPECT_EQ(rig_->world()->UsbResets(Cam("F07").index), 1);       // the reset came first and did not help
+  EXPECT_EQ(rig_->world()->UsbPowerCycles(Cam("F07").index), 1);
   EXPECT_EQ(rig_->hw->cameras[Cam("F07").index]->Snapshot().state, CameraState::kReady);
   ExpectBaselineIntact();
 }
 
 TEST_F(FaultsTest, AnIncurableHangIsQuarantinedAndNamedInPreflight) {
-  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kHang, "S11"}).ok());
+  ASSERT_TRUE(rig_->world()->Inject({FaultKind::kHang, "S11"}).ok());
   auto r = rig_->controller->Capture("smile", false);
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->verified, 67);
   EXPECT_EQ(rig_->hw->cameras[Cam("S11").index]->Snapshot().state, CameraState::kQuarantined);
-  EXPECT_EQ(rig_->hw->world->UsbPowerCycles(Cam("S11").index), 1);
+  EXPECT_EQ(rig_->world()->UsbPowerCycles(Cam("S11").index), 1);
   PreflightReport pre = rig_->controller->Preflight();
   EXPECT_FALSE(pre.ok);
   bool named = false;
   for (const auto& p : pre.problems) named |= p.camera == "S11" && p.problem.rfind("quarantined", 0) == 0;
   EXPECT_TRUE(named) << pre.ToJson().dump();
-  EXPECT_EQ(rig_->hw->world->UsbPowerCycles(Cam("S11").index), 1);  // the ladder is not climbed again
+  EXPECT_EQ(rig_->world()->UsbPowerCycles(Cam("S11").index), 1);  // the ladder is not climbed again
   // Fixed by hand: pre-flight finds it answering and it is back; its image is resumed.
-  rig_->hw->world->ClearFaults();
+  rig_->world()->ClearFaults();
   EXPECT_TRUE(rig_->controller->Preflight().ok);
   EXPECT_EQ(rig_->hw->cameras[Cam("S11").index]->Snapshot().state, CameraState::kReady);
   ASSERT_TRUE(rig_->downloader->Resume().ok());
@@ -153,15 +153,15 @@ TEST_F(FaultsTest, RestartBetweenVerifyAndCardDelete) {
   const ImageRow& pending = imgs[Cam("F06").index];
   ASSERT_EQ(left.state, "verified");
   ASSERT_FALSE(left.card_name.empty());
-  const fs::path on_card = rig_->hw->world->CardPath(Cam("F05").index) / left.card_name;
-  ASSERT_TRUE(fs::is_empty(rig_->hw->world->CardPath(Cam("F05").index)));
+  const fs::path on_card = rig_->world()->CardPath(Cam("F05").index) / left.card_name;
+  ASSERT_TRUE(fs::is_empty(rig_->world()->CardPath(Cam("F05").index)));
   fs::copy_file(left.path, on_card);
   // The other camera's card keeps its file too, as it would before its read-back verification.
-  const fs::path pending_card = rig_->hw->world->CardPath(Cam("F06").index) / pending.card_name;
+  const fs::path pending_card = rig_->world()->CardPath(Cam("F06").index) / pending.card_name;
   fs::copy_file(pending.path, pending_card);
   ASSERT_TRUE(rig_->store->SetImageState(pending.id, "downloaded").ok());
   // A file on the card that no image of this capture took is not touched.
-  const fs::path stranger = rig_->hw->world->CardPath(Cam("F05").index) / "IMG_9999.JPG";
+  const fs::path stranger = rig_->world()->CardPath(Cam("F05").index) / "IMG_9999.JPG";
   fs::copy_file(left.path, stranger);
   auto resumed = rig_->downloader->Resume();
   ASSERT_TRUE(resumed.ok()) << resumed.error().ToString();
@@ -184,9 +184,9 @@ TEST(TimingVerdict, SurvivesAResumeOfTheDownload) {
   ASSERT_TRUE(rig.controller->Preflight().ok);
   ASSERT_TRUE(rig.controller->CalibrateLag(2).ok());
   rig.StartSubject("S0210");
-  ASSERT_TRUE(rig.hw->world->Inject({FaultKind::kHang, "S05"}).ok());  // S05's download is left to the resume
+  ASSERT_TRUE(rig.world()->Inject({FaultKind::kHang, "S05"}).ok());  // S05's download is left to the resume
   auto r = rig.controller->Capture("neutral", false);
-  rig.hw->world->ClearFaults();
+  rig.world()->ClearFaults();
   ASSERT_TRUE(r.ok());
   ASSERT_EQ(r->status, "flagged");
   ASSERT_EQ(r->flags.at(0), "spread") << Joined(r->flags);
@@ -224,14 +224,14 @@ TEST_F(FaultsTest, MissedTrigger) {
 }
 
 TEST_F(FaultsTest, CardFull) {
-  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kCardFull, "F12"}).ok());
+  ASSERT_TRUE(rig_->world()->Inject({FaultKind::kCardFull, "F12"}).ok());
   PreflightReport pre = rig_->controller->Preflight();
   EXPECT_FALSE(pre.ok);
   ASSERT_EQ(pre.problems.size(), 1u);
   EXPECT_EQ(pre.problems[0].camera, "F12");
   EXPECT_NE(pre.problems[0].problem.find("card has 0 MB free"), std::string::npos);
   auto r = rig_->controller->Capture("smile", false);
-  rig_->hw->world->ClearFaults();
+  rig_->world()->ClearFaults();
   ASSERT_TRUE(r.ok());
   EXPECT_TRUE(Has(r->flags, "missing:F12")) << Joined(r->flags);
   ExpectBaselineIntact();
@@ -242,12 +242,12 @@ TEST_F(FaultsTest, HostDiskFull) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error().code, ErrorCode::kResourceExhausted);
   EXPECT_NE(r.error().message.find("host disk full"), std::string::npos);
-  EXPECT_EQ(rig_->hw->world->ExposuresEmitted() % 68, 0);  // nothing was fired
-  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kHostDiskFull, ""}).ok());
+  EXPECT_EQ(rig_->world()->ExposuresEmitted() % 68, 0);  // nothing was fired
+  ASSERT_TRUE(rig_->world()->Inject({FaultKind::kHostDiskFull, ""}).ok());
   PreflightReport pre = rig_->controller->Preflight();
   EXPECT_FALSE(pre.ok);
   EXPECT_EQ(pre.problems.at(0).camera, "");
-  rig_->hw->world->ClearFaults();
+  rig_->world()->ClearFaults();
   ExpectBaselineIntact();
   EXPECT_TRUE(rig_->controller->Capture("smile", false).ok());  // and it recovers
 }
@@ -297,7 +297,7 @@ TEST(BusJudgement, ABusyHostIsNotASlowBus) {
 }
 
 TEST_F(FaultsTest, WrongSerial) {
-  ASSERT_TRUE(rig_->hw->world->Inject({FaultKind::kWrongSerial, "F15"}).ok());
+  ASSERT_TRUE(rig_->world()->Inject({FaultKind::kWrongSerial, "F15"}).ok());
   for (auto& w : rig_->hw->cameras) (void)w->Connect();  // a replug: every body re-identifies
   PreflightReport pre = rig_->controller->Preflight();
   EXPECT_FALSE(pre.ok);
@@ -308,7 +308,7 @@ TEST_F(FaultsTest, WrongSerial) {
   ASSERT_TRUE(r.ok());
   EXPECT_TRUE(Has(r->flags, "failed:F15")) << Joined(r->flags);
   EXPECT_EQ(r->verified, 67);
-  rig_->hw->world->ClearFaults();
+  rig_->world()->ClearFaults();
   ExpectBaselineIntact();
 }
 

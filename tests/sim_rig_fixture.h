@@ -10,6 +10,7 @@
 
 #include "common/fs/atomic_file.h"
 #include "rigd/capture/capture_controller.h"
+#include "rigd/sim/sim_backend.h"
 
 namespace facerig::rigd::testing {
 
@@ -46,6 +47,7 @@ inline std::filesystem::path WriteSimConfig(const std::filesystem::path& dir, co
 
 struct SimRig {
   explicit SimRig(const std::string& name, const nlohmann::json& extra = {}) {
+    RegisterSimBackend();
     dir = TestDir(name);
     auto cfg = LoadDaemonConfig(WriteSimConfig(dir, extra), dir / "state");
     EXPECT_TRUE(cfg.ok()) << cfg.error().ToString();
@@ -77,6 +79,9 @@ struct SimRig {
     ASSERT_TRUE(store->AddSubject(s).ok());
     ASSERT_TRUE(store->StartSession(code, config.storage.root, FaceScapeProtocol()).ok());
   }
+  // The simulated rig's world: faults, cards and the truth of its timing.
+  sim::SimWorld* world() const { return SimWorldOf(hw->backend.get()); }
+
   std::filesystem::path dir;
   DaemonConfig config;
   std::unique_ptr<Hardware> hw;

@@ -78,7 +78,7 @@ Truth Calibrate(testing::SimRig& rig, int shots) {
   EXPECT_TRUE(cal.ok()) << cal.error().ToString();
   for (int i = 0; i < 68; ++i) {
     const auto& pos = rig.config.rig.cameras[i].position;
-    const double sd = rig.hw->world->TrueJitterMs(i), truth = rig.hw->world->TrueLagMs(i);
+    const double sd = rig.world()->TrueJitterMs(i), truth = rig.world()->TrueLagMs(i);
     const double got = cal->lags.at(pos).lag_ms;
     EXPECT_NEAR(got, truth, 4 * 1.2533 * sd / std::sqrt(shots)) << pos;
     t.offset_ms.push_back(truth - got);
@@ -207,7 +207,7 @@ TEST(Sync, MirrorLockupAndLiveViewShortenAndSteadyTheLag) {
                         {{"sim", kScale}, {"capture", {{"sync", "flash_window"}, {"drive_mode", mode}}}});
     auto pre = rig.controller->Preflight();
     ASSERT_TRUE(pre.ok) << pre.ToJson().dump();
-    for (int i = 0; i < 68; ++i) EXPECT_EQ(DriveModeName(rig.hw->world->TrueDriveMode(i)), mode);  // set by pre-flight
+    for (int i = 0; i < 68; ++i) EXPECT_EQ(DriveModeName(rig.world()->TrueDriveMode(i)), mode);  // set by pre-flight
     Truth t = Calibrate(rig, 10);
     const double floor = MedianRange(std::vector<double>(68, 0.0), t.sd_ms);
     if (std::string(mode) == "viewfinder") viewfinder_floor = floor;

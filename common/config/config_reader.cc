@@ -154,6 +154,10 @@ std::vector<ConfigReader::Node> ConfigReader::Array(const Node& obj, std::string
 }
 
 void ConfigReader::KnownKeys(const Node& obj, std::initializer_list<std::string_view> keys) {
+  KnownKeys(obj, std::vector<std::string_view>(keys));
+}
+
+void ConfigReader::KnownKeys(const Node& obj, const std::vector<std::string_view>& keys) {
   if (obj.json == nullptr || !obj.json->is_object()) return;
   for (auto it = obj.json->begin(); it != obj.json->end(); ++it) {
     if (std::find(keys.begin(), keys.end(), it.key()) == keys.end()) {

@@ -58,6 +58,7 @@ class ConfigReader {
   std::vector<Node> Array(const Node& obj, std::string_view key, bool required = true);
   // Records an error for every member of `obj` not in `keys` (catches typos).
   void KnownKeys(const Node& obj, std::initializer_list<std::string_view> keys);
+  void KnownKeys(const Node& obj, const std::vector<std::string_view>& keys);
 
   // Records an error at `node` (and member `key`, if given).
   void Fail(const Node& node, std::string_view key, const std::string& message);

@@ -1,6 +1,6 @@
-// One camera body over USB, behind a small interface (libcamera-style), with implementations registered
-// by name: "gphoto2" (libgphoto2, real bodies or its Directory Browse camera on a disk: port) and "sim"
-// (hw_sim). A Camera is used from one thread only: its CameraWorker's.
+// One camera body over USB, behind a small interface (libcamera-style). Built in: "gphoto2" (libgphoto2,
+// real bodies or its Directory Browse camera on a disk: port); plug-in backends bring their own (the
+// sim's, rigd/sim). A Camera is used from one thread only: its CameraWorker's.
 #pragma once
 
 #include <cstdint>
@@ -14,10 +14,6 @@
 #include "common/base/result.h"
 #include "common/base/time.h"
 #include "common/rig/rig_spec.h"
-
-namespace facerig::sim {
-class SimWorld;
-}
 
 namespace facerig::rigd {
 
@@ -64,25 +60,11 @@ class Camera {
   virtual void SetPort(const std::string& port) { (void)port; }
 };
 
-// What a backend may need besides the camera's spec.
-struct CameraBackendContext {
-  sim::SimWorld* world = nullptr;  // the "sim" backend's world
-};
+// The built-in backends by name: "gphoto2". Plug-in cameras (the sim's) come from their RigBackend
+// (rigd/backend/rig_backend.h).
+Result<std::unique_ptr<Camera>> CreateCamera(const std::string& name, const CameraSpec& spec);
+std::vector<std::string> CameraNames();
 
-using CameraFactory =
-    std::function<Result<std::unique_ptr<Camera>>(const CameraSpec&, const CameraBackendContext&)>;
-
-// Backends by name. The built-in ones ("gphoto2", "sim") are registered on first use.
-class CameraRegistry {
- public:
-  static void Register(const std::string& name, CameraFactory factory);
-  static Result<std::unique_ptr<Camera>> Create(const std::string& name, const CameraSpec& spec,
-                                                const CameraBackendContext& context);
-  static std::vector<std::string> Names();
-};
-
-// Built-in factories (camera_registry.cc registers them).
-Result<std::unique_ptr<Camera>> MakeSimCamera(const CameraSpec& spec, const CameraBackendContext& context);
-Result<std::unique_ptr<Camera>> MakeGphoto2Camera(const CameraSpec& spec, const CameraBackendContext& context);
+Result<std::unique_ptr<Camera>> MakeGphoto2Camera(const CameraSpec& spec);
 
 }  // namespace facerig::rigd

@@ -314,7 +314,7 @@ class Gphoto2Camera : public Camera {
 
 }  // namespace
 
-Result<std::unique_ptr<Camera>> MakeGphoto2Camera(const CameraSpec& spec, const CameraBackendContext&) {
+Result<std::unique_ptr<Camera>> MakeGphoto2Camera(const CameraSpec& spec) {
   if (spec.usb_port.rfind("usb:", 0) != 0 && spec.usb_port.rfind("disk:", 0) != 0 &&
       spec.usb_port.rfind("ptpip:", 0) != 0) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("camera {}: port '{}' is not a libgphoto2 port",

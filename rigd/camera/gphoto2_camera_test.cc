@@ -33,7 +33,7 @@ class Gphoto2DiskTest : public ::testing::Test {
 };
 
 TEST_F(Gphoto2DiskTest, ListsDownloadsAndDeletesThroughLibgphoto2) {
-  auto cam = CameraRegistry::Create("gphoto2", spec_, {});
+  auto cam = CreateCamera("gphoto2", spec_);
   ASSERT_TRUE(cam.ok()) << cam.error().ToString();
   CameraWorker w(spec_, std::move(cam).value(), /*verify_serial=*/false);
   Status c = w.Connect();
@@ -69,7 +69,7 @@ TEST_F(Gphoto2DiskTest, ListsDownloadsAndDeletesThroughLibgphoto2) {
 }
 
 TEST_F(Gphoto2DiskTest, RefusesABodyWithoutTheExpectedSerial) {
-  auto cam = CameraRegistry::Create("gphoto2", spec_, {});
+  auto cam = CreateCamera("gphoto2", spec_);
   ASSERT_TRUE(cam.ok());
   CameraWorker w(spec_, std::move(cam).value(), /*verify_serial=*/true);
   Status c = w.Connect();
@@ -81,14 +81,28 @@ TEST_F(Gphoto2DiskTest, RefusesABodyWithoutTheExpectedSerial) {
 
 TEST_F(Gphoto2DiskTest, MissingPortIsAClearError) {
   spec_.usb_port = "usb:099,099";
-  auto cam = CameraRegistry::Create("gphoto2", spec_, {});
+  auto cam = CreateCamera("gphoto2", spec_);
   ASSERT_TRUE(cam.ok());
   CameraWorker w(spec_, std::move(cam).value(), true);
   Status c = w.Connect();
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.error().message.find("usb:099,099"), std::string::npos) << c.error().message;
   spec_.usb_port = "/dev/sda";
-  EXPECT_FALSE(CameraRegistry::Create("gphoto2", spec_, {}).ok());
+  EXPECT_FALSE(CreateCamera("gphoto2", spec_).ok());
+}
+
+}  // namespace
+}  // namespace facerig::rigd
+
+namespace facerig::rigd {
+namespace {
+
+TEST(Cameras, OnlyGphoto2IsBuiltIn) {
+  EXPECT_EQ(CameraNames(), std::vector<std::string>{"gphoto2"});
+  auto v = CreateCamera("v4l2", CameraSpec{});
+  ASSERT_FALSE(v.ok());
+  EXPECT_NE(v.error().message.find("gphoto2"), std::string::npos) << v.error().message;
+  EXPECT_FALSE(CreateCamera("sim", CameraSpec{}).ok());  // a plug-in's (rigd/sim), not built in
 }
 
 }  // namespace

@@ -57,7 +57,7 @@ bool CaptureController::compensation() const {
 }
 
 uint64_t CaptureController::CaptureBytes() const {
-  double scale = config_.backends.camera == "sim" ? config_.sim.image_scale * config_.sim.image_scale : 1.0;
+  const double scale = hw_->image_bytes_scale;
   double b = 0;
   for (const auto& c : config_.rig.cameras) b += config_.rig.ModelOf(c).jpeg_mb * 1e6 * scale;
   return static_cast<uint64_t>(b);

@@ -1,13 +1,14 @@
 // The rig's hardware as rigd drives it, assembled from the config's backend names: one CameraWorker per
 // body, the trigger, the exposure feedback, the stage (who poses the subject) and the free-space probe
-// of the image storage. With the sim backends it also owns the hw_sim world they share.
+// of the image storage. When the config names a plug-in backend (rigd/backend/rig_backend.h), it also owns
+// that backend's running instance, whose state its parts share.
 #pragma once
 
 #include <filesystem>
 #include <memory>
 #include <vector>
 
-#include "hw_sim/rig/sim_world.h"
+#include "rigd/backend/rig_backend.h"
 #include "rigd/camera/camera_worker.h"
 #include "rigd/config/daemon_config.h"
 #include "rigd/download/downloader.h"
@@ -18,27 +19,16 @@
 
 namespace facerig::rigd {
 
-// What is in front of the rig. "none" (a person follows the operator's prompt) or "sim" (hw_sim poses).
-class Stage {
- public:
-  virtual ~Stage() = default;
-  virtual void Pose(const std::string& subject, const std::string& expression) = 0;
-  // The rig's calibration target in placement `pose` (0, 1, ...) instead of a subject (the operator
-  // places it as prompted; the sim stage places it).
-  virtual void PoseTarget(int pose) { (void)pose; }
-  // Writes what the rig photographed as ground truth into `dir` (the sim stage; a person has none).
-  virtual Status ExportTruth(const std::filesystem::path& dir) { (void)dir; return OkStatus(); }
-  virtual bool has_truth() const { return false; }
-};
-
 struct Hardware {
-  std::unique_ptr<sim::SimWorld> world;  // sim backends only
+  std::unique_ptr<RigBackend> backend;  // the plug-in the config names (null: built-in parts only); first,
+                                        //   so that it outlives the parts it made
   std::vector<std::unique_ptr<CameraWorker>> cameras;
   std::unique_ptr<Trigger> trigger;
   std::unique_ptr<Feedback> feedback;
   std::unique_ptr<Stage> stage;
   std::unique_ptr<PortControl> ports;  // USB reset / hub port power (backends.usb_control)
   FreeSpaceFn free_space;
+  double image_bytes_scale = 1.0;  // a body's JPEG against its model's jpeg_mb (RigBackend::image_bytes_scale)
 
   std::vector<CameraWorker*> camera_ptrs() const;
 };

@@ -1,4 +1,4 @@
 facerig_library(facerig_rigd_config
   SOURCES daemon_config.cc
-  DEPS facerig_rig facerig_hw_sim_rig)
+  DEPS facerig_rig)
 facerig_test(daemon_config_test SOURCES daemon_config_test.cc DEPS facerig_rigd_config)

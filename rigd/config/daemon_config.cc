@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <mutex>
+
 namespace facerig::rigd {
 namespace fs = std::filesystem;
 
@@ -11,6 +13,34 @@ fs::path Resolve(const fs::path& base, const std::string& p) {
   return path.is_absolute() ? path : (base / path).lexically_normal();
 }
 }  // namespace
+
+namespace {
+std::mutex& ExtensionsMu() {
+  static std::mutex mu;
+  return mu;
+}
+std::vector<ConfigExtension>& Extensions() {
+  static std::vector<ConfigExtension> v;
+  return v;
+}
+}  // namespace
+
+void RegisterConfigExtension(ConfigExtension e) {
+  std::lock_guard lock(ExtensionsMu());
+  auto& v = Extensions();
+  for (auto& x : v) {
+    if (x.backend == e.backend) {
+      x = std::move(e);
+      return;
+    }
+  }
+  v.push_back(std::move(e));
+}
+
+std::vector<ConfigExtension> ConfigExtensions() {
+  std::lock_guard lock(ExtensionsMu());
+  return Extensions();
+}
 
 const std::vector<std::string>& SyncModeNames() {
   static const std::vector<std::string> names = {"shutter", "flash_window"};
@@ -23,27 +53,62 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   c.source = fs::absolute(file);
   c.state_dir = fs::absolute(state_dir);
   auto root = r.Root();
-  r.KnownKeys(root, {"rig_file", "backends", "capture", "download", "storage", "preflight", "control", "sim",
-                     "usb_recovery"});
-
+  const std::vector<ConfigExtension> plugins = ConfigExtensions();
+  {
+    std::vector<std::string_view> keys = {"rig_file", "backends",  "capture", "download",
+                                          "storage",  "preflight", "control", "usb_recovery"};
+    for (const auto& e : plugins) keys.push_back(e.backend);
+    r.KnownKeys(root, keys);
+  }
+  // Built-in names, then the plug-ins' for each field.
+  auto names = [&plugins](std::vector<std::string> builtin, bool ConfigExtension::*offers) {
+    for (const auto& e : plugins) {
+      if (e.*offers) builtin.push_back(e.backend);
+    }
+    return builtin;
+  };
+  auto plugin = [&plugins](const std::string& name) -> const ConfigExtension* {
+    for (const auto& e : plugins) {
+      if (e.backend == name) return &e;
+    }
+    return nullptr;
+  };
   if (auto b = r.Object(root, "backends", false)) {
     r.KnownKeys(*b, {"camera", "trigger", "feedback", "stage", "verify_serial", "usb_control"});
-    c.backends.camera = r.Enum(*b, "camera", {"gphoto2", "sim"}, c.backends.camera);
-    c.backends.trigger = r.Enum(*b, "trigger", {"gpio", "usb", "sim"}, c.backends.trigger);
-    c.backends.feedback = r.Enum(*b, "feedback", {"gpio", "sim", "none"}, c.backends.feedback);
-    c.backends.stage = r.Enum(*b, "stage", {"sim", "none"}, c.backends.stage);
+    c.backends.camera = r.Enum(*b, "camera", names({"gphoto2"}, &ConfigExtension::camera), c.backends.camera);
+    c.backends.trigger = r.Enum(*b, "trigger", names({"gpio", "usb"}, &ConfigExtension::trigger), c.backends.trigger);
+    c.backends.feedback =
+        r.Enum(*b, "feedback", names({"gpio", "none"}, &ConfigExtension::feedback), c.backends.feedback);
+    c.backends.stage = r.Enum(*b, "stage", names({"none"}, &ConfigExtension::stage), c.backends.stage);
     c.backends.verify_serial = r.Bool(*b, "verify_serial", true);
-    if (b->json->contains("usb_control")) c.backends.usb_control = r.Enum(*b, "usb_control", {"libusb", "sim", "none"});
-    if (c.backends.usb_control == "sim" && c.backends.camera != "sim") {
-      r.Fail(*b, "usb_control", "usb_control sim needs the sim camera backend");
+    if (b->json->contains("usb_control")) {
+      c.backends.usb_control = r.Enum(*b, "usb_control", names({"libusb", "none"}, &ConfigExtension::usb_control));
     }
-    bool sim_any = c.backends.camera == "sim" || c.backends.trigger == "sim" || c.backends.feedback == "sim";
-    if (sim_any && (c.backends.camera != "sim" || (c.backends.trigger != "sim" && c.backends.trigger != "usb"))) {
-      r.Fail(*b, "", "sim backends must be used together (camera sim with trigger sim or usb)");
+    // A plug-in's parts share its world: each one named needs the plug-in's cameras.
+    const std::pair<const char*, const std::string*> parts[] = {{"trigger", &c.backends.trigger},
+                                                                {"feedback", &c.backends.feedback},
+                                                                {"stage", &c.backends.stage},
+                                                                {"usb_control", &c.backends.usb_control}};
+    for (const auto& [field, value] : parts) {
+      if (plugin(*value) && c.backends.camera != *value) {
+        r.Fail(
+            *b, field,
+            fmt::format("{} {} needs the {} camera backend (backends.camera \"{}\")", field, *value, *value, *value));
+      }
     }
-    if (c.backends.trigger == "gpio" && c.backends.camera == "sim") r.Fail(*b, "trigger", "gpio trigger needs real cameras");
+    if (c.backends.trigger == "gpio" && plugin(c.backends.camera)) {
+      r.Fail(*b, "trigger",
+             fmt::format("the gpio trigger needs real cameras, not {} (use trigger \"{}\" or \"usb\")",
+                         c.backends.camera, c.backends.camera));
+    }
+    if (plugin(c.backends.camera) && c.backends.trigger != c.backends.camera && c.backends.trigger != "usb") {
+      r.Fail(*b, "trigger",
+             fmt::format("{} cameras are fired by trigger \"{}\" or \"usb\"", c.backends.camera, c.backends.camera));
+    }
   }
-  const bool needs_gpio = c.backends.trigger == "gpio" || c.backends.feedback == "gpio";
+  const ConfigExtension* trigger_plugin = plugin(c.backends.trigger);
+  const bool needs_gpio = c.backends.trigger == "gpio" || c.backends.feedback == "gpio" ||
+                          (trigger_plugin && trigger_plugin->trigger_uses_lines);
 
   // The rig file: its own document, validated with its own line numbers.
   std::string rig_file = r.String(root, "rig_file", std::string("rig.json"));
@@ -51,7 +116,7 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     fs::path rig_path = Resolve(r.base_dir(), rig_file);
     auto rr = ConfigReader::Load(rig_path);
     if (!rr.ok()) return rr.error().WithContext(fmt::format("{}: rig_file", file.filename().string()));
-    c.rig = ReadRigSpec(*rr, needs_gpio || c.backends.trigger == "sim");
+    c.rig = ReadRigSpec(*rr, needs_gpio);
     FR_RETURN_IF_ERROR(rr->Finish());
   }
 
@@ -101,7 +166,8 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     o.mirror_settle_ms = r.Number(*n, "mirror_settle_ms", o.mirror_settle_ms, 0, 5000);
     if (o.sync == SyncMode::kFlashWindow && !r.has_errors()) {
       if (c.backends.trigger == "usb") {
-        r.Fail(*n, "sync", "flash_window needs a line trigger with a strobe output (backends.trigger gpio or sim)");
+        r.Fail(*n, "sync",
+               "flash_window needs a line trigger with a strobe output (backends.trigger gpio, or a plug-in's)");
       } else if (!c.rig.strobe) {
         r.Fail(*n, "sync", fmt::format("flash_window needs the rig's strobe line: add \"strobe\": {{\"chip\": ..., "
                                        "\"offset\": ...}} to {}", rig_file));
@@ -171,7 +237,10 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
       if (!tok.empty()) c.control.token_file = Resolve(c.state_dir, tok);
     }
   }
-  if (c.backends.usb_control.empty()) c.backends.usb_control = c.backends.camera == "sim" ? "sim" : "libusb";
+  if (c.backends.usb_control.empty()) {
+    const ConfigExtension* cam = plugin(c.backends.camera);
+    c.backends.usb_control = cam ? (cam->usb_control ? cam->backend : "none") : "libusb";
+  }
   if (auto n = r.Object(root, "usb_recovery", false)) {
     r.KnownKeys(*n, {"enabled", "power_off_ms", "reenumerate_s", "settle_ms"});
     auto& u = c.usb_recovery;
@@ -180,11 +249,12 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     u.reenumerate_s = r.Number(*n, "reenumerate_s", u.reenumerate_s, 0.1, 600);
     u.settle_ms = r.Number(*n, "settle_ms", u.settle_ms, 0, 60000);
   }
-  if (auto n = r.Object(root, "sim", false)) c.sim = sim::ReadSimOptions(r, *n);
-  c.sim.expressions_file = Resolve(r.base_dir(), c.sim.expressions_file).string();
-  if (!c.sim.ict_dir.empty()) c.sim.ict_dir = Resolve(r.base_dir(), c.sim.ict_dir).string();
+  for (const auto& e : plugins) {
+    auto n = r.Object(root, e.backend, false);
+    c.sections[e.backend] = e.parse(r, n ? &*n : nullptr, r.base_dir());
+    c.section_json[e.backend] = n ? n->json->dump() : std::string();
+  }
   FR_RETURN_IF_ERROR(r.Finish());
-  FR_RETURN_IF_ERROR(c.sim.Check());
   return c;
 }
 

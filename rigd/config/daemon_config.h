@@ -5,23 +5,26 @@
 
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "common/base/result.h"
 #include "common/rig/rig_spec.h"
-#include "hw_sim/rig/sim_options.h"
+#include "rigd/config/config_extension.h"
 
 namespace facerig::rigd {
 
+// Which implementation drives each part of the rig. The built-in names are the real rig's; a plug-in
+// backend (rigd/backend/rig_backend.h; "sim" when built with FACERIG_SIM_BACKEND) adds its own name.
 struct BackendOptions {
-  std::string camera = "sim";    // "gphoto2" | "sim"
-  std::string trigger = "sim";   // "gpio" | "usb" | "sim"
-  std::string feedback = "sim";  // "gpio" | "sim" | "none"
-  std::string stage = "sim";     // what poses the subject: "sim" | "none" (a person in the rig)
-  bool verify_serial = true;     // refuse a body whose reported serial differs from the config
-  std::string usb_control;       // USB recovery: "libusb" | "sim" | "none"; "" = sim for sim cameras,
-                                 //   libusb for gphoto2 (rigd/usb/port_control.h)
+  std::string camera = "gphoto2";  // "gphoto2" | a plug-in ("sim")
+  std::string trigger = "gpio";    // "gpio" | "usb" | a plug-in
+  std::string feedback = "gpio";   // "gpio" | "none" | a plug-in
+  std::string stage = "none";      // what poses the subject: "none" (a person in the rig) | a plug-in
+  bool verify_serial = true;       // refuse a body whose reported serial differs from the config
+  std::string usb_control;         // USB recovery: "libusb" | "none" | a plug-in; "" = the camera's
+                                   //   plug-in if it has one, else libusb (rigd/usb/port_control.h)
 };
 
 // The USB recovery ladder for a body that stops answering (rigd/usb/recovery.h).
@@ -120,7 +123,17 @@ struct DaemonConfig {
   PreflightOptions preflight;
   ControlOptions control;
   UsbRecoveryOptions usb_recovery;
-  sim::SimOptions sim;
+  // Plug-in backends' own sections, by key (ConfigExtension::backend); present for every registered
+  // plug-in (defaults when the file has no such section).
+  std::map<std::string, std::shared_ptr<const ConfigSection>> sections;
+  std::map<std::string, std::string> section_json;  // each one as written ("" if absent): what a reload compares
+
+  // The section of plug-in `key` as its type; null when that plug-in is not registered.
+  template <class T>
+  const T* Section(const std::string& key) const {
+    auto it = sections.find(key);
+    return it == sections.end() ? nullptr : dynamic_cast<const T*>(it->second.get());
+  }
 };
 
 // Loads and validates `file`; every problem is reported at once with line and field.

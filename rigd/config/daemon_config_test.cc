@@ -11,20 +11,28 @@ namespace {
 namespace fs = std::filesystem;
 const fs::path kConfig = fs::path(FACERIG_SOURCE_DIR) / "config";
 
-TEST(DaemonConfig, ShippedConfigsLoad) {
-  auto sim = LoadDaemonConfig(kConfig / "rigd-sim.json", "/tmp/state");
-  ASSERT_TRUE(sim.ok()) << sim.error().ToString();
-  EXPECT_EQ(sim->rig.cameras.size(), 68u);
-  EXPECT_EQ(sim->backends.camera, "sim");
-  EXPECT_EQ(sim->storage.root, fs::path("/tmp/state/sessions"));
-  EXPECT_EQ(sim->control.socket_mode, 0660);
-  EXPECT_DOUBLE_EQ(sim->sim.image_scale, 0.0625);
-  EXPECT_EQ(sim->sim.images, "render");
-  EXPECT_TRUE(std::filesystem::exists(sim->sim.ict_dir)) << sim->sim.ict_dir;
+TEST(DaemonConfig, TheRealRigConfigLoads) {
   auto real = LoadDaemonConfig(kConfig / "rigd.json", "/var/lib/rigd");
   ASSERT_TRUE(real.ok()) << real.error().ToString();
+  EXPECT_EQ(real->rig.cameras.size(), 68u);
+  EXPECT_EQ(real->backends.camera, "gphoto2");
   EXPECT_EQ(real->backends.trigger, "gpio");
+  EXPECT_EQ(real->backends.usb_control, "libusb");
+  EXPECT_EQ(real->storage.root, fs::path("/var/lib/rigd/sessions"));
   EXPECT_EQ(real->control.socket, fs::path("/run/rigd/rigd.sock"));
+  EXPECT_EQ(real->control.socket_mode, 0660);
+  EXPECT_TRUE(real->sections.empty());  // no plug-in registered in this binary
+}
+
+// rigd's core knows no simulator: without the sim plug-in's hook (rigd/sim, FACERIG_SIM_BACKEND) the sim
+// config is refused with the field and the names this build has.
+TEST(DaemonConfig, ThePluginNamesAreUnknownWithoutTheirHook) {
+  auto sim = LoadDaemonConfig(kConfig / "rigd-sim.json", "/tmp/state");
+  ASSERT_FALSE(sim.ok());
+  const std::string& m = sim.error().message;
+  EXPECT_NE(m.find("/backends/camera"), std::string::npos) << m;
+  EXPECT_NE(m.find("gphoto2"), std::string::npos) << m;
+  EXPECT_NE(m.find("/sim: unknown field"), std::string::npos) << m;
 }
 
 TEST(DaemonConfig, ErrorsNameLineAndField) {

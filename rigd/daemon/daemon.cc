@@ -147,8 +147,14 @@ class Daemon {
   // What differs in `cfg` from the running config that a reload cannot apply in place.
   std::vector<std::string> NeedsRestart(const DaemonConfig& cfg) const {
     std::vector<std::string> out;
-    if (cfg.backends.camera != config_.backends.camera || cfg.backends.trigger != config_.backends.trigger) {
+    const BackendOptions &a = cfg.backends, &b = config_.backends;
+    if (a.camera != b.camera || a.trigger != b.trigger || a.feedback != b.feedback || a.stage != b.stage ||
+        a.usb_control != b.usb_control || a.verify_serial != b.verify_serial) {
       out.push_back("backends");
+    }
+    for (const auto& [key, text] : cfg.section_json) {  // a plug-in's section (the sim's world is built from it)
+      auto it = config_.section_json.find(key);
+      if (it == config_.section_json.end() || it->second != text) out.push_back(key);
     }
     if (cfg.rig.cameras.size() != config_.rig.cameras.size()) out.push_back("rig_file");
     if (cfg.storage.root != config_.storage.root) out.push_back("storage");
@@ -443,24 +449,9 @@ class Daemon {
                            {"flash_offset_ms", c->flash_ns ? NsToMs(c->flash_ns - c->t0_ns) : 0.0},
                            {"images", list}});
     });
-    if (hw_->world) {
-      r.Register("sim-fault", "injects a sim fault: kind, camera, count, factor", [this](const json& a) {
-        ARG_OR_RESPOND(std::string kind, ArgString(a, "kind"));
-        auto k = sim::ParseFaultKind(kind);
-        if (!k.ok()) return FromError(k.error());
-        sim::Fault f;
-        f.kind = *k;
-        ARG_OR_RESPOND(f.camera, ArgString(a, "camera", std::string()));
-        ARG_OR_RESPOND(int64_t count, ArgInt(a, "count", 1, 1, 1000000));
-        f.count = static_cast<int>(count);
-        if (a.contains("factor") && a["factor"].is_number()) f.factor = std::clamp(a["factor"].get<double>(), 1e-4, 1.0);
-        if (Status st = hw_->world->Inject(f); !st.ok()) return FromError(st.error());
-        store_->LogEvent("sim_fault", f.camera, 0, kind);
-        return Response::Ok(fmt::format("fault {} on {}", kind, f.camera.empty() ? "host" : f.camera));
-      });
-      r.Register("sim-clear", "clears every sim fault", [this](const json&) {
-        hw_->world->ClearFaults();
-        return Response::Ok("sim faults cleared");
+    if (hw_->backend) {
+      hw_->backend->RegisterCommands(r, [this](const std::string& kind, const std::string& camera, const std::string& msg) {
+        store_->LogEvent(kind, camera, 0, msg);
       });
     }
   }

@@ -2,6 +2,9 @@
 #include <CLI/CLI.hpp>
 
 #include "rigd/daemon/daemon.h"
+#if FACERIG_SIM_BACKEND
+#include "rigd/sim/sim_backend.h"
+#endif
 
 int main(int argc, char** argv) {
   CLI::App app{"rigd: capture daemon of the facerig 68-camera rig"};
@@ -12,6 +15,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--log-level", args.log_level, "trace, debug, info, warn, error")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  // The plug-in backends this build links (each one's single hook), before the config is read.
+#if FACERIG_SIM_BACKEND
+  facerig::rigd::RegisterSimBackend();
+#endif
   args.config = config;
   args.state_dir = state;
   return facerig::rigd::RunDaemon(args);

@@ -5,13 +5,12 @@
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
-
 #include <map>
 #include <set>
 
 #include "common/fs/atomic_file.h"
-#include "hw_sim/rig/sim_world.h"
 #include "rigd/download/downloader.h"
+#include "rigd/sim/sim_backend.h"
 #include "rigd/usb/port_control.h"
 #include "rigd/usb/recovery.h"
 
@@ -33,7 +32,7 @@ void BM_FetchCapture(benchmark::State& state) {
   std::vector<std::unique_ptr<CameraWorker>> workers;
   std::vector<CameraWorker*> ptrs;
   for (const auto& c : rig.cameras) {
-    workers.push_back(std::make_unique<CameraWorker>(c, std::move(MakeSimCamera(c, {&world})).value(), true));
+    workers.push_back(std::make_unique<CameraWorker>(c, std::move(MakeSimCamera(c, &world)).value(), true));
     (void)workers.back()->Connect();
     ptrs.push_back(workers.back().get());
   }
@@ -44,7 +43,7 @@ void BM_FetchCapture(benchmark::State& state) {
   // Second argument 1: one body (F00) hangs before each capture's download and a USB reset cures it:
   // capture-to-verified with the recovery ladder at its default timings.
   const bool recovering = state.range(1) != 0;
-  auto ports = std::move(CreatePortControl("sim", PortControlContext{&world})).value();
+  auto ports = MakeSimPortControl(&world);
   RecoveryLadder ladder(ports.get(), UsbRecoveryOptions{}, nullptr);
   if (recovering) d.SetRecovery(&ladder);
   std::set<std::string> buses;

@@ -10,7 +10,6 @@
 
 #include "common/base/log.h"
 #include "common/rig/line_plan.h"
-#include "hw_sim/rig/sim_world.h"
 
 namespace facerig::rigd {
 
@@ -49,28 +48,6 @@ class NoFeedback : public Feedback {
  public:
   std::string name() const override { return "none"; }
   bool measures() const override { return false; }
-};
-
-class SimFeedback : public Feedback {
- public:
-  explicit SimFeedback(sim::SimWorld* w) : world_(w) {
-    thread_ = std::thread([this] {
-      while (!stop_) {
-        sim::ExposureEvent ev;
-        if (world_->WaitExposure(&ev, NowMono() + 50 * kNsPerMs)) Push({ev.camera, ev.time_ns});
-      }
-    });
-  }
-  ~SimFeedback() override {
-    stop_ = true;
-    thread_.join();
-  }
-  std::string name() const override { return "sim"; }
-
- private:
-  sim::SimWorld* world_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
 };
 
 class GpioFeedback : public Feedback {
@@ -141,19 +118,14 @@ class GpioFeedback : public Feedback {
 
 }  // namespace
 
-Result<std::unique_ptr<Feedback>> CreateFeedback(const std::string& name, const FeedbackContext& ctx) {
+Result<std::unique_ptr<Feedback>> CreateFeedback(const std::string& name, const RigSpec& rig) {
   if (name == "none") return std::unique_ptr<Feedback>(new NoFeedback());
-  if (name == "sim") {
-    if (!ctx.world) return MakeError(ErrorCode::kFailedPrecondition, "sim feedback without a sim world");
-    return std::unique_ptr<Feedback>(new SimFeedback(ctx.world));
-  }
   if (name == "gpio") {
-    if (!ctx.rig) return MakeError(ErrorCode::kFailedPrecondition, "gpio feedback without a rig");
     auto f = std::make_unique<GpioFeedback>();
-    FR_RETURN_IF_ERROR(f->Open(*ctx.rig));
+    FR_RETURN_IF_ERROR(f->Open(rig));
     return std::unique_ptr<Feedback>(std::move(f));
   }
-  return MakeError(ErrorCode::kNotFound, fmt::format("no feedback backend '{}' (one of gpio, sim, none)", name));
+  return MakeError(ErrorCode::kNotFound, fmt::format("no built-in feedback backend '{}' (gpio, none)", name));
 }
 
 }  // namespace facerig::rigd

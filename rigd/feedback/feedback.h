@@ -4,8 +4,8 @@
 //   "gpio"  libgpiod 1.6 falling-edge events on the feedback input lines (<= 64 per bulk request, one
 //           chip each, several requests for 68 bodies). The kernel stamps GPIO v1 events with
 //           CLOCK_MONOTONIC since Linux 5.7.
-//   "sim"   hw_sim's X-sync edges.
 //   "none"  no feedback: spreads are not measured (captures say so).
+// Plug-in backends bring their own (the sim's reports hw_sim's X-sync edges).
 #pragma once
 
 #include <condition_variable>
@@ -19,10 +19,6 @@
 #include "common/base/result.h"
 #include "common/base/time.h"
 #include "common/rig/rig_spec.h"
-
-namespace facerig::sim {
-class SimWorld;
-}
 
 namespace facerig::rigd {
 
@@ -43,6 +39,7 @@ class Feedback {
   std::vector<Edge> Collect(const std::set<int>& expect, MonoNs deadline);
 
  protected:
+  // Called by a backend's reader thread for each edge.
   void Push(const Edge& e);
 
  private:
@@ -51,11 +48,7 @@ class Feedback {
   std::deque<Edge> edges_;
 };
 
-struct FeedbackContext {
-  const RigSpec* rig = nullptr;
-  sim::SimWorld* world = nullptr;
-};
-
-Result<std::unique_ptr<Feedback>> CreateFeedback(const std::string& name, const FeedbackContext& context);
+// The built-in backends: "gpio" (the rig's feedback lines), "none".
+Result<std::unique_ptr<Feedback>> CreateFeedback(const std::string& name, const RigSpec& rig);
 
 }  // namespace facerig::rigd

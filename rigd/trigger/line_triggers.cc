@@ -1,15 +1,14 @@
-// The line-based triggers ("gpio", "sim") and the "usb" trigger, and the trigger registry.
+// The line-based triggers ("gpio", and plug-ins' over their own LineDriver) and the "usb" trigger.
 #include <fmt/format.h>
 #include <gpiod.h>
 
+#include <algorithm>
 #include <cstring>
 #include <future>
-#include <algorithm>
 #include <map>
 
 #include "common/base/log.h"
 #include "common/rig/line_plan.h"
-#include "hw_sim/rig/sim_world.h"
 #include "rigd/camera/camera_worker.h"
 #include "rigd/trigger/trigger.h"
 
@@ -115,32 +114,6 @@ class GpioDriver : public LineDriver {
   bool has_strobe_ = false;
 };
 
-class SimDriver : public LineDriver {
- public:
-  SimDriver(sim::SimWorld* world, bool strobe) : world_(world), strobe_(strobe) {}
-  Status SetStrobe(bool active) override {
-    if (!strobe_) return LineDriver::SetStrobe(active);
-    if (active) world_->Strobe(NowMono());
-    return OkStatus();
-  }
-  bool has_strobe() const override { return strobe_; }
-  Status SetRelease(const std::vector<int>& cameras, bool active) override {
-    if (!active) return OkStatus();
-    MonoNs now = NowMono();
-    for (int c : cameras) world_->Release(c, now);
-    return OkStatus();
-  }
-  Status SetFocus(bool held) override {
-    MonoNs now = NowMono();
-    for (int c = 0; c < world_->num_cameras(); ++c) world_->SetFocus(c, held, now);
-    return OkStatus();
-  }
-
- private:
-  sim::SimWorld* world_;
-  bool strobe_;
-};
-
 class LineTrigger : public Trigger {
  public:
   LineTrigger(std::string name, std::unique_ptr<LineDriver> driver, const TriggerContext& ctx)
@@ -203,13 +176,14 @@ class UsbTrigger : public Trigger {
 
 }  // namespace
 
-std::vector<std::string> TriggerNames() { return {"gpio", "sim", "usb"}; }
+std::vector<std::string> TriggerNames() { return {"gpio", "usb"}; }
+
+std::unique_ptr<Trigger> MakeLineTrigger(std::string name, std::unique_ptr<LineDriver> driver,
+                                         const TriggerContext& context) {
+  return std::make_unique<LineTrigger>(std::move(name), std::move(driver), context);
+}
 
 Result<std::unique_ptr<Trigger>> CreateTrigger(const std::string& name, const TriggerContext& ctx) {
-  if (name == "sim") {
-    if (!ctx.world) return MakeError(ErrorCode::kFailedPrecondition, "sim trigger without a sim world");
-    return std::unique_ptr<Trigger>(new LineTrigger("sim", std::make_unique<SimDriver>(ctx.world, ctx.rig && ctx.rig->strobe.has_value()), ctx));
-  }
   if (name == "gpio") {
     if (!ctx.rig) return MakeError(ErrorCode::kFailedPrecondition, "gpio trigger without a rig");
     auto d = std::make_unique<GpioDriver>();
@@ -220,7 +194,7 @@ Result<std::unique_ptr<Trigger>> CreateTrigger(const std::string& name, const Tr
     if (ctx.cameras.empty()) return MakeError(ErrorCode::kFailedPrecondition, "usb trigger without cameras");
     return std::unique_ptr<Trigger>(new UsbTrigger(ctx.cameras));
   }
-  return MakeError(ErrorCode::kNotFound, fmt::format("no trigger backend '{}' (one of gpio, sim, usb)", name));
+  return MakeError(ErrorCode::kNotFound, fmt::format("no built-in trigger backend '{}' (gpio, usb)", name));
 }
 
 }  // namespace facerig::rigd

@@ -4,7 +4,8 @@
 //           SCHED_FIFO thread with absolute clock_nanosleep deadlines and a short spin before each.
 //   "usb"   gphoto2 trigger_capture on every camera worker in parallel, each at its instant; PTP adds
 //           tens of ms of variable latency, so its exposure spread is large and reported as measured.
-//   "sim"   the same scheduler as "gpio", driving hw_sim's lines.
+// Plug-in backends (rigd/backend/rig_backend.h) bring their own trigger, usually MakeLineTrigger over
+// their own LineDriver (the sim's drives hw_sim's lines with the same scheduler as "gpio").
 #pragma once
 
 #include <memory>
@@ -14,10 +15,6 @@
 #include "common/base/result.h"
 #include "common/base/time.h"
 #include "common/rig/rig_spec.h"
-
-namespace facerig::sim {
-class SimWorld;
-}
 
 namespace facerig::rigd {
 class CameraWorker;
@@ -61,12 +58,12 @@ class Trigger {
 
 struct TriggerContext {
   const RigSpec* rig = nullptr;
-  sim::SimWorld* world = nullptr;             // "sim"
   std::vector<CameraWorker*> cameras;         // "usb": one per rig index
   bool realtime = true;                       // SCHED_FIFO for the fire thread
   double pulse_ms = 40;                       // release pulse width
 };
 
+// The built-in triggers: "gpio", "usb".
 Result<std::unique_ptr<Trigger>> CreateTrigger(const std::string& name, const TriggerContext& context);
 std::vector<std::string> TriggerNames();
 
@@ -101,6 +98,10 @@ class FireScheduler {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// A trigger named `name` that runs plans on a FireScheduler over `driver` (gpio's, or a plug-in's).
+std::unique_ptr<Trigger> MakeLineTrigger(std::string name, std::unique_ptr<LineDriver> driver,
+                                         const TriggerContext& context);
 
 // Tries mlockall(MCL_CURRENT | MCL_FUTURE); false (and a warning) when not permitted. Call it before the
 // process starts its threads: it first makes kLockedThreadStackBytes the default stack of threads created

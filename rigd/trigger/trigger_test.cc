@@ -6,8 +6,6 @@
 #include <filesystem>
 #include <mutex>
 
-#include "hw_sim/rig/sim_world.h"
-
 namespace facerig::rigd {
 namespace {
 namespace fs = std::filesystem;
@@ -69,73 +67,13 @@ TEST(FireScheduler, ReleasesEachLineAtItsInstantThenLetsGo) {
   EXPECT_GE(d.events[68].t - d.events[67].t, MsToNs(5));
 }
 
-TEST(Triggers, SimTriggerExposesTheSimBodies) {
-  auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
-  RigSpec rig = ReadRigSpec(*r, true);
-  sim::SimOptions o;
-  o.write_ms = 1;
-  o.image_scale = 1.0 / 64;
-  o.jitter_ms = 0;  // the trigger's plumbing, not the bodies' jitter (sim_world_test, sync_test)
-  sim::SimWorld world(rig, o, fs::path(FACERIG_BINARY_DIR) / "test-tmp/trigger", sim::MakePatternSource(1));
-  TriggerContext ctx{&rig, &world, {}, false, 10};
-  auto t = CreateTrigger("sim", ctx);
-  ASSERT_TRUE(t.ok());
-  ASSERT_TRUE((*t)->SetFocus(true).ok());
-  MonoNs at = NowMono() + MsToNs(10);
-  auto fired = (*t)->Fire(std::vector<Release>{{3, at}, {50, at}});
-  ASSERT_TRUE(fired.ok());
-  sim::ExposureEvent a, b;
-  ASSERT_TRUE(world.WaitExposure(&a, NowMono() + MsToNs(500)));
-  ASSERT_TRUE(world.WaitExposure(&b, NowMono() + MsToNs(500)));
-  EXPECT_EQ(a.camera, 3);  // 60 ms body before the 95 ms body
-  EXPECT_EQ(b.camera, 50);
-  EXPECT_NEAR(NsToMs(a.time_ns - fired->fired_ns[0]), world.TrueLagMs(3), 0.5);
-}
-
-TEST(Triggers, TheStrobeFiresAfterTheReleasesWhereThePlanPutsIt) {
-  auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
-  RigSpec rig = ReadRigSpec(*r, true);
-  ASSERT_TRUE(rig.strobe.has_value());
-  sim::SimOptions o;
-  o.write_ms = 1;
-  o.image_scale = 1.0 / 64;
-  sim::SimWorld world(rig, o, fs::path(FACERIG_BINARY_DIR) / "test-tmp/trigger_strobe", sim::MakePatternSource(1));
-  auto t = CreateTrigger("sim", TriggerContext{&rig, &world, {}, false, 10});
-  ASSERT_TRUE(t.ok());
-  EXPECT_TRUE((*t)->has_strobe());
-  MonoNs at = NowMono() + MsToNs(10);
-  FirePlan plan(std::vector<Release>{{0, at}, {1, at + MsToNs(3)}});
-  plan.strobe_ns = at + MsToNs(60);
-  auto fired = (*t)->Fire(plan);
-  ASSERT_TRUE(fired.ok());
-  EXPECT_TRUE(fired->strobe_error.empty());
-  EXPECT_GE(fired->strobe_fired_ns, plan.strobe_ns);
-  EXPECT_GE(fired->strobe_fired_ns, fired->fired_ns[1]);
-  // A strobe before a release is refused whole: nothing fires.
-  FirePlan bad(std::vector<Release>{{0, at + MsToNs(500)}});
-  bad.strobe_ns = at + MsToNs(400);
-  EXPECT_FALSE((*t)->Fire(bad).ok());
-  // A rig file without a strobe line: the trigger says so.
-  RigSpec bare = rig;
-  bare.strobe.reset();
-  auto t2 = CreateTrigger("sim", TriggerContext{&bare, &world, {}, false, 10});
-  ASSERT_TRUE(t2.ok());
-  EXPECT_FALSE((*t2)->has_strobe());
-  FirePlan p2(std::vector<Release>{{0, NowMono() + MsToNs(10)}});
-  p2.strobe_ns = NowMono() + MsToNs(80);
-  auto f2 = (*t2)->Fire(p2);
-  ASSERT_TRUE(f2.ok());
-  EXPECT_EQ(f2->strobe_fired_ns, 0);
-  EXPECT_NE(f2->strobe_error.find("strobe"), std::string::npos) << f2->strobe_error;
-}
-
 TEST(Triggers, UnknownOrUnavailableBackendsAreClearErrors) {
   EXPECT_FALSE(CreateTrigger("laser", {}).ok());
-  EXPECT_FALSE(CreateTrigger("sim", {}).ok());
+  EXPECT_FALSE(CreateTrigger("sim", {}).ok());  // a plug-in's, not built in
   EXPECT_FALSE(CreateTrigger("usb", {}).ok());
   auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
   RigSpec rig = ReadRigSpec(*r, true);
-  TriggerContext ctx{&rig, nullptr, {}, false, 10};
+  TriggerContext ctx{&rig, {}, false, 10};
   auto g = CreateTrigger("gpio", ctx);
   if (!fs::exists("/dev/gpiochip1")) {
     ASSERT_FALSE(g.ok());

@@ -1,3 +1,3 @@
 facerig_library(facerig_rigd_usb
   SOURCES port_control.cc recovery.cc
-  DEPS facerig_rigd_camera facerig_rigd_config facerig_hw_sim_rig PkgConfig::LIBUSB Threads::Threads fmt::fmt)
+  DEPS facerig_rigd_camera facerig_rigd_config PkgConfig::LIBUSB Threads::Threads fmt::fmt)

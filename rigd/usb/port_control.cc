@@ -5,8 +5,6 @@
 
 #include <cstdio>
 
-#include "hw_sim/rig/sim_world.h"
-
 namespace facerig::rigd {
 namespace {
 
@@ -134,22 +132,6 @@ class LibusbPortControl : public PortControl {
   libusb_context* ctx_ = nullptr;
 };
 
-class SimPortControl : public PortControl {
- public:
-  explicit SimPortControl(sim::SimWorld* w) : world_(w) {}
-  std::string name() const override { return "sim"; }
-  Status Reset(const CameraSpec& camera) override { return world_->UsbReset(camera.index); }
-  Result<std::string> PowerCycle(const CameraSpec& camera, double off_ms, MonoNs deadline) override {
-    (void)deadline;
-    SleepUntilMono(NowMono() + MsToNs(off_ms));
-    FR_RETURN_IF_ERROR(world_->UsbPowerCycle(camera.index));
-    return camera.usb_port;
-  }
-
- private:
-  sim::SimWorld* world_;
-};
-
 class NoPortControl : public PortControl {
  public:
   std::string name() const override { return "none"; }
@@ -163,20 +145,16 @@ class NoPortControl : public PortControl {
 
 }  // namespace
 
-std::vector<std::string> PortControlNames() { return {"libusb", "sim", "none"}; }
+std::vector<std::string> PortControlNames() { return {"libusb", "none"}; }
 
-Result<std::unique_ptr<PortControl>> CreatePortControl(const std::string& name, const PortControlContext& ctx) {
+Result<std::unique_ptr<PortControl>> CreatePortControl(const std::string& name) {
   if (name == "libusb") {
     auto p = std::make_unique<LibusbPortControl>();
     FR_RETURN_IF_ERROR(p->Init());
     return std::unique_ptr<PortControl>(std::move(p));
   }
-  if (name == "sim") {
-    if (!ctx.world) return MakeError(ErrorCode::kFailedPrecondition, "usb_control sim needs the sim camera backend");
-    return std::unique_ptr<PortControl>(new SimPortControl(ctx.world));
-  }
   if (name == "none") return std::unique_ptr<PortControl>(new NoPortControl());
-  return MakeError(ErrorCode::kNotFound, fmt::format("no usb_control backend '{}' (one of libusb, sim, none)", name));
+  return MakeError(ErrorCode::kNotFound, fmt::format("no built-in usb_control backend '{}' (libusb, none)", name));
 }
 
 }  // namespace facerig::rigd

@@ -4,8 +4,8 @@
 //             requests ClearPortFeature(PORT_POWER) / SetPortFeature(PORT_POWER) on the port of the hub
 //             the body hangs off (hubs with per-port power switching; uhubctl lists which), then waits
 //             for the body to re-enumerate on that physical port and returns its new libgphoto2 port;
-//   "sim"     hw_sim's bodies (hang faults with a cure);
 //   "none"    no recovery: every step fails (the ladder quarantines at once).
+// Plug-in backends bring their own (the sim's acts on hw_sim's bodies: hang faults with a cure).
 // Permissions: the udev rule in deploy/udev gives the rigd group write access to the bodies and hubs.
 #pragma once
 
@@ -16,10 +16,6 @@
 #include "common/base/result.h"
 #include "common/base/time.h"
 #include "common/rig/rig_spec.h"
-
-namespace facerig::sim {
-class SimWorld;
-}
 
 namespace facerig::rigd {
 
@@ -34,11 +30,8 @@ class PortControl {
   virtual Result<std::string> PowerCycle(const CameraSpec& camera, double off_ms, MonoNs deadline) = 0;
 };
 
-struct PortControlContext {
-  sim::SimWorld* world = nullptr;  // "sim"
-};
-
-Result<std::unique_ptr<PortControl>> CreatePortControl(const std::string& name, const PortControlContext& context);
+// The built-in backends: "libusb", "none".
+Result<std::unique_ptr<PortControl>> CreatePortControl(const std::string& name);
 std::vector<std::string> PortControlNames();
 
 }  // namespace facerig::rigd

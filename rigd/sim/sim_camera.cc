@@ -1,6 +1,6 @@
-// The "sim" camera backend: a body of hw_sim's SimWorld, addressed by its rig index.
+// The sim backend's cameras: a body of hw_sim's SimWorld, addressed by its rig index.
 #include "hw_sim/rig/sim_world.h"
-#include "rigd/camera/camera.h"
+#include "rigd/sim/sim_backend.h"
 
 namespace facerig::rigd {
 namespace {
@@ -46,12 +46,12 @@ class SimCamera : public Camera {
 
 }  // namespace
 
-Result<std::unique_ptr<Camera>> MakeSimCamera(const CameraSpec& spec, const CameraBackendContext& context) {
-  if (!context.world) return MakeError(ErrorCode::kFailedPrecondition, "sim camera backend without a sim world");
-  if (spec.index < 0 || spec.index >= context.world->num_cameras()) {
+Result<std::unique_ptr<Camera>> MakeSimCamera(const CameraSpec& spec, sim::SimWorld* world) {
+  if (!world) return MakeError(ErrorCode::kFailedPrecondition, "sim camera without a sim world");
+  if (spec.index < 0 || spec.index >= world->num_cameras()) {
     return MakeError(ErrorCode::kNotFound, "camera index outside the sim rig");
   }
-  return std::unique_ptr<Camera>(new SimCamera(spec, context.world));
+  return std::unique_ptr<Camera>(new SimCamera(spec, world));
 }
 
 }  // namespace facerig::rigd

@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "hw_sim/rig/sim_world.h"
+#include "rigd/sim/sim_backend.h"
 
 namespace facerig::rigd {
 namespace {
@@ -22,7 +23,7 @@ struct SimRig {
     world = std::make_unique<sim::SimWorld>(rig, o, dir, sim::MakePatternSource(1));
   }
   std::unique_ptr<CameraWorker> Worker(int i) {
-    auto cam = CameraRegistry::Create("sim", rig.cameras[i], {world.get()});
+    auto cam = MakeSimCamera(rig.cameras[i], world.get());
     EXPECT_TRUE(cam.ok());
     return std::make_unique<CameraWorker>(rig.cameras[i], std::move(cam).value(), true);
   }
@@ -64,13 +65,12 @@ TEST(CameraWorker, DisconnectTakesTheBodyOffline) {
   EXPECT_TRUE(w->ready());
 }
 
-TEST(CameraRegistry, KnowsBuiltinsAndRefusesUnknown) {
-  auto names = CameraRegistry::Names();
-  EXPECT_NE(std::find(names.begin(), names.end(), "gphoto2"), names.end());
-  EXPECT_NE(std::find(names.begin(), names.end(), "sim"), names.end());
+TEST(SimCamera, NeedsAWorldAndABodyOfIt) {
   CameraSpec spec;
-  EXPECT_FALSE(CameraRegistry::Create("v4l2", spec, {}).ok());
-  EXPECT_FALSE(CameraRegistry::Create("sim", spec, {}).ok());  // no world
+  EXPECT_FALSE(MakeSimCamera(spec, nullptr).ok());
+  SimRig s;
+  spec.index = 68;
+  EXPECT_FALSE(MakeSimCamera(spec, s.world.get()).ok());
 }
 
 }  // namespace
