@@ -69,7 +69,17 @@ if [ -n "$inc" ]; then
   fail=1
 fi
 
+# 4. rigd's core (everything but its sim plug-in, rigd/sim) includes no hw_sim or sim-backend header, so
+#    it builds with FACERIG_SIM_BACKEND=OFF (its link closure is checked when CMake configures).
+inc=$(grep -rnE --include='*.cc' --include='*.h' '#include "(hw_sim|rigd/sim)/' "$SRC/rigd" |
+  grep -vE '^[^:]*/rigd/sim/|_bench\.cc:|/rigd/daemon/rigd_main\.cc:' || true)
+if [ -n "$inc" ]; then
+  echo "FAIL: rigd's core includes simulator headers (move that code to rigd/sim):"
+  printf '%s\n' "$inc"
+  fail=1
+fi
+
 if [ "$fail" = 0 ]; then
-  echo "truth boundary: recon links no hw_sim library, includes no hw_sim header, reads truth/ only in recon/eval, training and the named ablations"
+  echo "truth boundary: recon links no hw_sim library, includes no hw_sim header, reads truth/ only in recon/eval, training and the named ablations; rigd's core includes no simulator header"
 fi
 exit "$fail"
