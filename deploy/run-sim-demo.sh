@@ -63,7 +63,7 @@ deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
 "$BUILD/recon/app/recon" export --model-dir "$STATE/model" --session-out "$STATE/recon" --with-photos \
   --db "$STATE/rigd.sqlite" --out "$STATE/facescape"
 echo
-echo "images and capture.json manifests: $STATE/sessions/subjects/SIM0001/"
+echo "images (and the simulator's truth/ per capture): $STATE/sessions/subjects/SIM0001/"
 echo "reconstruction (per expression: tu.obj, reference.obj, dpmap.*, texture.png, report.json; eval.json): $STATE/recon/"
 echo "rig (52 blendshapes: rig.frrig, rig.json, shapes/*.obj): $STATE/recon/rig/"
 echo "bilinear model versions: $STATE/model/   FaceScape-format export: $STATE/facescape/"

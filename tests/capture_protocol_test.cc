@@ -1,5 +1,6 @@
 // The FaceScape protocol end to end on 68 sim bodies (in process): pre-flight, lag calibration,
 // 20 expressions, 1,360 rendered images verified on disk and in SQLite, with ground truth per capture.
+#include <algorithm>
 #include <set>
 
 #include "common/fs/checksum.h"
@@ -39,6 +40,7 @@ TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
     for (const auto& im : *imgs) {
       ASSERT_EQ(im.state, "verified");
       ASSERT_TRUE(paths.insert(im.path).second);  // one file per camera per trigger
+      EXPECT_EQ(fs::path(im.path), Layout::ImagePath(c.folder, im.position, im.serial));
       auto sha = Sha256File(im.path);
       ASSERT_TRUE(sha.ok());
       EXPECT_EQ(*sha, im.sha256);
@@ -47,7 +49,11 @@ TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
       ASSERT_TRUE(info.ok());
       EXPECT_EQ(info->exif.body_serial, im.serial);
     }
-    EXPECT_TRUE(fs::exists(fs::path(c.folder) / "capture.json"));
+    // The session tree's place of this take (common/session/layout.h); SQLite is its only record.
+    const auto& protocol = FaceScapeProtocol();
+    const int ordinal = 1 + static_cast<int>(std::find(protocol.begin(), protocol.end(), c.expression) - protocol.begin());
+    EXPECT_EQ(fs::path(c.folder), Layout::CaptureDir((*session)->folder, ordinal, c.expression, c.take));
+    EXPECT_FALSE(fs::exists(fs::path(c.folder) / "capture.json"));
     // Real renders with the simulator's truth of this very capture beside them.
     EXPECT_TRUE(fs::exists(fs::path(c.folder) / "truth/landmarks2d.json")) << c.folder;
     EXPECT_TRUE(fs::exists(fs::path(c.folder) / "truth/mesh_dense.ply"));

@@ -15,7 +15,7 @@ fail=0
 # made into a path; help texts that mention truth/ are not paths) outside the places allowed to, and
 # not tied to a named ablation flag on the same line.
 truth_reads() {
-  grep -rnE --include='*.cc' --include='*.h' '(/|path[[:space:]]*[({])[[:space:]]*"[^"]*truth/' "$1" |
+  grep -rnE --include='*.cc' --include='*.h' '((/|path[[:space:]]*[({])[[:space:]]*"[^"]*truth/|TruthDir\()' "$1" |
     grep -vE '_test\.cc:|_bench\.cc:|/eval/|/testing/|/detect/landmark_trainer\.cc:' |
     grep -vE '^[^:]+:[0-9]+:[[:space:]]*//' |
     grep -vE 'scans_from_sim_truth|calibration_from_sim_truth|oracle_landmarks' || true
@@ -28,9 +28,10 @@ mkdir -p "$tmp/recon/app"
 cat > "$tmp/recon/app/planted.cc" <<'CC'
 fs::path calib = folder / "truth/params.json";
 fs::path scan = a.scans_from_sim_truth ? folder / "truth/mesh_dense.ply" : a.scans;
+fs::path cams = session::Layout::TruthDir(folder) / "params.json";
 CC
 planted=$(truth_reads "$tmp/recon")
-if [ "$(printf '%s\n' "$planted" | grep -c 'planted.cc:1:')" != 1 ] || printf '%s\n' "$planted" | grep -q 'planted.cc:2:'; then
+if [ "$(printf '%s\n' "$planted" | grep -cE 'planted.cc:(1|3):')" != 2 ] || printf '%s\n' "$planted" | grep -q 'planted.cc:2:'; then
   echo "FAIL: the truth/ scan does not tell a planted read from an ablation: $planted"
   fail=1
 fi
@@ -79,7 +80,20 @@ if [ -n "$inc" ]; then
   fail=1
 fi
 
+# 5. The session tree's paths are decided only in common/session/layout.h: no rigd or recon source
+#    (tests and benchmarks aside) spells one of its folder or file names into a path.
+paths=$(grep -rnE --include='*.cc' --include='*.h' \
+    '/ *"(subjects|calibration|geometry|truth)"|"truth/|"take\{\}"|"\{:02d\}_\{\}"|"\{\}_\{\}\.jpg"|"target_\{\}"' \
+    "$SRC/rigd" "$SRC/recon" |
+  grep -vE '_test\.cc:|_bench\.cc:|/testing/|/detect/landmark_trainer\.cc:' |
+  grep -vE '^[^:]+:[0-9]+:[[:space:]]*//' || true)
+if [ -n "$paths" ]; then
+  echo "FAIL: session paths built outside common/session/layout.h:"
+  printf '%s\n' "$paths"
+  fail=1
+fi
+
 if [ "$fail" = 0 ]; then
-  echo "truth boundary: recon links no hw_sim library, includes no hw_sim header, reads truth/ only in recon/eval, training and the named ablations; rigd's core includes no simulator header"
+  echo "truth boundary: recon links no hw_sim library, includes no hw_sim header, reads truth/ only in recon/eval, training and the named ablations; rigd's core includes no simulator header; session paths come from common/session"
 fi
 exit "$fail"

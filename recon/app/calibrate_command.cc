@@ -6,7 +6,8 @@
 #include "common/camera/rig_io.h"
 #include "common/config/config_reader.h"
 #include "common/rig/rig_spec.h"
-#include "rigd/store/store.h"
+#include "common/session/layout.h"
+#include "common/session/store.h"
 
 namespace facerig::recon {
 
@@ -25,8 +26,8 @@ Status RunCalibrate(const CalibrateArgs& a) {
   FR_ASSIGN_OR_RETURN(auto reader, ConfigReader::Load(RigFileOf(a.rig_file)));
   RigSpec rig = ReadRigSpec(reader, /*require_gpio=*/false);
   FR_RETURN_IF_ERROR(reader.Finish());
-  FR_ASSIGN_OR_RETURN(auto store, rigd::Store::Open(a.db));
-  std::vector<rigd::CaptureRow> run;
+  FR_ASSIGN_OR_RETURN(auto store, session::Store::Open(a.db));
+  std::vector<session::CaptureRow> run;
   if (a.capture > 0) {
     FR_ASSIGN_OR_RETURN(auto one, store->GetCapture(a.capture));
     if (one.target_pose < 0) {
@@ -43,7 +44,7 @@ Status RunCalibrate(const CalibrateArgs& a) {
                                    a.db.string()));
     }
   }
-  const rigd::CaptureRow& cap = run.front();
+  const session::CaptureRow& cap = run.front();
   std::vector<TargetPhoto> photos;
   for (const auto& c : run) {
     FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(c.id));
@@ -60,19 +61,19 @@ Status RunCalibrate(const CalibrateArgs& a) {
   std::vector<RigCamera> previous;
   FR_ASSIGN_OR_RETURN(auto prev, store->LatestRigCalibration(cap.id));
   if (prev) {
-    auto cams = ReadParamsJson(fs::path(prev->folder) / "params.json");
+    auto cams = ReadParamsJson(session::Layout::CamerasFile(prev->folder));
     if (cams.ok()) {
       previous = *cams;
     } else {
       Log()->warn("calibrate: previous calibration {}: {}", prev->id, cams.error().ToString());
     }
   }
-  fs::path out = a.out.empty() ? fs::path(cap.folder) / "geometry" : a.out;
+  fs::path out = a.out.empty() ? session::Layout::GeometryDir(cap.folder) : a.out;
   Log()->info("calibrate: captures {}..{} ({} target placement(s)), {} photos -> {}", run.front().id, run.back().id,
               run.size(), photos.size(), out.string());
   FR_ASSIGN_OR_RETURN(RigCalibration cal,
                       CalibrateRig(rig, photos, out, a.options, previous.empty() ? nullptr : &previous));
-  rigd::RigCalibrationRow row;
+  session::RigCalibrationRow row;
   row.first_capture_id = run.front().id;
   row.last_capture_id = run.back().id;
   row.folder = fs::absolute(out).string();
@@ -81,9 +82,9 @@ Status RunCalibrate(const CalibrateArgs& a) {
   row.scale_source = cal.scale_source;
   row.previous_id = prev && !previous.empty() ? prev->id : 0;
   row.moved = fmt::format("{}", fmt::join(cal.moved, ","));
-  std::vector<rigd::CameraGeometryRow> geo;
+  std::vector<session::CameraGeometryRow> geo;
   for (const auto& c : cal.cameras) {
-    rigd::CameraGeometryRow g;
+    session::CameraGeometryRow g;
     g.serial = c.camera.serial;
     g.position = c.camera.name;
     g.reproj_px = c.reproj_px;
@@ -102,7 +103,7 @@ Status RunCalibrate(const CalibrateArgs& a) {
       cal.placements > 1
           ? fmt::format("centres agree across placements to {:.2f} mm (median), ", cal.placement_spread_mm)
           : std::string(),
-      cal.scale_source, cal.nominal_scale_ratio, cal.seconds, (out / "params.json").string());
+      cal.scale_source, cal.nominal_scale_ratio, cal.seconds, session::Layout::CamerasFile(out).string());
   for (const auto& m : cal.missing)
     Log()->error("calibration {}: camera {} did not register (no params for it)", id, m);
   for (const auto& c : cal.cameras) {
@@ -119,7 +120,7 @@ Status RunCalibrate(const CalibrateArgs& a) {
   return OkStatus();
 }
 
-Result<SessionCalibration> FindSessionCalibration(rigd::Store& store, int64_t first_capture_id) {
+Result<SessionCalibration> FindSessionCalibration(session::Store& store, int64_t first_capture_id) {
   FR_ASSIGN_OR_RETURN(auto row, store.LatestRigCalibration(first_capture_id));
   if (!row) {
     return MakeError(ErrorCode::kFailedPrecondition,
@@ -128,7 +129,7 @@ Result<SessionCalibration> FindSessionCalibration(rigd::Store& store, int64_t fi
   }
   SessionCalibration s;
   s.id = row->id;
-  s.params = fs::path(row->folder) / "params.json";
+  s.params = session::Layout::CamerasFile(row->folder);
   s.median_reproj_px = row->median_reproj_px;
   s.moved = row->moved;
   return s;

@@ -8,7 +8,7 @@
 #include "common/base/result.h"
 #include "recon/calib/rig_calibration.h"
 
-namespace facerig::rigd {
+namespace facerig::session {
 class Store;
 }
 
@@ -34,6 +34,6 @@ struct SessionCalibration {
   double median_reproj_px = 0;
   std::string moved;  // cameras it found moved
 };
-Result<SessionCalibration> FindSessionCalibration(rigd::Store& store, int64_t first_capture_id);
+Result<SessionCalibration> FindSessionCalibration(session::Store& store, int64_t first_capture_id);
 
 }  // namespace facerig::recon

@@ -29,7 +29,8 @@
 #include "recon/scan/despike.h"
 #include "recon/texture/texture.h"
 #include "recon/triangulate/auto_landmarks.h"
-#include "rigd/store/store.h"
+#include "common/session/layout.h"
+#include "common/session/store.h"
 #include "recon/app/model_commands.h"
 
 namespace facerig::recon {
@@ -480,7 +481,7 @@ Status RunSession(const SessionArgs& a) {
                      "session: --calibration and --calibration-from-sim-truth exclude each other (default: the rig "
                      "calibration recon calibrate made before the session)");
   }
-  auto store = rigd::Store::OpenReadOnly(a.db);
+  auto store = session::Store::OpenReadOnly(a.db);
   if (!store.ok()) return store.error();
   int64_t sid = a.session;
   if (sid == 0) {  // the newest: session ids are dense from 1
@@ -509,7 +510,7 @@ Status RunSession(const SessionArgs& a) {
                 cal->moved.empty() ? "" : "; cameras found moved: " + cal->moved);
   }
   // The latest take per expression.
-  std::map<std::string, rigd::CaptureRow> latest;
+  std::map<std::string, session::CaptureRow> latest;
   for (const auto& c : *caps) {
     if (c.kind != "subject" || c.status == "failed" || c.status == "firing") continue;
     auto it = latest.find(c.expression);
@@ -543,10 +544,10 @@ Status RunSession(const SessionArgs& a) {
   int done = 0, failed = 0;
   for (size_t k = 0; k < order.size(); ++k) {
     const std::string& name = order[k];
-    const rigd::CaptureRow& c = latest[name];
+    const session::CaptureRow& c = latest[name];
     Log()->info("[{}/{}] {} (capture {}, take {})", k + 1, order.size(), name, c.id, c.take);
     fs::path folder(c.folder), out = a.out / name;
-    fs::path scan_path = a.scans_from_sim_truth ? folder / "truth/mesh_dense.ply"
+    fs::path scan_path = a.scans_from_sim_truth ? session::Layout::TruthDir(folder) / "mesh_dense.ply"
                          : from_photos           ? out / "scan.ply"
                                                  : a.scans / (name + ".ply");
     auto fail = [&](const Error& e) {
@@ -555,7 +556,7 @@ Status RunSession(const SessionArgs& a) {
       ++failed;
     };
     // Photos of this capture, matched to the calibration by serial.
-    fs::path calib = a.calibration_from_sim_truth ? folder / "truth/params.json" : calibration;
+    fs::path calib = a.calibration_from_sim_truth ? session::Layout::TruthDir(folder) / "params.json" : calibration;
     auto cams = ReadParamsJson(calib);
     auto images = (*store)->ImagesOf(c.id);
     if (!cams.ok() || !images.ok()) {
@@ -604,7 +605,7 @@ Status RunSession(const SessionArgs& a) {
         lms = auto_lm.error();
       }
     } else {
-      fs::path lm_path = a.oracle_landmarks ? folder / "truth/landmarks3d.json" : a.scans / (name + ".json");
+      fs::path lm_path = a.oracle_landmarks ? session::Layout::TruthDir(folder) / "landmarks3d.json" : a.scans / (name + ".json");
       lms = ReadLandmarks(lm_path);
       lm_source = FileLandmarkSource(a.oracle_landmarks);
     }

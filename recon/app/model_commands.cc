@@ -15,7 +15,7 @@
 #include "recon/rig/blendshapes.h"
 #include "recon/rig/rig_io.h"
 #include "recon/template/template.h"
-#include "rigd/store/store.h"
+#include "common/session/store.h"
 
 namespace facerig::recon {
 namespace fs = std::filesystem;
@@ -286,7 +286,7 @@ Status RunExport(const ExportArgs& a) {
   if (!tmpl.ok()) return tmpl.error();
   std::vector<SubjectRecord> records;
   if (a.with_personal) {
-    auto db = rigd::Store::OpenReadOnly(a.db);
+    auto db = session::Store::OpenReadOnly(a.db);
     if (!db.ok()) return db.error();
     for (const auto& code : model->subjects) {
       auto s = (*db)->FindSubject(code);
@@ -316,7 +316,7 @@ Status RunExport(const ExportArgs& a) {
     if (!n.ok()) return n.error();
     Log()->info("export: {} as identity {}: {} expressions", subject, index, *n);
     if (a.with_photos) {
-      auto db = rigd::Store::OpenReadOnly(a.db);
+      auto db = session::Store::OpenReadOnly(a.db);
       if (!db.ok()) return db.error();
       std::vector<MultiViewTake> takes;
       for (const auto& e : j.value("expressions", json::array())) {

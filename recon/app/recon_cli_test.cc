@@ -2,7 +2,7 @@
 // photos + calibration for the automatic landmarks).
 #include <gtest/gtest.h>
 
-#include "rigd/store/store.h"
+#include "common/session/store.h"
 
 #include <algorithm>
 #include <fstream>
@@ -274,9 +274,9 @@ TEST(ReconCli, BadInputsFailClearly) {
   {
     fs::path db = Dir() / "nocal.sqlite";
     fs::remove(db);
-    auto st = rigd::Store::Open(db);
+    auto st = session::Store::Open(db);
     ASSERT_TRUE(st.ok()) << st.error().ToString();
-    rigd::SubjectInfo subj;
+    session::SubjectInfo subj;
     subj.code = "NOCAL1";
     subj.consent_scope = "research";
     ASSERT_TRUE((*st)->AddSubject(subj).ok());

@@ -12,6 +12,7 @@
 #include "common/base/log.h"
 #include "common/base/stats.h"
 #include "common/base/time.h"
+#include "common/session/layout.h"
 #include "common/camera/rig_design.h"
 #include "common/camera/rig_io.h"
 #include "common/fs/atomic_file.h"
@@ -238,7 +239,7 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
   fs::remove_all(ws / "images", ec);
   fs::remove_all(ws / "sparse", ec);
   fs::remove(ws / "database.db", ec);
-  fs::remove(ws / "params.json", ec);  // a refused run must not leave an earlier result behind
+  fs::remove(session::Layout::CamerasFile(ws), ec);  // a refused run must not leave an earlier result behind
   fs::create_directories(ws / "images", ec);
   fs::create_directories(ws / "logs", ec);
   if (ec) return MakeError(ErrorCode::kUnavailable, fmt::format("calibrate: {}: {}", ws.string(), ec.message()));
@@ -548,7 +549,7 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
                     fmt::join(off_lens.begin(), off_lens.begin() + std::min<size_t>(6, off_lens.size()), ", "),
                     off_lens.size() > 6 ? ", ..." : "", (ws / "calibration.json").string()));
   }
-  FR_RETURN_IF_ERROR(WriteParamsJson(ws / "params.json", cams));
+  FR_RETURN_IF_ERROR(WriteParamsJson(session::Layout::CamerasFile(ws), cams));
   return out;
 }
 

@@ -5,7 +5,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "rigd/store/store.h"
+#include "common/session/layout.h"
+#include "common/session/store.h"
 
 namespace facerig::recon {
 namespace fs = std::filesystem;
@@ -21,7 +22,7 @@ Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, cons
   if (sj.is_discarded() || !sj.contains("expressions")) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: malformed session.json", session_out.string()));
   }
-  auto store = rigd::Store::OpenReadOnly(db);
+  auto store = session::Store::OpenReadOnly(db);
   if (!store.ok()) return store.error();
   std::vector<EvalItem> items;
   fs::path calibration;
@@ -36,8 +37,9 @@ Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, cons
     const std::string name = e.value("expression", "");
     auto cap = (*store)->GetCapture(e["capture"].get<int64_t>());
     if (!cap.ok()) return cap.error().WithContext(name);
-    items.push_back({name, session_out / name / "tu.obj", fs::path(cap->folder) / "truth/mesh_base.obj", calibration,
-                     calibration.empty() ? fs::path() : fs::path(cap->folder) / "truth/params.json"});
+    const fs::path truth = session::Layout::TruthDir(cap->folder);
+    items.push_back({name, session_out / name / "tu.obj", truth / "mesh_base.obj", calibration,
+                     calibration.empty() ? fs::path() : truth / "params.json"});
   }
   if (items.empty())
     return MakeError(ErrorCode::kNotFound, fmt::format("{}: no reconstructed expressions", session_out.string()));

@@ -1,4 +1,4 @@
 facerig_library(facerig_rigd_capture
   SOURCES hardware.cc capture_controller.cc
-  DEPS facerig_rigd_download facerig_rigd_usb facerig_rigd_trigger facerig_rigd_feedback facerig_rigd_camera facerig_rigd_store
+  DEPS facerig_rigd_download facerig_rigd_usb facerig_rigd_trigger facerig_rigd_feedback facerig_rigd_camera facerig_session
        facerig_rigd_config facerig_rigd_backend)

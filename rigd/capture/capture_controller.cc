@@ -413,8 +413,7 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   row.kind = "subject";
   row.take = it->takes + 1;
   row.trigger_id = NextTriggerId();
-  row.folder = (fs::path(session->folder) / fmt::format("{:02d}_{}", it->ordinal, expression) /
-                fmt::format("take{}", row.take)).string();
+  row.folder = Layout::CaptureDir(session->folder, it->ordinal, expression, row.take).string();
   hw_->stage->Pose(session->subject_code, expression);
   if (events_) events_({{"event", "capture_start"}, {"expression", expression}, {"take", row.take}});
   FR_ASSIGN_OR_RETURN(Fired f, Fire(row, compensation()));
@@ -455,30 +454,13 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   }
   FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, rep.status, rep.spread_ms, fmt::format("{}", fmt::join(rep.flags, ","))));
   FR_RETURN_IF_ERROR(store_->SetExpressionStatus(it->id, bad ? "flagged" : "done"));
-  // The capture's manifest beside its images (atomic): what SQLite says, readable without rigd.
-  nlohmann::json manifest = rep.ToJson();
-  manifest["session"] = session->name;
-  manifest["subject"] = session->subject_code;
-  manifest["wall_time"] = f.row.wall_time;
-  nlohmann::json imgs = nlohmann::json::array();
-  if (auto rows = store_->ImagesOf(f.capture_id); rows.ok()) {
-    for (const auto& r : *rows) {
-      imgs.push_back({{"camera", r.position}, {"serial", r.serial}, {"file", fs::path(r.path).filename().string()},
-                      {"bytes", r.bytes}, {"sha256", r.sha256}, {"state", r.state},
-                      {"exposure_offset_ms", r.exposure_ns ? NsToMs(r.exposure_ns - f.row.t0_ns) : 0.0}});
-    }
-  }
-  manifest["images"] = imgs;
+  // SQLite is the capture's one record (rigctl capture-info, recon); the folder holds the photos and,
+  // from a stage with ground truth, truth/.
   if (hw_->stage->has_truth()) {
     // The simulator's ground truth of exactly this capture, beside its images.
-    if (Status st = hw_->stage->ExportTruth(fs::path(row.folder) / "truth"); !st.ok()) {
+    if (Status st = hw_->stage->ExportTruth(Layout::TruthDir(row.folder)); !st.ok()) {
       rep.errors.push_back("ground truth: " + st.error().ToString());
-    } else {
-      manifest["truth"] = "truth/";
     }
-  }
-  if (Status st = AtomicWriteFile(fs::path(row.folder) / "capture.json", manifest.dump(2) + "\n"); !st.ok()) {
-    rep.errors.push_back("capture.json: " + st.error().ToString());
   }
   store_->LogEvent("capture", "", f.capture_id,
                    fmt::format("{} take {}: {} ({}/{} verified, spread {:.2f} ms)", expression, rep.take, rep.status,
@@ -502,7 +484,7 @@ Result<CalibrationReport> CaptureController::CalibrateLag(int shots) {
     CaptureRow row;
     row.kind = "calibration";
     row.trigger_id = NextTriggerId();
-    row.folder = (config_.storage.root / "calibration" / row.trigger_id).string();
+    row.folder = Layout::LagCalibrationDir(config_.storage.root, row.trigger_id).string();
     FR_ASSIGN_OR_RETURN(Fired f, Fire(row, /*compensate=*/false));
     for (const auto& img : f.images) {
       if (img.exposure_ns && img.fired_ns) samples[img.camera_index].push_back(NsToMs(img.exposure_ns - img.fired_ns));
@@ -566,14 +548,14 @@ Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int coun
     row.kind = "calibration";
     row.target_pose = k;
     row.trigger_id = NextTriggerId();
-    row.folder = (config_.storage.root / "calibration" / fmt::format("target_{}", row.trigger_id)).string();
+    row.folder = Layout::TargetCaptureDir(config_.storage.root, row.trigger_id).string();
     FR_ASSIGN_OR_RETURN(Fired f, Fire(row, compensation()));
     DownloadResult d = downloader_->FetchCapture(f.row, f.images, f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms));
     std::string status = d.verified == 0 ? "failed" : d.verified == d.total ? "complete" : "flagged";
     FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, status, f.timing.spread_ms,
                                              fmt::format("{}", fmt::join(d.flags, ","))));
     if (hw_->stage->has_truth()) {
-      if (Status st = hw_->stage->ExportTruth(fs::path(row.folder) / "truth"); !st.ok()) {
+      if (Status st = hw_->stage->ExportTruth(Layout::TruthDir(row.folder)); !st.ok()) {
         Logger("rigd.capture")->warn("target ground truth: {}", st.error().ToString());
       }
     }

@@ -25,7 +25,7 @@
 #include "rigd/capture/hardware.h"
 #include "rigd/config/daemon_config.h"
 #include "rigd/download/downloader.h"
-#include "rigd/store/store.h"
+#include "common/session/store.h"
 
 namespace facerig::rigd {
 

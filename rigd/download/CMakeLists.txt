@@ -1,6 +1,6 @@
 facerig_library(facerig_rigd_download
   SOURCES downloader.cc
-  DEPS facerig_rigd_camera facerig_rigd_usb facerig_rigd_store facerig_rigd_config facerig_fs facerig_jpeg nlohmann_json::nlohmann_json)
+  DEPS facerig_rigd_camera facerig_rigd_usb facerig_session facerig_rigd_config facerig_fs facerig_jpeg nlohmann_json::nlohmann_json)
 if(FACERIG_SIM_BACKEND)
   facerig_benchmark(download_bench SOURCES download_bench.cc DEPS facerig_rigd_download facerig_rigd_sim)
 endif()

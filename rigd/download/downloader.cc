@@ -53,7 +53,7 @@ Downloader::Downloader(const DownloadOptions& options, double reserve_mb, Store*
 Downloader::~Downloader() = default;
 
 fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) const {
-  return fs::path(capture.folder) / fmt::format("{}_{}.jpg", row.position, row.serial);
+  return Layout::ImagePath(capture.folder, row.position, row.serial);
 }
 
 std::vector<std::string> SplitFlags(const std::string& csv) {

@@ -29,9 +29,23 @@
 #include "rigd/camera/camera_worker.h"
 #include "rigd/usb/recovery.h"
 #include "rigd/config/daemon_config.h"
-#include "rigd/store/store.h"
+#include "common/session/layout.h"
+#include "common/session/store.h"
 
 namespace facerig::rigd {
+
+// The session library's records and layout, as rigd writes them (common/session).
+using session::CameraGeometryRow;
+using session::CaptureRow;
+using session::CaptureTiming;
+using session::ExpressionInfo;
+using session::FaceScapeProtocol;
+using session::ImageRow;
+using session::Layout;
+using session::RigCalibrationRow;
+using session::SessionInfo;
+using session::Store;
+using session::SubjectInfo;
 
 // Free bytes for new files under a folder (statvfs, or the simulator's view).
 using FreeSpaceFn = std::function<Result<uint64_t>(const std::filesystem::path&)>;

@@ -1,10 +1,10 @@
-#include "rigd/store/store.h"
+#include "common/session/store.h"
 
 #include <gtest/gtest.h>
 
 #include <filesystem>
 
-namespace facerig::rigd {
+namespace facerig::session {
 namespace {
 namespace fs = std::filesystem;
 
@@ -141,4 +141,4 @@ TEST(Store, ReadOnlyOpenReadsRefusesWritesAndOtherSchemas) {
 }
 
 }  // namespace
-}  // namespace facerig::rigd
+}  // namespace facerig::session

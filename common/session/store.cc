@@ -1,12 +1,13 @@
-#include "rigd/store/store.h"
+#include "common/session/store.h"
 
 #include <fmt/format.h>
 
 #include "common/base/log.h"
 #include "common/base/time.h"
 #include "common/fs/names.h"
+#include "common/session/layout.h"
 
-namespace facerig::rigd {
+namespace facerig::session {
 
 namespace {
 
@@ -295,7 +296,7 @@ Result<SessionInfo> Store::StartSession(const std::string& subject_code, const s
   s.subject_code = subj.code;
   s.started_at = WallNowIso8601();
   s.name = fmt::format("{}_{}", subj.code, WallNowCompact());
-  s.folder = (root / "subjects" / subj.code / s.name).string();
+  s.folder = Layout::SessionDir(root, subj.code, s.name).string();
   {
     // Two sessions of one subject in the same second get a suffix.
     FR_ASSIGN_OR_RETURN(Statement c, db_.Prepare("SELECT COUNT(*) FROM sessions WHERE name LIKE ?"));
@@ -303,7 +304,7 @@ Result<SessionInfo> Store::StartSession(const std::string& subject_code, const s
     FR_ASSIGN_OR_RETURN(bool row, c.Step());
     if (row && c.ColumnInt(0) > 0) {
       s.name += fmt::format("-{}", c.ColumnInt(0) + 1);
-      s.folder = (root / "subjects" / subj.code / s.name).string();
+      s.folder = Layout::SessionDir(root, subj.code, s.name).string();
     }
   }
   FR_ASSIGN_OR_RETURN(Statement st,
@@ -626,7 +627,7 @@ void Store::LogEvent(const std::string& kind, const std::string& camera, int64_t
   auto st = db_.Prepare("INSERT INTO events(at, kind, camera, capture_id, message) VALUES (?,?,?,?,?)");
   if (!st.ok()) return;
   st->Bind(1, WallNowIso8601()).Bind(2, kind).Bind(3, camera).Bind(4, capture_id).Bind(5, message);
-  if (Status s = st->Run(); !s.ok()) Logger("rigd.store")->error("event log: {}", s.error().ToString());
+  if (Status s = st->Run(); !s.ok()) Logger("session.store")->error("event log: {}", s.error().ToString());
 }
 
 Result<std::vector<Store::EventRow>> Store::RecentEvents(int limit) {
@@ -649,4 +650,4 @@ Result<std::string> Store::IntegrityCheck() {
   return db_.IntegrityCheck();
 }
 
-}  // namespace facerig::rigd
+}  // namespace facerig::session

@@ -1,6 +1,7 @@
-// rigd's records in SQLite: subjects, sessions, the expressions of each session's protocol, captures
-// (one trigger each; takes and retakes), the images of every capture with their state, lag
-// calibrations, and an events/audit log. Thread-safe (one connection behind a mutex).
+// The session library's records in SQLite (rigd writes them; recon opens them read-only): subjects,
+// sessions, the expressions of each session's protocol, captures (one trigger each; takes and
+// retakes), the images of every capture with their state, lag and rig calibrations, and an events /
+// audit log. Thread-safe (one connection behind a mutex). Folder paths: layout.h.
 //
 // Image states:  expected -> on_camera -> downloaded -> verified
 //                (terminal failures: missing, corrupt, failed)
@@ -20,7 +21,7 @@
 #include "common/db/sqlite.h"
 #include "common/protocol/expression_protocol.h"
 
-namespace facerig::rigd {
+namespace facerig::session {
 
 // The 20 FaceScape expressions, in capture order (common/protocol).
 using ::facerig::FaceScapeProtocol;
@@ -203,4 +204,4 @@ class Store {
   Database db_;
 };
 
-}  // namespace facerig::rigd
+}  // namespace facerig::session

@@ -1,13 +1,13 @@
 // SQLite write rate of the store: image state updates (the hot path of downloads, one transaction
 // each, WAL, synchronous=FULL as configured) and whole-capture inserts (68 images in one transaction).
-//   build/rigd/store/store_bench
+//   build/common/session/store_bench
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
 
-#include "rigd/store/store.h"
+#include "common/session/store.h"
 
-namespace facerig::rigd {
+namespace facerig::session {
 namespace {
 namespace fs = std::filesystem;
 
@@ -61,6 +61,6 @@ void BM_ImageStateUpdate(benchmark::State& state) {
 BENCHMARK(BM_ImageStateUpdate)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
-}  // namespace facerig::rigd
+}  // namespace facerig::session
 
 BENCHMARK_MAIN();
