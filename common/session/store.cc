@@ -1,6 +1,7 @@
 #include "common/session/store.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "common/base/log.h"
 #include "common/base/time.h"
@@ -431,13 +432,53 @@ Status Store::FinishCapture(int64_t capture_id, const std::string& status, doubl
   return st.Run();
 }
 
-Status Store::SetCaptureTiming(int64_t capture_id, const CaptureTiming& t) {
+bool IsWarningFlag(const std::string& flag) {
+  return flag == "spread_unmeasured" || flag.rfind("slow_bus:", 0) == 0;
+}
+
+std::string DeriveCaptureStatus(int verified, int total, const std::vector<std::string>& flags) {
+  if (verified == 0) return "failed";
+  if (verified != total) return "flagged";
+  for (const auto& f : flags) {
+    if (!IsWarningFlag(f)) return "flagged";
+  }
+  return "complete";
+}
+
+std::vector<std::string> SplitFlags(const std::string& csv) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start < csv.size()) {
+    size_t end = csv.find(',', start);
+    if (end == std::string::npos) end = csv.size();
+    if (end > start) out.push_back(csv.substr(start, end - start));
+    start = end + 1;
+  }
+  return out;
+}
+
+std::string JoinFlags(const std::vector<std::string>& flags) { return fmt::format("{}", fmt::join(flags, ",")); }
+
+Status Store::RecordFired(int64_t capture_id, const CaptureTiming& t, const std::vector<ImageTiming>& images) {
   std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  FR_RETURN_IF_ERROR(tx.begun());
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET spread_ms = ?, timing_flags = ?, sync = ?, "
-                                                "shutter_spread_ms = ?, flash_ns = ?, flash_window_ms = ? WHERE id = ?"));
+                                                "shutter_spread_ms = ?, flash_ns = ?, flash_window_ms = ?, "
+                                                "status = 'downloading' WHERE id = ?"));
   st.Bind(1, t.spread_ms).Bind(2, t.flags).Bind(3, t.sync).Bind(4, t.shutter_spread_ms).Bind(5, t.flash_ns);
   st.Bind(6, t.flash_window_ms).Bind(7, capture_id);
-  return st.Run();
+  FR_RETURN_IF_ERROR(st.Run());
+  const std::string now = WallNowIso8601();
+  FR_ASSIGN_OR_RETURN(Statement im, db_.Prepare("UPDATE images SET updated_at = ?, planned_release_ns = ?, "
+                                                "fired_ns = ?, exposure_ns = ? WHERE id = ? AND capture_id = ?"));
+  for (const ImageTiming& i : images) {
+    im.Reset();
+    im.Bind(1, now).Bind(2, i.planned_ns).Bind(3, i.fired_ns).Bind(4, i.exposure_ns).Bind(5, i.image_id);
+    im.Bind(6, capture_id);
+    FR_RETURN_IF_ERROR(im.Run());
+  }
+  return tx.Commit();
 }
 
 Status Store::SetCaptureStatus(int64_t capture_id, const std::string& status) {
@@ -498,10 +539,6 @@ Result<int64_t> Store::CountImages(const std::string& state) {
   __VA_ARGS__;                                                   \
   return st.Run()
 
-Status Store::SetImageTiming(int64_t image_id, int64_t planned_ns, int64_t fired_ns, int64_t exposure_ns) {
-  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, planned_release_ns = ?, fired_ns = ?, exposure_ns = ? WHERE id = ?",
-                  st.Bind(2, planned_ns).Bind(3, fired_ns).Bind(4, exposure_ns).Bind(5, image_id));
-}
 Status Store::SetCaptureT0(int64_t capture_id, int64_t t0_ns) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET t0_ns = ? WHERE id = ?"));

@@ -114,7 +114,7 @@ struct CameraGeometryRow {
   double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none)
 };
 
-// What the trigger measured about one capture (Store::SetCaptureTiming).
+// What the trigger measured about one capture (Store::RecordFired).
 struct CaptureTiming {
   double spread_ms = -1;          // the capture's effective exposure spread
   std::string flags;              // timing flags, comma-separated
@@ -123,6 +123,23 @@ struct CaptureTiming {
   int64_t flash_ns = 0;
   double flash_window_ms = -1;
 };
+
+// One body's release and exposure in a fired capture (Store::RecordFired).
+struct ImageTiming {
+  int64_t image_id = 0;
+  int64_t planned_ns = 0, fired_ns = 0, exposure_ns = 0;  // CLOCK_MONOTONIC; 0 = did not happen
+};
+
+// Flags that are warnings, not defects: they do not make a capture `flagged` (spread_unmeasured: no
+// exposure feedback; slow_bus:N: a bus under its expected rate).
+bool IsWarningFlag(const std::string& flag);
+// A capture's status from its images and all its flags (timing and download), the one rule capture and
+// a restart's resume both use: `failed` when no image was verified, `flagged` when an image is not
+// verified or a flag is a defect, else `complete`.
+std::string DeriveCaptureStatus(int verified, int total, const std::vector<std::string>& flags);
+// "a,b" <-> {"a", "b"} (the captures' flag columns).
+std::vector<std::string> SplitFlags(const std::string& csv);
+std::string JoinFlags(const std::vector<std::string>& flags);
 
 class Store {
  public:
@@ -153,10 +170,11 @@ class Store {
   Result<std::vector<CaptureRow>> CapturesOfSession(int64_t session_id);
   Status FinishCapture(int64_t capture_id, const std::string& status, double spread_ms, const std::string& flags);
   Status SetCaptureStatus(int64_t capture_id, const std::string& status);
-  // The trigger's verdict, before the download starts (a restart's resume keeps it).
-  Status SetCaptureTiming(int64_t capture_id, const CaptureTiming& timing);
+  // The trigger's verdict (spread, flags, flash) and every body's release and exposure, with the capture
+  // moved to `downloading`, in one transaction before the download starts: a restart's resume finds
+  // either all of it or a capture still `firing`, never half.
+  Status RecordFired(int64_t capture_id, const CaptureTiming& timing, const std::vector<ImageTiming>& images);
   Result<std::vector<ImageRow>> ImagesOf(int64_t capture_id);
-  Status SetImageTiming(int64_t image_id, int64_t planned_ns, int64_t fired_ns, int64_t exposure_ns);
   Status SetCaptureT0(int64_t capture_id, int64_t t0_ns);
   Status SetImageOnCamera(int64_t image_id, const std::string& folder, const std::string& name);
   Status SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha256);

@@ -81,6 +81,23 @@ TEST(Store, SessionCaptureAndImageLifecycle) {
   EXPECT_EQ(s->UnfinishedImages()->size(), 67u);
   EXPECT_EQ(*s->CountImages("verified"), 1);
   EXPECT_EQ(s->ClaimedCardFiles("SN5")->at(0), "/DCIM/100CANON/IMG_0001.JPG");
+  // The fired record: the verdict, every body's timing and `downloading`, together.
+  CaptureTiming t;
+  t.spread_ms = 7.5;
+  t.flags = "spread,late_release:P3";
+  std::vector<ImageTiming> fired;
+  for (const auto& r : *rows) fired.push_back({r.id, 100 + r.camera_index, 200 + r.camera_index, 300 + r.camera_index});
+  ASSERT_TRUE(s->RecordFired(*id, t, fired).ok());
+  auto recorded = s->GetCapture(*id);
+  EXPECT_EQ(recorded->status, "downloading");
+  EXPECT_EQ(recorded->timing_flags, "spread,late_release:P3");
+  EXPECT_DOUBLE_EQ(recorded->spread_ms, 7.5);
+  EXPECT_EQ(s->ImagesOf(*id)->at(7).exposure_ns, 307);
+  // An image of another capture is not touched (the ids are checked against the capture).
+  std::vector<ImageTiming> stray = fired;
+  for (auto& x : stray) x.exposure_ns = 999;
+  ASSERT_TRUE(s->RecordFired(*id + 1, t, stray).ok());
+  EXPECT_EQ(s->ImagesOf(*id)->at(7).exposure_ns, 307);
   ASSERT_TRUE(s->FinishCapture(*id, "flagged", 7.5, "spread").ok());
   auto got = s->GetCapture(*id);
   EXPECT_EQ(got->expression, "smile");
@@ -88,6 +105,19 @@ TEST(Store, SessionCaptureAndImageLifecycle) {
   ASSERT_TRUE(s->CloseSession(sess->id).ok());
   EXPECT_FALSE(s->OpenSession()->has_value());
   EXPECT_EQ(*s->IntegrityCheck(), "ok");
+}
+
+// The one status rule of capture and resume.
+TEST(Store, DeriveCaptureStatus) {
+  EXPECT_EQ(DeriveCaptureStatus(68, 68, {}), "complete");
+  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"spread_unmeasured", "slow_bus:3"}), "complete");  // warnings
+  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"spread"}), "flagged");
+  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"interrupted"}), "flagged");
+  EXPECT_EQ(DeriveCaptureStatus(67, 68, {}), "flagged");
+  EXPECT_EQ(DeriveCaptureStatus(0, 68, {"spread"}), "failed");
+  EXPECT_EQ(SplitFlags("spread,,late_release:F01"), (std::vector<std::string>{"spread", "late_release:F01"}));
+  EXPECT_EQ(JoinFlags(SplitFlags("a,b")), "a,b");
+  EXPECT_TRUE(SplitFlags("").empty());
 }
 
 TEST(Store, CalibrationsNewestWins) {

@@ -363,22 +363,23 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
                                      config_.capture.spread_limit_ms));
     }
   }
-  timing.flags = fmt::format("{}", fmt::join(f.flags, ","));
-  FR_RETURN_IF_ERROR(store_->SetCaptureTiming(f.capture_id, timing));
+  timing.flags = session::JoinFlags(f.flags);
   for (int i = 0; i < n; ++i) {
     images[i].fired_ns = fired.fired_ns[plan_index[i]];
     images[i].exposure_ns = f.exposure_ns[i];
   }
   FR_ASSIGN_OR_RETURN(auto rows, store_->ImagesOf(f.capture_id));
+  std::vector<session::ImageTiming> image_timing;
   for (auto& r : rows) {
     r.planned_release_ns = images[r.camera_index].planned_release_ns;
     r.fired_ns = images[r.camera_index].fired_ns;
     r.exposure_ns = images[r.camera_index].exposure_ns;
-    FR_RETURN_IF_ERROR(store_->SetImageTiming(r.id, r.planned_release_ns, r.fired_ns, r.exposure_ns));
+    image_timing.push_back({r.id, r.planned_release_ns, r.fired_ns, r.exposure_ns});
   }
+  // The verdict is durable before a single file moves (a crash from here on keeps it).
+  FR_RETURN_IF_ERROR(store_->RecordFired(f.capture_id, timing, image_timing));
   f.images = std::move(rows);
   f.row = row;
-  FR_RETURN_IF_ERROR(store_->SetCaptureStatus(f.capture_id, "downloading"));
   return f;
 }
 
@@ -443,10 +444,8 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   if (rep.spread_ms < 0) rep.flags.push_back("spread_unmeasured");
   rep.flags.insert(rep.flags.end(), d.flags.begin(), d.flags.end());
   rep.errors.insert(rep.errors.end(), d.errors.begin(), d.errors.end());
-  bool bad = d.verified != d.total || std::any_of(rep.flags.begin(), rep.flags.end(), [](const std::string& s) {
-               return s != "spread_unmeasured" && s.rfind("slow_bus:", 0) != 0;  // warnings, not defects
-             });
-  rep.status = d.verified == 0 ? "failed" : bad ? "flagged" : "complete";
+  rep.status = session::DeriveCaptureStatus(d.verified, d.total, rep.flags);
+  const bool bad = rep.status != "complete";
   rep.retake_recommended = bad;
   {
     std::lock_guard lock(mu_);

@@ -56,18 +56,6 @@ fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) c
   return Layout::ImagePath(capture.folder, row.position, row.serial);
 }
 
-std::vector<std::string> SplitFlags(const std::string& csv) {
-  std::vector<std::string> out;
-  size_t start = 0;
-  while (start < csv.size()) {
-    size_t end = csv.find(',', start);
-    if (end == std::string::npos) end = csv.size();
-    if (end > start) out.push_back(csv.substr(start, end - start));
-    start = end + 1;
-  }
-  return out;
-}
-
 std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images) {
   std::vector<std::string> flags;
   for (const ImageRow& r : images) {
@@ -403,11 +391,17 @@ Result<std::vector<int64_t>> Downloader::Resume() {
   for (int64_t id : touched) {
     FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(id));
     FR_ASSIGN_OR_RETURN(CaptureRow cap, store_->GetCapture(id));
-    // The trigger's verdict was stored before the download: it stands whatever the images did.
-    std::vector<std::string> flags = SplitFlags(cap.timing_flags);
+    // The trigger's verdict was stored with the fired capture, before the download: it stands whatever
+    // the images did. A capture still `firing` died before it had one: its timing is unknown.
+    std::vector<std::string> flags;
+    if (cap.status == "firing") flags.push_back("interrupted");
+    for (std::string& f : session::SplitFlags(cap.timing_flags)) flags.push_back(std::move(f));
+    if (cap.spread_ms < 0) flags.push_back("spread_unmeasured");
     for (std::string& f : ImageFlags(imgs)) flags.push_back(std::move(f));
-    FR_RETURN_IF_ERROR(store_->FinishCapture(id, flags.empty() ? "complete" : "flagged", cap.spread_ms,
-                                             fmt::format("{}", fmt::join(flags, ","))));
+    int verified = 0;
+    for (const ImageRow& im : imgs) verified += im.state == "verified";
+    const std::string status = session::DeriveCaptureStatus(verified, static_cast<int>(imgs.size()), flags);
+    FR_RETURN_IF_ERROR(store_->FinishCapture(id, status, cap.spread_ms, session::JoinFlags(flags)));
     store_->LogEvent("resumed", "", id, fmt::format("capture {} resumed after restart", cap.trigger_id));
   }
   return std::vector<int64_t>(touched.begin(), touched.end());
