@@ -8,6 +8,10 @@ if(FACERIG_SIM_BACKEND)
   facerig_test(daemon_test SOURCES daemon_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control facerig_db
     LABEL integration TIMEOUT 600)
   add_dependencies(daemon_test rigd)
+  # Issue #16: rigd SIGKILLed at random points of 50 flagged captures keeps every verdict and every photo.
+  facerig_test(crash_test SOURCES crash_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_control
+    LABEL integration TIMEOUT 900)
+  add_dependencies(crash_test rigd)
   facerig_test(usb_trigger_test SOURCES usb_trigger_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 300)
   facerig_test(rigctl_test SOURCES rigctl_test.cc DEPS ${FACERIG_IT_DEPS} facerig_rigd_rigctl LABEL integration TIMEOUT 600)
   add_dependencies(rigctl_test rigd)

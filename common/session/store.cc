@@ -126,13 +126,18 @@ CREATE TABLE camera_geometry(
   moved_deg REAL NOT NULL DEFAULT -1,
   PRIMARY KEY (calibration_id, serial));
 )sql"},
+      // A verified image's card file deleted from the card: its name may come back (a body's numbering
+      // restarts on an empty card, or wraps after 9999), so it no longer claims that name.
+      {4, R"sql(
+ALTER TABLE images ADD COLUMN card_deleted INTEGER NOT NULL DEFAULT 0;
+)sql"},
   };
   return m;
 }
 
 constexpr const char* kImageCols =
     "id, capture_id, camera_index, serial, position, planned_release_ns, fired_ns, exposure_ns, card_folder, "
-    "card_name, path, bytes, sha256, state, error";
+    "card_name, path, bytes, sha256, state, error, card_deleted";
 
 ImageRow ReadImage(const Statement& s) {
   ImageRow r;
@@ -151,6 +156,7 @@ ImageRow ReadImage(const Statement& s) {
   r.sha256 = s.ColumnText(12);
   r.state = s.ColumnText(13);
   r.error = s.ColumnText(14);
+  r.card_deleted = s.ColumnInt(15) != 0;
   return r;
 }
 
@@ -513,7 +519,7 @@ Result<std::vector<ImageRow>> Store::UnfinishedImages() {
 Result<std::vector<std::string>> Store::ClaimedCardFiles(const std::string& serial) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("SELECT card_folder || '/' || card_name FROM images "
-                                                "WHERE serial = ? AND card_name != ''"));
+                                                "WHERE serial = ? AND card_name != '' AND card_deleted = 0"));
   st.Bind(1, serial);
   std::vector<std::string> out;
   while (true) {
@@ -539,6 +545,9 @@ Result<int64_t> Store::CountImages(const std::string& state) {
   __VA_ARGS__;                                                   \
   return st.Run()
 
+Status Store::SetImageCardDeleted(int64_t image_id) {
+  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, card_deleted = 1 WHERE id = ?", st.Bind(2, image_id));
+}
 Status Store::SetCaptureT0(int64_t capture_id, int64_t t0_ns) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET t0_ns = ? WHERE id = ?"));

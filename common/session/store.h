@@ -70,6 +70,7 @@ struct ImageRow {
   std::string sha256;
   std::string state;
   std::string error;
+  bool card_deleted = false;      // its card file was deleted after verification (the name may recur)
 };
 
 struct CaptureRow {
@@ -181,7 +182,10 @@ class Store {
   Status SetImageState(int64_t image_id, const std::string& state, const std::string& error = "");
   // Images not yet in a terminal state, oldest capture first (what a restart resumes).
   Result<std::vector<ImageRow>> UnfinishedImages();
-  // Card files already claimed by an image of this body (so a resume never takes one twice).
+  // The image's card file is deleted from the card (after verification).
+  Status SetImageCardDeleted(int64_t image_id);
+  // Card files on this body's card claimed by an image (so a resume never takes one twice); a deleted
+  // file claims nothing.
   Result<std::vector<std::string>> ClaimedCardFiles(const std::string& serial);
   Result<int64_t> CountImages(const std::string& state);
 

@@ -202,6 +202,8 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
     Status del = w->Post([file](Camera& c) { return c.DeleteFile(file); }).get();
     if (!del.ok()) {
       store_->LogEvent("card_delete_failed", row.position, capture.id, del.error().ToString());
+    } else {
+      FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(row.id));
     }
   }
   return OkStatus();
@@ -310,13 +312,17 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
 }
 
 Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
-  // camera index -> (capture, card file) of its verified images
-  std::map<int, std::vector<std::pair<int64_t, CardFile>>> left;
+  // camera index -> its verified images whose card file may still be on the card
+  struct Left {
+    int64_t capture_id, image_id, bytes;
+    CardFile file;
+  };
+  std::map<int, std::vector<Left>> left;
   for (int64_t id : captures) {
     FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(id));
     for (const ImageRow& im : imgs) {
-      if (im.state == "verified" && !im.card_name.empty()) {
-        left[im.camera_index].push_back({id, CardFile{im.card_folder, im.card_name, 0}});
+      if (im.state == "verified" && !im.card_name.empty() && !im.card_deleted) {
+        left[im.camera_index].push_back({id, im.id, im.bytes, CardFile{im.card_folder, im.card_name, 0}});
       }
     }
   }
@@ -325,13 +331,21 @@ Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
     if (!w->ready()) (void)w->Connect();
     auto listed = w->Post([](Camera& c) { return c.ListFiles(); }).get();
     if (!listed.ok()) continue;  // the card keeps them; nothing is lost
-    std::set<std::string> on_card;
-    for (const auto& f : *listed) on_card.insert(f.folder + "/" + f.name);
-    for (const auto& [capture_id, f] : files) {
-      if (!on_card.count(f.folder + "/" + f.name)) continue;
-      Status del = w->Post([file = f](Camera& c) { return c.DeleteFile(file); }).get();
-      store_->LogEvent(del.ok() ? "card_swept" : "card_delete_failed", w->spec().position, capture_id,
-                       del.ok() ? fmt::format("{}/{}: verified before the restart, deleted now", f.folder, f.name)
+    std::map<std::string, uint64_t> on_card;  // name -> bytes
+    for (const auto& f : *listed) on_card[f.folder + "/" + f.name] = f.bytes;
+    for (const Left& l : files) {
+      auto it = on_card.find(l.file.folder + "/" + l.file.name);
+      if (it == on_card.end()) {  // deleted before the restart could record it
+        FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(l.image_id));
+        continue;
+      }
+      // The same name with another size is a later photo (a body's numbering restarted): keep it.
+      if (it->second != static_cast<uint64_t>(l.bytes)) continue;
+      Status del = w->Post([file = l.file](Camera& c) { return c.DeleteFile(file); }).get();
+      if (del.ok()) FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(l.image_id));
+      store_->LogEvent(del.ok() ? "card_swept" : "card_delete_failed", w->spec().position, l.capture_id,
+                       del.ok() ? fmt::format("{}/{}: verified before the restart, deleted now", l.file.folder,
+                                              l.file.name)
                                 : del.error().ToString());
     }
   }
@@ -354,7 +368,9 @@ Result<std::vector<int64_t>> Downloader::Resume() {
         FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "verified"));
         if (options_.delete_after_verify && !row.card_name.empty()) {
           CardFile f{row.card_folder, row.card_name, 0};
-          (void)w->Post([f](Camera& c) { return c.DeleteFile(f); }).get();
+          if (w->Post([f](Camera& c) { return c.DeleteFile(f); }).get().ok()) {
+            FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(row.id));
+          }
         }
         continue;
       }

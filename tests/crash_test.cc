@@ -1,0 +1,181 @@
+// rigd SIGKILLed at random points of 50 captures whose timing is flagged (issue #16): after each restart
+// every capture keeps the verdict SQLite held when rigd died, none of them turns `complete`, no photo is
+// left behind on a card (every photo a body wrote reaches the session tree), every verified file matches
+// its sha256, and the database passes PRAGMA integrity_check. (The simulated bodies live inside rigd and
+// die with it, so a photo not yet on its card at the kill is never taken; a real body writes its card
+// whatever the host does.)
+//
+// The timing is flagged on purpose: spread_limit_ms 0.5 under the 1 ms flash ("spread" on every capture
+// that was measured), max_release_late_ms 0.05 (late_release:<pos> whenever the host is late by more than
+// 50 us), and every fifth capture a body that misses its trigger (no X-sync edge, no photo:
+// no_exposure:<pos>). The kill comes after a delay uniform in [0, 1.3 D], D the length of a capture
+// measured first, so it lands while firing, while downloading and between captures.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <map>
+#include <random>
+#include <set>
+
+#include "common/fs/checksum.h"
+#include "common/session/store.h"
+#include "tests/daemon_process.h"
+#include "tests/sim_rig_fixture.h"
+
+namespace facerig::rigd {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct Verdict {
+  std::string status, flags, timing_flags;
+  double spread_ms = -1;
+};
+
+// What SQLite holds for every subject capture (rigd dead or alive: the store is opened read-only).
+std::map<int64_t, Verdict> Verdicts(const fs::path& db) {
+  std::map<int64_t, Verdict> out;
+  auto store = session::Store::OpenReadOnly(db);
+  EXPECT_TRUE(store.ok()) << store.error().ToString();
+  if (!store.ok()) return out;
+  auto caps = (*store)->CapturesOfSession(1);
+  EXPECT_TRUE(caps.ok());
+  if (!caps.ok()) return out;
+  for (const auto& c : *caps) out[c.id] = {c.status, c.flags, c.timing_flags, c.spread_ms};
+  return out;
+}
+
+bool Has(const std::string& csv, const std::string& flag) {
+  for (const auto& f : session::SplitFlags(csv)) {
+    if (f == flag) return true;
+  }
+  return false;
+}
+
+TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
+  const fs::path dir = testing::TestDir("crash_fifty");
+  const fs::path config = testing::WriteSimConfig(
+      dir, {{"sim", {{"image_scale", 1.0 / 16}, {"bus_mb_per_s", 2}}},
+            {"capture", {{"spread_limit_ms", 0.5}, {"max_release_late_ms", 0.05}, {"file_timeout_ms", 800}}}});
+  const fs::path state = dir / "state", db = state / "rigd.sqlite";
+  testing::DaemonProcess daemon(config, state);
+  daemon.Start();
+  {
+    auto c = daemon.Client();
+    ASSERT_EQ(c->Call("subject-add", {{"subject", "S0500"}, {"consent", "research"}})->result, kResultSuccess);
+    ASSERT_EQ(c->Call("preflight")->result, kResultSuccess);
+    ASSERT_EQ(c->Call("session-start", {{"subject", "S0500"}})->result, kResultSuccess);
+  }
+  const auto& protocol = session::FaceScapeProtocol();
+  // D: one capture, not killed (with the missed trigger, the longer kind).
+  ASSERT_EQ(daemon.Client()->Call("sim-fault", {{"kind", "missed_trigger"}, {"camera", "F03"}})->result,
+            kResultSuccess);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto first = daemon.Client()->Call("capture", {{"expression", protocol[0]}});
+  ASSERT_TRUE(first.ok());
+  const double d_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(first->arguments.value("status", ""), "flagged") << first->arguments.dump();
+
+  std::mt19937 rng(20261218);
+  std::uniform_real_distribution<double> delay_ms(0, 1.3 * d_ms);
+  int killed_firing = 0, killed_downloading = 0, killed_between = 0, missed_trigger_captures = 1;
+  std::set<int64_t> in_flight_at_kill;
+  for (int k = 1; k <= 50; ++k) {
+    auto c = daemon.Client();
+    if (k % 5 == 0) {
+      ASSERT_EQ(c->Call("sim-fault", {{"kind", "missed_trigger"}, {"camera", fmt::format("S{:02d}", k % 38)}})->result,
+                kResultSuccess);
+      ++missed_trigger_captures;
+    }
+    const std::string command = k < static_cast<int>(protocol.size()) ? "capture" : "retake";
+    std::thread capturer([&c, &command, &protocol, k] {
+      (void)c->Call(command, {{"expression", protocol[k % protocol.size()]}});
+    });
+    std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(delay_ms(rng)));
+    daemon.Signal(SIGKILL);
+    daemon.Wait();
+    capturer.join();
+
+    const std::map<int64_t, Verdict> before = Verdicts(db);
+    daemon.Start();  // the resume runs before the socket opens
+    const std::map<int64_t, Verdict> after = Verdicts(db);
+    ASSERT_EQ(after.size(), before.size());
+    bool in_flight = false;
+    for (const auto& [id, b] : before) {
+      const Verdict& a = after.at(id);
+      SCOPED_TRACE(fmt::format("kill {} capture {}: {} {} -> {} {}", k, id, b.status, b.flags, a.status, a.flags));
+      EXPECT_NE(a.status, "complete");  // every capture here has its timing flagged
+      EXPECT_NE(a.status, "firing");
+      EXPECT_NE(a.status, "downloading");
+      if (b.status == "firing" || b.status == "downloading") in_flight_at_kill.insert(id);
+      if (b.status == "firing") {  // died before its verdict: it must not come back clean
+        in_flight = true;
+        EXPECT_TRUE(Has(a.flags, "interrupted"));
+      } else if (b.status == "downloading") {  // the verdict was durable: it stands as measured
+        in_flight = true;
+        EXPECT_EQ(a.timing_flags, b.timing_flags);
+        EXPECT_EQ(a.spread_ms, b.spread_ms);
+        EXPECT_TRUE(Has(a.timing_flags, "spread")) << a.timing_flags;
+        for (const auto& f : session::SplitFlags(b.timing_flags)) EXPECT_TRUE(Has(a.flags, f)) << f;
+        EXPECT_EQ(a.status, "flagged");
+      } else {  // finished before the kill: untouched by the restart
+        EXPECT_EQ(a.status, b.status);
+        EXPECT_EQ(a.flags, b.flags);
+        EXPECT_EQ(a.spread_ms, b.spread_ms);
+      }
+    }
+    if (!in_flight) ++killed_between;
+    else if (!before.empty() && before.rbegin()->second.status == "firing") ++killed_firing;
+    else ++killed_downloading;
+  }
+  daemon.Signal(SIGTERM);
+  EXPECT_EQ(daemon.Wait(), 0);
+  // The kills landed in every phase (each bound: a binomial of 50 draws far below its expected count).
+  EXPECT_GE(killed_firing, 3);
+  EXPECT_GE(killed_downloading, 3);
+  EXPECT_GE(killed_between, 3);
+  std::printf("kills: %d while firing, %d while downloading, %d between captures (D = %.0f ms)\n", killed_firing,
+              killed_downloading, killed_between, d_ms);
+
+  // Nothing lost: every image is in a final state, every verified file is its sha256, and no photo is
+  // left on a card. A photo is missing only where none reached a card: the body that missed its trigger,
+  // or a body of a capture killed before it had written its card.
+  auto store = session::Store::OpenReadOnly(db);
+  ASSERT_TRUE(store.ok());
+  EXPECT_EQ(*(*store)->IntegrityCheck(), "ok");
+  auto caps = (*store)->CapturesOfSession(1);
+  ASSERT_TRUE(caps.ok());
+  int verified = 0, missing = 0;
+  for (const auto& cap : *caps) {
+    auto imgs = (*store)->ImagesOf(cap.id);
+    ASSERT_TRUE(imgs.ok());
+    int missing_here = 0;
+    for (const auto& im : *imgs) {
+      if (im.state == "verified") {
+        ++verified;
+        EXPECT_EQ(*Sha256File(im.path), im.sha256) << im.path;
+      } else {
+        EXPECT_EQ(im.state, "missing") << cap.id << " " << im.position;
+        ++missing_here;
+      }
+    }
+    missing += missing_here;
+    // A capture that ended before a kill lost at most the body that missed its trigger.
+    if (!in_flight_at_kill.count(cap.id)) {
+      EXPECT_LE(missing_here, 1) << "capture " << cap.id << ": " << cap.flags;
+    }
+  }
+  EXPECT_EQ(verified + missing, static_cast<int>(caps->size()) * 68);
+  // (A *.part file is a simulated body's card write cut off when rigd died: no photo.)
+  for (const auto& e : fs::directory_iterator(state / "sim/cards")) {
+    for (const auto& f : fs::directory_iterator(e.path() / "DCIM/100CANON")) {
+      EXPECT_EQ(f.path().extension(), ".part") << f.path() << " was left on the card";
+    }
+  }
+  std::printf("%zu captures, %d images verified, %d missing (%d captures with a missed trigger)\n", caps->size(),
+              verified, missing, missed_trigger_captures);
+}
+
+}  // namespace
+}  // namespace facerig::rigd
