@@ -26,6 +26,8 @@ status=0
 for dir in common rigd; do
   ctest --test-dir "$SAN/$dir" --output-on-failure -j "$(nproc)" || status=1
 done
-ctest --test-dir "$SAN/tests" -R '^(daemon_test|faults_test)$' --output-on-failure -j "$(nproc)" || status=1
+# The reload stress test for the full minute (#16): reloads while clients read every command.
+FACERIG_RELOAD_STRESS_S=60 ctest --test-dir "$SAN/tests" -R '^(daemon_test|faults_test)$' --output-on-failure \
+  -j "$(nproc)" || status=1
 [ "$status" = 0 ] || { echo "sanitizer run failed: see the reports above" >&2; exit 1; }
 echo "sanitizers: rigd's and common's tests, daemon_test and faults_test clean under ASan, LSan and UBSan"

@@ -3,9 +3,11 @@
 #include <sys/stat.h>
 
 #include <atomic>
+#include <cstdlib>
 #include <set>
 
 #include "common/db/sqlite.h"
+#include "common/fs/atomic_file.h"
 #include "common/fs/checksum.h"
 #include "tests/daemon_process.h"
 #include "tests/sim_rig_fixture.h"
@@ -300,24 +302,33 @@ TEST(Daemon, SighupWithABadFileKeepsTheOldConfig) {
 namespace facerig::rigd {
 namespace {
 
-// Reloads in a loop while clients hammer the read commands (run it under the asan preset for memory
-// errors): rigd keeps answering, and a reload keeps the operator's set-compensation. The controller
-// used to be replaced under the connection threads' feet and the toggle silently undone.
+// Reloads in a loop while clients hammer every read command (deploy/run-sanitizers.sh runs it for 60 s
+// under ASan/UBSan: FACERIG_RELOAD_STRESS_S, default 3 s here): good and bad files by turns, through
+// SIGHUP and through config-reload. rigd keeps answering, a bad file is refused naming its field and
+// keeps the running config, a good one applies, and the operator's set-compensation survives every
+// reload. (The controller used to be replaced under the connection threads' feet, the toggle undone.)
 TEST(Daemon, ReloadInALoopWhileClientsReadKeepsAnsweringAndKeepsCompensation) {
+  const char* env_s = std::getenv("FACERIG_RELOAD_STRESS_S");
+  const double seconds = env_s ? std::atof(env_s) : 3.0;
   Env env("daemon_reload_stress");
   env.daemon->Start();
   auto c = env.daemon->Client();
   ASSERT_EQ(c->Call("set-compensation", {{"enabled", false}})->result, kResultSuccess);
+  const json base = json::parse(*ReadFile(env.config));
   std::atomic<bool> stop{false};
   std::atomic<int> answered{0}, failed{0};
   std::vector<std::thread> readers;
   for (int t = 0; t < 3; ++t) {
     readers.emplace_back([&, t] {
       auto r = env.daemon->Client();
-      const char* cmds[] = {"status", "cameras", "events", "session-status"};
-      for (int i = 0; !stop; ++i) {
-        auto rep = r->Call(cmds[(i + t) % 4], i % 2 ? json{{"refresh", false}} : json::object());
-        if (!rep.ok()) {
+      const std::vector<std::pair<const char*, json>> cmds = {
+          {"status", json::object()},        {"cameras", {{"refresh", false}}},   {"events", {{"limit", 20}}},
+          {"session-status", json::object()}, {"capture-info", {{"capture", 1}}}, {"config-test", json::object()},
+          {"subject-list", json::object()},  {"list-commands", json::object()}};
+      for (size_t i = 0; !stop; ++i) {
+        const auto& [cmd, args] = cmds[(i + static_cast<size_t>(t)) % cmds.size()];
+        auto rep = r->Call(cmd, args);
+        if (!rep.ok()) {  // the connection broke: rigd did not answer
           ++failed;
           r = env.daemon->Client();
           continue;
@@ -326,17 +337,49 @@ TEST(Daemon, ReloadInALoopWhileClientsReadKeepsAnsweringAndKeepsCompensation) {
       }
     });
   }
-  for (int k = 0; k < 40; ++k) {
-    env.daemon->Signal(SIGHUP);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  int reloads = 0, refused = 0;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  for (int k = 0; std::chrono::steady_clock::now() < end; ++k) {
+    json cfg = base;
+    const bool bad = k % 4 == 3;
+    if (bad) cfg["capture"]["spread_limit_ms"] = "five";
+    else cfg["capture"]["calibration_shots"] = 1 + k % 5;
+    ASSERT_TRUE(AtomicWriteFile(env.config, cfg.dump(2)).ok());
+    if (k % 2 == 0) {
+      env.daemon->Signal(SIGHUP);
+      std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    } else {
+      auto rep = c->Call("config-reload");
+      ASSERT_TRUE(rep.ok()) << "rigd stopped answering after " << reloads << " reloads";
+      if (bad) {
+        EXPECT_EQ(rep->result, kResultError);
+        EXPECT_NE(rep->text.find("running config is kept"), std::string::npos) << rep->text;
+        EXPECT_NE(rep->text.find("/capture/spread_limit_ms"), std::string::npos) << rep->text;
+        ++refused;
+      } else {
+        EXPECT_EQ(rep->result, kResultSuccess) << rep->text;
+      }
+    }
+    ++reloads;
   }
   stop = true;
   for (auto& t : readers) t.join();
   EXPECT_EQ(failed, 0);
-  EXPECT_GT(answered, 40);
+  EXPECT_GT(answered, reloads);
+  EXPECT_GT(refused, 0);
+  std::printf("%d reloads (%d refused by config-reload) in %.0f s, %d reads answered\n", reloads, refused, seconds,
+              answered.load());
+  // The last good file is what runs: calibrate-lag's default shots come from it.
+  json last = base;
+  last["capture"]["calibration_shots"] = 2;
+  ASSERT_TRUE(AtomicWriteFile(env.config, last.dump(2)).ok());
+  ASSERT_EQ(c->Call("config-reload")->result, kResultSuccess);
+  auto lag = c->Call("calibrate-lag");
+  ASSERT_TRUE(lag.ok());
+  EXPECT_EQ(lag->arguments["shots"], 2) << lag->text;
   auto st = c->Call("status");
   ASSERT_TRUE(st.ok());
-  EXPECT_EQ(st->arguments["compensate_lag"], false);  // the operator's toggle survived 40 reloads
+  EXPECT_EQ(st->arguments["compensate_lag"], false);  // the operator's toggle survived every reload
   env.daemon->Signal(SIGTERM);
   EXPECT_EQ(env.daemon->Wait(), 0);
 }
