@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "common/db/sqlite.h"
 #include "common/fs/checksum.h"
 #include "tests/sim_rig_fixture.h"
 
@@ -156,6 +157,14 @@ TEST_F(FaultsTest, RestartBetweenVerifyAndCardDelete) {
   const fs::path on_card = rig_->world()->CardPath(Cam("F05").index) / left.card_name;
   ASSERT_TRUE(fs::is_empty(rig_->world()->CardPath(Cam("F05").index)));
   fs::copy_file(left.path, on_card);
+  {  // ... and, as the crash left it, the journal has not recorded the delete.
+    auto db = Database::Open(rig_->config.storage.database);
+    ASSERT_TRUE(db.ok());
+    auto st = db->Prepare("UPDATE images SET card_deleted = 0 WHERE id = ?");
+    ASSERT_TRUE(st.ok());
+    st->Bind(1, left.id);
+    ASSERT_TRUE(st->Run().ok());
+  }
   // The other camera's card keeps its file too, as it would before its read-back verification.
   const fs::path pending_card = rig_->world()->CardPath(Cam("F06").index) / pending.card_name;
   fs::copy_file(pending.path, pending_card);

@@ -451,7 +451,7 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
     std::lock_guard lock(mu_);
     for (const auto& [k, v] : last_offsets_) rep.offsets_ms[k] = v;
   }
-  FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, rep.status, rep.spread_ms, fmt::format("{}", fmt::join(rep.flags, ","))));
+  FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, rep.status, rep.spread_ms, session::JoinFlags(rep.flags)));
   FR_RETURN_IF_ERROR(store_->SetExpressionStatus(it->id, bad ? "flagged" : "done"));
   // SQLite is the capture's one record (rigctl capture-info, recon); the folder holds the photos and,
   // from a stage with ground truth, truth/.
@@ -490,8 +490,8 @@ Result<CalibrationReport> CaptureController::CalibrateLag(int shots) {
     }
     // The test shots land on the cards too: fetch them (keeps the cards and the event queues clean).
     DownloadResult d = downloader_->FetchCapture(f.row, f.images, f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms));
-    (void)store_->FinishCapture(f.capture_id, d.verified == d.total ? "complete" : "flagged", f.timing.spread_ms,
-                                fmt::format("{}", fmt::join(d.flags, ",")));
+    FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, session::DeriveCaptureStatus(d.verified, d.total, d.flags),
+                                             f.timing.spread_ms, session::JoinFlags(d.flags)));
     if (events_) events_({{"event", "calibration_shot"}, {"shot", k + 1}, {"of", shots}});
   }
   std::map<std::string, Store::Lag> by_serial;
@@ -550,9 +550,8 @@ Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int coun
     row.folder = Layout::TargetCaptureDir(config_.storage.root, row.trigger_id).string();
     FR_ASSIGN_OR_RETURN(Fired f, Fire(row, compensation()));
     DownloadResult d = downloader_->FetchCapture(f.row, f.images, f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms));
-    std::string status = d.verified == 0 ? "failed" : d.verified == d.total ? "complete" : "flagged";
-    FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, status, f.timing.spread_ms,
-                                             fmt::format("{}", fmt::join(d.flags, ","))));
+    const std::string status = session::DeriveCaptureStatus(d.verified, d.total, d.flags);
+    FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, status, f.timing.spread_ms, session::JoinFlags(d.flags)));
     if (hw_->stage->has_truth()) {
       if (Status st = hw_->stage->ExportTruth(Layout::TruthDir(row.folder)); !st.ok()) {
         Logger("rigd.capture")->warn("target ground truth: {}", st.error().ToString());

@@ -222,6 +222,12 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
     if (!flag.empty()) result.flags.push_back(flag);
     if (!error.empty()) result.errors.push_back(error);
   };
+  // A state the journal could not record flags the capture (the resume would not know it); never dropped.
+  auto journal = [&](const Status& st, const std::string& position) {
+    if (st.ok()) return;
+    Logger("rigd.download")->error("{}: journal write failed: {}", position, st.error().ToString());
+    record("journal:" + position, fmt::format("{}: journal write failed: {}", position, st.error().ToString()));
+  };
   for (const ImageRow& row : images) {
     if (row.state != "expected") continue;
     tasks.emplace_back([&, row] {
@@ -235,7 +241,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
         // wrote stays on its card.
         error = fmt::format("{}: camera {}: {}", row.position, CameraStateName(w->Snapshot().state),
                             w->Snapshot().last_error);
-        (void)store_->SetImageState(row.id, "expected", error);  // resumable: the card may hold it
+        journal(store_->SetImageState(row.id, "expected", error), row.position);  // resumable: the card may hold it
         record("failed:" + row.position, error);
         return;
       }
@@ -249,7 +255,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
           auto files = w->Post([](Camera& c) { return c.ListFiles(); }).get();
           if (files.ok() && claimed.ok() && !files->empty()) {
             for (auto it = files->rbegin(); it != files->rend(); ++it) {
-              if (std::find(claimed->begin(), claimed->end(), it->name) == claimed->end()) {
+              if (std::find(claimed->begin(), claimed->end(), it->folder + "/" + it->name) == claimed->end()) {
                 added = std::optional<CardFile>(*it);
                 break;
               }
@@ -263,16 +269,16 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
                                          NsToMs(file_deadline - capture.t0_ns) / 1e3)
                            : fmt::format("{}: {}", row.position, added.error().ToString());
         if (added.ok()) {
-          (void)store_->SetImageState(row.id, "missing", error);
+          journal(store_->SetImageState(row.id, "missing", error), row.position);
           record("missing:" + row.position, error);
         } else {
-          (void)store_->SetImageState(row.id, "expected", error);  // transport failure: resumable
+          journal(store_->SetImageState(row.id, "expected", error), row.position);  // transport failure: resumable
           record("failed:" + row.position, error);
         }
         return;
       }
       CardFile file = **added;
-      (void)store_->SetImageOnCamera(row.id, file.folder, file.name);
+      journal(store_->SetImageOnCamera(row.id, file.folder, file.name), row.position);
       if (stop_) return;  // stays on_camera, finished by Resume() on the next start
       // The transfer starts at once: the bus is the bottleneck, so nothing waits in front of it.
       const MonoNs extra_until = NowMono() + 30 * kNsPerMs;
