@@ -24,11 +24,11 @@ TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
   for (const std::string& e : FaceScapeProtocol()) {
     auto rep = rig.controller->Capture(e, false);
     ASSERT_TRUE(rep.ok()) << e << ": " << rep.error().ToString();
-    EXPECT_EQ(rep->status, "complete") << rep->ToJson().dump(2);
+    EXPECT_EQ(rep->status, CaptureStatus::kComplete) << rep->ToJson().dump(2);
     EXPECT_EQ(rep->verified, 68);
     EXPECT_LT(rep->spread_ms, 5.0);
   }
-  EXPECT_EQ(*rig.store->CountImages("verified"), 1360 + 3 * 68);
+  EXPECT_EQ(*rig.store->CountImages(ImageState::kVerified), 1360 + 3 * 68);
   auto session = rig.store->OpenSession();
   ASSERT_TRUE(session.ok() && session->has_value());
   auto caps = rig.store->CapturesOfSession((*session)->id);
@@ -38,7 +38,7 @@ TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
     auto imgs = rig.store->ImagesOf(c.id);
     ASSERT_EQ(imgs->size(), 68u);
     for (const auto& im : *imgs) {
-      ASSERT_EQ(im.state, "verified");
+      ASSERT_EQ(im.state, ImageState::kVerified);
       ASSERT_TRUE(paths.insert(im.path).second);  // one file per camera per trigger
       EXPECT_EQ(fs::path(im.path), Layout::ImagePath(c.folder, im.position, im.serial));
       auto sha = Sha256File(im.path);

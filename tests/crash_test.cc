@@ -29,7 +29,8 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 struct Verdict {
-  std::string status, flags, timing_flags;
+  session::CaptureStatus status = session::CaptureStatus::kFiring;
+  std::string flags, timing_flags;
   double spread_ms = -1;
 };
 
@@ -104,21 +105,22 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
     bool in_flight = false;
     for (const auto& [id, b] : before) {
       const Verdict& a = after.at(id);
-      SCOPED_TRACE(fmt::format("kill {} capture {}: {} {} -> {} {}", k, id, b.status, b.flags, a.status, a.flags));
-      EXPECT_NE(a.status, "complete");  // every capture here has its timing flagged
-      EXPECT_NE(a.status, "firing");
-      EXPECT_NE(a.status, "downloading");
-      if (b.status == "firing" || b.status == "downloading") in_flight_at_kill.insert(id);
-      if (b.status == "firing") {  // died before its verdict: it must not come back clean
+      SCOPED_TRACE(fmt::format("kill {} capture {}: {} {} -> {} {}", k, id, session::CaptureStatusName(b.status), b.flags,
+                             session::CaptureStatusName(a.status), a.flags));
+      EXPECT_NE(a.status, session::CaptureStatus::kComplete);  // every capture here has its timing flagged
+      EXPECT_NE(a.status, session::CaptureStatus::kFiring);
+      EXPECT_NE(a.status, session::CaptureStatus::kDownloading);
+      if (b.status == CaptureStatus::kFiring || b.status == CaptureStatus::kDownloading) in_flight_at_kill.insert(id);
+      if (b.status == CaptureStatus::kFiring) {  // died before its verdict: it must not come back clean
         in_flight = true;
         EXPECT_TRUE(Has(a.flags, "interrupted"));
-      } else if (b.status == "downloading") {  // the verdict was durable: it stands as measured
+      } else if (b.status == CaptureStatus::kDownloading) {  // the verdict was durable: it stands as measured
         in_flight = true;
         EXPECT_EQ(a.timing_flags, b.timing_flags);
         EXPECT_EQ(a.spread_ms, b.spread_ms);
         EXPECT_TRUE(Has(a.timing_flags, "spread")) << a.timing_flags;
         for (const auto& f : session::SplitFlags(b.timing_flags)) EXPECT_TRUE(Has(a.flags, f)) << f;
-        EXPECT_EQ(a.status, "flagged");
+        EXPECT_EQ(a.status, session::CaptureStatus::kFlagged);
       } else {  // finished before the kill: untouched by the restart
         EXPECT_EQ(a.status, b.status);
         EXPECT_EQ(a.flags, b.flags);
@@ -126,7 +128,7 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
       }
     }
     if (!in_flight) ++killed_between;
-    else if (!before.empty() && before.rbegin()->second.status == "firing") ++killed_firing;
+    else if (!before.empty() && before.rbegin()->second.status == CaptureStatus::kFiring) ++killed_firing;
     else ++killed_downloading;
   }
   daemon.Signal(SIGTERM);
@@ -152,11 +154,11 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
     ASSERT_TRUE(imgs.ok());
     int missing_here = 0;
     for (const auto& im : *imgs) {
-      if (im.state == "verified") {
+      if (im.state == ImageState::kVerified) {
         ++verified;
         EXPECT_EQ(*Sha256File(im.path), im.sha256) << im.path;
       } else {
-        EXPECT_EQ(im.state, "missing") << cap.id << " " << im.position;
+        EXPECT_EQ(im.state, session::ImageState::kMissing) << cap.id << " " << im.position;
         ++missing_here;
       }
     }

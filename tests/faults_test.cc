@@ -40,7 +40,7 @@ class FaultsTest : public ::testing::Test {
     for (const auto& im : baseline_) {
       auto now = rig_->store->ImagesOf(im.capture_id);
       ASSERT_TRUE(now.ok());
-      EXPECT_EQ((*now)[im.camera_index].state, "verified");
+      EXPECT_EQ((*now)[im.camera_index].state, ImageState::kVerified);
       EXPECT_EQ(*Sha256File(im.path), im.sha256);
     }
   }
@@ -65,7 +65,7 @@ TEST_F(FaultsTest, Disconnect) {
   rig_->world()->ClearFaults();
   auto r = CaptureWith({FaultKind::kDisconnect, "F03"}, "smile");
   ASSERT_TRUE(r.ok());
-  EXPECT_EQ(r->status, "flagged");
+  EXPECT_EQ(r->status, CaptureStatus::kFlagged);
   EXPECT_TRUE(Has(r->flags, "no_exposure:F03")) << Joined(r->flags);
   EXPECT_EQ(r->verified, 67);
   ExpectBaselineIntact();
@@ -74,7 +74,7 @@ TEST_F(FaultsTest, Disconnect) {
 TEST_F(FaultsTest, Hang) {
   auto r = CaptureWith({FaultKind::kHang, "S05"}, "smile");
   ASSERT_TRUE(r.ok());
-  EXPECT_EQ(r->status, "flagged");
+  EXPECT_EQ(r->status, CaptureStatus::kFlagged);
   EXPECT_TRUE(Has(r->flags, "failed:S05")) << Joined(r->flags);
   EXPECT_NE(Joined(r->errors).find("did not answer"), std::string::npos) << Joined(r->errors);
   EXPECT_EQ(r->verified, 67);
@@ -82,12 +82,12 @@ TEST_F(FaultsTest, Hang) {
   // again, Resume() (what a restart runs) finds the unclaimed card file and verifies it.
   EXPECT_FALSE(fs::is_empty(rig_->world()->CardPath(Cam("S05").index)));
   auto imgs = *rig_->store->ImagesOf(r->capture_id);
-  EXPECT_EQ(imgs[Cam("S05").index].state, "expected");
+  EXPECT_EQ(imgs[Cam("S05").index].state, ImageState::kExpected);
   auto resumed = rig_->downloader->Resume();
   ASSERT_TRUE(resumed.ok()) << resumed.error().ToString();
   imgs = *rig_->store->ImagesOf(r->capture_id);
-  EXPECT_EQ(imgs[Cam("S05").index].state, "verified") << imgs[Cam("S05").index].error;
-  EXPECT_EQ(rig_->store->GetCapture(r->capture_id)->status, "complete");
+  EXPECT_EQ(imgs[Cam("S05").index].state, ImageState::kVerified) << imgs[Cam("S05").index].error;
+  EXPECT_EQ(rig_->store->GetCapture(r->capture_id)->status, CaptureStatus::kComplete);
   EXPECT_TRUE(fs::is_empty(rig_->world()->CardPath(Cam("S05").index)));
   ExpectBaselineIntact();
 }
@@ -139,7 +139,7 @@ TEST_F(FaultsTest, AnIncurableHangIsQuarantinedAndNamedInPreflight) {
   EXPECT_TRUE(rig_->controller->Preflight().ok);
   EXPECT_EQ(rig_->hw->cameras[Cam("S11").index]->Snapshot().state, CameraState::kReady);
   ASSERT_TRUE(rig_->downloader->Resume().ok());
-  EXPECT_EQ((*rig_->store->ImagesOf(r->capture_id))[Cam("S11").index].state, "verified");
+  EXPECT_EQ((*rig_->store->ImagesOf(r->capture_id))[Cam("S11").index].state, ImageState::kVerified);
   ExpectBaselineIntact();
 }
 
@@ -152,7 +152,7 @@ TEST_F(FaultsTest, RestartBetweenVerifyAndCardDelete) {
   auto imgs = *rig_->store->ImagesOf(r->capture_id);
   const ImageRow& left = imgs[Cam("F05").index];
   const ImageRow& pending = imgs[Cam("F06").index];
-  ASSERT_EQ(left.state, "verified");
+  ASSERT_EQ(left.state, ImageState::kVerified);
   ASSERT_FALSE(left.card_name.empty());
   const fs::path on_card = rig_->world()->CardPath(Cam("F05").index) / left.card_name;
   ASSERT_TRUE(fs::is_empty(rig_->world()->CardPath(Cam("F05").index)));
@@ -168,7 +168,7 @@ TEST_F(FaultsTest, RestartBetweenVerifyAndCardDelete) {
   // The other camera's card keeps its file too, as it would before its read-back verification.
   const fs::path pending_card = rig_->world()->CardPath(Cam("F06").index) / pending.card_name;
   fs::copy_file(pending.path, pending_card);
-  ASSERT_TRUE(rig_->store->SetImageState(pending.id, "downloaded").ok());
+  ASSERT_TRUE(rig_->store->SetImageState(pending.id, ImageState::kDownloaded).ok());
   // A file on the card that no image of this capture took is not touched.
   const fs::path stranger = rig_->world()->CardPath(Cam("F05").index) / "IMG_9999.JPG";
   fs::copy_file(left.path, stranger);
@@ -178,7 +178,7 @@ TEST_F(FaultsTest, RestartBetweenVerifyAndCardDelete) {
   EXPECT_FALSE(fs::exists(pending_card));
   EXPECT_TRUE(fs::exists(stranger));
   imgs = *rig_->store->ImagesOf(r->capture_id);
-  EXPECT_EQ(imgs[Cam("F06").index].state, "verified");
+  EXPECT_EQ(imgs[Cam("F06").index].state, ImageState::kVerified);
   EXPECT_EQ(*Sha256File(imgs[Cam("F05").index].path), left.sha256);  // the host copy is untouched
   fs::remove(stranger);
   ExpectBaselineIntact();
@@ -197,18 +197,18 @@ TEST(TimingVerdict, SurvivesAResumeOfTheDownload) {
   auto r = rig.controller->Capture("neutral", false);
   rig.world()->ClearFaults();
   ASSERT_TRUE(r.ok());
-  ASSERT_EQ(r->status, "flagged");
+  ASSERT_EQ(r->status, CaptureStatus::kFlagged);
   ASSERT_EQ(r->flags.at(0), "spread") << Joined(r->flags);
   auto before = *rig.store->GetCapture(r->capture_id);
   EXPECT_EQ(before.timing_flags.rfind("spread", 0), 0u) << before.timing_flags;
   EXPECT_EQ(before.sync, "flash_window");
   EXPECT_GT(before.flash_ns, 0);
   // rigd dies before the download ends: the capture row is as the trigger left it.
-  ASSERT_TRUE(rig.store->FinishCapture(r->capture_id, "downloading", before.spread_ms, "").ok());
+  ASSERT_TRUE(rig.store->FinishCapture(r->capture_id, CaptureStatus::kDownloading, before.spread_ms, "").ok());
   ASSERT_TRUE(rig.downloader->Resume().ok());
   auto after = *rig.store->GetCapture(r->capture_id);
-  EXPECT_EQ((*rig.store->ImagesOf(r->capture_id))[rig.config.rig.Find("S05")->index].state, "verified");
-  EXPECT_EQ(after.status, "flagged");  // not 'complete': the timing was over the limit
+  EXPECT_EQ((*rig.store->ImagesOf(r->capture_id))[rig.config.rig.Find("S05")->index].state, ImageState::kVerified);
+  EXPECT_EQ(after.status, CaptureStatus::kFlagged);  // not 'complete': the timing was over the limit
   EXPECT_EQ(after.spread_ms, before.spread_ms);
   EXPECT_EQ(after.flags, before.timing_flags);  // every image verified now: the timing flags are what is left
 }
@@ -216,7 +216,7 @@ TEST(TimingVerdict, SurvivesAResumeOfTheDownload) {
 TEST_F(FaultsTest, CorruptFile) {
   auto r = CaptureWith({FaultKind::kCorruptFile, "F10", 1}, "smile");
   ASSERT_TRUE(r.ok());
-  EXPECT_EQ(r->status, "flagged");
+  EXPECT_EQ(r->status, CaptureStatus::kFlagged);
   EXPECT_TRUE(Has(r->flags, "corrupt:F10")) << Joined(r->flags);
   EXPECT_NE(Joined(r->errors).find("EOI"), std::string::npos) << Joined(r->errors);
   EXPECT_TRUE(fs::exists(fs::path(r->folder) / fmt::format("F10_{}.jpg.corrupt", Cam("F10").serial)));
@@ -226,7 +226,7 @@ TEST_F(FaultsTest, CorruptFile) {
 TEST_F(FaultsTest, MissedTrigger) {
   auto r = CaptureWith({FaultKind::kMissedTrigger, "S20", 1}, "smile");
   ASSERT_TRUE(r.ok());
-  EXPECT_EQ(r->status, "flagged");
+  EXPECT_EQ(r->status, CaptureStatus::kFlagged);
   EXPECT_TRUE(Has(r->flags, "no_exposure:S20")) << Joined(r->flags);
   EXPECT_TRUE(Has(r->flags, "missing:S20")) << Joined(r->flags);
   ExpectBaselineIntact();

@@ -32,7 +32,7 @@ TEST(ReconSession, ReconstructsTheSessionAndEvalReadsItBack) {
   for (const std::string& e : expressions) {
     auto rep = rig.controller->Capture(e, false);
     ASSERT_TRUE(rep.ok()) << e << ": " << rep.error().ToString();
-    ASSERT_EQ(rep->status, "complete") << rep->ToJson().dump(2);
+    ASSERT_EQ(rep->status, CaptureStatus::kComplete) << rep->ToJson().dump(2);
   }
   auto session = rig.store->OpenSession();
   ASSERT_TRUE(session.ok() && session->has_value());

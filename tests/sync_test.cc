@@ -115,11 +115,11 @@ TEST(Sync, ShutterSyncFlagsEveryCaptureOverTheLimitAtTheRateTheJitterModelPredic
     spreads.push_back(rep->spread_ms);
     if (rep->spread_ms > limit) {
       ++over;
-      EXPECT_EQ(rep->status, "flagged");
+      EXPECT_EQ(rep->status, CaptureStatus::kFlagged);
       EXPECT_TRUE(rep->retake_recommended);
       EXPECT_EQ(rep->flags.at(0), "spread");
     } else {
-      EXPECT_EQ(rep->status, "complete") << rep->ToJson().dump();
+      EXPECT_EQ(rep->status, CaptureStatus::kComplete) << rep->ToJson().dump();
     }
   }
   ASSERT_GE(spreads.size(), 40u) << late << " host stalls";
@@ -140,7 +140,7 @@ TEST(Sync, ShutterSyncFlagsEveryCaptureOverTheLimitAtTheRateTheJitterModelPredic
     auto rep = rig.controller->Capture("smile", j > 0);
     ASSERT_TRUE(rep.ok());
     EXPECT_GT(rep->spread_ms, 25.0);
-    EXPECT_EQ(rep->status, "flagged");
+    EXPECT_EQ(rep->status, CaptureStatus::kFlagged);
     EXPECT_EQ(rep->flags.at(0), "spread");
   }
 }
@@ -177,14 +177,14 @@ TEST(Sync, FlashWindowPutsTheFlashInsideEveryOpenShutter) {
     EXPECT_NEAR(rep->flash["planned_margin_ms"].get<double>(), 0.5 * (shutter_ms - flash_ms), 1e-6);
     if (HasFlag(*rep, "flash_missed:")) {
       ++missed;
-      EXPECT_EQ(rep->status, "flagged");
+      EXPECT_EQ(rep->status, CaptureStatus::kFlagged);
       continue;
     }
     ++hit;
     EXPECT_EQ(rep->spread_ms, flash_ms);  // every frame saw the same 1 ms flash
     EXPECT_LE(rep->spread_ms, 1.0);
     EXPECT_GT(rep->flash["window_ms"].get<double>(), flash_ms);
-    EXPECT_EQ(rep->status, "complete") << rep->ToJson().dump();
+    EXPECT_EQ(rep->status, CaptureStatus::kComplete) << rep->ToJson().dump();
     // The shutters themselves are as far apart as the jitter puts them: that is what the flash fixes.
     EXPECT_GT(rep->shutter_spread_ms, rig.config.capture.spread_limit_ms);
   }

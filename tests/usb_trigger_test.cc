@@ -19,7 +19,7 @@ TEST(UsbTrigger, CapturesCompleteWithTheirSpreadMeasuredAndFlagged) {
     ASSERT_GE(rep->spread_ms, 0);  // measured, not assumed
     max_spread = std::max(max_spread, rep->spread_ms);
     if (rep->spread_ms > 5) {
-      EXPECT_EQ(rep->status, "flagged");
+      EXPECT_EQ(rep->status, CaptureStatus::kFlagged);
       EXPECT_EQ(rep->flags.at(0), "spread");
     }
   }

@@ -154,7 +154,7 @@ ImageRow ReadImage(const Statement& s) {
   r.path = s.ColumnText(10);
   r.bytes = s.ColumnInt(11);
   r.sha256 = s.ColumnText(12);
-  r.state = s.ColumnText(13);
+  r.state = ParseImageState(s.ColumnText(13)).value_or(ImageState::kFailed);  // CHECK keeps it one of them
   r.error = s.ColumnText(14);
   r.card_deleted = s.ColumnInt(15) != 0;
   return r;
@@ -176,7 +176,7 @@ CaptureRow ReadCapture(const Statement& s) {
   c.t0_ns = s.ColumnInt(6);
   c.wall_time = s.ColumnText(7);
   c.spread_ms = s.ColumnDouble(8);
-  c.status = s.ColumnText(9);
+  c.status = ParseCaptureStatus(s.ColumnText(9)).value_or(CaptureStatus::kFailed);
   c.flags = s.ColumnText(10);
   c.folder = s.ColumnText(11);
   c.session_id = s.ColumnInt(12);
@@ -389,7 +389,7 @@ Result<int64_t> Store::CreateCapture(CaptureRow c, const std::vector<ImageRow>& 
   st.Bind(1, c.session_id ? std::optional<int64_t>(c.session_id) : std::nullopt);
   st.Bind(2, c.expression_id ? std::optional<int64_t>(c.expression_id) : std::nullopt);
   st.Bind(3, c.kind).Bind(4, c.take).Bind(5, c.trigger_id).Bind(6, c.t0_ns).Bind(7, c.wall_time);
-  st.Bind(8, c.status).Bind(9, c.folder).Bind(10, static_cast<int64_t>(c.target_pose));
+  st.Bind(8, std::string(CaptureStatusName(c.status))).Bind(9, c.folder).Bind(10, static_cast<int64_t>(c.target_pose));
   FR_RETURN_IF_ERROR(st.Run());
   int64_t id = db_.LastInsertId();
   FR_ASSIGN_OR_RETURN(Statement im, db_.Prepare(
@@ -416,6 +416,19 @@ Result<CaptureRow> Store::GetCapture(int64_t id) {
   return ReadCapture(st);
 }
 
+Result<std::vector<int64_t>> Store::UnfinishedCaptures() {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(Statement st,
+                      db_.Prepare("SELECT id FROM captures WHERE status IN ('firing','downloading') ORDER BY id"));
+  std::vector<int64_t> out;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    out.push_back(st.ColumnInt(0));
+  }
+  return out;
+}
+
 Result<std::vector<CaptureRow>> Store::CapturesOfSession(int64_t session_id) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(fmt::format(
@@ -431,10 +444,10 @@ Result<std::vector<CaptureRow>> Store::CapturesOfSession(int64_t session_id) {
   return out;
 }
 
-Status Store::FinishCapture(int64_t capture_id, const std::string& status, double spread_ms, const std::string& flags) {
+Status Store::FinishCapture(int64_t capture_id, CaptureStatus status, double spread_ms, const std::string& flags) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET status = ?, spread_ms = ?, flags = ? WHERE id = ?"));
-  st.Bind(1, status).Bind(2, spread_ms).Bind(3, flags).Bind(4, capture_id);
+  st.Bind(1, std::string(CaptureStatusName(status))).Bind(2, spread_ms).Bind(3, flags).Bind(4, capture_id);
   return st.Run();
 }
 
@@ -442,13 +455,46 @@ bool IsWarningFlag(const std::string& flag) {
   return flag == "spread_unmeasured" || flag.rfind("slow_bus:", 0) == 0;
 }
 
-std::string DeriveCaptureStatus(int verified, int total, const std::vector<std::string>& flags) {
-  if (verified == 0) return "failed";
-  if (verified != total) return "flagged";
-  for (const auto& f : flags) {
-    if (!IsWarningFlag(f)) return "flagged";
+namespace {
+constexpr std::pair<ImageState, const char*> kImageStates[] = {
+    {ImageState::kExpected, "expected"}, {ImageState::kOnCamera, "on_camera"}, {ImageState::kDownloaded, "downloaded"},
+    {ImageState::kVerified, "verified"}, {ImageState::kMissing, "missing"},    {ImageState::kCorrupt, "corrupt"},
+    {ImageState::kFailed, "failed"}};
+constexpr std::pair<CaptureStatus, const char*> kCaptureStatuses[] = {
+    {CaptureStatus::kFiring, "firing"},     {CaptureStatus::kDownloading, "downloading"},
+    {CaptureStatus::kComplete, "complete"}, {CaptureStatus::kFlagged, "flagged"},
+    {CaptureStatus::kFailed, "failed"}};
+template <class E, size_t N>
+const char* NameIn(const std::pair<E, const char*> (&table)[N], E e) {
+  for (const auto& [k, v] : table) {
+    if (k == e) return v;
   }
-  return "complete";
+  return "?";
+}
+template <class E, size_t N>
+std::optional<E> ParseIn(const std::pair<E, const char*> (&table)[N], std::string_view name) {
+  for (const auto& [k, v] : table) {
+    if (name == v) return k;
+  }
+  return std::nullopt;
+}
+}  // namespace
+
+const char* ImageStateName(ImageState state) { return NameIn(kImageStates, state); }
+const char* CaptureStatusName(CaptureStatus status) { return NameIn(kCaptureStatuses, status); }
+std::optional<ImageState> ParseImageState(std::string_view name) { return ParseIn(kImageStates, name); }
+std::optional<CaptureStatus> ParseCaptureStatus(std::string_view name) { return ParseIn(kCaptureStatuses, name); }
+bool IsFinal(ImageState state) {
+  return state != ImageState::kExpected && state != ImageState::kOnCamera && state != ImageState::kDownloaded;
+}
+
+CaptureStatus DeriveCaptureStatus(int verified, int total, const std::vector<std::string>& flags) {
+  if (verified == 0) return CaptureStatus::kFailed;
+  if (verified != total) return CaptureStatus::kFlagged;
+  for (const auto& f : flags) {
+    if (!IsWarningFlag(f)) return CaptureStatus::kFlagged;
+  }
+  return CaptureStatus::kComplete;
 }
 
 std::vector<std::string> SplitFlags(const std::string& csv) {
@@ -487,10 +533,10 @@ Status Store::RecordFired(int64_t capture_id, const CaptureTiming& t, const std:
   return tx.Commit();
 }
 
-Status Store::SetCaptureStatus(int64_t capture_id, const std::string& status) {
+Status Store::SetCaptureStatus(int64_t capture_id, CaptureStatus status) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE captures SET status = ? WHERE id = ?"));
-  st.Bind(1, status).Bind(2, capture_id);
+  st.Bind(1, std::string(CaptureStatusName(status))).Bind(2, capture_id);
   return st.Run();
 }
 
@@ -530,10 +576,10 @@ Result<std::vector<std::string>> Store::ClaimedCardFiles(const std::string& seri
   return out;
 }
 
-Result<int64_t> Store::CountImages(const std::string& state) {
+Result<int64_t> Store::CountImages(ImageState state) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("SELECT COUNT(*) FROM images WHERE state = ?"));
-  st.Bind(1, state);
+  st.Bind(1, std::string(ImageStateName(state)));
   FR_ASSIGN_OR_RETURN(bool row, st.Step());
   return row ? st.ColumnInt(0) : 0;
 }
@@ -562,9 +608,9 @@ Status Store::SetImageDownloaded(int64_t image_id, const std::string& path, int6
   FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, path = ?, bytes = ?, sha256 = ?, state = 'downloaded' WHERE id = ?",
                   st.Bind(2, path).Bind(3, bytes).Bind(4, sha).Bind(5, image_id));
 }
-Status Store::SetImageState(int64_t image_id, const std::string& state, const std::string& error) {
+Status Store::SetImageState(int64_t image_id, ImageState state, const std::string& error) {
   FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, state = ?, error = ? WHERE id = ?",
-                  st.Bind(2, state).Bind(3, error).Bind(4, image_id));
+                  st.Bind(2, std::string(ImageStateName(state))).Bind(3, error).Bind(4, image_id));
 }
 
 Result<int64_t> Store::SaveCalibration(int shots, const std::map<std::string, Lag>& lags) {

@@ -14,8 +14,11 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 #include <functional>
+
+#include <nlohmann/json.hpp>
 
 #include "common/base/result.h"
 #include "common/db/sqlite.h"
@@ -25,6 +28,24 @@ namespace facerig::session {
 
 // The 20 FaceScape expressions, in capture order (common/protocol).
 using ::facerig::FaceScapeProtocol;
+
+// An image's state (images.state). expected -> on_camera -> downloaded -> verified; terminal failures
+// missing, corrupt, failed.
+enum class ImageState { kExpected, kOnCamera, kDownloaded, kVerified, kMissing, kCorrupt, kFailed };
+// A capture's status (captures.status). firing -> downloading -> complete | flagged | failed.
+enum class CaptureStatus { kFiring, kDownloading, kComplete, kFlagged, kFailed };
+
+// The names SQLite, JSON and the console use ("on_camera", "complete", ...).
+const char* ImageStateName(ImageState state);
+const char* CaptureStatusName(CaptureStatus status);
+std::optional<ImageState> ParseImageState(std::string_view name);
+std::optional<CaptureStatus> ParseCaptureStatus(std::string_view name);
+// Whether an image is done with (verified, or failed for good): a restart resumes the others.
+bool IsFinal(ImageState state);
+
+// As JSON: the name (control replies, reports).
+inline void to_json(nlohmann::json& j, ImageState state) { j = ImageStateName(state); }
+inline void to_json(nlohmann::json& j, CaptureStatus status) { j = CaptureStatusName(status); }
 
 struct SubjectInfo {
   int64_t id = 0;
@@ -68,7 +89,7 @@ struct ImageRow {
   std::string path;               // absolute path of the downloaded file
   int64_t bytes = 0;
   std::string sha256;
-  std::string state;
+  ImageState state = ImageState::kExpected;
   std::string error;
   bool card_deleted = false;      // its card file was deleted after verification (the name may recur)
 };
@@ -83,7 +104,7 @@ struct CaptureRow {
   int64_t t0_ns = 0;
   std::string wall_time;
   double spread_ms = -1;          // -1: not measured
-  std::string status;
+  CaptureStatus status = CaptureStatus::kFiring;
   std::string flags;              // comma-separated reasons ("spread,missing:F03")
   std::string folder;             // absolute capture folder
   int64_t session_id = 0;
@@ -137,7 +158,7 @@ bool IsWarningFlag(const std::string& flag);
 // A capture's status from its images and all its flags (timing and download), the one rule capture and
 // a restart's resume both use: `failed` when no image was verified, `flagged` when an image is not
 // verified or a flag is a defect, else `complete`.
-std::string DeriveCaptureStatus(int verified, int total, const std::vector<std::string>& flags);
+CaptureStatus DeriveCaptureStatus(int verified, int total, const std::vector<std::string>& flags);
 // "a,b" <-> {"a", "b"} (the captures' flag columns).
 std::vector<std::string> SplitFlags(const std::string& csv);
 std::string JoinFlags(const std::vector<std::string>& flags);
@@ -169,8 +190,8 @@ class Store {
   Result<int64_t> CreateCapture(CaptureRow capture, const std::vector<ImageRow>& images);
   Result<CaptureRow> GetCapture(int64_t id);
   Result<std::vector<CaptureRow>> CapturesOfSession(int64_t session_id);
-  Status FinishCapture(int64_t capture_id, const std::string& status, double spread_ms, const std::string& flags);
-  Status SetCaptureStatus(int64_t capture_id, const std::string& status);
+  Status FinishCapture(int64_t capture_id, CaptureStatus status, double spread_ms, const std::string& flags);
+  Status SetCaptureStatus(int64_t capture_id, CaptureStatus status);
   // The trigger's verdict (spread, flags, flash) and every body's release and exposure, with the capture
   // moved to `downloading`, in one transaction before the download starts: a restart's resume finds
   // either all of it or a capture still `firing`, never half.
@@ -179,15 +200,18 @@ class Store {
   Status SetCaptureT0(int64_t capture_id, int64_t t0_ns);
   Status SetImageOnCamera(int64_t image_id, const std::string& folder, const std::string& name);
   Status SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha256);
-  Status SetImageState(int64_t image_id, const std::string& state, const std::string& error = "");
+  Status SetImageState(int64_t image_id, ImageState state, const std::string& error = "");
   // Images not yet in a terminal state, oldest capture first (what a restart resumes).
   Result<std::vector<ImageRow>> UnfinishedImages();
+  // Captures still `firing` or `downloading` (a restart finishes them, even when every image is final:
+  // rigd can die between the last image and the capture's status).
+  Result<std::vector<int64_t>> UnfinishedCaptures();
   // The image's card file is deleted from the card (after verification).
   Status SetImageCardDeleted(int64_t image_id);
   // Card files on this body's card claimed by an image (so a resume never takes one twice); a deleted
   // file claims nothing.
   Result<std::vector<std::string>> ClaimedCardFiles(const std::string& serial);
-  Result<int64_t> CountImages(const std::string& state);
+  Result<int64_t> CountImages(ImageState state);
 
   // Lag calibrations: serial -> (lag ms, stddev ms, samples).
   struct Lag {

@@ -35,7 +35,7 @@ void BM_CreateCapture(benchmark::State& state) {
     CaptureRow c;
     c.kind = "calibration";
     c.trigger_id = "T" + std::to_string(n++);
-    c.status = "firing";
+    c.status = CaptureStatus::kFiring;
     c.wall_time = "x";
     benchmark::DoNotOptimize(s->CreateCapture(c, Images()));
   }
@@ -48,13 +48,13 @@ void BM_ImageStateUpdate(benchmark::State& state) {
   CaptureRow c;
   c.kind = "calibration";
   c.trigger_id = "T";
-  c.status = "firing";
+  c.status = CaptureStatus::kFiring;
   c.wall_time = "x";
   int64_t id = *s->CreateCapture(c, Images());
   auto rows = *s->ImagesOf(id);
   size_t i = 0;
   for (auto _ : state) {
-    benchmark::DoNotOptimize(s->SetImageState(rows[i++ % rows.size()].id, "downloaded"));
+    benchmark::DoNotOptimize(s->SetImageState(rows[i++ % rows.size()].id, ImageState::kDownloaded));
   }
   state.counters["writes_per_s"] = benchmark::Counter(state.iterations(), benchmark::Counter::kIsRate);
 }

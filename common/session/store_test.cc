@@ -59,7 +59,7 @@ TEST(Store, SessionCaptureAndImageLifecycle) {
   c.expression_id = (*ex)[1].id;
   c.kind = "subject";
   c.trigger_id = "T1";
-  c.status = "firing";
+  c.status = CaptureStatus::kFiring;
   c.wall_time = "now";
   std::vector<ImageRow> imgs(68);
   for (int i = 0; i < 68; ++i) {
@@ -73,13 +73,12 @@ TEST(Store, SessionCaptureAndImageLifecycle) {
   EXPECT_FALSE(s->CreateCapture(c, imgs).ok());  // trigger ids are unique
   auto rows = s->ImagesOf(*id);
   ASSERT_EQ(rows->size(), 68u);
-  EXPECT_EQ((*rows)[5].state, "expected");
+  EXPECT_EQ((*rows)[5].state, ImageState::kExpected);
   ASSERT_TRUE(s->SetImageOnCamera((*rows)[5].id, "/DCIM/100CANON", "IMG_0001.JPG").ok());
   ASSERT_TRUE(s->SetImageDownloaded((*rows)[5].id, "/x.jpg", 10, "ab").ok());
-  ASSERT_TRUE(s->SetImageState((*rows)[5].id, "verified").ok());
-  EXPECT_FALSE(s->SetImageState((*rows)[6].id, "bogus").ok());  // CHECK constraint
+  ASSERT_TRUE(s->SetImageState((*rows)[5].id, ImageState::kVerified).ok());
   EXPECT_EQ(s->UnfinishedImages()->size(), 67u);
-  EXPECT_EQ(*s->CountImages("verified"), 1);
+  EXPECT_EQ(*s->CountImages(ImageState::kVerified), 1);
   EXPECT_EQ(s->ClaimedCardFiles("SN5")->at(0), "/DCIM/100CANON/IMG_0001.JPG");
   // The fired record: the verdict, every body's timing and `downloading`, together.
   CaptureTiming t;
@@ -89,7 +88,7 @@ TEST(Store, SessionCaptureAndImageLifecycle) {
   for (const auto& r : *rows) fired.push_back({r.id, 100 + r.camera_index, 200 + r.camera_index, 300 + r.camera_index});
   ASSERT_TRUE(s->RecordFired(*id, t, fired).ok());
   auto recorded = s->GetCapture(*id);
-  EXPECT_EQ(recorded->status, "downloading");
+  EXPECT_EQ(recorded->status, CaptureStatus::kDownloading);
   EXPECT_EQ(recorded->timing_flags, "spread,late_release:P3");
   EXPECT_DOUBLE_EQ(recorded->spread_ms, 7.5);
   EXPECT_EQ(s->ImagesOf(*id)->at(7).exposure_ns, 307);
@@ -98,7 +97,7 @@ TEST(Store, SessionCaptureAndImageLifecycle) {
   for (auto& x : stray) x.exposure_ns = 999;
   ASSERT_TRUE(s->RecordFired(*id + 1, t, stray).ok());
   EXPECT_EQ(s->ImagesOf(*id)->at(7).exposure_ns, 307);
-  ASSERT_TRUE(s->FinishCapture(*id, "flagged", 7.5, "spread").ok());
+  ASSERT_TRUE(s->FinishCapture(*id, CaptureStatus::kFlagged, 7.5, "spread").ok());
   auto got = s->GetCapture(*id);
   EXPECT_EQ(got->expression, "smile");
   EXPECT_DOUBLE_EQ(got->spread_ms, 7.5);
@@ -108,13 +107,29 @@ TEST(Store, SessionCaptureAndImageLifecycle) {
 }
 
 // The one status rule of capture and resume.
+TEST(Store, StatesHaveOneNameEach) {
+  for (ImageState s : {ImageState::kExpected, ImageState::kOnCamera, ImageState::kDownloaded, ImageState::kVerified,
+                       ImageState::kMissing, ImageState::kCorrupt, ImageState::kFailed}) {
+    EXPECT_EQ(ParseImageState(ImageStateName(s)), s);
+    EXPECT_EQ(nlohmann::json(s).get<std::string>(), ImageStateName(s));
+  }
+  for (CaptureStatus s : {CaptureStatus::kFiring, CaptureStatus::kDownloading, CaptureStatus::kComplete,
+                          CaptureStatus::kFlagged, CaptureStatus::kFailed}) {
+    EXPECT_EQ(ParseCaptureStatus(CaptureStatusName(s)), s);
+  }
+  EXPECT_EQ(ImageStateName(ImageState::kOnCamera), std::string("on_camera"));
+  EXPECT_FALSE(ParseImageState("bogus").has_value());
+  EXPECT_FALSE(IsFinal(ImageState::kDownloaded));
+  EXPECT_TRUE(IsFinal(ImageState::kMissing));
+}
+
 TEST(Store, DeriveCaptureStatus) {
-  EXPECT_EQ(DeriveCaptureStatus(68, 68, {}), "complete");
-  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"spread_unmeasured", "slow_bus:3"}), "complete");  // warnings
-  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"spread"}), "flagged");
-  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"interrupted"}), "flagged");
-  EXPECT_EQ(DeriveCaptureStatus(67, 68, {}), "flagged");
-  EXPECT_EQ(DeriveCaptureStatus(0, 68, {"spread"}), "failed");
+  EXPECT_EQ(DeriveCaptureStatus(68, 68, {}), CaptureStatus::kComplete);
+  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"spread_unmeasured", "slow_bus:3"}), CaptureStatus::kComplete);  // warnings
+  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"spread"}), CaptureStatus::kFlagged);
+  EXPECT_EQ(DeriveCaptureStatus(68, 68, {"interrupted"}), CaptureStatus::kFlagged);
+  EXPECT_EQ(DeriveCaptureStatus(67, 68, {}), CaptureStatus::kFlagged);
+  EXPECT_EQ(DeriveCaptureStatus(0, 68, {"spread"}), CaptureStatus::kFailed);
   EXPECT_EQ(SplitFlags("spread,,late_release:F01"), (std::vector<std::string>{"spread", "late_release:F01"}));
   EXPECT_EQ(JoinFlags(SplitFlags("a,b")), "a,b");
   EXPECT_TRUE(SplitFlags("").empty());

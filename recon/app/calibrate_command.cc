@@ -49,7 +49,7 @@ Status RunCalibrate(const CalibrateArgs& a) {
   for (const auto& c : run) {
     FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(c.id));
     for (const auto& im : images) {
-      if (im.state != "verified" || im.path.empty()) {
+      if (im.state != session::ImageState::kVerified || im.path.empty()) {
         Log()->warn("calibrate: {} ({}) has no verified photo in capture {} (placement {})", im.position, im.serial,
                     c.id, c.target_pose);
         continue;

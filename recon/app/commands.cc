@@ -512,7 +512,7 @@ Status RunSession(const SessionArgs& a) {
   // The latest take per expression.
   std::map<std::string, session::CaptureRow> latest;
   for (const auto& c : *caps) {
-    if (c.kind != "subject" || c.status == "failed" || c.status == "firing") continue;
+    if (c.kind != "subject" || c.status == session::CaptureStatus::kFailed || c.status == session::CaptureStatus::kFiring) continue;
     auto it = latest.find(c.expression);
     if (it == latest.end() || c.take > it->second.take) latest[c.expression] = c;
   }
@@ -567,7 +567,7 @@ Status RunSession(const SessionArgs& a) {
     std::vector<fs::path> files;
     std::vector<std::string> serials;
     for (const auto& im : *images) {
-      if (im.state != "verified" || im.path.empty()) continue;
+      if (im.state != session::ImageState::kVerified || im.path.empty()) continue;
       files.push_back(im.path);
       serials.push_back(im.serial);
     }

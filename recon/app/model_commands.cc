@@ -325,7 +325,7 @@ Status RunExport(const ExportArgs& a) {
         auto images = (*db)->ImagesOf(e["capture"].get<int64_t>());
         if (!images.ok()) return images.error().WithContext("export: " + t.expression);
         for (const auto& im : *images) {
-          if (im.state == "verified" && !im.path.empty()) t.photos.emplace_back(im.serial, im.path);
+          if (im.state == session::ImageState::kVerified && !im.path.empty()) t.photos.emplace_back(im.serial, im.path);
         }
         takes.push_back(std::move(t));
       }

@@ -210,7 +210,7 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
   const double flash_ms = config_.capture.flash_duration_ms;
   Fired f;
   row.wall_time = WallNowIso8601();
-  row.status = "firing";
+  row.status = CaptureStatus::kFiring;
   row.sync = flash ? "flash_window" : "shutter";
   std::vector<ImageRow> images(n);
   std::vector<Release> plan;
@@ -445,7 +445,7 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   rep.flags.insert(rep.flags.end(), d.flags.begin(), d.flags.end());
   rep.errors.insert(rep.errors.end(), d.errors.begin(), d.errors.end());
   rep.status = session::DeriveCaptureStatus(d.verified, d.total, rep.flags);
-  const bool bad = rep.status != "complete";
+  const bool bad = rep.status != CaptureStatus::kComplete;
   rep.retake_recommended = bad;
   {
     std::lock_guard lock(mu_);
@@ -462,7 +462,7 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
     }
   }
   store_->LogEvent("capture", "", f.capture_id,
-                   fmt::format("{} take {}: {} ({}/{} verified, spread {:.2f} ms)", expression, rep.take, rep.status,
+                   fmt::format("{} take {}: {} ({}/{} verified, spread {:.2f} ms)", expression, rep.take, session::CaptureStatusName(rep.status),
                                rep.verified, rep.expected, rep.spread_ms));
   if (events_) events_({{"event", "capture_done"}, {"report", rep.ToJson()}});
   return rep;
@@ -550,7 +550,7 @@ Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int coun
     row.folder = Layout::TargetCaptureDir(config_.storage.root, row.trigger_id).string();
     FR_ASSIGN_OR_RETURN(Fired f, Fire(row, compensation()));
     DownloadResult d = downloader_->FetchCapture(f.row, f.images, f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms));
-    const std::string status = session::DeriveCaptureStatus(d.verified, d.total, d.flags);
+    const CaptureStatus status = session::DeriveCaptureStatus(d.verified, d.total, d.flags);
     FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, status, f.timing.spread_ms, session::JoinFlags(d.flags)));
     if (hw_->stage->has_truth()) {
       if (Status st = hw_->stage->ExportTruth(Layout::TruthDir(row.folder)); !st.ok()) {
@@ -559,7 +559,7 @@ Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int coun
     }
     rep.placements.push_back({k, f.capture_id, status, row.folder, d.verified, d.total});
     store_->LogEvent("target_capture", "", f.capture_id,
-                     fmt::format("placement {}: {} ({}/{} verified)", k, status, d.verified, d.total));
+                     fmt::format("placement {}: {} ({}/{} verified)", k, session::CaptureStatusName(status), d.verified, d.total));
     if (events_) events_({{"event", "target_capture_done"}, {"pose", k}, {"status", status}});
   }
   return rep;

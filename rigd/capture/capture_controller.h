@@ -47,7 +47,7 @@ struct CaptureReport {
   std::string trigger_id;
   std::string expression;
   int take = 0;
-  std::string status;             // complete | flagged | failed
+  CaptureStatus status = CaptureStatus::kFiring;  // complete | flagged | failed once done
   std::string sync;               // shutter | flash_window (config capture.sync)
   double spread_ms = -1;          // effective exposure spread, ms; -1 when feedback cannot measure.
                                   //   shutter sync: the X-sync range; flash_window: the flash's duration
@@ -79,7 +79,8 @@ struct TargetCaptureReport {
   struct Placement {
     int pose = 0;
     int64_t capture_id = 0;
-    std::string status, folder;
+    CaptureStatus status = CaptureStatus::kFiring;
+    std::string folder;
     int verified = 0, expected = 0;
   };
   std::vector<Placement> placements;

@@ -236,8 +236,9 @@ class Daemon {
       int ready = 0;
       for (const auto& w : hw_->cameras) ready += w->ready();
       a["cameras_ready"] = ready;
-      for (const char* s : {"verified", "expected", "on_camera", "downloaded", "missing", "corrupt"}) {
-        a["images"][s] = store_->CountImages(s).value_or(-1);
+      for (ImageState s : {ImageState::kVerified, ImageState::kExpected, ImageState::kOnCamera, ImageState::kDownloaded,
+                           ImageState::kMissing, ImageState::kCorrupt}) {
+        a["images"][session::ImageStateName(s)] = store_->CountImages(s).value_or(-1);
       }
       auto sess = store_->OpenSession();
       if (sess.ok() && *sess) {
@@ -362,14 +363,14 @@ class Daemon {
         auto rep = controller_->Capture(expr, retake);
         if (!rep.ok()) return FromError(rep.error());
         std::string text = fmt::format("{} take {}: {} ({}/{} verified, spread {})", rep->expression, rep->take,
-                                       rep->status, rep->verified, rep->expected,
+                                       session::CaptureStatusName(rep->status), rep->verified, rep->expected,
                                        rep->spread_ms < 0 ? std::string("unmeasured") : fmt::format("{:.2f} ms", rep->spread_ms));
         if (!rep->flash.is_null() && rep->shutter_spread_ms >= 0) {
           text += fmt::format(" [flash window: shutters {:.1f} ms apart, all open {:.1f} ms around the flash]",
                               rep->shutter_spread_ms, rep->flash.value("window_ms", -1.0));
         }
         if (rep->retake_recommended) text += fmt::format("; retake recommended: {}", fmt::join(rep->flags, ", "));
-        return Response{rep->status == "failed" ? kResultError : kResultSuccess, text, rep->ToJson()};
+        return Response{rep->status == CaptureStatus::kFailed ? kResultError : kResultSuccess, text, rep->ToJson()};
       });
     };
     r.Register("capture", "captures an expression of the open session: expression", [capture](const json& a) { return capture(a, false); }, CommandKind::kRig);
@@ -442,7 +443,7 @@ class Daemon {
         list.push_back({{"camera", im.position}, {"state", im.state}, {"path", im.path}, {"sha256", im.sha256},
                         {"bytes", im.bytes}, {"error", im.error}});
       }
-      return Response::Ok(fmt::format("capture {}: {}", c->trigger_id, c->status),
+      return Response::Ok(fmt::format("capture {}: {}", c->trigger_id, session::CaptureStatusName(c->status)),
                           {{"trigger_id", c->trigger_id}, {"status", c->status}, {"spread_ms", c->spread_ms},
                            {"flags", c->flags}, {"timing_flags", c->timing_flags}, {"sync", c->sync},
                            {"shutter_spread_ms", c->shutter_spread_ms}, {"flash_window_ms", c->flash_window_ms},

@@ -61,7 +61,7 @@ void BM_FetchCapture(benchmark::State& state) {
     CaptureRow row;
     row.kind = "calibration";
     row.trigger_id = "B" + std::to_string(n++);
-    row.status = "downloading";
+    row.status = CaptureStatus::kDownloading;
     row.wall_time = "x";
     row.folder = (dir / "out" / row.trigger_id).string();
     std::vector<ImageRow> imgs(rig.cameras.size());

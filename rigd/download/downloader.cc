@@ -59,7 +59,7 @@ fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) c
 std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images) {
   std::vector<std::string> flags;
   for (const ImageRow& r : images) {
-    if (r.state != "verified") flags.push_back(fmt::format("{}:{}", r.state, r.position));
+    if (r.state != ImageState::kVerified) flags.push_back(fmt::format("{}:{}", session::ImageStateName(r.state), r.position));
   }
   return flags;
 }
@@ -160,12 +160,12 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
       fs::path bad = path;
       bad += ".corrupt";
       (void)AtomicWriteFile(bad, data);
-      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "corrupt", last.error().ToString()));
+      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kCorrupt, last.error().ToString()));
       *flag = "corrupt:" + row.position;
     } else {
       // Transport failure: the file stays on the card and the image on_camera, so Resume() can finish it.
       *flag = "failed:" + row.position;
-      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "on_camera", last.error().ToString()));
+      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, last.error().ToString()));
     }
     return last.error().WithContext(fmt::format("{} {}", row.position, file.name));
   }
@@ -177,12 +177,12 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
                                                 "stays on the card",
                                                 *free_b / 1000000, capture.folder, reserve_bytes_ / 1000000)
                                   : free_b.error().ToString();
-    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "on_camera", msg));
+    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, msg));
     return MakeError(ErrorCode::kResourceExhausted, msg);
   }
   if (Status st = AtomicWriteFile(path, data); !st.ok()) {
     *flag = st.error().code == ErrorCode::kResourceExhausted ? "disk_full" : "failed:" + row.position;
-    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "on_camera", st.error().ToString()));
+    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, st.error().ToString()));
     return st;
   }
   bytes_written_ += data.size();
@@ -194,10 +194,10 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   auto disk = ReadFile(path);
   if (!disk.ok() || *disk != data) {
     *flag = "failed:" + row.position;
-    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "downloaded", "read-back checksum mismatch"));
+    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kDownloaded, "read-back checksum mismatch"));
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: read-back checksum mismatch", path.string()));
   }
-  FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "verified"));
+  FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kVerified));
   if (options_.delete_after_verify) {
     Status del = w->Post([file](Camera& c) { return c.DeleteFile(file); }).get();
     if (!del.ok()) {
@@ -229,7 +229,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
     record("journal:" + position, fmt::format("{}: journal write failed: {}", position, st.error().ToString()));
   };
   for (const ImageRow& row : images) {
-    if (row.state != "expected") continue;
+    if (row.state != ImageState::kExpected) continue;
     tasks.emplace_back([&, row] {
       CameraWorker* w = cameras_.at(row.camera_index);
       std::string flag, error;
@@ -241,7 +241,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
         // wrote stays on its card.
         error = fmt::format("{}: camera {}: {}", row.position, CameraStateName(w->Snapshot().state),
                             w->Snapshot().last_error);
-        journal(store_->SetImageState(row.id, "expected", error), row.position);  // resumable: the card may hold it
+        journal(store_->SetImageState(row.id, ImageState::kExpected, error), row.position);  // resumable: the card may hold it
         record("failed:" + row.position, error);
         return;
       }
@@ -269,10 +269,10 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
                                          NsToMs(file_deadline - capture.t0_ns) / 1e3)
                            : fmt::format("{}: {}", row.position, added.error().ToString());
         if (added.ok()) {
-          journal(store_->SetImageState(row.id, "missing", error), row.position);
+          journal(store_->SetImageState(row.id, ImageState::kMissing, error), row.position);
           record("missing:" + row.position, error);
         } else {
-          journal(store_->SetImageState(row.id, "expected", error), row.position);  // transport failure: resumable
+          journal(store_->SetImageState(row.id, ImageState::kExpected, error), row.position);  // transport failure: resumable
           record("failed:" + row.position, error);
         }
         return;
@@ -311,7 +311,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
   auto final_rows = store_->ImagesOf(capture.id);
   if (final_rows.ok()) {
     result.verified = 0;
-    for (const auto& r : *final_rows) result.verified += r.state == "verified";
+    for (const auto& r : *final_rows) result.verified += r.state == ImageState::kVerified;
   }
   for (const auto& e : result.errors) store_->LogEvent("download_problem", "", capture.id, e);
   return result;
@@ -327,7 +327,7 @@ Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
   for (int64_t id : captures) {
     FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(id));
     for (const ImageRow& im : imgs) {
-      if (im.state == "verified" && !im.card_name.empty() && !im.card_deleted) {
+      if (im.state == ImageState::kVerified && !im.card_name.empty() && !im.card_deleted) {
         left[im.camera_index].push_back({id, im.id, im.bytes, CardFile{im.card_folder, im.card_name, 0}});
       }
     }
@@ -361,6 +361,9 @@ Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
 Result<std::vector<int64_t>> Downloader::Resume() {
   FR_ASSIGN_OR_RETURN(auto rows, store_->UnfinishedImages());
   std::set<int64_t> touched;
+  // Also a capture whose images are all final but whose status was never written.
+  FR_ASSIGN_OR_RETURN(auto open_captures, store_->UnfinishedCaptures());
+  touched.insert(open_captures.begin(), open_captures.end());
   std::map<std::string, std::vector<CardFile>> unclaimed;  // serial -> card files no image has claimed
   std::set<std::string> listed;
   for (const ImageRow& row : rows) {
@@ -368,10 +371,10 @@ Result<std::vector<int64_t>> Downloader::Resume() {
     FR_ASSIGN_OR_RETURN(CaptureRow cap, store_->GetCapture(row.capture_id));
     CameraWorker* w = cameras_.at(row.camera_index);
     std::string flag;
-    if (row.state == "downloaded") {
+    if (row.state == ImageState::kDownloaded) {
       auto sha = Sha256File(row.path);
       if (sha.ok() && *sha == row.sha256) {
-        FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "verified"));
+        FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kVerified));
         if (options_.delete_after_verify && !row.card_name.empty()) {
           CardFile f{row.card_folder, row.card_name, 0};
           if (w->Post([f](Camera& c) { return c.DeleteFile(f); }).get().ok()) {
@@ -380,7 +383,7 @@ Result<std::vector<int64_t>> Downloader::Resume() {
         }
         continue;
       }
-      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "on_camera", "resumed: copy on disk failed its checksum"));
+      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, "resumed: copy on disk failed its checksum"));
     }
     if (!w->ready()) (void)w->Connect();
     CardFile file{row.card_folder, row.card_name, 0};
@@ -398,7 +401,7 @@ Result<std::vector<int64_t>> Downloader::Resume() {
       }
       auto& q = unclaimed[row.serial];
       if (q.empty()) {
-        FR_RETURN_IF_ERROR(store_->SetImageState(row.id, "missing", "resumed: no unclaimed file on the card"));
+        FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kMissing, "resumed: no unclaimed file on the card"));
         continue;
       }
       file = q.front();
@@ -416,13 +419,13 @@ Result<std::vector<int64_t>> Downloader::Resume() {
     // The trigger's verdict was stored with the fired capture, before the download: it stands whatever
     // the images did. A capture still `firing` died before it had one: its timing is unknown.
     std::vector<std::string> flags;
-    if (cap.status == "firing") flags.push_back("interrupted");
+    if (cap.status == CaptureStatus::kFiring) flags.push_back("interrupted");
     for (std::string& f : session::SplitFlags(cap.timing_flags)) flags.push_back(std::move(f));
     if (cap.spread_ms < 0) flags.push_back("spread_unmeasured");
     for (std::string& f : ImageFlags(imgs)) flags.push_back(std::move(f));
     int verified = 0;
-    for (const ImageRow& im : imgs) verified += im.state == "verified";
-    const std::string status = session::DeriveCaptureStatus(verified, static_cast<int>(imgs.size()), flags);
+    for (const ImageRow& im : imgs) verified += im.state == ImageState::kVerified;
+    const CaptureStatus status = session::DeriveCaptureStatus(verified, static_cast<int>(imgs.size()), flags);
     FR_RETURN_IF_ERROR(store_->FinishCapture(id, status, cap.spread_ms, session::JoinFlags(flags)));
     store_->LogEvent("resumed", "", id, fmt::format("capture {} resumed after restart", cap.trigger_id));
   }

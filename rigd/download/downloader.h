@@ -37,10 +37,12 @@ namespace facerig::rigd {
 // The session library's records and layout, as rigd writes them (common/session).
 using session::CameraGeometryRow;
 using session::CaptureRow;
+using session::CaptureStatus;
 using session::CaptureTiming;
 using session::ExpressionInfo;
 using session::FaceScapeProtocol;
 using session::ImageRow;
+using session::ImageState;
 using session::Layout;
 using session::RigCalibrationRow;
 using session::SessionInfo;
