@@ -41,39 +41,36 @@ TEST(SimBackend, TheShippedSimConfigLoadsThroughTheHook) {
   EXPECT_EQ(real->section_json.at("sim"), "");
 }
 
+// Writes `text` as `dir`/`name`, loads it, and returns the load's error message ("" if it loaded).
+std::string Refusal(const fs::path& dir, const std::string& name, const std::string& text) {
+  EXPECT_TRUE(AtomicWriteFile(dir / name, text).ok());
+  auto c = LoadDaemonConfig(dir / name, dir);
+  return c.ok() ? std::string() : c.error().message;
+}
+
 TEST(SimBackend, PartsWithoutItsCamerasAndBadFieldsAreNamed) {
   RegisterSimBackend();
   fs::path dir = TestDir("sim_backend_config");
-  ASSERT_TRUE(AtomicWriteFile(dir / "mixed.json", R"({
+  const std::string mixed = Refusal(dir, "mixed.json", R"({
   "rig_file": "rig.json",
   "backends": { "camera": "gphoto2", "trigger": "gpio", "feedback": "sim", "stage": "none" }
-})")
-                  .ok());
-  auto m = LoadDaemonConfig(dir / "mixed.json", dir);
-  ASSERT_FALSE(m.ok());
-  EXPECT_NE(m.error().message.find("mixed.json:3: /backends/feedback: feedback sim needs the sim camera backend"),
+})");
+  EXPECT_NE(mixed.find("mixed.json:3: /backends/feedback: feedback sim needs the sim camera backend"),
             std::string::npos)
-      << m.error().message;
-  ASSERT_TRUE(AtomicWriteFile(dir / "gpio.json", R"({
+      << mixed;
+  const std::string gpio = Refusal(dir, "gpio.json", R"({
   "rig_file": "rig.json",
   "backends": { "camera": "sim", "trigger": "gpio", "feedback": "sim", "stage": "sim" }
-})")
-                  .ok());
-  auto g = LoadDaemonConfig(dir / "gpio.json", dir);
-  ASSERT_FALSE(g.ok());
-  EXPECT_NE(g.error().message.find("/backends/trigger: the gpio trigger needs real cameras"), std::string::npos)
-      << g.error().message;
-  ASSERT_TRUE(AtomicWriteFile(dir / "field.json", R"({
+})");
+  EXPECT_NE(gpio.find("/backends/trigger: the gpio trigger needs real cameras"), std::string::npos) << gpio;
+  const std::string field = Refusal(dir, "field.json", R"({
   "rig_file": "rig.json",
   "backends": { "camera": "sim", "trigger": "sim", "feedback": "sim", "stage": "sim" },
   "sim": { "image_scale": "small",
            "write_msec": 3 }
-})")
-                  .ok());
-  auto f = LoadDaemonConfig(dir / "field.json", dir);
-  ASSERT_FALSE(f.ok());
-  EXPECT_NE(f.error().message.find("field.json:4: /sim/image_scale"), std::string::npos) << f.error().message;
-  EXPECT_NE(f.error().message.find("/sim/write_msec: unknown field"), std::string::npos) << f.error().message;
+})");
+  EXPECT_NE(field.find("field.json:4: /sim/image_scale"), std::string::npos) << field;
+  EXPECT_NE(field.find("/sim/write_msec: unknown field"), std::string::npos) << field;
 }
 
 TEST(SimBackend, BuildsEveryPartFromOneWorldAndRegistersItsCommands) {
