@@ -51,7 +51,8 @@ TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
     }
     // The session tree's place of this take (common/session/layout.h); SQLite is its only record.
     const auto& protocol = FaceScapeProtocol();
-    const int ordinal = 1 + static_cast<int>(std::find(protocol.begin(), protocol.end(), c.expression) - protocol.begin());
+    const int ordinal =
+        1 + static_cast<int>(std::find(protocol.begin(), protocol.end(), c.expression) - protocol.begin());
     EXPECT_EQ(fs::path(c.folder), Layout::CaptureDir((*session)->folder, ordinal, c.expression, c.take));
     EXPECT_FALSE(fs::exists(fs::path(c.folder) / "capture.json"));
     // Real renders with the simulator's truth of this very capture beside them.

@@ -105,8 +105,8 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
     bool in_flight = false;
     for (const auto& [id, b] : before) {
       const Verdict& a = after.at(id);
-      SCOPED_TRACE(fmt::format("kill {} capture {}: {} {} -> {} {}", k, id, session::CaptureStatusName(b.status), b.flags,
-                             session::CaptureStatusName(a.status), a.flags));
+      SCOPED_TRACE(fmt::format("kill {} capture {}: {} {} -> {} {}", k, id, session::CaptureStatusName(b.status),
+                               b.flags, session::CaptureStatusName(a.status), a.flags));
       EXPECT_NE(a.status, session::CaptureStatus::kComplete);  // every capture here has its timing flagged
       EXPECT_NE(a.status, session::CaptureStatus::kFiring);
       EXPECT_NE(a.status, session::CaptureStatus::kDownloading);
@@ -127,9 +127,12 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
         EXPECT_EQ(a.spread_ms, b.spread_ms);
       }
     }
-    if (!in_flight) ++killed_between;
-    else if (!before.empty() && before.rbegin()->second.status == CaptureStatus::kFiring) ++killed_firing;
-    else ++killed_downloading;
+    if (!in_flight)
+      ++killed_between;
+    else if (!before.empty() && before.rbegin()->second.status == CaptureStatus::kFiring)
+      ++killed_firing;
+    else
+      ++killed_downloading;
   }
   daemon.Signal(SIGTERM);
   EXPECT_EQ(daemon.Wait(), 0);

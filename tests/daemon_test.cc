@@ -322,9 +322,9 @@ TEST(Daemon, ReloadInALoopWhileClientsReadKeepsAnsweringAndKeepsCompensation) {
     readers.emplace_back([&, t] {
       auto r = env.daemon->Client();
       const std::vector<std::pair<const char*, json>> cmds = {
-          {"status", json::object()},        {"cameras", {{"refresh", false}}},   {"events", {{"limit", 20}}},
+          {"status", json::object()},         {"cameras", {{"refresh", false}}},  {"events", {{"limit", 20}}},
           {"session-status", json::object()}, {"capture-info", {{"capture", 1}}}, {"config-test", json::object()},
-          {"subject-list", json::object()},  {"list-commands", json::object()}};
+          {"subject-list", json::object()},   {"list-commands", json::object()}};
       for (size_t i = 0; !stop; ++i) {
         const auto& [cmd, args] = cmds[(i + static_cast<size_t>(t)) % cmds.size()];
         auto rep = r->Call(cmd, args);
@@ -342,8 +342,11 @@ TEST(Daemon, ReloadInALoopWhileClientsReadKeepsAnsweringAndKeepsCompensation) {
   for (int k = 0; std::chrono::steady_clock::now() < end; ++k) {
     json cfg = base;
     const bool bad = k % 4 == 3;
-    if (bad) cfg["capture"]["spread_limit_ms"] = "five";
-    else cfg["capture"]["calibration_shots"] = 1 + k % 5;
+    if (bad) {
+      cfg["capture"]["spread_limit_ms"] = "five";
+    } else {
+      cfg["capture"]["calibration_shots"] = 1 + k % 5;
+    }
     ASSERT_TRUE(AtomicWriteFile(env.config, cfg.dump(2)).ok());
     if (k % 2 == 0) {
       env.daemon->Signal(SIGHUP);

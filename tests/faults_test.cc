@@ -1,9 +1,10 @@
 // Every sim fault kind gives a clear error and a flagged capture or camera, and loses nothing captured
 // before it.
-#include <atomic>
-#include <thread>
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+
+#include <atomic>
+#include <thread>
 
 #include "common/db/sqlite.h"
 #include "common/fs/checksum.h"
@@ -115,7 +116,7 @@ TEST_F(FaultsTest, HangCuredByAPowerCycleOfItsHubPort) {
   auto r = CaptureWith(f, "smile");
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->verified, 68) << Joined(r->errors);
-  EXPECT_EQ(rig_->world()->UsbResets(Cam("F07").index), 1);       // the reset came first and did not help
+  EXPECT_EQ(rig_->world()->UsbResets(Cam("F07").index), 1);  // the reset came first and did not help
   EXPECT_EQ(rig_->world()->UsbPowerCycles(Cam("F07").index), 1);
   EXPECT_EQ(rig_->hw->cameras[Cam("F07").index]->Snapshot().state, CameraState::kReady);
   ExpectBaselineIntact();

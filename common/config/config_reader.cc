@@ -166,4 +166,9 @@ void ConfigReader::KnownKeys(const Node& obj, const std::vector<std::string_view
   }
 }
 
+std::filesystem::path ResolveConfigPath(const std::filesystem::path& base, const std::string& p) {
+  std::filesystem::path path(p);
+  return path.is_absolute() ? path : (base / path).lexically_normal();
+}
+
 }  // namespace facerig

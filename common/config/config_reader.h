@@ -25,6 +25,9 @@
 
 namespace facerig {
 
+// `p` as written in a config file: absolute as is, else relative to `base` (normalised).
+std::filesystem::path ResolveConfigPath(const std::filesystem::path& base, const std::string& p);
+
 class ConfigReader {
  public:
   // A position in the document: the JSON value and its pointer.

@@ -1,5 +1,4 @@
 #include "recon/app/commands.h"
-#include "recon/app/calibrate_command.h"
 
 #include <fmt/format.h>
 
@@ -16,6 +15,10 @@
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
 #include "common/protocol/expression_protocol.h"
+#include "common/session/layout.h"
+#include "common/session/store.h"
+#include "recon/app/calibrate_command.h"
+#include "recon/app/model_commands.h"
 #include "recon/detect/landmark_trainer.h"
 #include "recon/dpmap/displacement.h"
 #include "recon/dpmap/dpmap_io.h"
@@ -29,9 +32,6 @@
 #include "recon/scan/despike.h"
 #include "recon/texture/texture.h"
 #include "recon/triangulate/auto_landmarks.h"
-#include "common/session/layout.h"
-#include "common/session/store.h"
-#include "recon/app/model_commands.h"
 
 namespace facerig::recon {
 namespace fs = std::filesystem;
@@ -512,7 +512,9 @@ Status RunSession(const SessionArgs& a) {
   // The latest take per expression.
   std::map<std::string, session::CaptureRow> latest;
   for (const auto& c : *caps) {
-    if (c.kind != "subject" || c.status == session::CaptureStatus::kFailed || c.status == session::CaptureStatus::kFiring) continue;
+    if (c.kind != "subject" || c.status == session::CaptureStatus::kFailed ||
+        c.status == session::CaptureStatus::kFiring)
+      continue;
     auto it = latest.find(c.expression);
     if (it == latest.end() || c.take > it->second.take) latest[c.expression] = c;
   }
@@ -548,8 +550,8 @@ Status RunSession(const SessionArgs& a) {
     Log()->info("[{}/{}] {} (capture {}, take {})", k + 1, order.size(), name, c.id, c.take);
     fs::path folder(c.folder), out = a.out / name;
     fs::path scan_path = a.scans_from_sim_truth ? session::Layout::TruthDir(folder) / "mesh_dense.ply"
-                         : from_photos           ? out / "scan.ply"
-                                                 : a.scans / (name + ".ply");
+                         : from_photos          ? out / "scan.ply"
+                                                : a.scans / (name + ".ply");
     auto fail = [&](const Error& e) {
       Log()->error("{}: {}", name, e.ToString());
       summary.push_back({{"expression", name}, {"capture", c.id}, {"error", e.ToString()}});
@@ -605,7 +607,8 @@ Status RunSession(const SessionArgs& a) {
         lms = auto_lm.error();
       }
     } else {
-      fs::path lm_path = a.oracle_landmarks ? session::Layout::TruthDir(folder) / "landmarks3d.json" : a.scans / (name + ".json");
+      fs::path lm_path =
+          a.oracle_landmarks ? session::Layout::TruthDir(folder) / "landmarks3d.json" : a.scans / (name + ".json");
       lms = ReadLandmarks(lm_path);
       lm_source = FileLandmarkSource(a.oracle_landmarks);
     }

@@ -9,13 +9,13 @@
 #include "common/base/log.h"
 #include "common/fs/atomic_file.h"
 #include "common/protocol/expression_protocol.h"
+#include "common/session/store.h"
 #include "recon/bilinear/model_store.h"
 #include "recon/export/facescape_export.h"
 #include "recon/mesh/mesh.h"
 #include "recon/rig/blendshapes.h"
 #include "recon/rig/rig_io.h"
 #include "recon/template/template.h"
-#include "common/session/store.h"
 
 namespace facerig::recon {
 namespace fs = std::filesystem;

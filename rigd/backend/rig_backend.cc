@@ -12,8 +12,10 @@ std::mutex& Mu() {
   static std::mutex mu;
   return mu;
 }
-std::map<std::string, BackendProvider>& Providers() {
-  static std::map<std::string, BackendProvider> m;
+using Factory = std::function<Result<std::unique_ptr<RigBackend>>(const DaemonConfig&)>;
+// name -> factory (the config extension lives with the config's own registry)
+std::map<std::string, Factory>& Providers() {
+  static std::map<std::string, Factory> m;
   return m;
 }
 Error NotOffered(const std::string& backend, const char* part) {
@@ -32,7 +34,7 @@ Result<std::unique_ptr<PortControl>> RigBackend::MakePortControl() { return NotO
 void RegisterBackend(BackendProvider provider) {
   RegisterConfigExtension(provider.config);
   std::lock_guard lock(Mu());
-  Providers()[provider.config.backend] = std::move(provider);
+  Providers()[provider.config.backend] = std::move(provider.create);
 }
 
 bool IsPluginBackend(const std::string& name) {
@@ -41,7 +43,7 @@ bool IsPluginBackend(const std::string& name) {
 }
 
 Result<std::unique_ptr<RigBackend>> CreateBackend(const std::string& name, const DaemonConfig& config) {
-  std::function<Result<std::unique_ptr<RigBackend>>(const DaemonConfig&)> create;
+  Factory create;
   {
     std::lock_guard lock(Mu());
     auto it = Providers().find(name);
@@ -52,7 +54,7 @@ Result<std::unique_ptr<RigBackend>> CreateBackend(const std::string& name, const
                        fmt::format("no backend '{}' in this build (plug-ins: {}; the sim needs FACERIG_SIM_BACKEND=ON)",
                                    name, have.empty() ? "none" : fmt::format("{}", fmt::join(have, ", "))));
     }
-    create = it->second.create;
+    create = it->second;
   }
   return create(config);
 }

@@ -5,7 +5,7 @@
 // BuildHardware (rigd/capture/hardware.h) creates one RigBackend, asks it for those parts and keeps it
 // alive for as long as they live (they share its state: the sim's world).
 //
-// The core (config, camera, trigger, feedback, usb, store, download, capture, control, daemon) links no
+// The core (config, camera, trigger, feedback, usb, download, capture, control, daemon) links no
 // plug-in; the rigd executable links the ones its build enables (FACERIG_SIM_BACKEND for "sim") and calls
 // their hooks before loading the config.
 #pragma once

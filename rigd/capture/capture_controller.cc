@@ -462,8 +462,8 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
     }
   }
   store_->LogEvent("capture", "", f.capture_id,
-                   fmt::format("{} take {}: {} ({}/{} verified, spread {:.2f} ms)", expression, rep.take, session::CaptureStatusName(rep.status),
-                               rep.verified, rep.expected, rep.spread_ms));
+                   fmt::format("{} take {}: {} ({}/{} verified, spread {:.2f} ms)", expression, rep.take,
+                               session::CaptureStatusName(rep.status), rep.verified, rep.expected, rep.spread_ms));
   if (events_) events_({{"event", "capture_done"}, {"report", rep.ToJson()}});
   return rep;
 }
@@ -558,8 +558,9 @@ Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int coun
       }
     }
     rep.placements.push_back({k, f.capture_id, status, row.folder, d.verified, d.total});
-    store_->LogEvent("target_capture", "", f.capture_id,
-                     fmt::format("placement {}: {} ({}/{} verified)", k, session::CaptureStatusName(status), d.verified, d.total));
+    store_->LogEvent(
+        "target_capture", "", f.capture_id,
+        fmt::format("placement {}: {} ({}/{} verified)", k, session::CaptureStatusName(status), d.verified, d.total));
     if (events_) events_({{"event", "target_capture_done"}, {"pose", k}, {"status", status}});
   }
   return rep;

@@ -17,15 +17,14 @@
 
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
+#include "common/session/store.h"
 #include "rigd/capture/hardware.h"
 #include "rigd/config/daemon_config.h"
 #include "rigd/download/downloader.h"
-#include "common/session/store.h"
 
 namespace facerig::rigd {
 

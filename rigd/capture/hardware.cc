@@ -1,7 +1,5 @@
 #include "rigd/capture/hardware.h"
 
-#include <fmt/format.h>
-
 #include "common/base/log.h"
 #include "common/fs/atomic_file.h"
 
@@ -23,16 +21,9 @@ class NoStage : public Stage {
 Result<std::unique_ptr<Hardware>> BuildHardware(const DaemonConfig& config) {
   auto hw = std::make_unique<Hardware>();
   const BackendOptions& b = config.backends;
-  // The config requires a plug-in's cameras wherever one of its parts is named (LoadDaemonConfig).
+  // LoadDaemonConfig requires a plug-in's cameras wherever one of its parts is named.
   if (IsPluginBackend(b.camera)) {
     FR_ASSIGN_OR_RETURN(hw->backend, CreateBackend(b.camera, config));
-  } else {
-    for (const std::string* part : {&b.trigger, &b.feedback, &b.stage, &b.usb_control}) {
-      if (IsPluginBackend(*part)) {
-        return MakeError(ErrorCode::kInvalidArgument,
-                         fmt::format("backend {} needs its own cameras (backends.camera \"{}\")", *part, *part));
-      }
-    }
   }
   RigBackend* plugin = hw->backend.get();
   auto from_plugin = [plugin](const std::string& name) { return plugin && name == plugin->name(); };

@@ -8,13 +8,6 @@ namespace facerig::rigd {
 namespace fs = std::filesystem;
 
 namespace {
-fs::path Resolve(const fs::path& base, const std::string& p) {
-  fs::path path(p);
-  return path.is_absolute() ? path : (base / path).lexically_normal();
-}
-}  // namespace
-
-namespace {
 std::mutex& ExtensionsMu() {
   static std::mutex mu;
   return mu;
@@ -113,7 +106,7 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   // The rig file: its own document, validated with its own line numbers.
   std::string rig_file = r.String(root, "rig_file", std::string("rig.json"));
   if (!r.has_errors()) {
-    fs::path rig_path = Resolve(r.base_dir(), rig_file);
+    fs::path rig_path = ResolveConfigPath(r.base_dir(), rig_file);
     auto rr = ConfigReader::Load(rig_path);
     if (!rr.ok()) return rr.error().WithContext(fmt::format("{}: rig_file", file.filename().string()));
     c.rig = ReadRigSpec(*rr, needs_gpio);
@@ -183,8 +176,8 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   }
   if (auto n = r.Object(root, "storage", false)) {
     r.KnownKeys(*n, {"root", "database", "reserve_mb"});
-    c.storage.root = Resolve(c.state_dir, r.String(*n, "root", std::string("sessions")));
-    c.storage.database = Resolve(c.state_dir, r.String(*n, "database", std::string("rigd.sqlite")));
+    c.storage.root = ResolveConfigPath(c.state_dir, r.String(*n, "root", std::string("sessions")));
+    c.storage.database = ResolveConfigPath(c.state_dir, r.String(*n, "database", std::string("rigd.sqlite")));
     c.storage.reserve_mb = r.Number(*n, "reserve_mb", c.storage.reserve_mb, 0);
   } else {
     c.storage.root = c.state_dir / "sessions";
@@ -208,7 +201,7 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   if (auto n = r.Object(root, "control", false)) {
     r.KnownKeys(*n, {"socket", "socket_mode", "tcp", "max_line_bytes", "max_connections", "idle_timeout_s",
                      "max_queued_mb", "max_requests_per_s", "read_threads", "rig_threads", "event_history"});
-    c.control.socket = Resolve(c.state_dir, r.String(*n, "socket", std::string("rigd.sock")));
+    c.control.socket = ResolveConfigPath(c.state_dir, r.String(*n, "socket", std::string("rigd.sock")));
     std::string mode = r.String(*n, "socket_mode", std::string("0660"));
     try {
       c.control.socket_mode = std::stoi(mode, nullptr, 8);
@@ -234,7 +227,7 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
       c.control.tcp_port = static_cast<int>(r.Integer(*t, "port", 7470, 1, 65535));
       std::string tok = r.String(*t, "token_file", std::string());
       if (c.control.tcp_enabled && tok.empty()) r.Fail(*t, "token_file", "TCP control needs a token file");
-      if (!tok.empty()) c.control.token_file = Resolve(c.state_dir, tok);
+      if (!tok.empty()) c.control.token_file = ResolveConfigPath(c.state_dir, tok);
     }
   }
   if (c.backends.usb_control.empty()) {

@@ -451,9 +451,10 @@ class Daemon {
                            {"images", list}});
     });
     if (hw_->backend) {
-      hw_->backend->RegisterCommands(r, [this](const std::string& kind, const std::string& camera, const std::string& msg) {
-        store_->LogEvent(kind, camera, 0, msg);
-      });
+      hw_->backend->RegisterCommands(
+          r, [this](const std::string& kind, const std::string& camera, const std::string& msg) {
+            store_->LogEvent(kind, camera, 0, msg);
+          });
     }
   }
 

@@ -59,7 +59,8 @@ fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) c
 std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images) {
   std::vector<std::string> flags;
   for (const ImageRow& r : images) {
-    if (r.state != ImageState::kVerified) flags.push_back(fmt::format("{}:{}", session::ImageStateName(r.state), r.position));
+    if (r.state != ImageState::kVerified)
+      flags.push_back(fmt::format("{}:{}", session::ImageStateName(r.state), r.position));
   }
   return flags;
 }
@@ -241,7 +242,8 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
         // wrote stays on its card.
         error = fmt::format("{}: camera {}: {}", row.position, CameraStateName(w->Snapshot().state),
                             w->Snapshot().last_error);
-        journal(store_->SetImageState(row.id, ImageState::kExpected, error), row.position);  // resumable: the card may hold it
+        journal(store_->SetImageState(row.id, ImageState::kExpected, error),
+                row.position);  // resumable: the card may hold it
         record("failed:" + row.position, error);
         return;
       }
@@ -272,7 +274,8 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
           journal(store_->SetImageState(row.id, ImageState::kMissing, error), row.position);
           record("missing:" + row.position, error);
         } else {
-          journal(store_->SetImageState(row.id, ImageState::kExpected, error), row.position);  // transport failure: resumable
+          journal(store_->SetImageState(row.id, ImageState::kExpected, error),
+                  row.position);  // transport failure: resumable
           record("failed:" + row.position, error);
         }
         return;
@@ -350,9 +353,9 @@ Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
       Status del = w->Post([file = l.file](Camera& c) { return c.DeleteFile(file); }).get();
       if (del.ok()) FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(l.image_id));
       store_->LogEvent(del.ok() ? "card_swept" : "card_delete_failed", w->spec().position, l.capture_id,
-                       del.ok() ? fmt::format("{}/{}: verified before the restart, deleted now", l.file.folder,
-                                              l.file.name)
-                                : del.error().ToString());
+                       del.ok()
+                           ? fmt::format("{}/{}: verified before the restart, deleted now", l.file.folder, l.file.name)
+                           : del.error().ToString());
     }
   }
   return OkStatus();
@@ -383,7 +386,8 @@ Result<std::vector<int64_t>> Downloader::Resume() {
         }
         continue;
       }
-      FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, "resumed: copy on disk failed its checksum"));
+      FR_RETURN_IF_ERROR(
+          store_->SetImageState(row.id, ImageState::kOnCamera, "resumed: copy on disk failed its checksum"));
     }
     if (!w->ready()) (void)w->Connect();
     CardFile file{row.card_folder, row.card_name, 0};
@@ -401,7 +405,8 @@ Result<std::vector<int64_t>> Downloader::Resume() {
       }
       auto& q = unclaimed[row.serial];
       if (q.empty()) {
-        FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kMissing, "resumed: no unclaimed file on the card"));
+        FR_RETURN_IF_ERROR(
+            store_->SetImageState(row.id, ImageState::kMissing, "resumed: no unclaimed file on the card"));
         continue;
       }
       file = q.front();

@@ -26,11 +26,11 @@
 
 #include "common/base/result.h"
 #include "common/base/time.h"
-#include "rigd/camera/camera_worker.h"
-#include "rigd/usb/recovery.h"
-#include "rigd/config/daemon_config.h"
 #include "common/session/layout.h"
 #include "common/session/store.h"
+#include "rigd/camera/camera_worker.h"
+#include "rigd/config/daemon_config.h"
+#include "rigd/usb/recovery.h"
 
 namespace facerig::rigd {
 

@@ -191,17 +191,12 @@ class SimBackend : public RigBackend {
   std::unique_ptr<sim::SimWorld> world_;
 };
 
-fs::path Resolve(const fs::path& base, const std::string& p) {
-  fs::path path(p);
-  return path.is_absolute() ? path : (base / path).lexically_normal();
-}
-
 std::shared_ptr<const ConfigSection> ParseSection(ConfigReader& r, const ConfigReader::Node* node,
                                                   const fs::path& config_dir) {
   auto s = std::make_shared<SimSection>();
   if (node) s->options = sim::ReadSimOptions(r, *node);
-  s->options.expressions_file = Resolve(config_dir, s->options.expressions_file).string();
-  if (!s->options.ict_dir.empty()) s->options.ict_dir = Resolve(config_dir, s->options.ict_dir).string();
+  s->options.expressions_file = ResolveConfigPath(config_dir, s->options.expressions_file).string();
+  if (!s->options.ict_dir.empty()) s->options.ict_dir = ResolveConfigPath(config_dir, s->options.ict_dir).string();
   if (!r.has_errors()) {
     if (Status st = s->options.Check(); !st.ok()) {
       if (node)
