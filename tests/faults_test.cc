@@ -322,5 +322,29 @@ TEST_F(FaultsTest, WrongSerial) {
   ExpectBaselineIntact();
 }
 
+// Not a fault but a cost: a rig whose buses carry unequal bytes per capture is told which bus to
+// unload. The shipped rig is even (98 %); moving four frontal bodies (of buses 2-5) onto bus 1 is not.
+TEST(UsbBalanceAdvice, PreflightNamesTheBusiestBusOfAnUnevenRig) {
+  testing::SimRig rig("usb-balance");
+  PreflightReport even = rig.controller->Preflight();
+  EXPECT_TRUE(even.ok);
+  EXPECT_TRUE(even.advice.empty()) << Joined(even.advice);
+  DaemonConfig uneven = rig.config;
+  for (const char* pos : {"F01", "F02", "F03", "F04"}) {
+    for (CameraSpec& c : uneven.rig.cameras) {
+      if (c.position == pos) c.usb_bus = 1;
+    }
+  }
+  // Bus 1 now carries 132 + 4 x 24 = 228 MB of 1062: 132.75 / 228 = 58 % at best.
+  CaptureController ctl(uneven, rig.hw.get(), rig.store.get(), rig.downloader.get(), nullptr);
+  PreflightReport r = ctl.Preflight();
+  EXPECT_TRUE(r.ok);  // advice, not a problem: the session can go on
+  ASSERT_EQ(r.advice.size(), 1u);
+  EXPECT_NE(r.advice[0].find("USB bus 1 carries 228 MB per capture (12 bodies)"), std::string::npos) << r.advice[0];
+  EXPECT_NE(r.advice[0].find("at most 58 %"), std::string::npos) << r.advice[0];
+  EXPECT_NE(r.advice[0].find("preflight.min_usb_balance"), std::string::npos) << r.advice[0];
+  EXPECT_EQ(r.ToJson()["advice"].size(), 1u);
+}
+
 }  // namespace
 }  // namespace facerig::rigd

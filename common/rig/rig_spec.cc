@@ -36,6 +36,29 @@ std::optional<int> UsbBusOfPort(const std::string& port) {
   return std::nullopt;
 }
 
+std::vector<UsbBusLoad> UsbBusLoads(const RigSpec& rig) {
+  std::map<int, UsbBusLoad> by_bus;
+  for (const CameraSpec& c : rig.cameras) {
+    UsbBusLoad& l = by_bus[c.usb_bus];
+    l.bus = c.usb_bus;
+    ++l.cameras;
+    auto m = rig.models.find(c.model);
+    if (m != rig.models.end()) l.mb += m->second.jpeg_mb;
+  }
+  std::vector<UsbBusLoad> out;
+  for (const auto& [bus, l] : by_bus) out.push_back(l);
+  return out;
+}
+
+double UsbBalance(const std::vector<UsbBusLoad>& loads) {
+  double sum = 0, busiest = 0;
+  for (const UsbBusLoad& l : loads) {
+    sum += l.mb;
+    busiest = std::max(busiest, l.mb);
+  }
+  return busiest > 0 ? sum / static_cast<double>(loads.size()) / busiest : 1.0;
+}
+
 namespace {
 
 std::optional<GpioLine> ReadLine(ConfigReader& r, const ConfigReader::Node& cam, const char* key) {

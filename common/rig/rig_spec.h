@@ -107,4 +107,16 @@ std::optional<double> ShutterSpeedSeconds(const std::string& value);
 // The bus number of a libgphoto2 "usb:BBB,DDD" port, or nullopt.
 std::optional<int> UsbBusOfPort(const std::string& port);
 
+// What one capture puts on each USB bus: its bodies and their JPEGs' typical size (CameraModel::jpeg_mb).
+struct UsbBusLoad {
+  int bus = 0;
+  int cameras = 0;
+  double mb = 0;  // MB per capture
+};
+// One entry per bus the rig's cameras use, in bus order.
+std::vector<UsbBusLoad> UsbBusLoads(const RigSpec& rig);
+// The best fraction of the buses' aggregate bandwidth a download can use when the buses are equally
+// fast: a capture's download ends with its busiest bus, so it is mean load / busiest load (1 = even).
+double UsbBalance(const std::vector<UsbBusLoad>& loads);
+
 }  // namespace facerig

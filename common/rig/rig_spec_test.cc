@@ -20,7 +20,37 @@ TEST(RigSpecTest, ShippedConfigsDescribeTheFaceScapeRig) {
     std::vector<std::optional<GpioLine>> release;
     for (auto& c : spec.cameras) release.push_back(c.release);
     EXPECT_GE(PlanLineRequests(release).size(), 2u);  // 68 lines never fit one bulk request
+    // The eight buses carry alike: 30 x 24 MB + 38 x 9 MB = 1062 MB over 8 buses is 132.75 MB each; whole
+    // bodies allow no better than 135 on the busiest (4 x 24 + 4 x 9 = 132 six times, 3 x 24 + 7 x 9 = 135
+    // twice), i.e. 132.75 / 135 = 98.3 % of the aggregate.
+    auto loads = UsbBusLoads(spec);
+    ASSERT_EQ(loads.size(), 8u);
+    EXPECT_NEAR(UsbBalance(loads), 132.75 / 135, 1e-9);
   }
+}
+
+TEST(RigSpecTest, UsbBalanceIsMeanOverBusiestLoad) {
+  RigSpec rig;
+  rig.models["big"] = CameraModel{"big", 10, 10, 24.0};
+  rig.models["small"] = CameraModel{"small", 10, 10, 9.0};
+  auto add = [&](const char* model, int bus) {
+    CameraSpec c;
+    c.model = model;
+    c.usb_bus = bus;
+    rig.cameras.push_back(c);
+  };
+  add("big", 1);
+  add("big", 1);
+  add("small", 2);
+  add("small", 3);
+  auto loads = UsbBusLoads(rig);
+  ASSERT_EQ(loads.size(), 3u);
+  EXPECT_EQ(loads[0].bus, 1);
+  EXPECT_EQ(loads[0].cameras, 2);
+  EXPECT_DOUBLE_EQ(loads[0].mb, 48);
+  EXPECT_DOUBLE_EQ(loads[2].mb, 9);
+  EXPECT_NEAR(UsbBalance(loads), (48.0 + 9 + 9) / 3 / 48, 1e-12);
+  EXPECT_DOUBLE_EQ(UsbBalance({}), 1.0);
 }
 
 TEST(RigSpecTest, RejectsDuplicatesAndImpossibleWiring) {

@@ -1,5 +1,5 @@
 // SQLite write rate of the store: image state updates (the hot path of downloads, one transaction
-// each, WAL, synchronous=FULL as configured) and whole-capture inserts (68 images in one transaction).
+// each, WAL, synchronous=NORMAL as configured) and whole-capture inserts (68 images in one transaction).
 //   build/common/session/store_bench
 #include <benchmark/benchmark.h>
 

@@ -468,13 +468,16 @@ Result<std::string> SimWorld::ReadFile(int camera, const CardFile& file) {
   if (file.name.find('/') != std::string::npos || file.name.find("..") != std::string::npos) {
     return MakeError(ErrorCode::kInvalidArgument, "bad card file name");
   }
-  auto data = facerig::ReadFile(CardPath(camera) / file.name);
-  if (!data.ok()) return MakeError(ErrorCode::kNotFound, fmt::format("no file {} on the card", file.name));
-  // Transfer in 256 KiB chunks, each reserving its time on the shared bus.
+  std::ifstream in(CardPath(camera) / file.name, std::ios::binary | std::ios::ate);
+  if (!in) return MakeError(ErrorCode::kNotFound, fmt::format("no file {} on the card", file.name));
+  std::string data(static_cast<size_t>(in.tellg()), '\0');
+  in.seekg(0);
+  // Transfer in 256 KiB chunks, each reserving its time on the shared bus; the body streams from its
+  // card as it sends (a chunk is read from the card file within its own bus time).
   const int bus = rig_.cameras[camera].usb_bus;
   constexpr size_t kChunk = 256 * 1024;
-  for (size_t off = 0; off < data->size(); off += kChunk) {
-    size_t n = std::min(kChunk, data->size() - off);
+  for (size_t off = 0; off < data.size(); off += kChunk) {
+    size_t n = std::min(kChunk, data.size() - off);
     MonoNs done;
     {
       std::lock_guard lock(mu_);
@@ -482,11 +485,29 @@ Result<std::string> SimWorld::ReadFile(int camera, const CardFile& file) {
       MonoNs start = std::max(NowMono(), b.next_free);
       done = start + static_cast<MonoNs>(static_cast<double>(n) / BusBandwidthBytesPerNs(bus));
       b.next_free = done;
+      if (b.activity.bytes == 0) b.activity.first_start = start;
+      b.activity.busy_ns += done - start;
+      b.activity.last_end = done;
+      b.activity.bytes += n;
+    }
+    if (!in.read(data.data() + off, static_cast<std::streamsize>(n))) {
+      return MakeError(ErrorCode::kIo, fmt::format("card file {} ended early", file.name));
     }
     SleepUntilMono(done);
     FR_RETURN_IF_ERROR(UsbGate(camera));  // a body can vanish mid-transfer
   }
   return data;
+}
+
+SimWorld::BusActivity SimWorld::BusActivityOf(int bus) const {
+  std::lock_guard lock(mu_);
+  auto it = buses_.find(bus);
+  return it == buses_.end() ? BusActivity{} : it->second.activity;
+}
+
+void SimWorld::ResetBusActivity() {
+  std::lock_guard lock(mu_);
+  for (auto& [id, b] : buses_) b.activity = {};
 }
 
 Status SimWorld::DeleteFile(int camera, const CardFile& file) {

@@ -114,6 +114,16 @@ class SimWorld {
   double TrueLagMs(int camera) const;     // awake lag without jitter, in the body's drive mode
   double TrueJitterMs(int camera) const;  // its per-shot spread (sd)
   DriveMode TrueDriveMode(int camera) const;
+  // What one bus carried since the last ResetBusActivity(): the time its transfers held it (ns), the
+  // first transfer's start and the last one's end (download benchmarks: where the wall time goes).
+  struct BusActivity {
+    MonoNs busy_ns = 0;
+    MonoNs first_start = 0;
+    MonoNs last_end = 0;
+    uint64_t bytes = 0;
+  };
+  BusActivity BusActivityOf(int bus) const;
+  void ResetBusActivity();
   std::filesystem::path CardPath(int camera) const;
   int64_t ExposuresEmitted() const;
 
@@ -121,6 +131,7 @@ class SimWorld {
   struct Body;
   struct Bus {
     MonoNs next_free = 0;
+    BusActivity activity;
   };
   struct Timed {
     MonoNs t;

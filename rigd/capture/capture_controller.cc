@@ -18,7 +18,7 @@ namespace fs = std::filesystem;
 nlohmann::json PreflightReport::ToJson() const {
   nlohmann::json p = nlohmann::json::array();
   for (const auto& x : problems) p.push_back({{"camera", x.camera}, {"problem", x.problem}, {"fix", x.fix}});
-  return {{"ok", ok}, {"cameras_ready", cameras_ready}, {"problems", p}};
+  return {{"ok", ok}, {"cameras_ready", cameras_ready}, {"problems", p}, {"advice", advice}};
 }
 
 nlohmann::json CaptureReport::ToJson() const {
@@ -186,6 +186,23 @@ PreflightReport CaptureController::Preflight() {
                                                         *free_b / 1000000, config_.storage.root.string(), need / 1000000)
                                           : free_b.error().ToString(),
                           "free space or point storage.root at a larger disk"});
+  }
+  // The buses' share of a capture's bytes: a download ends with its busiest bus.
+  if (auto loads = UsbBusLoads(config_.rig); loads.size() > 1 && UsbBalance(loads) < p.min_usb_balance) {
+    const UsbBusLoad* busiest = &loads[0];
+    const UsbBusLoad* lightest = &loads[0];
+    double sum = 0;
+    for (const UsbBusLoad& l : loads) {
+      if (l.mb > busiest->mb) busiest = &l;
+      if (l.mb < lightest->mb) lightest = &l;
+      sum += l.mb;
+    }
+    r.advice.push_back(fmt::format(
+        "USB bus {} carries {:.0f} MB per capture ({} bodies), the buses' mean is {:.0f} MB: downloads can use at most "
+        "{:.0f} % of the aggregate bus bandwidth (preflight.min_usb_balance {:.2f}); move a body from bus {} to bus {} "
+        "({:.0f} MB)",
+        busiest->bus, busiest->mb, busiest->cameras, sum / static_cast<double>(loads.size()),
+        100 * UsbBalance(loads), p.min_usb_balance, busiest->bus, lightest->bus, lightest->mb));
   }
   r.ok = r.problems.empty();
   if (r.ok && hw_->trigger) (void)hw_->trigger->SetFocus(true);  // keep the bodies awake for the session

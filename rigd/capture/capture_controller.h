@@ -38,6 +38,8 @@ struct PreflightReport {
   bool ok = false;
   int cameras_ready = 0;
   std::vector<PreflightProblem> problems;
+  // What does not stop a session but costs it (e.g. a USB bus carrying more than its share).
+  std::vector<std::string> advice;
   nlohmann::json ToJson() const;
 };
 

@@ -184,11 +184,12 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     c.storage.database = c.state_dir / "rigd.sqlite";
   }
   if (auto n = r.Object(root, "preflight", false)) {
-    r.KnownKeys(*n, {"min_battery_percent", "min_card_free_mb", "settings", "session_expressions"});
+    r.KnownKeys(*n, {"min_battery_percent", "min_card_free_mb", "settings", "session_expressions", "min_usb_balance"});
     auto& p = c.preflight;
     p.min_battery_percent = r.Number(*n, "min_battery_percent", p.min_battery_percent, 0, 100);
     p.min_card_free_mb = r.Number(*n, "min_card_free_mb", p.min_card_free_mb, 0);
     p.session_expressions = static_cast<int>(r.Integer(*n, "session_expressions", p.session_expressions, 1, 1000));
+    p.min_usb_balance = r.Number(*n, "min_usb_balance", p.min_usb_balance, 0, 1);
     if (n->json->contains("settings")) {
       p.settings.clear();
       for (const auto& s : r.Array(*n, "settings")) {

@@ -89,6 +89,9 @@ struct PreflightOptions {
   double min_card_free_mb = 2000;
   std::vector<std::string> settings = {"iso", "shutterspeed", "aperture", "whitebalance", "imageformat"};
   int session_expressions = 20;      // disk space is checked for this many captures
+  // Advise when the rig's USB buses carry unequal bytes per capture: below this fraction of the aggregate
+  // bandwidth (UsbBalance: mean / busiest bus load) pre-flight names the busiest bus. 0 = never.
+  double min_usb_balance = 0.95;
 };
 
 struct ControlOptions {

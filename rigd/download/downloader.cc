@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <deque>
 #include <set>
 #include <thread>
 
@@ -15,26 +16,84 @@
 namespace facerig::rigd {
 namespace fs = std::filesystem;
 
+// A bus's transfer slots. Waiters are served largest file first (then in arrival order): the bus
+// carries the same bytes in any order, but the capture's tail after the bus is done is the last file's
+// write and verify, shortest for a small file. A freed slot wakes only the waiter next in line (each
+// waits on its own condition variable), so a handoff is one wake-up, not the whole bus's.
 class Downloader::BusSlots {
  public:
   explicit BusSlots(int n) : free_(n) {}
-  void Acquire() {
+  void Acquire(uint64_t bytes) {
     std::unique_lock lock(mu_);
-    cv_.wait(lock, [&] { return free_ > 0; });
+    std::condition_variable mine;
+    auto me = waiting_.emplace(Key{bytes, next_ticket_++}, &mine).first;
+    mine.wait(lock, [&] { return free_ > 0 && waiting_.begin() == me; });
+    waiting_.erase(me);
     --free_;
+    if (free_ > 0 && !waiting_.empty()) waiting_.begin()->second->notify_one();  // the next may go too
   }
   void Release() {
-    {
-      std::lock_guard lock(mu_);
-      ++free_;
-    }
-    cv_.notify_one();
+    std::lock_guard lock(mu_);
+    ++free_;
+    if (!waiting_.empty()) waiting_.begin()->second->notify_one();
   }
 
  private:
+  struct Key {
+    uint64_t bytes;
+    uint64_t ticket;
+    bool operator<(const Key& o) const { return bytes != o.bytes ? bytes > o.bytes : ticket < o.ticket; }
+  };
   std::mutex mu_;
-  std::condition_variable cv_;
   int free_;
+  uint64_t next_ticket_ = 0;
+  std::map<Key, std::condition_variable*> waiting_;
+};
+
+// Threads kept for FetchCapture's per-body tasks. Each task blocks on its body (FILE_ADDED, the bus),
+// so there is one thread per body and no task waits for another to finish.
+class Downloader::TaskPool {
+ public:
+  explicit TaskPool(size_t threads) {
+    for (size_t i = 0; i < threads; ++i) threads_.emplace_back([this] { Run(); });
+  }
+  ~TaskPool() {
+    {
+      std::lock_guard lock(mu_);
+      quit_ = true;
+    }
+    cv_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+  // Runs every task at once (at most one per thread) and returns when all have returned.
+  void RunAll(std::vector<std::function<void()>> tasks) {
+    std::unique_lock lock(mu_);
+    pending_ = tasks.size();
+    for (auto& t : tasks) queue_.push_back(std::move(t));
+    cv_.notify_all();
+    done_cv_.wait(lock, [&] { return pending_ == 0; });
+  }
+
+ private:
+  void Run() {
+    std::unique_lock lock(mu_);
+    while (true) {
+      cv_.wait(lock, [&] { return quit_ || !queue_.empty(); });
+      if (quit_) return;
+      std::function<void()> task = std::move(queue_.front());
+      queue_.pop_front();
+      lock.unlock();
+      task();
+      lock.lock();
+      if (--pending_ == 0) done_cv_.notify_all();
+    }
+  }
+  std::mutex mu_;
+  std::condition_variable cv_, done_cv_;
+  std::deque<std::function<void()>> queue_;
+  size_t pending_ = 0;
+  bool quit_ = false;
+  std::vector<std::thread> threads_;
 };
 
 Downloader::Downloader(const DownloadOptions& options, double reserve_mb, Store* store,
@@ -48,6 +107,7 @@ Downloader::Downloader(const DownloadOptions& options, double reserve_mb, Store*
   for (CameraWorker* w : cameras_) {
     if (!slots_.count(w->spec().usb_bus)) slots_[w->spec().usb_bus] = std::make_unique<BusSlots>(options_.per_bus);
   }
+  pool_ = std::make_unique<TaskPool>(cameras_.size());
 }
 
 Downloader::~Downloader() = default;
@@ -111,24 +171,28 @@ void Downloader::JudgeBuses(const CaptureRow& capture, const std::vector<Transfe
 }
 
 Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag,
-                            TransferSample* sample) {
+                            TransferSample* sample, const std::function<void()>& while_reading) {
   CameraWorker* w = cameras_.at(row.camera_index);
   fs::path path = ImagePath(capture, row);
   std::string data;
   Status last = OkStatus();
   for (int attempt = 0; attempt <= options_.retries; ++attempt) {
     BusSlots& slots = *slots_.at(w->spec().usb_bus);
-    slots.Acquire();
-    // The transfer's own time, timed on the body's thread: not its wait in that thread's queue, nor
-    // the time the thread waited for a CPU, so that a busy host does not pass for a slow bus.
+    // The body's own thread waits for the bus slot and gives it up the moment its read ends: the next
+    // body's read starts without a hop through this thread. The transfer's own time is timed there
+    // too: not its wait in the queue or for the slot, nor the time the thread waited for a CPU, so that
+    // a busy host does not pass for a slow bus.
     MonoNs own_ns = 0;
-    auto got = w->Post([file, &own_ns](Camera& c) {
-                  OwnTimer t;
-                  auto r = c.ReadFile(file);
-                  own_ns = t.ns();
-                  return r;
-                }).get();
-    slots.Release();
+    auto reading = w->Post([file, &own_ns, &slots](Camera& c) {
+      slots.Acquire(file.bytes);
+      OwnTimer t;
+      auto r = c.ReadFile(file);
+      own_ns = t.ns();
+      slots.Release();
+      return r;
+    });
+    if (attempt == 0 && while_reading) while_reading();
+    auto got = reading.get();
     if (got.ok() && sample) *sample = {w->spec().usb_bus, row.camera_index, got->size(), own_ns};
     if (!got.ok()) {
       w->Note(got.error());
@@ -216,7 +280,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
   result.total = static_cast<int>(images.size());
   std::mutex mu;
   std::atomic<int> done{0};
-  std::vector<std::thread> tasks;
+  std::vector<std::function<void()>> tasks;
   std::vector<TransferSample> samples;
   auto record = [&](const std::string& flag, const std::string& error) {
     std::lock_guard lock(mu);
@@ -229,9 +293,24 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
     Logger("rigd.download")->error("{}: journal write failed: {}", position, st.error().ToString());
     record("journal:" + position, fmt::format("{}: journal write failed: {}", position, st.error().ToString()));
   };
+  // The buses in turn (each bus's first body, then each one's second, ...): every bus starts at once.
+  std::map<int, std::vector<const ImageRow*>> by_bus;
   for (const ImageRow& row : images) {
-    if (row.state != ImageState::kExpected) continue;
-    tasks.emplace_back([&, row] {
+    if (row.state == ImageState::kExpected) by_bus[cameras_.at(row.camera_index)->spec().usb_bus].push_back(&row);
+  }
+  std::vector<const ImageRow*> order;
+  for (size_t k = 0; order.size() < images.size(); ++k) {
+    bool any = false;
+    for (const auto& [bus, rows] : by_bus) {
+      if (k < rows.size()) {
+        order.push_back(rows[k]);
+        any = true;
+      }
+    }
+    if (!any) break;
+  }
+  for (const ImageRow* next : order) {
+    tasks.emplace_back([&, row = *next] {
       CameraWorker* w = cameras_.at(row.camera_index);
       std::string flag, error;
       if (!w->ready() && !w->quarantined()) {
@@ -248,6 +327,8 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
         return;
       }
       auto added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
+      // Exactly one file per body per trigger: a second one within 30 ms of the first is an extra.
+      const MonoNs extra_until = NowMono() + 30 * kNsPerMs;
       if (!added.ok() && Recovered(w, added.error())) {
         // Back after a reset or power cycle: the file the body wrote is on its card.
         added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
@@ -281,20 +362,25 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
         return;
       }
       CardFile file = **added;
-      journal(store_->SetImageOnCamera(row.id, file.folder, file.name), row.position);
-      if (stop_) return;  // stays on_camera, finished by Resume() on the next start
-      // The transfer starts at once: the bus is the bottleneck, so nothing waits in front of it.
-      const MonoNs extra_until = NowMono() + 30 * kNsPerMs;
+      // The card file's name is journaled while its read is on the bus (the bus is the bottleneck, so
+      // nothing waits in front of it); before it commits, a restart finds the image expected and takes
+      // the same file, the oldest unclaimed one of the card.
+      auto on_camera = [&, file, row] {
+        journal(store_->SetImageOnCamera(row.id, file.folder, file.name), row.position);
+      };
+      if (stop_) {
+        on_camera();
+        return;  // stays on_camera, finished by Resume() on the next start
+      }
       TransferSample sample{-1};
-      Status st = FetchOne(capture, row, file, &flag, &sample);
+      Status st = FetchOne(capture, row, file, &flag, &sample, on_camera);
       if (!st.ok()) error = st.error().ToString();
       record(flag, error);
       if (sample.bus >= 0) {
         std::lock_guard lock(mu);
         samples.push_back(sample);
       }
-      // Exactly one file per body per trigger: a second one within 30 ms of the first is an extra (left
-      // on the card). Checked after the transfer, which takes longer than that.
+      // The extra (left on the card) is looked for after the transfer, which mostly outlasts the 30 ms.
       auto extra = w->Post([extra_until](Camera& c) { return c.WaitFileAdded(extra_until); }).get();
       if (extra.ok() && extra->has_value()) {
         std::string msg = fmt::format("{}: extra file {} for one trigger (left on the card)", row.position,
@@ -309,7 +395,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
       }
     });
   }
-  for (auto& t : tasks) t.join();
+  pool_->RunAll(std::move(tasks));
   JudgeBuses(capture, samples, &result);
   auto final_rows = store_->ImagesOf(capture.id);
   if (final_rows.ok()) {

@@ -1,6 +1,8 @@
-// Moving files from the cards to disk without losing one. Per capture, one task per body: wait for its
-// FILE_ADDED, record the card file (state on_camera), read it over USB holding one of the bus's
-// `per_bus` slots, check it (JPEG structure, size, EXIF serial), write it atomically (temp, fsync,
+// Moving files from the cards to disk without losing one. Per capture, one task per body (on threads the
+// downloader keeps, one per body, so that a capture does not wait for 68 thread starts): wait for its
+// FILE_ADDED, read it over USB holding one of the bus's `per_bus` slots (the largest waiting file of
+// the bus first, so that a capture ends with a small file's write and verify), record the card file
+// (state on_camera) while the read is on the bus, check it (JPEG structure, size, EXIF serial), write it atomically (temp, fsync,
 // rename, dir fsync), checksum it (downloaded), read it back and compare (verified), and only then
 // delete it from the card. A file that fails its check is re-read `retries` times, then kept beside
 // the capture as <name>.corrupt and marked corrupt. A host disk below its reserve stops the download
@@ -100,10 +102,12 @@ class Downloader {
 
  private:
   class BusSlots;
+  class TaskPool;
   // Downloads, checks, stores and verifies the file of `row` from `file`; updates SQLite.
-  // `sample` (may be null) gets the successful transfer's bytes and own time.
+  // `sample` (may be null) gets the successful transfer's bytes and own time. `while_reading` (may be
+  // empty) runs once the first read is on the bus, before anything else is stored about the image.
   Status FetchOne(const CaptureRow& capture, const ImageRow& row, const CardFile& file, std::string* flag,
-                  TransferSample* sample = nullptr);
+                  TransferSample* sample = nullptr, const std::function<void()>& while_reading = {});
   // Flags, notes and logs the slow buses of a capture's transfers (SlowBuses).
   void JudgeBuses(const CaptureRow& capture, const std::vector<TransferSample>& samples, DownloadResult* result);
   std::filesystem::path ImagePath(const CaptureRow& capture, const ImageRow& row) const;
@@ -121,6 +125,7 @@ class Downloader {
   FreeSpaceFn free_space_;
   EventSink events_;
   std::map<int, std::unique_ptr<BusSlots>> slots_;
+  std::unique_ptr<TaskPool> pool_;  // one thread per body, for FetchCapture's tasks
   std::atomic<bool> stop_{false};
   std::atomic<uint64_t> bytes_written_{0};
 };

@@ -76,6 +76,9 @@ void Console::Render(const std::string& command, int result, const std::string& 
       out_ << fmt::format("  {:<5} {}\n        fix: {}\n", cam.empty() ? "host" : cam, p["problem"].get<std::string>(),
                           p["fix"].get<std::string>());
     }
+    if (a.contains("advice")) {
+      for (const auto& s : a["advice"]) out_ << "  note: " << s.get<std::string>() << "\n";
+    }
   } else if (command == "session-status" && a.contains("expressions")) {
     for (const auto& e : a["expressions"]) {
       out_ << fmt::format("  {:>2}. {:<14} {:<8} takes {}\n", e["ordinal"].get<int>(), e["expression"].get<std::string>(),
