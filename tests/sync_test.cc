@@ -200,6 +200,44 @@ TEST(Sync, FlashWindowPutsTheFlashInsideEveryOpenShutter) {
               "median %.2f ms (floor %.2f), %d host stalls\n", hit, n, p_all_hit, median, floor, late);
 }
 
+// A body whose lag moved after the lag calibration (sim fault lag_shift: +60 ms on F03, more than the
+// 49.5 ms margin of a 1/10 s flash window, so its shutter opens after the flash): the X-sync edges of the
+// shots since show the move, and the plan follows it. With lag_tracking_weight 0 (calibration only) every
+// capture misses the flash on F03; with tracking, the first two do (a single shot beyond 4 sd is taken
+// as an outlier, a second one on the same side as a step: LagTracker) and the rest do not. The tracked
+// lag is then the mean of the shots since the step: within 4 sd / sqrt(2) of the truth.
+TEST(Sync, TheFlashPlanFollowsALagThatMovedSinceCalibration) {
+  for (double weight : {0.0, 0.1}) {
+    SCOPED_TRACE(weight);
+    testing::SimRig rig(weight > 0 ? "sync_lag_tracked" : "sync_lag_calibrated",
+                        {{"sim", kScale},
+                         {"capture", {{"sync", "flash_window"}, {"lag_tracking_weight", weight}}}});
+    ASSERT_TRUE(rig.controller->Preflight().ok);
+    Calibrate(rig, 10);
+    rig.StartSubject("S0103");
+    const CameraSpec& f03 = *rig.config.rig.Find("F03");
+    sim::Fault shift{sim::FaultKind::kLagShift, "F03"};
+    shift.shift_ms = 60;
+    ASSERT_TRUE(rig.world()->Inject(shift).ok());
+    std::vector<bool> missed;
+    for (int k = 0; k < 5; ++k) {
+      auto rep = rig.controller->Capture("neutral", k > 0);
+      ASSERT_TRUE(rep.ok()) << rep.error().ToString();
+      missed.push_back(std::find(rep->flags.begin(), rep->flags.end(), "flash_missed:F03") != rep->flags.end());
+    }
+    if (weight == 0) {
+      EXPECT_EQ(missed, std::vector<bool>(5, true));
+      continue;
+    }
+    EXPECT_EQ(missed, (std::vector<bool>{true, true, false, false, false}));
+    auto est = rig.controller->LagEstimates().at("F03");
+    EXPECT_EQ(est.jumps, 1);
+    EXPECT_EQ(est.tracked, 5);
+    EXPECT_NEAR(est.lag_ms, rig.world()->TrueLagMs(f03.index), 4 * rig.world()->TrueJitterMs(f03.index) / std::sqrt(2.0));
+    EXPECT_NEAR(rig.controller->CurrentLags().at("F03"), est.lag_ms, 1e-9);
+  }
+}
+
 TEST(Sync, MirrorLockupAndLiveViewShortenAndSteadyTheLag) {
   double viewfinder_floor = 0;
   for (const char* mode : {"viewfinder", "mirror_lockup", "live_view"}) {

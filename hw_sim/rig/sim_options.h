@@ -22,7 +22,19 @@ namespace facerig::sim {
 //   host_disk_full  the host's image storage reports no free space
 //   slow_bus        the camera's USB bus runs at `factor` of its bandwidth
 //   wrong_serial    the body reports a serial other than the configured one
-enum class FaultKind { kDisconnect, kHang, kCorruptFile, kMissedTrigger, kCardFull, kHostDiskFull, kSlowBus, kWrongSerial };
+//   lag_shift       the body's release lag moves by `shift_ms` while the fault holds (a body warming up,
+//                   a lens or firmware change since the lag calibration)
+enum class FaultKind {
+  kDisconnect,
+  kHang,
+  kCorruptFile,
+  kMissedTrigger,
+  kCardFull,
+  kHostDiskFull,
+  kSlowBus,
+  kWrongSerial,
+  kLagShift
+};
 
 const std::vector<std::string>& FaultKindNames();
 Result<FaultKind> ParseFaultKind(const std::string& name);
@@ -38,6 +50,7 @@ struct Fault {
   int count = 1;        // corrupt_file / missed_trigger: how many shots it affects
   double factor = 0.05; // slow_bus: fraction of the bus bandwidth left
   Cure cure = Cure::kNone;  // hang: "cure" = "none" | "reset" | "power_cycle"
+  double shift_ms = 0;  // lag_shift: added to the body's lag, ms
 };
 
 // A camera knocked out of place after the rig was calibrated: its centre shifted (world, mm) and the

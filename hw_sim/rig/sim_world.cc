@@ -275,7 +275,9 @@ void SimWorld::ExposeLocked(int camera, MonoNs release_ns) {
   b.mirror_up = false;
   const ShutterTiming timing = TimingLocked(b);
   std::normal_distribution<double> jitter(0, timing.jitter_ms);
-  double lag_ms = timing.lag_ms + b.offset_ms + (timing.jitter_ms > 0 ? jitter(rng_) : 0) +
+  double shift_ms = 0;
+  if (const Fault* f = FindFault(FaultKind::kLagShift, camera)) shift_ms = f->shift_ms;
+  double lag_ms = timing.lag_ms + b.offset_ms + shift_ms + (timing.jitter_ms > 0 ? jitter(rng_) : 0) +
                   (asleep ? options_.sleep_extra_ms : 0);
   Timed ev{release_ns + MsToNs(lag_ms), 0, camera, {}};
   events_.push(std::move(ev));
@@ -563,7 +565,11 @@ int64_t SimWorld::UsbPowerCycles(int camera) const {
 double SimWorld::TrueLagMs(int camera) const {
   std::lock_guard lock(mu_);
   const Body& b = *bodies_.at(camera);
-  return TimingLocked(b).lag_ms + b.offset_ms;
+  double shift_ms = 0;
+  for (const Fault& f : faults_) {
+    if (f.kind == FaultKind::kLagShift && Resolve(f.camera) == camera) shift_ms = f.shift_ms;
+  }
+  return TimingLocked(b).lag_ms + b.offset_ms + shift_ms;
 }
 
 double SimWorld::TrueJitterMs(int camera) const {

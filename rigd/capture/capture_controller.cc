@@ -39,7 +39,8 @@ nlohmann::json CalibrationReport::ToJson() const {
 CaptureController::CaptureController(const DaemonConfig& config, Hardware* hw, Store* store, Downloader* downloader,
                                      EventSink events)
     : config_(config), hw_(hw), store_(store), downloader_(downloader), events_(std::move(events)),
-      compensate_(config.capture.compensate_lag) {}
+      compensate_(config.capture.compensate_lag),
+      lags_(config.capture.lag_tracking_weight) {}
 
 void CaptureController::SetCompensation(bool on) {
   std::lock_guard lock(mu_);
@@ -47,6 +48,8 @@ void CaptureController::SetCompensation(bool on) {
 }
 void CaptureController::Reconfigure(const CaptureOptions& capture, const PreflightOptions& preflight) {
   std::lock_guard lock(mu_);
+  if (capture.drive_mode != config_.capture.drive_mode) lags_.Clear();  // another mode, other lags
+  lags_.set_alpha(capture.lag_tracking_weight);
   config_.capture = capture;
   config_.preflight = preflight;
 }
@@ -214,14 +217,21 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
   const int n = static_cast<int>(cams.size());
   FR_ASSIGN_OR_RETURN(auto calib, store_->LatestCalibration());
   std::vector<double> lag(n);
-  double max_lag = 0, max_sd = 0;  // ms; max_sd: the largest calibrated jitter
-  for (int i = 0; i < n; ++i) {
-    const CameraSpec& s = cams[i]->spec();
-    auto it = calib.second.find(s.serial);
-    lag[i] = it != calib.second.end() ? it->second.lag_ms : config_.rig.ModelOf(s).nominal_lag_ms;
-    if (it != calib.second.end()) max_sd = std::max(max_sd, it->second.stddev_ms);
-    max_lag = std::max(max_lag, lag[i]);
+  double max_lag = 0, max_sd = 0;  // ms; max_sd: the largest jitter of a calibrated (and tracked) body
+  {
+    std::lock_guard lock(mu_);
+    for (int i = 0; i < n; ++i) {
+      const CameraSpec& s = cams[i]->spec();
+      auto it = calib.second.find(s.serial);
+      lag[i] = config_.rig.ModelOf(s).nominal_lag_ms;
+      if (it == calib.second.end()) continue;
+      lags_.Seed(calib.first, s.serial, it->second.lag_ms, it->second.stddev_ms, it->second.samples);
+      const LagEstimate e = *lags_.Get(s.serial);
+      lag[i] = e.lag_ms;
+      max_sd = std::max(max_sd, e.stddev_ms);
+    }
   }
+  for (int i = 0; i < n; ++i) max_lag = std::max(max_lag, lag[i]);
   const bool flash = config_.capture.sync == SyncMode::kFlashWindow;
   const double shutter_ms = ShutterSpeedSeconds(config_.capture.flash_shutter).value_or(0.1) * 1e3;
   const double flash_ms = config_.capture.flash_duration_ms;
@@ -346,7 +356,12 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
       double med = Median(ex_ms);
       std::lock_guard lock(mu_);
       for (int i = 0; i < n; ++i) {
-        if (f.exposure_ns[i]) last_offsets_[images[i].position] = NsToMs(f.exposure_ns[i] - t0) - med;
+        if (!f.exposure_ns[i]) continue;
+        last_offsets_[images[i].position] = NsToMs(f.exposure_ns[i] - t0) - med;
+        // This shot's lag: its X-sync edge from the instant its release line was set.
+        if (count[i] == 1 && fired.fired_ns[plan_index[i]]) {
+          lags_.Observe(images[i].serial, NsToMs(f.exposure_ns[i] - fired.fired_ns[plan_index[i]]));
+        }
       }
     }
     timing.spread_ms = timing.shutter_spread_ms;
@@ -586,9 +601,23 @@ Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int coun
 std::map<std::string, double> CaptureController::CurrentLags() {
   std::map<std::string, double> out;
   auto calib = store_->LatestCalibration();
+  const auto tracked = LagEstimates();
   for (const auto& w : hw_->cameras) {
     const CameraSpec& s = w->spec();
-    if (calib.ok() && calib->second.count(s.serial)) out[s.position] = calib->second.at(s.serial).lag_ms;
+    if (auto t = tracked.find(s.position); t != tracked.end() && calib.ok() && t->second.calibration_id == calib->first) {
+      out[s.position] = t->second.lag_ms;
+    } else if (calib.ok() && calib->second.count(s.serial)) {
+      out[s.position] = calib->second.at(s.serial).lag_ms;
+    }
+  }
+  return out;
+}
+
+std::map<std::string, LagEstimate> CaptureController::LagEstimates() {
+  std::lock_guard lock(mu_);
+  std::map<std::string, LagEstimate> out;
+  for (const auto& w : hw_->cameras) {
+    if (auto e = lags_.Get(w->spec().serial)) out[w->spec().position] = *e;
   }
   return out;
 }

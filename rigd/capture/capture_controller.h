@@ -1,6 +1,7 @@
 // The capture sequence and everything around it: pre-flight, lag calibration, capture/retake.
 //
-// Sync: with lags lag_i from the latest calibration (ms, release-to-exposure), a capture plans
+// Sync: with lags lag_i (ms, release-to-exposure: the latest calibration's, refined by the X-sync edges
+// of every shot since, LagTracker), a capture plans
 //   t0 = now + lead + max_i lag_i,   release_i = t0 - lag_i,
 // so every exposure lands at t0. The X-sync edges give each exposure e_i; the shutter spread is
 // max_i e_i - min_i e_i over the bodies that reported. With compensate_lag off every body is released
@@ -23,6 +24,7 @@
 
 #include "common/session/store.h"
 #include "rigd/capture/hardware.h"
+#include "rigd/capture/lag_tracker.h"
 #include "rigd/config/daemon_config.h"
 #include "rigd/download/downloader.h"
 
@@ -101,8 +103,11 @@ class CaptureController {
   // Captures `expression` of the open session. `retake` allows a further take of a captured expression.
   Result<CaptureReport> Capture(const std::string& expression, bool retake);
 
-  // Per position: the latest lag (ms) and the last exposure offset (ms).
+  // Per position: the lag the next capture plans with (ms; calibrated, then tracked) and the last
+  // exposure offset (ms).
   std::map<std::string, double> CurrentLags();
+  // Per position: the tracked lag with its spread and shot counts (bodies seeded by a calibration).
+  std::map<std::string, LagEstimate> LagEstimates();
   std::map<std::string, double> LastOffsets();
   void SetCompensation(bool on);
   // Pre-flight runs the USB recovery ladder on a body that does not answer (nullptr: it does not).
@@ -137,6 +142,7 @@ class CaptureController {
   mutable std::mutex mu_;
   bool compensate_;
   std::map<std::string, double> last_offsets_;
+  LagTracker lags_;  // guarded by mu_
   int trigger_seq_ = 0;
 };
 

@@ -69,6 +69,9 @@ struct CaptureOptions {
       {"mirror_lockup", {{"viewfinder", "0"}, {"mirrorlockup", "1"}}},
       {"live_view", {{"viewfinder", "1"}}}};
   double mirror_settle_ms = 250;     // mirror_lockup: the mirror-raising press comes this long before the plan
+  // Weight of each shot's measured lag (X-sync edge minus release) in the lag the rig plans with: the
+  // plan follows about the last 1 / weight shots (rigd/capture/lag_tracker.h); 0 = calibration only.
+  double lag_tracking_weight = 0.1;
 };
 
 struct DownloadOptions {
