@@ -451,9 +451,6 @@ Status Store::FinishCapture(int64_t capture_id, CaptureStatus status, double spr
   return st.Run();
 }
 
-bool IsWarningFlag(const std::string& flag) {
-  return flag == "spread_unmeasured" || flag.rfind("slow_bus:", 0) == 0;
-}
 
 namespace {
 constexpr std::pair<ImageState, const char*> kImageStates[] = {

@@ -23,6 +23,7 @@
 #include "common/base/result.h"
 #include "common/db/sqlite.h"
 #include "common/protocol/expression_protocol.h"
+#include "common/session/capture_flag.h"
 
 namespace facerig::session {
 
@@ -152,9 +153,6 @@ struct ImageTiming {
   int64_t planned_ns = 0, fired_ns = 0, exposure_ns = 0;  // CLOCK_MONOTONIC; 0 = did not happen
 };
 
-// Flags that are warnings, not defects: they do not make a capture `flagged` (spread_unmeasured: no
-// exposure feedback; slow_bus:N: a bus under its expected rate).
-bool IsWarningFlag(const std::string& flag);
 // A capture's status from its images and all its flags (timing and download), the one rule capture and
 // a restart's resume both use: `failed` when no image was verified, `flagged` when an image is not
 // verified or a flag is a defect, else `complete`.

@@ -26,6 +26,7 @@ nlohmann::json CaptureReport::ToJson() const {
           {"status", status},         {"spread_ms", spread_ms},   {"retake_recommended", retake_recommended},
           {"verified", verified},     {"expected", expected},     {"flags", flags},
           {"errors", errors},         {"folder", folder},         {"offsets_ms", offsets_ms},
+          {"flag_details", session::FlagDetails(flags)},
           {"sync", sync},             {"shutter_spread_ms", shutter_spread_ms}, {"flash", flash}};
 }
 
@@ -313,13 +314,13 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
     std::string msg = fmt::format("release line of {} set {:.2f} ms after its deadline (host stall)",
                                   images[worst_i].position, NsToMs(worst));
     store_->LogEvent("late_release", images[worst_i].position, f.capture_id, msg);
-    f.flags.push_back("late_release:" + images[worst_i].position);
+    f.flags.push_back(CaptureFlag::Camera(FlagKind::kLateRelease, images[worst_i].position).ToString());
     f.errors.push_back(msg);
   }
   if (flash && !fired.strobe_fired_ns) {
     std::string msg = "the strobe did not fire: " + fired.strobe_error;
     store_->LogEvent("strobe_failed", "", f.capture_id, msg);
-    f.flags.push_back("strobe_failed");
+    f.flags.push_back(CaptureFlag::Capture(FlagKind::kStrobeFailed).ToString());
     f.errors.push_back(msg);
   }
   std::set<int> expect;
@@ -339,9 +340,9 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
       if (count[e.camera]++ == 0) f.exposure_ns[e.camera] = e.time_ns;
     }
     for (int i = 0; i < n; ++i) {
-      if (count[i] > 1) f.flags.push_back("double_xsync:" + images[i].position);
+      if (count[i] > 1) f.flags.push_back(CaptureFlag::Camera(FlagKind::kDoubleXsync, images[i].position).ToString());
       if (expect.count(i) && count[i] == 0) {
-        f.flags.push_back("no_exposure:" + images[i].position);
+        f.flags.push_back(CaptureFlag::Camera(FlagKind::kNoExposure, images[i].position).ToString());
         f.errors.push_back(fmt::format("{}: no X-sync edge within {:.0f} ms (missed trigger or body off)",
                                        images[i].position, config_.capture.feedback_timeout_ms));
       }
@@ -378,7 +379,7 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
         close_min = std::min(close_min, close);
         if (open > s || close < s_end) {
           all_saw_it = false;
-          f.flags.push_back("flash_missed:" + images[i].position);
+          f.flags.push_back(CaptureFlag::Camera(FlagKind::kFlashMissed, images[i].position).ToString());
           f.errors.push_back(fmt::format("{}: shutter open {:+.1f} .. {:+.1f} ms from the flash: it missed the flash "
                                          "(lengthen capture.flash_shutter or calibrate-lag)",
                                          images[i].position, NsToMs(open - s), NsToMs(close - s)));
@@ -390,7 +391,7 @@ Result<CaptureController::Fired> CaptureController::Fire(CaptureRow row, bool co
       if (all_saw_it) timing.spread_ms = flash_ms;
     }
     if (timing.spread_ms > config_.capture.spread_limit_ms) {
-      f.flags.insert(f.flags.begin(), "spread");
+      f.flags.insert(f.flags.begin(), CaptureFlag::Capture(FlagKind::kSpread).ToString());
       f.errors.push_back(fmt::format("exposure spread {:.2f} ms is over the {:.1f} ms limit", timing.spread_ms,
                                      config_.capture.spread_limit_ms));
     }
@@ -473,7 +474,7 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
                  {"planned_margin_ms", f.planned_margin_ms},
                  {"shutter", config_.capture.flash_shutter}};
   }
-  if (rep.spread_ms < 0) rep.flags.push_back("spread_unmeasured");
+  if (rep.spread_ms < 0) rep.flags.push_back(CaptureFlag::Capture(FlagKind::kSpreadUnmeasured).ToString());
   rep.flags.insert(rep.flags.end(), d.flags.begin(), d.flags.end());
   rep.errors.insert(rep.errors.end(), d.errors.begin(), d.errors.end());
   rep.status = session::DeriveCaptureStatus(d.verified, d.total, rep.flags);

@@ -116,11 +116,24 @@ fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) c
   return Layout::ImagePath(capture.folder, row.position, row.serial);
 }
 
+FlagKind ImageFlagKind(ImageState state) {
+  switch (state) {
+    case ImageState::kExpected: return FlagKind::kExpected;
+    case ImageState::kOnCamera: return FlagKind::kOnCamera;
+    case ImageState::kDownloaded: return FlagKind::kDownloaded;
+    case ImageState::kMissing: return FlagKind::kMissing;
+    case ImageState::kCorrupt: return FlagKind::kCorrupt;
+    case ImageState::kVerified:  // not a flag; never asked for
+    case ImageState::kFailed: return FlagKind::kFailed;
+  }
+  return FlagKind::kFailed;
+}
+
 std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images) {
   std::vector<std::string> flags;
   for (const ImageRow& r : images) {
     if (r.state != ImageState::kVerified)
-      flags.push_back(fmt::format("{}:{}", session::ImageStateName(r.state), r.position));
+      flags.push_back(CaptureFlag::Camera(ImageFlagKind(r.state), r.position).ToString());
   }
   return flags;
 }
@@ -166,7 +179,7 @@ void Downloader::JudgeBuses(const CaptureRow& capture, const std::vector<Transfe
       if (t.bus == bus) cameras_.at(t.camera_index)->Note(MakeError(ErrorCode::kIo, msg));
     }
     store_->LogEvent("slow_bus", "", capture.id, msg);
-    result->flags.push_back(fmt::format("slow_bus:{}", bus));
+    result->flags.push_back(CaptureFlag::Bus(FlagKind::kSlowBus, bus).ToString());
   }
 }
 
@@ -226,10 +239,10 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
       bad += ".corrupt";
       (void)AtomicWriteFile(bad, data);
       FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kCorrupt, last.error().ToString()));
-      *flag = "corrupt:" + row.position;
+      *flag = CaptureFlag::Camera(FlagKind::kCorrupt, row.position).ToString();
     } else {
       // Transport failure: the file stays on the card and the image on_camera, so Resume() can finish it.
-      *flag = "failed:" + row.position;
+      *flag = CaptureFlag::Camera(FlagKind::kFailed, row.position).ToString();
       FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, last.error().ToString()));
     }
     return last.error().WithContext(fmt::format("{} {}", row.position, file.name));
@@ -237,7 +250,7 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   // Disk space: never start a write that would cut into the reserve.
   auto free_b = free_space_(capture.folder);
   if (!free_b.ok() || *free_b < reserve_bytes_ + data.size()) {
-    *flag = "disk_full";
+    *flag = CaptureFlag::Capture(FlagKind::kDiskFull).ToString();
     std::string msg = free_b.ok() ? fmt::format("host disk full: {} MB free under {}, reserve is {} MB; the file "
                                                 "stays on the card",
                                                 *free_b / 1000000, capture.folder, reserve_bytes_ / 1000000)
@@ -246,7 +259,9 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
     return MakeError(ErrorCode::kResourceExhausted, msg);
   }
   if (Status st = AtomicWriteFile(path, data); !st.ok()) {
-    *flag = st.error().code == ErrorCode::kResourceExhausted ? "disk_full" : "failed:" + row.position;
+    *flag = (st.error().code == ErrorCode::kResourceExhausted ? CaptureFlag::Capture(FlagKind::kDiskFull)
+                                                              : CaptureFlag::Camera(FlagKind::kFailed, row.position))
+                .ToString();
     FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, st.error().ToString()));
     return st;
   }
@@ -258,7 +273,7 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   // per bus.
   auto disk = ReadFile(path);
   if (!disk.ok() || *disk != data) {
-    *flag = "failed:" + row.position;
+    *flag = CaptureFlag::Camera(FlagKind::kFailed, row.position).ToString();
     FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kDownloaded, "read-back checksum mismatch"));
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: read-back checksum mismatch", path.string()));
   }
@@ -291,7 +306,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
   auto journal = [&](const Status& st, const std::string& position) {
     if (st.ok()) return;
     Logger("rigd.download")->error("{}: journal write failed: {}", position, st.error().ToString());
-    record("journal:" + position, fmt::format("{}: journal write failed: {}", position, st.error().ToString()));
+    record(CaptureFlag::Camera(FlagKind::kJournal, position).ToString(), fmt::format("{}: journal write failed: {}", position, st.error().ToString()));
   };
   // The buses in turn (each bus's first body, then each one's second, ...): every bus starts at once.
   std::map<int, std::vector<const ImageRow*>> by_bus;
@@ -323,7 +338,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
                             w->Snapshot().last_error);
         journal(store_->SetImageState(row.id, ImageState::kExpected, error),
                 row.position);  // resumable: the card may hold it
-        record("failed:" + row.position, error);
+        record(CaptureFlag::Camera(FlagKind::kFailed, row.position).ToString(), error);
         return;
       }
       auto added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
@@ -353,11 +368,11 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
                            : fmt::format("{}: {}", row.position, added.error().ToString());
         if (added.ok()) {
           journal(store_->SetImageState(row.id, ImageState::kMissing, error), row.position);
-          record("missing:" + row.position, error);
+          record(CaptureFlag::Camera(FlagKind::kMissing, row.position).ToString(), error);
         } else {
           journal(store_->SetImageState(row.id, ImageState::kExpected, error),
                   row.position);  // transport failure: resumable
-          record("failed:" + row.position, error);
+          record(CaptureFlag::Camera(FlagKind::kFailed, row.position).ToString(), error);
         }
         return;
       }
@@ -386,7 +401,7 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
         std::string msg = fmt::format("{}: extra file {} for one trigger (left on the card)", row.position,
                                       (*extra)->name);
         store_->LogEvent("extra_file", row.position, capture.id, msg);
-        record("extra:" + row.position, msg);
+        record(CaptureFlag::Camera(FlagKind::kExtra, row.position).ToString(), msg);
       }
       int n = ++done;
       if (events_) {
@@ -510,9 +525,9 @@ Result<std::vector<int64_t>> Downloader::Resume() {
     // The trigger's verdict was stored with the fired capture, before the download: it stands whatever
     // the images did. A capture still `firing` died before it had one: its timing is unknown.
     std::vector<std::string> flags;
-    if (cap.status == CaptureStatus::kFiring) flags.push_back("interrupted");
+    if (cap.status == CaptureStatus::kFiring) flags.push_back(CaptureFlag::Capture(FlagKind::kInterrupted).ToString());
     for (std::string& f : session::SplitFlags(cap.timing_flags)) flags.push_back(std::move(f));
-    if (cap.spread_ms < 0) flags.push_back("spread_unmeasured");
+    if (cap.spread_ms < 0) flags.push_back(CaptureFlag::Capture(FlagKind::kSpreadUnmeasured).ToString());
     for (std::string& f : ImageFlags(imgs)) flags.push_back(std::move(f));
     int verified = 0;
     for (const ImageRow& im : imgs) verified += im.state == ImageState::kVerified;

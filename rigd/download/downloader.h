@@ -38,6 +38,8 @@ namespace facerig::rigd {
 
 // The session library's records and layout, as rigd writes them (common/session).
 using session::CameraGeometryRow;
+using session::CaptureFlag;
+using session::FlagKind;
 using session::CaptureRow;
 using session::CaptureStatus;
 using session::CaptureTiming;
@@ -132,5 +134,7 @@ class Downloader {
 
 // The flags ("<state>:<position>") of every image of a capture that is not verified.
 std::vector<std::string> ImageFlags(const std::vector<ImageRow>& images);
+// The flag kind that names an image left in `state` (expected, on_camera, downloaded, missing, ...).
+FlagKind ImageFlagKind(ImageState state);
 
 }  // namespace facerig::rigd
