@@ -210,8 +210,7 @@ TEST(Sync, TheFlashPlanFollowsALagThatMovedSinceCalibration) {
   for (double weight : {0.0, 0.1}) {
     SCOPED_TRACE(weight);
     testing::SimRig rig(weight > 0 ? "sync_lag_tracked" : "sync_lag_calibrated",
-                        {{"sim", kScale},
-                         {"capture", {{"sync", "flash_window"}, {"lag_tracking_weight", weight}}}});
+                        {{"sim", kScale}, {"capture", {{"sync", "flash_window"}, {"lag_tracking_weight", weight}}}});
     ASSERT_TRUE(rig.controller->Preflight().ok);
     Calibrate(rig, 10);
     rig.StartSubject("S0103");
@@ -233,7 +232,8 @@ TEST(Sync, TheFlashPlanFollowsALagThatMovedSinceCalibration) {
     auto est = rig.controller->LagEstimates().at("F03");
     EXPECT_EQ(est.jumps, 1);
     EXPECT_EQ(est.tracked, 5);
-    EXPECT_NEAR(est.lag_ms, rig.world()->TrueLagMs(f03.index), 4 * rig.world()->TrueJitterMs(f03.index) / std::sqrt(2.0));
+    EXPECT_NEAR(est.lag_ms, rig.world()->TrueLagMs(f03.index),
+                4 * rig.world()->TrueJitterMs(f03.index) / std::sqrt(2.0));
     EXPECT_NEAR(rig.controller->CurrentLags().at("F03"), est.lag_ms, 1e-9);
   }
 }

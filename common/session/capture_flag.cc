@@ -88,8 +88,11 @@ bool IsWarningFlag(std::string_view text) {
 nlohmann::json FlagDetails(const std::vector<std::string>& flags) {
   nlohmann::json out = nlohmann::json::array();
   for (const std::string& s : flags) {
-    if (auto f = ParseCaptureFlag(s); f.ok()) out.push_back(f->ToJson());
-    else out.push_back({{"kind", s}, {"severity", "defect"}});  // a kind this rigd does not know
+    if (auto f = ParseCaptureFlag(s); f.ok()) {
+      out.push_back(f->ToJson());
+    } else {
+      out.push_back({{"kind", s}, {"severity", "defect"}});  // a kind this rigd does not know
+    }
   }
   return out;
 }

@@ -25,16 +25,16 @@ enum class FlagKind {
   kFlashMissed,       // camera: its shutter was not open for the whole flash
   kInterrupted,       // rigd died while firing: the timing is unknown
   // The download's findings (an image not verified is named by its state).
-  kExpected,          // camera: no file was taken off the card (resumable)
-  kOnCamera,          // camera: the file is on the card, not on disk (resumable)
-  kDownloaded,        // camera: on disk, not yet verified (resumable)
-  kMissing,           // camera: the body wrote no file
-  kCorrupt,           // camera: the file failed its checks (kept as .corrupt)
-  kFailed,            // camera: the transfer or the write failed
-  kExtra,             // camera: a second file for one trigger (left on the card)
-  kDiskFull,          // the host disk reached its reserve
-  kSlowBus,           // bus: its transfers ran under download.min_mb_per_s (warning)
-  kJournal,           // camera: SQLite could not record its image's state
+  kExpected,    // camera: no file was taken off the card (resumable)
+  kOnCamera,    // camera: the file is on the card, not on disk (resumable)
+  kDownloaded,  // camera: on disk, not yet verified (resumable)
+  kMissing,     // camera: the body wrote no file
+  kCorrupt,     // camera: the file failed its checks (kept as .corrupt)
+  kFailed,      // camera: the transfer or the write failed
+  kExtra,       // camera: a second file for one trigger (left on the card)
+  kDiskFull,    // the host disk reached its reserve
+  kSlowBus,     // bus: its transfers ran under download.min_mb_per_s (warning)
+  kJournal,     // camera: SQLite could not record its image's state
 };
 enum class FlagSeverity { kWarning, kDefect };
 enum class FlagSubject { kCapture, kCamera, kBus };
@@ -49,8 +49,8 @@ struct CaptureFlag {
 
   FlagSeverity severity() const;
   FlagSubject subject() const;
-  std::string ToString() const;     // "flash_missed:F03"
-  nlohmann::json ToJson() const;    // {"kind": "flash_missed", "camera": "F03", "severity": "defect"}
+  std::string ToString() const;   // "flash_missed:F03"
+  nlohmann::json ToJson() const;  // {"kind": "flash_missed", "camera": "F03", "severity": "defect"}
   bool operator==(const CaptureFlag& o) const { return kind == o.kind && where == o.where; }
 };
 

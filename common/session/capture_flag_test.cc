@@ -30,8 +30,8 @@ TEST(CaptureFlag, EveryKindRoundTripsWithItsSubjectAndSeverity) {
 
 TEST(CaptureFlag, ParseRefusesUnknownKindsAndMissingOrExtraSubjects) {
   EXPECT_FALSE(ParseCaptureFlag("spreadx").ok());
-  EXPECT_FALSE(ParseCaptureFlag("flash_missed").ok());   // which camera?
-  EXPECT_FALSE(ParseCaptureFlag("spread:F03").ok());     // the capture's, not a camera's
+  EXPECT_FALSE(ParseCaptureFlag("flash_missed").ok());  // which camera?
+  EXPECT_FALSE(ParseCaptureFlag("spread:F03").ok());    // the capture's, not a camera's
   EXPECT_FALSE(ParseCaptureFlag("slow_bus:two").ok());
   EXPECT_NE(ParseCaptureFlag("flash_missed").error().ToString().find("needs the camera or bus"), std::string::npos);
   // Substrings are not kinds: "spread_unmeasured" is a warning, "spread" a defect.

@@ -451,7 +451,6 @@ Status Store::FinishCapture(int64_t capture_id, CaptureStatus status, double spr
   return st.Run();
 }
 
-
 namespace {
 constexpr std::pair<ImageState, const char*> kImageStates[] = {
     {ImageState::kExpected, "expected"}, {ImageState::kOnCamera, "on_camera"}, {ImageState::kDownloaded, "downloaded"},

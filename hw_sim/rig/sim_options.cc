@@ -7,9 +7,9 @@
 namespace facerig::sim {
 
 const std::vector<std::string>& FaultKindNames() {
-  static const std::vector<std::string> names = {"disconnect",   "hang",           "corrupt_file",
+  static const std::vector<std::string> names = {"disconnect",     "hang",         "corrupt_file",
                                                  "missed_trigger", "card_full",    "host_disk_full",
-                                                 "slow_bus",     "wrong_serial",   "lag_shift"};
+                                                 "slow_bus",       "wrong_serial", "lag_shift"};
   return names;
 }
 

@@ -50,7 +50,7 @@ struct Fault {
   int count = 1;        // corrupt_file / missed_trigger: how many shots it affects
   double factor = 0.05; // slow_bus: fraction of the bus bandwidth left
   Cure cure = Cure::kNone;  // hang: "cure" = "none" | "reset" | "power_cycle"
-  double shift_ms = 0;  // lag_shift: added to the body's lag, ms
+  double shift_ms = 0;      // lag_shift: added to the body's lag, ms
 };
 
 // A camera knocked out of place after the rig was calibrated: its centre shifted (world, mm) and the

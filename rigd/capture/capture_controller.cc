@@ -22,12 +22,23 @@ nlohmann::json PreflightReport::ToJson() const {
 }
 
 nlohmann::json CaptureReport::ToJson() const {
-  return {{"capture_id", capture_id}, {"trigger_id", trigger_id}, {"expression", expression}, {"take", take},
-          {"status", status},         {"spread_ms", spread_ms},   {"retake_recommended", retake_recommended},
-          {"verified", verified},     {"expected", expected},     {"flags", flags},
-          {"errors", errors},         {"folder", folder},         {"offsets_ms", offsets_ms},
+  return {{"capture_id", capture_id},
+          {"trigger_id", trigger_id},
+          {"expression", expression},
+          {"take", take},
+          {"status", status},
+          {"spread_ms", spread_ms},
+          {"retake_recommended", retake_recommended},
+          {"verified", verified},
+          {"expected", expected},
+          {"flags", flags},
+          {"errors", errors},
+          {"folder", folder},
+          {"offsets_ms", offsets_ms},
           {"flag_details", session::FlagDetails(flags)},
-          {"sync", sync},             {"shutter_spread_ms", shutter_spread_ms}, {"flash", flash}};
+          {"sync", sync},
+          {"shutter_spread_ms", shutter_spread_ms},
+          {"flash", flash}};
 }
 
 nlohmann::json CalibrationReport::ToJson() const {
@@ -39,7 +50,11 @@ nlohmann::json CalibrationReport::ToJson() const {
 
 CaptureController::CaptureController(const DaemonConfig& config, Hardware* hw, Store* store, Downloader* downloader,
                                      EventSink events)
-    : config_(config), hw_(hw), store_(store), downloader_(downloader), events_(std::move(events)),
+    : config_(config),
+      hw_(hw),
+      store_(store),
+      downloader_(downloader),
+      events_(std::move(events)),
       compensate_(config.capture.compensate_lag),
       lags_(config.capture.lag_tracking_weight) {}
 
@@ -205,8 +220,8 @@ PreflightReport CaptureController::Preflight() {
         "USB bus {} carries {:.0f} MB per capture ({} bodies), the buses' mean is {:.0f} MB: downloads can use at most "
         "{:.0f} % of the aggregate bus bandwidth (preflight.min_usb_balance {:.2f}); move a body from bus {} to bus {} "
         "({:.0f} MB)",
-        busiest->bus, busiest->mb, busiest->cameras, sum / static_cast<double>(loads.size()),
-        100 * UsbBalance(loads), p.min_usb_balance, busiest->bus, lightest->bus, lightest->mb));
+        busiest->bus, busiest->mb, busiest->cameras, sum / static_cast<double>(loads.size()), 100 * UsbBalance(loads),
+        p.min_usb_balance, busiest->bus, lightest->bus, lightest->mb));
   }
   r.ok = r.problems.empty();
   if (r.ok && hw_->trigger) (void)hw_->trigger->SetFocus(true);  // keep the bodies awake for the session
@@ -605,7 +620,8 @@ std::map<std::string, double> CaptureController::CurrentLags() {
   const auto tracked = LagEstimates();
   for (const auto& w : hw_->cameras) {
     const CameraSpec& s = w->spec();
-    if (auto t = tracked.find(s.position); t != tracked.end() && calib.ok() && t->second.calibration_id == calib->first) {
+    if (auto t = tracked.find(s.position);
+        t != tracked.end() && calib.ok() && t->second.calibration_id == calib->first) {
       out[s.position] = t->second.lag_ms;
     } else if (calib.ok() && calib->second.count(s.serial)) {
       out[s.position] = calib->second.at(s.serial).lag_ms;

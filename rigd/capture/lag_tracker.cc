@@ -5,12 +5,11 @@
 
 namespace facerig::rigd {
 namespace {
-constexpr double kClipSd = 4;       // residuals beyond this many sd are clipped
-constexpr double kMinSdMs = 0.1;    // floor of the clip scale (a body whose jitter was measured as 0)
+constexpr double kClipSd = 4;     // residuals beyond this many sd are clipped
+constexpr double kMinSdMs = 0.1;  // floor of the clip scale (a body whose jitter was measured as 0)
 }  // namespace
 
-void LagTracker::Seed(int64_t calibration_id, const std::string& serial, double lag_ms, double stddev_ms,
-                      int samples) {
+void LagTracker::Seed(int64_t calibration_id, const std::string& serial, double lag_ms, double stddev_ms, int samples) {
   auto it = bodies_.find(serial);
   if (it != bodies_.end() && it->second.calibration_id == calibration_id) return;
   Body b;

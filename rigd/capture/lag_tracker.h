@@ -25,11 +25,11 @@
 namespace facerig::rigd {
 
 struct LagEstimate {
-  double lag_ms = 0;     // mean release-to-exposure lag
-  double stddev_ms = 0;  // per-shot spread about it
-  int samples = 0;       // calibration shots plus tracked shots
-  int tracked = 0;       // of those, shots since the calibration
-  int jumps = 0;         // steps in the lag followed since the calibration
+  double lag_ms = 0;           // mean release-to-exposure lag
+  double stddev_ms = 0;        // per-shot spread about it
+  int samples = 0;             // calibration shots plus tracked shots
+  int tracked = 0;             // of those, shots since the calibration
+  int jumps = 0;               // steps in the lag followed since the calibration
   int64_t calibration_id = 0;  // the calibration it was seeded from
 };
 
@@ -53,8 +53,8 @@ class LagTracker {
     int64_t calibration_id = 0;
     double mean = 0, var = 0;
     int samples = 0, tracked = 0, jumps = 0;
-    bool pending = false;       // the last shot was beyond c s
-    double pending_x = 0;       // that shot's lag
+    bool pending = false;  // the last shot was beyond c s
+    double pending_x = 0;  // that shot's lag
   };
   double alpha_;
   std::map<std::string, Body> bodies_;

@@ -28,7 +28,7 @@ TEST(LagTracker, ClipsAnOutlierAtFourSdAndJumpsOnASecondOneOnTheSameSide) {
   t.Observe("A", 55 + 500);  // a body that dozed off: moves the lag by w * 4 s only
   EXPECT_NEAR(t.Get("A")->lag_ms, 55 + 0.1 * 4 * 3, 1e-9);
   EXPECT_NEAR(t.Get("A")->stddev_ms, 3, 1e-12);  // an outlier does not widen the spread
-  t.Observe("A", 55.5);  // back in line: no jump
+  t.Observe("A", 55.5);                          // back in line: no jump
   EXPECT_EQ(t.Get("A")->jumps, 0);
   // The lag moved by 60 ms: two shots beyond 4 s on the same side and the plan follows at once.
   t.Observe("A", 115);

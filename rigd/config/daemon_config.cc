@@ -114,10 +114,10 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
   }
 
   if (auto n = r.Object(root, "capture", false)) {
-    r.KnownKeys(*n, {"spread_limit_ms", "max_release_late_ms", "lead_ms", "pulse_ms", "feedback_timeout_ms", "file_timeout_ms",
-                     "compensate_lag", "realtime", "max_retakes", "calibration_shots", "sync", "flash_shutter",
-                     "flash_duration_ms", "flash_min_margin_sd", "drive_mode", "drive_mode_settings", "mirror_settle_ms",
-                     "lag_tracking_weight"});
+    r.KnownKeys(*n, {"spread_limit_ms", "max_release_late_ms", "lead_ms", "pulse_ms", "feedback_timeout_ms",
+                     "file_timeout_ms", "compensate_lag", "realtime", "max_retakes", "calibration_shots", "sync",
+                     "flash_shutter", "flash_duration_ms", "flash_min_margin_sd", "drive_mode", "drive_mode_settings",
+                     "mirror_settle_ms", "lag_tracking_weight"});
     auto& o = c.capture;
     o.spread_limit_ms = r.Number(*n, "spread_limit_ms", o.spread_limit_ms, 0.01, 1000);
     o.max_release_late_ms = r.Number(*n, "max_release_late_ms", o.max_release_late_ms, 0.01, 1000);

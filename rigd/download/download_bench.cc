@@ -104,7 +104,8 @@ void BM_FetchCapture(benchmark::State& state) {
     ptrs.push_back(workers.back().get());
   }
   auto store = std::move(Store::Open(dir / "bench.sqlite")).value();
-  Downloader d(DownloadOptions{}, 1, store.get(), ptrs, [dir](const fs::path&) { return FreeBytes(dir); }, nullptr);
+  Downloader d(
+      DownloadOptions{}, 1, store.get(), ptrs, [dir](const fs::path&) { return FreeBytes(dir); }, nullptr);
   // Second argument 1: one body (F00) hangs before each capture's download and a USB reset cures it:
   // capture-to-verified with the recovery ladder at its default timings.
   const bool recovering = state.range(1) != 0;

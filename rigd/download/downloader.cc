@@ -118,13 +118,19 @@ fs::path Downloader::ImagePath(const CaptureRow& capture, const ImageRow& row) c
 
 FlagKind ImageFlagKind(ImageState state) {
   switch (state) {
-    case ImageState::kExpected: return FlagKind::kExpected;
-    case ImageState::kOnCamera: return FlagKind::kOnCamera;
-    case ImageState::kDownloaded: return FlagKind::kDownloaded;
-    case ImageState::kMissing: return FlagKind::kMissing;
-    case ImageState::kCorrupt: return FlagKind::kCorrupt;
+    case ImageState::kExpected:
+      return FlagKind::kExpected;
+    case ImageState::kOnCamera:
+      return FlagKind::kOnCamera;
+    case ImageState::kDownloaded:
+      return FlagKind::kDownloaded;
+    case ImageState::kMissing:
+      return FlagKind::kMissing;
+    case ImageState::kCorrupt:
+      return FlagKind::kCorrupt;
     case ImageState::kVerified:  // not a flag; never asked for
-    case ImageState::kFailed: return FlagKind::kFailed;
+    case ImageState::kFailed:
+      return FlagKind::kFailed;
   }
   return FlagKind::kFailed;
 }
@@ -306,7 +312,8 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
   auto journal = [&](const Status& st, const std::string& position) {
     if (st.ok()) return;
     Logger("rigd.download")->error("{}: journal write failed: {}", position, st.error().ToString());
-    record(CaptureFlag::Camera(FlagKind::kJournal, position).ToString(), fmt::format("{}: journal write failed: {}", position, st.error().ToString()));
+    record(CaptureFlag::Camera(FlagKind::kJournal, position).ToString(),
+           fmt::format("{}: journal write failed: {}", position, st.error().ToString()));
   };
   // The buses in turn (each bus's first body, then each one's second, ...): every bus starts at once.
   std::map<int, std::vector<const ImageRow*>> by_bus;

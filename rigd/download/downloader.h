@@ -2,11 +2,11 @@
 // downloader keeps, one per body, so that a capture does not wait for 68 thread starts): wait for its
 // FILE_ADDED, read it over USB holding one of the bus's `per_bus` slots (the largest waiting file of
 // the bus first, so that a capture ends with a small file's write and verify), record the card file
-// (state on_camera) while the read is on the bus, check it (JPEG structure, size, EXIF serial), write it atomically (temp, fsync,
-// rename, dir fsync), checksum it (downloaded), read it back and compare (verified), and only then
-// delete it from the card. A file that fails its check is re-read `retries` times, then kept beside
-// the capture as <name>.corrupt and marked corrupt. A host disk below its reserve stops the download
-// with the file still on the card (resumable), never a torn write.
+// (state on_camera) while the read is on the bus, check it (JPEG structure, size, EXIF serial), write it atomically
+// (temp, fsync, rename, dir fsync), checksum it (downloaded), read it back and compare (verified), and only then delete
+// it from the card. A file that fails its check is re-read `retries` times, then kept beside the capture as
+// <name>.corrupt and marked corrupt. A host disk below its reserve stops the download with the file still on the card
+// (resumable), never a torn write.
 //
 // Resume(): after a restart, every image SQLite does not call verified is finished from what is on
 // disk and on the cards: a downloaded file is re-verified, an on_camera file re-read, and an expected
@@ -39,12 +39,12 @@ namespace facerig::rigd {
 // The session library's records and layout, as rigd writes them (common/session).
 using session::CameraGeometryRow;
 using session::CaptureFlag;
-using session::FlagKind;
 using session::CaptureRow;
 using session::CaptureStatus;
 using session::CaptureTiming;
 using session::ExpressionInfo;
 using session::FaceScapeProtocol;
+using session::FlagKind;
 using session::ImageRow;
 using session::ImageState;
 using session::Layout;

@@ -160,27 +160,29 @@ class SimBackend : public RigBackend {
   double image_bytes_scale() const override { return options_.image_scale * options_.image_scale; }
 
   void RegisterCommands(CommandRegistry& r, EventLog log) override {
-    r.Register("sim-fault", "injects a sim fault: kind, camera, count, factor, shift_ms", [this, log](const nlohmann::json& a) {
-      auto kind = ArgString(a, "kind");
-      if (!kind.ok()) return Response::Error(kind.error().ToString());
-      auto k = sim::ParseFaultKind(*kind);
-      if (!k.ok()) return Response::Error(k.error().ToString());
-      sim::Fault f;
-      f.kind = *k;
-      auto camera = ArgString(a, "camera", std::string());
-      if (!camera.ok()) return Response::Error(camera.error().ToString());
-      f.camera = *camera;
-      auto count = ArgInt(a, "count", 1, 1, 1000000);
-      if (!count.ok()) return Response::Error(count.error().ToString());
-      f.count = static_cast<int>(*count);
-      if (a.contains("factor") && a["factor"].is_number()) f.factor = std::clamp(a["factor"].get<double>(), 1e-4, 1.0);
-      if (a.contains("shift_ms") && a["shift_ms"].is_number()) {
-        f.shift_ms = std::clamp(a["shift_ms"].get<double>(), -200.0, 200.0);
-      }
-      if (Status st = world_->Inject(f); !st.ok()) return Response::Error(st.error().ToString());
-      if (log) log("sim_fault", f.camera, *kind);
-      return Response::Ok(fmt::format("fault {} on {}", *kind, f.camera.empty() ? "host" : f.camera));
-    });
+    r.Register("sim-fault", "injects a sim fault: kind, camera, count, factor, shift_ms",
+               [this, log](const nlohmann::json& a) {
+                 auto kind = ArgString(a, "kind");
+                 if (!kind.ok()) return Response::Error(kind.error().ToString());
+                 auto k = sim::ParseFaultKind(*kind);
+                 if (!k.ok()) return Response::Error(k.error().ToString());
+                 sim::Fault f;
+                 f.kind = *k;
+                 auto camera = ArgString(a, "camera", std::string());
+                 if (!camera.ok()) return Response::Error(camera.error().ToString());
+                 f.camera = *camera;
+                 auto count = ArgInt(a, "count", 1, 1, 1000000);
+                 if (!count.ok()) return Response::Error(count.error().ToString());
+                 f.count = static_cast<int>(*count);
+                 if (a.contains("factor") && a["factor"].is_number())
+                   f.factor = std::clamp(a["factor"].get<double>(), 1e-4, 1.0);
+                 if (a.contains("shift_ms") && a["shift_ms"].is_number()) {
+                   f.shift_ms = std::clamp(a["shift_ms"].get<double>(), -200.0, 200.0);
+                 }
+                 if (Status st = world_->Inject(f); !st.ok()) return Response::Error(st.error().ToString());
+                 if (log) log("sim_fault", f.camera, *kind);
+                 return Response::Ok(fmt::format("fault {} on {}", *kind, f.camera.empty() ? "host" : f.camera));
+               });
     r.Register("sim-clear", "clears every sim fault", [this](const nlohmann::json&) {
       world_->ClearFaults();
       return Response::Ok("sim faults cleared");
