@@ -65,13 +65,21 @@ class Downloader::TaskPool {
     cv_.notify_all();
     for (auto& t : threads_) t.join();
   }
-  // Runs every task at once (at most one per thread) and returns when all have returned.
+  // Runs the tasks (at once while threads are free) and returns when all of them have returned; calls
+  // from two threads each wait for their own tasks only.
   void RunAll(std::vector<std::function<void()>> tasks) {
+    size_t left = tasks.size();
+    std::condition_variable done;
     std::unique_lock lock(mu_);
-    pending_ = tasks.size();
-    for (auto& t : tasks) queue_.push_back(std::move(t));
+    for (auto& t : tasks) {
+      queue_.push_back([this, t = std::move(t), &left, &done] {
+        t();
+        std::lock_guard l(mu_);
+        if (--left == 0) done.notify_all();
+      });
+    }
     cv_.notify_all();
-    done_cv_.wait(lock, [&] { return pending_ == 0; });
+    done.wait(lock, [&] { return left == 0; });
   }
 
  private:
@@ -85,13 +93,11 @@ class Downloader::TaskPool {
       lock.unlock();
       task();
       lock.lock();
-      if (--pending_ == 0) done_cv_.notify_all();
     }
   }
   std::mutex mu_;
-  std::condition_variable cv_, done_cv_;
+  std::condition_variable cv_;
   std::deque<std::function<void()>> queue_;
-  size_t pending_ = 0;
   bool quit_ = false;
   std::vector<std::thread> threads_;
 };
