@@ -291,14 +291,16 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   }
   FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kVerified));
   if (options_.delete_after_verify) {
-    Status del = w->Post([file](Camera& c) { return c.DeleteFile(file); }).get();
-    if (!del.ok()) {
-      store_->LogEvent("card_delete_failed", row.position, capture.id, del.error().ToString());
-    } else {
-      FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(row.id));
-    }
+    FR_ASSIGN_OR_RETURN(Status del, DeleteFromCard(w, row.id, file));
+    if (!del.ok()) store_->LogEvent("card_delete_failed", row.position, capture.id, del.error().ToString());
   }
   return OkStatus();
+}
+
+Result<Status> Downloader::DeleteFromCard(CameraWorker* w, int64_t image_id, const CardFile& file) {
+  Status del = w->Post([file](Camera& c) { return c.DeleteFile(file); }).get();
+  if (del.ok()) FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(image_id));
+  return del;
 }
 
 DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::vector<ImageRow>& images,
@@ -464,8 +466,7 @@ Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
       }
       // The same name with another size is a later photo (a body's numbering restarted): keep it.
       if (it->second != static_cast<uint64_t>(l.bytes)) continue;
-      Status del = w->Post([file = l.file](Camera& c) { return c.DeleteFile(file); }).get();
-      if (del.ok()) FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(l.image_id));
+      FR_ASSIGN_OR_RETURN(Status del, DeleteFromCard(w, l.image_id, l.file));
       store_->LogEvent(del.ok() ? "card_swept" : "card_delete_failed", w->spec().position, l.capture_id,
                        del.ok()
                            ? fmt::format("{}/{}: verified before the restart, deleted now", l.file.folder, l.file.name)
@@ -493,10 +494,8 @@ Result<std::vector<int64_t>> Downloader::Resume() {
       if (sha.ok() && *sha == row.sha256) {
         FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kVerified));
         if (options_.delete_after_verify && !row.card_name.empty()) {
-          CardFile f{row.card_folder, row.card_name, 0};
-          if (w->Post([f](Camera& c) { return c.DeleteFile(f); }).get().ok()) {
-            FR_RETURN_IF_ERROR(store_->SetImageCardDeleted(row.id));
-          }
+          FR_ASSIGN_OR_RETURN(Status del, DeleteFromCard(w, row.id, CardFile{row.card_folder, row.card_name, 0}));
+          if (!del.ok()) store_->LogEvent("card_delete_failed", row.position, row.capture_id, del.error().ToString());
         }
         continue;
       }

@@ -113,6 +113,10 @@ class Downloader {
   // Flags, notes and logs the slow buses of a capture's transfers (SlowBuses).
   void JudgeBuses(const CaptureRow& capture, const std::vector<TransferSample>& samples, DownloadResult* result);
   std::filesystem::path ImagePath(const CaptureRow& capture, const ImageRow& row) const;
+  // Deletes a verified image's file from its body's card and records that it is gone (images.card_deleted).
+  // The value is the delete's own outcome (on failure the card keeps the file: nothing is lost); the
+  // error is a journal write that failed.
+  Result<Status> DeleteFromCard(CameraWorker* w, int64_t image_id, const CardFile& file);
   // Deletes the verified images of `captures` still on their cards (a restart between verify and delete).
   Status SweepVerifiedOffCards(const std::set<int64_t>& captures);
 
