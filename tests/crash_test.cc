@@ -32,6 +32,7 @@ struct Verdict {
   session::CaptureStatus status = session::CaptureStatus::kFiring;
   std::string flags, timing_flags;
   double spread_ms = -1;
+  int verified = 0;  // its images verified
 };
 
 // What SQLite holds for every subject capture (rigd dead or alive: the store is opened read-only).
@@ -43,7 +44,13 @@ std::map<int64_t, Verdict> Verdicts(const fs::path& db) {
   auto caps = (*store)->CapturesOfSession(1);
   EXPECT_TRUE(caps.ok());
   if (!caps.ok()) return out;
-  for (const auto& c : *caps) out[c.id] = {c.status, c.flags, c.timing_flags, c.spread_ms};
+  for (const auto& c : *caps) {
+    int verified = 0;
+    if (auto imgs = (*store)->ImagesOf(c.id); imgs.ok()) {
+      for (const auto& im : *imgs) verified += im.state == session::ImageState::kVerified;
+    }
+    out[c.id] = {c.status, c.flags, c.timing_flags, c.spread_ms, verified};
+  }
   return out;
 }
 
@@ -120,7 +127,9 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
         EXPECT_EQ(a.spread_ms, b.spread_ms);
         EXPECT_TRUE(Has(a.timing_flags, "spread")) << a.timing_flags;
         for (const auto& f : session::SplitFlags(b.timing_flags)) EXPECT_TRUE(Has(a.flags, f)) << f;
-        EXPECT_EQ(a.status, session::CaptureStatus::kFlagged);
+        // Flagged; failed only if no image could be verified (DeriveCaptureStatus): a kill in the few ms
+        // between the fired record and the bodies' card writes takes the in-process sim bodies with it.
+        EXPECT_EQ(a.status, a.verified == 0 ? session::CaptureStatus::kFailed : session::CaptureStatus::kFlagged);
       } else {  // finished before the kill: untouched by the restart
         EXPECT_EQ(a.status, b.status);
         EXPECT_EQ(a.flags, b.flags);

@@ -366,16 +366,21 @@ Result<std::vector<ExpressionInfo>> Store::Expressions(int64_t session_id) {
   while (true) {
     FR_ASSIGN_OR_RETURN(bool row, st.Step());
     if (!row) break;
-    out.push_back({st.ColumnInt(0), static_cast<int>(st.ColumnInt(1)), st.ColumnText(2), st.ColumnText(3),
+    auto status = ParseExpressionStatus(st.ColumnText(3));
+    if (!status) {
+      return MakeError(ErrorCode::kCorrupt, fmt::format("expression {} has an unknown status '{}'", st.ColumnText(2),
+                                                        st.ColumnText(3)));
+    }
+    out.push_back({st.ColumnInt(0), static_cast<int>(st.ColumnInt(1)), st.ColumnText(2), *status,
                    static_cast<int>(st.ColumnInt(4))});
   }
   return out;
 }
 
-Status Store::SetExpressionStatus(int64_t expression_id, const std::string& status) {
+Status Store::SetExpressionStatus(int64_t expression_id, ExpressionStatus status) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("UPDATE expressions SET status = ? WHERE id = ?"));
-  st.Bind(1, status).Bind(2, expression_id);
+  st.Bind(1, std::string(ExpressionStatusName(status))).Bind(2, expression_id);
   return st.Run();
 }
 
@@ -460,6 +465,8 @@ constexpr std::pair<CaptureStatus, const char*> kCaptureStatuses[] = {
     {CaptureStatus::kFiring, "firing"},     {CaptureStatus::kDownloading, "downloading"},
     {CaptureStatus::kComplete, "complete"}, {CaptureStatus::kFlagged, "flagged"},
     {CaptureStatus::kFailed, "failed"}};
+constexpr std::pair<ExpressionStatus, const char*> kExpressionStatuses[] = {
+    {ExpressionStatus::kPending, "pending"}, {ExpressionStatus::kDone, "done"}, {ExpressionStatus::kFlagged, "flagged"}};
 template <class E, size_t N>
 const char* NameIn(const std::pair<E, const char*> (&table)[N], E e) {
   for (const auto& [k, v] : table) {
@@ -480,6 +487,10 @@ const char* ImageStateName(ImageState state) { return NameIn(kImageStates, state
 const char* CaptureStatusName(CaptureStatus status) { return NameIn(kCaptureStatuses, status); }
 std::optional<ImageState> ParseImageState(std::string_view name) { return ParseIn(kImageStates, name); }
 std::optional<CaptureStatus> ParseCaptureStatus(std::string_view name) { return ParseIn(kCaptureStatuses, name); }
+const char* ExpressionStatusName(ExpressionStatus status) { return NameIn(kExpressionStatuses, status); }
+std::optional<ExpressionStatus> ParseExpressionStatus(std::string_view name) {
+  return ParseIn(kExpressionStatuses, name);
+}
 bool IsFinal(ImageState state) {
   return state != ImageState::kExpected && state != ImageState::kOnCamera && state != ImageState::kDownloaded;
 }

@@ -35,18 +35,24 @@ using ::facerig::FaceScapeProtocol;
 enum class ImageState { kExpected, kOnCamera, kDownloaded, kVerified, kMissing, kCorrupt, kFailed };
 // A capture's status (captures.status). firing -> downloading -> complete | flagged | failed.
 enum class CaptureStatus { kFiring, kDownloading, kComplete, kFlagged, kFailed };
+// A session expression's status (expressions.status): pending until a take is captured, then done (its
+// latest take complete) or flagged (its latest take needs a retake).
+enum class ExpressionStatus { kPending, kDone, kFlagged };
 
 // The names SQLite, JSON and the console use ("on_camera", "complete", ...).
 const char* ImageStateName(ImageState state);
 const char* CaptureStatusName(CaptureStatus status);
 std::optional<ImageState> ParseImageState(std::string_view name);
 std::optional<CaptureStatus> ParseCaptureStatus(std::string_view name);
+const char* ExpressionStatusName(ExpressionStatus status);
+std::optional<ExpressionStatus> ParseExpressionStatus(std::string_view name);
 // Whether an image is done with (verified, or failed for good): a restart resumes the others.
 bool IsFinal(ImageState state);
 
 // As JSON: the name (control replies, reports).
 inline void to_json(nlohmann::json& j, ImageState state) { j = ImageStateName(state); }
 inline void to_json(nlohmann::json& j, CaptureStatus status) { j = CaptureStatusName(status); }
+inline void to_json(nlohmann::json& j, ExpressionStatus status) { j = ExpressionStatusName(status); }
 
 struct SubjectInfo {
   int64_t id = 0;
@@ -73,7 +79,7 @@ struct ExpressionInfo {
   int64_t id = 0;
   int ordinal = 0;                // 1..20
   std::string name;
-  std::string status;             // pending | done | flagged
+  ExpressionStatus status = ExpressionStatus::kPending;
   int takes = 0;
 };
 
@@ -182,7 +188,7 @@ class Store {
   Result<std::optional<SessionInfo>> OpenSession();
   Result<SessionInfo> GetSession(int64_t id);
   Result<std::vector<ExpressionInfo>> Expressions(int64_t session_id);
-  Status SetExpressionStatus(int64_t expression_id, const std::string& status);
+  Status SetExpressionStatus(int64_t expression_id, ExpressionStatus status);
 
   // Captures and images. CreateCapture writes the capture and one `expected` image per camera at once.
   Result<int64_t> CreateCapture(CaptureRow capture, const std::vector<ImageRow>& images);

@@ -53,6 +53,9 @@ TEST(Store, SessionCaptureAndImageLifecycle) {
   ASSERT_EQ(ex->size(), 20u);
   EXPECT_EQ((*ex)[0].name, "neutral");
   EXPECT_EQ((*ex)[19].name, "brow_lower");
+  EXPECT_EQ((*ex)[1].status, ExpressionStatus::kPending);
+  ASSERT_TRUE(s->SetExpressionStatus((*ex)[1].id, ExpressionStatus::kFlagged).ok());
+  EXPECT_EQ((*s->Expressions(sess->id))[1].status, ExpressionStatus::kFlagged);
 
   CaptureRow c;
   c.session_id = sess->id;
@@ -116,6 +119,9 @@ TEST(Store, StatesHaveOneNameEach) {
   for (CaptureStatus s : {CaptureStatus::kFiring, CaptureStatus::kDownloading, CaptureStatus::kComplete,
                           CaptureStatus::kFlagged, CaptureStatus::kFailed}) {
     EXPECT_EQ(ParseCaptureStatus(CaptureStatusName(s)), s);
+  }
+  for (ExpressionStatus s : {ExpressionStatus::kPending, ExpressionStatus::kDone, ExpressionStatus::kFlagged}) {
+    EXPECT_EQ(ParseExpressionStatus(ExpressionStatusName(s)), s);
   }
   EXPECT_EQ(ImageStateName(ImageState::kOnCamera), std::string("on_camera"));
   EXPECT_FALSE(ParseImageState("bogus").has_value());

@@ -352,7 +352,7 @@ class Daemon {
       int done = 0;
       for (const auto& e : *ex) {
         list.push_back({{"ordinal", e.ordinal}, {"expression", e.name}, {"status", e.status}, {"takes", e.takes}});
-        done += e.status == "done";
+        done += e.status == session::ExpressionStatus::kDone;
       }
       return Response::Ok(fmt::format("session {}: {}/{} expressions done", (*s)->name, done, ex->size()),
                           {{"session", (*s)->name}, {"subject", (*s)->subject_code}, {"expressions", list}});
