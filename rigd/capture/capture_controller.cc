@@ -500,7 +500,8 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
     for (const auto& [k, v] : last_offsets_) rep.offsets_ms[k] = v;
   }
   FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, rep.status, rep.spread_ms, session::JoinFlags(rep.flags)));
-  FR_RETURN_IF_ERROR(store_->SetExpressionStatus(it->id, bad ? session::ExpressionStatus::kFlagged : session::ExpressionStatus::kDone));
+  FR_RETURN_IF_ERROR(store_->SetExpressionStatus(
+      it->id, bad ? session::ExpressionStatus::kFlagged : session::ExpressionStatus::kDone));
   // SQLite is the capture's one record (rigctl capture-info, recon); the folder holds the photos and,
   // from a stage with ground truth, truth/.
   if (hw_->stage->has_truth()) {
