@@ -208,20 +208,16 @@ PreflightReport CaptureController::Preflight() {
   }
   // The buses' share of a capture's bytes: a download ends with its busiest bus.
   if (auto loads = UsbBusLoads(config_.rig); loads.size() > 1 && UsbBalance(loads) < p.min_usb_balance) {
-    const UsbBusLoad* busiest = &loads[0];
-    const UsbBusLoad* lightest = &loads[0];
-    double sum = 0;
-    for (const UsbBusLoad& l : loads) {
-      if (l.mb > busiest->mb) busiest = &l;
-      if (l.mb < lightest->mb) lightest = &l;
-      sum += l.mb;
-    }
+    auto by_mb = [](const UsbBusLoad& x, const UsbBusLoad& y) { return x.mb < y.mb; };
+    const auto busiest = std::max_element(loads.begin(), loads.end(), by_mb);  // the first of equals
+    const auto lightest = std::min_element(loads.begin(), loads.end(), by_mb);
+    const double balance = UsbBalance(loads);
     r.advice.push_back(fmt::format(
         "USB bus {} carries {:.0f} MB per capture ({} bodies), the buses' mean is {:.0f} MB: downloads can use at most "
         "{:.0f} % of the aggregate bus bandwidth (preflight.min_usb_balance {:.2f}); move a body from bus {} to bus {} "
         "({:.0f} MB)",
-        busiest->bus, busiest->mb, busiest->cameras, sum / static_cast<double>(loads.size()), 100 * UsbBalance(loads),
-        p.min_usb_balance, busiest->bus, lightest->bus, lightest->mb));
+        busiest->bus, busiest->mb, busiest->cameras, balance * busiest->mb, 100 * balance, p.min_usb_balance,
+        busiest->bus, lightest->bus, lightest->mb));
   }
   r.ok = r.problems.empty();
   if (r.ok && hw_->trigger) (void)hw_->trigger->SetFocus(true);  // keep the bodies awake for the session
