@@ -21,7 +21,8 @@ Status NicpOptions::Check() const {
     }
   }
   if (!(gamma > 0) || !(length_scale_mm > 0) || landmark_weight < 0 || landmark_final < 0 || !(tangent_anchor >= 0) ||
-      max_iterations < 1 || !(converge_mm > 0) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0)) {
+      max_iterations < 1 || !(converge_mm > 0) || refactor_iterations < 0 || !(solve_tolerance > 0) ||
+      !(solve_tolerance < 1) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "nicp: options out of range");
   }
   return OkStatus();
@@ -51,6 +52,49 @@ void FindCorrespondences(const Eigen::MatrixXd& V, const Eigen::MatrixXd& normal
 namespace {
 using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Conjugate gradients on A X = B (A SPD, #m by #m; B, X #m by k, one independent CG per column), from
+// the X given, preconditioned by the factor of a nearby matrix. Every column stops at
+// |B - A X| <= tolerance |B|. Returns the iterations when every column converged within `max_iterations`,
+// else minus the iterations spent (X is then left at the last iterate; the caller solves directly).
+template <typename Factor>
+int PreconditionedCg(const Eigen::SparseMatrix<double>& A, const Factor& P, const Eigen::MatrixXd& B, double tolerance,
+                     int max_iterations, Eigen::MatrixXd* X) {
+  const Eigen::Index k = B.cols();
+  if (X->rows() != B.rows() || X->cols() != k) return 0;
+  Eigen::MatrixXd R = B - A * *X;
+  Eigen::ArrayXd goal(k), rz(k);
+  for (Eigen::Index c = 0; c < k; ++c) goal[c] = tolerance * std::max(B.col(c).norm(), 1e-300);
+  auto converged = [&]() {
+    for (Eigen::Index c = 0; c < k; ++c) {
+      if (R.col(c).norm() > goal[c]) return false;
+    }
+    return true;
+  };
+  if (converged()) return 1;
+  Eigen::MatrixXd Z = P.solve(R);
+  Eigen::MatrixXd D = Z;
+  for (Eigen::Index c = 0; c < k; ++c) rz[c] = R.col(c).dot(Z.col(c));
+  for (int it = 1; it <= max_iterations; ++it) {
+    const Eigen::MatrixXd Q = A * D;
+    for (Eigen::Index c = 0; c < k; ++c) {
+      const double dq = D.col(c).dot(Q.col(c));
+      if (!(dq > 0)) continue;  // this column is solved (or A is not SPD along it)
+      const double a = rz[c] / dq;
+      X->col(c) += a * D.col(c);
+      R.col(c) -= a * Q.col(c);
+    }
+    if (converged()) return it;
+    Z = P.solve(R);
+    for (Eigen::Index c = 0; c < k; ++c) {
+      const double rz_new = R.col(c).dot(Z.col(c));
+      const double b = rz[c] > 0 ? rz_new / rz[c] : 0.0;
+      D.col(c) = Z.col(c) + b * D.col(c);
+      rz[c] = rz_new;
+    }
+  }
+  return -max_iterations;
+}
 }  // namespace
 
 Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
@@ -107,7 +151,12 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   NicpResult r;
   Eigen::MatrixXd V = V0;
   Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver;
+  // Nested dissection (METIS) instead of CHOLMOD's default AMD: on a surface mesh's graph it leaves
+  // less fill (the 11k-vertex template: nnz(L) 4.4 M against 6.0 M, 1.0 against 2.5 GFlop).
+  solver.cholmod().nmethods = 1;
+  solver.cholmod().method[0].ordering = CHOLMOD_METIS;
   bool analysed = false;
+  Eigen::MatrixXd X;  // the last solution, #4n by 3 (normalised units): the warm start
   Eigen::MatrixXd targets;
   Eigen::VectorXd dist;
   std::vector<char> acc;
@@ -126,14 +175,23 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
       for (int i = 0; i < n; ++i) w[i] = acc[i] ? region[i] : 0.0;
       Eigen::SparseMatrix<double> A;
       assemble(alpha, beta, w, &A);
-      if (!analysed) {
-        solver.analyzePattern(A);
-        analysed = true;
-      }
-      solver.factorize(A);
-      if (solver.info() != Eigen::Success) {
-        return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
-      }
+      auto factorize = [&]() -> Status {
+        if (!analysed) {
+          solver.analyzePattern(A);
+          if (solver.info() != Eigen::Success) {
+            // METIS missing from this CHOLMOD build: its default choice (AMD) instead.
+            solver.cholmod().nmethods = 0;
+            solver.analyzePattern(A);
+          }
+          analysed = true;
+        }
+        solver.factorize(A);
+        ++r.factorizations;
+        if (solver.info() != Eigen::Success) {
+          return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
+        }
+        return OkStatus();
+      };
       Eigen::MatrixXd B = Eigen::MatrixXd::Zero(4 * n, 3);
       for (int i = 0; i < n; ++i) {
         if (w[i] > 0) {
@@ -154,7 +212,19 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
         Eigen::RowVector3d u = (in.landmark_targets.row(l) - centroid) / s;
         for (int a = 0; a < 4; ++a) B.row(4 * i + a) += beta * lw[l] * D(i, a) * u;
       }
-      Eigen::MatrixXd X = solver.solve(B);
+      // A level's first step factorises; its later steps differ only where a correspondence was
+      // accepted or dropped, so the level's factor preconditions conjugate gradients from the last
+      // solution, and a new factor is made only when they do not converge within the cap.
+      bool solved = false;
+      if (step > 0 && o.refactor_iterations > 0) {
+        int it = PreconditionedCg(A, solver, B, o.solve_tolerance, o.refactor_iterations, &X);
+        r.cg_iterations += std::abs(it);
+        solved = it > 0;
+      }
+      if (!solved) {
+        if (Status fs = factorize(); !fs.ok()) return fs.error();
+        X = solver.solve(B);
+      }
       Eigen::MatrixXd Vn(n, 3);
       for (int i = 0; i < n; ++i) Vn.row(i) = D.row(i) * X.middleRows(4 * i, 4);
       Vn = (Vn * s).rowwise() + centroid;

@@ -12,8 +12,11 @@
 // plane of its correspondence, so the anchor lets the surface move onto the scan but resists sliding
 // along it (which the data cannot see on smooth skin); a_i = x0_i without a correspondence.
 // a sparse 4n by 4n normal system (A^T A) X = A^T B with three right-hand sides; its sparsity pattern
-// does not change, so the symbolic factorisation (AMD ordering + elimination tree) is computed once and
-// only the numeric Cholesky (CHOLMOD supernodal LL^T) is redone per iteration. alpha runs through a decreasing schedule;
+// does not change, so the symbolic factorisation (METIS nested-dissection ordering + elimination tree)
+// is computed once. Within one alpha the matrix changes only where a correspondence was accepted or
+// dropped, so the numeric Cholesky (CHOLMOD supernodal LL^T) is done at the level's first step and the
+// later steps solve by conjugate gradients preconditioned with it, from the last solution (exact up to
+// NicpOptions::solve_tolerance; a new factor only when they do not converge). alpha runs through a decreasing schedule;
 // at each alpha the step repeats until no vertex moves more than converge_mm. beta fades linearly
 // from landmark_weight at the first alpha to landmark_final at the last.
 // Correspondences are dropped (w_i = 0) when farther than max_distance_mm, when the normals differ
@@ -46,6 +49,12 @@ struct NicpOptions {
   double max_distance_mm = 8.0;         // correspondence rejection: distance
   double max_normal_angle_deg = 60.0;   // correspondence rejection: normal angle
   bool reject_boundary = true;          // correspondence rejection: scan boundary
+  // The linear solves: a level's first step factorises the normal system; a later step of the level
+  // runs conjugate gradients preconditioned by that factor, warm-started from the last solution, to a
+  // residual below solve_tolerance times the right-hand side's (dimensionless, per coordinate), and
+  // refactorises only when they need more than refactor_iterations (0 = factorise every step).
+  int refactor_iterations = 8;
+  double solve_tolerance = 1e-7;
   int threads = 0;                      // closest-point queries; 0 = all cores
   Status Check() const;
 };
@@ -55,6 +64,8 @@ struct NicpResult {
   Eigen::VectorXd residual_mm;       // #n, distance to the closest scan point at the end (-1 if none)
   std::vector<char> inlier;          // #n, the correspondence was accepted in the last step
   int steps = 0;                     // linear solves done
+  int factorizations = 0;            // numeric Cholesky factorisations among them
+  int cg_iterations = 0;             // preconditioned CG iterations (each one a solve with the factor)
   double seconds_closest = 0, seconds_solve = 0;  // where the time went
 };
 

@@ -125,6 +125,48 @@ TEST(Nicp, NegativeAnchorIsAnError) {
   NicpOptions o;
   o.tangent_anchor = -0.1;
   EXPECT_FALSE(o.Check().ok());
+  o = NicpOptions();
+  o.refactor_iterations = -1;
+  EXPECT_FALSE(o.Check().ok());
+  o = NicpOptions();
+  o.solve_tolerance = 0;
+  EXPECT_FALSE(o.Check().ok());
+}
+
+// The level's factor reused by conjugate gradients gives the registration a factorisation per step
+// gives: the same steps, and vertices within a small fraction of converge_mm (the motion NICP itself
+// stops at) of each other, with one factorisation per stiffness level.
+TEST(Nicp, ReusedFactorMatchesAFactorisationPerStep) {
+  const Eigen::MatrixXd& V = Tmpl().mesh.V;
+  // A start off the scan by a smooth field (1.5 mm along the normals, varying over the face) and a
+  // landmark pulling the chin: correspondences are accepted and dropped between steps.
+  const Eigen::MatrixXd N = VertexNormals(V, Tmpl().mesh.F);
+  Eigen::MatrixXd start = V;
+  for (int i = 0; i < V.rows(); ++i) start.row(i) += 1.5 * std::sin(V(i, 0) / 20.0) * N.row(i);
+  const int chin = Tmpl().landmarks[8];
+  Eigen::MatrixXd lm = V.row(chin) + Eigen::RowVector3d(0, 2, 0);
+  NicpInput in;
+  in.V = &start;
+  in.F = &Tmpl().mesh.F;
+  in.scan = &TheScan().index;
+  in.landmark_vertices = {chin};
+  in.landmark_targets = lm;
+  NicpOptions every;
+  every.refactor_iterations = 0;
+  NicpOptions reuse;
+  auto a = NonRigidIcp(in, every);
+  auto b = NonRigidIcp(in, reuse);
+  ASSERT_TRUE(a.ok()) << a.error().ToString();
+  ASSERT_TRUE(b.ok()) << b.error().ToString();
+  EXPECT_EQ(a->factorizations, a->steps);
+  EXPECT_EQ(a->cg_iterations, 0);
+  EXPECT_EQ(b->steps, a->steps);
+  EXPECT_EQ(b->factorizations, static_cast<int>(reuse.stiffness.size()));  // every CG solve converged
+  EXPECT_GT(b->cg_iterations, 0);
+  const double diff = (a->V - b->V).rowwise().norm().maxCoeff();
+  std::printf("%d steps: %d factorisations + %d CG iterations; largest vertex difference %.2g mm\n", b->steps,
+              b->factorizations, b->cg_iterations, diff);
+  EXPECT_LT(diff, 0.05 * reuse.converge_mm);
 }
 
 }  // namespace

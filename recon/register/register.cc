@@ -273,8 +273,10 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   r.tu = tmpl.mesh;
   r.tu.V = r.nicp.V;
   int inl = static_cast<int>(std::count(r.nicp.inlier.begin(), r.nicp.inlier.end(), 1));
-  say(fmt::format("non-rigid ICP: {} solves, {} of {} vertices matched ({:.1f} s closest points, {:.1f} s solves)",
-                  r.nicp.steps, inl, n, r.nicp.seconds_closest, r.nicp.seconds_solve));
+  say(fmt::format(
+      "non-rigid ICP: {} solves ({} factorisations, {} CG iterations), {} of {} vertices matched "
+      "({:.1f} s closest points, {:.1f} s solves)",
+      r.nicp.steps, r.nicp.factorizations, r.nicp.cg_iterations, inl, n, r.nicp.seconds_closest, r.nicp.seconds_solve));
   return r;
 }
 

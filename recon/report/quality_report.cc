@@ -63,21 +63,24 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
   if (mean < 0 || mean > o.max_mean_residual_mm) r.flags.push_back("high_residual");
   if (dropped > o.max_dropped_landmarks) r.flags.push_back("landmarks_dropped");
   if (lm_max > o.max_landmark_mm) r.flags.push_back("landmark_far");
-  r.json = {{"scan", scan_name},
-            {"unit", "mm"},
-            {"face_vertices", face},
-            {"coverage", coverage},
-            {"residual", {{"mean_mm", mean}, {"p95_mm", p95}, {"unmatched_vertices", unmatched}, {"histogram", bins}}},
-            {"landmarks", {{"residual_mm", lm}, {"max_mm", lm_max}, {"dropped", dropped}, {"ignored_by_policy", ignored}}},
-            {"stages",
-             {{"landmark_scale", reg.initial.scale},
-              {"rigid_rms_mm", reg.rigid_rms_mm},
-              {"model_rms_mm", reg.model.rms_mm},
-              {"model_modes", reg.model.coefficients.size()},
-              {"nicp_solves", reg.nicp.steps},
-              {"nicp_seconds", reg.nicp.seconds_closest + reg.nicp.seconds_solve}}},
-            {"flags", r.flags},
-            {"pass", r.flags.empty()}};
+  r.json = {
+      {"scan", scan_name},
+      {"unit", "mm"},
+      {"face_vertices", face},
+      {"coverage", coverage},
+      {"residual", {{"mean_mm", mean}, {"p95_mm", p95}, {"unmatched_vertices", unmatched}, {"histogram", bins}}},
+      {"landmarks", {{"residual_mm", lm}, {"max_mm", lm_max}, {"dropped", dropped}, {"ignored_by_policy", ignored}}},
+      {"stages",
+       {{"landmark_scale", reg.initial.scale},
+        {"rigid_rms_mm", reg.rigid_rms_mm},
+        {"model_rms_mm", reg.model.rms_mm},
+        {"model_modes", reg.model.coefficients.size()},
+        {"nicp_solves", reg.nicp.steps},
+        {"nicp_factorizations", reg.nicp.factorizations},
+        {"nicp_cg_iterations", reg.nicp.cg_iterations},
+        {"nicp_seconds", reg.nicp.seconds_closest + reg.nicp.seconds_solve}}},
+      {"flags", r.flags},
+      {"pass", r.flags.empty()}};
   if (!reg.expression_basis.empty()) {
     r.json["stages"]["expression_basis"] = reg.expression_basis;
     r.json["stages"]["expression_misfit_mm"] = {{"transfer", reg.expression_misfit_transfer_mm},
