@@ -1,14 +1,15 @@
 #include "recon/register/nicp.h"
 
-#include <Eigen/Sparse>
-#include <Eigen/CholmodSupport>
 #include <fmt/format.h>
 
+#include <Eigen/CholmodSupport>
+#include <Eigen/Sparse>
 #include <chrono>
 #include <cmath>
 
 #include "common/base/parallel.h"
 #include "recon/geom/topology.h"
+#include "recon/register/deformation_graph.h"
 
 namespace facerig::recon {
 
@@ -21,9 +22,12 @@ Status NicpOptions::Check() const {
     }
   }
   if (!(gamma > 0) || !(length_scale_mm > 0) || landmark_weight < 0 || landmark_final < 0 || !(tangent_anchor >= 0) ||
-      max_iterations < 1 || !(converge_mm > 0) || refactor_iterations < 0 || !(solve_tolerance > 0) ||
-      !(solve_tolerance < 1) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0)) {
+      max_iterations < 1 || !(converge_mm > 0) || graph_levels < 0 || refactor_iterations < 0 ||
+      !(solve_tolerance > 0) || !(solve_tolerance < 1) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "nicp: options out of range");
+  }
+  if (graph_levels > 0) {
+    if (Status s = graph.Check(); !s.ok()) return s;
   }
   return OkStatus();
 }
@@ -97,6 +101,103 @@ int PreconditionedCg(const Eigen::SparseMatrix<double>& A, const Factor& P, cons
 }
 }  // namespace
 
+namespace {
+// One way of solving the levels: the unknowns are one affine map (4 by 3) per unit, a vertex of the
+// template or a node of a deformation graph. J (#n by 4m) maps the stacked maps X (#4m by 3) to the
+// vertices' normalised positions, row i = sum_k phi_ik (e_k (x) [v_i 1]); K (#4m by 4m) is the
+// stiffness sum over the units' edges of |G (X_a - X_b)|_F^2 without alpha.
+struct SolveBasis {
+  Eigen::SparseMatrix<double> J, K, JT, hold;
+  Eigen::MatrixXd identity;  // #4m by 3: every unit's map the identity
+  int units = 0;
+  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver;
+  bool analysed = false;
+};
+
+// A fill-reducing order of the units: CHOLMOD's analysis (METIS nested dissection, then the
+// elimination tree's postorder) of the #m by #m pattern of the units' edges. The 4m by 4m system is
+// then built in that order (each unit's 4 unknowns together) and factorised without a reordering of
+// its own: the ordering of a 4 times larger graph costs about as much as a factorisation. Returns the
+// position of each unit, or an empty vector when CHOLMOD cannot order it.
+std::vector<int> UnitOrder(int units, const Eigen::MatrixXi& edges, cholmod_common* cm) {
+  std::vector<Eigen::Triplet<double>> T;
+  for (int k = 0; k < units; ++k) T.emplace_back(k, k, 1.0);
+  for (int e = 0; e < edges.rows(); ++e) {
+    T.emplace_back(std::min(edges(e, 0), edges(e, 1)), std::max(edges(e, 0), edges(e, 1)), 1.0);
+  }
+  Eigen::SparseMatrix<double> P(units, units);
+  P.setFromTriplets(T.begin(), T.end());
+  P.makeCompressed();
+  cholmod_sparse S = Eigen::viewAsCholmod(P);
+  S.stype = 1;  // the upper triangle of a symmetric matrix
+  cm->nmethods = 1;
+  cm->method[0].ordering = CHOLMOD_METIS;
+  cholmod_factor* L = cholmod_analyze(&S, cm);
+  if (!L || cm->status < CHOLMOD_OK) {
+    cm->nmethods = 0;  // METIS missing from this CHOLMOD build: its default choice
+    if (L) cholmod_free_factor(&L, cm);
+    L = cholmod_analyze(&S, cm);
+  }
+  std::vector<int> position;
+  if (L && L->Perm) {
+    const int* perm = static_cast<const int*>(L->Perm);
+    position.assign(units, 0);
+    for (int k = 0; k < units; ++k) position[perm[k]] = k;
+  }
+  if (L) cholmod_free_factor(&L, cm);
+  cm->nmethods = 1;
+  cm->method[0].ordering = CHOLMOD_NATURAL;
+  return position;
+}
+
+void MakeBasis(const Eigen::MatrixXd& D, const std::vector<std::vector<std::pair<int, double>>>& binding, int units,
+               const Eigen::MatrixXi& unit_edges, double g2, SolveBasis* b) {
+  const int n = static_cast<int>(D.rows());
+  std::vector<int> order = UnitOrder(units, unit_edges, &b->solver.cholmod());
+  if (order.empty()) {  // the system's own ordering by CHOLMOD's default
+    b->solver.cholmod().nmethods = 0;
+    order.resize(units);
+    for (int k = 0; k < units; ++k) order[k] = k;
+  }
+  Eigen::MatrixXi edges(unit_edges.rows(), 2);
+  for (int e = 0; e < unit_edges.rows(); ++e) {
+    edges(e, 0) = order[unit_edges(e, 0)];
+    edges(e, 1) = order[unit_edges(e, 1)];
+  }
+  std::vector<Eigen::Triplet<double>> T;
+  for (int i = 0; i < n; ++i) {
+    for (const auto& [k, phi] : binding[i]) {
+      for (int a = 0; a < 4; ++a) T.emplace_back(i, 4 * order[k] + a, phi * D(i, a));
+    }
+  }
+  b->units = units;
+  b->J.resize(n, 4 * units);
+  b->J.setFromTriplets(T.begin(), T.end());
+  b->JT = b->J.transpose();
+  T.clear();
+  for (int e = 0; e < edges.rows(); ++e) {
+    const int i = edges(e, 0), j = edges(e, 1);
+    for (int k = 0; k < 4; ++k) {
+      const double g = k == 3 ? g2 : 1.0;
+      T.emplace_back(4 * i + k, 4 * j + k, -g);
+      T.emplace_back(4 * j + k, 4 * i + k, -g);
+      T.emplace_back(4 * i + k, 4 * i + k, g);
+      T.emplace_back(4 * j + k, 4 * j + k, g);
+    }
+  }
+  b->K.resize(4 * units, 4 * units);
+  b->K.setFromTriplets(T.begin(), T.end());
+  // A pull of 1e-9 (against data weights of about 1) of every map towards the identity: it keeps the
+  // system positive definite where a unit's vertices neither see the scan nor span its map (a graph
+  // node on a curve of vertices, a patch of the template off the scan) and moves nothing measurably.
+  b->hold.resize(4 * units, 4 * units);
+  b->hold.setIdentity();
+  b->hold *= 1e-9;
+  b->identity = Eigen::MatrixXd::Zero(4 * units, 3);
+  for (int k = 0; k < units; ++k) b->identity.block<3, 3>(4 * k, 0).setIdentity();
+}
+}  // namespace
+
 Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   if (Status s = o.Check(); !s.ok()) return s.error();
   if (!in.V || !in.F || !in.scan) return MakeError(ErrorCode::kInvalidArgument, "nicp: missing input");
@@ -113,121 +214,106 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   Eigen::MatrixXd D(n, 4);
   D.leftCols(3) = (V0.rowwise() - centroid) / s;
   D.col(3).setOnes();
-  const Eigen::MatrixXi E = UniqueEdges(*in.F);
   const double g2 = o.gamma * o.gamma;
 
-  // Matrix assembly in a fixed pattern: per vertex a full 4x4 block, per edge two diagonal 4x4
-  // blocks; the data weights only change values.
-  auto assemble = [&](double alpha, double beta, const Eigen::VectorXd& w, Eigen::SparseMatrix<double>* A) {
-    std::vector<Eigen::Triplet<double>> T;
-    T.reserve(static_cast<size_t>(n) * 16 + static_cast<size_t>(E.rows()) * 16);
-    Eigen::VectorXd diag = Eigen::VectorXd::Zero(n);  // stiffness degree
-    for (int e = 0; e < E.rows(); ++e) {
-      int i = E(e, 0), j = E(e, 1);
-      diag[i] += 1;
-      diag[j] += 1;
-      for (int k = 0; k < 4; ++k) {
-        double g = alpha * (k == 3 ? g2 : 1.0);
-        T.emplace_back(4 * i + k, 4 * j + k, -g);
-        T.emplace_back(4 * j + k, 4 * i + k, -g);
-      }
-    }
-    std::vector<double> lmw(n, 0.0);
-    for (int l = 0; l < L; ++l) lmw[in.landmark_vertices[l]] += beta * lw[l];
-    for (int i = 0; i < n; ++i) {
-      double wi = w[i] + lmw[i] + o.tangent_anchor;
-      for (int a = 0; a < 4; ++a) {
-        for (int b = 0; b < 4; ++b) {
-          double v = wi * D(i, a) * D(i, b);
-          if (a == b) v += alpha * diag[i] * (a == 3 ? g2 : 1.0) + 1e-12;
-          T.emplace_back(4 * i + a, 4 * i + b, v);
-        }
-      }
-    }
-    A->resize(4 * n, 4 * n);
-    A->setFromTriplets(T.begin(), T.end());
-  };
-
   NicpResult r;
+  const int levels = static_cast<int>(o.stiffness.size());
+  const int graph_levels = std::min(o.graph_levels, levels);
+  // The bases: the deformation graph's for the first graph_levels levels, the vertices' for the rest.
+  SolveBasis graph, vertices;
+  double graph_alpha_scale = 1.0;
+  auto t_setup = Clock::now();
+  if (graph_levels > 0) {
+    auto g = BuildDeformationGraph(V0, *in.F, o.graph);
+    if (!g.ok()) return g.error();
+    MakeBasis(D, g->binding, g->num_nodes(), g->edges, g2, &graph);
+    r.graph_nodes = g->num_nodes();
+    // The graph's stiffness at the same alpha penalises a smooth field of maps as much as the
+    // vertices' does: for maps varying linearly along the skin an edge's term is (l_e . grad X)^2, so
+    // the two energies differ by the ratio of their sums of squared edge lengths.
+    const Eigen::MatrixXi ME = UniqueEdges(*in.F);
+    double mesh_l2 = 0, graph_l2 = 0;
+    for (int e = 0; e < ME.rows(); ++e) mesh_l2 += (V0.row(ME(e, 0)) - V0.row(ME(e, 1))).squaredNorm();
+    for (int e = 0; e < g->edges.rows(); ++e) {
+      graph_l2 += (V0.row(g->nodes[g->edges(e, 0)]) - V0.row(g->nodes[g->edges(e, 1)])).squaredNorm();
+    }
+    graph_alpha_scale = graph_l2 > 0 ? mesh_l2 / graph_l2 : 1.0;
+  }
+  if (graph_levels < levels) {
+    std::vector<std::vector<std::pair<int, double>>> own(n);
+    for (int i = 0; i < n; ++i) own[i] = {{i, 1.0}};
+    MakeBasis(D, own, n, UniqueEdges(*in.F), g2, &vertices);
+  }
+  r.seconds_setup = Since(t_setup);
+
+  std::vector<double> lmw(n, 0.0);
   Eigen::MatrixXd V = V0;
-  Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver;
-  // Nested dissection (METIS) instead of CHOLMOD's default AMD: on a surface mesh's graph it leaves
-  // less fill (the 11k-vertex template: nnz(L) 4.4 M against 6.0 M, 1.0 against 2.5 GFlop).
-  solver.cholmod().nmethods = 1;
-  solver.cholmod().method[0].ordering = CHOLMOD_METIS;
-  bool analysed = false;
-  Eigen::MatrixXd X;  // the last solution, #4n by 3 (normalised units): the warm start
   Eigen::MatrixXd targets;
   Eigen::VectorXd dist;
   std::vector<char> acc;
-  const int levels = static_cast<int>(o.stiffness.size());
+  Eigen::MatrixXd X;  // the last solution of the current basis, #4m by 3 (normalised units): the warm start
   for (int level = 0; level < levels; ++level) {
-    const double alpha = o.stiffness[level];
+    SolveBasis& b = level < graph_levels ? graph : vertices;
+    if (level == graph_levels) X.resize(0, 3);
+    const double alpha = o.stiffness[level] * (level < graph_levels ? graph_alpha_scale : 1.0);
     const double f = levels > 1 ? double(level) / (levels - 1) : 1.0;
     const double beta = o.landmark_weight + f * (o.landmark_final - o.landmark_weight);
+    std::fill(lmw.begin(), lmw.end(), 0.0);
+    for (int l = 0; l < L; ++l) lmw[in.landmark_vertices[l]] += beta * lw[l];
     for (int step = 0; step < o.max_iterations; ++step) {
       auto t0 = Clock::now();
       Eigen::MatrixXd N = VertexNormals(V, *in.F);
       FindCorrespondences(V, N, *in.scan, o, &targets, &acc, &dist);
       r.seconds_closest += Since(t0);
       t0 = Clock::now();
-      Eigen::VectorXd w(n);
-      for (int i = 0; i < n; ++i) w[i] = acc[i] ? region[i] : 0.0;
-      Eigen::SparseMatrix<double> A;
-      assemble(alpha, beta, w, &A);
-      auto factorize = [&]() -> Status {
-        if (!analysed) {
-          solver.analyzePattern(A);
-          if (solver.info() != Eigen::Success) {
-            // METIS missing from this CHOLMOD build: its default choice (AMD) instead.
-            solver.cholmod().nmethods = 0;
-            solver.analyzePattern(A);
-          }
-          analysed = true;
+      // Per vertex: the weight c_i of its pull and the pull itself, y_i = sum of weight * target
+      // (normalised): data, landmarks and the tangent anchor. A = alpha K + J^T diag(c) J,
+      // B = J^T Y. A vertex without a pull keeps a 1e-12 weight so that A's pattern never changes.
+      Eigen::VectorXd c(n);
+      Eigen::MatrixXd Y = Eigen::MatrixXd::Zero(n, 3);
+      for (int i = 0; i < n; ++i) {
+        const double w = acc[i] ? region[i] : 0.0;
+        c[i] = w + lmw[i] + o.tangent_anchor + 1e-12;
+        if (w > 0) Y.row(i) += w * (targets.row(i) - centroid) / s;
+        if (o.tangent_anchor > 0) {
+          Eigen::RowVector3d a = V0.row(i);
+          if (acc[i]) a += N.row(i) * N.row(i).dot(targets.row(i) - V0.row(i));
+          Y.row(i) += o.tangent_anchor * (a - centroid) / s;
         }
-        solver.factorize(A);
+      }
+      for (int l = 0; l < L; ++l) {
+        const int i = in.landmark_vertices[l];
+        Y.row(i) += beta * lw[l] * (in.landmark_targets.row(l) - centroid) / s;
+      }
+      Eigen::SparseMatrix<double> A = b.JT * c.asDiagonal() * b.J;
+      A += alpha * b.K + b.hold;
+      const Eigen::MatrixXd B = b.JT * Y + b.hold * b.identity;
+      auto factorize = [&]() -> Status {
+        if (!b.analysed) {
+          b.solver.analyzePattern(A);
+          b.analysed = true;
+        }
+        b.solver.factorize(A);
         ++r.factorizations;
-        if (solver.info() != Eigen::Success) {
+        if (b.solver.info() != Eigen::Success) {
           return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
         }
         return OkStatus();
       };
-      Eigen::MatrixXd B = Eigen::MatrixXd::Zero(4 * n, 3);
-      for (int i = 0; i < n; ++i) {
-        if (w[i] > 0) {
-          Eigen::RowVector3d u = (targets.row(i) - centroid) / s;
-          for (int a = 0; a < 4; ++a) B.row(4 * i + a) += w[i] * D(i, a) * u;
-        }
-      }
-      if (o.tangent_anchor > 0) {
-        for (int i = 0; i < n; ++i) {
-          Eigen::RowVector3d a = V0.row(i);
-          if (acc[i]) a += N.row(i) * N.row(i).dot(targets.row(i) - V0.row(i));
-          const Eigen::RowVector3d u = (a - centroid) / s;
-          for (int k = 0; k < 4; ++k) B.row(4 * i + k) += o.tangent_anchor * D(i, k) * u;
-        }
-      }
-      for (int l = 0; l < L; ++l) {
-        int i = in.landmark_vertices[l];
-        Eigen::RowVector3d u = (in.landmark_targets.row(l) - centroid) / s;
-        for (int a = 0; a < 4; ++a) B.row(4 * i + a) += beta * lw[l] * D(i, a) * u;
-      }
       // A level's first step factorises; its later steps differ only where a correspondence was
       // accepted or dropped, so the level's factor preconditions conjugate gradients from the last
       // solution, and a new factor is made only when they do not converge within the cap.
       bool solved = false;
       if (step > 0 && o.refactor_iterations > 0) {
-        int it = PreconditionedCg(A, solver, B, o.solve_tolerance, o.refactor_iterations, &X);
+        int it = PreconditionedCg(A, b.solver, B, o.solve_tolerance, o.refactor_iterations, &X);
         r.cg_iterations += std::abs(it);
         solved = it > 0;
       }
       if (!solved) {
         if (Status fs = factorize(); !fs.ok()) return fs.error();
-        X = solver.solve(B);
+        X = b.solver.solve(B);
       }
-      Eigen::MatrixXd Vn(n, 3);
-      for (int i = 0; i < n; ++i) Vn.row(i) = D.row(i) * X.middleRows(4 * i, 4);
-      Vn = (Vn * s).rowwise() + centroid;
+      Eigen::MatrixXd Vn = ((b.J * X) * s).rowwise() + centroid;
       double motion = (Vn - V).rowwise().norm().maxCoeff();
       V = Vn;
       r.seconds_solve += Since(t0);

@@ -11,12 +11,19 @@
 // where x0_i is the start and n_i the current normal: a_i is the start slid along its normal onto the
 // plane of its correspondence, so the anchor lets the surface move onto the scan but resists sliding
 // along it (which the data cannot see on smooth skin); a_i = x0_i without a correspondence.
-// a sparse 4n by 4n normal system (A^T A) X = A^T B with three right-hand sides; its sparsity pattern
-// does not change, so the symbolic factorisation (METIS nested-dissection ordering + elimination tree)
-// is computed once. Within one alpha the matrix changes only where a correspondence was accepted or
+// Coarse to fine (NicpOptions::graph_levels): the first, stiff levels solve one affine map per node of
+// a deformation graph (deformation_graph.h) instead of one per vertex, X = [X_1; ...; X_m], #4m by 3,
+// and vertex i moves by the blend sum_k phi_ik [v_i 1] X_k of its nodes' maps; the stiffness then
+// runs over the graph's edges. The later levels are per vertex as above.
+// Either way the step is a sparse 4m by 4m normal system A X = B (m units: nodes or vertices) with
+// three right-hand sides, A = J^T diag(c) J + alpha K with J (#n by 4m) the blend, c the per-vertex
+// weights and K the stiffness. Its pattern does not change, so the fill-reducing order is computed
+// once per basis on the #m by #m graph of units (METIS nested dissection) and the system is built in
+// that order. Within one alpha the matrix changes only where a correspondence was accepted or
 // dropped, so the numeric Cholesky (CHOLMOD supernodal LL^T) is done at the level's first step and the
-// later steps solve by conjugate gradients preconditioned with it, from the last solution (exact up to
-// NicpOptions::solve_tolerance; a new factor only when they do not converge). alpha runs through a decreasing schedule;
+// later steps solve by conjugate gradients preconditioned with it, from the last solution (to
+// NicpOptions::solve_tolerance; a new factor only when they do not converge). alpha runs through a
+// decreasing schedule;
 // at each alpha the step repeats until no vertex moves more than converge_mm. beta fades linearly
 // from landmark_weight at the first alpha to landmark_final at the last.
 // Correspondences are dropped (w_i = 0) when farther than max_distance_mm, when the normals differ
@@ -25,13 +32,13 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <functional>
 #include <string>
 #include <vector>
 
 #include "common/base/result.h"
 #include "recon/geom/surface_index.h"
+#include "recon/register/deformation_graph.h"
 
 namespace facerig::recon {
 
@@ -49,6 +56,16 @@ struct NicpOptions {
   double max_distance_mm = 8.0;         // correspondence rejection: distance
   double max_normal_angle_deg = 60.0;   // correspondence rejection: normal angle
   bool reject_boundary = true;          // correspondence rejection: scan boundary
+  // Coarse to fine: the first graph_levels stiffness levels solve one affine map per node of a
+  // deformation graph (deformation_graph.h) instead of one per vertex; a vertex moves by the blend of
+  // its nodes' maps. The stiffness then sums over the graph's edges, alpha scaled by
+  // sum_(mesh edges) l^2 / sum_(graph edges) l^2 (template lengths), so that a smooth field of maps
+  // costs the same at the same alpha (about 0.32 on the template at 10 mm). 0 = every level per vertex
+  // (Amberg). The defaults put the stiff levels (100 .. 5) on a 10 mm graph (about 1,300 nodes on the
+  // 11k-vertex template) and keep the last two per vertex, where landmarks are held at their vertices
+  // and the skin's own shape is fitted.
+  int graph_levels = 5;
+  DeformationGraphOptions graph;
   // The linear solves: a level's first step factorises the normal system; a later step of the level
   // runs conjugate gradients preconditioned by that factor, warm-started from the last solution, to a
   // residual below solve_tolerance times the right-hand side's (dimensionless, per coordinate), and
@@ -66,6 +83,8 @@ struct NicpResult {
   int steps = 0;                     // linear solves done
   int factorizations = 0;            // numeric Cholesky factorisations among them
   int cg_iterations = 0;             // preconditioned CG iterations (each one a solve with the factor)
+  int graph_nodes = 0;               // nodes of the deformation graph (0: not used)
+  double seconds_setup = 0;          // building the graph and the systems' constant parts
   double seconds_closest = 0, seconds_solve = 0;  // where the time went
 };
 

@@ -169,5 +169,41 @@ TEST(Nicp, ReusedFactorMatchesAFactorisationPerStep) {
   EXPECT_LT(diff, 0.05 * reuse.converge_mm);
 }
 
+// The stiff levels on the deformation graph (the default) fit as the per-vertex levels do: both end on
+// the scan, and their mean distance to the true positions differs by less than converge_mm.
+TEST(Nicp, CoarseLevelsOnTheGraphFitAsPerVertexLevelsDo) {
+  const Eigen::MatrixXd& V = Tmpl().mesh.V;
+  const Eigen::MatrixXd N = VertexNormals(V, Tmpl().mesh.F);
+  Eigen::MatrixXd start = V;
+  for (int i = 0; i < V.rows(); ++i) start.row(i) += 1.5 * std::sin(V(i, 0) / 20.0) * N.row(i);
+  NicpInput in;
+  in.V = &start;
+  in.F = &Tmpl().mesh.F;
+  in.scan = &TheScan().index;
+  double err[2];
+  for (int k = 0; k < 2; ++k) {
+    NicpOptions o;
+    if (k == 0) o.graph_levels = 0;
+    auto r = NonRigidIcp(in, o);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    EXPECT_LT(MedianFaceResidual(*r), 0.05) << k;
+    double mean = 0;
+    int n = 0;
+    for (int i = 0; i < V.rows(); ++i) {
+      if (!Tmpl().InFace(i)) continue;
+      mean += (r->V.row(i) - V.row(i)).norm();
+      ++n;
+    }
+    err[k] = mean / n;
+    if (k == 1) {
+      EXPECT_GT(r->graph_nodes, 500);
+      EXPECT_LT(r->graph_nodes, static_cast<int>(V.rows()) / 4);
+    }
+    std::printf("%s: %d steps, mean distance to the true positions %.4f mm\n", k ? "graph levels" : "per vertex",
+                r->steps, err[k]);
+  }
+  EXPECT_LT(std::abs(err[1] - err[0]), NicpOptions().converge_mm);
+}
+
 }  // namespace
 }  // namespace facerig::recon
