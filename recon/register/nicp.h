@@ -61,10 +61,10 @@ struct NicpOptions {
   // its nodes' maps. The stiffness then sums over the graph's edges, alpha scaled by
   // sum_(mesh edges) l^2 / sum_(graph edges) l^2 (template lengths), so that a smooth field of maps
   // costs the same at the same alpha (about 0.32 on the template at 10 mm). 0 = every level per vertex
-  // (Amberg). The defaults put the stiff levels (100 .. 5) on a 10 mm graph (about 1,300 nodes on the
-  // 11k-vertex template) and keep the last two per vertex, where landmarks are held at their vertices
-  // and the skin's own shape is fitted.
-  int graph_levels = 5;
+  // (Amberg). The defaults put all levels but the last (100 .. 2) on a 10 mm graph (about 1,300 nodes
+  // on the 11k-vertex template) and keep the last per vertex, where landmarks are held at their
+  // vertices and the skin's own shape is fitted.
+  int graph_levels = 6;
   DeformationGraphOptions graph;
   // The linear solves: a level's first step factorises the normal system; a later step of the level
   // runs conjugate gradients preconditioned by that factor, warm-started from the last solution, to a

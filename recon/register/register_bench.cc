@@ -49,7 +49,7 @@ void BM_RegisterFromFiles(benchmark::State& state) {
   auto s = testing::MakeSimScan(63, "neutral", 1);
   const fs::path dir = fs::temp_directory_path() / "facerig_register_bench";
   fs::create_directories(dir);
-  if (!WriteMesh(dir / "scan.ply", s.scan).ok() || !WriteLandmarks(dir / "scan_landmarks.txt", s.landmarks_mm).ok()) {
+  if (!WriteMesh(dir / "scan.ply", s.scan).ok() || !WriteLandmarks(dir / "scan_landmarks.json", s.landmarks_mm).ok()) {
     state.SkipWithError("cannot write the scan");
     return;
   }
@@ -61,9 +61,10 @@ void BM_RegisterFromFiles(benchmark::State& state) {
     const auto t0 = std::chrono::steady_clock::now();
     auto tmpl = LoadTemplate();
     auto scan = ReadMesh(dir / "scan.ply");
-    auto lm = ReadLandmarks(dir / "scan_landmarks.txt");
+    auto lm = ReadLandmarks(dir / "scan_landmarks.json");
     if (!tmpl.ok() || !scan.ok() || !lm.ok()) {
-      state.SkipWithError("cannot read the inputs");
+      const Error& e = !tmpl.ok() ? tmpl.error() : !scan.ok() ? scan.error() : lm.error();
+      state.SkipWithError(e.ToString().c_str());
       break;
     }
     SurfaceIndex index(scan->V, scan->F);
