@@ -183,7 +183,7 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
                                   {"nicp", reg->seconds.nicp},
                                   {"nicp_closest_points", reg->nicp.seconds_closest},
                                   {"nicp_solves", reg->nicp.seconds_solve}};
-  if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}); !s.ok()) return s.error();
+  if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}, &index); !s.ok()) return s.error();
   Log()->info("{}: registered in {:.1f} s; coverage {:.3f}, mean residual {:.3f} mm, {}", name, t.s(),
               rep.json["coverage"].get<double>(), rep.json["residual"]["mean_mm"].get<double>(),
               rep.ok() ? "pass" : "FLAGS: " + fmt::format("{}", fmt::join(rep.flags, ",")));

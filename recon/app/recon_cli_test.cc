@@ -105,6 +105,7 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   EXPECT_NE(strict.err.find("--strict-manifold"), std::string::npos) << strict.err;
   EXPECT_GT(j["coverage"].get<double>(), 0.8);
   EXPECT_TRUE(fs::exists(Dir() / "neutral/report_heatmap.png"));
+  EXPECT_TRUE(fs::exists(Dir() / "neutral/report_overlay.png"));  // the TU mesh over the scan
   // The reference surface: its control mesh and coefficients beside the TU mesh, its fit in the report.
   EXPECT_LT(j["reference"]["rms_mm"].get<double>(), 0.1) << j.dump(1);
   std::ifstream ref_in(Dir() / "neutral/reference.json");

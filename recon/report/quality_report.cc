@@ -5,6 +5,7 @@
 
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
+#include "recon/report/overlay.h"
 #include "recon/uvmap/uv_raster.h"
 
 namespace facerig::recon {
@@ -92,10 +93,13 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
 void AddMapStats(QualityReport* r, const std::string& section, const json& stats) { r->json[section] = stats; }
 
 Status WriteQualityReport(const std::filesystem::path& stem, const QualityReport& r, const Template& tmpl,
-                          const Registration& reg, const ReportOptions& o) {
+                          const Registration& reg, const ReportOptions& o, const SurfaceIndex* scan) {
   UvRaster ras = RasterizeUv(reg.tu, o.heatmap_size);
   const int n = o.heatmap_size;
-  std::vector<uint8_t> rgb(static_cast<size_t>(n) * n * 3, 0);
+  const bool have_residual = reg.nicp.residual_mm.size() == tmpl.num_vertices();
+  RgbImage heat;
+  heat.width = heat.height = n;
+  heat.rgb.assign(static_cast<size_t>(n) * n * 3, 0);
   for (int i = 0; i < n * n; ++i) {
     int f = ras.tri[i];
     if (f < 0) continue;
@@ -103,26 +107,33 @@ Status WriteQualityReport(const std::filesystem::path& stem, const QualityReport
     bool any = false;
     for (int k = 0; k < 3; ++k) {
       int v = reg.tu.F(f, k);
-      double rv = reg.nicp.residual_mm.size() == tmpl.num_vertices() ? reg.nicp.residual_mm[v] : -1;
+      double rv = have_residual ? reg.nicp.residual_mm[v] : -1;
       if (rv < 0 || !tmpl.InFace(v)) continue;
       d += ras.bary[i][k] * rv;
       w += ras.bary[i][k];
       any = true;
     }
-    uint8_t* px = &rgb[static_cast<size_t>(i) * 3];
+    uint8_t* px = &heat.rgb[static_cast<size_t>(i) * 3];
     if (!any) {
       px[0] = px[1] = px[2] = 96;
       continue;
     }
-    double t = std::clamp(d / w / o.heatmap_max_mm, 0.0, 1.0);
-    // blue -> green -> red
-    px[0] = static_cast<uint8_t>(255 * std::clamp(2 * t - 1, 0.0, 1.0));
-    px[1] = static_cast<uint8_t>(255 * (1 - std::abs(2 * t - 1)));
-    px[2] = static_cast<uint8_t>(255 * std::clamp(1 - 2 * t, 0.0, 1.0));
+    const auto c = ResidualColour(d / w / o.heatmap_max_mm);
+    std::copy(c.begin(), c.end(), px);
   }
-  auto png = EncodePngRgb8(rgb, n, n);
+  AppendColourBar(&heat, o.heatmap_max_mm, "face residual to the scan (mm), UV layout", "not measured");
+  auto png = EncodePngRgb8(heat.rgb, heat.width, heat.height);
   if (!png.ok()) return png.error();
   if (Status s = AtomicWriteFile(std::filesystem::path(stem.string() + "_heatmap.png"), *png); !s.ok()) return s;
+  if (scan && have_residual) {
+    OverlayOptions oo;
+    oo.residual_max_mm = o.heatmap_max_mm;
+    auto overlay = RenderOverlay(tmpl, reg.tu, reg.nicp.residual_mm, *scan, oo);
+    if (!overlay.ok()) return overlay.error().WithContext("overlay picture");
+    auto opng = EncodePngRgb8(overlay->rgb, overlay->width, overlay->height);
+    if (!opng.ok()) return opng.error();
+    if (Status s = AtomicWriteFile(std::filesystem::path(stem.string() + "_overlay.png"), *opng); !s.ok()) return s;
+  }
   return AtomicWriteFile(std::filesystem::path(stem.string() + ".json"), r.json.dump(1));
 }
 

@@ -12,7 +12,8 @@
 //     guided the fit > max_landmark_mm. Landmarks left out by policy (detected mobile points on an
 //     expression, Registration::landmark_ignored) count as neither.
 // Files: <stem>.json and <stem>_heatmap.png (the face residual painted into the UV layout, 0 mm blue
-// .. heatmap_max_mm red, grey where unmatched, black outside the layout).
+// .. heatmap_max_mm red, grey where unmatched, black outside the layout, with its colour bar below),
+// and <stem>_overlay.png when the scan is given.
 #pragma once
 
 #include <Eigen/Core>
@@ -47,7 +48,8 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
                                 const Eigen::MatrixXd& landmarks, const ReportOptions& options);
 // Adds a displacement / texture section.
 void AddMapStats(QualityReport* report, const std::string& section, const nlohmann::json& stats);
+// With `scan`, also <stem>_overlay.png (overlay.h: the TU mesh over the scan, front and three-quarter).
 Status WriteQualityReport(const std::filesystem::path& stem, const QualityReport& report, const Template& tmpl,
-                          const Registration& reg, const ReportOptions& options);
+                          const Registration& reg, const ReportOptions& options, const SurfaceIndex* scan = nullptr);
 
 }  // namespace facerig::recon
