@@ -182,6 +182,7 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
                                   {"model", reg->seconds.model},
                                   {"nicp", reg->seconds.nicp},
                                   {"nicp_closest_points", reg->nicp.seconds_closest},
+                                  {"nicp_setup", reg->nicp.seconds_setup},
                                   {"nicp_solves", reg->nicp.seconds_solve}};
   if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}, &index); !s.ok()) return s.error();
   Log()->info("{}: registered in {:.1f} s; coverage {:.3f}, mean residual {:.3f} mm, {}", name, t.s(),

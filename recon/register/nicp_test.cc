@@ -151,9 +151,11 @@ TEST(Nicp, ReusedFactorMatchesAFactorisationPerStep) {
   in.scan = &TheScan().index;
   in.landmark_vertices = {chin};
   in.landmark_targets = lm;
-  NicpOptions every;
+  NicpOptions every;  // per vertex at every level: the reuse on the largest system
+  every.graph_levels = 0;
   every.refactor_iterations = 0;
   NicpOptions reuse;
+  reuse.graph_levels = 0;
   auto a = NonRigidIcp(in, every);
   auto b = NonRigidIcp(in, reuse);
   ASSERT_TRUE(a.ok()) << a.error().ToString();
