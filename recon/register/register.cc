@@ -101,6 +101,13 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     if (!dst.row(l).allFinite()) dst.row(l) = src.row(l);  // weight 0 anyway
   }
   Registration r;
+  r.landmark_source = o.landmark_source;
+  r.landmark_scan_distance_mm.assign(lms.rows(), -1);
+  for (int l = 0; l < lms.rows(); ++l) {
+    if (!lms.row(l).allFinite()) continue;
+    const SurfacePoint p = scan.Closest(lms.row(l).transpose(), 50);
+    if (p.found) r.landmark_scan_distance_mm[l] = p.distance;
+  }
   if (expression) {
     r.initial = FitSimilarity(src, dst, w, /*with_scale=*/false);
     r.landmark_used.assign(lms.rows(), 0);

@@ -97,6 +97,10 @@ struct Registration {
   Similarity initial;               // template -> scan from the landmarks
   std::vector<char> landmark_used;  // #68: landmark kept by the robust Procrustes
   std::vector<char> landmark_ignored;  // #68: present but left out by policy (expression_mobile_landmarks)
+  // #68: distance of each given landmark to the scan's surface, mm (-1 missing, or farther than 50 mm):
+  // a landmark off the surface (in a hole, beyond a crop) cannot hold its vertex.
+  std::vector<double> landmark_scan_distance_mm;
+  LandmarkSource landmark_source = LandmarkSource::kDetected;  // how far the landmarks were trusted
   ModelFit model;                   // empty coefficients when skipped
   NicpResult nicp;
   double rigid_rms_mm = 0;          // after rigid ICP

@@ -1,5 +1,7 @@
 #include "recon/report/quality_report.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -10,6 +12,38 @@
 
 namespace facerig::recon {
 using json = nlohmann::json;
+
+const char* LandmarkStatusName(LandmarkStatus s) {
+  switch (s) {
+    case LandmarkStatus::kMissing:
+      return "missing";
+    case LandmarkStatus::kIgnored:
+      return "ignored_by_policy";
+    case LandmarkStatus::kInconsistent:
+      return "inconsistent";
+    case LandmarkStatus::kOffScan:
+      return "off_scan";
+    case LandmarkStatus::kHeld:
+      return "held";
+    case LandmarkStatus::kFaded:
+      return "faded";
+    case LandmarkStatus::kUnexplained:
+      return "unexplained";
+  }
+  return "?";
+}
+
+LandmarkStatus LandmarkStatusOf(const Registration& reg, const Eigen::MatrixXd& lms, int l, double residual_mm,
+                                double held_mm, double off_scan_mm) {
+  auto flag = [l](const std::vector<char>& v) { return l < static_cast<int>(v.size()) && v[l]; };
+  if (!lms.row(l).allFinite()) return LandmarkStatus::kMissing;
+  if (flag(reg.landmark_ignored)) return LandmarkStatus::kIgnored;
+  if (l < static_cast<int>(reg.landmark_used.size()) && !reg.landmark_used[l]) return LandmarkStatus::kInconsistent;
+  const double off = l < static_cast<int>(reg.landmark_scan_distance_mm.size()) ? reg.landmark_scan_distance_mm[l] : 0;
+  if (off < 0 || off > off_scan_mm) return LandmarkStatus::kOffScan;
+  if (reg.landmark_source == LandmarkSource::kDetected) return LandmarkStatus::kFaded;
+  return residual_mm <= held_mm ? LandmarkStatus::kHeld : LandmarkStatus::kUnexplained;
+}
 
 QualityReport MakeQualityReport(const std::string& scan_name, const Template& tmpl, const Registration& reg,
                                 const Eigen::MatrixXd& lms, const ReportOptions& o) {
@@ -43,16 +77,20 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
     bins.push_back({{"from_mm", edges[b]}, {"to_mm", b + 1 < edges.size() ? json(edges[b + 1]) : json("inf")},
                     {"vertices", hist[b]}});
   }
-  json lm = json::array();
-  int dropped = 0, ignored = 0;
+  json lm = json::array(), status = json::array();
+  int dropped = 0, ignored = 0, unexplained = 0;
   double lm_max = 0;  // over the landmarks that guided the fit
   for (int l = 0; l < lms.rows(); ++l) {
     if (!lms.row(l).allFinite()) {
       lm.push_back(nullptr);
+      status.push_back(LandmarkStatusName(LandmarkStatus::kMissing));
       continue;
     }
     const double e = (reg.tu.V.row(tmpl.landmarks[l]) - lms.row(l)).norm();
     lm.push_back(e);
+    const LandmarkStatus st = LandmarkStatusOf(reg, lms, l, e, o.held_landmark_mm, o.off_scan_mm);
+    status.push_back(LandmarkStatusName(st));
+    unexplained += st == LandmarkStatus::kUnexplained;
     if (l < static_cast<int>(reg.landmark_ignored.size()) && reg.landmark_ignored[l]) {
       ++ignored;  // left out by policy: neither a rejection nor a residual to flag
       continue;
@@ -64,13 +102,29 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
   if (mean < 0 || mean > o.max_mean_residual_mm) r.flags.push_back("high_residual");
   if (dropped > o.max_dropped_landmarks) r.flags.push_back("landmarks_dropped");
   if (lm_max > o.max_landmark_mm) r.flags.push_back("landmark_far");
+  if (unexplained > 0) r.flags.push_back("landmark_not_held");
   r.json = {
       {"scan", scan_name},
       {"unit", "mm"},
       {"face_vertices", face},
       {"coverage", coverage},
       {"residual", {{"mean_mm", mean}, {"p95_mm", p95}, {"unmatched_vertices", unmatched}, {"histogram", bins}}},
-      {"landmarks", {{"residual_mm", lm}, {"max_mm", lm_max}, {"dropped", dropped}, {"ignored_by_policy", ignored}}},
+      {"landmarks",
+       {{"residual_mm", lm},
+        {"max_mm", lm_max},
+        {"dropped", dropped},
+        {"ignored_by_policy", ignored},
+        {"status", status},
+        {"status_meaning",
+         {{"held", fmt::format("annotated; its vertex within {} mm", o.held_landmark_mm)},
+          {"faded", "detected: its term fades during NICP, the vertex follows the surface"},
+          {"inconsistent", "dropped by the robust landmark fit: far from where the other landmarks put it"},
+          {"off_scan",
+           fmt::format("farther than {} mm from the scan's surface (a hole, beyond a crop)", o.off_scan_mm)},
+          {"ignored_by_policy", "a detector's mobile point on an expression (recon register --expression-landmarks)"},
+          {"missing", "not given"},
+          {"unexplained", "annotated, on the scan, used, and its vertex not held: flags landmark_not_held"}}},
+        {"unexplained", unexplained}}},
       {"stages",
        {{"landmark_scale", reg.initial.scale},
         {"rigid_rms_mm", reg.rigid_rms_mm},

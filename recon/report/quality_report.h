@@ -9,7 +9,8 @@
 //   displacement / texture: valid fractions when given;
 //   failure flags: coverage < min_coverage, face residual mean > max_mean_residual_mm, more than
 //     max_dropped_landmarks landmarks dropped (rejected as outliers), any residual of a landmark that
-//     guided the fit > max_landmark_mm. Landmarks left out by policy (detected mobile points on an
+//     guided the fit > max_landmark_mm, any annotated landmark not held without a reason
+//     ("landmark_not_held", LandmarkStatus::kUnexplained). Landmarks left out by policy (detected mobile points on an
 //     expression, Registration::landmark_ignored) count as neither.
 // Files: <stem>.json and <stem>_heatmap.png (the face residual painted into the UV layout, 0 mm blue
 // .. heatmap_max_mm red, grey where unmatched, black outside the layout, with its colour bar below),
@@ -28,7 +29,26 @@
 
 namespace facerig::recon {
 
+// Why each landmark's TU vertex is where it is (report.json "landmarks.status"): a landmark given as
+// exact (LandmarkSource::kAnnotated) holds its vertex within held_landmark_mm unless one of the reasons
+// applies; a vertex that left its landmark without one is kUnexplained and flags "landmark_not_held".
+enum class LandmarkStatus {
+  kMissing,       // not given
+  kIgnored,       // given, left out by policy (a detector's mobile point on an expression)
+  kInconsistent,  // given, dropped by the robust landmark fit: far from where the others put it
+  kOffScan,       // given, farther than off_scan_mm from the scan's surface (a hole, beyond a crop)
+  kHeld,          // annotated, its vertex within held_landmark_mm
+  kFaded,         // detected: its term fades during NICP, the vertex follows the surface
+  kUnexplained,   // annotated, on the scan, used, and its vertex farther than held_landmark_mm
+};
+const char* LandmarkStatusName(LandmarkStatus s);
+// The status of landmark l of `reg` given `landmarks` (#68 by 3 mm) and the TU vertex's distance to it.
+LandmarkStatus LandmarkStatusOf(const Registration& reg, const Eigen::MatrixXd& landmarks, int l, double residual_mm,
+                                double held_landmark_mm, double off_scan_mm);
+
 struct ReportOptions {
+  double held_landmark_mm = 1.0;  // an annotated landmark's vertex within this is held (issue #13's bar), mm
+  double off_scan_mm = 1.0;       // a landmark farther than this from the scan's surface is off it, mm
   double min_coverage = 0.8;
   double max_mean_residual_mm = 0.3;
   int max_dropped_landmarks = 8;
