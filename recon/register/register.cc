@@ -14,8 +14,9 @@ namespace facerig::recon {
 
 Status RegisterOptions::Check() const {
   if (Status s = nicp.Check(); !s.ok()) return s;
-  if (rigid_iterations < 0 || !(rigid_max_distance_mm > 0) || face_weight < 0 || head_neck_weight < 0 ||
-      contour_landmark_weight < 0 || !(landmark_outlier_mm > 0) || !(expression_tangent_anchor >= 0)) {
+  if (rigid_iterations < 0 || rigid_stride < 1 || !(rigid_max_distance_mm > 0) || face_weight < 0 ||
+      head_neck_weight < 0 || contour_landmark_weight < 0 || !(landmark_outlier_mm > 0) ||
+      !(expression_tangent_anchor >= 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "register: options out of range");
   }
   return OkStatus();
@@ -132,12 +133,14 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
 
   // 2. Rigid ICP on the face region.
   std::vector<int> face;
-  for (int i = 0; i < n; ++i) {
-    if (tmpl.InFace(i)) face.push_back(i);
+  for (int i = 0, k = 0; i < n; ++i) {
+    if (tmpl.InFace(i) && k++ % o.rigid_stride == 0) face.push_back(i);
   }
   NicpOptions co = o.nicp;
   co.max_distance_mm = o.rigid_max_distance_mm;
+  int rigid_steps = 0;
   for (int it = 0; it < o.rigid_iterations; ++it) {
+    ++rigid_steps;
     Eigen::MatrixXd N = VertexNormals(V, tmpl.mesh.F);
     Eigen::MatrixXd P(face.size(), 3), Q(face.size(), 3), Nf(face.size(), 3);
     for (size_t k = 0; k < face.size(); ++k) {
@@ -164,7 +167,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     double move = (step.R - Eigen::Matrix3d::Identity()).norm() * 100 + step.t.norm() + std::abs(step.scale - 1) * 100;
     if (move < 0.005) break;
   }
-  say(fmt::format("rigid ICP: rms {:.3f} mm", r.rigid_rms_mm));
+  say(fmt::format("rigid ICP: rms {:.3f} mm, {} steps", r.rigid_rms_mm, rigid_steps));
   lap(&r.seconds.rigid);
   if (expression) {
     // Landmarks far from the aligned start (a detector's wrong point, not the expression's motion) do

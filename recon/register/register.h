@@ -68,6 +68,8 @@ struct RegisterOptions {
   bool use_model = true;            // run it (neutral scans; needs the template's identity modes)
   NicpOptions nicp;                 // the non-rigid stage
   int rigid_iterations = 30;        // rigid ICP steps at most
+  int rigid_stride = 4;             // rigid ICP uses every rigid_stride-th face vertex (1 = all): a
+                                    // similarity has 7 unknowns, 2,350 points fix it as well as 9,400
   bool rigid_scale = true;          // let rigid ICP adjust scale (neutral only; expressions keep it)
   double rigid_max_distance_mm = 15;  // rigid ICP correspondence cut-off
   double face_weight = 1.0;         // NICP data weight of face vertices

@@ -254,6 +254,9 @@ TEST(Register, BadInputsAreClearErrors) {
   RegisterOptions bad;
   bad.nicp.stiffness = {1, 10};
   EXPECT_FALSE(RegisterScan(Tmpl(), index, s.landmarks_mm, bad).ok());
+  RegisterOptions no_stride;
+  no_stride.rigid_stride = 0;
+  EXPECT_FALSE(RegisterScan(Tmpl(), index, s.landmarks_mm, no_stride).ok());
 }
 
 }  // namespace
