@@ -5,21 +5,12 @@
 #include <cmath>
 
 #include "recon/geom/subdivide.h"
+#include "recon/testing/skin_template.h"
 
 namespace facerig::recon {
 namespace {
 
-const Template& Tmpl() {
-  static Template* t = [] {
-    TemplateOptions o;
-    o.expressions = false;
-    o.identities = 3;
-    auto r = LoadTemplate(o);
-    if (!r.ok()) throw std::runtime_error(r.error().ToString());
-    return new Template(std::move(*r));
-  }();
-  return *t;
-}
+const Template& Tmpl() { return testing::SkinTemplate(3); }
 
 // A scan that is the model itself at coefficients `c` (a subdivided copy, so that closest points are
 // not the model's own vertices), moved by `cam_from_model`.

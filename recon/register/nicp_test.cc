@@ -7,21 +7,12 @@
 #include "recon/geom/subdivide.h"
 #include "recon/geom/topology.h"
 #include "recon/template/template.h"
+#include "recon/testing/skin_template.h"
 
 namespace facerig::recon {
 namespace {
 
-const Template& Tmpl() {
-  static Template* t = [] {
-    TemplateOptions o;
-    o.expressions = false;
-    o.identities = 0;
-    auto r = LoadTemplate(o);
-    if (!r.ok()) throw std::runtime_error(r.error().ToString());
-    return new Template(std::move(*r));
-  }();
-  return *t;
-}
+const Template& Tmpl() { return testing::SkinTemplate(); }
 
 // The scan: the template's own surface, sampled finer (so that closest points are not its vertices).
 struct Scan {

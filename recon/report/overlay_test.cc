@@ -4,20 +4,12 @@
 
 #include <Eigen/Geometry>
 
+#include "recon/testing/skin_template.h"
+
 namespace facerig::recon {
 namespace {
 
-const Template& Tmpl() {
-  static Template* t = [] {
-    TemplateOptions o;
-    o.expressions = false;
-    o.identities = 0;
-    auto r = LoadTemplate(o);
-    if (!r.ok()) throw std::runtime_error(r.error().ToString());
-    return new Template(std::move(*r));
-  }();
-  return *t;
-}
+const Template& Tmpl() { return testing::SkinTemplate(); }
 
 struct Counts {
   int scan = 0, colour = 0, grey_edge = 0;
