@@ -36,10 +36,15 @@ Sheet MakeSheet() {
   return s;
 }
 
+DeformationGraphOptions SpacedAt(double spacing_mm) {
+  DeformationGraphOptions o;
+  o.spacing_mm = spacing_mm;
+  return o;
+}
+
 TEST(DeformationGraph, CoversTheSurfaceAndBindsEveryVertex) {
   const Sheet s = MakeSheet();
-  DeformationGraphOptions o;
-  o.spacing_mm = 6;
+  const DeformationGraphOptions o = SpacedAt(6);
   auto g = BuildDeformationGraph(s.V, s.F, o);
   ASSERT_TRUE(g.ok()) << g.error().ToString();
   // Disks of radius spacing around the nodes cover the sheet, so m >= 61^2 / (pi 6^2) = 33; disks of
@@ -80,8 +85,7 @@ TEST(DeformationGraph, CoversTheSurfaceAndBindsEveryVertex) {
 // 20 mm and more for x in 25..35, farther than the propagation radius (2.5 x 6 = 15 mm).
 TEST(DeformationGraph, DoesNotBindAcrossACut) {
   const Sheet s = MakeSheet();
-  DeformationGraphOptions o;
-  o.spacing_mm = 6;
+  const DeformationGraphOptions o = SpacedAt(6);
   auto g = BuildDeformationGraph(s.V, s.F, o);
   ASSERT_TRUE(g.ok()) << g.error().ToString();
   int checked = 0;

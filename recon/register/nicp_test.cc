@@ -33,6 +33,18 @@ double MedianFaceResidual(const NicpResult& r) {
   return res[res.size() / 2];
 }
 
+// Mean over the face vertices of |A_i - B_i| (mm).
+double MeanFaceDistance(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
+  double sum = 0;
+  int n = 0;
+  for (int i = 0; i < A.rows(); ++i) {
+    if (!Tmpl().InFace(i)) continue;
+    sum += (A.row(i) - B.row(i)).norm();
+    ++n;
+  }
+  return sum / n;
+}
+
 Result<NicpResult> RunNicp(const Eigen::MatrixXd& start, double anchor, const std::vector<int>& lm_vertices = {},
                            const Eigen::MatrixXd& lm_targets = Eigen::MatrixXd(0, 3)) {
   NicpInput in;
@@ -55,14 +67,7 @@ TEST(Nicp, TangentAnchorLetsTheSurfaceOntoTheScan) {
   for (double anchor : {0.0, 0.3}) {
     auto r = RunNicp(start, anchor);
     ASSERT_TRUE(r.ok()) << r.error().ToString();
-    double mean = 0;
-    int n = 0;
-    for (int i = 0; i < V.rows(); ++i) {
-      if (!Tmpl().InFace(i)) continue;
-      mean += (r->V.row(i) - V.row(i)).norm();
-      ++n;
-    }
-    mean /= n;
+    const double mean = MeanFaceDistance(r->V, V);
     std::printf("anchor %.1f: median residual %.4f mm, mean distance to the true positions %.3f mm\n", anchor,
                 MedianFaceResidual(*r), mean);
     EXPECT_LT(MedianFaceResidual(*r), 0.05) << anchor;
@@ -180,14 +185,7 @@ TEST(Nicp, CoarseLevelsOnTheGraphFitAsPerVertexLevelsDo) {
     auto r = NonRigidIcp(in, o);
     ASSERT_TRUE(r.ok()) << r.error().ToString();
     EXPECT_LT(MedianFaceResidual(*r), 0.05) << k;
-    double mean = 0;
-    int n = 0;
-    for (int i = 0; i < V.rows(); ++i) {
-      if (!Tmpl().InFace(i)) continue;
-      mean += (r->V.row(i) - V.row(i)).norm();
-      ++n;
-    }
-    err[k] = mean / n;
+    err[k] = MeanFaceDistance(r->V, V);
     if (k == 1) {
       EXPECT_GT(r->graph_nodes, 500);
       EXPECT_LT(r->graph_nodes, static_cast<int>(V.rows()) / 4);
