@@ -160,6 +160,10 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
     const bool robust = o.robust_scale_mm > 0 && it >= o.iterations / 2;
     double sq = 0;
     int used = 0;
+    // The data rows, each scaled by the square root of its weight: H += A^T A and g += A^T b as one
+    // matrix product (BLAS 3) instead of a rank-1 update per vertex.
+    Eigen::MatrixXd Ad(face.size(), u);
+    Eigen::VectorXd bd(face.size());
     for (size_t k = 0; k < face.size(); ++k) {
       if (!hit[k].found) continue;
       const int i = face[k];
@@ -174,11 +178,15 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       double r = nm.dot(xbar - hit[k].point);
       const double wi = tmpl.InFace(i) ? inv_d2 : o.head_neck_weight * inv_d2;
       const double wr = robust ? wi / (1 + (r / o.robust_scale_mm) * (r / o.robust_scale_mm)) : wi;
-      H.noalias() += wr * a.transpose() * a;
-      g.noalias() += wr * b * a.transpose();
+      const double sw = std::sqrt(wr);
+      Ad.row(used) = sw * a;
+      bd[used] = sw * b;
       sq += r * r;
       ++used;
     }
+    H.selfadjointView<Eigen::Lower>().rankUpdate(Ad.topRows(used).transpose());
+    H = Eigen::MatrixXd(H.selfadjointView<Eigen::Lower>());
+    g.noalias() += Ad.topRows(used).transpose() * bd.head(used);
     if (used < 100) return MakeError(ErrorCode::kFailedPrecondition, "model fit: the scan does not overlap the face");
     for (int l = 0; l < lms.rows(); ++l) {
       if (!(lw.size() == lms.rows() && lw[l] > 0) || !lms.row(l).allFinite()) continue;
