@@ -134,6 +134,8 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
   fit.pose = initial;
   fit.pose.scale = 1;  // the modes carry head size
   Eigen::MatrixXd S = model.Shape(fit.coefficients);  // current shape, model frame
+  Eigen::MatrixXd Ad(face.size(), m + 6);             // the weighted data rows of one iteration (below)
+  Eigen::VectorXd bd(face.size());
   for (int it = 0; it < o.iterations; ++it) {
     Eigen::MatrixXd X = fit.pose.Apply(S);
     Eigen::MatrixXd N = VertexNormals(X, tmpl.mesh.F);
@@ -162,8 +164,6 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
     int used = 0;
     // The data rows, each scaled by the square root of its weight: H += A^T A and g += A^T b as one
     // matrix product (BLAS 3) instead of a rank-1 update per vertex.
-    Eigen::MatrixXd Ad(face.size(), u);
-    Eigen::VectorXd bd(face.size());
     for (size_t k = 0; k < face.size(); ++k) {
       if (!hit[k].found) continue;
       const int i = face[k];

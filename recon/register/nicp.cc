@@ -99,17 +99,14 @@ int PreconditionedCg(const Eigen::SparseMatrix<double>& A, const Factor& P, cons
   }
   return -max_iterations;
 }
-}  // namespace
 
-namespace {
 // One way of solving the levels: the unknowns are one affine map (4 by 3) per unit, a vertex of the
 // template or a node of a deformation graph. J (#n by 4m) maps the stacked maps X (#4m by 3) to the
 // vertices' normalised positions, row i = sum_k phi_ik (e_k (x) [v_i 1]); K (#4m by 4m) is the
 // stiffness sum over the units' edges of |G (X_a - X_b)|_F^2 without alpha.
 struct SolveBasis {
   Eigen::SparseMatrix<double> J, K, JT, hold;
-  Eigen::MatrixXd identity;  // #4m by 3: every unit's map the identity
-  int units = 0;
+  Eigen::MatrixXd hold_rhs;  // #4m by 3: hold times every unit's map at the identity
   Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver;
   bool analysed = false;
 };
@@ -150,6 +147,8 @@ std::vector<int> UnitOrder(int units, const Eigen::MatrixXi& edges, cholmod_comm
   return position;
 }
 
+constexpr double kHold = 1e-9;
+
 void MakeBasis(const Eigen::MatrixXd& D, const std::vector<std::vector<std::pair<int, double>>>& binding, int units,
                const Eigen::MatrixXi& unit_edges, double g2, SolveBasis* b) {
   const int n = static_cast<int>(D.rows());
@@ -170,7 +169,6 @@ void MakeBasis(const Eigen::MatrixXd& D, const std::vector<std::vector<std::pair
       for (int a = 0; a < 4; ++a) T.emplace_back(i, 4 * order[k] + a, phi * D(i, a));
     }
   }
-  b->units = units;
   b->J.resize(n, 4 * units);
   b->J.setFromTriplets(T.begin(), T.end());
   b->JT = b->J.transpose();
@@ -187,14 +185,14 @@ void MakeBasis(const Eigen::MatrixXd& D, const std::vector<std::vector<std::pair
   }
   b->K.resize(4 * units, 4 * units);
   b->K.setFromTriplets(T.begin(), T.end());
-  // A pull of 1e-9 (against data weights of about 1) of every map towards the identity: it keeps the
+  // A pull of kHold = 1e-9 (against data weights of about 1) of every map towards the identity: it keeps the
   // system positive definite where a unit's vertices neither see the scan nor span its map (a graph
   // node on a curve of vertices, a patch of the template off the scan) and moves nothing measurably.
   b->hold.resize(4 * units, 4 * units);
   b->hold.setIdentity();
-  b->hold *= 1e-9;
-  b->identity = Eigen::MatrixXd::Zero(4 * units, 3);
-  for (int k = 0; k < units; ++k) b->identity.block<3, 3>(4 * k, 0).setIdentity();
+  b->hold *= kHold;
+  b->hold_rhs = Eigen::MatrixXd::Zero(4 * units, 3);
+  for (int k = 0; k < units; ++k) b->hold_rhs.block<3, 3>(4 * k, 0).diagonal().setConstant(kHold);
 }
 }  // namespace
 
@@ -223,6 +221,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   SolveBasis graph, vertices;
   double graph_alpha_scale = 1.0;
   auto t_setup = Clock::now();
+  const Eigen::MatrixXi mesh_edges = UniqueEdges(*in.F);
   if (graph_levels > 0) {
     auto g = BuildDeformationGraph(V0, *in.F, o.graph);
     if (!g.ok()) return g.error();
@@ -231,9 +230,10 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
     // The graph's stiffness at the same alpha penalises a smooth field of maps as much as the
     // vertices' does: for maps varying linearly along the skin an edge's term is (l_e . grad X)^2, so
     // the two energies differ by the ratio of their sums of squared edge lengths.
-    const Eigen::MatrixXi ME = UniqueEdges(*in.F);
     double mesh_l2 = 0, graph_l2 = 0;
-    for (int e = 0; e < ME.rows(); ++e) mesh_l2 += (V0.row(ME(e, 0)) - V0.row(ME(e, 1))).squaredNorm();
+    for (int e = 0; e < mesh_edges.rows(); ++e) {
+      mesh_l2 += (V0.row(mesh_edges(e, 0)) - V0.row(mesh_edges(e, 1))).squaredNorm();
+    }
     for (int e = 0; e < g->edges.rows(); ++e) {
       graph_l2 += (V0.row(g->nodes[g->edges(e, 0)]) - V0.row(g->nodes[g->edges(e, 1)])).squaredNorm();
     }
@@ -242,7 +242,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   if (graph_levels < levels) {
     std::vector<std::vector<std::pair<int, double>>> own(n);
     for (int i = 0; i < n; ++i) own[i] = {{i, 1.0}};
-    MakeBasis(D, own, n, UniqueEdges(*in.F), g2, &vertices);
+    MakeBasis(D, own, n, mesh_edges, g2, &vertices);
   }
   r.seconds_setup = Since(t_setup);
 
@@ -287,19 +287,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
       }
       Eigen::SparseMatrix<double> A = b.JT * c.asDiagonal() * b.J;
       A += alpha * b.K + b.hold;
-      const Eigen::MatrixXd B = b.JT * Y + b.hold * b.identity;
-      auto factorize = [&]() -> Status {
-        if (!b.analysed) {
-          b.solver.analyzePattern(A);
-          b.analysed = true;
-        }
-        b.solver.factorize(A);
-        ++r.factorizations;
-        if (b.solver.info() != Eigen::Success) {
-          return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
-        }
-        return OkStatus();
-      };
+      const Eigen::MatrixXd B = b.JT * Y + b.hold_rhs;
       // A level's first step factorises; its later steps differ only where a correspondence was
       // accepted or dropped, so the level's factor preconditions conjugate gradients from the last
       // solution, and a new factor is made only when they do not converge within the cap.
@@ -310,7 +298,15 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
         solved = it > 0;
       }
       if (!solved) {
-        if (Status fs = factorize(); !fs.ok()) return fs.error();
+        if (!b.analysed) {
+          b.solver.analyzePattern(A);
+          b.analysed = true;
+        }
+        b.solver.factorize(A);
+        ++r.factorizations;
+        if (b.solver.info() != Eigen::Success) {
+          return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
+        }
         X = b.solver.solve(B);
       }
       Eigen::MatrixXd Vn = ((b.J * X) * s).rowwise() + centroid;

@@ -3,12 +3,12 @@
 #include <fmt/format.h>
 
 #include <Eigen/Geometry>
-#include <Eigen/LU>
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "recon/register/similarity.h"
 
 namespace facerig::recon {
 
@@ -36,24 +36,16 @@ void Text(RgbImage* img, const std::string& s, int x, int y, double scale = 0.45
   cv::putText(m, s, cv::Point(x, y), cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(235, 235, 235), 1, cv::LINE_AA);
 }
 
-// The template's axes in the TU mesh's frame: the rotation of the best rigid fit of the template's face
-// vertices onto the TU mesh's (Kabsch), and the TU face's centroid.
-void FaceFrame(const Template& tmpl, const Mesh& tu, Eigen::Matrix3d* R, Eigen::Vector3d* centre) {
+// The rotation of the best rigid fit (Umeyama, similarity.h) of the template's face vertices onto the
+// TU mesh's: the template's axes in the TU mesh's frame.
+Eigen::Matrix3d FaceRotation(const Template& tmpl, const Mesh& tu) {
   const std::vector<int>& ids = tmpl.face_vertices;
-  Eigen::Vector3d cp = Eigen::Vector3d::Zero(), cq = Eigen::Vector3d::Zero();
-  for (int v : ids) {
-    cp += tmpl.mesh.V.row(v).transpose();
-    cq += tu.V.row(v).transpose();
+  Eigen::MatrixXd src(ids.size(), 3), dst(ids.size(), 3);
+  for (size_t k = 0; k < ids.size(); ++k) {
+    src.row(k) = tmpl.mesh.V.row(ids[k]);
+    dst.row(k) = tu.V.row(ids[k]);
   }
-  cp /= static_cast<double>(ids.size());
-  cq /= static_cast<double>(ids.size());
-  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
-  for (int v : ids) H += (tmpl.mesh.V.row(v).transpose() - cp) * (tu.V.row(v).transpose() - cq).transpose();
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
-  D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
-  *R = svd.matrixV() * D * svd.matrixU().transpose();
-  *centre = cq;
+  return FitSimilarity(src, dst, {}, /*with_scale=*/false).R;
 }
 
 }  // namespace
@@ -98,9 +90,7 @@ Result<RgbImage> RenderOverlay(const Template& tmpl, const Mesh& tu, const Eigen
     return MakeError(ErrorCode::kInvalidArgument, "overlay: the TU mesh does not have the template's vertices");
   }
   if (residual_mm.size() != n) return MakeError(ErrorCode::kInvalidArgument, "overlay: one residual per TU vertex");
-  Eigen::Matrix3d R;
-  Eigen::Vector3d centre;
-  FaceFrame(tmpl, tu, &R, &centre);
+  const Eigen::Matrix3d R = FaceRotation(tmpl, tu);
   const Eigen::Vector3d front = R.col(2), up = R.col(1);  // the template looks along +z, +y up
   SurfaceIndex tu_index(tu.V, tu.F);
   const double far = 2 * (tu.V.colwise().maxCoeff() - tu.V.colwise().minCoeff()).norm();

@@ -2,7 +2,7 @@
 // from the front and at three-quarter, and the colour bar every residual picture carries.
 //
 // Views: orthographic, along the template's own axes carried into the scan's frame (the rotation of
-// the best rigid fit, Kabsch, of the template's face vertices onto the TU mesh's), so a scan in any
+// the best rigid fit, Umeyama, of the template's face vertices onto the TU mesh's), so a scan in any
 // pose is seen from the face's front; view k looks at the face from yaw_deg[k] about its up axis. Each
 // pixel is one ray (Embree, SurfaceIndex::Rays) against the scan and the TU mesh: the scan is shaded
 // grey (headlight Lambert), the TU mesh's edges are drawn where the TU surface is not hidden behind the

@@ -35,9 +35,8 @@ const char* LandmarkStatusName(LandmarkStatus s) {
 
 LandmarkStatus LandmarkStatusOf(const Registration& reg, const Eigen::MatrixXd& lms, int l, double residual_mm,
                                 double held_mm, double off_scan_mm) {
-  auto flag = [l](const std::vector<char>& v) { return l < static_cast<int>(v.size()) && v[l]; };
   if (!lms.row(l).allFinite()) return LandmarkStatus::kMissing;
-  if (flag(reg.landmark_ignored)) return LandmarkStatus::kIgnored;
+  if (l < static_cast<int>(reg.landmark_ignored.size()) && reg.landmark_ignored[l]) return LandmarkStatus::kIgnored;
   if (l < static_cast<int>(reg.landmark_used.size()) && !reg.landmark_used[l]) return LandmarkStatus::kInconsistent;
   const double off = l < static_cast<int>(reg.landmark_scan_distance_mm.size()) ? reg.landmark_scan_distance_mm[l] : 0;
   if (off < 0 || off > off_scan_mm) return LandmarkStatus::kOffScan;
@@ -91,11 +90,11 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
     const LandmarkStatus st = LandmarkStatusOf(reg, lms, l, e, o.held_landmark_mm, o.off_scan_mm);
     status.push_back(LandmarkStatusName(st));
     unexplained += st == LandmarkStatus::kUnexplained;
-    if (l < static_cast<int>(reg.landmark_ignored.size()) && reg.landmark_ignored[l]) {
+    if (st == LandmarkStatus::kIgnored) {
       ++ignored;  // left out by policy: neither a rejection nor a residual to flag
       continue;
     }
-    if (l < static_cast<int>(reg.landmark_used.size()) && !reg.landmark_used[l]) ++dropped;
+    dropped += st == LandmarkStatus::kInconsistent;
     lm_max = std::max(lm_max, e);
   }
   if (coverage < o.min_coverage) r.flags.push_back("low_coverage");
