@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
+#include "common/base/parallel.h"
 #include "common/fs/atomic_file.h"
 
 namespace facerig {
@@ -176,14 +177,22 @@ Result<IctModel> LoadIctModel(const fs::path& dir, const IctLoadOptions& opt) {
   m.landmarks = idx["idx_to_landmark_verts"].get<std::vector<int>>();
   m.expression_names = idx["expressions"].get<std::vector<std::string>>();
   if (m.landmarks.size() != 68) return MakeError(ErrorCode::kCorrupt, "vertex_indices.json: expected 68 landmarks");
-  for (int i = 0; i < std::min(opt.identities, 100); ++i) {
-    FR_ASSIGN_OR_RETURN(auto d, LoadDelta(fx / fmt::format("identity{:03d}.obj", i), m.neutral));
-    m.identity.push_back(std::move(d));
-  }
+  // The 100 identity and 53 expression files (about 110 MB of text) are parsed on every core; the
+  // first failure in file order is the one reported.
+  std::vector<fs::path> files;
+  const int identities = std::min(opt.identities, 100);
+  for (int i = 0; i < identities; ++i) files.push_back(fx / fmt::format("identity{:03d}.obj", i));
   if (opt.expressions) {
-    for (const auto& name : m.expression_names) {
-      FR_ASSIGN_OR_RETURN(auto d, LoadDelta(fx / (name + ".obj"), m.neutral));
-      m.expression[name] = std::move(d);
+    for (const auto& name : m.expression_names) files.push_back(fx / (name + ".obj"));
+  }
+  std::vector<Result<Eigen::MatrixXf>> deltas(files.size(), MakeError(ErrorCode::kInternal, "not loaded"));
+  ParallelFor(static_cast<int>(files.size()), [&](int k) { deltas[k] = LoadDelta(files[k], m.neutral); });
+  for (size_t k = 0; k < files.size(); ++k) {
+    if (!deltas[k].ok()) return deltas[k].error();
+    if (static_cast<int>(k) < identities) {
+      m.identity.push_back(std::move(*deltas[k]));
+    } else {
+      m.expression[m.expression_names[k - identities]] = std::move(*deltas[k]);
     }
   }
   return m;

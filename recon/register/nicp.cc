@@ -4,6 +4,7 @@
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Sparse>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -104,11 +105,46 @@ int PreconditionedCg(const Eigen::SparseMatrix<double>& A, const Factor& P, cons
 // template or a node of a deformation graph. J (#n by 4m) maps the stacked maps X (#4m by 3) to the
 // vertices' normalised positions, row i = sum_k phi_ik (e_k (x) [v_i 1]); K (#4m by 4m) is the
 // stiffness sum over the units' edges of |G (X_a - X_b)|_F^2 without alpha.
+// A = J^T diag(c) J + alpha K + hold keeps one pattern, so it is assembled in place: its values are
+// alpha K + hold (precomputed, aligned with A's storage) plus each vertex's c_i (phi phi^T) (x) (d d^T),
+// the 4 by 4 blocks of its units' pairs written at precomputed offsets (no sparse product per step).
 struct SolveBasis {
-  Eigen::SparseMatrix<double> J, K, JT, hold;
+  Eigen::SparseMatrix<double> J, JT;
+  Eigen::SparseMatrix<double> A;          // #4m by #4m, both triangles: the pattern; values set by Assemble
+  Eigen::VectorXd k_values, hold_values;  // K's and the hold's values in A's storage order
+  // Per vertex i, in binding order: its units' positions (order applied) and weights, and for every
+  // pair (p, q) of its units and column a of unit p's block, the offset in A's values of the entry
+  // (row 4 unit_q, column 4 unit_p + a); rows 4 unit_q + b follow it.
+  std::vector<int> vertex_begin;  // #n + 1 into units/phi
+  std::vector<int> units;
+  std::vector<double> phi;
+  std::vector<int> offset_begin;  // #n + 1 into offsets
+  std::vector<int> offsets;
   Eigen::MatrixXd hold_rhs;  // #4m by 3: hold times every unit's map at the identity
   Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> solver;
   bool analysed = false;
+  // A's values for the per-vertex weights c (#n) and stiffness alpha; D #n by 4 (homogeneous, normalised).
+  void Assemble(const Eigen::MatrixXd& D, const Eigen::VectorXd& c, double alpha) {
+    Eigen::Map<Eigen::VectorXd> values(A.valuePtr(), A.nonZeros());
+    values = alpha * k_values + hold_values;
+    double* v = A.valuePtr();
+    const int n = static_cast<int>(D.rows());
+    for (int i = 0; i < n; ++i) {
+      const int b0 = vertex_begin[i], nb = vertex_begin[i + 1] - b0;
+      const Eigen::Vector4d d = D.row(i).transpose();
+      const Eigen::Matrix4d dd = c[i] * d * d.transpose();
+      const int* off = offsets.data() + offset_begin[i];
+      for (int p = 0; p < nb; ++p) {
+        for (int q = 0; q < nb; ++q) {
+          const double w = phi[b0 + p] * phi[b0 + q];
+          for (int a = 0; a < 4; ++a, ++off) {
+            double* col = v + *off;
+            for (int bb = 0; bb < 4; ++bb) col[bb] += w * dd(bb, a);
+          }
+        }
+      }
+    }
+  }
 };
 
 // A fill-reducing order of the units: CHOLMOD's analysis (METIS nested dissection, then the
@@ -172,25 +208,88 @@ void MakeBasis(const Eigen::MatrixXd& D, const std::vector<std::vector<std::pair
   b->J.resize(n, 4 * units);
   b->J.setFromTriplets(T.begin(), T.end());
   b->JT = b->J.transpose();
-  T.clear();
+  // A's pattern: the units sharing a vertex couple by full 4 by 4 blocks (J^T J), stiffness
+  // neighbours by the blocks' diagonals (K = edges' Laplacian (x) G^2), every unit with itself.
+  b->vertex_begin.assign(1, 0);
+  b->units.clear();
+  b->phi.clear();
+  std::vector<std::vector<int>> shared(units);  // per unit: the units it shares a vertex with
+  for (int k = 0; k < units; ++k) shared[k].push_back(k);
+  for (int i = 0; i < n; ++i) {
+    for (const auto& [k, phi] : binding[i]) {
+      b->units.push_back(order[k]);
+      b->phi.push_back(phi);
+    }
+    b->vertex_begin.push_back(static_cast<int>(b->units.size()));
+    for (int p = b->vertex_begin[i]; p < b->vertex_begin[i + 1]; ++p) {
+      for (int q = b->vertex_begin[i]; q < b->vertex_begin[i + 1]; ++q) shared[b->units[p]].push_back(b->units[q]);
+    }
+  }
+  std::vector<std::vector<int>> rows(4 * units);  // per column of A, its row indices
+  for (int k = 0; k < units; ++k) {
+    for (int l : shared[k]) {
+      for (int a = 0; a < 4; ++a) {
+        for (int r = 0; r < 4; ++r) rows[4 * k + a].push_back(4 * l + r);
+      }
+    }
+  }
+  for (int e = 0; e < edges.rows(); ++e) {
+    const int i = edges(e, 0), j = edges(e, 1);
+    for (int a = 0; a < 4; ++a) {
+      rows[4 * i + a].push_back(4 * j + a);
+      rows[4 * j + a].push_back(4 * i + a);
+    }
+  }
+  b->A.resize(4 * units, 4 * units);
+  int nnz = 0;
+  for (auto& c : rows) {
+    std::sort(c.begin(), c.end());
+    c.erase(std::unique(c.begin(), c.end()), c.end());
+    nnz += static_cast<int>(c.size());
+  }
+  b->A.resizeNonZeros(nnz);
+  int at = 0;
+  for (int j = 0; j < 4 * units; ++j) {
+    b->A.outerIndexPtr()[j] = at;
+    for (int r : rows[j]) b->A.innerIndexPtr()[at++] = r;
+  }
+  b->A.outerIndexPtr()[4 * units] = at;
+  rows = {};
+  // Where the entry (row, column) is in A's values.
+  auto offset = [&](int row, int col) {
+    const int* begin = b->A.innerIndexPtr() + b->A.outerIndexPtr()[col];
+    const int* end = b->A.innerIndexPtr() + b->A.outerIndexPtr()[col + 1];
+    return b->A.outerIndexPtr()[col] + static_cast<int>(std::lower_bound(begin, end, row) - begin);
+  };
+  b->offset_begin.assign(1, 0);
+  b->offsets.clear();
+  for (int i = 0; i < n; ++i) {
+    for (int p = b->vertex_begin[i]; p < b->vertex_begin[i + 1]; ++p) {
+      for (int q = b->vertex_begin[i]; q < b->vertex_begin[i + 1]; ++q) {
+        for (int a = 0; a < 4; ++a) b->offsets.push_back(offset(4 * b->units[q], 4 * b->units[p] + a));
+      }
+    }
+    b->offset_begin.push_back(static_cast<int>(b->offsets.size()));
+  }
+  // The stiffness sum over the units' edges of |G (X_a - X_b)|_F^2, G^2 = diag(1, 1, 1, g2), and a pull
+  // of kHold = 1e-9 (against data weights of about 1) of every map towards the identity: it keeps the
+  // system positive definite where a unit's vertices neither see the scan nor span its map (a graph
+  // node on a curve of vertices, a patch of the template off the scan) and moves nothing measurably.
+  b->k_values = Eigen::VectorXd::Zero(b->A.nonZeros());
+  b->hold_values = Eigen::VectorXd::Zero(b->A.nonZeros());
   for (int e = 0; e < edges.rows(); ++e) {
     const int i = edges(e, 0), j = edges(e, 1);
     for (int k = 0; k < 4; ++k) {
       const double g = k == 3 ? g2 : 1.0;
-      T.emplace_back(4 * i + k, 4 * j + k, -g);
-      T.emplace_back(4 * j + k, 4 * i + k, -g);
-      T.emplace_back(4 * i + k, 4 * i + k, g);
-      T.emplace_back(4 * j + k, 4 * j + k, g);
+      b->k_values[offset(4 * j + k, 4 * i + k)] -= g;
+      b->k_values[offset(4 * i + k, 4 * j + k)] -= g;
+      b->k_values[offset(4 * i + k, 4 * i + k)] += g;
+      b->k_values[offset(4 * j + k, 4 * j + k)] += g;
     }
   }
-  b->K.resize(4 * units, 4 * units);
-  b->K.setFromTriplets(T.begin(), T.end());
-  // A pull of kHold = 1e-9 (against data weights of about 1) of every map towards the identity: it keeps the
-  // system positive definite where a unit's vertices neither see the scan nor span its map (a graph
-  // node on a curve of vertices, a patch of the template off the scan) and moves nothing measurably.
-  b->hold.resize(4 * units, 4 * units);
-  b->hold.setIdentity();
-  b->hold *= kHold;
+  for (int k = 0; k < units; ++k) {
+    for (int a = 0; a < 4; ++a) b->hold_values[offset(4 * k + a, 4 * k + a)] = kHold;
+  }
   b->hold_rhs = Eigen::MatrixXd::Zero(4 * units, 3);
   for (int k = 0; k < units; ++k) b->hold_rhs.block<3, 3>(4 * k, 0).diagonal().setConstant(kHold);
 }
@@ -285,9 +384,11 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
         const int i = in.landmark_vertices[l];
         Y.row(i) += beta * lw[l] * (in.landmark_targets.row(l) - centroid) / s;
       }
-      Eigen::SparseMatrix<double> A = b.JT * c.asDiagonal() * b.J;
-      A += alpha * b.K + b.hold;
+      b.Assemble(D, c, alpha);
+      const Eigen::SparseMatrix<double>& A = b.A;
       const Eigen::MatrixXd B = b.JT * Y + b.hold_rhs;
+      r.seconds_assemble += Since(t0);
+      auto t1 = Clock::now();
       // A level's first step factorises; its later steps differ only where a correspondence was
       // accepted or dropped, so the level's factor preconditions conjugate gradients from the last
       // solution, and a new factor is made only when they do not converge within the cap.
@@ -297,6 +398,8 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
         r.cg_iterations += std::abs(it);
         solved = it > 0;
       }
+      r.seconds_cg += Since(t1);
+      t1 = Clock::now();
       if (!solved) {
         if (!b.analysed) {
           b.solver.analyzePattern(A);
@@ -308,6 +411,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
           return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
         }
         X = b.solver.solve(B);
+        r.seconds_factor += Since(t1);
       }
       Eigen::MatrixXd Vn = ((b.J * X) * s).rowwise() + centroid;
       double motion = (Vn - V).rowwise().norm().maxCoeff();

@@ -86,6 +86,8 @@ struct NicpResult {
   int graph_nodes = 0;               // nodes of the deformation graph (0: not used)
   double seconds_setup = 0;          // building the graph and the systems' constant parts
   double seconds_closest = 0, seconds_solve = 0;  // where the time went
+  // seconds_solve's parts: building the normal systems, CG iterations, factorisations (with their solve)
+  double seconds_assemble = 0, seconds_cg = 0, seconds_factor = 0;
 };
 
 struct NicpInput {

@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 
 #include "recon/landmarks/landmark_file.h"
@@ -56,29 +57,43 @@ void BM_RegisterFromFiles(benchmark::State& state) {
   RegisterOptions o;
   o.landmark_source = LandmarkSource::kAnnotated;
   Registration r;
-  double load = 0;
+  double load = 0, template_s = 0, scan_s = 0, register_s = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
+    auto since = [&t0] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
     auto tmpl = LoadTemplate();
+    template_s = since();
     auto scan = ReadMesh(dir / "scan.ply");
     auto lm = ReadLandmarks(dir / "scan_landmarks.json");
+    scan_s = since() - template_s;
     if (!tmpl.ok() || !scan.ok() || !lm.ok()) {
       const Error& e = !tmpl.ok() ? tmpl.error() : !scan.ok() ? scan.error() : lm.error();
       state.SkipWithError(e.ToString().c_str());
       break;
     }
     SurfaceIndex index(scan->V, scan->F);
-    load = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    load = since();
     auto reg = RegisterScan(*tmpl, index, *lm, o);
+    register_s = since() - load;
     if (!reg.ok()) state.SkipWithError(reg.error().ToString().c_str());
     if (reg.ok()) r = std::move(*reg);
+    std::fprintf(stderr, "iteration: load %.3f s, register %.3f s\n", load, register_s);
   }
   state.counters["scan_vertices"] = static_cast<double>(s.scan.V.rows());
-  state.counters["load_s"] = load;
+  state.counters["load_s"] = load;  // template + scan files + the scan's index
+  state.counters["template_s"] = template_s;
+  state.counters["scan_read_s"] = scan_s;
+  state.counters["register_s"] = register_s;  // RegisterScan: the stages below
+  state.counters["landmarks_s"] = r.seconds.landmarks;
   state.counters["model_s"] = r.seconds.model;
   state.counters["rigid_s"] = r.seconds.rigid;
   state.counters["nicp_s"] = r.seconds.nicp;
   state.counters["nicp_factorizations"] = r.nicp.factorizations;
+  state.counters["nicp_setup_s"] = r.nicp.seconds_setup;
+  state.counters["nicp_closest_s"] = r.nicp.seconds_closest;
+  state.counters["nicp_assemble_s"] = r.nicp.seconds_assemble;
+  state.counters["nicp_cg_s"] = r.nicp.seconds_cg;
+  state.counters["nicp_factor_s"] = r.nicp.seconds_factor;
   state.counters["graph_nodes"] = r.nicp.graph_nodes;
   fs::remove_all(dir);
 }
