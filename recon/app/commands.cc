@@ -132,8 +132,8 @@ struct Registered {
 // `landmark_source` goes into the report as is (a string, or the automatic landmarks' report), and so
 // does `scan_input` (what reading the scan did to it).
 Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& lms,
-                               const json& landmark_source, const ScanInput& scan_input,
-                               const std::map<std::string, double>* weights,
+                               const Eigen::VectorXd& confidence, const json& landmark_source,
+                               const ScanInput& scan_input, const std::map<std::string, double>* weights,
                                const Mesh* neutral_tu, const ReferenceSurface* neutral_reference,
                                const RegisterOptions& ro, const std::string& name, const fs::path& out,
                                const SurfaceIndex* scan_index = nullptr) {
@@ -145,9 +145,9 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
   if (weights) {
     auto start = MakeExpressionStart(tmpl, neutral_tu->V, *weights);
     if (!start.ok()) return start.error();
-    reg = RegisterScan(tmpl, index, lms, ro, &*start);
+    reg = RegisterScan(tmpl, index, lms, confidence, ro, &*start);
   } else {
-    reg = RegisterScan(tmpl, index, lms, ro);
+    reg = RegisterScan(tmpl, index, lms, confidence, ro);
   }
   if (!reg.ok()) return reg.error().WithContext(name);
   std::error_code ec;
@@ -183,7 +183,10 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
                                   {"nicp", reg->seconds.nicp},
                                   {"nicp_closest_points", reg->nicp.seconds_closest},
                                   {"nicp_setup", reg->nicp.seconds_setup},
-                                  {"nicp_solves", reg->nicp.seconds_solve}};
+                                  {"nicp_solves", reg->nicp.seconds_solve},
+                                  {"nicp_solves_assembly", reg->nicp.seconds_assemble},
+                                  {"nicp_solves_cg", reg->nicp.seconds_cg},
+                                  {"nicp_solves_factorisations", reg->nicp.seconds_factor}};
   if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}, &index); !s.ok()) return s.error();
   Log()->info("{}: registered in {:.1f} s; coverage {:.3f}, mean residual {:.3f} mm, {}", name, t.s(),
               rep.json["coverage"].get<double>(), rep.json["residual"]["mean_mm"].get<double>(),
@@ -289,8 +292,9 @@ Status RunRegister(const RegisterArgs& a) {
   ScanInput input;
   auto scan = LoadScan(a.scan, a.unit, a.common.strict_manifold, &input);
   if (!scan.ok()) return scan.error();
-  auto lms = ReadLandmarks(a.landmarks);
-  if (!lms.ok()) return lms.error();
+  auto lmset = ReadLandmarkSet(a.landmarks);
+  if (!lmset.ok()) return lmset.error();
+  const Eigen::MatrixXd* lms = &lmset->mm;
   auto tmpl = LoadTmpl(a.common, !expr);
   if (!tmpl.ok()) return tmpl.error();
   RegisterOptions ro;
@@ -298,8 +302,8 @@ Status RunRegister(const RegisterArgs& a) {
   ro.model.modes = a.model_modes;
   ro.expression_basis = a.expression_basis;
   if (!expr) {
-    auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), input, nullptr, nullptr,
-                          nullptr, ro, a.scan.filename().string(), a.out);
+    auto tu = RegisterOne(*tmpl, *scan, *lms, lmset->confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
+                          nullptr, nullptr, nullptr, ro, a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
   auto w = ExpressionWeights(a.common, *tmpl, a.expression);
@@ -317,8 +321,8 @@ Status RunRegister(const RegisterArgs& a) {
     nref = std::move(*r);
   }
   ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
-  auto tu = RegisterOne(*tmpl, *scan, *lms, FileLandmarkSource(a.landmarks_are_oracle), input, &*w, &*ntu,
-                        nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
+  auto tu = RegisterOne(*tmpl, *scan, *lms, lmset->confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &*w,
+                        &*ntu, nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -442,7 +446,7 @@ Status RunLandmarks(const LandmarksArgs& a) {
   }
   auto lm = AutoLandmarksOf(*photos, *model, scan ? &*scan : nullptr);
   if (!lm.ok()) return lm.error();
-  if (Status s = WriteLandmarks(a.out, lm->landmarks); !s.ok()) return s;
+  if (Status s = WriteLandmarks(a.out, lm->landmarks, lm->confidence); !s.ok()) return s;
   fs::path report = a.out.parent_path() / (a.out.stem().string() + "_report.json");
   return AtomicWriteFile(report, lm->Report().dump(1));
 }
@@ -597,20 +601,30 @@ Status RunSession(const SessionArgs& a) {
     const SurfaceIndex scan_index(scan->V, scan->F);  // one BVH for the landmark snap and registration
     // Landmarks: automatic from the photos, the oracle, or a file.
     Result<Eigen::MatrixXd> lms = MakeError(ErrorCode::kInternal, "unset");
+    Eigen::VectorXd lm_confidence;  // empty: every landmark 1
     json lm_source;
     if (model) {
       auto auto_lm = AutoLandmarksOf(*photos, *model, &scan_index);
       if (auto_lm.ok()) {
         lms = auto_lm->landmarks;
+        lm_confidence = auto_lm->confidence;
         lm_source = auto_lm->Report();
-        if (Status s = WriteLandmarks(out / "landmarks.json", auto_lm->landmarks); !s.ok()) lms = s.error();
+        if (Status s = WriteLandmarks(out / "landmarks.json", auto_lm->landmarks, auto_lm->confidence); !s.ok()) {
+          lms = s.error();
+        }
       } else {
         lms = auto_lm.error();
       }
     } else {
       fs::path lm_path =
           a.oracle_landmarks ? session::Layout::TruthDir(folder) / "landmarks3d.json" : a.scans / (name + ".json");
-      lms = ReadLandmarks(lm_path);
+      auto set = ReadLandmarkSet(lm_path);
+      if (set.ok()) {
+        lms = std::move(set->mm);
+        lm_confidence = std::move(set->confidence);
+      } else {
+        lms = set.error();
+      }
       lm_source = FileLandmarkSource(a.oracle_landmarks);
     }
     if (!lms.ok()) { fail(lms.error()); if (name == "neutral") break; continue; }
@@ -625,7 +639,7 @@ Status RunSession(const SessionArgs& a) {
     ro.landmark_source = model ? LandmarkSource::kDetected : LandmarkSource::kAnnotated;
     ro.expression_mobile_landmarks = !model;  // detected landmarks: the stable ones guide expressions
     ro.expression_basis = a.expression_basis;
-    auto reg = RegisterOne(*tmpl, *scan, *lms, lm_source, scan_input, name == "neutral" ? nullptr : &w,
+    auto reg = RegisterOne(*tmpl, *scan, *lms, lm_confidence, lm_source, scan_input, name == "neutral" ? nullptr : &w,
                            neutral_tu ? &*neutral_tu : nullptr, neutral_reference ? &*neutral_reference : nullptr, ro,
                            name, out, &scan_index);
     if (!reg.ok()) { fail(reg.error()); if (name == "neutral") break; continue; }

@@ -206,6 +206,19 @@ TEST(ReconCli, AutomaticLandmarksFromPhotos) {
   for (int i = 0; i <= 9408; ++i) err += (tu->V.row(i) - scene.base_mm().row(i)).norm() / 9409;
   std::printf("recon landmarks: %d inner points, mean %.2f mm; registered TU face mean %.3f mm\n", n, mean, err);
   EXPECT_LT(err, 0.5);
+  // Each triangulated point's confidence travels through the landmark file into the registration.
+  auto set = ReadLandmarkSet(d / "lm.json");
+  ASSERT_TRUE(set.ok());
+  ASSERT_EQ(set->confidence.size(), 68);
+  std::ifstream reg_in(d / "neutral/report.json");
+  auto reg_rep = nlohmann::json::parse(reg_in);
+  ASSERT_EQ(reg_rep["landmarks"]["confidence"].size(), 68u);
+  for (int l = 17; l < 68; ++l) {
+    if (!lm->row(l).allFinite()) continue;
+    EXPECT_GT(set->confidence[l], 0) << l;
+    EXPECT_LE(set->confidence[l], 1) << l;
+    EXPECT_DOUBLE_EQ(reg_rep["landmarks"]["confidence"][l].get<double>(), set->confidence[l]) << l;
+  }
   // Multi-view stereo of the same 30 photos. Without COLMAP: a clear error naming --colmap, nothing written.
   fs::remove(d / "mvs_scan.ply");  // from an earlier run in this build tree
   r = Recon({"mvs", "--photos", (d / "images").string(), "--calibration", (d / "params.json").string(), "--colmap",

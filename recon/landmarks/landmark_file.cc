@@ -20,7 +20,7 @@ Error Bad(const fs::path& p, const std::string& why) {
   return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: {}", p.string(), why));
 }
 
-Result<Eigen::MatrixXd> ReadJson(const fs::path& p, const std::string& text, LengthUnit unit) {
+Result<LandmarkSet> ReadJson(const fs::path& p, const std::string& text, LengthUnit unit) {
   json j = json::parse(text, nullptr, false);
   if (j.is_discarded()) return Bad(p, "not valid JSON");
   if (!j.is_object() || !j.contains("landmarks") || !j["landmarks"].is_array()) {
@@ -46,7 +46,21 @@ Result<Eigen::MatrixXd> ReadJson(const fs::path& p, const std::string& text, Len
     }
     if (!L.row(i).allFinite()) return Bad(p, fmt::format("landmark {} is not finite", i));
   }
-  return L;
+  LandmarkSet set{L, Eigen::VectorXd()};
+  if (j.contains("confidence")) {
+    const json& c = j["confidence"];
+    if (!c.is_array() || c.size() != kNumLandmarks) {
+      return Bad(p, fmt::format("\"confidence\" must be an array of {} numbers in [0, 1] (or null)", kNumLandmarks));
+    }
+    set.confidence = Eigen::VectorXd::Zero(kNumLandmarks);
+    for (int i = 0; i < kNumLandmarks; ++i) {
+      if (c[i].is_null()) continue;  // a missing landmark's
+      const double v = c[i].is_number() ? c[i].get<double>() : -1;
+      if (!(v >= 0 && v <= 1)) return Bad(p, fmt::format("confidence {} is not a number in [0, 1]", i));
+      set.confidence[i] = v;
+    }
+  }
+  return set;
 }
 
 std::string Attr(const std::string& tag, const std::string& name) {
@@ -96,24 +110,37 @@ Result<Eigen::MatrixXd> ReadPickedPoints(const fs::path& p, const std::string& t
 }
 }  // namespace
 
-Result<Eigen::MatrixXd> ReadLandmarks(const fs::path& path, LengthUnit unit) {
+Result<LandmarkSet> ReadLandmarkSet(const fs::path& path, LengthUnit unit) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return MakeError(ErrorCode::kNotFound, fmt::format("{}: cannot open landmark file", path.string()));
   std::stringstream ss;
   ss << in.rdbuf();
   std::string ext = path.extension().string();
   if (ext == ".json") return ReadJson(path, ss.str(), unit);
-  if (ext == ".pp") return ReadPickedPoints(path, ss.str(), unit);
+  if (ext == ".pp") {
+    FR_ASSIGN_OR_RETURN(Eigen::MatrixXd L, ReadPickedPoints(path, ss.str(), unit));
+    return LandmarkSet{std::move(L), Eigen::VectorXd()};
+  }
   return Bad(path, "unknown landmark format (.json or MeshLab .pp)");
 }
 
-Status WriteLandmarks(const fs::path& path, const Eigen::MatrixXd& L) {
-  json a = json::array();
+Result<Eigen::MatrixXd> ReadLandmarks(const fs::path& path, LengthUnit unit) {
+  FR_ASSIGN_OR_RETURN(LandmarkSet set, ReadLandmarkSet(path, unit));
+  return std::move(set.mm);
+}
+
+Status WriteLandmarks(const fs::path& path, const Eigen::MatrixXd& L, const Eigen::VectorXd& confidence) {
+  json a = json::array(), c = json::array();
   for (int i = 0; i < L.rows(); ++i) {
-    if (!L.row(i).allFinite()) a.push_back(nullptr);
+    const bool present = L.row(i).allFinite();
+    if (!present)
+      a.push_back(nullptr);
     else a.push_back({L(i, 0), L(i, 1), L(i, 2)});
+    if (i < confidence.size()) c.push_back(present && std::isfinite(confidence[i]) ? json(confidence[i]) : json());
   }
-  return AtomicWriteFile(path, json{{"unit", "mm"}, {"order", "Multi-PIE 68"}, {"landmarks", a}}.dump(1));
+  json j{{"unit", "mm"}, {"order", "Multi-PIE 68"}, {"landmarks", a}};
+  if (confidence.size() > 0) j["confidence"] = c;
+  return AtomicWriteFile(path, j.dump(1));
 }
 
 int CountPresent(const Eigen::MatrixXd& L) {

@@ -26,6 +26,32 @@ TEST(LandmarkFile, JsonRoundTripWithMissing) {
   EXPECT_NEAR((r->row(3) - L.row(3)).norm(), 0, 1e-9);
 }
 
+TEST(LandmarkFile, ConfidenceRoundTripAndErrors) {
+  Eigen::MatrixXd L = Eigen::MatrixXd::Random(68, 3) * 50;
+  L.row(7).setConstant(std::nan(""));
+  Eigen::VectorXd c = (Eigen::VectorXd::Random(68).array() * 0.5 + 0.5).matrix();
+  ASSERT_TRUE(WriteLandmarks(Dir() / "c.json", L, c).ok());
+  auto r = ReadLandmarkSet(Dir() / "c.json");
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  ASSERT_EQ(r->confidence.size(), 68);
+  EXPECT_DOUBLE_EQ(r->confidence[3], c[3]);
+  EXPECT_EQ(r->confidence[7], 0.0);  // a missing landmark's
+  // A file without confidences gives none (every landmark 1 in registration).
+  ASSERT_TRUE(WriteLandmarks(Dir() / "n.json", L).ok());
+  EXPECT_EQ(ReadLandmarkSet(Dir() / "n.json")->confidence.size(), 0);
+  std::string pts, conf;
+  for (int i = 0; i < 68; ++i) {
+    pts += std::string(i ? "," : "") + "[1, 2, 3]";
+    conf += std::string(i ? "," : "") + (i == 9 ? "1.5" : "0.5");
+  }
+  Put(Dir() / "bad_c.json", "{\"landmarks\": [" + pts + "], \"confidence\": [" + conf + "]}");
+  auto bad = ReadLandmarkSet(Dir() / "bad_c.json");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("confidence 9"), std::string::npos) << bad.error().message;
+  Put(Dir() / "short_c.json", "{\"landmarks\": [" + pts + "], \"confidence\": [1]}");
+  EXPECT_FALSE(ReadLandmarkSet(Dir() / "short_c.json").ok());
+}
+
 TEST(LandmarkFile, JsonUnitsAndErrors) {
   std::string pts;
   for (int i = 0; i < 68; ++i) pts += std::string(i ? "," : "") + "[0.01, 0.02, " + std::to_string(i) + "]";

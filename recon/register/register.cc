@@ -65,7 +65,23 @@ bool Stable(int l) { return l == 36 || l == 39 || l == 42 || l == 45 || (l >= 27
 Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& lms,
                                   const RegisterOptions& o, const ExpressionStart* expr,
                                   const std::function<void(const std::string&)>& progress) {
+  return RegisterScan(tmpl, scan, lms, Eigen::VectorXd(), o, expr, progress);
+}
+
+Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& lms,
+                                  const Eigen::VectorXd& confidence, const RegisterOptions& o,
+                                  const ExpressionStart* expr,
+                                  const std::function<void(const std::string&)>& progress) {
   if (Status s = o.Check(); !s.ok()) return s.error();
+  if (confidence.size() != 0 && (confidence.size() != lms.rows() || !confidence.allFinite() ||
+                                 confidence.minCoeff() < 0 || confidence.maxCoeff() > 1)) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     fmt::format("register: landmark confidence must be {} values in [0, 1]", lms.rows()));
+  }
+  // Each landmark's own weight: the contour's trust times its confidence.
+  auto own_weight = [&](int l) {
+    return (l <= 16 ? o.contour_landmark_weight : 1.0) * (confidence.size() ? confidence[l] : 1.0);
+  };
   const int n = tmpl.num_vertices();
   const bool expression = expr != nullptr;
   if (expression && expr->shape.rows() != n) return MakeError(ErrorCode::kInvalidArgument, "register: start shape size");
@@ -89,8 +105,8 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   Eigen::VectorXd w(lms.rows());
   int present = 0;
   for (int l = 0; l < lms.rows(); ++l) {
-    bool ok = lms.row(l).allFinite() && (!expression || Stable(l));
-    w[l] = ok ? (l <= 16 ? o.contour_landmark_weight : 1.0) : 0.0;
+    bool ok = lms.row(l).allFinite() && (!expression || Stable(l)) && own_weight(l) > 0;
+    w[l] = ok ? own_weight(l) : 0.0;
     present += ok;
   }
   if (present < 4) {
@@ -104,6 +120,8 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   Registration r;
   r.landmark_source = o.landmark_source;
   r.landmark_scan_distance_mm.assign(lms.rows(), -1);
+  r.landmark_confidence.assign(lms.rows(), 1.0);
+  for (int l = 0; l < confidence.size(); ++l) r.landmark_confidence[l] = confidence[l];
   for (int l = 0; l < lms.rows(); ++l) {
     if (!lms.row(l).allFinite()) continue;
     const SurfacePoint p = scan.Closest(lms.row(l).transpose(), 50);
@@ -115,7 +133,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     r.landmark_ignored.assign(lms.rows(), 0);
     for (int l = 0; l < lms.rows(); ++l) {
       const bool given = lms.row(l).allFinite();
-      r.landmark_used[l] = given && (o.expression_mobile_landmarks || Stable(l));  // guide NICP
+      r.landmark_used[l] = given && (o.expression_mobile_landmarks || Stable(l)) && own_weight(l) > 0;  // guide NICP
       r.landmark_ignored[l] = given && !r.landmark_used[l];
     }
   } else {
@@ -216,7 +234,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   if (!models.empty() && models[0].model->num_modes() > 0) {
     Eigen::VectorXd lwm(lms.rows());
     for (int l = 0; l < lms.rows(); ++l) {
-      lwm[l] = r.landmark_used[l] ? (l <= 16 ? o.contour_landmark_weight : 1.0) : 0.0;
+      lwm[l] = r.landmark_used[l] ? own_weight(l) : 0.0;
     }
     ModelFitOptions mo = o.model;
     if (expression) mo.fit_pose = false;  // the pose is rigid ICP's (see ModelFitOptions::fit_pose)
@@ -268,7 +286,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     int l = lm_ids[k];
     in.landmark_vertices.push_back(tmpl.landmarks[l]);
     in.landmark_targets.row(k) = lms.row(l);
-    in.landmark_weights[k] = l <= 16 ? o.contour_landmark_weight : 1.0;
+    in.landmark_weights[k] = own_weight(l);
   }
   in.progress = [&](int level, int step, double motion) {
     Logger("recon")->debug("nicp: stiffness {} step {} max motion {:.3f} mm", o.nicp.stiffness[level], step, motion);

@@ -102,6 +102,7 @@ struct Registration {
   // #68: distance of each given landmark to the scan's surface, mm (-1 missing, or farther than 50 mm):
   // a landmark off the surface (in a hole, beyond a crop) cannot hold its vertex.
   std::vector<double> landmark_scan_distance_mm;
+  std::vector<double> landmark_confidence;  // #68: the confidence each landmark was given (1 when none was)
   LandmarkSource landmark_source = LandmarkSource::kDetected;  // how far the landmarks were trusted
   ModelFit model;                   // empty coefficients when skipped
   NicpResult nicp;
@@ -127,6 +128,15 @@ struct ExpressionStart {
 // `scan_landmarks` is #68 by 3 mm in the template's landmark order; rows with NaN are missing.
 // Without `expression` the scan is taken as neutral: the start is the template and the model is its
 // identity modes. With it, the start and model come from there and the alignment is rigid.
+// `landmark_confidence` (#68 in [0, 1], or empty = 1 each) is how far each landmark itself is trusted,
+// e.g. a triangulated point's from its views' agreement (AutoLandmarks::confidence): it multiplies
+// that landmark's weight in every stage (the similarity, the shape model, NICP), on top of its
+// source's trust (RegisterOptions::landmark_source) and the jaw contour's weight; 0 = not used.
+Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& scan_landmarks,
+                                  const Eigen::VectorXd& landmark_confidence, const RegisterOptions& options,
+                                  const ExpressionStart* expression = nullptr,
+                                  const std::function<void(const std::string&)>& progress = {});
+// The same with every landmark's confidence 1.
 Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& scan_landmarks,
                                   const RegisterOptions& options, const ExpressionStart* expression = nullptr,
                                   const std::function<void(const std::string&)>& progress = {});

@@ -126,6 +126,44 @@ TEST(Register, DegradedScanAndNoisyLandmarks) {
   EXPECT_LE(e.landmark_max, 2.5);     // and +0.5 mm on landmarks
 }
 
+// Per-landmark confidence (RegisterScan's landmark_confidence): ten annotated landmarks placed 4 mm
+// along the skin from their true points (eye and mouth corners, nose wings, lips). At confidence 1 the
+// held landmark term keeps their vertices on the wrong points, over the 2 mm bar exact landmarks meet
+// (NeutralScansMatchTruth); given the low confidence a triangulation gives points its views disagree
+// on, the surface decides and every one of them comes back within it.
+TEST(Register, LowConfidenceLandmarksDoNotHoldTheirVertices) {
+  auto s = InSpanScan(16, "neutral", 2);
+  const std::vector<int> wrong = {36, 39, 42, 45, 31, 35, 48, 54, 51, 57};
+  Eigen::MatrixXd lm = s.landmarks_mm;
+  Eigen::VectorXd confidence = Eigen::VectorXd::Ones(lm.rows());
+  for (int l : wrong) {
+    lm.row(l) += Eigen::RowVector3d(4, 0, 0);  // along the skin (x is across the face)
+    confidence[l] = 0.02;
+  }
+  SurfaceIndex index(s.scan.V, s.scan.F);
+  auto trusted = RegisterScan(Tmpl(), index, lm, Annotated());
+  auto weighed = RegisterScan(Tmpl(), index, lm, confidence, Annotated());
+  ASSERT_TRUE(trusted.ok() && weighed.ok());
+  auto a = CompareToTruth(Tmpl(), trusted->tu.V, s.base_mm), b = CompareToTruth(Tmpl(), weighed->tu.V, s.base_mm);
+  ASSERT_TRUE(a.ok() && b.ok());
+  double a_min = 1e9, b_max = 0;
+  for (int l : wrong) {
+    a_min = std::min(a_min, a->landmark_mm[l]);
+    b_max = std::max(b_max, b->landmark_mm[l]);
+  }
+  std::printf(
+      "10 landmarks 4 mm off: at confidence 1 their vertices are %.2f mm or more from the truth, at 0.02 "
+      "at most %.2f mm; face mean %.3f -> %.3f mm\n",
+      a_min, b_max, a->face_mean_mm, b->face_mean_mm);
+  EXPECT_GT(a_min, 2.0);  // held on the wrong points: every one of them over the bar ...
+  EXPECT_LE(b_max, 2.0);  // ... and every one within it
+  EXPECT_LT(b->face_mean_mm, a->face_mean_mm);
+  EXPECT_EQ(weighed->landmark_confidence[36], 0.02);
+  // Out of range is refused.
+  confidence[0] = 1.5;
+  EXPECT_EQ(RegisterScan(Tmpl(), index, lm, confidence, Annotated()).error().code, ErrorCode::kInvalidArgument);
+}
+
 // All 19 expressions of one subject: neutral registration, deformation transfer of the template's
 // expression onto the subject's TU mesh as the start, then the expression model and NICP.
 TEST(Register, AllExpressionsOfASubject) {

@@ -37,6 +37,9 @@ LandmarkStatus LandmarkStatusOf(const Registration& reg, const Eigen::MatrixXd& 
                                 double held_mm, double off_scan_mm) {
   if (!lms.row(l).allFinite()) return LandmarkStatus::kMissing;
   if (l < static_cast<int>(reg.landmark_ignored.size()) && reg.landmark_ignored[l]) return LandmarkStatus::kIgnored;
+  if (l < static_cast<int>(reg.landmark_confidence.size()) && !(reg.landmark_confidence[l] > 0)) {
+    return LandmarkStatus::kIgnored;
+  }
   if (l < static_cast<int>(reg.landmark_used.size()) && !reg.landmark_used[l]) return LandmarkStatus::kInconsistent;
   const double off = l < static_cast<int>(reg.landmark_scan_distance_mm.size()) ? reg.landmark_scan_distance_mm[l] : 0;
   if (off < 0 || off > off_scan_mm) return LandmarkStatus::kOffScan;
@@ -113,6 +116,10 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
         {"max_mm", lm_max},
         {"dropped", dropped},
         {"ignored_by_policy", ignored},
+        {"confidence", reg.landmark_confidence},
+        {"confidence_meaning",
+         "each landmark's own weight factor in [0, 1] (1: none given; triangulated points: "
+         "from their views' agreement)"},
         {"status", status},
         {"status_meaning",
          {{"held", fmt::format("annotated; its vertex within {} mm", o.held_landmark_mm)},
@@ -120,7 +127,8 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
           {"inconsistent", "dropped by the robust landmark fit: far from where the other landmarks put it"},
           {"off_scan",
            fmt::format("farther than {} mm from the scan's surface (a hole, beyond a crop)", o.off_scan_mm)},
-          {"ignored_by_policy", "a detector's mobile point on an expression (recon register --expression-landmarks)"},
+          {"ignored_by_policy",
+           "a detector's mobile point on an expression (recon register --expression-landmarks), or given confidence 0"},
           {"missing", "not given"},
           {"unexplained", "annotated, on the scan, used, and its vertex not held: flags landmark_not_held"}}},
         {"unexplained", unexplained}}},

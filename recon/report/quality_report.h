@@ -34,7 +34,7 @@ namespace facerig::recon {
 // applies; a vertex that left its landmark without one is kUnexplained and flags "landmark_not_held".
 enum class LandmarkStatus {
   kMissing,       // not given
-  kIgnored,       // given, left out by policy (a detector's mobile point on an expression)
+  kIgnored,       // given, left out by policy (a detector's mobile point on an expression) or given confidence 0
   kInconsistent,  // given, dropped by the robust landmark fit: far from where the others put it
   kOffScan,       // given, farther than off_scan_mm from the scan's surface (a hole, beyond a crop)
   kHeld,          // annotated, its vertex within held_landmark_mm

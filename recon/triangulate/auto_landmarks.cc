@@ -18,6 +18,7 @@ Status AutoLandmarkOptions::Check() const {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("min_landmarks must be in 4..{}", most));
   }
   if (!(snap_max_mm >= 0)) return MakeError(ErrorCode::kInvalidArgument, "snap_max_mm must be >= 0");
+  if (!(shared_error_mm > 0)) return MakeError(ErrorCode::kInvalidArgument, "shared_error_mm must be > 0");
   return OkStatus();
 }
 
@@ -45,6 +46,8 @@ nlohmann::json AutoLandmarks::Report() const {
           {"landmarks_snapped", snapped},
           {"inliers", in},
           {"reprojection_rms_px", Vec(rms_px)},
+          {"sigma_mm", Vec(sigma_mm)},
+          {"confidence", Vec(confidence)},
           {"snap_mm", Vec(snap_mm)}};
 }
 
@@ -74,6 +77,8 @@ Result<AutoLandmarks> DetectLandmarks3d(const std::vector<Photo>& photos, const 
   out.landmarks = tri->points;
   out.inliers = tri->inliers;
   out.rms_px = tri->rms_px;
+  out.sigma_mm = tri->sigma_mm;
+  out.confidence = Eigen::VectorXd::Zero(kNumFacePoints);
   out.dropped_views = tri->dropped_views;
   out.snap_mm = Eigen::VectorXd::Constant(kNumFacePoints, std::numeric_limits<double>::quiet_NaN());
   int present = 0;
@@ -81,6 +86,8 @@ Result<AutoLandmarks> DetectLandmarks3d(const std::vector<Photo>& photos, const 
     if (!options.contour && l < kNumContourPoints) out.landmarks.row(l).setConstant(std::numeric_limits<double>::quiet_NaN());
     if (!out.landmarks.row(l).allFinite()) continue;
     ++present;
+    const double b2 = options.shared_error_mm * options.shared_error_mm, s = out.sigma_mm(l);
+    out.confidence(l) = std::isfinite(s) ? b2 / (b2 + s * s) : b2 / (b2 + b2);  // no sigma: as unsure as the bias
     if (!scan) continue;
     const SurfacePoint sp = scan->Closest(out.landmarks.row(l).transpose(), options.snap_max_mm);
     if (!sp.found) continue;

@@ -30,6 +30,12 @@ struct AutoLandmarkOptions {
   // model it is even the view-dependent silhouette); by default it is left out (NaN) and the
   // registration fits the jaw to the scan surface alone.
   bool contour = false;
+  // Each point's confidence (the weight registration gives it, RegisterScan): b^2 / (b^2 + sigma^2)
+  // with sigma its triangulation's standard deviation (TriangulatedLandmarks::sigma_mm) and b =
+  // shared_error_mm, the error a detected point keeps even when all its views agree (the detector's
+  // bias, common to the views; the same meaning as ModelFitOptions::landmark_sigma_mm), mm. A point
+  // its views pin down keeps about its full weight; one they disagree on, or that few views see, less.
+  double shared_error_mm = 2.0;
   Status Check() const;
 };
 
@@ -37,6 +43,8 @@ struct AutoLandmarks {
   Eigen::MatrixXd landmarks;     // #68 by 3, mm (on the scan where snapped); NaN where not triangulated
   Eigen::VectorXi inliers;       // #68 views agreeing on each point
   Eigen::VectorXd rms_px;        // #68 reprojection RMS
+  Eigen::VectorXd sigma_mm;      // #68 triangulation standard deviation, mm (NaN: not triangulated)
+  Eigen::VectorXd confidence;    // #68 in (0, 1] (see shared_error_mm); 0 where not triangulated
   Eigen::VectorXd snap_mm;       // #68 distance moved onto the scan (NaN: not snapped)
   std::vector<std::string> detected, no_face, dropped_views;  // photo positions
   bool contour = false;          // the jaw contour was kept

@@ -18,6 +18,9 @@ Status TriangulateOptions::Check() const {
     return MakeError(ErrorCode::kInvalidArgument, "min_ray_angle_deg must be in [0, 90)");
   }
   if (refine_iterations < 0) return MakeError(ErrorCode::kInvalidArgument, "refine_iterations must be >= 0");
+  if (!(prior_noise_fraction > 0) || !(prior_noise_dof >= 0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "prior_noise_fraction must be > 0 and prior_noise_dof >= 0");
+  }
   return OkStatus();
 }
 
@@ -46,6 +49,7 @@ struct Obs {
   Eigen::Vector2d xy;      // undistorted normalized
   Eigen::Vector3d ray;     // world direction
   double tol;              // pixels
+  double face_px;          // the face's size in the view, pixels (the detector's error scales with it)
   int view;
 };
 
@@ -67,27 +71,37 @@ Eigen::Vector3d Linear(const std::vector<const Obs*>& obs) {
   return TriangulateLinear(c, xy);
 }
 
-// Gauss-Newton on the pixel residuals, numeric Jacobian (central differences, 1e-3 mm).
-Eigen::Vector3d Refine(const std::vector<const Obs*>& obs, Eigen::Vector3d X, int iterations) {
-  auto residuals = [&](const Eigen::Vector3d& P, Eigen::VectorXd* r) {
-    r->resize(2 * obs.size());
+// The pixel residuals of X in the views `obs` (#2n) and, if J is given, their Jacobian (#2n by 3,
+// pixels per mm; central differences, 1e-3 mm).
+void Residuals(const std::vector<const Obs*>& obs, const Eigen::Vector3d& X, Eigen::VectorXd* r,
+               Eigen::MatrixXd* J = nullptr) {
+  auto at = [&](const Eigen::Vector3d& P, Eigen::VectorXd* out) {
+    out->resize(2 * obs.size());
     for (size_t i = 0; i < obs.size(); ++i) {
       Eigen::Vector2d p;
       obs[i]->cam->Project(P, &p);
-      r->segment<2>(2 * i) = p - obs[i]->px;
+      out->segment<2>(2 * i) = p - obs[i]->px;
     }
   };
+  at(X, r);
+  if (!J) return;
+  J->resize(r->size(), 3);
+  Eigen::VectorXd rp, rm;
+  for (int k = 0; k < 3; ++k) {
+    Eigen::Vector3d d = Eigen::Vector3d::Zero();
+    d(k) = 1e-3;
+    at(X + d, &rp);
+    at(X - d, &rm);
+    J->col(k) = (rp - rm) / 2e-3;
+  }
+}
+
+// Gauss-Newton on the pixel residuals.
+Eigen::Vector3d Refine(const std::vector<const Obs*>& obs, Eigen::Vector3d X, int iterations) {
   for (int it = 0; it < iterations; ++it) {
-    Eigen::VectorXd r0, rp, rm;
-    residuals(X, &r0);
-    Eigen::MatrixXd J(r0.size(), 3);
-    for (int k = 0; k < 3; ++k) {
-      Eigen::Vector3d d = Eigen::Vector3d::Zero();
-      d(k) = 1e-3;
-      residuals(X + d, &rp);
-      residuals(X - d, &rm);
-      J.col(k) = (rp - rm) / 2e-3;
-    }
+    Eigen::VectorXd r0;
+    Eigen::MatrixXd J;
+    Residuals(obs, X, &r0, &J);
     const Eigen::Vector3d step = (J.transpose() * J).ldlt().solve(-J.transpose() * r0);
     if (!step.allFinite()) break;
     X += step;
@@ -100,7 +114,29 @@ struct PointFit {
   Eigen::Vector3d X = Eigen::Vector3d::Constant(kNaN);
   std::vector<const Obs*> inliers;
   double rms = kNaN;
+  double sigma_mm = kNaN;
 };
+
+// Step 4 of the header: the per-axis standard deviation of the point fitted to `obs`.
+double PointSigma(const std::vector<const Obs*>& obs, const Eigen::Vector3d& X, const TriangulateOptions& opt) {
+  Eigen::VectorXd r;
+  Eigen::MatrixXd J;
+  Residuals(obs, X, &r, &J);
+  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+  double rr = 0;
+  for (size_t c = 0; c < obs.size(); ++c) {
+    const double f2 = std::pow(std::max(obs[c]->face_px, 1.0), 2);
+    info += J.middleRows<2>(2 * c).transpose() * J.middleRows<2>(2 * c) / f2;
+    rr += r.segment<2>(2 * c).squaredNorm() / f2;
+  }
+  const double dof = 2.0 * obs.size() - 3 + opt.prior_noise_dof;
+  if (!(dof > 0)) return kNaN;
+  const double s2 = (rr + opt.prior_noise_dof * opt.prior_noise_fraction * opt.prior_noise_fraction) / dof;
+  Eigen::LDLT<Eigen::Matrix3d> ldlt(info);
+  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return kNaN;
+  const Eigen::Matrix3d cov = s2 * ldlt.solve(Eigen::Matrix3d::Identity());
+  return std::sqrt(std::max(cov.trace(), 0.0) / 3);
+}
 
 std::vector<const Obs*> InliersOf(const std::vector<Obs>& obs, const Eigen::Vector3d& X, double* sum) {
   std::vector<const Obs*> in;
@@ -147,6 +183,7 @@ PointFit FitPoint(const std::vector<Obs>& obs, const TriangulateOptions& opt) {
   double ss = 0;
   for (const Obs* o : best.inliers) ss += std::pow(Error(*o, best.X), 2);
   best.rms = std::sqrt(ss / best.inliers.size());
+  best.sigma_mm = PointSigma(best.inliers, best.X, opt);
   return best;
 }
 }  // namespace
@@ -163,6 +200,7 @@ Result<TriangulatedLandmarks> TriangulateLandmarks(const std::vector<LandmarkVie
     out.points = Eigen::MatrixXd::Constant(kNumFacePoints, 3, kNaN);
     out.inliers = Eigen::VectorXi::Zero(kNumFacePoints);
     out.rms_px = Eigen::VectorXd::Constant(kNumFacePoints, kNaN);
+    out.sigma_mm = Eigen::VectorXd::Constant(kNumFacePoints, kNaN);
     for (int l = 0; l < kNumFacePoints; ++l) {
       std::vector<Obs> obs;
       for (size_t v = 0; v < views.size(); ++v) {
@@ -174,7 +212,8 @@ Result<TriangulatedLandmarks> TriangulateLandmarks(const std::vector<LandmarkVie
         if (!o.px.allFinite()) continue;
         o.xy = c.Undistort(Eigen::Vector2d((o.px.x() - c.cx) / c.fx, (o.px.y() - c.cy) / c.fy));
         o.ray = c.PixelRay(o.px);
-        o.tol = options.inlier_fraction * std::max(views[v].face_px, 1.0);
+        o.face_px = std::max(views[v].face_px, 1.0);
+        o.tol = options.inlier_fraction * o.face_px;
         o.view = static_cast<int>(v);
         obs.push_back(o);
       }
@@ -183,6 +222,7 @@ Result<TriangulatedLandmarks> TriangulateLandmarks(const std::vector<LandmarkVie
       out.points.row(l) = f.X.transpose();
       out.inliers(l) = static_cast<int>(f.inliers.size());
       out.rms_px(l) = f.rms;
+      out.sigma_mm(l) = f.sigma_mm;
     }
     // Views that disagree with the consensus as a whole.
     bool dropped = false;

@@ -88,6 +88,51 @@ TEST(Triangulate, RobustToABadViewAndOutliers) {
   EXPECT_LE(t->inliers(48), 27);
 }
 
+// sigma_mm is what the views say about each point: over many noisy draws the points' squared errors
+// average to their predicted 3 sigma^2, up to what the estimate itself implies (derived below).
+TEST(Triangulate, UncertaintyMatchesTheNoise) {
+  auto s = testing::MakeSimScan(23, "neutral", 1);
+  const auto cams = FrontalCameras(1.0 / 16);
+  const double noise_px = 1.0, face_px = 200.0;  // Project's views: N(0, noise^2) per coordinate, 200 px faces
+  const int draws = 20;
+  TriangulateOptions o;
+  double sum_ratio = 0, n = 0, views = 0;
+  for (int d = 0; d < draws; ++d) {
+    auto t = TriangulateLandmarks(Project(s.landmarks_mm, cams, noise_px, 100 + d), o);
+    ASSERT_TRUE(t.ok()) << t.error().ToString();
+    for (int l = 0; l < kNumFacePoints; ++l) {
+      ASSERT_TRUE(std::isfinite(t->sigma_mm(l))) << l;
+      sum_ratio += (t->points.row(l) - s.landmarks_mm.row(l)).squaredNorm() / (3 * std::pow(t->sigma_mm(l), 2));
+      views += t->inliers(l);
+      ++n;
+    }
+  }
+  const double mean_ratio = sum_ratio / n, inliers = views / n;
+  // The model: s = noise / face per coordinate; the estimate s_hat^2 = (sum r^2 + nu0 s0^2) / (nu) with
+  // nu = 2 k - 3 + nu0 over k inliers, and E sum r^2 = (2 k - 3) s^2 (least squares), so the prior pulls
+  // s_hat^2 to E = ((2k - 3) s^2 + nu0 s0^2) / nu. The error |X - X_true|^2 is independent of the residuals
+  // (Gaussian least squares) with mean s^2 tr(M^-1), and 3 sigma^2 = s_hat^2 tr(M^-1): the expected ratio is
+  // about (s^2 / E) (1 + 2 / nu) (E[1 / chi^2_nu] = 1 / (nu - 2) for the estimate's own spread).
+  const double s2 = std::pow(noise_px / face_px, 2), s02 = std::pow(o.prior_noise_fraction, 2);
+  const double nu = 2 * inliers - 3 + o.prior_noise_dof;
+  const double expected = s2 / (((2 * inliers - 3) * s2 + o.prior_noise_dof * s02) / nu) * (1 + 2 / nu);
+  // Each term is at worst a chi^2_1 (the depth direction dominates M^-1), variance 2 (times the
+  // estimate's ~1 + 4 / nu), so the mean of n terms has sd <= sqrt(2.2 / n): 4 sd either way.
+  const double tolerance = 4 * std::sqrt(2 * (1 + 4 / nu) / n);
+  std::printf("%d draws x 68 points, %.1f inliers each: mean |error|^2 / (3 sigma^2) %.3f (model %.3f +- %.3f)\n",
+              draws, inliers, mean_ratio, expected, tolerance);
+  EXPECT_NEAR(mean_ratio, expected, tolerance);
+  // A point that fewer views see, and that they agree on less, is less certain.
+  auto views_all = Project(s.landmarks_mm, cams, noise_px, 7);
+  auto few = views_all;
+  for (size_t v = 4; v < few.size(); ++v) few[v].points.row(30).setConstant(std::nan(""));  // 4 views of the nose tip
+  for (size_t v = 0; v < few.size(); ++v) few[v].points.row(48) += Eigen::RowVector2d(3 * std::cos(v), 3 * std::sin(v));
+  auto a = TriangulateLandmarks(views_all, o), b = TriangulateLandmarks(few, o);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_GT(b->sigma_mm(30), 1.5 * a->sigma_mm(30));
+  EXPECT_GT(b->sigma_mm(48), 1.5 * a->sigma_mm(48));
+}
+
 TEST(Triangulate, BadInputs) {
   auto s = testing::MakeSimScan(21, "neutral", 1);
   auto views = Project(s.landmarks_mm, FrontalCameras(1.0 / 16), 0.0, 1);
