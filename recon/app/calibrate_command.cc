@@ -14,7 +14,7 @@ namespace facerig::recon {
 namespace fs = std::filesystem;
 
 namespace {
-std::shared_ptr<spdlog::logger> Log() { return Logger("recon"); }
+std::shared_ptr<spdlog::logger> Log() { return Logger("recon.calibrate"); }
 }  // namespace
 
 fs::path RigFileOf(const fs::path& rig_file) {
@@ -50,8 +50,8 @@ Status RunCalibrate(const CalibrateArgs& a) {
     FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(c.id));
     for (const auto& im : images) {
       if (im.state != session::ImageState::kVerified || im.path.empty()) {
-        Log()->warn("calibrate: {} ({}) has no verified photo in capture {} (placement {})", im.position, im.serial,
-                    c.id, c.target_pose);
+        Log()->warn("{} ({}) has no verified photo in capture {} (placement {})", im.position, im.serial, c.id,
+                    c.target_pose);
         continue;
       }
       photos.push_back({im.position, im.serial, im.path, c.target_pose});
@@ -65,12 +65,12 @@ Status RunCalibrate(const CalibrateArgs& a) {
     if (cams.ok()) {
       previous = *cams;
     } else {
-      Log()->warn("calibrate: previous calibration {}: {}", prev->id, cams.error().ToString());
+      Log()->warn("previous calibration {}: {}", prev->id, cams.error().ToString());
     }
   }
   fs::path out = a.out.empty() ? session::Layout::GeometryDir(cap.folder) : a.out;
-  Log()->info("calibrate: captures {}..{} ({} target placement(s)), {} photos -> {}", run.front().id, run.back().id,
-              run.size(), photos.size(), out.string());
+  Log()->info("captures {}..{} ({} target placement(s)), {} photos -> {}", run.front().id, run.back().id, run.size(),
+              photos.size(), out.string());
   FR_ASSIGN_OR_RETURN(RigCalibration cal,
                       CalibrateRig(rig, photos, out, a.options, previous.empty() ? nullptr : &previous));
   session::RigCalibrationRow row;

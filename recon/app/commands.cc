@@ -57,9 +57,8 @@ Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit, bool strict_manifold =
   ro.unit = unit;
   ro.strict_manifold = strict_manifold;
   ReadInfo info;
-  auto m = ReadMesh(p, ro, &info);
-  if (!m.ok()) return m.error();
-  Log()->info("scan {}: {} vertices, {} triangles, read as {}", p.string(), m->V.rows(), m->F.rows(),
+  FR_ASSIGN_OR_RETURN(auto m, ReadMesh(p, ro, &info));
+  Log()->info("scan {}: {} vertices, {} triangles, read as {}", p.string(), m.V.rows(), m.F.rows(),
               LengthUnitName(info.unit));
   if (input) {
     input->unit = LengthUnitName(info.unit);
@@ -67,7 +66,7 @@ Result<Mesh> LoadScan(const fs::path& p, LengthUnit unit, bool strict_manifold =
     input->dropped_faces = info.dropped_faces;
   }
   // Spikes (stereo outliers) would read as skin detail in the displacement map: dropped here, once.
-  auto clean = RemoveSpikes(std::move(*m));
+  auto clean = RemoveSpikes(std::move(m));
   if (!clean.ok()) return clean.error().WithContext(p.string());
   if (!clean->spikes.empty()) {
     Log()->info("scan {}: removed {} spike vertices ({} triangles)", p.string(), clean->spikes.size(),
@@ -90,9 +89,8 @@ fs::path ExpressionsFile(const CommonArgs& c) {
 }
 
 Result<std::map<std::string, double>> ExpressionWeights(const CommonArgs& c, const Template& t, const std::string& name) {
-  auto defs = LoadExpressions(ExpressionsFile(c), t.model->expression_names);
-  if (!defs.ok()) return defs.error();
-  const ExpressionDef* d = FindExpression(*defs, name);
+  FR_ASSIGN_OR_RETURN(auto defs, LoadExpressions(ExpressionsFile(c), t.model->expression_names));
+  const ExpressionDef* d = FindExpression(defs, name);
   if (!d) return MakeError(ErrorCode::kInvalidArgument, fmt::format("unknown expression '{}' (see {})", name, ExpressionsFile(c).string()));
   return d->weights;
 }
@@ -108,10 +106,9 @@ json ReferenceJson(const ReferenceSurface& r) {
 
 // The identity coefficients of a reference.json (the prior of an expression's reference).
 Result<ReferenceSurface> ReadReferenceJson(const fs::path& path) {
-  auto text = ReadFile(path);
-  if (!text.ok()) return text.error();
+  FR_ASSIGN_OR_RETURN(auto text, ReadFile(path));
   try {
-    json j = json::parse(*text);
+    json j = json::parse(text);
     ReferenceSurface r;
     r.levels = j.at("levels").get<int>();
     auto id = j.at("identity").get<std::vector<double>>();
@@ -143,9 +140,8 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
   const SurfaceIndex& index = scan_index ? *scan_index : *own;
   Result<Registration> reg = MakeError(ErrorCode::kInternal, "unset");
   if (weights) {
-    auto start = MakeExpressionStart(tmpl, neutral_tu->V, *weights);
-    if (!start.ok()) return start.error();
-    reg = RegisterScan(tmpl, index, lms, confidence, ro, &*start);
+    FR_ASSIGN_OR_RETURN(auto start, MakeExpressionStart(tmpl, neutral_tu->V, *weights));
+    reg = RegisterScan(tmpl, index, lms, confidence, ro, &start);
   } else {
     reg = RegisterScan(tmpl, index, lms, confidence, ro);
   }
@@ -153,16 +149,16 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec) return MakeError(ErrorCode::kIo, fmt::format("{}: {}", out.string(), ec.message()));
-  if (Status s = WriteMesh(out / "tu.obj", reg->tu); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(WriteMesh(out / "tu.obj", reg->tu));
   Registered result{reg->tu, std::nullopt};
   ReferenceOptions rfo;
   rfo.identity_modes = ro.model.modes;
   auto ref = FitReferenceSurface(tmpl, index, reg->tu, weights, neutral_reference, rfo);
   json ref_json;
   if (ref.ok()) {
-    if (Status s = WriteMesh(out / "reference.obj", ref->control); !s.ok()) return s.error();
+    FR_RETURN_IF_ERROR(WriteMesh(out / "reference.obj", ref->control));
     ref_json = ReferenceJson(*ref);
-    if (Status s = AtomicWriteFile(out / "reference.json", ref_json.dump(1)); !s.ok()) return s.error();
+    FR_RETURN_IF_ERROR(AtomicWriteFile(out / "reference.json", ref_json.dump(1)));
     ref_json.erase("identity");
     ref_json.erase("expression");
     Log()->info("{}: reference surface: fit rms {:.4f} mm", name, ref->rms_mm);
@@ -187,7 +183,7 @@ Result<Registered> RegisterOne(const Template& tmpl, const Mesh& scan, const Eig
                                   {"nicp_solves_assembly", reg->nicp.seconds_assemble},
                                   {"nicp_solves_cg", reg->nicp.seconds_cg},
                                   {"nicp_solves_factorisations", reg->nicp.seconds_factor}};
-  if (Status s = WriteQualityReport(out / "report", rep, tmpl, *reg, {}, &index); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(WriteQualityReport(out / "report", rep, tmpl, *reg, {}, &index));
   Log()->info("{}: registered in {:.1f} s; coverage {:.3f}, mean residual {:.3f} mm, {}", name, t.s(),
               rep.json["coverage"].get<double>(), rep.json["residual"]["mean_mm"].get<double>(),
               rep.ok() ? "pass" : "FLAGS: " + fmt::format("{}", fmt::join(rep.flags, ",")));
@@ -201,12 +197,12 @@ Status DpmapOne(const Mesh& tu, const SurfaceIndex& scan, const Mesh* reference,
   o.size = size;
   o.smooth.scale_mm = scale_mm;
   o.threads = threads;
-  auto map = ComputeDisplacement(tu, scan, o, reference);
-  if (!map.ok()) return map.error();
-  if (Status s = WriteDisplacementMap(stem, *map); !s.ok()) return s;
-  Log()->info("displacement map {}^2 over {} in {:.1f} s: valid {:.3f}, filled {:.4f}, range [{:.3f}, {:.3f}] mm -> {}.png",
-              size, reference ? "the reference surface" : "the TU mesh", t.s(), map->valid_fraction,
-              map->filled_fraction, map->min_mm, map->max_mm, stem.string());
+  FR_ASSIGN_OR_RETURN(auto map, ComputeDisplacement(tu, scan, o, reference));
+  FR_RETURN_IF_ERROR(WriteDisplacementMap(stem, map));
+  Log()->info(
+      "displacement map {}^2 over {} in {:.1f} s: valid {:.3f}, filled {:.4f}, range [{:.3f}, {:.3f}] mm -> {}.png",
+      size, reference ? "the reference surface" : "the TU mesh", t.s(), map.valid_fraction, map.filled_fraction,
+      map.min_mm, map.max_mm, stem.string());
   return OkStatus();
 }
 
@@ -234,12 +230,11 @@ Status ListPhotos(const fs::path& dir, std::vector<fs::path>* files, std::vector
 
 // The photos of a folder of <position>_<serial>.jpg with the cameras of a params.json.
 Result<std::vector<Photo>> LoadFolderPhotos(const fs::path& calibration, const fs::path& dir) {
-  auto cams = ReadParamsJson(calibration);
-  if (!cams.ok()) return cams.error();
+  FR_ASSIGN_OR_RETURN(auto cams, ReadParamsJson(calibration));
   std::vector<fs::path> files;
   std::vector<std::string> serials;
-  if (Status s = ListPhotos(dir, &files, &serials); !s.ok()) return s.error();
-  return LoadPhotosLogged(*cams, files, serials);
+  FR_RETURN_IF_ERROR(ListPhotos(dir, &files, &serials));
+  return LoadPhotosLogged(cams, files, serials);
 }
 
 Status TextureOne(const Mesh& tu, const std::vector<Photo>& photos, const Mesh* occluder, int size, int threads,
@@ -249,18 +244,17 @@ Status TextureOne(const Mesh& tu, const std::vector<Photo>& photos, const Mesh* 
   o.size = size;
   o.threads = threads;
   o.exposure_compensation = exposure_compensation;
-  auto tex = ComputeTexture(tu, photos, o, occluder);
-  if (!tex.ok()) return tex.error();
-  if (Status s = WriteTexture(stem, *tex); !s.ok()) return s;
+  FR_ASSIGN_OR_RETURN(auto tex, ComputeTexture(tu, photos, o, occluder));
+  FR_RETURN_IF_ERROR(WriteTexture(stem, tex));
   // The gains divided out, per camera (the body's exposure and white balance against the rig's mean).
   json cams = json::object();
   double lo = 1e9, hi = -1e9;
   int own = 0;
   for (size_t c = 0; c < photos.size(); ++c) {
-    const Eigen::Vector3d& g = tex->camera_gain[c];
-    const bool estimated = tex->gain_samples[c] >= o.min_gain_samples && exposure_compensation;
+    const Eigen::Vector3d& g = tex.camera_gain[c];
+    const bool estimated = tex.gain_samples[c] >= o.min_gain_samples && exposure_compensation;
     cams[photos[c].camera.name.empty() ? std::to_string(c) : photos[c].camera.name] = {
-        {"gain_rgb", {g.x(), g.y(), g.z()}}, {"texels", tex->gain_samples[c]}, {"estimated", estimated}};
+        {"gain_rgb", {g.x(), g.y(), g.z()}}, {"texels", tex.gain_samples[c]}, {"estimated", estimated}};
     if (estimated) {
       ++own;
       lo = std::min(lo, std::log2(g.y()));
@@ -271,13 +265,13 @@ Status TextureOne(const Mesh& tu, const std::vector<Photo>& photos, const Mesh* 
           {"meaning", "linear per-channel gain divided out of each photo before blending (recon/texture/texture.h); "
                       "1 = not estimated (too few shared texels) or compensation off"},
           {"cameras", cams}};
-  if (Status s = AtomicWriteFile(fs::path(stem.string() + "_gains.json"), gj.dump(1) + "\n"); !s.ok()) return s;
+  FR_RETURN_IF_ERROR(AtomicWriteFile(fs::path(stem.string() + "_gains.json"), gj.dump(1) + "\n"));
   if (exposure_compensation) {
-    Log()->info("texture: per-camera gains for {} of {} photos, green spread {:.2f} EV", own, photos.size(),
-                own ? hi - lo : 0.0);
+    Logger("recon.texture")
+        ->info("per-camera gains for {} of {} photos, green spread {:.2f} EV", own, photos.size(), own ? hi - lo : 0.0);
   }
   Log()->info("texture map {}^2 from {} photos in {:.1f} s: coverage {:.3f} -> {}.png", size, photos.size(), t.s(),
-              tex->coverage, stem.string());
+              tex.coverage, stem.string());
   return OkStatus();
 }
 }  // namespace
@@ -292,37 +286,33 @@ Status RunRegister(const RegisterArgs& a) {
   ScanInput input;
   auto scan = LoadScan(a.scan, a.unit, a.common.strict_manifold, &input);
   if (!scan.ok()) return scan.error();
-  auto lmset = ReadLandmarkSet(a.landmarks);
-  if (!lmset.ok()) return lmset.error();
-  const Eigen::MatrixXd* lms = &lmset->mm;
-  auto tmpl = LoadTmpl(a.common, !expr);
-  if (!tmpl.ok()) return tmpl.error();
+  FR_ASSIGN_OR_RETURN(auto lmset, ReadLandmarkSet(a.landmarks));
+  const Eigen::MatrixXd* lms = &lmset.mm;
+  FR_ASSIGN_OR_RETURN(auto tmpl, LoadTmpl(a.common, !expr));
   RegisterOptions ro;
   ro.landmark_source = a.landmark_source;
   ro.model.modes = a.model_modes;
   ro.expression_basis = a.expression_basis;
   if (!expr) {
-    auto tu = RegisterOne(*tmpl, *scan, *lms, lmset->confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
+    auto tu = RegisterOne(tmpl, *scan, *lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
                           nullptr, nullptr, nullptr, ro, a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
-  auto w = ExpressionWeights(a.common, *tmpl, a.expression);
-  if (!w.ok()) return w.error();
-  auto ntu = ReadMesh(a.neutral_tu, {});
-  if (!ntu.ok()) return ntu.error();
-  if (ntu->V.rows() != tmpl->num_vertices()) {
-    return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: not a TU mesh ({} vertices, the template has {})",
-                                                              a.neutral_tu.string(), ntu->V.rows(), tmpl->num_vertices()));
+  FR_ASSIGN_OR_RETURN(auto w, ExpressionWeights(a.common, tmpl, a.expression));
+  FR_ASSIGN_OR_RETURN(auto ntu, ReadMesh(a.neutral_tu, {}));
+  if (ntu.V.rows() != tmpl.num_vertices()) {
+    return MakeError(ErrorCode::kInvalidArgument,
+                     fmt::format("{}: not a TU mesh ({} vertices, the template has {})", a.neutral_tu.string(),
+                                 ntu.V.rows(), tmpl.num_vertices()));
   }
   std::optional<ReferenceSurface> nref;
   if (!a.neutral_reference.empty()) {
-    auto r = ReadReferenceJson(a.neutral_reference);
-    if (!r.ok()) return r.error();
-    nref = std::move(*r);
+    FR_ASSIGN_OR_RETURN(auto r, ReadReferenceJson(a.neutral_reference));
+    nref = std::move(r);
   }
   ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
-  auto tu = RegisterOne(*tmpl, *scan, *lms, lmset->confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &*w,
-                        &*ntu, nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
+  auto tu = RegisterOne(tmpl, *scan, *lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &w,
+                        &ntu, nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -332,44 +322,37 @@ Status RunDpmap(const DpmapArgs& a) {
   if (!tu->has_uv()) return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: no UVs (not a TU mesh?)", a.tu.string()));
   std::optional<Mesh> reference;
   if (!a.reference.empty()) {
-    auto r = ReadMesh(a.reference, {});
-    if (!r.ok()) return r.error();
-    if (r->V.rows() != tu->V.rows()) {
-      return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: {} vertices, the TU mesh has {} (not its reference?)",
-                                                                a.reference.string(), r->V.rows(), tu->V.rows()));
+    FR_ASSIGN_OR_RETURN(auto r, ReadMesh(a.reference, {}));
+    if (r.V.rows() != tu->V.rows()) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       fmt::format("{}: {} vertices, the TU mesh has {} (not its reference?)", a.reference.string(),
+                                   r.V.rows(), tu->V.rows()));
     }
-    reference = std::move(*r);
+    reference = std::move(r);
   }
-  auto scan = LoadScan(a.scan, a.unit);
-  if (!scan.ok()) return scan.error();
-  const SurfaceIndex index(scan->V, scan->F);
+  FR_ASSIGN_OR_RETURN(auto scan, LoadScan(a.scan, a.unit));
+  const SurfaceIndex index(scan.V, scan.F);
   return DpmapOne(*tu, index, reference ? &*reference : nullptr, a.size, a.scale_mm, a.threads, a.out);
 }
 
 Status RunRebuild(const RebuildArgs& a) {
-  auto tu = ReadMesh(a.tu, {});
-  if (!tu.ok()) return tu.error();
-  auto map = ReadDisplacementMap(a.dpmap);
-  if (!map.ok()) return map.error();
-  auto m = RebuildDetailed(*tu, *map, a.levels);
-  if (!m.ok()) return m.error();
-  if (Status s = WriteMesh(a.out, *m); !s.ok()) return s;
-  Log()->info("rebuilt {} vertices, {} triangles -> {}", m->V.rows(), m->F.rows(), a.out.string());
+  FR_ASSIGN_OR_RETURN(auto tu, ReadMesh(a.tu, {}));
+  FR_ASSIGN_OR_RETURN(auto map, ReadDisplacementMap(a.dpmap));
+  FR_ASSIGN_OR_RETURN(auto m, RebuildDetailed(tu, map, a.levels));
+  FR_RETURN_IF_ERROR(WriteMesh(a.out, m));
+  Log()->info("rebuilt {} vertices, {} triangles -> {}", m.V.rows(), m.F.rows(), a.out.string());
   return OkStatus();
 }
 
 Status RunTexture(const TextureArgs& a) {
-  auto tu = ReadMesh(a.tu, {});
-  if (!tu.ok()) return tu.error();
-  auto photos = LoadFolderPhotos(a.calibration, a.photos);
-  if (!photos.ok()) return photos.error();
+  FR_ASSIGN_OR_RETURN(auto tu, ReadMesh(a.tu, {}));
+  FR_ASSIGN_OR_RETURN(auto photos, LoadFolderPhotos(a.calibration, a.photos));
   std::optional<Mesh> occ;
   if (!a.scan.empty()) {
-    auto s = LoadScan(a.scan, LengthUnit::kAuto);
-    if (!s.ok()) return s.error();
-    occ = std::move(*s);
+    FR_ASSIGN_OR_RETURN(auto s, LoadScan(a.scan, LengthUnit::kAuto));
+    occ = std::move(s);
   }
-  return TextureOne(*tu, *photos, occ ? &*occ : nullptr, a.size, a.threads, a.exposure_compensation, a.out);
+  return TextureOne(tu, photos, occ ? &*occ : nullptr, a.size, a.threads, a.exposure_compensation, a.out);
 }
 
 Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
@@ -378,11 +361,11 @@ Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
   Timer t;
   std::vector<LandmarkSample> samples;
   for (const auto& d : a.renders) {
-    auto v = ReadRenderedViews(d, a.views);
-    if (!v.ok()) return v.error();
-    for (auto& s : *v) samples.push_back(std::move(s));
+    FR_ASSIGN_OR_RETURN(auto v, ReadRenderedViews(d, a.views));
+    for (auto& s : v) samples.push_back(std::move(s));
   }
-  Log()->info("train-landmarks: {} views from {} renders read in {:.1f} s", samples.size(), a.renders.size(), t.s());
+  Logger("recon.landmarks")
+      ->info("training: {} views from {} renders read in {:.1f} s", samples.size(), a.renders.size(), t.s());
   LandmarkTrainOptions o;
   o.cascade_depth = a.cascade_depth;
   o.tree_depth = a.tree_depth;
@@ -390,8 +373,7 @@ Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
   o.oversampling = a.oversampling;
   o.held_out_fraction = a.held_out_fraction;
   o.threads = a.threads;
-  auto rep = TrainLandmarkModel(samples, o, a.out);
-  if (!rep.ok()) return rep.error();
+  FR_ASSIGN_OR_RETURN(auto rep, TrainLandmarkModel(samples, o, a.out));
   auto errors = [](const LandmarkErrors& e) {
     return json{{"faces", e.faces}, {"mean_px", e.mean_px}, {"p95_px", e.p95_px}, {"mean_interocular", e.mean_iod}};
   };
@@ -400,20 +382,26 @@ Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
   json j{{"model", a.out.filename().string()},
          {"renders", dirs},
          {"views", a.views},
-         {"samples", rep->samples},
-         {"no_face", rep->no_face},
-         {"held_out_subjects", rep->held_out_groups},
-         {"train", errors(rep->train)},
-         {"held_out", errors(rep->held_out)},
-         {"options", {{"cascade_depth", o.cascade_depth}, {"tree_depth", o.tree_depth},
-                      {"trees_per_level", o.trees_per_level}, {"oversampling", o.oversampling}, {"nu", o.nu}}},
-         {"seconds", rep->seconds}};
+         {"samples", rep.samples},
+         {"no_face", rep.no_face},
+         {"held_out_subjects", rep.held_out_groups},
+         {"train", errors(rep.train)},
+         {"held_out", errors(rep.held_out)},
+         {"options",
+          {{"cascade_depth", o.cascade_depth},
+           {"tree_depth", o.tree_depth},
+           {"trees_per_level", o.trees_per_level},
+           {"oversampling", o.oversampling},
+           {"nu", o.nu}}},
+         {"seconds", rep.seconds}};
   fs::path report = fs::path(a.out).replace_extension(".json");
-  if (Status s = AtomicWriteFile(report, j.dump(1)); !s.ok()) return s;
-  Log()->info("train-landmarks: {} faces ({} without a detected face) in {:.0f} s; error train {:.2f} px, held-out {:.2f} px "
-              "({:.2f} % of the inter-ocular distance, {} faces) -> {}",
-              rep->train.faces, rep->no_face, rep->seconds, rep->train.mean_px, rep->held_out.mean_px,
-              100 * rep->held_out.mean_iod, rep->held_out.faces, a.out.string());
+  FR_RETURN_IF_ERROR(AtomicWriteFile(report, j.dump(1)));
+  Logger("recon.landmarks")
+      ->info(
+          "training: {} faces ({} without a detected face) in {:.0f} s; error train {:.2f} px, held-out {:.2f} px "
+          "({:.2f} % of the inter-ocular distance, {} faces) -> {}",
+          rep.train.faces, rep.no_face, rep.seconds, rep.train.mean_px, rep.held_out.mean_px,
+          100 * rep.held_out.mean_iod, rep.held_out.faces, a.out.string());
   return OkStatus();
 }
 
@@ -425,51 +413,50 @@ Result<AutoLandmarks> AutoLandmarksOf(const std::vector<Photo>& photos, const Fa
   auto lm = DetectLandmarks3d(photos, model, scan, AutoLandmarkOptions{});
   if (!lm.ok()) return lm.error();
   const json r = lm->Report();
-  Log()->info("landmarks: face in {} photos ({} without, {} dropped as inconsistent), {} of 68 triangulated, {} snapped ({:.1f} s)",
-              lm->detected.size(), lm->no_face.size(), lm->dropped_views.size(), r["landmarks_present"].get<int>(),
-              r["landmarks_snapped"].get<int>(), t.s());
+  Logger("recon.landmarks")
+      ->info("face in {} photos ({} without, {} dropped as inconsistent), {} of 68 triangulated, {} snapped ({:.1f} s)",
+             lm->detected.size(), lm->no_face.size(), lm->dropped_views.size(), r["landmarks_present"].get<int>(),
+             r["landmarks_snapped"].get<int>(), t.s());
   return lm;
 }
 }  // namespace
 
 Status RunLandmarks(const LandmarksArgs& a) {
   if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "landmarks: --out is required");
-  auto model = FaceLandmarker::Load(a.model);
-  if (!model.ok()) return model.error();
-  auto photos = LoadFolderPhotos(a.calibration, a.photos);
-  if (!photos.ok()) return photos.error();
+  FR_ASSIGN_OR_RETURN(auto model, FaceLandmarker::Load(a.model));
+  FR_ASSIGN_OR_RETURN(auto photos, LoadFolderPhotos(a.calibration, a.photos));
   std::optional<SurfaceIndex> scan;
   if (!a.scan.empty()) {
-    auto m = LoadScan(a.scan, a.unit);
-    if (!m.ok()) return m.error();
-    scan.emplace(m->V, m->F);
+    FR_ASSIGN_OR_RETURN(auto m, LoadScan(a.scan, a.unit));
+    scan.emplace(m.V, m.F);
   }
-  auto lm = AutoLandmarksOf(*photos, *model, scan ? &*scan : nullptr);
-  if (!lm.ok()) return lm.error();
-  if (Status s = WriteLandmarks(a.out, lm->landmarks, lm->confidence); !s.ok()) return s;
+  FR_ASSIGN_OR_RETURN(auto lm, AutoLandmarksOf(photos, model, scan ? &*scan : nullptr));
+  FR_RETURN_IF_ERROR(WriteLandmarks(a.out, lm.landmarks, lm.confidence));
   fs::path report = a.out.parent_path() / (a.out.stem().string() + "_report.json");
-  return AtomicWriteFile(report, lm->Report().dump(1));
+  return AtomicWriteFile(report, lm.Report().dump(1));
 }
 
 fs::path ExpressionsFileOf(const CommonArgs& c) { return ExpressionsFile(c); }
 
 Status RunMvsCommand(const MvsArgs& a) {
   if (a.out.empty()) return MakeError(ErrorCode::kInvalidArgument, "mvs: --out is required");
-  if (Status s = a.mvs.Check(); !s.ok()) return s;
-  auto photos = LoadFolderPhotos(a.calibration, a.photos);
-  if (!photos.ok()) return photos.error();
+  FR_RETURN_IF_ERROR(a.mvs.Check());
+  FR_ASSIGN_OR_RETURN(auto photos, LoadFolderPhotos(a.calibration, a.photos));
   fs::path ws = a.workspace.empty() ? a.out.parent_path() / (a.out.stem().string() + "_mvs") : a.workspace;
   Timer t;
   Mesh scan;
-  auto rep = RunMvs(*photos, ws, a.mvs, &scan, [&](const std::string& stage, int d, int n) {
-    if (stage != "depth") Log()->info("mvs: {}", stage);
-    else if (d % 5 == 0 || d == n) Log()->info("mvs: depth maps {}/{} ({:.0f} s)", d, n, t.s());
+  auto rep = RunMvs(photos, ws, a.mvs, &scan, [&](const std::string& stage, int d, int n) {
+    if (stage != "depth")
+      Logger("recon.mvs")->info("{}", stage);
+    else if (d % 5 == 0 || d == n)
+      Logger("recon.mvs")->info("depth maps {}/{} ({:.0f} s)", d, n, t.s());
   });
   if (!rep.ok()) return rep.error();
-  if (Status s = WriteMesh(a.out, scan); !s.ok()) return s;
-  Log()->info("mvs: {} views {}x{} -> {} fused points -> scan {} vertices, {} faces in {:.0f} s ({}; workspace {})",
-              rep->views.size(), rep->width, rep->height, rep->fused_points, rep->scan_vertices, rep->scan_faces, t.s(),
-              a.out.string(), ws.string());
+  FR_RETURN_IF_ERROR(WriteMesh(a.out, scan));
+  Logger("recon.mvs")
+      ->info("{} views {}x{} -> {} fused points -> scan {} vertices, {} faces in {:.0f} s ({}; workspace {})",
+             rep->views.size(), rep->width, rep->height, rep->fused_points, rep->scan_vertices, rep->scan_faces, t.s(),
+             a.out.string(), ws.string());
   return OkStatus();
 }
 
@@ -479,33 +466,31 @@ Status RunSession(const SessionArgs& a) {
     return MakeError(ErrorCode::kInvalidArgument, "session: --scans and --scans-from-sim-truth exclude each other");
   const bool from_photos = a.scans.empty() && !a.scans_from_sim_truth;  // multi-view stereo (default)
   if (from_photos) {
-    if (Status s = a.mvs.Check(); !s.ok()) return s;
+    FR_RETURN_IF_ERROR(a.mvs.Check());
   }
   if (!a.calibration.empty() && a.calibration_from_sim_truth) {
     return MakeError(ErrorCode::kInvalidArgument,
                      "session: --calibration and --calibration-from-sim-truth exclude each other (default: the rig "
                      "calibration recon calibrate made before the session)");
   }
-  auto store = session::Store::OpenReadOnly(a.db);
-  if (!store.ok()) return store.error();
+  FR_ASSIGN_OR_RETURN(auto store, session::Store::OpenReadOnly(a.db));
   int64_t sid = a.session;
   if (sid == 0) {  // the newest: session ids are dense from 1
-    while ((*store)->GetSession(sid + 1).ok()) ++sid;
+    while (store->GetSession(sid + 1).ok()) ++sid;
     if (sid == 0) return MakeError(ErrorCode::kNotFound, fmt::format("{}: no sessions", a.db.string()));
   }
-  auto session = (*store)->GetSession(sid);
+  auto session = store->GetSession(sid);
   if (!session.ok()) return session.error().WithContext("session");
-  auto caps = (*store)->CapturesOfSession(sid);
-  if (!caps.ok()) return caps.error();
+  FR_ASSIGN_OR_RETURN(auto caps, store->CapturesOfSession(sid));
   // The cameras: --calibration, the ablation, or (default) the rig calibration from before the session.
   fs::path calibration = a.calibration;
   json calibration_source = a.calibration.string();
   if (a.calibration_from_sim_truth) {
     calibration_source = "simulator truth (params.json)";
   } else if (a.calibration.empty()) {
-    int64_t first = caps->empty() ? 0 : caps->front().id;
-    for (const auto& c : *caps) first = std::min(first, c.id);
-    auto cal = FindSessionCalibration(**store, first);
+    int64_t first = caps.empty() ? 0 : caps.front().id;
+    for (const auto& c : caps) first = std::min(first, c.id);
+    auto cal = FindSessionCalibration(*store, first);
     if (!cal.ok()) return cal.error().WithContext(fmt::format("session {}", session->name));
     calibration = cal->params;
     calibration_source = {{"rig_calibration", cal->id}, {"params", cal->params.string()},
@@ -516,7 +501,7 @@ Status RunSession(const SessionArgs& a) {
   }
   // The latest take per expression.
   std::map<std::string, session::CaptureRow> latest;
-  for (const auto& c : *caps) {
+  for (const auto& c : caps) {
     if (c.kind != "subject" || c.status == session::CaptureStatus::kFailed ||
         c.status == session::CaptureStatus::kFiring)
       continue;
@@ -534,12 +519,10 @@ Status RunSession(const SessionArgs& a) {
   }
   std::optional<FaceLandmarker> model;
   if (!a.landmark_model.empty()) {
-    auto m = FaceLandmarker::Load(a.landmark_model);
-    if (!m.ok()) return m.error();
-    model = std::move(*m);
+    FR_ASSIGN_OR_RETURN(auto m, FaceLandmarker::Load(a.landmark_model));
+    model = std::move(m);
   }
-  auto tmpl = LoadTmpl(a.common, true);
-  if (!tmpl.ok()) return tmpl.error();
+  FR_ASSIGN_OR_RETURN(auto tmpl, LoadTmpl(a.common, true));
   std::vector<std::string> order{"neutral"};
   for (const auto& [name, c] : latest) {
     if (name != "neutral") order.push_back(name);
@@ -565,7 +548,7 @@ Status RunSession(const SessionArgs& a) {
     // Photos of this capture, matched to the calibration by serial.
     fs::path calib = a.calibration_from_sim_truth ? session::Layout::TruthDir(folder) / "params.json" : calibration;
     auto cams = ReadParamsJson(calib);
-    auto images = (*store)->ImagesOf(c.id);
+    auto images = store->ImagesOf(c.id);
     if (!cams.ok() || !images.ok()) {
       fail(!cams.ok() ? cams.error() : images.error());
       if (name == "neutral") break;
@@ -630,7 +613,7 @@ Status RunSession(const SessionArgs& a) {
     if (!lms.ok()) { fail(lms.error()); if (name == "neutral") break; continue; }
     std::map<std::string, double> w;
     if (name != "neutral") {
-      auto ew = ExpressionWeights(a.common, *tmpl, name);
+      auto ew = ExpressionWeights(a.common, tmpl, name);
       if (!ew.ok()) { fail(ew.error()); continue; }
       w = *ew;
     }
@@ -639,7 +622,7 @@ Status RunSession(const SessionArgs& a) {
     ro.landmark_source = model ? LandmarkSource::kDetected : LandmarkSource::kAnnotated;
     ro.expression_mobile_landmarks = !model;  // detected landmarks: the stable ones guide expressions
     ro.expression_basis = a.expression_basis;
-    auto reg = RegisterOne(*tmpl, *scan, *lms, lm_confidence, lm_source, scan_input, name == "neutral" ? nullptr : &w,
+    auto reg = RegisterOne(tmpl, *scan, *lms, lm_confidence, lm_source, scan_input, name == "neutral" ? nullptr : &w,
                            neutral_tu ? &*neutral_tu : nullptr, neutral_reference ? &*neutral_reference : nullptr, ro,
                            name, out, &scan_index);
     if (!reg.ok()) { fail(reg.error()); if (name == "neutral") break; continue; }
@@ -669,7 +652,7 @@ Status RunSession(const SessionArgs& a) {
                             : a.oracle_landmarks ? "oracle (simulator truth)" : "files"}};
   std::error_code ec;
   fs::create_directories(a.out, ec);
-  if (Status s = AtomicWriteFile(a.out / "session.json", j.dump(1)); !s.ok()) return s;
+  FR_RETURN_IF_ERROR(AtomicWriteFile(a.out / "session.json", j.dump(1)));
   Log()->info("session {}: {} expressions reconstructed, {} failed, {:.0f} s -> {}", session->name, done, failed,
               total.s(), a.out.string());
   if (failed > 0) return MakeError(ErrorCode::kFailedPrecondition, fmt::format("session: {} expressions failed (see {})", failed, (a.out / "session.json").string()));
@@ -704,16 +687,15 @@ void LogEvalRow(const std::string& name, const TruthError& e, const TruthBars& b
 
 Status RunEval(const EvalArgs& a) {
   const TruthBars bars{a.max_face_mean_mm, a.max_landmark_mm};
-  if (Status s = bars.Check(); !s.ok()) return s;
+  FR_RETURN_IF_ERROR(bars.Check());
   std::vector<EvalItem> items;
   if (!a.session_out.empty()) {
     if (!a.tu.empty() || !a.truth.empty())
       return MakeError(ErrorCode::kInvalidArgument, "eval: give --session-out or --tu/--truth, not both");
     if (a.db.empty())
       return MakeError(ErrorCode::kInvalidArgument, "eval: --session-out needs --db (the rigd database)");
-    auto it = SessionEvalItems(a.session_out, a.db);
-    if (!it.ok()) return it.error();
-    items = std::move(*it);
+    FR_ASSIGN_OR_RETURN(auto it, SessionEvalItems(a.session_out, a.db));
+    items = std::move(it);
   } else {
     if (a.tu.empty() || a.truth.empty())
       return MakeError(ErrorCode::kInvalidArgument, "eval: give --tu and --truth, or --session-out and --db");
@@ -723,8 +705,7 @@ Status RunEval(const EvalArgs& a) {
   to.ict_dir = a.common.ict_dir;
   to.expressions = false;
   to.identities = 0;
-  auto tmpl = LoadTemplate(to);
-  if (!tmpl.ok()) return tmpl.error();
+  FR_ASSIGN_OR_RETURN(auto tmpl, LoadTemplate(to));
   json rows = json::array();
   int over = 0;
   double worst_mean = 0, worst_landmark = 0;
@@ -742,7 +723,7 @@ Status RunEval(const EvalArgs& a) {
       if (!g) return MakeError(ErrorCode::kInvalidArgument, item.name + ": eval gauge: fewer than 3 common cameras");
       tu->V = g->Apply(tu->V);
     }
-    auto e = CompareToTruth(*tmpl, tu->V, truth->V);
+    auto e = CompareToTruth(tmpl, tu->V, truth->V);
     if (!e.ok()) return e.error().WithContext(item.name + " (" + item.tu.string() + ")");
     LogEvalRow(item.name, *e, bars);
     json r = e->ToJson(bars);
@@ -765,7 +746,7 @@ Status RunEval(const EvalArgs& a) {
            {"count", items.size()},
            {"worst_face_mean_mm", worst_mean},
            {"worst_landmark_mm", worst_landmark}};
-    if (Status s = AtomicWriteFile(out, j.dump(1)); !s.ok()) return s;
+    FR_RETURN_IF_ERROR(AtomicWriteFile(out, j.dump(1)));
     Log()->info("eval -> {}", out.string());
   }
   if (a.check && over > 0) {

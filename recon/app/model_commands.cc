@@ -39,14 +39,12 @@ struct CurrentModel {
   BilinearModel model;
 };
 Result<CurrentModel> LoadCurrent(ModelStore& store, const char* what) {
-  auto cur = store.Current();
-  if (!cur.ok()) return cur.error();
-  if (!*cur)
+  FR_ASSIGN_OR_RETURN(auto cur, store.Current());
+  if (!cur)
     return MakeError(ErrorCode::kFailedPrecondition,
                      fmt::format("{}: no model version yet (`recon model update`)", what));
-  auto model = store.Load(**cur);
-  if (!model.ok()) return model.error();
-  return CurrentModel{std::move(**cur), std::move(*model)};
+  FR_ASSIGN_OR_RETURN(auto model, store.Load(*cur));
+  return CurrentModel{std::move(*cur), std::move(model)};
 }
 }  // namespace
 
@@ -67,8 +65,7 @@ Result<fs::path> RunRig(const RigArgs& a) {
   for (const auto& e : sj.value("expressions", json::array())) {
     if (!e.contains("error") && e.contains("expression")) done.insert(e["expression"].get<std::string>());
   }
-  auto tmpl = RigTemplate(a.common);
-  if (!tmpl.ok()) return tmpl.error();
+  FR_ASSIGN_OR_RETURN(auto tmpl, RigTemplate(a.common));
   std::vector<RigExpression> in;
   std::vector<std::string> missing, others;
   for (const auto& name : FaceScapeProtocol()) {
@@ -79,10 +76,10 @@ Result<fs::path> RunRig(const RigArgs& a) {
     }
     auto mesh = ReadMesh(tu, {LengthUnit::kMillimetre});
     if (!mesh.ok()) return mesh.error().WithContext("rig");
-    if (mesh->V.rows() != tmpl->num_vertices()) {
+    if (mesh->V.rows() != tmpl.num_vertices()) {
       return MakeError(ErrorCode::kInvalidArgument,
                        fmt::format("rig: {} has {} vertices, the template {} (not a TU mesh of this template)",
-                                   tu.string(), mesh->V.rows(), tmpl->num_vertices()));
+                                   tu.string(), mesh->V.rows(), tmpl.num_vertices()));
     }
     in.push_back({name, mesh->V});
     if (name != "neutral") others.push_back(name);
@@ -100,51 +97,47 @@ Result<fs::path> RunRig(const RigArgs& a) {
                                    "there with --allow-missing",
                                    a.session_out.string(), missing.size(), list, in.size()));
     }
-    Log()->warn("rig: {} expressions missing ({}), rigging from {}", missing.size(), list, in.size());
+    Logger("recon.rig")->warn("{} expressions missing ({}), rigging from {}", missing.size(), list, in.size());
   }
-  auto defs = LoadExpressions(ExpressionsFileOf(a.common), tmpl->model->expression_names);
-  if (!defs.ok()) return defs.error();
-  auto nominal = ProtocolRigWeights(*defs, others);
-  if (!nominal.ok()) return nominal.error();
-  auto generic = MakeGenericRig(*tmpl);
-  if (!generic.ok()) return generic.error();
+  FR_ASSIGN_OR_RETURN(auto defs, LoadExpressions(ExpressionsFileOf(a.common), tmpl.model->expression_names));
+  FR_ASSIGN_OR_RETURN(auto nominal, ProtocolRigWeights(defs, others));
+  FR_ASSIGN_OR_RETURN(auto generic, MakeGenericRig(tmpl));
   RigOptions ro = a.rig;
   if (a.common.threads > 0) ro.threads = a.common.threads;
   Log()->info("rig {}: {} expressions, {} iterations", subject, in.size(), ro.iterations);
-  auto rig = RigSubject(*tmpl, *generic, in, *nominal, ro);
-  if (!rig.ok()) return rig.error();
+  FR_ASSIGN_OR_RETURN(auto rig, RigSubject(tmpl, generic, in, nominal, ro));
   const fs::path out = a.out.empty() ? a.session_out / "rig" / "rig.frrig" : a.out;
-  if (Status s = WriteRigFile(out, subject, *rig, ro); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(WriteRigFile(out, subject, rig, ro));
   json rows = json::array();
   double worst = 0;
-  for (size_t j = 0; j < rig->expressions.size(); ++j) {
+  for (size_t j = 0; j < rig.expressions.size(); ++j) {
     json w = json::object();
     for (int i = 0; i < kRigExpressions; ++i) {
-      if (rig->weights(static_cast<Eigen::Index>(j), i) >= 0.05)
-        w[RigShapes()[i + 1].name] = rig->weights(static_cast<Eigen::Index>(j), i);
+      if (rig.weights(static_cast<Eigen::Index>(j), i) >= 0.05)
+        w[RigShapes()[i + 1].name] = rig.weights(static_cast<Eigen::Index>(j), i);
     }
-    rows.push_back({{"expression", rig->expressions[j]},
-                    {"residual_face_mean_mm", rig->residual_mm[j]},
-                    {"residual_face_max_mm", rig->residual_max_mm[j]},
-                    {"align_rms_mm", rig->align_rms_mm[j]},
+    rows.push_back({{"expression", rig.expressions[j]},
+                    {"residual_face_mean_mm", rig.residual_mm[j]},
+                    {"residual_face_max_mm", rig.residual_max_mm[j]},
+                    {"align_rms_mm", rig.align_rms_mm[j]},
                     {"weights", w}});
-    worst = std::max(worst, rig->residual_mm[j]);
-    Log()->info("  {:<14} residual face mean {:.3f} mm, max {:.2f} mm", rig->expressions[j], rig->residual_mm[j],
-                rig->residual_max_mm[j]);
+    worst = std::max(worst, rig.residual_mm[j]);
+    Log()->info("  {:<14} residual face mean {:.3f} mm, max {:.2f} mm", rig.expressions[j], rig.residual_mm[j],
+                rig.residual_max_mm[j]);
   }
   json report{{"subject", subject},
               {"rig", out.string()},
               {"expressions", rows},
               {"missing", missing},
               {"worst_residual_face_mean_mm", worst},
-              {"seconds", rig->seconds},
-              {"stable_vertices", rig->stable_vertices}};
+              {"seconds", rig.seconds},
+              {"stable_vertices", rig.stable_vertices}};
   if (Status s = AtomicWriteFile(out.parent_path() / (out.stem().string() + ".json"), report.dump(1)); !s.ok())
     return s.error();
   if (a.write_obj) {
-    Mesh m = tmpl->mesh;
+    Mesh m = tmpl.mesh;
     for (int e = 0; e < kRigShapes; ++e) {
-      m.V = rig->Shape(e);
+      m.V = rig.Shape(e);
       if (Status s = WriteMesh(out.parent_path() / "shapes" / fmt::format("{:02d}_{}.obj", e, RigShapes()[e].name), m);
           !s.ok()) {
         return s.error();
@@ -152,7 +145,7 @@ Result<fs::path> RunRig(const RigArgs& a) {
     }
   }
   Log()->info("rig {}: 52 blendshapes in {:.1f} s, worst expression residual {:.3f} mm face mean -> {}", subject,
-              rig->seconds, worst, out.string());
+              rig.seconds, worst, out.string());
   return out;
 }
 
@@ -172,67 +165,61 @@ json VersionJson(const ModelVersion& v) {
 
 Status RunModel(const ModelArgs& a) {
   if (a.model_dir.empty()) return MakeError(ErrorCode::kInvalidArgument, "model: give --model-dir");
-  auto store = ModelStore::Open(a.model_dir);
-  if (!store.ok()) return store.error();
+  FR_ASSIGN_OR_RETURN(auto store, ModelStore::Open(a.model_dir));
   ModelOptions mo = a.model;
   if (a.common.threads > 0) mo.threads = a.common.threads;
   int64_t last_pct = -1;
   auto progress = [&](const std::string& stage, int64_t done, int64_t total) {
     int64_t pct = 100 * done / std::max<int64_t>(1, total);
-    if (pct / 25 != last_pct / 25 || done == total) Log()->info("model: {} {}%", stage, pct);
+    if (pct / 25 != last_pct / 25 || done == total) Logger("recon.model")->info("{} {}%", stage, pct);
     last_pct = pct;
   };
   switch (a.action) {
     case ModelAction::kUpdate: {
-      auto v = (*store).Update(a.rigs, mo, progress);
-      if (!v.ok()) return v.error();
+      FR_ASSIGN_OR_RETURN(auto v, store.Update(a.rigs, mo, progress));
       return OkStatus();
     }
     case ModelAction::kRebuild: {
-      auto v = (*store).Rebuild(a.rigs, mo, progress);
-      if (!v.ok()) return v.error();
+      FR_ASSIGN_OR_RETURN(auto v, store.Rebuild(a.rigs, mo, progress));
       return OkStatus();
     }
     case ModelAction::kInfo: {
-      auto all = (*store).Versions();
-      if (!all.ok()) return all.error();
+      FR_ASSIGN_OR_RETURN(auto all, store.Versions());
       json j = json::array();
-      for (const auto& v : *all) j.push_back(VersionJson(v));
+      for (const auto& v : all) j.push_back(VersionJson(v));
       std::printf("%s\n", j.dump(1).c_str());
-      if (all->empty())
-        Log()->info("model: {} holds no version yet (`recon model update --rig ...`)", a.model_dir.string());
+      if (all.empty())
+        Logger("recon.model")->info("{} holds no version yet (`recon model update --rig ...`)", a.model_dir.string());
       return OkStatus();
     }
     case ModelAction::kFit: {
       if (a.tu.empty()) return MakeError(ErrorCode::kInvalidArgument, "model fit: give --tu (a TU mesh)");
-      auto cm = LoadCurrent(*store, "model fit");
-      if (!cm.ok()) return cm.error();
-      const ModelVersion* cur = &cm->version;
-      const BilinearModel* model = &cm->model;
+      FR_ASSIGN_OR_RETURN(auto cm, LoadCurrent(store, "model fit"));
+      const ModelVersion* cur = &cm.version;
+      const BilinearModel* model = &cm.model;
       auto mesh = ReadMesh(a.tu, {LengthUnit::kMillimetre});
       if (!mesh.ok()) return mesh.error();
-      auto tmpl = RigTemplate(a.common, false);
-      if (!tmpl.ok()) return tmpl.error();
-      auto fit = FitBilinear(*model, mesh->V, tmpl->face_vertices, a.fit);
-      if (!fit.ok()) return fit.error();
-      Log()->info("model fit: version {}, identity rank {}: face mean {:.3f} mm, rms {:.3f} mm", cur->version,
-                  fit->identity.size(), fit->mean_mm, fit->rms_mm);
+      FR_ASSIGN_OR_RETURN(auto tmpl, RigTemplate(a.common, false));
+      FR_ASSIGN_OR_RETURN(auto fit, FitBilinear(*model, mesh->V, tmpl.face_vertices, a.fit));
+      Logger("recon.model")
+          ->info("fit: version {}, identity rank {}: face mean {:.3f} mm, rms {:.3f} mm", cur->version,
+                 fit.identity.size(), fit.mean_mm, fit.rms_mm);
       if (!a.out.empty()) {
         json w = json::object();
         for (int e = 1; e < kModelExpressions; ++e) {
-          if (fit->expression[e] >= 0.05) w[RigShapes()[e].name] = fit->expression[e];
+          if (fit.expression[e] >= 0.05) w[RigShapes()[e].name] = fit.expression[e];
         }
         json j{{"model_version", cur->version},
                {"tu", a.tu.string()},
-               {"identity_rank", fit->identity.size()},
-               {"face_mean_mm", fit->mean_mm},
-               {"face_rms_mm", fit->rms_mm},
-               {"identity", std::vector<double>(fit->identity.data(), fit->identity.data() + fit->identity.size())},
+               {"identity_rank", fit.identity.size()},
+               {"face_mean_mm", fit.mean_mm},
+               {"face_rms_mm", fit.rms_mm},
+               {"identity", std::vector<double>(fit.identity.data(), fit.identity.data() + fit.identity.size())},
                {"expression_weights", w}};
-        if (Status s = AtomicWriteFile(a.out, j.dump(1)); !s.ok()) return s;
-        Mesh m = tmpl->mesh;
-        m.V = fit->fitted;
-        if (Status s = WriteMesh(a.out.parent_path() / (a.out.stem().string() + ".obj"), m); !s.ok()) return s;
+        FR_RETURN_IF_ERROR(AtomicWriteFile(a.out, j.dump(1)));
+        Mesh m = tmpl.mesh;
+        m.V = fit.fitted;
+        FR_RETURN_IF_ERROR(WriteMesh(a.out.parent_path() / (a.out.stem().string() + ".obj"), m));
       }
       return OkStatus();
     }
@@ -241,27 +228,25 @@ Status RunModel(const ModelArgs& a) {
 }
 
 Status AddToModel(const fs::path& model_dir, const fs::path& rig, int identity_rank, int threads) {
-  auto store = ModelStore::Open(model_dir);
-  if (!store.ok()) return store.error();
+  FR_ASSIGN_OR_RETURN(auto store, ModelStore::Open(model_dir));
   auto info = ReadRigFile(rig, nullptr);
   if (!info.ok()) return info.error();
   ModelOptions mo;
   mo.identity_rank = identity_rank;
   mo.threads = threads;
-  auto cur = store->Current();
-  if (!cur.ok()) return cur.error();
-  if (*cur) {
-    auto& v = **cur;
+  FR_ASSIGN_OR_RETURN(auto cur, store.Current());
+  if (cur) {
+    auto& v = *cur;
     auto it = std::find(v.subjects.begin(), v.subjects.end(), info->subject);
     if (it != v.subjects.end()) {
       std::vector<fs::path> rigs = v.rigs;
       rigs[static_cast<size_t>(it - v.subjects.begin())] = rig;
-      Log()->info("model: {} is in version {} already: rebuilding with its new rig", info->subject, v.version);
-      auto r = store->Rebuild(rigs, mo);
+      Logger("recon.model")->info("{} is in version {} already: rebuilding with its new rig", info->subject, v.version);
+      auto r = store.Rebuild(rigs, mo);
       return r.ok() ? OkStatus() : Status(r.error());
     }
   }
-  auto u = store->Update({rig}, mo);
+  auto u = store.Update({rig}, mo);
   return u.ok() ? OkStatus() : Status(u.error());
 }
 
@@ -276,29 +261,26 @@ Status RunExport(const ExportArgs& a) {
   if (a.with_photos && a.session_outs.empty()) {
     return MakeError(ErrorCode::kInvalidArgument, "export: --with-photos exports the photos of --session-out folders: give one");
   }
-  auto store = ModelStore::Open(a.model_dir);
-  if (!store.ok()) return store.error();
-  auto cm = LoadCurrent(*store, "export");
-  if (!cm.ok()) return cm.error();
-  const ModelVersion* cur = &cm->version;
-  const BilinearModel* model = &cm->model;
-  auto tmpl = RigTemplate(a.common, false);
-  if (!tmpl.ok()) return tmpl.error();
+  FR_ASSIGN_OR_RETURN(auto store, ModelStore::Open(a.model_dir));
+  FR_ASSIGN_OR_RETURN(auto cm, LoadCurrent(store, "export"));
+  const ModelVersion* cur = &cm.version;
+  const BilinearModel* model = &cm.model;
+  FR_ASSIGN_OR_RETURN(auto tmpl, RigTemplate(a.common, false));
   std::vector<SubjectRecord> records;
   if (a.with_personal) {
-    auto db = session::Store::OpenReadOnly(a.db);
-    if (!db.ok()) return db.error();
+    FR_ASSIGN_OR_RETURN(auto db, session::Store::OpenReadOnly(a.db));
     for (const auto& code : model->subjects) {
-      auto s = (*db)->FindSubject(code);
+      auto s = db->FindSubject(code);
       if (s.ok()) records.push_back({code, s->age, s->gender});
     }
   }
   NpzExportOptions no;
   no.with_personal = a.with_personal;
   no.model_version = cur->version;
-  if (Status s = ExportBilinearNpz(*model, *tmpl, records, a.out / "facescape_bm.npz", no); !s.ok()) return s;
-  Log()->info("export: model version {} ({} identities, rank {}) -> {}", cur->version, model->subjects.size(),
-              model->rank(), (a.out / "facescape_bm.npz").string());
+  FR_RETURN_IF_ERROR(ExportBilinearNpz(*model, tmpl, records, a.out / "facescape_bm.npz", no));
+  Logger("recon.export")
+      ->info("model version {} ({} identities, rank {}) -> {}", cur->version, model->subjects.size(), model->rank(),
+             (a.out / "facescape_bm.npz").string());
   for (const auto& so : a.session_outs) {
     auto sj = ReadFile(so / "session.json");
     if (!sj.ok()) return sj.error().WithContext("export: --session-out");
@@ -312,17 +294,15 @@ Status RunExport(const ExportArgs& a) {
                                    subject, so.string(), cur->version));
     }
     const int index = static_cast<int>(it - model->subjects.begin()) + 1;
-    auto n = ExportTuLayout(so, index, a.out);
-    if (!n.ok()) return n.error();
-    Log()->info("export: {} as identity {}: {} expressions", subject, index, *n);
+    FR_ASSIGN_OR_RETURN(auto n, ExportTuLayout(so, index, a.out));
+    Logger("recon.export")->info("{} as identity {}: {} expressions", subject, index, n);
     if (a.with_photos) {
-      auto db = session::Store::OpenReadOnly(a.db);
-      if (!db.ok()) return db.error();
+      FR_ASSIGN_OR_RETURN(auto db, session::Store::OpenReadOnly(a.db));
       std::vector<MultiViewTake> takes;
       for (const auto& e : j.value("expressions", json::array())) {
         if (!e.contains("params") || !e.contains("capture")) continue;  // failed, or a session before params were recorded
         MultiViewTake t{e.value("expression", std::string()), e.value("params", std::string()), {}};
-        auto images = (*db)->ImagesOf(e["capture"].get<int64_t>());
+        auto images = db->ImagesOf(e["capture"].get<int64_t>());
         if (!images.ok()) return images.error().WithContext("export: " + t.expression);
         for (const auto& im : *images) {
           if (im.state == session::ImageState::kVerified && !im.path.empty()) t.photos.emplace_back(im.serial, im.path);
@@ -333,9 +313,8 @@ Status RunExport(const ExportArgs& a) {
         return MakeError(ErrorCode::kNotFound, fmt::format("export: {}/session.json names no capture with its cameras "
                                                            "(re-run `recon session`)", so.string()));
       }
-      auto photos = ExportMultiView(takes, index, a.out);
-      if (!photos.ok()) return photos.error();
-      Log()->info("export: {} as identity {}: {} photos of {} captures", subject, index, *photos, takes.size());
+      FR_ASSIGN_OR_RETURN(auto photos, ExportMultiView(takes, index, a.out));
+      Logger("recon.export")->info("{} as identity {}: {} photos of {} captures", subject, index, photos, takes.size());
     }
   }
   return OkStatus();

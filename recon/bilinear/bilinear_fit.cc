@@ -48,15 +48,14 @@ Result<MaskedCore> MakeMaskedCore(const BilinearModel& m, const std::vector<int>
 
 Result<FitResult> FitBilinear(const BilinearModel& m, const Eigen::MatrixXd& Y, const std::vector<int>& mask,
                               const FitOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
-  auto mc = MakeMaskedCore(m, mask, o.identity_rank);
-  if (!mc.ok()) return mc.error();
-  return FitBilinear(m, *mc, Y, o);
+  FR_RETURN_IF_ERROR(o.Check());
+  FR_ASSIGN_OR_RETURN(auto mc, MakeMaskedCore(m, mask, o.identity_rank));
+  return FitBilinear(m, mc, Y, o);
 }
 
 Result<FitResult> FitBilinear(const BilinearModel& m, const MaskedCore& mc, const Eigen::MatrixXd& Y,
                               const FitOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   if (Y.rows() != m.vertices || Y.cols() != 3) {
     return MakeError(
         ErrorCode::kInvalidArgument,

@@ -94,7 +94,7 @@ Status GramPass(const ShapeSource& s, int r0, const ModelOptions& o, const Model
   Block Xc;
   for (int64_t c0 = 0; c0 < M; c0 += o.chunk) {
     const int64_t w = std::min<int64_t>(o.chunk, M - c0);
-    if (Status st = ReadBlock(s, 0, N, c0, w, &Xc, o.threads); !st.ok()) return st;
+    FR_RETURN_IF_ERROR(ReadBlock(s, 0, N, c0, w, &Xc, o.threads));
     // G's lower triangle (or its new rows) in kParts row blocks of about equal work, in parallel; the
     // blocks do not depend on the thread count, so neither does G.
     std::vector<int> b(kParts + 1);
@@ -180,25 +180,23 @@ Status CheckSource(const ShapeSource& s) {
 Result<std::unique_ptr<ShapeSource>> RigFileSource(const std::vector<std::filesystem::path>& rigs) {
   auto src = std::make_unique<RigFiles>();
   for (const auto& p : rigs) {
-    auto r = ArrayFileReader::Open(p);
-    if (!r.ok()) return r.error();
-    if (r->meta().value("format", "") != "facerig-rig") {
+    FR_ASSIGN_OR_RETURN(auto r, ArrayFileReader::Open(p));
+    if (r.meta().value("format", "") != "facerig-rig") {
       return MakeError(ErrorCode::kCorrupt, fmt::format("{}: not a rig file (from `recon rig`)", p.string()));
     }
-    auto shape = r->Shape(kRigShapesArray);
-    if (!shape.ok()) return shape.error();
-    if (shape->size() != 3 || (*shape)[0] != kRigShapes || (*shape)[2] != 3) {
+    FR_ASSIGN_OR_RETURN(auto shape, r.Shape(kRigShapesArray));
+    if (shape.size() != 3 || shape[0] != kRigShapes || shape[2] != 3) {
       return MakeError(ErrorCode::kCorrupt, fmt::format("{}: shapes are not 52 by V by 3", p.string()));
     }
-    const int64_t m = kRigShapes * (*shape)[1] * 3;
+    const int64_t m = kRigShapes * shape[1] * 3;
     if (src->m != 0 && m != src->m) {
       return MakeError(ErrorCode::kInvalidArgument,
-                       fmt::format("{}: {} vertices, the other rigs {} (mismatched topology)", p.string(), (*shape)[1],
+                       fmt::format("{}: {} vertices, the other rigs {} (mismatched topology)", p.string(), shape[1],
                                    src->m / (3 * kRigShapes)));
     }
     src->m = m;
-    src->ids.push_back(r->meta().value("subject", p.stem().string()));
-    src->readers.push_back(std::move(*r));
+    src->ids.push_back(r.meta().value("subject", p.stem().string()));
+    src->readers.push_back(std::move(r));
   }
   return std::unique_ptr<ShapeSource>(std::move(src));
 }
@@ -220,8 +218,8 @@ std::unique_ptr<ShapeSource> FunctionSource(int subjects, int64_t row_length,
 }
 
 Result<BilinearModel> BuildModel(const ShapeSource& s, const ModelOptions& o, const ModelProgress& progress) {
-  if (Status st = o.Check(); !st.ok()) return st.error();
-  if (Status st = CheckSource(s); !st.ok()) return st.error();
+  FR_RETURN_IF_ERROR(o.Check());
+  FR_RETURN_IF_ERROR(CheckSource(s));
   for (int n = 0; n < s.subjects(); ++n) {
     for (int k = 0; k < n; ++k) {
       if (s.SubjectId(k) == s.SubjectId(n)) {
@@ -231,14 +229,14 @@ Result<BilinearModel> BuildModel(const ShapeSource& s, const ModelOptions& o, co
   }
   Eigen::MatrixXd G = Eigen::MatrixXd::Zero(s.subjects(), s.subjects());
   ChunkCache cache;
-  if (Status st = GramPass(s, 0, o, progress, &G, &cache); !st.ok()) return st.error();
+  FR_RETURN_IF_ERROR(GramPass(s, 0, o, progress, &G, &cache));
   return Finish(s, std::move(G), o, progress, &cache);
 }
 
 Result<BilinearModel> UpdateModel(const BilinearModel& model, const ShapeSource& s, const ModelOptions& o,
                                   const ModelProgress& progress) {
-  if (Status st = o.Check(); !st.ok()) return st.error();
-  if (Status st = CheckSource(s); !st.ok()) return st.error();
+  FR_RETURN_IF_ERROR(o.Check());
+  FR_RETURN_IF_ERROR(CheckSource(s));
   const int n0 = static_cast<int>(model.subjects.size());
   if (s.row_length() != model.row_length()) {
     return MakeError(ErrorCode::kInvalidArgument,
@@ -266,7 +264,7 @@ Result<BilinearModel> UpdateModel(const BilinearModel& model, const ShapeSource&
   Eigen::MatrixXd G = Eigen::MatrixXd::Zero(s.subjects(), s.subjects());
   G.topLeftCorner(n0, n0) = model.gram;
   ChunkCache cache;
-  if (Status st = GramPass(s, n0, o, progress, &G, &cache); !st.ok()) return st.error();
+  FR_RETURN_IF_ERROR(GramPass(s, n0, o, progress, &G, &cache));
   return Finish(s, std::move(G), o, progress, &cache);
 }
 
@@ -293,7 +291,7 @@ Result<double> ReconstructionRmsMm(const BilinearModel& m, const ShapeSource& s,
   const int64_t M = s.row_length();
   if (M != m.row_length()) return MakeError(ErrorCode::kInvalidArgument, "model: source of another topology");
   Eigen::VectorXd row(M);
-  if (Status st = s.Read(n, 0, M, row.data()); !st.ok()) return st.error();
+  FR_RETURN_IF_ERROR(s.Read(n, 0, M, row.data()));
   // Identity weights by projection onto the core's columns: u = argmin |C u - x| (C has orthogonal
   // columns, C^T C = diag(lambda_K), when x is one of the model's subjects).
   Eigen::MatrixXd C = m.core.cast<double>();
@@ -326,20 +324,19 @@ Status WriteModelFile(const std::filesystem::path& path, const BilinearModel& m)
 }
 
 Result<BilinearModel> ReadModelFile(const std::filesystem::path& path) {
-  auto c = ReadArrayFile(path);
-  if (!c.ok()) return c.error();
-  if (c->meta.value("format", "") != "facerig-bilinear") {
+  FR_ASSIGN_OR_RETURN(auto c, ReadArrayFile(path));
+  if (c.meta.value("format", "") != "facerig-bilinear") {
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: not a bilinear model file", path.string()));
   }
   BilinearModel m;
   try {
-    m.subjects = c->meta.at("subjects").get<std::vector<std::string>>();
-    m.vertices = c->meta.at("vertices").get<int>();
+    m.subjects = c.meta.at("subjects").get<std::vector<std::string>>();
+    m.vertices = c.meta.at("vertices").get<int>();
   } catch (const std::exception& e) {
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: bad model metadata: {}", path.string(), e.what()));
   }
   auto get = [&](const char* name, Eigen::MatrixXd* out) -> Status {
-    auto a = c->Get(name);
+    auto a = c.Get(name);
     if (!a.ok()) return a.error().WithContext(path.string());
     NdArray flat = **a;
     if (std::string(name) == "core" && flat.shape.size() == 3)
@@ -353,7 +350,7 @@ Result<BilinearModel> ReadModelFile(const std::filesystem::path& path) {
   for (auto [name, out] :
        {std::pair{"core", &core}, std::pair{"gram", &m.gram}, std::pair{"eigenvalues", &ev},
         std::pair{"identity", &m.identity}, std::pair{"id_mean", &mean}, std::pair{"id_var", &var}}) {
-    if (Status s = get(name, out); !s.ok()) return s.error();
+    FR_RETURN_IF_ERROR(get(name, out));
   }
   const int N = static_cast<int>(m.subjects.size());
   if (m.gram.rows() != N || m.identity.rows() != N || core.rows() != m.row_length() ||

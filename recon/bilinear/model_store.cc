@@ -13,7 +13,7 @@ namespace facerig::recon {
 namespace fs = std::filesystem;
 
 namespace {
-auto Log() { return Logger("recon"); }
+auto Log() { return Logger("recon.model"); }
 }  // namespace
 
 namespace {
@@ -51,11 +51,10 @@ ModelStore::~ModelStore() = default;
 
 Result<ModelStore> ModelStore::Open(const fs::path& dir) {
   if (Status s = MakeDirsDurable(dir); !s.ok()) return s.error().WithContext("model folder (--model-dir)");
-  auto db = Database::Open(dir / "models.sqlite");
-  if (!db.ok()) return db.error();
-  if (Status s = db->Migrate(kMigrations); !s.ok()) return s.error();
+  FR_ASSIGN_OR_RETURN(auto db, Database::Open(dir / "models.sqlite"));
+  FR_RETURN_IF_ERROR(db.Migrate(kMigrations));
   ModelStore st;
-  st.impl_ = std::unique_ptr<Impl>(new Impl{dir, std::move(*db)});
+  st.impl_ = std::unique_ptr<Impl>(new Impl{dir, std::move(db)});
   return st;
 }
 
@@ -71,9 +70,8 @@ Result<std::vector<ModelVersion>> ModelStore::Query(bool newest_only) {
             "version");
   if (!q.ok()) return q.error();
   while (true) {
-    auto row = q->Step();
-    if (!row.ok()) return row.error();
-    if (!*row) break;
+    FR_ASSIGN_OR_RETURN(auto row, q->Step());
+    if (!row) break;
     ModelVersion v;
     v.version = static_cast<int>(q->ColumnInt(0));
     v.file = impl_->dir / q->ColumnText(1);
@@ -92,9 +90,8 @@ Result<std::vector<ModelVersion>> ModelStore::Query(bool newest_only) {
     s->Reset();
     s->Bind(1, v.version);
     while (true) {
-      auto row = s->Step();
-      if (!row.ok()) return row.error();
-      if (!*row) break;
+      FR_ASSIGN_OR_RETURN(auto row, s->Step());
+      if (!row) break;
       v.subjects.push_back(s->ColumnText(0));
       v.rigs.push_back(s->ColumnText(1));
       v.rig_sha256.push_back(s->ColumnText(2));
@@ -104,10 +101,9 @@ Result<std::vector<ModelVersion>> ModelStore::Query(bool newest_only) {
 }
 
 Result<std::optional<ModelVersion>> ModelStore::Current() {
-  auto all = Query(true);  // the newest row and its subjects only
-  if (!all.ok()) return all.error();
-  if (all->empty()) return std::optional<ModelVersion>();
-  return std::optional<ModelVersion>(all->back());
+  FR_ASSIGN_OR_RETURN(auto all, Query(true));  // the newest row and its subjects only
+  if (all.empty()) return std::optional<ModelVersion>();
+  return std::optional<ModelVersion>(all.back());
 }
 
 Result<BilinearModel> ModelStore::Load(const ModelVersion& v) {
@@ -121,81 +117,75 @@ Result<BilinearModel> ModelStore::Load(const ModelVersion& v) {
 
 Result<ModelVersion> ModelStore::Commit(const BilinearModel& m, const ShapeSource& src,
                                         const std::vector<fs::path>& rigs, const std::string& kind, double seconds) {
-  auto cur = Current();
-  if (!cur.ok()) return cur.error();
-  const int version = *cur ? (*cur)->version + 1 : 1;
+  FR_ASSIGN_OR_RETURN(auto cur, Current());
+  const int version = cur ? cur->version + 1 : 1;
   const std::string name = fmt::format("v{:04d}.frbm", version);
   const fs::path file = impl_->dir / name;
   if (Status s = WriteModelFile(file, m); !s.ok()) return s.error();  // before the rows: never a row without a file
-  auto reader = ArrayFileReader::Open(file);
-  if (!reader.ok()) return reader.error();
+  FR_ASSIGN_OR_RETURN(auto reader, ArrayFileReader::Open(file));
   Transaction tx(impl_->db);
   if (!tx.begun().ok()) return tx.begun().error();
-  auto ins = impl_->db.Prepare(
-      "INSERT INTO versions(version, file, created, kind, identity_rank, subjects, explained, seconds, sha256) "
-      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
-  if (!ins.ok()) return ins.error();
-  ins->Bind(1, version).Bind(2, name).Bind(3, WallNowIso8601()).Bind(4, kind).Bind(5, m.rank());
-  ins->Bind(6, static_cast<int>(m.subjects.size()))
+  FR_ASSIGN_OR_RETURN(
+      auto ins,
+      impl_->db.Prepare(
+          "INSERT INTO versions(version, file, created, kind, identity_rank, subjects, explained, seconds, sha256) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"));
+  ins.Bind(1, version).Bind(2, name).Bind(3, WallNowIso8601()).Bind(4, kind).Bind(5, m.rank());
+  ins.Bind(6, static_cast<int>(m.subjects.size()))
       .Bind(7, m.Explained())
       .Bind(8, seconds)
-      .Bind(9, reader->payload_sha256());
-  if (Status s = ins->Run(); !s.ok()) return s.error();
-  auto sub = impl_->db.Prepare(
-      "INSERT INTO version_subjects(version, position, subject, rig, rig_sha256) VALUES (?1, ?2, ?3, ?4, ?5)");
-  if (!sub.ok()) return sub.error();
+      .Bind(9, reader.payload_sha256());
+  FR_RETURN_IF_ERROR(ins.Run());
+  FR_ASSIGN_OR_RETURN(
+      auto sub,
+      impl_->db.Prepare(
+          "INSERT INTO version_subjects(version, position, subject, rig, rig_sha256) VALUES (?1, ?2, ?3, ?4, ?5)"));
   for (int n = 0; n < src.subjects(); ++n) {
-    sub->Reset();
-    sub->Bind(1, version)
+    sub.Reset();
+    sub.Bind(1, version)
         .Bind(2, n)
         .Bind(3, src.SubjectId(n))
         .Bind(4, fs::absolute(rigs[n]).string())
         .Bind(5, src.Fingerprint(n));
-    if (Status s = sub->Run(); !s.ok()) return s.error();
+    FR_RETURN_IF_ERROR(sub.Run());
   }
-  if (Status s = tx.Commit(); !s.ok()) return s.error();
-  auto now = Current();
-  if (!now.ok()) return now.error();
-  Log()->info("model: version {} ({}) with {} subjects, identity rank {}, {:.1f} % of the variance, {:.1f} s -> {}",
-              version, kind, m.subjects.size(), m.rank(), 100 * m.Explained(), seconds, file.string());
-  return **now;
+  FR_RETURN_IF_ERROR(tx.Commit());
+  FR_ASSIGN_OR_RETURN(auto now, Current());
+  Log()->info("version {} ({}) with {} subjects, identity rank {}, {:.1f} % of the variance, {:.1f} s -> {}", version,
+              kind, m.subjects.size(), m.rank(), 100 * m.Explained(), seconds, file.string());
+  return *now;
 }
 
 Result<ModelVersion> ModelStore::Update(const std::vector<fs::path>& rigs, const ModelOptions& o,
                                         const ModelProgress& progress) {
   if (rigs.empty()) return MakeError(ErrorCode::kInvalidArgument, "model update: give at least one --rig");
   Stopwatch sw;
-  auto cur = Current();
-  if (!cur.ok()) return cur.error();
-  if (!*cur) return BuildFrom(rigs, o, progress, "update");  // the first version
-  auto model = Load(**cur);
-  if (!model.ok()) return model.error();
-  std::vector<fs::path> all = (*cur)->rigs;
+  FR_ASSIGN_OR_RETURN(auto cur, Current());
+  if (!cur) return BuildFrom(rigs, o, progress, "update");  // the first version
+  FR_ASSIGN_OR_RETURN(auto model, Load(*cur));
+  std::vector<fs::path> all = cur->rigs;
   all.insert(all.end(), rigs.begin(), rigs.end());
-  auto src = RigFileSource(all);
-  if (!src.ok()) return src.error();
-  for (size_t n = 0; n < (*cur)->rigs.size(); ++n) {
-    if ((*src)->Fingerprint(static_cast<int>(n)) != (*cur)->rig_sha256[n]) {
+  FR_ASSIGN_OR_RETURN(auto src, RigFileSource(all));
+  for (size_t n = 0; n < cur->rigs.size(); ++n) {
+    if (src->Fingerprint(static_cast<int>(n)) != cur->rig_sha256[n]) {
       return MakeError(ErrorCode::kFailedPrecondition,
                        fmt::format("model update: the rig of {} ({}) changed since version {}; run `recon model "
                                    "rebuild` to take the new rig",
-                                   (*cur)->subjects[n], (*cur)->rigs[n].string(), (*cur)->version));
+                                   cur->subjects[n], cur->rigs[n].string(), cur->version));
     }
   }
-  auto m = UpdateModel(*model, **src, o, progress);
-  if (!m.ok()) return m.error();
-  return Commit(*m, **src, all, "update", sw.s());
+  FR_ASSIGN_OR_RETURN(auto m, UpdateModel(model, *src, o, progress));
+  return Commit(m, *src, all, "update", sw.s());
 }
 
 Result<ModelVersion> ModelStore::Rebuild(const std::vector<fs::path>& rigs_in, const ModelOptions& o,
                                          const ModelProgress& progress) {
   std::vector<fs::path> rigs = rigs_in;
   if (rigs.empty()) {
-    auto cur = Current();
-    if (!cur.ok()) return cur.error();
-    if (!*cur)
+    FR_ASSIGN_OR_RETURN(auto cur, Current());
+    if (!cur)
       return MakeError(ErrorCode::kFailedPrecondition, "model rebuild: no model yet; give the subjects' --rig files");
-    rigs = (*cur)->rigs;
+    rigs = cur->rigs;
   }
   return BuildFrom(rigs, o, progress, "rebuild");
 }
@@ -203,11 +193,9 @@ Result<ModelVersion> ModelStore::Rebuild(const std::vector<fs::path>& rigs_in, c
 Result<ModelVersion> ModelStore::BuildFrom(const std::vector<fs::path>& rigs, const ModelOptions& o,
                                            const ModelProgress& progress, const std::string& kind) {
   Stopwatch sw;
-  auto src = RigFileSource(rigs);
-  if (!src.ok()) return src.error();
-  auto m = BuildModel(**src, o, progress);
-  if (!m.ok()) return m.error();
-  return Commit(*m, **src, rigs, kind, sw.s());
+  FR_ASSIGN_OR_RETURN(auto src, RigFileSource(rigs));
+  FR_ASSIGN_OR_RETURN(auto m, BuildModel(*src, o, progress));
+  return Commit(m, *src, rigs, kind, sw.s());
 }
 
 }  // namespace facerig::recon

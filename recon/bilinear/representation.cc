@@ -32,15 +32,13 @@ Result<std::vector<CurveRow>> RepresentationPower(const BilinearModel& model,
     row.rank = k;
     FitOptions o = options;
     o.identity_rank = k;
-    auto core = MakeMaskedCore(model, mask, k);  // once per rank, for every mesh
-    if (!core.ok()) return core.error();
+    FR_ASSIGN_OR_RETURN(auto core, MakeMaskedCore(model, mask, k));  // once per rank, for every mesh
     for (const auto& Y : meshes) {
-      auto fit = FitBilinear(model, *core, Y, o);
-      if (!fit.ok()) return fit.error();
+      FR_ASSIGN_OR_RETURN(auto fit, FitBilinear(model, core, Y, o));
       if (mask.empty()) {
-        row.errors_mm.insert(row.errors_mm.end(), fit->per_vertex_mm.begin(), fit->per_vertex_mm.end());
+        row.errors_mm.insert(row.errors_mm.end(), fit.per_vertex_mm.begin(), fit.per_vertex_mm.end());
       } else {
-        for (int v : mask) row.errors_mm.push_back(fit->per_vertex_mm[v]);
+        for (int v : mask) row.errors_mm.push_back(fit.per_vertex_mm[v]);
       }
     }
     std::sort(row.errors_mm.begin(), row.errors_mm.end());
@@ -111,9 +109,8 @@ Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveR
       for (int c = 0; c < 3; ++c) rgb[(static_cast<size_t>(y) * W + x) * 3 + c] = b[c];
     }
   }
-  auto png = EncodePngRgb8(rgb, W, H);
-  if (!png.ok()) return png.error();
-  return AtomicWriteFile(path, *png);
+  FR_ASSIGN_OR_RETURN(auto png, EncodePngRgb8(rgb, W, H));
+  return AtomicWriteFile(path, png);
 }
 
 }  // namespace facerig::recon

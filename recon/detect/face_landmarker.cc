@@ -127,7 +127,7 @@ FacePoints FaceLandmarker::Predict(const GrayImage& image, const FaceBox& box) c
 }
 
 Result<FaceLandmarks2d> FaceLandmarker::Detect(const GrayImage& image, const DetectOptions& options) const {
-  if (Status s = options.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(options.Check());
   auto faces = DetectFaces(image, options);
   if (faces.empty()) return MakeError(ErrorCode::kNotFound, "no face detected");
   FaceLandmarks2d f;

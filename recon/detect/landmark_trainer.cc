@@ -81,7 +81,7 @@ LandmarkErrors EvaluateLandmarks(const FaceLandmarker& model, const std::vector<
 
 Result<LandmarkTrainReport> TrainLandmarkModel(const std::vector<LandmarkSample>& samples,
                                                const LandmarkTrainOptions& options, const fs::path& out_model) {
-  if (Status s = options.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(options.Check());
   const auto t0 = std::chrono::steady_clock::now();
   LandmarkTrainReport rep;
   rep.samples = static_cast<int>(samples.size());
@@ -154,15 +154,14 @@ Result<LandmarkTrainReport> TrainLandmarkModel(const std::vector<LandmarkSample>
   }
   std::ostringstream bytes;
   dlib::serialize(sp, bytes);
-  if (Status s = AtomicWriteFile(out_model, bytes.str()); !s.ok()) return s.error();
-  auto model = FaceLandmarker::Load(out_model);
-  if (!model.ok()) return model.error();
+  FR_RETURN_IF_ERROR(AtomicWriteFile(out_model, bytes.str()));
+  FR_ASSIGN_OR_RETURN(auto model, FaceLandmarker::Load(out_model));
   std::vector<LandmarkSample> tr, te;
   for (const auto* s : train) tr.push_back(*s);
   for (const auto* s : test) te.push_back(*s);
-  rep.train = EvaluateLandmarks(*model, tr, options.detect);
+  rep.train = EvaluateLandmarks(model, tr, options.detect);
   int missed = 0;
-  rep.held_out = EvaluateLandmarks(*model, te, options.detect, &missed);
+  rep.held_out = EvaluateLandmarks(model, te, options.detect, &missed);
   rep.no_face += missed;
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return rep;
@@ -202,10 +201,9 @@ Result<std::vector<LandmarkSample>> ReadRenderedViews(const fs::path& dir, const
     if (key.empty() || !views.contains(key) || views[key].size() != kNumFacePoints) {
       return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: no landmarks for camera {}", f.string(), serial));
     }
-    auto bytes = ReadFile(f);
-    if (!bytes.ok()) return bytes.error();
+    FR_ASSIGN_OR_RETURN(auto bytes, ReadFile(f));
     int w = 0, h = 0;
-    auto rgb = DecodeJpegRgb(*bytes, &w, &h);
+    auto rgb = DecodeJpegRgb(bytes, &w, &h);
     if (!rgb.ok()) return rgb.error().WithContext(f.string());
     LandmarkSample s;
     s.image = ToGray(*rgb, w, h);

@@ -106,15 +106,15 @@ Mesh SmoothedScan(const Mesh& raw, const Mesh& B, const SmoothedHeights& sh, dou
 
 Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const Mesh& raw, const DpmapOptions& o,
                                             const Mesh* reference, Mesh* smoothed) {
-  if (Status s = CheckMesh(raw, "dpmap: raw scan"); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(CheckMesh(raw, "dpmap: raw scan"));
   const SurfaceIndex index(raw.V, raw.F);
   return ComputeDisplacement(tu, index, o, reference, smoothed);
 }
 
 Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& raw_index, const DpmapOptions& o,
                                             const Mesh* reference, Mesh* smoothed) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
-  if (Status s = CheckMesh(tu, "dpmap: TU mesh"); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
+  FR_RETURN_IF_ERROR(CheckMesh(tu, "dpmap: TU mesh"));
   if (!tu.has_uv()) return MakeError(ErrorCode::kInvalidArgument, "dpmap: the TU mesh has no UVs");
   if (reference && (reference->V.rows() != tu.V.rows() || !reference->V.allFinite())) {
     return MakeError(ErrorCode::kInvalidArgument, "dpmap: the reference surface does not match the TU mesh's topology");
@@ -122,7 +122,7 @@ Result<DisplacementMap> ComputeDisplacement(const Mesh& tu, const SurfaceIndex& 
   auto t0 = std::chrono::steady_clock::now();
   auto lap = [&t0](const char* what) {
     auto t = std::chrono::steady_clock::now();
-    Logger("recon")->debug("dpmap: {} {:.2f} s", what, std::chrono::duration<double>(t - t0).count());
+    Logger("recon.dpmap")->debug("{} {:.2f} s", what, std::chrono::duration<double>(t - t0).count());
     t0 = t;
   };
   // B, and H: the surface heights are measured over and smoothed on (see the header); side by side.

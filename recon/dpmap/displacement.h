@@ -47,9 +47,9 @@ struct DpmapOptions {
   double bound_mm = 3.0;        // ray search along the normal, both ways
   double max_detail_mm = 2.0;   // |raw - smooth| above this is a wrong-layer hit, not detail
   SmoothOptions smooth{32.0};   // the smoothed scan: scale_mm = the widest detail kept (mm); with a
-                                // reference, wider keeps more of the folds (correlation 0.93 / 0.95 /
-                                // 0.95 at 16 / 24 / 32 mm, smile) while the reference's errors stay
-                                // beyond it; it must exceed the TU mesh's edges (2-5 mm)
+                                // reference, wider keeps more of the folds while the reference's
+                                // errors stay beyond it (dpmap_test measures it); it must exceed
+                                // the TU mesh's edges (2-5 mm)
   int fill_texels = 16;         // fill holes up to this far from valid texels
   int threads = 0;              // 0 = all cores
   Status Check() const;

@@ -87,15 +87,15 @@ Status WriteDisplacementMap(const fs::path& stem, const DisplacementMap& m) {
       mask[i] = m.filled[i] ? 32768 : 65535;
     }
   }
-  auto png = EncodePngGray16(q, m.size, m.size);
-  if (!png.ok()) return png.error();
-  auto mpng = EncodePngGray16(mask, m.size, m.size);
-  if (!mpng.ok()) return mpng.error();
-  if (Status s = AtomicWriteFile(With(stem, ".png"), *png); !s.ok()) return s;
-  if (Status s = AtomicWriteFile(With(stem, "_mask.png"), *mpng); !s.ok()) return s;
-  if (Status s = WriteExr(With(stem, ".exr"), m.mm, m.size); !s.ok()) return s;
+  FR_ASSIGN_OR_RETURN(auto png, EncodePngGray16(q, m.size, m.size));
+  FR_ASSIGN_OR_RETURN(auto mpng, EncodePngGray16(mask, m.size, m.size));
+  FR_RETURN_IF_ERROR(AtomicWriteFile(With(stem, ".png"), png));
+  FR_RETURN_IF_ERROR(AtomicWriteFile(With(stem, "_mask.png"), mpng));
+  FR_RETURN_IF_ERROR(WriteExr(With(stem, ".exr"), m.mm, m.size));
   json j{{"unit", "mm"},
-         {"meaning", "raw scan minus Laplacian-smoothed scan (heights over the reference surface), at the hit of the TU base normal; positive outward"},
+         {"meaning",
+          "raw scan minus Laplacian-smoothed scan (heights over the reference surface), at the hit of the TU base "
+          "normal; positive outward"},
          {"size", m.size},
          {"base_levels", m.base_levels},
          {"heights_over", m.over_reference ? "reference surface" : "TU base"},
@@ -108,33 +108,28 @@ Status WriteDisplacementMap(const fs::path& stem, const DisplacementMap& m) {
          {"min_mm", m.min_mm},
          {"max_mm", m.max_mm},
          {"sha256",
-          {{With(stem, ".png").filename().string(), Sha256Hex(*png)},
-           {With(stem, "_mask.png").filename().string(), Sha256Hex(*mpng)}}}};
+          {{With(stem, ".png").filename().string(), Sha256Hex(png)},
+           {With(stem, "_mask.png").filename().string(), Sha256Hex(mpng)}}}};
   return AtomicWriteFile(With(stem, ".json"), j.dump(1));
 }
 
 Result<DisplacementMap> ReadDisplacementMap(const fs::path& stem) {
-  auto side = Slurp(With(stem, ".json"));
-  if (!side.ok()) return side.error();
-  json j = json::parse(*side, nullptr, false);
+  FR_ASSIGN_OR_RETURN(auto side, Slurp(With(stem, ".json")));
+  json j = json::parse(side, nullptr, false);
   if (j.is_discarded() || !j.contains("scale_mm") || !j.contains("offset_mm") || !j.contains("size")) {
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}.json: not a displacement-map sidecar", stem.string()));
   }
-  auto png = Slurp(With(stem, ".png"));
-  if (!png.ok()) return png.error();
-  auto mpng = Slurp(With(stem, "_mask.png"));
-  if (!mpng.ok()) return mpng.error();
+  FR_ASSIGN_OR_RETURN(auto png, Slurp(With(stem, ".png")));
+  FR_ASSIGN_OR_RETURN(auto mpng, Slurp(With(stem, "_mask.png")));
   if (j.contains("sha256")) {
     std::string name = With(stem, ".png").filename().string();
-    if (j["sha256"].contains(name) && j["sha256"][name].get<std::string>() != Sha256Hex(*png)) {
+    if (j["sha256"].contains(name) && j["sha256"][name].get<std::string>() != Sha256Hex(png)) {
       return MakeError(ErrorCode::kCorrupt, fmt::format("{}: checksum does not match the sidecar", name));
     }
   }
   int w = 0, h = 0, c = 0, mw = 0, mh = 0, mc = 0;
-  auto q = DecodePng(*png, &w, &h, &c);
-  if (!q.ok()) return q.error();
-  auto mask = DecodePng(*mpng, &mw, &mh, &mc);
-  if (!mask.ok()) return mask.error();
+  FR_ASSIGN_OR_RETURN(auto q, DecodePng(png, &w, &h, &c));
+  FR_ASSIGN_OR_RETURN(auto mask, DecodePng(mpng, &mw, &mh, &mc));
   const int size = j["size"].get<int>();
   if (w != size || h != size || c != 1 || mw != size || mh != size || mc != 1) {
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: image size or format differs from the sidecar", stem.string()));
@@ -148,10 +143,10 @@ Result<DisplacementMap> ReadDisplacementMap(const fs::path& stem) {
   m.covered.assign(n, 0);
   const double scale = j["scale_mm"].get<double>(), offset = j["offset_mm"].get<double>();
   for (size_t i = 0; i < n; ++i) {
-    if ((*mask)[i] == 0) continue;
+    if (mask[i] == 0) continue;
     m.valid[i] = m.covered[i] = 1;
-    m.filled[i] = (*mask)[i] != 65535;
-    m.mm[i] = static_cast<float>(offset + scale * (*q)[i]);
+    m.filled[i] = mask[i] != 65535;
+    m.mm[i] = static_cast<float>(offset + scale * q[i]);
   }
   m.base_levels = j.value("base_levels", 2);
   m.over_reference = j.value("heights_over", std::string()) == "reference surface";

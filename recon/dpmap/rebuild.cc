@@ -29,7 +29,7 @@ bool SampleValid(const DisplacementMap& m, double u, double v, double* value) {
 }
 
 Result<Mesh> RebuildDetailed(const Mesh& tu, const DisplacementMap& map, int levels) {
-  if (Status s = CheckMesh(tu, "rebuild: TU mesh"); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(CheckMesh(tu, "rebuild: TU mesh"));
   if (!tu.has_uv()) return MakeError(ErrorCode::kInvalidArgument, "rebuild: the TU mesh has no UVs");
   if (map.size <= 0 || map.mm.size() != static_cast<size_t>(map.size) * map.size) {
     return MakeError(ErrorCode::kInvalidArgument, "rebuild: empty displacement map");

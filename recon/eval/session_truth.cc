@@ -22,8 +22,7 @@ Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, cons
   if (sj.is_discarded() || !sj.contains("expressions")) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: malformed session.json", session_out.string()));
   }
-  auto store = session::Store::OpenReadOnly(db);
-  if (!store.ok()) return store.error();
+  FR_ASSIGN_OR_RETURN(auto store, session::Store::OpenReadOnly(db));
   std::vector<EvalItem> items;
   fs::path calibration;
   // Only scans made from the photos are in the calibration's frame (a scan file or the simulator's truth
@@ -35,7 +34,7 @@ Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, cons
   for (const auto& e : sj["expressions"]) {
     if (e.contains("error") || !e.contains("capture")) continue;  // failed in the session: nothing to compare
     const std::string name = e.value("expression", "");
-    auto cap = (*store)->GetCapture(e["capture"].get<int64_t>());
+    auto cap = store->GetCapture(e["capture"].get<int64_t>());
     if (!cap.ok()) return cap.error().WithContext(name);
     const fs::path truth = session::Layout::TruthDir(cap->folder);
     items.push_back({name, session_out / name / "tu.obj", truth / "mesh_base.obj", calibration,

@@ -68,7 +68,7 @@ std::vector<int32_t> Symmetry(const Eigen::MatrixXd& V) {
 
 Status ExportBilinearNpz(const BilinearModel& m, const Template& t, const std::vector<SubjectRecord>& records,
                          const fs::path& npz, const NpzExportOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s;
+  FR_RETURN_IF_ERROR(o.Check());
   if (m.vertices != t.num_vertices()) {
     return MakeError(ErrorCode::kInvalidArgument,
                      fmt::format("export: the model has {} vertices, the template {} (another topology)", m.vertices,
@@ -158,7 +158,7 @@ Status ExportBilinearNpz(const BilinearModel& m, const Template& t, const std::v
   for (const auto& d : RigShapes()) names += (names.empty() ? "" : "\n") + d.name;
   w.AddU8("exp_names", {static_cast<int64_t>(names.size())}, std::vector<uint8_t>(names.begin(), names.end()));
   w.AddI32("model_version", {}, {o.model_version});
-  if (Status s = w.Write(npz); !s.ok()) return s;
+  FR_RETURN_IF_ERROR(w.Write(npz));
   // The info list.
   nlohmann::json info = nlohmann::json::array();
   for (size_t n = 0; n < m.subjects.size(); ++n) {
@@ -189,25 +189,22 @@ Result<int> ExportTuLayout(const fs::path& session_out, int index, const fs::pat
     if (!fs::exists(src / "tu.obj")) continue;
     const std::string stem = fmt::format("{}_{}", k + 1, exp);
     const fs::path reg = out / std::to_string(index) / "models_reg";
-    auto obj = ReadFile(src / "tu.obj");
-    if (!obj.ok()) return obj.error();
+    FR_ASSIGN_OR_RETURN(auto obj, ReadFile(src / "tu.obj"));
     const bool textured = fs::exists(src / "texture.png");
     std::string head = textured ? fmt::format("mtllib ./{}.mtl\nusemtl material_0\n", stem) : std::string();
-    if (Status s = AtomicWriteFile(reg / (stem + ".obj"), head + *obj); !s.ok()) return s.error();
+    FR_RETURN_IF_ERROR(AtomicWriteFile(reg / (stem + ".obj"), head + obj));
     if (textured) {
-      auto tex = ReadFile(src / "texture.png");
-      if (!tex.ok()) return tex.error();
-      if (Status s = AtomicWriteFile(reg / (stem + ".png"), *tex); !s.ok()) return s.error();
+      FR_ASSIGN_OR_RETURN(auto tex, ReadFile(src / "texture.png"));
+      FR_RETURN_IF_ERROR(AtomicWriteFile(reg / (stem + ".png"), tex));
       const std::string mtl = fmt::format(
           "newmtl material_0\nKa 0.200000 0.200000 0.200000\nKd 0.800000 0.800000 0.800000\nKs 0.000000 0.000000 "
           "0.000000\nillum 1\nmap_Kd {}.png\n",
           stem);
-      if (Status s = AtomicWriteFile(reg / (stem + ".mtl"), mtl); !s.ok()) return s.error();
+      FR_RETURN_IF_ERROR(AtomicWriteFile(reg / (stem + ".mtl"), mtl));
     }
     if (fs::exists(src / "dpmap.png")) {
-      auto dp = ReadFile(src / "dpmap.png");
-      if (!dp.ok()) return dp.error();
-      if (Status s = AtomicWriteFile(out / std::to_string(index) / "dpmap" / (stem + ".png"), *dp); !s.ok())
+      FR_ASSIGN_OR_RETURN(auto dp, ReadFile(src / "dpmap.png"));
+      if (Status s = AtomicWriteFile(out / std::to_string(index) / "dpmap" / (stem + ".png"), dp); !s.ok())
         return s.error();
     }
     ++done;
@@ -246,9 +243,8 @@ Result<int> ExportMultiView(const std::vector<MultiViewTake>& takes, int index, 
       ++written;
     }
     // The session's cameras, _valid only where a photo is here.
-    auto text = ReadFile(t.params);
-    if (!text.ok()) return text.error();
-    nlohmann::json pj = nlohmann::json::parse(*text, nullptr, false);
+    FR_ASSIGN_OR_RETURN(auto text, ReadFile(t.params));
+    nlohmann::json pj = nlohmann::json::parse(text, nullptr, false);
     if (!pj.is_object()) return MakeError(ErrorCode::kInvalidArgument, "export: " + t.params.string() + " is not JSON");
     for (size_t c = 0; c < cams->size(); ++c) pj[fmt::format("{}_valid", (*cams)[c].index)] = have[c] != 0;
     FR_RETURN_IF_ERROR(AtomicWriteFile(dir / "params.json", pj.dump(1) + "\n"));

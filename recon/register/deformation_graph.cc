@@ -26,7 +26,7 @@ Status DeformationGraphOptions::Check() const {
 
 Result<DeformationGraph> BuildDeformationGraph(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
                                                const DeformationGraphOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   const int n = static_cast<int>(V.rows());
   if (V.cols() != 3 || (F.rows() > 0 && F.cols() != 3)) {
     return MakeError(ErrorCode::kInvalidArgument, "deformation graph: V must be #n by 3 and F #f by 3");

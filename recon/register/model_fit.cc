@@ -104,7 +104,7 @@ LinearShapeModel IdentityModel(const Template& tmpl, int modes) {
 Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& tmpl, const SurfaceIndex& scan,
                                 const Similarity& initial, const Eigen::MatrixXd& lms, const Eigen::VectorXd& lw,
                                 const ModelFitOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   const int n = tmpl.num_vertices();
   const int m = model.num_modes();
   if (model.mean.rows() != n || model.basis.rows() != 3 * n || model.prior_mean.size() != m ||
@@ -135,7 +135,7 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
   fit.pose.scale = 1;  // the modes carry head size
   Eigen::MatrixXd S = model.Shape(fit.coefficients);  // current shape, model frame
   Eigen::MatrixXd Ad(face.size(), m + 6);             // the weighted data rows of one iteration (below)
-  Eigen::VectorXd bd(face.size());
+  Eigen::VectorXd bd(face.size()), rd(face.size());   // their right-hand sides, and the raw residuals
   for (int it = 0; it < o.iterations; ++it) {
     Eigen::MatrixXd X = fit.pose.Apply(S);
     Eigen::MatrixXd N = VertexNormals(X, tmpl.mesh.F);
@@ -160,33 +160,51 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
     }
     // Least squares first (the start may be millimetres off), then the robust weights.
     const bool robust = o.robust_scale_mm > 0 && it >= o.iterations / 2;
-    double sq = 0;
-    int used = 0;
-    // The data rows, each scaled by the square root of its weight: H += A^T A and g += A^T b as one
-    // matrix product (BLAS 3) instead of a rank-1 update per vertex.
-    for (size_t k = 0; k < face.size(); ++k) {
-      if (!hit[k].found) continue;
+    // The data rows, each scaled by the square root of its weight (row k for face vertex k, zero
+    // without a correspondence): H += A^T A and g += A^T b as matrix products (BLAS 3) instead of a
+    // rank-1 update per vertex, in two fixed halves side by side and summed in order (the same result
+    // on any thread count).
+    ParallelFor(static_cast<int>(face.size()), [&](int k) {
+      if (!hit[k].found) {
+        Ad.row(k).setZero();
+        bd[k] = 0;
+        rd[k] = 0;
+        return;
+      }
       const int i = face[k];
       const Eigen::Vector3d& nm = hit[k].normal;
       Eigen::Vector3d xbar = X.row(i).transpose();
       Eigen::Vector3d mt = s * (R.transpose() * nm);  // normal pulled into the template frame
-      Eigen::RowVectorXd a(u);
-      a.head(m) = mt.transpose() * B.middleRows(3 * i, 3);
-      a.segment<3>(m) = (xbar - cen).cross(nm).transpose();
-      a.tail<3>() = nm.transpose();
+      Ad.row(k).head(m) = mt.transpose() * B.middleRows(3 * i, 3);
+      Ad.row(k).segment<3>(m) = (xbar - cen).cross(nm).transpose();
+      Ad.row(k).tail<3>() = nm.transpose();
       double b = nm.dot(hit[k].point - fit.pose.t) - mt.dot(T.row(i).transpose());
       double r = nm.dot(xbar - hit[k].point);
       const double wi = tmpl.InFace(i) ? inv_d2 : o.head_neck_weight * inv_d2;
       const double wr = robust ? wi / (1 + (r / o.robust_scale_mm) * (r / o.robust_scale_mm)) : wi;
       const double sw = std::sqrt(wr);
-      Ad.row(used) = sw * a;
-      bd[used] = sw * b;
-      sq += r * r;
+      Ad.row(k) *= sw;
+      bd[k] = sw * b;
+      rd[k] = r;
+    });
+    double sq = 0;
+    int used = 0;
+    for (size_t k = 0; k < face.size(); ++k) {
+      if (!hit[k].found) continue;
+      sq += rd[k] * rd[k];
       ++used;
     }
-    H.selfadjointView<Eigen::Lower>().rankUpdate(Ad.topRows(used).transpose());
-    H = Eigen::MatrixXd(H.selfadjointView<Eigen::Lower>());
-    g.noalias() += Ad.topRows(used).transpose() * bd.head(used);
+    const int rows = static_cast<int>(face.size()), half = rows / 2;
+    Eigen::MatrixXd Hpart[2] = {Eigen::MatrixXd::Zero(u, u), Eigen::MatrixXd::Zero(u, u)};
+    Eigen::VectorXd gpart[2];
+    ParallelFor(2, [&](int p) {
+      const int from = p == 0 ? 0 : half, count = p == 0 ? half : rows - half;
+      Hpart[p].selfadjointView<Eigen::Lower>().rankUpdate(Ad.middleRows(from, count).transpose());
+      gpart[p] = Ad.middleRows(from, count).transpose() * bd.segment(from, count);
+    });
+    H += Eigen::MatrixXd(Hpart[0].selfadjointView<Eigen::Lower>()) +
+         Eigen::MatrixXd(Hpart[1].selfadjointView<Eigen::Lower>());
+    g += gpart[0] + gpart[1];
     if (used < 100) return MakeError(ErrorCode::kFailedPrecondition, "model fit: the scan does not overlap the face");
     for (int l = 0; l < lms.rows(); ++l) {
       if (!(lw.size() == lms.rows() && lw[l] > 0) || !lms.row(l).allFinite()) continue;

@@ -28,7 +28,7 @@ Status NicpOptions::Check() const {
     return MakeError(ErrorCode::kInvalidArgument, "nicp: options out of range");
   }
   if (graph_levels > 0) {
-    if (Status s = graph.Check(); !s.ok()) return s;
+    FR_RETURN_IF_ERROR(graph.Check());
   }
   return OkStatus();
 }
@@ -296,7 +296,7 @@ void MakeBasis(const Eigen::MatrixXd& D, const std::vector<std::vector<std::pair
 }  // namespace
 
 Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   if (!in.V || !in.F || !in.scan) return MakeError(ErrorCode::kInvalidArgument, "nicp: missing input");
   const Eigen::MatrixXd& V0 = *in.V;
   const int n = static_cast<int>(V0.rows());
@@ -322,10 +322,9 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   auto t_setup = Clock::now();
   const Eigen::MatrixXi mesh_edges = UniqueEdges(*in.F);
   if (graph_levels > 0) {
-    auto g = BuildDeformationGraph(V0, *in.F, o.graph);
-    if (!g.ok()) return g.error();
-    MakeBasis(D, g->binding, g->num_nodes(), g->edges, g2, &graph);
-    r.graph_nodes = g->num_nodes();
+    FR_ASSIGN_OR_RETURN(auto g, BuildDeformationGraph(V0, *in.F, o.graph));
+    MakeBasis(D, g.binding, g.num_nodes(), g.edges, g2, &graph);
+    r.graph_nodes = g.num_nodes();
     // The graph's stiffness at the same alpha penalises a smooth field of maps as much as the
     // vertices' does: for maps varying linearly along the skin an edge's term is (l_e . grad X)^2, so
     // the two energies differ by the ratio of their sums of squared edge lengths.
@@ -333,8 +332,8 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
     for (int e = 0; e < mesh_edges.rows(); ++e) {
       mesh_l2 += (V0.row(mesh_edges(e, 0)) - V0.row(mesh_edges(e, 1))).squaredNorm();
     }
-    for (int e = 0; e < g->edges.rows(); ++e) {
-      graph_l2 += (V0.row(g->nodes[g->edges(e, 0)]) - V0.row(g->nodes[g->edges(e, 1)])).squaredNorm();
+    for (int e = 0; e < g.edges.rows(); ++e) {
+      graph_l2 += (V0.row(g.nodes[g.edges(e, 0)]) - V0.row(g.nodes[g.edges(e, 1)])).squaredNorm();
     }
     graph_alpha_scale = graph_l2 > 0 ? mesh_l2 / graph_l2 : 1.0;
   }

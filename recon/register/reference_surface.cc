@@ -65,9 +65,8 @@ Result<LinearShapeModel> ControlModel(const Template& tmpl,
     x.prior_sigma.head(m).setConstant(o.identity_sigma);
   }
   for (int b = 0; b < e; ++b) {
-    auto posed = tmpl.Posed({{names[b], 1.0}});
-    if (!posed.ok()) return posed.error();
-    const Eigen::MatrixXd d = *posed - tmpl.mesh.V;
+    FR_ASSIGN_OR_RETURN(auto posed, tmpl.Posed({{names[b], 1.0}}));
+    const Eigen::MatrixXd d = posed - tmpl.mesh.V;
     for (int i = 0; i < n; ++i) x.basis.block<3, 1>(3 * i, m + b) = d.row(i).transpose();
     auto it = weights->find(names[b]);
     x.prior_mean[m + b] = it == weights->end() ? 0.0 : it->second;
@@ -82,7 +81,7 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
                                              const std::map<std::string, double>* weights,
                                              const ReferenceSurface* neutral,
                                              const ReferenceOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   const int n = tmpl.num_vertices();
   if (tu.V.rows() != n)
     return MakeError(ErrorCode::kInvalidArgument,

@@ -13,7 +13,7 @@
 namespace facerig::recon {
 
 Status RegisterOptions::Check() const {
-  if (Status s = nicp.Check(); !s.ok()) return s;
+  FR_RETURN_IF_ERROR(nicp.Check());
   if (rigid_iterations < 0 || rigid_stride < 1 || !(rigid_max_distance_mm > 0) || face_weight < 0 ||
       head_neck_weight < 0 || contour_landmark_weight < 0 || !(landmark_outlier_mm > 0) ||
       !(expression_tangent_anchor >= 0)) {
@@ -72,7 +72,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
                                   const Eigen::VectorXd& confidence, const RegisterOptions& o,
                                   const ExpressionStart* expr,
                                   const std::function<void(const std::string&)>& progress) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   if (confidence.size() != 0 && (confidence.size() != lms.rows() || !confidence.allFinite() ||
                                  confidence.minCoeff() < 0 || confidence.maxCoeff() > 1)) {
     return MakeError(ErrorCode::kInvalidArgument,
@@ -90,7 +90,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
                      fmt::format("register: expected {} scan landmarks, got {}", tmpl.landmarks.size(), lms.rows()));
   }
   auto say = [&](const std::string& m) {
-    Logger("recon")->info("register: {}", m);
+    Logger("recon.register")->info("{}", m);
     if (progress) progress(m);
   };
   const Eigen::MatrixXd& V0 = expression ? expr->shape : tmpl.mesh.V;
@@ -244,17 +244,15 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
       // a neutral's is the model's mean, which the similarity carries onto the landmark fit).
       Similarity pose = expression ? FitSimilarity(expr->shape, V, {}, false)
                                    : FitSimilarity(model->Shape(model->prior_mean), V, {}, true);
-      auto fit = FitLinearModel(*model, tmpl, scan, pose, lms, lwm, mo);
-      if (!fit.ok()) return fit.error();
+      FR_ASSIGN_OR_RETURN(auto fit, FitLinearModel(*model, tmpl, scan, pose, lms, lwm, mo));
       double misfit = 0;
       if (expression) {
-        misfit = *misfit_out = ScanMisfit(tmpl, scan, fit->V);
-        say(fmt::format("expression model ({} basis): rms {:.3f} mm, scan misfit {:.3f} mm", name, fit->rms_mm,
-                        misfit));
+        misfit = *misfit_out = ScanMisfit(tmpl, scan, fit.V);
+        say(fmt::format("expression model ({} basis): rms {:.3f} mm, scan misfit {:.3f} mm", name, fit.rms_mm, misfit));
       }
       if (misfit < best) {
         best = misfit;
-        r.model = std::move(*fit);
+        r.model = std::move(fit);
         if (expression) r.expression_basis = name;
       }
     }
@@ -289,7 +287,8 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     in.landmark_weights[k] = own_weight(l);
   }
   in.progress = [&](int level, int step, double motion) {
-    Logger("recon")->debug("nicp: stiffness {} step {} max motion {:.3f} mm", o.nicp.stiffness[level], step, motion);
+    Logger("recon.register")
+        ->debug("non-rigid ICP: stiffness {} step {} max motion {:.3f} mm", o.nicp.stiffness[level], step, motion);
   };
   NicpOptions no = o.nicp;
   if (expression && !o.expression_mobile_landmarks) no.tangent_anchor = o.expression_tangent_anchor;
@@ -315,8 +314,7 @@ Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::M
     return MakeError(ErrorCode::kInvalidArgument, "expression start: the neutral TU mesh has the wrong size");
   }
   if (!(sigma > 0)) return MakeError(ErrorCode::kInvalidArgument, "expression start: sigma must be > 0");
-  auto dt = DeformationTransfer::Create(tmpl.mesh.V, neutral_tu, tmpl.mesh.F);
-  if (!dt.ok()) return dt.error();
+  FR_ASSIGN_OR_RETURN(auto dt, DeformationTransfer::Create(tmpl.mesh.V, neutral_tu, tmpl.mesh.F));
   for (const auto& [name, wgt] : weights) {
     if (!tmpl.model->expression.count(name)) {
       return MakeError(ErrorCode::kInvalidArgument, fmt::format("expression start: unknown blendshape '{}'", name));
@@ -332,11 +330,9 @@ Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::M
   es.model.upper = Eigen::VectorXd::Ones(names.size());
   es.additive = es.model;  // same mean, prior and bounds
   for (size_t b = 0; b < names.size(); ++b) {
-    auto posed = tmpl.Posed({{names[b], 1.0}});
-    if (!posed.ok()) return posed.error();
-    auto moved = dt->Transfer(*posed);
-    if (!moved.ok()) return moved.error();
-    const Eigen::MatrixXd d = *moved - neutral_tu, offset = *posed - tmpl.mesh.V;
+    FR_ASSIGN_OR_RETURN(auto posed, tmpl.Posed({{names[b], 1.0}}));
+    FR_ASSIGN_OR_RETURN(auto moved, dt.Transfer(posed));
+    const Eigen::MatrixXd d = moved - neutral_tu, offset = posed - tmpl.mesh.V;
     for (int i = 0; i < n; ++i) {
       es.model.basis.block<3, 1>(3 * i, b) = d.row(i).transpose();
       es.additive.basis.block<3, 1>(3 * i, b) = offset.row(i).transpose();
@@ -345,11 +341,9 @@ Result<ExpressionStart> MakeExpressionStart(const Template& tmpl, const Eigen::M
     es.model.prior_mean[b] = es.additive.prior_mean[b] = it == weights.end() ? 0.0 : it->second;
   }
   // The start is the transfer of the whole expression (not the sum of the modes: transfer is not linear).
-  auto posed = tmpl.Posed(weights);
-  if (!posed.ok()) return posed.error();
-  auto start = dt->Transfer(*posed);
-  if (!start.ok()) return start.error();
-  es.shape = std::move(*start);
+  FR_ASSIGN_OR_RETURN(auto posed, tmpl.Posed(weights));
+  FR_ASSIGN_OR_RETURN(auto start, dt.Transfer(posed));
+  es.shape = std::move(start);
   return es;
 }
 

@@ -78,18 +78,18 @@ struct RegisterOptions {
   double landmark_outlier_mm = 12;  // Procrustes drops landmarks farther than this after the fit
   // Expressions: whether the mobile landmarks (mouth, brows, eyelids) guide the model fit and NICP, or
   // only the stable ones (eye corners, nose bridge) do. Hand-placed or exact landmarks: all. A 2D
-  // detector's mobile points drift towards its training shapes on unfamiliar expressions (measured
-  // 10-17 mm at the mouth corners), and the subject's own neutral already gives a close start.
+  // detector's mobile points drift towards its training shapes on unfamiliar expressions (by
+  // centimetres at the mouth corners), and the subject's own neutral already gives a close start.
   bool expression_mobile_landmarks = true;
   // Expressions guided by the stable landmarks only: NicpOptions::tangent_anchor of the non-rigid
-  // stage (never applied with mobile landmarks, which hold the skin's position themselves). Off by
-  // default: it holds the model fit's position along the skin, which helps where that fit is right
-  // (seed 12 cheek_blowing, detected landmarks: the chin tip 1.94 -> 1.80 mm at 0.3) and costs where
-  // it is not (the demo subject's 20 expressions: TU face mean worse on 17, smile 0.41 -> 0.45 mm).
+  // stage (never applied with mobile landmarks, which hold the skin's position themselves); 0 = off,
+  // dimensionless like the data weights. Off by default: it holds the model fit's position along the
+  // skin, which helps where that fit is right and costs where it is not (on the demo subject it did
+  // more harm than good).
   double expression_tangent_anchor = 0;
   // Expressions: the model stage's basis. hw_sim poses expressions with the offsets, so on the
-  // simulated rig the offset basis wins (19 of 19 expressions with detected landmarks, 17 of 19 with
-  // exact ones); on real faces which one fits better is the scan's to say, hence kBest.
+  // simulated rig the offset basis usually wins; on real faces which one fits better is the scan's
+  // to say, hence kBest.
   ExpressionBasis expression_basis = ExpressionBasis::kBest;
   Status Check() const;
 };

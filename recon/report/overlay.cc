@@ -84,7 +84,7 @@ void AppendColourBar(RgbImage* img, double max_mm, const std::string& title, con
 
 Result<RgbImage> RenderOverlay(const Template& tmpl, const Mesh& tu, const Eigen::VectorXd& residual_mm,
                                const SurfaceIndex& scan, const OverlayOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   const int n = tmpl.num_vertices();
   if (tu.V.rows() != n || tu.F.rows() == 0) {
     return MakeError(ErrorCode::kInvalidArgument, "overlay: the TU mesh does not have the template's vertices");

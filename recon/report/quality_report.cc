@@ -183,17 +183,15 @@ Status WriteQualityReport(const std::filesystem::path& stem, const QualityReport
     std::copy(c.begin(), c.end(), px);
   }
   AppendColourBar(&heat, o.heatmap_max_mm, "face residual to the scan (mm), UV layout", "not measured");
-  auto png = EncodePngRgb8(heat.rgb, heat.width, heat.height);
-  if (!png.ok()) return png.error();
-  if (Status s = AtomicWriteFile(std::filesystem::path(stem.string() + "_heatmap.png"), *png); !s.ok()) return s;
+  FR_ASSIGN_OR_RETURN(auto png, EncodePngRgb8(heat.rgb, heat.width, heat.height));
+  FR_RETURN_IF_ERROR(AtomicWriteFile(std::filesystem::path(stem.string() + "_heatmap.png"), png));
   if (scan && have_residual) {
     OverlayOptions oo;
     oo.residual_max_mm = o.heatmap_max_mm;
     auto overlay = RenderOverlay(tmpl, reg.tu, reg.nicp.residual_mm, *scan, oo);
     if (!overlay.ok()) return overlay.error().WithContext("overlay picture");
-    auto opng = EncodePngRgb8(overlay->rgb, overlay->width, overlay->height);
-    if (!opng.ok()) return opng.error();
-    if (Status s = AtomicWriteFile(std::filesystem::path(stem.string() + "_overlay.png"), *opng); !s.ok()) return s;
+    FR_ASSIGN_OR_RETURN(auto opng, EncodePngRgb8(overlay->rgb, overlay->width, overlay->height));
+    FR_RETURN_IF_ERROR(AtomicWriteFile(std::filesystem::path(stem.string() + "_overlay.png"), opng));
   }
   return AtomicWriteFile(std::filesystem::path(stem.string() + ".json"), r.json.dump(1));
 }

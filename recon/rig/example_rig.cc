@@ -58,7 +58,7 @@ Eigen::MatrixXd Rows(const Eigen::MatrixXd& V, const std::vector<int>& idx) {
 
 Result<RigResult> RigSubject(const Template& tmpl, const GenericRig& g, const std::vector<RigExpression>& in,
                              const Eigen::MatrixXd& nominal, const RigOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   Stopwatch sw;
   const int nv = tmpl.num_vertices();
   const Eigen::MatrixXi& F = tmpl.mesh.F;
@@ -229,14 +229,14 @@ Result<RigResult> RigSubject(const Template& tmpl, const GenericRig& g, const st
 
   if (Status s = blendshape_step(); !s.ok()) return s.error().WithContext("rig");
   for (int it = 0; it < o.iterations; ++it) {
-    if (Status s = weight_step(); !s.ok()) return s.error();
+    FR_RETURN_IF_ERROR(weight_step());
     beta *= o.schedule;
     gamma *= o.schedule;
     if (Status s = blendshape_step(); !s.ok()) return s.error().WithContext("rig");
   }
   // Final weights for the final blendshapes.
   if (o.iterations > 0) {
-    if (Status s = weight_step(); !s.ok()) return s.error();
+    FR_RETURN_IF_ERROR(weight_step());
   }
   res.weights = alpha;
   for (int j = 0; j < m; ++j) {

@@ -48,21 +48,20 @@ Status WriteRigFile(const std::filesystem::path& path, const std::string& subjec
 }
 
 Result<RigFileInfo> ReadRigFile(const std::filesystem::path& path, RigResult* rig) {
-  auto c = ReadArrayFile(path);
-  if (!c.ok()) return c.error();
-  if (c->meta.value("format", "") != "facerig-rig") {
+  FR_ASSIGN_OR_RETURN(auto c, ReadArrayFile(path));
+  if (c.meta.value("format", "") != "facerig-rig") {
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: not a rig file (from `recon rig`)", path.string()));
   }
   RigFileInfo info;
   try {
-    info.subject = c->meta.at("subject").get<std::string>();
-    info.vertices = c->meta.at("vertices").get<int>();
-    info.expressions = c->meta.at("expressions").get<std::vector<std::string>>();
+    info.subject = c.meta.at("subject").get<std::string>();
+    info.vertices = c.meta.at("vertices").get<int>();
+    info.expressions = c.meta.at("expressions").get<std::vector<std::string>>();
   } catch (const std::exception& e) {
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: bad rig metadata: {}", path.string(), e.what()));
   }
   if (!rig) return info;
-  auto s = c->Get(kRigShapesArray);
+  auto s = c.Get(kRigShapesArray);
   if (!s.ok()) return s.error().WithContext(path.string());
   if ((*s)->shape != std::vector<int64_t>{kRigShapes, info.vertices, 3}) {
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: shapes array is not 52 by V by 3", path.string()));
@@ -81,13 +80,13 @@ Result<RigFileInfo> ReadRigFile(const std::filesystem::path& path, RigResult* ri
   for (int e = 1; e < kRigShapes; ++e) rig->delta.push_back(shape(e) - rig->neutral);
   rig->expressions = info.expressions;
   for (const char* name : {"weights", "nominal"}) {
-    auto a = c->Get(name);
+    auto a = c.Get(name);
     if (!a.ok()) return a.error().WithContext(path.string());
     auto m = ToMatrixD(**a);
     if (!m.ok()) return m.error().WithContext(path.string());
     (std::string(name) == "weights" ? rig->weights : rig->nominal) = *m;
   }
-  auto r = c->Get("residual_mm");
+  auto r = c.Get("residual_mm");
   if (r.ok()) {
     auto m = ToMatrixD(**r);
     if (m.ok()) rig->residual_mm.assign(m->data(), m->data() + m->size());

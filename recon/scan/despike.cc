@@ -18,8 +18,8 @@ Status DespikeOptions::Check() const {
 }
 
 Result<DespikeResult> RemoveSpikes(Mesh scan, const DespikeOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
-  if (Status s = CheckMesh(scan, "despike: scan"); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
+  FR_RETURN_IF_ERROR(CheckMesh(scan, "despike: scan"));
   const int n = static_cast<int>(scan.V.rows());
   const Eigen::MatrixXd N = VertexNormals(scan.V, scan.F);
   const auto ring = VertexNeighbours(n, scan.F);

@@ -21,7 +21,7 @@ Status TemplateOptions::Check() const {
 }
 
 Result<Template> LoadTemplate(const TemplateOptions& o) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
   IctLoadOptions lo;
   lo.identities = o.identities;
   lo.expressions = o.expressions;
@@ -48,7 +48,7 @@ Result<Template> LoadTemplate(const TemplateOptions& o) {
   for (int v = 0; v < n; ++v) {
     t.region[v] = v <= 6705 ? Region::kNarrowFace : v <= IctRegions::kFaceEnd ? Region::kFace : Region::kHeadNeck;
   }
-  if (Status s = CheckMesh(t.mesh, "template"); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(CheckMesh(t.mesh, "template"));
   // Distance of each head/neck vertex to the face region (brute force over the face's vertices, once).
   for (int v = 0; v < n; ++v) {
     if (t.InFace(v)) t.face_vertices.push_back(v);
@@ -61,8 +61,9 @@ Result<Template> LoadTemplate(const TemplateOptions& o) {
     for (int j : face) best = std::min(best, (t.mesh.V.row(i) - t.mesh.V.row(j)).squaredNorm());
     t.face_distance_mm[i] = std::sqrt(best);
   });
-  Logger("recon")->info("template: {} vertices, {} triangles, {} UVs from {}", n, t.mesh.F.rows(), t.mesh.UV.rows(),
-                     (o.ict_dir.empty() ? DefaultIctDir() : o.ict_dir).string());
+  Logger("recon.template")
+      ->info("{} vertices, {} triangles, {} UVs from {}", n, t.mesh.F.rows(), t.mesh.UV.rows(),
+             (o.ict_dir.empty() ? DefaultIctDir() : o.ict_dir).string());
   return t;
 }
 

@@ -166,8 +166,8 @@ void EstimateGains(const TextureOptions& o, const UvRaster& r, const ObserveFn& 
 
 Result<TextureMap> ComputeTexture(const Mesh& tu, const std::vector<Photo>& photos, const TextureOptions& o,
                                   const Mesh* occluder) {
-  if (Status s = o.Check(); !s.ok()) return s.error();
-  if (Status s = CheckMesh(tu, "texture: TU mesh"); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(o.Check());
+  FR_RETURN_IF_ERROR(CheckMesh(tu, "texture: TU mesh"));
   if (!tu.has_uv()) return MakeError(ErrorCode::kInvalidArgument, "texture: the TU mesh has no UVs");
   if (photos.empty()) return MakeError(ErrorCode::kInvalidArgument, "texture: no photos");
   for (size_t c = 0; c < photos.size(); ++c) {
@@ -252,13 +252,11 @@ Result<TextureMap> ComputeTexture(const Mesh& tu, const std::vector<Photo>& phot
 }
 
 Status WriteTexture(const std::filesystem::path& stem, const TextureMap& t) {
-  auto png = EncodePngRgb8(t.rgb, t.size, t.size);
-  if (!png.ok()) return png.error();
+  FR_ASSIGN_OR_RETURN(auto png, EncodePngRgb8(t.rgb, t.size, t.size));
   std::vector<uint16_t> v(t.views.begin(), t.views.end());
-  auto vpng = EncodePngGray16(v, t.size, t.size);
-  if (!vpng.ok()) return vpng.error();
-  if (Status s = AtomicWriteFile(std::filesystem::path(stem.string() + ".png"), *png); !s.ok()) return s;
-  return AtomicWriteFile(std::filesystem::path(stem.string() + "_views.png"), *vpng);
+  FR_ASSIGN_OR_RETURN(auto vpng, EncodePngGray16(v, t.size, t.size));
+  FR_RETURN_IF_ERROR(AtomicWriteFile(std::filesystem::path(stem.string() + ".png"), png));
+  return AtomicWriteFile(std::filesystem::path(stem.string() + "_views.png"), vpng);
 }
 
 }  // namespace facerig::recon

@@ -10,8 +10,8 @@
 namespace facerig::recon {
 
 Status AutoLandmarkOptions::Check() const {
-  if (Status s = detect.Check(); !s.ok()) return s;
-  if (Status s = triangulate.Check(); !s.ok()) return s;
+  FR_RETURN_IF_ERROR(detect.Check());
+  FR_RETURN_IF_ERROR(triangulate.Check());
   if (min_views < 2) return MakeError(ErrorCode::kInvalidArgument, "min_views must be >= 2");
   const int most = contour ? kNumFacePoints : kNumFacePoints - kNumContourPoints;
   if (min_landmarks < 4 || min_landmarks > most) {
@@ -53,7 +53,7 @@ nlohmann::json AutoLandmarks::Report() const {
 
 Result<AutoLandmarks> DetectLandmarks3d(const std::vector<Photo>& photos, const FaceLandmarker& landmarker,
                                         const SurfaceIndex* scan, const AutoLandmarkOptions& options) {
-  if (Status s = options.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(options.Check());
   AutoLandmarks out;
   out.contour = options.contour;
   std::vector<LandmarkView> views;
@@ -72,14 +72,13 @@ Result<AutoLandmarks> DetectLandmarks3d(const std::vector<Photo>& photos, const 
     return MakeError(ErrorCode::kNotFound, fmt::format("landmarks: a face was found in {} of the photos (need {}; {} had none)",
                                                        views.size(), options.min_views, out.no_face.size()));
   }
-  auto tri = TriangulateLandmarks(views, options.triangulate);
-  if (!tri.ok()) return tri.error();
-  out.landmarks = tri->points;
-  out.inliers = tri->inliers;
-  out.rms_px = tri->rms_px;
-  out.sigma_mm = tri->sigma_mm;
+  FR_ASSIGN_OR_RETURN(auto tri, TriangulateLandmarks(views, options.triangulate));
+  out.landmarks = tri.points;
+  out.inliers = tri.inliers;
+  out.rms_px = tri.rms_px;
+  out.sigma_mm = tri.sigma_mm;
   out.confidence = Eigen::VectorXd::Zero(kNumFacePoints);
-  out.dropped_views = tri->dropped_views;
+  out.dropped_views = tri.dropped_views;
   out.snap_mm = Eigen::VectorXd::Constant(kNumFacePoints, std::numeric_limits<double>::quiet_NaN());
   int present = 0;
   for (int l = 0; l < kNumFacePoints; ++l) {

@@ -190,7 +190,7 @@ PointFit FitPoint(const std::vector<Obs>& obs, const TriangulateOptions& opt) {
 
 Result<TriangulatedLandmarks> TriangulateLandmarks(const std::vector<LandmarkView>& views,
                                                    const TriangulateOptions& options) {
-  if (Status s = options.Check(); !s.ok()) return s.error();
+  FR_RETURN_IF_ERROR(options.Check());
   if (views.size() < 2) {
     return MakeError(ErrorCode::kInvalidArgument, fmt::format("triangulation needs >= 2 views with a face, got {}", views.size()));
   }
