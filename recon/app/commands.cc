@@ -287,14 +287,14 @@ Status RunRegister(const RegisterArgs& a) {
   auto scan = LoadScan(a.scan, a.unit, a.common.strict_manifold, &input);
   if (!scan.ok()) return scan.error();
   FR_ASSIGN_OR_RETURN(auto lmset, ReadLandmarkSet(a.landmarks));
-  const Eigen::MatrixXd* lms = &lmset.mm;
+  const Eigen::MatrixXd& lms = lmset.mm;
   FR_ASSIGN_OR_RETURN(auto tmpl, LoadTmpl(a.common, !expr));
   RegisterOptions ro;
   ro.landmark_source = a.landmark_source;
   ro.model.modes = a.model_modes;
   ro.expression_basis = a.expression_basis;
   if (!expr) {
-    auto tu = RegisterOne(tmpl, *scan, *lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
+    auto tu = RegisterOne(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
                           nullptr, nullptr, nullptr, ro, a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
@@ -311,8 +311,8 @@ Status RunRegister(const RegisterArgs& a) {
     nref = std::move(r);
   }
   ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
-  auto tu = RegisterOne(tmpl, *scan, *lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &w,
-                        &ntu, nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
+  auto tu = RegisterOne(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &w, &ntu,
+                        nref ? &*nref : nullptr, ro, a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 

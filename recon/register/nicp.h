@@ -18,17 +18,16 @@
 // Either way the step is a sparse 4m by 4m normal system A X = B (m units: nodes or vertices) with
 // three right-hand sides, A = J^T diag(c) J + alpha K with J (#n by 4m) the blend, c the per-vertex
 // weights and K the stiffness. Its pattern does not change, so the fill-reducing order is computed
-// once per basis on the #m by #m graph of units (METIS nested dissection) and the system is built in
-// that order. Within one alpha the matrix changes only where a correspondence was accepted or
-// dropped, so the numeric Cholesky (CHOLMOD supernodal LL^T) is done at the level's first step and the
-// later steps solve by conjugate gradients preconditioned with it, from the last solution (to
-// NicpOptions::solve_tolerance; a new factor only when they do not converge). alpha runs through a
-// decreasing schedule;
-// at each alpha the step repeats until no vertex moves more than converge_mm. beta fades linearly
-// from landmark_weight at the first alpha to landmark_final at the last.
-// Correspondences are dropped (w_i = 0) when farther than max_distance_mm, when the normals differ
-// by more than max_normal_angle_deg, or when the scan point lies on a triangle touching the scan's
-// boundary (holes, cropped edges); w_i is otherwise the vertex's region weight.
+// once per basis on the #m by #m graph of units (METIS nested dissection), the system is built in
+// that order, and each step writes its values in place (alpha K and the hold precomputed, each
+// vertex's c_i (phi phi^T) (x) (d d^T) blocks added at precomputed offsets). Within one alpha the matrix changes only
+// where a correspondence was accepted or dropped, so the numeric Cholesky (CHOLMOD supernodal LL^T) is done at the
+// level's first step and the later steps solve by conjugate gradients preconditioned with it, from the last solution
+// (to NicpOptions::solve_tolerance; a new factor only when they do not converge). alpha runs through a decreasing
+// schedule; at each alpha the step repeats until no vertex moves more than converge_mm. beta fades linearly from
+// landmark_weight at the first alpha to landmark_final at the last. Correspondences are dropped (w_i = 0) when farther
+// than max_distance_mm, when the normals differ by more than max_normal_angle_deg, or when the scan point lies on a
+// triangle touching the scan's boundary (holes, cropped edges); w_i is otherwise the vertex's region weight.
 #pragma once
 
 #include <Eigen/Core>
