@@ -161,7 +161,7 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
     // Least squares first (the start may be millimetres off), then the robust weights.
     const bool robust = o.robust_scale_mm > 0 && it >= o.iterations / 2;
     // The data rows, each scaled by the square root of its weight (row k for face vertex k, zero
-    // without a correspondence): H += A^T A and g += A^T b as matrix products (BLAS 3) instead of a
+    // without a correspondence): H += A^T A and g += A^T b as blocked matrix products (Eigen) instead of a
     // rank-1 update per vertex, in two fixed halves side by side and summed in order (the same result
     // on any thread count).
     ParallelFor(static_cast<int>(face.size()), [&](int k) {

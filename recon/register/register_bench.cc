@@ -77,7 +77,7 @@ void BM_RegisterFromFiles(benchmark::State& state) {
     register_s = since() - load;
     if (!reg.ok()) state.SkipWithError(reg.error().ToString().c_str());
     if (reg.ok()) r = std::move(*reg);
-    std::fprintf(stderr, "iteration: load %.3f s, register %.3f s\n", load, register_s);
+    std::fprintf(stderr, "BM_RegisterFromFiles iteration: load %.3f s, register %.3f s\n", load, register_s);
   }
   state.counters["scan_vertices"] = static_cast<double>(s.scan.V.rows());
   state.counters["load_s"] = load;  // template + scan files + the scan's index
