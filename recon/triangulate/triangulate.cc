@@ -125,7 +125,7 @@ double PointSigma(const std::vector<const Obs*>& obs, const Eigen::Vector3d& X, 
   Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
   double rr = 0;
   for (size_t c = 0; c < obs.size(); ++c) {
-    const double f2 = std::pow(std::max(obs[c]->face_px, 1.0), 2);
+    const double f2 = obs[c]->face_px * obs[c]->face_px;  // face_px is >= 1 (set so)
     info += J.middleRows<2>(2 * c).transpose() * J.middleRows<2>(2 * c) / f2;
     rr += r.segment<2>(2 * c).squaredNorm() / f2;
   }
