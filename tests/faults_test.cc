@@ -221,6 +221,12 @@ TEST_F(FaultsTest, CorruptFile) {
   EXPECT_TRUE(Has(r->flags, "corrupt:F10")) << Joined(r->flags);
   EXPECT_NE(Joined(r->errors).find("EOI"), std::string::npos) << Joined(r->errors);
   EXPECT_TRUE(fs::exists(fs::path(r->folder) / fmt::format("F10_{}.jpg.corrupt", Cam("F10").serial)));
+  // Its pieces were written while they streamed in, but a copy that failed its check is never committed
+  // and leaves no temporary file.
+  EXPECT_FALSE(fs::exists(fs::path(r->folder) / fmt::format("F10_{}.jpg", Cam("F10").serial)));
+  for (const auto& e : fs::directory_iterator(r->folder)) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+  }
   ExpectBaselineIntact();
 }
 

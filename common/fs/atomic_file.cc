@@ -1,6 +1,7 @@
 #include "common/fs/atomic_file.h"
 
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
 #include <unistd.h>
@@ -10,8 +11,7 @@
 #include <fstream>
 #include <random>
 #include <sstream>
-
-#include <fmt/format.h>
+#include <utility>
 
 namespace facerig {
 namespace fs = std::filesystem;
@@ -57,40 +57,84 @@ Status MakeDirsDurable(const fs::path& dir) {
 Status AtomicWriteFile(const fs::path& path, std::string_view data) { return AtomicWriteFileParts(path, {data}); }
 
 Status AtomicWriteFileParts(const fs::path& path, const std::vector<std::string_view>& parts) {
+  FR_ASSIGN_OR_RETURN(AtomicFileWriter w, AtomicFileWriter::Create(path));
+  for (std::string_view data : parts) FR_RETURN_IF_ERROR(w.Append(data));
+  return w.Commit();
+}
+
+Result<AtomicFileWriter> AtomicFileWriter::Create(const fs::path& path) {
   fs::path dir = path.parent_path().empty() ? fs::path(".") : path.parent_path();
   FR_RETURN_IF_ERROR(MakeDirsDurable(dir));
   fs::path tmp = path;
   tmp += TempSuffix();
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) return ErrnoError(errno, "create " + tmp.string());
-  auto fail = [&](int err, const std::string& what) -> Status {
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    return ErrnoError(err, what + " " + path.string());
-  };
-  for (std::string_view data : parts) {
-    size_t off = 0;
-    while (off < data.size()) {
-      ssize_t n = ::write(fd, data.data() + off, data.size() - off);
-      if (n < 0) {
-        if (errno == EINTR) continue;
-        return fail(errno, "write");
-      }
-      off += static_cast<size_t>(n);
-    }
+  return AtomicFileWriter(path, std::move(tmp), fd);
+}
+
+AtomicFileWriter::AtomicFileWriter(AtomicFileWriter&& o) noexcept
+    : path_(std::move(o.path_)), tmp_(std::move(o.tmp_)), fd_(std::exchange(o.fd_, -1)), bytes_(o.bytes_) {}
+
+AtomicFileWriter& AtomicFileWriter::operator=(AtomicFileWriter&& o) noexcept {
+  if (this != &o) {
+    Abort();
+    path_ = std::move(o.path_);
+    tmp_ = std::move(o.tmp_);
+    fd_ = std::exchange(o.fd_, -1);
+    bytes_ = o.bytes_;
   }
-  if (::fsync(fd) != 0) return fail(errno, "fsync");
+  return *this;
+}
+
+AtomicFileWriter::~AtomicFileWriter() { Abort(); }
+
+void AtomicFileWriter::Abort() {
+  if (fd_ < 0) return;
+  ::close(fd_);
+  ::unlink(tmp_.c_str());
+  fd_ = -1;
+}
+
+Status AtomicFileWriter::Fail(int err, const std::string& what) {
+  Abort();
+  return ErrnoError(err, what + " " + path_.string());
+}
+
+Status AtomicFileWriter::Append(std::string_view data) {
+  if (fd_ < 0) return MakeError(ErrorCode::kFailedPrecondition, "write to a closed file " + path_.string());
+  const uint64_t start = bytes_;
+  size_t off = 0;
+  while (off < data.size()) {
+    ssize_t n = ::write(fd_, data.data() + off, data.size() - off);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return Fail(errno, "write");
+    }
+    off += static_cast<size_t>(n);
+  }
+  bytes_ += data.size();
+  // Start this piece's write-back now; errors surface in Commit()'s fsync.
+  if (!data.empty()) {
+    (void)::sync_file_range(fd_, static_cast<off_t>(start), static_cast<off_t>(data.size()), SYNC_FILE_RANGE_WRITE);
+  }
+  return OkStatus();
+}
+
+Status AtomicFileWriter::Commit() {
+  if (fd_ < 0) return MakeError(ErrorCode::kFailedPrecondition, "commit of a closed file " + path_.string());
+  if (::fsync(fd_) != 0) return Fail(errno, "fsync");
+  const int fd = std::exchange(fd_, -1);
   if (::close(fd) != 0) {
     int err = errno;
-    ::unlink(tmp.c_str());
-    return ErrnoError(err, "close " + path.string());
+    ::unlink(tmp_.c_str());
+    return ErrnoError(err, "close " + path_.string());
   }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+  if (::rename(tmp_.c_str(), path_.c_str()) != 0) {
     int err = errno;
-    ::unlink(tmp.c_str());
-    return ErrnoError(err, "rename into " + path.string());
+    ::unlink(tmp_.c_str());
+    return ErrnoError(err, "rename into " + path_.string());
   }
-  return FsyncDir(dir);
+  return FsyncDir(path_.parent_path().empty() ? fs::path(".") : path_.parent_path());
 }
 
 Result<std::string> ReadFile(const fs::path& path) {

@@ -31,6 +31,50 @@ TEST_F(AtomicFileTest, WritesCreatesFoldersAndReplaces) {
   EXPECT_EQ(n, 1);
 }
 
+int Entries(const fs::path& dir) {
+  int n = 0;
+  for ([[maybe_unused]] auto& e : fs::directory_iterator(dir)) ++n;
+  return n;
+}
+
+TEST_F(AtomicFileTest, StreamedPiecesAppearOnlyOnCommit) {
+  fs::path p = dir_ / "s" / "photo.jpg";
+  ASSERT_TRUE(AtomicWriteFile(p, "old").ok());
+  std::string data(700000, '\0');
+  for (size_t i = 0; i < data.size(); ++i) data[i] = static_cast<char>(i * 7 + (i >> 11));
+  auto w = AtomicFileWriter::Create(p);
+  ASSERT_TRUE(w.ok()) << w.error().ToString();
+  for (size_t off = 0; off < data.size(); off += 262144) {
+    ASSERT_TRUE(w->Append(std::string_view(data).substr(off, 262144)).ok());
+    EXPECT_EQ(*ReadFile(p), "old");  // the target is untouched until the commit
+  }
+  EXPECT_EQ(w->bytes(), data.size());
+  EXPECT_EQ(Entries(p.parent_path()), 2);  // the target and the temporary file
+  ASSERT_TRUE(w->Commit().ok());
+  EXPECT_EQ(*ReadFile(p), data);
+  EXPECT_EQ(Entries(p.parent_path()), 1);
+  EXPECT_FALSE(w->Append("x").ok());  // a committed writer is closed
+}
+
+TEST_F(AtomicFileTest, AnUncommittedStreamLeavesTheOldFileAndNoTemporary) {
+  fs::path p = dir_ / "u" / "photo.jpg";
+  ASSERT_TRUE(AtomicWriteFile(p, "old").ok());
+  {
+    auto w = AtomicFileWriter::Create(p);
+    ASSERT_TRUE(w.ok());
+    ASSERT_TRUE(w->Append("half a photo").ok());
+  }  // destroyed without a commit
+  EXPECT_EQ(*ReadFile(p), "old");
+  EXPECT_EQ(Entries(p.parent_path()), 1);
+  auto w = AtomicFileWriter::Create(p);
+  ASSERT_TRUE(w.ok());
+  ASSERT_TRUE(w->Append("bad bytes").ok());
+  w->Abort();
+  EXPECT_EQ(*ReadFile(p), "old");
+  EXPECT_EQ(Entries(p.parent_path()), 1);
+  EXPECT_FALSE(w->Commit().ok());
+}
+
 TEST_F(AtomicFileTest, MissingFileIsNotFound) {
   auto r = ReadFile(dir_ / "nope");
   ASSERT_FALSE(r.ok());

@@ -30,6 +30,16 @@ struct Sha256 {
 
 }  // namespace
 
+struct Sha256Hasher::Impl {
+  Sha256 h;
+};
+Sha256Hasher::Sha256Hasher() : impl_(std::make_unique<Impl>()) {}
+Sha256Hasher::~Sha256Hasher() = default;
+Sha256Hasher::Sha256Hasher(Sha256Hasher&&) noexcept = default;
+Sha256Hasher& Sha256Hasher::operator=(Sha256Hasher&&) noexcept = default;
+void Sha256Hasher::Update(std::string_view data) { impl_->h.Update(data.data(), data.size()); }
+std::string Sha256Hasher::HexDigest() { return impl_->h.HexDigest(); }
+
 std::string Sha256Hex(std::string_view data) {
   Sha256 h;
   h.Update(data.data(), data.size());

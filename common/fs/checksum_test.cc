@@ -21,5 +21,17 @@ TEST(ChecksumTest, FileMatchesBytes) {
   std::filesystem::remove(p);
 }
 
+TEST(ChecksumTest, PiecesHashLikeTheWhole) {
+  std::string data(1 << 20, '\0');
+  for (size_t i = 0; i < data.size(); ++i) data[i] = static_cast<char>(i * 131 + (i >> 9));
+  Sha256Hasher h;
+  for (size_t off = 0; off < data.size(); off += 100003) h.Update(std::string_view(data).substr(off, 100003));
+  EXPECT_EQ(h.HexDigest(), Sha256Hex(data));
+  Sha256Hasher abc;
+  abc.Update("a");
+  abc.Update("bc");
+  EXPECT_EQ(abc.HexDigest(), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+}
+
 }  // namespace
 }  // namespace facerig

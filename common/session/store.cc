@@ -611,9 +611,16 @@ Status Store::SetImageOnCamera(int64_t image_id, const std::string& folder, cons
   FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, card_folder = ?, card_name = ?, state = 'on_camera' WHERE id = ?",
                   st.Bind(2, folder).Bind(3, name).Bind(4, image_id));
 }
-Status Store::SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha) {
-  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, path = ?, bytes = ?, sha256 = ?, state = 'downloaded' WHERE id = ?",
-                  st.Bind(2, path).Bind(3, bytes).Bind(4, sha).Bind(5, image_id));
+Status Store::SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha,
+                                 ImageState state, const std::string& error) {
+  FR_UPDATE_IMAGE(
+      "UPDATE images SET updated_at = ?, path = ?, bytes = ?, sha256 = ?, state = ?, error = ? WHERE id = ?",
+      st.Bind(2, path)
+          .Bind(3, bytes)
+          .Bind(4, sha)
+          .Bind(5, std::string(ImageStateName(state)))
+          .Bind(6, error)
+          .Bind(7, image_id));
 }
 Status Store::SetImageState(int64_t image_id, ImageState state, const std::string& error) {
   FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, state = ?, error = ? WHERE id = ?",

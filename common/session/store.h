@@ -203,7 +203,10 @@ class Store {
   Result<std::vector<ImageRow>> ImagesOf(int64_t capture_id);
   Status SetCaptureT0(int64_t capture_id, int64_t t0_ns);
   Status SetImageOnCamera(int64_t image_id, const std::string& folder, const std::string& name);
-  Status SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha256);
+  // The image's copy on disk (path, size, checksum) in `state`: downloaded (written, not yet verified) or
+  // verified (read back and compared before this one write).
+  Status SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha256,
+                            ImageState state = ImageState::kDownloaded, const std::string& error = "");
   Status SetImageState(int64_t image_id, ImageState state, const std::string& error = "");
   // Images not yet in a terminal state, oldest capture first (what a restart resumes).
   Result<std::vector<ImageRow>> UnfinishedImages();

@@ -466,20 +466,30 @@ double SimWorld::BusBandwidthBytesPerNs(int bus) {
 }
 
 Result<std::string> SimWorld::ReadFile(int camera, const CardFile& file) {
+  std::string data;
+  FR_RETURN_IF_ERROR(ReadFileTo(camera, file, [&data](std::string_view piece) {
+    data.append(piece);
+    return OkStatus();
+  }));
+  return data;
+}
+
+Status SimWorld::ReadFileTo(int camera, const CardFile& file, const std::function<Status(std::string_view)>& sink) {
   FR_RETURN_IF_ERROR(UsbGate(camera));
   if (file.name.find('/') != std::string::npos || file.name.find("..") != std::string::npos) {
     return MakeError(ErrorCode::kInvalidArgument, "bad card file name");
   }
   std::ifstream in(CardPath(camera) / file.name, std::ios::binary | std::ios::ate);
   if (!in) return MakeError(ErrorCode::kNotFound, fmt::format("no file {} on the card", file.name));
-  std::string data(static_cast<size_t>(in.tellg()), '\0');
+  const size_t size = static_cast<size_t>(in.tellg());
   in.seekg(0);
   // Transfer in 256 KiB chunks, each reserving its time on the shared bus; the body streams from its
   // card as it sends (a chunk is read from the card file within its own bus time).
   const int bus = rig_.cameras[camera].usb_bus;
   constexpr size_t kChunk = 256 * 1024;
-  for (size_t off = 0; off < data.size(); off += kChunk) {
-    size_t n = std::min(kChunk, data.size() - off);
+  std::string chunk;
+  for (size_t off = 0; off < size; off += kChunk) {
+    size_t n = std::min(kChunk, size - off);
     MonoNs done;
     {
       std::lock_guard lock(mu_);
@@ -492,13 +502,15 @@ Result<std::string> SimWorld::ReadFile(int camera, const CardFile& file) {
       b.activity.last_end = done;
       b.activity.bytes += n;
     }
-    if (!in.read(data.data() + off, static_cast<std::streamsize>(n))) {
+    chunk.resize(n);
+    if (!in.read(chunk.data(), static_cast<std::streamsize>(n))) {
       return MakeError(ErrorCode::kIo, fmt::format("card file {} ended early", file.name));
     }
     SleepUntilMono(done);
     FR_RETURN_IF_ERROR(UsbGate(camera));  // a body can vanish mid-transfer
+    FR_RETURN_IF_ERROR(sink(chunk));
   }
-  return data;
+  return OkStatus();
 }
 
 SimWorld::BusActivity SimWorld::BusActivityOf(int bus) const {

@@ -22,6 +22,7 @@
 #include <condition_variable>
 #include <deque>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -94,6 +95,9 @@ class SimWorld {
   Result<std::optional<CardFile>> WaitFileAdded(int camera, MonoNs deadline);
   // Reads a file over the body's bus (bandwidth shared with the other bodies of that bus).
   Result<std::string> ReadFile(int camera, const CardFile& file);
+  // The same, handing each piece to `sink` as its bus time ends (the order a body sends them in); an
+  // error from `sink` ends the transfer with that error.
+  Status ReadFileTo(int camera, const CardFile& file, const std::function<Status(std::string_view)>& sink);
   Status DeleteFile(int camera, const CardFile& file);
   // ---- The host's USB recovery (what libusb_reset_device and a hub port power cycle do) ----------------
   // A reset clears a hang whose cure is kReset; fails kUnavailable when no device is on the port.

@@ -231,6 +231,42 @@ TEST_F(SimWorldTest, BusBandwidthIsSharedAndSlowBusSlows) {
   EXPECT_GE(NsToMs(NowMono() - t), 4 * data->size() / 2e6 * 1e3 * 0.95);
 }
 
+TEST_F(SimWorldTest, AFileStreamsPieceByPieceAtTheBussTime) {
+  opts_.image_scale = 0.25;  // a frontal file of about 1.5 MB: several 256 KiB pieces
+  opts_.bus_mb_per_s = 50;
+  auto w = Make();
+  w->Release(0, NowMono());
+  auto added = w->WaitFileAdded(0, NowMono() + MsToNs(5000));
+  ASSERT_TRUE(added.ok() && added->has_value());
+  auto whole = w->ReadFile(0, **added);
+  ASSERT_TRUE(whole.ok());
+  std::string streamed;
+  std::vector<double> at_ms;  // when each piece arrived
+  const MonoNs t0 = NowMono();
+  ASSERT_TRUE(w->ReadFileTo(0, **added, [&](std::string_view piece) {
+                 streamed.append(piece);
+                 at_ms.push_back(NsToMs(NowMono() - t0));
+                 return OkStatus();
+               }).ok());
+  EXPECT_EQ(streamed, *whole);
+  const size_t kPiece = 256 * 1024;
+  ASSERT_EQ(at_ms.size(), (whole->size() + kPiece - 1) / kPiece);
+  // Piece k arrives once its bytes have crossed the bus, not all at the end.
+  for (size_t k = 0; k < at_ms.size(); ++k) {
+    EXPECT_GE(at_ms[k], static_cast<double>(std::min(whole->size(), (k + 1) * kPiece)) / 50e6 * 1e3 * 0.99) << k;
+  }
+  EXPECT_LT(at_ms.front(), at_ms.back());
+  // The host's refusal ends the transfer with its error.
+  int calls = 0;
+  Status st = w->ReadFileTo(0, **added, [&](std::string_view) {
+    ++calls;
+    return Status(MakeError(ErrorCode::kResourceExhausted, "disk full"));
+  });
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_EQ(calls, 1);
+}
+
 TEST_F(SimWorldTest, CardsPersistAcrossRestart) {
   {
     auto w = Make();

@@ -9,6 +9,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "common/base/result.h"
@@ -55,6 +56,15 @@ class Camera {
   // Waits for the body's next FILE_ADDED event until `deadline`; nullopt on timeout.
   virtual Result<std::optional<CardFile>> WaitFileAdded(MonoNs deadline) = 0;
   virtual Result<std::string> ReadFile(const CardFile& file) = 0;
+  // Receives a file's bytes in order, piece by piece, as they come off the bus; an error from it ends
+  // the transfer with that error.
+  using PieceSink = std::function<Status(std::string_view piece)>;
+  // Reads `file`, handing its bytes to `sink` as they arrive, so that the host can write them while the
+  // rest is still on the bus. This default reads the file whole and hands it over at once.
+  virtual Status ReadFileTo(const CardFile& file, const PieceSink& sink) {
+    FR_ASSIGN_OR_RETURN(std::string data, ReadFile(file));
+    return sink(data);
+  }
   virtual Status DeleteFile(const CardFile& file) = 0;
   // The body re-enumerated at another libgphoto2 port (after a power cycle); the next Open() uses it.
   virtual void SetPort(const std::string& port) { (void)port; }

@@ -248,6 +248,40 @@ class Gphoto2Camera : public Camera {
     return out;
   }
 
+  // libgphoto2 hands a handler-backed CameraFile each block as it reads it off the body (gp_file_append
+  // calls the handler's write), so the pieces reach the sink during the transfer, not after it.
+  Status ReadFileTo(const CardFile& f, const PieceSink& sink) override {
+    FR_RETURN_IF_ERROR(Ready());
+    struct Stream {
+      const PieceSink* sink;
+      uint64_t bytes = 0;
+      Status failed = OkStatus();
+    } stream{&sink};
+    static CameraFileHandler handler = {
+        [](void* priv, uint64_t* size) {
+          *size = static_cast<Stream*>(priv)->bytes;
+          return GP_OK;
+        },
+        [](void*, unsigned char*, uint64_t*) { return GP_ERROR_NOT_SUPPORTED; },  // write-only
+        [](void* priv, unsigned char* data, uint64_t* len) {
+          auto* s = static_cast<Stream*>(priv);
+          Status st = (*s->sink)(std::string_view(reinterpret_cast<const char*>(data), static_cast<size_t>(*len)));
+          if (!st.ok()) {
+            s->failed = st;
+            return GP_ERROR_IO_WRITE;
+          }
+          s->bytes += *len;
+          return GP_OK;
+        }};
+    CameraFile* file = nullptr;
+    FR_RETURN_IF_ERROR(Gp(gp_file_new_from_handler(&file, &handler, &stream), "gp_file_new_from_handler"));
+    Status st = Gp(gp_camera_file_get(cam_, f.folder.c_str(), f.name.c_str(), GP_FILE_TYPE_NORMAL, file, ctx_),
+                   fmt::format("downloading {}/{}", f.folder, f.name));
+    gp_file_unref(file);
+    FR_RETURN_IF_ERROR(stream.failed);  // the host's side failed, not the body
+    return st;
+  }
+
   Status DeleteFile(const CardFile& f) override {
     FR_RETURN_IF_ERROR(Ready());
     return Gp(gp_camera_file_delete(cam_, f.folder.c_str(), f.name.c_str(), ctx_),

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <deque>
+#include <memory>
+#include <optional>
 #include <set>
 #include <thread>
 
@@ -102,6 +104,43 @@ class Downloader::TaskPool {
   std::vector<std::thread> threads_;
 };
 
+// A file's pieces, from the body's thread (which only reads) to the thread that checksums and writes
+// them. Unbounded: a file is at most a few tens of MB and is held whole anyway for its checks.
+class Downloader::PieceQueue {
+ public:
+  // Closes the queue when the reading task is gone, whether or not it ever ran.
+  struct Closer {
+    explicit Closer(std::shared_ptr<PieceQueue> queue) : q(std::move(queue)) {}
+    ~Closer() { q->Close(); }
+    std::shared_ptr<PieceQueue> q;
+  };
+  void Push(std::string_view piece) {
+    std::lock_guard lock(mu_);
+    pieces_.emplace_back(piece);
+    cv_.notify_one();
+  }
+  void Close() {
+    std::lock_guard lock(mu_);
+    closed_ = true;
+    cv_.notify_one();
+  }
+  // The next piece; nullopt once the queue is closed and empty.
+  std::optional<std::string> Pop() {
+    std::unique_lock lock(mu_);
+    cv_.wait(lock, [&] { return closed_ || !pieces_.empty(); });
+    if (pieces_.empty()) return std::nullopt;
+    std::string p = std::move(pieces_.front());
+    pieces_.pop_front();
+    return p;
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<std::string> pieces_;
+  bool closed_ = false;
+};
+
 Downloader::Downloader(const DownloadOptions& options, double reserve_mb, Store* store,
                        std::vector<CameraWorker*> cameras, FreeSpaceFn free_space, EventSink events)
     : options_(options),
@@ -114,6 +153,7 @@ Downloader::Downloader(const DownloadOptions& options, double reserve_mb, Store*
     if (!slots_.count(w->spec().usb_bus)) slots_[w->spec().usb_bus] = std::make_unique<BusSlots>(options_.per_bus);
   }
   pool_ = std::make_unique<TaskPool>(cameras_.size());
+  last_bytes_ = std::vector<std::atomic<uint64_t>>(cameras_.size());
 }
 
 Downloader::~Downloader() = default;
@@ -200,35 +240,90 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   CameraWorker* w = cameras_.at(row.camera_index);
   fs::path path = ImagePath(capture, row);
   std::string data;
+  std::optional<AtomicFileWriter> out;  // the checked file, written but not yet committed
+  std::string sha;
   Status last = OkStatus();
+  // A disk problem while streaming: the file stays on the card. `disk_full`: no room (the reserve, ENOSPC, or
+  // free space unknown).
+  Status disk = OkStatus();
+  bool disk_full = false;
   for (int attempt = 0; attempt <= options_.retries; ++attempt) {
     BusSlots& slots = *slots_.at(w->spec().usb_bus);
     // The body's own thread waits for the bus slot and gives it up the moment its read ends: the next
     // body's read starts without a hop through this thread. The transfer's own time is timed there
     // too: not its wait in the queue or for the slot, nor the time the thread waited for a CPU, so that
-    // a busy host does not pass for a slow bus.
+    // a busy host does not pass for a slow bus. That thread only reads: it hands each piece over and
+    // this one checksums it and writes it to disk while the rest is on the bus, so that the write
+    // after the last byte is one piece's, not the file's.
+    auto pieces = std::make_shared<PieceQueue>();
     MonoNs own_ns = 0;
-    auto reading = w->Post([file, &own_ns, &slots](Camera& c) {
-      slots.Acquire(file.bytes);
-      OwnTimer t;
-      auto r = c.ReadFile(file);
-      own_ns = t.ns();
-      slots.Release();
-      return r;
-    });
+    auto reading =
+        w->Post([file, &own_ns, &slots, pieces, closer = std::make_shared<PieceQueue::Closer>(pieces)](Camera& c) {
+          slots.Acquire(file.bytes);
+          OwnTimer t;
+          Status r = c.ReadFileTo(file, [&pieces](std::string_view p) {
+            pieces->Push(p);
+            return OkStatus();
+          });
+          own_ns = t.ns();
+          slots.Release();
+          pieces->Close();
+          return r;
+        });
     if (attempt == 0 && while_reading) while_reading();
-    auto got = reading.get();
-    if (got.ok() && sample) *sample = {w->spec().usb_bus, row.camera_index, got->size(), own_ns};
+    data.clear();
+    out.reset();
+    disk = OkStatus();
+    disk_full = false;
+    Sha256Hasher hasher;
+    uint64_t room = 0;  // bytes the last free-space check allowed for
+    while (std::optional<std::string> piece = pieces->Pop()) {
+      data += *piece;
+      hasher.Update(*piece);
+      if (!disk.ok()) continue;  // keep reading: the body's transfer ends on its own
+      // Disk space: never write into the reserve (checked for the whole file when the card lists its size).
+      if (data.size() > room) {
+        const uint64_t need = std::max<uint64_t>(file.bytes, data.size()) - (data.size() - piece->size());
+        auto free_b = free_space_(capture.folder);
+        if (!free_b.ok() || *free_b < reserve_bytes_ + need) {
+          disk_full = true;
+          disk = free_b.ok() ? MakeError(ErrorCode::kResourceExhausted,
+                                         fmt::format("host disk full: {} MB free under {}, reserve is {} MB; the file "
+                                                     "stays on the card",
+                                                     *free_b / 1000000, capture.folder, reserve_bytes_ / 1000000))
+                             : free_b.error();
+          out.reset();
+          continue;
+        }
+        room = data.size() - piece->size() + need;
+      }
+      if (!out) {
+        auto created = AtomicFileWriter::Create(path);
+        if (!created.ok()) {
+          disk = created.error();
+          disk_full = created.error().code == ErrorCode::kResourceExhausted;
+          continue;
+        }
+        out.emplace(std::move(created).value());
+      }
+      if (Status st = out->Append(*piece); !st.ok()) {
+        disk = st;
+        disk_full = st.error().code == ErrorCode::kResourceExhausted;
+        out.reset();
+      }
+    }
+    Status got = reading.get();
+    if (got.ok() && sample) *sample = {w->spec().usb_bus, row.camera_index, data.size(), own_ns};
     if (!got.ok()) {
-      w->Note(got.error());
-      last = got.error();
+      out.reset();
+      w->Note(got);
+      last = got;
       if (IsTransportError(got.error())) {
         if (attempt < options_.retries && Recovered(w, got.error())) continue;  // the ladder brought it back
         break;
       }
       continue;
     }
-    data = std::move(got).value();
     auto info = CheckJpeg(data);
     if (info.ok() && !info->exif.body_serial.empty() && info->exif.body_serial != row.serial) {
       info = MakeError(ErrorCode::kCorrupt, fmt::format("EXIF serial {} is not this body's ({})",
@@ -240,8 +335,10 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
     }
     if (info.ok()) {
       last = OkStatus();
+      sha = hasher.HexDigest();
       break;
     }
+    out.reset();  // a bad copy is never committed
     last = info.error();
   }
   if (!last.ok()) {
@@ -259,37 +356,32 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
     }
     return last.error().WithContext(fmt::format("{} {}", row.position, file.name));
   }
-  // Disk space: never start a write that would cut into the reserve.
-  auto free_b = free_space_(capture.folder);
-  if (!free_b.ok() || *free_b < reserve_bytes_ + data.size()) {
-    *flag = CaptureFlag::Capture(FlagKind::kDiskFull).ToString();
-    std::string msg = free_b.ok() ? fmt::format("host disk full: {} MB free under {}, reserve is {} MB; the file "
-                                                "stays on the card",
-                                                *free_b / 1000000, capture.folder, reserve_bytes_ / 1000000)
-                                  : free_b.error().ToString();
-    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, msg));
-    return MakeError(ErrorCode::kResourceExhausted, msg);
-  }
-  if (Status st = AtomicWriteFile(path, data); !st.ok()) {
-    *flag = (st.error().code == ErrorCode::kResourceExhausted ? CaptureFlag::Capture(FlagKind::kDiskFull)
-                                                              : CaptureFlag::Camera(FlagKind::kFailed, row.position))
-                .ToString();
-    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, st.error().ToString()));
-    return st;
+  // The bytes are good: make the copy durable (or say why the disk would not take it).
+  if (disk.ok() && !out) disk = MakeError(ErrorCode::kIo, "empty file");
+  if (disk.ok()) disk = out->Commit();
+  if (!disk.ok()) {
+    disk_full = disk_full || disk.error().code == ErrorCode::kResourceExhausted;
+    *flag =
+        (disk_full ? CaptureFlag::Capture(FlagKind::kDiskFull) : CaptureFlag::Camera(FlagKind::kFailed, row.position))
+            .ToString();
+    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kOnCamera, disk.error().ToString()));
+    return disk;
   }
   bytes_written_ += data.size();
-  std::string sha = Sha256Hex(data);
-  FR_RETURN_IF_ERROR(store_->SetImageDownloaded(row.id, path.string(), static_cast<int64_t>(data.size()), sha));
+  last_bytes_.at(row.camera_index) = data.size();
   // Verify the copy on disk, not the buffer: read it back and compare byte for byte with what the body
   // sent (whose SHA-256 is the one stored). A second hash would find the same and cost a core at 35 MB/s
-  // per bus.
-  auto disk = ReadFile(path);
-  if (!disk.ok() || *disk != data) {
+  // per bus. The copy is recorded once, verified or not: until then the image is on_camera with its file
+  // still on the card, which is what a restart re-reads.
+  auto disk_copy = ReadFile(path);
+  if (!disk_copy.ok() || *disk_copy != data) {
     *flag = CaptureFlag::Camera(FlagKind::kFailed, row.position).ToString();
-    FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kDownloaded, "read-back checksum mismatch"));
+    FR_RETURN_IF_ERROR(store_->SetImageDownloaded(row.id, path.string(), static_cast<int64_t>(data.size()), sha,
+                                                  ImageState::kDownloaded, "read-back checksum mismatch"));
     return MakeError(ErrorCode::kCorrupt, fmt::format("{}: read-back checksum mismatch", path.string()));
   }
-  FR_RETURN_IF_ERROR(store_->SetImageState(row.id, ImageState::kVerified));
+  FR_RETURN_IF_ERROR(
+      store_->SetImageDownloaded(row.id, path.string(), static_cast<int64_t>(data.size()), sha, ImageState::kVerified));
   if (options_.delete_after_verify) {
     FR_ASSIGN_OR_RETURN(Status del, DeleteFromCard(w, row.id, file));
     if (!del.ok()) store_->LogEvent("card_delete_failed", row.position, capture.id, del.error().ToString());
@@ -323,17 +415,29 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
     record(CaptureFlag::Camera(FlagKind::kJournal, position).ToString(),
            fmt::format("{}: journal write failed: {}", position, st.error().ToString()));
   };
-  // The buses in turn (each bus's first body, then each one's second, ...): every bus starts at once.
+  // The buses in turn (each bus's first body, then each one's second, ...): every bus starts at once,
+  // the busiest first (by the sizes of its bodies' last files, else by its number of bodies): a capture
+  // ends with its busiest bus. Within a bus the largest file goes first, as in the bus slots.
   std::map<int, std::vector<const ImageRow*>> by_bus;
   for (const ImageRow& row : images) {
     if (row.state == ImageState::kExpected) by_bus[cameras_.at(row.camera_index)->spec().usb_bus].push_back(&row);
   }
+  auto expected_bytes = [&](const ImageRow* r) { return last_bytes_.at(r->camera_index).load(); };
+  std::vector<std::pair<uint64_t, std::vector<const ImageRow*>*>> buses;  // (bus's expected bytes, its rows)
+  for (auto& [bus, rows] : by_bus) {
+    std::stable_sort(rows.begin(), rows.end(),
+                     [&](const ImageRow* a, const ImageRow* b) { return expected_bytes(a) > expected_bytes(b); });
+    uint64_t sum = 0;
+    for (const ImageRow* r : rows) sum += expected_bytes(r) ? expected_bytes(r) : 1;
+    buses.push_back({sum, &rows});
+  }
+  std::stable_sort(buses.begin(), buses.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
   std::vector<const ImageRow*> order;
   for (size_t k = 0; order.size() < images.size(); ++k) {
     bool any = false;
-    for (const auto& [bus, rows] : by_bus) {
-      if (k < rows.size()) {
-        order.push_back(rows[k]);
+    for (const auto& [bytes, rows] : buses) {
+      if (k < rows->size()) {
+        order.push_back((*rows)[k]);
         any = true;
       }
     }

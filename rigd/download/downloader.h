@@ -2,8 +2,10 @@
 // downloader keeps, one per body, so that a capture does not wait for 68 thread starts): wait for its
 // FILE_ADDED, read it over USB holding one of the bus's `per_bus` slots (the largest waiting file of
 // the bus first, so that a capture ends with a small file's write and verify), record the card file
-// (state on_camera) while the read is on the bus, check it (JPEG structure, size, EXIF serial), write it atomically
-// (temp, fsync, rename, dir fsync), checksum it (downloaded), read it back and compare (verified), and only then delete
+// (state on_camera) while the read is on the bus, write each piece to a temporary file and checksum it
+// as it arrives (so that little is left to write after the last byte), check the whole (JPEG
+// structure, size, EXIF serial), commit it atomically (fsync, rename, dir fsync; a file that fails its
+// check is never committed) (downloaded), read it back and compare (verified), and only then delete
 // it from the card. A file that fails its check is re-read `retries` times, then kept beside the capture as
 // <name>.corrupt and marked corrupt. A host disk below its reserve stops the download with the file still on the card
 // (resumable), never a torn write.
@@ -105,6 +107,7 @@ class Downloader {
  private:
   class BusSlots;
   class TaskPool;
+  class PieceQueue;
   // Downloads, checks, stores and verifies the file of `row` from `file`; updates SQLite.
   // `sample` (may be null) gets the successful transfer's bytes and own time. `while_reading` (may be
   // empty) runs once the first read is on the bus, before anything else is stored about the image.
@@ -134,6 +137,7 @@ class Downloader {
   std::unique_ptr<TaskPool> pool_;  // one thread per body, for FetchCapture's tasks
   std::atomic<bool> stop_{false};
   std::atomic<uint64_t> bytes_written_{0};
+  std::vector<std::atomic<uint64_t>> last_bytes_;  // per body, its last file's size (0: none yet)
 };
 
 // The flags ("<state>:<position>") of every image of a capture that is not verified.

@@ -37,6 +37,9 @@ class SimCamera : public Camera {
     return std::optional<CardFile>(FromSim(*f));
   }
   Result<std::string> ReadFile(const CardFile& file) override { return world_->ReadFile(spec_.index, ToSim(file)); }
+  Status ReadFileTo(const CardFile& file, const PieceSink& sink) override {
+    return world_->ReadFileTo(spec_.index, ToSim(file), sink);
+  }
   Status DeleteFile(const CardFile& file) override { return world_->DeleteFile(spec_.index, ToSim(file)); }
 
  private:
