@@ -352,5 +352,24 @@ TEST(UsbBalanceAdvice, PreflightNamesTheBusiestBusOfAnUnevenRig) {
   EXPECT_EQ(r.ToJson()["advice"].size(), 1u);
 }
 
+// A drive mode rigd has no libgphoto2 settings for (mirror lock-up has no default: a custom function on
+// Canon bodies) is a pre-flight problem that names the option, not a silent no-op; the shipped defaults
+// set only keys real bodies have.
+TEST(DriveModeSettings, AModeWithoutSettingsIsAPreflightProblemNamingTheOption) {
+  const DaemonConfig defaults;
+  EXPECT_EQ(defaults.capture.drive_mode_settings.count("mirror_lockup"), 0u);
+  EXPECT_EQ(defaults.capture.drive_mode_settings.at("viewfinder"),
+            (std::map<std::string, std::string>{{"viewfinder", "0"}}));
+  testing::SimRig rig(
+      "drive-mode-unset",
+      {{"capture", {{"drive_mode", "mirror_lockup"}, {"drive_mode_settings", {{"mirror_lockup", nullptr}}}}}});
+  PreflightReport r = rig.controller->Preflight();
+  EXPECT_FALSE(r.ok);
+  ASSERT_EQ(r.problems.size(), 1u) << r.ToJson().dump();
+  EXPECT_EQ(r.problems[0].camera, "");
+  EXPECT_NE(r.problems[0].problem.find("drive mode mirror_lockup has no libgphoto2 settings"), std::string::npos);
+  EXPECT_NE(r.problems[0].fix.find("capture.drive_mode_settings.mirror_lockup"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace facerig::rigd

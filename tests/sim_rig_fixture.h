@@ -25,21 +25,35 @@ inline std::filesystem::path TestDir(const std::string& name) {
 inline std::filesystem::path WriteSimConfig(const std::filesystem::path& dir, const nlohmann::json& extra = {}) {
   namespace fs = std::filesystem;
   fs::copy_file(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json", dir / "rig.json", fs::copy_options::overwrite_existing);
-  nlohmann::json c = {
-      {"rig_file", "rig.json"},
-      {"backends", {{"camera", "sim"}, {"trigger", "sim"}, {"feedback", "sim"}, {"stage", "sim"}}},
-      // Tests other than sync_test check behaviour, not timing: host stalls on a loaded CI machine must
-      // not turn their captures into late_release retakes.
-      // The sim's bodies have the measured shutter jitter of real ones (3-7 ms sd), so the rig uses
-      // flash-window sync as config/rigd-sim.json does.
-      {"capture", {{"lead_ms", 20}, {"file_timeout_ms", 3000}, {"feedback_timeout_ms", 300}, {"pulse_ms", 10},
-                   {"max_release_late_ms", 1000}, {"sync", "flash_window"}}},
-      {"storage", {{"reserve_mb", 1}}},
-      {"usb_recovery", {{"power_off_ms", 50}, {"settle_ms", 20}}},
-      {"preflight", {{"min_card_free_mb", 100}}},
-      {"sim", {{"image_scale", 1.0 / 32}, {"write_ms", 20}, {"usb_timeout_ms", 300}, {"images", "pattern"},
-               {"mesh_levels", 1}, {"truth_texture", 256},
-               {"expressions_file", (fs::path(FACERIG_SOURCE_DIR) / "config/expressions.json").string()}}}};
+  nlohmann::json c = {{"rig_file", "rig.json"},
+                      {"backends", {{"camera", "sim"}, {"trigger", "sim"}, {"feedback", "sim"}, {"stage", "sim"}}},
+                      // Tests other than sync_test check behaviour, not timing: host stalls on a loaded CI machine must
+                      // not turn their captures into late_release retakes.
+                      // The sim's bodies have the measured shutter jitter of real ones (3-7 ms sd), so the rig uses
+                      // flash-window sync as config/rigd-sim.json does.
+                      {"capture",
+                       {{"lead_ms", 20},
+                        {"file_timeout_ms", 3000},
+                        {"feedback_timeout_ms", 300},
+                        {"pulse_ms", 10},
+                        {"max_release_late_ms", 1000},
+                        {"sync", "flash_window"},
+                        // The sim bodies' drive-mode keys, as config/rigd-sim.json gives them.
+                        {"drive_mode_settings",
+                         {{"viewfinder", {{"viewfinder", "0"}, {"mirrorlockup", "0"}}},
+                          {"mirror_lockup", {{"viewfinder", "0"}, {"mirrorlockup", "1"}}},
+                          {"live_view", {{"viewfinder", "1"}}}}}}},
+                      {"storage", {{"reserve_mb", 1}}},
+                      {"usb_recovery", {{"power_off_ms", 50}, {"settle_ms", 20}}},
+                      {"preflight", {{"min_card_free_mb", 100}}},
+                      {"sim",
+                       {{"image_scale", 1.0 / 32},
+                        {"write_ms", 20},
+                        {"usb_timeout_ms", 300},
+                        {"images", "pattern"},
+                        {"mesh_levels", 1},
+                        {"truth_texture", 256},
+                        {"expressions_file", (fs::path(FACERIG_SOURCE_DIR) / "config/expressions.json").string()}}}};
   if (extra.is_object()) c.merge_patch(extra);
   EXPECT_TRUE(AtomicWriteFile(dir / "rigd-test.json", c.dump(2)).ok());
   return dir / "rigd-test.json";

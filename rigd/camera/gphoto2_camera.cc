@@ -155,21 +155,57 @@ class Gphoto2Camera : public Camera {
       if (any) s.card_free_mb = free_kb / 1000.0;
       free(sis);
     }
-    // The exposure settings pre-flight compares, and the drive-mode switches it sets.
-    for (const char* key : {"iso", "shutterspeed", "aperture", "whitebalance", "imageformat", "viewfinder",
-                            "mirrorlockup"}) {
+    // The exposure settings pre-flight compares, and every key set through SetSetting (the drive mode),
+    // which pre-flight reads back.
+    for (const char* key : {"iso", "shutterspeed", "aperture", "whitebalance", "imageformat", "viewfinder"}) {
       if (auto v = GetText(key)) s.settings[key] = *v;
+    }
+    for (const std::string& key : set_keys_) {
+      if (auto v = GetText(key.c_str())) s.settings[key] = *v;
     }
     return s;
   }
 
+  // libgphoto2 takes a widget's value in the widget's own C type: a toggle's and a date's as int, a
+  // range's as float, the others as a string.
   Status SetSetting(const std::string& key, const std::string& value) override {
     FR_RETURN_IF_ERROR(Ready());
     CameraWidget* w = nullptr;
     FR_RETURN_IF_ERROR(Gp(gp_camera_get_single_config(cam_, key.c_str(), &w, ctx_), "reading " + key));
-    Status st = Gp(gp_widget_set_value(w, value.c_str()), "setting " + key);
+    CameraWidgetType type = GP_WIDGET_TEXT;
+    Status st = Gp(gp_widget_get_type(w, &type), "type of " + key);
+    if (st.ok()) {
+      if (type == GP_WIDGET_TOGGLE || type == GP_WIDGET_DATE) {
+        int v = 0;
+        char* end = nullptr;
+        if (type == GP_WIDGET_TOGGLE && (value == "on" || value == "On" || value == "true")) {
+          v = 1;
+        } else if (type == GP_WIDGET_TOGGLE && (value == "off" || value == "Off" || value == "false")) {
+          v = 0;
+        } else {
+          v = static_cast<int>(std::strtol(value.c_str(), &end, 10));
+          if (value.empty() || *end != '\0') {
+            st = MakeError(
+                ErrorCode::kInvalidArgument,
+                fmt::format("{} takes {}, not '{}'", key, type == GP_WIDGET_TOGGLE ? "0 or 1" : "an integer", value));
+          }
+        }
+        if (st.ok()) st = Gp(gp_widget_set_value(w, &v), "setting " + key);
+      } else if (type == GP_WIDGET_RANGE) {
+        char* end = nullptr;
+        const float v = std::strtof(value.c_str(), &end);
+        st = (end && *end == '\0' && !value.empty())
+                 ? Gp(gp_widget_set_value(w, &v), "setting " + key)
+                 : MakeError(ErrorCode::kInvalidArgument, fmt::format("{} takes a number, not '{}'", key, value));
+      } else if (type == GP_WIDGET_TEXT || type == GP_WIDGET_RADIO || type == GP_WIDGET_MENU) {
+        st = Gp(gp_widget_set_value(w, value.c_str()), "setting " + key);
+      } else {
+        st = MakeError(ErrorCode::kInvalidArgument, fmt::format("{} is not a settable value on this body", key));
+      }
+    }
     if (st.ok()) st = Gp(gp_camera_set_single_config(cam_, key.c_str(), w, ctx_), "writing " + key);
     gp_widget_free(w);
+    if (st.ok()) set_keys_.insert(key);
     return st;
   }
 
@@ -294,16 +330,24 @@ class Gphoto2Camera : public Camera {
     return OkStatus();
   }
 
-  // The text value of a config widget, or nullopt when the body has none.
+  // A config widget's value as text, or nullopt when the body has none: text, radio and menu widgets
+  // as they are, a toggle as "0" / "1", a range as its number, a date as seconds since the epoch.
   std::optional<std::string> GetText(const char* name) {
     CameraWidget* w = nullptr;
     if (gp_camera_get_single_config(cam_, name, &w, ctx_) < GP_OK) return std::nullopt;
     std::optional<std::string> out;
     CameraWidgetType type;
-    if (gp_widget_get_type(w, &type) >= GP_OK &&
-        (type == GP_WIDGET_TEXT || type == GP_WIDGET_RADIO || type == GP_WIDGET_MENU)) {
-      const char* v = nullptr;
-      if (gp_widget_get_value(w, &v) >= GP_OK && v) out = v;
+    if (gp_widget_get_type(w, &type) >= GP_OK) {
+      if (type == GP_WIDGET_TEXT || type == GP_WIDGET_RADIO || type == GP_WIDGET_MENU) {
+        const char* v = nullptr;
+        if (gp_widget_get_value(w, &v) >= GP_OK && v) out = v;
+      } else if (type == GP_WIDGET_TOGGLE || type == GP_WIDGET_DATE) {
+        int v = 0;
+        if (gp_widget_get_value(w, &v) >= GP_OK) out = type == GP_WIDGET_TOGGLE ? (v ? "1" : "0") : std::to_string(v);
+      } else if (type == GP_WIDGET_RANGE) {
+        float v = 0;
+        if (gp_widget_get_value(w, &v) >= GP_OK) out = fmt::format("{:g}", v);
+      }
     }
     gp_widget_free(w);
     return out;
@@ -340,6 +384,7 @@ class Gphoto2Camera : public Camera {
   }
 
   CameraSpec spec_;
+  std::set<std::string> set_keys_;  // config keys written through SetSetting: GetStatus reads them back
   ::Camera* cam_ = nullptr;
   GPContext* ctx_ = nullptr;
   bool poll_for_files_ = false;    // the driver has no wait_for_event

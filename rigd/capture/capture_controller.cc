@@ -140,6 +140,14 @@ PreflightReport CaptureController::Preflight() {
   if (auto it = config_.capture.drive_mode_settings.find(DriveModeName(config_.capture.drive_mode));
       it != config_.capture.drive_mode_settings.end()) {
     wanted = it->second;
+  } else {
+    r.problems.push_back({"",
+                          fmt::format("drive mode {} has no libgphoto2 settings to set and check",
+                                      DriveModeName(config_.capture.drive_mode)),
+                          fmt::format("give capture.drive_mode_settings.{} for these bodies (gphoto2 --list-config; "
+                                      "Canon EOS: mirror lock-up is a custom function on the body, confirm it there "
+                                      "and give {{\"viewfinder\": \"0\"}}; Nikon: {{\"exposuredelaymode\": \"On\"}})",
+                                      DriveModeName(config_.capture.drive_mode))});
   }
   if (config_.capture.sync == SyncMode::kFlashWindow) wanted["shutterspeed"] = config_.capture.flash_shutter;
   if (!wanted.empty()) {

@@ -62,12 +62,13 @@ struct CaptureOptions {
                                      //   of the calibrated jitter (the shutter is too short for the bodies)
   DriveMode drive_mode = DriveMode::kViewfinder;  // set and verified on every body in pre-flight
   // libgphoto2 config (key -> value) that puts a body in each drive mode; pre-flight writes the entry of
-  // drive_mode and reads it back. Canon bodies: "viewfinder" is live view; mirror lock-up is a custom
-  // function whose config name depends on the body (set it here for the rig's bodies).
+  // drive_mode and reads every key back (a drive mode without an entry is a pre-flight problem).
+  // Defaults for Canon EOS and Nikon bodies, whose live-view switch is the toggle "viewfinder" (labelled
+  // "Canon EOS Viewfinder" / "Nikon Viewfinder" in `gphoto2 --list-config`). Mirror lock-up has no
+  // default: on Canon EOS bodies it is a custom function set on the body itself (confirm it there and
+  // give {"viewfinder": "0"}); Nikon bodies take {"viewfinder": "0", "exposuredelaymode": "On"}.
   std::map<std::string, std::map<std::string, std::string>> drive_mode_settings = {
-      {"viewfinder", {{"viewfinder", "0"}, {"mirrorlockup", "0"}}},
-      {"mirror_lockup", {{"viewfinder", "0"}, {"mirrorlockup", "1"}}},
-      {"live_view", {{"viewfinder", "1"}}}};
+      {"viewfinder", {{"viewfinder", "0"}}}, {"live_view", {{"viewfinder", "1"}}}};
   double mirror_settle_ms = 250;     // mirror_lockup: the mirror-raising press comes this long before the plan
   // Weight of each shot's measured lag (X-sync edge minus release) in the lag the rig plans with: the
   // plan follows about the last 1 / weight shots (rigd/capture/lag_tracker.h); 0 = calibration only.
