@@ -422,13 +422,26 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
   for (const ImageRow& row : images) {
     if (row.state == ImageState::kExpected) by_bus[cameras_.at(row.camera_index)->spec().usb_bus].push_back(&row);
   }
-  auto expected_bytes = [&](const ImageRow* r) { return last_bytes_.at(r->camera_index).load(); };
+  // A body without a last file yet counts as the mean of those with one (as 1 when none has one).
+  uint64_t known_sum = 0, known = 0;
+  for (const auto& [bus, rows] : by_bus) {
+    for (const ImageRow* r : rows) {
+      const uint64_t b = last_bytes_.at(r->camera_index).load();
+      known_sum += b;
+      known += b > 0;
+    }
+  }
+  const uint64_t unknown_bytes = known ? known_sum / known : 1;
+  auto expected_bytes = [&](const ImageRow* r) {
+    const uint64_t b = last_bytes_.at(r->camera_index).load();
+    return b ? b : unknown_bytes;
+  };
   std::vector<std::pair<uint64_t, std::vector<const ImageRow*>*>> buses;  // (bus's expected bytes, its rows)
   for (auto& [bus, rows] : by_bus) {
     std::stable_sort(rows.begin(), rows.end(),
                      [&](const ImageRow* a, const ImageRow* b) { return expected_bytes(a) > expected_bytes(b); });
     uint64_t sum = 0;
-    for (const ImageRow* r : rows) sum += expected_bytes(r) ? expected_bytes(r) : 1;
+    for (const ImageRow* r : rows) sum += expected_bytes(r);
     buses.push_back({sum, &rows});
   }
   std::stable_sort(buses.begin(), buses.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
