@@ -48,6 +48,26 @@ TEST_F(Gphoto2DiskTest, ListsDownloadsAndDeletesThroughLibgphoto2) {
   auto data = w.Post([f = (*files)[1]](Camera& k) { return k.ReadFile(f); }).get();
   ASSERT_TRUE(data.ok()) << data.error().ToString();
   EXPECT_EQ(*data, b_);
+  // Streamed through a handler-backed CameraFile: the same bytes, in pieces.
+  std::string streamed;
+  int pieces = 0;
+  Status st = w.Post([f = (*files)[1], &streamed, &pieces](Camera& k) {
+                 return k.ReadFileTo(f, [&](std::string_view p) {
+                   streamed.append(p);
+                   ++pieces;
+                   return OkStatus();
+                 });
+               }).get();
+  ASSERT_TRUE(st.ok()) << st.error().ToString();
+  EXPECT_EQ(streamed, b_);
+  EXPECT_GE(pieces, 1);
+  // The host refusing a piece ends the transfer with the host's error.
+  st = w.Post([f = (*files)[1]](Camera& k) {
+          return k.ReadFileTo(
+              f, [](std::string_view) { return Status(MakeError(ErrorCode::kResourceExhausted, "disk full")); });
+        }).get();
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.error().code, ErrorCode::kResourceExhausted);
   auto first = w.Post([f = (*files)[0]](Camera& k) { return k.ReadFile(f); }).get();
   ASSERT_TRUE(first.ok());
   EXPECT_EQ(*first, a_);
