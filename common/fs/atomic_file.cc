@@ -69,16 +69,21 @@ Result<AtomicFileWriter> AtomicFileWriter::Create(const fs::path& path) {
   tmp += TempSuffix();
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) return ErrnoError(errno, "create " + tmp.string());
-  return AtomicFileWriter(path, std::move(tmp), fd);
+  return AtomicFileWriter(path, std::move(dir), std::move(tmp), fd);
 }
 
 AtomicFileWriter::AtomicFileWriter(AtomicFileWriter&& o) noexcept
-    : path_(std::move(o.path_)), tmp_(std::move(o.tmp_)), fd_(std::exchange(o.fd_, -1)), bytes_(o.bytes_) {}
+    : path_(std::move(o.path_)),
+      dir_(std::move(o.dir_)),
+      tmp_(std::move(o.tmp_)),
+      fd_(std::exchange(o.fd_, -1)),
+      bytes_(o.bytes_) {}
 
 AtomicFileWriter& AtomicFileWriter::operator=(AtomicFileWriter&& o) noexcept {
   if (this != &o) {
     Abort();
     path_ = std::move(o.path_);
+    dir_ = std::move(o.dir_);
     tmp_ = std::move(o.tmp_);
     fd_ = std::exchange(o.fd_, -1);
     bytes_ = o.bytes_;
@@ -134,7 +139,7 @@ Status AtomicFileWriter::Commit() {
     ::unlink(tmp_.c_str());
     return ErrnoError(err, "rename into " + path_.string());
   }
-  return FsyncDir(path_.parent_path().empty() ? fs::path(".") : path_.parent_path());
+  return FsyncDir(dir_);
 }
 
 Result<std::string> ReadFile(const fs::path& path) {

@@ -42,10 +42,10 @@ class AtomicFileWriter {
   uint64_t bytes() const { return bytes_; }
 
  private:
-  AtomicFileWriter(std::filesystem::path path, std::filesystem::path tmp, int fd)
-      : path_(std::move(path)), tmp_(std::move(tmp)), fd_(fd) {}
+  AtomicFileWriter(std::filesystem::path path, std::filesystem::path dir, std::filesystem::path tmp, int fd)
+      : path_(std::move(path)), dir_(std::move(dir)), tmp_(std::move(tmp)), fd_(fd) {}
   Status Fail(int err, const std::string& what);
-  std::filesystem::path path_, tmp_;
+  std::filesystem::path path_, dir_, tmp_;  // the target, its folder, the temporary file
   int fd_ = -1;
   uint64_t bytes_ = 0;
 };

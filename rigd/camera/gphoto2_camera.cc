@@ -157,10 +157,9 @@ class Gphoto2Camera : public Camera {
     }
     // The exposure settings pre-flight compares, and every key set through SetSetting (the drive mode),
     // which pre-flight reads back.
-    for (const char* key : {"iso", "shutterspeed", "aperture", "whitebalance", "imageformat", "viewfinder"}) {
-      if (auto v = GetText(key)) s.settings[key] = *v;
-    }
-    for (const std::string& key : set_keys_) {
+    std::set<std::string> keys = set_keys_;  // each read once: a read is a round trip to the body
+    keys.insert({"iso", "shutterspeed", "aperture", "whitebalance", "imageformat", "viewfinder"});
+    for (const std::string& key : keys) {
       if (auto v = GetText(key.c_str())) s.settings[key] = *v;
     }
     return s;
