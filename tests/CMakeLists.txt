@@ -1,7 +1,7 @@
 # Integration tests against the simulated rig (rigd with its sim plug-in backend).
 if(FACERIG_SIM_BACKEND)
   set(FACERIG_IT_DEPS facerig_rigd_capture facerig_rigd_sim facerig_jpeg)
-  facerig_test(capture_protocol_test SOURCES capture_protocol_test.cc DEPS ${FACERIG_IT_DEPS}
+  facerig_test(capture_protocol_test SOURCES capture_protocol_test.cc DEPS ${FACERIG_IT_DEPS} facerig_recon_calib
     LABEL integration TIMEOUT 600)
   facerig_test(sync_test SOURCES sync_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 900 SERIAL)
   facerig_test(faults_test SOURCES faults_test.cc DEPS ${FACERIG_IT_DEPS} LABEL integration TIMEOUT 600)

@@ -5,11 +5,57 @@
 
 #include "common/fs/checksum.h"
 #include "common/jpeg/jpeg_file.h"
+#include "common/session/layout.h"
+#include "recon/calib/intrinsics.h"
 #include "tests/sim_rig_fixture.h"
 
 namespace facerig::rigd {
 namespace {
 namespace fs = std::filesystem;
+
+// The two calibration runs an operator makes before a subject, through the capture controller on the
+// rendered sim rig: board shots (rigctl calibrate-intrinsics) and a target placement (rigctl
+// calibrate-rig) are stored as separate runs of their own kind, in their own folders, and recon's
+// intrinsic calibration finds the board in every body's photos and calibrates all 68.
+TEST(CaptureProtocol, BoardShotsAndTargetPlacementsAreSeparateRunsAndEveryBodyCalibrates) {
+  testing::SimRig rig("calibration_runs", {{"sim", {{"images", "render"}, {"image_scale", 1.0 / 16}}},
+                                           {"capture", {{"file_timeout_ms", 30000}}}});
+  ASSERT_TRUE(rig.controller->Preflight().ok);
+  auto boards = rig.controller->CaptureTarget(session::TargetKind::kBoard, 0, 5);
+  ASSERT_TRUE(boards.ok()) << boards.error().ToString();
+  ASSERT_EQ(boards->placements.size(), 5u);
+  auto target = rig.controller->CaptureTarget(0, 1);
+  ASSERT_TRUE(target.ok()) << target.error().ToString();
+  auto board_run = rig.store->LatestTargetRun(session::TargetKind::kBoard);
+  auto target_run = rig.store->LatestTargetRun(session::TargetKind::kSphere);
+  ASSERT_TRUE(board_run.ok() && target_run.ok());
+  ASSERT_EQ(board_run->size(), 5u);
+  ASSERT_EQ(target_run->size(), 1u);
+  EXPECT_EQ(target_run->front().target, session::TargetKind::kSphere);
+  EXPECT_NE(target_run->front().folder.find("/target_"), std::string::npos);
+  std::vector<recon::BoardPhoto> photos;
+  for (int k = 0; k < 5; ++k) {
+    const auto& c = (*board_run)[k];
+    EXPECT_EQ(c.target, session::TargetKind::kBoard);
+    EXPECT_EQ(c.target_pose, k);
+    EXPECT_EQ(c.status, CaptureStatus::kComplete);
+    EXPECT_NE(c.folder.find("/board_"), std::string::npos);
+    EXPECT_TRUE(fs::exists(session::Layout::TruthDir(c.folder) / "boards.json"));
+    auto imgs = rig.store->ImagesOf(c.id);
+    ASSERT_EQ(imgs->size(), 68u);
+    for (const auto& im : *imgs) {
+      EXPECT_EQ(im.state, ImageState::kVerified);
+      photos.push_back({im.position, im.serial, im.path, c.target_pose});
+    }
+  }
+  recon::IntrinsicsOptions o;
+  o.min_views = 5;
+  auto ic = recon::CalibrateIntrinsics(rig.config.rig, photos, o);
+  ASSERT_TRUE(ic.ok()) << ic.error().ToString();
+  EXPECT_TRUE(ic->failed.empty()) << ic->ToJson()["failed"].dump();
+  EXPECT_EQ(ic->bodies.size(), 68u);
+  EXPECT_LE(ic->median_rms_px, 0.5);
+}
 
 TEST(CaptureProtocol, TwentyExpressionsGive1360VerifiedImages) {
   // Renders of 68 views can take seconds on a loaded 2-core machine: a generous file timeout.

@@ -1,13 +1,15 @@
 // Rig calibration from images (issue #15 part 1), at test scale: the simulated rig's 68 cameras as
 // mounted (the design in config/rig.json plus hw_sim's private mounting tolerance: a few mm, about a
-// degree, focal length +-1 %, principal point, distortion) photograph the calibration target (a
-// speckled sphere whose true radius, placement and pattern are hw_sim's) at 1/16 resolution;
-// recon/calib calibrates them with Debian's COLMAP. The issue's bars: median reprojection error
-// <= 0.5 px; after a similarity alignment onto the true cameras, every centre within 1 mm and every
-// rotation within 0.05 deg; a camera displaced by 3 mm, and another turned by 0.3 deg, in a later
-// calibration are detected and named (and no other camera is). The centre and rotation bars, and with
-// them the moved-camera detection, are not met yet: those tests are disabled (DISABLED_), not loosened;
-// run them with --gtest_also_run_disabled_tests.
+// degree, focal length +-1 %, principal point, distortion) photograph the intrinsics board held before
+// each of them (8 shots; a printed chessboard with hw_sim's print scale and bow) and the calibration
+// target (a speckled sphere whose true radius, placement and pattern are hw_sim's) at 1/16 resolution
+// (FACERIG_CALIB_SCALE=4: 1/4). recon/calib calibrates each body's intrinsics from its board photos
+// (OpenCV), then the rig from the target photos with those intrinsics held (Debian's COLMAP).
+// The issue's bars: median reprojection error <= 0.5 px; after a similarity alignment onto the true
+// cameras, every centre within 1 mm and every rotation within 0.05 deg; a camera displaced by 3 mm,
+// and another turned by 0.3 deg, in a later calibration are detected and named (and no other camera
+// is). At 1/16 the centre and rotation bars, and with them the moved-camera detection, are not met:
+// those tests are disabled (DISABLED_), not loosened; run them with --gtest_also_run_disabled_tests.
 #include "recon/calib/rig_calibration.h"
 
 #include <fmt/format.h>
@@ -20,11 +22,14 @@
 #include "common/camera/rig_io.h"
 #include "common/config/config_reader.h"
 #include "common/fs/atomic_file.h"
+#include "common/image/image_io.h"
 #include "common/rig/rig_spec.h"
+#include "hw_sim/render/board.h"
 #include "hw_sim/render/render_source.h"
 #include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/scene.h"
 #include "hw_sim/render/target.h"
+#include "recon/calib/intrinsics.h"
 #include "recon/register/similarity.h"
 #include "recon/testing/sim_scan.h"
 
@@ -40,14 +45,29 @@ RigSpec Rig() {
   return rig;
 }
 
+// The image scale: 1/16 (test scale), or 1/FACERIG_CALIB_SCALE (e.g. 4: the scale the issue's raw-scan
+// bars are set at; about 25 min on 2 cores).
+double Scale() {
+  const char* s = std::getenv("FACERIG_CALIB_SCALE");
+  return s && std::atof(s) >= 1 ? 1.0 / std::atof(s) : 1.0 / 16;
+}
+
+// The rig's true cameras at the photos' scale.
+std::vector<RigCamera> TrueCameras(const RigSpec& rig, uint64_t seed,
+                                   const std::map<std::string, sim::CameraDisplacement>& moved = {}) {
+  std::vector<RigCamera> cams;
+  for (const auto& c0 : sim::MakeRigCameras(rig, sim::RigTarget(testing::World().model), seed, {}, moved)) {
+    cams.push_back(c0.Scaled(Scale()));
+  }
+  return cams;
+}
+
 // Photos of target placements `poses` by the true cameras; returns the cameras at the photos' scale.
 std::vector<RigCamera> Photograph(const RigSpec& rig, uint64_t seed, const std::vector<int>& poses,
                                   const std::map<std::string, sim::CameraDisplacement>& moved, const fs::path& dir,
                                   std::vector<TargetPhoto>* photos) {
-  const auto& w = testing::World();
-  Eigen::Vector3d aim = sim::RigTarget(w.model);
-  std::vector<RigCamera> cams;
-  for (const auto& c0 : sim::MakeRigCameras(rig, aim, seed, {}, moved)) cams.push_back(c0.Scaled(1.0 / 16));
+  Eigen::Vector3d aim = sim::RigTarget(testing::World().model);
+  std::vector<RigCamera> cams = TrueCameras(rig, seed, moved);
   sim::RenderOptions ro;
   ro.seed = seed;
   for (int pose : poses) {
@@ -64,6 +84,29 @@ std::vector<RigCamera> Photograph(const RigSpec& rig, uint64_t seed, const std::
     }
   }
   return cams;
+}
+
+// Photos of the intrinsics board: `shots` per body, each body's own board (hw_sim/render/board.h).
+std::vector<BoardPhoto> PhotographBoards(const RigSpec& rig, uint64_t seed, const std::vector<RigCamera>& cams,
+                                         int shots, const fs::path& dir) {
+  const auto& w = testing::World();
+  Eigen::Vector3d aim = sim::RigTarget(w.model);
+  std::vector<BoardPhoto> photos;
+  sim::RenderOptions ro;
+  ro.seed = seed + 77;
+  for (int k = 0; k < shots; ++k) {
+    fs::path sdir = dir / fmt::format("s{}", k);
+    fs::create_directories(sdir);
+    for (const RigCamera& cam : cams) {
+      sim::BoardScene board(rig.intrinsics_board, cam, aim, k, seed);
+      auto jpeg = sim::CameraJpeg(board.renderer().Render(cam, ro), cam.model, cam.serial, "2026:12:17 09:00:00");
+      EXPECT_TRUE(jpeg.ok());
+      fs::path f = sdir / ImageName(cam);
+      EXPECT_TRUE(AtomicWriteFile(f, *jpeg).ok());
+      photos.push_back({cam.name, cam.serial, f, k});
+    }
+  }
+  return photos;
 }
 
 struct Errors {
@@ -100,26 +143,72 @@ Errors Compare(const std::vector<RigCamera>& est, const std::vector<RigCamera>& 
   return e;
 }
 
-// The first calibration (placement 0 of seed 1501), made once for the tests below.
+// The first calibration of seed 1501's rig, made once for the tests below as an operator makes it:
+// 8 board shots per body (recon calibrate-intrinsics), then placement 0 of the target with those
+// intrinsics held (recon calibrate).
 struct First {
   RigSpec rig;
   fs::path root;
   std::vector<RigCamera> truth;
+  Result<IntrinsicsCalibration> intrinsics = MakeError(ErrorCode::kInternal, "not run");
   Result<RigCalibration> cal = MakeError(ErrorCode::kInternal, "not run");
 };
 const First& FirstCalibration() {
   static const First* f = [] {
     auto* x = new First;
     x->rig = Rig();
-    x->root = fs::path(FACERIG_BINARY_DIR) / "test-tmp" / "rig_calibration";
+    x->root = fs::path(FACERIG_BINARY_DIR) / "test-tmp" / fmt::format("rig_calibration_{:.0f}", 1 / Scale());
     fs::remove_all(x->root);
+    x->truth = TrueCameras(x->rig, 1501);
+    auto boards = PhotographBoards(x->rig, 1501, x->truth, 8, x->root / "boards");
+    x->intrinsics = CalibrateIntrinsics(x->rig, boards, IntrinsicsOptions{});
     std::vector<TargetPhoto> photos;
-    x->truth = Photograph(x->rig, 1501, {0}, {}, x->root / "photos0", &photos);
+    Photograph(x->rig, 1501, {0}, {}, x->root / "photos0", &photos);
     (void)WriteParamsJson(x->root / "truth0.json", x->truth);  // for a look by hand
-    x->cal = CalibrateRig(x->rig, photos, x->root / "cal0", CalibrateOptions{});
+    CalibrateOptions o;
+    if (x->intrinsics.ok()) o.intrinsics = x->intrinsics->BySerial();
+    x->cal = CalibrateRig(x->rig, photos, x->root / "cal0", o);
     return x;
   }();
   return *f;
+}
+
+// Each body's intrinsics from its board photos (recon/calib/intrinsics.h) against the true ones. The
+// bound is the fit's own: OpenCV's covariance of (fx, cx, cy) from the corners' residuals. A body
+// off by more than 4 of its standard deviations fails: over 68 bodies x 3 parameters, a chance of
+// 204 x 6.3e-5 = 1.3 % if the errors were only the corners' noise. The board's bow (hw_sim: 0.2 mm
+// sd) is not in that covariance: if it biased the focal lengths, this test would say so.
+TEST(RigCalibration, BoardIntrinsicsAgreeWithTheTrueOnesWithinTheirUncertainty) {
+  const First& f = FirstCalibration();
+  ASSERT_TRUE(f.intrinsics.ok()) << f.intrinsics.error().ToString();
+  const IntrinsicsCalibration& ic = *f.intrinsics;
+  EXPECT_TRUE(ic.failed.empty()) << ic.ToJson()["failed"].dump();
+  ASSERT_EQ(ic.bodies.size(), f.rig.cameras.size());
+  std::vector<double> df, dc, z;
+  for (const auto& b : ic.bodies) {
+    const RigCamera& t = f.truth[b.camera.index];
+    ASSERT_EQ(b.camera.serial, t.serial);
+    EXPECT_LE(b.rms_px, 0.5) << b.camera.name;
+    EXPECT_EQ(b.views, 8) << b.camera.name;
+    ASSERT_GT(b.fx_sd_px, 0);
+    df.push_back(std::abs(b.camera.fx / t.fx - 1));
+    dc.push_back(std::hypot(b.camera.cx - t.cx, b.camera.cy - t.cy));
+    z.push_back(std::abs(b.camera.fx - t.fx) / b.fx_sd_px);
+    EXPECT_LE(std::abs(b.camera.fx - t.fx), 4 * b.fx_sd_px)
+        << b.camera.name << " fx " << b.camera.fx << " true " << t.fx;
+    EXPECT_LE(std::abs(b.camera.cx - t.cx), 4 * b.cx_sd_px)
+        << b.camera.name << " cx " << b.camera.cx << " true " << t.cx;
+    EXPECT_LE(std::abs(b.camera.cy - t.cy), 4 * b.cy_sd_px)
+        << b.camera.name << " cy " << b.camera.cy << " true " << t.cy;
+  }
+  std::sort(df.begin(), df.end());
+  std::sort(dc.begin(), dc.end());
+  std::sort(z.begin(), z.end());
+  std::fprintf(stderr,
+               "board intrinsics at 1/%.0f: %zu bodies, median RMS %.3f px, focal error median %.3f %% max %.3f %% "
+               "(median %.2f sd, max %.2f sd), principal point error median %.2f px max %.2f px, %.1f s\n",
+               1 / Scale(), ic.bodies.size(), ic.median_rms_px, 100 * df[df.size() / 2], 100 * df.back(),
+               z[z.size() / 2], z.back(), dc[dc.size() / 2], dc.back(), ic.seconds);
 }
 
 // Registration, reprojection, the gauge's scale and the files: what holds today.
@@ -169,7 +258,9 @@ TEST(RigCalibration, DISABLED_NamesTheCamerasMovedSinceTheLastCalibration) {
   std::vector<TargetPhoto> photos1;
   Photograph(f.rig, 1501, {1}, moved, f.root / "photos1", &photos1);
   auto previous = f.cal->Cameras();
-  auto cal1 = CalibrateRig(f.rig, photos1, f.root / "cal1", CalibrateOptions{}, &previous);
+  CalibrateOptions o;
+  o.intrinsics = f.intrinsics->BySerial();  // a moved body keeps its lens: its intrinsics hold
+  auto cal1 = CalibrateRig(f.rig, photos1, f.root / "cal1", o, &previous);
   ASSERT_TRUE(cal1.ok()) << cal1.error().ToString();
   std::string report;
   std::vector<double> still_mm, still_deg;
@@ -188,6 +279,26 @@ TEST(RigCalibration, DISABLED_NamesTheCamerasMovedSinceTheLastCalibration) {
                fmt::format("{}", fmt::join(cal1->moved, ",")).c_str(), still_mm[still_mm.size() / 2],
                still_deg[still_deg.size() / 2], still_mm.back(), still_deg.back(), report.c_str());
   EXPECT_EQ(cal1->moved, (std::vector<std::string>{"F07", "S12"})) << report;
+}
+
+// A measurement, not a check: the true intrinsics held (what a perfect intrinsic calibration would
+// give at this scale); run with --gtest_also_run_disabled_tests.
+TEST(RigCalibration, DISABLED_WithTrueIntrinsics) {
+  const First& f = FirstCalibration();
+  std::vector<TargetPhoto> photos;
+  for (const auto& c : f.truth) {
+    photos.push_back({c.name, c.serial, f.root / "photos0" / "p0" / ImageName(c), 0});
+  }
+  CalibrateOptions o;
+  for (const auto& c : f.truth) o.intrinsics[c.serial] = c;
+  auto cal = CalibrateRig(f.rig, photos, f.root / "cal_true_k", o);
+  ASSERT_TRUE(cal.ok()) << cal.error().ToString();
+  Errors e = Compare(cal->Cameras(), f.truth);
+  std::fprintf(
+      stderr,
+      "true intrinsics: reproj %.3f px, centre median %.2f max %.2f mm (%s), rotation median %.3f max %.3f deg (%s)\n",
+      cal->median_reproj_px, e.median_center_mm, e.max_center_mm, e.worst_center.c_str(), e.median_rotation_deg,
+      e.max_rotation_deg, e.worst_rotation.c_str());
 }
 
 }  // namespace

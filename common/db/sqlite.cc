@@ -48,6 +48,11 @@ Statement& Statement::Bind(int index, std::string_view value) {
   if (rc != SQLITE_OK && bind_error_.ok()) bind_error_ = SqlError(db_, rc, "bind");
   return *this;
 }
+Statement& Statement::BindBlob(int index, const void* data, size_t bytes) {
+  int rc = sqlite3_bind_blob64(stmt_, index, data, static_cast<sqlite3_uint64>(bytes), SQLITE_TRANSIENT);
+  if (rc != SQLITE_OK && bind_error_.ok()) bind_error_ = SqlError(db_, rc, "bind");
+  return *this;
+}
 Statement& Statement::BindNull(int index) {
   int rc = sqlite3_bind_null(stmt_, index);
   if (rc != SQLITE_OK && bind_error_.ok()) bind_error_ = SqlError(db_, rc, "bind");
@@ -95,7 +100,7 @@ Result<Database> Database::Open(const std::filesystem::path& path, const Options
   }
   sqlite3_extended_result_codes(d.db_, 0);
   sqlite3_busy_timeout(d.db_, options.busy_timeout_ms);
-  if (!options.read_only) FR_RETURN_IF_ERROR(d.ExecScript("PRAGMA journal_mode=WAL;"));
+  if (!options.read_only && options.wal) FR_RETURN_IF_ERROR(d.ExecScript("PRAGMA journal_mode=WAL;"));
   FR_RETURN_IF_ERROR(d.ExecScript("PRAGMA foreign_keys=ON; PRAGMA synchronous=NORMAL;"));
   return d;
 }

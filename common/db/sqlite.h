@@ -32,6 +32,8 @@ class Statement {
   Statement& Bind(int index, const char* value) { return Bind(index, std::string_view(value)); }
   Statement& Bind(int index, const std::string& value) { return Bind(index, std::string_view(value)); }
   Statement& BindNull(int index);
+  // The bytes as a BLOB (copied).
+  Statement& BindBlob(int index, const void* data, size_t bytes);
   template <typename T>
   Statement& Bind(int index, const std::optional<T>& value) {
     return value ? Bind(index, *value) : BindNull(index);
@@ -67,6 +69,9 @@ class Database {
   struct Options {
     int busy_timeout_ms = 5000;  // how long a writer waits for another connection's lock
     bool read_only = false;      // open without write access
+    // Switch the file to WAL journaling (ours). false keeps the file's own journal mode: another
+    // program's database (COLMAP's), which that program opens again after us.
+    bool wal = true;
   };
 
   static Result<Database> Open(const std::filesystem::path& path, const Options& options);

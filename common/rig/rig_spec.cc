@@ -181,6 +181,15 @@ RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
     spec.calibration_target.shape = r.Enum(*t, "shape", {"sphere"}, std::string("sphere"));
     spec.calibration_target.radius_mm = r.Number(*t, "radius_mm", {}, 10, 2000);
   }
+  if (auto b = r.Object(root, "intrinsics_board", /*required=*/false)) {
+    r.KnownKeys(*b, {"columns", "rows", "square_mm"});
+    spec.intrinsics_board.columns = static_cast<int>(r.Integer(*b, "columns", {}, 3, 40));
+    spec.intrinsics_board.rows = static_cast<int>(r.Integer(*b, "rows", {}, 3, 40));
+    spec.intrinsics_board.square_mm = r.Number(*b, "square_mm", {}, 2, 200);
+    if (spec.intrinsics_board.columns == spec.intrinsics_board.rows) {
+      r.Fail(*b, "rows", "a square board has no defined orientation: columns and rows must differ");
+    }
+  }
   check_line(root, "strobe", spec.strobe, "the rig's");
   return spec;
 }

@@ -48,6 +48,16 @@ struct CalibrationTarget {
   double radius_mm = 0;  // 0 = the rig has no target
 };
 
+// The printed chessboard held before each body in turn for its intrinsic calibration (recon
+// calibrate-intrinsics): `columns` x `rows` inner corners (where four squares meet), squares of
+// `square_mm`, on a white field at least one square wide around them.
+struct IntrinsicsBoard {
+  int columns = 0, rows = 0;  // inner corners; 0 = the rig has no board
+  double square_mm = 0;
+  double width_mm() const { return (columns + 3) * square_mm; }  // the printed field, margin included
+  double height_mm() const { return (rows + 3) * square_mm; }
+};
+
 // How a body releases its shutter (a body setting, made through libgphoto2 config):
 //   viewfinder     the mirror flips up on each release;
 //   mirror_lockup  a first release press raises the mirror, the next one exposes;
@@ -89,6 +99,7 @@ struct RigSpec {
   std::vector<CameraSpec> cameras;
   std::optional<GpioLine> strobe;  // the flash trigger line ("strobe" at the document root)
   CalibrationTarget calibration_target;  // "calibration_target" at the document root
+  IntrinsicsBoard intrinsics_board;      // "intrinsics_board" at the document root
 
   const CameraModel& ModelOf(const CameraSpec& c) const { return models.at(c.model); }
   // The camera with this serial or position name; nullptr if none.

@@ -21,6 +21,14 @@ fs::path Layout::TargetCaptureDir(const fs::path& root, const std::string& trigg
   return root / "calibration" / fmt::format("target_{}", trigger_id);
 }
 
+fs::path Layout::BoardCaptureDir(const fs::path& root, const std::string& trigger_id) {
+  return root / "calibration" / fmt::format("board_{}", trigger_id);
+}
+
+fs::path Layout::IntrinsicsDir(const fs::path& board_capture_dir) { return board_capture_dir / "intrinsics"; }
+
+fs::path Layout::IntrinsicsFile(const fs::path& intrinsics_dir) { return intrinsics_dir / "intrinsics.json"; }
+
 std::string Layout::ImageName(const std::string& position, const std::string& serial) {
   return fmt::format("{}_{}.jpg", position, serial);
 }

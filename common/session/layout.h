@@ -14,6 +14,9 @@
 //   <root>/calibration/target_<trigger id>/                TargetCaptureDir  (calibrate-rig's placements)
 //     geometry/                                            GeometryDir  (recon calibrate's default output)
 //       params.json                                        CamerasFile  (FaceScape params.json)
+//   <root>/calibration/board_<trigger id>/                 BoardCaptureDir   (calibrate-intrinsics' shots)
+//     intrinsics/                                          IntrinsicsDir (recon calibrate-intrinsics' output)
+//       intrinsics.json                                    IntrinsicsFile
 #pragma once
 
 #include <filesystem>
@@ -29,6 +32,9 @@ struct Layout {
                                           const std::string& expression, int take);
   static std::filesystem::path LagCalibrationDir(const std::filesystem::path& root, const std::string& trigger_id);
   static std::filesystem::path TargetCaptureDir(const std::filesystem::path& root, const std::string& trigger_id);
+  static std::filesystem::path BoardCaptureDir(const std::filesystem::path& root, const std::string& trigger_id);
+  static std::filesystem::path IntrinsicsDir(const std::filesystem::path& board_capture_dir);
+  static std::filesystem::path IntrinsicsFile(const std::filesystem::path& intrinsics_dir);
   // The file name of a body's photo in a capture folder, and its path.
   static std::string ImageName(const std::string& position, const std::string& serial);
   static std::filesystem::path ImagePath(const std::filesystem::path& capture_dir, const std::string& position,

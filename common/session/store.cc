@@ -131,6 +131,33 @@ CREATE TABLE camera_geometry(
       {4, R"sql(
 ALTER TABLE images ADD COLUMN card_deleted INTEGER NOT NULL DEFAULT 0;
 )sql"},
+      // Intrinsic calibration: what a calibration capture photographs (target: the sphere's placements
+      // so far, now also the intrinsics board's shots, target_pose = shot), and each body's intrinsics
+      // recon calibrate-intrinsics found in them.
+      {5, R"sql(
+ALTER TABLE captures ADD COLUMN target TEXT NOT NULL DEFAULT 'none' CHECK (target IN ('none','sphere','board'));
+UPDATE captures SET target = 'sphere' WHERE target_pose >= 0;
+ALTER TABLE rig_calibrations ADD COLUMN intrinsics_id INTEGER NOT NULL DEFAULT 0;
+CREATE TABLE intrinsic_calibrations(
+  id INTEGER PRIMARY KEY,
+  created_at TEXT NOT NULL,
+  first_capture_id INTEGER NOT NULL REFERENCES captures(id),
+  last_capture_id INTEGER NOT NULL REFERENCES captures(id),
+  folder TEXT NOT NULL,
+  cameras INTEGER NOT NULL,
+  median_rms_px REAL NOT NULL);
+CREATE TABLE camera_intrinsics(
+  calibration_id INTEGER NOT NULL REFERENCES intrinsic_calibrations(id),
+  serial TEXT NOT NULL,
+  position TEXT NOT NULL,
+  width INTEGER NOT NULL CHECK (width > 0),
+  height INTEGER NOT NULL CHECK (height > 0),
+  fx REAL NOT NULL CHECK (fx > 0), fy REAL NOT NULL CHECK (fy > 0), cx REAL NOT NULL, cy REAL NOT NULL,
+  k1 REAL NOT NULL, k2 REAL NOT NULL, p1 REAL NOT NULL, p2 REAL NOT NULL,
+  views INTEGER NOT NULL,
+  rms_px REAL NOT NULL,
+  PRIMARY KEY (calibration_id, serial));
+)sql"},
   };
   return m;
 }
@@ -163,7 +190,7 @@ ImageRow ReadImage(const Statement& s) {
 constexpr const char* kCaptureCols =
     "c.id, c.expression_id, COALESCE(e.name,''), c.kind, c.take, c.trigger_id, c.t0_ns, c.wall_time, c.spread_ms, "
     "c.status, c.flags, c.folder, COALESCE(c.session_id,0), c.timing_flags, c.sync, c.shutter_spread_ms, c.flash_ns, "
-    "c.flash_window_ms, c.target_pose";
+    "c.flash_window_ms, c.target_pose, c.target";
 
 CaptureRow ReadCapture(const Statement& s) {
   CaptureRow c;
@@ -186,6 +213,7 @@ CaptureRow ReadCapture(const Statement& s) {
   c.flash_ns = s.ColumnInt(16);
   c.flash_window_ms = s.ColumnDouble(17);
   c.target_pose = static_cast<int>(s.ColumnInt(18));
+  c.target = ParseTargetKind(s.ColumnText(19)).value_or(TargetKind::kNone);  // CHECK keeps it one of them
   return c;
 }
 
@@ -388,13 +416,16 @@ Result<int64_t> Store::CreateCapture(CaptureRow c, const std::vector<ImageRow>& 
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   FR_RETURN_IF_ERROR(tx.begun());
-  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
-      "INSERT INTO captures(session_id, expression_id, kind, take, trigger_id, t0_ns, wall_time, status, folder, "
-      "target_pose) VALUES (?,?,?,?,?,?,?,?,?,?)"));
+  FR_ASSIGN_OR_RETURN(
+      Statement st,
+      db_.Prepare(
+          "INSERT INTO captures(session_id, expression_id, kind, take, trigger_id, t0_ns, wall_time, status, folder, "
+          "target_pose, target) VALUES (?,?,?,?,?,?,?,?,?,?,?)"));
   st.Bind(1, c.session_id ? std::optional<int64_t>(c.session_id) : std::nullopt);
   st.Bind(2, c.expression_id ? std::optional<int64_t>(c.expression_id) : std::nullopt);
   st.Bind(3, c.kind).Bind(4, c.take).Bind(5, c.trigger_id).Bind(6, c.t0_ns).Bind(7, c.wall_time);
   st.Bind(8, std::string(CaptureStatusName(c.status))).Bind(9, c.folder).Bind(10, static_cast<int64_t>(c.target_pose));
+  st.Bind(11, std::string(TargetKindName(c.target)));
   FR_RETURN_IF_ERROR(st.Run());
   int64_t id = db_.LastInsertId();
   FR_ASSIGN_OR_RETURN(Statement im, db_.Prepare(
@@ -467,6 +498,8 @@ constexpr std::pair<CaptureStatus, const char*> kCaptureStatuses[] = {
     {CaptureStatus::kFailed, "failed"}};
 constexpr std::pair<ExpressionStatus, const char*> kExpressionStatuses[] = {
     {ExpressionStatus::kPending, "pending"}, {ExpressionStatus::kDone, "done"}, {ExpressionStatus::kFlagged, "flagged"}};
+constexpr std::pair<TargetKind, const char*> kTargetKinds[] = {
+    {TargetKind::kNone, "none"}, {TargetKind::kSphere, "sphere"}, {TargetKind::kBoard, "board"}};
 template <class E, size_t N>
 const char* NameIn(const std::pair<E, const char*> (&table)[N], E e) {
   for (const auto& [k, v] : table) {
@@ -491,6 +524,8 @@ const char* ExpressionStatusName(ExpressionStatus status) { return NameIn(kExpre
 std::optional<ExpressionStatus> ParseExpressionStatus(std::string_view name) {
   return ParseIn(kExpressionStatuses, name);
 }
+const char* TargetKindName(TargetKind kind) { return NameIn(kTargetKinds, kind); }
+std::optional<TargetKind> ParseTargetKind(std::string_view name) { return ParseIn(kTargetKinds, name); }
 bool IsFinal(ImageState state) {
   return state != ImageState::kExpected && state != ImageState::kOnCamera && state != ImageState::kDownloaded;
 }
@@ -664,12 +699,17 @@ Result<std::pair<int64_t, std::map<std::string, Store::Lag>>> Store::LatestCalib
   return out;
 }
 
-Result<std::vector<CaptureRow>> Store::LatestTargetRun() {
+Result<std::vector<CaptureRow>> Store::LatestTargetRun(TargetKind kind) {
   std::lock_guard lock(mu_);
-  // The newest first placement, and the placements after it.
-  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(fmt::format(
-      "SELECT {} FROM captures c LEFT JOIN expressions e ON e.id = c.expression_id WHERE c.target_pose >= 0 AND "
-      "c.id >= (SELECT COALESCE(MAX(id), 0) FROM captures WHERE target_pose = 0) ORDER BY c.id", kCaptureCols)));
+  // The newest first placement (shot), and the placements (shots) of that kind after it.
+  FR_ASSIGN_OR_RETURN(
+      Statement st,
+      db_.Prepare(fmt::format(
+          "SELECT {} FROM captures c LEFT JOIN expressions e ON e.id = c.expression_id WHERE c.target_pose >= 0 AND "
+          "c.target = ?1 AND c.id >= (SELECT COALESCE(MAX(id), 0) FROM captures WHERE target_pose = 0 AND target = ?1) "
+          "ORDER BY c.id",
+          kCaptureCols)));
+  st.Bind(1, std::string(TargetKindName(kind)));
   std::vector<CaptureRow> out;
   while (true) {
     FR_ASSIGN_OR_RETURN(bool row, st.Step());
@@ -683,12 +723,14 @@ Result<int64_t> Store::SaveRigCalibration(const RigCalibrationRow& c, const std:
   std::lock_guard lock(mu_);
   Transaction tx(db_);
   FR_RETURN_IF_ERROR(tx.begun());
-  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
-      "INSERT INTO rig_calibrations(created_at, first_capture_id, last_capture_id, folder, cameras, "
-      "median_reproj_px, scale_source, previous_id, moved) VALUES (?,?,?,?,?,?,?,?,?)"));
+  FR_ASSIGN_OR_RETURN(
+      Statement st,
+      db_.Prepare("INSERT INTO rig_calibrations(created_at, first_capture_id, last_capture_id, folder, cameras, "
+                  "median_reproj_px, scale_source, previous_id, moved, intrinsics_id) VALUES (?,?,?,?,?,?,?,?,?,?)"));
   st.Bind(1, c.created_at.empty() ? WallNowIso8601() : c.created_at).Bind(2, c.first_capture_id);
   st.Bind(3, c.last_capture_id).Bind(4, c.folder).Bind(5, static_cast<int64_t>(c.cameras));
   st.Bind(6, c.median_reproj_px).Bind(7, c.scale_source).Bind(8, c.previous_id).Bind(9, c.moved);
+  st.Bind(10, c.intrinsics_id);
   FR_RETURN_IF_ERROR(st.Run());
   int64_t id = db_.LastInsertId();
   FR_ASSIGN_OR_RETURN(Statement g, db_.Prepare(
@@ -706,10 +748,13 @@ Result<int64_t> Store::SaveRigCalibration(const RigCalibrationRow& c, const std:
 
 Result<std::optional<RigCalibrationRow>> Store::LatestRigCalibration(int64_t before_capture_id) {
   std::lock_guard lock(mu_);
-  FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare(
-      "SELECT id, created_at, first_capture_id, last_capture_id, folder, cameras, median_reproj_px, scale_source, "
-      "previous_id, moved FROM rig_calibrations WHERE ? = 0 OR last_capture_id < ? ORDER BY last_capture_id DESC, id DESC "
-      "LIMIT 1"));
+  FR_ASSIGN_OR_RETURN(
+      Statement st,
+      db_.Prepare(
+          "SELECT id, created_at, first_capture_id, last_capture_id, folder, cameras, median_reproj_px, scale_source, "
+          "previous_id, moved, intrinsics_id FROM rig_calibrations WHERE ? = 0 OR last_capture_id < ? ORDER BY "
+          "last_capture_id DESC, id DESC "
+          "LIMIT 1"));
   st.Bind(1, before_capture_id).Bind(2, before_capture_id);
   FR_ASSIGN_OR_RETURN(bool row, st.Step());
   if (!row) return std::optional<RigCalibrationRow>();
@@ -724,7 +769,77 @@ Result<std::optional<RigCalibrationRow>> Store::LatestRigCalibration(int64_t bef
   r.scale_source = st.ColumnText(7);
   r.previous_id = st.ColumnInt(8);
   r.moved = st.ColumnText(9);
+  r.intrinsics_id = st.ColumnInt(10);
   return std::optional<RigCalibrationRow>(r);
+}
+
+Result<int64_t> Store::SaveIntrinsicCalibration(const IntrinsicCalibrationRow& c,
+                                                const std::vector<CameraIntrinsicsRow>& cams) {
+  std::lock_guard lock(mu_);
+  Transaction tx(db_);
+  FR_RETURN_IF_ERROR(tx.begun());
+  FR_ASSIGN_OR_RETURN(
+      Statement st,
+      db_.Prepare("INSERT INTO intrinsic_calibrations(created_at, first_capture_id, last_capture_id, folder, cameras, "
+                  "median_rms_px) VALUES (?,?,?,?,?,?)"));
+  st.Bind(1, c.created_at.empty() ? WallNowIso8601() : c.created_at).Bind(2, c.first_capture_id);
+  st.Bind(3, c.last_capture_id).Bind(4, c.folder).Bind(5, static_cast<int64_t>(c.cameras)).Bind(6, c.median_rms_px);
+  FR_RETURN_IF_ERROR(st.Run());
+  int64_t id = db_.LastInsertId();
+  FR_ASSIGN_OR_RETURN(
+      Statement g,
+      db_.Prepare(
+          "INSERT INTO camera_intrinsics(calibration_id, serial, position, width, height, fx, fy, cx, cy, k1, k2, p1, "
+          "p2, views, rms_px) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)"));
+  for (const auto& r : cams) {
+    g.Reset();
+    g.Bind(1, id).Bind(2, r.serial).Bind(3, r.position).Bind(4, r.width).Bind(5, r.height).Bind(6, r.fx);
+    g.Bind(7, r.fy).Bind(8, r.cx).Bind(9, r.cy).Bind(10, r.k1).Bind(11, r.k2).Bind(12, r.p1).Bind(13, r.p2);
+    g.Bind(14, r.views).Bind(15, r.rms_px);
+    FR_RETURN_IF_ERROR(g.Run());
+  }
+  FR_RETURN_IF_ERROR(tx.Commit());
+  return id;
+}
+
+Result<std::optional<std::pair<IntrinsicCalibrationRow, std::vector<CameraIntrinsicsRow>>>>
+Store::LatestIntrinsicCalibration() {
+  using Out = std::optional<std::pair<IntrinsicCalibrationRow, std::vector<CameraIntrinsicsRow>>>;
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(
+      Statement st,
+      db_.Prepare("SELECT id, created_at, first_capture_id, last_capture_id, folder, cameras, median_rms_px FROM "
+                  "intrinsic_calibrations ORDER BY id DESC LIMIT 1"));
+  FR_ASSIGN_OR_RETURN(bool row, st.Step());
+  if (!row) return Out();
+  IntrinsicCalibrationRow r;
+  r.id = st.ColumnInt(0);
+  r.created_at = st.ColumnText(1);
+  r.first_capture_id = st.ColumnInt(2);
+  r.last_capture_id = st.ColumnInt(3);
+  r.folder = st.ColumnText(4);
+  r.cameras = static_cast<int>(st.ColumnInt(5));
+  r.median_rms_px = st.ColumnDouble(6);
+  FR_ASSIGN_OR_RETURN(Statement c, db_.Prepare("SELECT serial, position, width, height, fx, fy, cx, cy, k1, k2, p1, "
+                                               "p2, views, rms_px FROM camera_intrinsics "
+                                               "WHERE calibration_id = ? ORDER BY position"));
+  c.Bind(1, r.id);
+  std::vector<CameraIntrinsicsRow> cams;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool more, c.Step());
+    if (!more) break;
+    CameraIntrinsicsRow k;
+    k.serial = c.ColumnText(0);
+    k.position = c.ColumnText(1);
+    k.width = static_cast<int>(c.ColumnInt(2));
+    k.height = static_cast<int>(c.ColumnInt(3));
+    k.fx = c.ColumnDouble(4), k.fy = c.ColumnDouble(5), k.cx = c.ColumnDouble(6), k.cy = c.ColumnDouble(7);
+    k.k1 = c.ColumnDouble(8), k.k2 = c.ColumnDouble(9), k.p1 = c.ColumnDouble(10), k.p2 = c.ColumnDouble(11);
+    k.views = static_cast<int>(c.ColumnInt(12));
+    k.rms_px = c.ColumnDouble(13);
+    cams.push_back(k);
+  }
+  return Out(std::make_pair(r, std::move(cams)));
 }
 
 void Store::LogEvent(const std::string& kind, const std::string& camera, int64_t capture_id,

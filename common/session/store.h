@@ -39,6 +39,10 @@ enum class CaptureStatus { kFiring, kDownloading, kComplete, kFlagged, kFailed }
 // latest take complete) or flagged (its latest take needs a retake).
 enum class ExpressionStatus { kPending, kDone, kFlagged };
 
+// What a calibration capture photographs (captures.target): the geometric target (a placement per
+// capture, rigctl calibrate-rig) or the intrinsics board (a shot per capture, rigctl calibrate-intrinsics).
+enum class TargetKind { kNone, kSphere, kBoard };
+
 // The names SQLite, JSON and the console use ("on_camera", "complete", ...).
 const char* ImageStateName(ImageState state);
 const char* CaptureStatusName(CaptureStatus status);
@@ -46,6 +50,8 @@ std::optional<ImageState> ParseImageState(std::string_view name);
 std::optional<CaptureStatus> ParseCaptureStatus(std::string_view name);
 const char* ExpressionStatusName(ExpressionStatus status);
 std::optional<ExpressionStatus> ParseExpressionStatus(std::string_view name);
+const char* TargetKindName(TargetKind kind);
+std::optional<TargetKind> ParseTargetKind(std::string_view name);
 // Whether an image is done with (verified, or failed for good): a restart resumes the others.
 bool IsFinal(ImageState state);
 
@@ -120,7 +126,8 @@ struct CaptureRow {
   double shutter_spread_ms = -1;  // range of the X-sync edges (the shutters' opening), -1: not measured
   int64_t flash_ns = 0;           // flash_window: when the strobe fired (CLOCK_MONOTONIC), 0: no flash
   double flash_window_ms = -1;    // flash_window: the measured window every shutter was open (-1: none)
-  int target_pose = -1;           // a photo of the calibration target in this placement (-1: not one)
+  TargetKind target = TargetKind::kNone;  // what a calibration capture photographs
+  int target_pose = -1;                   // its placement (kSphere) or shot (kBoard); -1: neither
 };
 
 // One geometric calibration of the rig (recon calibrate) from a run of target captures.
@@ -133,6 +140,7 @@ struct RigCalibrationRow {
   double median_reproj_px = 0;
   std::string scale_source;       // "target" | "nominal"
   int64_t previous_id = 0;        // the calibration it was compared with (0: none)
+  int64_t intrinsics_id = 0;      // the intrinsic calibration its bodies held (0: the lenses' marked values)
   std::string moved;              // comma-separated positions found moved since `previous_id`
 };
 struct CameraGeometryRow {
@@ -141,6 +149,24 @@ struct CameraGeometryRow {
   int64_t observations = 0;
   double center_mm[3] = {0, 0, 0};
   double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none)
+};
+
+// One intrinsic calibration of the bodies (recon calibrate-intrinsics) from a run of board shots.
+struct IntrinsicCalibrationRow {
+  int64_t id = 0;
+  std::string created_at;  // ISO 8601; "" = now
+  int64_t first_capture_id = 0, last_capture_id = 0;
+  std::string folder;  // intrinsics.json
+  int cameras = 0;     // bodies calibrated
+  double median_rms_px = 0;
+};
+struct CameraIntrinsicsRow {
+  std::string serial, position;
+  int width = 0, height = 0;              // the photos' size, px
+  double fx = 0, fy = 0, cx = 0, cy = 0;  // px, corner convention (common/camera/camera_model.h)
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
+  int views = 0;      // board photos used
+  double rms_px = 0;  // their RMS reprojection error
 };
 
 // What the trigger measured about one capture (Store::RecordFired).
@@ -231,12 +257,18 @@ class Store {
   Result<std::pair<int64_t, std::map<std::string, Lag>>> LatestCalibration();
 
   // Geometric calibration. The newest run of target captures (the newest placement 0 and those after it).
-  Result<std::vector<CaptureRow>> LatestTargetRun();
+  // ... of the target (placements) or of the board (shots).
+  Result<std::vector<CaptureRow>> LatestTargetRun(TargetKind kind = TargetKind::kSphere);
   // One calibration and its cameras, in one transaction.
   Result<int64_t> SaveRigCalibration(const RigCalibrationRow& c, const std::vector<CameraGeometryRow>& cameras);
   // The calibration from the newest target photos taken before capture `before_capture_id` (0 = the
   // newest of all); nullopt if none.
   Result<std::optional<RigCalibrationRow>> LatestRigCalibration(int64_t before_capture_id = 0);
+  // One intrinsic calibration and its bodies, in one transaction; the newest (nullopt if none) with them.
+  Result<int64_t> SaveIntrinsicCalibration(const IntrinsicCalibrationRow& c,
+                                           const std::vector<CameraIntrinsicsRow>& cams);
+  Result<std::optional<std::pair<IntrinsicCalibrationRow, std::vector<CameraIntrinsicsRow>>>>
+  LatestIntrinsicCalibration();
 
   // Events / audit log.
   void LogEvent(const std::string& kind, const std::string& camera, int64_t capture_id, const std::string& message);

@@ -123,6 +123,9 @@ TEST(Store, StatesHaveOneNameEach) {
   for (ExpressionStatus s : {ExpressionStatus::kPending, ExpressionStatus::kDone, ExpressionStatus::kFlagged}) {
     EXPECT_EQ(ParseExpressionStatus(ExpressionStatusName(s)), s);
   }
+  for (TargetKind k : {TargetKind::kNone, TargetKind::kSphere, TargetKind::kBoard}) {
+    EXPECT_EQ(ParseTargetKind(TargetKindName(k)), k);
+  }
   EXPECT_EQ(ImageStateName(ImageState::kOnCamera), std::string("on_camera"));
   EXPECT_FALSE(ParseImageState("bogus").has_value());
   EXPECT_FALSE(IsFinal(ImageState::kDownloaded));
@@ -139,6 +142,62 @@ TEST(Store, DeriveCaptureStatus) {
   EXPECT_EQ(SplitFlags("spread,,late_release:F01"), (std::vector<std::string>{"spread", "late_release:F01"}));
   EXPECT_EQ(JoinFlags(SplitFlags("a,b")), "a,b");
   EXPECT_TRUE(SplitFlags("").empty());
+}
+
+// Board shots and target placements are runs of their own kind (a board run started after a target run
+// does not hide it), and an intrinsic calibration reads back with its bodies.
+TEST(Store, TargetAndBoardRunsAndIntrinsicCalibrations) {
+  auto s = Fresh("target_runs");
+  auto add = [&](TargetKind kind, int pose, const std::string& trigger) {
+    CaptureRow c;
+    c.kind = "calibration";
+    c.target = kind;
+    c.target_pose = pose;
+    c.trigger_id = trigger;
+    c.wall_time = "2026-12-20T10:00:00Z";
+    c.folder = "/tmp/" + trigger;
+    auto id = s->CreateCapture(c, {});
+    EXPECT_TRUE(id.ok()) << id.error().ToString();
+    return *id;
+  };
+  add(TargetKind::kSphere, 0, "T1");
+  int64_t t2 = add(TargetKind::kSphere, 0, "T2");
+  add(TargetKind::kSphere, 1, "T3");
+  int64_t b0 = add(TargetKind::kBoard, 0, "B0");
+  add(TargetKind::kBoard, 1, "B1");
+  auto sphere = s->LatestTargetRun(TargetKind::kSphere);
+  ASSERT_TRUE(sphere.ok());
+  ASSERT_EQ(sphere->size(), 2u);
+  EXPECT_EQ(sphere->front().id, t2);
+  EXPECT_EQ(sphere->back().target_pose, 1);
+  auto board = s->LatestTargetRun(TargetKind::kBoard);
+  ASSERT_EQ(board->size(), 2u);
+  EXPECT_EQ(board->front().id, b0);
+  EXPECT_EQ(board->front().target, TargetKind::kBoard);
+  EXPECT_EQ(*s->LatestIntrinsicCalibration(), std::nullopt);
+  IntrinsicCalibrationRow row;
+  row.first_capture_id = b0;
+  row.last_capture_id = b0 + 1;
+  row.folder = "/tmp/B0/intrinsics";
+  row.cameras = 2;
+  row.median_rms_px = 0.05;
+  CameraIntrinsicsRow a{"SN1", "F00", 540, 360, 1285.1, 1285.1, 271.7, 180.2, 0.02, -0.1, 0.001, -0.002, 8, 0.04};
+  CameraIntrinsicsRow b{"SN2", "F01", 540, 360, 1290.0, 1290.0, 270.0, 181.0, 0, 0, 0, 0, 7, 0.06};
+  ASSERT_TRUE(s->SaveIntrinsicCalibration(row, {a, b}).ok());
+  row.median_rms_px = 0.07;
+  auto id2 = s->SaveIntrinsicCalibration(row, {b});
+  ASSERT_TRUE(id2.ok());
+  auto latest = s->LatestIntrinsicCalibration();
+  ASSERT_TRUE(latest.ok() && latest->has_value());
+  EXPECT_EQ((*latest)->first.id, *id2);
+  ASSERT_EQ((*latest)->second.size(), 1u);
+  EXPECT_EQ((*latest)->second[0].serial, "SN2");
+  EXPECT_EQ((*latest)->second[0].views, 7);
+  // A body without a valid size is refused by the schema, and nothing of that calibration is kept.
+  CameraIntrinsicsRow bad = a;
+  bad.width = 0;
+  EXPECT_FALSE(s->SaveIntrinsicCalibration(row, {b, bad}).ok());
+  EXPECT_EQ((*s->LatestIntrinsicCalibration())->first.id, *id2);
 }
 
 TEST(Store, CalibrationsNewestWins) {

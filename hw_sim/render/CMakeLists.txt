@@ -1,5 +1,5 @@
 facerig_library(facerig_hw_sim_render
-  SOURCES rig_layout.cc renderer.cc scene.cc target.cc render_source.cc render_cli.cc
+  SOURCES rig_layout.cc renderer.cc scene.cc target.cc board.cc render_source.cc render_cli.cc
   DEPS facerig_camera facerig_hw_sim_face facerig_hw_sim_rig facerig_image facerig_jpeg facerig_rig)
 
 

@@ -23,6 +23,7 @@ Result<std::unique_ptr<RenderSource>> RenderSource::Create(const RigSpec& rig, c
   FR_ASSIGN_OR_RETURN(src->expressions_, LoadExpressions(o.expressions_file, src->model_->expression_names));
   src->aim_ = RigTarget(*src->model_);
   src->target_spec_ = rig.calibration_target;
+  src->board_spec_ = rig.intrinsics_board;
   for (const RigCamera& c : MakeRigCameras(rig, src->aim_, o.seed, o.mounting, o.moved)) {
     src->scaled_.push_back(c.Scaled(o.image_scale));
     src->bodies_.push_back(MakeBodyPhotometry(c.model, c.index, o.seed, o.photometry));
@@ -36,6 +37,13 @@ Result<const TargetScene*> RenderSource::TargetFor(int pose) {
   }
   if (!target_ || target_->pose() != pose) target_ = std::make_unique<TargetScene>(target_spec_, aim_, pose, opt_.seed);
   return target_.get();
+}
+
+Result<BoardScene> RenderSource::BoardFor(int camera, int shot) const {
+  if (board_spec_.columns <= 0) {
+    return MakeError(ErrorCode::kFailedPrecondition, "the rig file has no intrinsics_board to photograph");
+  }
+  return BoardScene(board_spec_, scaled_.at(camera), aim_, shot, opt_.seed);
 }
 
 RenderOptions RenderSource::render_options(int camera) const {
@@ -86,6 +94,13 @@ Result<std::string> RenderSource::Capture(const Shot& shot) {
     Image8 img = target->renderer().Render(scaled_[shot.camera], ro);
     return CameraJpeg(img, shot.model, shot.serial, shot.wall_time);
   }
+  if (shot.scene.board_shot >= 0) {
+    FR_ASSIGN_OR_RETURN(BoardScene board, BoardFor(shot.camera, shot.scene.board_shot));
+    RenderOptions ro = render_options(shot.camera);
+    ro.exposure *= ShotFlicker(opt_.seed, shot.camera, Mix64(0xB0A2Dull + static_cast<uint64_t>(shot.scene.board_shot)),
+                               opt_.photometry);
+    return CameraJpeg(board.renderer().Render(scaled_[shot.camera], ro), shot.model, shot.serial, shot.wall_time);
+  }
   if (shot.scene.subject.empty()) {
     // Nobody in the rig (calibration shots): the dark, evenly lit background.
     Image8 empty;
@@ -126,6 +141,23 @@ Status RenderSource::WriteTruthFor(const Scene& scene, const std::filesystem::pa
                      {"radius_mm", t->radius_mm()},
                      {"pose", t->pose()}};
     return AtomicWriteFile(dir / "target.json", j.dump(1) + "\n");
+  }
+  if (scene.board_shot >= 0) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    FR_RETURN_IF_ERROR(WriteParamsJson(dir / "params.json", scaled_));
+    nlohmann::json boards = nlohmann::json::object();
+    for (const RigCamera& c : scaled_) {
+      FR_ASSIGN_OR_RETURN(BoardScene b, BoardFor(c.index, scene.board_shot));
+      const Eigen::Matrix3d& R = b.R();
+      boards[c.name] = {
+          {"center_mm", {b.center_mm().x(), b.center_mm().y(), b.center_mm().z()}},
+          {"world_from_board", {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}}},
+          {"print_scale", b.print_scale()},
+          {"sag_mm", b.sag_mm()}};
+    }
+    return AtomicWriteFile(dir / "boards.json",
+                           nlohmann::json{{"shot", scene.board_shot}, {"boards", boards}}.dump(1) + "\n");
   }
   FR_ASSIGN_OR_RETURN(const Scene3d* s, SceneFor(scene));
   FR_RETURN_IF_ERROR(WriteTruth(*s, *model_, scaled_, dir, TruthOptions{opt_.truth_texture, true}));

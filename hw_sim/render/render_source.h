@@ -12,11 +12,12 @@
 #include <mutex>
 
 #include "common/rig/rig_spec.h"
-#include "hw_sim/rig/image_source.h"
-#include "hw_sim/rig/photometry.h"
+#include "hw_sim/render/board.h"
 #include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/scene.h"
 #include "hw_sim/render/target.h"
+#include "hw_sim/rig/image_source.h"
+#include "hw_sim/rig/photometry.h"
 
 namespace facerig::sim {
 
@@ -46,6 +47,9 @@ class RenderSource : public ImageSource {
   // The calibration target in pose `pose` (built on first use); kFailedPrecondition if the rig file has
   // no calibration_target.
   Result<const TargetScene*> TargetFor(int pose);
+  // The intrinsics board held before body `camera` in shot `shot`; kFailedPrecondition if the rig file
+  // has no intrinsics_board.
+  Result<BoardScene> BoardFor(int camera, int shot) const;
   const std::vector<RigCamera>& cameras() const { return scaled_; }  // at image scale
   const IctModel& model() const { return *model_; }
   // Body `camera`'s render settings: its fixed exposure and white balance, without a shot's flicker.
@@ -66,6 +70,7 @@ class RenderSource : public ImageSource {
   std::string cached_key_;
   std::unique_ptr<Scene3d> cached_;
   CalibrationTarget target_spec_;
+  IntrinsicsBoard board_spec_;
   Eigen::Vector3d aim_ = Eigen::Vector3d::Zero();
   std::unique_ptr<TargetScene> target_;  // the last target pose rendered
   std::map<std::string, MonoNs> first_exposure_;

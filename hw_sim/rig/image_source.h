@@ -19,6 +19,7 @@ struct Scene {
   uint64_t subject_seed = 0;
   uint64_t take = 0;       // counts the captures of (subject, expression): each take is posed and performed anew
   int target_pose = -1;    // >= 0: the rig's calibration target (rig file), placed anew for each pose; no subject
+  int board_shot = -1;     // >= 0: the intrinsics board (rig file) held before each body, shot k of its sequence
 };
 
 struct Shot {

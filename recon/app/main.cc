@@ -144,6 +144,31 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   cac->add_option("--max-reproj-px", ca.options.max_median_reproj_px, "refuse a calibration with a worse median reprojection error")
       ->capture_default_str();
+  const std::map<std::string, IntrinsicsSource> intrinsics_sources{
+      {"auto", IntrinsicsSource::kAuto}, {"board", IntrinsicsSource::kBoard}, {"lens", IntrinsicsSource::kLens}};
+  cac->add_option("--intrinsics", ca.intrinsics,
+                  "each body's intrinsics: board (the newest recon calibrate-intrinsics), lens (the marked focal "
+                  "lengths) or auto (board if recorded, else lens)")
+      ->transform(CLI::CheckedTransformer(intrinsics_sources, CLI::ignore_case))
+      ->default_str("auto");
+  CalibrateIntrinsicsArgs ci;
+  auto* cic = app.add_subcommand("calibrate-intrinsics",
+                                 "each body's intrinsics from photos of the board (rigctl calibrate-intrinsics)");
+  cic->add_option("--db", ci.db, "rigd database (rigd.sqlite); the calibration is recorded in it")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cic->add_option("--rig-file", ci.rig_file, "rig file with the board and the lenses (default config/rig.json)")
+      ->check(CLI::ExistingFile);
+  cic->add_option("--out", ci.out, "folder of intrinsics.json (default <the run's first capture folder>/intrinsics)");
+  cic->add_option("--min-views", ci.options.min_views, "board photos a body needs")->capture_default_str();
+  cic->add_option("--max-view-rms-px", ci.options.max_view_rms_px, "a photo reprojecting worse than this is dropped")
+      ->capture_default_str();
+  cic->add_option("--max-rms-px", ci.options.max_rms_px, "refuse a body whose fit is worse than this")
+      ->capture_default_str();
+  cic->add_option("--max-focal-deviation", ci.options.max_focal_deviation,
+                  "refuse a body whose focal length is further than this fraction from its lens's")
+      ->capture_default_str();
+  cic->add_option("--threads", ci.options.threads, "bodies calibrated at once (0 = all cores)");
   SessionArgs se;
   auto* s = app.add_subcommand("session", "reconstruct every expression of a rigd session");
   add_mvs(s, &se.mvs);
@@ -262,6 +287,9 @@ int main(int argc, char** argv) {
   } else if (*cac) {
     if (ca.options.threads == 0) ca.options.threads = common.threads;
     st = RunCalibrate(ca);
+  } else if (*cic) {
+    if (ci.options.threads == 0) ci.options.threads = common.threads;
+    st = RunCalibrateIntrinsics(ci);
   } else if (*s) {
     se.common = common;
     se.rig = !no_rig;

@@ -310,6 +310,21 @@ TEST(ReconCli, BadInputsFailClearly) {
   r = Recon({"calibrate", "--db", (Dir() / "nocal.sqlite").string()});
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("rigctl calibrate-rig"), std::string::npos) << r.err;
+  // ... and with --intrinsics board but none recorded, names how to make them (before it looks for target photos).
+  r = Recon({"calibrate", "--db", (Dir() / "nocal.sqlite").string(), "--intrinsics", "board"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("rigctl calibrate-intrinsics"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("recon calibrate-intrinsics"), std::string::npos) << r.err;
+  r = Recon({"calibrate", "--db", (Dir() / "nocal.sqlite").string(), "--intrinsics", "guess"});
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("--intrinsics"), std::string::npos) << r.err;
+  // recon calibrate-intrinsics without board photos names rigctl calibrate-intrinsics.
+  r = Recon({"calibrate-intrinsics", "--db", (Dir() / "nocal.sqlite").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("rigctl calibrate-intrinsics"), std::string::npos) << r.err;
+  r = Recon({"calibrate-intrinsics", "--db", (Dir() / "nocal.sqlite").string(), "--min-views", "2"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--min-views"), std::string::npos) << r.err;
   r = Recon({"frobnicate"});
   EXPECT_NE(r.code, 0);
 }

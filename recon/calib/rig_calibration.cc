@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <set>
 #include <thread>
@@ -14,6 +15,7 @@
 #include "common/base/time.h"
 #include "common/camera/rig_design.h"
 #include "common/camera/rig_io.h"
+#include "common/db/sqlite.h"
 #include "common/fs/atomic_file.h"
 #include "common/jpeg/jpeg_file.h"
 #include "common/session/layout.h"
@@ -227,6 +229,44 @@ Eigen::Matrix3d MeanRotation(const std::vector<Eigen::Matrix3d>& Rs) {
 std::string PlacementImageName(const RigCamera& d, int placement) {
   return fmt::format("{}/p{}.jpg", ImageName(d).substr(0, ImageName(d).size() - 4), placement);
 }
+
+// Sets the COLMAP camera of every image whose body has its own intrinsics (scaled to the image's
+// size) in COLMAP's database: cameras.params = fx fy cx cy k1 k2 p1 p2 (OPENCV, float64), with a
+// trusted prior focal length. COLMAP's pixel convention is RigCamera's (corner origin).
+Status SetBodyIntrinsics(const fs::path& db_path, const std::map<std::string, std::string>& serial_of_image,
+                         const std::map<std::string, RigCamera>& intrinsics, int* set) {
+  *set = 0;
+  if (intrinsics.empty()) return OkStatus();
+  Database::Options dbo;
+  dbo.wal = false;  // COLMAP's file
+  FR_ASSIGN_OR_RETURN(Database db, Database::Open(db_path, dbo));
+  FR_ASSIGN_OR_RETURN(Statement q, db.Prepare("SELECT i.name, c.camera_id, c.width, c.height FROM images i "
+                                              "JOIN cameras c ON c.camera_id = i.camera_id"));
+  std::map<int64_t, std::array<double, 8>> params;
+  while (true) {
+    FR_ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) break;
+    auto s = serial_of_image.find(q.ColumnText(0));
+    if (s == serial_of_image.end()) continue;
+    auto k = intrinsics.find(s->second);
+    if (k == intrinsics.end()) continue;
+    const RigCamera& c = k->second;
+    const double sx = static_cast<double>(q.ColumnInt(2)) / c.width,
+                 sy = static_cast<double>(q.ColumnInt(3)) / c.height;
+    params[q.ColumnInt(1)] = {c.fx * sx, c.fy * sy, c.cx * sx, c.cy * sy, c.k1, c.k2, c.p1, c.p2};
+  }
+  Transaction tx(db);
+  FR_RETURN_IF_ERROR(tx.begun());
+  FR_ASSIGN_OR_RETURN(Statement u,
+                      db.Prepare("UPDATE cameras SET params = ?, prior_focal_length = 1 WHERE camera_id = ?"));
+  for (const auto& [id, p] : params) {
+    u.Reset();
+    u.BindBlob(1, p.data(), sizeof(double) * p.size()).Bind(2, id);
+    FR_RETURN_IF_ERROR(u.Run());
+    ++*set;
+  }
+  return tx.Commit();
+}
 }  // namespace
 
 Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<TargetPhoto>& photos, const fs::path& ws,
@@ -315,6 +355,15 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
                      "--ImageReader.single_camera_per_folder", "1", "--ImageReader.camera_params",
                      fmt::format("{:.4f},{:.4f},{:.4f},{:.4f},0,0,0,0", f, f, 0.5 * w, 0.5 * h),
                      "--SiftExtraction.use_gpu", "0", "--SiftExtraction.num_threads", std::to_string(threads)}}));
+  }
+  {
+    std::map<std::string, std::string> serial_of_image;
+    for (const auto& [name, shot] : shot_of) serial_of_image[name] = shot.design->serial;
+    int set = 0;
+    if (Status st = SetBodyIntrinsics(db, serial_of_image, o.intrinsics, &set); !st.ok()) {
+      return st.error().WithContext("calibrate: the bodies' intrinsics into " + db);
+    }
+    if (!o.intrinsics.empty()) Log()->info("calibrate: {} bodies hold their own intrinsics", set);
   }
   // 3. Matching of the pairs the design says overlap: within a placement, optical axes within
   // `pair_max_angle_deg`; across placements (the target moved and turned a little), within

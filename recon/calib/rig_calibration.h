@@ -68,6 +68,11 @@ struct CalibrateOptions {
   // stay at the design's). Off by default: measured worse than the lenses' marked focal lengths (see
   // the known limit above).
   bool refine_intrinsics = false;
+  // Each body's intrinsics (fx fy cx cy k1 k2 p1 p2 of RigCamera, at its width x height), by serial,
+  // from its own calibration (recon/calib/intrinsics.h): held in every step instead of the lens's
+  // marked focal length, a centred principal point and no distortion. Bodies not in it keep the
+  // design's. Empty: the design's for all (the known limit above).
+  std::map<std::string, RigCamera> intrinsics;
   Status Check() const;
 };
 

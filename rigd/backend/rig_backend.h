@@ -37,6 +37,9 @@ class Stage {
   // The rig's calibration target in placement `pose` (0, 1, ...) instead of a subject (the operator
   // places it as prompted; the sim stage places it).
   virtual void PoseTarget(int pose) { (void)pose; }
+  // The intrinsics board held before a body, shot `shot` (0, 1, ...) of its sequence (an operator
+  // holds it as prompted; the sim stage holds one before every body, see hw_sim/render/board.h).
+  virtual void PoseBoard(int shot) { (void)shot; }
   // Writes what the rig photographed as ground truth into `dir` (the sim stage; a person has none).
   virtual Status ExportTruth(const std::filesystem::path& dir) {
     (void)dir;

@@ -581,26 +581,38 @@ nlohmann::json TargetCaptureReport::ToJson() const {
   return {{"placements", a}};
 }
 
-Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int count) {
+Result<TargetCaptureReport> CaptureController::CaptureTarget(session::TargetKind kind, int first, int count) {
+  const bool board = kind == session::TargetKind::kBoard;
+  if (kind == session::TargetKind::kNone)
+    return MakeError(ErrorCode::kInvalidArgument, "a target capture needs a target");
+  const char* command = board ? "calibrate-intrinsics" : "calibrate-rig";
+  const char* unit = board ? "shot" : "placement";
   if (first < 0 || first > 99 || count < 1 || count > 100) {
-    return MakeError(ErrorCode::kInvalidArgument, "calibrate-rig: first must be 0..99 and placements 1..100");
+    return MakeError(ErrorCode::kInvalidArgument, fmt::format("{}: first must be 0..99 and {}s 1..100", command, unit));
   }
   auto free_b = hw_->free_space(config_.storage.root);
   uint64_t need = CaptureBytes() * static_cast<uint64_t>(count) + static_cast<uint64_t>(config_.storage.reserve_mb * 1e6);
   if (!free_b.ok() || *free_b < need) {
     return MakeError(ErrorCode::kResourceExhausted,
-                     fmt::format("host disk: {} target captures need {} MB with the reserve under {}; not firing",
-                                 count, need / 1000000, config_.storage.root.string()));
+                     fmt::format("host disk: {} {} captures need {} MB with the reserve under {}; not firing", count,
+                                 board ? "board" : "target", need / 1000000, config_.storage.root.string()));
   }
   TargetCaptureReport rep;
   for (int k = first; k < first + count; ++k) {
-    hw_->stage->PoseTarget(k);
-    if (events_) events_({{"event", "target_capture_start"}, {"pose", k}});
+    if (board) {
+      hw_->stage->PoseBoard(k);
+    } else {
+      hw_->stage->PoseTarget(k);
+    }
+    if (events_) events_({{"event", "target_capture_start"}, {"target", session::TargetKindName(kind)}, {"pose", k}});
     CaptureRow row;
     row.kind = "calibration";
+    row.target = kind;
     row.target_pose = k;
     row.trigger_id = NextTriggerId();
-    row.folder = Layout::TargetCaptureDir(config_.storage.root, row.trigger_id).string();
+    row.folder = (board ? Layout::BoardCaptureDir(config_.storage.root, row.trigger_id)
+                        : Layout::TargetCaptureDir(config_.storage.root, row.trigger_id))
+                     .string();
     FR_ASSIGN_OR_RETURN(Fired f, Fire(row, compensation()));
     DownloadResult d = downloader_->FetchCapture(f.row, f.images, f.row.t0_ns + MsToNs(config_.capture.file_timeout_ms));
     const CaptureStatus status = session::DeriveCaptureStatus(d.verified, d.total, d.flags);
@@ -612,8 +624,8 @@ Result<TargetCaptureReport> CaptureController::CaptureTarget(int first, int coun
     }
     rep.placements.push_back({k, f.capture_id, status, row.folder, d.verified, d.total});
     store_->LogEvent(
-        "target_capture", "", f.capture_id,
-        fmt::format("placement {}: {} ({}/{} verified)", k, session::CaptureStatusName(status), d.verified, d.total));
+        board ? "board_capture" : "target_capture", "", f.capture_id,
+        fmt::format("{} {}: {} ({}/{} verified)", unit, k, session::CaptureStatusName(status), d.verified, d.total));
     if (events_) events_({{"event", "target_capture_done"}, {"pose", k}, {"status", status}});
   }
   return rep;

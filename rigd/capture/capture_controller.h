@@ -99,7 +99,12 @@ class CaptureController {
   Result<CalibrationReport> CalibrateLag(int shots);
   // Captures the calibration target in placements first .. first + count - 1 (the stage places it; an
   // operator moves it between one-placement calls). Placement 0 starts a new calibration run.
-  Result<TargetCaptureReport> CaptureTarget(int first, int count);
+  Result<TargetCaptureReport> CaptureTarget(int first, int count) {
+    return CaptureTarget(session::TargetKind::kSphere, first, count);
+  }
+  // ... of the target (placements) or of the intrinsics board (shots: the board held before a body at
+  // a new tilt each time; recon calibrate-intrinsics). Shot / placement 0 starts a new run of its kind.
+  Result<TargetCaptureReport> CaptureTarget(session::TargetKind kind, int first, int count);
   // Captures `expression` of the open session. `retake` allows a further take of a captured expression.
   Result<CaptureReport> Capture(const std::string& expression, bool retake);
 

@@ -401,6 +401,26 @@ class Daemon {
                         rep->ToJson()};
       });
     }, CommandKind::kRig);
+    r.Register(
+        "calibrate-intrinsics",
+        "photographs the intrinsics board held before each body for recon calibrate-intrinsics: first, shots",
+        [this](const json& a) {
+          ARG_OR_RESPOND(int64_t first, ArgInt(a, "first", 0, 0, 99));
+          ARG_OR_RESPOND(int64_t count, ArgInt(a, "shots", 8, 1, 100));
+          return Exclusive([&] {
+            auto rep = controller_->CaptureTarget(session::TargetKind::kBoard, static_cast<int>(first),
+                                                  static_cast<int>(count));
+            if (!rep.ok()) return FromError(rep.error());
+            int verified = 0, expected = 0;
+            for (const auto& p : rep->placements) verified += p.verified, expected += p.expected;
+            return Response{
+                verified == expected ? kResultSuccess : kResultError,
+                fmt::format("intrinsics board: {} shot(s), {}/{} photos verified; next: recon calibrate-intrinsics",
+                            rep->placements.size(), verified, expected),
+                rep->ToJson()};
+          });
+        },
+        CommandKind::kRig);
     r.Register("set-compensation", "lag compensation on or off: enabled", [this](const json& a) {
       ARG_OR_RESPOND(bool on, ArgBool(a, "enabled"));
       controller_->SetCompensation(on);

@@ -99,6 +99,17 @@ int main(int argc, char** argv) {
     args = {{"first", target_first}, {"placements", target_count}};
   });
 
+  int board_first = 0, board_shots = 8;
+  auto* brd = app.add_subcommand("calibrate-intrinsics",
+                                 "photograph the intrinsics board before each body (then: recon calibrate-intrinsics)");
+  brd->add_option("--first", board_first, "shot number of the first (0 starts a new run)")->capture_default_str();
+  brd->add_option("--shots", board_shots, "shots: the board at a new tilt and place in each body's view each time")
+      ->capture_default_str();
+  brd->callback([&] {
+    command = "calibrate-intrinsics";
+    args = {{"first", board_first}, {"shots", board_shots}};
+  });
+
   std::string on_off;
   auto* comp = app.add_subcommand("compensation", "lag compensation on|off");
   comp->add_option("state", on_off)->required()->check(CLI::IsMember({"on", "off"}));

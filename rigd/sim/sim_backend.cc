@@ -95,6 +95,11 @@ class SimStage : public Stage {
     scene_.target_pose = pose;
     world_->SetScene(scene_);
   }
+  void PoseBoard(int shot) override {
+    scene_ = sim::Scene{};
+    scene_.board_shot = shot;
+    world_->SetScene(scene_);
+  }
   Status ExportTruth(const fs::path& dir) override {
     return renders_ ? renders_->WriteTruthFor(scene_, dir) : OkStatus();
   }

@@ -1,0 +1,88 @@
+// Each body's intrinsics from photos of the rig's printed chessboard (rig file: `intrinsics_board`),
+// held before it at several tilts: Zhang's planar calibration through OpenCV, never from truth.
+//
+// Per body:
+//   1. Each photo (JPEG) to grey; the board's columns x rows inner corners found by
+//      cv::findChessboardCornersSB (sub-pixel, its ACCURACY mode), else cv::findChessboardCorners, on
+//      a copy at most 1100 px on its long side; on a larger photo they are then refined on the photo
+//      itself (cv::cornerSubPix, a window under half a square). A photo without the whole board (another body's shot,
+//      the board half out of view) is skipped and counted.
+//   2. cv::calibrateCamera on the corners against the board's nominal grid (square_mm; z = 0), from
+//      the lens's marked focal length and the image centre, with the model COLMAP's OPENCV camera
+//      holds: fx = fy (square pixels; `fix_aspect`), cx, cy, k1, k2, p1, p2 (k3 fixed at 0).
+//      Minimised: sum over views v and corners i of |x_vi - project(K, d, R_v, t_v, X_i)|^2 (px^2).
+//   3. Views whose RMS reprojection error exceeds `max_view_rms_px` are dropped (the board moved
+//      during the exposure, a corner found on the wrong square) and the fit is redone once.
+//   4. Refused (named in `failed`) with fewer than `min_views` usable views, an RMS over
+//      `max_rms_px`, or a focal length further than `max_focal_deviation` from the lens's.
+// The board's square size sets no intrinsic (a planar board's scale trades with its distance), so a
+// print a little off size is harmless; its flatness is not (a bowed board bends the corners' grid).
+// Units: pixels at the photos' size, RigCamera's corner convention (the centre of pixel (0, 0) is
+// (0.5, 0.5): OpenCV's cx, cy + 0.5).
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "common/base/result.h"
+#include "common/camera/camera_model.h"
+#include "common/rig/rig_spec.h"
+
+namespace facerig::recon {
+
+struct IntrinsicsOptions {
+  int min_views = 5;                  // usable board photos a body needs (Zhang: 3 at least)
+  double max_view_rms_px = 1.0;       // a view reprojecting worse than this (RMS, px) is dropped
+  double max_rms_px = 0.5;            // a body's fit worse than this (RMS over its views, px) is refused
+  double max_focal_deviation = 0.03;  // fraction from the lens's marked focal length (lenses: +-1 %)
+  bool fix_aspect = true;             // fx = fy (DSLR sensors have square pixels)
+  int threads = 0;                    // bodies calibrated at once; 0 = all cores
+  Status Check() const;
+};
+
+struct BoardPhoto {
+  std::string position, serial;
+  std::filesystem::path file;
+  int shot = 0;  // the run's shot (target_pose of its capture)
+};
+
+struct BodyIntrinsics {
+  RigCamera camera;                   // name, serial, model, width, height, fx fy cx cy k1 k2 p1 p2 (no pose)
+  int photos = 0;                     // photos of this body given
+  int views = 0;                      // ... with the whole board found and kept in the fit
+  double rms_px = 0;                  // RMS reprojection error of the kept views' corners
+  double fx_sd_px = 0;                // standard deviation of fx from the fit's covariance (corner noise only:
+                                      // not the board's bow)
+  double cx_sd_px = 0, cy_sd_px = 0;  // ... of the principal point
+  double focal_vs_design = 0;         // fx / the lens's marked fx - 1
+  std::vector<int> dropped;           // shots whose view was dropped by max_view_rms_px
+};
+
+struct IntrinsicsCalibration {
+  std::vector<BodyIntrinsics> bodies;         // calibrated, in rig order
+  std::map<std::string, std::string> failed;  // position -> why
+  double median_rms_px = 0;
+  double seconds = 0;
+  // By serial, for CalibrateOptions::intrinsics.
+  std::map<std::string, RigCamera> BySerial() const;
+  nlohmann::json ToJson() const;
+};
+
+// Calibrates every body with photos in `photos` (any number per body; any order). kInvalidArgument
+// for a photo of a body the rig file does not list, kFailedPrecondition when the rig file has no
+// intrinsics_board or when no body calibrates (every failure named).
+Result<IntrinsicsCalibration> CalibrateIntrinsics(const RigSpec& rig, const std::vector<BoardPhoto>& photos,
+                                                  const IntrinsicsOptions& options);
+
+// The board's inner corners in one image (grey, row-major `width` x `height`), row by row, in
+// RigCamera's pixel convention; false when the whole board is not found.
+bool FindBoardCorners(const std::vector<uint8_t>& grey, int width, int height, const IntrinsicsBoard& board,
+                      std::vector<Eigen::Vector2d>* corners);
+
+// intrinsics.json (ToJson) read back: the calibrated bodies' cameras by serial.
+Result<std::map<std::string, RigCamera>> ReadIntrinsicsJson(const std::filesystem::path& file);
+
+}  // namespace facerig::recon
