@@ -1,19 +1,21 @@
 #!/bin/sh
 # The main job on the simulated rig, end to end, on a fresh Debian bookworm machine: installs the
 # dependencies, builds, starts rigd on config/rigd-sim.json, pre-flights the 68 sim bodies, calibrates
-# their shutter lag, photographs the calibration target, adds a synthetic subject, runs the
-# 20-expression protocol, then calibrates the rig's cameras from the target photos (recon calibrate,
-# COLMAP) and reconstructs the session with recon (TU meshes, displacement and texture maps, quality
-# reports, the subject's rig and the bilinear model) and prints a summary.
+# their shutter lag, photographs the intrinsics board before each body and the calibration target,
+# adds a synthetic subject, runs the 20-expression protocol, then calibrates each body's intrinsics
+# from the board photos (recon calibrate-intrinsics, OpenCV) and the rig's cameras from the target
+# photos with them (recon calibrate, COLMAP) and reconstructs the session with recon (TU meshes,
+# displacement and texture maps, quality reports, the subject's rig and the bilinear model) and prints
+# a summary.
 # Landmarks are automatic: a 2D landmark model trained on renders of other synthetic subjects
 # (deploy/train-sim-landmarks.sh, cached in <build-dir>/landmark_model) runs on each capture's photos
 # and is triangulated. Each capture's scan is the simulator's dense truth mesh and the camera
 # calibration the simulator's (recon's explicitly named ablations --scans-from-sim-truth and
 # --calibration-from-sim-truth, recorded in session.json): recon's multi-view stereo (the default of
 # `recon session` without --scans-from-sim-truth) takes about 2 minutes per capture on 2 cores, 40 for
-# the 20 captures, and `recon calibrate` (run here on the target photos, recorded in the database)
-# does not yet meet its accuracy bars: camera centres 4.5 mm off (median) where the issue asks 1 mm
-# (issue #15).
+# the 20 captures, and `recon calibrate` (run here, recorded in the database) does not yet meet its
+# accuracy bars at the sim's 1/16 scale: camera centres about 2 mm off (median) where the issue asks
+# 1 mm (issue #15; README "Rig calibration").
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
@@ -37,6 +39,7 @@ until "$RIGCTL" status >/dev/null 2>&1; do
 done
 "$RIGCTL" preflight
 "$RIGCTL" calibrate-lag --shots 5 | head -n 1
+"$RIGCTL" calibrate-intrinsics --shots 8
 "$RIGCTL" calibrate-rig
 "$RIGCTL" subject add SIM0001 --consent research
 "$RIGCTL" protocol run --subject SIM0001 --yes
@@ -44,10 +47,12 @@ done
 kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
 trap - EXIT
 deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
-# The cameras from the target photos (COLMAP; recorded in the database, where `recon session` finds
-# them by default). Not yet accurate enough (see the top), so the session below takes the simulator's
-# cameras through the named ablation.
-"$BUILD/recon/app/recon" calibrate --db "$STATE/rigd.sqlite"
+# Each body's intrinsics from its board photos, then the cameras from the target photos with those
+# intrinsics held (COLMAP; both recorded in the database, where `recon session` finds them by
+# default). Not yet accurate enough (see the top), so the session below takes the simulator's cameras
+# through the named ablation.
+"$BUILD/recon/app/recon" calibrate-intrinsics --db "$STATE/rigd.sqlite"
+"$BUILD/recon/app/recon" calibrate --db "$STATE/rigd.sqlite" --intrinsics board
 # The scans and the cameras come from the simulator's truth, through the two named ablation flags (see
 # the top); the landmarks come from the photos.
 "$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --calibration-from-sim-truth \

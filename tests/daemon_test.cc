@@ -232,6 +232,8 @@ TEST(Daemon, HostileCommandsGetClearErrorsAndNeverCrashIt) {
       {R"({"command":"session-start","arguments":{"subject":"S999","force":true}})", "no subject S999"},
       {R"({"command":"calibrate-lag","arguments":{"shots":"ten"}})", "must be an integer"},
       {R"({"command":"calibrate-lag","arguments":{"shots":100000}})", "must be in"},
+      {R"({"command":"calibrate-intrinsics","arguments":{"shots":0}})", "shots"},
+      {R"({"command":"calibrate-intrinsics","arguments":{"first":"a"}})", "must be an integer"},
       {R"({"command":"sim-fault","arguments":{"kind":"meteor"}})", "unknown fault kind"},
       {R"({"command":"capture-info","arguments":{"capture":-1}})", "must be in"},
       {R"({"command":"shutdown-everything"})", "unknown command"},

@@ -169,6 +169,13 @@ int main(int argc, char** argv) {
                   "refuse a body whose focal length is further than this fraction from its lens's")
       ->capture_default_str();
   cic->add_option("--threads", ci.options.threads, "bodies calibrated at once (0 = all cores)");
+  const std::map<std::string, IntrinsicsOptions::Model> intrinsic_models{
+      {"focal-k1", IntrinsicsOptions::Model::kFocalK1}, {"full", IntrinsicsOptions::Model::kFull}};
+  cic->add_option("--model", ci.options.model,
+                  "fitted parameters: focal-k1 (focal length and k1; principal point at the centre) or full "
+                  "(also cx, cy, k2, p1, p2) for photos that resolve them")
+      ->transform(CLI::CheckedTransformer(intrinsic_models, CLI::ignore_case))
+      ->default_str("focal-k1");
   SessionArgs se;
   auto* s = app.add_subcommand("session", "reconstruct every expression of a rigd session");
   add_mvs(s, &se.mvs);

@@ -175,6 +175,9 @@ Result<BodyIntrinsics> FitBody(const RigCamera& design, int width, int height, c
     dist = cv::Mat::zeros(1, 5, CV_64F);
     int flags = cv::CALIB_USE_INTRINSIC_GUESS | cv::CALIB_FIX_K3;
     if (o.fix_aspect) flags |= cv::CALIB_FIX_ASPECT_RATIO;
+    if (o.model == IntrinsicsOptions::Model::kFocalK1) {
+      flags |= cv::CALIB_FIX_PRINCIPAL_POINT | cv::CALIB_ZERO_TANGENT_DIST | cv::CALIB_FIX_K2;
+    }
     std::vector<cv::Mat> rv, tv;
     rms = cv::calibrateCamera(obj, img, cv::Size(width, height), K, dist, rv, tv, sd_intr, sd_extr, per_view, flags,
                               cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 200, 1e-12));
@@ -318,6 +321,7 @@ Result<IntrinsicsCalibration> CalibrateIntrinsics(const RigSpec& rig, const std:
     for (int t = 0; t < threads; ++t) pool.emplace_back(work);
   }
   IntrinsicsCalibration out;
+  out.model = o.model == IntrinsicsOptions::Model::kFull ? "full" : "focal-k1";
   std::vector<double> rms;
   for (size_t i = 0; i < order.size(); ++i) {
     const std::string& pos = order[i]->spec->position;

@@ -8,8 +8,9 @@
 //      itself (cv::cornerSubPix, a window under half a square). A photo without the whole board (another body's shot,
 //      the board half out of view) is skipped and counted.
 //   2. cv::calibrateCamera on the corners against the board's nominal grid (square_mm; z = 0), from
-//      the lens's marked focal length and the image centre, with the model COLMAP's OPENCV camera
-//      holds: fx = fy (square pixels; `fix_aspect`), cx, cy, k1, k2, p1, p2 (k3 fixed at 0).
+//      the lens's marked focal length and the image centre, in the parameters COLMAP's OPENCV camera
+//      holds: fx = fy (square pixels; `fix_aspect`), and k1 (`model` kFocalK1), or also cx, cy, k2,
+//      p1, p2 (kFull); k3 is 0.
 //      Minimised: sum over views v and corners i of |x_vi - project(K, d, R_v, t_v, X_i)|^2 (px^2).
 //   3. Views whose RMS reprojection error exceeds `max_view_rms_px` are dropped (the board moved
 //      during the exposure, a corner found on the wrong square) and the fit is redone once.
@@ -39,6 +40,15 @@ struct IntrinsicsOptions {
   double max_rms_px = 0.5;            // a body's fit worse than this (RMS over its views, px) is refused
   double max_focal_deviation = 0.03;  // fraction from the lens's marked focal length (lenses: +-1 %)
   bool fix_aspect = true;             // fx = fy (DSLR sensors have square pixels)
+  // Which parameters are fitted (the rest held: cx, cy at the image centre, the others at 0).
+  //   kFocalK1: fx (= fy) and k1. The default: at the sim's 1/16 the board's corners do not resolve
+  //     the rest (a principal point 2.6 px off the truth and k2 of +-1 to 7 where the truth is
+  //     +-0.1, with 24 of 68 bodies then failing to register in recon calibrate), while holding them
+  //     costs under a quarter of a pixel over the image (hw_sim's tolerance: principal point 0.2 %
+  //     of the width, k2 0.05, tangential 2e-4).
+  //   kFull: fx (= fy), cx, cy, k1, k2, p1, p2 (COLMAP's OPENCV model), for photos that resolve them.
+  enum class Model { kFocalK1, kFull };
+  Model model = Model::kFocalK1;
   int threads = 0;                    // bodies calibrated at once; 0 = all cores
   Status Check() const;
 };
@@ -65,6 +75,7 @@ struct IntrinsicsCalibration {
   std::vector<BodyIntrinsics> bodies;         // calibrated, in rig order
   std::map<std::string, std::string> failed;  // position -> why
   double median_rms_px = 0;
+  std::string model;  // "focal-k1" | "full"
   double seconds = 0;
   // By serial, for CalibrateOptions::intrinsics.
   std::map<std::string, RigCamera> BySerial() const;
