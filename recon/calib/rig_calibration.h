@@ -4,22 +4,25 @@
 //   1. The photos of one placement of the target are copied into <workspace>/images as
 //      <position>_<serial>.jpg.
 //   2. `colmap feature_extractor` per camera model, with the OPENCV camera model (fx fy cx cy k1 k2 p1
-//      p2), one camera per image, initialised at the model's nominal focal length (rig file: lens_mm /
-//      sensor_width_mm x width, at the photos' scale), centred, no distortion.
+//      p2), one camera per body, initialised at the model's nominal focal length (rig file: lens_mm /
+//      sensor_width_mm x width, at the photos' scale), centred, no distortion; then each body that has
+//      its own intrinsics (`CalibrateOptions::intrinsics`, from recon/calib/intrinsics.h) gets them,
+//      scaled to the photos, in COLMAP's database (cameras.params).
 //   3. `colmap matches_importer` on the pairs the design says overlap (within a placement, optical axes
 //      within 70 deg; across placements, within 40 deg), `colmap mapper` (incremental SfM with the
-//      intrinsics held at the design's), `colmap bundle_adjuster` (poses and points; focal lengths only
-//      with `refine_intrinsics`), `colmap model_converter`. With several placements (each body's
+//      intrinsics held), `colmap bundle_adjuster` (poses and points; focal lengths only with
+//      `refine_intrinsics`), `colmap model_converter`. With several placements (each body's
 //      photos share one COLMAP camera), each placement's rig is aligned rigidly onto the fullest
 //      placement's and each body's pose is the mean over its placements.
-//      KNOWN LIMIT (issue #15 part 1): these photos do not fix a body's focal length against its
-//      distance (the sphere's depth is small against 1 m through 85 mm and 50 mm lenses; the side
-//      bodies' images are 324 x 216 at 1/16). Measured on the sim rig at 1/16 against the truth
-//      (after a similarity): with the marked focal lengths held, centres 4.4 mm median / 14 mm worst,
-//      rotations 0.13 deg median; refining focal length made it worse (1 placement: 22 mm median;
-//      3 placements 40 mm apart: 8.2 mm median), as did principal point and distortion (k2 of -560).
-//      The issue's bars (1 mm, 0.05 deg) need per-body intrinsics from close-range target photos
-//      (boards filling each view at several angles) or a much deeper target; not built.
+//      KNOWN LIMIT (issue #15 part 1): the target photos do not fix a body's focal length against its
+//      distance (the sphere's depth is small against 1 m through 85 mm and 50 mm lenses), so the
+//      intrinsics are held, and their error sets the centres'. Measured on the sim rig (seed 1501, one
+//      placement) against the truth after a similarity, centres median / worst: at 1/16, 4.45 / 13 mm
+//      with the lenses' marked focal lengths, 3.3 / 9.1 mm with board intrinsics (focal length + k1),
+//      1.8 / 8.3 mm with the true intrinsics; at 1/4, 3.5 / 13.7 mm with the marked ones, 0.41 / 1.18
+//      mm with board intrinsics (full model; rotations 0.076 / 0.21 deg), 0.31 / 0.90 mm with the true
+//      ones. Refining focal length here made it worse (1 placement: 22 mm median; 3 placements 40 mm
+//      apart: 8.2 mm median), as did principal point and distortion (k2 of -560).
 //   4. The gauge. COLMAP's frame and unit are arbitrary. The rig frame comes from the nominal design:
 //      the similarity that maps the calibrated camera centres onto the design's (robust: cameras off
 //      their design by more than max(30 mm, 3 x the median) do not steer it). The metric scale comes
