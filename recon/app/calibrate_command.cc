@@ -32,6 +32,29 @@ Result<RigSpec> LoadRig(const fs::path& rig_file) {
   return rig;
 }
 
+// The verified photos of a run of target or board captures (`pose`: the capture's placement or shot);
+// a body without one is warned about, naming the capture.
+struct RunPhoto {
+  std::string position, serial, path;
+  int pose = 0;
+};
+Result<std::vector<RunPhoto>> VerifiedPhotos(session::Store& store, const std::vector<session::CaptureRow>& run,
+                                             const char* what) {
+  std::vector<RunPhoto> out;
+  for (const auto& c : run) {
+    FR_ASSIGN_OR_RETURN(auto images, store.ImagesOf(c.id));
+    for (const auto& im : images) {
+      if (im.state != session::ImageState::kVerified || im.path.empty()) {
+        Log()->warn("{} ({}) has no verified photo in {} capture {} (pose {})", im.position, im.serial, what, c.id,
+                    c.target_pose);
+        continue;
+      }
+      out.push_back({im.position, im.serial, im.path, c.target_pose});
+    }
+  }
+  return out;
+}
+
 // The bodies' intrinsics `recon calibrate` holds, and the intrinsic calibration they came from (0:
 // the lenses').
 Result<int64_t> ChooseIntrinsics(session::Store& store, IntrinsicsSource source,
@@ -79,17 +102,8 @@ Status RunCalibrateIntrinsics(const CalibrateIntrinsicsArgs& a) {
                                  a.db.string()));
   }
   std::vector<BoardPhoto> photos;
-  for (const auto& c : run) {
-    FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(c.id));
-    for (const auto& im : images) {
-      if (im.state != session::ImageState::kVerified || im.path.empty()) {
-        Log()->warn("{} ({}) has no verified photo in board capture {} (shot {})", im.position, im.serial, c.id,
-                    c.target_pose);
-        continue;
-      }
-      photos.push_back({im.position, im.serial, im.path, c.target_pose});
-    }
-  }
+  FR_ASSIGN_OR_RETURN(auto verified, VerifiedPhotos(*store, run, "board"));
+  for (const auto& p : verified) photos.push_back({p.position, p.serial, p.path, p.pose});
   const fs::path out = a.out.empty() ? session::Layout::IntrinsicsDir(run.front().folder) : a.out;
   Log()->info("captures {}..{} ({} board shots), {} photos -> {}", run.front().id, run.back().id, run.size(),
               photos.size(), out.string());
@@ -158,17 +172,8 @@ Status RunCalibrate(const CalibrateArgs& a) {
   }
   const session::CaptureRow& cap = run.front();
   std::vector<TargetPhoto> photos;
-  for (const auto& c : run) {
-    FR_ASSIGN_OR_RETURN(auto images, store->ImagesOf(c.id));
-    for (const auto& im : images) {
-      if (im.state != session::ImageState::kVerified || im.path.empty()) {
-        Log()->warn("{} ({}) has no verified photo in capture {} (placement {})", im.position, im.serial, c.id,
-                    c.target_pose);
-        continue;
-      }
-      photos.push_back({im.position, im.serial, im.path, c.target_pose});
-    }
-  }
+  FR_ASSIGN_OR_RETURN(auto verified, VerifiedPhotos(*store, run, "target"));
+  for (const auto& p : verified) photos.push_back({p.position, p.serial, p.path, p.pose});
   // The calibration before (for moved cameras).
   std::vector<RigCamera> previous;
   FR_ASSIGN_OR_RETURN(auto prev, store->LatestRigCalibration(cap.id));
