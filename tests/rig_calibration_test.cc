@@ -18,6 +18,8 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <filesystem>
+#include <opencv2/calib3d.hpp>
+#include <random>
 
 #include "common/camera/rig_io.h"
 #include "common/config/config_reader.h"
@@ -210,8 +212,8 @@ TEST(RigCalibration, BoardIntrinsicsCalibrateEveryBodyAndBeatTheLensesMarkedFoca
 // The focal lengths within 4 of their fit's own standard deviations (OpenCV's covariance from the
 // corners' residuals): over 68 bodies a chance of 68 x 6.3e-5 = 0.4 % of a failure if the errors were
 // the corners' noise alone. NOT MET at 1/16: the errors are about 1.7 sd at the median and 5 sd at
-// the worst, a bias the covariance does not hold (neither the board's bow nor the principal point:
-// measured with both held); disabled until it is found, not loosened.
+// the worst, a bias the covariance does not hold: the board's bow, which the flat-board fit does not
+// model (DISABLED_ZhangOnTrueCorners); disabled until the fit models it, not loosened.
 TEST(RigCalibration, DISABLED_BoardFocalLengthsWithinTheirOwnUncertainty) {
   const First& f = FirstCalibration();
   ASSERT_TRUE(f.intrinsics.ok()) << f.intrinsics.error().ToString();
@@ -348,6 +350,68 @@ TEST(RigCalibration, DISABLED_IntrinsicModelsCompared) {
     std::fprintf(stderr, "%d shots, model %s: focal median %.3f %% p90 %.3f max %.3f, pp median %.2f max %.2f\n", shots,
                  ic->model.c_str(), 100 * df[df.size() / 2], 100 * df[df.size() * 9 / 10], 100 * df.back(),
                  dc[dc.size() / 2], dc.back());
+  }
+}
+
+// A measurement, not a check: Zhang's fit (as CalibrateIntrinsics makes it, both models) on the true
+// projections of the board's corners plus Gaussian noise of sd NOISE px (default 0.04, about the
+// detected corners' error); FLAT=1 without hw_sim's bow, TRUE_SIZE=1 without its print scale.
+// Measured at 1/16 with NOISE=0.001: focal lengths +0.19 % on every body (8-10 sd) with the bow,
+// 0.002 % without it: the bias of the board calibration is the board's bow (a flat-board model),
+// not the photos or the detector; the print scale does nothing, as it should.
+TEST(RigCalibration, DISABLED_ZhangOnTrueCorners) {
+  RigSpec rig = Rig();
+  auto truth = TrueCameras(rig, 1501);
+  auto design = DesignCameras(rig);
+  ASSERT_TRUE(design.ok());
+  const double noise = std::getenv("NOISE") ? std::atof(std::getenv("NOISE")) : 0.04;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> n01(0, 1);
+  const IntrinsicsBoard& board = rig.intrinsics_board;
+  std::vector<cv::Point3f> grid;
+  for (int r = 0; r < board.rows; ++r)
+    for (int c = 0; c < board.columns; ++c) grid.emplace_back(c * board.square_mm, r * board.square_mm, 0.f);
+  for (int full = 0; full < 2; ++full) {
+    std::vector<double> z, df;
+    double mean_signed = 0;
+    for (const RigCamera& t : truth) {
+      std::vector<std::vector<cv::Point3f>> obj;
+      std::vector<std::vector<cv::Point2f>> img;
+      for (int k = 0; k < 8; ++k) {
+        sim::BoardPlacement pl;
+        if (std::getenv("FLAT")) pl.sag_sd_mm = 0;
+        if (std::getenv("TRUE_SIZE")) pl.scale_sd = 0;
+        sim::BoardScene b(board, t, sim::RigTarget(testing::World().model), k, 1501, pl);
+        Eigen::MatrixXd C = b.Corners();
+        std::vector<cv::Point2f> px;
+        for (int i = 0; i < C.rows(); ++i) {
+          Eigen::Vector2d p;
+          t.Project(C.row(i).transpose(), &p);
+          px.emplace_back(p.x() - 0.5 + noise * n01(rng), p.y() - 0.5 + noise * n01(rng));
+        }
+        obj.push_back(grid);
+        img.push_back(px);
+      }
+      const RigCamera& d = (*design)[t.index];
+      const double f0 = d.fx * t.width / d.width;
+      cv::Mat K = (cv::Mat_<double>(3, 3) << f0, 0, 0.5 * t.width - 0.5, 0, f0, 0.5 * t.height - 0.5, 0, 0, 1);
+      cv::Mat dist = cv::Mat::zeros(1, 5, CV_64F), sdi, sde, pv;
+      std::vector<cv::Mat> rv, tv;
+      int flags = cv::CALIB_USE_INTRINSIC_GUESS | cv::CALIB_FIX_K3 | cv::CALIB_FIX_ASPECT_RATIO;
+      if (!full) flags |= cv::CALIB_FIX_PRINCIPAL_POINT | cv::CALIB_ZERO_TANGENT_DIST | cv::CALIB_FIX_K2;
+      cv::calibrateCamera(obj, img, cv::Size(t.width, t.height), K, dist, rv, tv, sdi, sde, pv, flags);
+      const double fx = K.at<double>(0, 0), sd = std::max(sdi.at<double>(0), sdi.at<double>(1));
+      z.push_back(std::abs(fx - t.fx) / sd);
+      df.push_back(std::abs(fx / t.fx - 1));
+      mean_signed += (fx / t.fx - 1) / truth.size();
+    }
+    std::sort(z.begin(), z.end());
+    std::sort(df.begin(), df.end());
+    std::fprintf(stderr,
+                 "true corners + %.3f px noise, %s: focal error median %.3f %% max %.3f %%, mean signed %.3f %%, "
+                 "|error|/sd median %.2f max %.2f\n",
+                 noise, full ? "full" : "focal-k1", 100 * df[df.size() / 2], 100 * df.back(), 100 * mean_signed,
+                 z[z.size() / 2], z.back());
   }
 }
 

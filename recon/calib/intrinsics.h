@@ -17,7 +17,9 @@
 //   4. Refused (named in `failed`) with fewer than `min_views` usable views, an RMS over
 //      `max_rms_px`, or a focal length further than `max_focal_deviation` from the lens's.
 // The board's square size sets no intrinsic (a planar board's scale trades with its distance), so a
-// print a little off size is harmless; its flatness is not (a bowed board bends the corners' grid).
+// print a little off size is harmless; its flatness is not (a bowed board bends the corners' grid,
+// and this flat-board fit does not model it: hw_sim's bow, 0.2 mm sd, biases every body's focal
+// length by about +0.2 %; tests/rig_calibration_test.cc, DISABLED_ZhangOnTrueCorners).
 // Units: pixels at the photos' size, RigCamera's corner convention (the centre of pixel (0, 0) is
 // (0.5, 0.5): OpenCV's cx, cy + 0.5).
 #pragma once
