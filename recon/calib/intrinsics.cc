@@ -3,12 +3,11 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <atomic>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <thread>
 
 #include "common/base/log.h"
+#include "common/base/parallel.h"
 #include "common/base/stats.h"
 #include "common/base/time.h"
 #include "common/camera/rig_design.h"
@@ -68,41 +67,6 @@ json IntrinsicsCalibration::ToJson() const {
           {"median_rms_px", median_rms_px},
           {"pixel_convention", "corner (the centre of pixel (0, 0) is (0.5, 0.5))"},
           {"seconds", seconds}};
-}
-
-Result<std::map<std::string, RigCamera>> ReadIntrinsicsJson(const fs::path& file) {
-  FR_ASSIGN_OR_RETURN(std::string text, ReadFile(file));
-  json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.contains("bodies") || !j["bodies"].is_array()) {
-    return MakeError(ErrorCode::kCorrupt,
-                     fmt::format("{}: not an intrinsics.json (no \"bodies\" array)", file.string()));
-  }
-  std::map<std::string, RigCamera> out;
-  try {
-    for (const auto& b : j["bodies"]) {
-      RigCamera c;
-      c.name = b.at("position").get<std::string>();
-      c.serial = b.at("serial").get<std::string>();
-      c.model = b.at("model").get<std::string>();
-      c.width = b.at("width").get<int>();
-      c.height = b.at("height").get<int>();
-      c.fx = b.at("fx").get<double>();
-      c.fy = b.at("fy").get<double>();
-      c.cx = b.at("cx").get<double>();
-      c.cy = b.at("cy").get<double>();
-      const auto& d = b.at("distortion");
-      c.k1 = d.at(0).get<double>(), c.k2 = d.at(1).get<double>(), c.p1 = d.at(2).get<double>(),
-      c.p2 = d.at(3).get<double>();
-      if (!(c.width > 0 && c.height > 0 && c.fx > 0 && c.fy > 0)) {
-        return MakeError(ErrorCode::kCorrupt,
-                         fmt::format("{}: body {} has no valid size or focal length", file.string(), c.name));
-      }
-      out[c.serial] = c;
-    }
-  } catch (const json::exception& e) {
-    return MakeError(ErrorCode::kCorrupt, fmt::format("{}: {}", file.string(), e.what()));
-  }
-  return out;
 }
 
 bool FindBoardCorners(const std::vector<uint8_t>& grey, int width, int height, const IntrinsicsBoard& board,
@@ -262,64 +226,58 @@ Result<IntrinsicsCalibration> CalibrateIntrinsics(const RigSpec& rig, const std:
   std::sort(order.begin(), order.end(), [](const Body* a, const Body* b) { return a->spec->index < b->spec->index; });
 
   std::vector<Result<BodyIntrinsics>> results(order.size(), MakeError(ErrorCode::kInternal, "not run"));
-  std::atomic<size_t> next{0};
-  auto work = [&] {
-    for (size_t i; (i = next++) < order.size();) {
-      const Body& b = *order[i];
-      if (!b.design) {
+  ParallelFor(
+      static_cast<int>(order.size()),
+      [&](int i) {
+        const Body& b = *order[i];
+        if (!b.design) {
+          results[i] =
+              MakeError(ErrorCode::kFailedPrecondition,
+                        fmt::format("its model '{}' has no lens_mm / sensor_width_mm in the rig file", b.spec->model));
+          return;
+        }
+        std::vector<View> views;
+        int w = 0, h = 0;
+        Status bad;
+        for (const BoardPhoto* p : b.photos) {
+          auto bytes = ReadFile(p->file);
+          if (!bytes.ok()) {
+            bad = bytes.error().WithContext(fmt::format("shot {}", p->shot));
+            break;
+          }
+          int pw = 0, ph = 0;
+          auto rgb = DecodeJpegRgb(*bytes, &pw, &ph);
+          if (!rgb.ok()) {
+            bad = rgb.error().WithContext(fmt::format("shot {} ({})", p->shot, p->file.string()));
+            break;
+          }
+          if (w == 0) w = pw, h = ph;
+          if (pw != w || ph != h) {
+            bad = MakeError(ErrorCode::kInvalidArgument,
+                            fmt::format("shot {} is {}x{}, the others {}x{}", p->shot, pw, ph, w, h));
+            break;
+          }
+          std::vector<uint8_t> grey(static_cast<size_t>(w) * h);
+          for (size_t k = 0; k < grey.size(); ++k) {
+            grey[k] =
+                static_cast<uint8_t>((77 * (*rgb)[3 * k] + 150 * (*rgb)[3 * k + 1] + 29 * (*rgb)[3 * k + 2]) >> 8);
+          }
+          std::vector<Eigen::Vector2d> corners;
+          if (!FindBoardCorners(grey, w, h, rig.intrinsics_board, &corners)) continue;  // not this body's shot
+          View v{p->shot, {}};
+          for (const auto& c : corners)
+            v.px.emplace_back(static_cast<float>(c.x() - 0.5), static_cast<float>(c.y() - 0.5));
+          views.push_back(std::move(v));
+        }
+        if (!bad.ok()) {
+          results[i] = bad.error();
+          return;
+        }
+        std::sort(views.begin(), views.end(), [](const View& x, const View& y) { return x.shot < y.shot; });
         results[i] =
-            MakeError(ErrorCode::kFailedPrecondition,
-                      fmt::format("its model '{}' has no lens_mm / sensor_width_mm in the rig file", b.spec->model));
-        continue;
-      }
-      std::vector<View> views;
-      int w = 0, h = 0;
-      Status bad;
-      for (const BoardPhoto* p : b.photos) {
-        auto bytes = ReadFile(p->file);
-        if (!bytes.ok()) {
-          bad = bytes.error().WithContext(fmt::format("shot {}", p->shot));
-          break;
-        }
-        int pw = 0, ph = 0;
-        auto rgb = DecodeJpegRgb(*bytes, &pw, &ph);
-        if (!rgb.ok()) {
-          bad = rgb.error().WithContext(fmt::format("shot {} ({})", p->shot, p->file.string()));
-          break;
-        }
-        if (w == 0) w = pw, h = ph;
-        if (pw != w || ph != h) {
-          bad = MakeError(ErrorCode::kInvalidArgument,
-                          fmt::format("shot {} is {}x{}, the others {}x{}", p->shot, pw, ph, w, h));
-          break;
-        }
-        std::vector<uint8_t> grey(static_cast<size_t>(w) * h);
-        for (size_t k = 0; k < grey.size(); ++k) {
-          grey[k] = static_cast<uint8_t>((77 * (*rgb)[3 * k] + 150 * (*rgb)[3 * k + 1] + 29 * (*rgb)[3 * k + 2]) >> 8);
-        }
-        std::vector<Eigen::Vector2d> corners;
-        if (!FindBoardCorners(grey, w, h, rig.intrinsics_board, &corners)) continue;  // not this body's shot
-        View v{p->shot, {}};
-        for (const auto& c : corners)
-          v.px.emplace_back(static_cast<float>(c.x() - 0.5), static_cast<float>(c.y() - 0.5));
-        views.push_back(std::move(v));
-      }
-      if (!bad.ok()) {
-        results[i] = bad.error();
-        continue;
-      }
-      std::sort(views.begin(), views.end(), [](const View& x, const View& y) { return x.shot < y.shot; });
-      results[i] =
-          FitBody(*b.design, w, h, rig.intrinsics_board, std::move(views), static_cast<int>(b.photos.size()), o);
-    }
-  };
-  const int threads =
-      std::min<int>(static_cast<int>(order.size()),
-                    o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
-  {
-    std::vector<std::jthread> pool;
-    for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-  }
+            FitBody(*b.design, w, h, rig.intrinsics_board, std::move(views), static_cast<int>(b.photos.size()), o);
+      },
+      o.threads);
   IntrinsicsCalibration out;
   out.model = o.model == IntrinsicsOptions::Model::kFull ? "full" : "focal-k1";
   std::vector<double> rms;

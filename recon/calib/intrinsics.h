@@ -95,7 +95,4 @@ Result<IntrinsicsCalibration> CalibrateIntrinsics(const RigSpec& rig, const std:
 bool FindBoardCorners(const std::vector<uint8_t>& grey, int width, int height, const IntrinsicsBoard& board,
                       std::vector<Eigen::Vector2d>* corners);
 
-// intrinsics.json (ToJson) read back: the calibrated bodies' cameras by serial.
-Result<std::map<std::string, RigCamera>> ReadIntrinsicsJson(const std::filesystem::path& file);
-
 }  // namespace facerig::recon
