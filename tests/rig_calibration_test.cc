@@ -163,7 +163,14 @@ const First& FirstCalibration() {
     fs::remove_all(x->root);
     x->truth = TrueCameras(x->rig, 1501);
     auto boards = PhotographBoards(x->rig, 1501, x->truth, 8, x->root / "boards");
-    x->intrinsics = CalibrateIntrinsics(x->rig, boards, IntrinsicsOptions{});
+    IntrinsicsOptions io;  // the defaults; FACERIG_CALIB_MODEL=full, FACERIG_BOARD_SHAPE=flat for measurements
+    if (const char* m = std::getenv("FACERIG_CALIB_MODEL"); m && std::string(m) == "full") {
+      io.model = IntrinsicsOptions::Model::kFull;
+    }
+    if (const char* b = std::getenv("FACERIG_BOARD_SHAPE"); b && std::string(b) == "flat") {
+      io.board_shape = IntrinsicsOptions::BoardShape::kFlat;
+    }
+    x->intrinsics = CalibrateIntrinsics(x->rig, boards, io);
     std::vector<TargetPhoto> photos;
     Photograph(x->rig, 1501, {0}, {}, x->root / "photos0", &photos);
     (void)WriteParamsJson(x->root / "truth0.json", x->truth);  // for a look by hand
@@ -187,7 +194,7 @@ TEST(RigCalibration, BoardIntrinsicsCalibrateEveryBodyAndBeatTheLensesMarkedFoca
   ASSERT_EQ(ic.bodies.size(), f.rig.cameras.size());
   auto design = DesignCameras(f.rig);
   ASSERT_TRUE(design.ok());
-  std::vector<double> board, lens, z;
+  std::vector<double> board, lens, z, pp;
   for (const auto& b : ic.bodies) {
     const RigCamera& t = f.truth[b.camera.index];
     ASSERT_EQ(b.camera.serial, t.serial);
@@ -196,16 +203,20 @@ TEST(RigCalibration, BoardIntrinsicsCalibrateEveryBodyAndBeatTheLensesMarkedFoca
     board.push_back(std::abs(b.camera.fx / t.fx - 1));
     lens.push_back(std::abs((*design)[b.camera.index].fx * t.width / (*design)[b.camera.index].width / t.fx - 1));
     z.push_back(std::abs(b.camera.fx - t.fx) / b.fx_sd_px);
+    pp.push_back(std::hypot(b.camera.cx - t.cx, b.camera.cy - t.cy));
   }
   std::sort(board.begin(), board.end());
   std::sort(lens.begin(), lens.end());
   std::sort(z.begin(), z.end());
+  std::sort(pp.begin(), pp.end());
   std::fprintf(
       stderr,
-      "board intrinsics at 1/%.0f (%s): %zu bodies, median RMS %.3f px, focal error median %.3f %% max %.3f %% "
-      "(lenses' marked: median %.3f %% max %.3f %%); |error| / the fit's sd: median %.2f, max %.2f; %.1f s\n",
-      1 / Scale(), ic.model.c_str(), ic.bodies.size(), ic.median_rms_px, 100 * board[board.size() / 2],
-      100 * board.back(), 100 * lens[lens.size() / 2], 100 * lens.back(), z[z.size() / 2], z.back(), ic.seconds);
+      "board intrinsics at 1/%.0f (%s, board %s, %.3f mm peak to valley): %zu bodies, median RMS %.3f px, focal "
+      "error median %.3f %% max %.3f %% (lenses' marked: median %.3f %% max %.3f %%); |error| / the fit's sd: "
+      "median %.2f, max %.2f; principal point error median %.2f max %.2f px; %.1f s\n",
+      1 / Scale(), ic.model.c_str(), ic.board.fitted ? "bent" : "flat", ic.board.peak_to_valley_mm, ic.bodies.size(),
+      ic.median_rms_px, 100 * board[board.size() / 2], 100 * board.back(), 100 * lens[lens.size() / 2],
+      100 * lens.back(), z[z.size() / 2], z.back(), pp[pp.size() / 2], pp.back(), ic.seconds);
   EXPECT_LT(board[board.size() / 2], lens[lens.size() / 2]);
 }
 
@@ -353,65 +364,61 @@ TEST(RigCalibration, DISABLED_IntrinsicModelsCompared) {
   }
 }
 
-// A measurement, not a check: Zhang's fit (as CalibrateIntrinsics makes it, both models) on the true
-// projections of the board's corners plus Gaussian noise of sd NOISE px (default 0.04, about the
-// detected corners' error); FLAT=1 without hw_sim's bow, TRUE_SIZE=1 without its print scale.
-// Measured at 1/16 with NOISE=0.001: focal lengths +0.19 % on every body (8-10 sd) with the bow,
-// 0.002 % without it: the bias of the board calibration is the board's bow (a flat-board model),
-// not the photos or the detector; the print scale does nothing, as it should.
+// A measurement, not a check: CalibrateIntrinsicsFromCorners (both models, the board held flat and
+// fitted bent) on the true projections of the board's corners plus Gaussian noise of sd NOISE px
+// (default 0.04, about the detected corners' error); FLAT=1 without hw_sim's bow, TRUE_SIZE=1
+// without its print scale. Measured at 1/16 with NOISE=0.001, flat board: focal lengths +0.19 % on
+// every body (8-10 sd) with the bow, 0.002 % without it: the bias of the flat-board calibration is
+// the board's bow, not the photos or the detector; the print scale does nothing, as it should.
 TEST(RigCalibration, DISABLED_ZhangOnTrueCorners) {
   RigSpec rig = Rig();
   auto truth = TrueCameras(rig, 1501);
-  auto design = DesignCameras(rig);
-  ASSERT_TRUE(design.ok());
   const double noise = std::getenv("NOISE") ? std::atof(std::getenv("NOISE")) : 0.04;
   std::mt19937_64 rng(5);
   std::normal_distribution<double> n01(0, 1);
-  const IntrinsicsBoard& board = rig.intrinsics_board;
-  std::vector<cv::Point3f> grid;
-  for (int r = 0; r < board.rows; ++r)
-    for (int c = 0; c < board.columns; ++c) grid.emplace_back(c * board.square_mm, r * board.square_mm, 0.f);
-  for (int full = 0; full < 2; ++full) {
-    std::vector<double> z, df;
-    double mean_signed = 0;
-    for (const RigCamera& t : truth) {
-      std::vector<std::vector<cv::Point3f>> obj;
-      std::vector<std::vector<cv::Point2f>> img;
-      for (int k = 0; k < 8; ++k) {
-        sim::BoardPlacement pl;
-        if (std::getenv("FLAT")) pl.sag_sd_mm = 0;
-        if (std::getenv("TRUE_SIZE")) pl.scale_sd = 0;
-        sim::BoardScene b(board, t, sim::RigTarget(testing::World().model), k, 1501, pl);
-        Eigen::MatrixXd C = b.Corners();
-        std::vector<cv::Point2f> px;
-        for (int i = 0; i < C.rows(); ++i) {
-          Eigen::Vector2d p;
-          t.Project(C.row(i).transpose(), &p);
-          px.emplace_back(p.x() - 0.5 + noise * n01(rng), p.y() - 0.5 + noise * n01(rng));
-        }
-        obj.push_back(grid);
-        img.push_back(px);
+  std::vector<BodyBoardViews> bodies;
+  for (const RigCamera& t : truth) {
+    BodyBoardViews b{t.serial, t.width, t.height, 8, {}};
+    for (int k = 0; k < 8; ++k) {
+      sim::BoardPlacement pl;
+      if (std::getenv("FLAT")) pl.sag_sd_mm = 0;
+      if (std::getenv("TRUE_SIZE")) pl.scale_sd = 0;
+      sim::BoardScene board(rig.intrinsics_board, t, sim::RigTarget(testing::World().model), k, 1501, pl);
+      Eigen::MatrixXd C = board.Corners();
+      BoardView v;
+      v.shot = k;
+      for (int i = 0; i < C.rows(); ++i) {
+        Eigen::Vector2d p;
+        t.Project(C.row(i).transpose(), &p);
+        v.corners.emplace_back(p.x() + noise * n01(rng), p.y() + noise * n01(rng));
       }
-      const RigCamera& d = (*design)[t.index];
-      const double f0 = d.fx * t.width / d.width;
-      cv::Mat K = (cv::Mat_<double>(3, 3) << f0, 0, 0.5 * t.width - 0.5, 0, f0, 0.5 * t.height - 0.5, 0, 0, 1);
-      cv::Mat dist = cv::Mat::zeros(1, 5, CV_64F), sdi, sde, pv;
-      std::vector<cv::Mat> rv, tv;
-      int flags = cv::CALIB_USE_INTRINSIC_GUESS | cv::CALIB_FIX_K3 | cv::CALIB_FIX_ASPECT_RATIO;
-      if (!full) flags |= cv::CALIB_FIX_PRINCIPAL_POINT | cv::CALIB_ZERO_TANGENT_DIST | cv::CALIB_FIX_K2;
-      cv::calibrateCamera(obj, img, cv::Size(t.width, t.height), K, dist, rv, tv, sdi, sde, pv, flags);
-      const double fx = K.at<double>(0, 0), sd = std::max(sdi.at<double>(0), sdi.at<double>(1));
-      z.push_back(std::abs(fx - t.fx) / sd);
-      df.push_back(std::abs(fx / t.fx - 1));
-      mean_signed += (fx / t.fx - 1) / truth.size();
+      b.views.push_back(std::move(v));
     }
-    std::sort(z.begin(), z.end());
-    std::sort(df.begin(), df.end());
-    std::fprintf(stderr,
-                 "true corners + %.3f px noise, %s: focal error median %.3f %% max %.3f %%, mean signed %.3f %%, "
-                 "|error|/sd median %.2f max %.2f\n",
-                 noise, full ? "full" : "focal-k1", 100 * df[df.size() / 2], 100 * df.back(), 100 * mean_signed,
-                 z[z.size() / 2], z.back());
+    bodies.push_back(std::move(b));
+  }
+  for (auto model : {IntrinsicsOptions::Model::kFocalK1, IntrinsicsOptions::Model::kFull}) {
+    for (auto shape : {IntrinsicsOptions::BoardShape::kFlat, IntrinsicsOptions::BoardShape::kBent}) {
+      IntrinsicsOptions o;
+      o.model = model;
+      o.board_shape = shape;
+      auto ic = CalibrateIntrinsicsFromCorners(rig, bodies, o);
+      ASSERT_TRUE(ic.ok()) << ic.error().ToString();
+      std::vector<double> z, df;
+      double mean_signed = 0;
+      for (const auto& b : ic->bodies) {
+        const RigCamera& t = truth[b.camera.index];
+        z.push_back(std::abs(b.camera.fx - t.fx) / b.fx_sd_px);
+        df.push_back(std::abs(b.camera.fx / t.fx - 1));
+        mean_signed += (b.camera.fx / t.fx - 1) / ic->bodies.size();
+      }
+      std::sort(z.begin(), z.end());
+      std::sort(df.begin(), df.end());
+      std::fprintf(stderr,
+                   "true corners + %.3f px noise, %s, board %s (%.3f mm peak to valley): focal error median %.3f %% "
+                   "max %.3f %%, mean signed %.3f %%, |error|/sd median %.2f max %.2f\n",
+                   noise, ic->model.c_str(), ic->board.fitted ? "bent" : "flat", ic->board.peak_to_valley_mm,
+                   100 * df[df.size() / 2], 100 * df.back(), 100 * mean_signed, z[z.size() / 2], z.back());
+    }
   }
 }
 

@@ -176,6 +176,13 @@ int main(int argc, char** argv) {
                   "(also cx, cy, k2, p1, p2) for photos that resolve them")
       ->transform(CLI::CheckedTransformer(intrinsic_models, CLI::ignore_case))
       ->default_str("focal-k1");
+  const std::map<std::string, IntrinsicsOptions::BoardShape> board_shapes{
+      {"bent", IntrinsicsOptions::BoardShape::kBent}, {"flat", IntrinsicsOptions::BoardShape::kFlat}};
+  cic->add_option("--board-shape", ci.options.board_shape,
+                  "bent: fit the board's surface (one for all bodies) with the intrinsics; flat: hold it flat as "
+                  "printed")
+      ->transform(CLI::CheckedTransformer(board_shapes, CLI::ignore_case))
+      ->default_str("bent");
   SessionArgs se;
   auto* s = app.add_subcommand("session", "reconstruct every expression of a rigd session");
   add_mvs(s, &se.mvs);

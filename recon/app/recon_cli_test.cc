@@ -325,6 +325,9 @@ TEST(ReconCli, BadInputsFailClearly) {
   r = Recon({"calibrate-intrinsics", "--db", (Dir() / "nocal.sqlite").string(), "--min-views", "2"});
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--min-views"), std::string::npos) << r.err;
+  r = Recon({"calibrate-intrinsics", "--db", (Dir() / "nocal.sqlite").string(), "--board-shape", "round"});
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("--board-shape"), std::string::npos) << r.err;
   r = Recon({"frobnicate"});
   EXPECT_NE(r.code, 0);
 }

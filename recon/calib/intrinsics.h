@@ -16,10 +16,20 @@
 //      during the exposure, a corner found on the wrong square) and the fit is redone once.
 //   4. Refused (named in `failed`) with fewer than `min_views` usable views, an RMS over
 //      `max_rms_px`, or a focal length further than `max_focal_deviation` from the lens's.
+// Then, over all bodies at once (`board_shape` kBent, the default):
+//   5. The board is not flat (a print on aluminium composite bows by a few tenths of a mm), and a
+//      flat-board fit turns the bow into focal length (hw_sim's bow, 0.2 mm sd, biased every body's
+//      focal length by about +0.2 %; tests/rig_calibration_test.cc, DISABLED_ZhangOnTrueCorners).
+//      It is one physical board, so one surface is fitted for it, shared by every body's views:
+//        z(u, v) = sum_{2 <= a + b <= 4} c_ab u^a v^b  (mm; 12 coefficients),
+//      u, v the corner's position from the grid's centre over the grid's half width / height (so
+//      |u|, |v| <= 1), z along the board's normal; the plane terms (1, u, v) are the views' poses'.
+//      Ceres jointly over every body's intrinsics (as `model` says), every view's pose (angle-axis,
+//      translation in mm, board from camera) and c, from step 2's fits, minimising the same sum over
+//      all bodies; each body's RMS and standard deviations are then the joint fit's (Ceres's
+//      covariance, scaled by that body's residual variance).
 // The board's square size sets no intrinsic (a planar board's scale trades with its distance), so a
-// print a little off size is harmless; its flatness is not (a bowed board bends the corners' grid,
-// and this flat-board fit does not model it: hw_sim's bow, 0.2 mm sd, biases every body's focal
-// length by about +0.2 %; tests/rig_calibration_test.cc, DISABLED_ZhangOnTrueCorners).
+// print a little off size is harmless.
 // Units: pixels at the photos' size, RigCamera's corner convention (the centre of pixel (0, 0) is
 // (0.5, 0.5): OpenCV's cx, cy + 0.5).
 #pragma once
@@ -51,6 +61,10 @@ struct IntrinsicsOptions {
   //   kFull: fx (= fy), cx, cy, k1, k2, p1, p2 (COLMAP's OPENCV model), for photos that resolve them.
   enum class Model { kFocalK1, kFull };
   Model model = Model::kFocalK1;
+  // The board's surface (step 5): kBent fits its shape with the intrinsics (the default), kFlat holds
+  // it flat as printed (Zhang's model; a flat board, or a single body with few views).
+  enum class BoardShape { kFlat, kBent };
+  BoardShape board_shape = BoardShape::kBent;
   int threads = 0;                    // bodies calibrated at once; 0 = all cores
   Status Check() const;
 };
@@ -73,11 +87,24 @@ struct BodyIntrinsics {
   std::vector<int> dropped;           // shots whose view was dropped by max_view_rms_px
 };
 
+// The board's fitted surface (step 5): z(u, v) in mm, see above.
+struct BoardSurface {
+  bool fitted = false;               // false: held flat (kFlat, or too few bodies)
+  std::vector<double> coefficients;  // 12, in the order of Monomials() (mm)
+  double peak_to_valley_mm = 0;      // of z over the inner corners after removing its best plane
+  int bodies = 0, views = 0;         // the views it was fitted from
+  // The exponents (a, b) of u^a v^b, in coefficient order: (2,0) (1,1) (0,2) (3,0) (2,1) (1,2) (0,3)
+  // (4,0) (3,1) (2,2) (1,3) (0,4).
+  static const std::vector<std::pair<int, int>>& Monomials();
+  double Z(double u, double v) const;  // mm
+};
+
 struct IntrinsicsCalibration {
   std::vector<BodyIntrinsics> bodies;         // calibrated, in rig order
   std::map<std::string, std::string> failed;  // position -> why
   double median_rms_px = 0;
   std::string model;  // "focal-k1" | "full"
+  BoardSurface board;
   double seconds = 0;
   // By serial, for CalibrateOptions::intrinsics.
   std::map<std::string, RigCamera> BySerial() const;
@@ -89,6 +116,22 @@ struct IntrinsicsCalibration {
 // intrinsics_board or when no body calibrates (every failure named).
 Result<IntrinsicsCalibration> CalibrateIntrinsics(const RigSpec& rig, const std::vector<BoardPhoto>& photos,
                                                   const IntrinsicsOptions& options);
+
+// One body's board corners as found in its photos (RigCamera's pixel convention, row by row).
+struct BoardView {
+  int shot = 0;
+  std::vector<Eigen::Vector2d> corners;  // columns x rows
+};
+struct BodyBoardViews {
+  std::string serial;
+  int width = 0, height = 0;  // the photos' size (px)
+  int photos = 0;             // photos of the body given (with or without the board)
+  std::vector<BoardView> views;
+};
+
+// Steps 2-5 on corners already found (CalibrateIntrinsics finds them in the photos); the same errors.
+Result<IntrinsicsCalibration> CalibrateIntrinsicsFromCorners(const RigSpec& rig, std::vector<BodyBoardViews> bodies,
+                                                             const IntrinsicsOptions& options);
 
 // The board's inner corners in one image (grey, row-major `width` x `height`), row by row, in
 // RigCamera's pixel convention; false when the whole board is not found.
