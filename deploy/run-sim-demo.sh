@@ -9,13 +9,13 @@
 # a summary.
 # Landmarks are automatic: a 2D landmark model trained on renders of other synthetic subjects
 # (deploy/train-sim-landmarks.sh, cached in <build-dir>/landmark_model) runs on each capture's photos
-# and is triangulated. Each capture's scan is the simulator's dense truth mesh and the camera
-# calibration the simulator's (recon's explicitly named ablations --scans-from-sim-truth and
-# --calibration-from-sim-truth, recorded in session.json): recon's multi-view stereo (the default of
-# `recon session` without --scans-from-sim-truth) takes about 2 minutes per capture on 2 cores, 40 for
-# the 20 captures, and `recon calibrate` (run here, recorded in the database) does not yet meet its
-# accuracy bars at the sim's 1/16 scale: camera centres about 2 mm off (median) where the issue asks
-# 1 mm (issue #15; README "Rig calibration").
+# and is triangulated. Nothing reads the simulator's truth of this session but `recon eval` (the
+# landmark model is trained on renders of other subjects with theirs): each capture's scan is recon's
+# multi-view stereo of its photos (about 2 minutes a capture on 2 cores, 40 for the 20) through
+# the cameras of `recon calibrate`, which does not yet meet its accuracy bars at the sim's 1/16 scale
+# (camera centres about 3 mm off after a similarity, the median; issue #15, README "Rig calibration"):
+# the cameras agree with each other (0.17 px reprojection), so the scans hold, in the calibration's
+# frame; recon eval compares in the truth's frame through the cameras.
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."
@@ -48,18 +48,16 @@ kill -TERM $RIGD_PID 2>/dev/null; wait $RIGD_PID 2>/dev/null || true
 trap - EXIT
 deploy/train-sim-landmarks.sh "$BUILD" "$BUILD/landmark_model"
 # Each body's intrinsics from its board photos, then the cameras from the target photos with those
-# intrinsics held (COLMAP; both recorded in the database, where `recon session` finds them by
-# default). Not yet accurate enough (see the top), so the session below takes the simulator's cameras
-# through the named ablation.
+# intrinsics held (COLMAP; both recorded in the database, where `recon session` finds them by default).
 "$BUILD/recon/app/recon" calibrate-intrinsics --db "$STATE/rigd.sqlite"
 "$BUILD/recon/app/recon" calibrate --db "$STATE/rigd.sqlite" --intrinsics board
-# The scans and the cameras come from the simulator's truth, through the two named ablation flags (see
-# the top); the landmarks come from the photos.
-"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" --scans-from-sim-truth --calibration-from-sim-truth \
+# Scans by multi-view stereo of each capture's photos, cameras from the calibration above, landmarks
+# from the photos.
+"$BUILD/recon/app/recon" session --db "$STATE/rigd.sqlite" \
   --landmark-model "$BUILD/landmark_model/model.dat" \
   --dpmap-size 1024 --texture-size 1024 --model-dir "$STATE/model" --out "$STATE/recon"
-# Accuracy against the simulator's truth: a table per expression, and $STATE/recon/eval.json. The
-# session above read truth/ only through the flags it names (recorded in session.json).
+# Accuracy against the simulator's truth: a table per expression, and $STATE/recon/eval.json (the
+# only step that reads truth/).
 "$BUILD/recon/app/recon" eval --session-out "$STATE/recon" --db "$STATE/rigd.sqlite"
 # The session's last stage rigged the subject (52 blendshapes) and added it to the bilinear model in
 # $STATE/model; export that model, the TU meshes and (asked for: they are photos of a face) the

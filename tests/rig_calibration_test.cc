@@ -145,6 +145,30 @@ Errors Compare(const std::vector<RigCamera>& est, const std::vector<RigCamera>& 
   return e;
 }
 
+// The board's relief over its inner corners (mm along its normal, each relief's best plane removed):
+// the true one (hw_sim's board of seed 1501) against the fitted surface; returns the rms difference
+// and sets *true_ptv to the true relief's peak to valley.
+double SurfaceError(const RigSpec& rig, const RigCamera& cam, const BoardSurface& fit, double* true_ptv) {
+  const IntrinsicsBoard& board = rig.intrinsics_board;
+  sim::BoardScene scene(board, cam, sim::RigTarget(testing::World().model), 0, 1501);
+  const Eigen::MatrixXd C = scene.Corners();
+  Eigen::MatrixXd A(C.rows(), 3);
+  Eigen::VectorXd zt(C.rows()), zf(C.rows());
+  for (int r = 0; r < board.rows; ++r)
+    for (int c = 0; c < board.columns; ++c) {
+      const int i = r * board.columns + c;
+      const double u = (c - 0.5 * (board.columns - 1)) / (0.5 * (board.columns - 1)),
+                   v = (r - 0.5 * (board.rows - 1)) / (0.5 * (board.rows - 1));
+      A.row(i) << 1, u, v;
+      zt(i) = (scene.R().transpose() * (C.row(i).transpose() - scene.center_mm())).z();
+      zf(i) = fit.Z(u, v);
+    }
+  auto relief = [&](const Eigen::VectorXd& z) -> Eigen::VectorXd { return z - A * A.colPivHouseholderQr().solve(z); };
+  const Eigen::VectorXd t = relief(zt), f = relief(zf);
+  *true_ptv = t.maxCoeff() - t.minCoeff();
+  return std::sqrt((t - f).squaredNorm() / t.size());
+}
+
 // The first calibration of seed 1501's rig, made once for the tests below as an operator makes it:
 // 8 board shots per body (recon calibrate-intrinsics), then placement 0 of the target with those
 // intrinsics held (recon calibrate).
@@ -209,6 +233,10 @@ TEST(RigCalibration, BoardIntrinsicsCalibrateEveryBodyAndBeatTheLensesMarkedFoca
   std::sort(lens.begin(), lens.end());
   std::sort(z.begin(), z.end());
   std::sort(pp.begin(), pp.end());
+  double true_ptv = 0;
+  const double surface_rms = SurfaceError(f.rig, f.truth[0], ic.board, &true_ptv);
+  std::fprintf(stderr, "board surface: fitted %.3f mm peak to valley, true %.3f mm, rms difference %.4f mm\n",
+               ic.board.peak_to_valley_mm, true_ptv, surface_rms);
   std::fprintf(
       stderr,
       "board intrinsics at 1/%.0f (%s, board %s, %.3f mm peak to valley): %zu bodies, median RMS %.3f px, focal "
@@ -413,6 +441,10 @@ TEST(RigCalibration, DISABLED_ZhangOnTrueCorners) {
       }
       std::sort(z.begin(), z.end());
       std::sort(df.begin(), df.end());
+      double true_ptv = 0;
+      const double surface_rms = SurfaceError(rig, truth[0], ic->board, &true_ptv);
+      std::fprintf(stderr, "  board surface vs the true one (%.3f mm peak to valley): rms %.4f mm\n", true_ptv,
+                   surface_rms);
       std::fprintf(stderr,
                    "true corners + %.3f px noise, %s, board %s (%.3f mm peak to valley): focal error median %.3f %% "
                    "max %.3f %%, mean signed %.3f %%, |error|/sd median %.2f max %.2f\n",
@@ -420,6 +452,37 @@ TEST(RigCalibration, DISABLED_ZhangOnTrueCorners) {
                    100 * df[df.size() / 2], 100 * df.back(), 100 * mean_signed, z[z.size() / 2], z.back());
     }
   }
+}
+
+// A measurement, not a check: the rig calibrated from PLACEMENTS target placements (default 3: 0, 2,
+// 3; placement 1 is the moved-camera test's) with the board intrinsics of FirstCalibration, or with
+// the true ones (TRUE_K=1); run with --gtest_also_run_disabled_tests --gtest_filter='*Placements*'.
+TEST(RigCalibration, DISABLED_PlacementsCompared) {
+  const First& f = FirstCalibration();
+  ASSERT_TRUE(f.intrinsics.ok());
+  const int n = std::getenv("PLACEMENTS") ? std::atoi(std::getenv("PLACEMENTS")) : 3;
+  std::vector<int> poses{0};
+  for (int p = 2; static_cast<int>(poses.size()) < n; ++p) poses.push_back(p);
+  std::vector<TargetPhoto> photos;
+  for (const auto& c : f.truth) photos.push_back({c.name, c.serial, f.root / "photos0" / "p0" / ImageName(c), 0});
+  std::vector<int> more(poses.begin() + 1, poses.end());
+  if (!more.empty()) Photograph(f.rig, 1501, more, {}, f.root / "photos_more", &photos);
+  CalibrateOptions o;
+  const bool true_k = std::getenv("TRUE_K") != nullptr;
+  if (true_k) {
+    for (const auto& c : f.truth) o.intrinsics[c.serial] = c;
+  } else {
+    o.intrinsics = f.intrinsics->BySerial();
+  }
+  auto cal = CalibrateRig(f.rig, photos, f.root / fmt::format("cal_placements_{}{}", n, true_k ? "_true_k" : ""), o);
+  ASSERT_TRUE(cal.ok()) << cal.error().ToString();
+  Errors e = Compare(cal->Cameras(), f.truth);
+  std::fprintf(stderr,
+               "%d placements, %s intrinsics: %zu registered, reproj %.3f px, centre median %.2f max %.2f mm (%s), "
+               "rotation median %.3f max %.3f deg (%s), spread over placements %.2f mm, %.0f s\n",
+               n, true_k ? "true" : "board", cal->cameras.size(), cal->median_reproj_px, e.median_center_mm,
+               e.max_center_mm, e.worst_center.c_str(), e.median_rotation_deg, e.max_rotation_deg,
+               e.worst_rotation.c_str(), cal->placement_spread_mm, cal->seconds);
 }
 
 // A measurement, not a check: the true intrinsics held (what a perfect intrinsic calibration would

@@ -186,8 +186,9 @@ RigSpec ReadRigSpec(ConfigReader& r, bool require_gpio) {
     spec.intrinsics_board.columns = static_cast<int>(r.Integer(*b, "columns", {}, 3, 40));
     spec.intrinsics_board.rows = static_cast<int>(r.Integer(*b, "rows", {}, 3, 40));
     spec.intrinsics_board.square_mm = r.Number(*b, "square_mm", {}, 2, 200);
-    if (spec.intrinsics_board.columns == spec.intrinsics_board.rows) {
-      r.Fail(*b, "rows", "a square board has no defined orientation: columns and rows must differ");
+    if ((spec.intrinsics_board.columns + spec.intrinsics_board.rows) % 2 == 0) {
+      // Equal, or both even / both odd: the board then looks the same turned by 180 deg, colours and all.
+      r.Fail(*b, "rows", "the board has no defined orientation: one of columns and rows must be even, the other odd");
     }
   }
   check_line(root, "strobe", spec.strobe, "the rig's");

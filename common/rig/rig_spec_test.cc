@@ -83,5 +83,22 @@ TEST(RigSpecTest, RejectsDuplicatesAndImpossibleWiring) {
   EXPECT_EQ(spec.cameras[0].usb_bus, 1);
 }
 
+// An intrinsics board whose corner counts are both even or both odd looks the same turned by 180 deg
+// (colours included), so the corners' order, and with it the board's fitted surface, is undefined.
+TEST(RigSpecTest, RejectsABoardWithoutOrientation) {
+  for (const char* board :
+       {R"({"columns": 8, "rows": 6, "square_mm": 28})", R"({"columns": 7, "rows": 7, "square_mm": 28})"}) {
+    const std::string text = std::string(R"({"models": {"M": {"width_px": 100, "height_px": 80, "jpeg_mb": 1}},
+      "cameras": [{"serial": "A", "model": "M", "position": "F00"}], "intrinsics_board": )") +
+                             board + "}";
+    auto r = ConfigReader::Parse(text, "board.json");
+    ASSERT_TRUE(r.ok());
+    ReadRigSpec(*r, false);
+    std::string all;
+    for (auto& e : r->errors()) all += e + "\n";
+    EXPECT_NE(all.find("/intrinsics_board/rows: the board has no defined orientation"), std::string::npos) << all;
+  }
+}
+
 }  // namespace
 }  // namespace facerig

@@ -678,9 +678,11 @@ namespace {
 void LogEvalRow(const std::string& name, const TruthError& e, const TruthBars& bars) {
   std::string over;
   for (int l : e.LandmarksOver(bars)) over += fmt::format(" {}:{:.2f}", l, e.landmark_mm(l));
-  Log()->info("{:<14} face mean {:.3f} p95 {:.3f} max {:.3f} | narrow {:.3f} | worst landmark {:2d} {:.2f} mm{}{}",
-              name, e.face_mean_mm, e.face_p95_mm, e.face_max_mm, e.narrow_face_mean_mm, e.worst_landmark,
-              e.landmark_max_mm(), e.Within(bars) ? "" : "  OVER", over.empty() ? "" : " (" + over.substr(1) + ")");
+  Log()->info(
+      "{:<14} face mean {:.3f} p95 {:.3f} max {:.3f} | narrow {:.3f} | rigidly aligned {:.3f} | worst landmark "
+      "{:2d} {:.2f} mm{}{}",
+      name, e.face_mean_mm, e.face_p95_mm, e.face_max_mm, e.narrow_face_mean_mm, e.face_mean_rigid_mm, e.worst_landmark,
+      e.landmark_max_mm(), e.Within(bars) ? "" : "  OVER", over.empty() ? "" : " (" + over.substr(1) + ")");
 }
 
 }  // namespace

@@ -116,6 +116,29 @@ bool FindBoardCorners(const std::vector<uint8_t>& grey, int width, int height, c
     cv::cornerSubPix(img, pts, cv::Size(win, win), cv::Size(-1, -1),
                      cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 50, 0.001));
   }
+  // Orientation: a board of columns x rows inner corners (one even, one odd) looks the same turned by
+  // 180 deg but for its colours: the square outside corner 0 is black as printed (OpenCV's pattern
+  // generator's top-left), the one outside the last corner white. The detector may list the corners
+  // from either end; a shared board surface (step 5) needs them in the print's order.
+  const int n = board.columns * board.rows;
+  // A listing that runs along the rows the other way is the board's mirror image (as if seen from
+  // behind): seen from the front, rows run right and columns down, (x1 - x0) x (x_cols - x0) > 0.
+  const cv::Point2f along = pts[1] - pts[0], down = pts[board.columns] - pts[0];
+  if (along.x * down.y - along.y * down.x < 0) {
+    for (int r = 0; r < board.rows; ++r) {
+      std::reverse(pts.begin() + r * board.columns, pts.begin() + (r + 1) * board.columns);
+    }
+  }
+  auto mean_at = [&](cv::Point2f c) {
+    const int r = std::max(1, static_cast<int>(0.15 * cv::norm(pts[1] - pts[0])));
+    const cv::Rect box(static_cast<int>(c.x) - r, static_cast<int>(c.y) - r, 2 * r + 1, 2 * r + 1);
+    const cv::Rect in = box & cv::Rect(0, 0, img.cols, img.rows);
+    return in.area() > 0 ? cv::mean(img(in))[0] : 128.0;
+  };
+  const cv::Point2f first = pts[0] - 0.5f * (pts[1] - pts[0]) - 0.5f * (pts[board.columns] - pts[0]);
+  const cv::Point2f last =
+      pts[n - 1] + 0.5f * (pts[n - 1] - pts[n - 2]) + 0.5f * (pts[n - 1] - pts[n - 1 - board.columns]);
+  if (mean_at(first) > mean_at(last)) std::reverse(pts.begin(), pts.end());
   corners->clear();
   for (const auto& p : pts) corners->emplace_back(p.x + 0.5, p.y + 0.5);  // OpenCV centre -> corner convention
   return true;

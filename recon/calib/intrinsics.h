@@ -5,7 +5,10 @@
 //   1. Each photo (JPEG) to grey; the board's columns x rows inner corners found by
 //      cv::findChessboardCornersSB (sub-pixel, its ACCURACY mode), else cv::findChessboardCorners, on
 //      a copy at most 1100 px on its long side; on a larger photo they are then refined on the photo
-//      itself (cv::cornerSubPix, a window under half a square). A photo without the whole board (another body's shot,
+//      itself (cv::cornerSubPix, a window under half a square); listed in the print's order whatever
+//      the detector's: row by row as seen from the front, from the end whose outside square is black
+//      (the print's top-left, as OpenCV's pattern generator makes it: with one of columns and rows even
+//      and the other odd the far end's is white). A photo without the whole board (another body's shot,
 //      the board half out of view) is skipped and counted.
 //   2. cv::calibrateCamera on the corners against the board's nominal grid (square_mm; z = 0), from
 //      the lens's marked focal length and the image centre, in the parameters COLMAP's OPENCV camera

@@ -18,10 +18,11 @@
 //      distance (the sphere's depth is small against 1 m through 85 mm and 50 mm lenses), so the
 //      intrinsics are held, and their error sets the centres'. Measured on the sim rig (seed 1501, one
 //      placement) against the truth after a similarity, centres median / worst: at 1/16, 4.45 / 13 mm
-//      with the lenses' marked focal lengths, 3.3 / 9.1 mm with board intrinsics (focal length + k1),
-//      1.8 / 8.3 mm with the true intrinsics; at 1/4, 3.5 / 13.7 mm with the marked ones, 0.41 / 1.18
-//      mm with board intrinsics (full model; rotations 0.076 / 0.21 deg), 0.31 / 0.90 mm with the true
-//      ones. Refining focal length here made it worse (1 placement: 22 mm median; 3 placements 40 mm
+//      with the lenses' marked focal lengths, 3.2 / 9.4 mm with board intrinsics (focal length + k1,
+//      the board's surface fitted), 1.8 / 9.6 mm with the true intrinsics; at 1/4, 3.5 / 13.7 mm with
+//      the marked ones, 0.43 / 1.11 mm with board intrinsics (full model, the board's surface fitted;
+//      rotations 0.041 / 0.15 deg), 0.31 / 0.90 mm with the true ones (0.019 / 0.058 deg).
+//      Refining focal length here made it worse (1 placement: 22 mm median; 3 placements 40 mm
 //      apart: 8.2 mm median), as did principal point and distortion (k2 of -560).
 //   4. The gauge. COLMAP's frame and unit are arbitrary. The rig frame comes from the nominal design:
 //      the similarity that maps the calibrated camera centres onto the design's (robust: cameras off

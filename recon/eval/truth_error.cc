@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 
@@ -32,6 +33,7 @@ nlohmann::json TruthError::ToJson(const TruthBars& bars) const {
           {"face_p95_mm", face_p95_mm},
           {"face_max_mm", face_max_mm},
           {"narrow_face_mean_mm", narrow_face_mean_mm},
+          {"face_mean_rigid_mm", face_mean_rigid_mm},
           {"landmark_mm", lm},
           {"landmark_max_mm", landmark_max_mm()},
           {"worst_landmark", worst_landmark},
@@ -67,6 +69,18 @@ Result<TruthError> CompareToTruth(const Template& tmpl, const Eigen::MatrixXd& t
     }
   }
   if (face.empty()) return MakeError(ErrorCode::kInternal, "template has no face region");
+  {
+    Eigen::Matrix3Xd src(3, face.size()), dst(3, face.size());
+    int k = 0;
+    for (int i = 0; i < nv; ++i) {
+      if (!tmpl.InFace(i)) continue;
+      src.col(k) = tu.row(i).transpose();
+      dst.col(k++) = truth.row(i).transpose();
+    }
+    const Eigen::Matrix4d T = Eigen::umeyama(src, dst, false);
+    const Eigen::Matrix3Xd moved = (T.topLeftCorner<3, 3>() * src).colwise() + T.topRightCorner<3, 1>();
+    r.face_mean_rigid_mm = (moved - dst).colwise().norm().mean();
+  }
   for (double e : face) r.face_mean_mm += e / face.size();
   r.narrow_face_mean_mm = n_narrow ? narrow / n_narrow : 0;
   std::sort(face.begin(), face.end());

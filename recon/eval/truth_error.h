@@ -6,6 +6,10 @@
 //   face_*:        over the face region (Template::InFace: narrow face + rest of the face, ICT 0..9408)
 //   narrow_face_*: over ICT 0..6705 (eyes, nose, mouth, cheeks)
 //   landmark_mm:   e at the 68 landmark vertices (Multi-PIE order), #68
+//   face_mean_rigid_mm: the face mean after the rigid motion of the TU face onto the truth's that
+//                  minimises the squared errors (Umeyama, no scale): the shape's error without the
+//                  frame's. A diagnostic, not a bar: a scan reconstructed through calibrated cameras
+//                  is in the calibration's frame, whose error is the cameras'.
 // The bars (TruthBars) are face mean <= 0.5 mm and every landmark <= 2 mm.
 #pragma once
 
@@ -28,7 +32,8 @@ struct TruthBars {
 struct TruthError {
   double face_mean_mm = 0, face_p95_mm = 0, face_max_mm = 0;
   double narrow_face_mean_mm = 0;
-  Eigen::VectorXd landmark_mm;  // #68
+  double face_mean_rigid_mm = 0;  // see above
+  Eigen::VectorXd landmark_mm;    // #68
   int worst_landmark = -1;      // index 0..67 of the largest landmark error
   double landmark_max_mm() const { return worst_landmark < 0 ? 0 : landmark_mm(worst_landmark); }
   // Landmarks over bars.landmark_mm, and whether the face mean and every landmark are within the bars.

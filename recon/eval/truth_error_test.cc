@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 
 #include "recon/testing/skin_template.h"
@@ -47,6 +48,21 @@ TEST(TruthError, KnownOffsets) {
   EXPECT_EQ(j["landmark_mm"].size(), 68u);
   EXPECT_EQ(j["landmarks_over_bar"], nlohmann::json::array({64}));
   EXPECT_FALSE(j["within_bars"].get<bool>());
+}
+
+// A TU mesh that is the truth moved rigidly (1 deg about an axis 100 mm off, 2 mm along y): the face
+// mean is the motion's, the rigidly aligned one nothing.
+TEST(TruthError, RigidlyAlignedMeanTakesOutTheFrame) {
+  const Template& t = Tmpl();
+  const Eigen::MatrixXd truth = t.mesh.V;
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d(0.3, 1, 0.2).normalized()).toRotationMatrix();
+  const Eigen::RowVector3d pivot(100, 0, 0), shift(0, 2, 0);
+  Eigen::MatrixXd tu = ((truth.rowwise() - pivot) * R.transpose()).rowwise() + (pivot + shift);
+  auto e = CompareToTruth(t, tu, truth);
+  ASSERT_TRUE(e.ok()) << e.error().ToString();
+  EXPECT_GT(e->face_mean_mm, 1.0);
+  EXPECT_LT(e->face_mean_rigid_mm, 1e-6);
+  EXPECT_EQ(e->ToJson(TruthBars{})["face_mean_rigid_mm"].get<double>(), e->face_mean_rigid_mm);
 }
 
 TEST(TruthError, BadInputs) {

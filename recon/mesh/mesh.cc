@@ -179,6 +179,41 @@ Result<Mesh> ReadMesh(const fs::path& path, const ReadOptions& o, ReadInfo* info
       ++k;
     }
   }
+  if (o.drop_non_finite && !m.V.allFinite()) {
+    std::vector<int> remap(m.V.rows(), -1);
+    int n = 0;
+    for (int i = 0; i < m.V.rows(); ++i) {
+      if (m.V.row(i).allFinite()) remap[i] = n++;
+    }
+    Mesh kept;
+    kept.V.resize(n, 3);
+    for (int i = 0; i < m.V.rows(); ++i) {
+      if (remap[i] >= 0) kept.V.row(remap[i]) = m.V.row(i);
+    }
+    std::vector<int> faces;
+    for (int f = 0; f < m.F.rows(); ++f) {
+      if (remap[m.F(f, 0)] >= 0 && remap[m.F(f, 1)] >= 0 && remap[m.F(f, 2)] >= 0) faces.push_back(f);
+    }
+    kept.F.resize(static_cast<int>(faces.size()), 3);
+    if (uv) {
+      kept.FUV.resize(kept.F.rows(), 3);
+      kept.UV.resize(kept.F.rows() * 3, 2);
+    }
+    for (int k = 0; k < static_cast<int>(faces.size()); ++k) {
+      for (int c = 0; c < 3; ++c) {
+        kept.F(k, c) = remap[m.F(faces[k], c)];
+        if (uv) {
+          kept.UV.row(3 * k + c) = m.UV.row(m.FUV(faces[k], c));
+          kept.FUV(k, c) = 3 * k + c;
+        }
+      }
+    }
+    info.dropped_non_finite = static_cast<int>(m.V.rows()) - n;
+    Logger("recon.mesh")
+        ->warn("{}: {} vertices with a NaN or infinite coordinate dropped, with {} faces", path.string(),
+               info.dropped_non_finite, m.F.rows() - kept.F.rows());
+    m = std::move(kept);
+  }
   FR_RETURN_IF_ERROR(CheckMesh(m, path.string()));
   double diag = BoxDiagonal(m.V);
   info.unit = o.unit == LengthUnit::kAuto ? GuessUnit(diag) : o.unit;

@@ -35,6 +35,10 @@ struct ReadOptions {
   // fans do not join is split, a face on an edge shared by 3+ faces is dropped (counted in ReadInfo and
   // logged). strict_manifold refuses the file instead.
   bool strict_manifold = false;
+  // A vertex with a NaN or infinite coordinate is refused (an error naming it) unless this is set: then
+  // it is dropped with its faces, counted in ReadInfo and logged (COLMAP's poisson_mesher writes the
+  // odd one from a sparse region of the octree).
+  bool drop_non_finite = false;
 };
 
 struct ReadInfo {
@@ -42,6 +46,7 @@ struct ReadInfo {
   double scale_to_mm = 1;
   int split_vertices = 0;                     // non-manifold vertices split (repair)
   int dropped_faces = 0;                      // non-manifold faces dropped (repair)
+  int dropped_non_finite = 0;                 // vertices with a NaN or infinite coordinate dropped (drop_non_finite)
 };
 
 // Reads `path` (.ply or .obj). Errors: unreadable or unknown format, no faces, NaN/Inf coordinates,

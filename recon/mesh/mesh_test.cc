@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 
@@ -93,6 +94,31 @@ TEST(Mesh, BadInputGetsClearErrors) {
   auto nan = ReadMesh(Dir() / "nan.obj");
   ASSERT_FALSE(nan.ok());
   EXPECT_NE(nan.error().message.find("NaN"), std::string::npos) << nan.error().message;
+  // With drop_non_finite (recon mvs, on COLMAP's Poisson output, a binary PLY) the vertex goes with
+  // its face.
+  {
+    std::string ply =
+        "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n";
+    const float xyz[12] = {0, 0, 0, std::nanf(""), 0, 0, 0, 100, 0, 100, 100, 0};
+    ply.append(reinterpret_cast<const char*>(xyz), sizeof(xyz));
+    for (const std::array<int32_t, 3>& f : {std::array<int32_t, 3>{0, 1, 2}, std::array<int32_t, 3>{0, 2, 3}}) {
+      ply.push_back(3);
+      ply.append(reinterpret_cast<const char*>(f.data()), 12);
+    }
+    ASSERT_TRUE(AtomicWriteFile(Dir() / "nan_bin.ply", ply).ok());
+  }
+  EXPECT_NE(ReadMesh(Dir() / "nan_bin.ply").error().message.find("NaN"), std::string::npos);
+  ReadOptions drop;
+  drop.drop_non_finite = true;
+  ReadInfo dinfo;
+  auto dropped = ReadMesh(Dir() / "nan_bin.ply", drop, &dinfo);
+  ASSERT_TRUE(dropped.ok()) << dropped.error().ToString();
+  EXPECT_EQ(dinfo.dropped_non_finite, 1);
+  ASSERT_EQ(dropped->V.rows(), 3);
+  ASSERT_EQ(dropped->F.rows(), 1);
+  EXPECT_TRUE(dropped->V.allFinite());
+  EXPECT_EQ(dropped->V.row(dropped->F(0, 2)), Eigen::RowVector3d(100, 100, 0));
   // A binary PLY with a NaN coordinate is read and refused by the checks.
   Mesh bad = Sphere(100);
   bad.V(5, 1) = std::nan("");

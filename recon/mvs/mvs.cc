@@ -190,6 +190,7 @@ nlohmann::json MvsReport::ToJson() const {
           {"tracks", tracks},
           {"fused_points", fused_points},
           {"poisson_vertices", poisson_vertices},
+          {"poisson_non_finite_dropped", poisson_non_finite},
           {"scan_vertices", scan_vertices},
           {"scan_faces", scan_faces},
           {"views", v}};
@@ -387,10 +388,13 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
                                                 ws / "logs/poisson_mesher.log"));
   ReadOptions ro;
   ro.unit = LengthUnit::kMillimetre;
-  auto poisson = ReadMesh(ws / "meshed-poisson.ply", ro);
+  ro.drop_non_finite = true;  // poisson_mesher writes the odd NaN vertex (seen on 1 of 20 sim captures)
+  ReadInfo pinfo;
+  auto poisson = ReadMesh(ws / "meshed-poisson.ply", ro, &pinfo);
   if (!poisson.ok())
     return poisson.error().WithContext("mvs: colmap poisson_mesher output (log " + mesh.log.string() + ")");
   rep.poisson_vertices = int(poisson->V.rows());
+  rep.poisson_non_finite = pinfo.dropped_non_finite;
   Stopwatch t1;
   *scan = CropToPoints(*poisson, fused, o.crop_distance_mm);
   rep.mesh_seconds = mesh.seconds + t1.s();

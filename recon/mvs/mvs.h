@@ -61,6 +61,7 @@ struct MvsReport {
   double undistort_seconds = 0, depth_seconds = 0, fusion_seconds = 0, mesh_seconds = 0;
   size_t tracks = 0, fused_points = 0;
   int poisson_vertices = 0, scan_vertices = 0, scan_faces = 0;
+  int poisson_non_finite = 0;  // vertices of poisson_mesher's output with a NaN / infinite coordinate (dropped)
   std::vector<MvsViewReport> views;
   nlohmann::json ToJson() const;
 };
