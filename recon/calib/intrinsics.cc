@@ -407,6 +407,16 @@ void FitBoardSurface(const IntrinsicsBoard& board, const IntrinsicsOptions& o, c
           summary.IsSolutionUsable() ? "converged" : summary.message);
 }
 
+// What both entry points refuse before any work: bad options, a rig file without the board.
+Status CheckInputs(const RigSpec& rig, const IntrinsicsOptions& o) {
+  FR_RETURN_IF_ERROR(o.Check());
+  if (rig.intrinsics_board.columns <= 0) {
+    return MakeError(ErrorCode::kFailedPrecondition,
+                     "calibrate-intrinsics: the rig file has no \"intrinsics_board\" (columns, rows, square_mm)");
+  }
+  return OkStatus();
+}
+
 }  // namespace
 
 const std::vector<std::pair<int, int>>& BoardSurface::Monomials() {
@@ -426,12 +436,8 @@ double BoardSurface::Z(double u, double v) const {
 
 Result<IntrinsicsCalibration> CalibrateIntrinsicsFromCorners(const RigSpec& rig, std::vector<BodyBoardViews> bodies,
                                                              const IntrinsicsOptions& o) {
-  FR_RETURN_IF_ERROR(o.Check());
+  FR_RETURN_IF_ERROR(CheckInputs(rig, o));
   const IntrinsicsBoard& board = rig.intrinsics_board;
-  if (board.columns <= 0) {
-    return MakeError(ErrorCode::kFailedPrecondition,
-                     "calibrate-intrinsics: the rig file has no \"intrinsics_board\" (columns, rows, square_mm)");
-  }
   Stopwatch total;
   const size_t n_corners = static_cast<size_t>(board.columns) * board.rows;
   std::vector<BodyFit> fits(bodies.size());
@@ -520,11 +526,7 @@ Result<IntrinsicsCalibration> CalibrateIntrinsicsFromCorners(const RigSpec& rig,
 
 Result<IntrinsicsCalibration> CalibrateIntrinsics(const RigSpec& rig, const std::vector<BoardPhoto>& photos,
                                                   const IntrinsicsOptions& o) {
-  FR_RETURN_IF_ERROR(o.Check());
-  if (rig.intrinsics_board.columns <= 0) {
-    return MakeError(ErrorCode::kFailedPrecondition,
-                     "calibrate-intrinsics: the rig file has no \"intrinsics_board\" (columns, rows, square_mm)");
-  }
+  FR_RETURN_IF_ERROR(CheckInputs(rig, o));
   Stopwatch total;
   std::map<std::string, std::vector<const BoardPhoto*>> by_serial;
   for (const auto& p : photos) {
