@@ -114,7 +114,8 @@ int main(int argc, char** argv) {
     c->add_option("--pm-sources", m->patch_match.num_sources, "source views per view")->capture_default_str();
     c->add_option("--pm-scene-radius-mm", m->patch_match.scene_radius_mm, "depth range about the rig centre (mm)")
         ->capture_default_str();
-    c->add_option("--poisson-depth", m->poisson_depth, "Poisson octree depth")->capture_default_str();
+    c->add_option("--poisson-depth", m->poisson_depth, "Poisson octree depth (0 = from the photos' pixel footprint)")
+        ->capture_default_str();
     c->add_option("--poisson-trim", m->poisson_trim, "Poisson density trim")->capture_default_str();
   };
   MvsArgs mv;

@@ -3,8 +3,11 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
+#include <limits>
 #include <numeric>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -165,7 +168,11 @@ Status MvsOptions::Check() const {
   if (fusion_min_pixels < 1) return bad("fusion_min_pixels must be >= 1");
   if (!(fusion_max_reproj_px > 0) || !(fusion_max_depth_error > 0) || !(fusion_max_normal_deg > 0))
     return bad("fusion thresholds must be > 0");
-  if (poisson_depth < 5 || poisson_depth > 16) return bad("poisson_depth must be in [5, 16]");
+  if (poisson_depth != 0 && (poisson_depth < 5 || poisson_depth > 16))
+    return bad("poisson_depth must be 0 (from the sampling) or in [5, 16]");
+  if (!(poisson_cell_px > 0)) return bad("poisson_cell_px must be > 0");
+  if (poisson_min_depth < 5 || poisson_max_depth > 16 || poisson_min_depth > poisson_max_depth)
+    return bad("poisson_min_depth / poisson_max_depth must satisfy 5 <= min <= max <= 16");
   if (!(poisson_trim >= 0)) return bad("poisson_trim must be >= 0");
   if (!(crop_distance_mm > 0)) return bad("crop_distance_mm must be > 0");
   return OkStatus();
@@ -189,6 +196,9 @@ nlohmann::json MvsReport::ToJson() const {
             {"mesh", mesh_seconds}}},
           {"tracks", tracks},
           {"fused_points", fused_points},
+          {"poisson_depth", poisson_depth},
+          {"poisson_cell_mm", poisson_cell_mm},
+          {"footprint_mm", footprint_mm},
           {"poisson_vertices", poisson_vertices},
           {"poisson_non_finite_dropped", poisson_non_finite},
           {"scan_vertices", scan_vertices},
@@ -254,6 +264,35 @@ Result<std::vector<FusedPoint>> ReadFusedPly(const fs::path& path) {
     return MakeError(ErrorCode::kCorrupt, path.string() + ": unsupported PLY format " + format);
   }
   return out;
+}
+
+int AutoPoissonDepth(const std::vector<FusedPoint>& points, const std::vector<RigCamera>& cameras, const MvsOptions& o,
+                     double* cell_mm, double* footprint_mm) {
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::max()), hi = -lo,
+                  centroid = Eigen::Vector3d::Zero();
+  for (const auto& p : points) {
+    Eigen::Vector3d x = p.X.cast<double>();
+    lo = lo.cwiseMin(x);
+    hi = hi.cwiseMax(x);
+    centroid += x;
+  }
+  if (!points.empty()) centroid /= double(points.size());
+  std::vector<double> fp;
+  for (const auto& c : cameras)
+    if (c.fx > 0) fp.push_back((c.Center() - centroid).norm() / c.fx);
+  double footprint = 0;
+  if (!fp.empty()) {
+    const size_t k = fp.size() / 10;  // the finest tenth of the views (robust to one odd camera)
+    std::nth_element(fp.begin(), fp.begin() + k, fp.end());
+    footprint = fp[k];
+  }
+  const double box = points.empty() ? 0 : 1.1 * (hi - lo).maxCoeff();
+  int depth = o.poisson_min_depth;
+  if (footprint > 0)
+    while (depth < o.poisson_max_depth && box / std::ldexp(1.0, depth) > o.poisson_cell_px * footprint) ++depth;
+  if (cell_mm) *cell_mm = box / std::ldexp(1.0, depth);
+  if (footprint_mm) *footprint_mm = footprint;
+  return depth;
 }
 
 Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, const MvsOptions& o, Mesh* scan,
@@ -379,11 +418,19 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
                      fmt::format("mvs: colmap stereo_fusion fused no point from {} depth maps ({} tracks); see {}", n,
                                  rep.tracks, fusion.log.string()));
   if (progress) progress("mesh", 0, 1);
+  {
+    double cell = 0;
+    int auto_depth = AutoPoissonDepth(fused, cams, o, &cell, &rep.footprint_mm);
+    rep.poisson_depth = o.poisson_depth > 0 ? o.poisson_depth : auto_depth;
+    rep.poisson_cell_mm = cell * std::ldexp(1.0, auto_depth - rep.poisson_depth);
+    spdlog::info("mvs: Poisson octree depth {} (cell {:.3f} mm; pixel footprint {:.3f} mm{})", rep.poisson_depth,
+                 rep.poisson_cell_mm, rep.footprint_mm, o.poisson_depth > 0 ? ", --poisson-depth" : "");
+  }
   FR_ASSIGN_OR_RETURN(ColmapRun mesh, RunColmap(o.colmap,
                                                 {"poisson_mesher",
                                                  {"--input_path", (ws / "fused.ply").string(), "--output_path",
                                                   (ws / "meshed-poisson.ply").string(), "--PoissonMeshing.depth",
-                                                  std::to_string(o.poisson_depth), "--PoissonMeshing.trim",
+                                                  std::to_string(rep.poisson_depth), "--PoissonMeshing.trim",
                                                   Num(o.poisson_trim), "--PoissonMeshing.num_threads", threads}},
                                                 ws / "logs/poisson_mesher.log"));
   ReadOptions ro;

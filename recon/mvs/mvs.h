@@ -38,7 +38,15 @@ struct MvsOptions {
   double fusion_max_reproj_px = 2.0;     // StereoFusion.max_reproj_error, px
   double fusion_max_depth_error = 0.01;  // StereoFusion.max_depth_error, relative
   double fusion_max_normal_deg = 10;     // StereoFusion.max_normal_error, deg
-  int poisson_depth = 10;                // PoissonMeshing.depth (octree depth)
+  // PoissonMeshing.depth (octree depth); 0 = from the sampling: the smallest depth whose octree cell
+  // (1.1 x the fused points' bounding cube / 2^depth, PoissonRecon's box) is at most poisson_cell_px
+  // pixel footprints (a view's distance to the points' centroid / its focal length, at the finest
+  // tenth of the views: the long lenses that resolve the most), within [poisson_min_depth,
+  // poisson_max_depth]. A finer cell than the photos resolve only costs time (4x per level) and
+  // meshes the fusion's noise.
+  int poisson_depth = 0;
+  double poisson_cell_px = 1.0;                       // target octree cell, in pixel footprints (auto depth)
+  int poisson_min_depth = 7, poisson_max_depth = 13;  // the auto depth's range
   double poisson_trim = 5;               // PoissonMeshing.trim (density below which the surface is cut)
   double crop_distance_mm = 4.0;         // Poisson faces farther than this from every fused point go
   int threads = 0;                       // 0 = all cores (patch match and COLMAP)
@@ -60,6 +68,9 @@ struct MvsReport {
   int width = 0, height = 0;  // of the largest view
   double undistort_seconds = 0, depth_seconds = 0, fusion_seconds = 0, mesh_seconds = 0;
   size_t tracks = 0, fused_points = 0;
+  int poisson_depth = 0;       // the octree depth used
+  double poisson_cell_mm = 0;  // its cell: 1.1 x the fused points' bounding cube / 2^depth
+  double footprint_mm = 0;     // finest tenth over the views of distance to the fused centroid / focal length
   int poisson_vertices = 0, scan_vertices = 0, scan_faces = 0;
   int poisson_non_finite = 0;  // vertices of poisson_mesher's output with a NaN / infinite coordinate (dropped)
   std::vector<MvsViewReport> views;
@@ -71,6 +82,11 @@ struct FusedPoint {
   Eigen::Vector3f X, normal;
   uint8_t rgb[3];
 };
+
+// The octree depth MvsOptions::poisson_depth = 0 picks (see there) for `points` seen by `cameras`;
+// `cell_mm` and `footprint_mm` (optional) get the cell and the pixel footprint (finest tenth of the views), in mm.
+int AutoPoissonDepth(const std::vector<FusedPoint>& points, const std::vector<RigCamera>& cameras, const MvsOptions& o,
+                     double* cell_mm = nullptr, double* footprint_mm = nullptr);
 // Reads COLMAP's fused.ply (binary little-endian or ascii; x y z nx ny nz red green blue).
 Result<std::vector<FusedPoint>> ReadFusedPly(const std::filesystem::path& path);
 

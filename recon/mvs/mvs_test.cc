@@ -1,5 +1,7 @@
 // Unit tests of recon/mvs: COLMAP's map format, the sparse text model, PatchMatch on an analytic
 // scene (a textured sphere seen by five pinhole cameras) and the geometric filter.
+#include "recon/mvs/mvs.h"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -265,6 +267,40 @@ TEST(PatchMatch, OptionsAreChecked) {
   o = {};
   o.window_step = 9;
   EXPECT_NE(o.Check().error().message.find("window_step"), std::string::npos);
+}
+
+TEST(MvsOptions, AutoPoissonDepthMatchesTheCellToThePixelFootprint) {
+  // Points filling a 200 mm cube; the PoissonRecon box is 1.1 x 200 = 220 mm. Two cameras 500 mm from
+  // the centroid: with fx 1000 the footprint is 0.5 mm, so the cell must be <= 0.5 mm: 220 / 2^9 =
+  // 0.43 mm (2^8 gives 0.86). With fx 250 (2 mm) 220 / 2^7 = 1.72 mm.
+  std::vector<FusedPoint> pts(2);
+  pts[0].X = Eigen::Vector3f(-100, -100, -100);
+  pts[1].X = Eigen::Vector3f(100, 100, 100);
+  RigCamera a = Camera(0, 0);
+  std::vector<RigCamera> cams(2, a);
+  for (auto& c : cams) {
+    c.R.setIdentity();
+    c.t = Eigen::Vector3d(0, 0, 500);
+    c.fx = c.fy = 1000;
+  }
+  MvsOptions o;
+  double cell = 0, fp = 0;
+  EXPECT_EQ(AutoPoissonDepth(pts, cams, o, &cell, &fp), 9);
+  EXPECT_NEAR(fp, 0.5, 1e-9);
+  EXPECT_NEAR(cell, 220.0 / 512, 1e-9);
+  for (auto& c : cams) c.fx = c.fy = 250;
+  EXPECT_EQ(AutoPoissonDepth(pts, cams, o, &cell, &fp), 7);
+  o.poisson_cell_px = 0.5;  // half a footprint: one level finer
+  EXPECT_EQ(AutoPoissonDepth(pts, cams, o), 8);
+  o.poisson_max_depth = 7;  // the range caps it
+  EXPECT_EQ(AutoPoissonDepth(pts, cams, o), 7);
+  o = {};
+  o.poisson_depth = 4;
+  EXPECT_NE(o.Check().error().message.find("poisson_depth"), std::string::npos);
+  o.poisson_depth = 0;
+  o.poisson_min_depth = 12;
+  o.poisson_max_depth = 10;
+  EXPECT_NE(o.Check().error().message.find("poisson_min_depth"), std::string::npos);
 }
 
 TEST(DenseModel, WritesTracksBothWaysAndRefusesDistortedCameras) {
