@@ -4,14 +4,14 @@
 # its Unix and TCP sockets: token, subscribe, worker pools, replies; ~300 inputs/s). Run by
 # deploy/run-tests.sh after the tests; a crash fails the run and leaves the input in
 # <build-dir>/fuzz-artifacts/.
-# Usage: deploy/run-fuzz.sh [build-dir] [seconds]      (the fuzz build goes to <build-dir>/fuzz;
-#        each target gets the seconds, protocol_fuzz half of them)
+# Usage: deploy/run-fuzz.sh [build-dir] [seconds]      (built in <build-dir>/sanitize, the tree
+#        deploy/run-sanitizers.sh uses next, with ASan + UBSan throughout; each target gets the
+#        seconds, protocol_fuzz half of them)
 set -eu
 cd "$(dirname "$0")/.."
 BUILD="${1:-build}"
 SECONDS_BUDGET="${2:-60}"
-FUZZ="$BUILD/fuzz"
-CC=clang CXX=clang++ cmake -S . -B "$FUZZ" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFACERIG_FUZZ=ON >/dev/null
+FUZZ="$(deploy/configure-sanitize.sh "$BUILD")"
 ninja -C "$FUZZ" protocol_fuzz control_server_fuzz
 mkdir -p "$BUILD/fuzz-artifacts"
 for target in protocol_fuzz control_server_fuzz; do

@@ -11,9 +11,7 @@
 set -eu
 cd "$(dirname "$0")/.."
 BUILD="${1:-build}"
-SAN="$BUILD/sanitize"
-CC=clang CXX=clang++ cmake -S . -B "$SAN" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
-  -DFACERIG_SANITIZE=ON -DFACERIG_WERROR=ON -DFACERIG_BUILD_BENCHMARKS=OFF >/dev/null
+SAN="$(deploy/configure-sanitize.sh "$BUILD")"  # the tree deploy/run-fuzz.sh built its targets in
 ninja -C "$SAN" rigd/all common/all daemon_test faults_test
 # fast_unwind_on_malloc=0: the leaks suppressed in lsan.supp are allocated in modules libgphoto2 has
 # unloaded, which the frame-pointer unwinder cannot walk past, so the frames naming them would be lost.

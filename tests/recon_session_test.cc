@@ -4,6 +4,8 @@
 // result back against the captures' truth. The scans and cameras come from the simulator through the
 // two named ablations (the same as the demo: multi-view stereo and rig calibration are tested in
 // mvs_scan_test and rig_calibration_test); the landmarks from the truth (--oracle-landmarks).
+#include <algorithm>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "recon/mesh/mesh.h"
@@ -89,6 +91,67 @@ TEST(ReconSession, ReconstructsTheSessionAndEvalReadsItBack) {
     std::printf("%s: face mean %.3f mm, worst landmark %.2f mm\n", e.c_str(), mean,
                 row["landmark_max_mm"].get<double>());
   }
+  // Resuming (recon/session/stage_ledger.h). The same command again: every stage is skipped, nothing
+  // is rewritten.
+  const std::vector<std::string> args = {"session",
+                                         "--db",
+                                         db,
+                                         "--scans-from-sim-truth",
+                                         "--calibration-from-sim-truth",
+                                         "--oracle-landmarks",
+                                         "--dpmap-size",
+                                         "256",
+                                         "--texture-size",
+                                         "256",
+                                         "--no-rig",
+                                         "--out",
+                                         out.string()};
+  const auto tu_time = fs::last_write_time(out / "neutral" / "tu.obj");
+  r = facerig::testing::RunChild(FACERIG_RECON_BIN, args, log);
+  ASSERT_EQ(r.code, 0) << r.output;
+  sj = ReadJson(out / "session.json");
+  EXPECT_EQ(sj["stages_run"], 0) << sj.dump(1);
+  EXPECT_EQ(sj["stages_skipped"], 6) << sj.dump(1);  // register, dpmap, texture of two expressions
+  EXPECT_EQ(fs::last_write_time(out / "neutral" / "tu.obj"), tu_time);
+  auto stages_of = [&](const json& j, const std::string& e) {
+    std::map<std::string, json> m;
+    for (const auto& row : j["expressions"])
+      if (row["expression"] == e)
+        for (const auto& st : row["stages"]) m[st["stage"].get<std::string>()] = st;
+    return m;
+  };
+  // A damaged output: its stage runs again (and only the stages whose inputs it changes after it).
+  {
+    std::ofstream f(out / "smile" / "tu.obj", std::ios::app);
+    f << "# damaged\n";
+  }
+  r = facerig::testing::RunChild(FACERIG_RECON_BIN, args, log);
+  ASSERT_EQ(r.code, 0) << r.output;
+  sj = ReadJson(out / "session.json");
+  auto smile = stages_of(sj, "smile"), neutral = stages_of(sj, "neutral");
+  EXPECT_FALSE(smile["register"]["skipped"].get<bool>());
+  EXPECT_EQ(smile["register"]["why"], "tu.obj changed");
+  for (const char* st : {"register", "dpmap", "texture"}) EXPECT_TRUE(neutral[st]["skipped"].get<bool>()) << st;
+  EXPECT_EQ(recon::ReadMesh(out / "smile" / "tu.obj", {})->V.rows(), tmpl->num_vertices());
+  // An option of one stage: that stage runs again, for every expression, and says why.
+  std::vector<std::string> smaller = args;
+  smaller[std::find(smaller.begin(), smaller.end(), "--dpmap-size") - smaller.begin() + 1] = "128";
+  r = facerig::testing::RunChild(FACERIG_RECON_BIN, smaller, log);
+  ASSERT_EQ(r.code, 0) << r.output;
+  sj = ReadJson(out / "session.json");
+  EXPECT_EQ(sj["stages_run"], 2) << sj.dump(1);
+  for (const std::string& e : expressions) {
+    auto st = stages_of(sj, e);
+    EXPECT_EQ(st["dpmap"]["why"], "inputs changed: size") << e;
+    EXPECT_TRUE(st["register"]["skipped"].get<bool>() && st["texture"]["skipped"].get<bool>()) << e;
+    EXPECT_EQ(ReadJson(out / e / "dpmap.json")["size"], 128) << e;
+  }
+  // --no-resume runs everything.
+  smaller.push_back("--no-resume");
+  r = facerig::testing::RunChild(FACERIG_RECON_BIN, smaller, log);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(ReadJson(out / "session.json")["stages_run"], 6);
+
   // A session folder that is not one is refused with the option named.
   r = facerig::testing::RunChild(FACERIG_RECON_BIN, {"eval", "--session-out", rig.dir.string(), "--db", db}, log);
   EXPECT_NE(r.code, 0);

@@ -238,19 +238,4 @@ Status RunCalibrate(const CalibrateArgs& a) {
   return OkStatus();
 }
 
-Result<SessionCalibration> FindSessionCalibration(session::Store& store, int64_t first_capture_id) {
-  FR_ASSIGN_OR_RETURN(auto row, store.LatestRigCalibration(first_capture_id));
-  if (!row) {
-    return MakeError(ErrorCode::kFailedPrecondition,
-                     "no rig calibration from before this session's captures: photograph the target "
-                     "(`rigctl calibrate-rig`), run `recon calibrate --db ...`, or give --calibration params.json");
-  }
-  SessionCalibration s;
-  s.id = row->id;
-  s.params = session::Layout::CamerasFile(row->folder);
-  s.median_reproj_px = row->median_reproj_px;
-  s.moved = row->moved;
-  return s;
-}
-
 }  // namespace facerig::recon

@@ -46,14 +46,4 @@ Status RunCalibrateIntrinsics(const CalibrateIntrinsicsArgs& args);
 // The rig file in use: --rig-file, else config/rig.json.
 std::filesystem::path RigFileOf(const std::filesystem::path& rig_file);
 
-// The rig calibration for captures from `first_capture_id` on: the one made from the newest target
-// photos taken before it (kFailedPrecondition naming rigctl calibrate-rig and recon calibrate if none).
-struct SessionCalibration {
-  int64_t id = 0;
-  std::filesystem::path params;  // its params.json
-  double median_reproj_px = 0;
-  std::string moved;  // cameras it found moved
-};
-Result<SessionCalibration> FindSessionCalibration(session::Store& store, int64_t first_capture_id);
-
 }  // namespace facerig::recon

@@ -130,8 +130,10 @@ struct SessionArgs {
   bool rig = true;                          // last stage: the subject's 52 blendshapes (<out>/rig/rig.frrig)
   std::filesystem::path model_dir;          // and then this bilinear model updated with them (optional)
   int identity_rank = 50;                   // the model's identity rank
+  bool resume = true;                       // skip stages whose outputs match their inputs (--no-resume)
   std::filesystem::path out;                // <out>/<expression>/{tu.obj, dpmap.*, texture.*, report.*}
 };
+// recon/session/pipeline.h does the work; then the rig and the model.
 Status RunSession(const SessionArgs& args);
 
 // Accuracy against the simulated rig's ground truth (recon/eval/truth_error.h): either one TU mesh

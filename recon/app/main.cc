@@ -206,6 +206,10 @@ int main(int argc, char** argv) {
   s->add_flag("--no-exposure-compensation", se_raw, "texture maps: blend the photos without per-camera gains");
   bool no_rig = false;
   s->add_flag("--no-rig", no_rig, "skip the last stage (rigging the subject's 52 blendshapes)");
+  bool no_resume = false;
+  s->add_flag("--no-resume", no_resume,
+              "run every stage (default: skip a stage whose outputs exist with the checksums recorded for the same "
+              "inputs in <out>/<expression>/stages.json)");
   s->add_option("--model-dir", se.model_dir, "after rigging, add the subject to this bilinear model folder");
   s->add_option("--identity-rank", se.identity_rank, "the model's identity rank")->capture_default_str();
   s->add_option("--out", se.out, "output folder")->required();
@@ -308,6 +312,7 @@ int main(int argc, char** argv) {
   } else if (*s) {
     se.common = common;
     se.rig = !no_rig;
+    se.resume = !no_resume;
     se.texture_exposure_compensation = !se_raw;
     st = RunSession(se);
   } else if (*e) {

@@ -296,8 +296,13 @@ TEST(ReconCli, BadInputsFailClearly) {
     ASSERT_TRUE((*st)->AddSubject(subj).ok());
     ASSERT_TRUE((*st)->StartSession("NOCAL1", Dir() / "nocal_sessions", {"neutral"}).ok());
   }
+  // Options are checked before the database is read: no landmark source named.
   r = Recon({"session", "--db", (Dir() / "nocal.sqlite").string(), "--scans-from-sim-truth", "--out",
              (Dir() / "s").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--landmark-model"), std::string::npos) << r.err;
+  r = Recon({"session", "--db", (Dir() / "nocal.sqlite").string(), "--scans-from-sim-truth", "--oracle-landmarks",
+             "--out", (Dir() / "s").string()});
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("rigctl calibrate-rig"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("recon calibrate"), std::string::npos) << r.err;

@@ -178,6 +178,41 @@ Status MvsOptions::Check() const {
   return OkStatus();
 }
 
+nlohmann::json MvsOptions::ToJson() const {
+  const PatchMatchOptions& p = patch_match;
+  return {{"patch_match",
+           {{"window_radius", p.window_radius},
+            {"window_step", p.window_step},
+            {"sigma_color", p.sigma_color},
+            {"sigma_spatial", p.sigma_spatial},
+            {"iterations", p.iterations},
+            {"fine_iterations", p.fine_iterations},
+            {"levels", p.levels},
+            {"num_sources", p.num_sources},
+            {"top_k", p.top_k},
+            {"min_angle_deg", p.min_angle_deg},
+            {"max_angle_deg", p.max_angle_deg},
+            {"scene_radius_mm", p.scene_radius_mm},
+            {"max_cost", p.max_cost},
+            {"geom_max_reproj_px", p.geom_max_reproj_px},
+            {"geom_max_rel_depth", p.geom_max_rel_depth},
+            {"geom_min_views", p.geom_min_views},
+            {"seed", p.seed}}},
+          {"mask_threshold", mask_threshold},
+          {"mask_erode_px", mask_erode_px},
+          {"track_stride_px", track_stride_px},
+          {"fusion_min_pixels", fusion_min_pixels},
+          {"fusion_max_reproj_px", fusion_max_reproj_px},
+          {"fusion_max_depth_error", fusion_max_depth_error},
+          {"fusion_max_normal_deg", fusion_max_normal_deg},
+          {"poisson_depth", poisson_depth},
+          {"poisson_cell_px", poisson_cell_px},
+          {"poisson_min_depth", poisson_min_depth},
+          {"poisson_max_depth", poisson_max_depth},
+          {"poisson_trim", poisson_trim},
+          {"crop_distance_mm", crop_distance_mm}};
+}
+
 nlohmann::json MvsReport::ToJson() const {
   nlohmann::json v = nlohmann::json::array();
   for (const auto& r : views)

@@ -52,6 +52,8 @@ struct MvsOptions {
   int threads = 0;                       // 0 = all cores (patch match and COLMAP)
 
   Status Check() const;  // kInvalidArgument naming the bad field
+  // Every field that shapes the scan (not `colmap` or `threads`), for records and resume checks.
+  nlohmann::json ToJson() const;
 };
 
 struct MvsViewReport {
