@@ -2,7 +2,8 @@
 # The truth boundary (DEVELOPERS.md): recon links no hw_sim library, and nothing in recon opens a path
 # under a capture's truth/ except recon/eval, landmark-model training (recon/detect/landmark_trainer.cc)
 # and the ablations that name it (--scans-from-sim-truth, --calibration-from-sim-truth,
-# --oracle-landmarks). Tests, benchmarks and recon/testing may read the truth.
+# --oracle-landmarks; in recon/session typed: ScanSource::kSimTruth, CameraSource::kSimTruth,
+# LandmarkOrigin::kOracle). Tests, benchmarks and recon/testing may read the truth.
 #   tests/truth_boundary_test.sh SOURCE_DIR BUILD_DIR
 # Exits 1 with the offending library, symbol or line. The source scan checks itself first on a planted
 # violation, so a scan that matches nothing cannot pass silently.
@@ -18,7 +19,7 @@ truth_reads() {
   grep -rnE --include='*.cc' --include='*.h' '((/|path[[:space:]]*[({])[[:space:]]*"[^"]*truth/|TruthDir\()' "$1" |
     grep -vE '_test\.cc:|_bench\.cc:|/eval/|/testing/|/detect/landmark_trainer\.cc:' |
     grep -vE '^[^:]+:[0-9]+:[[:space:]]*//' |
-    grep -vE 'scans_from_sim_truth|calibration_from_sim_truth|oracle_landmarks' || true
+    grep -vE 'scans_from_sim_truth|calibration_from_sim_truth|oracle_landmarks|ScanSource::kSimTruth|CameraSource::kSimTruth|LandmarkOrigin::kOracle' || true
 }
 
 # Self-check of the scan on a planted violation (and a permitted ablation line beside it).
@@ -29,9 +30,11 @@ cat > "$tmp/recon/app/planted.cc" <<'CC'
 fs::path calib = folder / "truth/params.json";
 fs::path scan = a.scans_from_sim_truth ? folder / "truth/mesh_dense.ply" : a.scans;
 fs::path cams = session::Layout::TruthDir(folder) / "params.json";
+fs::path lm = o.landmarks == LandmarkOrigin::kOracle ? session::Layout::TruthDir(folder) / "landmarks3d.json" : f;
+fs::path dense = o.scans == ScanSource::kMvs ? session::Layout::TruthDir(folder) / "mesh_dense.ply" : f;
 CC
 planted=$(truth_reads "$tmp/recon")
-if [ "$(printf '%s\n' "$planted" | grep -cE 'planted.cc:(1|3):')" != 2 ] || printf '%s\n' "$planted" | grep -q 'planted.cc:2:'; then
+if [ "$(printf '%s\n' "$planted" | grep -cE 'planted.cc:(1|3|5):')" != 3 ] || printf '%s\n' "$planted" | grep -qE 'planted.cc:(2|4):'; then
   echo "FAIL: the truth/ scan does not tell a planted read from an ablation: $planted"
   fail=1
 fi

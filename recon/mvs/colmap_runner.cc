@@ -66,14 +66,27 @@ Result<ColmapRun> RunColmap(const std::string& executable, const ColmapStep& ste
   for (auto& a : argv_s) argv.push_back(a.data());
   argv.push_back(nullptr);
 
+  // The environment, with OMP_WAIT_POLICY=PASSIVE unless it says otherwise (see colmap_runner.h).
+  std::vector<std::string> env_s;
+  bool wait_policy = false;
+  for (char** e = environ; e && *e; ++e) {
+    env_s.emplace_back(*e);
+    wait_policy = wait_policy || env_s.back().rfind("OMP_WAIT_POLICY=", 0) == 0;
+  }
+  if (!wait_policy) env_s.emplace_back("OMP_WAIT_POLICY=PASSIVE");
+  std::vector<char*> envp;
+  for (auto& e : env_s) envp.push_back(e.data());
+  envp.push_back(nullptr);
+
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
+  // Not O_CLOEXEC: fd 1 is the child's stdout (COLMAP prints progress there, glog to stderr).
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0640);
   posix_spawn_file_actions_adddup2(&fa, 1, 2);
   posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
   Stopwatch t;
   pid_t pid = 0;
-  int rc = posix_spawn(&pid, exe.c_str(), &fa, nullptr, argv.data(), environ);
+  int rc = posix_spawn(&pid, exe.c_str(), &fa, nullptr, argv.data(), envp.data());
   posix_spawn_file_actions_destroy(&fa);
   if (rc != 0)
     return MakeError(ErrorCode::kIo, fmt::format("colmap {}: cannot start {}: {}", step.command, exe, strerror(rc)));

@@ -335,5 +335,19 @@ TEST(ColmapRunner, MissingExecutableNamesTheOption) {
   EXPECT_NE(f.error().message.find("exit status 1"), std::string::npos);
 }
 
+TEST(ColmapRunner, StepsWaitPassivelyUnlessTheEnvironmentSaysOtherwise) {
+  fs::path d = TmpDir("runner_env");
+  ASSERT_TRUE(AtomicWriteFile(d / "colmap", "#!/bin/sh\necho \"policy=$OMP_WAIT_POLICY\"\n").ok());
+  fs::permissions(d / "colmap", fs::perms::owner_all);
+  unsetenv("OMP_WAIT_POLICY");
+  auto a = RunColmap((d / "colmap").string(), {"poisson_mesher", {}}, d / "a.log");
+  ASSERT_TRUE(a.ok()) << a.error().ToString();
+  EXPECT_EQ(*ReadFile(d / "a.log"), "policy=PASSIVE\n");
+  setenv("OMP_WAIT_POLICY", "ACTIVE", 1);
+  ASSERT_TRUE(RunColmap((d / "colmap").string(), {"poisson_mesher", {}}, d / "b.log").ok());
+  EXPECT_EQ(*ReadFile(d / "b.log"), "policy=ACTIVE\n");
+  unsetenv("OMP_WAIT_POLICY");
+}
+
 }  // namespace
 }  // namespace facerig::recon
