@@ -123,8 +123,21 @@ struct Neutral {
   }
 };
 
+// The landmark model: hashed and loaded once per session, and loaded only if a landmarks stage runs.
+struct LandmarkModel {
+  std::string sha;
+  std::optional<FaceLandmarker> model;
+  Result<const FaceLandmarker*> Get(const fs::path& path) {
+    if (!model) {
+      FR_ASSIGN_OR_RETURN(auto m, FaceLandmarker::Load(path));
+      model = std::move(m);
+    }
+    return &*model;
+  }
+};
+
 Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* weights, Neutral* neutral,
-                          ExpressionResult* er) {
+                          LandmarkModel* lm_model, ExpressionResult* er) {
   StageLedger ledger = StageLedger::Open(w.out);
   const SessionOptions& o = w.o;
   // 1. The scan.
@@ -150,28 +163,35 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
         !st1.ok())
       return st1;
   }
-  FR_ASSIGN_OR_RETURN(std::string scan_sha, Digest(w.scan_path));
+  // A stage's outputs were hashed when it was found fresh or recorded: taken from the ledger.
+  std::string scan_sha;
+  if (o.scans == ScanSource::kMvs) {
+    scan_sha = ledger.OutputDigest("mvs", "scan.ply");
+  } else {
+    FR_ASSIGN_OR_RETURN(scan_sha, Digest(w.scan_path));
+  }
   if (scan_sha == "absent")
     return MakeError(ErrorCode::kNotFound, fmt::format("scan {} does not exist", w.scan_path.string()));
   // 2. Landmarks.
   json lm_source = FileLandmarkSource(o.landmarks == LandmarkOrigin::kOracle);
-  std::optional<FaceLandmarker> model;
+  std::string lm_sha;
   if (o.landmarks == LandmarkOrigin::kDetected) {
-    FR_ASSIGN_OR_RETURN(std::string model_sha, Digest(o.landmark_model));
-    json in{{"photos", w.photos_in}, {"cameras", w.cameras_sha}, {"model", model_sha}, {"scan", scan_sha}};
+    json in{{"photos", w.photos_in}, {"cameras", w.cameras_sha}, {"model", lm_model->sha}, {"scan", scan_sha}};
     if (Status st2 = RunStage(ledger, o, "landmarks", in, {"landmarks.json", "landmarks_report.json"}, er,
                               [&]() -> Status {
-                                FR_ASSIGN_OR_RETURN(auto m, FaceLandmarker::Load(o.landmark_model));
+                                FR_ASSIGN_OR_RETURN(const FaceLandmarker* m, lm_model->Get(o.landmark_model));
                                 FR_ASSIGN_OR_RETURN(const std::vector<Photo>* photos, w.Photos());
                                 FR_ASSIGN_OR_RETURN(const SurfaceIndex* index, w.Scan());
-                                FR_ASSIGN_OR_RETURN(AutoLandmarks lm, AutoLandmarksOf(*photos, m, index));
+                                FR_ASSIGN_OR_RETURN(AutoLandmarks lm, AutoLandmarksOf(*photos, *m, index));
                                 FR_RETURN_IF_ERROR(WriteLandmarks(w.landmarks_path, lm.landmarks, lm.confidence));
                                 return AtomicWriteFile(w.out / "landmarks_report.json", lm.Report().dump(1));
                               });
         !st2.ok())
       return st2;
+    lm_sha = ledger.OutputDigest("landmarks", "landmarks.json");
+  } else {
+    FR_ASSIGN_OR_RETURN(lm_sha, Digest(w.landmarks_path));
   }
-  FR_ASSIGN_OR_RETURN(std::string lm_sha, Digest(w.landmarks_path));
   if (lm_sha == "absent")
     return MakeError(ErrorCode::kNotFound, fmt::format("landmarks {} do not exist", w.landmarks_path.string()));
   // 3. Registration.
@@ -218,11 +238,11 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
           });
       !st3.ok())
     return st3;
-  FR_ASSIGN_OR_RETURN(std::string tu_sha, Digest(w.out / "tu.obj"));
-  FR_ASSIGN_OR_RETURN(std::string ref_sha, Digest(w.out / "reference.obj"));
+  const std::string tu_sha = ledger.OutputDigest("register", "tu.obj");
+  const std::string ref_sha = ledger.OutputDigest("register", "reference.obj");
   if (!weights) {
     neutral->tu_sha = tu_sha;
-    FR_ASSIGN_OR_RETURN(neutral->reference_sha, Digest(w.out / "reference.json"));
+    neutral->reference_sha = ledger.OutputDigest("register", "reference.json");
   }
   std::optional<Mesh> tu;
   auto load_tu = [&]() -> Status {
@@ -406,6 +426,13 @@ Result<SessionResult> ReconstructSession(const Template& tmpl, const SessionOpti
   Stopwatch total;
   Neutral neutral;
   neutral.folder = o.out / "neutral";
+  LandmarkModel lm_model;
+  if (o.landmarks == LandmarkOrigin::kDetected) {
+    FR_ASSIGN_OR_RETURN(lm_model.sha, Digest(o.landmark_model));
+    if (lm_model.sha == "absent")
+      return MakeError(ErrorCode::kNotFound,
+                       fmt::format("--landmark-model {} does not exist", o.landmark_model.string()));
+  }
   for (size_t k = 0; k < order.size(); ++k) {
     const std::string& name = order[k];
     const session::CaptureRow& c = latest[name];
@@ -447,7 +474,7 @@ Result<SessionResult> ReconstructSession(const Template& tmpl, const SessionOpti
                            fmt::format("unknown expression '{}' (see {})", name, o.expressions_file.string()));
         weights = d->weights;
       }
-      return ReconstructCapture(w, name == "neutral" ? nullptr : &weights, &neutral, &er);
+      return ReconstructCapture(w, name == "neutral" ? nullptr : &weights, &neutral, &lm_model, &er);
     }();
     for (const auto& st : er.stages) (st.skipped ? result.stages_skipped : result.stages_run)++;
     if (!s.ok()) {

@@ -58,6 +58,12 @@ std::string StageLedger::WhyStale(const std::string& stage, const json& inputs) 
   return "";
 }
 
+std::string StageLedger::OutputDigest(const std::string& stage, const std::string& output) const {
+  if (!stages_.contains(stage)) return "absent";
+  const json& out = stages_[stage].value("outputs", json::object());
+  return out.contains(output) && out[output].is_string() ? out[output].get<std::string>() : "absent";
+}
+
 Status StageLedger::Forget(const std::string& stage) {
   if (!stages_.contains(stage)) return OkStatus();
   stages_.erase(stage);

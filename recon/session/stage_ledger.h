@@ -38,6 +38,10 @@ class StageLedger {
   Status Record(const std::string& stage, const nlohmann::json& inputs, const std::vector<std::string>& outputs,
                 double seconds);
 
+  // The sha256 recorded for `output` of `stage`, or "absent" when the stage did not record it. Current
+  // right after the stage was found fresh or recorded, so its files need not be hashed again.
+  std::string OutputDigest(const std::string& stage, const std::string& output) const;
+
   const std::filesystem::path& folder() const { return folder_; }
 
  private:

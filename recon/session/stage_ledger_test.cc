@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "common/fs/atomic_file.h"
+#include "common/fs/checksum.h"
 
 namespace facerig::recon {
 namespace {
@@ -31,6 +32,10 @@ TEST(StageLedger, FreshOnlyForTheSameInputsAndUnchangedOutputs) {
     // dpmap.exr is optional here: not written, so not recorded.
     ASSERT_TRUE(l.Record("dpmap", in, {"dpmap.png", "dpmap.json", "dpmap.exr"}, 1.5).ok());
     EXPECT_EQ(l.WhyStale("dpmap", in), "");
+    // What downstream stages take as this stage's output checksums, without hashing again.
+    EXPECT_EQ(l.OutputDigest("dpmap", "dpmap.png"), Sha256Hex("pixels"));
+    EXPECT_EQ(l.OutputDigest("dpmap", "dpmap.exr"), "absent");
+    EXPECT_EQ(l.OutputDigest("texture", "texture.png"), "absent");
   }
   // Read back from stages.json by a later run.
   StageLedger l = StageLedger::Open(d);
