@@ -3,7 +3,8 @@
 // left behind on a card (every photo a body wrote reaches the session tree), every verified file matches
 // its sha256, and the database passes PRAGMA integrity_check. (The simulated bodies live inside rigd and
 // die with it, so a photo not yet on its card at the kill is never taken; a real body writes its card
-// whatever the host does.)
+// whatever the host does.) A photo that came after its capture's download gave up on it is downloaded
+// into that capture, by the next capture's download or by the resume, never taken for a later one.
 //
 // The timing is flagged on purpose: spread_limit_ms 0.5 under the 1 ms flash ("spread" on every capture
 // that was measured), max_release_late_ms 0.05 (late_release:<pos> whenever the host is late by more than
@@ -14,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <fstream>
 #include <map>
 #include <random>
 #include <set>
@@ -88,7 +90,6 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
   std::mt19937 rng(20261218);
   std::uniform_real_distribution<double> delay_ms(0, 1.3 * d_ms);
   int killed_firing = 0, killed_downloading = 0, killed_between = 0, missed_trigger_captures = 1;
-  std::set<int64_t> in_flight_at_kill;
   for (int k = 1; k <= 50; ++k) {
     auto c = daemon.Client();
     if (k % 5 == 0) {
@@ -117,7 +118,6 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
       EXPECT_NE(a.status, session::CaptureStatus::kComplete);  // every capture here has its timing flagged
       EXPECT_NE(a.status, session::CaptureStatus::kFiring);
       EXPECT_NE(a.status, session::CaptureStatus::kDownloading);
-      if (b.status == CaptureStatus::kFiring || b.status == CaptureStatus::kDownloading) in_flight_at_kill.insert(id);
       if (b.status == CaptureStatus::kFiring) {  // died before its verdict: it must not come back clean
         in_flight = true;
         EXPECT_TRUE(Has(a.flags, "interrupted"));
@@ -130,10 +130,21 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
         // Flagged; failed only if no image could be verified (DeriveCaptureStatus): a kill in the few ms
         // between the fired record and the bodies' card writes takes the in-process sim bodies with it.
         EXPECT_EQ(a.status, a.verified == 0 ? session::CaptureStatus::kFailed : session::CaptureStatus::kFlagged);
-      } else {  // finished before the kill: untouched by the restart
+      } else {  // finished before the kill: untouched by the restart but for its late photos
         EXPECT_EQ(a.status, b.status);
-        EXPECT_EQ(a.flags, b.flags);
         EXPECT_EQ(a.spread_ms, b.spread_ms);
+        // A photo that came after its download had given it up (a loaded host delays the in-process
+        // bodies' card writes past capture.file_timeout_ms) is found on the card at restart and taken
+        // into its own capture: only such missing:<pos> flags may go, one per image verified since.
+        const auto fa = session::SplitFlags(a.flags), fb = session::SplitFlags(b.flags);
+        int gone = 0;
+        for (const auto& f : fb) {
+          if (std::find(fa.begin(), fa.end(), f) != fa.end()) continue;
+          EXPECT_EQ(f.rfind("missing:", 0), 0u) << f;
+          ++gone;
+        }
+        for (const auto& f : fa) EXPECT_TRUE(std::find(fb.begin(), fb.end(), f) != fb.end()) << f;
+        EXPECT_EQ(a.verified - b.verified, gone);
       }
     }
     if (!in_flight)
@@ -155,29 +166,42 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
   // Nothing lost: every image is in a final state, every verified file is its sha256, and no photo is
   // left on a card. A photo is missing only where none reached a card: the body that missed its trigger,
   // or a body of a capture killed before it had written its card.
+  // What the sim put on its cards: serial -> X-sync edge -> card file name (SimWorld::WrittenLogPath).
+  std::map<std::string, std::map<int64_t, std::string>> written;
+  for (const auto& e : fs::directory_iterator(state / "sim/cards")) {
+    std::ifstream in(e.path() / "written.log");
+    int64_t open_ns = 0;
+    std::string name;
+    while (in >> open_ns >> name) written[e.path().filename().string()][open_ns] = name;
+  }
   auto store = session::Store::OpenReadOnly(db);
   ASSERT_TRUE(store.ok());
   EXPECT_EQ(*(*store)->IntegrityCheck(), "ok");
   auto caps = (*store)->CapturesOfSession(1);
   ASSERT_TRUE(caps.ok());
-  int verified = 0, missing = 0;
+  // Every photo a body wrote is verified in the capture of its own exposure (its card file is the one the
+  // sim wrote for that X-sync edge); a photo is missing only where none was written: the body that missed
+  // its trigger, or one whose in-process body died with rigd before writing it.
+  int verified = 0, missing = 0, never_written = 0;
   for (const auto& cap : *caps) {
     auto imgs = (*store)->ImagesOf(cap.id);
     ASSERT_TRUE(imgs.ok());
-    int missing_here = 0;
     for (const auto& im : *imgs) {
+      const auto& by_edge = written[im.serial];
+      const auto w = im.exposure_ns ? by_edge.find(im.exposure_ns) : by_edge.end();
       if (im.state == ImageState::kVerified) {
         ++verified;
         EXPECT_EQ(*Sha256File(im.path), im.sha256) << im.path;
+        if (w != by_edge.end()) {
+          EXPECT_EQ(im.card_name, w->second) << "capture " << cap.id << " " << im.position;
+        }
       } else {
         EXPECT_EQ(im.state, session::ImageState::kMissing) << cap.id << " " << im.position;
-        ++missing_here;
+        EXPECT_TRUE(w == by_edge.end()) << "capture " << cap.id << " " << im.position << ": its photo " << w->second
+                                        << " was written to the card, and is missing";
+        ++missing;
+        never_written += im.exposure_ns != 0;
       }
-    }
-    missing += missing_here;
-    // A capture that ended before a kill lost at most the body that missed its trigger.
-    if (!in_flight_at_kill.count(cap.id)) {
-      EXPECT_LE(missing_here, 1) << "capture " << cap.id << ": " << cap.flags;
     }
   }
   EXPECT_EQ(verified + missing, static_cast<int>(caps->size()) * 68);
@@ -187,8 +211,10 @@ TEST(Crash, FiftyCapturesKilledAtRandomPointsKeepTheirVerdicts) {
       EXPECT_EQ(f.path().extension(), ".part") << f.path() << " was left on the card";
     }
   }
-  std::printf("%zu captures, %d images verified, %d missing (%d captures with a missed trigger)\n", caps->size(),
-              verified, missing, missed_trigger_captures);
+  std::printf(
+      "%zu captures, %d images verified, %d missing (%d captures with a missed trigger; %d exposed "
+      "photos the in-process bodies never wrote)\n",
+      caps->size(), verified, missing, missed_trigger_captures, never_written);
 }
 
 }  // namespace

@@ -239,6 +239,89 @@ TEST_F(FaultsTest, MissedTrigger) {
   ExpectBaselineIntact();
 }
 
+// A body's photo that comes after capture.file_timeout_ms (a slow card: sim fault slow_card) is that
+// exposure's: it is downloaded into its own capture when it comes, not taken for the next capture's,
+// whose own photo is downloaded as usual (before, the next capture took it and left its own on the card).
+class LatePhotoTest : public FaultsTest {
+ protected:
+  // A capture of `expression` whose F05 photo lands 1.5 s after the fixture's 3 s file timeout; returns
+  // once that photo is on F05's card.
+  CaptureReport CaptureWithALatePhoto(const std::string& expression) {
+    sim::Fault slow{FaultKind::kSlowCard, "F05"};
+    slow.delay_ms = rig_->config.capture.file_timeout_ms + 1500;
+    auto r = CaptureWith(slow, expression);
+    EXPECT_TRUE(r.ok());
+    EXPECT_EQ(r->status, CaptureStatus::kFlagged);
+    EXPECT_TRUE(Has(r->flags, "missing:F05")) << Joined(r->flags);
+    for (int i = 0; i < 100 && rig_->world()->ListFiles(Cam("F05").index)->empty(); ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    EXPECT_EQ(rig_->world()->ListFiles(Cam("F05").index)->size(), 1u);
+    return *r;
+  }
+  // The late capture now holds F05's photo of its own shot (the shot number in the card name is F04's of
+  // that capture), its missing flag is gone and its status and expression's follow.
+  void ExpectAdopted(const CaptureReport& late) {
+    auto imgs = *rig_->store->ImagesOf(late.capture_id);
+    const ImageRow& f05 = imgs[Cam("F05").index];
+    EXPECT_EQ(f05.state, ImageState::kVerified) << f05.error;
+    EXPECT_EQ(f05.card_name, imgs[Cam("F04").index].card_name);
+    EXPECT_EQ(*Sha256File(f05.path), f05.sha256);
+    EXPECT_TRUE(f05.card_deleted);
+    auto cap = *rig_->store->GetCapture(late.capture_id);
+    EXPECT_EQ(cap.flags.find("missing:F05"), std::string::npos) << cap.flags;
+    int verified = 0;
+    for (const auto& im : imgs) verified += im.state == ImageState::kVerified;
+    EXPECT_EQ(verified, late.expected);
+    EXPECT_EQ(cap.status, session::DeriveCaptureStatus(verified, late.expected, session::SplitFlags(cap.flags)));
+    auto exprs = *rig_->store->Expressions(cap.session_id);
+    for (const auto& e : exprs) {
+      if (e.name == late.expression) {
+        EXPECT_EQ(e.status, cap.status == CaptureStatus::kComplete ? session::ExpressionStatus::kDone
+                                                                   : session::ExpressionStatus::kFlagged);
+      }
+    }
+    bool logged = false;
+    auto events = rig_->store->RecentEvents(200);
+    ASSERT_TRUE(events.ok());
+    for (const auto& e : *events) {
+      logged |= e.kind == "late_file" && e.camera == "F05" && e.capture_id == late.capture_id;
+    }
+    EXPECT_TRUE(logged);
+  }
+};
+
+TEST_F(LatePhotoTest, GoesToItsOwnCaptureNotTheNext) {
+  const CaptureReport late = CaptureWithALatePhoto("smile");
+  auto next = rig_->controller->Capture("mouth_stretch", false);
+  ASSERT_TRUE(next.ok());
+  EXPECT_EQ(next->verified, next->expected) << Joined(next->flags);
+  ASSERT_EQ(next->late_files.size(), 1u);
+  EXPECT_EQ(next->late_files[0].capture_id, late.capture_id);
+  ExpectAdopted(late);
+  auto imgs = *rig_->store->ImagesOf(next->capture_id);
+  EXPECT_EQ(imgs[Cam("F05").index].card_name, imgs[Cam("F04").index].card_name);  // its own shot
+  EXPECT_FALSE(Has(next->flags, "extra:F05")) << Joined(next->flags);
+  EXPECT_TRUE(rig_->world()->ListFiles(Cam("F05").index)->empty());  // nothing left on the card
+  ExpectBaselineIntact();
+}
+
+TEST_F(LatePhotoTest, FoundOnTheCardAtRestartGoesToItsOwnCapture) {
+  const CaptureReport late = CaptureWithALatePhoto("smile");
+  rig_->Reopen();  // rigd restarted after the photo came
+  auto resumed = rig_->downloader->Resume();
+  ASSERT_TRUE(resumed.ok()) << resumed.error().ToString();
+  EXPECT_EQ(*resumed, std::vector<int64_t>{late.capture_id});
+  ExpectAdopted(late);
+  EXPECT_TRUE(rig_->world()->ListFiles(Cam("F05").index)->empty());
+  // An exposure whose photo never came stays missing, and the next capture's photo is its own.
+  auto next = rig_->controller->Capture("mouth_stretch", false);
+  ASSERT_TRUE(next.ok());
+  EXPECT_EQ(next->verified, next->expected) << Joined(next->flags);
+  EXPECT_TRUE(next->late_files.empty());
+  ExpectBaselineIntact();
+}
+
 TEST_F(FaultsTest, CardFull) {
   ASSERT_TRUE(rig_->world()->Inject({FaultKind::kCardFull, "F12"}).ok());
   PreflightReport pre = rig_->controller->Preflight();

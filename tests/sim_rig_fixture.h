@@ -86,6 +86,16 @@ struct SimRig {
     downloader->SetRecovery(recovery.get());
     controller->SetRecovery(recovery.get());
   }
+  // rigd restarted: a new process's hardware (the sim's bodies read their cards again, with no event
+  // queued), store and downloader over the same state folder.
+  void Reopen() {
+    controller.reset();
+    recovery.reset();
+    downloader.reset();
+    store.reset();
+    hw.reset();
+    Open();
+  }
   void StartSubject(const std::string& code) {
     SubjectInfo s;
     s.code = code;

@@ -158,13 +158,18 @@ CREATE TABLE camera_intrinsics(
   rms_px REAL NOT NULL,
   PRIMARY KEY (calibration_id, serial));
 )sql"},
+      // A missing image whose body exposed (an X-sync edge) but whose photo had not come when its download
+      // gave up: the body's next card file is its photo (rigd/download/downloader.h, "Late photos").
+      {6, R"sql(
+ALTER TABLE images ADD COLUMN photo_owed INTEGER NOT NULL DEFAULT 0;
+)sql"},
   };
   return m;
 }
 
 constexpr const char* kImageCols =
     "id, capture_id, camera_index, serial, position, planned_release_ns, fired_ns, exposure_ns, card_folder, "
-    "card_name, path, bytes, sha256, state, error, card_deleted";
+    "card_name, path, bytes, sha256, state, error, card_deleted, photo_owed";
 
 ImageRow ReadImage(const Statement& s) {
   ImageRow r;
@@ -184,6 +189,7 @@ ImageRow ReadImage(const Statement& s) {
   r.state = ParseImageState(s.ColumnText(13)).value_or(ImageState::kFailed);  // CHECK keeps it one of them
   r.error = s.ColumnText(14);
   r.card_deleted = s.ColumnInt(15) != 0;
+  r.photo_owed = s.ColumnInt(16) != 0;
   return r;
 }
 
@@ -604,6 +610,13 @@ Result<std::vector<ImageRow>> Store::UnfinishedImages() {
                      [](Statement&) {});
 }
 
+Result<std::vector<ImageRow>> Store::LateFileCandidates() {
+  return QueryImages(
+      "WHERE state = 'missing' AND photo_owed = 1 AND card_name = '' AND id > COALESCE((SELECT MAX(j.id) FROM "
+      "images j WHERE j.serial = images.serial AND j.card_name != ''), 0) ORDER BY capture_id, camera_index",
+      [](Statement&) {});
+}
+
 Result<std::vector<std::string>> Store::ClaimedCardFiles(const std::string& serial) {
   std::lock_guard lock(mu_);
   FR_ASSIGN_OR_RETURN(Statement st, db_.Prepare("SELECT card_folder || '/' || card_name FROM images "
@@ -643,8 +656,10 @@ Status Store::SetCaptureT0(int64_t capture_id, int64_t t0_ns) {
   return st.Run();
 }
 Status Store::SetImageOnCamera(int64_t image_id, const std::string& folder, const std::string& name) {
-  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, card_folder = ?, card_name = ?, state = 'on_camera' WHERE id = ?",
-                  st.Bind(2, folder).Bind(3, name).Bind(4, image_id));
+  FR_UPDATE_IMAGE(
+      "UPDATE images SET updated_at = ?, card_folder = ?, card_name = ?, state = 'on_camera', photo_owed = 0 WHERE id "
+      "= ?",
+      st.Bind(2, folder).Bind(3, name).Bind(4, image_id));
 }
 Status Store::SetImageDownloaded(int64_t image_id, const std::string& path, int64_t bytes, const std::string& sha,
                                  ImageState state, const std::string& error) {
@@ -656,6 +671,13 @@ Status Store::SetImageDownloaded(int64_t image_id, const std::string& path, int6
           .Bind(5, std::string(ImageStateName(state)))
           .Bind(6, error)
           .Bind(7, image_id));
+}
+Status Store::SetImageMissing(int64_t image_id, const std::string& error, bool photo_owed) {
+  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, state = 'missing', error = ?, photo_owed = ? WHERE id = ?",
+                  st.Bind(2, error).Bind(3, static_cast<int64_t>(photo_owed)).Bind(4, image_id));
+}
+Status Store::ClearPhotoOwed(int64_t image_id) {
+  FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, photo_owed = 0 WHERE id = ?", st.Bind(2, image_id));
 }
 Status Store::SetImageState(int64_t image_id, ImageState state, const std::string& error) {
   FR_UPDATE_IMAGE("UPDATE images SET updated_at = ?, state = ?, error = ? WHERE id = ?",

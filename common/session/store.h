@@ -105,6 +105,7 @@ struct ImageRow {
   ImageState state = ImageState::kExpected;
   std::string error;
   bool card_deleted = false;      // its card file was deleted after verification (the name may recur)
+  bool photo_owed = false;        // missing, but its body exposed: its next card file is this image's
 };
 
 struct CaptureRow {
@@ -236,6 +237,15 @@ class Store {
   Status SetImageState(int64_t image_id, ImageState state, const std::string& error = "");
   // Images not yet in a terminal state, oldest capture first (what a restart resumes).
   Result<std::vector<ImageRow>> UnfinishedImages();
+  // Images whose photo may still be on their body's card although the download gave them up: `missing`
+  // and owed (the body exposed; the photo had not come within capture.file_timeout_ms), with no card
+  // file, and no later image of the same body holding one (a body writes its photos in the order it
+  // takes them, so its next card file is theirs). Oldest first.
+  Result<std::vector<ImageRow>> LateFileCandidates();
+  // `missing` with its error; `photo_owed`: the body exposed, so its next card file is this image's.
+  Status SetImageMissing(int64_t image_id, const std::string& error, bool photo_owed);
+  // The owed photo is not coming (given up after download.late_photo_s, or not on the card at a restart).
+  Status ClearPhotoOwed(int64_t image_id);
   // Captures still `firing` or `downloading` (a restart finishes them, even when every image is final:
   // rigd can die between the last image and the capture's status).
   Result<std::vector<int64_t>> UnfinishedCaptures();

@@ -7,9 +7,9 @@
 namespace facerig::sim {
 
 const std::vector<std::string>& FaultKindNames() {
-  static const std::vector<std::string> names = {"disconnect",     "hang",         "corrupt_file",
-                                                 "missed_trigger", "card_full",    "host_disk_full",
-                                                 "slow_bus",       "wrong_serial", "lag_shift"};
+  static const std::vector<std::string> names = {"disconnect", "hang",           "corrupt_file", "missed_trigger",
+                                                 "card_full",  "host_disk_full", "slow_bus",     "wrong_serial",
+                                                 "lag_shift",  "slow_card"};
   return names;
 }
 
@@ -43,7 +43,7 @@ ShutterTiming SimOptions::TimingOf(const std::string& model, double nominal_lag_
 }
 
 Fault ReadFault(ConfigReader& r, const ConfigReader::Node& n) {
-  r.KnownKeys(n, {"kind", "camera", "count", "factor", "cure", "shift_ms"});
+  r.KnownKeys(n, {"kind", "camera", "count", "factor", "cure", "shift_ms", "delay_ms"});
   Fault f;
   std::string kind = r.Enum(n, "kind", FaultKindNames());
   if (auto k = ParseFaultKind(kind); k.ok()) f.kind = *k;
@@ -52,6 +52,7 @@ Fault ReadFault(ConfigReader& r, const ConfigReader::Node& n) {
   f.count = static_cast<int>(r.Integer(n, "count", 1, 1, 1000000));
   f.factor = r.Number(n, "factor", 0.05, 1e-4, 1);
   f.shift_ms = r.Number(n, "shift_ms", 0, -200, 200);
+  f.delay_ms = r.Number(n, "delay_ms", 0, 0, 600000);
   std::string cure = r.Enum(n, "cure", {"none", "reset", "power_cycle"}, "none");
   f.cure = cure == "reset" ? Cure::kReset : cure == "power_cycle" ? Cure::kPowerCycle : Cure::kNone;
   return f;

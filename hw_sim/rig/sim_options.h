@@ -33,7 +33,8 @@ enum class FaultKind {
   kHostDiskFull,
   kSlowBus,
   kWrongSerial,
-  kLagShift
+  kLagShift,
+  kSlowCard
 };
 
 const std::vector<std::string>& FaultKindNames();
@@ -51,6 +52,7 @@ struct Fault {
   double factor = 0.05; // slow_bus: fraction of the bus bandwidth left
   Cure cure = Cure::kNone;  // hang: "cure" = "none" | "reset" | "power_cycle"
   double shift_ms = 0;      // lag_shift: added to the body's lag, ms
+  double delay_ms = 0;      // slow_card: added to the card write of each of `count` shots, ms
 };
 
 // A camera knocked out of place after the rig was calibrated: its centre shifted (world, mm) and the

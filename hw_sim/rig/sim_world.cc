@@ -317,7 +317,13 @@ void SimWorld::EventLoop() {
       s.scene = scene_;
       auto shutter_s = ShutterSpeedSeconds(b.settings["shutterspeed"]);
       MonoNs close = ev.t + static_cast<MonoNs>(shutter_s.value_or(1.0 / 125) * 1e9);
-      events_.push(Timed{close + MsToNs(options_.write_ms), 1, ev.camera, s, ev.t, close});
+      // A slow card (or one the body is still flushing a burst to) delays the file, not the exposure.
+      double write_ms = options_.write_ms;
+      if (Fault* f = FindFault(FaultKind::kSlowCard, ev.camera)) {
+        write_ms += f->delay_ms;
+        if (--f->count <= 0) std::erase_if(faults_, [&](const Fault& x) { return &x == f; });
+      }
+      events_.push(Timed{close + MsToNs(write_ms), 1, ev.camera, s, ev.t, close});
     } else {
       LightLocked(ev);
       // Images are made on the writer thread: a slow render must not delay X-sync edges.
@@ -359,6 +365,12 @@ void SimWorld::WriteFileNow(Timed ev) {
   }
   std::error_code ec;
   fs::rename(tmp, path, ec);
+  {
+    // The sim's own record of every photo it put on a card, with its shutter's opening (the X-sync
+    // edge): a test tells a photo rigd lost from one the in-process bodies never wrote (WrittenLogPath).
+    std::ofstream log(WrittenLogPath(ev.camera), std::ios::app);
+    log << ev.open_ns << ' ' << cf.name << '\n';
+  }
   std::lock_guard lock(mu_);
   Body& b = body(ev.camera);
   b.card_used_bytes += data.size();
@@ -596,6 +608,10 @@ DriveMode SimWorld::TrueDriveMode(int camera) const {
 
 fs::path SimWorld::CardPath(int camera) const {
   return card_root_ / rig_.cameras.at(camera).serial / std::string(kDcim).substr(1);
+}
+
+fs::path SimWorld::WrittenLogPath(int camera) const {
+  return card_root_ / rig_.cameras.at(camera).serial / "written.log";
 }
 
 int64_t SimWorld::ExposuresEmitted() const {

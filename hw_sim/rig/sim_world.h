@@ -129,6 +129,10 @@ class SimWorld {
   BusActivity BusActivityOf(int bus) const;
   void ResetBusActivity();
   std::filesystem::path CardPath(int camera) const;
+  // Beside the card (not on it): one line per photo the sim put on the card, "<X-sync edge, CLOCK_MONOTONIC
+  // ns> <file name>", appended once the file is there. For tests: the bodies live in rigd's process and
+  // die with it, so a photo not yet written at a kill never existed.
+  std::filesystem::path WrittenLogPath(int camera) const;
   int64_t ExposuresEmitted() const;
 
  private:

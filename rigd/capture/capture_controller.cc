@@ -22,6 +22,11 @@ nlohmann::json PreflightReport::ToJson() const {
 }
 
 nlohmann::json CaptureReport::ToJson() const {
+  nlohmann::json late = nlohmann::json::array();
+  for (const LateFile& l : late_files) {
+    late.push_back(
+        {{"capture_id", l.capture_id}, {"camera", l.position}, {"card_name", l.card_name}, {"verified", l.verified}});
+  }
   return {{"capture_id", capture_id},
           {"trigger_id", trigger_id},
           {"expression", expression},
@@ -38,7 +43,8 @@ nlohmann::json CaptureReport::ToJson() const {
           {"flag_details", session::FlagDetails(flags)},
           {"sync", sync},
           {"shutter_spread_ms", shutter_spread_ms},
-          {"flash", flash}};
+          {"flash", flash},
+          {"late_files", late}};
 }
 
 nlohmann::json CalibrationReport::ToJson() const {
@@ -480,6 +486,7 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   rep.take = row.take;
   rep.spread_ms = f.timing.spread_ms;
   rep.folder = row.folder;
+  rep.late_files = d.late_files;
   rep.expected = d.total;
   rep.verified = d.verified;
   rep.flags = f.flags;

@@ -65,6 +65,9 @@ struct CaptureReport {
   std::vector<std::string> errors;
   std::string folder;
   std::map<std::string, double> offsets_ms;  // per position: exposure minus the median exposure
+  // Photos of earlier captures that came during this download (after their own download had given them
+  // up), each downloaded into its own capture.
+  std::vector<LateFile> late_files;
   nlohmann::json ToJson() const;
 };
 

@@ -170,7 +170,8 @@ Result<DaemonConfig> LoadDaemonConfig(const fs::path& file, const fs::path& stat
     }
   }
   if (auto n = r.Object(root, "download", false)) {
-    r.KnownKeys(*n, {"per_bus", "retries", "delete_after_verify", "min_mb_per_s"});
+    r.KnownKeys(*n, {"per_bus", "retries", "delete_after_verify", "min_mb_per_s", "late_photo_s"});
+    c.download.late_photo_s = r.Number(*n, "late_photo_s", c.download.late_photo_s, 0, 3600);
     c.download.min_mb_per_s = r.Number(*n, "min_mb_per_s", c.download.min_mb_per_s, 0);
     c.download.per_bus = static_cast<int>(r.Integer(*n, "per_bus", c.download.per_bus, 1, 64));
     c.download.retries = static_cast<int>(r.Integer(*n, "retries", c.download.retries, 0, 20));

@@ -80,6 +80,10 @@ struct DownloadOptions {
   int retries = 2;                   // re-reads of a file that fails its check
   bool delete_after_verify = true;   // free the card once the copy is verified on disk
   double min_mb_per_s = 2;           // a transfer slower than this flags the body's bus (slow_bus:N)
+  // How long after its exposure a body's photo that missed capture.file_timeout_ms is still taken as that
+  // exposure's (s; 0 = never): the body's next file is downloaded into the capture it belongs to, not the
+  // one in progress (rigd/download/downloader.h, "Late photos").
+  double late_photo_s = 120;
 };
 
 struct StorageOptions {

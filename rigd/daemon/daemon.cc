@@ -98,9 +98,18 @@ class Daemon {
     controller_->SetRecovery(recovery_.get());
     store_->LogEvent("start", "", 0, fmt::format("rigd started with {}", config_.source.string()));
     // 3. Resume.
+    // Images not final, photos that came after their download gave them up, and captures whose images
+    // are all final but whose status was never written (rigd died in between).
     auto unfinished = store_->UnfinishedImages();
-    if (unfinished.ok() && !unfinished->empty()) {
-      log_->info("resuming {} unfinished image(s) from the previous run", unfinished->size());
+    auto late = store_->LateFileCandidates();
+    auto open_captures = store_->UnfinishedCaptures();
+    auto some = [](const auto& r) { return r.ok() && !r->empty(); };
+    if (some(unfinished) || some(late) || some(open_captures)) {
+      log_->info(
+          "resuming {} unfinished image(s) and {} unfinished capture(s) from the previous run, looking for "
+          "{} late photo(s)",
+          unfinished.ok() ? unfinished->size() : 0, open_captures.ok() ? open_captures->size() : 0,
+          late.ok() ? late->size() : 0);
       auto resumed = downloader_->Resume();
       if (!resumed.ok()) log_->error("resume: {}", resumed.error().ToString());
       else log_->info("resume done: {} capture(s) updated", resumed->size());

@@ -154,6 +154,7 @@ Downloader::Downloader(const DownloadOptions& options, double reserve_mb, Store*
   }
   pool_ = std::make_unique<TaskPool>(cameras_.size());
   last_bytes_ = std::vector<std::atomic<uint64_t>>(cameras_.size());
+  owed_ = std::vector<std::deque<Owed>>(cameras_.size());
 }
 
 Downloader::~Downloader() = default;
@@ -474,8 +475,6 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
         return;
       }
       auto added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
-      // Exactly one file per body per trigger: a second one within 30 ms of the first is an extra.
-      const MonoNs extra_until = NowMono() + 30 * kNsPerMs;
       if (!added.ok() && Recovered(w, added.error())) {
         // Back after a reset or power cycle: the file the body wrote is on its card.
         added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
@@ -493,14 +492,34 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
           }
         }
       }
+      // While the body owes an earlier capture its photo, the file that comes is that photo (a body writes
+      // its photos in the order it takes them): it goes to its own capture, and this trigger's file is
+      // waited for again.
+      while (added.ok() && added->has_value()) {
+        std::optional<Owed> owed = NextOwed(row.camera_index);
+        if (!owed) break;
+        LateFile late = AdoptLateFile(*owed, **added);
+        {
+          std::lock_guard lock(mu);
+          result.late_files.push_back(std::move(late));
+        }
+        added = w->Post([file_deadline](Camera& c) { return c.WaitFileAdded(file_deadline); }).get();
+      }
+      // Exactly one file per body per trigger: a second one within 30 ms of the first is an extra.
+      const MonoNs extra_until = NowMono() + 30 * kNsPerMs;
       if (!added.ok() || !added->has_value()) {
         if (!added.ok()) w->Note(added.error());
-        error = added.ok() ? fmt::format("{}: no file within {:.1f} s of the trigger", row.position,
-                                         NsToMs(file_deadline - capture.t0_ns) / 1e3)
-                           : fmt::format("{}: {}", row.position, added.error().ToString());
+        // An exposed body still owes its photo: it is taken into this capture when it comes.
+        const bool owes = added.ok() && row.exposure_ns != 0 && options_.late_photo_s > 0;
+        error = added.ok()
+                    ? fmt::format("{}: no file within {:.1f} s of the trigger (capture.file_timeout_ms){}",
+                                  row.position, NsToMs(file_deadline - capture.t0_ns) / 1e3,
+                                  owes ? "; it exposed, so its photo is taken into this capture when it comes" : "")
+                    : fmt::format("{}: {}", row.position, added.error().ToString());
         if (added.ok()) {
-          journal(store_->SetImageState(row.id, ImageState::kMissing, error), row.position);
+          journal(store_->SetImageMissing(row.id, error, owes), row.position);
           record(CaptureFlag::Camera(FlagKind::kMissing, row.position).ToString(), error);
+          if (owes) Owe(capture, row);
         } else {
           journal(store_->SetImageState(row.id, ImageState::kExpected, error),
                   row.position);  // transport failure: resumable
@@ -553,6 +572,93 @@ DownloadResult Downloader::FetchCapture(const CaptureRow& capture, const std::ve
   return result;
 }
 
+void Downloader::Owe(const CaptureRow& capture, const ImageRow& row) {
+  std::lock_guard lock(owed_mu_);
+  owed_.at(row.camera_index).push_back({capture, row});
+}
+
+std::optional<Downloader::Owed> Downloader::NextOwed(int camera_index) {
+  std::lock_guard lock(owed_mu_);
+  auto& q = owed_.at(camera_index);
+  // A photo not on the card download.late_photo_s after its exposure is not coming (the body failed to
+  // write it): the next file is a later exposure's.
+  const MonoNs now = NowMono();
+  while (!q.empty() && now - q.front().row.exposure_ns > static_cast<MonoNs>(options_.late_photo_s * 1e9)) {
+    if (Status st = store_->ClearPhotoOwed(q.front().row.id); !st.ok()) {
+      Logger("rigd.download")->error("{}: journal write failed: {}", q.front().row.position, st.error().ToString());
+    }
+    store_->LogEvent("late_photo_given_up", q.front().row.position, q.front().capture.id,
+                     fmt::format("{}: no photo {:.0f} s after its exposure (download.late_photo_s)",
+                                 q.front().row.position, options_.late_photo_s));
+    q.pop_front();
+  }
+  if (q.empty()) return std::nullopt;
+  Owed o = std::move(q.front());
+  q.pop_front();
+  return o;
+}
+
+LateFile Downloader::AdoptLateFile(const Owed& owed, const CardFile& file) {
+  const ImageRow& row = owed.row;
+  LateFile late{owed.capture.id, row.position, file.name, false};
+  Status st = store_->SetImageOnCamera(row.id, file.folder, file.name);
+  std::string flag;
+  if (st.ok()) st = FetchOne(owed.capture, row, file, &flag);
+  late.verified = st.ok();
+  const std::string msg = fmt::format(
+      "{}: {} came after capture {}'s download had given it up (capture.file_timeout_ms): {}", row.position, file.name,
+      owed.capture.trigger_id, st.ok() ? "downloaded into that capture" : "not downloaded: " + st.error().ToString());
+  store_->LogEvent("late_file", row.position, owed.capture.id, msg);
+  if (st.ok()) {
+    Logger("rigd.download")->info("{}", msg);
+  } else {
+    Logger("rigd.download")->warn("{}", msg);
+  }
+  if (Status r = RefreshAfterLateFiles(owed.capture.id, {row.position}); !r.ok()) {
+    Logger("rigd.download")->error("capture {}: status after a late photo: {}", owed.capture.id, r.error().ToString());
+  }
+  if (events_) {
+    events_({{"event", "late_file"}, {"capture", owed.capture.id}, {"camera", row.position}, {"ok", st.ok()}});
+  }
+  return late;
+}
+
+Status Downloader::RefreshAfterLateFiles(int64_t capture_id, const std::set<std::string>& positions) {
+  FR_ASSIGN_OR_RETURN(CaptureRow cap, store_->GetCapture(capture_id));
+  if (cap.status == CaptureStatus::kFiring || cap.status == CaptureStatus::kDownloading) return OkStatus();
+  FR_ASSIGN_OR_RETURN(auto imgs, store_->ImagesOf(capture_id));
+  auto is_image_flag = [](FlagKind k) {
+    return k == FlagKind::kExpected || k == FlagKind::kOnCamera || k == FlagKind::kDownloaded ||
+           k == FlagKind::kMissing || k == FlagKind::kCorrupt || k == FlagKind::kFailed;
+  };
+  std::vector<std::string> flags;
+  for (std::string& f : session::SplitFlags(cap.flags)) {
+    auto parsed = session::ParseCaptureFlag(f);
+    if (parsed.ok() && is_image_flag(parsed->kind) && positions.count(parsed->where)) continue;
+    flags.push_back(std::move(f));
+  }
+  int verified = 0;
+  std::vector<ImageRow> redone;
+  for (const ImageRow& im : imgs) {
+    verified += im.state == ImageState::kVerified;
+    if (positions.count(im.position)) redone.push_back(im);
+  }
+  for (std::string& f : ImageFlags(redone)) flags.push_back(std::move(f));
+  const CaptureStatus status = session::DeriveCaptureStatus(verified, static_cast<int>(imgs.size()), flags);
+  FR_RETURN_IF_ERROR(store_->FinishCapture(capture_id, status, cap.spread_ms, session::JoinFlags(flags)));
+  if (cap.expression_id == 0) return OkStatus();
+  // The expression's status follows its latest take.
+  FR_ASSIGN_OR_RETURN(auto exprs, store_->Expressions(cap.session_id));
+  for (const ExpressionInfo& e : exprs) {
+    if (e.id == cap.expression_id && e.takes == cap.take) {
+      return store_->SetExpressionStatus(e.id, status == CaptureStatus::kComplete
+                                                   ? session::ExpressionStatus::kDone
+                                                   : session::ExpressionStatus::kFlagged);
+    }
+  }
+  return OkStatus();
+}
+
 Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
   // camera index -> its verified images whose card file may still be on the card
   struct Left {
@@ -595,6 +701,18 @@ Status Downloader::SweepVerifiedOffCards(const std::set<int64_t>& captures) {
 
 Result<std::vector<int64_t>> Downloader::Resume() {
   FR_ASSIGN_OR_RETURN(auto rows, store_->UnfinishedImages());
+  // Late photos (see the header): the images a body still owes are matched with its unclaimed card files
+  // in the order the photos were taken, together with the expected images of the captures cut short.
+  FR_ASSIGN_OR_RETURN(auto late_rows, store_->LateFileCandidates());
+  std::set<int64_t> late_ids;
+  for (ImageRow& r : late_rows) {
+    late_ids.insert(r.id);
+    rows.push_back(std::move(r));
+  }
+  std::stable_sort(rows.begin(), rows.end(), [](const ImageRow& a, const ImageRow& b) {
+    return a.capture_id != b.capture_id ? a.capture_id < b.capture_id : a.camera_index < b.camera_index;
+  });
+  std::map<int64_t, std::set<std::string>> late_done;  // finished capture -> positions whose late photo came
   std::set<int64_t> touched;
   // Also a capture whose images are all final but whose status was never written.
   FR_ASSIGN_OR_RETURN(auto open_captures, store_->UnfinishedCaptures());
@@ -602,7 +720,8 @@ Result<std::vector<int64_t>> Downloader::Resume() {
   std::map<std::string, std::vector<CardFile>> unclaimed;  // serial -> card files no image has claimed
   std::set<std::string> listed;
   for (const ImageRow& row : rows) {
-    touched.insert(row.capture_id);
+    const bool late = late_ids.count(row.id) > 0;
+    if (!late) touched.insert(row.capture_id);
     FR_ASSIGN_OR_RETURN(CaptureRow cap, store_->GetCapture(row.capture_id));
     CameraWorker* w = cameras_.at(row.camera_index);
     std::string flag;
@@ -635,6 +754,14 @@ Result<std::vector<int64_t>> Downloader::Resume() {
       }
       auto& q = unclaimed[row.serial];
       if (q.empty()) {
+        if (late) {
+          // A body writes its card whatever the host does: a photo not there by the time rigd is back is
+          // not coming, and the body's next file is a later exposure's.
+          FR_RETURN_IF_ERROR(store_->ClearPhotoOwed(row.id));
+          store_->LogEvent("late_photo_given_up", row.position, row.capture_id,
+                           fmt::format("{}: its photo was not on the card at the restart", row.position));
+          continue;
+        }
         FR_RETURN_IF_ERROR(
             store_->SetImageState(row.id, ImageState::kMissing, "resumed: no unclaimed file on the card"));
         continue;
@@ -645,7 +772,21 @@ Result<std::vector<int64_t>> Downloader::Resume() {
     }
     Status st = FetchOne(cap, row, file, &flag);
     if (!st.ok()) Logger("rigd.download")->warn("resume: {}", st.error().ToString());
+    if (late) {
+      store_->LogEvent(
+          "late_file", row.position, row.capture_id,
+          fmt::format("{}: {} came after capture {}'s download had given it up "
+                      "(capture.file_timeout_ms), found on the card at restart: {}",
+                      row.position, file.name, cap.trigger_id,
+                      st.ok() ? "downloaded into that capture" : "not downloaded: " + st.error().ToString()));
+      if (cap.status == CaptureStatus::kFiring || cap.status == CaptureStatus::kDownloading) {
+        touched.insert(row.capture_id);
+      } else {
+        late_done[row.capture_id].insert(row.position);
+      }
+    }
   }
+  for (const auto& [id, positions] : late_done) FR_RETURN_IF_ERROR(RefreshAfterLateFiles(id, positions));
   if (options_.delete_after_verify) FR_RETURN_IF_ERROR(SweepVerifiedOffCards(touched));
   // Re-derive each touched capture's status.
   for (int64_t id : touched) {
@@ -664,6 +805,7 @@ Result<std::vector<int64_t>> Downloader::Resume() {
     FR_RETURN_IF_ERROR(store_->FinishCapture(id, status, cap.spread_ms, session::JoinFlags(flags)));
     store_->LogEvent("resumed", "", id, fmt::format("capture {} resumed after restart", cap.trigger_id));
   }
+  for (const auto& [id, positions] : late_done) touched.insert(id);
   return std::vector<int64_t>(touched.begin(), touched.end());
 }
 

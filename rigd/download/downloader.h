@@ -15,15 +15,28 @@
 // image takes the oldest card file no image has claimed. A restart can also come between an image's
 // 'verified' and its card delete: the verified images of the captures it resumes that are still on
 // their cards are deleted then (event card_swept).
+//
+// Late photos. A body whose photo has not come within capture.file_timeout_ms is marked `missing`, but
+// when its exposure was measured (an X-sync edge) the photo is still owed: a body writes its photos in
+// the order it takes them, so its next card file belongs to that image, not to the capture being
+// downloaded. FetchCapture downloads such a file into the capture it belongs to (event late_file, the
+// capture's `missing:<pos>` flag cleared and its status derived again) and then waits for this trigger's
+// own file; Resume() does the same from the card listing (Store::LateFileCandidates). The debt is kept
+// in SQLite (images.photo_owed) and ends when the photo comes, download.late_photo_s after the exposure,
+// or when a restart does not find it on the card (a body writes its card whatever the host does, so a
+// photo not there by then is not coming). Without exposure feedback a missed trigger cannot be told
+// from a late photo, and nothing is owed.
 #pragma once
 
 #include <atomic>
 #include <condition_variable>
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -75,9 +88,18 @@ struct TransferSample {
 // or cable one. Returns (bus, MB/s) pairs.
 std::vector<std::pair<int, double>> SlowBuses(const std::vector<TransferSample>& samples, double min_mb_per_s);
 
+// A photo of an earlier capture that came after its download gave it up, downloaded into that capture.
+struct LateFile {
+  int64_t capture_id = 0;
+  std::string position;
+  std::string card_name;
+  bool verified = false;
+};
+
 struct DownloadResult {
   int verified = 0;
   int total = 0;
+  std::vector<LateFile> late_files;  // earlier captures' photos this download came across
   std::vector<std::string> flags;  // "missing:F03", "corrupt:S10", "extra:F01", "disk_full", ...
   std::vector<std::string> errors; // human-readable, one per problem
 };
@@ -126,6 +148,21 @@ class Downloader {
   // Runs the ladder for `w` after `error` if it is a transport failure; true if the body answers again.
   bool Recovered(CameraWorker* w, const Error& error);
 
+  // An image whose photo is owed by its body (see "Late photos" above).
+  struct Owed {
+    CaptureRow capture;
+    ImageRow row;
+  };
+  void Owe(const CaptureRow& capture, const ImageRow& row);
+  std::optional<Owed> NextOwed(int camera_index);
+  // Downloads `file` into the owed image's own capture, then derives that capture's flags and status
+  // (and its expression's, when it is the latest take) again.
+  LateFile AdoptLateFile(const Owed& owed, const CardFile& file);
+  // After late photos of `positions` were downloaded into a finished capture: their image flags and the
+  // capture's status (and its expression's, when it is the latest take) from what SQLite now holds. A
+  // capture still firing or downloading is left to its own finish.
+  Status RefreshAfterLateFiles(int64_t capture_id, const std::set<std::string>& positions);
+
   DownloadOptions options_;
   RecoveryLadder* recovery_ = nullptr;
   uint64_t reserve_bytes_;
@@ -138,6 +175,8 @@ class Downloader {
   std::atomic<bool> stop_{false};
   std::atomic<uint64_t> bytes_written_{0};
   std::vector<std::atomic<uint64_t>> last_bytes_;  // per body, its last file's size (0: none yet)
+  std::mutex owed_mu_;
+  std::vector<std::deque<Owed>> owed_;  // per body, the images whose photo it still owes, oldest first
 };
 
 // The flags ("<state>:<position>") of every image of a capture that is not verified.

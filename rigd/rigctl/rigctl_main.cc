@@ -148,17 +148,23 @@ int main(int argc, char** argv) {
   std::string fault_kind, fault_camera;
   int fault_count = 1;
   double fault_factor = 0.05;
+  double fault_shift_ms = 0, fault_delay_ms = 0;
   auto* simc = app.add_subcommand("sim", "simulated rig only");
   simc->require_subcommand(1);
   auto* sf = simc->add_subcommand("fault", "inject a fault");
-  sf->add_option("kind", fault_kind, "disconnect hang corrupt_file missed_trigger card_full host_disk_full slow_bus wrong_serial")
+  sf->add_option("kind", fault_kind,
+                 "disconnect hang corrupt_file missed_trigger card_full host_disk_full slow_bus wrong_serial "
+                 "lag_shift slow_card")
       ->required();
   sf->add_option("camera", fault_camera, "serial or position");
   sf->add_option("--count", fault_count);
-  sf->add_option("--factor", fault_factor);
+  sf->add_option("--factor", fault_factor, "slow_bus: fraction of the bus bandwidth left");
+  sf->add_option("--shift-ms", fault_shift_ms, "lag_shift: added to the body's lag (ms)");
+  sf->add_option("--delay-ms", fault_delay_ms, "slow_card: added to each affected shot's card write (ms)");
   sf->callback([&] {
     command = "sim-fault";
-    args = {{"kind", fault_kind}, {"camera", fault_camera}, {"count", fault_count}, {"factor", fault_factor}};
+    args = {{"kind", fault_kind},     {"camera", fault_camera},     {"count", fault_count},
+            {"factor", fault_factor}, {"shift_ms", fault_shift_ms}, {"delay_ms", fault_delay_ms}};
   });
   simc->add_subcommand("clear", "clear all faults")->callback([&] { command = "sim-clear"; });
 

@@ -165,7 +165,7 @@ class SimBackend : public RigBackend {
   double image_bytes_scale() const override { return options_.image_scale * options_.image_scale; }
 
   void RegisterCommands(CommandRegistry& r, EventLog log) override {
-    r.Register("sim-fault", "injects a sim fault: kind, camera, count, factor, shift_ms",
+    r.Register("sim-fault", "injects a sim fault: kind, camera, count, factor, shift_ms, delay_ms",
                [this, log](const nlohmann::json& a) {
                  auto kind = ArgString(a, "kind");
                  if (!kind.ok()) return Response::Error(kind.error().ToString());
@@ -183,6 +183,9 @@ class SimBackend : public RigBackend {
                    f.factor = std::clamp(a["factor"].get<double>(), 1e-4, 1.0);
                  if (a.contains("shift_ms") && a["shift_ms"].is_number()) {
                    f.shift_ms = std::clamp(a["shift_ms"].get<double>(), -200.0, 200.0);
+                 }
+                 if (a.contains("delay_ms") && a["delay_ms"].is_number()) {
+                   f.delay_ms = std::clamp(a["delay_ms"].get<double>(), 0.0, 600000.0);
                  }
                  if (Status st = world_->Inject(f); !st.ok()) return Response::Error(st.error().ToString());
                  if (log) log("sim_fault", f.camera, *kind);
