@@ -8,9 +8,7 @@
 
 #include <cerrno>
 #include <cstring>
-#include <fstream>
 #include <random>
-#include <sstream>
 #include <utility>
 
 namespace facerig {
@@ -142,17 +140,83 @@ Status AtomicFileWriter::Commit() {
   return FsyncDir(dir_);
 }
 
-Result<std::string> ReadFile(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    std::error_code ec;
-    if (!fs::exists(path, ec)) return MakeError(ErrorCode::kNotFound, "no such file: " + path.string());
-    return MakeError(ErrorCode::kIo, "cannot read " + path.string());
+namespace {
+// Opens `path` for reading and gives its size (fstat).
+Result<std::pair<int, uint64_t>> OpenForRead(const fs::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) {
+    if (errno == ENOENT) return MakeError(ErrorCode::kNotFound, "no such file: " + path.string());
+    return ErrnoError(errno, "cannot read " + path.string());
   }
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return MakeError(ErrorCode::kIo, "read failed: " + path.string());
-  return ss.str();
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    const int err = errno;
+    ::close(fd);
+    return ErrnoError(err, "stat " + path.string());
+  }
+  return std::pair<int, uint64_t>(fd, static_cast<uint64_t>(st.st_size));
+}
+
+// Reads up to `n` bytes at the file's position (fewer only at its end); -1 with errno on failure.
+ssize_t ReadFull(int fd, char* buf, size_t n) {
+  size_t got = 0;
+  while (got < n) {
+    const ssize_t r = ::read(fd, buf + got, n - got);
+    if (r < 0 && errno == EINTR) continue;
+    if (r < 0) return -1;
+    if (r == 0) break;
+    got += static_cast<size_t>(r);
+  }
+  return static_cast<ssize_t>(got);
+}
+}  // namespace
+
+Result<std::string> ReadFile(const fs::path& path) {
+  FR_ASSIGN_OR_RETURN(auto opened, OpenForRead(path));
+  const auto [fd, size] = opened;
+  std::string out(size, '\0');
+  ssize_t r = ReadFull(fd, out.data(), out.size());
+  if (r >= 0 && static_cast<size_t>(r) < size) out.resize(static_cast<size_t>(r));  // it shrank since fstat
+  if (r >= 0 && static_cast<size_t>(r) == size) {  // it may have grown since fstat: read to its end
+    char more[65536];
+    while (true) {
+      const ssize_t m = ReadFull(fd, more, sizeof more);
+      if (m < 0) r = -1;
+      if (m <= 0) break;
+      out.append(more, static_cast<size_t>(m));
+    }
+  }
+  const int err = errno;
+  ::close(fd);
+  if (r < 0) return ErrnoError(err, "read failed: " + path.string());
+  return out;
+}
+
+Result<bool> FileEquals(const fs::path& path, std::string_view bytes) {
+  FR_ASSIGN_OR_RETURN(auto opened, OpenForRead(path));
+  const auto [fd, size] = opened;
+  if (size != bytes.size()) {
+    ::close(fd);
+    return false;
+  }
+  constexpr size_t kPiece = 1 << 20;
+  std::string buf(kPiece, '\0');
+  size_t at = 0;
+  bool same = true;
+  while (same) {
+    const ssize_t r = ReadFull(fd, buf.data(), kPiece);
+    if (r < 0) {
+      const int err = errno;
+      ::close(fd);
+      return ErrnoError(err, "read failed: " + path.string());
+    }
+    if (r == 0) break;
+    const size_t n = static_cast<size_t>(r);
+    same = at + n <= bytes.size() && std::memcmp(buf.data(), bytes.data() + at, n) == 0;
+    at += n;
+  }
+  ::close(fd);
+  return same && at == bytes.size();
 }
 
 Result<uint64_t> FreeBytes(const fs::path& path) {

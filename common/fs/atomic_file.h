@@ -52,6 +52,9 @@ class AtomicFileWriter {
 
 // Reads a whole file. kNotFound if it does not exist.
 Result<std::string> ReadFile(const std::filesystem::path& path);
+// Whether the file holds exactly `bytes`: read back in 1 MiB pieces and compared as they come (no copy of
+// the whole file). kNotFound if it does not exist.
+Result<bool> FileEquals(const std::filesystem::path& path, std::string_view bytes);
 
 // Creates `dir` and its parents, fsyncing each created folder's parent.
 Status MakeDirsDurable(const std::filesystem::path& dir);

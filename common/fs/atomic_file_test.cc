@@ -81,6 +81,28 @@ TEST_F(AtomicFileTest, MissingFileIsNotFound) {
   EXPECT_EQ(r.error().code, ErrorCode::kNotFound);
 }
 
+// The read-back the downloader verifies each copy with: byte for byte over pieces of 1 MiB, the sizes
+// first. A file of 3 MiB + 7 bytes crosses two piece boundaries; one byte changed in its last piece.
+TEST_F(AtomicFileTest, FileEqualsComparesEveryByte) {
+  std::string bytes(3 * (1 << 20) + 7, '\0');
+  for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>((i * 2654435761u) >> 13);
+  fs::path p = dir_ / "copy.jpg";
+  ASSERT_TRUE(AtomicWriteFile(p, bytes).ok());
+  EXPECT_EQ(*ReadFile(p), bytes);
+  EXPECT_TRUE(*FileEquals(p, bytes));
+  std::string other = bytes;
+  other[bytes.size() - 3] ^= 1;
+  EXPECT_FALSE(*FileEquals(p, other));
+  other = bytes;
+  other[(1 << 20) - 1] ^= 0x40;  // the last byte of the first piece
+  EXPECT_FALSE(*FileEquals(p, other));
+  EXPECT_FALSE(*FileEquals(p, std::string_view(bytes).substr(0, bytes.size() - 1)));
+  EXPECT_FALSE(*FileEquals(p, bytes + "x"));
+  ASSERT_TRUE(AtomicWriteFile(p, "").ok());
+  EXPECT_TRUE(*FileEquals(p, ""));
+  EXPECT_EQ(FileEquals(dir_ / "nope", "").error().code, ErrorCode::kNotFound);
+}
+
 TEST_F(AtomicFileTest, FreeBytesOfMissingPathUsesExistingParent) {
   auto r = FreeBytes(dir_ / "not" / "yet");
   ASSERT_TRUE(r.ok());

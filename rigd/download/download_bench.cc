@@ -2,7 +2,8 @@
 // buses, one exposure each, then Downloader::FetchCapture (bus slots, JPEG check, atomic write + fsync,
 // sha256, read-back verify, card delete). Reports MB/s, the ratio to the buses' aggregate bandwidth and
 // where the rest of the wall time went.
-//   build/rigd/download/download_bench
+//   build/rigd/download/download_bench                         (all cases, about 4 min)
+//   build/rigd/download/download_bench --benchmark_filter=size_pct:100   (the rig's full-size files)
 //
 // Counters (per timed capture):
 //   of_aggregate          MB/s over (buses x bus_mb_per_s): #16's bar is >= 0.95 at 10 and 35 MB/s.
@@ -14,6 +15,7 @@
 //                         fsync, verify and card delete).
 //   first_capture_ms      the untimed first capture after start (cold allocator, page cache, SQLite).
 #include <benchmark/benchmark.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <map>
@@ -27,6 +29,23 @@
 namespace facerig::rigd {
 namespace {
 namespace fs = std::filesystem;
+
+// The download moves bytes, not pixels: each photo is the sim's pattern at 1/8 of the shot's pixels,
+// padded (as the pattern source pads every photo) to the shot's realistic file size. The files have the
+// sizes, JPEG structure and EXIF of the bodies' own, without minutes of encoding 45-megapixel frames
+// before each capture (the card writes are not timed).
+class SmallPixelsSource : public sim::ImageSource {
+ public:
+  Result<std::string> Capture(const sim::Shot& shot) override {
+    sim::Shot s = shot;
+    s.width_px = std::max(16, shot.width_px / 8);
+    s.height_px = std::max(16, shot.height_px / 8);
+    return inner_->Capture(s);
+  }
+
+ private:
+  std::unique_ptr<sim::ImageSource> inner_ = sim::MakePatternSource(1);
+};
 
 struct CaptureTimes {
   double wall_ms = 0, startup_ms = 0, tail_ms = 0, max_gap_ms = 0;
@@ -58,6 +77,9 @@ CaptureTimes OneCapture(sim::SimWorld& world, const RigSpec& rig, Store& store, 
   for (size_t i = 0; i < rig.cameras.size(); ++i) {
     while (world.ListFiles(static_cast<int>(i))->empty()) SleepUntilMono(NowMono() + MsToNs(10));
   }
+  // The sim's cards are files on the host's disk: their write-back is not the download's (a real body
+  // writes its own card), so it ends before the timed part.
+  ::sync();
   const uint64_t bytes0 = d.bytes_written();
   if (hang_first) {
     sim::Fault hang{sim::FaultKind::kHang, rig.cameras[0].serial};
@@ -91,11 +113,22 @@ void BM_FetchCapture(benchmark::State& state) {
   RigSpec rig = ReadRigSpec(*r, true);
   fs::path dir = fs::temp_directory_path() / "facerig_download_bench";
   fs::remove_all(dir);
+  fs::create_directories(dir);
   sim::SimOptions o;
-  o.image_scale = 0.25;  // JPEG bytes scale with the pixels: 1.5 MB frontal, 0.56 MB side files
+  // Third argument: the image size in percent of the bodies' full resolution; JPEG bytes scale with the
+  // pixels. 100: the rig's own files (24 MB frontal, 9 MB side; 1.06 GB per capture). 25: 1/16 of the
+  // bytes (1.5 MB / 0.56 MB), where the per-capture costs that do not scale with the bytes (the first
+  // read's start, bus handoffs, the last files' fsync and verify) weigh 16 times as much.
+  o.image_scale = static_cast<double>(state.range(2)) / 100;
   o.write_ms = 1;
+  // The sim's cards stand in for the bodies' own storage: on the host's disk their writes, reads and
+  // deletes (a GB per full-size capture) would compete with the download's durable writes, which a real
+  // body's card never does. So they live in memory (tmpfs) when the host has one; the session folder
+  // stays on the disk under test.
+  const fs::path cards = "/dev/shm/facerig_download_bench_cards";
+  if (fs::is_directory("/dev/shm")) o.card_dir = cards.string();
   o.bus_mb_per_s = bus_mb_per_s;
-  sim::SimWorld world(rig, o, dir, sim::MakePatternSource(1));
+  sim::SimWorld world(rig, o, dir, std::make_unique<SmallPixelsSource>());
   std::vector<std::unique_ptr<CameraWorker>> workers;
   std::vector<CameraWorker*> ptrs;
   for (const auto& c : rig.cameras) {
@@ -143,12 +176,17 @@ void BM_FetchCapture(benchmark::State& state) {
   state.counters["max_bus_gaps_ms"] = gap_ms / iters;
   state.counters["first_capture_ms"] = cold.wall_ms;
   fs::remove_all(dir);
+  fs::remove_all(cards);
 }
 BENCHMARK(BM_FetchCapture)
-    ->Args({10, 0})
-    ->Args({35, 0})
-    ->Args({200, 0})
-    ->Args({35, 1})
+    ->ArgNames({"bus_MBps", "hang", "size_pct"})
+    ->Args({10, 0, 100})
+    ->Args({35, 0, 100})
+    ->Args({35, 0, 50})
+    ->Args({10, 0, 25})
+    ->Args({35, 0, 25})
+    ->Args({200, 0, 25})
+    ->Args({35, 1, 25})
     ->Iterations(5)
     ->Unit(benchmark::kMillisecond)
     ->UseManualTime();

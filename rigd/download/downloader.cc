@@ -273,6 +273,9 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
         });
     if (attempt == 0 && while_reading) while_reading();
     data.clear();
+    // The card's listed size (no copy and no fresh pages as the file grows: at 35 MB/s per bus, growing
+    // 68 files by doubling cost more than the download); a listing is not trusted past 512 MB.
+    data.reserve(std::min<uint64_t>(file.bytes, uint64_t{512} << 20));
     out.reset();
     disk = OkStatus();
     disk_full = false;
@@ -374,8 +377,8 @@ Status Downloader::FetchOne(const CaptureRow& capture, const ImageRow& row, cons
   // sent (whose SHA-256 is the one stored). A second hash would find the same and cost a core at 35 MB/s
   // per bus. The copy is recorded once, verified or not: until then the image is on_camera with its file
   // still on the card, which is what a restart re-reads.
-  auto disk_copy = ReadFile(path);
-  if (!disk_copy.ok() || *disk_copy != data) {
+  auto same = FileEquals(path, data);
+  if (!same.ok() || !*same) {
     *flag = CaptureFlag::Camera(FlagKind::kFailed, row.position).ToString();
     FR_RETURN_IF_ERROR(store_->SetImageDownloaded(row.id, path.string(), static_cast<int64_t>(data.size()), sha,
                                                   ImageState::kDownloaded, "read-back checksum mismatch"));
