@@ -190,6 +190,10 @@ struct ImageTiming {
 // a restart's resume both use: `failed` when no image was verified, `flagged` when an image is not
 // verified or a flag is a defect, else `complete`.
 CaptureStatus DeriveCaptureStatus(int verified, int total, const std::vector<std::string>& flags);
+// An expression's status from its latest take's: done when complete, else flagged (a retake is due).
+inline ExpressionStatus ExpressionStatusOf(CaptureStatus latest_take) {
+  return latest_take == CaptureStatus::kComplete ? ExpressionStatus::kDone : ExpressionStatus::kFlagged;
+}
 // "a,b" <-> {"a", "b"} (the captures' flag columns).
 std::vector<std::string> SplitFlags(const std::string& csv);
 std::string JoinFlags(const std::vector<std::string>& flags);

@@ -504,15 +504,13 @@ Result<CaptureReport> CaptureController::Capture(const std::string& expression, 
   rep.flags.insert(rep.flags.end(), d.flags.begin(), d.flags.end());
   rep.errors.insert(rep.errors.end(), d.errors.begin(), d.errors.end());
   rep.status = session::DeriveCaptureStatus(d.verified, d.total, rep.flags);
-  const bool bad = rep.status != CaptureStatus::kComplete;
-  rep.retake_recommended = bad;
+  rep.retake_recommended = rep.status != CaptureStatus::kComplete;
   {
     std::lock_guard lock(mu_);
     for (const auto& [k, v] : last_offsets_) rep.offsets_ms[k] = v;
   }
   FR_RETURN_IF_ERROR(store_->FinishCapture(f.capture_id, rep.status, rep.spread_ms, session::JoinFlags(rep.flags)));
-  FR_RETURN_IF_ERROR(store_->SetExpressionStatus(
-      it->id, bad ? session::ExpressionStatus::kFlagged : session::ExpressionStatus::kDone));
+  FR_RETURN_IF_ERROR(store_->SetExpressionStatus(it->id, session::ExpressionStatusOf(rep.status)));
   // SQLite is the capture's one record (rigctl capture-info, recon); the folder holds the photos and,
   // from a stage with ground truth, truth/.
   if (hw_->stage->has_truth()) {

@@ -98,22 +98,13 @@ class Daemon {
     controller_->SetRecovery(recovery_.get());
     store_->LogEvent("start", "", 0, fmt::format("rigd started with {}", config_.source.string()));
     // 3. Resume.
-    // Images not final, photos that came after their download gave them up, and captures whose images
-    // are all final but whose status was never written (rigd died in between).
-    auto unfinished = store_->UnfinishedImages();
-    auto late = store_->LateFileCandidates();
-    auto open_captures = store_->UnfinishedCaptures();
-    auto some = [](const auto& r) { return r.ok() && !r->empty(); };
-    if (some(unfinished) || some(late) || some(open_captures)) {
-      log_->info(
-          "resuming {} unfinished image(s) and {} unfinished capture(s) from the previous run, looking for "
-          "{} late photo(s)",
-          unfinished.ok() ? unfinished->size() : 0, open_captures.ok() ? open_captures->size() : 0,
-          late.ok() ? late->size() : 0);
-      auto resumed = downloader_->Resume();
-      if (!resumed.ok()) log_->error("resume: {}", resumed.error().ToString());
-      else log_->info("resume done: {} capture(s) updated", resumed->size());
-    }
+    //    Resume() finds what the previous run left (images not final, photos that came after their download
+    //    gave them up, captures whose status was never written) and does nothing when there is none.
+    auto resumed = downloader_->Resume();
+    if (!resumed.ok())
+      log_->error("resume: {}", resumed.error().ToString());
+    else if (!resumed->empty())
+      log_->info("resume done: {} capture(s) updated", resumed->size());
     // 4. Signals, before the socket opens: a client that sees the socket may signal at once (systemd's
     //    reload, a test), and a SIGHUP before the handlers exist would end the process (default action).
     //    asio queues a signal that arrives before async_wait.

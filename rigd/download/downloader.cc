@@ -601,6 +601,16 @@ std::optional<Downloader::Owed> Downloader::NextOwed(int camera_index) {
   return o;
 }
 
+namespace {
+// The late_file event's text: `where` says how the photo was found.
+std::string LateFileMessage(const ImageRow& row, const std::string& card_name, const CaptureRow& capture,
+                            const char* where, const Status& fetched) {
+  return fmt::format("{}: {} came after capture {}'s download had given it up (capture.file_timeout_ms){}: {}",
+                     row.position, card_name, capture.trigger_id, where,
+                     fetched.ok() ? "downloaded into that capture" : "not downloaded: " + fetched.error().ToString());
+}
+}  // namespace
+
 LateFile Downloader::AdoptLateFile(const Owed& owed, const CardFile& file) {
   const ImageRow& row = owed.row;
   LateFile late{owed.capture.id, row.position, file.name, false};
@@ -608,9 +618,7 @@ LateFile Downloader::AdoptLateFile(const Owed& owed, const CardFile& file) {
   std::string flag;
   if (st.ok()) st = FetchOne(owed.capture, row, file, &flag);
   late.verified = st.ok();
-  const std::string msg = fmt::format(
-      "{}: {} came after capture {}'s download had given it up (capture.file_timeout_ms): {}", row.position, file.name,
-      owed.capture.trigger_id, st.ok() ? "downloaded into that capture" : "not downloaded: " + st.error().ToString());
+  const std::string msg = LateFileMessage(row, file.name, owed.capture, "", st);
   store_->LogEvent("late_file", row.position, owed.capture.id, msg);
   if (st.ok()) {
     Logger("rigd.download")->info("{}", msg);
@@ -654,9 +662,7 @@ Status Downloader::RefreshAfterLateFiles(int64_t capture_id, const std::set<std:
   FR_ASSIGN_OR_RETURN(auto exprs, store_->Expressions(cap.session_id));
   for (const ExpressionInfo& e : exprs) {
     if (e.id == cap.expression_id && e.takes == cap.take) {
-      return store_->SetExpressionStatus(e.id, status == CaptureStatus::kComplete
-                                                   ? session::ExpressionStatus::kDone
-                                                   : session::ExpressionStatus::kFlagged);
+      return store_->SetExpressionStatus(e.id, session::ExpressionStatusOf(status));
     }
   }
   return OkStatus();
@@ -719,6 +725,13 @@ Result<std::vector<int64_t>> Downloader::Resume() {
   std::set<int64_t> touched;
   // Also a capture whose images are all final but whose status was never written.
   FR_ASSIGN_OR_RETURN(auto open_captures, store_->UnfinishedCaptures());
+  if (!rows.empty() || !open_captures.empty()) {
+    Logger("rigd.download")
+        ->info(
+            "resuming {} unfinished image(s) and {} unfinished capture(s) from the previous run, looking for {} "
+            "late photo(s)",
+            rows.size() - late_ids.size(), open_captures.size(), late_ids.size());
+  }
   touched.insert(open_captures.begin(), open_captures.end());
   std::map<std::string, std::vector<CardFile>> unclaimed;  // serial -> card files no image has claimed
   std::set<std::string> listed;
@@ -776,12 +789,8 @@ Result<std::vector<int64_t>> Downloader::Resume() {
     Status st = FetchOne(cap, row, file, &flag);
     if (!st.ok()) Logger("rigd.download")->warn("resume: {}", st.error().ToString());
     if (late) {
-      store_->LogEvent(
-          "late_file", row.position, row.capture_id,
-          fmt::format("{}: {} came after capture {}'s download had given it up "
-                      "(capture.file_timeout_ms), found on the card at restart: {}",
-                      row.position, file.name, cap.trigger_id,
-                      st.ok() ? "downloaded into that capture" : "not downloaded: " + st.error().ToString()));
+      store_->LogEvent("late_file", row.position, row.capture_id,
+                       LateFileMessage(row, file.name, cap, ", found on the card at restart", st));
       if (cap.status == CaptureStatus::kFiring || cap.status == CaptureStatus::kDownloading) {
         touched.insert(row.capture_id);
       } else {
