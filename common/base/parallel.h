@@ -1,8 +1,11 @@
-// A minimal deterministic parallel-for over [0, n): contiguous chunks on std::threads. Results must
-// not depend on the thread count (each index writes only its own outputs).
+// A minimal deterministic parallel-for over [0, n) on std::threads. The indices are handed out in
+// chunks of about n / (16 x threads) from a shared counter, so uneven work (image rows of which only
+// some are in a mask) spreads over the threads. Results must not depend on the thread count or the
+// order (each index writes only its own outputs).
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <thread>
 #include <vector>
 
@@ -18,14 +21,19 @@ void ParallelFor(int n, F&& fn, int threads = 0) {
     for (int i = 0; i < n; ++i) fn(i);
     return;
   }
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) {
-    int begin = static_cast<int>(static_cast<long long>(n) * t / threads);
-    int end = static_cast<int>(static_cast<long long>(n) * (t + 1) / threads);
-    pool.emplace_back([&fn, begin, end] {
+  const int chunk = std::max(1, n / (16 * threads));
+  std::atomic<int> next{0};
+  auto work = [&fn, &next, n, chunk] {
+    for (;;) {
+      int begin = next.fetch_add(chunk, std::memory_order_relaxed);
+      if (begin >= n) return;
+      int end = std::min(n, begin + chunk);
       for (int i = begin; i < end; ++i) fn(i);
-    });
-  }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();  // the calling thread takes its share too
   for (auto& th : pool) th.join();
 }
 

@@ -35,25 +35,11 @@ struct Rng {
 using Mat3f = Eigen::Matrix3f;
 using Vec3f = Eigen::Vector3f;
 
-// A grey image with bilinear lookup in the corner pixel convention.
+// A grey image (row-major, `stride` floats per row; pixel centres at (col + 0.5, row + 0.5)).
 struct Image {
   int w = 0, h = 0;
   const float* p = nullptr;
   size_t stride = 0;
-  // Value at (x, y) (corner convention); false outside.
-  bool Sample(float x, float y, float* v) const {
-    x -= 0.5f;
-    y -= 0.5f;
-    if (!(x >= 0.0f && y >= 0.0f && x < float(w - 1) && y < float(h - 1))) return false;
-    int x0 = int(x), y0 = int(y);
-    float fx = x - float(x0), fy = y - float(y0);
-    const float* r0 = p + size_t(y0) * stride + x0;
-    const float* r1 = r0 + stride;
-    float a = r0[0] + fx * (r0[1] - r0[0]);
-    float b = r1[0] + fx * (r1[1] - r1[0]);
-    *v = a + fy * (b - a);
-    return true;
-  }
   float At(int row, int col) const { return p[size_t(row) * stride + col]; }
 };
 
@@ -68,9 +54,11 @@ Image Wrap(const cv::Mat& m) {
 
 struct Source {
   Image image;
-  Mat3f K;
-  Mat3f R;  // source_from_reference
-  Vec3f t;
+  // The homography of the plane n . Y = n . X (reference frame) is
+  //   H = K_s (R + t n^T / (n . X)) K_r^-1 = A + b m^T,  A = K_s R K_r^-1, b = K_s t, m = K_r^-T n / (n . X),
+  // so a hypothesis costs one outer product per source.
+  Mat3f A;
+  Vec3f b;
   Vec3f centre_in_ref;  // the source camera's centre in the reference frame
 };
 
@@ -99,6 +87,15 @@ class Searcher {
     inv2sc_ = float(1.0 / (2.0 * o.sigma_color * o.sigma_color));
     for (int dy = -r; dy <= r; dy += step)
       for (int dx = -r; dx <= r; dx += step) offsets_.push_back({float(dx), float(dy)});
+    for (size_t i = 0; i < offsets_.size(); ++i) {
+      off_x_[i] = offsets_[i][0];
+      off_y_[i] = offsets_[i][1];
+    }
+    corner_lo_ = float(-r);
+    corner_hi_ = float(-r + (r * 2 / step) * step);
+    for (auto& src : sources_) {
+      src.A = src.A * Kinv_;
+    }
     depth_.assign(size_t(ref.w) * ref.h, 0.0f);
     normal_.assign(size_t(ref.w) * ref.h, Vec3f(0, 0, -1));
     cost_.assign(size_t(ref.w) * ref.h, kMaxCost);
@@ -158,52 +155,67 @@ class Searcher {
     float nx = h.normal.dot(X);
     if (!(nx < -1e-6f) || h.depth <= 0.0f) return kMaxCost;
     if (win.var < 1e-8f) return kMaxCost;  // a flat window matches anything
+    const Vec3f m = Kinv_.transpose() * h.normal / nx;
+    const int n = win.n;
     std::array<float, kMaxSources> costs;
     int ns = int(sources_.size());
     for (int s = 0; s < ns; ++s) {
       const Source& src = sources_[s];
+      costs[s] = kMaxCost;
       // The plane must face the source too, at under 80 deg.
       Vec3f to_src = (src.centre_in_ref - X).normalized();
-      if (h.normal.dot(to_src) < 0.17f) {
-        costs[s] = kMaxCost;
-        continue;
-      }
-      // For Y on the plane n . Y = n . X, n . Y / (n . X) = 1, so Y_s = R Y + t = (R + t n^T / (n . X)) Y.
-      const Mat3f H = src.K * (src.R + src.t * h.normal.transpose() / nx) * Kinv_;
-      float sw = 0, su = 0, suu = 0, suv = 0;
-      bool ok = true;
-      for (int i = 0; i < win.n; ++i) {
-        float qx = x + offsets_[i][0], qy = y + offsets_[i][1];
-        float hz = H(2, 0) * qx + H(2, 1) * qy + H(2, 2);
-        if (hz <= 1e-6f) {
-          ok = false;
-          break;
+      if (h.normal.dot(to_src) < 0.17f) continue;
+      const Mat3f H = src.A + src.b * m.transpose();
+      // The window's image is the homography of a square: when the projective depth is positive at its
+      // four corners it is positive inside (it is affine in q), and the image of the square is the convex
+      // hull of the corners' images, so four corners inside the image mean every sample is.
+      const Vec3f hp = H * Vec3f(x, y, 1.0f);
+      bool inside = true;
+      for (float cy : {corner_lo_, corner_hi_})
+        for (float cx : {corner_lo_, corner_hi_}) {
+          Vec3f hc = hp + cx * H.col(0) + cy * H.col(1);
+          if (!(hc.z() > 1e-6f)) {
+            inside = false;
+            continue;
+          }
+          float u = hc.x() / hc.z() - 0.5f, v = hc.y() / hc.z() - 0.5f;
+          inside = inside && u >= 0.0f && v >= 0.0f && u < float(src.image.w - 1) && v < float(src.image.h - 1);
         }
+      if (!inside) continue;
+      // Sample positions (vectorises), then the bilinear lookups, then the weighted moments.
+      std::array<float, kMaxSamples> su_x, su_y, val;
+      for (int i = 0; i < n; ++i) {
+        float hx = hp.x() + H(0, 0) * off_x_[i] + H(0, 1) * off_y_[i];
+        float hy = hp.y() + H(1, 0) * off_x_[i] + H(1, 1) * off_y_[i];
+        float hz = hp.z() + H(2, 0) * off_x_[i] + H(2, 1) * off_y_[i];
         float inv = 1.0f / hz;
-        float u = (H(0, 0) * qx + H(0, 1) * qy + H(0, 2)) * inv;
-        float v = (H(1, 0) * qx + H(1, 1) * qy + H(1, 2)) * inv;
-        float val;
-        if (!src.image.Sample(u, v, &val)) {
-          ok = false;
-          break;
-        }
-        float wt = win.w[i];
-        sw += wt;
-        su += wt * val;
-        suu += wt * val * val;
-        suv += wt * val * win.v[i];
+        su_x[i] = hx * inv - 0.5f;
+        su_y[i] = hy * inv - 0.5f;
       }
-      if (!ok) {
-        costs[s] = kMaxCost;
-        continue;
+      const Image& im = src.image;
+      const int xmax = im.w - 2, ymax = im.h - 2;
+      for (int i = 0; i < n; ++i) {
+        // Clamped so that rounding at the border cannot read outside the image.
+        int x0 = std::min(int(su_x[i]), xmax), y0 = std::min(int(su_y[i]), ymax);
+        float fx = su_x[i] - float(x0), fy = su_y[i] - float(y0);
+        const float* r0 = im.p + size_t(y0) * im.stride + x0;
+        const float* r1 = r0 + im.stride;
+        float a = r0[0] + fx * (r0[1] - r0[0]);
+        float b = r1[0] + fx * (r1[1] - r1[0]);
+        val[i] = a + fy * (b - a);
+      }
+      float sw = 0, su = 0, suu = 0, suv = 0;
+      for (int i = 0; i < n; ++i) {
+        float wt = win.w[i], vi = val[i];
+        sw += wt;
+        su += wt * vi;
+        suu += wt * vi * vi;
+        suv += wt * vi * win.v[i];
       }
       float mu = su / sw;
       float var_u = suu / sw - mu * mu;
       float cov = suv / sw - mu * win.mean;
-      if (var_u < 1e-8f) {
-        costs[s] = kMaxCost;
-        continue;
-      }
+      if (var_u < 1e-8f) continue;
       float ncc = cov / std::sqrt(var_u * win.var);
       costs[s] = 1.0f - std::clamp(ncc, -1.0f, 1.0f);
     }
@@ -270,7 +282,15 @@ class Searcher {
             FillWindow(row, col, &win);
             Hypothesis best{depth_[i], normal_[i]};
             float best_cost = cost_[i];
+            // Neighbours often carry the same plane (propagation copies it): a plane already costed
+            // at this pixel (same normal, depth within 1e-5) is not costed again.
+            std::array<Hypothesis, 12> tried;
+            int n_tried = 0;
+            tried[n_tried++] = best;
             auto Try = [&](const Hypothesis& h) {
+              for (int t = 0; t < n_tried; ++t)
+                if (tried[t].normal == h.normal && std::abs(tried[t].depth - h.depth) <= 1e-5f * h.depth) return;
+              if (n_tried < int(tried.size())) tried[n_tried++] = h;
               float c = Cost(row, col, win, h);
               if (c < best_cost) {
                 best_cost = c;
@@ -341,6 +361,8 @@ class Searcher {
   Mat3f K_, Kinv_;
   float inv2ss_, inv2sc_;
   std::vector<std::array<float, 2>> offsets_;
+  std::array<float, kMaxSamples> off_x_{}, off_y_{};  // offsets_, as two arrays
+  float corner_lo_ = 0, corner_hi_ = 0;               // the window's extreme offsets, px
   std::vector<float> depth_;
   std::vector<Vec3f> normal_;
   std::vector<float> cost_;
@@ -452,11 +474,10 @@ DepthEstimate EstimateDepth(const std::vector<MvsView>& views, int ref, const st
       RigCamera sc = sc0.Scaled(double(simg.cols) / sc0.width);
       Source s;
       s.image = Wrap(simg);
-      s.K = Kf(sc);
       Eigen::Matrix3d R = sc.R * rc.R.transpose();
       Eigen::Vector3d t = sc.t - R * rc.t;
-      s.R = R.cast<float>();
-      s.t = t.cast<float>();
+      s.A = Kf(sc) * R.cast<float>();  // times K_r^-1 in the Searcher
+      s.b = Kf(sc) * t.cast<float>();
       s.centre_in_ref = (rc.R * sc.Center() + rc.t).cast<float>();
       srcs.push_back(s);
     }
