@@ -163,6 +163,29 @@ CREATE TABLE camera_intrinsics(
       {6, R"sql(
 ALTER TABLE images ADD COLUMN photo_owed INTEGER NOT NULL DEFAULT 0;
 )sql"},
+      // The raw scan recon reconstructed a capture from (recon session): where it is, its checksum,
+      // the cameras it came from and its statistics. One row per capture and scan content.
+      {7, R"sql(
+CREATE TABLE raw_scans(
+  id INTEGER PRIMARY KEY,
+  capture_id INTEGER NOT NULL REFERENCES captures(id),
+  created_at TEXT NOT NULL,
+  source TEXT NOT NULL CHECK (source IN ('mvs','file','sim_truth')),
+  calibration_id INTEGER NOT NULL DEFAULT 0,
+  path TEXT NOT NULL,
+  sha256 TEXT NOT NULL,
+  bytes INTEGER NOT NULL,
+  vertices INTEGER NOT NULL,
+  faces INTEGER NOT NULL,
+  area_mm2 REAL NOT NULL,
+  extent_x_mm REAL NOT NULL, extent_y_mm REAL NOT NULL, extent_z_mm REAL NOT NULL,
+  fused_points INTEGER NOT NULL DEFAULT 0,
+  poisson_depth INTEGER NOT NULL DEFAULT 0,
+  footprint_mm REAL NOT NULL DEFAULT 0,
+  seconds REAL NOT NULL DEFAULT 0,
+  recon_version TEXT NOT NULL DEFAULT '',
+  UNIQUE (capture_id, sha256));
+)sql"},
   };
   return m;
 }
@@ -504,6 +527,8 @@ constexpr std::pair<CaptureStatus, const char*> kCaptureStatuses[] = {
     {CaptureStatus::kFailed, "failed"}};
 constexpr std::pair<ExpressionStatus, const char*> kExpressionStatuses[] = {
     {ExpressionStatus::kPending, "pending"}, {ExpressionStatus::kDone, "done"}, {ExpressionStatus::kFlagged, "flagged"}};
+constexpr std::pair<RawScanSource, const char*> kRawScanSources[] = {
+    {RawScanSource::kMvs, "mvs"}, {RawScanSource::kFile, "file"}, {RawScanSource::kSimTruth, "sim_truth"}};
 constexpr std::pair<TargetKind, const char*> kTargetKinds[] = {
     {TargetKind::kNone, "none"}, {TargetKind::kSphere, "sphere"}, {TargetKind::kBoard, "board"}};
 template <class E, size_t N>
@@ -531,6 +556,8 @@ std::optional<ExpressionStatus> ParseExpressionStatus(std::string_view name) {
   return ParseIn(kExpressionStatuses, name);
 }
 const char* TargetKindName(TargetKind kind) { return NameIn(kTargetKinds, kind); }
+const char* RawScanSourceName(RawScanSource source) { return NameIn(kRawScanSources, source); }
+std::optional<RawScanSource> ParseRawScanSource(std::string_view name) { return ParseIn(kRawScanSources, name); }
 std::optional<TargetKind> ParseTargetKind(std::string_view name) { return ParseIn(kTargetKinds, name); }
 bool IsFinal(ImageState state) {
   return state != ImageState::kExpected && state != ImageState::kOnCamera && state != ImageState::kDownloaded;
@@ -793,6 +820,71 @@ Result<std::optional<RigCalibrationRow>> Store::LatestRigCalibration(int64_t bef
   r.moved = st.ColumnText(9);
   r.intrinsics_id = st.ColumnInt(10);
   return std::optional<RigCalibrationRow>(r);
+}
+
+Result<int64_t> Store::RecordRawScan(const RawScanRow& r) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(
+      Statement st,
+      db_.Prepare(
+          "INSERT INTO raw_scans(capture_id, created_at, source, calibration_id, path, sha256, bytes, vertices, "
+          "faces, area_mm2, extent_x_mm, extent_y_mm, extent_z_mm, fused_points, poisson_depth, footprint_mm, "
+          "seconds, recon_version) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?) "
+          "ON CONFLICT(capture_id, sha256) DO UPDATE SET created_at = excluded.created_at, "
+          "source = excluded.source, calibration_id = excluded.calibration_id, path = excluded.path, "
+          "bytes = excluded.bytes, vertices = excluded.vertices, faces = excluded.faces, "
+          "area_mm2 = excluded.area_mm2, extent_x_mm = excluded.extent_x_mm, "
+          "extent_y_mm = excluded.extent_y_mm, extent_z_mm = excluded.extent_z_mm, "
+          "fused_points = excluded.fused_points, poisson_depth = excluded.poisson_depth, "
+          "footprint_mm = excluded.footprint_mm, seconds = excluded.seconds, "
+          "recon_version = excluded.recon_version"));
+  st.Bind(1, r.capture_id).Bind(2, r.created_at.empty() ? WallNowIso8601() : r.created_at);
+  st.Bind(3, std::string(RawScanSourceName(r.source))).Bind(4, r.calibration_id).Bind(5, r.path);
+  st.Bind(6, r.sha256).Bind(7, r.bytes).Bind(8, r.vertices).Bind(9, r.faces).Bind(10, r.area_mm2);
+  st.Bind(11, r.extent_mm[0]).Bind(12, r.extent_mm[1]).Bind(13, r.extent_mm[2]).Bind(14, r.fused_points);
+  st.Bind(15, static_cast<int64_t>(r.poisson_depth)).Bind(16, r.footprint_mm).Bind(17, r.seconds);
+  st.Bind(18, r.recon_version);
+  FR_RETURN_IF_ERROR(st.Run());
+  FR_ASSIGN_OR_RETURN(Statement id, db_.Prepare("SELECT id FROM raw_scans WHERE capture_id = ? AND sha256 = ?"));
+  id.Bind(1, r.capture_id).Bind(2, r.sha256);
+  FR_ASSIGN_OR_RETURN(bool row, id.Step());
+  if (!row) return MakeError(ErrorCode::kInternal, "raw scan row vanished after its insert");
+  return id.ColumnInt(0);
+}
+
+Result<std::vector<RawScanRow>> Store::RawScansOf(int64_t capture_id) {
+  std::lock_guard lock(mu_);
+  FR_ASSIGN_OR_RETURN(
+      Statement st,
+      db_.Prepare("SELECT id, capture_id, created_at, source, calibration_id, path, sha256, bytes, vertices, faces, "
+                  "area_mm2, extent_x_mm, extent_y_mm, extent_z_mm, fused_points, poisson_depth, footprint_mm, "
+                  "seconds, recon_version FROM raw_scans WHERE capture_id = ? ORDER BY created_at DESC, id DESC"));
+  st.Bind(1, capture_id);
+  std::vector<RawScanRow> out;
+  for (;;) {
+    FR_ASSIGN_OR_RETURN(bool row, st.Step());
+    if (!row) break;
+    RawScanRow r;
+    r.id = st.ColumnInt(0);
+    r.capture_id = st.ColumnInt(1);
+    r.created_at = st.ColumnText(2);
+    r.source = ParseRawScanSource(st.ColumnText(3)).value_or(RawScanSource::kFile);  // CHECK keeps it one of them
+    r.calibration_id = st.ColumnInt(4);
+    r.path = st.ColumnText(5);
+    r.sha256 = st.ColumnText(6);
+    r.bytes = st.ColumnInt(7);
+    r.vertices = st.ColumnInt(8);
+    r.faces = st.ColumnInt(9);
+    r.area_mm2 = st.ColumnDouble(10);
+    for (int k = 0; k < 3; ++k) r.extent_mm[k] = st.ColumnDouble(11 + k);
+    r.fused_points = st.ColumnInt(14);
+    r.poisson_depth = static_cast<int>(st.ColumnInt(15));
+    r.footprint_mm = st.ColumnDouble(16);
+    r.seconds = st.ColumnDouble(17);
+    r.recon_version = st.ColumnText(18);
+    out.push_back(std::move(r));
+  }
+  return out;
 }
 
 Result<int64_t> Store::SaveIntrinsicCalibration(const IntrinsicCalibrationRow& c,

@@ -42,6 +42,9 @@ enum class ExpressionStatus { kPending, kDone, kFlagged };
 // What a calibration capture photographs (captures.target): the geometric target (a placement per
 // capture, rigctl calibrate-rig) or the intrinsics board (a shot per capture, rigctl calibrate-intrinsics).
 enum class TargetKind { kNone, kSphere, kBoard };
+// Where a raw scan came from (raw_scans.source): recon's multi-view stereo of the capture's photos, a
+// scan file the user gave, or the simulator's truth mesh (the named ablation).
+enum class RawScanSource { kMvs, kFile, kSimTruth };
 
 // The names SQLite, JSON and the console use ("on_camera", "complete", ...).
 const char* ImageStateName(ImageState state);
@@ -51,6 +54,8 @@ std::optional<CaptureStatus> ParseCaptureStatus(std::string_view name);
 const char* ExpressionStatusName(ExpressionStatus status);
 std::optional<ExpressionStatus> ParseExpressionStatus(std::string_view name);
 const char* TargetKindName(TargetKind kind);
+const char* RawScanSourceName(RawScanSource source);
+std::optional<RawScanSource> ParseRawScanSource(std::string_view name);
 std::optional<TargetKind> ParseTargetKind(std::string_view name);
 // Whether an image is done with (verified, or failed for good): a restart resumes the others.
 bool IsFinal(ImageState state);
@@ -170,6 +175,26 @@ struct CameraIntrinsicsRow {
   double rms_px = 0;  // their RMS reprojection error
 };
 
+// The raw scan a capture was reconstructed from (recon session; Store::RecordRawScan).
+struct RawScanRow {
+  int64_t id = 0;
+  int64_t capture_id = 0;
+  std::string created_at;  // ISO 8601; "" = now
+  RawScanSource source = RawScanSource::kMvs;
+  int64_t calibration_id = 0;  // rig_calibrations.id of the cameras it was made with (0: a file's or the sim's)
+  std::string path;            // absolute path of the PLY
+  std::string sha256;          // of the file
+  int64_t bytes = 0;
+  int64_t vertices = 0, faces = 0;
+  double area_mm2 = 0;              // surface area
+  double extent_mm[3] = {0, 0, 0};  // bounding box size, mm (x, y, z of the calibration's world frame)
+  int64_t fused_points = 0;         // kMvs: points of colmap stereo_fusion
+  int poisson_depth = 0;            // kMvs: the octree depth meshed at
+  double footprint_mm = 0;          // kMvs: the finest tenth of the views' pixel footprint at the scan
+  double seconds = 0;               // kMvs: the multi-view stereo's wall time
+  std::string recon_version;
+};
+
 // What the trigger measured about one capture (Store::RecordFired).
 struct CaptureTiming {
   double spread_ms = -1;          // the capture's effective exposure spread
@@ -283,6 +308,12 @@ class Store {
                                            const std::vector<CameraIntrinsicsRow>& cams);
   Result<std::optional<std::pair<IntrinsicCalibrationRow, std::vector<CameraIntrinsicsRow>>>>
   LatestIntrinsicCalibration();
+
+  // Raw scans. Records `r` for its capture; the same capture and checksum again updates that row.
+  // Returns the row's id.
+  Result<int64_t> RecordRawScan(const RawScanRow& r);
+  // A capture's raw scans, newest first.
+  Result<std::vector<RawScanRow>> RawScansOf(int64_t capture_id);
 
   // Events / audit log.
   void LogEvent(const std::string& kind, const std::string& camera, int64_t capture_id, const std::string& message);

@@ -200,6 +200,67 @@ TEST(Store, TargetAndBoardRunsAndIntrinsicCalibrations) {
   EXPECT_EQ((*s->LatestIntrinsicCalibration())->first.id, *id2);
 }
 
+TEST(Store, RawScansOnePerCaptureAndContent) {
+  auto s = Fresh("raw_scans");
+  CaptureRow c;
+  c.kind = "subject";
+  c.trigger_id = "T9";
+  c.wall_time = "2026-12-21T10:00:00Z";
+  c.folder = "/tmp/T9";
+  auto cap = s->CreateCapture(c, {});
+  ASSERT_TRUE(cap.ok()) << cap.error().ToString();
+  EXPECT_TRUE(s->RawScansOf(*cap)->empty());
+  RawScanRow r;
+  r.capture_id = *cap;
+  r.created_at = "2026-12-21T11:00:00Z";
+  r.calibration_id = 3;
+  r.path = "/out/neutral/scan.ply";
+  r.sha256 = "aa";
+  r.bytes = 1000;
+  r.vertices = 12;
+  r.faces = 20;
+  r.area_mm2 = 5.5;
+  r.extent_mm[0] = 150;
+  r.extent_mm[1] = 210;
+  r.extent_mm[2] = 120;
+  r.fused_points = 99;
+  r.poisson_depth = 9;
+  r.footprint_mm = 0.78;
+  r.seconds = 61.5;
+  r.recon_version = "test";
+  auto id1 = s->RecordRawScan(r);
+  ASSERT_TRUE(id1.ok()) << id1.error().ToString();
+  // The same content again (a resumed session) updates its row; a new scan adds one.
+  r.seconds = 62.0;
+  EXPECT_EQ(*s->RecordRawScan(r), *id1);
+  RawScanRow r2 = r;
+  r2.sha256 = "bb";
+  r2.created_at = "2026-12-21T12:00:00Z";
+  r2.source = RawScanSource::kSimTruth;
+  auto id2 = s->RecordRawScan(r2);
+  ASSERT_TRUE(id2.ok());
+  EXPECT_NE(*id2, *id1);
+  auto rows = s->RawScansOf(*cap);
+  ASSERT_TRUE(rows.ok());
+  ASSERT_EQ(rows->size(), 2u);
+  EXPECT_EQ((*rows)[0].id, *id2);  // newest first
+  EXPECT_EQ((*rows)[0].source, RawScanSource::kSimTruth);
+  const RawScanRow& got = (*rows)[1];
+  EXPECT_EQ(got.sha256, "aa");
+  EXPECT_EQ(got.calibration_id, 3);
+  EXPECT_EQ(got.vertices, 12);
+  EXPECT_EQ(got.faces, 20);
+  EXPECT_DOUBLE_EQ(got.extent_mm[1], 210);
+  EXPECT_EQ(got.poisson_depth, 9);
+  EXPECT_DOUBLE_EQ(got.seconds, 62.0);
+  EXPECT_EQ(got.source, RawScanSource::kMvs);
+  // A scan of a capture that does not exist is refused (foreign key).
+  RawScanRow orphan = r;
+  orphan.capture_id = *cap + 100;
+  orphan.sha256 = "cc";
+  EXPECT_FALSE(s->RecordRawScan(orphan).ok());
+}
+
 TEST(Store, CalibrationsNewestWins) {
   auto s = Fresh("calib");
   EXPECT_EQ(s->LatestCalibration()->first, 0);

@@ -269,6 +269,7 @@ Status RunSession(const SessionArgs& a) {
   o.texture_exposure_compensation = a.texture_exposure_compensation;
   o.expression_basis = a.expression_basis;
   o.resume = a.resume;
+  o.record_scans = a.record_scans;
   o.out = a.out;
   FR_RETURN_IF_ERROR(o.Check());
   FR_ASSIGN_OR_RETURN(auto tmpl, LoadTmpl(a.common, true));

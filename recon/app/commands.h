@@ -131,6 +131,7 @@ struct SessionArgs {
   std::filesystem::path model_dir;          // and then this bilinear model updated with them (optional)
   int identity_rank = 50;                   // the model's identity rank
   bool resume = true;                       // skip stages whose outputs match their inputs (--no-resume)
+  bool record_scans = true;                 // raw scans into the database's raw_scans (--no-record-scans)
   std::filesystem::path out;                // <out>/<expression>/{tu.obj, dpmap.*, texture.*, report.*}
 };
 // recon/session/pipeline.h does the work; then the rig and the model.

@@ -210,6 +210,10 @@ int main(int argc, char** argv) {
   s->add_flag("--no-resume", no_resume,
               "run every stage (default: skip a stage whose outputs exist with the checksums recorded for the same "
               "inputs in <out>/<expression>/stages.json)");
+  bool no_record_scans = false;
+  s->add_flag("--no-record-scans", no_record_scans,
+              "do not record each capture's raw scan in the database's raw_scans table (the one write recon "
+              "session makes there)");
   s->add_option("--model-dir", se.model_dir, "after rigging, add the subject to this bilinear model folder");
   s->add_option("--identity-rank", se.identity_rank, "the model's identity rank")->capture_default_str();
   s->add_option("--out", se.out, "output folder")->required();
@@ -313,6 +317,7 @@ int main(int argc, char** argv) {
     se.common = common;
     se.rig = !no_rig;
     se.resume = !no_resume;
+    se.record_scans = !no_record_scans;
     se.texture_exposure_compensation = !se_raw;
     st = RunSession(se);
   } else if (*e) {

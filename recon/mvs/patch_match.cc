@@ -9,13 +9,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common/base/parallel.h"
+#include "recon/mvs/ncc_kernel.h"
 
 namespace facerig::recon {
 namespace {
 
 constexpr float kMaxCost = 2.0f;
 constexpr int kMaxSources = 16;
-constexpr int kMaxSamples = 441;  // (2 * 10 + 1)^2
+constexpr int kMaxSamples = 448;  // (2 * 10 + 1)^2 = 441, padded to a multiple of 8 (ncc_kernel.h)
 
 uint64_t Mix(uint64_t x) {
   x += 0x9e3779b97f4a7c15ULL;
@@ -35,20 +36,14 @@ struct Rng {
 using Mat3f = Eigen::Matrix3f;
 using Vec3f = Eigen::Vector3f;
 
-// A grey image (row-major, `stride` floats per row; pixel centres at (col + 0.5, row + 0.5)).
-struct Image {
-  int w = 0, h = 0;
-  const float* p = nullptr;
-  size_t stride = 0;
-  float At(int row, int col) const { return p[size_t(row) * stride + col]; }
-};
+using Image = NccImage;
 
 Image Wrap(const cv::Mat& m) {
   Image im;
   im.w = m.cols;
   im.h = m.rows;
   im.p = m.ptr<float>(0);
-  im.stride = m.step1();
+  im.stride = int(m.step1());
   return im;
 }
 
@@ -126,16 +121,18 @@ class Searcher {
   struct Window {
     std::array<float, kMaxSamples> v, w;
     int n = 0;
+    float sw = 0;  // sum of the weights
     float mean = 0, var = 0;
   };
 
   void FillWindow(int row, int col, Window* win) const {
-    float c = ref_.At(row, col);
+    auto at = [&](int r, int c) { return ref_.p[size_t(r) * size_t(ref_.stride) + size_t(c)]; };
+    float c = at(row, col);
     win->n = 0;
     float sw = 0, swv = 0, swvv = 0;
     for (const auto& off : offsets_) {
       int rr = row + int(off[1]), cc = col + int(off[0]);
-      float val = (rr >= 0 && cc >= 0 && rr < ref_.h && cc < ref_.w) ? ref_.At(rr, cc) : c;
+      float val = (rr >= 0 && cc >= 0 && rr < ref_.h && cc < ref_.w) ? at(rr, cc) : c;
       float d = val - c;
       float wt = std::exp(-d * d * inv2sc_ - (off[0] * off[0] + off[1] * off[1]) * inv2ss_);
       win->v[win->n] = val;
@@ -145,6 +142,9 @@ class Searcher {
       swv += wt * val;
       swvv += wt * val * val;
     }
+    // Zero weights up to a multiple of 8 (the AVX2 kernel's lanes).
+    for (int i = win->n; i < ((win->n + 7) & ~7); ++i) win->v[i] = win->w[i] = 0.0f;
+    win->sw = sw;
     win->mean = swv / sw;
     win->var = std::max(swvv / sw - win->mean * win->mean, 0.0f);
   }
@@ -156,7 +156,7 @@ class Searcher {
     if (!(nx < -1e-6f) || h.depth <= 0.0f) return kMaxCost;
     if (win.var < 1e-8f) return kMaxCost;  // a flat window matches anything
     const Vec3f m = Kinv_.transpose() * h.normal / nx;
-    const int n = win.n;
+    NccWindow nwin{off_x_.data(), off_y_.data(), win.w.data(), win.v.data(), win.n};
     std::array<float, kMaxSources> costs;
     int ns = int(sources_.size());
     for (int s = 0; s < ns; ++s) {
@@ -182,36 +182,9 @@ class Searcher {
           inside = inside && u >= 0.0f && v >= 0.0f && u < float(src.image.w - 1) && v < float(src.image.h - 1);
         }
       if (!inside) continue;
-      // Sample positions (vectorises), then the bilinear lookups, then the weighted moments.
-      std::array<float, kMaxSamples> su_x, su_y, val;
-      for (int i = 0; i < n; ++i) {
-        float hx = hp.x() + H(0, 0) * off_x_[i] + H(0, 1) * off_y_[i];
-        float hy = hp.y() + H(1, 0) * off_x_[i] + H(1, 1) * off_y_[i];
-        float hz = hp.z() + H(2, 0) * off_x_[i] + H(2, 1) * off_y_[i];
-        float inv = 1.0f / hz;
-        su_x[i] = hx * inv - 0.5f;
-        su_y[i] = hy * inv - 0.5f;
-      }
-      const Image& im = src.image;
-      const int xmax = im.w - 2, ymax = im.h - 2;
-      for (int i = 0; i < n; ++i) {
-        // Clamped so that rounding at the border cannot read outside the image.
-        int x0 = std::min(int(su_x[i]), xmax), y0 = std::min(int(su_y[i]), ymax);
-        float fx = su_x[i] - float(x0), fy = su_y[i] - float(y0);
-        const float* r0 = im.p + size_t(y0) * im.stride + x0;
-        const float* r1 = r0 + im.stride;
-        float a = r0[0] + fx * (r0[1] - r0[0]);
-        float b = r1[0] + fx * (r1[1] - r1[0]);
-        val[i] = a + fy * (b - a);
-      }
-      float sw = 0, su = 0, suu = 0, suv = 0;
-      for (int i = 0; i < n; ++i) {
-        float wt = win.w[i], vi = val[i];
-        sw += wt;
-        su += wt * vi;
-        suu += wt * vi * vi;
-        suv += wt * vi * win.v[i];
-      }
+      const Eigen::Matrix<float, 3, 3, Eigen::RowMajor> Hr = H;
+      const NccMomentSums mom = kernel_(src.image, Hr.data(), x, y, nwin);
+      const float sw = win.sw, su = mom.su, suu = mom.suu, suv = mom.suv;
       float mu = su / sw;
       float var_u = suu / sw - mu * mu;
       float cov = suv / sw - mu * win.mean;
@@ -363,6 +336,7 @@ class Searcher {
   std::vector<std::array<float, 2>> offsets_;
   std::array<float, kMaxSamples> off_x_{}, off_y_{};  // offsets_, as two arrays
   float corner_lo_ = 0, corner_hi_ = 0;               // the window's extreme offsets, px
+  NccKernel kernel_ = NccMoments();
   std::vector<float> depth_;
   std::vector<Vec3f> normal_;
   std::vector<float> cost_;

@@ -136,8 +136,84 @@ struct LandmarkModel {
   }
 };
 
+// Records each capture's raw scan in the session database (session::Store::RecordRawScan). recon
+// reads the database read-only; this one writer is opened when a scan has no row yet. A database
+// that cannot be written (permissions, a read-only copy) is warned about once and the session goes
+// on: its scans are in the output folder and session.json either way.
+struct ScanRecorder {
+  const SessionOptions& o;
+  session::Store& reader;
+  int64_t calibration_id = 0;
+  std::unique_ptr<session::Store> writer;
+  bool broken = false;
+
+  // The row of `w`'s scan (whose checksum is `sha`), recorded unless it exists; 0 when not recorded.
+  int64_t Record(CaptureWork& w, int64_t capture_id, const std::string& sha) {
+    if (!o.record_scans || broken) return 0;
+    const std::string path = fs::absolute(w.scan_path).lexically_normal().string();
+    auto rows = reader.RawScansOf(capture_id);
+    if (rows.ok())
+      for (const auto& r : *rows)
+        if (r.sha256 == sha && r.path == path) return r.id;
+    session::RawScanRow row;
+    row.capture_id = capture_id;
+    row.source = o.scans == ScanSource::kMvs        ? session::RawScanSource::kMvs
+                 : o.scans == ScanSource::kSimTruth ? session::RawScanSource::kSimTruth
+                                                    : session::RawScanSource::kFile;
+    row.calibration_id = calibration_id;
+    row.path = path;
+    row.sha256 = sha;
+    std::error_code ec;
+    row.bytes = int64_t(fs::file_size(w.scan_path, ec));
+    auto index = w.Scan();
+    if (!index.ok()) return Warn(w, index.error().ToString());
+    const Mesh& m = *w.scan;
+    row.vertices = m.V.rows();
+    row.faces = m.F.rows();
+    for (int f = 0; f < m.F.rows(); ++f) {
+      Eigen::Vector3d a = m.V.row(m.F(f, 0)), b = m.V.row(m.F(f, 1)), c = m.V.row(m.F(f, 2));
+      row.area_mm2 += 0.5 * (b - a).cross(c - a).norm();
+    }
+    if (m.V.rows() > 0) {
+      Eigen::Vector3d ext = m.V.colwise().maxCoeff() - m.V.colwise().minCoeff();
+      for (int k = 0; k < 3; ++k) row.extent_mm[k] = ext[k];
+    }
+    if (o.scans == ScanSource::kMvs) {
+      auto text = ReadFile(w.out / "mvs" / "mvs_report.json");
+      json rep = text.ok() ? json::parse(*text, nullptr, false) : json();
+      if (rep.is_object()) {
+        row.fused_points = rep.value("fused_points", int64_t(0));
+        row.poisson_depth = rep.value("poisson_depth", 0);
+        row.footprint_mm = rep.value("footprint_mm", 0.0);
+        if (rep.contains("seconds") && rep["seconds"].is_object())
+          for (const auto& [k, v] : rep["seconds"].items())
+            if (v.is_number()) row.seconds += v.get<double>();
+      }
+    }
+    row.recon_version = FACERIG_VERSION;
+    if (!writer) {
+      auto st = session::Store::Open(o.db);
+      if (!st.ok()) return Warn(w, st.error().ToString());
+      writer = std::move(*st);
+    }
+    auto id = writer->RecordRawScan(row);
+    if (!id.ok()) return Warn(w, id.error().ToString());
+    Log()->info("{}: raw scan recorded (raw_scans row {}: {} vertices, {:.0f} cm2)", w.name, *id, row.vertices,
+                row.area_mm2 / 100.0);
+    return *id;
+  }
+  int64_t Warn(const CaptureWork& w, const std::string& why) {
+    broken = true;
+    Log()->warn(
+        "{}: raw scans are not recorded in {} ({}); they are in {} and session.json (--no-record-scans "
+        "silences this)",
+        w.name, o.db.string(), why, o.out.string());
+    return 0;
+  }
+};
+
 Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* weights, Neutral* neutral,
-                          LandmarkModel* lm_model, ExpressionResult* er) {
+                          LandmarkModel* lm_model, ScanRecorder* recorder, ExpressionResult* er) {
   StageLedger ledger = StageLedger::Open(w.out);
   const SessionOptions& o = w.o;
   // 1. The scan.
@@ -172,6 +248,7 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
   }
   if (scan_sha == "absent")
     return MakeError(ErrorCode::kNotFound, fmt::format("scan {} does not exist", w.scan_path.string()));
+  er->raw_scan = recorder->Record(w, er->capture, scan_sha);
   // 2. Landmarks.
   json lm_source = FileLandmarkSource(o.landmarks == LandmarkOrigin::kOracle);
   std::string lm_sha;
@@ -348,6 +425,7 @@ json SessionResult::ToJson() const {
     for (const auto& s : e.stages)
       st.push_back({{"stage", s.stage}, {"skipped", s.skipped}, {"why", s.why}, {"seconds", s.seconds}});
     json row{{"expression", e.expression}, {"capture", e.capture}, {"take", e.take}, {"stages", st}};
+    if (e.raw_scan > 0) row["raw_scan"] = e.raw_scan;
     if (e.error) {
       row["error"] = e.error->ToString();
     } else {
@@ -427,6 +505,8 @@ Result<SessionResult> ReconstructSession(const Template& tmpl, const SessionOpti
   Neutral neutral;
   neutral.folder = o.out / "neutral";
   LandmarkModel lm_model;
+  ScanRecorder recorder{o, *store, 0, nullptr, false};
+  if (calibration_source.is_object()) recorder.calibration_id = calibration_source.value("rig_calibration", int64_t(0));
   if (o.landmarks == LandmarkOrigin::kDetected) {
     FR_ASSIGN_OR_RETURN(lm_model.sha, Digest(o.landmark_model));
     if (lm_model.sha == "absent")
@@ -474,7 +554,7 @@ Result<SessionResult> ReconstructSession(const Template& tmpl, const SessionOpti
                            fmt::format("unknown expression '{}' (see {})", name, o.expressions_file.string()));
         weights = d->weights;
       }
-      return ReconstructCapture(w, name == "neutral" ? nullptr : &weights, &neutral, &lm_model, &er);
+      return ReconstructCapture(w, name == "neutral" ? nullptr : &weights, &neutral, &lm_model, &recorder, &er);
     }();
     for (const auto& st : er.stages) (st.skipped ? result.stages_skipped : result.stages_run)++;
     if (!s.ok()) {

@@ -18,7 +18,8 @@
 // (ablation); landmarks detected (default), from files, or the oracle (simulator truth, ablation);
 // cameras from the rig calibration `recon calibrate` made before the session (default), a file, or
 // the simulator's truth (ablation). Nothing here reads truth/ unless an ablation names it. The
-// session is read through common/session's store, opened read-only.
+// session is read through common/session's store, opened read-only; the one write is each capture's
+// raw scan (path, checksum, cameras, statistics) into its raw_scans table (--no-record-scans: none).
 #pragma once
 
 #include <cstdint>
@@ -61,6 +62,7 @@ struct SessionOptions {
   bool texture_exposure_compensation = true;   // texture.h
   ExpressionBasis expression_basis = ExpressionBasis::kBest;
   bool resume = true;         // skip stages whose outputs match their inputs (see above)
+  bool record_scans = true;   // record each capture's raw scan in `db`'s raw_scans (the one write recon makes there)
   std::filesystem::path out;  // <out>/<expression>/..., <out>/session.json
 
   Status Check() const;  // kInvalidArgument naming the option (as `recon session` spells it)
@@ -79,6 +81,7 @@ struct ExpressionResult {
   int take = 0;
   std::filesystem::path folder, params;  // the output folder, the cameras used
   std::vector<StageRun> stages;
+  int64_t raw_scan = 0;        // its row in the session database's raw_scans (0: not recorded)
   std::optional<Error> error;  // the stage that failed, with the capture named
 };
 
