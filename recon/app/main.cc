@@ -108,6 +108,12 @@ int main(int argc, char** argv) {
   // Multi-view stereo options shared by `mvs` and `session`.
   auto add_mvs = [](CLI::App* c, MvsOptions* m) {
     c->add_option("--colmap", m->colmap, "COLMAP executable (Debian's colmap 3.8; PATH lookup)")->capture_default_str();
+    static const std::map<std::string, DepthEngine> engines{{"facerig", DepthEngine::kFacerig},
+                                                            {"colmap", DepthEngine::kColmap}};
+    c->add_option(
+         "--depth-engine", m->depth_engine,
+         "depth maps: facerig (CPU PatchMatch, default) or colmap (patch_match_stereo; needs COLMAP with CUDA)")
+        ->transform(CLI::CheckedTransformer(engines));
     c->add_option("--pm-window-radius", m->patch_match.window_radius, "patch match window radius (px)")->capture_default_str();
     c->add_option("--pm-iterations", m->patch_match.iterations, "patch match sweeps at the coarsest level")->capture_default_str();
     c->add_option("--pm-levels", m->patch_match.levels, "patch match pyramid levels")->capture_default_str();

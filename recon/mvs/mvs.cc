@@ -180,7 +180,8 @@ Status MvsOptions::Check() const {
 
 nlohmann::json MvsOptions::ToJson() const {
   const PatchMatchOptions& p = patch_match;
-  return {{"patch_match",
+  return {{"depth_engine", DepthEngineName(depth_engine)},
+          {"patch_match",
            {{"window_radius", p.window_radius},
             {"window_step", p.window_step},
             {"sigma_color", p.sigma_color},
@@ -330,6 +331,63 @@ int AutoPoissonDepth(const std::vector<FusedPoint>& points, const std::vector<Ri
   return depth;
 }
 
+const char* DepthEngineName(DepthEngine e) { return e == DepthEngine::kColmap ? "colmap" : "facerig"; }
+
+namespace {
+
+// DepthEngine::kColmap: `colmap patch_match_stereo` on the workspace (sources from patch-match.cfg,
+// one depth range for all views: the widest of ours), then its geometric maps read back.
+Status ColmapDepthMaps(const MvsOptions& o, const fs::path& ws, const std::vector<RigCamera>& cams,
+                       const std::vector<std::string>& names, const Eigen::Vector3d& centre,
+                       const PatchMatchOptions& pm, std::vector<DepthEstimate>* est) {
+  FR_RETURN_IF_ERROR(WriteDenseModel(ws / "sparse", cams, names, {}));
+  double dmin = 1e30, dmax = 0;
+  for (const auto& c : cams) {
+    double zc = c.ToCamera(centre).z();
+    dmin = std::min(dmin, std::max(1.0, zc - pm.scene_radius_mm));
+    dmax = std::max(dmax, zc + pm.scene_radius_mm);
+  }
+  const fs::path log = ws / "logs/patch_match_stereo.log";
+  auto run = RunColmap(
+      o.colmap,
+      {"patch_match_stereo",
+       {"--workspace_path", ws.string(), "--workspace_format", "COLMAP", "--PatchMatchStereo.depth_min", Num(dmin),
+        "--PatchMatchStereo.depth_max", Num(dmax), "--PatchMatchStereo.window_radius", std::to_string(pm.window_radius),
+        "--PatchMatchStereo.geom_consistency", "true", "--PatchMatchStereo.max_image_size", "-1"}},
+      log);
+  if (!run.ok()) {
+    auto text = ReadFile(log);
+    if (text.ok() && text->find("requires CUDA") != std::string::npos)
+      return MakeError(ErrorCode::kFailedPrecondition,
+                       fmt::format("mvs: --depth-engine colmap needs a COLMAP built with CUDA, and {} has none "
+                                   "(\"Dense stereo reconstruction requires CUDA\", {}); use --depth-engine facerig "
+                                   "(the default) or --colmap with a CUDA build",
+                                   o.colmap, log.string()));
+    return run.error().WithContext("mvs: colmap patch_match_stereo (--depth-engine colmap)");
+  }
+  for (size_t i = 0; i < names.size(); ++i) {
+    const std::string file = names[i] + ".geometric.bin";
+    auto depth = ReadColmapMap(ws / "stereo/depth_maps" / file);
+    if (!depth.ok()) return depth.error().WithContext("mvs: colmap patch_match_stereo's depth map of " + names[i]);
+    auto normal = ReadColmapMap(ws / "stereo/normal_maps" / file);
+    if (!normal.ok()) return normal.error().WithContext("mvs: colmap patch_match_stereo's normal map of " + names[i]);
+    if (depth->width != cams[i].width || depth->height != cams[i].height || depth->channels != 1 ||
+        normal->width != depth->width || normal->height != depth->height || normal->channels != 3)
+      return MakeError(ErrorCode::kCorrupt,
+                       fmt::format("mvs: colmap patch_match_stereo's maps of {} are {}x{}x{} / {}x{}x{}, the image is "
+                                   "{}x{}",
+                                   names[i], depth->width, depth->height, depth->channels, normal->width,
+                                   normal->height, normal->channels, cams[i].width, cams[i].height));
+    DepthEstimate& e = (*est)[i];
+    e.depth = std::move(*depth);
+    e.normal = std::move(*normal);
+    e.cost = FloatMap(e.depth.width, e.depth.height, 1, 0.0f);  // COLMAP keeps its costs to itself
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
 Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, const MvsOptions& o, Mesh* scan,
                          const MvsProgress& progress) {
   FR_RETURN_IF_ERROR(o.Check());
@@ -387,29 +445,49 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
                                    names[i], pm.min_angle_deg, pm.max_angle_deg));
   }
 
-  // 3. PatchMatch, one view after another (each uses every core).
+  // The sources as COLMAP reads them (both engines: a CUDA COLMAP can rerun the depth stage here).
+  FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "stereo/patch-match.cfg", [&] {
+    std::string s;
+    for (int i = 0; i < n; ++i) {
+      s += names[i] + "\n";
+      for (size_t k = 0; k < sources[i].size(); ++k) s += (k ? ", " : "") + names[sources[i][k]];
+      s += "\n";
+    }
+    return s;
+  }()));
+
+  // 3. Depth maps.
   t0 = Stopwatch();
   std::vector<DepthEstimate> est(n);
   rep.views.resize(n);
   for (int i = 0; i < n; ++i) {
+    rep.views[i].name = names[i];
+    for (int s : sources[i]) rep.views[i].sources.push_back(names[s]);
+    rep.views[i].foreground_fraction = double(cv::countNonZero(views[i].mask)) / double(views[i].mask.total());
+  }
+  if (o.depth_engine == DepthEngine::kColmap) {
+    FR_RETURN_IF_ERROR(ColmapDepthMaps(o, ws, cams, names, centre, pm, &est));
+    rep.depth_seconds = t0.s();
+  }
+  for (int i = 0; i < n && o.depth_engine == DepthEngine::kFacerig; ++i) {
     Stopwatch tv;
     double zc = cams[i].ToCamera(centre).z();
     double dmin = std::max(1.0, zc - pm.scene_radius_mm), dmax = zc + pm.scene_radius_mm;
     est[i] = EstimateDepth(views, i, sources[i], dmin, dmax, pm);
-    rep.views[i].name = names[i];
-    for (int s : sources[i]) rep.views[i].sources.push_back(names[s]);
     rep.views[i].seconds = tv.s();
-    rep.views[i].foreground_fraction = double(cv::countNonZero(views[i].mask)) / double(views[i].mask.total());
     if (progress) progress("depth", i + 1, n);
     spdlog::debug("mvs: depth {} ({}/{}) in {:.1f} s", names[i], i + 1, n, rep.views[i].seconds);
+    if (i + 1 == n) {
+      FilterGeometric(views, sources, pm, &est);
+      rep.depth_seconds = t0.s();
+    }
   }
-  FilterGeometric(views, sources, pm, &est);
-  rep.depth_seconds = t0.s();
   for (int i = 0; i < n; ++i) {
     size_t valid = 0;
     for (float d : est[i].depth.data) valid += d > 0;
     double fg = rep.views[i].foreground_fraction * double(views[i].mask.total());
     rep.views[i].valid_fraction = fg > 0 ? double(valid) / fg : 0.0;
+    if (o.depth_engine == DepthEngine::kColmap) continue;  // COLMAP wrote them
     std::string file = names[i] + ".geometric.bin";
     FR_RETURN_IF_ERROR(WriteColmapMap(ws / "stereo/depth_maps" / file, est[i].depth));
     FR_RETURN_IF_ERROR(WriteColmapMap(ws / "stereo/normal_maps" / file, est[i].normal));
@@ -422,15 +500,6 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
   std::string cfg;
   for (const auto& nm : names) cfg += nm + "\n";
   FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "stereo/fusion.cfg", cfg));
-  FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "stereo/patch-match.cfg", [&] {
-    std::string s;
-    for (int i = 0; i < n; ++i) {
-      s += names[i] + "\n";
-      for (size_t k = 0; k < sources[i].size(); ++k) s += (k ? ", " : "") + names[sources[i][k]];
-      s += "\n";
-    }
-    return s;
-  }()));
 
   // 5. COLMAP fusion and Poisson meshing.
   if (progress) progress("fusion", 0, 1);

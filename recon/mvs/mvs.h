@@ -28,8 +28,17 @@
 
 namespace facerig::recon {
 
+// Who computes the depth and normal maps. kFacerig: patch_match.h on the CPU's threads (the default;
+// Debian's COLMAP has no CUDA). kColmap: `colmap patch_match_stereo` on the same workspace (images/,
+// sparse/ without tracks, stereo/patch-match.cfg with our sources, the depth range given), which
+// needs a COLMAP built with CUDA; its geometric maps then go through the same tracks, fusion and
+// meshing. Where COLMAP has no CUDA the run stops with an error that names --depth-engine facerig.
+enum class DepthEngine { kFacerig, kColmap };
+const char* DepthEngineName(DepthEngine e);  // "facerig" | "colmap"
+
 struct MvsOptions {
-  PatchMatchOptions patch_match;
+  DepthEngine depth_engine = DepthEngine::kFacerig;
+  PatchMatchOptions patch_match;         // kFacerig's search (kColmap: its window radius only)
   std::string colmap = "colmap";         // the COLMAP executable (looked up on PATH without a '/')
   double mask_threshold = -1;            // foreground = grey > this (in [0, 1]); -1 = Otsu per image
   int mask_erode_px = 2;                 // px the mask is shrunk by (silhouette edges mix background)

@@ -349,5 +349,73 @@ TEST(ColmapRunner, StepsWaitPassivelyUnlessTheEnvironmentSaysOtherwise) {
   unsetenv("OMP_WAIT_POLICY");
 }
 
+// ---- The whole pipeline on the analytic sphere, with each depth engine -------------------------------
+
+std::vector<Photo> SpherePhotos() {
+  std::vector<Photo> photos;
+  for (const auto& v : TheScene().views) {
+    Photo p{v.camera, v.camera.width, v.camera.height, {}};
+    p.rgb.resize(size_t(p.width) * p.height * 3);
+    for (int r = 0; r < p.height; ++r)
+      for (int k = 0; k < p.width; ++k) {
+        uint8_t g = uint8_t(std::lround(std::clamp(v.gray.at<float>(r, k), 0.0f, 1.0f) * 255.0f));
+        for (int c = 0; c < 3; ++c) p.rgb[(size_t(r) * p.width + k) * 3 + c] = g;
+      }
+    photos.push_back(std::move(p));
+  }
+  return photos;
+}
+
+double MedianSphereDistance(const Mesh& scan) {
+  std::vector<double> d;
+  for (int i = 0; i < scan.V.rows(); ++i) d.push_back(std::abs((scan.V.row(i).transpose() - kCentre).norm() - kRadius));
+  std::sort(d.begin(), d.end());
+  return d.empty() ? 1e9 : d[d.size() / 2];
+}
+
+MvsOptions SphereOptions() {
+  MvsOptions o;
+  o.patch_match.num_sources = 4;
+  o.patch_match.top_k = 2;
+  o.patch_match.min_angle_deg = 4;
+  o.mask_threshold = 0.1;  // the backdrop is 0.05, the sphere's albedo >= 0.2
+  return o;
+}
+
+// facerig's PatchMatch (the default engine) through fusion and meshing: the scan lies on the sphere
+// within half the pixel footprint (0.55 mm at its front), the accuracy bar.
+TEST(RunMvs, FacerigEngineScansTheSphere) {
+  const std::vector<Photo> photos = SpherePhotos();
+  MvsOptions o = SphereOptions();
+  Mesh scan;
+  auto rep = RunMvs(photos, TmpDir("engine_facerig"), o, &scan);
+  ASSERT_TRUE(rep.ok()) << rep.error().ToString();
+  EXPECT_GT(rep->fused_points, 1000u);
+  const double med = MedianSphereDistance(scan);
+  std::printf("facerig engine: %d scan vertices, median distance to the sphere %.3f mm\n", int(scan.V.rows()), med);
+  EXPECT_LE(med, 0.5 * 880.0 / 1600.0);
+  EXPECT_TRUE(fs::exists(rep->workspace / "stereo/patch-match.cfg"));
+}
+
+// COLMAP's patch_match_stereo on the same kind of workspace (--depth-engine colmap): the same bar
+// where COLMAP has CUDA; elsewhere the documented refusal, and the test is skipped saying so.
+TEST(RunMvs, ColmapEngineScansTheSphereWhereCudaExists) {
+  const std::vector<Photo> photos = SpherePhotos();
+  MvsOptions o = SphereOptions();
+  o.depth_engine = DepthEngine::kColmap;
+  Mesh cscan;
+  const fs::path cws = TmpDir("engine_colmap");
+  auto crep = RunMvs(photos, cws, o, &cscan);
+  if (!crep.ok()) {
+    const std::string msg = crep.error().ToString();
+    ASSERT_NE(msg.find("needs a COLMAP built with CUDA"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("--depth-engine facerig"), std::string::npos) << msg;
+    EXPECT_TRUE(fs::exists(cws / "logs/patch_match_stereo.log"));
+    GTEST_SKIP() << "this machine's colmap has no CUDA; --depth-engine colmap refused as documented: " << msg;
+  }
+  const double cmed = MedianSphereDistance(cscan);
+  std::printf("colmap engine: %d scan vertices, median distance to the sphere %.3f mm\n", int(cscan.V.rows()), cmed);
+  EXPECT_LE(cmed, 0.5 * 880.0 / 1600.0);
+}
 }  // namespace
 }  // namespace facerig::recon
