@@ -11,11 +11,11 @@
 # (deploy/train-sim-landmarks.sh, cached in <build-dir>/landmark_model) runs on each capture's photos
 # and is triangulated. Nothing reads the simulator's truth of this session but `recon eval` (the
 # landmark model is trained on renders of other subjects with theirs): each capture's scan is recon's
-# multi-view stereo of its photos (about 2 minutes a capture on 2 cores, 40 for the 20) through
-# the cameras of `recon calibrate`, which does not yet meet its accuracy bars at the sim's 1/16 scale
-# (camera centres about 3 mm off after a similarity, the median; issue #15, README "Rig calibration"):
-# the cameras agree with each other (0.17 px reprojection), so the scans hold, in the calibration's
-# frame; recon eval compares in the truth's frame through the cameras.
+# multi-view stereo of its photos (about 1.2 minutes a capture on 2 cores, 24 for the 20; the demo
+# about 32 minutes in all) through the cameras of `recon calibrate`, which does not yet meet its
+# accuracy bars at the sim's 1/16 scale (issue #15, README "Rig calibration"): the cameras agree with
+# each other (0.18 px reprojection), so the scans hold, in the calibration's frame; recon eval
+# compares in the truth's frame. Each raw scan is recorded in the database (raw_scans).
 # Usage: deploy/run-sim-demo.sh [build-dir]    (state goes to <build-dir>/sim-demo)
 set -eu
 cd "$(dirname "$0")/.."

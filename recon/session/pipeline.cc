@@ -165,8 +165,7 @@ struct ScanRecorder {
     row.sha256 = sha;
     std::error_code ec;
     row.bytes = int64_t(fs::file_size(w.scan_path, ec));
-    auto index = w.Scan();
-    if (!index.ok()) return Warn(w, index.error().ToString());
+    if (!w.Scan().ok()) return 0;  // the stages that need the scan report why it does not load
     const Mesh& m = *w.scan;
     row.vertices = m.V.rows();
     row.faces = m.F.rows();
