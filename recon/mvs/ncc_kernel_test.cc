@@ -95,7 +95,8 @@ TEST(NccKernel, BothImplementationsMatchTheDefinition) {
 
 TEST(NccKernel, SamplesOnTheLastRowAndColumnStayInside) {
   // A pure translation that puts samples exactly at the image's far edge (u - 0.5 = w - 1): the
-  // bilinear weights there are 1 on the last pixel, and nothing past the buffer is read (ASan checks).
+  // bilinear weights there are 1 on the last pixel, and nothing past the buffer is read (the buffer is
+  // exactly the image; deploy/run-sanitizers.sh runs this test under ASan).
   Case c;
   c.w = 8;
   c.h = 8;
