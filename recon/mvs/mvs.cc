@@ -335,6 +335,12 @@ const char* DepthEngineName(DepthEngine e) { return e == DepthEngine::kColmap ? 
 
 namespace {
 
+// A view's depth range: its depth of the scene centre +- scene_radius_mm, at least 1 mm.
+std::pair<double, double> DepthRange(const RigCamera& c, const Eigen::Vector3d& centre, const PatchMatchOptions& pm) {
+  double zc = c.ToCamera(centre).z();
+  return {std::max(1.0, zc - pm.scene_radius_mm), zc + pm.scene_radius_mm};
+}
+
 // DepthEngine::kColmap: `colmap patch_match_stereo` on the workspace (sources from patch-match.cfg,
 // one depth range for all views: the widest of ours), then its geometric maps read back.
 Status ColmapDepthMaps(const MvsOptions& o, const fs::path& ws, const std::vector<RigCamera>& cams,
@@ -343,9 +349,9 @@ Status ColmapDepthMaps(const MvsOptions& o, const fs::path& ws, const std::vecto
   FR_RETURN_IF_ERROR(WriteDenseModel(ws / "sparse", cams, names, {}));
   double dmin = 1e30, dmax = 0;
   for (const auto& c : cams) {
-    double zc = c.ToCamera(centre).z();
-    dmin = std::min(dmin, std::max(1.0, zc - pm.scene_radius_mm));
-    dmax = std::max(dmax, zc + pm.scene_radius_mm);
+    auto [lo, hi] = DepthRange(c, centre, pm);
+    dmin = std::min(dmin, lo);
+    dmax = std::max(dmax, hi);
   }
   const fs::path log = ws / "logs/patch_match_stereo.log";
   auto run = RunColmap(
@@ -467,21 +473,18 @@ Result<MvsReport> RunMvs(const std::vector<Photo>& photos, const fs::path& ws, c
   }
   if (o.depth_engine == DepthEngine::kColmap) {
     FR_RETURN_IF_ERROR(ColmapDepthMaps(o, ws, cams, names, centre, pm, &est));
-    rep.depth_seconds = t0.s();
-  }
-  for (int i = 0; i < n && o.depth_engine == DepthEngine::kFacerig; ++i) {
-    Stopwatch tv;
-    double zc = cams[i].ToCamera(centre).z();
-    double dmin = std::max(1.0, zc - pm.scene_radius_mm), dmax = zc + pm.scene_radius_mm;
-    est[i] = EstimateDepth(views, i, sources[i], dmin, dmax, pm);
-    rep.views[i].seconds = tv.s();
-    if (progress) progress("depth", i + 1, n);
-    spdlog::debug("mvs: depth {} ({}/{}) in {:.1f} s", names[i], i + 1, n, rep.views[i].seconds);
-    if (i + 1 == n) {
-      FilterGeometric(views, sources, pm, &est);
-      rep.depth_seconds = t0.s();
+  } else {
+    for (int i = 0; i < n; ++i) {  // one view after another, each on every core
+      Stopwatch tv;
+      auto [dmin, dmax] = DepthRange(cams[i], centre, pm);
+      est[i] = EstimateDepth(views, i, sources[i], dmin, dmax, pm);
+      rep.views[i].seconds = tv.s();
+      if (progress) progress("depth", i + 1, n);
+      spdlog::debug("mvs: depth {} ({}/{}) in {:.1f} s", names[i], i + 1, n, rep.views[i].seconds);
     }
+    FilterGeometric(views, sources, pm, &est);
   }
+  rep.depth_seconds = t0.s();
   for (int i = 0; i < n; ++i) {
     size_t valid = 0;
     for (float d : est[i].depth.data) valid += d > 0;

@@ -81,16 +81,13 @@ class Searcher {
     inv2ss_ = 1.0f / (2.0f * ss * ss);
     inv2sc_ = float(1.0 / (2.0 * o.sigma_color * o.sigma_color));
     for (int dy = -r; dy <= r; dy += step)
-      for (int dx = -r; dx <= r; dx += step) offsets_.push_back({float(dx), float(dy)});
-    for (size_t i = 0; i < offsets_.size(); ++i) {
-      off_x_[i] = offsets_[i][0];
-      off_y_[i] = offsets_[i][1];
-    }
+      for (int dx = -r; dx <= r; dx += step) {
+        off_x_[num_offsets_] = float(dx);
+        off_y_[num_offsets_] = float(dy);
+        ++num_offsets_;
+      }
     corner_lo_ = float(-r);
     corner_hi_ = float(-r + (r * 2 / step) * step);
-    for (auto& src : sources_) {
-      src.A = src.A * Kinv_;
-    }
     depth_.assign(size_t(ref.w) * ref.h, 0.0f);
     normal_.assign(size_t(ref.w) * ref.h, Vec3f(0, 0, -1));
     cost_.assign(size_t(ref.w) * ref.h, kMaxCost);
@@ -130,11 +127,12 @@ class Searcher {
     float c = at(row, col);
     win->n = 0;
     float sw = 0, swv = 0, swvv = 0;
-    for (const auto& off : offsets_) {
-      int rr = row + int(off[1]), cc = col + int(off[0]);
+    for (int i = 0; i < num_offsets_; ++i) {
+      const float ox = off_x_[i], oy = off_y_[i];
+      int rr = row + int(oy), cc = col + int(ox);
       float val = (rr >= 0 && cc >= 0 && rr < ref_.h && cc < ref_.w) ? at(rr, cc) : c;
       float d = val - c;
-      float wt = std::exp(-d * d * inv2sc_ - (off[0] * off[0] + off[1] * off[1]) * inv2ss_);
+      float wt = std::exp(-d * d * inv2sc_ - (ox * ox + oy * oy) * inv2ss_);
       win->v[win->n] = val;
       win->w[win->n] = wt;
       ++win->n;
@@ -333,8 +331,9 @@ class Searcher {
   uint64_t seed_;
   Mat3f K_, Kinv_;
   float inv2ss_, inv2sc_;
-  std::vector<std::array<float, 2>> offsets_;
-  std::array<float, kMaxSamples> off_x_{}, off_y_{};  // offsets_, as two arrays
+  // The window's sample offsets, px (zero past num_offsets_: the AVX2 kernel's padding).
+  std::array<float, kMaxSamples> off_x_{}, off_y_{};
+  int num_offsets_ = 0;
   float corner_lo_ = 0, corner_hi_ = 0;               // the window's extreme offsets, px
   NccKernel kernel_ = NccMoments();
   std::vector<float> depth_;
@@ -450,7 +449,7 @@ DepthEstimate EstimateDepth(const std::vector<MvsView>& views, int ref, const st
       s.image = Wrap(simg);
       Eigen::Matrix3d R = sc.R * rc.R.transpose();
       Eigen::Vector3d t = sc.t - R * rc.t;
-      s.A = Kf(sc) * R.cast<float>();  // times K_r^-1 in the Searcher
+      s.A = Kf(sc) * R.cast<float>() * Kf(cam).inverse();
       s.b = Kf(sc) * t.cast<float>();
       s.centre_in_ref = (rc.R * sc.Center() + rc.t).cast<float>();
       srcs.push_back(s);
