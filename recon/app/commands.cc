@@ -82,6 +82,7 @@ Status RunRegister(const RegisterArgs& a) {
   ro.landmark_source = a.landmark_source;
   ro.model.modes = a.model_modes;
   ro.expression_basis = a.expression_basis;
+  ro.nicp.vertex_level = a.nicp_vertex_level;
   if (!expr) {
     auto tu = RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
                                nullptr, nullptr, nullptr, ro, a.scan.filename().string(), a.out);

@@ -39,6 +39,7 @@ struct RegisterArgs {
                                             // (for detected landmarks; see RegisterOptions)
   int model_modes = 100;
   ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
+  VertexLevel nicp_vertex_level = VertexLevel::kDisplacement;  // NICP's per-vertex levels (nicp.h)
   std::filesystem::path out;                // folder: tu.obj, reference.obj/.json, report.json, report_heatmap.png
 };
 Status RunRegister(const RegisterArgs& args);

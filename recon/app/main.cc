@@ -51,6 +51,13 @@ int main(int argc, char** argv) {
       ->default_str("annotated");
   r->add_option("--model-modes", reg.model_modes, "identity modes of the shape prior (0..100)");
   r->add_option("--expression-basis", reg.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));
+  std::map<std::string, VertexLevel> vertex_levels{{"displacement", VertexLevel::kDisplacement},
+                                                   {"affine", VertexLevel::kAffine}};
+  r->add_option("--nicp-vertex-level", reg.nicp_vertex_level,
+                "displacement (over the deformation graph's fit, a membrane: the default) | affine (Amberg's "
+                "per-vertex maps): what NICP's last level solves for")
+      ->transform(CLI::CheckedTransformer(vertex_levels))
+      ->default_str("displacement");
   r->add_option("--out", reg.out, "output folder")->required();
   add_common(r);
 

@@ -88,6 +88,7 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   auto j = nlohmann::json::parse(rep);
   EXPECT_TRUE(j["pass"].get<bool>()) << j.dump(1);
   EXPECT_EQ(j["landmark_trust"], "annotated");  // a landmark file is held by default
+  EXPECT_EQ(j["stages"]["nicp_vertex_level"], "displacement");  // NICP's default last level
   // Where the time went: the stages add up to no more than the whole.
   double stages = 0;
   for (const char* k : {"landmarks", "rigid", "model", "nicp"}) stages += j["seconds_by_stage"][k].get<double>();
@@ -198,7 +199,7 @@ TEST(ReconCli, AutomaticLandmarksFromPhotos) {
   auto rep = nlohmann::json::parse(rep_in);
   EXPECT_GE(rep["photos_with_face"].size(), 12u) << rep.dump(1);
   r = Recon({"register", "--scan", (d / "scan.ply").string(), "--landmarks", (d / "lm.json").string(),
-             "--landmark-source", "detected", "--out", (d / "neutral").string()});
+             "--landmark-source", "detected", "--nicp-vertex-level", "affine", "--out", (d / "neutral").string()});
   ASSERT_EQ(r.code, 0) << r.err;
   auto tu = ReadMesh(d / "neutral/tu.obj");
   ASSERT_TRUE(tu.ok());
@@ -213,6 +214,7 @@ TEST(ReconCli, AutomaticLandmarksFromPhotos) {
   std::ifstream reg_in(d / "neutral/report.json");
   auto reg_rep = nlohmann::json::parse(reg_in);
   ASSERT_EQ(reg_rep["landmarks"]["confidence"].size(), 68u);
+  EXPECT_EQ(reg_rep["stages"]["nicp_vertex_level"], "affine");  // --nicp-vertex-level reaches NICP
   for (int l = 17; l < 68; ++l) {
     if (!lm->row(l).allFinite()) continue;
     EXPECT_GT(set->confidence[l], 0) << l;

@@ -144,6 +144,10 @@ bool ClosestCallback(RTCPointQueryFunctionArguments* args) {
 }  // namespace
 
 SurfacePoint SurfaceIndex::Closest(const Eigen::Vector3d& q, double max_distance) const {
+  return Closest(q, max_distance, -1);
+}
+
+SurfacePoint SurfaceIndex::Closest(const Eigen::Vector3d& q, double max_distance, int hint) const {
   RTCPointQuery query;
   query.x = static_cast<float>(q.x());
   query.y = static_cast<float>(q.y());
@@ -153,6 +157,19 @@ SurfacePoint SurfaceIndex::Closest(const Eigen::Vector3d& q, double max_distance
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
   ClosestState st{&V_, &F_, q};
+  if (hint >= 0 && hint < F_.rows()) {
+    Eigen::Vector3d bary;
+    const Eigen::Vector3d p = ClosestOnTriangle(q, V_.row(F_(hint, 0)), V_.row(F_(hint, 1)), V_.row(F_(hint, 2)), &bary);
+    const double d = (p - q).norm();
+    if (d <= max_distance) {
+      st.best2 = d * d;
+      st.tri = hint;
+      st.bary = bary;
+      // Embree's radius is single precision: a little over d, so that a triangle closer than the
+      // hint's by less than float rounding is still visited (the callback compares in double).
+      query.radius = static_cast<float>(std::min(max_distance, d * (1 + 1e-6) + 1e-6));
+    }
+  }
   rtcPointQuery(impl_->scene, &query, &ctx, ClosestCallback, &st);
   if (st.tri < 0 || std::sqrt(st.best2) > max_distance) return {};
   return Complete(st.tri, st.bary, std::sqrt(st.best2));

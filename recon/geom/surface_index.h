@@ -30,6 +30,11 @@ class SurfaceIndex {
 
   // The closest surface point within `max_distance` (found = false if none).
   SurfacePoint Closest(const Eigen::Vector3d& q, double max_distance) const;
+  // The same point, found faster when `hint` (a triangle index, or -1 for none) is near q's closest
+  // triangle, e.g. the last answer for a point that moved a little (ICP): the hint is tested first, so
+  // the search starts at its distance instead of max_distance. Where two triangles are equally close
+  // (a shared edge or corner) the hint is kept; otherwise the answer does not depend on the hint.
+  SurfacePoint Closest(const Eigen::Vector3d& q, double max_distance, int hint) const;
   // The first hit of origin + t * dir (dir need not be unit; t is in units of |dir|) for t in
   // [t_min, t_max]. Back faces count as hits.
   SurfacePoint Ray(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min, double t_max) const;

@@ -136,12 +136,14 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
   Eigen::MatrixXd S = model.Shape(fit.coefficients);  // current shape, model frame
   Eigen::MatrixXd Ad(face.size(), m + 6);             // the weighted data rows of one iteration (below)
   Eigen::VectorXd bd(face.size()), rd(face.size());   // their right-hand sides, and the raw residuals
+  std::vector<int> closest_triangle(face.size(), -1);  // the last iteration's: where the next one's search starts
   for (int it = 0; it < o.iterations; ++it) {
     Eigen::MatrixXd X = fit.pose.Apply(S);
     Eigen::MatrixXd N = VertexNormals(X, tmpl.mesh.F);
     std::vector<SurfacePoint> hit(face.size());
     ParallelFor(static_cast<int>(face.size()), [&](int k) {
-      SurfacePoint p = scan.Closest(X.row(face[k]).transpose(), o.max_distance_mm);
+      SurfacePoint p = scan.Closest(X.row(face[k]).transpose(), o.max_distance_mm, closest_triangle[k]);
+      closest_triangle[k] = p.found ? p.triangle : -1;
       if (p.found && !p.on_boundary && N.row(face[k]).dot(p.normal) >= cos_max) hit[k] = p;
     });
     // One Gauss-Newton step in (c, omega, tau): X_i(c) as above, then a small rotation omega about the

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <future>
 
 #include "common/base/parallel.h"
 #include "recon/geom/topology.h"
@@ -30,19 +31,34 @@ Status NicpOptions::Check() const {
   if (graph_levels > 0) {
     FR_RETURN_IF_ERROR(graph.Check());
   }
+  if (vertex_level == VertexLevel::kDisplacement && !(displacement_stiffness > 0)) {
+    return MakeError(ErrorCode::kInvalidArgument, "nicp: displacement_stiffness must be > 0");
+  }
   return OkStatus();
+}
+
+const char* VertexLevelName(VertexLevel v) {
+  switch (v) {
+    case VertexLevel::kDisplacement:
+      return "displacement";
+    case VertexLevel::kAffine:
+      return "affine";
+  }
+  return "?";
 }
 
 void FindCorrespondences(const Eigen::MatrixXd& V, const Eigen::MatrixXd& normals, const SurfaceIndex& scan,
                          const NicpOptions& o, Eigen::MatrixXd* targets, std::vector<char>* accepted,
-                         Eigen::VectorXd* distance) {
+                         Eigen::VectorXd* distance, std::vector<int>* triangles) {
   const int n = static_cast<int>(V.rows());
   targets->resize(n, 3);
   accepted->assign(n, 0);
   distance->setConstant(n, -1);
+  if (triangles && static_cast<int>(triangles->size()) != n) triangles->assign(n, -1);
   const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
   ParallelFor(n, [&](int i) {
-    SurfacePoint s = scan.Closest(V.row(i).transpose(), o.max_distance_mm);
+    SurfacePoint s = scan.Closest(V.row(i).transpose(), o.max_distance_mm, triangles ? (*triangles)[i] : -1);
+    if (triangles) (*triangles)[i] = s.found ? s.triangle : -1;
     if (!s.found) {
       targets->row(i) = V.row(i);
       return;
@@ -293,6 +309,43 @@ void MakeBasis(const Eigen::MatrixXd& D, const std::vector<std::vector<std::pair
   b->hold_rhs = Eigen::MatrixXd::Zero(4 * units, 3);
   for (int k = 0; k < units; ++k) b->hold_rhs.block<3, 3>(4 * k, 0).diagonal().setConstant(kHold);
 }
+// The displacement levels' system (diag(c) + alpha' L + hold) delta = Y - diag(c) g: the mesh's graph
+// Laplacian L in a fixed pattern (with the diagonal), assembled in place each step, factorised each step
+// (CHOLMOD, its ordering once).
+struct DisplacementBasis {
+  Eigen::SparseMatrix<double> A;  // #n by #n, both triangles
+  Eigen::VectorXd l_values;       // L's values in A's storage order
+  std::vector<int> diagonal;      // per vertex, the offset of A(i, i) in A's values
+  Eigen::CholmodSimplicialLLT<Eigen::SparseMatrix<double>> solver;  // a sparse Laplacian: simplicial beats supernodal
+  bool analysed = false;
+  void Make(int n, const Eigen::MatrixXi& edges) {
+    std::vector<Eigen::Triplet<double>> T;
+    T.reserve(n + 4 * edges.rows());
+    for (int i = 0; i < n; ++i) T.emplace_back(i, i, 0.0);
+    for (int e = 0; e < edges.rows(); ++e) {
+      const int a = edges(e, 0), b = edges(e, 1);
+      T.emplace_back(a, a, 1.0);
+      T.emplace_back(b, b, 1.0);
+      T.emplace_back(a, b, -1.0);
+      T.emplace_back(b, a, -1.0);
+    }
+    A.resize(n, n);
+    A.setFromTriplets(T.begin(), T.end());
+    A.makeCompressed();
+    l_values = Eigen::Map<const Eigen::VectorXd>(A.valuePtr(), A.nonZeros());
+    diagonal.assign(n, -1);
+    for (int j = 0; j < n; ++j) {
+      for (int k = A.outerIndexPtr()[j]; k < A.outerIndexPtr()[j + 1]; ++k) {
+        if (A.innerIndexPtr()[k] == j) diagonal[j] = k;
+      }
+    }
+  }
+  void Assemble(const Eigen::VectorXd& c, double alpha) {
+    Eigen::Map<Eigen::VectorXd> values(A.valuePtr(), A.nonZeros());
+    values = alpha * l_values;
+    for (int i = 0; i < static_cast<int>(diagonal.size()); ++i) values[diagonal[i]] += c[i] + kHold;
+  }
+};
 }  // namespace
 
 Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
@@ -314,6 +367,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   const double g2 = o.gamma * o.gamma;
 
   NicpResult r;
+  r.vertex_level = o.vertex_level;
   const int levels = static_cast<int>(o.stiffness.size());
   const int graph_levels = std::min(o.graph_levels, levels);
   // The bases: the deformation graph's for the first graph_levels levels, the vertices' for the rest.
@@ -321,8 +375,22 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   double graph_alpha_scale = 1.0;
   auto t_setup = Clock::now();
   const Eigen::MatrixXi mesh_edges = UniqueEdges(*in.F);
+  // The deformation graph (geodesic sampling and binding, plain C++) is built on a second thread while
+  // this one makes the per-vertex basis; the two bases' orderings (METIS) then run one after the other.
+  std::future<Result<DeformationGraph>> graph_build;
   if (graph_levels > 0) {
-    FR_ASSIGN_OR_RETURN(auto g, BuildDeformationGraph(V0, *in.F, o.graph));
+    graph_build = std::async(std::launch::async, [&] { return BuildDeformationGraph(V0, *in.F, o.graph); });
+  }
+  const bool displacement = o.vertex_level == VertexLevel::kDisplacement;
+  DisplacementBasis displacements;
+  if (graph_levels < levels && displacement) displacements.Make(n, mesh_edges);
+  if (graph_levels < levels && !displacement) {
+    std::vector<std::vector<std::pair<int, double>>> own(n);
+    for (int i = 0; i < n; ++i) own[i] = {{i, 1.0}};
+    MakeBasis(D, own, n, mesh_edges, g2, &vertices);
+  }
+  if (graph_levels > 0) {
+    FR_ASSIGN_OR_RETURN(auto g, graph_build.get());
     MakeBasis(D, g.binding, g.num_nodes(), g.edges, g2, &graph);
     r.graph_nodes = g.num_nodes();
     // The graph's stiffness at the same alpha penalises a smooth field of maps as much as the
@@ -337,11 +405,6 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
     }
     graph_alpha_scale = graph_l2 > 0 ? mesh_l2 / graph_l2 : 1.0;
   }
-  if (graph_levels < levels) {
-    std::vector<std::vector<std::pair<int, double>>> own(n);
-    for (int i = 0; i < n; ++i) own[i] = {{i, 1.0}};
-    MakeBasis(D, own, n, mesh_edges, g2, &vertices);
-  }
   r.seconds_setup = Since(t_setup);
 
   std::vector<double> lmw(n, 0.0);
@@ -349,7 +412,9 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   Eigen::MatrixXd targets;
   Eigen::VectorXd dist;
   std::vector<char> acc;
+  std::vector<int> closest_triangle;  // per vertex, the last step's: the next step's search starts there
   Eigen::MatrixXd X;  // the last solution of the current basis, #4m by 3 (normalised units): the warm start
+  Eigen::MatrixXd G;  // displacement levels: g, where the graph levels left the vertices (#n by 3, normalised)
   for (int level = 0; level < levels; ++level) {
     SolveBasis& b = level < graph_levels ? graph : vertices;
     if (level == graph_levels) X.resize(0, 3);
@@ -361,7 +426,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
     for (int step = 0; step < o.max_iterations; ++step) {
       auto t0 = Clock::now();
       Eigen::MatrixXd N = VertexNormals(V, *in.F);
-      FindCorrespondences(V, N, *in.scan, o, &targets, &acc, &dist);
+      FindCorrespondences(V, N, *in.scan, o, &targets, &acc, &dist, &closest_triangle);
       r.seconds_closest += Since(t0);
       t0 = Clock::now();
       // Per vertex: the weight c_i of its pull and the pull itself, y_i = sum of weight * target
@@ -382,6 +447,33 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
       for (int l = 0; l < L; ++l) {
         const int i = in.landmark_vertices[l];
         Y.row(i) += beta * lw[l] * (in.landmark_targets.row(l) - centroid) / s;
+      }
+      if (displacement && level >= graph_levels) {
+        if (G.rows() == 0) G = (V.rowwise() - centroid) / s;
+        const double alpha_d = o.displacement_stiffness * alpha;
+        displacements.Assemble(c, alpha_d);
+        const Eigen::MatrixXd B = Y - c.asDiagonal() * G;
+        r.seconds_assemble += Since(t0);
+        auto t1 = Clock::now();
+        if (!displacements.analysed) {
+          displacements.solver.analyzePattern(displacements.A);
+          displacements.analysed = true;
+        }
+        displacements.solver.factorize(displacements.A);
+        ++r.factorizations;
+        if (displacements.solver.info() != Eigen::Success) {
+          return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
+        }
+        const Eigen::MatrixXd delta = displacements.solver.solve(B);
+        r.seconds_factor += Since(t1);
+        Eigen::MatrixXd Vn = ((G + delta) * s).rowwise() + centroid;
+        const double motion = (Vn - V).rowwise().norm().maxCoeff();
+        V = std::move(Vn);
+        r.seconds_solve += Since(t0);
+        ++r.steps;
+        if (in.progress) in.progress(level, step, motion);
+        if (motion < o.converge_mm) break;
+        continue;
       }
       b.Assemble(D, c, alpha);
       const Eigen::SparseMatrix<double>& A = b.A;

@@ -1,6 +1,6 @@
 // Optimal-step non-rigid ICP (Amberg, Romdhani, Vetter, CVPR 2007) of a template onto a scan.
 //
-// Unknowns: one affine map per template vertex, X = [X_1; ...; X_n], #4n by 3, acting on the
+// Amberg's unknowns: one affine map per template vertex, X = [X_1; ...; X_n], #4n by 3, acting on the
 // homogeneous vertex: v_i' = [v_i^T 1] X_i. Template coordinates are normalised internally,
 // v = (V - centroid) / length_scale_mm, so that gamma compares rotation/skew with translation as in
 // the paper. For a stiffness alpha and landmark weight beta the step minimises
@@ -14,8 +14,18 @@
 // Coarse to fine (NicpOptions::graph_levels): the first, stiff levels solve one affine map per node of
 // a deformation graph (deformation_graph.h) instead of one per vertex, X = [X_1; ...; X_m], #4m by 3,
 // and vertex i moves by the blend sum_k phi_ik [v_i 1] X_k of its nodes' maps; the stiffness then
-// runs over the graph's edges. The later levels are per vertex as above.
-// Either way the step is a sparse 4m by 4m normal system A X = B (m units: nodes or vertices) with
+// runs over the graph's edges. The later levels are per vertex: by default (NicpOptions::vertex_level
+// = kDisplacement) one displacement per vertex on top of where the graph levels left it, g (#n by 3,
+// normalised; the start when there are no graph levels):
+//   x_i = g_i + delta_i,
+//   E(delta) = sum_i w_i |x_i - u_i|^2 + alpha' sum_(i,j) in edges |delta_i - delta_j|^2
+//            + beta sum_l |x_l - p_l|^2 + kappa sum_i |x_i - a_i|^2,   alpha' = displacement_stiffness alpha,
+// i.e. (diag(c) + alpha' L) delta = Y - diag(c) g with L the mesh's graph Laplacian (#n by #n, three
+// right-hand sides): 4 times fewer unknowns and 16 times fewer non-zeros than the affine maps, so each
+// step factorises. The graph's maps carry the smooth deformation (rotations and stretches, which a
+// membrane on the displacements would resist); the displacements add the skin's own shape, and resist
+// sliding along it, relative to the coarse fit. vertex_level = kAffine keeps Amberg's per-vertex maps above.
+// On the graph (and affine) levels the step is a sparse 4m by 4m normal system A X = B (m units: nodes or vertices) with
 // three right-hand sides, A = J^T diag(c) J + alpha K with J (#n by 4m) the blend, c the per-vertex
 // weights and K the stiffness. Its pattern does not change, so the fill-reducing order is computed
 // once per basis on the #m by #m graph of units (METIS nested dissection), the system is built in
@@ -41,6 +51,13 @@
 
 namespace facerig::recon {
 
+// What the per-vertex levels (those after NicpOptions::graph_levels) solve for; see above.
+enum class VertexLevel {
+  kDisplacement,  // one displacement per vertex over the graph levels' fit, membrane stiffness
+  kAffine,        // one affine map per vertex (Amberg), the stiffness on the maps' differences
+};
+const char* VertexLevelName(VertexLevel v);
+
 struct NicpOptions {
   std::vector<double> stiffness = {100, 50, 20, 10, 5, 2, 1};  // alpha schedule, decreasing
   double gamma = 1.0;                   // weight of translation against the linear part in G
@@ -65,7 +82,9 @@ struct NicpOptions {
   // vertices and the skin's own shape is fitted.
   int graph_levels = 6;
   DeformationGraphOptions graph;
-  // The linear solves: a level's first step factorises the normal system; a later step of the level
+  VertexLevel vertex_level = VertexLevel::kDisplacement;
+  double displacement_stiffness = 0.3;  // kDisplacement: alpha' / alpha (dimensionless, > 0)
+  // The linear solves of the graph and affine levels: a level's first step factorises the normal system; a later step of the level
   // runs conjugate gradients preconditioned by that factor, warm-started from the last solution, to a
   // residual below solve_tolerance times the right-hand side's (dimensionless, per coordinate), and
   // refactorises only when they need more than refactor_iterations (0 = factorise every step).
@@ -83,6 +102,7 @@ struct NicpResult {
   int factorizations = 0;            // numeric Cholesky factorisations among them
   int cg_iterations = 0;             // preconditioned CG iterations (each one a solve with the factor)
   int graph_nodes = 0;               // nodes of the deformation graph (0: not used)
+  VertexLevel vertex_level = VertexLevel::kDisplacement;  // what the per-vertex levels solved for
   double seconds_setup = 0;          // building the graph and the systems' constant parts
   double seconds_closest = 0, seconds_solve = 0;  // where the time went
   // seconds_solve's parts: building the normal systems, CG iterations, factorisations (with their solve)
@@ -105,8 +125,11 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& options);
 
 // Closest-point correspondences for `V` (#n by 3) with the rejection rules above; `normals` are the
 // template's vertex normals. Returns the targets (#n by 3), and per vertex the accepted flag and distance.
+// `triangles` (optional): on entry, per vertex a scan triangle to try first (SurfaceIndex::Closest's
+// hint: the last call's answer when the vertices moved a little; -1 or an empty vector for none); on
+// return, each vertex's closest triangle (-1 when none is within max_distance_mm).
 void FindCorrespondences(const Eigen::MatrixXd& V, const Eigen::MatrixXd& normals, const SurfaceIndex& scan,
                          const NicpOptions& options, Eigen::MatrixXd* targets, std::vector<char>* accepted,
-                         Eigen::VectorXd* distance_mm);
+                         Eigen::VectorXd* distance_mm, std::vector<int>* triangles = nullptr);
 
 }  // namespace facerig::recon

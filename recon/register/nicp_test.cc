@@ -55,6 +55,9 @@ Result<NicpResult> RunNicp(const Eigen::MatrixXd& start, double anchor, const st
   in.landmark_targets = lm_targets;
   NicpOptions o;
   o.tangent_anchor = anchor;
+  // The anchor is Amberg's energy's term (registration leaves it off by default). Over the displacement
+  // level the membrane itself resists sliding relative to the graph levels' fit, and the anchor adds less.
+  o.vertex_level = VertexLevel::kAffine;
   return NonRigidIcp(in, o);
 }
 
@@ -127,6 +130,11 @@ TEST(Nicp, NegativeAnchorIsAnError) {
   o = NicpOptions();
   o.solve_tolerance = 0;
   EXPECT_FALSE(o.Check().ok());
+  o = NicpOptions();
+  o.displacement_stiffness = 0;
+  EXPECT_FALSE(o.Check().ok());
+  o.vertex_level = VertexLevel::kAffine;  // not used by affine levels
+  EXPECT_TRUE(o.Check().ok());
 }
 
 // The level's factor reused by conjugate gradients gives the registration a factorisation per step
@@ -147,11 +155,12 @@ TEST(Nicp, ReusedFactorMatchesAFactorisationPerStep) {
   in.scan = &TheScan().index;
   in.landmark_vertices = {chin};
   in.landmark_targets = lm;
-  NicpOptions every;  // per vertex at every level: the reuse on the largest system
+  NicpOptions every;  // affine maps per vertex at every level: the reuse on the largest system
   every.graph_levels = 0;
+  every.vertex_level = VertexLevel::kAffine;
   every.refactor_iterations = 0;
-  NicpOptions reuse;
-  reuse.graph_levels = 0;
+  NicpOptions reuse = every;
+  reuse.refactor_iterations = NicpOptions().refactor_iterations;
   auto a = NonRigidIcp(in, every);
   auto b = NonRigidIcp(in, reuse);
   ASSERT_TRUE(a.ok()) << a.error().ToString();
@@ -167,8 +176,9 @@ TEST(Nicp, ReusedFactorMatchesAFactorisationPerStep) {
   EXPECT_LT(diff, 0.05 * reuse.converge_mm);
 }
 
-// The stiff levels on the deformation graph (the default) fit as the per-vertex levels do: both end on
-// the scan, and their mean distance to the true positions differs by less than converge_mm.
+// The stiff levels on the deformation graph fit as Amberg's per-vertex levels do, and the default's last
+// level (displacements over the graph's fit) as the per-vertex affine maps do after the same graph
+// levels: each pair ends on the scan, with mean distances to the true positions within converge_mm.
 TEST(Nicp, CoarseLevelsOnTheGraphFitAsPerVertexLevelsDo) {
   const Eigen::MatrixXd& V = Tmpl().mesh.V;
   const Eigen::MatrixXd N = VertexNormals(V, Tmpl().mesh.F);
@@ -178,22 +188,24 @@ TEST(Nicp, CoarseLevelsOnTheGraphFitAsPerVertexLevelsDo) {
   in.V = &start;
   in.F = &Tmpl().mesh.F;
   in.scan = &TheScan().index;
-  double err[2];
-  for (int k = 0; k < 2; ++k) {
+  double err[3];
+  const char* names[3] = {"affine per vertex (Amberg)", "graph levels + affine", "graph levels + displacement"};
+  for (int k = 0; k < 3; ++k) {
     NicpOptions o;
     if (k == 0) o.graph_levels = 0;
+    if (k < 2) o.vertex_level = VertexLevel::kAffine;
     auto r = NonRigidIcp(in, o);
     ASSERT_TRUE(r.ok()) << r.error().ToString();
     EXPECT_LT(MedianFaceResidual(*r), 0.05) << k;
     err[k] = MeanFaceDistance(r->V, V);
-    if (k == 1) {
+    if (k > 0) {
       EXPECT_GT(r->graph_nodes, 500);
       EXPECT_LT(r->graph_nodes, static_cast<int>(V.rows()) / 4);
     }
-    std::printf("%s: %d steps, mean distance to the true positions %.4f mm\n", k ? "graph levels" : "per vertex",
-                r->steps, err[k]);
+    std::printf("%s: %d steps, mean distance to the true positions %.4f mm\n", names[k], r->steps, err[k]);
   }
   EXPECT_LT(std::abs(err[1] - err[0]), NicpOptions().converge_mm);
+  EXPECT_LT(std::abs(err[2] - err[1]), NicpOptions().converge_mm);
 }
 
 }  // namespace

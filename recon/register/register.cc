@@ -157,6 +157,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   NicpOptions co = o.nicp;
   co.max_distance_mm = o.rigid_max_distance_mm;
   int rigid_steps = 0;
+  std::vector<int> rigid_triangle;  // per face vertex, the last step's closest scan triangle
   for (int it = 0; it < o.rigid_iterations; ++it) {
     ++rigid_steps;
     Eigen::MatrixXd N = VertexNormals(V, tmpl.mesh.F);
@@ -167,7 +168,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     }
     std::vector<char> acc;
     Eigen::VectorXd dist;
-    FindCorrespondences(P, Nf, scan, co, &Q, &acc, &dist);
+    FindCorrespondences(P, Nf, scan, co, &Q, &acc, &dist, &rigid_triangle);
     Eigen::VectorXd wk(face.size());
     double sq = 0;
     int used = 0;

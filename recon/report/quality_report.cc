@@ -138,6 +138,7 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
         {"model_rms_mm", reg.model.rms_mm},
         {"model_modes", reg.model.coefficients.size()},
         {"nicp_solves", reg.nicp.steps},
+        {"nicp_vertex_level", VertexLevelName(reg.nicp.vertex_level)},
         {"nicp_factorizations", reg.nicp.factorizations},
         {"nicp_cg_iterations", reg.nicp.cg_iterations},
         {"nicp_seconds", reg.nicp.seconds_closest + reg.nicp.seconds_solve}}},
