@@ -159,7 +159,8 @@ SurfacePoint SurfaceIndex::Closest(const Eigen::Vector3d& q, double max_distance
   ClosestState st{&V_, &F_, q};
   if (hint >= 0 && hint < F_.rows()) {
     Eigen::Vector3d bary;
-    const Eigen::Vector3d p = ClosestOnTriangle(q, V_.row(F_(hint, 0)), V_.row(F_(hint, 1)), V_.row(F_(hint, 2)), &bary);
+    const Eigen::Vector3d p =
+        ClosestOnTriangle(q, V_.row(F_(hint, 0)), V_.row(F_(hint, 1)), V_.row(F_(hint, 2)), &bary);
     const double d = (p - q).norm();
     if (d <= max_distance) {
       st.best2 = d * d;

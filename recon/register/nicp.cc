@@ -56,18 +56,21 @@ void FindCorrespondences(const Eigen::MatrixXd& V, const Eigen::MatrixXd& normal
   distance->setConstant(n, -1);
   if (triangles && static_cast<int>(triangles->size()) != n) triangles->assign(n, -1);
   const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
-  ParallelFor(n, [&](int i) {
-    SurfacePoint s = scan.Closest(V.row(i).transpose(), o.max_distance_mm, triangles ? (*triangles)[i] : -1);
-    if (triangles) (*triangles)[i] = s.found ? s.triangle : -1;
-    if (!s.found) {
-      targets->row(i) = V.row(i);
-      return;
-    }
-    targets->row(i) = s.point.transpose();
-    (*distance)[i] = s.distance;
-    bool ok = normals.row(i).dot(s.normal) >= cos_max && !(o.reject_boundary && s.on_boundary);
-    (*accepted)[i] = ok;
-  }, o.threads);
+  ParallelFor(
+      n,
+      [&](int i) {
+        SurfacePoint s = scan.Closest(V.row(i).transpose(), o.max_distance_mm, triangles ? (*triangles)[i] : -1);
+        if (triangles) (*triangles)[i] = s.found ? s.triangle : -1;
+        if (!s.found) {
+          targets->row(i) = V.row(i);
+          return;
+        }
+        targets->row(i) = s.point.transpose();
+        (*distance)[i] = s.distance;
+        bool ok = normals.row(i).dot(s.normal) >= cos_max && !(o.reject_boundary && s.on_boundary);
+        (*accepted)[i] = ok;
+      },
+      o.threads);
 }
 
 namespace {
@@ -313,9 +316,9 @@ void MakeBasis(const Eigen::MatrixXd& D, const std::vector<std::vector<std::pair
 // Laplacian L in a fixed pattern (with the diagonal), assembled in place each step, factorised each step
 // (CHOLMOD, its ordering once).
 struct DisplacementBasis {
-  Eigen::SparseMatrix<double> A;  // #n by #n, both triangles
-  Eigen::VectorXd l_values;       // L's values in A's storage order
-  std::vector<int> diagonal;      // per vertex, the offset of A(i, i) in A's values
+  Eigen::SparseMatrix<double> A;                                    // #n by #n, both triangles
+  Eigen::VectorXd l_values;                                         // L's values in A's storage order
+  std::vector<int> diagonal;                                        // per vertex, the offset of A(i, i) in A's values
   Eigen::CholmodSimplicialLLT<Eigen::SparseMatrix<double>> solver;  // a sparse Laplacian: simplicial beats supernodal
   bool analysed = false;
   void Make(int n, const Eigen::MatrixXi& edges) {

@@ -25,19 +25,19 @@
 // step factorises. The graph's maps carry the smooth deformation (rotations and stretches, which a
 // membrane on the displacements would resist); the displacements add the skin's own shape, and resist
 // sliding along it, relative to the coarse fit. vertex_level = kAffine keeps Amberg's per-vertex maps above.
-// On the graph (and affine) levels the step is a sparse 4m by 4m normal system A X = B (m units: nodes or vertices) with
-// three right-hand sides, A = J^T diag(c) J + alpha K with J (#n by 4m) the blend, c the per-vertex
-// weights and K the stiffness. Its pattern does not change, so the fill-reducing order is computed
-// once per basis on the #m by #m graph of units (METIS nested dissection), the system is built in
-// that order, and each step writes its values in place (alpha K and the hold precomputed, each
-// vertex's c_i (phi phi^T) (x) (d d^T) blocks added at precomputed offsets). Within one alpha the matrix changes only
-// where a correspondence was accepted or dropped, so the numeric Cholesky (CHOLMOD supernodal LL^T) is done at the
-// level's first step and the later steps solve by conjugate gradients preconditioned with it, from the last solution
-// (to NicpOptions::solve_tolerance; a new factor only when they do not converge). alpha runs through a decreasing
-// schedule; at each alpha the step repeats until no vertex moves more than converge_mm. beta fades linearly from
-// landmark_weight at the first alpha to landmark_final at the last. Correspondences are dropped (w_i = 0) when farther
-// than max_distance_mm, when the normals differ by more than max_normal_angle_deg, or when the scan point lies on a
-// triangle touching the scan's boundary (holes, cropped edges); w_i is otherwise the vertex's region weight.
+// On the graph (and affine) levels the step is a sparse 4m by 4m normal system A X = B (m units: nodes or vertices)
+// with three right-hand sides, A = J^T diag(c) J + alpha K with J (#n by 4m) the blend, c the per-vertex weights and K
+// the stiffness. Its pattern does not change, so the fill-reducing order is computed once per basis on the #m by #m
+// graph of units (METIS nested dissection), the system is built in that order, and each step writes its values in place
+// (alpha K and the hold precomputed, each vertex's c_i (phi phi^T) (x) (d d^T) blocks added at precomputed offsets).
+// Within one alpha the matrix changes only where a correspondence was accepted or dropped, so the numeric Cholesky
+// (CHOLMOD supernodal LL^T) is done at the level's first step and the later steps solve by conjugate gradients
+// preconditioned with it, from the last solution (to NicpOptions::solve_tolerance; a new factor only when they do not
+// converge). alpha runs through a decreasing schedule; at each alpha the step repeats until no vertex moves more than
+// converge_mm. beta fades linearly from landmark_weight at the first alpha to landmark_final at the last.
+// Correspondences are dropped (w_i = 0) when farther than max_distance_mm, when the normals differ by more than
+// max_normal_angle_deg, or when the scan point lies on a triangle touching the scan's boundary (holes, cropped edges);
+// w_i is otherwise the vertex's region weight.
 #pragma once
 
 #include <Eigen/Core>
@@ -84,8 +84,8 @@ struct NicpOptions {
   DeformationGraphOptions graph;
   VertexLevel vertex_level = VertexLevel::kDisplacement;
   double displacement_stiffness = 0.3;  // kDisplacement: alpha' / alpha (dimensionless, > 0)
-  // The linear solves of the graph and affine levels: a level's first step factorises the normal system; a later step of the level
-  // runs conjugate gradients preconditioned by that factor, warm-started from the last solution, to a
+  // The linear solves of the graph and affine levels: a level's first step factorises the normal system; a later step
+  // of the level runs conjugate gradients preconditioned by that factor, warm-started from the last solution, to a
   // residual below solve_tolerance times the right-hand side's (dimensionless, per coordinate), and
   // refactorises only when they need more than refactor_iterations (0 = factorise every step).
   int refactor_iterations = 8;
