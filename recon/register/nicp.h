@@ -83,7 +83,7 @@ struct NicpOptions {
   int graph_levels = 6;
   DeformationGraphOptions graph;
   VertexLevel vertex_level = VertexLevel::kDisplacement;
-  double displacement_stiffness = 0.3;  // kDisplacement: alpha' / alpha (dimensionless, > 0)
+  double displacement_stiffness = 1.0;  // kDisplacement: alpha' / alpha (dimensionless, > 0)
   // The linear solves of the graph and affine levels: a level's first step factorises the normal system; a later step
   // of the level runs conjugate gradients preconditioned by that factor, warm-started from the last solution, to a
   // residual below solve_tolerance times the right-hand side's (dimensionless, per coordinate), and
