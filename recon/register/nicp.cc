@@ -379,7 +379,8 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
   auto t_setup = Clock::now();
   const Eigen::MatrixXi mesh_edges = UniqueEdges(*in.F);
   // The deformation graph (geodesic sampling and binding, plain C++) is built on a second thread while
-  // this one makes the per-vertex basis; the two bases' orderings (METIS) then run one after the other.
+  // this one makes the per-vertex system (the affine basis and its METIS ordering, or the displacement
+  // Laplacian); the graph basis's ordering then runs here, never beside the other's.
   std::future<Result<DeformationGraph>> graph_build;
   if (graph_levels > 0) {
     graph_build = std::async(std::launch::async, [&] { return BuildDeformationGraph(V0, *in.F, o.graph); });
@@ -451,6 +452,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
         const int i = in.landmark_vertices[l];
         Y.row(i) += beta * lw[l] * (in.landmark_targets.row(l) - centroid) / s;
       }
+      Eigen::MatrixXd Vn;  // the step's new positions (mm)
       if (displacement && level >= graph_levels) {
         if (G.rows() == 0) G = (V.rowwise() - centroid) / s;
         const double alpha_d = o.displacement_stiffness * alpha;
@@ -469,47 +471,41 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
         }
         const Eigen::MatrixXd delta = displacements.solver.solve(B);
         r.seconds_factor += Since(t1);
-        Eigen::MatrixXd Vn = ((G + delta) * s).rowwise() + centroid;
-        const double motion = (Vn - V).rowwise().norm().maxCoeff();
-        V = std::move(Vn);
-        r.seconds_solve += Since(t0);
-        ++r.steps;
-        if (in.progress) in.progress(level, step, motion);
-        if (motion < o.converge_mm) break;
-        continue;
-      }
-      b.Assemble(D, c, alpha);
-      const Eigen::SparseMatrix<double>& A = b.A;
-      const Eigen::MatrixXd B = b.JT * Y + b.hold_rhs;
-      r.seconds_assemble += Since(t0);
-      auto t1 = Clock::now();
-      // A level's first step factorises; its later steps differ only where a correspondence was
-      // accepted or dropped, so the level's factor preconditions conjugate gradients from the last
-      // solution, and a new factor is made only when they do not converge within the cap.
-      bool solved = false;
-      if (step > 0 && o.refactor_iterations > 0) {
-        int it = PreconditionedCg(A, b.solver, B, o.solve_tolerance, o.refactor_iterations, &X);
-        r.cg_iterations += std::abs(it);
-        solved = it > 0;
-      }
-      r.seconds_cg += Since(t1);
-      t1 = Clock::now();
-      if (!solved) {
-        if (!b.analysed) {
-          b.solver.analyzePattern(A);
-          b.analysed = true;
+        Vn = ((G + delta) * s).rowwise() + centroid;
+      } else {
+        b.Assemble(D, c, alpha);
+        const Eigen::SparseMatrix<double>& A = b.A;
+        const Eigen::MatrixXd B = b.JT * Y + b.hold_rhs;
+        r.seconds_assemble += Since(t0);
+        auto t1 = Clock::now();
+        // A level's first step factorises; its later steps differ only where a correspondence was
+        // accepted or dropped, so the level's factor preconditions conjugate gradients from the last
+        // solution, and a new factor is made only when they do not converge within the cap.
+        bool solved = false;
+        if (step > 0 && o.refactor_iterations > 0) {
+          int it = PreconditionedCg(A, b.solver, B, o.solve_tolerance, o.refactor_iterations, &X);
+          r.cg_iterations += std::abs(it);
+          solved = it > 0;
         }
-        b.solver.factorize(A);
-        ++r.factorizations;
-        if (b.solver.info() != Eigen::Success) {
-          return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
+        r.seconds_cg += Since(t1);
+        t1 = Clock::now();
+        if (!solved) {
+          if (!b.analysed) {
+            b.solver.analyzePattern(A);
+            b.analysed = true;
+          }
+          b.solver.factorize(A);
+          ++r.factorizations;
+          if (b.solver.info() != Eigen::Success) {
+            return MakeError(ErrorCode::kInternal, fmt::format("nicp: factorisation failed at stiffness {}", alpha));
+          }
+          X = b.solver.solve(B);
+          r.seconds_factor += Since(t1);
         }
-        X = b.solver.solve(B);
-        r.seconds_factor += Since(t1);
+        Vn = ((b.J * X) * s).rowwise() + centroid;
       }
-      Eigen::MatrixXd Vn = ((b.J * X) * s).rowwise() + centroid;
-      double motion = (Vn - V).rowwise().norm().maxCoeff();
-      V = Vn;
+      const double motion = (Vn - V).rowwise().norm().maxCoeff();
+      V = std::move(Vn);
       r.seconds_solve += Since(t0);
       ++r.steps;
       if (in.progress) in.progress(level, step, motion);
@@ -517,7 +513,7 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
     }
   }
   Eigen::MatrixXd N = VertexNormals(V, *in.F);
-  FindCorrespondences(V, N, *in.scan, o, &targets, &acc, &dist);
+  FindCorrespondences(V, N, *in.scan, o, &targets, &acc, &dist, &closest_triangle);
   r.V = V;
   r.residual_mm = dist;
   r.inlier = acc;
