@@ -16,6 +16,7 @@
 #include "recon/rig/blendshapes.h"
 #include "recon/rig/rig_io.h"
 #include "recon/template/template.h"
+#include "recon/texture/vertex_colour.h"
 
 namespace facerig::recon {
 namespace fs = std::filesystem;
@@ -106,6 +107,19 @@ Result<fs::path> RunRig(const RigArgs& a) {
   if (a.common.threads > 0) ro.threads = a.common.threads;
   Log()->info("rig {}: {} expressions, {} iterations", subject, in.size(), ro.iterations);
   FR_ASSIGN_OR_RETURN(auto rig, RigSubject(tmpl, generic, in, nominal, ro));
+  // The skin colour per vertex from the neutral's texture map (the model's colour part).
+  const fs::path texture = a.session_out / "neutral" / "texture";
+  int face_coloured = 0;
+  if (fs::exists(texture.string() + ".png")) {
+    auto colours = ReadVertexColours(tmpl.mesh, texture);
+    if (!colours.ok()) return colours.error().WithContext("rig: the neutral's texture map");
+    for (int v : tmpl.face_vertices) face_coloured += colours->valid[static_cast<size_t>(v)] != 0;
+    rig.colour_rgb = std::move(colours->rgb);
+    rig.colour_valid = std::move(colours->valid);
+  } else {
+    Logger("recon.rig")->warn("no {}.png: the rig carries no skin colours (the model's colour part leaves {} out)",
+                              texture.string(), subject);
+  }
   const fs::path out = a.out.empty() ? a.session_out / "rig" / "rig.frrig" : a.out;
   FR_RETURN_IF_ERROR(WriteRigFile(out, subject, rig, ro));
   json rows = json::array();
@@ -131,7 +145,9 @@ Result<fs::path> RunRig(const RigArgs& a) {
               {"missing", missing},
               {"worst_residual_face_mean_mm", worst},
               {"seconds", rig.seconds},
-              {"stable_vertices", rig.stable_vertices}};
+              {"stable_vertices", rig.stable_vertices},
+              {"colour_face_vertices",
+               rig.colour_rgb.rows() ? json(face_coloured) : json(nullptr)}};
   if (Status s = AtomicWriteFile(out.parent_path() / (out.stem().string() + ".json"), report.dump(1)); !s.ok())
     return s.error();
   if (a.write_obj) {
@@ -144,8 +160,12 @@ Result<fs::path> RunRig(const RigArgs& a) {
       }
     }
   }
-  Log()->info("rig {}: 52 blendshapes in {:.1f} s, worst expression residual {:.3f} mm face mean -> {}", subject,
-              rig.seconds, worst, out.string());
+  Log()->info("rig {}: 52 blendshapes in {:.1f} s, worst expression residual {:.3f} mm face mean{} -> {}", subject,
+              rig.seconds, worst,
+              rig.colour_rgb.rows()
+                  ? fmt::format(", colours for {} of {} face vertices", face_coloured, tmpl.face_vertices.size())
+                  : std::string(),
+              out.string());
   return out;
 }
 

@@ -16,6 +16,7 @@ namespace facerig::recon {
 Status ModelOptions::Check() const {
   if (identity_rank < 1) return MakeError(ErrorCode::kInvalidArgument, "model: --identity-rank must be >= 1");
   if (chunk < 1024) return MakeError(ErrorCode::kInvalidArgument, "model: chunk must be >= 1024 columns");
+  if (colour_rank < 0) return MakeError(ErrorCode::kInvalidArgument, "model: --colour-rank must be >= 0");
   return OkStatus();
 }
 
@@ -33,6 +34,22 @@ class RigFiles final : public ShapeSource {
   }
   std::string SubjectId(int n) const override { return ids[n]; }
   std::string Fingerprint(int n) const override { return readers[n].payload_sha256(); }
+  Result<bool> Colour(int n, Eigen::VectorXf* rgb, std::vector<int32_t>* valid) const override {
+    auto shape = readers[n].Shape(kRigColourArray);
+    if (!shape.ok()) return false;  // a rig without colours
+    const int64_t nv = m / (3 * kRigShapes);
+    auto vshape = readers[n].Shape(kRigColourValidArray);
+    if (*shape != std::vector<int64_t>{nv, 3} || !vshape.ok() || *vshape != std::vector<int64_t>{nv, 1}) {
+      return MakeError(ErrorCode::kCorrupt, fmt::format("{}: colour arrays are not V by 3 and V by 1", ids[n]));
+    }
+    std::vector<double> buf(static_cast<size_t>(3 * nv));
+    FR_RETURN_IF_ERROR(readers[n].Read(kRigColourArray, 0, 3 * nv, buf.data()));
+    *rgb = Eigen::Map<Eigen::VectorXd>(buf.data(), 3 * nv).cast<float>();
+    buf.resize(static_cast<size_t>(nv));
+    FR_RETURN_IF_ERROR(readers[n].Read(kRigColourValidArray, 0, nv, buf.data()));
+    valid->assign(buf.begin(), buf.end());
+    return true;
+  }
 };
 
 class Matrix final : public ShapeSource {
@@ -164,6 +181,7 @@ Result<BilinearModel> Finish(const ShapeSource& s, Eigen::MatrixXd G, const Mode
         o.threads);
     if (progress) progress("core", c0 + w, M);
   }
+  FR_ASSIGN_OR_RETURN(m.colour, BuildColourModel(s, o.colour_rank));
   return m;
 }
 
@@ -309,6 +327,18 @@ Status WriteModelFile(const std::filesystem::path& path, const BilinearModel& m)
   c.arrays["identity"] = ToArray(m.identity);
   c.arrays["id_mean"] = ToArray(Eigen::MatrixXd(m.id_mean));
   c.arrays["id_var"] = ToArray(Eigen::MatrixXd(m.id_var));
+  const ColourModel& cm = m.colour;
+  if (!cm.empty()) {
+    c.arrays["colour_mean"] = ToArray(Eigen::MatrixXd(cm.mean));
+    Eigen::MatrixXi subjects(static_cast<Eigen::Index>(cm.subjects.size()), 1);
+    for (size_t j = 0; j < cm.subjects.size(); ++j) subjects(static_cast<Eigen::Index>(j), 0) = cm.subjects[j];
+    c.arrays["colour_subjects"] = ToArrayI(subjects);
+    if (cm.rank() > 0) {
+      c.arrays["colour_basis"] = ToArrayF(cm.basis);
+      c.arrays["colour_sd"] = ToArray(Eigen::MatrixXd(cm.sd));
+      c.arrays["colour_weights"] = ToArray(cm.weights);
+    }
+  }
   std::vector<std::string> names;
   for (const auto& d : RigShapes()) names.push_back(d.name);
   c.meta = {{"format", "facerig-bilinear"},
@@ -316,6 +346,10 @@ Status WriteModelFile(const std::filesystem::path& path, const BilinearModel& m)
             {"subjects", m.subjects},
             {"vertices", m.vertices},
             {"identity_rank", m.rank()},
+            {"colour_subjects", cm.subjects.size()},
+            {"colour_rank", cm.rank()},
+            {"colour_vertices_unseen", cm.vertices_unseen},
+            {"colour", "per-vertex skin colour, 0-255 sRGB, RGB order: mean + basis w (unit-variance w)"},
             {"expressions", names},
             {"units", "mm"},
             {"modes", "core [expression e, coordinate 3v + c, identity k]; T = C x3 U_K"},
@@ -361,6 +395,34 @@ Result<BilinearModel> ReadModelFile(const std::filesystem::path& path) {
   m.eigenvalues = ev.col(0);
   m.id_mean = mean.col(0);
   m.id_var = var.col(0);
+  if (c.arrays.count("colour_mean")) {
+    ColourModel& cm = m.colour;
+    Eigen::MatrixXd cmean;
+    FR_RETURN_IF_ERROR(get("colour_mean", &cmean));
+    auto subj = c.Get("colour_subjects");
+    if (!subj.ok()) return subj.error().WithContext(path.string());
+    auto si = ToMatrixI(**subj);
+    if (!si.ok()) return si.error().WithContext(path.string());
+    cm.mean = cmean.col(0);
+    cm.subjects.assign(si->data(), si->data() + si->size());
+    cm.vertices_unseen = c.meta.value("colour_vertices_unseen", 0);
+    const Eigen::Index nc = static_cast<Eigen::Index>(cm.subjects.size());
+    if (c.arrays.count("colour_basis")) {
+      Eigen::MatrixXd basis, sd;
+      FR_RETURN_IF_ERROR(get("colour_basis", &basis));
+      FR_RETURN_IF_ERROR(get("colour_sd", &sd));
+      FR_RETURN_IF_ERROR(get("colour_weights", &cm.weights));
+      cm.basis = basis.cast<float>();
+      cm.sd = sd.col(0);
+    } else {
+      cm.basis.resize(cm.mean.size(), 0);
+      cm.weights.resize(nc, 0);
+    }
+    bool ok = cm.mean.size() == 3 * static_cast<Eigen::Index>(m.vertices) && cm.basis.rows() == cm.mean.size() &&
+              cm.sd.size() == cm.basis.cols() && cm.weights.rows() == nc && cm.weights.cols() == cm.basis.cols();
+    for (int j : cm.subjects) ok = ok && j >= 0 && j < N;
+    if (!ok) return MakeError(ErrorCode::kCorrupt, fmt::format("{}: colour arrays of inconsistent sizes", path.string()));
+  }
   return m;
 }
 

@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "common/base/result.h"
+#include "recon/bilinear/colour_model.h"
 
 namespace facerig::recon {
 
@@ -50,6 +51,11 @@ class ShapeSource {
   virtual std::string SubjectId(int n) const = 0;
   // What identifies subject n's data (a rig file's payload SHA-256; empty when not from a file).
   virtual std::string Fingerprint(int /*n*/) const { return ""; }
+  // Subject n's skin colours (3V, 0-255 sRGB, RGB; colour_model.h) and per-vertex validity (V), or
+  // false when it has none.
+  virtual Result<bool> Colour(int /*n*/, Eigen::VectorXf* /*rgb*/, std::vector<int32_t>* /*valid*/) const {
+    return false;
+  }
 };
 
 // Rig files written by `recon rig` (recon/rig/rig_io.h), one per subject, read by range.
@@ -66,6 +72,7 @@ struct ModelOptions {
   int64_t cache_bytes = int64_t{4} << 30;  // X is kept from the Gram pass for the core pass when its
                                            // N * M doubles fit in this (one read of the rigs, not two)
   int threads = 0;                         // 0 = all cores
+  int colour_rank = 50;                    // colour components kept (clipped to colour subjects - 1)
   Status Check() const;
 };
 
@@ -77,6 +84,7 @@ struct BilinearModel {
   Eigen::MatrixXd identity;           // U_K, N by K
   Eigen::VectorXd id_mean, id_var;    // K
   Eigen::MatrixXf core;               // C, M by K (row j = e * 3V + i), mm
+  ColourModel colour;                 // the skin-colour PCA (colour_model.h); empty without colours
 
   int rank() const { return static_cast<int>(identity.cols()); }
   int64_t row_length() const { return static_cast<int64_t>(kModelExpressions) * 3 * vertices; }
@@ -102,8 +110,10 @@ Result<BilinearModel> UpdateModel(const BilinearModel& model, const ShapeSource&
 Result<double> ReconstructionRmsMm(const BilinearModel& model, const ShapeSource& source, int n);
 
 // Model files (common/fs/array_file, checksummed): "core" f4 [52, 3V, K], "gram", "eigenvalues",
-// "identity", "id_mean", "id_var" f8; meta: format "facerig-bilinear", subjects, vertices, rank,
-// mode order, units.
+// "identity", "id_mean", "id_var" f8; with a colour model also "colour_mean" f8 [3V, 1],
+// "colour_basis" f4 [3V, Kc], "colour_sd" f8 [Kc, 1], "colour_weights" f8 [Nc, Kc],
+// "colour_subjects" i4 [Nc, 1]; meta: format "facerig-bilinear", subjects, vertices, rank, colour
+// rank, mode order, units.
 Status WriteModelFile(const std::filesystem::path& path, const BilinearModel& model);
 Result<BilinearModel> ReadModelFile(const std::filesystem::path& path);
 

@@ -198,5 +198,113 @@ TEST(Bilinear, ReadsRigFiles) {
   EXPECT_NE(mixed.error().ToString().find("topology"), std::string::npos);
 }
 
+
+// The colour part (colour_model.h) from rigs that carry colours: subjects without colours are left
+// out, missing vertices are imputed with the others' mean, each colour subject is reproduced by its
+// own coefficients (K = Nc - 1: exact up to the float32 basis), the coefficients have unit variance,
+// and an update gives the same colour model as a build.
+TEST(Bilinear, ColourModelFromTheRigsColours) {
+  const int V = 40, N = 6;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g(0, 1);
+  Eigen::VectorXd base(3 * V), a(3 * V), b(3 * V);
+  for (int i = 0; i < 3 * V; ++i) base[i] = 120 + 30 * g(rng), a[i] = 12 * g(rng), b[i] = 5 * g(rng);
+  std::vector<std::filesystem::path> files;
+  std::vector<RigResult> rigs;
+  for (int n = 0; n < N; ++n) {
+    RigResult r;
+    r.neutral = Eigen::MatrixXd::NullaryExpr(V, 3, [&] { return 50 * g(rng); });
+    for (int i = 0; i < kRigExpressions; ++i) r.delta.push_back(Eigen::MatrixXd::Zero(V, 3));
+    r.expressions = {"smile"};
+    r.weights = r.nominal = Eigen::MatrixXd::Zero(1, kRigExpressions);
+    r.residual_mm = {0.1};
+    if (n != 3) {  // subject 3's session had no texture
+      const Eigen::VectorXd x = base + g(rng) * a + g(rng) * b + 2 * Eigen::VectorXd::NullaryExpr(3 * V, [&] { return g(rng); });
+      r.colour_rgb.resize(V, 3);
+      r.colour_valid.assign(V, 1);
+      for (int v = 0; v < V; ++v) {
+        for (int c = 0; c < 3; ++c) r.colour_rgb(v, c) = static_cast<float>(x[3 * v + c]);
+      }
+      r.colour_valid[static_cast<size_t>(n)] = 0;  // vertex n unseen by this subject's cameras
+      r.colour_rgb.row(n).setZero();
+      r.colour_valid[V - 1] = 0;  // nobody's texture has the last vertex
+    }
+    files.push_back(Tmp("c" + std::to_string(n) + ".frrig"));
+    ASSERT_TRUE(WriteRigFile(files.back(), "COL" + std::to_string(n), r, {}).ok());
+    rigs.push_back(r);
+  }
+  RigResult back;
+  ASSERT_TRUE(ReadRigFile(files[1], &back).ok());
+  EXPECT_EQ((back.colour_rgb - rigs[1].colour_rgb).cwiseAbs().maxCoeff(), 0.f);
+  EXPECT_EQ(back.colour_valid, rigs[1].colour_valid);
+  auto src = RigFileSource(files);
+  ASSERT_TRUE(src.ok());
+  auto m = BuildModel(**src, Opt(6));
+  ASSERT_TRUE(m.ok()) << m.error().ToString();
+  const ColourModel& cm = m->colour;
+  ASSERT_EQ(cm.subjects, (std::vector<int>{0, 1, 2, 4, 5}));
+  const int nc = 5;
+  ASSERT_EQ(cm.rank(), nc - 1);
+  EXPECT_EQ(cm.vertices_unseen, 1);
+  EXPECT_EQ(cm.mean.segment<3>(3 * (V - 1)), Eigen::Vector3d::Constant(128));
+  for (int j = 0; j < nc; ++j) {
+    const RigResult& r = rigs[static_cast<size_t>(cm.subjects[j])];
+    const Eigen::VectorXd x = cm.Evaluate(cm.weights.row(j).transpose());
+    for (int v = 0; v < V - 1; ++v) {
+      for (int c = 0; c < 3; ++c) {
+        // A seen vertex is the subject's own colour; an unseen one the mean of those who saw it.
+        const double want = r.colour_valid[static_cast<size_t>(v)] ? r.colour_rgb(v, c) : cm.mean[3 * v + c];
+        EXPECT_NEAR(x[3 * v + c], want, 1e-3) << j << " " << v;
+      }
+    }
+  }
+  // The mean at vertex 0 is over the colour subjects that saw it (all but subject 0).
+  double mean0 = 0;
+  for (int n : {1, 2, 4, 5}) mean0 += rigs[static_cast<size_t>(n)].colour_rgb(0, 0);
+  EXPECT_NEAR(cm.mean[0], mean0 / 4, 1e-4);
+  // Unit-variance coefficients (mean 0 over the subjects), orthogonal components of size sd.
+  for (int k = 0; k < cm.rank(); ++k) {
+    EXPECT_NEAR(cm.weights.col(k).sum(), 0, 1e-9);
+    EXPECT_NEAR(cm.weights.col(k).squaredNorm() / (nc - 1), 1, 1e-9);
+    EXPECT_NEAR(cm.basis.col(k).cast<double>().norm(), cm.sd[k], 1e-4 * cm.sd[k]);
+    if (k > 0) {
+      EXPECT_LT(std::abs(cm.basis.col(k).dot(cm.basis.col(0))), 1e-3 * cm.sd[0] * cm.sd[k]);
+    }
+  }
+  EXPECT_GT(cm.sd[0], cm.sd[cm.rank() - 1]);
+  // colour_rank clips; files round-trip the colour part; an update equals a build.
+  ModelOptions one = Opt(6);
+  one.colour_rank = 1;
+  auto m1 = BuildModel(**src, one);
+  ASSERT_TRUE(m1.ok());
+  EXPECT_EQ(m1->colour.rank(), 1);
+  const auto p = Tmp("colour.frbm");
+  ASSERT_TRUE(WriteModelFile(p, *m).ok());
+  auto r = ReadModelFile(p);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_EQ(r->colour.subjects, cm.subjects);
+  EXPECT_EQ(r->colour.vertices_unseen, 1);
+  EXPECT_EQ((r->colour.basis - cm.basis).cwiseAbs().maxCoeff(), 0.f);
+  EXPECT_LT((r->colour.weights - cm.weights).cwiseAbs().maxCoeff(), 1e-15);
+  auto first = RigFileSource({files.begin(), files.begin() + 3});
+  ASSERT_TRUE(first.ok());
+  auto m3 = BuildModel(**first, Opt(6));
+  ASSERT_TRUE(m3.ok());
+  EXPECT_EQ(m3->colour.subjects, (std::vector<int>{0, 1, 2}));
+  auto up = UpdateModel(*m3, **src, Opt(6));
+  ASSERT_TRUE(up.ok()) << up.error().ToString();
+  EXPECT_EQ(up->colour.subjects, cm.subjects);
+  EXPECT_LT((up->colour.mean - cm.mean).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((up->colour.basis - cm.basis).cwiseAbs().maxCoeff(), 1e-4f);
+  // A model without colour subjects has an empty colour part and still round-trips.
+  auto plain = BuildModel(**RigFileSource({files[3]}), Opt(1));
+  ASSERT_TRUE(plain.ok());
+  EXPECT_TRUE(plain->colour.empty());
+  ASSERT_TRUE(WriteModelFile(Tmp("plain.frbm"), *plain).ok());
+  auto pr = ReadModelFile(Tmp("plain.frbm"));
+  ASSERT_TRUE(pr.ok()) << pr.error().ToString();
+  EXPECT_TRUE(pr->colour.empty());
+}
+
 }  // namespace
 }  // namespace facerig::recon

@@ -87,8 +87,26 @@ Status ExportBilinearNpz(const BilinearModel& m, const Template& t, const std::v
     }
     w.AddF32("shape_bm_core", {n3, E, K}, core);
   }
-  w.AddF32("color_bm_core", {n3, 0}, {});
-  w.AddF32("color_bm_mean", {n3}, std::vector<float>(static_cast<size_t>(n3), 128.0f));
+  {  // colour: ours is RGB per vertex; the loader reads BGR (its gen_face_color swaps to RGB)
+    const ColourModel& cm = m.colour;
+    const int Kc = cm.rank();
+    auto bgr = [](int64_t i) { return i - i % 3 + (2 - i % 3); };  // element of the other order
+    std::vector<float> mean(static_cast<size_t>(n3), 128.0f), core(static_cast<size_t>(n3) * Kc);
+    if (!cm.empty()) {
+      for (int64_t i = 0; i < n3; ++i) {
+        mean[static_cast<size_t>(bgr(i))] = static_cast<float>(cm.mean[i]);
+        for (int k = 0; k < Kc; ++k) core[static_cast<size_t>(bgr(i)) * Kc + k] = cm.basis(i, k);
+      }
+      std::vector<double> cw;
+      for (Eigen::Index j = 0; j < cm.weights.rows(); ++j)
+        for (int k = 0; k < Kc; ++k) cw.push_back(cm.weights(j, k));
+      w.AddF64("color_weights", {cm.weights.rows(), Kc}, cw);
+      w.AddI32("color_subjects", {static_cast<int64_t>(cm.subjects.size())},
+               std::vector<int32_t>(cm.subjects.begin(), cm.subjects.end()));
+    }
+    w.AddF32("color_bm_core", {n3, Kc}, core);
+    w.AddF32("color_bm_mean", {n3}, mean);
+  }
   const Eigen::MatrixXi& F = t.mesh.F;
   const Eigen::MatrixXi& FUV = t.mesh.FUV;
   w.AddI32("fv_indices", {F.rows(), 3}, Flat(F, 1));

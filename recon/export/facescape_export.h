@@ -4,8 +4,10 @@
 // Bilinear model (.npz, numpy): every key the FaceScape toolkit's `facescape_bm` loader reads:
 //   shape_bm_core    f4 [3V, 52, K]  absolute shapes, [3v + c, expression e, identity k] (the loader
 //                                    turns it into its residual form itself); mm
-//   color_bm_core    f4 [3V, 0], color_bm_mean f4 [3V]: no colour model yet, so 0 components and a
-//                                    mid-grey mean (the loader's colour calls then give grey)
+//   color_bm_core    f4 [3V, Kc], color_bm_mean f4 [3V]: the colour model (colour_model.h), 0-255
+//                                    sRGB in the loader's BGR order (element 3v + c, c = b, g, r;
+//                                    its gen_face_color divides by 255 and swaps to RGB); without
+//                                    colours 0 components and a mid-grey mean
 //   fv_indices, ft_indices           i4 [F, 3], 1-based (OBJ convention, as the toolkit writes them)
 //   texcoords                        f4 [#UV, 2]
 //   v_indices_front                  i4 [Vf], 0-based: the face region (template kNarrowFace + kFace)
@@ -18,6 +20,8 @@
 //   vert_10to16_dict, vert_16to10_dict  i4 [V], identity maps (one topology version here)
 //   id_mean, id_var                  f4 [K]
 // plus facerig's own keys (ignored by the loader): id_weights f8 [N, K] (each subject's u_n),
+// color_weights f8 [Nc, Kc] and color_subjects i4 [Nc] (the colour subjects' coefficients and their
+// 0-based identity indices: colours = color_bm_mean + color_bm_core.dot(color_weights[j])),
 // exp_names (52 names as one '\n'-joined u1 array), model_version.
 // The loader's formula then reproduces subject n's expression e:
 //   verts = core_res.dot(id_weights[n]).dot(x).reshape(-1, 3),  x = [1, 0, ..., 1 at e, ...].

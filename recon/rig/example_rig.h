@@ -70,6 +70,10 @@ struct RigResult {
   std::vector<double> align_rms_mm;      // per expression: rms on the stable vertices after alignment
   int stable_vertices = 0;
   double seconds = 0;
+  // The subject's skin colour per vertex, from its neutral texture map (recon/texture/vertex_colour.h;
+  // not made by RigSubject: `recon rig` adds it). Empty when there was no texture.
+  Eigen::MatrixXf colour_rgb;         // #V by 3, 0-255 in the texture's encoding (sRGB), RGB
+  std::vector<int32_t> colour_valid;  // #V, 1 where the texture had the vertex
   // The rig's shape i (0..51) as #V by 3 mm.
   Eigen::MatrixXd Shape(int i) const { return i == 0 ? neutral : Eigen::MatrixXd(neutral + delta[i - 1]); }
   // B_0 + sum_i w_i d_i for 51 weights.

@@ -26,6 +26,17 @@ Status WriteRigFile(const std::filesystem::path& path, const std::string& subjec
   Eigen::MatrixXd residual(static_cast<Eigen::Index>(rig.residual_mm.size()), 1);
   for (size_t j = 0; j < rig.residual_mm.size(); ++j) residual(static_cast<Eigen::Index>(j), 0) = rig.residual_mm[j];
   c.arrays["residual_mm"] = ToArray(residual);
+  const bool colour = rig.colour_rgb.rows() > 0;
+  if (colour) {
+    if (rig.colour_rgb.rows() != nv || rig.colour_rgb.cols() != 3 ||
+        rig.colour_valid.size() != static_cast<size_t>(nv)) {
+      return MakeError(ErrorCode::kInvalidArgument, "rig file: the colours are not one RGB per vertex");
+    }
+    c.arrays[kRigColourArray] = ToArrayF(rig.colour_rgb);
+    Eigen::MatrixXi valid(nv, 1);
+    for (Eigen::Index v = 0; v < nv; ++v) valid(v, 0) = rig.colour_valid[static_cast<size_t>(v)];
+    c.arrays[kRigColourValidArray] = ToArrayI(valid);
+  }
   std::vector<std::string> names;
   for (const auto& d : RigShapes()) names.push_back(d.name);
   c.meta = {{"format", "facerig-rig"},
@@ -35,6 +46,7 @@ Status WriteRigFile(const std::filesystem::path& path, const std::string& subjec
             {"shape_names", names},
             {"vertices", nv},
             {"units", "mm"},
+            {"colour", colour ? "neutral texture per vertex, 0-255 sRGB, RGB" : "none"},
             {"seconds", rig.seconds},
             {"options",
              {{"iterations", o.iterations},
@@ -45,6 +57,19 @@ Status WriteRigFile(const std::filesystem::path& path, const std::string& subjec
               {"m_ref", o.m_ref},
               {"stable_max_mm", o.stable_max_mm}}}};
   return WriteArrayFile(path, c);
+}
+
+Result<std::pair<Eigen::MatrixXf, std::vector<int32_t>>> ReadRigColours(const ArrayFileContents& c, int vertices) {
+  auto rgb = c.Get(kRigColourArray);
+  auto valid = c.Get(kRigColourValidArray);
+  if (!rgb.ok() || !valid.ok()) return MakeError(ErrorCode::kCorrupt, "rig file: colour arrays incomplete");
+  if ((*rgb)->shape != std::vector<int64_t>{vertices, 3} || (*valid)->shape != std::vector<int64_t>{vertices, 1}) {
+    return MakeError(ErrorCode::kCorrupt, "rig file: colour arrays are not V by 3 and V by 1");
+  }
+  FR_ASSIGN_OR_RETURN(auto m, ToMatrixD(**rgb));
+  FR_ASSIGN_OR_RETURN(auto vi, ToMatrixI(**valid));
+  std::vector<int32_t> flags(vi.data(), vi.data() + vi.size());
+  return std::pair{Eigen::MatrixXf(m.cast<float>()), std::move(flags)};
 }
 
 Result<RigFileInfo> ReadRigFile(const std::filesystem::path& path, RigResult* rig) {
@@ -85,6 +110,11 @@ Result<RigFileInfo> ReadRigFile(const std::filesystem::path& path, RigResult* ri
     auto m = ToMatrixD(**a);
     if (!m.ok()) return m.error().WithContext(path.string());
     (std::string(name) == "weights" ? rig->weights : rig->nominal) = *m;
+  }
+  if (c.arrays.count(kRigColourArray)) {
+    FR_ASSIGN_OR_RETURN(auto colours, ReadRigColours(c, info.vertices));
+    rig->colour_rgb = std::move(colours.first);
+    rig->colour_valid = std::move(colours.second);
   }
   auto r = c.Get("residual_mm");
   if (r.ok()) {
