@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/fs/atomic_file.h"
+#include "common/image/image_io.h"
 #include "common/protocol/expression_protocol.h"
 #include "recon/app/model_commands.h"
 #include "recon/bilinear/model_store.h"
@@ -30,8 +31,15 @@ fs::path Work() {
   return d;
 }
 
-// A `recon session --out` folder for subject `seed` holding its TU meshes (all 20, or `skip` left out).
-fs::path FakeSessionOut(uint64_t seed, const std::string& skip = "") {
+// The fake sessions' neutral texture maps: texels per side, and each texel's albedo seen over its
+// own footprint (hw_sim's ~250 mm of skin per unit of UV: 0.5 mm).
+constexpr int kTextureSize = 512;
+double TexelMm(const testing::TrueAlbedo& a) { return a.mm_per_uv() / kTextureSize; }
+
+// A `recon session --out` folder for subject `seed` holding its TU meshes (all 20, or `skip` left out)
+// and, with `texture`, the neutral's texture map: the subject's true albedo (what a perfect texture
+// stage gives under even white light).
+fs::path FakeSessionOut(uint64_t seed, const std::string& skip = "", bool texture = false) {
   const Template& t = testing::SharedTemplate();
   fs::path out = Work() / fmt::format("session_{}", seed);
   nlohmann::json rows = nlohmann::json::array();
@@ -41,6 +49,11 @@ fs::path FakeSessionOut(uint64_t seed, const std::string& skip = "") {
     m.V = testing::MakeSimScan(seed, name, 1).base_mm;
     EXPECT_TRUE(WriteMesh(out / name / "tu.obj", m).ok());
     rows.push_back({{"expression", name}, {"folder", (out / name).string()}});
+  }
+  if (texture) {
+    const testing::TrueAlbedo albedo(seed);
+    auto png = EncodePngRgb8(albedo.Texture(kTextureSize, TexelMm(albedo)), kTextureSize, kTextureSize);
+    EXPECT_TRUE(png.ok() && AtomicWriteFile(out / "neutral" / "texture.png", *png).ok());
   }
   nlohmann::json j{{"subject", fmt::format("SIM{}", seed)}, {"expressions", rows}};
   EXPECT_TRUE(AtomicWriteFile(out / "session.json", j.dump(1)).ok());
@@ -60,7 +73,7 @@ TEST(BilinearModel, RigsUpdateTheModelAndHeldOutSubjectsAreFitted) {
   up.model.identity_rank = 50;  // clipped to the subject count
   for (int n = 0; n < kSubjects; ++n) {
     RigArgs ra;
-    ra.session_out = FakeSessionOut(1500 + n);
+    ra.session_out = FakeSessionOut(1500 + n, "", n != kSubjects - 1);  // the last one has no texture
     ra.write_obj = n == 0;
     auto rig = RunRig(ra);
     ASSERT_TRUE(rig.ok()) << rig.error().ToString();
@@ -99,6 +112,50 @@ TEST(BilinearModel, RigsUpdateTheModelAndHeldOutSubjectsAreFitted) {
     }
   }
 
+  // The colour part: every subject with a texture, each reproduced by its own coefficients
+  // (K = Nc - 1); against the truth, the albedo at each face vertex's UV. The rig's colour is the
+  // bilinear interpolation of 8-bit texels, so it differs from the albedo at the vertex by the
+  // rounding (<= 0.5) plus the field's variation within a texel (0.5 mm: the multi-scale noise and
+  // freckles are mm-scale and smooth there; pores and follicles at the texel footprint are faded).
+  const ColourModel& cm = rebuilt->colour;
+  ASSERT_EQ(cm.subjects, (std::vector<int>{0, 1, 2, 3, 4, 5, 6}));
+  EXPECT_EQ(cm.rank(), kSubjects - 2);
+  {
+    const Template& t = testing::SharedTemplate();
+    std::vector<int> uv_of(t.num_vertices(), -1);
+    for (Eigen::Index f = 0; f < t.mesh.F.rows(); ++f) {
+      for (int c = 0; c < 3; ++c) {
+        if (uv_of[t.mesh.F(f, c)] < 0) uv_of[t.mesh.F(f, c)] = t.mesh.FUV(f, c);
+      }
+    }
+    double worst_mean = 0, worst_own = 0;
+    for (int j = 0; j < static_cast<int>(cm.subjects.size()); j += 3) {
+      const testing::TrueAlbedo albedo(1500 + cm.subjects[j]);
+      const Eigen::VectorXd x = cm.Evaluate(cm.weights.row(j).transpose());
+      RigResult r;
+      ASSERT_TRUE(ReadRigFile(rigs[cm.subjects[j]], &r).ok());
+      double sum = 0, own = 0;
+      int count = 0;
+      for (int v : FaceMask()) {
+        ASSERT_TRUE(r.colour_valid[v]) << v;  // a full texture: every face vertex coloured
+        const Eigen::Vector3d truth = albedo.Srgb(t.mesh.UV(uv_of[v], 0), t.mesh.UV(uv_of[v], 1), TexelMm(albedo));
+        for (int c = 0; c < 3; ++c) {
+          sum += std::abs(x[3 * v + c] - truth[c]);
+          own = std::max(own, std::abs(x[3 * v + c] - r.colour_rgb(v, c)));
+          ++count;
+        }
+      }
+      worst_mean = std::max(worst_mean, sum / count);
+      worst_own = std::max(worst_own, own);
+    }
+    std::printf(
+        "colour model: %d subjects, %d components; face vertices vs the true albedo: worst mean %.3f of 255; "
+        "own colours reproduced within %.2g\n",
+        static_cast<int>(cm.subjects.size()), cm.rank(), worst_mean, worst_own);
+    EXPECT_LT(worst_own, 1e-2);
+    EXPECT_LT(worst_mean, 1.5);
+  }
+
   // FaceScape's .npz and TU layout; facescape_npz_check.py (numpy) reproduces these references.
   {
     ExportArgs ex;
@@ -131,6 +188,22 @@ TEST(BilinearModel, RigsUpdateTheModelAndHeldOutSubjectsAreFitted) {
     ref.AddI32("n", {static_cast<int64_t>(ns.size())}, ns);
     ref.AddI32("e", {static_cast<int64_t>(es.size())}, es);
     ref.AddF64("verts", {static_cast<int64_t>(ns.size()), testing::SharedTemplate().num_vertices(), 3}, verts);
+    // Colour references: colour subjects 0 and 5's own colours (RGB) where their textures had them.
+    std::vector<int32_t> cj, cvalid;
+    std::vector<double> colours;
+    for (int j : {0, 5}) {
+      RigResult r;
+      ASSERT_TRUE(ReadRigFile(rigs[cm.subjects[j]], &r).ok());
+      cj.push_back(j);
+      for (int v = 0; v < r.colour_rgb.rows(); ++v) {
+        cvalid.push_back(r.colour_valid[v]);
+        for (int c = 0; c < 3; ++c) colours.push_back(r.colour_rgb(v, c));
+      }
+    }
+    const int64_t nv = testing::SharedTemplate().num_vertices();
+    ref.AddI32("colour_j", {static_cast<int64_t>(cj.size())}, cj);
+    ref.AddI32("colour_valid", {static_cast<int64_t>(cj.size()), nv}, cvalid);
+    ref.AddF64("colours_rgb", {static_cast<int64_t>(cj.size()), nv, 3}, colours);
     ASSERT_TRUE(ref.Write(ex.out / "reference.npz").ok());
   }
 

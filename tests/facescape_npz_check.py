@@ -52,12 +52,25 @@ def main():
         fail("facial_mask is not a UV mask")
     if len(m["lm_list_v16"]) != 68:
         fail("lm_list_v16 does not hold 68 landmarks")
-    # Colour calls work (a 0-component colour model).
-    colours = m["color_bm_mean"] + m["color_bm_core"].dot(np.zeros(m["color_bm_core"].shape[1]))
-    if colours.shape != (3 * V,):
-        fail("colour model of the wrong size")
-    # gen_full against the references.
+    # The colour model the loader's way (gen_face_color: mean + core . vc, per vertex / 255, then its
+    # channel swap [2, 1, 0] to RGB) against the reference subjects' own colours.
     ref = np.load(sys.argv[2])
+    ccore, cmean = m["color_bm_core"], m["color_bm_mean"]
+    if cmean.shape != (3 * V,) or ccore.ndim != 2 or ccore.shape[0] != 3 * V:
+        fail("colour model of the wrong size: mean %s, core %s" % (cmean.shape, ccore.shape))
+    colour_worst = 0.0
+    if "colours_rgb" in ref.files:
+        cw = bm["color_weights"]
+        if cw.shape[1] != ccore.shape[1]:
+            fail("color_weights has %d columns, color_bm_core %d" % (cw.shape[1], ccore.shape[1]))
+        for j, want, ok in zip(ref["colour_j"], ref["colours_rgb"], ref["colour_valid"]):
+            vc = (cmean + ccore.dot(cw[j])).reshape((-1, 3)) / 255
+            rgb = vc[:, [2, 1, 0]] * 255
+            err = float(np.abs(rgb - want)[ok == 1].max())
+            colour_worst = max(colour_worst, err)
+            if err > 0.02:
+                fail("colour subject %d: max error %.4g of 255 (channel order?)" % (j, err))
+    # gen_full against the references.
     idw = bm["id_weights"]
     worst = 0.0
     for n, e, verts in zip(ref["n"], ref["e"], ref["verts"]):
@@ -70,8 +83,9 @@ def main():
         worst = max(worst, err)
         if err > 2e-3:
             fail("subject %d expression %d: max error %.4g mm" % (n, e, err))
-    print("facescape_npz_check: OK: %d keys, core %s, %d reference meshes within %.2g mm" %
-          (len(LOADER_KEYS), core.shape, len(ref["n"]), worst))
+    print("facescape_npz_check: OK: %d keys, core %s, %d reference meshes within %.2g mm, colour core %s, "
+          "reference colours within %.2g" % (len(LOADER_KEYS), core.shape, len(ref["n"]), worst, ccore.shape,
+                                             colour_worst))
 
 
 if __name__ == "__main__":

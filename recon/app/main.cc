@@ -270,6 +270,9 @@ int main(int argc, char** argv) {
   auto add_model = [&](CLI::App* c) {
     c->add_option("--model-dir", md.model_dir, "model folder (versions v0001.frbm ..., models.sqlite)")->required();
     c->add_option("--identity-rank", md.model.identity_rank, "identity components kept (e.g. 50 or 300)")->capture_default_str();
+    c->add_option("--colour-rank", md.model.colour_rank,
+                  "skin-colour components kept (the subjects with a neutral texture, less one, at most)")
+        ->capture_default_str();
     add_common(c);
   };
   auto* mu = mdc->add_subcommand("update", "add subjects' rigs to the current model (a new version)");

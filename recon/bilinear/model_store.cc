@@ -153,6 +153,14 @@ Result<ModelVersion> ModelStore::Commit(const BilinearModel& m, const ShapeSourc
   FR_ASSIGN_OR_RETURN(auto now, Current());
   Log()->info("version {} ({}) with {} subjects, identity rank {}, {:.1f} % of the variance, {:.1f} s -> {}", version,
               kind, m.subjects.size(), m.rank(), 100 * m.Explained(), seconds, file.string());
+  if (m.colour.empty()) {
+    Log()->info("no colour part: none of the rigs carries skin colours (a neutral texture map)");
+  } else {
+    Log()->info("colour part: {} of {} subjects, {} components{}", m.colour.subjects.size(), m.subjects.size(),
+                m.colour.rank(),
+                m.colour.vertices_unseen ? fmt::format(", {} vertices no texture had", m.colour.vertices_unseen)
+                                         : std::string());
+  }
   return *now;
 }
 

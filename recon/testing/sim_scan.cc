@@ -1,8 +1,12 @@
 #include "recon/testing/sim_scan.h"
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <mutex>
 #include <stdexcept>
+
+#include "common/image/srgb.h"
 
 namespace facerig::recon::testing {
 
@@ -59,6 +63,30 @@ Eigen::MatrixXd SubjectShapeMm(uint64_t seed, const std::map<std::string, double
   p.weights = ict_weights;
   sim::Skin skin = sim::BuildSkinPerformed(w.model, s, p, levels, detail, realism);
   return skin.base.topRows(IctRegions::kSkinEnd + 1);
+}
+
+TrueAlbedo::TrueAlbedo(uint64_t seed)
+    : subject_(sim::MakeSubject(seed, static_cast<int>(World().model.identity.size()))),
+      detail_(World().model, subject_, sim::NeutralBaseMm(World().model, subject_)),
+      albedo_(World().model, subject_, detail_) {}
+
+Eigen::Vector3d TrueAlbedo::Srgb(double u, double v, double footprint_mm) const {
+  const Eigen::Vector3d a = albedo_.At(u, v, footprint_mm);
+  return Eigen::Vector3d(255 * LinearToSrgb(a.x()), 255 * LinearToSrgb(a.y()), 255 * LinearToSrgb(a.z()));
+}
+
+std::vector<uint8_t> TrueAlbedo::Texture(int size, double footprint_mm) const {
+  std::vector<uint8_t> rgb(static_cast<size_t>(size) * size * 3);
+  for (int y = 0; y < size; ++y) {
+    for (int x = 0; x < size; ++x) {
+      const Eigen::Vector3d c = Srgb((x + 0.5) / size, 1 - (y + 0.5) / size, footprint_mm);
+      for (int k = 0; k < 3; ++k) {
+        rgb[(static_cast<size_t>(y) * size + x) * 3 + k] =
+            static_cast<uint8_t>(std::clamp(std::lround(c[k]), 0L, 255L));
+      }
+    }
+  }
+  return rgb;
 }
 
 }  // namespace facerig::recon::testing

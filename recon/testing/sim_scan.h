@@ -5,13 +5,13 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "common/base/result.h"
+#include "hw_sim/face/albedo.h"
 #include "hw_sim/face/dense_mesh.h"
 #include "hw_sim/face/detail.h"
 #include "hw_sim/face/skin.h"
@@ -54,5 +54,23 @@ SimScan MakeSimScan(uint64_t seed, const std::string& expression, int levels, ui
 // subdivision (what MakeSimScan's base_mm is measured on).
 Eigen::MatrixXd SubjectShapeMm(uint64_t seed, const std::map<std::string, double>& ict_weights, int levels,
                                const sim::RealismOptions& realism = {});
+
+// Subject `seed`'s true skin albedo (hw_sim/face/albedo.h) sRGB-encoded to 0-255, RGB: what a perfect
+// texture stage would give under white, even light.
+class TrueAlbedo {
+ public:
+  explicit TrueAlbedo(uint64_t seed);
+  // At (u, v), seen with a footprint of `footprint_mm` (pores fade below two samples across).
+  Eigen::Vector3d Srgb(double u, double v, double footprint_mm) const;
+  // A size by size texture map in the template's UV layout: texel (x, y) at u = (x + 0.5) / size,
+  // v = 1 - (y + 0.5) / size (row 0 = top), rounded to 8 bits; size^2 * 3.
+  std::vector<uint8_t> Texture(int size, double footprint_mm) const;
+  double mm_per_uv() const { return detail_.mm_per_uv(); }  // skin millimetres per unit of UV
+
+ private:
+  sim::Subject subject_;
+  sim::DetailField detail_;
+  sim::AlbedoField albedo_;
+};
 
 }  // namespace facerig::recon::testing
