@@ -17,7 +17,10 @@ Mesh Degrade(const Mesh& scan, const DegradeOptions& o, std::vector<int>* source
     for (const Hole& h : o.holes) {
       if ((p - h.center_mm).norm() < h.radius_mm) return true;
     }
-    return o.crop_plane && o.crop_plane->head<3>().dot(p) + (*o.crop_plane)[3] < 0;
+    for (const Eigen::Vector4d& c : o.crop_planes) {
+      if (c.head<3>().dot(p) + c[3] < 0) return true;
+    }
+    return false;
   };
   std::vector<int> keep_face;
   for (int f = 0; f < scan.F.rows(); ++f) {
@@ -62,8 +65,45 @@ DegradeOptions TypicalDefects(const Eigen::MatrixXd& L, uint64_t seed) {
   o.holes.push_back({chin + Eigen::Vector3d(0, -12, -18), 14});
   o.holes.push_back({right - 12 * across + Eigen::Vector3d(0, 0, -22), 12});
   o.holes.push_back({left + 12 * across + Eigen::Vector3d(0, 0, -22), 12});
-  o.crop_plane = Eigen::Vector4d(0, 1, 0, -(chin.y() - 70));  // keep y >= chin.y - 70
+  o.crop_planes.push_back(Eigen::Vector4d(0, 1, 0, -(chin.y() - 70)));  // keep y >= chin.y - 70
   return o;
+}
+
+DegradeOptions FaceScanDefects(const Eigen::MatrixXd& L, uint64_t seed) {
+  DegradeOptions o;
+  o.seed = seed;
+  auto lm = [&](int i) -> Eigen::Vector3d { return L.row(i).transpose(); };
+  const Eigen::Vector3d chin = lm(8), brows = 0.5 * (lm(19) + lm(24)), jaw = 0.5 * (lm(0) + lm(16));
+  const Eigen::Vector3d x = (lm(16) - lm(0)).normalized();
+  const Eigen::Vector3d y = ((brows - chin) - (brows - chin).dot(x) * x).normalized();
+  Eigen::Vector3d z = x.cross(y);
+  if (z.dot(lm(30) - jaw) < 0) z = -z;  // the nose tip is in front of the jaw ends
+  for (int wing : {31, 35}) o.holes.push_back({lm(wing) - 3 * y - 3 * z, 4});
+  for (int first : {36, 42}) {
+    Eigen::Vector3d eye = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 6; ++k) eye += lm(first + k) / 6;
+    o.holes.push_back({eye, 5});
+  }
+  return o;
+}
+
+Mesh AddNonManifoldFins(const Mesh& mesh, int count, uint64_t seed) {
+  Mesh m = mesh;
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> face(0, static_cast<int>(mesh.F.rows()) - 1);
+  const Eigen::MatrixXd N = VertexNormals(mesh.V, mesh.F);
+  for (int k = 0; k < count; ++k) {
+    const int f = face(rng), a = mesh.F(f, 0), b = mesh.F(f, 1), n = static_cast<int>(m.V.rows());
+    const Eigen::Vector3d pa = mesh.V.row(a).transpose(), pb = mesh.V.row(b).transpose(), na = N.row(a).transpose();
+    const Eigen::Vector3d mid = 0.5 * (pa + pb), up = 0.5 * na, along = 0.5 * (pb - pa).cross(na).normalized();
+    m.V.conservativeResize(n + 2, 3);
+    m.V.row(n) = (mid + up + along).transpose();
+    m.V.row(n + 1) = (mid + up - along).transpose();
+    m.F.conservativeResize(m.F.rows() + 2, 3);
+    m.F.row(m.F.rows() - 2) << a, b, n;
+    m.F.row(m.F.rows() - 1) << b, a, n + 1;
+  }
+  return m;
 }
 
 }  // namespace facerig::recon

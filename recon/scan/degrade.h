@@ -1,6 +1,7 @@
 // Scans degraded the way real multi-view-stereo scans are, for testing registration before MVS lands:
-// Gaussian noise along the normal, spike outliers, holes (under the chin, in the ears) and a cropped
-// neck. Deterministic for a seed. Units: mm.
+// Gaussian noise along the normal, spike outliers, holes (under the chin, in the ears, the nostrils and
+// eyes), crops (a cropped neck, or the face only) and non-manifold patches. Deterministic for a seed.
+// Units: mm.
 #pragma once
 
 #include <Eigen/Core>
@@ -22,7 +23,7 @@ struct DegradeOptions {
   double noise_sd_mm = 0.05;        // along the vertex normal
   double outlier_fraction = 0.002;  // vertices pushed 2-10 mm along +-normal
   std::vector<Hole> holes;          // faces with a vertex inside a hole are removed
-  std::optional<Eigen::Vector4d> crop_plane;  // (n, d): faces with a vertex where n.x + d < 0 are removed
+  std::vector<Eigen::Vector4d> crop_planes;  // each (n, d): faces with a vertex where n.x + d < 0 are removed
 };
 
 // The degraded copy of `scan` (unreferenced vertices dropped, UVs dropped). `source_vertex`, if given,
@@ -34,5 +35,17 @@ Mesh Degrade(const Mesh& scan, const DegradeOptions& options, std::vector<int>* 
 // FaceScape-like defects placed from the 68 landmarks (#68 by 3, mm; +y up, +z out of the face):
 // a 14 mm hole under the chin, 12 mm holes in both ears, the neck cropped 70 mm below the chin.
 DegradeOptions TypicalDefects(const Eigen::MatrixXd& landmarks_mm, uint64_t seed);
+
+// The defects of a face scan in any head pose, beyond a crop (which the caller makes: where a face
+// ends is the template's business): holes in both nostrils (4 mm, below the nose wings 31/35, set
+// back into the face) and over both eyes (5 mm at the eye centres: the cornea does not scan), placed
+// in the face's frame from the landmarks (x from the right jaw end 0 to the left 16, y up from the
+// chin 8 to the brows 19/24, z out of the face); noise and outliers as DegradeOptions' defaults.
+DegradeOptions FaceScanDefects(const Eigen::MatrixXd& landmarks_mm, uint64_t seed);
+
+// Non-manifold patches as meshing leaves them: at `count` random edges of `mesh`, two extra
+// triangles (a fin on each side, 0.5 mm out of the surface), so each of those edges has four faces.
+// The result is not something WriteMesh writes (it refuses non-manifold meshes); write it by hand.
+Mesh AddNonManifoldFins(const Mesh& mesh, int count, uint64_t seed);
 
 }  // namespace facerig::recon

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 
 namespace facerig::recon {
@@ -29,7 +30,7 @@ TEST(Degrade, NoiseOutliersHolesAndCropAsAsked) {
   o.noise_sd_mm = 0.1;
   o.outlier_fraction = 0.01;
   o.holes.push_back({Eigen::Vector3d(30, 30, 0), 15});
-  o.crop_plane = Eigen::Vector4d(0, 1, 0, 60);  // keep y >= -60
+  o.crop_planes = {Eigen::Vector4d(0, 1, 0, 60)};  // keep y >= -60
   std::vector<int> src, outl;
   Mesh d = Degrade(g, o, &src, &outl);
   ASSERT_TRUE(CheckMesh(d, "degraded").ok());
@@ -67,8 +68,53 @@ TEST(Degrade, TypicalDefectsSitAroundTheFace) {
   EXPECT_LT(o.holes[0].center_mm.y(), -60);      // under the chin
   EXPECT_LT(o.holes[1].center_mm.x(), -70);      // beyond each jaw end: the ears
   EXPECT_GT(o.holes[2].center_mm.x(), 70);
-  ASSERT_TRUE(o.crop_plane.has_value());
-  EXPECT_NEAR(-(*o.crop_plane)[3], -130, 1e-9);  // neck cut 70 mm below the chin
+  ASSERT_EQ(o.crop_planes.size(), 1u);
+  EXPECT_NEAR(-o.crop_planes[0][3], -130, 1e-9);  // neck cut 70 mm below the chin
+}
+
+// The face scan's holes follow the head's pose: the same landmarks rotated give the same holes rotated.
+TEST(Degrade, FaceScanHolesFollowThePose) {
+  Eigen::MatrixXd L = Eigen::MatrixXd::Zero(68, 3);
+  L.row(8) << 0, -60, 80;  // chin
+  L.row(0) << -70, 0, 20;  // jaw ends
+  L.row(16) << 70, 0, 20;
+  L.row(19) << -20, 40, 80;  // brows (level with the chin: y is straight up)
+  L.row(24) << 20, 40, 80;
+  L.row(30) << 0, -5, 110;  // nose tip
+  L.row(31) << -8, -15, 100;
+  L.row(35) << 8, -15, 100;
+  for (int k = 0; k < 6; ++k) L.row(36 + k) << -30, 20, 85, L.row(42 + k) << 30, 20, 85;
+  const DegradeOptions o = FaceScanDefects(L, 3);
+  EXPECT_TRUE(o.crop_planes.empty());
+  ASSERT_EQ(o.holes.size(), 4u);
+  EXPECT_LT((o.holes[0].center_mm - Eigen::Vector3d(-8, -18, 97)).norm(), 1e-9);  // under and behind the wing
+  EXPECT_LT((o.holes[2].center_mm - Eigen::Vector3d(-30, 20, 85)).norm(), 1e-9);  // the right eye's centre
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitY()).toRotationMatrix() *
+                            Eigen::AngleAxisd(-0.2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const Eigen::Vector3d t(5, -20, 30);
+  Eigen::MatrixXd Lr = (L * R.transpose()).rowwise() + t.transpose();
+  const DegradeOptions r = FaceScanDefects(Lr, 3);
+  for (size_t h = 0; h < o.holes.size(); ++h) {
+    EXPECT_LT((r.holes[h].center_mm - (R * o.holes[h].center_mm + t)).norm(), 1e-9);
+  }
+}
+
+TEST(Degrade, FinsMakeEdgesNonManifold) {
+  Mesh g = Grid(20, 40);
+  Mesh f = AddNonManifoldFins(g, 3, 9);
+  EXPECT_EQ(f.F.rows(), g.F.rows() + 6);
+  EXPECT_EQ(f.V.rows(), g.V.rows() + 6);
+  // Each fin's edge now has 4 faces (or 3 on the border): more than two.
+  for (int k = 0; k < 3; ++k) {
+    const int a = f.F(g.F.rows() + 2 * k, 0), b = f.F(g.F.rows() + 2 * k, 1);
+    int faces = 0;
+    for (int i = 0; i < f.F.rows(); ++i) {
+      int hit = 0;
+      for (int c = 0; c < 3; ++c) hit += f.F(i, c) == a || f.F(i, c) == b;
+      faces += hit == 2;
+    }
+    EXPECT_GE(faces, 3) << k;
+  }
 }
 
 }  // namespace
