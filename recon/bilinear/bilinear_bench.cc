@@ -120,8 +120,12 @@ void BM_FullScale(benchmark::State& state) {
 }
 BENCHMARK(BM_FullScale)->Unit(benchmark::kSecond)->Iterations(1);
 
+// Model subjects: seeds 1800-1859, then 2060 on (the held-out subjects are 1900-1904). Arg: how many.
+// Identity parameters 5-50, and 100-300 when the model has more than 300 subjects.
+uint64_t ModelSeed(int n) { return n < 60 ? 1800 + n : 2000 + n; }
+
 void BM_Representation(benchmark::State& state) {
-  const int kModel = 60, kHeldOut = 5;
+  const int kModel = static_cast<int>(state.range(0)), kHeldOut = 5;
   const fs::path dir = fs::path(FACERIG_BINARY_DIR) / "bench-tmp" / "representation";
   const Template& t = testing::SharedTemplate();
   auto g = MakeGenericRig(t);
@@ -132,13 +136,14 @@ void BM_Representation(benchmark::State& state) {
   auto nominal = ProtocolRigWeights(testing::World().expressions, others);
   std::vector<fs::path> rigs;
   for (int n = 0; n < kModel; ++n) {
-    const fs::path p = dir / fmt::format("sim{:04d}.frrig", 1800 + n);
+    const uint64_t seed = ModelSeed(n);
+    const fs::path p = dir / fmt::format("sim{:04d}.frrig", seed);
     rigs.push_back(p);
     if (fs::exists(p)) continue;
     std::vector<RigExpression> in;
-    for (const auto& name : FaceScapeProtocol()) in.push_back({name, testing::MakeSimScan(1800 + n, name, 1).base_mm});
+    for (const auto& name : FaceScapeProtocol()) in.push_back({name, testing::MakeSimScan(seed, name, 1).base_mm});
     auto r = RigSubject(t, *g, in, *nominal);
-    if (!r.ok() || !WriteRigFile(p, fmt::format("SIM{}", 1800 + n), *r, {}).ok()) {
+    if (!r.ok() || !WriteRigFile(p, fmt::format("SIM{}", seed), *r, {}).ok()) {
       state.SkipWithError("rigging failed");
       return;
     }
@@ -151,14 +156,16 @@ void BM_Representation(benchmark::State& state) {
   const std::vector<int>& face = t.face_vertices;
   for (auto _ : state) {
     auto src = RigFileSource(rigs);
+    std::vector<int> ranks = {5, 10, 25, 50};
+    if (kModel > 300) ranks.insert(ranks.end(), {100, 200, 300});
     ModelOptions o;
-    o.identity_rank = 50;
+    o.identity_rank = ranks.back();
     auto m = BuildModel(**src, o);
     if (!m.ok()) {
       state.SkipWithError(m.error().ToString().c_str());
       return;
     }
-    auto curve = RepresentationPower(*m, held_out, {5, 10, 25, 50}, face);
+    auto curve = RepresentationPower(*m, held_out, ranks, face);
     if (!curve.ok()) {
       state.SkipWithError(curve.error().ToString().c_str());
       return;
@@ -172,13 +179,13 @@ void BM_Representation(benchmark::State& state) {
                       {"p90_mm", row.p90_mm},
                       {"within_1mm", row.FractionWithin(1.0)}});
     }
-    (void)WriteCurvePng(dir / "representation.png", *curve);
+    (void)WriteCurvePng(dir / fmt::format("representation_{}.png", kModel), *curve);
     (void)AtomicWriteFile(
-        dir / "representation.json",
+        dir / fmt::format("representation_{}.json", kModel),
         nlohmann::json{{"model_subjects", kModel}, {"held_out_subjects", kHeldOut}, {"rows", rows}}.dump(1));
   }
 }
-BENCHMARK(BM_Representation)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_Representation)->Arg(60)->Arg(310)->Unit(benchmark::kSecond)->Iterations(1);
 
 }  // namespace
 }  // namespace facerig::recon
