@@ -323,9 +323,16 @@ struct ControlServer::Impl {
   }
 
   void ArmHousekeeping() {
-    housekeeping->expires_after(std::chrono::milliseconds(250));
+    housekeeping->expires_after(std::chrono::duration_cast<std::chrono::nanoseconds>(
+        std::chrono::duration<double>(std::max(1e-4, opt.housekeeping_s))));
     housekeeping->async_wait([this](boost::system::error_code ec) {
       if (ec) return;
+      {
+        // A round already due when Stop cancelled the timer still runs (asio cannot cancel it): it
+        // must not arm the next, or io.run never returns and Stop's join waits for ever.
+        std::lock_guard lock(mu);
+        if (stopped) return;
+      }
       Housekeep();
       ArmHousekeeping();
     });

@@ -47,6 +47,7 @@ class ControlServer {
     size_t max_line_bytes = 65536;
     int max_connections = 32;           // open connections (both listeners together)
     double idle_timeout_s = 600;        // a connection silent this long (not subscribed) is closed
+    double housekeeping_s = 0.25;       // how often idle, unauthenticated and lagging connections are looked for
     size_t max_queued_bytes = 4 << 20;  // per connection: bytes not yet written (events: drop; replies: stop reading)
     int max_unauthenticated = 4;        // TCP connections that have not yet sent a valid token
     double handshake_timeout_s = 5;     // TCP: a valid token within this, or the connection is closed

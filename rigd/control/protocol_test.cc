@@ -467,6 +467,21 @@ TEST(ControlServer, RequestRateIsBoundedPerConnection) {
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
 }
 
+// Stop returns however its timers stand: a housekeeping round already due when Stop cancels the timer
+// (its handler queued, no longer cancellable) must not arm the next one, or the I/O thread never runs
+// out of work and Stop's join waits for ever (seen once under load). A round every 0.1 ms makes that
+// the common case here.
+TEST(ControlServer, StopsWhileHousekeepingIsDue) {
+  ControlServer::Options o;
+  o.housekeeping_s = 1e-4;
+  for (int i = 0; i < 300; ++i) {
+    TestServer t("control_stop", o);
+    if (i % 50 == 0) {
+      EXPECT_TRUE(t.Pings()) << i;
+    }
+  }
+}
+
 TEST(ControlServer, UnauthenticatedTcpIsBoundedAndTimedOut) {
   ControlServer::Options o;
   o.tcp_enabled = true;
