@@ -29,7 +29,7 @@ namespace {
 const Template& Tmpl() { return testing::SharedTemplate(); }
 
 struct Scored {
-  double face_mean = 1e9, landmark_max = 1e9;
+  double face_mean = 1e9, face_p95 = 1e9, landmark_max = 1e9;
   int worst = -1;
 };
 
@@ -37,7 +37,7 @@ Scored Score(const Eigen::MatrixXd& tu, const testing::SimScan& s) {
   auto e = CompareToTruth(Tmpl(), tu, s.base_mm);
   EXPECT_TRUE(e.ok()) << e.error().ToString();
   if (!e.ok()) return {};
-  return {e->face_mean_mm, e->landmark_max_mm(), e->worst_landmark};
+  return {e->face_mean_mm, e->face_p95_mm, e->landmark_max_mm(), e->worst_landmark};
 }
 
 double MedianFaceResidual(const Registration& r) {
@@ -64,8 +64,9 @@ TEST(OutOfModel, RegistrationWithExactLandmarks) {
     const Scored m = Score(rn->model.V, n), e = Score(rn->tu.V, n);
     const double res_n = MedianFaceResidual(*rn);
     std::printf(
-        "seed %d neutral: model stage %.3f mm; TU face mean %.3f, landmark max %.3f (l%d), median residual %.3f\n",
-        static_cast<int>(seed), m.face_mean, e.face_mean, e.landmark_max, e.worst, res_n);
+        "seed %d neutral: model stage %.3f mm; TU face mean %.3f, p95 %.3f, landmark max %.3f (l%d), median residual "
+        "%.3f\n",
+        static_cast<int>(seed), m.face_mean, e.face_mean, e.face_p95, e.landmark_max, e.worst, res_n);
     EXPECT_LT(e.face_mean, m.face_mean) << seed;
     EXPECT_LT(res_n, 0.1) << seed;
     const char* name = exprs[k++];
@@ -79,8 +80,8 @@ TEST(OutOfModel, RegistrationWithExactLandmarks) {
     ASSERT_TRUE(rx.ok()) << rx.error().ToString();
     const Scored ex = Score(rx->tu.V, x);
     const double res_x = MedianFaceResidual(*rx);
-    std::printf("seed %d %s: TU face mean %.3f, landmark max %.3f (l%d), median residual %.3f\n",
-                static_cast<int>(seed), name, ex.face_mean, ex.landmark_max, ex.worst, res_x);
+    std::printf("seed %d %s: TU face mean %.3f, p95 %.3f, landmark max %.3f (l%d), median residual %.3f\n",
+                static_cast<int>(seed), name, ex.face_mean, ex.face_p95, ex.landmark_max, ex.worst, res_x);
     EXPECT_LT(res_x, 0.1) << seed << " " << name;
     for (const Scored& s : {e, ex}) {
       EXPECT_LE(s.landmark_max, 1.0) << seed << ": landmark " << s.worst;  // #13's bar (and #12's 1.5 mm)
