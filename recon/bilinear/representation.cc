@@ -85,10 +85,12 @@ Status WriteCurvePng(const std::filesystem::path& path, const std::vector<CurveR
   cv::rectangle(img, {x0, y1}, {x1, y0}, axis, 1);
   cv::putText(img, "error (mm)", {(x0 + x1) / 2 - 40, y0 + 42}, cv::FONT_HERSHEY_SIMPLEX, 0.5, axis, 1);
   cv::putText(img, "fraction of face vertices", {8, y1 - 10}, cv::FONT_HERSHEY_SIMPLEX, 0.5, axis, 1);
-  const cv::Scalar colours[] = {{200, 60, 30},  {30, 140, 30},  {30, 60, 200},
-                                {150, 30, 150}, {20, 150, 170}, {90, 90, 90}};
+  // Ten distinguishable line colours (BGR), repeated beyond ten rows.
+  const cv::Scalar colours[] = {{200, 60, 30}, {30, 140, 30}, {30, 60, 200}, {150, 30, 150}, {20, 150, 170},
+                                {90, 90, 90},  {0, 140, 255}, {140, 90, 20}, {120, 20, 70},  {60, 170, 110}};
+  constexpr size_t kColours = sizeof(colours) / sizeof(colours[0]);
   for (size_t r = 0; r < rows.size(); ++r) {
-    const cv::Scalar c = colours[r % 6];
+    const cv::Scalar c = colours[r % kColours];
     cv::Point prev{px(0), py(rows[r].FractionWithin(0))};
     for (int i = 1; i <= 300; ++i) {
       const double mm = max_mm * i / 300;
