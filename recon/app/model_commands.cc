@@ -117,8 +117,9 @@ Result<fs::path> RunRig(const RigArgs& a) {
     rig.colour_rgb = std::move(colours->rgb);
     rig.colour_valid = std::move(colours->valid);
   } else {
-    Logger("recon.rig")->warn("no {}.png: the rig carries no skin colours (the model's colour part leaves {} out)",
-                              texture.string(), subject);
+    Logger("recon.rig")
+        ->warn("no {}.png: the rig carries no skin colours (the model's colour part leaves {} out)", texture.string(),
+               subject);
   }
   const fs::path out = a.out.empty() ? a.session_out / "rig" / "rig.frrig" : a.out;
   FR_RETURN_IF_ERROR(WriteRigFile(out, subject, rig, ro));
@@ -146,8 +147,7 @@ Result<fs::path> RunRig(const RigArgs& a) {
               {"worst_residual_face_mean_mm", worst},
               {"seconds", rig.seconds},
               {"stable_vertices", rig.stable_vertices},
-              {"colour_face_vertices",
-               rig.colour_rgb.rows() ? json(face_coloured) : json(nullptr)}};
+              {"colour_face_vertices", rig.colour_rgb.rows() ? json(face_coloured) : json(nullptr)}};
   if (Status s = AtomicWriteFile(out.parent_path() / (out.stem().string() + ".json"), report.dump(1)); !s.ok())
     return s.error();
   if (a.write_obj) {

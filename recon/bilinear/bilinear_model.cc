@@ -421,7 +421,8 @@ Result<BilinearModel> ReadModelFile(const std::filesystem::path& path) {
     bool ok = cm.mean.size() == 3 * static_cast<Eigen::Index>(m.vertices) && cm.basis.rows() == cm.mean.size() &&
               cm.sd.size() == cm.basis.cols() && cm.weights.rows() == nc && cm.weights.cols() == cm.basis.cols();
     for (int j : cm.subjects) ok = ok && j >= 0 && j < N;
-    if (!ok) return MakeError(ErrorCode::kCorrupt, fmt::format("{}: colour arrays of inconsistent sizes", path.string()));
+    if (!ok)
+      return MakeError(ErrorCode::kCorrupt, fmt::format("{}: colour arrays of inconsistent sizes", path.string()));
   }
   return m;
 }

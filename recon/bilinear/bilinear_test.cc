@@ -198,7 +198,6 @@ TEST(Bilinear, ReadsRigFiles) {
   EXPECT_NE(mixed.error().ToString().find("topology"), std::string::npos);
 }
 
-
 // The colour part (colour_model.h) from rigs that carry colours: subjects without colours are left
 // out, missing vertices are imputed with the others' mean, each colour subject is reproduced by its
 // own coefficients (K = Nc - 1: exact up to the float32 basis), the coefficients have unit variance,
@@ -219,7 +218,8 @@ TEST(Bilinear, ColourModelFromTheRigsColours) {
     r.weights = r.nominal = Eigen::MatrixXd::Zero(1, kRigExpressions);
     r.residual_mm = {0.1};
     if (n != 3) {  // subject 3's session had no texture
-      const Eigen::VectorXd x = base + g(rng) * a + g(rng) * b + 2 * Eigen::VectorXd::NullaryExpr(3 * V, [&] { return g(rng); });
+      const Eigen::VectorXd x =
+          base + g(rng) * a + g(rng) * b + 2 * Eigen::VectorXd::NullaryExpr(3 * V, [&] { return g(rng); });
       r.colour_rgb.resize(V, 3);
       r.colour_valid.assign(V, 1);
       for (int v = 0; v < V; ++v) {

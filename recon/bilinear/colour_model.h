@@ -17,7 +17,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <vector>
 
 #include "common/base/result.h"
@@ -27,12 +26,12 @@ namespace facerig::recon {
 class ShapeSource;
 
 struct ColourModel {
-  std::vector<int> subjects;   // Nc indices into the model's subjects (those with colours), ascending
-  Eigen::VectorXd mean;        // 3V, 0-255 sRGB, RGB (empty: no subject had colours)
-  Eigen::MatrixXf basis;       // 3V by K: unit components times their sd (0-255 per unit coefficient)
-  Eigen::VectorXd sd;          // K, 0-255
-  Eigen::MatrixXd weights;     // Nc by K, each colour subject's coefficients
-  int vertices_unseen = 0;     // vertices no subject's texture had (mean 128 there)
+  std::vector<int> subjects;  // Nc indices into the model's subjects (those with colours), ascending
+  Eigen::VectorXd mean;       // 3V, 0-255 sRGB, RGB (empty: no subject had colours)
+  Eigen::MatrixXf basis;      // 3V by K: unit components times their sd (0-255 per unit coefficient)
+  Eigen::VectorXd sd;         // K, 0-255
+  Eigen::MatrixXd weights;    // Nc by K, each colour subject's coefficients
+  int vertices_unseen = 0;    // vertices no subject's texture had (mean 128 there)
 
   bool empty() const { return mean.size() == 0; }
   int rank() const { return static_cast<int>(basis.cols()); }

@@ -86,7 +86,8 @@ Result<VertexColours> ReadVertexColours(const Mesh& mesh, const fs::path& stem) 
     auto views = DecodePng(*vb, &vw, &vh, &vc);
     if (!views.ok()) return views.error().WithContext(views_png.string());
     if (vw != w || vh != h || vc != 1) {
-      return MakeError(ErrorCode::kCorrupt, fmt::format("{}: not a {}x{} one-channel views map", views_png.string(), w, h));
+      return MakeError(ErrorCode::kCorrupt,
+                       fmt::format("{}: not a {}x{} one-channel views map", views_png.string(), w, h));
     }
     // Seen by a camera, or filled next to seen texels (views 0 but coloured).
     for (size_t i = 0; i < texels; ++i) valid[i] = valid[i] || (*views)[i] > 0;

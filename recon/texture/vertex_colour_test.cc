@@ -65,7 +65,8 @@ TEST(VertexColours, BilinearAtTheVertexUvWithValidTapsOnly) {
   for (int dy = 0; dy < 2; ++dy) valid[static_cast<size_t>(y0 + dy) * S + x0] = 0;
   c = SampleVertexColours(m, rgb, valid, S);
   ASSERT_TRUE(c.ok());
-  const double right = (1 - ay) * rf[static_cast<size_t>(y0) * S + x0 + 1] + ay * rf[static_cast<size_t>(y0 + 1) * S + x0 + 1];
+  const double right =
+      (1 - ay) * rf[static_cast<size_t>(y0) * S + x0 + 1] + ay * rf[static_cast<size_t>(y0 + 1) * S + x0 + 1];
   EXPECT_NEAR(c->rgb(0, 0), right, 1e-3);
   for (int dy = 0; dy < 2; ++dy) valid[static_cast<size_t>(y0 + dy) * S + x0 + 1] = 0;
   c = SampleVertexColours(m, rgb, valid, S);
