@@ -83,7 +83,10 @@ TEST(Degrade, FaceScanHolesFollowThePose) {
   L.row(30) << 0, -5, 110;  // nose tip
   L.row(31) << -8, -15, 100;
   L.row(35) << 8, -15, 100;
-  for (int k = 0; k < 6; ++k) L.row(36 + k) << -30, 20, 85, L.row(42 + k) << 30, 20, 85;
+  for (int k = 0; k < 6; ++k) {  // the eyes' six points each, at their centres
+    L.row(36 + k) << -30, 20, 85;
+    L.row(42 + k) << 30, 20, 85;
+  }
   const DegradeOptions o = FaceScanDefects(L, 3);
   EXPECT_TRUE(o.crop_planes.empty());
   ASSERT_EQ(o.holes.size(), 4u);
