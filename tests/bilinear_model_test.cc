@@ -120,6 +120,15 @@ TEST(BilinearModel, RigsUpdateTheModelAndHeldOutSubjectsAreFitted) {
   const ColourModel& cm = rebuilt->colour;
   ASSERT_EQ(cm.subjects, (std::vector<int>{0, 1, 2, 3, 4, 5, 6}));
   EXPECT_EQ(cm.rank(), kSubjects - 2);
+  {  // `recon model info` shows it per version (the first version: one colour subject, no component)
+    auto info = ModelInfo(model_dir);
+    ASSERT_TRUE(info.ok()) << info.error().ToString();
+    ASSERT_EQ(info->size(), static_cast<size_t>(kSubjects + 1));
+    EXPECT_EQ((*info)[0]["colour_subjects"], 1);
+    EXPECT_EQ((*info)[0]["colour_rank"], 0);
+    EXPECT_EQ(info->back()["colour_subjects"], kSubjects - 1);
+    EXPECT_EQ(info->back()["colour_rank"], kSubjects - 2);
+  }
   {
     const Template& t = testing::SharedTemplate();
     std::vector<int> uv_of(t.num_vertices(), -1);

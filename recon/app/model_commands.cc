@@ -7,6 +7,7 @@
 #include <set>
 
 #include "common/base/log.h"
+#include "common/fs/array_file.h"
 #include "common/fs/atomic_file.h"
 #include "common/protocol/expression_protocol.h"
 #include "common/session/store.h"
@@ -183,6 +184,25 @@ json VersionJson(const ModelVersion& v) {
 }
 }  // namespace
 
+Result<json> ModelInfo(const fs::path& model_dir) {
+  FR_ASSIGN_OR_RETURN(auto store, ModelStore::Open(model_dir));
+  FR_ASSIGN_OR_RETURN(auto all, store.Versions());
+  json j = json::array();
+  for (const auto& v : all) {
+    json row = VersionJson(v);
+    // The colour part, from the model file's header (the registry does not record it).
+    auto header = ArrayFileReader::Open(v.file);
+    if (header.ok()) {
+      row["colour_subjects"] = header->meta().value("colour_subjects", 0);
+      row["colour_rank"] = header->meta().value("colour_rank", 0);
+    } else {
+      row["file_error"] = header.error().ToString();
+    }
+    j.push_back(std::move(row));
+  }
+  return j;
+}
+
 Status RunModel(const ModelArgs& a) {
   if (a.model_dir.empty()) return MakeError(ErrorCode::kInvalidArgument, "model: give --model-dir");
   FR_ASSIGN_OR_RETURN(auto store, ModelStore::Open(a.model_dir));
@@ -204,11 +224,9 @@ Status RunModel(const ModelArgs& a) {
       return OkStatus();
     }
     case ModelAction::kInfo: {
-      FR_ASSIGN_OR_RETURN(auto all, store.Versions());
-      json j = json::array();
-      for (const auto& v : all) j.push_back(VersionJson(v));
+      FR_ASSIGN_OR_RETURN(auto j, ModelInfo(a.model_dir));
       std::printf("%s\n", j.dump(1).c_str());
-      if (all.empty())
+      if (j.empty())
         Logger("recon.model")->info("{} holds no version yet (`recon model update --rig ...`)", a.model_dir.string());
       return OkStatus();
     }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,9 @@ struct ModelArgs {
   std::filesystem::path out;  // fit: report JSON (and <stem>.obj, the fitted mesh)
 };
 Status RunModel(const ModelArgs& args);
+// What `recon model info` prints: each version's registry row, plus its file's colour part
+// (colour_subjects, colour_rank; file_error when the file cannot be read).
+Result<nlohmann::json> ModelInfo(const std::filesystem::path& model_dir);
 
 // A subject's rig into the model folder's next version: an update, or, when its subject is in the
 // current version already (a session reconstructed again), a rebuild with its rig replaced.
