@@ -131,12 +131,7 @@ TEST(BilinearModel, RigsUpdateTheModelAndHeldOutSubjectsAreFitted) {
   }
   {
     const Template& t = testing::SharedTemplate();
-    std::vector<int> uv_of(t.num_vertices(), -1);
-    for (Eigen::Index f = 0; f < t.mesh.F.rows(); ++f) {
-      for (int c = 0; c < 3; ++c) {
-        if (uv_of[t.mesh.F(f, c)] < 0) uv_of[t.mesh.F(f, c)] = t.mesh.FUV(f, c);
-      }
-    }
+    const std::vector<int> uv_of = FirstCornerUvs(t.mesh);
     double worst_mean = 0, worst_own = 0;
     for (int j = 0; j < static_cast<int>(cm.subjects.size()); j += 3) {
       const testing::TrueAlbedo albedo(1500 + cm.subjects[j]);

@@ -38,13 +38,7 @@ Result<Mesh> RebuildDetailed(const Mesh& tu, const DisplacementMap& map, int lev
   Mesh B = BaseSurface(tu, map.base_levels);
   std::vector<Eigen::MatrixXd> attr{VertexNormals(B.V, B.F)};
   Mesh m = SubdivideMidpoint(B, levels, &attr);
-  // One UV per vertex: its first corner's (seams: either side samples the same surface point).
-  std::vector<int> uv_of(m.V.rows(), -1);
-  for (int f = 0; f < m.F.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      if (uv_of[m.F(f, k)] < 0) uv_of[m.F(f, k)] = m.FUV(f, k);
-    }
-  }
+  const std::vector<int> uv_of = FirstCornerUvs(m);
   for (int i = 0; i < m.V.rows(); ++i) {
     if (uv_of[i] < 0) continue;
     double d = 0;

@@ -99,6 +99,17 @@ LengthUnit GuessUnit(double d) {
   return LengthUnit::kMillimetre;              // 100 - 1000 mm
 }
 
+std::vector<int> FirstCornerUvs(const Mesh& m) {
+  std::vector<int> uv_of(static_cast<size_t>(m.V.rows()), -1);
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      int& u = uv_of[static_cast<size_t>(m.F(f, k))];
+      if (u < 0) u = m.FUV(f, k);
+    }
+  }
+  return uv_of;
+}
+
 Status CheckMesh(const Mesh& m, const std::string& what) {
   if (m.V.rows() == 0 || m.F.rows() == 0) return MakeError(ErrorCode::kInvalidArgument, what + ": empty mesh (no faces)");
   if (!m.V.allFinite()) {

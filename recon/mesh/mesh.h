@@ -8,9 +8,9 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "common/base/result.h"
 
@@ -56,6 +56,9 @@ Result<Mesh> ReadMesh(const std::filesystem::path& path, const ReadOptions& opti
 Status WriteMesh(const std::filesystem::path& path, const Mesh& mesh);
 // Structural checks shared by readers and algorithms (empty, NaN, index range, all-degenerate).
 Status CheckMesh(const Mesh& mesh, const std::string& what);
+// One UV per vertex (#V ids into mesh.UV): its first corner's, in face order; -1 for a vertex on no
+// face. On a UV seam either side's UV names the same surface point. Needs has_uv().
+std::vector<int> FirstCornerUvs(const Mesh& mesh);
 
 // Bounding-box diagonal, in the mesh's units.
 double BoxDiagonal(const Eigen::MatrixXd& V);

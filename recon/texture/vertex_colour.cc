@@ -25,13 +25,7 @@ Result<VertexColours> SampleVertexColours(const Mesh& mesh, const std::vector<ui
     return MakeError(ErrorCode::kInvalidArgument, "vertex colours: the map's arrays do not match its size");
   }
   const Eigen::Index nv = mesh.V.rows();
-  std::vector<int> uv_of(static_cast<size_t>(nv), -1);
-  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
-    for (int c = 0; c < 3; ++c) {
-      int& u = uv_of[static_cast<size_t>(mesh.F(f, c))];
-      if (u < 0) u = mesh.FUV(f, c);
-    }
-  }
+  const std::vector<int> uv_of = FirstCornerUvs(mesh);
   VertexColours out;
   out.rgb = Eigen::MatrixXf::Zero(nv, 3);
   out.valid.assign(static_cast<size_t>(nv), 0);
