@@ -23,6 +23,7 @@
 #include "recon/dpmap/displacement.h"
 #include "recon/dpmap/dpmap_io.h"
 #include "recon/dpmap/rebuild.h"
+#include "recon/eval/scan_error.h"
 #include "recon/eval/session_truth.h"
 #include "recon/eval/truth_error.h"
 #include "recon/landmarks/landmark_file.h"
@@ -305,6 +306,17 @@ void LogEvalRow(const std::string& name, const TruthError& e, const TruthBars& b
       e.landmark_max_mm(), e.Within(bars) ? "" : "  OVER", over.empty() ? "" : " (" + over.substr(1) + ")");
 }
 
+void LogScanRow(const std::string& name, const ScanTruthReport& r) {
+  const ScanError& e = r.error;
+  Log()->info(
+      "{:<14} scan accuracy median {:.3f} p90 {:.3f} mean {:.3f} | completeness {:.1f} % within {:.2f} (median {:.3f}) "
+      "| "
+      "overall {:.3f} mm (footprint {:.3f} mm){}",
+      name, e.accuracy_median_mm, e.accuracy_p90_mm, e.accuracy_mean_mm, 100 * e.completeness_fraction,
+      r.bars.complete_within_fp * r.footprint_mm, e.completeness_median_mm, e.overall_mm, r.footprint_mm,
+      r.Within() ? "" : "  OVER");
+}
+
 }  // namespace
 
 Status RunEval(const EvalArgs& a) {
@@ -321,21 +333,29 @@ Status RunEval(const EvalArgs& a) {
   } else {
     if (a.tu.empty() || a.truth.empty())
       return MakeError(ErrorCode::kInvalidArgument, "eval: give --tu and --truth, or --session-out and --db");
-    items.push_back({a.tu.stem().string(), a.tu, a.truth, {}, {}});
+    items.push_back({a.tu.stem().string(), a.tu, a.truth, {}, {}, a.scan});
   }
+  if (!a.scans)
+    for (auto& item : items) item.scan.clear();
   TemplateOptions to;
   to.ict_dir = a.common.ict_dir;
   to.expressions = false;
   to.identities = 0;
   FR_ASSIGN_OR_RETURN(auto tmpl, LoadTemplate(to));
   json rows = json::array();
-  int over = 0;
+  int over = 0, scans = 0, scans_over = 0;
   double worst_mean = 0, worst_landmark = 0;
   for (const auto& item : items) {
     auto tu = ReadMesh(item.tu, {});
     if (!tu.ok()) return tu.error().WithContext(item.name);
     auto truth = ReadMesh(item.truth, {});
     if (!truth.ok()) return truth.error().WithContext(item.name);
+    std::optional<Mesh> scan;
+    if (!item.scan.empty()) {
+      auto sm = ReadMesh(item.scan, {});
+      if (!sm.ok()) return sm.error().WithContext(item.name + ": eval scan");
+      scan = std::move(*sm);
+    }
     if (!item.calibration.empty()) {
       // The calibrated rig frame into the truth's, through the cameras.
       auto est = ReadParamsJson(item.calibration);
@@ -344,6 +364,7 @@ Status RunEval(const EvalArgs& a) {
       auto g = FitCameraCentres(*est, *tru, /*with_scale=*/true);
       if (!g) return MakeError(ErrorCode::kInvalidArgument, item.name + ": eval gauge: fewer than 3 common cameras");
       tu->V = g->Apply(tu->V);
+      if (scan) scan->V = g->Apply(scan->V);
     }
     auto e = CompareToTruth(tmpl, tu->V, truth->V);
     if (!e.ok()) return e.error().WithContext(item.name + " (" + item.tu.string() + ")");
@@ -352,6 +373,15 @@ Status RunEval(const EvalArgs& a) {
     r["expression"] = item.name;
     r["tu"] = item.tu.string();
     r["truth"] = item.truth.string();
+    if (scan) {
+      auto se = CompareScanToTruthFolder(tmpl, scan->V, scan->F, item.truth.parent_path());
+      if (!se.ok()) return se.error().WithContext(item.name + " (" + item.scan.string() + ")");
+      LogScanRow(item.name, *se);
+      r["scan"] = se->ToJson();
+      r["scan"]["file"] = item.scan.string();
+      ++scans;
+      scans_over += !se->Within();
+    }
     rows.push_back(r);
     over += !e->Within(bars);
     worst_mean = std::max(worst_mean, e->face_mean_mm);
@@ -361,6 +391,12 @@ Status RunEval(const EvalArgs& a) {
       "eval: {} of {} within the bars (face mean <= {} mm, landmarks <= {} mm); worst face mean {:.3f}, worst landmark "
       "{:.2f} mm",
       items.size() - over, items.size(), bars.face_mean_mm, bars.landmark_mm, worst_mean, worst_landmark);
+  if (scans > 0) {
+    Log()->info(
+        "eval: {} of {} raw scans within the scan bars (accuracy median <= 0.5, p90 <= 2 footprints; "
+        "completeness >= 95 % within 2)",
+        scans - scans_over, scans);
+  }
   fs::path out = a.out.empty() && !a.session_out.empty() ? a.session_out / "eval.json" : a.out;
   if (!out.empty()) {
     json j{{"expressions", rows},
@@ -368,12 +404,14 @@ Status RunEval(const EvalArgs& a) {
            {"count", items.size()},
            {"worst_face_mean_mm", worst_mean},
            {"worst_landmark_mm", worst_landmark}};
+    if (scans > 0) j["scans"] = {{"count", scans}, {"within_bars", scans - scans_over}};
     FR_RETURN_IF_ERROR(AtomicWriteFile(out, j.dump(1)));
     Log()->info("eval -> {}", out.string());
   }
-  if (a.check && over > 0) {
+  if (a.check && (over > 0 || scans_over > 0)) {
     return MakeError(ErrorCode::kFailedPrecondition,
-                     fmt::format("eval: {} of {} outside the bars", over, items.size()));
+                     fmt::format("eval: {} of {} TU meshes and {} of {} raw scans outside the bars", over, items.size(),
+                                 scans_over, scans));
   }
   return OkStatus();
 }

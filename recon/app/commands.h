@@ -143,11 +143,13 @@ Status RunSession(const SessionArgs& args);
 // truth/mesh_base.obj (found through the rigd database). Writes a JSON report and logs a table.
 struct EvalArgs {
   CommonArgs common;
-  std::filesystem::path tu, truth;                       // one pair, or:
+  std::filesystem::path tu, truth;                       // one pair (and optionally its raw scan), or:
+  std::filesystem::path scan;                            // the pair's raw scan, mm, in the truth's frame
   std::filesystem::path session_out;                     // a `recon session --out` folder (its session.json) ...
   std::filesystem::path db;                              // ... and the rigd database it came from
   double max_face_mean_mm = 0.5, max_landmark_mm = 2.0;  // the bars (TruthBars)
   bool check = false;                                    // an error when any expression is outside the bars
+  bool scans = true;  // also score each MVS scan against the dense truth (DTU-style; ScanBars)
   std::filesystem::path out;                             // report; empty = <session_out>/eval.json (pair: log only)
 };
 Status RunEval(const EvalArgs& args);

@@ -242,7 +242,11 @@ int main(int argc, char** argv) {
   e->add_option("--max-face-mean-mm", ev.max_face_mean_mm, "bar: mean error over the face region")
       ->capture_default_str();
   e->add_option("--max-landmark-mm", ev.max_landmark_mm, "bar: every landmark vertex")->capture_default_str();
-  e->add_flag("--check", ev.check, "exit non-zero when any expression is outside the bars");
+  e->add_option("--scan", ev.scan, "the TU mesh's raw scan (mm, truth frame): scored against truth/mesh_dense.ply")
+      ->check(CLI::ExistingFile);
+  bool no_scans = false;
+  e->add_flag("--no-scans", no_scans, "do not score the raw scans against the dense truth");
+  e->add_flag("--check", ev.check, "exit non-zero when any expression or raw scan is outside the bars");
   e->add_option("--out", ev.out, "report JSON (default <session-out>/eval.json)");
   add_common(e);
 
@@ -338,6 +342,7 @@ int main(int argc, char** argv) {
     st = RunSession(se);
   } else if (*e) {
     ev.common = common;
+    ev.scans = !no_scans;
     st = RunEval(ev);
   } else if (*rgc) {
     rg.common = common;

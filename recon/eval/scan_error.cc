@@ -5,7 +5,10 @@
 #include <unordered_map>
 
 #include "common/base/parallel.h"
+#include "common/camera/rig_io.h"
 #include "recon/geom/surface_index.h"
+#include "recon/geom/topology.h"
+#include "recon/mesh/mesh.h"
 
 namespace facerig::recon {
 namespace {
@@ -168,6 +171,66 @@ Result<ScanError> CompareScanToTruth(const Template& tmpl, const Eigen::MatrixXd
   e.completeness_area_mm2 = total_area;
   e.overall_mm = 0.5 * (e.accuracy_median_mm + e.completeness_median_mm);
   return e;
+}
+
+double FrontalFootprintMm(const std::vector<RigCamera>& cams, const Eigen::Vector3d& centre) {
+  double sum = 0;
+  int n = 0;
+  for (const auto& c : cams) {
+    if (c.name.empty() || c.name[0] != 'F' || c.fx <= 0) continue;
+    sum += (c.Center() - centre).norm() / c.fx;
+    ++n;
+  }
+  return n ? sum / n : 0.0;
+}
+
+bool ScanTruthReport::Within() const {
+  return error.accuracy_median_mm <= bars.accuracy_median_fp * footprint_mm &&
+         error.accuracy_p90_mm <= bars.accuracy_p90_fp * footprint_mm &&
+         error.completeness_fraction >= bars.min_completeness;
+}
+
+nlohmann::json ScanTruthReport::ToJson() const {
+  nlohmann::json j = error.ToJson();
+  j["footprint_mm"] = footprint_mm;
+  j["bars"] = {{"accuracy_median_mm", bars.accuracy_median_fp * footprint_mm},
+               {"accuracy_p90_mm", bars.accuracy_p90_fp * footprint_mm},
+               {"complete_within_mm", bars.complete_within_fp * footprint_mm},
+               {"min_completeness", bars.min_completeness}};
+  j["within_bars"] = Within();
+  return j;
+}
+
+Result<ScanTruthReport> CompareScanToTruthFolder(const Template& tmpl, const Eigen::MatrixXd& scan_V,
+                                                 const Eigen::MatrixXi& scan_F, const std::filesystem::path& truth_dir,
+                                                 const ScanBars& bars) {
+  auto dense = ReadMesh(truth_dir / "mesh_dense.ply", {});
+  if (!dense.ok()) return dense.error().WithContext("scan error: truth dense mesh");
+  auto base = ReadMesh(truth_dir / "mesh_base.obj", {});
+  if (!base.ok()) return base.error().WithContext("scan error: truth base mesh");
+  auto cams = ReadParamsJson(truth_dir / "params.json");
+  if (!cams.ok()) return cams.error().WithContext("scan error: truth cameras");
+  ScanTruthReport r;
+  r.bars = bars;
+  // The face's centroid: the dense truth vertices nearest the template's face region, via the base.
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  int nf = 0;
+  for (int i = 0; i < std::min<int>(tmpl.num_vertices(), int(base->V.rows())); ++i) {
+    if (!tmpl.InFace(i)) continue;
+    centre += base->V.row(i).transpose();
+    ++nf;
+  }
+  if (nf == 0) return MakeError(ErrorCode::kInvalidArgument, "scan error: the truth base mesh has no face region");
+  centre /= nf;
+  r.footprint_mm = FrontalFootprintMm(*cams, centre);
+  if (r.footprint_mm <= 0)
+    return MakeError(ErrorCode::kInvalidArgument, "scan error: no frontal (F..) camera in the truth's params.json");
+  Eigen::MatrixXd N = VertexNormals(dense->V, dense->F);
+  std::vector<char> observed = TruthObservability(dense->V, N, *cams, dense->V, dense->F, 2);
+  ScanErrorOptions eo;
+  eo.complete_within_mm = bars.complete_within_fp * r.footprint_mm;
+  FR_ASSIGN_OR_RETURN(r.error, CompareScanToTruth(tmpl, scan_V, scan_F, dense->V, dense->F, base->V, observed, eo));
+  return r;
 }
 
 }  // namespace facerig::recon

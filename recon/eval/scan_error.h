@@ -15,6 +15,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <vector>
 
@@ -23,6 +24,16 @@
 #include "recon/template/template.h"
 
 namespace facerig::recon {
+
+// Issue #15's scan bars, in the frontal cameras' pixel footprint f (their mean distance to the face /
+// focal length, mm): accuracy median <= 0.5 f and p90 <= 2 f; completeness (area of the observed
+// face-region truth within 2 f of the scan) >= 95 %.
+struct ScanBars {
+  double accuracy_median_fp = 0.5;  // footprints
+  double accuracy_p90_fp = 2.0;     // footprints
+  double complete_within_fp = 2.0;  // footprints
+  double min_completeness = 0.95;   // area fraction
+};
 
 struct ScanErrorOptions {
   double complete_within_mm = 1.0;  // a truth vertex counts as covered within this distance
@@ -47,6 +58,26 @@ std::vector<char> TruthObservability(const Eigen::MatrixXd& V, const Eigen::Matr
 
 // `scan_V`/`scan_F`: the scan; `truth_V`/`truth_F`: hw_sim's mesh_dense; `truth_base`: mesh_base's
 // vertices (ICT topology, at least the template's vertices); `observed`: per truth vertex (empty = all).
+// Mean over the frontal cameras (position "F..") of (distance from the camera centre to `centre`) / fx:
+// the size of one pixel at the face, mm. 0 when no frontal camera.
+double FrontalFootprintMm(const std::vector<RigCamera>& cams, const Eigen::Vector3d& centre);
+
+// A scan against a capture's truth folder (hw_sim's truth/: mesh_dense.ply, mesh_base.obj,
+// params.json), the scan in the truth's frame, mm. Observability is computed through the truth's
+// cameras with the dense skin as occluder (min 2 views; the eyeballs are not in truth/, so skin behind
+// them counts as observed where a camera sees it past the eyeball). The footprint is the frontal cameras'
+// at the dense face's centroid, and the completeness distance `bars.complete_within_fp` footprints.
+struct ScanTruthReport {
+  ScanError error;
+  double footprint_mm = 0;
+  ScanBars bars;
+  bool Within() const;
+  nlohmann::json ToJson() const;  // ScanError's fields + footprint_mm, bars (mm), within_bars
+};
+Result<ScanTruthReport> CompareScanToTruthFolder(const Template& tmpl, const Eigen::MatrixXd& scan_V,
+                                                 const Eigen::MatrixXi& scan_F, const std::filesystem::path& truth_dir,
+                                                 const ScanBars& bars = {});
+
 Result<ScanError> CompareScanToTruth(const Template& tmpl, const Eigen::MatrixXd& scan_V, const Eigen::MatrixXi& scan_F,
                                      const Eigen::MatrixXd& truth_V, const Eigen::MatrixXi& truth_F,
                                      const Eigen::MatrixXd& truth_base, const std::vector<char>& observed,

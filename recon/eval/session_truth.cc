@@ -37,8 +37,10 @@ Result<std::vector<EvalItem>> SessionEvalItems(const fs::path& session_out, cons
     auto cap = store->GetCapture(e["capture"].get<int64_t>());
     if (!cap.ok()) return cap.error().WithContext(name);
     const fs::path truth = session::Layout::TruthDir(cap->folder);
+    const fs::path scan = session_out / name / "scan.ply";
     items.push_back({name, session_out / name / "tu.obj", truth / "mesh_base.obj", calibration,
-                     calibration.empty() ? fs::path() : truth / "params.json"});
+                     calibration.empty() ? fs::path() : truth / "params.json",
+                     mvs_scans && fs::exists(scan) ? scan : fs::path()});
   }
   if (items.empty())
     return MakeError(ErrorCode::kNotFound, fmt::format("{}: no reconstructed expressions", session_out.string()));

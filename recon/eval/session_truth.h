@@ -19,6 +19,9 @@ struct EvalItem {
   // compared in the truth's frame through the cameras (a similarity of the camera centres), never
   // through the face itself.
   std::filesystem::path calibration, truth_params;
+  // The raw scan the TU mesh was registered to (<session_out>/<name>/scan.ply; empty when not there),
+  // scored against the capture's dense truth (recon/eval/scan_error.h) in the same frame as the TU mesh.
+  std::filesystem::path scan;
 };
 
 // Reads <session_out>/session.json (written by `recon session`) and the captures it names from `db`.

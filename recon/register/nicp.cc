@@ -25,7 +25,9 @@ Status NicpOptions::Check() const {
   }
   if (!(gamma > 0) || !(length_scale_mm > 0) || landmark_weight < 0 || landmark_final < 0 || !(tangent_anchor >= 0) ||
       max_iterations < 1 || !(converge_mm > 0) || graph_levels < 0 || refactor_iterations < 0 ||
-      !(solve_tolerance > 0) || !(solve_tolerance < 1) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0)) {
+      !(solve_tolerance > 0) || !(solve_tolerance < 1) || !(max_distance_mm > 0) || !(max_normal_angle_deg > 0) ||
+      !(robust_scale_mm >= 0) || !(robust_scale_final_mm >= 0) ||
+      ((robust_scale_mm > 0) != (robust_scale_final_mm > 0))) {
     return MakeError(ErrorCode::kInvalidArgument, "nicp: options out of range");
   }
   if (graph_levels > 0) {
@@ -427,6 +429,9 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
     const double beta = o.landmark_weight + f * (o.landmark_final - o.landmark_weight);
     std::fill(lmw.begin(), lmw.end(), 0.0);
     for (int l = 0; l < L; ++l) lmw[in.landmark_vertices[l]] += beta * lw[l];
+    const double sigma = o.robust_scale_mm > 0 && o.robust_scale_final_mm > 0
+                             ? o.robust_scale_mm * std::pow(o.robust_scale_final_mm / o.robust_scale_mm, f)
+                             : 0.0;
     for (int step = 0; step < o.max_iterations; ++step) {
       auto t0 = Clock::now();
       Eigen::MatrixXd N = VertexNormals(V, *in.F);
@@ -439,7 +444,8 @@ Result<NicpResult> NonRigidIcp(const NicpInput& in, const NicpOptions& o) {
       Eigen::VectorXd c(n);
       Eigen::MatrixXd Y = Eigen::MatrixXd::Zero(n, 3);
       for (int i = 0; i < n; ++i) {
-        const double w = acc[i] ? region[i] : 0.0;
+        double w = acc[i] ? region[i] : 0.0;
+        if (w > 0 && sigma > 0) w *= std::exp(-dist[i] * dist[i] / (2 * sigma * sigma));
         c[i] = w + lmw[i] + o.tangent_anchor + 1e-12;
         if (w > 0) Y.row(i) += w * (targets.row(i) - centroid) / s;
         if (o.tangent_anchor > 0) {

@@ -37,7 +37,8 @@
 // converge_mm. beta fades linearly from landmark_weight at the first alpha to landmark_final at the last.
 // Correspondences are dropped (w_i = 0) when farther than max_distance_mm, when the normals differ by more than
 // max_normal_angle_deg, or when the scan point lies on a triangle touching the scan's boundary (holes, cropped edges);
-// w_i is otherwise the vertex's region weight.
+// w_i is otherwise the vertex's region weight times a Welsch weight exp(-d_i^2 / (2 sigma^2)) of its distance d_i,
+// sigma annealed from NicpOptions::robust_scale_mm at the first alpha to robust_scale_final_mm at the last.
 #pragma once
 
 #include <Eigen/Core>
@@ -69,6 +70,15 @@ struct NicpOptions {
                                         // fit): from a template far off it holds the error in place
   int max_iterations = 6;               // steps per alpha at most
   double converge_mm = 0.02;            // a level ends when no vertex moves more than this
+  // Robust data weights (Welsch): an accepted correspondence at distance d pulls with w_i exp(-d^2 / (2 sigma^2)),
+  // sigma going geometrically from robust_scale_mm at the first level to robust_scale_final_mm at the last
+  // (mm; both 0 = off, hard rejection only). A vertex over a hole in the scan (nostrils, the mouth, the
+  // eyelids' seam), dragged by its neighbours, meets a surface across the gap only when the fit is
+  // already close elsewhere: late levels then trust a far point little instead of snapping onto it.
+  // Defaults: half max_distance_mm at the first level, 1 mm (the order of the template's edge length
+  // on the face) at the last.
+  double robust_scale_mm = 4.0;
+  double robust_scale_final_mm = 1.0;
   double max_distance_mm = 8.0;         // correspondence rejection: distance
   double max_normal_angle_deg = 60.0;   // correspondence rejection: normal angle
   bool reject_boundary = true;          // correspondence rejection: scan boundary

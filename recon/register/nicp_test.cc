@@ -192,6 +192,9 @@ TEST(Nicp, CoarseLevelsOnTheGraphFitAsPerVertexLevelsDo) {
   const char* names[3] = {"affine per vertex (Amberg)", "graph levels + affine", "graph levels + displacement"};
   for (int k = 0; k < 3; ++k) {
     NicpOptions o;
+    // The formulations compared on Amberg's energy (quadratic data term): the robust weights' path is
+    // not convex, and each formulation may leave it at a slightly different point.
+    o.robust_scale_mm = o.robust_scale_final_mm = 0;
     if (k == 0) o.graph_levels = 0;
     if (k < 2) o.vertex_level = VertexLevel::kAffine;
     auto r = NonRigidIcp(in, o);
@@ -206,6 +209,52 @@ TEST(Nicp, CoarseLevelsOnTheGraphFitAsPerVertexLevelsDo) {
   }
   EXPECT_LT(std::abs(err[1] - err[0]), NicpOptions().converge_mm);
   EXPECT_LT(std::abs(err[2] - err[1]), NicpOptions().converge_mm);
+}
+
+// A scan whose surface is wrong in one place, as multi-view stereo's can be (a hole's fill bulging out, a
+// far wall met across a nostril): a cheek disk of radius 12 mm moved 4 mm outwards along the normal. With
+// hard rejection only (8 mm) the skin follows it; with the robust weights (the default) the disk's far
+// points pull little once the rest of the face is close, and the skin there stays with its neighbours.
+TEST(Nicp, RobustWeightsDoNotFollowAWrongPatch) {
+  const Eigen::MatrixXd& V = Tmpl().mesh.V;
+  const Eigen::MatrixXd N = VertexNormals(V, Tmpl().mesh.F);
+  const Eigen::RowVector3d centre = V.row(Tmpl().landmarks[3]);  // jaw contour, on the cheek's side
+  Mesh bad = TheScan().mesh;
+  const Eigen::MatrixXd bad_N = VertexNormals(bad.V, bad.F);
+  for (int i = 0; i < bad.V.rows(); ++i) {
+    if ((bad.V.row(i) - centre).norm() < 12) bad.V.row(i) += 4 * bad_N.row(i);
+  }
+  SurfaceIndex bad_index(bad.V, bad.F);
+  Eigen::MatrixXd start = V;
+  for (int i = 0; i < V.rows(); ++i) start.row(i) += 1.5 * std::sin(V(i, 0) / 20.0) * N.row(i);
+  NicpInput in;
+  in.V = &start;
+  in.F = &Tmpl().mesh.F;
+  in.scan = &bad_index;
+  std::vector<int> disk;
+  for (int i = 0; i < V.rows(); ++i) {
+    if ((V.row(i) - centre).norm() < 8) disk.push_back(i);
+  }
+  ASSERT_GT(disk.size(), 5u);
+  double disk_err[2], face_err[2];
+  for (int k = 0; k < 2; ++k) {
+    NicpOptions o;
+    if (k == 0) o.robust_scale_mm = o.robust_scale_final_mm = 0;
+    auto r = NonRigidIcp(in, o);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    double e = 0;
+    for (int i : disk) e += (r->V.row(i) - V.row(i)).norm();
+    disk_err[k] = e / double(disk.size());
+    face_err[k] = MeanFaceDistance(r->V, V);
+    std::printf("%s: inner disk (%zu vertices) %.3f mm from the true skin, face mean %.3f mm\n",
+                k ? "robust weights" : "hard rejection only", disk.size(), disk_err[k], face_err[k]);
+  }
+  // Hard rejection follows the patch (the inner disk ends more than half of its 4 mm out: the membrane
+  // spreads the rest); the robust fit stays within a quarter of it, and the face as a whole is as good
+  // (within converge_mm).
+  EXPECT_GT(disk_err[0], 2.0);
+  EXPECT_LT(disk_err[1], 1.0);
+  EXPECT_LT(face_err[1], face_err[0] + NicpOptions().converge_mm);
 }
 
 }  // namespace
