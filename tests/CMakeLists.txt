@@ -37,7 +37,7 @@ if(FACERIG_BUILD_TESTS)
 endif()
 # Multi-view stereo from rendered photos against the dense truth (issue #15; needs Debian's colmap).
 facerig_test(mvs_scan_test SOURCES mvs_scan_test.cc
-  DEPS facerig_recon_mvs facerig_recon_eval facerig_recon_testing facerig_hw_sim_render LABEL integration TIMEOUT 1200)
+  DEPS facerig_recon_mvs facerig_recon_eval facerig_recon_testing_rig LABEL integration TIMEOUT 1200)
 # Rigging and the bilinear model on simulated subjects (issue #14).
 facerig_test(bilinear_model_test SOURCES bilinear_model_test.cc
   DEPS facerig_recon_app facerig_recon_testing LABEL integration TIMEOUT 900)

@@ -14,58 +14,23 @@
 #include <fstream>
 
 #include "common/camera/photo.h"
-#include "common/config/config_reader.h"
 #include "common/image/image_io.h"
-#include "common/rig/rig_spec.h"
-#include "hw_sim/render/rig_layout.h"
-#include "hw_sim/render/scene.h"
 #include "recon/eval/scan_error.h"
 #include "recon/geom/surface_index.h"
 #include "recon/mvs/colmap_runner.h"
 #include "recon/mvs/mvs.h"
+#include "recon/testing/rig_capture.h"
 #include "recon/testing/sim_scan.h"
 
 namespace facerig::recon {
 namespace {
 namespace fs = std::filesystem;
 
-struct Capture {
-  std::unique_ptr<sim::Scene3d> scene;
-  std::vector<Photo> photos;
-  double footprint_mm = 0;  // of the frontal cameras at the rig centre
-};
-
-Capture Render(uint64_t seed, const std::string& expression, double scale) {
-  const auto& w = testing::World();
-  auto r = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
-  RigSpec rig = ReadRigSpec(*r, false);
-  Eigen::Vector3d target = sim::RigTarget(w.model);
-  Capture c;
-  sim::SceneOptions so{2};
-  c.scene = std::make_unique<sim::Scene3d>(w.model, sim::MakeSubject(seed, 100, "", so.realism),
-                                           sim::FindExpression(w.expressions, expression), so);
-  sim::RenderOptions ro;
-  ro.seed = seed;
-  double fsum = 0;
-  int nf = 0;
-  for (const auto& cam0 : sim::MakeRigCameras(rig, target)) {
-    RigCamera cam = cam0.Scaled(scale);
-    sim::Image8 img = c.scene->renderer().Render(cam, ro);
-    c.photos.push_back(Photo{cam, img.width, img.height, img.rgb});
-    if (cam.name[0] == 'F') {
-      fsum += cam.ToCamera(target).z() / cam.fx;
-      ++nf;
-    }
-  }
-  c.footprint_mm = fsum / nf;
-  return c;
-}
-
 TEST(MvsScan, RenderedCapturesMeetTheScanBars) {
   const Template& tmpl = testing::SharedTemplate();
   for (const auto& [seed, expression] :
        std::vector<std::pair<uint64_t, std::string>>{{601, "neutral"}, {602, "smile"}}) {
-    Capture cap = Render(seed, expression, 1.0 / 16);
+    testing::RigCapture cap = testing::RenderRigCapture(seed, expression, 1.0 / 16);
     fs::path ws = fs::path(FACERIG_BINARY_DIR) / "test-tmp" / fmt::format("mvs_scan_{}_{}", seed, expression);
     MvsOptions o;
     Mesh scan;
@@ -84,8 +49,7 @@ TEST(MvsScan, RenderedCapturesMeetTheScanBars) {
     const auto& dense = cap.scene->dense();
     ScanErrorOptions eo;
     eo.complete_within_mm = 2 * cap.footprint_mm;
-    std::vector<RigCamera> cams;
-    for (const auto& p : cap.photos) cams.push_back(p.camera);
+    const std::vector<RigCamera> cams = cap.Cameras();
     const auto& rm = cap.scene->render_mesh();
     std::vector<char> observed =
         TruthObservability(dense.positions, dense.normals, cams, rm.positions, rm.triangles, 2);
