@@ -309,9 +309,8 @@ void LogEvalRow(const std::string& name, const TruthError& e, const TruthBars& b
 void LogScanRow(const std::string& name, const ScanTruthReport& r) {
   const ScanError& e = r.error;
   Log()->info(
-      "{:<14} scan accuracy median {:.3f} p90 {:.3f} mean {:.3f} | completeness {:.1f} % within {:.2f} (median {:.3f}) "
-      "| "
-      "overall {:.3f} mm (footprint {:.3f} mm){}",
+      "{:<14} scan accuracy median {:.3f} p90 {:.3f} mean {:.3f} | completeness {:.1f} % within {:.2f} "
+      "(median {:.3f}) | overall {:.3f} mm (footprint {:.3f} mm){}",
       name, e.accuracy_median_mm, e.accuracy_p90_mm, e.accuracy_mean_mm, 100 * e.completeness_fraction,
       r.bars.complete_within_fp * r.footprint_mm, e.completeness_median_mm, e.overall_mm, r.footprint_mm,
       r.Within() ? "" : "  OVER");

@@ -130,6 +130,12 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   r = Recon({"eval", "--tu", (Dir() / "scan.ply").string(), "--truth", (Dir() / "truth.ply").string()});
   EXPECT_EQ(r.code, 1);  // a scan is not a TU mesh: said, not compared
   EXPECT_NE(r.err.find("vertices"), std::string::npos) << r.err;
+  // --scan scores the scan against the dense truth beside the truth mesh (hw_sim's truth/ folder):
+  // without it, an error naming the file.
+  r = Recon({"eval", "--tu", (Dir() / "neutral/tu.obj").string(), "--truth", (Dir() / "truth.ply").string(), "--scan",
+             (Dir() / "scan.ply").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("mesh_dense.ply"), std::string::npos) << r.err;
 
   r = Recon({"dpmap", "--tu", (Dir() / "neutral/tu.obj").string(), "--scan", (Dir() / "scan.ply").string(),
              "--reference", (Dir() / "neutral/reference.obj").string(), "--size", "256", "--out",
