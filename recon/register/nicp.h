@@ -30,7 +30,8 @@
 // the stiffness. Its pattern does not change, so the fill-reducing order is computed once per basis on the #m by #m
 // graph of units (METIS nested dissection), the system is built in that order, and each step writes its values in place
 // (alpha K and the hold precomputed, each vertex's c_i (phi phi^T) (x) (d d^T) blocks added at precomputed offsets).
-// Within one alpha the matrix changes only where a correspondence was accepted or dropped, so the numeric Cholesky
+// Within one alpha the matrix changes only through the data weights (a correspondence accepted or dropped, its robust
+// weight as it moves), so the numeric Cholesky
 // (CHOLMOD supernodal LL^T) is done at the level's first step and the later steps solve by conjugate gradients
 // preconditioned with it, from the last solution (to NicpOptions::solve_tolerance; a new factor only when they do not
 // converge). alpha runs through a decreasing schedule; at each alpha the step repeats until no vertex moves more than
