@@ -242,7 +242,7 @@ int main(int argc, char** argv) {
   e->add_option("--max-face-mean-mm", ev.max_face_mean_mm, "bar: mean error over the face region")
       ->capture_default_str();
   e->add_option("--max-landmark-mm", ev.max_landmark_mm, "bar: every landmark vertex")->capture_default_str();
-  e->add_option("--scan", ev.scan, "the TU mesh's raw scan (mm, truth frame): scored against truth/mesh_dense.ply")
+  e->add_option("--scan", ev.scan, "the TU mesh's raw scan (mm, in the truth's frame): scored against the dense truth mesh beside --truth")
       ->check(CLI::ExistingFile);
   bool no_scans = false;
   e->add_flag("--no-scans", no_scans, "do not score the raw scans against the dense truth");

@@ -185,7 +185,7 @@ TEST(ReconCli, AutomaticLandmarksFromPhotos) {
   ASSERT_TRUE(WriteParamsJson(d / "params.json", cams).ok());
   Mesh scan{scene.dense().positions, scene.dense().triangles, {}, {}};
   ASSERT_TRUE(WriteMesh(d / "scan.ply", scan).ok());
-  const fs::path model = fs::path(FACERIG_BINARY_DIR) / "landmark_model/model.dat";
+  const fs::path model = testing::LandmarkModelPath();
   Outcome r = Recon({"landmarks", "--photos", (d / "images").string(), "--calibration", (d / "params.json").string(),
                      "--model", model.string(), "--scan", (d / "scan.ply").string(), "--out", (d / "lm.json").string()});
   ASSERT_EQ(r.code, 0) << r.err;

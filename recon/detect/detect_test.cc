@@ -168,8 +168,7 @@ TEST(LandmarkTrainer, LearnsBeyondTheMeanShape) {
 // subjects (out-of-model shape, head pose) it is not met yet: seed 31 neutral 4.2 %, seed 32
 // mouth_stretch 3.5 % (issue #12's note). There the face must still be found in most views.
 TEST(LandmarkModel, AccurateOnUnseenSubjects) {
-  fs::path p = std::getenv("FACERIG_LANDMARK_MODEL") ? fs::path(std::getenv("FACERIG_LANDMARK_MODEL"))
-                                                     : fs::path(FACERIG_BINARY_DIR) / "landmark_model/model.dat";
+  const fs::path p = testing::LandmarkModelPath();
   auto m = FaceLandmarker::Load(p);
   ASSERT_TRUE(m.ok()) << m.error().ToString() << " (ctest runs the landmark_model fixture first)";
   for (bool in_span : {true, false}) {

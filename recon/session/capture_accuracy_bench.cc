@@ -32,15 +32,10 @@ namespace facerig::recon {
 namespace {
 namespace fs = std::filesystem;
 
-fs::path ModelPath() {
-  if (const char* e = std::getenv("FACERIG_LANDMARK_MODEL")) return e;
-  return fs::path(FACERIG_BINARY_DIR) / "landmark_model/model.dat";
-}
-
 void BM_PhotosToTuMeshes(benchmark::State& state) {
   const double scale = 1.0 / double(state.range(0));
   const Template& tmpl = testing::SharedTemplate();
-  auto model = FaceLandmarker::Load(ModelPath());
+  auto model = FaceLandmarker::Load(testing::LandmarkModelPath());
   if (!model.ok()) {
     state.SkipWithError((model.error().ToString() + " (train it: ctest -R landmark_model)").c_str());
     return;
@@ -109,7 +104,8 @@ void BM_PhotosToTuMeshes(benchmark::State& state) {
         std::vector<char> observed =
             TruthObservability(dense.positions, dense.normals, cap.Cameras(), rm.positions, rm.triangles, 2);
         ScanErrorOptions eo;
-        eo.complete_within_mm = 2 * cap.footprint_mm;
+        const ScanBars scan_bars;
+        eo.complete_within_mm = scan_bars.complete_within_fp * cap.footprint_mm;
         auto se = CompareScanToTruth(tmpl, scan->V, scan->F, dense.positions, dense.triangles, cap.scene->base_mm(),
                                      observed, eo);
         auto te = CompareToTruth(tmpl, reg->tu.V, cap.scene->base_mm());
@@ -117,8 +113,7 @@ void BM_PhotosToTuMeshes(benchmark::State& state) {
           state.SkipWithError((se.ok() ? te.error() : se.error()).ToString().c_str());
           return;
         }
-        const bool scan_ok = se->accuracy_median_mm <= 0.5 * cap.footprint_mm &&
-                             se->accuracy_p90_mm <= 2 * cap.footprint_mm && se->completeness_fraction >= 0.95;
+        const bool scan_ok = ScanTruthReport{*se, cap.footprint_mm, scan_bars}.Within();
         ++captures;
         scans_within += scan_ok;
         tu_within += te->Within(bars);

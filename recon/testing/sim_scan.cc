@@ -1,5 +1,7 @@
 #include "recon/testing/sim_scan.h"
 
+#include <cstdlib>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -9,6 +11,11 @@
 #include "common/image/srgb.h"
 
 namespace facerig::recon::testing {
+
+std::filesystem::path LandmarkModelPath() {
+  if (const char* e = std::getenv("FACERIG_LANDMARK_MODEL")) return e;
+  return std::filesystem::path(FACERIG_BINARY_DIR_RECON) / "landmark_model/model.dat";
+}
 
 const SimWorldData& World() {
   static std::once_flag once;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <string>
@@ -36,6 +37,10 @@ struct SimWorldData {
   std::vector<sim::ExpressionDef> expressions;
 };
 const SimWorldData& World();
+
+// The trained 2D landmark model for tests and benchmarks: FACERIG_LANDMARK_MODEL if set, else the one
+// the ctest fixture landmark_model trains into <build>/landmark_model/model.dat.
+std::filesystem::path LandmarkModelPath();
 
 // The registration template (recon/template, default options), loaded once per process; throws if the
 // ICT FaceKit is missing.

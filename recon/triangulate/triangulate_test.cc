@@ -154,11 +154,6 @@ TEST(Triangulate, BadInputs) {
 
 // ---- The whole path on rendered photos: detector + trained model, triangulation, registration ----
 
-fs::path ModelPath() {
-  if (const char* e = std::getenv("FACERIG_LANDMARK_MODEL")) return e;
-  return fs::path(FACERIG_BINARY_DIR) / "landmark_model/model.dat";  // ctest fixture landmark_model
-}
-
 const Template& Tmpl() {
   static Template* t = [] {
     auto r = LoadTemplate();
@@ -272,7 +267,7 @@ void ExpressionsOf(uint64_t seed, const Eigen::MatrixXd& neutral_tu, const FaceL
 }
 
 TEST(AutoLandmarks, RenderedSubjectsRegisterWithinTheBars) {
-  auto model = FaceLandmarker::Load(ModelPath());
+  auto model = FaceLandmarker::Load(testing::LandmarkModelPath());
   ASSERT_TRUE(model.ok()) << model.error().ToString() << " (ctest runs the landmark_model fixture first)";
   for (uint64_t seed : {11, 12}) {
     Rendered r = RenderFrontal(seed, "neutral", 1.0 / 16);
