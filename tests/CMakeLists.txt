@@ -53,7 +53,7 @@ if(FACERIG_BUILD_TESTS)
     FIXTURES_REQUIRED bilinear_export PASS_REGULAR_EXPRESSION "facescape_npz_check: OK")
 endif()
 # Rig calibration from photos of the calibration target (issue #15 part 1; needs Debian's colmap).
-# The accuracy bars and the moved-camera detection are DISABLED_ gtests until they hold (see
+# The 1 mm / 0.05 deg accuracy bars are DISABLED_ gtests until they hold (see
 # recon/calib/rig_calibration.h); `build/tests/rig_calibration_test --gtest_also_run_disabled_tests`.
 facerig_test(rig_calibration_test SOURCES rig_calibration_test.cc
   DEPS facerig_recon_calib facerig_recon_testing facerig_hw_sim_render LABEL integration TIMEOUT 900)

@@ -8,8 +8,8 @@
 // The bars: median reprojection error <= 0.5 px; after a similarity alignment onto the true
 // cameras, every centre within 1 mm and every rotation within 0.05 deg; a camera displaced by 3 mm,
 // and another turned by 0.3 deg, in a later calibration are detected and named (and no other camera
-// is). At 1/16 the centre and rotation bars, and with them the moved-camera detection, are not met:
-// those tests are disabled (DISABLED_), not loosened; run them with --gtest_also_run_disabled_tests.
+// is). At 1/16 the centre and rotation bars are not met: those tests are disabled (DISABLED_), not
+// loosened; run them with --gtest_also_run_disabled_tests.
 #include "recon/calib/rig_calibration.h"
 
 #include <fmt/format.h>
@@ -299,11 +299,13 @@ TEST(RigCalibration, DISABLED_CentresWithin1mmAndRotationsWithin005Deg) {
 }
 
 // A later calibration (the target placed anew), with F07 shifted 3 mm and S12 turned 0.3 deg: those two
-// are named, and no other. NOT MET YET: two calibrations of the same unmoved rig differ by 4.3 mm /
-// 0.53 deg (median), so every camera reads as moved; disabled until the accuracy bars hold.
-TEST(RigCalibration, DISABLED_NamesTheCamerasMovedSinceTheLastCalibration) {
+// are named, and no other. The check holds the previous calibration's cameras and refits each body to
+// the points the others place (recon/calib/camera_check.h): two calibrations are not compared, since
+// each has its own gauge and errors of several mm here.
+TEST(RigCalibration, NamesTheCamerasMovedSinceTheLastCalibration) {
   const First& f = FirstCalibration();
   ASSERT_TRUE(f.cal.ok()) << f.cal.error().ToString();
+  ASSERT_TRUE(f.intrinsics.ok()) << f.intrinsics.error().ToString();
   std::map<std::string, sim::CameraDisplacement> moved;
   moved["F07"].shift_mm = Eigen::Vector3d(3, 0, 0);
   moved["S12"].rotate_deg = Eigen::Vector3d(0, 0.3, 0);
@@ -315,21 +317,22 @@ TEST(RigCalibration, DISABLED_NamesTheCamerasMovedSinceTheLastCalibration) {
   auto cal1 = CalibrateRig(f.rig, photos1, f.root / "cal1", o, &previous);
   ASSERT_TRUE(cal1.ok()) << cal1.error().ToString();
   std::string report;
-  std::vector<double> still_mm, still_deg;
+  double still_ratio = 0;  // unmoved cameras: worst image motion / the motion that names a camera
+  std::string still_worst;
   for (const auto& c : cal1->cameras) {
-    if (c.camera.name != "F07" && c.camera.name != "S12")
-      still_mm.push_back(c.moved_mm), still_deg.push_back(c.moved_deg);
-    if (c.moved_mm > 0.5 || c.moved_deg > 0.05) {
-      report += fmt::format(" {} {:.2f} mm {:.3f} deg;", c.camera.name, c.moved_mm, c.moved_deg);
+    EXPECT_GE(c.moved_points, 100) << c.camera.name;
+    if (c.camera.name != "F07" && c.camera.name != "S12" && c.moved_motion_px / c.moved_threshold_px > still_ratio) {
+      still_ratio = c.moved_motion_px / c.moved_threshold_px, still_worst = c.camera.name;
+    }
+    if (c.moved || c.camera.name == "F07" || c.camera.name == "S12") {
+      report += fmt::format(" {} {:.2f} px (names above {:.2f}), refitted {:.2f} +- {:.2f} mm {:.3f} +- {:.3f} deg;",
+                            c.camera.name, c.moved_motion_px, c.moved_threshold_px, c.moved_mm, c.moved_sd_mm,
+                            c.moved_deg, c.moved_sd_deg);
     }
   }
-  std::sort(still_mm.begin(), still_mm.end());
-  std::sort(still_deg.begin(), still_deg.end());
-  std::fprintf(stderr,
-               "moved: %s; unmoved cameras' apparent movement: median %.2f mm / %.3f deg, worst %.2f mm / %.3f deg; "
-               "over 0.5 mm / 0.05 deg:%s\n",
-               fmt::format("{}", fmt::join(cal1->moved, ",")).c_str(), still_mm[still_mm.size() / 2],
-               still_deg[still_deg.size() / 2], still_mm.back(), still_deg.back(), report.c_str());
+  std::fprintf(stderr, "moved: %s;%s unmoved cameras' worst image motion: %.2f of the threshold (%s)\n",
+               fmt::format("{}", fmt::join(cal1->moved, ",")).c_str(), report.c_str(), still_ratio,
+               still_worst.c_str());
   EXPECT_EQ(cal1->moved, (std::vector<std::string>{"F07", "S12"})) << report;
 }
 

@@ -226,8 +226,11 @@ Status RunCalibrate(const CalibrateArgs& a) {
     Log()->error("calibration {}: camera {} did not register (no params for it)", id, m);
   for (const auto& c : cal.cameras) {
     if (c.moved) {
-      Log()->warn("calibration {}: camera {} ({}) MOVED since calibration {}: {:.2f} mm, {:.3f} deg", id, c.camera.name,
-                  c.camera.serial, row.previous_id, c.moved_mm, c.moved_deg);
+      Log()->warn(
+          "calibration {}: camera {} ({}) MOVED since calibration {}: its photos moved {:.2f} px against it (names "
+          "above {:.2f} px: --moved-mm / --moved-deg); refitted {:.2f} +- {:.2f} mm, {:.3f} +- {:.3f} deg",
+          id, c.camera.name, c.camera.serial, row.previous_id, c.moved_motion_px, c.moved_threshold_px, c.moved_mm,
+          c.moved_sd_mm, c.moved_deg, c.moved_sd_deg);
     }
   }
   if (!cal.missing.empty()) {

@@ -148,9 +148,11 @@ int main(int argc, char** argv) {
   cac->add_option("--out", ca.out, "workspace and params.json (default <capture folder>/geometry)");
   cac->add_option("--colmap", ca.options.colmap, "COLMAP executable (Debian's colmap 3.8; PATH lookup)")->capture_default_str();
   cac->add_option("--threads", ca.options.threads, "COLMAP threads (0 = all cores)");
-  cac->add_option("--moved-mm", ca.options.moved_mm, "a camera whose centre moved more than this since the last calibration is named")
+  cac->add_option("--moved-mm", ca.options.moved_mm,
+                  "a camera whose photos moved as much as a centre offset of this (mm, across its line of sight) would "
+                  "since the last calibration is named")
       ->capture_default_str();
-  cac->add_option("--moved-deg", ca.options.moved_deg, "... or that turned more than this")->capture_default_str();
+  cac->add_option("--moved-deg", ca.options.moved_deg, "... or a turn of this (deg)")->capture_default_str();
   cac->add_flag("--refine-intrinsics", ca.options.refine_intrinsics,
                 "refine each body's focal length (measured worse than the lenses' marked ones; see README)");
   cac->add_option("--max-focal-deviation", ca.options.max_focal_deviation,

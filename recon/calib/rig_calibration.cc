@@ -19,6 +19,7 @@
 #include "common/fs/atomic_file.h"
 #include "common/jpeg/jpeg_file.h"
 #include "common/session/layout.h"
+#include "recon/calib/camera_check.h"
 #include "recon/calib/sparse_model.h"
 #include "recon/mvs/colmap_runner.h"
 #include "recon/register/similarity.h"
@@ -32,12 +33,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 std::shared_ptr<spdlog::logger> Log() { return Logger("recon.calib"); }
-
-// Angle between two rotations, deg.
-double AngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
-  Eigen::AngleAxisd d(a * b.transpose());
-  return std::abs(d.angle()) * 180 / kPi;
-}
 
 // Sphere through points: from the centroid and the median distance to it, Gauss-Newton on the
 // geometric distance | |x - c| - r |, with points beyond 3 x the median residual dropped.
@@ -141,6 +136,12 @@ json RigCalibration::ToJson() const {
                     {"design_angle_deg", c.design_angle_deg},
                     {"moved_mm", c.moved_mm},
                     {"moved_deg", c.moved_deg},
+                    {"moved_sd_mm", c.moved_sd_mm},
+                    {"moved_sd_deg", c.moved_sd_deg},
+                    {"moved_residual_px", c.moved_residual_px},
+                    {"moved_image_motion_px", c.moved_motion_px},
+                    {"moved_threshold_px", c.moved_threshold_px},
+                    {"moved_points", c.moved_points},
                     {"moved", c.moved}});
   }
   return {{"cameras", cams},
@@ -191,24 +192,6 @@ std::optional<Similarity> FitCameraCentres(const std::vector<RigCamera>& from, c
   }
   return robust_floor_mm >= 0 ? FitSimilarityRobust(A, B, {}, robust_floor_mm, nullptr, with_scale)
                               : FitSimilarity(A, B, {}, with_scale);
-}
-
-std::vector<CameraChange> CompareCalibrations(const std::vector<RigCamera>& a, const std::vector<RigCamera>& b,
-                                              bool with_scale) {
-  // b's gauge onto a's; a moved camera must not steer the fit (0.5 mm floor on the rejection).
-  std::vector<std::pair<const RigCamera*, const RigCamera*>> pairs;
-  auto g = FitCameraCentres(b, a, with_scale, 0.5, &pairs);
-  std::vector<CameraChange> out;
-  if (!g) return out;
-  for (const auto& [cb, ca] : pairs) {
-    CameraChange c;
-    c.position = cb->name;
-    c.serial = cb->serial;
-    c.moved_mm = (g->Apply(cb->Center()) - ca->Center()).norm();
-    c.moved_deg = AngleDeg(cb->R * g->R.transpose(), ca->R);  // b's rotation in a's frame: R_b g.R^T
-    out.push_back(c);
-  }
-  return out;
 }
 
 namespace {
@@ -557,16 +540,45 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     out.cameras.push_back(fit);
   }
   out.median_reproj_px = UpperMedian(all_err);
-  // 6. Against the previous calibration.
+  // 6. Against the previous calibration: this capture's tracks (per placement) through the previous
+  // cameras (recon/calib/camera_check.h), each scaled to its body's photos.
   if (previous && !previous->empty()) {
-    auto changes = CompareCalibrations(*previous, out.Cameras());
+    std::vector<RigCamera> prev = *previous;
+    std::map<std::string, int> prev_of_serial;
+    for (size_t i = 0; i < prev.size(); ++i) prev_of_serial[prev[i].serial] = static_cast<int>(i);
+    std::map<std::pair<int64_t, int>, Track> track_of;  // (point, placement) -> views
+    for (const auto& im : sm.images) {
+      auto shot = shot_of.find(im.name);
+      if (shot == shot_of.end()) continue;
+      auto pi = prev_of_serial.find(shot->second.design->serial);
+      if (pi == prev_of_serial.end()) continue;
+      RigCamera& pc = prev[pi->second];
+      if (pc.width != im.camera.width && pc.width > 0) pc = pc.Scaled(static_cast<double>(im.camera.width) / pc.width);
+      for (size_t k = 0; k < im.points2d.size(); ++k) {
+        if (im.point3d_ids[k] < 0) continue;
+        track_of[{im.point3d_ids[k], shot->second.placement}].push_back({pi->second, im.points2d[k]});
+      }
+    }
+    std::vector<Track> tracks;
+    for (auto& [key, t] : track_of) tracks.push_back(std::move(t));
+    CameraCheckOptions co;
+    co.moved_mm = o.moved_mm;
+    co.moved_deg = o.moved_deg;
+    FR_ASSIGN_OR_RETURN(std::vector<CameraCheck> checks, CheckCameras(prev, tracks, co));
     for (auto& fit : out.cameras) {
-      auto it = std::find_if(changes.begin(), changes.end(),
-                             [&](const CameraChange& c) { return c.serial == fit.camera.serial; });
-      if (it == changes.end()) continue;
-      fit.moved_mm = it->moved_mm;
-      fit.moved_deg = it->moved_deg;
-      fit.moved = it->moved_mm > o.moved_mm || it->moved_deg > o.moved_deg;
+      auto pi = prev_of_serial.find(fit.camera.serial);
+      if (pi == prev_of_serial.end()) continue;
+      const CameraCheck& c = checks[pi->second];
+      fit.moved_points = c.points;
+      if (c.points == 0 || c.moved_mm < 0) continue;
+      fit.moved_mm = c.moved_mm;
+      fit.moved_deg = c.moved_deg;
+      fit.moved_sd_mm = c.moved_sd_mm;
+      fit.moved_sd_deg = c.moved_sd_deg;
+      fit.moved_residual_px = c.residual_px;
+      fit.moved_motion_px = c.image_motion_px;
+      fit.moved_threshold_px = c.threshold_px;
+      fit.moved = c.moved;
       if (fit.moved) out.moved.push_back(fit.camera.name);
     }
   }

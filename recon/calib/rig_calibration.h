@@ -34,9 +34,12 @@
 //   5. Per camera: the median reprojection error of its observations (px, at the photos' scale,
 //      through RigCamera's own model, so that the conversion itself is checked), its number of
 //      observations, its centre in the rig frame and its offset from the design.
-//   6. Against a previous calibration (optional): both sets of centres are aligned by a robust rigid
-//      fit (each is in its own gauge); a camera whose centre moved by more than `moved_mm` or which
-//      turned by more than `moved_deg` is named.
+//   6. Against a previous calibration (optional): this capture's tracks (COLMAP's feature positions,
+//      per placement) are checked through the previous calibration's cameras (camera_check.h): each
+//      body's pose refitted to the points the other bodies place; one whose image moved as much as a
+//      centre offset of `moved_mm` across its line of sight, or a turn of `moved_deg`, would move it
+//      is named. (Two calibrations are not compared
+//      with each other: each has its own gauge and errors of several mm at the test scale.)
 // Output in <workspace>: params.json (FaceScape convention, rig_io.h), colmap/ (the calibrated model
 // in the rig frame, mm), calibration.json (the report below), sparse/ and the COLMAP logs.
 #pragma once
@@ -58,8 +61,8 @@ namespace facerig::recon {
 struct CalibrateOptions {
   std::string colmap = "colmap";  // the COLMAP executable (PATH lookup without a '/')
   int threads = 0;                // 0 = all cores
-  // Movement since the previous calibration that names a camera as moved. Chosen against the
-  // calibration's own precision (the test's bars: centres within 1 mm, rotations within 0.05 deg).
+  // Movement since the previous calibration that names a camera as moved (camera_check.h): mm of
+  // centre, deg of rotation. Half of what issue #15 asks to be found (3 mm, 0.3 deg).
   double moved_mm = 1.5;
   double moved_deg = 0.15;
   double max_median_reproj_px = 1.0;  // a calibration worse than this is refused (kFailedPrecondition)
@@ -95,7 +98,13 @@ struct CameraFit {
   double design_angle_deg = 0;           // optical axis against the design's
   double focal_vs_design = 0;            // fx / the design's fx - 1
   double placement_spread_mm = 0;        // rms of the centre over the placements (each rigidly aligned): precision
-  double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none given)
+  // Against the previous calibration (camera_check.h; -1: none given, or too few points to check):
+  double moved_mm = -1, moved_deg = -1;        // its pose refitted to this capture's points
+  double moved_sd_mm = -1, moved_sd_deg = -1;  // 1 sd of those
+  double moved_residual_px = -1;               // median reprojection of those points through its previous pose
+  double moved_motion_px = -1;                 // median image motion, previous against refitted pose
+  double moved_threshold_px = -1;              // the motion that names it moved (camera_check.h step 4)
+  int moved_points = 0;                        // points it was checked on
   bool moved = false;
 };
 
@@ -136,14 +145,5 @@ Result<std::vector<RigCamera>> DesignCameras(const RigSpec& rig);
 std::optional<Similarity> FitCameraCentres(const std::vector<RigCamera>& from, const std::vector<RigCamera>& to,
                                            bool with_scale, double robust_floor_mm = -1,
                                            std::vector<std::pair<const RigCamera*, const RigCamera*>>* pairs = nullptr);
-
-// The centre offset (mm) and rotation (deg) of each camera of `b` against the one of `a` with the same
-// serial, after a robust rigid fit of b's centres onto a's. Cameras missing from either are skipped.
-struct CameraChange {
-  std::string position, serial;
-  double moved_mm = 0, moved_deg = 0;
-};
-std::vector<CameraChange> CompareCalibrations(const std::vector<RigCamera>& a, const std::vector<RigCamera>& b,
-                                              bool with_scale = false);
 
 }  // namespace facerig::recon
