@@ -459,7 +459,8 @@ TEST(RigCalibration, DISABLED_ZhangOnTrueCorners) {
 
 // A measurement, not a check: the rig calibrated from PLACEMENTS target placements (default 3: 0, 2,
 // 3; placement 1 is the moved-camera test's) with the board intrinsics of FirstCalibration, or with
-// the true ones (TRUE_K=1); run with --gtest_also_run_disabled_tests --gtest_filter='*Placements*'.
+// the true ones (TRUE_K=1), with and without the rig bundle adjustment; run with --gtest_also_run_disabled_tests
+// --gtest_filter='*Placements*'.
 TEST(RigCalibration, DISABLED_PlacementsCompared) {
   const First& f = FirstCalibration();
   ASSERT_TRUE(f.intrinsics.ok());
@@ -477,15 +478,21 @@ TEST(RigCalibration, DISABLED_PlacementsCompared) {
   } else {
     o.intrinsics = f.intrinsics->BySerial();
   }
-  auto cal = CalibrateRig(f.rig, photos, f.root / fmt::format("cal_placements_{}{}", n, true_k ? "_true_k" : ""), o);
-  ASSERT_TRUE(cal.ok()) << cal.error().ToString();
-  Errors e = Compare(cal->Cameras(), f.truth);
-  std::fprintf(stderr,
-               "%d placements, %s intrinsics: %zu registered, reproj %.3f px, centre median %.2f max %.2f mm (%s), "
-               "rotation median %.3f max %.3f deg (%s), spread over placements %.2f mm, %.0f s\n",
-               n, true_k ? "true" : "board", cal->cameras.size(), cal->median_reproj_px, e.median_center_mm,
-               e.max_center_mm, e.worst_center.c_str(), e.median_rotation_deg, e.max_rotation_deg,
-               e.worst_rotation.c_str(), cal->placement_spread_mm, cal->seconds);
+  for (bool rig_ba : {true, false}) {
+    o.rig_bundle_adjustment = rig_ba;
+    auto cal = CalibrateRig(
+        f.rig, photos, f.root / fmt::format("cal_placements_{}{}{}", n, true_k ? "_true_k" : "", rig_ba ? "_rig" : ""),
+        o);
+    ASSERT_TRUE(cal.ok()) << cal.error().ToString();
+    Errors e = Compare(cal->Cameras(), f.truth);
+    std::fprintf(stderr,
+                 "%d placements, %s intrinsics, %s: %zu registered, reproj %.3f px, centre median %.2f max %.2f mm "
+                 "(%s), rotation median %.3f max %.3f deg (%s), spread over placements %.2f mm, %.0f s\n",
+                 n, true_k ? "true" : "board", rig_ba ? "rig bundle adjustment" : "per-placement poses averaged",
+                 cal->cameras.size(), cal->median_reproj_px, e.median_center_mm, e.max_center_mm,
+                 e.worst_center.c_str(), e.median_rotation_deg, e.max_rotation_deg, e.worst_rotation.c_str(),
+                 cal->placement_spread_mm, cal->seconds);
+  }
 }
 
 // A measurement, not a check: the true intrinsics held (what a perfect intrinsic calibration would

@@ -156,6 +156,7 @@ json RigCalibration::ToJson() const {
           {"target_fit_rms_mm", target_fit_rms_mm},
           {"target_over_design_scale", nominal_scale_ratio},
           {"moved", moved},
+          {"rig_bundle_adjusted", rig_bundle_adjusted},
           {"step_seconds", step_seconds},
           {"seconds", seconds}};
 }
@@ -402,6 +403,47 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
                                              {"--input_path", (ws / "sparse" / "ba").string(), "--output_path",
                                               (ws / "sparse" / "txt").string(), "--output_type", "TXT"}}));
   FR_ASSIGN_OR_RETURN(SparseModel sm, ReadSparseModel(ws / "sparse" / "txt"));
+  // With several placements: one rig for all of them (the bodies' poses relative to each other are
+  // shared by every placement's photos), `colmap rig_bundle_adjuster`.
+  if (placements.size() > 1 && o.rig_bundle_adjustment) {
+    std::map<std::string, std::pair<int, std::set<int>>> body;  // "<position>_<serial>/" -> camera id, placements
+    for (const auto& im : sm.images) {
+      auto it = shot_of.find(im.name);
+      if (it == shot_of.end()) continue;
+      const std::string prefix =
+          ImageName(*it->second.design).substr(0, ImageName(*it->second.design).size() - 4) + "/";
+      body[prefix].first = im.camera_id;
+      body[prefix].second.insert(it->second.placement);
+    }
+    json cams = json::array();
+    for (const auto& [prefix, b] : body) {
+      // Only bodies registered in every placement: COLMAP 3.8 expects each snapshot whole.
+      if (b.second.size() == placements.size()) cams.push_back({{"camera_id", b.first}, {"image_prefix", prefix}});
+    }
+    if (cams.size() >= 3) {
+      json config = json::array({{{"ref_camera_id", cams[0]["camera_id"]}, {"cameras", cams}}});
+      FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "sparse" / "rig_config.json", config.dump(1) + "\n"));
+      fs::create_directories(ws / "sparse" / "rig_ba", ec);
+      FR_RETURN_IF_ERROR(
+          run("rig_bundle_adjuster",
+              {"rig_bundle_adjuster",
+               {"--input_path", (ws / "sparse" / "ba").string(), "--output_path", (ws / "sparse" / "rig_ba").string(),
+                "--rig_config_path", (ws / "sparse" / "rig_config.json").string(), "--estimate_rig_relative_poses", "1",
+                "--RigBundleAdjustment.refine_relative_poses", "1", "--BundleAdjustment.refine_focal_length", "0",
+                "--BundleAdjustment.refine_principal_point", "0", "--BundleAdjustment.refine_extra_params", "0",
+                "--BundleAdjustment.max_num_iterations", "200"}}));
+      fs::remove_all(ws / "sparse" / "txt", ec);
+      fs::create_directories(ws / "sparse" / "txt", ec);
+      FR_RETURN_IF_ERROR(
+          run("model_converter_rig", {"model_converter",
+                                      {"--input_path", (ws / "sparse" / "rig_ba").string(), "--output_path",
+                                       (ws / "sparse" / "txt").string(), "--output_type", "TXT"}}));
+      FR_ASSIGN_OR_RETURN(sm, ReadSparseModel(ws / "sparse" / "txt"));
+      out.rig_bundle_adjusted = static_cast<int>(cams.size());
+    } else {
+      Log()->warn("calibrate: fewer than 3 bodies registered in every placement; no rig bundle adjustment");
+    }
+  }
 
   // Registered images per body and placement.
   std::map<int, std::map<int, const SparseImage*>> reg;  // body index -> placement -> image

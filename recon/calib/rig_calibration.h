@@ -13,7 +13,9 @@
 //      intrinsics held), `colmap bundle_adjuster` (poses and points; focal lengths only with
 //      `refine_intrinsics`), `colmap model_converter`. With several placements (each body's
 //      photos share one COLMAP camera), each placement's rig is aligned rigidly onto the fullest
-//      placement's and each body's pose is the mean over its placements.
+//      placement's and each body's pose is the mean over its placements; before that, with
+//      `rig_bundle_adjustment`, `colmap rig_bundle_adjuster` refines all placements as one rig
+//      (the bodies registered in every placement; intrinsics held).
 //      KNOWN LIMIT (issue #15 part 1): the target photos do not fix a body's focal length against its
 //      distance (the sphere's depth is small against 1 m through 85 mm and 50 mm lenses), so the
 //      intrinsics are held, and their error sets the centres'. Measured on the sim rig (seed 1501, one
@@ -75,6 +77,10 @@ struct CalibrateOptions {
   // stay at the design's). Off by default: measured worse than the lenses' marked focal lengths (see
   // the known limit above).
   bool refine_intrinsics = false;
+  // With several target placements, bundle-adjust them as one rig (`colmap rig_bundle_adjuster`:
+  // every placement's photos share the bodies' poses relative to each other) before the per-body
+  // mean pose of step 3.
+  bool rig_bundle_adjustment = true;
   // Each body's intrinsics (fx fy cx cy k1 k2 p1 p2 of RigCamera, at its width x height), by serial,
   // from its own calibration (recon/calib/intrinsics.h): held in every step instead of the lens's
   // marked focal length, a centred principal point and no distortion. Bodies not in it keep the
@@ -120,6 +126,7 @@ struct RigCalibration {
   double target_fit_rms_mm = 0;      // of the points about the fitted sphere
   double nominal_scale_ratio = 0;    // target scale / design scale (1 = the design's size)
   std::vector<std::string> moved;    // positions found moved since the previous calibration
+  int rig_bundle_adjusted = 0;       // bodies in the rig bundle adjustment (0: not run)
   std::map<std::string, double> step_seconds;
   double seconds = 0;
 

@@ -77,6 +77,7 @@ Result<SparseModel> ReadSparseModel(const fs::path& dir) {
     ls >> im.id >> qw >> qx >> qy >> qz >> tx >> ty >> tz >> cam_id >> im.name;
     if (!ls || !cams.count(cam_id)) return corrupt("images.txt", no, "bad image line");
     im.camera = cams[cam_id];
+    im.camera_id = cam_id;
     im.camera.R = Eigen::Quaterniond(qw, qx, qy, qz).normalized().toRotationMatrix();
     im.camera.t = {tx, ty, tz};
     std::string pts;

@@ -22,6 +22,7 @@ namespace facerig::recon {
 
 struct SparseImage {
   int id = 0;
+  int camera_id = 0;  // its COLMAP camera
   std::string name;
   RigCamera camera;  // intrinsics of its COLMAP camera, cam_from_world pose; index/name/serial unset
   std::vector<Eigen::Vector2d> points2d;

@@ -11,12 +11,14 @@
 //   mesh against the base truth (CompareToTruth). One line per capture, and counters: captures whose
 //   scan / TU mesh is within the bars, the median and worst TU face mean, seconds per capture.
 //   build/recon/session/capture_accuracy_bench --benchmark_filter=/8   (about 4 min a capture on 2 cores)
+//   FACERIG_BENCH_SEEDS=621,622,623 FACERIG_BENCH_EXPRESSIONS=neutral ... --benchmark_filter=/4   (a part)
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include "common/protocol/expression_protocol.h"
@@ -45,13 +47,37 @@ void BM_PhotosToTuMeshes(benchmark::State& state) {
     state.SkipWithError(defs.error().ToString().c_str());
     return;
   }
-  const std::vector<std::string> expressions = {"neutral", "smile", "mouth_stretch", "brow_raiser"};
+  // FACERIG_BENCH_SEEDS / FACERIG_BENCH_EXPRESSIONS (comma lists) run a part of the set, e.g. the
+  // neutrals only at 1/4 (an expression needs its subject's neutral, which runs first).
+  auto list = [](const char* env, std::vector<std::string> all) {
+    const char* v = std::getenv(env);
+    if (!v || !*v) return all;
+    std::vector<std::string> out;
+    std::string cur;
+    for (const char* p = v;; ++p) {
+      if (*p == ',' || *p == 0) {
+        if (!cur.empty()) out.push_back(cur);
+        cur.clear();
+        if (*p == 0) break;
+      } else {
+        cur += *p;
+      }
+    }
+    return out;
+  };
+  std::vector<std::string> expressions =
+      list("FACERIG_BENCH_EXPRESSIONS", {"neutral", "smile", "mouth_stretch", "brow_raiser"});
+  if (std::find(expressions.begin(), expressions.end(), "neutral") == expressions.end()) {
+    expressions.insert(expressions.begin(), "neutral");
+  }
+  std::vector<uint64_t> seeds;
+  for (const auto& s : list("FACERIG_BENCH_SEEDS", {"621", "622", "623"})) seeds.push_back(std::stoull(s));
   const TruthBars bars;
   for (auto _ : state) {
     int captures = 0, scans_within = 0, tu_within = 0;
     std::vector<double> means;
     double seconds = 0;
-    for (uint64_t seed : {621, 622, 623}) {
+    for (uint64_t seed : seeds) {
       Mesh neutral_tu;
       for (const auto& name : expressions) {
         const auto t0 = std::chrono::steady_clock::now();
