@@ -153,6 +153,9 @@ int main(int argc, char** argv) {
                   "since the last calibration is named")
       ->capture_default_str();
   cac->add_option("--moved-deg", ca.options.moved_deg, "... or a turn of this (deg)")->capture_default_str();
+  cac->add_flag("!--no-rig-bundle-adjustment", ca.options.rig_bundle_adjustment,
+                "with several target placements, average each body's per-placement poses instead of bundle-adjusting "
+                "the placements as one rig (colmap rig_bundle_adjuster)");
   cac->add_flag("--refine-intrinsics", ca.options.refine_intrinsics,
                 "refine each body's focal length (measured worse than the lenses' marked ones; see README)");
   cac->add_option("--max-focal-deviation", ca.options.max_focal_deviation,

@@ -23,7 +23,9 @@
 //      with the lenses' marked focal lengths, 3.2 / 9.4 mm with board intrinsics (focal length + k1,
 //      the board's surface fitted), 1.8 / 9.6 mm with the true intrinsics; at 1/4, 3.5 / 13.7 mm with
 //      the marked ones, 0.43 / 1.11 mm with board intrinsics (full model, the board's surface fitted;
-//      rotations 0.041 / 0.15 deg), 0.31 / 0.90 mm with the true ones (0.019 / 0.058 deg).
+//      rotations 0.041 / 0.15 deg), 0.31 / 0.90 mm with the true ones (0.019 / 0.058 deg). Three
+//      placements at 1/16 with board intrinsics: 2.15 / 6.81 mm, 0.064 / 0.215 deg as one rig,
+//      2.38 / 7.04 mm, 0.091 / 0.275 deg with the per-placement poses averaged.
 //      Refining focal length here made it worse (1 placement: 22 mm median; 3 placements 40 mm
 //      apart: 8.2 mm median), as did principal point and distortion (k2 of -560).
 //   4. The gauge. COLMAP's frame and unit are arbitrary. The rig frame comes from the nominal design:
