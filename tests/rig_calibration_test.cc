@@ -336,6 +336,39 @@ TEST(RigCalibration, NamesTheCamerasMovedSinceTheLastCalibration) {
   EXPECT_EQ(cal1->moved, (std::vector<std::string>{"F07", "S12"})) << report;
 }
 
+// Two target placements photographed by the front bodies (F00-F14), bundle-adjusted as one rig
+// (colmap rig_bundle_adjuster): every body is in the rig, and its pose is the same in both placements
+// (each placement's rig rigidly onto the other's leaves no spread, where averaging independent
+// per-placement poses leaves their disagreement); reprojection within the bar.
+TEST(RigCalibration, PlacementsAreBundleAdjustedAsOneRig) {
+  const First& f = FirstCalibration();
+  ASSERT_TRUE(f.intrinsics.ok()) << f.intrinsics.error().ToString();
+  auto front = [](const std::string& name) {
+    return name.size() == 3 && name[0] == 'F' && std::stoi(name.substr(1)) < 15;
+  };
+  std::vector<TargetPhoto> photos, more;
+  for (const auto& c : f.truth) {
+    if (front(c.name)) photos.push_back({c.name, c.serial, f.root / "photos0" / "p0" / ImageName(c), 0});
+  }
+  Photograph(f.rig, 1501, {2}, {}, f.root / "photos_front", &more);
+  for (const auto& p : more) {
+    if (front(p.position)) photos.push_back(p);
+  }
+  ASSERT_EQ(photos.size(), 30u);
+  CalibrateOptions o;
+  o.intrinsics = f.intrinsics->BySerial();
+  auto cal = CalibrateRig(f.rig, photos, f.root / "cal_front_rig", o);
+  ASSERT_TRUE(cal.ok()) << cal.error().ToString();
+  std::fprintf(stderr,
+               "front bodies, 2 placements as one rig: %zu registered, %d in the rig, reproj %.3f px, spread %.4f mm\n",
+               cal->cameras.size(), cal->rig_bundle_adjusted, cal->median_reproj_px, cal->placement_spread_mm);
+  EXPECT_EQ(cal->cameras.size(), 15u);
+  EXPECT_EQ(cal->rig_bundle_adjusted, 15);
+  EXPECT_EQ(cal->placements, 2);
+  EXPECT_LE(cal->median_reproj_px, 0.5);
+  for (const auto& c : cal->cameras) EXPECT_LT(c.placement_spread_mm, 0.01) << c.camera.name;
+}
+
 // A measurement, not a check: the two intrinsic models on the same board photos (focal error,
 // principal point error, and the model's error over the central half of each image against the truth;
 // SHOTS=n for n shots per body, RIG=1 also calibrates the rig with the focal-k1 intrinsics). Run with
