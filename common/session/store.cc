@@ -186,6 +186,13 @@ CREATE TABLE raw_scans(
   recon_version TEXT NOT NULL DEFAULT '',
   UNIQUE (capture_id, sha256));
 )sql"},
+      // What decides that a camera moved (recon/calib/camera_check.h): how far its photos moved against
+      // the previous calibration, and the motion that names it (px at the photos' scale; -1: not checked).
+      // moved_mm / moved_deg hold the refitted pose change, which can be poorly determined.
+      {8, R"sql(
+ALTER TABLE camera_geometry ADD COLUMN moved_image_px REAL NOT NULL DEFAULT -1;
+ALTER TABLE camera_geometry ADD COLUMN moved_threshold_px REAL NOT NULL DEFAULT -1;
+)sql"},
   };
   return m;
 }
@@ -782,13 +789,16 @@ Result<int64_t> Store::SaveRigCalibration(const RigCalibrationRow& c, const std:
   st.Bind(10, c.intrinsics_id);
   FR_RETURN_IF_ERROR(st.Run());
   int64_t id = db_.LastInsertId();
-  FR_ASSIGN_OR_RETURN(Statement g, db_.Prepare(
-      "INSERT INTO camera_geometry(calibration_id, serial, position, reproj_px, observations, center_x, center_y, "
-      "center_z, moved_mm, moved_deg) VALUES (?,?,?,?,?,?,?,?,?,?)"));
+  FR_ASSIGN_OR_RETURN(
+      Statement g,
+      db_.Prepare(
+          "INSERT INTO camera_geometry(calibration_id, serial, position, reproj_px, observations, center_x, center_y, "
+          "center_z, moved_mm, moved_deg, moved_image_px, moved_threshold_px) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)"));
   for (const auto& r : cams) {
     g.Reset();
     g.Bind(1, id).Bind(2, r.serial).Bind(3, r.position).Bind(4, r.reproj_px).Bind(5, r.observations);
     g.Bind(6, r.center_mm[0]).Bind(7, r.center_mm[1]).Bind(8, r.center_mm[2]).Bind(9, r.moved_mm).Bind(10, r.moved_deg);
+    g.Bind(11, r.moved_image_px).Bind(12, r.moved_threshold_px);
     FR_RETURN_IF_ERROR(g.Run());
   }
   FR_RETURN_IF_ERROR(tx.Commit());

@@ -154,7 +154,9 @@ struct CameraGeometryRow {
   double reproj_px = 0;           // median reprojection error, px at the photos' scale
   int64_t observations = 0;
   double center_mm[3] = {0, 0, 0};
-  double moved_mm = -1, moved_deg = -1;  // against the previous calibration (-1: none)
+  double moved_mm = -1, moved_deg = -1;  // refitted pose change against the previous calibration (-1: none)
+  double moved_image_px = -1;            // how far its photos moved against the previous calibration (-1: none)
+  double moved_threshold_px = -1;        // the motion that names it moved
 };
 
 // One intrinsic calibration of the bodies (recon calibrate-intrinsics) from a run of board shots.

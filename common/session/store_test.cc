@@ -4,6 +4,8 @@
 
 #include <filesystem>
 
+#include "common/db/sqlite.h"
+
 namespace facerig::session {
 namespace {
 namespace fs = std::filesystem;
@@ -259,6 +261,49 @@ TEST(Store, RawScansOnePerCaptureAndContent) {
   orphan.capture_id = *cap + 100;
   orphan.sha256 = "cc";
   EXPECT_FALSE(s->RecordRawScan(orphan).ok());
+}
+
+// A rig calibration and its cameras, with what decided that a camera moved.
+TEST(Store, RigCalibrationKeepsEachCamerasMovement) {
+  auto s = Fresh("rig_calib");
+  CaptureRow c;
+  c.kind = "calibration";
+  c.trigger_id = "T1";
+  c.wall_time = "2026-12-22T10:00:00Z";
+  c.folder = "/tmp/T1";
+  auto cap = s->CreateCapture(c, {});
+  ASSERT_TRUE(cap.ok()) << cap.error().ToString();
+  RigCalibrationRow row;
+  row.first_capture_id = row.last_capture_id = *cap;
+  row.folder = "/tmp/T1/geometry";
+  row.cameras = 1;
+  row.median_reproj_px = 0.17;
+  row.scale_source = "target";
+  row.moved = "F07";
+  CameraGeometryRow g;
+  g.serial = "SN7";
+  g.position = "F07";
+  g.reproj_px = 0.15;
+  g.observations = 900;
+  g.moved_mm = 2.5;
+  g.moved_deg = 0.05;
+  g.moved_image_px = 4.12;
+  g.moved_threshold_px = 2.26;
+  auto id = s->SaveRigCalibration(row, {g});
+  ASSERT_TRUE(id.ok()) << id.error().ToString();
+  s.reset();
+  auto db = Database::Open(fs::path(FACERIG_BINARY_DIR) / "test-tmp/store/rig_calib.sqlite");
+  ASSERT_TRUE(db.ok()) << db.error().ToString();
+  auto st = db->Prepare(
+      "SELECT position, moved_mm, moved_image_px, moved_threshold_px FROM camera_geometry WHERE calibration_id = ?");
+  ASSERT_TRUE(st.ok()) << st.error().ToString();
+  st->Bind(1, *id);
+  auto step = st->Step();
+  ASSERT_TRUE(step.ok() && *step);
+  EXPECT_EQ(st->ColumnText(0), "F07");
+  EXPECT_DOUBLE_EQ(st->ColumnDouble(1), 2.5);
+  EXPECT_DOUBLE_EQ(st->ColumnDouble(2), 4.12);
+  EXPECT_DOUBLE_EQ(st->ColumnDouble(3), 2.26);
 }
 
 TEST(Store, CalibrationsNewestWins) {

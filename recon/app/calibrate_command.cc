@@ -211,6 +211,8 @@ Status RunCalibrate(const CalibrateArgs& a) {
     for (int k = 0; k < 3; ++k) g.center_mm[k] = ctr(k);
     g.moved_mm = c.moved_mm;
     g.moved_deg = c.moved_deg;
+    g.moved_image_px = c.moved_motion_px;
+    g.moved_threshold_px = c.moved_threshold_px;
     geo.push_back(g);
   }
   FR_ASSIGN_OR_RETURN(int64_t id, store->SaveRigCalibration(row, geo));
