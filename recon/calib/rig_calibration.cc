@@ -424,22 +424,27 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
       json config = json::array({{{"ref_camera_id", cams[0]["camera_id"]}, {"cameras", cams}}});
       FR_RETURN_IF_ERROR(AtomicWriteFile(ws / "sparse" / "rig_config.json", config.dump(1) + "\n"));
       fs::create_directories(ws / "sparse" / "rig_ba", ec);
-      FR_RETURN_IF_ERROR(
+      Status rba =
           run("rig_bundle_adjuster",
               {"rig_bundle_adjuster",
                {"--input_path", (ws / "sparse" / "ba").string(), "--output_path", (ws / "sparse" / "rig_ba").string(),
                 "--rig_config_path", (ws / "sparse" / "rig_config.json").string(), "--estimate_rig_relative_poses", "1",
                 "--RigBundleAdjustment.refine_relative_poses", "1", "--BundleAdjustment.refine_focal_length", "0",
                 "--BundleAdjustment.refine_principal_point", "0", "--BundleAdjustment.refine_extra_params", "0",
-                "--BundleAdjustment.max_num_iterations", "200"}}));
-      fs::remove_all(ws / "sparse" / "txt", ec);
-      fs::create_directories(ws / "sparse" / "txt", ec);
-      FR_RETURN_IF_ERROR(
-          run("model_converter_rig", {"model_converter",
-                                      {"--input_path", (ws / "sparse" / "rig_ba").string(), "--output_path",
-                                       (ws / "sparse" / "txt").string(), "--output_type", "TXT"}}));
-      FR_ASSIGN_OR_RETURN(sm, ReadSparseModel(ws / "sparse" / "txt"));
-      out.rig_bundle_adjusted = static_cast<int>(cams.size());
+                "--BundleAdjustment.max_num_iterations", "200"}});
+      if (rba.ok()) {
+        fs::remove_all(ws / "sparse" / "txt", ec);
+        fs::create_directories(ws / "sparse" / "txt", ec);
+        FR_RETURN_IF_ERROR(
+            run("model_converter_rig", {"model_converter",
+                                        {"--input_path", (ws / "sparse" / "rig_ba").string(), "--output_path",
+                                         (ws / "sparse" / "txt").string(), "--output_type", "TXT"}}));
+        FR_ASSIGN_OR_RETURN(sm, ReadSparseModel(ws / "sparse" / "txt"));
+        out.rig_bundle_adjusted = static_cast<int>(cams.size());
+      } else {
+        // The placements' own poses are still good: averaged below, as with --no-rig-bundle-adjustment.
+        Log()->warn("calibrate: {}; each body's per-placement poses are averaged instead", rba.error().ToString());
+      }
     } else {
       Log()->warn("calibrate: fewer than 3 bodies registered in every placement; no rig bundle adjustment");
     }

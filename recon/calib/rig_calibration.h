@@ -15,7 +15,8 @@
 //      photos share one COLMAP camera), each placement's rig is aligned rigidly onto the fullest
 //      placement's and each body's pose is the mean over its placements; before that, with
 //      `rig_bundle_adjustment`, `colmap rig_bundle_adjuster` refines all placements as one rig
-//      (the bodies registered in every placement; intrinsics held).
+//      (the bodies registered in every placement; intrinsics held; if it fails, a warning naming
+//      its log, and the per-placement poses are averaged).
 //      KNOWN LIMIT (issue #15 part 1): the target photos do not fix a body's focal length against its
 //      distance (the sphere's depth is small against 1 m through 85 mm and 50 mm lenses), so the
 //      intrinsics are held, and their error sets the centres'. Measured on the sim rig (seed 1501, one
