@@ -19,6 +19,16 @@ std::unique_ptr<Store> Fresh(const std::string& name) {
   return std::move(s).value();
 }
 
+// A capture row of `kind` ("subject" | "calibration") fired by `trigger`.
+CaptureRow Capture(const std::string& kind, const std::string& trigger) {
+  CaptureRow c;
+  c.kind = kind;
+  c.trigger_id = trigger;
+  c.wall_time = "2026-12-21T10:00:00Z";
+  c.folder = "/tmp/" + trigger;
+  return c;
+}
+
 TEST(Store, SubjectsNeedSafeIdsAndConsent) {
   auto s = Fresh("subjects");
   SubjectInfo a;
@@ -204,12 +214,7 @@ TEST(Store, TargetAndBoardRunsAndIntrinsicCalibrations) {
 
 TEST(Store, RawScansOnePerCaptureAndContent) {
   auto s = Fresh("raw_scans");
-  CaptureRow c;
-  c.kind = "subject";
-  c.trigger_id = "T9";
-  c.wall_time = "2026-12-21T10:00:00Z";
-  c.folder = "/tmp/T9";
-  auto cap = s->CreateCapture(c, {});
+  auto cap = s->CreateCapture(Capture("subject", "T9"), {});
   ASSERT_TRUE(cap.ok()) << cap.error().ToString();
   EXPECT_TRUE(s->RawScansOf(*cap)->empty());
   RawScanRow r;
@@ -266,12 +271,7 @@ TEST(Store, RawScansOnePerCaptureAndContent) {
 // A rig calibration and its cameras, with what decided that a camera moved.
 TEST(Store, RigCalibrationKeepsEachCamerasMovement) {
   auto s = Fresh("rig_calib");
-  CaptureRow c;
-  c.kind = "calibration";
-  c.trigger_id = "T1";
-  c.wall_time = "2026-12-22T10:00:00Z";
-  c.folder = "/tmp/T1";
-  auto cap = s->CreateCapture(c, {});
+  auto cap = s->CreateCapture(Capture("calibration", "T1"), {});
   ASSERT_TRUE(cap.ok()) << cap.error().ToString();
   RigCalibrationRow row;
   row.first_capture_id = row.last_capture_id = *cap;
