@@ -210,8 +210,14 @@ Eigen::Matrix3d MeanRotation(const std::vector<Eigen::Matrix3d>& Rs) {
   return R;
 }
 
+// A body's folder in the workspace's images/ ("<position>_<serial>"): its COLMAP camera's image prefix.
+std::string BodyFolder(const RigCamera& d) {
+  const std::string n = ImageName(d);
+  return n.substr(0, n.size() - 4);
+}
+
 std::string PlacementImageName(const RigCamera& d, int placement) {
-  return fmt::format("{}/p{}.jpg", ImageName(d).substr(0, ImageName(d).size() - 4), placement);
+  return fmt::format("{}/p{}.jpg", BodyFolder(d), placement);
 }
 
 // Sets the COLMAP camera of every image whose body has its own intrinsics (scaled to the image's
@@ -410,8 +416,7 @@ Result<RigCalibration> CalibrateRig(const RigSpec& rig, const std::vector<Target
     for (const auto& im : sm.images) {
       auto it = shot_of.find(im.name);
       if (it == shot_of.end()) continue;
-      const std::string prefix =
-          ImageName(*it->second.design).substr(0, ImageName(*it->second.design).size() - 4) + "/";
+      const std::string prefix = BodyFolder(*it->second.design) + "/";
       body[prefix].first = im.camera_id;
       body[prefix].second.insert(it->second.placement);
     }

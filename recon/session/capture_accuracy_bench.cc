@@ -22,6 +22,7 @@
 #include <filesystem>
 
 #include "common/protocol/expression_protocol.h"
+#include "common/session/store.h"
 #include "recon/detect/face_landmarker.h"
 #include "recon/eval/scan_error.h"
 #include "recon/eval/truth_error.h"
@@ -51,19 +52,7 @@ void BM_PhotosToTuMeshes(benchmark::State& state) {
   // neutrals only at 1/4 (an expression needs its subject's neutral, which runs first).
   auto list = [](const char* env, std::vector<std::string> all) {
     const char* v = std::getenv(env);
-    if (!v || !*v) return all;
-    std::vector<std::string> out;
-    std::string cur;
-    for (const char* p = v;; ++p) {
-      if (*p == ',' || *p == 0) {
-        if (!cur.empty()) out.push_back(cur);
-        cur.clear();
-        if (*p == 0) break;
-      } else {
-        cur += *p;
-      }
-    }
-    return out;
+    return v && *v ? session::SplitFlags(v) : all;
   };
   std::vector<std::string> expressions =
       list("FACERIG_BENCH_EXPRESSIONS", {"neutral", "smile", "mouth_stretch", "brow_raiser"});
