@@ -30,7 +30,8 @@ Eigen::MatrixXd VertexNormals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F
   return N;
 }
 
-DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels) {
+DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels,
+                    ModelVertexRule rule) {
   // Compact the used vertices and UVs.
   std::unordered_map<int, int> vmap, tmap;
   std::vector<Eigen::Vector3d> P;
@@ -50,6 +51,7 @@ DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std
     F.push_back(a);
     FT.push_back(b);
   }
+  const size_t model_n = P.size();  // the model's own vertices come first and keep their ids
   for (int l = 0; l < levels; ++l) {
     // Loop's rules on the position mesh (UVs are split at midpoints): edge points 3/8 (a + b) +
     // 1/8 (c + d) inside, 1/2 (a + b) on the boundary; old vertices (1 - k beta) v + beta sum(ring)
@@ -88,6 +90,24 @@ DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std
         const int k = valence[v];
         const double beta = k == 3 ? 3.0 / 16.0 : 3.0 / (8.0 * k);
         moved[v] = (1 - k * beta) * P[v] + beta * ring_sum[v];
+      }
+    }
+    // The model's own vertices move along their normal only. Loop's vertex rule also slides a vertex
+    // along the skin towards the centroid of its ring, by 0.35 mm rms on the ICT face (its triangles
+    // are irregular, 2-5 mm): that would put the true TU position where no anatomy, scan or landmark
+    // puts it, an offset of the smoothing scheme, not of the face. The surface is unchanged to first
+    // order (the vertex stays on the smooth surface's height at its own place).
+    if (rule == ModelVertexRule::kAlongNormal) {
+      std::vector<Eigen::Vector3d> normal(model_n, Eigen::Vector3d::Zero());
+      for (const auto& t : F) {
+        const Eigen::Vector3d a = (P[t[1]] - P[t[0]]).cross(P[t[2]] - P[t[0]]);
+        for (int k = 0; k < 3; ++k)
+          if (static_cast<size_t>(t[k]) < model_n) normal[t[k]] += a;
+      }
+      for (size_t v = 0; v < model_n; ++v) {
+        if (normal[v].squaredNorm() == 0) continue;
+        const Eigen::Vector3d nv = normal[v].normalized();
+        moved[v] = P[v] + (moved[v] - P[v]).dot(nv) * nv;
       }
     }
     std::unordered_map<uint64_t, int> pe, te;

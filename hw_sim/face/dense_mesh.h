@@ -4,8 +4,10 @@
 // along the smooth vertex normal by the ground-truth displacement:
 //   X_dense = X_sub + d(uv) * n_sub,   d = DetailField::TotalMm   (mm)
 // Each position vertex uses one canonical UV (its first corner's) for d, so seams do not crack.
-// Loop moves the model's own vertices slightly (towards the smooth surface); `base.row(from_model[v])`
-// is where ICT vertex v ends up, i.e. the true TU-mesh position on the skin (Scene3d::base_mm).
+// Loop moves the model's own vertices slightly towards the smooth surface, along their normal only
+// (Loop's vertex rule would also slide them along the skin, by 0.35 mm rms on the ICT face: an offset
+// of the scheme on irregular triangles, not of the face); `base.row(from_model[v])` is where ICT
+// vertex v ends up, i.e. the true TU-mesh position on the skin (Scene3d::base_mm).
 // Vertex counts: level 3 ~0.7 M, level 4 ~2.9 M (the full setting, >= 1 M).
 #pragma once
 
@@ -31,8 +33,15 @@ struct DenseMesh {
   std::vector<int> from_model; // model vertex id -> position id (-1 if not in the subdivided part)
 };
 
+// How the model's own vertices move at each level.
+enum class ModelVertexRule {
+  kAlongNormal,  // Loop's vertex rule, its component along the vertex normal only (the default; see above)
+  kLoop,         // Loop's vertex rule as is (for comparison in tests)
+};
+
 // Subdivides the triangles `tris` of (V, model UVs) `levels` times (no displacement).
-DenseMesh Subdivide(const IctModel& model, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels);
+DenseMesh Subdivide(const IctModel& model, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels,
+                    ModelVertexRule rule = ModelVertexRule::kAlongNormal);
 
 // Displaces `mesh` (from Subdivide) by `field` for expression `weights`, recomputing normals.
 void Displace(DenseMesh* mesh, const DetailField& field, const std::map<std::string, double>& weights);

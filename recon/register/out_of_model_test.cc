@@ -20,8 +20,11 @@
 
 #include "recon/eval/truth_error.h"
 #include "recon/register/register.h"
+#include "recon/geom/subdivide.h"
 #include "recon/scan/degrade.h"
 #include "recon/testing/sim_scan.h"
+#include "hw_sim/face/anatomy.h"
+#include "hw_sim/face/dense_mesh.h"
 
 namespace facerig::recon {
 namespace {
@@ -185,6 +188,235 @@ TEST(OutOfModel, DegradedScansLikeRealOnes) {
       "issue #13's degraded-scan bar (face mean within +0.1 mm of the clean scan's): %d of 5 within; worst "
       "change %+.3f mm\n",
       within, worst_gap);
+}
+
+
+// Development only (FACERIG_OOM_DEV_SEEDS, never the test's seeds): where the TU error of an
+// exact-landmark registration lies. In the subject's unposed frame e = TU - truth is split along the
+// truth's normal and the skin; T = the tangential part of the simulator's out-of-model field D
+// (anatomy.h) relative to the subject's own surface, the part no geometry shows. If e_t ~ -T the
+// registration found the geometric correspondence and the rest is the simulator's tangential field.
+TEST(OutOfModel, DISABLED_WhereTheErrorLies) {
+  const char* env = std::getenv("FACERIG_OOM_DEV_SEEDS");
+  const uint64_t first = env ? std::strtoull(env, nullptr, 10) : 401;
+  RegisterOptions o;
+  o.landmark_source = LandmarkSource::kAnnotated;
+  const auto& w = testing::World();
+  const sim::RestFrame rest = sim::MakeRestFrame(w.model);
+  if (std::getenv("FACERIG_OOM_DEV_RAYS")) o.nicp.normal_rays = true;
+  if (const char* ls = std::getenv("FACERIG_OOM_DEV_LSIGMA")) o.model.landmark_sigma_mm = std::atof(ls);
+  if (const char* ds = std::getenv("FACERIG_OOM_DEV_DSIGMA")) o.model.data_sigma_mm = o.model.robust_scale_mm = std::atof(ds);
+  const char* count_env = std::getenv("FACERIG_OOM_DEV_COUNT");
+  const uint64_t count = count_env ? std::strtoull(count_env, nullptr, 10) : 3;
+  for (uint64_t seed = first; seed < first + count; ++seed) {
+    auto n = testing::MakeSimScan(seed, "neutral", 2);
+    SurfaceIndex ni(n.scan.V, n.scan.F);
+    auto rn = RegisterScan(Tmpl(), ni, n.landmarks_mm, o);
+    ASSERT_TRUE(rn.ok());
+    if (std::getenv("FACERIG_OOM_DEV_NICP")) {
+      // NICP alone from better starts: the truth itself, and the subject's true mode combination.
+      const Eigen::MatrixXd U0 = testing::SubjectShapeMm(seed, {}, 2);
+      std::vector<int> fv;
+      for (int v = 0; v < Tmpl().num_vertices(); ++v)
+        if (Tmpl().InFace(v)) fv.push_back(v);
+      Eigen::MatrixXd A(fv.size(), 3), B(fv.size(), 3);
+      for (size_t k = 0; k < fv.size(); ++k) {
+        A.row(k) = U0.row(fv[k]);
+        B.row(k) = n.base_mm.row(fv[k]);
+      }
+      const Similarity to_scan = FitSimilarity(A, B, {}, false);
+      const sim::Subject subj = sim::MakeSubject(seed, static_cast<int>(w.model.identity.size()));
+      Eigen::MatrixXd Mt = w.model.neutral.topRows(Tmpl().num_vertices()).cast<double>();
+      for (size_t j = 0; j < w.model.identity.size() && j < static_cast<size_t>(subj.identity.size()); ++j)
+        Mt += subj.identity[j] * w.model.identity[j].topRows(Tmpl().num_vertices()).cast<double>();
+      Mt *= 10.0;
+      {
+        // Where Loop subdivision (hw_sim's dense skin, 2 levels) moves the control vertices of the
+        // subject's mode combination: the simulator's true TU vertex is that moved position.
+        const Eigen::SparseMatrix<double> P = LoopVertexOperator(Tmpl().mesh.F, Tmpl().num_vertices(), 2);
+        const Eigen::MatrixXd L = P * Mt;
+        const Eigen::MatrixXd NL = sim::VertexNormals(L, Tmpl().mesh.F);
+        double dn = 0, dt = 0, dm = 0;
+        for (int v : fv) {
+          const Eigen::Vector3d d = (L.row(v) - Mt.row(v)).transpose(), nn = NL.row(v).transpose().normalized();
+          dn += d.dot(nn) * d.dot(nn);
+          dt += (d - d.dot(nn) * nn).squaredNorm();
+          dm += (d - d.dot(nn) * nn).norm();
+        }
+        std::printf("seed %d Loop's move of the control vertices: rms normal %.3f, tangential %.3f (mean %.3f)\n",
+                    static_cast<int>(seed), std::sqrt(dn / fv.size()), std::sqrt(dt / fv.size()), dm / fv.size());
+      }
+      {
+        // The other convention: the true TU vertex where the control vertex's normal meets the skin
+        // (dense base: out-of-model field included, detail not).
+        const Eigen::MatrixXd Mp = to_scan.Apply(Mt);
+        const Eigen::MatrixXd NM = sim::VertexNormals(Mp, Tmpl().mesh.F);
+        const SurfaceIndex skin(n.dense.base, n.dense.triangles);
+        Eigen::MatrixXd alt = n.base_mm;
+        int hit = 0;
+        for (int v : fv) {
+          SurfacePoint sp = skin.RayBothWays(Mp.row(v).transpose(), NM.row(v).transpose().normalized(), 8.0);
+          if (sp.found) {
+            alt.row(v) = sp.point.transpose();
+            ++hit;
+          }
+        }
+        double d_alt = 0, e_tu = 0, e_model = 0;
+        for (int v : fv) {
+          d_alt += (alt.row(v) - n.base_mm.row(v)).norm();
+          e_tu += (rn->tu.V.row(v) - alt.row(v)).norm();
+          e_model += (rn->model.V.row(v) - alt.row(v)).norm();
+        }
+        const double m = static_cast<double>(fv.size());
+        std::printf("seed %d normal-ray truth (%d of %zu hit): %.3f from the Loop truth; TU %.3f from it (model %.3f)\n",
+                    static_cast<int>(seed), hit, fv.size(), d_alt / m, e_tu / m, e_model / m);
+      }
+      for (const char* from : {"truth", "true c", "model stage"}) {
+        const std::string f = from;
+        const Eigen::MatrixXd V0 = f == "truth" ? n.base_mm : f == "true c" ? to_scan.Apply(Mt) : rn->model.V;
+        NicpInput in;
+        in.V = &V0;
+        in.F = &Tmpl().mesh.F;
+        in.scan = &ni;
+        in.vertex_weight.resize(Tmpl().num_vertices());
+        for (int i = 0; i < Tmpl().num_vertices(); ++i) in.vertex_weight[i] = Tmpl().InFace(i) ? 1.0 : 0.5;
+        in.landmark_targets.resize(68, 3);
+        in.landmark_weights.resize(68);
+        for (int l = 0; l < 68; ++l) {
+          in.landmark_vertices.push_back(Tmpl().landmarks[l]);
+          in.landmark_targets.row(l) = n.landmarks_mm.row(l);
+          in.landmark_weights[l] = l <= 16 ? 0.2 : 1.0;
+        }
+        NicpOptions no = o.nicp;
+        no.landmark_final = no.landmark_weight;
+        if (const char* k = std::getenv("FACERIG_OOM_DEV_ANCHOR")) no.tangent_anchor = std::atof(k);
+        auto r = NonRigidIcp(in, no);
+        ASSERT_TRUE(r.ok());
+        std::printf("seed %d NICP from %s: start %.3f, end %.3f\n", static_cast<int>(seed), from,
+                    Score(V0, n).face_mean, Score(r->V, n).face_mean);
+      }
+      continue;
+    }
+    if (std::getenv("FACERIG_OOM_DEV_BRIEF")) {
+      std::printf("seed %d: model stage %.3f, TU %.3f\n", static_cast<int>(seed), Score(rn->model.V, n).face_mean,
+                  Score(rn->tu.V, n).face_mean);
+      continue;
+    }
+    const Eigen::MatrixXd U = testing::SubjectShapeMm(seed, {}, 2);
+    const Eigen::MatrixXd NU = sim::VertexNormals(U, Tmpl().mesh.F);
+    const sim::Subject subj = sim::MakeSubject(seed, static_cast<int>(w.model.identity.size()));
+    const sim::Anatomy anat = sim::MakeAnatomy(w.model, rest, subj);
+    const Eigen::MatrixXd D = sim::EvaluateBumps(anat.shape, rest.V, rest.N);
+    std::vector<int> face;
+    for (int v = 0; v < Tmpl().num_vertices(); ++v)
+      if (Tmpl().InFace(v)) face.push_back(v);
+    Eigen::MatrixXd A(face.size(), 3), B(face.size(), 3);
+    for (size_t k = 0; k < face.size(); ++k) {
+      A.row(k) = n.base_mm.row(face[k]);
+      B.row(k) = U.row(face[k]);
+    }
+    const Similarity to_u = FitSimilarity(A, B, {}, false);
+    // Estimators that move each vertex of a mode combination along its own normal onto the true
+    // surface: with the true coefficients (the geometric floor) and with the model stage's.
+    const SurfaceIndex truth_surface(U, Tmpl().mesh.F);
+    auto project = [&](const Eigen::MatrixXd& P) {
+      const Eigen::MatrixXd NP = sim::VertexNormals(P, Tmpl().mesh.F);
+      std::vector<Eigen::Vector3d> from, dir;
+      for (int v = 0; v < P.rows(); ++v) {
+        const Eigen::Vector3d nn = NP.row(v).transpose().normalized();
+        from.push_back(P.row(v).transpose() - 6.0 * nn);
+        dir.push_back(nn);
+      }
+      std::vector<SurfacePoint> hits;
+      truth_surface.Rays(from, dir, 0, 12.0, &hits);
+      Eigen::MatrixXd Q = P;
+      for (int v = 0; v < P.rows(); ++v)
+        if (hits[v].found) Q.row(v) = hits[v].point.transpose();
+      return Q;
+    };
+    Eigen::MatrixXd Mtrue = w.model.neutral.topRows(Tmpl().num_vertices()).cast<double>();
+    for (size_t j = 0; j < w.model.identity.size() && j < static_cast<size_t>(subj.identity.size()); ++j)
+      Mtrue += subj.identity[j] * w.model.identity[j].topRows(Tmpl().num_vertices()).cast<double>();
+    Mtrue *= 10.0;
+    const Eigen::MatrixXd floor_est = project(Mtrue), model_proj = project(to_u.Apply(rn->model.V));
+    for (const char* stage : {"model", "tu", "true c + normals", "model + normals"}) {
+      const std::string st = stage;
+      const Eigen::MatrixXd X = st == "tu"                 ? to_u.Apply(rn->tu.V)
+                                : st == "model"            ? to_u.Apply(rn->model.V)
+                                : st == "true c + normals" ? floor_est
+                                                           : model_proj;
+      double mean = 0, en = 0, et = 0, tt = 0, ett = 0, tr = 0, dn_rest = 0;
+      for (int v : face) {
+        const Eigen::Vector3d e = (X.row(v) - U.row(v)).transpose(), nu = NU.row(v).transpose().normalized();
+        const Eigen::Vector3d d = D.row(v).transpose();
+        const Eigen::Vector3d e_t = e - e.dot(nu) * nu, T = d - d.dot(nu) * nu;
+        const Eigen::Vector3d nr = rest.N.row(v).transpose().normalized();
+        mean += e.norm();
+        en += e.dot(nu) * e.dot(nu);
+        et += e_t.squaredNorm();
+        tt += T.squaredNorm();
+        ett += (e_t + T).squaredNorm();
+        tr += (d - d.dot(nr) * nr).squaredNorm();
+        dn_rest += (T - (d - d.dot(nr) * nr)).squaredNorm();
+      }
+      // By distance (template rest frame) to the nearest landmark vertex.
+      const double edges[] = {0, 8, 16, 24, 32, 48, 1e9};
+      double bs[6] = {0}, bt[6] = {0}, bn[6] = {0};
+      int bc[6] = {0};
+      for (int v : face) {
+        double dmin = 1e9;
+        for (int l = 0; l < 68; ++l)
+          dmin = std::min(dmin, (Tmpl().mesh.V.row(v) - Tmpl().mesh.V.row(Tmpl().landmarks[l])).norm());
+        int b = 0;
+        while (dmin >= edges[b + 1]) ++b;
+        const Eigen::Vector3d e = (X.row(v) - U.row(v)).transpose(), nu = NU.row(v).transpose().normalized();
+        bs[b] += e.norm();
+        bn[b] += e.dot(nu) * e.dot(nu);
+        bt[b] += (e - e.dot(nu) * nu).squaredNorm();
+        ++bc[b];
+      }
+      for (int b = 0; b < 6; ++b)
+        std::printf("    landmark distance %2.0f-%2.0f mm: %4d vertices, mean %.3f, rms normal %.3f tangential %.3f\n",
+                    edges[b], std::min(edges[b + 1], 99.0), bc[b], bs[b] / std::max(1, bc[b]),
+                    std::sqrt(bn[b] / std::max(1, bc[b])), std::sqrt(bt[b] / std::max(1, bc[b])));
+      {
+        // How much of e the identity modes (and a rigid motion) explain: e in their span is a
+        // coefficient error, not the out-of-model field.
+        const int K = static_cast<int>(w.model.identity.size());
+        Eigen::MatrixXd M(3 * face.size(), K + 6);
+        Eigen::VectorXd ev(3 * face.size());
+        const Eigen::Vector3d c0 = B.colwise().mean().transpose();
+        for (size_t k = 0; k < face.size(); ++k) {
+          const int v = face[k];
+          for (int j = 0; j < K; ++j)
+            M.block(3 * k, j, 3, 1) = 10.0 * w.model.identity[j].row(v).transpose().cast<double>();
+          const Eigen::Vector3d p = U.row(v).transpose() - c0;
+          M.block(3 * k, K, 3, 3) = Eigen::Matrix3d::Identity();
+          M.block(3 * k, K + 3, 3, 1) = Eigen::Vector3d(0, -p.z(), p.y());
+          M.block(3 * k, K + 4, 3, 1) = Eigen::Vector3d(p.z(), 0, -p.x());
+          M.block(3 * k, K + 5, 3, 1) = Eigen::Vector3d(-p.y(), p.x(), 0);
+          ev.segment<3>(3 * k) = (X.row(v) - U.row(v)).transpose();
+        }
+        const Eigen::VectorXd a = M.colPivHouseholderQr().solve(ev);
+        const Eigen::VectorXd r = ev - M * a;
+        const Eigen::VectorXd ar = M.rightCols(6).colPivHouseholderQr().solve(ev);
+        const Eigen::VectorXd rr = ev - M.rightCols(6) * ar;
+        double mr = 0, mrr = 0;
+        for (size_t k = 0; k < face.size(); ++k) {
+          mr += r.segment<3>(3 * k).norm();
+          mrr += rr.segment<3>(3 * k).norm();
+        }
+        std::printf("    after a rigid motion: face mean %.3f; after modes + rigid: %.3f (|coefficient error| %.2f)\n",
+                    mrr / face.size(), mr / face.size(), a.head(K).norm());
+      }
+      const double m = static_cast<double>(face.size());
+      std::printf(
+          "seed %d %s: face mean %.3f; rms normal %.3f, tangential %.3f; sim's tangential T %.3f (of it along the "
+          "rest normal's tilt %.3f, the bumps' own %.3f); |e_t + T| %.3f\n",
+          static_cast<int>(seed), stage, mean / m, std::sqrt(en / m), std::sqrt(et / m), std::sqrt(tt / m),
+          std::sqrt(dn_rest / m), std::sqrt(tr / m), std::sqrt(ett / m));
+    }
+  }
 }
 
 }  // namespace
