@@ -61,13 +61,7 @@ void FindCorrespondences(const Eigen::MatrixXd& V, const Eigen::MatrixXd& normal
   ParallelFor(
       n,
       [&](int i) {
-        SurfacePoint s;
-        if (o.normal_rays) {
-          s = scan.RayBothWays(V.row(i).transpose(), normals.row(i).transpose(), o.max_distance_mm);
-          if (s.found) s.distance = std::abs(s.distance);
-          if (s.found && normals.row(i).dot(s.normal) < cos_max) s.found = false;
-        }
-        if (!s.found) s = scan.Closest(V.row(i).transpose(), o.max_distance_mm, triangles ? (*triangles)[i] : -1);
+        SurfacePoint s = scan.Closest(V.row(i).transpose(), o.max_distance_mm, triangles ? (*triangles)[i] : -1);
         if (triangles) (*triangles)[i] = s.found ? s.triangle : -1;
         if (!s.found) {
           targets->row(i) = V.row(i);

@@ -80,10 +80,6 @@ struct NicpOptions {
   // on the face) at the last.
   double robust_scale_mm = 4.0;
   double robust_scale_final_mm = 1.0;
-  // Where a vertex's data point is: the scan's closest point, or where the vertex's own normal meets the
-  // scan (normal shooting; the closest point where the ray misses within max_distance_mm or meets a
-  // surface facing away). See NormalRayCorrespondences below.
-  bool normal_rays = false;
   double max_distance_mm = 8.0;         // correspondence rejection: distance
   double max_normal_angle_deg = 60.0;   // correspondence rejection: normal angle
   bool reject_boundary = true;          // correspondence rejection: scan boundary

@@ -191,11 +191,19 @@ TEST(OutOfModel, DegradedScansLikeRealOnes) {
 }
 
 
-// Development only (FACERIG_OOM_DEV_SEEDS, never the test's seeds): where the TU error of an
-// exact-landmark registration lies. In the subject's unposed frame e = TU - truth is split along the
-// truth's normal and the skin; T = the tangential part of the simulator's out-of-model field D
-// (anatomy.h) relative to the subject's own surface, the part no geometry shows. If e_t ~ -T the
-// registration found the geometric correspondence and the rest is the simulator's tangential field.
+// Development only (seeds FACERIG_OOM_DEV_SEEDS .. + FACERIG_OOM_DEV_COUNT, default 401..403; never
+// the test's seeds): where the TU error of an exact-landmark registration of a neutral lies.
+//   - default: in the subject's unposed frame (SubjectShapeMm: no per-take noise, so figures there are
+//     approximate) e = TU - truth is split along the truth's normal and the skin, binned by distance to
+//     the nearest landmark, and fitted by the identity modes plus a rigid motion (what a coefficient
+//     error explains); T = the tangential part of the simulator's out-of-model field D (anatomy.h)
+//     relative to the subject's own surface, the part no geometry shows (e_t ~ -T would mean the
+//     rest is that field); two estimators that move a mode combination along its normals onto the
+//     true surface (true coefficients, and the model stage's);
+//   - FACERIG_OOM_DEV_NICP: non-rigid ICP alone from the truth, from the subject's true mode
+//     combination and from the model stage; how far the smoothing moves the control vertices;
+//   - FACERIG_OOM_DEV_BRIEF: the model stage's and the TU mesh's face means only.
+// This is how the subdivision's tangential offset (hw_sim/face/dense_mesh.h) was found.
 TEST(OutOfModel, DISABLED_WhereTheErrorLies) {
   const char* env = std::getenv("FACERIG_OOM_DEV_SEEDS");
   const uint64_t first = env ? std::strtoull(env, nullptr, 10) : 401;
@@ -203,9 +211,6 @@ TEST(OutOfModel, DISABLED_WhereTheErrorLies) {
   o.landmark_source = LandmarkSource::kAnnotated;
   const auto& w = testing::World();
   const sim::RestFrame rest = sim::MakeRestFrame(w.model);
-  if (std::getenv("FACERIG_OOM_DEV_RAYS")) o.nicp.normal_rays = true;
-  if (const char* ls = std::getenv("FACERIG_OOM_DEV_LSIGMA")) o.model.landmark_sigma_mm = std::atof(ls);
-  if (const char* ds = std::getenv("FACERIG_OOM_DEV_DSIGMA")) o.model.data_sigma_mm = o.model.robust_scale_mm = std::atof(ds);
   const char* count_env = std::getenv("FACERIG_OOM_DEV_COUNT");
   const uint64_t count = count_env ? std::strtoull(count_env, nullptr, 10) : 3;
   for (uint64_t seed = first; seed < first + count; ++seed) {
@@ -289,7 +294,6 @@ TEST(OutOfModel, DISABLED_WhereTheErrorLies) {
         }
         NicpOptions no = o.nicp;
         no.landmark_final = no.landmark_weight;
-        if (const char* k = std::getenv("FACERIG_OOM_DEV_ANCHOR")) no.tangent_anchor = std::atof(k);
         auto r = NonRigidIcp(in, no);
         ASSERT_TRUE(r.ok());
         std::printf("seed %d NICP from %s: start %.3f, end %.3f\n", static_cast<int>(seed), from,
