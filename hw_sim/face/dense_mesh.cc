@@ -1,6 +1,11 @@
 #include "hw_sim/face/dense_mesh.h"
 
+#include <algorithm>
+#include <array>
+#include <limits>
 #include <unordered_map>
+#include <unordered_set>
+#include <vector>
 
 #include <Eigen/Geometry>
 
@@ -14,7 +19,103 @@ uint64_t EdgeKey(int a, int b) {
   return (static_cast<uint64_t>(a) << 32) | static_cast<uint32_t>(b);
 }
 
+// Where the line p + t n meets triangle (a, b, c): barycentrics and t, or false when it is parallel.
+bool LineTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& n, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                  const Eigen::Vector3d& c, Eigen::Vector3d* bary, double* t) {
+  const Eigen::Vector3d e1 = b - a, e2 = c - a, h = n.cross(e2);
+  const double det = e1.dot(h);
+  if (std::abs(det) < 1e-12) return false;
+  const Eigen::Vector3d s = p - a, q = s.cross(e1);
+  const double u = s.dot(h) / det, w = n.dot(q) / det;
+  *t = e2.dot(q) / det;
+  *bary = Eigen::Vector3d(1 - u - w, u, w);
+  return true;
+}
+
+// DenseMesh::model_triangle / model_bary: per model vertex, the triangle of the subdivided mesh (P, F)
+// that its control normal meets nearest to the control vertex, searched over the triangles within
+// 2^levels / 2 + 3 rings of the vertex's own subdivided position (Loop slides it by up to about one
+// control edge's length / 3, a few of the last level's edges); where no triangle is met (a boundary, a fold) the vertex's own position.
+void LocateModelVertices(const Eigen::MatrixXd& base_mm, const std::unordered_map<int, int>& vmap,
+                         const std::vector<std::array<int, 3>>& F0, const std::vector<Eigen::Vector3d>& P,
+                         const std::vector<std::array<int, 3>>& F, int levels, DenseMesh* d) {
+  const int nv = static_cast<int>(d->from_model.size());
+  d->model_triangle.assign(nv, -1);
+  d->model_bary = Eigen::MatrixXd::Zero(nv, 3);
+  // Control normals (area-weighted), compacted ids.
+  std::vector<Eigen::Vector3d> normal(vmap.size(), Eigen::Vector3d::Zero());
+  std::vector<Eigen::Vector3d> control(vmap.size());
+  for (const auto& [v, i] : vmap) control[i] = base_mm.row(v).transpose();
+  for (const auto& t : F0) {
+    const Eigen::Vector3d a = (control[t[1]] - control[t[0]]).cross(control[t[2]] - control[t[0]]);
+    for (int k = 0; k < 3; ++k) normal[t[k]] += a;
+  }
+  std::vector<std::vector<int>> incident(P.size());
+  for (size_t f = 0; f < F.size(); ++f)
+    for (int k = 0; k < 3; ++k) incident[F[f][k]].push_back(static_cast<int>(f));
+  const int rings = (1 << levels) / 2 + 3;
+  std::vector<std::pair<int, int>> ids(vmap.begin(), vmap.end());
+  ParallelFor(static_cast<int>(ids.size()), [&](int k) {
+    const auto [v, i] = ids[k];
+    // Fallback: the vertex's own subdivided position.
+    if (!incident[i].empty()) {
+      const int f = incident[i][0];
+      d->model_triangle[v] = f;
+      for (int c = 0; c < 3; ++c) d->model_bary(v, c) = F[f][c] == i ? 1.0 : 0.0;
+    }
+    if (normal[i].squaredNorm() == 0) return;
+    const Eigen::Vector3d p = control[i], n = normal[i].normalized();
+    std::vector<int> frontier{i}, tris;
+    std::unordered_set<int> seen_v{i}, seen_t;
+    for (int r = 0; r < rings && !frontier.empty(); ++r) {
+      std::vector<int> next;
+      for (int u : frontier) {
+        for (int f : incident[u]) {
+          if (!seen_t.insert(f).second) continue;
+          tris.push_back(f);
+          for (int c = 0; c < 3; ++c)
+            if (seen_v.insert(F[f][c]).second) next.push_back(F[f][c]);
+        }
+      }
+      frontier.swap(next);
+    }
+    double best = std::numeric_limits<double>::infinity(), nearest = -std::numeric_limits<double>::infinity();
+    int near_f = -1;
+    Eigen::Vector3d near_b;
+    for (int f : tris) {
+      Eigen::Vector3d b;
+      double t = 0;
+      if (!LineTriangle(p, n, P[F[f][0]], P[F[f][1]], P[F[f][2]], &b, &t)) continue;
+      if (b.minCoeff() < -1e-9) {
+        // Not met: remember the triangle the line passes closest to (a boundary: lids, lips).
+        if (std::abs(t) < 3 && b.minCoeff() > nearest) {
+          nearest = b.minCoeff();
+          near_f = f;
+          near_b = b;
+        }
+        continue;
+      }
+      if (std::abs(t) < best) {
+        best = std::abs(t);
+        d->model_triangle[v] = f;
+        d->model_bary.row(v) = b.transpose() / b.sum();
+      }
+    }
+    if (best == std::numeric_limits<double>::infinity() && near_f >= 0) {
+      near_b = near_b.cwiseMax(0.0);
+      d->model_triangle[v] = near_f;
+      d->model_bary.row(v) = near_b.transpose() / near_b.sum();
+    }
+  });
+}
+
 }  // namespace
+
+Eigen::RowVector3d DenseMesh::AtModelVertex(const Eigen::MatrixXd& P, int v) const {
+  const int f = model_triangle[v];
+  return model_bary(v, 0) * P.row(triangles(f, 0)) + model_bary(v, 1) * P.row(triangles(f, 1)) +
+         model_bary(v, 2) * P.row(triangles(f, 2));
+}
 
 Eigen::MatrixXd VertexNormals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
   Eigen::MatrixXd N = Eigen::MatrixXd::Zero(V.rows(), 3);
@@ -30,8 +131,7 @@ Eigen::MatrixXd VertexNormals(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F
   return N;
 }
 
-DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels,
-                    ModelVertexRule rule) {
+DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels) {
   // Compact the used vertices and UVs.
   std::unordered_map<int, int> vmap, tmap;
   std::vector<Eigen::Vector3d> P;
@@ -51,7 +151,7 @@ DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std
     F.push_back(a);
     FT.push_back(b);
   }
-  const size_t model_n = P.size();  // the model's own vertices come first and keep their ids
+  const std::vector<std::array<int, 3>> F0 = F;  // the control mesh (compacted ids)
   for (int l = 0; l < levels; ++l) {
     // Loop's rules on the position mesh (UVs are split at midpoints): edge points 3/8 (a + b) +
     // 1/8 (c + d) inside, 1/2 (a + b) on the boundary; old vertices (1 - k beta) v + beta sum(ring)
@@ -90,24 +190,6 @@ DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std
         const int k = valence[v];
         const double beta = k == 3 ? 3.0 / 16.0 : 3.0 / (8.0 * k);
         moved[v] = (1 - k * beta) * P[v] + beta * ring_sum[v];
-      }
-    }
-    // The model's own vertices move along their normal only. Loop's vertex rule also slides a vertex
-    // along the skin towards the centroid of its ring, by 0.35 mm rms on the ICT face (its triangles
-    // are irregular, 2-5 mm): that would put the true TU position where no anatomy, scan or landmark
-    // puts it, an offset of the smoothing scheme, not of the face. The surface is unchanged to first
-    // order (the vertex stays on the smooth surface's height at its own place).
-    if (rule == ModelVertexRule::kAlongNormal) {
-      std::vector<Eigen::Vector3d> normal(model_n, Eigen::Vector3d::Zero());
-      for (const auto& t : F) {
-        const Eigen::Vector3d a = (P[t[1]] - P[t[0]]).cross(P[t[2]] - P[t[0]]);
-        for (int k = 0; k < 3; ++k)
-          if (static_cast<size_t>(t[k]) < model_n) normal[t[k]] += a;
-      }
-      for (size_t v = 0; v < model_n; ++v) {
-        if (normal[v].squaredNorm() == 0) continue;
-        const Eigen::Vector3d nv = normal[v].normalized();
-        moved[v] = P[v] + (moved[v] - P[v]).dot(nv) * nv;
       }
     }
     std::unordered_map<uint64_t, int> pe, te;
@@ -151,6 +233,7 @@ DenseMesh Subdivide(const IctModel& m, const Eigen::MatrixXd& base_mm, const std
   DenseMesh d;
   d.from_model.assign(m.num_vertices(), -1);
   for (const auto& [v, i] : vmap) d.from_model[v] = i;
+  LocateModelVertices(base_mm, vmap, F0, P, F, levels, &d);
   d.base.resize(static_cast<int>(P.size()), 3);
   for (size_t i = 0; i < P.size(); ++i) d.base.row(static_cast<int>(i)) = P[i].transpose();
   d.uvs.resize(static_cast<int>(T.size()), 2);

@@ -4,10 +4,12 @@
 // along the smooth vertex normal by the ground-truth displacement:
 //   X_dense = X_sub + d(uv) * n_sub,   d = DetailField::TotalMm   (mm)
 // Each position vertex uses one canonical UV (its first corner's) for d, so seams do not crack.
-// Loop moves the model's own vertices slightly towards the smooth surface, along their normal only
-// (Loop's vertex rule would also slide them along the skin, by 0.35 mm rms on the ICT face: an offset
-// of the scheme on irregular triangles, not of the face); `base.row(from_model[v])` is where ICT
-// vertex v ends up, i.e. the true TU-mesh position on the skin (Scene3d::base_mm).
+// The true TU-mesh position of ICT vertex v on the skin (Scene3d::base_mm) is where the control
+// vertex's normal (of the base mesh) meets the subdivided surface (`model_triangle`, `model_bary`):
+// the smoothing moves the skin along the normal by ~0.1 mm and no anatomy with it. Loop's own vertex
+// rule also slides each control vertex along the skin towards its ring's centroid (0.34 mm rms on the
+// ICT face, whose triangles are irregular, 2-5 mm), so `base.row(from_model[v])` is the scheme's
+// point, not the face's.
 // Vertex counts: level 3 ~0.7 M, level 4 ~2.9 M (the full setting, >= 1 M).
 #pragma once
 
@@ -31,17 +33,16 @@ struct DenseMesh {
   Eigen::MatrixXi triangle_uvs;  // #T by 3 ids into uvs
   Eigen::MatrixXd uvs;         // #U by 2
   std::vector<int> from_model; // model vertex id -> position id (-1 if not in the subdivided part)
-};
-
-// How the model's own vertices move at each level.
-enum class ModelVertexRule {
-  kAlongNormal,  // Loop's vertex rule, its component along the vertex normal only (the default; see above)
-  kLoop,         // Loop's vertex rule as is (for comparison in tests)
+  // Per model vertex: the triangle (-1 if not in the subdivided part) and barycentrics of its true TU
+  // position on the subdivided surface (see above).
+  std::vector<int> model_triangle;
+  Eigen::MatrixXd model_bary;  // #model vertices by 3
+  // P (#P by 3, per position vertex: base, positions, ...) at model vertex v's true TU position.
+  Eigen::RowVector3d AtModelVertex(const Eigen::MatrixXd& P, int v) const;
 };
 
 // Subdivides the triangles `tris` of (V, model UVs) `levels` times (no displacement).
-DenseMesh Subdivide(const IctModel& model, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels,
-                    ModelVertexRule rule = ModelVertexRule::kAlongNormal);
+DenseMesh Subdivide(const IctModel& model, const Eigen::MatrixXd& base_mm, const std::vector<int>& tris, int levels);
 
 // Displaces `mesh` (from Subdivide) by `field` for expression `weights`, recomputing normals.
 void Displace(DenseMesh* mesh, const DetailField& field, const std::map<std::string, double>& weights);

@@ -105,48 +105,46 @@ TEST(Detail, MagnitudesInTheirDocumentedRanges) {
   EXPECT_NEAR((moved - d.displacement_mm.cwiseAbs()).cwiseAbs().maxCoeff(), 0, 1e-9);
 }
 
-// The true TU position of a model vertex (DenseMesh::from_model) moves with the smoothing along its
-// normal only: Loop's own vertex rule would also slide it along the skin towards its ring's centroid.
-TEST(DenseSkin, ModelVerticesMoveAlongTheirNormalOnly) {
+// The true TU position of a model vertex is where its control normal meets the subdivided skin
+// (DenseMesh::model_triangle): along the normal from the control vertex, by as much as Loop's own
+// vertex rule moves it along the normal, without the rule's slide along the skin.
+TEST(DenseSkin, TrueTuPositionsLieAlongTheControlNormals) {
   const IctModel& m = Model();
   const Subject s = MakeSubject(5, 100);
   const Eigen::MatrixXd base = BaseMeshMm(m, s, nullptr);
   const auto tris = m.TrianglesInRange(0, IctRegions::kSkinEnd);
-  const DenseMesh a = Subdivide(m, base, tris, 2), loop = Subdivide(m, base, tris, 2, ModelVertexRule::kLoop);
-  ASSERT_EQ(a.base.rows(), loop.base.rows());
-  const Eigen::MatrixXd N = VertexNormals(base, m.triangles);
-  double ta = 0, tl = 0, dn = 0, other = 0;  // mm
-  int count = 0;
-  std::vector<char> model_vertex(a.base.rows(), 0);
-  for (int v = 0; v <= IctRegions::kFaceEnd; ++v) {
-    const int i = a.from_model[v];
-    if (i < 0) continue;
-    model_vertex[i] = 1;
-    const Eigen::Vector3d n = N.row(v).transpose().normalized();
-    const Eigen::Vector3d da = (a.base.row(i) - base.row(v)).transpose(), dl = (loop.base.row(i) - base.row(v)).transpose();
-    ta += (da - da.dot(n) * n).squaredNorm();
-    tl += (dl - dl.dot(n) * n).squaredNorm();
-    dn += (da.dot(n) - dl.dot(n)) * (da.dot(n) - dl.dot(n));
-    ++count;
+  Eigen::MatrixXi F0(static_cast<Eigen::Index>(tris.size()), 3);
+  for (size_t k = 0; k < tris.size(); ++k) F0.row(static_cast<Eigen::Index>(k)) = m.triangles.row(tris[k]);
+  const Eigen::MatrixXd N = VertexNormals(base, F0);
+  for (int levels : {2, 3}) {
+    const DenseMesh d = Subdivide(m, base, tris, levels);
+    double tangential = 0, slide = 0, normal_diff = 0;  // mm^2 sums
+    int count = 0, off = 0;
+    for (int v = 0; v <= IctRegions::kFaceEnd; ++v) {
+      if (d.model_triangle[v] < 0) continue;
+      const Eigen::Vector3d n = N.row(v).transpose().normalized();
+      const Eigen::Vector3d q = d.AtModelVertex(d.base, v).transpose() - base.row(v).transpose();
+      const Eigen::Vector3d l = (d.base.row(d.from_model[v]) - base.row(v)).transpose();  // Loop's own point
+      tangential += (q - q.dot(n) * n).squaredNorm();
+      slide += (l - l.dot(n) * n).squaredNorm();
+      normal_diff += std::pow(q.dot(n) - l.dot(n), 2);
+      off += (q - q.dot(n) * n).norm() > 0.05;
+      ++count;
+    }
+    tangential = std::sqrt(tangential / count);
+    slide = std::sqrt(slide / count);
+    normal_diff = std::sqrt(normal_diff / count);
+    std::printf("levels %d: %d face vertices, %d more than 0.05 mm off their control normal; along the skin %.4f mm "
+                "rms (Loop's rule %.3f), height differs from Loop's point by %.4f mm rms\n",
+                levels, count, off, tangential, slide, normal_diff);
+    EXPECT_GT(slide, 0.2);                 // what Loop's rule slides on the ICT face
+    EXPECT_LT(tangential, 0.05 * slide);   // on the control normal (clamped at the lids' and lips' edges)
+    EXPECT_LT(off, count / 100);
+    // The height: Loop's point lies on the smooth surface dt along the skin from the normal's foot;
+    // on a surface of curvature k the two heights differ by about k dt^2 / 2: under 0.01 mm on the
+    // cheeks (dt ~ 0.35 mm, k < 0.1 / mm), up to ~0.05 mm at the lips, lids and nostrils (k ~ 1 / mm).
+    EXPECT_LT(normal_diff, 0.02);
   }
-  std::vector<double> diffs;
-  for (int i = 0; i < a.base.rows(); ++i)
-    if (!model_vertex[i]) diffs.push_back(std::abs((a.base.row(i) - loop.base.row(i)).dot(loop.normals.row(i))));
-  std::sort(diffs.begin(), diffs.end());
-  other = diffs[diffs.size() * 99 / 100];
-  ta = std::sqrt(ta / count);
-  tl = std::sqrt(tl / count);
-  dn = std::sqrt(dn / count);
-  std::printf("face vertices: tangential move %.4f mm rms (Loop's rule %.3f), normal move differs by %.4f mm rms; "
-              "the other vertices' surface height p99 %.4f mm from Loop's\n",
-              ta, tl, dn, other);
-  EXPECT_GT(tl, 0.2);        // what Loop's rule would add on the ICT face
-  EXPECT_LT(ta, 0.05 * tl);  // the normals turn a little between levels
-  EXPECT_LT(dn, 0.02);       // the same smoothing along the normal
-  // The surface itself: a vertex held dt from Loop's place on a surface of curvature k changes the
-  // height by about k dt^2 / 2, under 0.01 mm on the face (dt ~ 0.35 mm, k < 0.1 / mm); measured
-  // along Loop's normals at every new vertex (the model's own differ by dn above).
-  EXPECT_LT(other, 0.02);
 }
 
 TEST(Albedo, InRangeWithRedderLips) {

@@ -78,7 +78,7 @@ Skin BuildSkinAt(const IctModel& m, const RestFrame& rest, const Subject& s, con
   }
   Displace(&out.dense, detail, p.weights);
   for (int v = 0; v <= IctRegions::kSkinEnd; ++v) {
-    if (out.dense.from_model[v] >= 0) out.base.row(v) = out.dense.base.row(out.dense.from_model[v]);
+    if (out.dense.model_triangle[v] >= 0) out.base.row(v) = out.dense.AtModelVertex(out.dense.base, v);
   }
   // Pose.
   const Eigen::RowVector3d pivot = FaceCentroidMm(m).transpose();
@@ -91,8 +91,9 @@ Skin BuildSkinAt(const IctModel& m, const RestFrame& rest, const Subject& s, con
   out.performance.pivot = pivot.transpose();
   out.landmarks.resize(68, 3);
   for (int i = 0; i < 68; ++i) {
-    int d = out.dense.from_model[m.landmarks[i]];
-    out.landmarks.row(i) = d >= 0 ? out.dense.positions.row(d) : out.base.row(m.landmarks[i]);
+    const int v = m.landmarks[i];
+    out.landmarks.row(i) = out.dense.model_triangle[v] >= 0 ? out.dense.AtModelVertex(out.dense.positions, v)
+                                                            : Eigen::RowVector3d(out.base.row(v));
   }
   return out;
 }

@@ -20,23 +20,30 @@ const Template& Tmpl() {
   return *t;
 }
 
-// The reference's Loop surface at the template vertices against the true base (the simulator's Loop
-// surface of the subject's ICT control mesh): rms along the true normal and mean 3D distance, face
-// region, mm.
+// The reference's Loop surface against the true base (the simulator's Loop surface of the subject's
+// ICT control mesh), face region, mm: normal_rms = rms distance of the true TU positions from the
+// reference surface; mean = mean 3D distance of each true TU position from the reference's own point
+// for that vertex, where its control vertex's normal meets its surface (the simulator's convention,
+// hw_sim/face/dense_mesh.h: the smoothing moves no anatomy along the skin).
 struct RefError {
   double normal_rms = 0, mean = 0;
 };
 RefError Measure(const ReferenceSurface& r, const testing::SimScan& s) {
   const int n = Tmpl().num_vertices();
-  const Eigen::MatrixXd X = LoopVertexOperator(Tmpl().mesh.F, n, r.levels) * r.control.V;
-  const Eigen::MatrixXd N = VertexNormals(s.base_mm, Tmpl().mesh.F);
+  const Mesh loop = SubdivideLoop(Mesh{r.control.V, Tmpl().mesh.F, {}, {}}, r.levels);
+  const SurfaceIndex surface(loop.V, loop.F);
+  const Eigen::MatrixXd N = VertexNormals(r.control.V, Tmpl().mesh.F);
   RefError e;
   int count = 0;
   for (int i = 0; i < n; ++i) {
     if (!Tmpl().InFace(i)) continue;
-    const Eigen::RowVector3d d = X.row(i) - s.base_mm.row(i);
-    e.normal_rms += std::pow(N.row(i).dot(d), 2);
-    e.mean += d.norm();
+    const Eigen::Vector3d q = s.base_mm.row(i).transpose();
+    const SurfacePoint c = surface.Closest(q, 5.0);
+    SurfacePoint x = surface.RayBothWays(r.control.V.row(i).transpose(), N.row(i).transpose().normalized(), 3.0);
+    // A normal that leaves past the skin's edge (lids, lips): the nearest point, as the simulator clamps.
+    if (!x.found) x = surface.Closest(r.control.V.row(i).transpose(), 3.0);
+    e.normal_rms += c.found ? c.distance * c.distance : 25.0;
+    e.mean += x.found ? (x.point - q).norm() : 5.0;
     ++count;
   }
   e.normal_rms = std::sqrt(e.normal_rms / count);
