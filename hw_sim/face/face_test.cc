@@ -131,6 +131,17 @@ TEST(DenseSkin, TrueTuPositionsLieAlongTheControlNormals) {
       off += (q - q.dot(n) * n).norm() > 0.05;
       ++count;
     }
+    double lm_max = 0;
+    int lm_worst = -1;
+    for (int l = 0; l < 68; ++l) {
+      const int v = m.landmarks[l];
+      const double dl = (d.AtModelVertex(d.base, v) - d.base.row(d.from_model[v])).norm();
+      if (dl > lm_max) {
+        lm_max = dl;
+        lm_worst = l;
+      }
+    }
+    std::printf("levels %d: landmarks moved from Loop's point by at most %.3f mm (%d)\n", levels, lm_max, lm_worst);
     tangential = std::sqrt(tangential / count);
     slide = std::sqrt(slide / count);
     normal_diff = std::sqrt(normal_diff / count);

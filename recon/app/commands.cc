@@ -84,6 +84,7 @@ Status RunRegister(const RegisterArgs& a) {
   ro.model.modes = a.model_modes;
   ro.expression_basis = a.expression_basis;
   ro.nicp.vertex_level = a.nicp_vertex_level;
+  ro.detected_landmark_scale_mm = a.detected_landmark_scale_mm;
   if (!expr) {
     auto tu = RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
                                nullptr, nullptr, nullptr, ro, a.scan.filename().string(), a.out);

@@ -58,6 +58,11 @@ int main(int argc, char** argv) {
                 "per-vertex maps): what NICP's last level solves for")
       ->transform(CLI::CheckedTransformer(vertex_levels))
       ->default_str("displacement");
+  r->add_option("--detected-landmark-scale", reg.detected_landmark_scale_mm,
+                "s, mm (detected landmarks): a landmark r mm from where the shape model puts its vertex "
+                "guides NICP with weight exp(-r^2 / 2 s^2); 0 = off")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   r->add_option("--out", reg.out, "output folder")->required();
   add_common(r);
 

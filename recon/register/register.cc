@@ -16,7 +16,7 @@ Status RegisterOptions::Check() const {
   FR_RETURN_IF_ERROR(nicp.Check());
   if (rigid_iterations < 0 || rigid_stride < 1 || !(rigid_max_distance_mm > 0) || face_weight < 0 ||
       head_neck_weight < 0 || contour_landmark_weight < 0 || !(landmark_outlier_mm > 0) ||
-      !(expression_tangent_anchor >= 0)) {
+      !(expression_tangent_anchor >= 0) || !(detected_landmark_scale_mm >= 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "register: options out of range");
   }
   return OkStatus();
@@ -281,11 +281,41 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   }
   in.landmark_targets.resize(lm_ids.size(), 3);
   in.landmark_weights.resize(lm_ids.size());
+  r.landmark_model_mm.assign(lms.rows(), -1.0);
+  r.landmark_model_weight.assign(lms.rows(), 1.0);
+  // Only a model that expresses the surface can judge a landmark: its point-to-plane rms over the scan
+  // within a quarter of the scale (a truncated or wrong model is off at the landmarks as much as the
+  // detector is).
+  const bool check_with_model = !annotated && o.detected_landmark_scale_mm > 0 && r.model.coefficients.size() > 0 &&
+                                r.model.rms_mm <= 0.25 * o.detected_landmark_scale_mm;
+  // The scale: the detector's shared error, or the model's typical disagreement with the landmarks
+  // when that is larger (a model that cannot express the face is off at every landmark; then only a
+  // landmark far beyond the others is doubted).
+  double scale = o.detected_landmark_scale_mm;
+  if (check_with_model && !lm_ids.empty()) {
+    std::vector<double> d;
+    for (int l : lm_ids) d.push_back((V.row(tmpl.landmarks[l]) - lms.row(l)).norm());
+    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+    scale = std::max(scale, d[d.size() / 2]);
+  }
+  int doubted = 0;
   for (size_t k = 0; k < lm_ids.size(); ++k) {
     int l = lm_ids[k];
     in.landmark_vertices.push_back(tmpl.landmarks[l]);
     in.landmark_targets.row(k) = lms.row(l);
     in.landmark_weights[k] = own_weight(l);
+    if (check_with_model) {
+      const double d = (V.row(tmpl.landmarks[l]) - lms.row(l)).norm();
+      r.landmark_model_mm[l] = d;
+      r.landmark_model_weight[l] = std::exp(-0.5 * d * d / (scale * scale));
+      in.landmark_weights[k] *= r.landmark_model_weight[l];
+      doubted += d > 2 * scale;
+    }
+  }
+  if (doubted > 0) {
+    say(fmt::format("{} detected landmark(s) farther than {:.1f} mm from the shape model's vertex guide NICP less "
+                    "(--detected-landmark-scale)",
+                    doubted, 2 * scale));
   }
   in.progress = [&](int level, int step, double motion) {
     Logger("recon.register")

@@ -76,6 +76,16 @@ struct RegisterOptions {
   double head_neck_weight = 0.5;    // ... of scalp and neck vertices (hair, collars, crops)
   double contour_landmark_weight = 0.2;  // jawline landmarks 0..16 slide with pose: trust them less
   double landmark_outlier_mm = 12;  // Procrustes drops landmarks farther than this after the fit
+  // LandmarkSource::kDetected: after the shape-model stage each landmark's NICP weight is multiplied by
+  // exp(-r^2 / (2 s^2)), r its distance from the model's landmark vertex and s this (mm; 0 = off). The
+  // model, fitted to the whole surface and all the landmarks, puts a vertex where the face's shape
+  // says; a detected point several s from it is the detector's miss (a mouth corner on the lip's
+  // shadow), which NICP would otherwise drag the skin towards. s is the detector's shared error
+  // (AutoLandmarkOptions::shared_error_mm, ModelFitOptions::landmark_sigma_mm); when the landmarks'
+  // median distance from the model is larger, s is that median. Applied only when the model's
+  // point-to-plane rms over the scan is within s / 4 (a model that cannot express the surface cannot
+  // judge a landmark either).
+  double detected_landmark_scale_mm = 2.0;
   // Expressions: whether the mobile landmarks (mouth, brows, eyelids) guide the model fit and NICP, or
   // only the stable ones (eye corners, nose bridge) do. Hand-placed or exact landmarks: all. A 2D
   // detector's mobile points drift towards its training shapes on unfamiliar expressions (by
@@ -103,6 +113,9 @@ struct Registration {
   // a landmark off the surface (in a hole, beyond a crop) cannot hold its vertex.
   std::vector<double> landmark_scan_distance_mm;
   std::vector<double> landmark_confidence;  // #68: the confidence each landmark was given (1 when none was)
+  // #68: detected landmarks' distance from the shape model's landmark vertex, mm, and the NICP weight
+  // factor it gave (RegisterOptions::detected_landmark_scale_mm); -1 / 1 where not applied.
+  std::vector<double> landmark_model_mm, landmark_model_weight;
   LandmarkSource landmark_source = LandmarkSource::kDetected;  // how far the landmarks were trusted
   ModelFit model;                   // empty coefficients when skipped
   NicpResult nicp;

@@ -164,6 +164,32 @@ TEST(Register, LowConfidenceLandmarksDoNotHoldTheirVertices) {
   EXPECT_EQ(RegisterScan(Tmpl(), index, lm, confidence, Annotated()).error().code, ErrorCode::kInvalidArgument);
 }
 
+// A detector's miss (RegisterOptions::detected_landmark_scale_mm): one detected mouth corner 6 mm off
+// along the skin, the others exact. The shape model, fitted to the whole surface, puts that vertex
+// several mm from the point, so NICP lets it guide little; with the check off NICP drags the corner
+// towards the miss (detected landmarks fade, but start at full weight).
+TEST(Register, ADetectedLandmarkTheModelDisagreesWithGuidesLittle) {
+  auto s = InSpanScan(15, "neutral", 2);
+  Eigen::MatrixXd lm = s.landmarks_mm;
+  lm.row(54) += Eigen::RowVector3d(6, 0, 0);  // along the skin (x is across the face)
+  RegisterOptions off;
+  off.detected_landmark_scale_mm = 0;
+  Registration checked = RegisterSim(s, s.scan, lm), dragged = RegisterSim(s, s.scan, lm, off);
+  auto a = CompareToTruth(Tmpl(), checked.tu.V, s.base_mm), b = CompareToTruth(Tmpl(), dragged.tu.V, s.base_mm);
+  ASSERT_TRUE(a.ok() && b.ok());
+  std::printf("mouth corner 6 mm off: its vertex %.2f mm from the truth (model %.2f mm away, weight %.3f); without "
+              "the check %.2f mm\n",
+              a->landmark_mm[54], checked.landmark_model_mm[54], checked.landmark_model_weight[54], b->landmark_mm[54]);
+  EXPECT_GT(checked.landmark_model_mm[54], 2 * 2.0);  // the model disagrees by more than twice the scale ...
+  EXPECT_LT(checked.landmark_model_weight[54], 0.15);  // ... so the point guides NICP little ...
+  EXPECT_LE(a->landmark_mm[54], 1.0);                  // ... and the corner stays near its truth,
+  EXPECT_GT(b->landmark_mm[54], 2 * a->landmark_mm[54]);  // where without the check it is dragged
+  EXPECT_EQ(dragged.landmark_model_weight[54], 1.0);
+  int doubted = 0;
+  for (int l = 0; l < 68; ++l) doubted += l != 54 && checked.landmark_model_weight[l] < 0.5;
+  EXPECT_EQ(doubted, 0);  // the exact ones keep their weight
+}
+
 // All 19 expressions of one subject: neutral registration, deformation transfer of the template's
 // expression onto the subject's TU mesh as the start, then the expression model and NICP.
 TEST(Register, AllExpressionsOfASubject) {

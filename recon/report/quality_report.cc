@@ -117,6 +117,11 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
         {"dropped", dropped},
         {"ignored_by_policy", ignored},
         {"confidence", reg.landmark_confidence},
+        {"model_distance_mm", reg.landmark_model_mm},
+        {"model_weight", reg.landmark_model_weight},
+        {"model_meaning",
+         "detected landmarks: distance from the shape model's landmark vertex and the NICP weight factor it "
+         "gave (--detected-landmark-scale); -1 and 1 where not applied"},
         {"confidence_meaning",
          "each landmark's own weight factor in [0, 1] (1: none given; triangulated points: "
          "from their views' agreement)"},

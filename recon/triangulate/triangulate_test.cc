@@ -189,7 +189,7 @@ Rendered RenderFrontal(uint64_t seed, const std::string& expression, double scal
 
 struct LandmarkErrors {
   double inner_mean = 0, inner_max = 0;
-  int present = 0;
+  int present = 0, worst = -1;  // worst: the landmark at inner_max
 };
 // Over the inner points (17..67; the jaw contour is left out by default).
 LandmarkErrors Compare(const Eigen::MatrixXd& lm, const Eigen::MatrixXd& truth) {
@@ -198,7 +198,10 @@ LandmarkErrors Compare(const Eigen::MatrixXd& lm, const Eigen::MatrixXd& truth) 
     if (!lm.row(l).allFinite()) continue;
     const double d = (lm.row(l) - truth.row(l)).norm();
     e.inner_mean += d;
-    e.inner_max = std::max(e.inner_max, d);
+    if (d > e.inner_max) {
+      e.inner_max = d;
+      e.worst = l;
+    }
     ++e.present;
   }
   e.inner_mean /= std::max(e.present, 1);
@@ -207,12 +210,13 @@ LandmarkErrors Compare(const Eigen::MatrixXd& lm, const Eigen::MatrixXd& truth) 
 
 struct TuErrors {
   double face_mean = 0, landmark_max = 0;
+  int worst = -1;  // the landmark at landmark_max
 };
 TuErrors Measure(const Eigen::MatrixXd& tu, const Eigen::MatrixXd& truth) {
   auto e = CompareToTruth(Tmpl(), tu, truth);
   EXPECT_TRUE(e.ok()) << e.error().ToString();
   if (!e.ok()) return {1e9, 1e9};
-  return {e->face_mean_mm, e->landmark_max_mm()};
+  return {e->face_mean_mm, e->landmark_max_mm(), e->worst_landmark};
 }
 
 // All 19 expressions from rendered photos (the landmark model saw some of them in training, on other
@@ -278,9 +282,9 @@ TEST(AutoLandmarks, RenderedSubjectsRegisterWithinTheBars) {
     auto lm = DetectLandmarks3d(r.photos, *model, &index, {});
     ASSERT_TRUE(lm.ok()) << lm.error().ToString();
     LandmarkErrors le = Compare(lm->landmarks, r.scene->landmarks_mm());
-    std::printf("seed %lu: face in %zu of 30 photos, %zu dropped; %d inner landmarks, mean %.2f max %.2f mm\n",
+    std::printf("seed %lu: face in %zu of 30 photos, %zu dropped; %d inner landmarks, mean %.2f max %.2f mm (%d)\n",
                 static_cast<unsigned long>(seed), lm->detected.size(), lm->dropped_views.size(), le.present,
-                le.inner_mean, le.inner_max);
+                le.inner_mean, le.inner_max, le.worst);
     EXPECT_GE(lm->detected.size(), 12u);
     EXPECT_GE(le.present, 48);
     EXPECT_LT(le.inner_mean, 2.0);
@@ -292,8 +296,8 @@ TEST(AutoLandmarks, RenderedSubjectsRegisterWithinTheBars) {
     ASSERT_TRUE(reg.ok()) << reg.error().ToString();
     TuErrors e = Measure(reg->tu.V, r.scene->base_mm());
     const double mean = e.face_mean, lmax = e.landmark_max;
-    std::printf("seed %lu with automatic landmarks: TU face mean %.3f mm, landmark max %.3f mm\n",
-                static_cast<unsigned long>(seed), mean, lmax);
+    std::printf("seed %lu with automatic landmarks: TU face mean %.3f mm, landmark max %.3f mm (%d)\n",
+                static_cast<unsigned long>(seed), mean, lmax, e.worst);
     EXPECT_LE(mean, 0.5);
     EXPECT_LE(lmax, 2.0);
     if (seed == 12) ExpressionsOf(seed, reg->tu.V, *model);
