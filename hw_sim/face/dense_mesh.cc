@@ -34,8 +34,10 @@ bool LineTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& n, const Eige
 
 // DenseMesh::model_triangle / model_bary: per model vertex, the triangle of the subdivided mesh (P, F)
 // that its control normal meets nearest to the control vertex, searched over the triangles within
-// 2^levels / 2 + 3 rings of the vertex's own subdivided position (Loop slides it by up to about one
-// control edge's length / 3, a few of the last level's edges); where no triangle is met (a boundary, a fold) the vertex's own position.
+// 2^levels / 2 + 3 rings of the vertex's own subdivided position (Loop slides it by up to about a third
+// of a control edge, a few of the last level's edges). Where none is met (the line leaves past the
+// skin's edge: lids, lips) the triangle it passes closest to, the point clamped onto it; a vertex with
+// no normal keeps its own subdivided position.
 void LocateModelVertices(const Eigen::MatrixXd& base_mm, const std::unordered_map<int, int>& vmap,
                          const std::vector<std::array<int, 3>>& F0, const std::vector<Eigen::Vector3d>& P,
                          const std::vector<std::array<int, 3>>& F, int levels, DenseMesh* d) {
