@@ -4,9 +4,9 @@
 //
 // Issue #12's bars are TU face mean <= 0.5 mm and every landmark vertex within 1.5 mm of its true
 // position; issue #13's, for given landmarks, <= 1.0 mm. The landmark bars are asserted (annotated
-// landmarks are held through NICP). The face-mean bar is NOT met (README "Accuracy"; figures printed
-// below, the note of issue #12 has them): the TU mesh lies on the scan, and its error is tangential,
-// vertices 0.5-1.1 mm along the skin from where the out-of-model shape put them. Also asserted: the
+// landmarks are held through NICP). The face-mean bar is met on 2 of the 10 registrations (README
+// "Accuracy"; figures printed below): the TU mesh lies on the scan, its error is along the skin and
+// follows the shape-model stage's (the heavy-tailed subject 305 is the worst). Also asserted: the
 // surface is matched (median distance to the scan under the scan's own detail depth, 0.1 mm), NICP
 // improves on the model stage, and no take's registration fails.
 #include <gtest/gtest.h>
