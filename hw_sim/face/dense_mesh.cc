@@ -1,13 +1,12 @@
 #include "hw_sim/face/dense_mesh.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <limits>
 #include <unordered_map>
 #include <unordered_set>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "common/base/parallel.h"
 
@@ -20,8 +19,8 @@ uint64_t EdgeKey(int a, int b) {
 }
 
 // Where the line p + t n meets triangle (a, b, c): barycentrics and t, or false when it is parallel.
-bool LineTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& n, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                  const Eigen::Vector3d& c, Eigen::Vector3d* bary, double* t) {
+bool LineTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& n, const Eigen::Vector3d& a,
+                  const Eigen::Vector3d& b, const Eigen::Vector3d& c, Eigen::Vector3d* bary, double* t) {
   const Eigen::Vector3d e1 = b - a, e2 = c - a, h = n.cross(e2);
   const double det = e1.dot(h);
   if (std::abs(det) < 1e-12) return false;

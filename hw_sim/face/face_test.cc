@@ -145,11 +145,12 @@ TEST(DenseSkin, TrueTuPositionsLieAlongTheControlNormals) {
     tangential = std::sqrt(tangential / count);
     slide = std::sqrt(slide / count);
     normal_diff = std::sqrt(normal_diff / count);
-    std::printf("levels %d: %d face vertices, %d more than 0.05 mm off their control normal; along the skin %.4f mm "
-                "rms (Loop's rule %.3f), height differs from Loop's point by %.4f mm rms\n",
-                levels, count, off, tangential, slide, normal_diff);
-    EXPECT_GT(slide, 0.2);                 // what Loop's rule slides on the ICT face
-    EXPECT_LT(tangential, 0.05 * slide);   // on the control normal (clamped at the lids' and lips' edges)
+    std::printf(
+        "levels %d: %d face vertices, %d more than 0.05 mm off their control normal; along the skin %.4f mm "
+        "rms (Loop's rule %.3f), height differs from Loop's point by %.4f mm rms\n",
+        levels, count, off, tangential, slide, normal_diff);
+    EXPECT_GT(slide, 0.2);                // what Loop's rule slides on the ICT face
+    EXPECT_LT(tangential, 0.05 * slide);  // on the control normal (clamped at the lids' and lips' edges)
     EXPECT_LT(off, count / 100);
     // The height: Loop's point lies on the smooth surface dt along the skin from the normal's foot;
     // on a surface of curvature k the two heights differ by about k dt^2 / 2: under 0.01 mm on the

@@ -40,7 +40,7 @@ struct RegisterArgs {
   int model_modes = 100;
   ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
   VertexLevel nicp_vertex_level = VertexLevel::kDisplacement;  // NICP's per-vertex levels (nicp.h)
-  double detected_landmark_scale_mm = 2.0;  // RegisterOptions::detected_landmark_scale_mm (0 = off)
+  double detected_landmark_scale_mm = 2.0;                     // RegisterOptions::detected_landmark_scale_mm (0 = off)
   std::filesystem::path out;                // folder: tu.obj, reference.obj/.json, report.json, report_heatmap.png
 };
 Status RunRegister(const RegisterArgs& args);

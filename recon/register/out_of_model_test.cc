@@ -18,13 +18,13 @@
 #include <fstream>
 #include <vector>
 
-#include "recon/eval/truth_error.h"
-#include "recon/register/register.h"
-#include "recon/geom/subdivide.h"
-#include "recon/scan/degrade.h"
-#include "recon/testing/sim_scan.h"
 #include "hw_sim/face/anatomy.h"
 #include "hw_sim/face/dense_mesh.h"
+#include "recon/eval/truth_error.h"
+#include "recon/geom/subdivide.h"
+#include "recon/register/register.h"
+#include "recon/scan/degrade.h"
+#include "recon/testing/sim_scan.h"
 
 namespace facerig::recon {
 namespace {
@@ -190,7 +190,6 @@ TEST(OutOfModel, DegradedScansLikeRealOnes) {
       within, worst_gap);
 }
 
-
 // Development only (seeds FACERIG_OOM_DEV_SEEDS .. + FACERIG_OOM_DEV_COUNT, default 401..403; never
 // the test's seeds): where the TU error of an exact-landmark registration of a neutral lies.
 //   - default: in the subject's unposed frame (SubjectShapeMm: no per-take noise, so figures there are
@@ -273,8 +272,9 @@ TEST(OutOfModel, DISABLED_WhereTheErrorLies) {
           e_model += (rn->model.V.row(v) - alt.row(v)).norm();
         }
         const double m = static_cast<double>(fv.size());
-        std::printf("seed %d normal-ray truth (%d of %zu hit): %.3f from the Loop truth; TU %.3f from it (model %.3f)\n",
-                    static_cast<int>(seed), hit, fv.size(), d_alt / m, e_tu / m, e_model / m);
+        std::printf(
+            "seed %d normal-ray truth (%d of %zu hit): %.3f from the Loop truth; TU %.3f from it (model %.3f)\n",
+            static_cast<int>(seed), hit, fv.size(), d_alt / m, e_tu / m, e_model / m);
       }
       for (const char* from : {"truth", "true c", "model stage"}) {
         const std::string f = from;

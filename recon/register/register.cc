@@ -313,7 +313,8 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     }
   }
   if (doubted > 0) {
-    say(fmt::format("{} detected landmark(s) farther than {:.1f} mm from the shape model's vertex guide NICP less "
+    say(
+        fmt::format("{} detected landmark(s) farther than {:.1f} mm from the shape model's vertex guide NICP less "
                     "(--detected-landmark-scale)",
                     doubted, 2 * scale));
   }

@@ -177,12 +177,13 @@ TEST(Register, ADetectedLandmarkTheModelDisagreesWithGuidesLittle) {
   Registration checked = RegisterSim(s, s.scan, lm), dragged = RegisterSim(s, s.scan, lm, off);
   auto a = CompareToTruth(Tmpl(), checked.tu.V, s.base_mm), b = CompareToTruth(Tmpl(), dragged.tu.V, s.base_mm);
   ASSERT_TRUE(a.ok() && b.ok());
-  std::printf("mouth corner 6 mm off: its vertex %.2f mm from the truth (model %.2f mm away, weight %.3f); without "
-              "the check %.2f mm\n",
-              a->landmark_mm[54], checked.landmark_model_mm[54], checked.landmark_model_weight[54], b->landmark_mm[54]);
-  EXPECT_GT(checked.landmark_model_mm[54], 2 * 2.0);  // the model disagrees by more than twice the scale ...
-  EXPECT_LT(checked.landmark_model_weight[54], 0.15);  // ... so the point guides NICP little ...
-  EXPECT_LE(a->landmark_mm[54], 1.0);                  // ... and the corner stays near its truth,
+  std::printf(
+      "mouth corner 6 mm off: its vertex %.2f mm from the truth (model %.2f mm away, weight %.3f); without "
+      "the check %.2f mm\n",
+      a->landmark_mm[54], checked.landmark_model_mm[54], checked.landmark_model_weight[54], b->landmark_mm[54]);
+  EXPECT_GT(checked.landmark_model_mm[54], 2 * 2.0);      // the model disagrees by more than twice the scale ...
+  EXPECT_LT(checked.landmark_model_weight[54], 0.15);     // ... so the point guides NICP little ...
+  EXPECT_LE(a->landmark_mm[54], 1.0);                     // ... and the corner stays near its truth,
   EXPECT_GT(b->landmark_mm[54], 2 * a->landmark_mm[54]);  // where without the check it is dragged
   EXPECT_EQ(dragged.landmark_model_weight[54], 1.0);
   int doubted = 0;
