@@ -294,7 +294,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   double scale = o.detected_landmark_scale_mm;
   if (check_with_model && !lm_ids.empty()) {
     std::vector<double> d;
-    for (int l : lm_ids) d.push_back((V.row(tmpl.landmarks[l]) - lms.row(l)).norm());
+    for (int l : lm_ids) d.push_back(r.landmark_model_mm[l] = (V.row(tmpl.landmarks[l]) - lms.row(l)).norm());
     std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
     scale = std::max(scale, d[d.size() / 2]);
   }
@@ -305,8 +305,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     in.landmark_targets.row(k) = lms.row(l);
     in.landmark_weights[k] = own_weight(l);
     if (check_with_model) {
-      const double d = (V.row(tmpl.landmarks[l]) - lms.row(l)).norm();
-      r.landmark_model_mm[l] = d;
+      const double d = r.landmark_model_mm[l];
       r.landmark_model_weight[l] = std::exp(-0.5 * d * d / (scale * scale));
       in.landmark_weights[k] *= r.landmark_model_weight[l];
       doubted += d > 2 * scale;
