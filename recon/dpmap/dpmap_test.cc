@@ -1,7 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
+#include <sstream>
 
 #include "recon/dpmap/displacement.h"
 #include "recon/dpmap/dpmap_io.h"
@@ -53,8 +56,9 @@ struct Registered {
   Mesh tu;
   ReferenceSurface reference;
 };
-Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan, const ReferenceOptions& ro = {}) {
-  auto neutral = s.expression == "neutral" ? s : InSpanScan(seed, "neutral", 1);
+Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan, const ReferenceOptions& ro = {},
+                      const sim::RealismOptions& realism = sim::RealismOptions::InSpan()) {
+  auto neutral = s.expression == "neutral" ? s : testing::MakeSimScan(seed, "neutral", 1, 0, realism);
   SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
   auto rn = RegisterScan(Tmpl(), ni, neutral.landmarks_mm, {});
   EXPECT_TRUE(rn.ok()) << rn.error().ToString();
@@ -91,6 +95,8 @@ struct DetailScore {
   double rebuild_mae_mm = 0;  // base + displacement vs the raw scan, face region
   double correlation = 0;     // displacement vs the true detail at the same surface point
   double valid = 0;
+  double truth_sd_mm = 0;                                 // sd of the true detail over the scored texels
+  double err_p50_mm = 0, err_p90_mm = 0, err_p99_mm = 0;  // |map - true detail| percentiles
 };
 
 DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::SimScan& s, const Mesh& raw) {
@@ -145,6 +151,15 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
     sbb += (b[i] - mb) * (b[i] - mb);
   }
   sc.correlation = sab / std::sqrt(saa * sbb);
+  sc.truth_sd_mm = std::sqrt(sbb / b.size());
+  std::vector<double> err(a.size());
+  for (size_t i = 0; i < a.size(); ++i) err[i] = std::abs(a[i] - b[i]);
+  std::sort(err.begin(), err.end());
+  if (!err.empty()) {
+    sc.err_p50_mm = err[err.size() / 2];
+    sc.err_p90_mm = err[err.size() * 9 / 10];
+    sc.err_p99_mm = err[err.size() * 99 / 100];
+  }
   return sc;
 }
 
@@ -175,6 +190,50 @@ TEST(Dpmap, ExpressionDetailOnRegisteredMeshes) {
     EXPECT_GT(sc.valid, 0.95) << expr;
     EXPECT_GE(map->min_mm, -o.max_detail_mm);
     EXPECT_LE(map->max_mm, o.max_detail_mm);
+  }
+}
+
+// A neutral's reference follows the scan where the shape model cannot (ReferenceOptions::
+// follow_scale_mm, 4 mm): on an in-span neutral the map then meets issue #4's correlation bar (the
+// model fit alone left its broad mismatch, 0.01 mm rms, in a map whose pores are 0.007 mm sd); on an
+// out-of-model neutral (seed 36: not used by another test) the model fit leaves 0.4 mm rms of the
+// face's own shape in the map, and with the follow stage the map rebuilds the scan within issue #4's
+// 0.15 mm. Its correlation with the true detail stays low there (printed; issue #12's note): the
+// follow stage leaves about 0.05 mm rms, concentrated at lids, lips and nostrils, against 0.007 mm of
+// pores.
+TEST(Dpmap, NeutralReferenceFollowsTheScan) {
+  for (bool in_span : {true, false}) {
+    const uint64_t seed = in_span ? 31 : 36;
+    const sim::RealismOptions realism = in_span ? sim::RealismOptions::InSpan() : sim::RealismOptions{};
+    auto s = testing::MakeSimScan(seed, "neutral", 2, 0, realism);
+    const SurfaceIndex index(s.scan.V, s.scan.F);
+    DpmapOptions o;
+    o.size = 1024;
+    DetailScore with{}, without{};
+    for (bool follow : {true, false}) {
+      ReferenceOptions ro;
+      if (!follow) ro.follow_scale_mm = 0;
+      Registered reg = RegisterTu(seed, s, s.scan, ro, realism);
+      auto map = ComputeDisplacement(reg.tu, index, o, &reg.reference.control);
+      ASSERT_TRUE(map.ok()) << map.error().ToString();
+      (follow ? with : without) = Score(reg.tu, *map, s, s.scan);
+      std::printf("%s neutral, seed %d, %s: correlation %.3f, rebuild MAE %.4f mm, reference rms %.4f mm "
+                  "(model %.4f, offsets %.3f mm rms)\n",
+                  in_span ? "in-span" : "out-of-model", static_cast<int>(seed), follow ? "follow 4 mm" : "model only",
+                  (follow ? with : without).correlation, (follow ? with : without).rebuild_mae_mm, reg.reference.rms_mm,
+                  reg.reference.model_rms_mm, reg.reference.follow_rms_mm);
+      if (follow) {
+        EXPECT_LT(reg.reference.rms_mm, reg.reference.model_rms_mm);
+        EXPECT_GT(reg.reference.follow_rms_mm, 0);
+      }
+    }
+    if (in_span) {
+      EXPECT_GE(with.correlation, 0.9);  // issue #4's bar
+    } else {
+      EXPECT_LE(with.rebuild_mae_mm, 0.15);    // issue #4's bar
+      EXPECT_GT(without.rebuild_mae_mm, 0.15);  // what the model fit alone leaves
+    }
+    EXPECT_GT(with.correlation, without.correlation);
   }
 }
 
@@ -282,6 +341,53 @@ TEST(Dpmap, BadInputs) {
   ASSERT_FALSE(bad_ref.ok());
   EXPECT_NE(bad_ref.error().message.find("reference"), std::string::npos);
   EXPECT_FALSE(ReadDisplacementMap(Dir() / "does-not-exist").ok());
+}
+
+// Development (not run by ctest; dev seeds only): the displacement map's correlation with the true
+// detail against the reference's follow scale and the height smoothing's scale, on out-of-model
+// subjects (the simulator's default; in-span ones too with FACERIG_DPMAP_DEV_IN_SPAN).
+// FACERIG_DPMAP_DEV_SEEDS="411,412" (default 411), FACERIG_DPMAP_DEV_FOLLOW="0,10" (mm),
+// FACERIG_DPMAP_DEV_SCALES="32" (mm).
+TEST(Dpmap, DISABLED_SmoothScaleSweep) {
+  auto list = [](const char* env, const char* def) {
+    std::vector<double> v;
+    std::stringstream ss(std::getenv(env) ? std::getenv(env) : def);
+    std::string tok;
+    while (std::getline(ss, tok, ',')) v.push_back(std::strtod(tok.c_str(), nullptr));
+    return v;
+  };
+  std::vector<bool> spans{false};
+  if (std::getenv("FACERIG_DPMAP_DEV_IN_SPAN")) spans.push_back(true);
+  for (double seedd : list("FACERIG_DPMAP_DEV_SEEDS", "411")) {
+    const auto seed = static_cast<uint64_t>(seedd);
+    for (bool in_span : spans) {
+      const sim::RealismOptions realism = in_span ? sim::RealismOptions::InSpan() : sim::RealismOptions{};
+      for (const char* expr : {"neutral", "smile", "brow_raiser"}) {
+        auto s = testing::MakeSimScan(seed, expr, 2, 0, realism);
+        const SurfaceIndex index(s.scan.V, s.scan.F);
+        for (double follow : list("FACERIG_DPMAP_DEV_FOLLOW", "0,10")) {
+          ReferenceOptions ro;
+          ro.follow_scale_mm = follow;
+          Registered reg = RegisterTu(seed, s, s.scan, ro, realism);
+          for (double scale : list("FACERIG_DPMAP_DEV_SCALES", "32")) {
+            DpmapOptions o;
+            o.size = 1024;
+            o.smooth.scale_mm = scale;
+            auto map = ComputeDisplacement(reg.tu, index, o, &reg.reference.control);
+            ASSERT_TRUE(map.ok()) << map.error().ToString();
+            DetailScore sc = Score(reg.tu, *map, s, s.scan);
+            std::printf(
+                "seed %d %-8s %-12s follow %4.1f scale %4.1f: correlation %.3f, rebuild MAE %.4f, "
+                "reference rms %.3f (model %.3f, offsets %.3f); truth sd %.4f, |error| p50 %.4f p90 %.4f p99 %.4f\n",
+                static_cast<int>(seed), in_span ? "in-span" : "OOM", expr, follow, scale, sc.correlation,
+                sc.rebuild_mae_mm, reg.reference.rms_mm, reg.reference.model_rms_mm, reg.reference.follow_rms_mm,
+                sc.truth_sd_mm, sc.err_p50_mm, sc.err_p90_mm, sc.err_p99_mm);
+            std::fflush(stdout);
+          }
+        }
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -2,7 +2,14 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
+#include <cmath>
+#include <numbers>
+
+#include "common/base/parallel.h"
 #include "recon/geom/subdivide.h"
+#include "recon/geom/topology.h"
 #include "recon/register/similarity.h"
 
 namespace facerig::recon {
@@ -15,6 +22,10 @@ Status ReferenceOptions::Check() const {
   if (!(identity_sigma > 0) || !(expression_sigma > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "reference: prior sigmas must be > 0");
   }
+  if (!(follow_scale_mm >= 0)) return MakeError(ErrorCode::kInvalidArgument, "reference: follow_scale_mm must be >= 0");
+  if (follow_iterations < 1 || follow_iterations > 20)
+    return MakeError(ErrorCode::kInvalidArgument, "reference: follow_iterations must be in 1..20");
+  if (!(max_distance_mm > 0)) return MakeError(ErrorCode::kInvalidArgument, "reference: max_distance_mm must be > 0");
   return fit.Check();
 }
 
@@ -74,6 +85,117 @@ Result<LinearShapeModel> ControlModel(const Template& tmpl,
   }
   return x;
 }
+
+// The follow stage (header): moves `C` (#n by 3, control mesh in the scan frame) along its normals
+// by the smooth field that puts its Loop surface on the scan. Returns the rms of the offsets over the
+// face and the final point-to-plane rms of the used samples.
+Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const ReferenceOptions& o, Eigen::MatrixXd* C,
+                  Eigen::VectorXd* offsets, double* fit_rms) {
+  const Eigen::MatrixXi& F0 = tmpl.mesh.F;
+  const int n = static_cast<int>(C->rows());
+  // S: the Loop steps as one sparse map, and the finest level's triangles.
+  Eigen::SparseMatrix<double> S(n, n);
+  S.setIdentity();
+  Eigen::MatrixXi Fl = F0;
+  int nl = n;
+  for (int l = 0; l < o.levels; ++l) {
+    Eigen::SparseMatrix<double> step = LoopStepMatrix(Fl, nl);
+    S = (step * S).pruned();
+    Mesh next = SubdivideLoop(Mesh{Eigen::MatrixXd::Zero(nl, 3), Fl, {}, {}}, 1);
+    Fl = next.F;
+    nl = static_cast<int>(next.V.rows());
+  }
+  if (S.rows() != nl) return MakeError(ErrorCode::kInternal, "reference: Loop step matrix and subdivision disagree");
+  const Eigen::MatrixXd Nc = VertexNormals(*C, F0);
+  // The umbrella Laplacian and the mean edge of the control mesh.
+  std::vector<std::vector<int>> ring(n);
+  double edge_sum = 0;
+  int edges = 0;
+  for (int f = 0; f < F0.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int a = F0(f, k), b = F0(f, (k + 1) % 3);
+      ring[a].push_back(b);
+      ring[b].push_back(a);
+      if (tmpl.InFace(a) && tmpl.InFace(b)) {
+        edge_sum += (C->row(a) - C->row(b)).norm();
+        ++edges;
+      }
+    }
+  }
+  std::vector<Eigen::Triplet<double>> lt;
+  for (int v = 0; v < n; ++v) {
+    std::sort(ring[v].begin(), ring[v].end());
+    ring[v].erase(std::unique(ring[v].begin(), ring[v].end()), ring[v].end());
+    lt.emplace_back(v, v, 1.0);
+    for (int u : ring[v]) lt.emplace_back(v, u, -1.0 / static_cast<double>(ring[v].size()));
+  }
+  Eigen::SparseMatrix<double> L(n, n);
+  L.setFromTriplets(lt.begin(), lt.end());
+  const double h = edges > 0 ? edge_sum / edges : 1.0;
+  const double rho = std::pow(4.0, o.levels);
+  const double lambda = 16.0 * rho * std::pow(o.follow_scale_mm / (2 * std::numbers::pi * h), 4);
+  const Eigen::SparseMatrix<double> R = lambda * (L.transpose() * L);
+  Eigen::SparseMatrix<double> Eye(n, n);
+  Eye.setIdentity();
+  // Per-fine-vertex direction: row k of S times the control normals, dotted with m_k later.
+  Eigen::VectorXd delta = Eigen::VectorXd::Zero(n);
+  Eigen::SparseMatrix<double, Eigen::RowMajor> Sr = S;
+  double last_rms = 0;
+  for (int it = 0; it <= o.follow_iterations; ++it) {  // the last round only measures
+    Eigen::MatrixXd Cd = *C;
+    for (int v = 0; v < n; ++v) Cd.row(v) += delta[v] * Nc.row(v);
+    const Eigen::MatrixXd Y = S * Cd;
+    const Eigen::MatrixXd NY = VertexNormals(Y, Fl);
+    // IRLS: the Cauchy scale falls from a millimetre to the model fit's robust scale.
+    const double t = o.follow_iterations > 1 ? std::min(1.0, static_cast<double>(it) / (o.follow_iterations - 1)) : 1.0;
+    const double scale = std::exp(t * std::log(std::max(o.fit.robust_scale_mm, 1e-3)));
+    std::vector<double> res(nl, 0), wt(nl, 0);
+    ParallelFor(nl, [&](int k) {
+      SurfacePoint p = scan.Closest(Y.row(k).transpose(), o.max_distance_mm);
+      if (!p.found || p.on_boundary) return;
+      const Eigen::Vector3d m = NY.row(k).transpose();
+      if (m.dot(p.normal) < 0.5) return;  // another layer (lips, lids)
+      const double r = m.dot(Y.row(k).transpose() - p.point);
+      res[k] = r;
+      wt[k] = 1.0 / (1.0 + (r / scale) * (r / scale));
+    });
+    std::vector<Eigen::Triplet<double>> jt;
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+    double ss = 0;
+    int used = 0;
+    for (int k = 0; k < nl; ++k) {
+      if (wt[k] <= 0) continue;
+      ss += res[k] * res[k];
+      ++used;
+      const Eigen::Vector3d m = NY.row(k).transpose();
+      for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(Sr, k); e; ++e) {
+        jt.emplace_back(k, static_cast<int>(e.col()), e.value() * m.dot(Nc.row(e.col()).transpose()));
+      }
+    }
+    if (used == 0) return MakeError(ErrorCode::kFailedPrecondition, "reference: the surface is nowhere near the scan");
+    last_rms = std::sqrt(ss / used);
+    if (it == o.follow_iterations) break;
+    Eigen::SparseMatrix<double> J(nl, n);
+    J.setFromTriplets(jt.begin(), jt.end());
+    Eigen::VectorXd W(nl), r(nl);
+    for (int k = 0; k < nl; ++k) {
+      W[k] = wt[k];
+      r[k] = res[k];
+    }
+    // Linearised in the step: residual(delta + s) ~ r + J s.
+    const Eigen::SparseMatrix<double> JtW = J.transpose() * W.asDiagonal();
+    Eigen::SparseMatrix<double> A = JtW * J + R + 1e-6 * rho * Eye;
+    b = -(JtW * r) - R * delta - 1e-6 * rho * delta;
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(A);
+    if (solver.info() != Eigen::Success)
+      return MakeError(ErrorCode::kInternal, "reference: the follow stage's system is singular");
+    delta += solver.solve(b);
+  }
+  for (int v = 0; v < n; ++v) C->row(v) += delta[v] * Nc.row(v);
+  *offsets = delta;
+  *fit_rms = last_rms;
+  return OkStatus();
+}
 }  // namespace
 
 Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const SurfaceIndex& scan,
@@ -106,6 +228,23 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
   r.identity = fit->coefficients.head(m);
   if (weights) r.expression = fit->coefficients.tail(fit->coefficients.size() - m);
   r.rms_mm = fit->rms_mm;
+  r.model_rms_mm = fit->rms_mm;
+  if (!weights && o.follow_scale_mm > 0) {
+    double fit_rms = 0;
+    Status s = FollowScan(tmpl, scan, o, &r.control.V, &r.offsets, &fit_rms);
+    if (!s.ok()) return s.error().WithContext("reference surface (--reference-follow-mm 0 skips its follow stage)");
+    r.rms_mm = fit_rms;
+  }
+  if (r.offsets.size() == n) {
+    double fs = 0;
+    int fc = 0;
+    for (int v = 0; v < n; ++v) {
+      if (!tmpl.InFace(v)) continue;
+      fs += r.offsets[v] * r.offsets[v];
+      ++fc;
+    }
+    r.follow_rms_mm = fc ? std::sqrt(fs / fc) : 0.0;
+  }
   return r;
 }
 

@@ -11,6 +11,23 @@
 // a model fit has errors only at the scale of its modes, which the map's height smoothing removes.
 // The data term is robust (ModelFitOptions::robust_scale_mm): the surface follows the skin between
 // the detail, not a least-squares average of skin and grooves.
+// Follow stage (neutral scans, follow_scale_mm > 0): the model cannot express a face outside its span
+// (on the simulator's out-of-model subjects it leaves 0.4 mm rms, against ~0.01 mm of pore detail),
+// and the map would take that shape as detail. So the fitted control mesh C0 then moves along its
+// vertex normals n_v by a smooth scalar field delta (#n):
+//   C = C0 + diag(delta) N,  Y = S C  (S: the `levels` Loop steps, #fine by #n; Y the surface's vertices)
+//   min_delta  sum_k w_k (m_k . (Y_k - p_k))^2 + lambda |L delta|^2 + eps |delta|^2
+// p_k the scan point closest to Y_k (within max_distance_mm, not on the scan's boundary), m_k the
+// Loop surface's normal there, w_k Cauchy weights (IRLS over `follow_iterations`, the scale falling to
+// fit.robust_scale_mm), L the uniform umbrella Laplacian of the control mesh. lambda sets the scale:
+// for a plane wave of wavelength l on a mesh of edge h, |L delta| ~ (2 pi h / l)^2 / 4 |delta|, so with
+// rho = 4^levels samples per control vertex the response is rho / (rho + lambda (2 pi h / l)^4 / 16),
+// one half at l = follow_scale_mm when lambda = 16 rho (follow_scale_mm / (2 pi h))^4 (h the mean
+// control edge). Shape wider than follow_scale_mm is followed; detail narrower stays for the map.
+// Expressions do not follow: their folds (2-4 mm across, up to 0.5 mm deep) are what their maps are
+// for, and a surface that follows at a scale that keeps the out-of-model shape out also takes the
+// folds in (on a dev subject, smile's map correlation with the true detail fell from 0.97 to 0.72;
+// carrying the neutral's delta onto the expression did no better).
 // Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral
 // reference, identity_sigma^2) (or N(0, 1) without one), c_blend ~ N(w_b, expression_sigma^2) with
 // w_b the expression's weights. Units: mm.
@@ -40,6 +57,12 @@ struct ReferenceOptions {
   // fit bends the model's broad modes into it, which the map then misses (correlation with the true
   // detail 0.87 / 0.89 least squares, 0.93 / 0.91 robust: smile / brow_raiser, issue #4's note).
   ModelFitOptions fit = RobustFit(0.04);
+  // Follow stage (above, neutral scans): wavelength (mm) at which the surface follows the scan's shape
+  // by one half; 0 = the model fit only. A neutral's detail is pores (0.3 mm) and fine lines (1.2-2.4
+  // mm wavelength); the model's misses are 6-25 mm bumps.
+  double follow_scale_mm = 4.0;
+  int follow_iterations = 4;     // IRLS rounds, each a fresh correspondence search
+  double max_distance_mm = 3.0;  // scan points further than this from the surface are not used
   static ModelFitOptions RobustFit(double scale_mm) {
     ModelFitOptions f;
     f.robust_scale_mm = scale_mm;
@@ -55,6 +78,9 @@ struct ReferenceSurface {
   Eigen::VectorXd identity;    // #identity_modes coefficients
   Eigen::VectorXd expression;  // #blendshapes (template order); empty for a neutral scan
   double rms_mm = 0;           // point-to-plane rms of the fit (includes the scan's own detail)
+  double model_rms_mm = 0;     // the same for the model fit alone, before the follow stage
+  double follow_rms_mm = 0;    // rms of the follow stage's offsets delta over the face (0 without it)
+  Eigen::VectorXd offsets;     // #n: the follow stage's delta (mm along the control normals), or empty
 };
 
 // Fits the reference of `scan`. `tu` (the scan's registered TU mesh) gives the start pose.

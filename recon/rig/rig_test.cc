@@ -1,10 +1,13 @@
 // Example-based rigging against hw_sim's truth: the subject's own blendshapes (its soft tissue on the
 // ICT shapes) and its 20 captured expressions (per-take weights, unrequested activations, asymmetry,
 // correctives and head pose, hw_sim/face/anatomy.h). The rig sees only the 20 meshes.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <set>
+#include <sstream>
 
 #include "common/protocol/expression_protocol.h"
 #include "recon/register/similarity.h"
@@ -169,6 +172,83 @@ TEST(Rig, SimulatedSubjectsMeetTheBars) {
   }
   std::fprintf(stderr, "%d of %d exercised blendshapes over 0.5 mm\n", over, exercised);
   EXPECT_LE(over, exercised / 10) << "more than a tenth of the exercised shapes miss the bar";
+}
+
+// Development (not run by ctest; dev seeds only, never 1401/1402): how the rig's prior settings move
+// the blendshape error. FACERIG_RIG_DEV_SEEDS="1411,1412,..." (default 1411-1413). For each variant:
+// the mean exercised-shape error over the seeds, how many shapes are over 0.5 mm, and the worst
+// reproduction residual.
+TEST(Rig, DISABLED_PriorSweep) {
+  const Template& t = SharedTemplate();
+  auto g = MakeGenericRig(t);
+  ASSERT_TRUE(g.ok());
+  std::vector<uint64_t> seeds;
+  if (const char* e = std::getenv("FACERIG_RIG_DEV_SEEDS")) {
+    std::stringstream ss(e);
+    std::string tok;
+    while (std::getline(ss, tok, ',')) seeds.push_back(std::strtoull(tok.c_str(), nullptr, 10));
+  } else {
+    seeds = {1411, 1412, 1413};
+  }
+  struct Variant {
+    std::string name;
+    RigOptions o;
+  };
+  std::vector<Variant> variants;
+  variants.push_back({"default", {}});
+  {
+    RigOptions o;
+    o.iterations = 0;
+    o.beta = 1e4;
+    variants.push_back({"transfer only", o});
+  }
+  for (double b : {0.01, 0.03, 0.1, 0.3, 1.0}) {
+    RigOptions o;
+    o.schedule = 1;
+    o.beta = b;
+    o.gamma_mm2 = 0.3125;
+    variants.push_back({fmt::format("flat beta {}", b), o});
+  }
+  const int levels = 1;
+  std::vector<double> sum(variants.size() + 1, 0), worst_res(variants.size(), 0);
+  std::vector<int> over(variants.size() + 1, 0);
+  int n = 0;
+  for (uint64_t seed : seeds) {
+    Capture c = CaptureSubject(seed, levels);
+    const Eigen::MatrixXd T0 = testing::SubjectShapeMm(seed, {}, levels);
+    std::vector<Eigen::MatrixXd> truth(kRigShapes);
+    for (size_t k = 0; k < variants.size(); ++k) {
+      auto r = RigSubject(t, *g, c.expressions, c.nominal, variants[k].o);
+      ASSERT_TRUE(r.ok()) << r.error().ToString();
+      const Similarity to_rig = FitSimilarity(T0, r->neutral, {}, false);
+      for (double x : r->residual_mm) worst_res[k] = std::max(worst_res[k], x);
+      for (int i = 1; i < kRigShapes; ++i) {
+        if (c.nominal.col(i - 1).maxCoeff() <= 0) continue;
+        std::map<std::string, double> w;
+        for (const auto& name : RigShapes()[i].ict_names) w[name] = 1.0;
+        const Eigen::MatrixXd Ti = to_rig.Apply(testing::SubjectShapeMm(seed, w, levels));
+        const double e = FaceMean(t, r->Shape(i), Ti);
+        if (std::getenv("FACERIG_RIG_DEV_SHAPES") && (k < 2 || e > 0.4))
+          std::printf("  %llu %-18s %-16s %.3f (generic %.3f, exposure %.2f in %d takes)\n",
+                      static_cast<unsigned long long>(seed), variants[k].name.c_str(), RigShapes()[i].name.c_str(), e,
+                      FaceMean(t, r->neutral + g->delta[i - 1], Ti), c.nominal.col(i - 1).squaredNorm(),
+                      static_cast<int>((c.nominal.col(i - 1).array() > 0).count()));
+        sum[k] += e;
+        over[k] += e > 0.5;
+        if (k == 0) {
+          const double eg = FaceMean(t, r->neutral + g->delta[i - 1], Ti);
+          sum.back() += eg;
+          over.back() += eg > 0.5;
+          ++n;
+        }
+      }
+    }
+    std::printf("seed %llu done\n", static_cast<unsigned long long>(seed));
+  }
+  for (size_t k = 0; k < variants.size(); ++k)
+    std::printf("%-20s exercised mean %.3f mm, %d of %d over 0.5, worst residual %.3f mm\n", variants[k].name.c_str(),
+                sum[k] / n, over[k], n, worst_res[k]);
+  std::printf("%-20s exercised mean %.3f mm, %d of %d over 0.5\n", "generic delta", sum.back() / n, over.back(), n);
 }
 
 }  // namespace

@@ -60,6 +60,8 @@ json FileLandmarkSource(bool oracle) { return oracle ? "oracle (simulator truth;
 json ReferenceJson(const ReferenceSurface& r) {
   return {{"levels", r.levels},
           {"rms_mm", r.rms_mm},
+          {"model_rms_mm", r.model_rms_mm},
+          {"follow_rms_mm", r.follow_rms_mm},
           {"identity", std::vector<double>(r.identity.data(), r.identity.data() + r.identity.size())},
           {"expression", std::vector<double>(r.expression.data(), r.expression.data() + r.expression.size())},
           {"meaning", "control mesh (reference.obj) of the Loop surface the displacement map is measured against"}};
@@ -84,8 +86,8 @@ Result<Registered> RegisterToFolder(const Template& tmpl, const Mesh& scan, cons
                                     const Eigen::VectorXd& confidence, const json& landmark_source,
                                     const ScanInput& scan_input, const std::map<std::string, double>* weights,
                                     const Mesh* neutral_tu, const ReferenceSurface* neutral_reference,
-                                    const RegisterOptions& ro, const std::string& name, const fs::path& out,
-                                    const SurfaceIndex* scan_index) {
+                                    const RegisterOptions& ro, double reference_follow_mm, const std::string& name,
+                                    const fs::path& out, const SurfaceIndex* scan_index) {
   Timer t;
   std::optional<SurfaceIndex> own;
   if (!scan_index) own.emplace(scan.V, scan.F);
@@ -105,6 +107,7 @@ Result<Registered> RegisterToFolder(const Template& tmpl, const Mesh& scan, cons
   Registered result{reg->tu, std::nullopt};
   ReferenceOptions rfo;
   rfo.identity_modes = ro.model.modes;
+  rfo.follow_scale_mm = reference_follow_mm;
   auto ref = FitReferenceSurface(tmpl, index, reg->tu, weights, neutral_reference, rfo);
   json ref_json;
   if (ref.ok()) {

@@ -308,7 +308,7 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
                                 RegisterToFolder(w.tmpl, *w.scan, lms.mm, lms.confidence, source, w.scan_input, weights,
                                                  weights ? &*neutral->tu : nullptr,
                                                  weights && neutral->reference ? &*neutral->reference : nullptr, ro,
-                                                 w.name, w.out, index));
+                                                 o.reference_follow_mm, w.name, w.out, index));
             (void)reg;  // its files are the stage's outputs; downstream reads them back
             return OkStatus();
           });
@@ -414,6 +414,7 @@ Status SessionOptions::Check() const {
   if (expressions_file.empty()) return bad("--expressions (the expressions' blendshape weights) is required");
   if (dpmap_size < 16 || texture_size < 16) return bad("--dpmap-size and --texture-size must be >= 16");
   if (!(dpmap_scale_mm > 0)) return bad("--dpmap-scale-mm must be > 0");
+  if (!(reference_follow_mm >= 0)) return bad("--reference-follow-mm must be >= 0 (0 = off)");
   return OkStatus();
 }
 
