@@ -281,9 +281,18 @@ int main(int argc, char** argv) {
   rgc->add_option("--iterations", rg.rig.iterations, "weight / blendshape alternations")->capture_default_str();
   rgc->add_option("--beta", rg.rig.beta, "blendshape prior weight (towards the generic shapes carried onto the subject)")
       ->capture_default_str();
+  rgc->add_option("--beta-floor", rg.rig.beta_floor, "the blendshape prior weight is not scheduled below this")
+      ->capture_default_str();
   rgc->add_option("--gamma-mm2", rg.rig.gamma_mm2, "weight prior (towards the protocol's weights), mm^2")->capture_default_str();
   rgc->add_option("--stable-max-mm", rg.rig.stable_max_mm, "alignment: vertices no generic shape moves more than this")
       ->capture_default_str();
+  const std::map<std::string, RigPrior> priors{
+      {"best", RigPrior::kBest}, {"transfer", RigPrior::kTransfer}, {"additive", RigPrior::kAdditive}};
+  rgc->add_option("--prior", rg.rig.prior,
+                  "the generic shapes the blendshapes are regularised towards: carried onto the subject by "
+                  "deformation transfer, added as offsets, or best (the one that reproduces the captures better)")
+      ->transform(CLI::CheckedTransformer(priors))
+      ->default_str("best");
   rgc->add_flag("--no-obj", no_obj, "do not write the 52 shapes as OBJ files");
   rgc->add_option("--out", rg.out, "rig file (default <session-out>/rig/rig.frrig; rig.json beside)");
   add_common(rgc);

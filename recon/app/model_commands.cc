@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <set>
 
@@ -108,6 +109,12 @@ Result<fs::path> RunRig(const RigArgs& a) {
   if (a.common.threads > 0) ro.threads = a.common.threads;
   Log()->info("rig {}: {} expressions, {} iterations", subject, in.size(), ro.iterations);
   FR_ASSIGN_OR_RETURN(auto rig, RigSubject(tmpl, generic, in, nominal, ro));
+  if (ro.prior == RigPrior::kBest) {
+    Log()->info(
+        "rig {}: prior {} (generic shapes reproduce the captures within {:.3f} mm by transfer, {:.3f} as "
+        "offsets; --prior forces one)",
+        subject, RigPriorName(rig.prior), rig.prior_residual_transfer_mm, rig.prior_residual_additive_mm);
+  }
   // The skin colour per vertex from the neutral's texture map (the model's colour part).
   const fs::path texture = a.session_out / "neutral" / "texture";
   int face_coloured = 0;
@@ -148,6 +155,16 @@ Result<fs::path> RunRig(const RigArgs& a) {
               {"worst_residual_face_mean_mm", worst},
               {"seconds", rig.seconds},
               {"stable_vertices", rig.stable_vertices},
+              {"prior",
+               {{"used", RigPriorName(rig.prior)},
+                {"asked", RigPriorName(ro.prior)},
+                {"meaning",
+                 "the generic shapes on the subject the blendshapes are regularised towards; with "
+                 "'best', the one whose shapes (weights fitted) reproduce the captures better"},
+                {"residual_transfer_mm",
+                 std::isnan(rig.prior_residual_transfer_mm) ? json(nullptr) : json(rig.prior_residual_transfer_mm)},
+                {"residual_additive_mm",
+                 std::isnan(rig.prior_residual_additive_mm) ? json(nullptr) : json(rig.prior_residual_additive_mm)}}},
               {"colour_face_vertices", rig.colour_rgb.rows() ? json(face_coloured) : json(nullptr)}};
   if (Status s = AtomicWriteFile(out.parent_path() / (out.stem().string() + ".json"), report.dump(1)); !s.ok())
     return s.error();

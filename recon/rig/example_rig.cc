@@ -21,10 +21,23 @@ Status RigOptions::Check() const {
   if (!(beta > 0)) return bad("beta must be > 0");
   if (!(gamma_mm2 >= 0)) return bad("gamma_mm2 must be >= 0");
   if (!(schedule > 0 && schedule <= 1)) return bad("schedule must be in (0, 1]");
+  if (!(beta_floor >= 0)) return bad("beta_floor must be >= 0");
   if (!(kappa > 0)) return bad("kappa must be > 0");
   if (!(m_ref > 0)) return bad("m_ref must be > 0");
   if (!(stable_max_mm > 0)) return bad("stable_max_mm must be > 0");
   return OkStatus();
+}
+
+const char* RigPriorName(RigPrior p) {
+  switch (p) {
+    case RigPrior::kBest:
+      return "best";
+    case RigPrior::kTransfer:
+      return "transfer";
+    case RigPrior::kAdditive:
+      return "additive";
+  }
+  return "?";
 }
 
 Eigen::MatrixXd RigResult::Evaluate(const Eigen::VectorXd& w) const {
@@ -52,6 +65,41 @@ Eigen::MatrixXd Rows(const Eigen::MatrixXd& V, const std::vector<int>& idx) {
   Eigen::MatrixXd R(static_cast<Eigen::Index>(idx.size()), 3);
   for (size_t k = 0; k < idx.size(); ++k) R.row(static_cast<Eigen::Index>(k)) = V.row(idx[k]);
   return R;
+}
+
+// The weight step (header) for shapes `delta` (51, each #V by 3): `alpha` (m by 51) in place, starting
+// from its value; the face-mean residual of each expression in `residual` if non-null.
+Status FitWeights(const std::vector<Eigen::MatrixXd>& delta, const std::vector<Eigen::MatrixXd>& S,
+                  const Eigen::MatrixXd& S0, const std::vector<int>& face, const Eigen::MatrixXd& nominal, double gamma,
+                  const std::vector<std::string>& names, Eigen::MatrixXd* alpha, std::vector<double>* residual) {
+  const double nface = static_cast<double>(face.size());
+  const int m = static_cast<int>(S.size());
+  Eigen::MatrixXd D(3 * face.size(), kRigExpressions);
+  for (int i = 0; i < kRigExpressions; ++i) {
+    for (size_t k = 0; k < face.size(); ++k) {
+      D.block(3 * static_cast<Eigen::Index>(k), i, 3, 1) = delta[i].row(face[k]).transpose();
+    }
+  }
+  Eigen::MatrixXd H = D.transpose() * D / nface;
+  H.diagonal().array() += gamma + 1e-9;
+  if (residual) residual->assign(m, 0.0);
+  for (int j = 0; j < m; ++j) {
+    Eigen::VectorXd r(3 * face.size());
+    for (size_t k = 0; k < face.size(); ++k) {
+      r.segment<3>(3 * static_cast<Eigen::Index>(k)) = (S[j].row(face[k]) - S0.row(face[k])).transpose();
+    }
+    Eigen::VectorXd gv = D.transpose() * r / nface + gamma * nominal.row(j).transpose();
+    auto a = SolveBoundedQuadratic(H, gv, alpha->row(j).transpose(), 0.0, 1.0);
+    if (!a.ok()) return a.error().WithContext(fmt::format("rig: weights of {}", names[j]));
+    alpha->row(j) = a->transpose();
+    if (residual) {
+      const Eigen::VectorXd e = r - D * *a;
+      double sum = 0;
+      for (size_t k = 0; k < face.size(); ++k) sum += e.segment<3>(3 * static_cast<Eigen::Index>(k)).norm();
+      (*residual)[j] = sum / nface;
+    }
+  }
+  return OkStatus();
 }
 
 }  // namespace
@@ -124,19 +172,21 @@ Result<RigResult> RigSubject(const Template& tmpl, const GenericRig& g, const st
   if (!poisson.ok()) return poisson.error().WithContext("rig");
   const Eigen::MatrixXd E0 = poisson->Edges(S0);
   const Eigen::MatrixXd G0 = poisson->Edges(g.neutral);
-  std::vector<Eigen::MatrixXd> Bstar(kRigExpressions), Xstar(kRigExpressions);
+  std::vector<Eigen::MatrixXd> Bstar(kRigExpressions), Xstar(kRigExpressions), Btransfer(kRigExpressions);
   Eigen::MatrixXd W(nf, kRigExpressions);  // w_i,t
   std::vector<Status> errs(kRigExpressions);
+  const bool want_transfer = o.prior != RigPrior::kAdditive;
   ParallelFor(
       kRigExpressions,
       [&](int i) {
-        auto b = dt->Transfer(g.neutral + g.delta[i]);
-        if (!b.ok()) {
-          errs[i] = b.error();
-          return;
+        if (want_transfer) {
+          auto b = dt->Transfer(g.neutral + g.delta[i]);
+          if (!b.ok()) {
+            errs[i] = b.error();
+            return;
+          }
+          Btransfer[i] = std::move(*b);
         }
-        Bstar[i] = std::move(*b);
-        Xstar[i] = poisson->Edges(Bstar[i]) - E0;
         const Eigen::MatrixXd Ed = poisson->Edges(g.delta[i]);
         for (int t = 0; t < nf; ++t) {
           double ref = std::sqrt(G0.row(2 * t).squaredNorm() + G0.row(2 * t + 1).squaredNorm());
@@ -149,12 +199,36 @@ Result<RigResult> RigSubject(const Template& tmpl, const GenericRig& g, const st
   for (const auto& e : errs) {
     if (!e.ok()) return e.error().WithContext("rig: deformation transfer");
   }
-  std::vector<Eigen::MatrixXd> R(m);
-  for (int j = 0; j < m; ++j) R[j] = poisson->Edges(S[j]) - E0;
-
   // Face vertices for the weight step.
   const std::vector<int>& face = tmpl.face_vertices;
   const double nface = static_cast<double>(face.size());
+
+  // The prior: each candidate's shapes with fitted weights against the captures (header).
+  auto prior_residual = [&](const std::vector<Eigen::MatrixXd>& B) -> Result<double> {
+    std::vector<Eigen::MatrixXd> d(kRigExpressions);
+    for (int i = 0; i < kRigExpressions; ++i) d[i] = B[i] - S0;
+    Eigen::MatrixXd a = nominal;
+    std::vector<double> r;
+    FR_RETURN_IF_ERROR(FitWeights(d, S, S0, face, nominal, o.gamma_mm2, res.expressions, &a, &r));
+    double s = 0;
+    for (double x : r) s += x / static_cast<double>(r.size());
+    return s;
+  };
+  std::vector<Eigen::MatrixXd> Badditive(kRigExpressions);
+  for (int i = 0; i < kRigExpressions; ++i) Badditive[i] = S0 + g.delta[i];
+  res.prior_residual_transfer_mm = res.prior_residual_additive_mm = std::nan("");
+  if (o.prior == RigPrior::kBest) {
+    FR_ASSIGN_OR_RETURN(res.prior_residual_transfer_mm, prior_residual(Btransfer));
+    FR_ASSIGN_OR_RETURN(res.prior_residual_additive_mm, prior_residual(Badditive));
+    res.prior =
+        res.prior_residual_additive_mm < res.prior_residual_transfer_mm ? RigPrior::kAdditive : RigPrior::kTransfer;
+  } else {
+    res.prior = o.prior;
+  }
+  Bstar = res.prior == RigPrior::kAdditive ? std::move(Badditive) : std::move(Btransfer);
+  for (int i = 0; i < kRigExpressions; ++i) Xstar[i] = poisson->Edges(Bstar[i]) - E0;
+  std::vector<Eigen::MatrixXd> R(m);
+  for (int j = 0; j < m; ++j) R[j] = poisson->Edges(S[j]) - E0;
 
   Eigen::MatrixXd alpha = nominal;  // m by 51
   std::vector<Eigen::MatrixXd> X(kRigExpressions, Eigen::MatrixXd::Zero(2 * nf, 3));
@@ -206,31 +280,13 @@ Result<RigResult> RigSubject(const Template& tmpl, const GenericRig& g, const st
   };
 
   auto weight_step = [&]() -> Status {
-    Eigen::MatrixXd D(3 * face.size(), kRigExpressions);
-    for (int i = 0; i < kRigExpressions; ++i) {
-      for (size_t k = 0; k < face.size(); ++k) {
-        D.block(3 * static_cast<Eigen::Index>(k), i, 3, 1) = res.delta[i].row(face[k]).transpose();
-      }
-    }
-    Eigen::MatrixXd H = D.transpose() * D / nface;
-    H.diagonal().array() += gamma + 1e-9;
-    for (int j = 0; j < m; ++j) {
-      Eigen::VectorXd r(3 * face.size());
-      for (size_t k = 0; k < face.size(); ++k) {
-        r.segment<3>(3 * static_cast<Eigen::Index>(k)) = (S[j].row(face[k]) - S0.row(face[k])).transpose();
-      }
-      Eigen::VectorXd gv = D.transpose() * r / nface + gamma * nominal.row(j).transpose();
-      auto a = SolveBoundedQuadratic(H, gv, alpha.row(j).transpose(), 0.0, 1.0);
-      if (!a.ok()) return a.error().WithContext(fmt::format("rig: weights of {}", res.expressions[j]));
-      alpha.row(j) = a->transpose();
-    }
-    return OkStatus();
+    return FitWeights(res.delta, S, S0, face, nominal, gamma, res.expressions, &alpha, nullptr);
   };
 
   if (Status s = blendshape_step(); !s.ok()) return s.error().WithContext("rig");
   for (int it = 0; it < o.iterations; ++it) {
     FR_RETURN_IF_ERROR(weight_step());
-    beta *= o.schedule;
+    beta = std::max(beta * o.schedule, std::min(o.beta, o.beta_floor));
     gamma *= o.schedule;
     if (Status s = blendshape_step(); !s.ok()) return s.error().WithContext("rig");
   }

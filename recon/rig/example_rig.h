@@ -26,9 +26,18 @@
 // (d_i = B_i - B_0, n the face's vertex count, alpha_hat the protocol's nominal weights, gamma in mm^2
 // per unit weight^2), solved as its exact quadratic form: residual L^T alpha - L^-1 g with
 // L L^T = D^T D / n + gamma I.
+// The prior B*_i: the generic shape carried onto the subject either by deformation transfer (B*_i =
+// DT(G_0 + g_i), the generic's deformation gradients on the subject's triangles) or as the generic's
+// own offsets (B*_i = B_0 + g_i, ICT's additive convention). `prior = kBest` (default) makes both and
+// keeps the one that explains the captures better before any shape is fitted to them: each prior's
+// 51 shapes, with each expression's weights fitted (the weight step below, at gamma), reproduce the
+// captures with a mean face residual; the lower wins (registration's expression basis is chosen the
+// same way, register.h). On a dev subject deformation transfer alone was 0.205 mm from the subject's
+// own shapes, the offsets 0.130.
 // Order: a blendshape step at alpha = alpha_hat, then `iterations` rounds of (weight step, blendshape
 // step) with beta and gamma multiplied by `schedule` after each weight step (the data are trusted
-// more as the weights settle), then a last weight step for the final blendshapes.
+// more as the weights settle; beta no lower than `beta_floor`), then a last weight step for the final
+// blendshapes.
 #pragma once
 
 #include <Eigen/Core>
@@ -41,15 +50,25 @@
 
 namespace facerig::recon {
 
+enum class RigPrior { kBest, kTransfer, kAdditive };
+const char* RigPriorName(RigPrior p);  // "best", "transfer", "additive"
+
 struct RigOptions {
   int iterations = 4;          // weight/blendshape alternations (after the first blendshape step)
   double beta = 0.1;           // blendshape prior weight relative to one expression's data (unitless)
   double gamma_mm2 = 5.0;      // weight prior, mm^2 of mean squared vertex residual per unit weight^2
   double schedule = 0.5;       // beta and gamma are multiplied by this after each iteration (0, 1]
+  // beta is not scheduled below this: the takes' own noise (asymmetry, unasked activations) is not
+  // averaged away in the shapes one or two takes exercise, and the prior keeps its share there. On dev
+  // subjects 1411-1413 (additive prior) the exercised shapes were 0.140 mm from the subject's own with
+  // 0.1, 0.163 with the full schedule (beta 0.006 at the end), 0.133 at 0.3 (worst capture residual
+  // 0.146 / 0.130 / 0.194 mm against the 0.3 mm bar).
+  double beta_floor = 0.1;
   double kappa = 0.1;          // Li et al.'s kappa (unitless)
   double m_ref = 0.05;         // relative edge change that counts as "moved" (unitless)
   double stable_max_mm = 0.2;  // stable vertices for rigid alignment: no generic shape moves them more
   bool align = true;           // align expressions to the neutral and the neutral to the template
+  RigPrior prior = RigPrior::kBest;  // the generic shapes on the subject: transfer, additive, or the better
   int threads = 0;             // 0 = all cores
   Status Check() const;
 };
@@ -70,6 +89,10 @@ struct RigResult {
   std::vector<double> align_rms_mm;      // per expression: rms on the stable vertices after alignment
   int stable_vertices = 0;
   double seconds = 0;
+  RigPrior prior = RigPrior::kTransfer;  // the prior used (kTransfer or kAdditive)
+  // Mean over expressions of the face-mean residual of each prior's shapes with fitted weights (mm;
+  // NaN when that prior was not made).
+  double prior_residual_transfer_mm = 0, prior_residual_additive_mm = 0;
   // The subject's skin colour per vertex, from its neutral texture map (recon/texture/vertex_colour.h;
   // not made by RigSubject: `recon rig` adds it). Empty when there was no texture.
   Eigen::MatrixXf colour_rgb;         // #V by 3, 0-255 in the texture's encoding (sRGB), RGB

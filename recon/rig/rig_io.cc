@@ -53,9 +53,12 @@ Status WriteRigFile(const std::filesystem::path& path, const std::string& subjec
               {"beta", o.beta},
               {"gamma_mm2", o.gamma_mm2},
               {"schedule", o.schedule},
+              {"beta_floor", o.beta_floor},
               {"kappa", o.kappa},
               {"m_ref", o.m_ref},
-              {"stable_max_mm", o.stable_max_mm}}}};
+              {"stable_max_mm", o.stable_max_mm},
+              {"prior", RigPriorName(o.prior)}}},
+            {"prior_used", RigPriorName(rig.prior)}};
   return WriteArrayFile(path, c);
 }
 

@@ -135,8 +135,9 @@ TEST(Rig, SimulatedSubjectsMeetTheBars) {
     oracle_options.iterations = 0;  // the blendshape step only, at the true weights
     auto oracle = RigSubject(t, *g, c.expressions, c.performed, oracle_options);
     ASSERT_TRUE(oracle.ok()) << oracle.error().ToString();
-    std::fprintf(stderr, "seed %llu: rig in %.1f s, %d stable vertices\n", static_cast<unsigned long long>(seed),
-                 r->seconds, r->stable_vertices);
+    std::fprintf(stderr, "seed %llu: rig in %.1f s, %d stable vertices, prior %s (transfer %.3f, additive %.3f mm)\n",
+                 static_cast<unsigned long long>(seed), r->seconds, r->stable_vertices, RigPriorName(r->prior),
+                 r->prior_residual_transfer_mm, r->prior_residual_additive_mm);
     for (size_t j = 0; j < r->expressions.size(); ++j) {
       std::fprintf(stderr, "  %-14s residual face mean %.3f max %.2f mm (align rms %.3f)\n", r->expressions[j].c_str(),
                    r->residual_mm[j], r->residual_max_mm[j], r->align_rms_mm[j]);
@@ -196,18 +197,23 @@ TEST(Rig, DISABLED_PriorSweep) {
   };
   std::vector<Variant> variants;
   variants.push_back({"default", {}});
-  {
+  for (RigPrior p : {RigPrior::kTransfer, RigPrior::kAdditive}) {
     RigOptions o;
+    o.prior = p;
+    variants.push_back({RigPriorName(p), o});
     o.iterations = 0;
     o.beta = 1e4;
-    variants.push_back({"transfer only", o});
-  }
-  for (double b : {0.01, 0.03, 0.1, 0.3, 1.0}) {
-    RigOptions o;
-    o.schedule = 1;
-    o.beta = b;
-    o.gamma_mm2 = 0.3125;
-    variants.push_back({fmt::format("flat beta {}", b), o});
+    variants.push_back({fmt::format("{} only", RigPriorName(p)), o});
+    if (std::getenv("FACERIG_RIG_DEV_BETAS")) {
+      for (double b : {0.03, 0.1, 0.3}) {
+        o = RigOptions{};
+        o.prior = p;
+        o.schedule = 1;
+        o.beta = b;
+        o.gamma_mm2 = 0.3125;
+        variants.push_back({fmt::format("{} flat beta {}", RigPriorName(p), b), o});
+      }
+    }
   }
   const int levels = 1;
   std::vector<double> sum(variants.size() + 1, 0), worst_res(variants.size(), 0);
@@ -220,6 +226,10 @@ TEST(Rig, DISABLED_PriorSweep) {
     for (size_t k = 0; k < variants.size(); ++k) {
       auto r = RigSubject(t, *g, c.expressions, c.nominal, variants[k].o);
       ASSERT_TRUE(r.ok()) << r.error().ToString();
+      if (k == 0)
+        std::printf("seed %llu: prior %s (residual transfer %.3f, additive %.3f mm)\n",
+                    static_cast<unsigned long long>(seed), RigPriorName(r->prior), r->prior_residual_transfer_mm,
+                    r->prior_residual_additive_mm);
       const Similarity to_rig = FitSimilarity(T0, r->neutral, {}, false);
       for (double x : r->residual_mm) worst_res[k] = std::max(worst_res[k], x);
       for (int i = 1; i < kRigShapes; ++i) {
