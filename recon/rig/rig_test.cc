@@ -111,6 +111,13 @@ double FaceMean(const Template& t, const Eigen::MatrixXd& A, const Eigen::Matrix
   return s / n;
 }
 
+// The subject's own rig shape i (1..51) from hw_sim's truth, in the rig's frame.
+Eigen::MatrixXd SubjectRigShape(uint64_t seed, int i, const Similarity& to_rig, int levels) {
+  std::map<std::string, double> w;
+  for (const auto& name : RigShapes()[i].ict_names) w[name] = 1.0;
+  return to_rig.Apply(testing::SubjectShapeMm(seed, w, levels));
+}
+
 // The bars: each captured expression reproduced from its fitted weights within 0.3 mm face
 // mean; the rigged blendshapes the protocol exercises (a nominal weight > 0 in some expression: 43 of
 // the 51) within 0.5 mm face mean of the subject's own.
@@ -153,9 +160,7 @@ TEST(Rig, SimulatedSubjectsMeetTheBars) {
     int n = 0;
     for (int i = 1; i < kRigShapes; ++i) {
       if (c.nominal.col(i - 1).maxCoeff() <= 0) continue;
-      std::map<std::string, double> w;
-      for (const auto& name : RigShapes()[i].ict_names) w[name] = 1.0;
-      const Eigen::MatrixXd Ti = to_rig.Apply(testing::SubjectShapeMm(seed, w, levels));
+      const Eigen::MatrixXd Ti = SubjectRigShape(seed, i, to_rig, levels);
       const double e = FaceMean(t, r->Shape(i), Ti);
       const double e_generic = FaceMean(t, r->neutral + g->delta[i - 1], Ti);
       const double e_oracle = FaceMean(t, oracle->Shape(i), Ti);
@@ -222,7 +227,6 @@ TEST(Rig, DISABLED_PriorSweep) {
   for (uint64_t seed : seeds) {
     Capture c = CaptureSubject(seed, levels);
     const Eigen::MatrixXd T0 = testing::SubjectShapeMm(seed, {}, levels);
-    std::vector<Eigen::MatrixXd> truth(kRigShapes);
     for (size_t k = 0; k < variants.size(); ++k) {
       auto r = RigSubject(t, *g, c.expressions, c.nominal, variants[k].o);
       ASSERT_TRUE(r.ok()) << r.error().ToString();
@@ -234,9 +238,7 @@ TEST(Rig, DISABLED_PriorSweep) {
       for (double x : r->residual_mm) worst_res[k] = std::max(worst_res[k], x);
       for (int i = 1; i < kRigShapes; ++i) {
         if (c.nominal.col(i - 1).maxCoeff() <= 0) continue;
-        std::map<std::string, double> w;
-        for (const auto& name : RigShapes()[i].ict_names) w[name] = 1.0;
-        const Eigen::MatrixXd Ti = to_rig.Apply(testing::SubjectShapeMm(seed, w, levels));
+        const Eigen::MatrixXd Ti = SubjectRigShape(seed, i, to_rig, levels);
         const double e = FaceMean(t, r->Shape(i), Ti);
         if (std::getenv("FACERIG_RIG_DEV_SHAPES") && (k < 2 || e > 0.4))
           std::printf("  %llu %-18s %-16s %.3f (generic %.3f, exposure %.2f in %d takes)\n",
