@@ -346,8 +346,9 @@ TEST(Dpmap, BadInputs) {
 // Development (not run by ctest; dev seeds only): the displacement map's correlation with the true
 // detail against the reference's follow scale and the height smoothing's scale, on out-of-model
 // subjects (the simulator's default; in-span ones too with FACERIG_DPMAP_DEV_IN_SPAN).
-// FACERIG_DPMAP_DEV_SEEDS="411,412" (default 411), FACERIG_DPMAP_DEV_FOLLOW="0,10" (mm),
-// FACERIG_DPMAP_DEV_SCALES="32" (mm).
+// FACERIG_DPMAP_DEV_SEEDS="411,412" (default 411), FACERIG_DPMAP_DEV_FOLLOW="0,4" (mm),
+// FACERIG_DPMAP_DEV_SCALES="32" (mm), FACERIG_DPMAP_DEV_ITERATIONS (the follow stage's rounds),
+// FACERIG_DPMAP_DEV_NEUTRAL_ONLY.
 TEST(Dpmap, DISABLED_SmoothScaleSweep) {
   auto list = [](const char* env, const char* def) {
     std::vector<double> v;
@@ -362,12 +363,15 @@ TEST(Dpmap, DISABLED_SmoothScaleSweep) {
     const auto seed = static_cast<uint64_t>(seedd);
     for (bool in_span : spans) {
       const sim::RealismOptions realism = in_span ? sim::RealismOptions::InSpan() : sim::RealismOptions{};
-      for (const char* expr : {"neutral", "smile", "brow_raiser"}) {
+      std::vector<std::string> exprs{"neutral"};
+      if (!std::getenv("FACERIG_DPMAP_DEV_NEUTRAL_ONLY")) exprs = {"neutral", "smile", "brow_raiser"};
+      for (const std::string& expr : exprs) {
         auto s = testing::MakeSimScan(seed, expr, 2, 0, realism);
         const SurfaceIndex index(s.scan.V, s.scan.F);
-        for (double follow : list("FACERIG_DPMAP_DEV_FOLLOW", "0,10")) {
+        for (double follow : list("FACERIG_DPMAP_DEV_FOLLOW", "0,4")) {
           ReferenceOptions ro;
           ro.follow_scale_mm = follow;
+          if (const char* it = std::getenv("FACERIG_DPMAP_DEV_ITERATIONS")) ro.follow_iterations = std::atoi(it);
           Registered reg = RegisterTu(seed, s, s.scan, ro, realism);
           for (double scale : list("FACERIG_DPMAP_DEV_SCALES", "32")) {
             DpmapOptions o;
@@ -379,7 +383,7 @@ TEST(Dpmap, DISABLED_SmoothScaleSweep) {
             std::printf(
                 "seed %d %-8s %-12s follow %4.1f scale %4.1f: correlation %.3f, rebuild MAE %.4f, "
                 "reference rms %.3f (model %.3f, offsets %.3f); truth sd %.4f, |error| p50 %.4f p90 %.4f p99 %.4f\n",
-                static_cast<int>(seed), in_span ? "in-span" : "OOM", expr, follow, scale, sc.correlation,
+                static_cast<int>(seed), in_span ? "in-span" : "OOM", expr.c_str(), follow, scale, sc.correlation,
                 sc.rebuild_mae_mm, reg.reference.rms_mm, reg.reference.model_rms_mm, reg.reference.follow_rms_mm,
                 sc.truth_sd_mm, sc.err_p50_mm, sc.err_p90_mm, sc.err_p99_mm);
             std::fflush(stdout);
