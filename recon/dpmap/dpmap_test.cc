@@ -217,11 +217,12 @@ TEST(Dpmap, NeutralReferenceFollowsTheScan) {
       auto map = ComputeDisplacement(reg.tu, index, o, &reg.reference.control);
       ASSERT_TRUE(map.ok()) << map.error().ToString();
       (follow ? with : without) = Score(reg.tu, *map, s, s.scan);
-      std::printf("%s neutral, seed %d, %s: correlation %.3f, rebuild MAE %.4f mm, reference rms %.4f mm "
-                  "(model %.4f, offsets %.3f mm rms)\n",
-                  in_span ? "in-span" : "out-of-model", static_cast<int>(seed), follow ? "follow 4 mm" : "model only",
-                  (follow ? with : without).correlation, (follow ? with : without).rebuild_mae_mm, reg.reference.rms_mm,
-                  reg.reference.model_rms_mm, reg.reference.follow_rms_mm);
+      std::printf(
+          "%s neutral, seed %d, %s: correlation %.3f, rebuild MAE %.4f mm, reference rms %.4f mm "
+          "(model %.4f, offsets %.3f mm rms)\n",
+          in_span ? "in-span" : "out-of-model", static_cast<int>(seed), follow ? "follow 4 mm" : "model only",
+          (follow ? with : without).correlation, (follow ? with : without).rebuild_mae_mm, reg.reference.rms_mm,
+          reg.reference.model_rms_mm, reg.reference.follow_rms_mm);
       if (follow) {
         EXPECT_LT(reg.reference.rms_mm, reg.reference.model_rms_mm);
         EXPECT_GT(reg.reference.follow_rms_mm, 0);
@@ -230,7 +231,7 @@ TEST(Dpmap, NeutralReferenceFollowsTheScan) {
     if (in_span) {
       EXPECT_GE(with.correlation, 0.9);  // issue #4's bar
     } else {
-      EXPECT_LE(with.rebuild_mae_mm, 0.15);    // issue #4's bar
+      EXPECT_LE(with.rebuild_mae_mm, 0.15);     // issue #4's bar
       EXPECT_GT(without.rebuild_mae_mm, 0.15);  // what the model fit alone leaves
     }
     EXPECT_GT(with.correlation, without.correlation);
