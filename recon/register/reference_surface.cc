@@ -87,8 +87,8 @@ Result<LinearShapeModel> ControlModel(const Template& tmpl,
 }
 
 // The follow stage (header): moves `C` (#n by 3, control mesh in the scan frame) along its normals
-// by the smooth field that puts its Loop surface on the scan. Returns the rms of the offsets over the
-// face and the final point-to-plane rms of the used samples.
+// by the smooth field that puts its Loop surface on the scan. Returns the field (`offsets`, #n mm) and
+// the final point-to-plane rms of the used samples.
 Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const ReferenceOptions& o, Eigen::MatrixXd* C,
                   Eigen::VectorXd* offsets, double* fit_rms) {
   const Eigen::MatrixXi& F0 = tmpl.mesh.F;
@@ -137,9 +137,8 @@ Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const Referenc
   const Eigen::SparseMatrix<double> R = lambda * (L.transpose() * L);
   Eigen::SparseMatrix<double> Eye(n, n);
   Eye.setIdentity();
-  // Per-fine-vertex direction: row k of S times the control normals, dotted with m_k later.
   Eigen::VectorXd delta = Eigen::VectorXd::Zero(n);
-  Eigen::SparseMatrix<double, Eigen::RowMajor> Sr = S;
+  const Eigen::SparseMatrix<double, Eigen::RowMajor> Sr = S;  // row k: fine vertex k's control weights
   double last_rms = 0;
   for (int it = 0; it <= o.follow_iterations; ++it) {  // the last round only measures
     Eigen::MatrixXd Cd = *C;
@@ -160,7 +159,6 @@ Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const Referenc
       wt[k] = 1.0 / (1.0 + (r / scale) * (r / scale));
     });
     std::vector<Eigen::Triplet<double>> jt;
-    Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
     double ss = 0;
     int used = 0;
     for (int k = 0; k < nl; ++k) {
@@ -177,15 +175,11 @@ Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const Referenc
     if (it == o.follow_iterations) break;
     Eigen::SparseMatrix<double> J(nl, n);
     J.setFromTriplets(jt.begin(), jt.end());
-    Eigen::VectorXd W(nl), r(nl);
-    for (int k = 0; k < nl; ++k) {
-      W[k] = wt[k];
-      r[k] = res[k];
-    }
+    const Eigen::Map<const Eigen::VectorXd> W(wt.data(), nl), r(res.data(), nl);
     // Linearised in the step: residual(delta + s) ~ r + J s.
     const Eigen::SparseMatrix<double> JtW = J.transpose() * W.asDiagonal();
-    Eigen::SparseMatrix<double> A = JtW * J + R + 1e-6 * rho * Eye;
-    b = -(JtW * r) - R * delta - 1e-6 * rho * delta;
+    const Eigen::SparseMatrix<double> A = JtW * J + R + 1e-6 * rho * Eye;
+    const Eigen::VectorXd b = -(JtW * r) - R * delta - 1e-6 * rho * delta;
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(A);
     if (solver.info() != Eigen::Success)
       return MakeError(ErrorCode::kInternal, "reference: the follow stage's system is singular");
