@@ -91,9 +91,13 @@ endfunction()
 # without. The product keeps the libraries' defaults.
 set(FACERIG_TEST_ENVIRONMENT "OPENBLAS_NUM_THREADS=1;OMP_NUM_THREADS=1")
 
-# facerig_test(NAME SOURCES ... DEPS ... [LABEL unit|integration] [TIMEOUT s] [SERIAL])
+# facerig_test(NAME SOURCES ... DEPS ... [LABEL unit|integration] [TIMEOUT s] [COST s] [SERIAL])
+# COST: the test's run time on one core of the 2-core CI machine, in seconds (ctest's COST property).
+# A fresh tree has no Testing/Temporary/CTestCostData.txt, so without it ctest -j starts the tests in
+# the order they are declared and a long one started last runs alone at the end. Given for the tests
+# over a minute; ctest replaces it with measured times once a tree has run.
 function(facerig_test name)
-  cmake_parse_arguments(ARG "SERIAL" "LABEL;TIMEOUT" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "SERIAL" "LABEL;TIMEOUT;COST" "SOURCES;DEPS" ${ARGN})
   if(NOT FACERIG_BUILD_TESTS)
     return()
   endif()
@@ -113,6 +117,9 @@ function(facerig_test name)
     ENVIRONMENT "${FACERIG_TEST_ENVIRONMENT}")
   if(ARG_SERIAL)
     set_tests_properties(${name} PROPERTIES RUN_SERIAL TRUE)
+  endif()
+  if(ARG_COST)
+    set_tests_properties(${name} PROPERTIES COST ${ARG_COST})
   endif()
 endfunction()
 

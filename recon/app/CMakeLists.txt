@@ -7,7 +7,7 @@ target_compile_definitions(facerig_recon_app PRIVATE FACERIG_CONFIG_DIR="${CMAKE
 add_executable(recon main.cc)
 target_link_libraries(recon PRIVATE facerig_recon_app CLI11::CLI11)
 facerig_test(recon_cli_test SOURCES recon_cli_test.cc
-  DEPS facerig_recon_app facerig_recon_testing facerig_hw_sim_render LABEL unit TIMEOUT 900)
+  DEPS facerig_recon_app facerig_recon_testing facerig_hw_sim_render LABEL unit TIMEOUT 900 COST 115)
 if(TARGET recon_cli_test)
   target_compile_definitions(recon_cli_test PRIVATE FACERIG_RECON_BIN="$<TARGET_FILE:recon>")
   add_dependencies(recon_cli_test recon)  # the test runs the binary

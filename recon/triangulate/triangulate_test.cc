@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <map>
 #include <random>
+#include <set>
 
 #include "common/config/config_reader.h"
 #include "common/rig/rig_spec.h"
@@ -219,15 +220,24 @@ TuErrors Measure(const Eigen::MatrixXd& tu, const Eigen::MatrixXd& truth) {
   return {e->face_mean_mm, e->landmark_max_mm(), e->worst_landmark};
 }
 
-// All 19 expressions from rendered photos (the landmark model saw some of them in training, on other
-// subjects; mouth_right, for one, it never saw); detected landmarks guide expressions through the
-// stable points only (RegisterOptions::expression_mobile_landmarks = false, as `recon session` does).
+// Expressions from rendered photos; detected landmarks guide expressions through the stable points
+// only (RegisterOptions::expression_mobile_landmarks = false, as `recon session` does). ctest runs
+// seven (each ~17 s on one core): the ones that were over the bars before the offset basis
+// (mouth_stretch, cheek_blowing), the one the landmark model never saw in training (mouth_right), and
+// the four with the least margin when all 19 last ran (jaw_right 0.266 / 0.898 mm, smile, lip_puckerer,
+// brow_raiser). FACERIG_TRIANGULATE_ALL_EXPRESSIONS=1 runs all 19 (stop 41: worst face mean 0.266 mm,
+// worst landmark 0.898 mm, all within the bars).
 void ExpressionsOf(uint64_t seed, const Eigen::MatrixXd& neutral_tu, const FaceLandmarker& model) {
+  const std::set<std::string> kCi = {"mouth_stretch", "cheek_blowing", "mouth_right", "jaw_right",
+                                     "smile",         "lip_puckerer",  "brow_raiser"};
+  const bool all = std::getenv("FACERIG_TRIANGULATE_ALL_EXPRESSIONS") != nullptr;
   double worst_mean = 0, worst_landmark = 0;
+  int count = 0;
   std::map<std::string, int> bases;
   for (const auto& def : testing::World().expressions) {
     const std::string& name = def.name;
-    if (name == "neutral") continue;
+    if (name == "neutral" || (!all && !kCi.count(name))) continue;
+    ++count;
     Rendered r = RenderFrontal(seed, name, 1.0 / 16);
     Mesh scan{r.scene->dense().positions, r.scene->dense().triangles, {}, {}};
     SurfaceIndex index(scan.V, scan.F);
@@ -265,9 +275,10 @@ void ExpressionsOf(uint64_t seed, const Eigen::MatrixXd& neutral_tu, const FaceL
     worst_landmark = std::max(worst_landmark, e->landmark_max_mm());
   }
   std::printf(
-      "seed %lu, 19 expressions with automatic landmarks: worst face mean %.3f mm, worst landmark %.3f mm; "
+      "seed %lu, %d expressions with automatic landmarks: worst face mean %.3f mm, worst landmark %.3f mm; "
       "bases: %d additive, %d transfer\n",
-      static_cast<unsigned long>(seed), worst_mean, worst_landmark, bases["additive"], bases["transfer"]);
+      static_cast<unsigned long>(seed), count, worst_mean, worst_landmark, bases["additive"], bases["transfer"]);
+  EXPECT_EQ(count, all ? 19 : static_cast<int>(kCi.size()));
 }
 
 TEST(AutoLandmarks, RenderedSubjectsRegisterWithinTheBars) {
