@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -97,6 +98,9 @@ struct DetailScore {
   double valid = 0;
   double truth_sd_mm = 0;                                 // sd of the true detail over the scored texels
   double err_p50_mm = 0, err_p90_mm = 0, err_p99_mm = 0;  // |map - true detail| percentiles
+  double map_sd_mm = 0;                                   // sd of the map over the scored texels
+  double narrow_correlation = 0;  // the same correlation over the narrow face only (Region::kNarrowFace:
+                                  // no ears, jaw line or forehead edge)
 };
 
 DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::SimScan& s, const Mesh& raw) {
@@ -129,15 +133,80 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
   UvRaster r = RasterizeUv(B, map.size);
   Eigen::MatrixXd N = VertexNormals(B.V, B.F);
   std::vector<double> a, b;
+  std::vector<int> texel;
+  std::vector<char> in_narrow;
   for (size_t i = 0; i < r.tri.size(); ++i) {
     if (r.tri[i] < 0 || !map.valid[i] || map.filled[i] || !FaceTriangle(r.tri[i] >> (2 * map.base_levels))) continue;
+    const int f0 = r.tri[i] >> (2 * map.base_levels);
+    bool narrow = true;
+    for (int k = 0; k < 3; ++k) narrow = narrow && Tmpl().region[Tmpl().mesh.F(f0, k)] == Region::kNarrowFace;
+    if (!narrow && std::getenv("FACERIG_DPMAP_DEV_NARROW")) continue;  // dev: everything on the narrow face only
     Eigen::Vector3d q = r.Position(static_cast<int>(i), B.V, B.F) + map.mm[i] * r.Normal(static_cast<int>(i), N, B.F);
     SurfacePoint p = truth.Closest(q, 2);
     if (!p.found) continue;
     double g = 0;
     for (int k = 0; k < 3; ++k) g += p.bary[k] * s.dense.displacement_mm[s.scan.F(p.triangle, k)];
+    if (std::getenv("FACERIG_DPMAP_DEV_AT_HIT")) {
+      // Dev: the truth at the map's own measurement (the first hit along B's normal, as the map casts).
+      const Eigen::Vector3d p0 = r.Position(static_cast<int>(i), B.V, B.F), n0 = r.Normal(static_cast<int>(i), N, B.F);
+      SurfacePoint hp = truth.Ray(p0 - 3.0 * n0, n0, 0, 6.0);
+      if (!hp.found) continue;
+      g = 0;
+      for (int k = 0; k < 3; ++k) g += hp.bary[k] * s.dense.displacement_mm[s.scan.F(hp.triangle, k)];
+    }
     a.push_back(map.mm[i]);
     b.push_back(g);
+    texel.push_back(static_cast<int>(i));
+    in_narrow.push_back(narrow);
+  }
+  if (std::getenv("FACERIG_DPMAP_DEV_TAIL")) {
+    // Dev: how much of the map's variance is in its worst texels.
+    std::vector<double> e(a.size());
+    for (size_t k = 0; k < a.size(); ++k) e[k] = std::abs(a[k] - b[k]);
+    std::vector<double> sorted = e;
+    std::sort(sorted.begin(), sorted.end());
+    for (double q : {0.999, 0.995, 0.99}) {
+      const double cut = sorted[static_cast<size_t>(q * (sorted.size() - 1))];
+      double sa = 0, sb = 0, sab2 = 0, saa2 = 0, sbb2 = 0;
+      int nn = 0;
+      for (size_t k = 0; k < a.size(); ++k)
+        if (e[k] <= cut) {
+          sa += a[k];
+          sb += b[k];
+          ++nn;
+        }
+      sa /= nn;
+      sb /= nn;
+      for (size_t k = 0; k < a.size(); ++k)
+        if (e[k] <= cut) {
+          sab2 += (a[k] - sa) * (b[k] - sb);
+          saa2 += (a[k] - sa) * (a[k] - sa);
+          sbb2 += (b[k] - sb) * (b[k] - sb);
+        }
+      int side = 0, worst = 0;
+      for (size_t k = 0; k < a.size(); ++k)
+        if (e[k] > cut) {
+          ++worst;
+          const int x = texel[k] % map.size;
+          if (x < map.size * 12 / 100 || x > map.size * 88 / 100) ++side;
+        }
+      std::printf(
+          "    worst %.1f%% (|error| > %.4f mm, max %.3f; %d of %d at the sides, ears) left out: correlation "
+          "%.3f, map sd %.4f\n",
+          100 * (1 - q), cut, sorted.back(), side, worst, sab2 / std::sqrt(saa2 * sbb2), std::sqrt(saa2 / nn));
+    }
+  }
+  if (const char* path = std::getenv("FACERIG_DPMAP_DEV_ERROR_IMAGE")) {
+    // Dev: |map - truth| per texel as an 8-bit PGM, 0..0.05 mm (white = 0.05 mm or more).
+    std::vector<unsigned char> img(static_cast<size_t>(map.size) * map.size, 0);
+    for (size_t k = 0; k < a.size(); ++k)
+      img[texel[k]] = static_cast<unsigned char>(std::min(255.0, std::abs(a[k] - b[k]) / 0.05 * 255.0));
+    std::FILE* f = std::fopen(path, "wb");
+    if (f) {
+      std::fprintf(f, "P5\n%d %d\n255\n", map.size, map.size);
+      std::fwrite(img.data(), 1, img.size(), f);
+      std::fclose(f);
+    }
   }
   double ma = 0, mb = 0;
   for (size_t i = 0; i < a.size(); ++i) {
@@ -151,7 +220,27 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
     sbb += (b[i] - mb) * (b[i] - mb);
   }
   sc.correlation = sab / std::sqrt(saa * sbb);
+  {
+    double na = 0, nb = 0, nab = 0, naa = 0, nbb = 0;
+    int nn = 0;
+    for (size_t i = 0; i < a.size(); ++i)
+      if (in_narrow[i]) {
+        na += a[i];
+        nb += b[i];
+        ++nn;
+      }
+    na /= std::max(1, nn);
+    nb /= std::max(1, nn);
+    for (size_t i = 0; i < a.size(); ++i)
+      if (in_narrow[i]) {
+        nab += (a[i] - na) * (b[i] - nb);
+        naa += (a[i] - na) * (a[i] - na);
+        nbb += (b[i] - nb) * (b[i] - nb);
+      }
+    sc.narrow_correlation = nn > 1 ? nab / std::sqrt(naa * nbb) : 0.0;
+  }
   sc.truth_sd_mm = std::sqrt(sbb / b.size());
+  sc.map_sd_mm = std::sqrt(saa / a.size());
   std::vector<double> err(a.size());
   for (size_t i = 0; i < a.size(); ++i) err[i] = std::abs(a[i] - b[i]);
   std::sort(err.begin(), err.end());
@@ -218,11 +307,12 @@ TEST(Dpmap, NeutralReferenceFollowsTheScan) {
       ASSERT_TRUE(map.ok()) << map.error().ToString();
       (follow ? with : without) = Score(reg.tu, *map, s, s.scan);
       std::printf(
-          "%s neutral, seed %d, %s: correlation %.3f, rebuild MAE %.4f mm, reference rms %.4f mm "
+          "%s neutral, seed %d, %s: correlation %.3f (narrow face %.3f), rebuild MAE %.4f mm, reference rms %.4f mm "
           "(model %.4f, offsets %.3f mm rms)\n",
           in_span ? "in-span" : "out-of-model", static_cast<int>(seed), follow ? "follow 4 mm" : "model only",
-          (follow ? with : without).correlation, (follow ? with : without).rebuild_mae_mm, reg.reference.rms_mm,
-          reg.reference.model_rms_mm, reg.reference.follow_rms_mm);
+          (follow ? with : without).correlation, (follow ? with : without).narrow_correlation,
+          (follow ? with : without).rebuild_mae_mm, reg.reference.rms_mm, reg.reference.model_rms_mm,
+          reg.reference.follow_rms_mm);
       if (follow) {
         EXPECT_LT(reg.reference.rms_mm, reg.reference.model_rms_mm);
         EXPECT_GT(reg.reference.follow_rms_mm, 0);
@@ -363,30 +453,45 @@ TEST(Dpmap, DISABLED_SmoothScaleSweep) {
   for (double seedd : list("FACERIG_DPMAP_DEV_SEEDS", "411")) {
     const auto seed = static_cast<uint64_t>(seedd);
     for (bool in_span : spans) {
-      const sim::RealismOptions realism = in_span ? sim::RealismOptions::InSpan() : sim::RealismOptions{};
+      sim::RealismOptions realism = in_span ? sim::RealismOptions::InSpan() : sim::RealismOptions{};
+      // FACERIG_DPMAP_DEV_REALISM=abc: out-of-model shape a, performance b, head pose c (1 on, 0 off).
+      if (const char* bits = std::getenv("FACERIG_DPMAP_DEV_REALISM"); bits && !in_span && std::strlen(bits) == 3)
+        realism = {bits[0] == '1', bits[1] == '1', bits[2] == '1'};
       std::vector<std::string> exprs{"neutral"};
       if (!std::getenv("FACERIG_DPMAP_DEV_NEUTRAL_ONLY")) exprs = {"neutral", "smile", "brow_raiser"};
       for (const std::string& expr : exprs) {
-        auto s = testing::MakeSimScan(seed, expr, 2, 0, realism);
+        // FACERIG_DPMAP_DEV_LEVELS: the simulated skin's Loop levels (2 = test scale; the scan's facets
+        // are the sim's base shape, and shrink 4x per level).
+        const int levels =
+            std::getenv("FACERIG_DPMAP_DEV_LEVELS") ? std::atoi(std::getenv("FACERIG_DPMAP_DEV_LEVELS")) : 2;
+        auto s = testing::MakeSimScan(seed, expr, levels, 0, realism);
         const SurfaceIndex index(s.scan.V, s.scan.F);
         for (double follow : list("FACERIG_DPMAP_DEV_FOLLOW", "0,4")) {
           ReferenceOptions ro;
           ro.follow_scale_mm = follow;
+          // FACERIG_DPMAP_DEV_BASE_LEVELS: the reference's Loop levels and the map's base_levels.
+          const int base_levels = std::getenv("FACERIG_DPMAP_DEV_BASE_LEVELS")
+                                      ? std::atoi(std::getenv("FACERIG_DPMAP_DEV_BASE_LEVELS"))
+                                      : 2;
+          ro.levels = base_levels;
           if (const char* it = std::getenv("FACERIG_DPMAP_DEV_ITERATIONS")) ro.follow_iterations = std::atoi(it);
           Registered reg = RegisterTu(seed, s, s.scan, ro, realism);
           for (double scale : list("FACERIG_DPMAP_DEV_SCALES", "32")) {
             DpmapOptions o;
             o.size = 1024;
+            o.base_levels = base_levels;
             o.smooth.scale_mm = scale;
             auto map = ComputeDisplacement(reg.tu, index, o, &reg.reference.control);
             ASSERT_TRUE(map.ok()) << map.error().ToString();
             DetailScore sc = Score(reg.tu, *map, s, s.scan);
             std::printf(
                 "seed %d %-8s %-12s follow %4.1f scale %4.1f: correlation %.3f, rebuild MAE %.4f, "
-                "reference rms %.3f (model %.3f, offsets %.3f); truth sd %.4f, |error| p50 %.4f p90 %.4f p99 %.4f\n",
+                "reference rms %.3f (model %.3f, offsets %.3f); truth sd %.4f, map sd %.4f, |error| p50 %.4f p90 %.4f "
+                "p99 %.4f; "
+                "narrow face correlation %.3f\n",
                 static_cast<int>(seed), in_span ? "in-span" : "OOM", expr.c_str(), follow, scale, sc.correlation,
                 sc.rebuild_mae_mm, reg.reference.rms_mm, reg.reference.model_rms_mm, reg.reference.follow_rms_mm,
-                sc.truth_sd_mm, sc.err_p50_mm, sc.err_p90_mm, sc.err_p99_mm);
+                sc.truth_sd_mm, sc.map_sd_mm, sc.err_p50_mm, sc.err_p90_mm, sc.err_p99_mm, sc.narrow_correlation);
             std::fflush(stdout);
           }
         }
