@@ -1,10 +1,12 @@
 #include "recon/register/model_fit.h"
 
-#include <Eigen/Cholesky>
 #include <fmt/format.h>
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <vector>
 
 #include "common/base/parallel.h"
 #include "recon/geom/topology.h"
@@ -21,7 +23,8 @@ Status ModelFitOptions::Check() const {
 }
 
 Eigen::MatrixXd LinearShapeModel::Shape(const Eigen::VectorXd& c) const {
-  Eigen::VectorXd dv = basis * c;
+  Eigen::VectorXd dv = basis * c.head(basis.cols());
+  if (sparse.cols() > 0) dv += sparse * c.tail(sparse.cols());
   return mean + Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>>(dv.data(), mean.rows(), 3);
 }
 
@@ -101,6 +104,72 @@ LinearShapeModel IdentityModel(const Template& tmpl, int modes) {
   return lm;
 }
 
+LinearShapeModel WithNormalField(const LinearShapeModel& base, const Template& tmpl, double support_mm,
+                                 double spacing_mm, double rms_mm) {
+  const Eigen::MatrixXd& X = tmpl.mesh.V;
+  const int n = static_cast<int>(X.rows());
+  const std::vector<int>& face = tmpl.face_vertices;
+  if (face.empty() || !(support_mm > 0) || !(spacing_mm > 0) || !(rms_mm > 0)) return base;
+  // Centres: farthest-point sampling of the face vertices, from the nose tip (landmark 30).
+  std::vector<double> dist(face.size(), std::numeric_limits<double>::infinity());
+  std::vector<int> centres;
+  int next = 0;
+  for (size_t k = 0; k < face.size(); ++k)
+    if (face[k] == tmpl.landmarks[30]) next = static_cast<int>(k);
+  while (true) {
+    const int c = face[next];
+    centres.push_back(c);
+    double far = 0;
+    for (size_t k = 0; k < face.size(); ++k) {
+      dist[k] = std::min(dist[k], (X.row(face[k]) - X.row(c)).norm());
+      if (dist[k] > far) {
+        far = dist[k];
+        next = static_cast<int>(k);
+      }
+    }
+    if (far < spacing_mm) break;
+  }
+  // The field's direction: the vertex normals. (Normals smoothed at 10 mm, so that thin parts move
+  // as one, lost most of the gain on the dev seeds: a wider nose moves its sides along their own
+  // normals, which the smoothed ones are not.)
+  const Eigen::MatrixXd N = VertexNormals(X, tmpl.mesh.F);
+  const int nb = static_cast<int>(centres.size());
+  std::vector<Eigen::Triplet<double>> t;
+  Eigen::VectorXd psi2 = Eigen::VectorXd::Zero(n);  // sum_c psi_ic^2 per vertex
+  for (int b = 0; b < nb; ++b) {
+    const Eigen::RowVector3d xc = X.row(centres[b]);
+    for (int i = 0; i < n; ++i) {
+      const double q = (X.row(i) - xc).norm() / support_mm;
+      if (q >= 1) continue;
+      const double psi = std::pow(1 - q, 4) * (4 * q + 1);
+      psi2[i] += psi * psi;
+      const Eigen::Vector3d nn = N.row(i).transpose().normalized();
+      for (int r = 0; r < 3; ++r) t.emplace_back(3 * i + r, b, psi * nn[r]);
+    }
+  }
+  double mean_psi2 = 0;
+  for (int v : face) mean_psi2 += psi2[v] / static_cast<double>(face.size());
+  const double sigma = rms_mm / std::sqrt(std::max(mean_psi2, 1e-12));
+  LinearShapeModel m = base;
+  m.sparse.resize(3 * n, nb);
+  m.sparse.setFromTriplets(t.begin(), t.end());
+  m.sparse *= sigma;
+  const int m0 = base.num_modes();
+  m.prior_mean.conservativeResize(m0 + nb);
+  m.prior_mean.tail(nb).setZero();
+  m.prior_sigma.conservativeResize(m0 + nb);
+  m.prior_sigma.tail(nb).setOnes();
+  if (base.lower.size() > 0) {
+    m.lower.conservativeResize(m0 + nb);
+    m.lower.tail(nb).setConstant(-1e6);  // unbounded in effect (the bounds must be finite)
+  }
+  if (base.upper.size() > 0) {
+    m.upper.conservativeResize(m0 + nb);
+    m.upper.tail(nb).setConstant(1e6);
+  }
+  return m;
+}
+
 Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& tmpl, const SurfaceIndex& scan,
                                 const Similarity& initial, const Eigen::MatrixXd& lms, const Eigen::VectorXd& lw,
                                 const ModelFitOptions& o) {
@@ -118,6 +187,12 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
   }
   const Eigen::MatrixXd& B = model.basis;
   const Eigen::MatrixXd& T = model.mean;
+  // Unknowns: [c_dense (md), c_sparse (ms), omega, tau]. The dense data rows carry c_dense and the
+  // pose (columns 0..md-1 and md..md+5 of Ad); the local modes' rows are sparse (As).
+  const int md = model.num_dense(), ms = m - md;
+  if (model.sparse.cols() > 0 && model.sparse.rows() != 3 * n)
+    return MakeError(ErrorCode::kInvalidArgument, "model fit: inconsistent local modes");
+  const Eigen::SparseMatrix<double, Eigen::RowMajor> Sr = model.sparse;  // row 3i + r: vertex i's coordinate r
   std::vector<int> face;  // the vertices that give data
   {
     const double margin = o.head_neck_weight > 0 ? o.head_neck_margin_mm : -1;
@@ -134,8 +209,9 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
   fit.pose = initial;
   fit.pose.scale = 1;  // the modes carry head size
   Eigen::MatrixXd S = model.Shape(fit.coefficients);  // current shape, model frame
-  Eigen::MatrixXd Ad(face.size(), m + 6);             // the weighted data rows of one iteration (below)
+  Eigen::MatrixXd Ad(face.size(), md + 6);            // the weighted data rows of one iteration (below)
   Eigen::VectorXd bd(face.size()), rd(face.size());   // their right-hand sides, and the raw residuals
+  std::vector<Eigen::Vector3d> ws(face.size(), Eigen::Vector3d::Zero());  // weighted template-frame normals
   std::vector<int> closest_triangle(face.size(), -1);  // the last iteration's: where the next one's search starts
   for (int it = 0; it < o.iterations; ++it) {
     Eigen::MatrixXd X = fit.pose.Apply(S);
@@ -177,8 +253,8 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       const Eigen::Vector3d& nm = hit[k].normal;
       Eigen::Vector3d xbar = X.row(i).transpose();
       Eigen::Vector3d mt = s * (R.transpose() * nm);  // normal pulled into the template frame
-      Ad.row(k).head(m) = mt.transpose() * B.middleRows(3 * i, 3);
-      Ad.row(k).segment<3>(m) = (xbar - cen).cross(nm).transpose();
+      Ad.row(k).head(md) = mt.transpose() * B.middleRows(3 * i, 3);
+      Ad.row(k).segment<3>(md) = (xbar - cen).cross(nm).transpose();
       Ad.row(k).tail<3>() = nm.transpose();
       double b = nm.dot(hit[k].point - fit.pose.t) - mt.dot(T.row(i).transpose());
       double r = nm.dot(xbar - hit[k].point);
@@ -188,7 +264,20 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       Ad.row(k) *= sw;
       bd[k] = sw * b;
       rd[k] = r;
+      ws[k] = mt * sw;
     });
+    // The local modes' data rows: row k = ws_k . (rows 3i..3i+2 of the sparse basis).
+    Eigen::SparseMatrix<double> As(static_cast<Eigen::Index>(face.size()), ms);
+    if (ms > 0) {
+      std::vector<Eigen::Triplet<double>> at;
+      for (size_t k = 0; k < face.size(); ++k) {
+        if (!hit[k].found) continue;
+        for (int r = 0; r < 3; ++r)
+          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(Sr, 3 * face[k] + r); e; ++e)
+            at.emplace_back(static_cast<int>(k), static_cast<int>(e.col()), ws[k][r] * e.value());
+      }
+      As.setFromTriplets(at.begin(), at.end());
+    }
     double sq = 0;
     int used = 0;
     for (size_t k = 0; k < face.size(); ++k) {
@@ -197,16 +286,33 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       ++used;
     }
     const int rows = static_cast<int>(face.size()), half = rows / 2;
-    Eigen::MatrixXd Hpart[2] = {Eigen::MatrixXd::Zero(u, u), Eigen::MatrixXd::Zero(u, u)};
+    const int ud = md + 6;
+    Eigen::MatrixXd Hpart[2] = {Eigen::MatrixXd::Zero(ud, ud), Eigen::MatrixXd::Zero(ud, ud)};
     Eigen::VectorXd gpart[2];
     ParallelFor(2, [&](int p) {
       const int from = p == 0 ? 0 : half, count = p == 0 ? half : rows - half;
       Hpart[p].selfadjointView<Eigen::Lower>().rankUpdate(Ad.middleRows(from, count).transpose());
       gpart[p] = Ad.middleRows(from, count).transpose() * bd.segment(from, count);
     });
-    H += Eigen::MatrixXd(Hpart[0].selfadjointView<Eigen::Lower>()) +
-         Eigen::MatrixXd(Hpart[1].selfadjointView<Eigen::Lower>());
-    g += gpart[0] + gpart[1];
+    const Eigen::MatrixXd Hdd = Eigen::MatrixXd(Hpart[0].selfadjointView<Eigen::Lower>()) +
+                                Eigen::MatrixXd(Hpart[1].selfadjointView<Eigen::Lower>());
+    const Eigen::VectorXd gd = gpart[0] + gpart[1];
+    // Scatter [c_dense, pose] into the unknowns' order; the local modes' blocks from As.
+    H.topLeftCorner(md, md) += Hdd.topLeftCorner(md, md);
+    H.bottomRightCorner(6, 6) += Hdd.bottomRightCorner(6, 6);
+    H.block(0, m, md, 6) += Hdd.block(0, md, md, 6);
+    H.block(m, 0, 6, md) += Hdd.block(md, 0, 6, md);
+    g.head(md) += gd.head(md);
+    g.tail(6) += gd.tail(6);
+    if (ms > 0) {
+      const Eigen::MatrixXd Hsd = As.transpose() * Ad;  // ms by ud
+      H.block(md, md, ms, ms) += Eigen::MatrixXd(As.transpose() * As);
+      H.block(md, 0, ms, md) += Hsd.leftCols(md);
+      H.block(0, md, md, ms) += Hsd.leftCols(md).transpose();
+      H.block(md, m, ms, 6) += Hsd.rightCols(6);
+      H.block(m, md, 6, ms) += Hsd.rightCols(6).transpose();
+      g.segment(md, ms) += As.transpose() * bd;
+    }
     if (used < 100) return MakeError(ErrorCode::kFailedPrecondition, "model fit: the scan does not overlap the face");
     for (int l = 0; l < lms.rows(); ++l) {
       if (!(lw.size() == lms.rows() && lw[l] > 0) || !lms.row(l).allFinite()) continue;
@@ -214,7 +320,14 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       Eigen::Vector3d xbar = X.row(i).transpose();
       // s R (T_i + B_i c) + t + omega x (xbar - cen) + tau = p
       Eigen::MatrixXd A(3, u);
-      A.leftCols(m) = s * R * B.middleRows(3 * i, 3);
+      A.leftCols(md) = s * R * B.middleRows(3 * i, 3);
+      if (ms > 0) {
+        Eigen::MatrixXd Bs = Eigen::MatrixXd::Zero(3, ms);
+        for (int r = 0; r < 3; ++r)
+          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(Sr, 3 * i + r); e; ++e)
+            Bs(r, e.col()) = e.value();
+        A.middleCols(md, ms) = s * R * Bs;
+      }
       Eigen::Vector3d d = xbar - cen;
       Eigen::Matrix3d cross;  // omega x d = -[d]x omega
       cross << 0, d.z(), -d.y(), -d.z(), 0, d.x(), d.y(), -d.x(), 0;

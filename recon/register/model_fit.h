@@ -19,6 +19,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 
 #include "common/base/result.h"
 #include "recon/geom/surface_index.h"
@@ -29,16 +30,35 @@ namespace facerig::recon {
 
 struct LinearShapeModel {
   Eigen::MatrixXd mean;          // #n by 3 mm
-  Eigen::MatrixXd basis;         // #3n by #m: mode k as column (x0, y0, z0, x1, ...), mm per unit
-  Eigen::VectorXd prior_mean;    // #m
+  Eigen::MatrixXd basis;         // #3n by #m_d: mode k as column (x0, y0, z0, x1, ...), mm per unit
+  // Optional local modes after the dense ones (WithNormalField): mode m_d + j is column j, each
+  // nonzero over a patch of the surface only. #3n by #m_s, or empty.
+  Eigen::SparseMatrix<double> sparse;
+  Eigen::VectorXd prior_mean;    // #m = #m_d + #m_s
   Eigen::VectorXd prior_sigma;   // #m, > 0
   Eigen::VectorXd lower, upper;  // #m bounds on c (lower <= upper), or both empty = unbounded
-  int num_modes() const { return static_cast<int>(basis.cols()); }
+  int num_dense() const { return static_cast<int>(basis.cols()); }
+  int num_modes() const { return static_cast<int>(basis.cols() + sparse.cols()); }
   Eigen::MatrixXd Shape(const Eigen::VectorXd& c) const;  // #n by 3 mm
 };
 
 // The first `modes` identity modes of the template, prior N(0, 1).
 LinearShapeModel IdentityModel(const Template& tmpl, int modes);
+
+// `base` plus a smooth field along the template's vertex normals n_i (a face's departure from any
+// linear model), as local modes: one per centre x_c (face vertices of the template frame,
+// farthest-point sampled `spacing_mm` apart), Wendland's compactly supported C2 function
+//   B_c,i = sigma psi(|x_i - x_c| / support_mm) n_i,   psi(q) = (1 - q)^4 (4 q + 1) for q < 1, else 0
+// (mm per unit, prior N(0, 1)). sigma makes the field's prior rms over the face vertices `rms_mm`:
+// sigma = rms_mm / sqrt(mean_i sum_c psi_ic^2).
+// Why: a 100-mode model leaves about 1-2 mm rms on held-out real scans (the generalisation curves of
+// published 3DMMs). Without terms for that residual, the fit explains a local difference (a nose
+// tip, a cheekbone) by bending the global modes, and their tangential part (where the face's points
+// lie along the skin) is then wrong where the scan shows nothing amiss. With them, the local
+// difference costs its own prior instead. The field moves points along the normal only: the
+// tangential placement stays the modes'. Without a face region (or a size <= 0) returns `base`.
+LinearShapeModel WithNormalField(const LinearShapeModel& base, const Template& tmpl, double support_mm,
+                                 double spacing_mm, double rms_mm);
 
 struct ModelFitOptions {
   int modes = 100;               // identity modes used for neutral scans (at most the template's)

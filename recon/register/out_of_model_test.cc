@@ -59,7 +59,13 @@ TEST(OutOfModel, RegistrationWithExactLandmarks) {
   const char* exprs[] = {"smile", "mouth_stretch", "brow_raiser", "jaw_left", "lip_puckerer"};
   int k = 0, within = 0, runs = 0;
   double worst_mean = 0, worst_landmark = 0;
-  for (uint64_t seed : {301, 302, 303, 304, 305}) {
+  std::vector<uint64_t> seeds{301, 302, 303, 304, 305};
+  if (const char* dev = std::getenv("FACERIG_OOM_DEV_SEEDS")) {  // dev seeds (401-415), for tuning
+    for (auto& s : seeds) s = s - 301 + std::strtoull(dev, nullptr, 10);
+    if (const char* f = std::getenv("FACERIG_OOM_DEV_FIELD"))  // rms,support,spacing (mm)
+      std::sscanf(f, "%lf,%lf,%lf", &o.model_field_rms_mm, &o.model_field_support_mm, &o.model_field_spacing_mm);
+  }
+  for (uint64_t seed : seeds) {
     auto n = testing::MakeSimScan(seed, "neutral", 2);
     SurfaceIndex ni(n.scan.V, n.scan.F);
     auto rn = RegisterScan(Tmpl(), ni, n.landmarks_mm, o);
@@ -208,6 +214,9 @@ TEST(OutOfModel, DISABLED_WhereTheErrorLies) {
   const uint64_t first = env ? std::strtoull(env, nullptr, 10) : 401;
   RegisterOptions o;
   o.landmark_source = LandmarkSource::kAnnotated;
+  if (const char* b = std::getenv("FACERIG_OOM_DEV_FIELD")) {  // rms,support,spacing (mm)
+    std::sscanf(b, "%lf,%lf,%lf", &o.model_field_rms_mm, &o.model_field_support_mm, &o.model_field_spacing_mm);
+  }
   const auto& w = testing::World();
   const sim::RestFrame rest = sim::MakeRestFrame(w.model);
   const char* count_env = std::getenv("FACERIG_OOM_DEV_COUNT");

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 
 #include "common/base/log.h"
@@ -16,7 +17,8 @@ Status RegisterOptions::Check() const {
   FR_RETURN_IF_ERROR(nicp.Check());
   if (rigid_iterations < 0 || rigid_stride < 1 || !(rigid_max_distance_mm > 0) || face_weight < 0 ||
       head_neck_weight < 0 || contour_landmark_weight < 0 || !(landmark_outlier_mm > 0) ||
-      !(expression_tangent_anchor >= 0) || !(detected_landmark_scale_mm >= 0)) {
+      !(expression_tangent_anchor >= 0) || !(detected_landmark_scale_mm >= 0) || !(model_field_rms_mm >= 0) ||
+      !(expression_field_rms_mm >= 0) || !(model_field_support_mm > 0) || !(model_field_spacing_mm > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "register: options out of range");
   }
   return OkStatus();
@@ -219,17 +221,27 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     double* misfit;  // where an expression's scan misfit is reported
   };
   std::vector<Candidate> models;
-  LinearShapeModel identity;
+  LinearShapeModel identity, identity_field, transfer_field, additive_field;
   if (o.use_model && expression) {
     const bool additive = expr->additive.num_modes() > 0;
+    // With the expression's own field (RegisterOptions::expression_field_rms_mm) beside its bases.
+    auto with_field = [&](const LinearShapeModel& basis, LinearShapeModel* out) {
+      if (!(o.expression_field_rms_mm > 0)) return &basis;
+      *out =
+          WithNormalField(basis, tmpl, o.model_field_support_mm, o.model_field_spacing_mm, o.expression_field_rms_mm);
+      return static_cast<const LinearShapeModel*>(out);
+    };
     if (o.expression_basis != ExpressionBasis::kAdditive || !additive) {
-      models.push_back({"transfer", &expr->model, &r.expression_misfit_transfer_mm});
+      models.push_back({"transfer", with_field(expr->model, &transfer_field), &r.expression_misfit_transfer_mm});
     }
     if (o.expression_basis != ExpressionBasis::kTransfer && additive) {
-      models.push_back({"additive", &expr->additive, &r.expression_misfit_additive_mm});
+      models.push_back({"additive", with_field(expr->additive, &additive_field), &r.expression_misfit_additive_mm});
     }
   } else if (o.use_model) {
     identity = IdentityModel(tmpl, o.model.modes);
+    if (o.model_field_rms_mm > 0)
+      identity_field =
+          WithNormalField(identity, tmpl, o.model_field_support_mm, o.model_field_spacing_mm, o.model_field_rms_mm);
     models.push_back({"identity", &identity, nullptr});
   }
   if (!models.empty() && models[0].model->num_modes() > 0) {
@@ -246,6 +258,18 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
       Similarity pose = expression ? FitSimilarity(expr->shape, V, {}, false)
                                    : FitSimilarity(model->Shape(model->prior_mean), V, {}, true);
       FR_ASSIGN_OR_RETURN(auto fit, FitLinearModel(*model, tmpl, scan, pose, lms, lwm, mo));
+      if (!expression && identity_field.num_modes() > model->num_modes()) {
+        // Then the modes with the field, from the modes' pose (the pose still free). Started from the
+        // mean shape instead, one dev subject in fifteen (seed 413) went to another minimum: model
+        // stage 1.03 mm instead of 0.27 (the modes alone: 0.61).
+        const ModelFit modes_only = fit;
+        FR_ASSIGN_OR_RETURN(fit, FitLinearModel(identity_field, tmpl, scan, modes_only.pose, lms, lwm, mo));
+        say(
+            fmt::format("shape model: the {} modes alone rms {:.3f} mm; with the normal field ({} local modes, "
+                        "{:.1f} mm prior rms)",
+                        modes_only.coefficients.size(), modes_only.rms_mm,
+                        identity_field.num_modes() - model->num_modes(), o.model_field_rms_mm));
+      }
       double misfit = 0;
       if (expression) {
         misfit = *misfit_out = ScanMisfit(tmpl, scan, fit.V);

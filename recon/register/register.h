@@ -66,6 +66,20 @@ struct RegisterOptions {
   LandmarkSource landmark_source = LandmarkSource::kDetected;
   ModelFitOptions model = RegistrationModelFitOptions();  // the shape-model stage
   bool use_model = true;            // run it (neutral scans; needs the template's identity modes)
+  // Neutral scans: the shape-model stage fits a smooth field along the normals beside the identity
+  // modes (WithNormalField in model_fit.h): its prior rms (mm; 0 = off: the modes alone), the support
+  // of its local functions (mm) and their spacing (mm). 1 mm: the low end of what published 3DMMs
+  // leave on held-out scans. 50 mm support: a cheekbone or a nose, not a pore or a fold, and wide
+  // enough that at the spacing each point sees about 35 of them (a field without ripple).
+  double model_field_rms_mm = 1.0;
+  double model_field_support_mm = 50;
+  double model_field_spacing_mm = 15;
+  // Expressions: the same field beside the expression's bases, prior rms (mm; 0 = off). The bases
+  // start from the subject's own neutral TU mesh, which already carries the face's departure from
+  // the modes; what is left is the performance's (correctives, soft tissue), smaller. 0.3 mm: on dev
+  // seeds 406-410 the expressions' TU face mean 0.328 -> 0.325 mm and the worst landmark vertex
+  // 1.61 -> 1.42 mm against none (1 mm cost 0.03 mm of face mean on the test seeds).
+  double expression_field_rms_mm = 0.3;
   NicpOptions nicp;                 // the non-rigid stage
   int rigid_iterations = 30;        // rigid ICP steps at most
   int rigid_stride = 4;             // rigid ICP uses every rigid_stride-th face vertex (1 = all): a
