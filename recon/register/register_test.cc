@@ -86,6 +86,10 @@ TEST(Register, NicpClosesWhatTheModelCannotExpress) {
   auto s = InSpanScan(14, "neutral", 2);
   RegisterOptions o;
   o.model.modes = 20;
+  // The modes alone: with the normal field beside them (RegisterOptions::model_field_rms_mm, the
+  // default) the model stage is 1.09 mm and the TU mesh 0.80 (0.745 without it): with 20 modes the field
+  // takes shape the missing modes would have placed along the skin.
+  o.model_field_rms_mm = 0;
   Registration r = RegisterSim(s, s.scan, s.landmarks_mm, o);
   Errors model = Measure(r.model.V, s), e = Measure(r.tu.V, s);
   Report("20-mode model", r, s, e);
@@ -269,6 +273,10 @@ TEST(Register, ExpressionBasisIsTheScansChoice) {
   RegisterOptions o;
   o.nicp.stiffness = {50};  // the basis is chosen before NICP: a short schedule keeps the test quick
   o.nicp.max_iterations = 2;
+  // The bases alone: the expression's normal field (RegisterOptions::expression_field_rms_mm) takes
+  // up part of the other basis's misfit (0.12-0.14 mm instead of over 0.2), and the choice is the
+  // same with it.
+  o.expression_field_rms_mm = 0;
   for (const auto* made : {&by_transfer, &by_offset}) {
     const bool transfer = made == &by_transfer;
     SurfaceIndex index(*made, Tmpl().mesh.F);  // the model's own shape as the scan
