@@ -193,11 +193,40 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
   if (model.sparse.cols() > 0 && model.sparse.rows() != 3 * n)
     return MakeError(ErrorCode::kInvalidArgument, "model fit: inconsistent local modes");
   const Eigen::SparseMatrix<double, Eigen::RowMajor> Sr = model.sparse;  // row 3i + r: vertex i's coordinate r
+  // Per data vertex, the local modes it lies in and their 3-vectors (the union of its three rows'
+  // columns), laid out as the data rows' sparse pattern: row k of As has entries [start[k], start[k+1]).
+  std::vector<int> as_start(1, 0), as_col;
+  std::vector<Eigen::Vector3d> as_vec;
   std::vector<int> face;  // the vertices that give data
   {
     const double margin = o.head_neck_weight > 0 ? o.head_neck_margin_mm : -1;
     for (int i = 0; i < n; ++i) {
       if (tmpl.InFace(i) || tmpl.face_distance_mm[i] <= margin) face.push_back(i);
+    }
+  }
+  if (ms > 0) {
+    std::vector<Eigen::Vector3d> acc(ms, Eigen::Vector3d::Zero());
+    std::vector<char> seen(ms, 0);
+    std::vector<int> cols;
+    for (int i : face) {
+      cols.clear();
+      for (int r = 0; r < 3; ++r)
+        for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(Sr, 3 * i + r); e; ++e) {
+          const int j = static_cast<int>(e.col());
+          if (!seen[j]) {
+            seen[j] = 1;
+            cols.push_back(j);
+          }
+          acc[j][r] = e.value();
+        }
+      std::sort(cols.begin(), cols.end());
+      for (int j : cols) {
+        as_col.push_back(j);
+        as_vec.push_back(acc[j]);
+        acc[j].setZero();
+        seen[j] = 0;
+      }
+      as_start.push_back(static_cast<int>(as_col.size()));
     }
   }
   const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
@@ -267,17 +296,14 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       ws[k] = mt * sw;
     });
     // The local modes' data rows: row k = ws_k . (rows 3i..3i+2 of the sparse basis).
-    Eigen::SparseMatrix<double> As(static_cast<Eigen::Index>(face.size()), ms);
-    if (ms > 0) {
-      std::vector<Eigen::Triplet<double>> at;
-      for (size_t k = 0; k < face.size(); ++k) {
-        if (!hit[k].found) continue;
-        for (int r = 0; r < 3; ++r)
-          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator e(Sr, 3 * face[k] + r); e; ++e)
-            at.emplace_back(static_cast<int>(k), static_cast<int>(e.col()), ws[k][r] * e.value());
-      }
-      As.setFromTriplets(at.begin(), at.end());
-    }
+    std::vector<double> as_val(as_col.size(), 0.0);
+    ParallelFor(static_cast<int>(face.size()), [&](int k) {
+      if (ms == 0) return;
+      for (int e = as_start[k]; e < as_start[k + 1]; ++e) as_val[e] = hit[k].found ? ws[k].dot(as_vec[e]) : 0.0;
+    });
+    const Eigen::Map<const Eigen::SparseMatrix<double, Eigen::RowMajor>> As(
+        static_cast<Eigen::Index>(face.size()), ms, static_cast<Eigen::Index>(as_col.size()), as_start.data(),
+        as_col.data(), as_val.data());
     double sq = 0;
     int used = 0;
     for (size_t k = 0; k < face.size(); ++k) {
@@ -305,8 +331,22 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
     g.head(md) += gd.head(md);
     g.tail(6) += gd.tail(6);
     if (ms > 0) {
-      const Eigen::MatrixXd Hsd = As.transpose() * Ad;  // ms by ud
-      H.block(md, md, ms, ms) += Eigen::MatrixXd(As.transpose() * As);
+      // As^T As and As^T Ad row by row (each row has a few dozen entries), in two fixed halves.
+      Eigen::MatrixXd Hss[2] = {Eigen::MatrixXd::Zero(ms, ms), Eigen::MatrixXd::Zero(ms, ms)};
+      Eigen::MatrixXd Hsdp[2] = {Eigen::MatrixXd::Zero(ms, ud), Eigen::MatrixXd::Zero(ms, ud)};
+      ParallelFor(2, [&](int p) {
+        const int from = p == 0 ? 0 : half, to = p == 0 ? half : rows;
+        for (int k = from; k < to; ++k) {
+          if (!hit[k].found) continue;
+          for (int a = as_start[k]; a < as_start[k + 1]; ++a) {
+            const double va = as_val[a];
+            Hsdp[p].row(as_col[a]) += va * Ad.row(k);
+            for (int b = as_start[k]; b < as_start[k + 1]; ++b) Hss[p](as_col[a], as_col[b]) += va * as_val[b];
+          }
+        }
+      });
+      const Eigen::MatrixXd Hsd = Hsdp[0] + Hsdp[1];  // ms by ud
+      H.block(md, md, ms, ms) += Hss[0] + Hss[1];
       H.block(md, 0, ms, md) += Hsd.leftCols(md);
       H.block(0, md, md, ms) += Hsd.leftCols(md).transpose();
       H.block(md, m, ms, 6) += Hsd.rightCols(6);

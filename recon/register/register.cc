@@ -18,7 +18,8 @@ Status RegisterOptions::Check() const {
   if (rigid_iterations < 0 || rigid_stride < 1 || !(rigid_max_distance_mm > 0) || face_weight < 0 ||
       head_neck_weight < 0 || contour_landmark_weight < 0 || !(landmark_outlier_mm > 0) ||
       !(expression_tangent_anchor >= 0) || !(detected_landmark_scale_mm >= 0) || !(model_field_rms_mm >= 0) ||
-      !(expression_field_rms_mm >= 0) || !(model_field_support_mm > 0) || !(model_field_spacing_mm > 0)) {
+      model_field_iterations < 1 || !(expression_field_rms_mm >= 0) || !(model_field_support_mm > 0) ||
+      !(model_field_spacing_mm > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "register: options out of range");
   }
   return OkStatus();
@@ -263,7 +264,9 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
         // mean shape instead, one dev subject in fifteen (seed 413) went to another minimum: model
         // stage 1.03 mm instead of 0.27 (the modes alone: 0.61).
         const ModelFit modes_only = fit;
-        FR_ASSIGN_OR_RETURN(fit, FitLinearModel(identity_field, tmpl, scan, modes_only.pose, lms, lwm, mo));
+        ModelFitOptions mf = mo;
+        mf.iterations = o.model_field_iterations;
+        FR_ASSIGN_OR_RETURN(fit, FitLinearModel(identity_field, tmpl, scan, modes_only.pose, lms, lwm, mf));
         say(
             fmt::format("shape model: the {} modes alone rms {:.3f} mm; with the normal field ({} local modes, "
                         "{:.1f} mm prior rms)",

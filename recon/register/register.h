@@ -74,6 +74,10 @@ struct RegisterOptions {
   double model_field_rms_mm = 1.0;
   double model_field_support_mm = 50;
   double model_field_spacing_mm = 15;
+  // Iterations of the fit with the field, after the modes' own (ModelFitOptions::iterations): it
+  // starts from their pose. 8: on dev seeds 401-415 the same TU meshes as 15 (within 0.005 mm),
+  // and issue #13's 50k-vertex case in 1.62 s instead of 2.16 (register_bench).
+  int model_field_iterations = 8;
   // Expressions: the same field beside the expression's bases, prior rms (mm; 0 = off). The bases
   // start from the subject's own neutral TU mesh, which already carries the face's departure from
   // the modes; what is left is the performance's (correctives, soft tissue), smaller. 0.3 mm: on dev
