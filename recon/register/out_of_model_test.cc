@@ -94,6 +94,9 @@ TEST(OutOfModel, RegistrationWithExactLandmarks) {
     EXPECT_LT(res_x, 0.1) << seed << " " << name;
     for (const Scored& s : {e, ex}) {
       EXPECT_LE(s.landmark_max, 1.0) << seed << ": landmark " << s.worst;  // #13's bar (and #12's 1.5 mm)
+      // #13's face bars (since stop 42's normal field; #12's 0.5 mm follows).
+      EXPECT_LE(s.face_mean, 0.4) << seed;
+      EXPECT_LE(s.face_p95, 1.0) << seed;
       ++runs;
       within += s.face_mean <= 0.5 && s.landmark_max <= 1.5;
       worst_mean = std::max(worst_mean, s.face_mean);
@@ -139,11 +142,11 @@ Mesh CropToFace(const testing::SimScan& s) {
 // head's own pose), a few non-manifold fins, written as a metre-scale OBJ and read back with unit
 // detection and the default repair. #13's bars: no refusal, and the TU mesh within +0.1 mm of the
 // clean scan's figures: face mean, and every landmark vertex within 1.1 mm (1.0 + 0.1).
-// Asserted: no refusal, the unit and the repair, the landmark bar. The face-mean change is printed
-// and counted, not asserted: it is within +0.1 mm on 4 of the 5 subjects and +0.101 on seed 305 (the
-// figures are in README "Accuracy"). Where it comes from (dev seeds 401-405, FACERIG_OOM_DEV_SEEDS=401):
-// the crop alone, not noise, holes or fins (each under 0.01 mm); the change is spread evenly over the
-// face, not at the crop's edge, and starts in the shape-model stage (+0.02-0.04 mm), which fits the
+// Asserted: no refusal, the unit and the repair, the landmark bar, and since stop 42 the face-mean
+// change (+0.013 to +0.048 mm with the model stage's normal field; until then it was only counted:
+// 4 of 5 within, seed 305 +0.124; the figures are in README "Accuracy"). Where it came from (dev seeds 401-405,
+// FACERIG_OOM_DEV_SEEDS=401): the crop alone, not noise, holes or fins (each under 0.01 mm); the change is spread
+// evenly over the face, not at the crop's edge, and starts in the shape-model stage (+0.02-0.04 mm), which fits the
 // head and neck next to the face (ModelFitOptions::head_neck_weight: the surface under the chin fixes
 // the chin's height) and has none of it on a face-only scan.
 TEST(OutOfModel, DegradedScansLikeRealOnes) {
@@ -187,6 +190,7 @@ TEST(OutOfModel, DegradedScansLikeRealOnes) {
         static_cast<int>(seed), static_cast<long long>(scan->V.rows()), static_cast<long long>(n.scan.V.rows()),
         c.face_mean, g.face_mean, g.face_mean - c.face_mean, g.landmark_max, g.worst, c.landmark_max);
     EXPECT_LE(g.landmark_max, 1.1) << seed << ": landmark " << g.worst;
+    EXPECT_LE(g.face_mean, c.face_mean + 0.1) << seed;  // #13's bar
     within += g.face_mean <= c.face_mean + 0.1;
     worst_gap = std::max(worst_gap, g.face_mean - c.face_mean);
   }
