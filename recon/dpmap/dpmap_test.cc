@@ -103,6 +103,32 @@ struct DetailScore {
                                   // no ears, jaw line or forehead edge)
 };
 
+// Pearson correlation of a and b over the entries with keep[i] (all when keep is empty); also their sds.
+struct Correlated {
+  double r = 0, sd_a = 0, sd_b = 0;
+};
+Correlated Correlation(const std::vector<double>& a, const std::vector<double>& b, const std::vector<char>& keep = {}) {
+  double ma = 0, mb = 0;
+  int n = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (!keep.empty() && !keep[i]) continue;
+    ma += a[i];
+    mb += b[i];
+    ++n;
+  }
+  if (n < 2) return {};
+  ma /= n;
+  mb /= n;
+  double sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (!keep.empty() && !keep[i]) continue;
+    sab += (a[i] - ma) * (b[i] - mb);
+    saa += (a[i] - ma) * (a[i] - ma);
+    sbb += (b[i] - mb) * (b[i] - mb);
+  }
+  return {sab / std::sqrt(saa * sbb), std::sqrt(saa / n), std::sqrt(sbb / n)};
+}
+
 DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::SimScan& s, const Mesh& raw) {
   DetailScore sc;
   sc.valid = map.valid_fraction;
@@ -135,18 +161,20 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
   std::vector<double> a, b;
   std::vector<int> texel;
   std::vector<char> in_narrow;
+  const bool dev_narrow = std::getenv("FACERIG_DPMAP_DEV_NARROW") != nullptr;
+  const bool dev_at_hit = std::getenv("FACERIG_DPMAP_DEV_AT_HIT") != nullptr;
   for (size_t i = 0; i < r.tri.size(); ++i) {
     if (r.tri[i] < 0 || !map.valid[i] || map.filled[i] || !FaceTriangle(r.tri[i] >> (2 * map.base_levels))) continue;
     const int f0 = r.tri[i] >> (2 * map.base_levels);
     bool narrow = true;
     for (int k = 0; k < 3; ++k) narrow = narrow && Tmpl().region[Tmpl().mesh.F(f0, k)] == Region::kNarrowFace;
-    if (!narrow && std::getenv("FACERIG_DPMAP_DEV_NARROW")) continue;  // dev: everything on the narrow face only
+    if (!narrow && dev_narrow) continue;  // dev: everything on the narrow face only
     Eigen::Vector3d q = r.Position(static_cast<int>(i), B.V, B.F) + map.mm[i] * r.Normal(static_cast<int>(i), N, B.F);
     SurfacePoint p = truth.Closest(q, 2);
     if (!p.found) continue;
     double g = 0;
     for (int k = 0; k < 3; ++k) g += p.bary[k] * s.dense.displacement_mm[s.scan.F(p.triangle, k)];
-    if (std::getenv("FACERIG_DPMAP_DEV_AT_HIT")) {
+    if (dev_at_hit) {
       // Dev: the truth at the map's own measurement (the first hit along B's normal, as the map casts).
       const Eigen::Vector3d p0 = r.Position(static_cast<int>(i), B.V, B.F), n0 = r.Normal(static_cast<int>(i), N, B.F);
       SurfacePoint hp = truth.Ray(p0 - 3.0 * n0, n0, 0, 6.0);
@@ -167,22 +195,9 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
     std::sort(sorted.begin(), sorted.end());
     for (double q : {0.999, 0.995, 0.99}) {
       const double cut = sorted[static_cast<size_t>(q * (sorted.size() - 1))];
-      double sa = 0, sb = 0, sab2 = 0, saa2 = 0, sbb2 = 0;
-      int nn = 0;
-      for (size_t k = 0; k < a.size(); ++k)
-        if (e[k] <= cut) {
-          sa += a[k];
-          sb += b[k];
-          ++nn;
-        }
-      sa /= nn;
-      sb /= nn;
-      for (size_t k = 0; k < a.size(); ++k)
-        if (e[k] <= cut) {
-          sab2 += (a[k] - sa) * (b[k] - sb);
-          saa2 += (a[k] - sa) * (a[k] - sa);
-          sbb2 += (b[k] - sb) * (b[k] - sb);
-        }
+      std::vector<char> kept(a.size());
+      for (size_t k = 0; k < a.size(); ++k) kept[k] = e[k] <= cut;
+      const Correlated c = Correlation(a, b, kept);
       int side = 0, worst = 0;
       for (size_t k = 0; k < a.size(); ++k)
         if (e[k] > cut) {
@@ -193,7 +208,7 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
       std::printf(
           "    worst %.1f%% (|error| > %.4f mm, max %.3f; %d of %d at the sides, ears) left out: correlation "
           "%.3f, map sd %.4f\n",
-          100 * (1 - q), cut, sorted.back(), side, worst, sab2 / std::sqrt(saa2 * sbb2), std::sqrt(saa2 / nn));
+          100 * (1 - q), cut, sorted.back(), side, worst, c.r, c.sd_a);
     }
   }
   if (const char* path = std::getenv("FACERIG_DPMAP_DEV_ERROR_IMAGE")) {
@@ -208,39 +223,11 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
       std::fclose(f);
     }
   }
-  double ma = 0, mb = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    ma += a[i] / a.size();
-    mb += b[i] / b.size();
-  }
-  double sab = 0, saa = 0, sbb = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    sab += (a[i] - ma) * (b[i] - mb);
-    saa += (a[i] - ma) * (a[i] - ma);
-    sbb += (b[i] - mb) * (b[i] - mb);
-  }
-  sc.correlation = sab / std::sqrt(saa * sbb);
-  {
-    double na = 0, nb = 0, nab = 0, naa = 0, nbb = 0;
-    int nn = 0;
-    for (size_t i = 0; i < a.size(); ++i)
-      if (in_narrow[i]) {
-        na += a[i];
-        nb += b[i];
-        ++nn;
-      }
-    na /= std::max(1, nn);
-    nb /= std::max(1, nn);
-    for (size_t i = 0; i < a.size(); ++i)
-      if (in_narrow[i]) {
-        nab += (a[i] - na) * (b[i] - nb);
-        naa += (a[i] - na) * (a[i] - na);
-        nbb += (b[i] - nb) * (b[i] - nb);
-      }
-    sc.narrow_correlation = nn > 1 ? nab / std::sqrt(naa * nbb) : 0.0;
-  }
-  sc.truth_sd_mm = std::sqrt(sbb / b.size());
-  sc.map_sd_mm = std::sqrt(saa / a.size());
+  const Correlated all = Correlation(a, b);
+  sc.correlation = all.r;
+  sc.narrow_correlation = Correlation(a, b, in_narrow).r;
+  sc.truth_sd_mm = all.sd_b;
+  sc.map_sd_mm = all.sd_a;
   std::vector<double> err(a.size());
   for (size_t i = 0; i < a.size(); ++i) err[i] = std::abs(a[i] - b[i]);
   std::sort(err.begin(), err.end());

@@ -104,12 +104,11 @@ LinearShapeModel IdentityModel(const Template& tmpl, int modes) {
   return lm;
 }
 
-LinearShapeModel WithNormalField(const LinearShapeModel& base, const Template& tmpl, double support_mm,
-                                 double spacing_mm, double rms_mm) {
+Eigen::SparseMatrix<double> NormalField(const Template& tmpl, double support_mm, double spacing_mm, double rms_mm) {
   const Eigen::MatrixXd& X = tmpl.mesh.V;
   const int n = static_cast<int>(X.rows());
   const std::vector<int>& face = tmpl.face_vertices;
-  if (face.empty() || !(support_mm > 0) || !(spacing_mm > 0) || !(rms_mm > 0)) return base;
+  if (face.empty() || !(support_mm > 0) || !(spacing_mm > 0) || !(rms_mm > 0)) return {};
   // Centres: farthest-point sampling of the face vertices, from the nose tip (landmark 30).
   std::vector<double> dist(face.size(), std::numeric_limits<double>::infinity());
   std::vector<int> centres;
@@ -150,11 +149,17 @@ LinearShapeModel WithNormalField(const LinearShapeModel& base, const Template& t
   double mean_psi2 = 0;
   for (int v : face) mean_psi2 += psi2[v] / static_cast<double>(face.size());
   const double sigma = rms_mm / std::sqrt(std::max(mean_psi2, 1e-12));
+  Eigen::SparseMatrix<double> modes(3 * n, nb);
+  modes.setFromTriplets(t.begin(), t.end());
+  modes *= sigma;
+  return modes;
+}
+
+LinearShapeModel WithLocalModes(const LinearShapeModel& base, const Eigen::SparseMatrix<double>& modes) {
+  if (modes.cols() == 0) return base;
   LinearShapeModel m = base;
-  m.sparse.resize(3 * n, nb);
-  m.sparse.setFromTriplets(t.begin(), t.end());
-  m.sparse *= sigma;
-  const int m0 = base.num_modes();
+  m.sparse = modes;
+  const int m0 = base.num_modes(), nb = static_cast<int>(modes.cols());
   m.prior_mean.conservativeResize(m0 + nb);
   m.prior_mean.tail(nb).setZero();
   m.prior_sigma.conservativeResize(m0 + nb);
@@ -295,15 +300,13 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       rd[k] = r;
       ws[k] = mt * sw;
     });
-    // The local modes' data rows: row k = ws_k . (rows 3i..3i+2 of the sparse basis).
+    // The local modes' data rows (As): row k = ws_k . (rows 3i..3i+2 of the sparse basis).
     std::vector<double> as_val(as_col.size(), 0.0);
-    ParallelFor(static_cast<int>(face.size()), [&](int k) {
-      if (ms == 0) return;
-      for (int e = as_start[k]; e < as_start[k + 1]; ++e) as_val[e] = hit[k].found ? ws[k].dot(as_vec[e]) : 0.0;
-    });
-    const Eigen::Map<const Eigen::SparseMatrix<double, Eigen::RowMajor>> As(
-        static_cast<Eigen::Index>(face.size()), ms, static_cast<Eigen::Index>(as_col.size()), as_start.data(),
-        as_col.data(), as_val.data());
+    if (ms > 0) {
+      ParallelFor(static_cast<int>(face.size()), [&](int k) {
+        for (int e = as_start[k]; e < as_start[k + 1]; ++e) as_val[e] = hit[k].found ? ws[k].dot(as_vec[e]) : 0.0;
+      });
+    }
     double sq = 0;
     int used = 0;
     for (size_t k = 0; k < face.size(); ++k) {
@@ -331,9 +334,10 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
     g.head(md) += gd.head(md);
     g.tail(6) += gd.tail(6);
     if (ms > 0) {
-      // As^T As and As^T Ad row by row (each row has a few dozen entries), in two fixed halves.
+      // As^T As, As^T Ad and As^T b row by row (each row has a few dozen entries), in two fixed halves.
       Eigen::MatrixXd Hss[2] = {Eigen::MatrixXd::Zero(ms, ms), Eigen::MatrixXd::Zero(ms, ms)};
       Eigen::MatrixXd Hsdp[2] = {Eigen::MatrixXd::Zero(ms, ud), Eigen::MatrixXd::Zero(ms, ud)};
+      Eigen::VectorXd gsp[2] = {Eigen::VectorXd::Zero(ms), Eigen::VectorXd::Zero(ms)};
       ParallelFor(2, [&](int p) {
         const int from = p == 0 ? 0 : half, to = p == 0 ? half : rows;
         for (int k = from; k < to; ++k) {
@@ -341,6 +345,7 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
           for (int a = as_start[k]; a < as_start[k + 1]; ++a) {
             const double va = as_val[a];
             Hsdp[p].row(as_col[a]) += va * Ad.row(k);
+            gsp[p][as_col[a]] += va * bd[k];
             for (int b = as_start[k]; b < as_start[k + 1]; ++b) Hss[p](as_col[a], as_col[b]) += va * as_val[b];
           }
         }
@@ -351,7 +356,7 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
       H.block(0, md, md, ms) += Hsd.leftCols(md).transpose();
       H.block(md, m, ms, 6) += Hsd.rightCols(6);
       H.block(m, md, 6, ms) += Hsd.rightCols(6).transpose();
-      g.segment(md, ms) += As.transpose() * bd;
+      g.segment(md, ms) += gsp[0] + gsp[1];
     }
     if (used < 100) return MakeError(ErrorCode::kFailedPrecondition, "model fit: the scan does not overlap the face");
     for (int l = 0; l < lms.rows(); ++l) {

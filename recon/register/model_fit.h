@@ -31,7 +31,7 @@ namespace facerig::recon {
 struct LinearShapeModel {
   Eigen::MatrixXd mean;          // #n by 3 mm
   Eigen::MatrixXd basis;         // #3n by #m_d: mode k as column (x0, y0, z0, x1, ...), mm per unit
-  // Optional local modes after the dense ones (WithNormalField): mode m_d + j is column j, each
+  // Optional local modes after the dense ones (NormalField, WithLocalModes): mode m_d + j is column j, each
   // nonzero over a patch of the surface only. #3n by #m_s, or empty.
   Eigen::SparseMatrix<double> sparse;
   Eigen::VectorXd prior_mean;    // #m = #m_d + #m_s
@@ -56,9 +56,13 @@ LinearShapeModel IdentityModel(const Template& tmpl, int modes);
 // tip, a cheekbone) by bending the global modes, and their tangential part (where the face's points
 // lie along the skin) is then wrong where the scan shows nothing amiss. With them, the local
 // difference costs its own prior instead. The field moves points along the normal only: the
-// tangential placement stays the modes'. Without a face region (or a size <= 0) returns `base`.
-LinearShapeModel WithNormalField(const LinearShapeModel& base, const Template& tmpl, double support_mm,
-                                 double spacing_mm, double rms_mm);
+// tangential placement stays the modes'.
+// NormalField builds the local modes (#3n by #centres; empty without a face region or with a size
+// <= 0); they depend on the template alone, so one set serves every base of a registration.
+// WithLocalModes appends them to `base` with prior N(0, 1) (and, for a bounded base, bounds that never
+// bind).
+Eigen::SparseMatrix<double> NormalField(const Template& tmpl, double support_mm, double spacing_mm, double rms_mm);
+LinearShapeModel WithLocalModes(const LinearShapeModel& base, const Eigen::SparseMatrix<double>& modes);
 
 struct ModelFitOptions {
   int modes = 100;               // identity modes used for neutral scans (at most the template's)

@@ -143,7 +143,7 @@ Mesh CropToFace(const testing::SimScan& s) {
 // detection and the default repair. #13's bars: no refusal, and the TU mesh within +0.1 mm of the
 // clean scan's figures: face mean, and every landmark vertex within 1.1 mm (1.0 + 0.1).
 // Asserted: no refusal, the unit and the repair, the landmark bar, and since stop 42 the face-mean
-// change (+0.013 to +0.048 mm with the model stage's normal field; until then it was only counted:
+// change (+0.011 to +0.048 mm with the model stage's normal field; until then it was only counted:
 // 4 of 5 within, seed 305 +0.124; the figures are in README "Accuracy"). Where it came from (dev seeds 401-405,
 // FACERIG_OOM_DEV_SEEDS=401): the crop alone, not noise, holes or fins (each under 0.01 mm); the change is spread
 // evenly over the face, not at the crop's edge, and starts in the shape-model stage (+0.02-0.04 mm), which fits the

@@ -3,7 +3,6 @@
 #include <fmt/format.h>
 
 #include <cmath>
-#include <cstdlib>
 #include <limits>
 
 #include "common/base/log.h"
@@ -225,11 +224,13 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   LinearShapeModel identity, identity_field, transfer_field, additive_field;
   if (o.use_model && expression) {
     const bool additive = expr->additive.num_modes() > 0;
-    // With the expression's own field (RegisterOptions::expression_field_rms_mm) beside its bases.
+    // With the expression's own field (RegisterOptions::expression_field_rms_mm) beside its bases:
+    // one set of local modes for both.
+    const Eigen::SparseMatrix<double> field =
+        NormalField(tmpl, o.model_field_support_mm, o.model_field_spacing_mm, o.expression_field_rms_mm);
     auto with_field = [&](const LinearShapeModel& basis, LinearShapeModel* out) {
-      if (!(o.expression_field_rms_mm > 0)) return &basis;
-      *out =
-          WithNormalField(basis, tmpl, o.model_field_support_mm, o.model_field_spacing_mm, o.expression_field_rms_mm);
+      if (field.cols() == 0) return &basis;
+      *out = WithLocalModes(basis, field);
       return static_cast<const LinearShapeModel*>(out);
     };
     if (o.expression_basis != ExpressionBasis::kAdditive || !additive) {
@@ -241,8 +242,8 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   } else if (o.use_model) {
     identity = IdentityModel(tmpl, o.model.modes);
     if (o.model_field_rms_mm > 0)
-      identity_field =
-          WithNormalField(identity, tmpl, o.model_field_support_mm, o.model_field_spacing_mm, o.model_field_rms_mm);
+      identity_field = WithLocalModes(
+          identity, NormalField(tmpl, o.model_field_support_mm, o.model_field_spacing_mm, o.model_field_rms_mm));
     models.push_back({"identity", &identity, nullptr});
   }
   if (!models.empty() && models[0].model->num_modes() > 0) {

@@ -67,7 +67,7 @@ struct RegisterOptions {
   ModelFitOptions model = RegistrationModelFitOptions();  // the shape-model stage
   bool use_model = true;            // run it (neutral scans; needs the template's identity modes)
   // Neutral scans: the shape-model stage fits a smooth field along the normals beside the identity
-  // modes (WithNormalField in model_fit.h): its prior rms (mm; 0 = off: the modes alone), the support
+  // modes (NormalField in model_fit.h): its prior rms (mm; 0 = off: the modes alone), the support
   // of its local functions (mm) and their spacing (mm). 1 mm: the low end of what published 3DMMs
   // leave on held-out scans. 50 mm support: a cheekbone or a nose, not a pore or a fold, and wide
   // enough that at the spacing each point sees about 35 of them (a field without ripple).
