@@ -57,15 +57,32 @@ struct Registered {
   Mesh tu;
   ReferenceSurface reference;
 };
+// Dev (FACERIG_DPMAP_DEV_FIELD=rms,expression_rms): the shape-model stage's normal field
+// (RegisterOptions::model_field_rms_mm, expression_field_rms_mm; 0 = off).
+RegisterOptions DevRegisterOptions() {
+  RegisterOptions o;
+  if (const char* f = std::getenv("FACERIG_DPMAP_DEV_FIELD")) {
+    std::stringstream ss(f);
+    std::string tok;
+    if (std::getline(ss, tok, ',')) o.model_field_rms_mm = std::strtod(tok.c_str(), nullptr);
+    if (std::getline(ss, tok, ',')) o.expression_field_rms_mm = std::strtod(tok.c_str(), nullptr);
+  }
+  return o;
+}
+
 Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan, const ReferenceOptions& ro = {},
                       const sim::RealismOptions& realism = sim::RealismOptions::InSpan()) {
-  auto neutral = s.expression == "neutral" ? s : testing::MakeSimScan(seed, "neutral", 1, 0, realism);
+  // The neutral at the expression's density (FACERIG_DPMAP_DEV_NEUTRAL_LEVELS; default 1, a cheaper scan).
+  const int neutral_levels =
+      std::getenv("FACERIG_DPMAP_DEV_NEUTRAL_LEVELS") ? std::atoi(std::getenv("FACERIG_DPMAP_DEV_NEUTRAL_LEVELS")) : 1;
+  auto neutral = s.expression == "neutral" ? s : testing::MakeSimScan(seed, "neutral", neutral_levels, 0, realism);
   SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
-  auto rn = RegisterScan(Tmpl(), ni, neutral.landmarks_mm, {});
+  const RegisterOptions rgo = DevRegisterOptions();
+  auto rn = RegisterScan(Tmpl(), ni, neutral.landmarks_mm, rgo);
   EXPECT_TRUE(rn.ok()) << rn.error().ToString();
   SurfaceIndex si(scan.V, scan.F);
   if (s.expression == "neutral") {
-    Mesh tu = &scan == &s.scan ? rn->tu : RegisterScan(Tmpl(), si, s.landmarks_mm, {})->tu;
+    Mesh tu = &scan == &s.scan ? rn->tu : RegisterScan(Tmpl(), si, s.landmarks_mm, rgo)->tu;
     auto ref = FitReferenceSurface(Tmpl(), si, tu, nullptr, nullptr, ro);
     EXPECT_TRUE(ref.ok()) << ref.error().ToString();
     return {tu, *ref};
@@ -75,7 +92,7 @@ Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan
   const auto* def = sim::FindExpression(testing::World().expressions, s.expression);
   auto start = MakeExpressionStart(Tmpl(), rn->tu.V, def->weights);
   EXPECT_TRUE(start.ok());
-  auto r = RegisterScan(Tmpl(), si, s.landmarks_mm, {}, &*start);
+  auto r = RegisterScan(Tmpl(), si, s.landmarks_mm, rgo, &*start);
   EXPECT_TRUE(r.ok()) << r.error().ToString();
   auto ref = FitReferenceSurface(Tmpl(), si, r->tu, &def->weights, &*nref, ro);
   EXPECT_TRUE(ref.ok()) << ref.error().ToString();
@@ -211,6 +228,23 @@ DetailScore Score(const Mesh& tu, const DisplacementMap& map, const testing::Sim
           100 * (1 - q), cut, sorted.back(), side, worst, c.r, c.sd_a);
     }
   }
+  if (std::getenv("FACERIG_DPMAP_DEV_CUT")) {
+    // Dev: the map's texels with |map| above a cut declared unmeasured: how many, and the correlation left.
+    double tmax = 0;
+    for (double g : b) tmax = std::max(tmax, std::abs(g));
+    for (double cut : {0.05, 0.1, 0.2, 0.3, 0.5}) {
+      std::vector<char> kept(a.size());
+      int out = 0, out_truth = 0;
+      for (size_t k = 0; k < a.size(); ++k) {
+        kept[k] = std::abs(a[k]) <= cut;
+        out += !kept[k];
+        out_truth += std::abs(b[k]) > cut;
+      }
+      std::printf(
+          "    |map| > %.2f mm cut: %.3f%% of texels (truth over it: %.3f%%, truth max %.3f); correlation %.3f\n", cut,
+          100.0 * out / a.size(), 100.0 * out_truth / a.size(), tmax, Correlation(a, b, kept).r);
+    }
+  }
   if (const char* path = std::getenv("FACERIG_DPMAP_DEV_ERROR_IMAGE")) {
     // Dev: |map - truth| per texel as an 8-bit PGM, 0..0.05 mm (white = 0.05 mm or more).
     std::vector<unsigned char> img(static_cast<size_t>(map.size) * map.size, 0);
@@ -269,14 +303,14 @@ TEST(Dpmap, ExpressionDetailOnRegisteredMeshes) {
   }
 }
 
-// A neutral's reference follows the scan where the shape model cannot (ReferenceOptions::
-// follow_scale_mm, 4 mm): on an in-span neutral the map then meets issue #4's correlation bar (the
-// model fit alone left its broad mismatch, 0.01 mm rms, in a map whose pores are 0.007 mm sd); on an
-// out-of-model neutral (seed 36: not used by another test) the model fit leaves 0.4 mm rms of the
-// face's own shape in the map, and with the follow stage the map rebuilds the scan within issue #4's
-// 0.15 mm. Its correlation with the true detail stays low there (printed; issue #12's note): the
-// follow stage leaves about 0.05 mm rms, concentrated at lids, lips and nostrils, against 0.007 mm of
-// pores.
+// A neutral's reference follows the scan where the shape model cannot (ReferenceOptions::field_rms_mm,
+// the normal field, and follow_scale_mm, 4 mm), compared with the modes alone: on an in-span neutral
+// the map then meets issue #4's correlation bar (the modes alone left their broad mismatch, 0.01 mm
+// rms, in a map whose pores are 0.007 mm sd); on an out-of-model neutral (seed 36: not used by another
+// test) the modes alone leave 0.5 mm rms of the face's own shape in the map, and with the field and
+// the follow stage the map rebuilds the scan within issue #4's 0.15 mm. Its correlation with the true
+// detail stays low there (0.24, narrow face 0.46: printed; issue #12's note): the error is at the
+// ears, lids, alae and lip corners, where the skin folds, against 0.007 mm of pores.
 TEST(Dpmap, NeutralReferenceFollowsTheScan) {
   for (bool in_span : {true, false}) {
     const uint64_t seed = in_span ? 31 : 36;
@@ -286,9 +320,13 @@ TEST(Dpmap, NeutralReferenceFollowsTheScan) {
     DpmapOptions o;
     o.size = 1024;
     DetailScore with{}, without{};
+    double model_rms[2] = {0, 0};  // the fit before the follow stage: with the field, the modes alone
     for (bool follow : {true, false}) {
       ReferenceOptions ro;
-      if (!follow) ro.follow_scale_mm = 0;
+      if (!follow) {  // the modes alone: neither the normal field nor the follow stage
+        ro.follow_scale_mm = 0;
+        ro.field_rms_mm = 0;
+      }
       Registered reg = RegisterTu(seed, s, s.scan, ro, realism);
       auto map = ComputeDisplacement(reg.tu, index, o, &reg.reference.control);
       ASSERT_TRUE(map.ok()) << map.error().ToString();
@@ -300,6 +338,7 @@ TEST(Dpmap, NeutralReferenceFollowsTheScan) {
           (follow ? with : without).correlation, (follow ? with : without).narrow_correlation,
           (follow ? with : without).rebuild_mae_mm, reg.reference.rms_mm, reg.reference.model_rms_mm,
           reg.reference.follow_rms_mm);
+      model_rms[follow ? 0 : 1] = reg.reference.model_rms_mm;
       if (follow) {
         EXPECT_LT(reg.reference.rms_mm, reg.reference.model_rms_mm);
         EXPECT_GT(reg.reference.follow_rms_mm, 0);
@@ -310,6 +349,9 @@ TEST(Dpmap, NeutralReferenceFollowsTheScan) {
     } else {
       EXPECT_LE(with.rebuild_mae_mm, 0.15);     // issue #4's bar
       EXPECT_GT(without.rebuild_mae_mm, 0.15);  // what the model fit alone leaves
+      // The normal field takes the face's departures the modes cannot (reference_surface.h): the fit
+      // before the follow stage is at least halved (0.52 -> 0.09 mm at this stop).
+      EXPECT_LT(model_rms[0], 0.5 * model_rms[1]);
     }
     EXPECT_GT(with.correlation, without.correlation);
   }
@@ -462,6 +504,14 @@ TEST(Dpmap, DISABLED_SmoothScaleSweep) {
                                       : 2;
           ro.levels = base_levels;
           if (const char* it = std::getenv("FACERIG_DPMAP_DEV_ITERATIONS")) ro.follow_iterations = std::atoi(it);
+          if (const char* rf = std::getenv("FACERIG_DPMAP_DEV_REFERENCE_FIELD")) {  // rms[,support[,spacing]]
+            std::stringstream fs(rf);
+            std::string tok;
+            if (std::getline(fs, tok, ',')) ro.field_rms_mm = std::strtod(tok.c_str(), nullptr);
+            if (std::getline(fs, tok, ',')) ro.field_support_mm = std::strtod(tok.c_str(), nullptr);
+            if (std::getline(fs, tok, ',')) ro.field_spacing_mm = std::strtod(tok.c_str(), nullptr);
+          }
+
           Registered reg = RegisterTu(seed, s, s.scan, ro, realism);
           for (double scale : list("FACERIG_DPMAP_DEV_SCALES", "32")) {
             DpmapOptions o;

@@ -26,6 +26,10 @@ Status ReferenceOptions::Check() const {
   if (follow_iterations < 1 || follow_iterations > 20)
     return MakeError(ErrorCode::kInvalidArgument, "reference: follow_iterations must be in 1..20");
   if (!(max_distance_mm > 0)) return MakeError(ErrorCode::kInvalidArgument, "reference: max_distance_mm must be > 0");
+  if (!(field_rms_mm >= 0) || !(field_support_mm > 0) || !(field_spacing_mm > 0) || field_iterations < 1)
+    return MakeError(ErrorCode::kInvalidArgument,
+                     "reference: field_rms_mm must be >= 0, field_support_mm and field_spacing_mm > 0, "
+                     "field_iterations >= 1");
   return fit.Check();
 }
 
@@ -36,10 +40,24 @@ LinearShapeModel OnLoopSurface(const LinearShapeModel& m, const Eigen::SparseMat
   const int n = static_cast<int>(m.mean.rows());
   o.mean = P * m.mean;
   Eigen::MatrixXd d(n, 3);
-  for (int k = 0; k < m.num_modes(); ++k) {
+  for (int k = 0; k < m.num_dense(); ++k) {
     for (int i = 0; i < n; ++i) d.row(i) = m.basis.block<3, 1>(3 * i, k).transpose();
     const Eigen::MatrixXd e = P * d;
     for (int i = 0; i < n; ++i) o.basis.block<3, 1>(3 * i, k) = e.row(i).transpose();
+  }
+  if (m.sparse.cols() > 0) {
+    // The local modes' rows are (x0, y0, z0, x1, ...): P acts on each coordinate, P (x) I_3.
+    std::vector<Eigen::Triplet<double>> t;
+    t.reserve(3 * P.nonZeros());
+    for (int k = 0; k < P.outerSize(); ++k) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(P, k); it; ++it) {
+        for (int c = 0; c < 3; ++c)
+          t.emplace_back(3 * static_cast<int>(it.row()) + c, 3 * static_cast<int>(it.col()) + c, it.value());
+      }
+    }
+    Eigen::SparseMatrix<double> P3(3 * n, 3 * n);
+    P3.setFromTriplets(t.begin(), t.end());
+    o.sparse = (P3 * m.sparse).pruned();
   }
   return o;
 }
@@ -210,16 +228,30 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
   Eigen::VectorXd w(n);
   for (int i = 0; i < n; ++i) w[i] = tmpl.InFace(i) ? 1.0 : 0.0;
   const Similarity start = FitSimilarity(surface.Shape(surface.prior_mean), tu.V, w, true);
-  auto fit =
-      FitLinearModel(surface, tmpl, scan, start, Eigen::MatrixXd::Constant(68, 3, std::nan("")),
-                     Eigen::VectorXd::Zero(68), o.fit);
+  const Eigen::MatrixXd no_landmarks = Eigen::MatrixXd::Constant(68, 3, std::nan(""));
+  auto fit = FitLinearModel(surface, tmpl, scan, start, no_landmarks, Eigen::VectorXd::Zero(68), o.fit);
   if (!fit.ok()) return fit.error().WithContext("reference surface");
+  const int m = std::min<int>(o.identity_modes, tmpl.num_identities());
+  // What an expression's prior centres on (ControlModel): the modes' own fit.
+  const Eigen::VectorXd modes_identity = fit->coefficients.head(m);
+  const LinearShapeModel* shape = &*control;
+  LinearShapeModel control_field;
+  if (!weights && o.field_rms_mm > 0) {
+    // Then the modes with the normal field, from the modes' pose (header).
+    control_field = WithLocalModes(*control, NormalField(tmpl, o.field_support_mm, o.field_spacing_mm, o.field_rms_mm));
+    const LinearShapeModel surface_field = OnLoopSurface(control_field, LoopVertexOperator(tmpl.mesh.F, n, o.levels));
+    ModelFitOptions mf = o.fit;
+    mf.iterations = o.field_iterations;
+    auto with_field = FitLinearModel(surface_field, tmpl, scan, fit->pose, no_landmarks, Eigen::VectorXd::Zero(68), mf);
+    if (!with_field.ok()) return with_field.error().WithContext("reference surface (normal field)");
+    fit = std::move(with_field);
+    shape = &control_field;
+  }
   ReferenceSurface r;
   r.levels = o.levels;
   r.control = tu;
-  r.control.V = fit->pose.Apply(control->Shape(fit->coefficients));
-  const int m = std::min<int>(o.identity_modes, tmpl.num_identities());
-  r.identity = fit->coefficients.head(m);
+  r.control.V = fit->pose.Apply(shape->Shape(fit->coefficients));
+  r.identity = modes_identity;
   if (weights) r.expression = fit->coefficients.tail(fit->coefficients.size() - m);
   r.rms_mm = fit->rms_mm;
   r.model_rms_mm = fit->rms_mm;

@@ -11,6 +11,19 @@
 // a model fit has errors only at the scale of its modes, which the map's height smoothing removes.
 // The data term is robust (ModelFitOptions::robust_scale_mm): the surface follows the skin between
 // the detail, not a least-squares average of skin and grooves.
+// Normal field (neutral scans, field_rms_mm > 0): after the modes alone, the modes and a smooth field
+// along the template's normals (model_fit.h's NormalField, as registration's shape-model stage uses
+// it) are fitted from the modes' pose. Without it the 100 modes bend to explain a face's local
+// departures (a nose tip, a cheekbone), their tangential part puts the control points where the
+// face's are not, and a Loop surface over misplaced control points has vertex-scale ripples that
+// normal offsets cannot take out (the follow stage below): on dev subjects 401-404 the map's
+// correlation with the true detail rose from 0.16-0.62 to 0.43-0.80 (narrow face 0.36-0.67 to
+// 0.44-0.78); on 405 it stayed at 0.15-0.17 (narrow face 0.49 to 0.51); the fit before the follow
+// stage went from 0.26-0.51 mm rms to 0.07-0.18. Its prior rms is
+// 2 mm, the upper end of what published 3DMMs leave on held-out scans (register.h uses 1 mm, the
+// lower end, against landmarks and a sparser scan): this surface has to follow every shape that is
+// not detail, and its data are dense. The expressions' identity prior (below) is the modes-alone
+// fit's: a field-fit's modes share the shape with the field, and an expression's modes have no field.
 // Follow stage (neutral scans, follow_scale_mm > 0): the model cannot express a face outside its span
 // (on the simulator's out-of-model subjects it leaves 0.4 mm rms, against ~0.01 mm of pore detail),
 // and the map would take that shape as detail. So the fitted control mesh C0 then moves along its
@@ -29,8 +42,8 @@
 // folds in (on a dev subject, smile's map correlation with the true detail fell from 0.97 to 0.72;
 // carrying the neutral's delta onto the expression did no better).
 // Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral
-// reference, identity_sigma^2) (or N(0, 1) without one), c_blend ~ N(w_b, expression_sigma^2) with
-// w_b the expression's weights. Units: mm.
+// reference (its modes-alone fit: ReferenceSurface::identity), identity_sigma^2) (or N(0, 1) without one), c_blend ~
+// N(w_b, expression_sigma^2) with w_b the expression's weights. Units: mm.
 #pragma once
 
 #include <Eigen/Core>
@@ -63,6 +76,12 @@ struct ReferenceOptions {
   double follow_scale_mm = 4.0;
   int follow_iterations = 4;     // IRLS rounds, each a fresh correspondence search
   double max_distance_mm = 3.0;  // scan points further than this from the surface are not used
+  // Neutral scans: the normal field (header; model_fit.h's NormalField), fitted with the modes after
+  // the modes alone. 0 = off (the modes alone, then the follow stage).
+  double field_rms_mm = 2.0;     // prior rms of the field over the face
+  double field_support_mm = 50;  // each local mode's radius
+  double field_spacing_mm = 15;  // between the local modes' centres
+  int field_iterations = 8;      // of the fit with the field
   static ModelFitOptions RobustFit(double scale_mm) {
     ModelFitOptions f;
     f.robust_scale_mm = scale_mm;
@@ -75,7 +94,7 @@ struct ReferenceOptions {
 struct ReferenceSurface {
   Mesh control;  // template topology and UVs, scan frame (mm): Loop it `levels` times
   int levels = 2;
-  Eigen::VectorXd identity;    // #identity_modes coefficients
+  Eigen::VectorXd identity;    // #identity_modes coefficients (a neutral's: of the modes-alone fit)
   Eigen::VectorXd expression;  // #blendshapes (template order); empty for a neutral scan
   double rms_mm = 0;           // point-to-plane rms of the fit (includes the scan's own detail)
   double model_rms_mm = 0;     // the same for the model fit alone, before the follow stage

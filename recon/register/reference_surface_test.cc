@@ -69,7 +69,14 @@ Mesh RoughTu(const testing::SimScan& s) {
 TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
   auto neutral = testing::MakeSimScan(41, "neutral", 2, 0, sim::RealismOptions::InSpan());
   SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
-  auto rn = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, {});
+  // The modes alone (no normal field): the in-span neutral has one exact answer. With the field
+  // (the default) the field and the modes share the shape along the normal, so the surface is as
+  // close but its points may slide along it: measured 0.053 mm mean at this stop, against ~0.3 mm
+  // of a registered TU mesh's tangential error; the map measures heights at foot points
+  // (dpmap/displacement.h) and does not use that placement.
+  ReferenceOptions modes_alone;
+  modes_alone.field_rms_mm = 0;
+  auto rn = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, modes_alone);
   ASSERT_TRUE(rn.ok()) << rn.error().ToString();
   RefError en = Measure(*rn, neutral);
   std::printf("neutral: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", en.normal_rms,
@@ -78,6 +85,13 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
   EXPECT_LT(en.mean, 0.03);
   EXPECT_EQ(rn->identity.size(), 100);
   EXPECT_EQ(rn->expression.size(), 0);
+  auto rf = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, {});
+  ASSERT_TRUE(rf.ok()) << rf.error().ToString();
+  RefError ef = Measure(*rf, neutral);
+  std::printf("neutral with the normal field: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", ef.normal_rms,
+              ef.mean, rf->rms_mm);
+  EXPECT_LT(ef.normal_rms, 0.01);
+  EXPECT_EQ(rf->identity.size(), 100);
   for (const char* expr : {"smile", "brow_raiser"}) {
     auto s = testing::MakeSimScan(41, expr, 2, 0, sim::RealismOptions::InSpan());
     SurfaceIndex si(s.scan.V, s.scan.F);
