@@ -72,9 +72,12 @@ RegisterOptions DevRegisterOptions() {
 
 Registered RegisterTu(uint64_t seed, const testing::SimScan& s, const Mesh& scan, const ReferenceOptions& ro = {},
                       const sim::RealismOptions& realism = sim::RealismOptions::InSpan()) {
-  // The neutral at the expression's density (FACERIG_DPMAP_DEV_NEUTRAL_LEVELS; default 1, a cheaper scan).
+  // The neutral at the expressions' density (2 Loop levels, as every expression here), as the rig
+  // captures both: an expression's reference is fitted over the neutral's surface, and a coarser
+  // neutral carries its facets into it (in-span smile / brow_raiser of seed 31 0.90 / 0.85 over a
+  // 1-level neutral). FACERIG_DPMAP_DEV_NEUTRAL_LEVELS (dev) sets another.
   const int neutral_levels =
-      std::getenv("FACERIG_DPMAP_DEV_NEUTRAL_LEVELS") ? std::atoi(std::getenv("FACERIG_DPMAP_DEV_NEUTRAL_LEVELS")) : 1;
+      std::getenv("FACERIG_DPMAP_DEV_NEUTRAL_LEVELS") ? std::atoi(std::getenv("FACERIG_DPMAP_DEV_NEUTRAL_LEVELS")) : 2;
   auto neutral = s.expression == "neutral" ? s : testing::MakeSimScan(seed, "neutral", neutral_levels, 0, realism);
   SurfaceIndex ni(neutral.scan.V, neutral.scan.F);
   const RegisterOptions rgo = DevRegisterOptions();
@@ -357,6 +360,37 @@ TEST(Dpmap, NeutralReferenceFollowsTheScan) {
   }
 }
 
+// An out-of-model subject's expression (seed 36, the neutral's subject above): its reference over the
+// neutral's surface (ReferenceOptions::expression_over_neutral) carries the face's own shape, so the map
+// rebuilds the scan within issue #4's 0.15 mm, and closer, with a higher correlation, than the
+// template's modes around the neutral's coefficients (dev subjects: 0.040-0.092 mm against 0.12-0.25;
+// reference_surface.h). The correlation itself stays far under the bar (printed; issue #12's note).
+TEST(Dpmap, OutOfModelExpressionOverTheNeutral) {
+  const sim::RealismOptions realism{};
+  auto s = testing::MakeSimScan(36, "smile", 2, 0, realism);
+  const SurfaceIndex index(s.scan.V, s.scan.F);
+  DpmapOptions o;
+  o.size = 1024;
+  DetailScore over{}, modes{};
+  for (bool over_neutral : {true, false}) {
+    ReferenceOptions ro;
+    ro.expression_over_neutral = over_neutral;
+    Registered reg = RegisterTu(36, s, s.scan, ro, realism);
+    auto map = ComputeDisplacement(reg.tu, index, o, &reg.reference.control);
+    ASSERT_TRUE(map.ok()) << map.error().ToString();
+    (over_neutral ? over : modes) = Score(reg.tu, *map, s, s.scan);
+    std::printf(
+        "out-of-model smile, seed 36, %s: correlation %.3f (narrow face %.3f), rebuild MAE %.4f mm, "
+        "reference rms %.4f mm\n",
+        over_neutral ? "over the neutral" : "modes around the neutral's", (over_neutral ? over : modes).correlation,
+        (over_neutral ? over : modes).narrow_correlation, (over_neutral ? over : modes).rebuild_mae_mm,
+        reg.reference.rms_mm);
+  }
+  EXPECT_LE(over.rebuild_mae_mm, 0.15);  // issue #4's bar
+  EXPECT_LT(over.rebuild_mae_mm, modes.rebuild_mae_mm);
+  EXPECT_GT(over.correlation, modes.correlation);
+}
+
 // With the true TU positions the extraction alone correlates better: what registration costs.
 TEST(Dpmap, ExtractionOnTheTrueTuMesh) {
   auto s = testing::MakeSimScan(32, "smile", 2);
@@ -503,6 +537,7 @@ TEST(Dpmap, DISABLED_SmoothScaleSweep) {
                                       ? std::atoi(std::getenv("FACERIG_DPMAP_DEV_BASE_LEVELS"))
                                       : 2;
           ro.levels = base_levels;
+          if (const char* ov = std::getenv("FACERIG_DPMAP_DEV_OVER_NEUTRAL")) ro.expression_over_neutral = ov[0] == '1';
           if (const char* it = std::getenv("FACERIG_DPMAP_DEV_ITERATIONS")) ro.follow_iterations = std::atoi(it);
           if (const char* rf = std::getenv("FACERIG_DPMAP_DEV_REFERENCE_FIELD")) {  // rms[,support[,spacing]]
             std::stringstream fs(rf);

@@ -89,9 +89,23 @@ Result<LinearShapeModel> ControlModel(const Template& tmpl,
         fmt::format("reference: the neutral reference has {} identity coefficients, the model {}",
                     neutral->identity.size(), m));
   }
+  if (neutral && neutral->departure_mm.size() > 0 && neutral->departure_mm.size() != n) {
+    return MakeError(
+        ErrorCode::kInvalidArgument,
+        fmt::format("reference: the neutral reference's departure_mm has {} values, the template {} vertices",
+                    neutral->departure_mm.size(), n));
+  }
   if (neutral) {
     x.prior_mean.head(m) = neutral->identity;
     x.prior_sigma.head(m).setConstant(o.identity_sigma);
+    if (o.expression_over_neutral && neutral->departure_mm.size() == n) {
+      // Over the neutral's own surface (header): the modes' shape with the neutral's departure along
+      // its normals; the identity modes then model departures from it.
+      x.mean = id.Shape(neutral->identity);
+      const Eigen::MatrixXd N = VertexNormals(x.mean, tmpl.mesh.F);
+      for (int i = 0; i < n; ++i) x.mean.row(i) += neutral->departure_mm[i] * N.row(i);
+      x.prior_mean.head(m).setZero();
+    }
   }
   for (int b = 0; b < e; ++b) {
     FR_ASSIGN_OR_RETURN(auto posed, tmpl.Posed({{names[b], 1.0}}));
@@ -234,6 +248,8 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
   const int m = std::min<int>(o.identity_modes, tmpl.num_identities());
   // What an expression's prior centres on (ControlModel): the modes' own fit.
   const Eigen::VectorXd modes_identity = fit->coefficients.head(m);
+  const Similarity modes_pose = fit->pose;
+  const Eigen::MatrixXd modes_shape = control->Shape(fit->coefficients);  // template frame
   const LinearShapeModel* shape = &*control;
   LinearShapeModel control_field;
   if (!weights && o.field_rms_mm > 0) {
@@ -252,7 +268,7 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
   r.control = tu;
   r.control.V = fit->pose.Apply(shape->Shape(fit->coefficients));
   r.identity = modes_identity;
-  if (weights) r.expression = fit->coefficients.tail(fit->coefficients.size() - m);
+  if (weights) r.expression = fit->coefficients.segment(m, control->num_dense() - m);
   r.rms_mm = fit->rms_mm;
   r.model_rms_mm = fit->rms_mm;
   if (!weights && o.follow_scale_mm > 0) {
@@ -260,6 +276,13 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
     Status s = FollowScan(tmpl, scan, o, &r.control.V, &r.offsets, &fit_rms);
     if (!s.ok()) return s.error().WithContext("reference surface (--reference-follow-mm 0 skips its follow stage)");
     r.rms_mm = fit_rms;
+  }
+  if (!weights) {
+    // The surface's departure from the modes' fit along the modes' normals, template frame (header).
+    const Eigen::MatrixXd A = modes_pose.Apply(modes_shape);
+    const Eigen::MatrixXd NA = VertexNormals(A, tmpl.mesh.F);
+    r.departure_mm.resize(n);
+    for (int v = 0; v < n; ++v) r.departure_mm[v] = (r.control.V.row(v) - A.row(v)).dot(NA.row(v)) / modes_pose.scale;
   }
   if (r.offsets.size() == n) {
     double fs = 0;

@@ -39,11 +39,25 @@
 // control edge). Shape wider than follow_scale_mm is followed; detail narrower stays for the map.
 // Expressions do not follow: their folds (2-4 mm across, up to 0.5 mm deep) are what their maps are
 // for, and a surface that follows at a scale that keeps the out-of-model shape out also takes the
-// folds in (on a dev subject, smile's map correlation with the true detail fell from 0.97 to 0.72;
-// carrying the neutral's delta onto the expression did no better).
-// Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral
-// reference (its modes-alone fit: ReferenceSurface::identity), identity_sigma^2) (or N(0, 1) without one), c_blend ~
-// N(w_b, expression_sigma^2) with w_b the expression's weights. Units: mm.
+// folds in (on a dev subject, smile's map correlation with the true detail fell from 0.97 to 0.72).
+// Expressions over the neutral (expression_over_neutral, with a neutral reference): the model's mean
+// is the neutral's modes-alone shape T + sum c_k B_k (c = the neutral's ReferenceSurface::identity)
+// moved along its vertex normals by the neutral's departure_mm (what its field and follow stage added
+// to that shape), so the face's own shape carries into every expression; the blendshape deltas are
+// added at the modes-alone shape's vertices. Why the normal projection over the modes-alone shape and
+// not the neutral's control mesh itself: the field lets the control points slide along the skin
+// (0.05 mm mean on an in-span neutral, against 0.03 for the modes alone), and per-vertex deltas of a
+// few mm applied at slid points miss by about as much as the skin detail (with the control mesh
+// itself, in-span smile / brow_raiser fell from 0.97 / 0.94 to 0.87 / 0.77 on a dev subject; with the
+// projection they stay at 0.97 / 0.94). On dev subjects 401-403 and 411 the expressions' maps then
+// rebuild the scan within 0.040-0.092 mm instead of 0.12-0.25 and correlate 0.04-0.25 instead of
+// 0.02-0.12. An expression field (the normal field on the expression too) took out more of the
+// out-of-model expression (smile / brow_raiser 0.19 / 0.15 at 2 mm on dev seed 411) but took in-span
+// brow_raiser's forehead folds with it (0.94 -> 0.82) and is not used.
+// Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral reference
+// (its modes-alone fit: ReferenceSurface::identity), identity_sigma^2) (or N(0, 1) without one; over
+// the neutral, the same prior on the departures from it), c_blend ~ N(w_b, expression_sigma^2) with
+// w_b the expression's weights. Units: mm.
 #pragma once
 
 #include <Eigen/Core>
@@ -82,6 +96,9 @@ struct ReferenceOptions {
   double field_support_mm = 50;  // each local mode's radius
   double field_spacing_mm = 15;  // between the local modes' centres
   int field_iterations = 8;      // of the fit with the field
+  // Expressions with a neutral reference that has departure_mm: the model's mean is the neutral's
+  // modes-alone shape plus that departure (the subject's own shape), not the modes' shape alone.
+  bool expression_over_neutral = true;
   static ModelFitOptions RobustFit(double scale_mm) {
     ModelFitOptions f;
     f.robust_scale_mm = scale_mm;
@@ -100,6 +117,10 @@ struct ReferenceSurface {
   double model_rms_mm = 0;     // the same for the model fit alone, before the follow stage
   double follow_rms_mm = 0;    // rms of the follow stage's offsets delta over the face (0 without it)
   Eigen::VectorXd offsets;     // #n: the follow stage's delta (mm along the control normals), or empty
+  // Neutral scans: #n, the surface's departure from the modes-alone fit along that fit's vertex
+  // normals (mm, template frame): the field's and the follow stage's share of its shape. Empty for
+  // an expression.
+  Eigen::VectorXd departure_mm;
 };
 
 // Fits the reference of `scan`. `tu` (the scan's registered TU mesh) gives the start pose.

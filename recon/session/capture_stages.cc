@@ -64,6 +64,7 @@ json ReferenceJson(const ReferenceSurface& r) {
           {"follow_rms_mm", r.follow_rms_mm},
           {"identity", std::vector<double>(r.identity.data(), r.identity.data() + r.identity.size())},
           {"expression", std::vector<double>(r.expression.data(), r.expression.data() + r.expression.size())},
+          {"departure_mm", std::vector<double>(r.departure_mm.data(), r.departure_mm.data() + r.departure_mm.size())},
           {"meaning", "control mesh (reference.obj) of the Loop surface the displacement map is measured against"}};
 }
 
@@ -75,6 +76,12 @@ Result<ReferenceSurface> ReadReferenceJson(const fs::path& path) {
     r.levels = j.at("levels").get<int>();
     auto id = j.at("identity").get<std::vector<double>>();
     r.identity = Eigen::Map<Eigen::VectorXd>(id.data(), static_cast<Eigen::Index>(id.size()));
+    // Since stop 43: a neutral's departure from its modes (an expression's reference is fitted over
+    // it); without it, an expression's model is the template's modes around `identity`.
+    if (j.contains("departure_mm")) {
+      auto dep = j.at("departure_mm").get<std::vector<double>>();
+      r.departure_mm = Eigen::Map<Eigen::VectorXd>(dep.data(), static_cast<Eigen::Index>(dep.size()));
+    }
     return r;
   } catch (const std::exception& e) {
     return MakeError(ErrorCode::kInvalidArgument,
@@ -116,6 +123,7 @@ Result<Registered> RegisterToFolder(const Template& tmpl, const Mesh& scan, cons
     FR_RETURN_IF_ERROR(AtomicWriteFile(out / "reference.json", ref_json.dump(1)));
     ref_json.erase("identity");
     ref_json.erase("expression");
+    ref_json.erase("departure_mm");
     Log()->info("{}: reference surface: fit rms {:.4f} mm", name, ref->rms_mm);
     result.reference = std::move(*ref);
   } else {
