@@ -3,12 +3,12 @@
 // uses (seeds 301-305), from their truth scans with exact landmarks (LandmarkSource::kAnnotated).
 //
 // Issue #12's bars are TU face mean <= 0.5 mm and every landmark vertex within 1.5 mm of its true
-// position; issue #13's, for given landmarks, <= 1.0 mm. The landmark bars are asserted (annotated
-// landmarks are held through NICP). The face-mean bar is met on 2 of the 10 registrations (README
-// "Accuracy"; figures printed below): the TU mesh lies on the scan, its error is along the skin and
-// follows the shape-model stage's (the heavy-tailed subject 305 is the worst). Also asserted: the
-// surface is matched (median distance to the scan under the scan's own detail depth, 0.1 mm), NICP
-// improves on the model stage, and no take's registration fails.
+// position; issue #13's, for given landmarks, face mean <= 0.4 mm, p95 <= 1.0 mm, landmark vertices
+// <= 1.0 mm. All are asserted on the 10 registrations (since stop 42's normal field in the shape-model
+// stage; figures printed below, README "Accuracy"). Also asserted: the surface is matched (median
+// distance to the scan under the scan's own detail depth, 0.1 mm), NICP improves on the model stage,
+// and no take's registration fails. The same subjects with detected landmarks:
+// triangulate_test's AutoLandmarks.DISABLED_OutOfModelSubjectsRegisterWithinTheBars.
 #include <gtest/gtest.h>
 
 #include <algorithm>

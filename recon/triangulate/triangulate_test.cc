@@ -169,15 +169,16 @@ struct Rendered {
   std::vector<Photo> photos;
 };
 
-// In-span subjects (sim::RealismOptions::InSpan()): these tests hold registration from detected
-// landmarks to issue #4's bars, which out-of-model subjects do not meet yet (seed 11 neutral with the
-// simulator's default subjects: TU face mean 0.83 mm, landmark max 2.89 mm; issue #12's note).
-Rendered RenderFrontal(uint64_t seed, const std::string& expression, double scale) {
+// In-span subjects (sim::RealismOptions::InSpan()) by default: these tests hold registration from
+// detected landmarks to issue #4's bars; AutoLandmarks.DISABLED_OutOfModelSubjectsRegisterWithinTheBars
+// measures the simulator's default (out-of-model) subjects against them.
+Rendered RenderFrontal(uint64_t seed, const std::string& expression, double scale,
+                       const sim::RealismOptions& realism = sim::RealismOptions::InSpan()) {
   const auto& w = testing::World();
   Rendered r;
   const sim::ExpressionDef* def = sim::FindExpression(w.expressions, expression);
   sim::SceneOptions so{2};
-  so.realism = sim::RealismOptions::InSpan();
+  so.realism = realism;
   r.scene = std::make_unique<sim::Scene3d>(w.model, sim::MakeSubject(seed, 100, "", so.realism), def, so);
   sim::RenderOptions ro;
   ro.seed = seed;
@@ -313,6 +314,80 @@ TEST(AutoLandmarks, RenderedSubjectsRegisterWithinTheBars) {
     EXPECT_LE(lmax, 2.0);
     if (seed == 12) ExpressionsOf(seed, reg->tu.V, *model);
   }
+}
+
+// Out-of-model subjects (the simulator's default: shape outside the modes, heavy-tailed identity, soft
+// tissue, per-take performance and head pose) with detected landmarks: out_of_model_test's subjects
+// and expressions (seeds 301-305), here from 30 rendered photos at 1/16 instead of exact landmarks.
+// The bars: issue #13's "existing bars" with detected landmarks (issue #4's: TU face mean <= 0.5 mm,
+// every landmark vertex <= 2.0 mm; issue #12 asks <= 0.6 and <= 2 mm). Not met yet, so not in ctest
+// (about 2 minutes; run with --gtest_also_run_disabled_tests). Stop 43: 6 of 10 within 0.5 / 2.0 mm
+// (7 of 10 within 0.6 / 2.0). Neutrals 0.286 / 0.284 / 0.287 / 0.315 / 0.509 mm, worst landmark vertex
+// 2.46 mm (301, point 35 at the nostril); expressions (smile, mouth_stretch, brow_raiser, jaw_left,
+// lip_puckerer) 0.516 / 0.423 / 0.384 / 0.445 / 0.589 mm, landmark vertices up to 2.26 mm (301 smile,
+// 35) and 2.04 (305 lip_puckerer, 29). With exact landmarks the same captures end at 0.21-0.39 mm:
+// the expressions lose most, guided by the stable points only. FACERIG_OOM_DEV_SEEDS=401 runs dev
+// seeds instead (for tuning; 8 of 10 within there), FACERIG_OOM_DEV_LANDMARKS=final,sigma,scale,field
+// sets NicpOptions::landmark_final, ModelFitOptions::landmark_sigma_mm, detected_landmark_scale_mm
+// and expression_field_rms_mm (none of 0,2,2,0.3 / 0.5,4,2,0.3 / 0.5,2,2,1.0 moved the dev figures by
+// more than 0.01 mm of face mean, except the last: worse).
+TEST(AutoLandmarks, DISABLED_OutOfModelSubjectsRegisterWithinTheBars) {
+  auto model = FaceLandmarker::Load(testing::LandmarkModelPath());
+  ASSERT_TRUE(model.ok()) << model.error().ToString() << " (ctest runs the landmark_model fixture first)";
+  const char* exprs[] = {"smile", "mouth_stretch", "brow_raiser", "jaw_left", "lip_puckerer"};
+  uint64_t first = 301;
+  RegisterOptions base;
+  if (const char* dev = std::getenv("FACERIG_OOM_DEV_SEEDS")) {
+    first = std::strtoull(dev, nullptr, 10);
+    // Dev: NicpOptions::landmark_final, ModelFitOptions::landmark_sigma_mm, detected_landmark_scale_mm,
+    // expression_field_rms_mm.
+    if (const char* l = std::getenv("FACERIG_OOM_DEV_LANDMARKS"))
+      std::sscanf(l, "%lf,%lf,%lf,%lf", &base.nicp.landmark_final, &base.model.landmark_sigma_mm,
+                  &base.detected_landmark_scale_mm, &base.expression_field_rms_mm);
+  }
+  const sim::RealismOptions realism{};
+  double worst_mean = 0, worst_landmark = 0;
+  for (int k = 0; k < 5; ++k) {
+    const uint64_t seed = first + k;
+    Rendered r = RenderFrontal(seed, "neutral", 1.0 / 16, realism);
+    Mesh scan{r.scene->dense().positions, r.scene->dense().triangles, {}, {}};
+    SurfaceIndex index(scan.V, scan.F);
+    auto lm = DetectLandmarks3d(r.photos, *model, &index, {});
+    ASSERT_TRUE(lm.ok()) << seed << ": " << lm.error().ToString();
+    const LandmarkErrors le = Compare(lm->landmarks, r.scene->landmarks_mm());
+    auto reg = RegisterScan(Tmpl(), index, lm->landmarks, base);
+    ASSERT_TRUE(reg.ok()) << seed << ": " << reg.error().ToString();
+    const TuErrors e = Measure(reg->tu.V, r.scene->base_mm());
+    std::printf(
+        "seed %lu neutral, out-of-model, detected landmarks (inner mean %.2f, max %.2f mm): TU face mean %.3f mm, "
+        "landmark max %.3f mm (%d)\n",
+        static_cast<unsigned long>(seed), le.inner_mean, le.inner_max, e.face_mean, e.landmark_max, e.worst);
+    EXPECT_LE(e.face_mean, 0.5) << seed;
+    EXPECT_LE(e.landmark_max, 2.0) << seed << " (landmark " << e.worst << ")";
+    const std::string name = exprs[k];
+    const sim::ExpressionDef* def = sim::FindExpression(testing::World().expressions, name);
+    ASSERT_NE(def, nullptr);
+    Rendered x = RenderFrontal(seed, name, 1.0 / 16, realism);
+    Mesh xscan{x.scene->dense().positions, x.scene->dense().triangles, {}, {}};
+    SurfaceIndex xi(xscan.V, xscan.F);
+    auto xl = DetectLandmarks3d(x.photos, *model, &xi, {});
+    ASSERT_TRUE(xl.ok()) << seed << " " << name << ": " << xl.error().ToString();
+    auto start = MakeExpressionStart(Tmpl(), reg->tu.V, def->weights);
+    ASSERT_TRUE(start.ok());
+    RegisterOptions o = base;
+    o.expression_mobile_landmarks = false;  // as `recon session` does with detected landmarks
+    auto rx = RegisterScan(Tmpl(), xi, xl->landmarks, o, &*start);
+    ASSERT_TRUE(rx.ok()) << seed << " " << name << ": " << rx.error().ToString();
+    const TuErrors ex = Measure(rx->tu.V, x.scene->base_mm());
+    std::printf("seed %lu %s, out-of-model, detected landmarks: TU face mean %.3f mm, landmark max %.3f mm (%d)\n",
+                static_cast<unsigned long>(seed), name.c_str(), ex.face_mean, ex.landmark_max, ex.worst);
+    EXPECT_LE(ex.face_mean, 0.5) << seed << " " << name;
+    EXPECT_LE(ex.landmark_max, 2.0) << seed << " " << name << " (landmark " << ex.worst << ")";
+    worst_mean = std::max({worst_mean, e.face_mean, ex.face_mean});
+    worst_landmark = std::max({worst_landmark, e.landmark_max, ex.landmark_max});
+  }
+  std::printf("out-of-model, detected landmarks, 10 registrations: worst face mean %.3f mm, worst landmark %.3f mm\n",
+              worst_mean, worst_landmark);
 }
 
 }  // namespace
