@@ -87,7 +87,8 @@ Status RunRegister(const RegisterArgs& a) {
   ro.detected_landmark_scale_mm = a.detected_landmark_scale_mm;
   if (!expr) {
     auto tu = RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
-                               nullptr, nullptr, nullptr, ro, a.reference_follow_mm, a.scan.filename().string(), a.out);
+                               nullptr, nullptr, nullptr, ro, a.reference_follow_mm, a.reference_field_mm,
+                               a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
   FR_ASSIGN_OR_RETURN(auto w, ExpressionWeights(a.common, tmpl, a.expression));
@@ -105,7 +106,8 @@ Status RunRegister(const RegisterArgs& a) {
   ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
   auto tu =
       RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &w, &ntu,
-                       nref ? &*nref : nullptr, ro, a.reference_follow_mm, a.scan.filename().string(), a.out);
+                       nref ? &*nref : nullptr, ro, a.reference_follow_mm, a.reference_field_mm,
+                       a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 
@@ -271,6 +273,7 @@ Status RunSession(const SessionArgs& a) {
   o.texture_size = a.texture_size;
   o.dpmap_scale_mm = a.dpmap_scale_mm;
   o.reference_follow_mm = a.reference_follow_mm;
+  o.reference_field_mm = a.reference_field_mm;
   o.texture_exposure_compensation = a.texture_exposure_compensation;
   o.expression_basis = a.expression_basis;
   o.resume = a.resume;

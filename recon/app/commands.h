@@ -42,6 +42,7 @@ struct RegisterArgs {
   VertexLevel nicp_vertex_level = VertexLevel::kDisplacement;  // NICP's per-vertex levels (nicp.h)
   double detected_landmark_scale_mm = 2.0;                     // RegisterOptions::detected_landmark_scale_mm (0 = off)
   double reference_follow_mm = 4.0;                            // ReferenceOptions::follow_scale_mm, neutral (0 = off)
+  double reference_field_mm = 2.0;                             // ReferenceOptions::field_rms_mm, neutral (0 = off)
   std::filesystem::path out;                // folder: tu.obj, reference.obj/.json, report.json, report_heatmap.png
 };
 Status RunRegister(const RegisterArgs& args);
@@ -130,6 +131,7 @@ struct SessionArgs {
   bool texture_exposure_compensation = true;  // texture.h
   double dpmap_scale_mm = 32.0;             // the displacement map's smoothing scale (widest detail kept)
   double reference_follow_mm = 4.0;         // the neutral reference's follow scale (mm; 0 = off)
+  double reference_field_mm = 2.0;          // the neutral reference's normal field, prior rms (mm; 0 = off)
   ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
   bool rig = true;                          // last stage: the subject's 52 blendshapes (<out>/rig/rig.frrig)
   std::filesystem::path model_dir;          // and then this bilinear model updated with them (optional)

@@ -63,6 +63,11 @@ int main(int argc, char** argv) {
                 "guides NICP with weight exp(-r^2 / 2 s^2); 0 = off")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  r->add_option("--reference-field-mm", reg.reference_field_mm,
+                "neutral scans: prior rms (mm) of the smooth field along the normals that the reference surface "
+                "fits beside the shape model's modes, before it follows the scan; 0 = the modes alone")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   r->add_option("--reference-follow-mm", reg.reference_follow_mm,
                 "neutral scans: the reference surface (the displacement map's zero) follows the scan's shape "
                 "wider than this wavelength, mm, where the shape model cannot; 0 = the model fit only")
@@ -228,6 +233,11 @@ int main(int argc, char** argv) {
   s->add_flag("--calibration-from-sim-truth", se.calibration_from_sim_truth, "simulated rig: each capture's truth/params.json (ablation; recorded)");
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
   s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
+  s->add_option("--reference-field-mm", se.reference_field_mm,
+                "neutral scans: prior rms (mm) of the smooth field along the normals that the reference surface "
+                "fits beside the shape model's modes, before it follows the scan; 0 = the modes alone")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   s->add_option("--reference-follow-mm", se.reference_follow_mm,
                 "neutral scans: the reference surface (the displacement map's zero) follows the scan's shape "
                 "wider than this wavelength, mm, where the shape model cannot; 0 = the model fit only")

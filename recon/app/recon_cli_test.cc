@@ -5,6 +5,7 @@
 #include "common/session/store.h"
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -98,6 +99,21 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   EXPECT_GE(j["scan_input"]["nonmanifold_faces_dropped"].get<int>() +
                 j["scan_input"]["nonmanifold_vertices_split"].get<int>(), 1) << j.dump(1);
   EXPECT_NE(r.err.find("repaired"), std::string::npos);  // and the log says so
+  // The neutral's reference keeps its departure from the modes (an expression's reference is fitted over
+  // it); with the normal field and the follow stage off there is none.
+  auto departure = [](const fs::path& f) {
+    std::ifstream in(f);
+    return nlohmann::json::parse(in).at("departure_mm").get<std::vector<double>>();
+  };
+  const std::vector<double> dep = departure(Dir() / "neutral/reference.json");
+  ASSERT_EQ(dep.size(), 11248u);
+  double dep_max = 0;
+  for (double v : dep) dep_max = std::max(dep_max, std::abs(v));
+  EXPECT_GT(dep_max, 0.01);
+  Outcome off = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
+                       "--reference-field-mm", "0", "--reference-follow-mm", "0", "--out", (Dir() / "neutral_off").string()});
+  ASSERT_EQ(off.code, 0) << off.err;
+  for (double v : departure(Dir() / "neutral_off/reference.json")) ASSERT_LT(std::abs(v), 1e-6);
   // --strict-manifold refuses the same file, naming the option.
   Outcome strict = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks",
                           (Dir() / "lm.json").string(), "--strict-manifold", "--out", (Dir() / "strict").string()});

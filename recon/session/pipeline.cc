@@ -276,6 +276,8 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
               {"landmark_origin", LandmarkOriginName(o.landmarks)},
               {"expression", w.name},
               {"basis", ExpressionBasisName(o.expression_basis)},
+              {"reference_follow_mm", o.reference_follow_mm},
+              {"reference_field_mm", o.reference_field_mm},
               {"strict_manifold", o.strict_manifold}};
   if (weights) {
     reg_in["weights"] = *weights;
@@ -308,7 +310,7 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
                                 RegisterToFolder(w.tmpl, *w.scan, lms.mm, lms.confidence, source, w.scan_input, weights,
                                                  weights ? &*neutral->tu : nullptr,
                                                  weights && neutral->reference ? &*neutral->reference : nullptr, ro,
-                                                 o.reference_follow_mm, w.name, w.out, index));
+                                                 o.reference_follow_mm, o.reference_field_mm, w.name, w.out, index));
             (void)reg;  // its files are the stage's outputs; downstream reads them back
             return OkStatus();
           });
@@ -415,6 +417,7 @@ Status SessionOptions::Check() const {
   if (dpmap_size < 16 || texture_size < 16) return bad("--dpmap-size and --texture-size must be >= 16");
   if (!(dpmap_scale_mm > 0)) return bad("--dpmap-scale-mm must be > 0");
   if (!(reference_follow_mm >= 0)) return bad("--reference-follow-mm must be >= 0 (0 = off)");
+  if (!(reference_field_mm >= 0)) return bad("--reference-field-mm must be >= 0 (0 = off)");
   return OkStatus();
 }
 

@@ -60,6 +60,7 @@ struct SessionOptions {
   int dpmap_size = 4096, texture_size = 4096;  // texels, square
   double dpmap_scale_mm = 32.0;                // the displacement map's smoothing scale (widest detail kept)
   double reference_follow_mm = 4.0;            // the neutral reference's follow scale (ReferenceOptions; 0 = off)
+  double reference_field_mm = 2.0;             // the neutral reference's normal field, prior rms (mm; 0 = off)
   bool texture_exposure_compensation = true;   // texture.h
   ExpressionBasis expression_basis = ExpressionBasis::kBest;
   bool resume = true;         // skip stages whose outputs match their inputs (see above)
