@@ -16,7 +16,7 @@ namespace facerig::recon {
 Status ModelFitOptions::Check() const {
   if (modes < 0 || iterations < 1 || !(data_sigma_mm > 0) || !(landmark_sigma_mm > 0) || !(max_distance_mm > 0) ||
       !(max_normal_angle_deg > 0) || !(robust_scale_mm >= 0) || !(head_neck_weight >= 0) ||
-      !(head_neck_margin_mm >= 0)) {
+      !(head_neck_margin_mm >= 0) || !(gate_mm >= 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "model fit: options out of range");
   }
   return OkStatus();
@@ -177,10 +177,13 @@ LinearShapeModel WithLocalModes(const LinearShapeModel& base, const Eigen::Spars
 
 Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& tmpl, const SurfaceIndex& scan,
                                 const Similarity& initial, const Eigen::MatrixXd& lms, const Eigen::VectorXd& lw,
-                                const ModelFitOptions& o) {
+                                const ModelFitOptions& o, const Eigen::MatrixXd* gate) {
   FR_RETURN_IF_ERROR(o.Check());
   const int n = tmpl.num_vertices();
   const int m = model.num_modes();
+  const bool gated = gate != nullptr && o.gate_mm > 0;
+  if (gated && (gate->rows() != n || gate->cols() != 3))
+    return MakeError(ErrorCode::kInvalidArgument, "model fit: the gate is not #n by 3");
   if (model.mean.rows() != n || model.basis.rows() != 3 * n || model.prior_mean.size() != m ||
       model.prior_sigma.size() != m || (m > 0 && !(model.prior_sigma.minCoeff() > 0))) {
     return MakeError(ErrorCode::kInvalidArgument, "model fit: inconsistent shape model");
@@ -254,7 +257,9 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
     ParallelFor(static_cast<int>(face.size()), [&](int k) {
       SurfacePoint p = scan.Closest(X.row(face[k]).transpose(), o.max_distance_mm, closest_triangle[k]);
       closest_triangle[k] = p.found ? p.triangle : -1;
-      if (p.found && !p.on_boundary && N.row(face[k]).dot(p.normal) >= cos_max) hit[k] = p;
+      if (!p.found || p.on_boundary || N.row(face[k]).dot(p.normal) < cos_max) return;
+      if (gated && (p.point - gate->row(face[k]).transpose()).norm() > o.gate_mm) return;
+      hit[k] = p;
     });
     // One Gauss-Newton step in (c, omega, tau): X_i(c) as above, then a small rotation omega about the
     // centroid and a translation tau: X_i' = X_i(c) + omega x (Xbar_i - centroid) + tau.

@@ -82,6 +82,8 @@ struct ModelFitOptions {
                                  // current point-to-plane residual) in the second half of the
                                  // iterations (the first converge by least squares): skin detail
                                  // (folds, pores) does not pull a smooth model into it; 0 = off
+  double gate_mm = 0;            // > 0 with FitLinearModel's `gate`: vertex i's correspondence is used
+                                 // only within this distance of gate row i (mm); 0 = off
   Status Check() const;
 };
 
@@ -94,9 +96,11 @@ struct ModelFit {
 
 // `initial`: model frame -> scan similarity (from landmarks and rigid ICP); `landmarks` #68 by 3 mm
 // with NaN rows for missing ones, `landmark_weights` #68 (0 = unused). The template gives the
-// triangles, the face region (the vertices that give data) and the landmark vertices.
+// triangles, the face region (the vertices that give data) and the landmark vertices. `gate`
+// (optional, #n by 3 mm, scan frame): where each vertex's scan point may be (options.gate_mm).
 Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& tmpl, const SurfaceIndex& scan,
                                 const Similarity& initial, const Eigen::MatrixXd& landmarks,
-                                const Eigen::VectorXd& landmark_weights, const ModelFitOptions& options);
+                                const Eigen::VectorXd& landmark_weights, const ModelFitOptions& options,
+                                const Eigen::MatrixXd* gate = nullptr);
 
 }  // namespace facerig::recon

@@ -23,6 +23,7 @@ Status ReferenceOptions::Check() const {
     return MakeError(ErrorCode::kInvalidArgument, "reference: prior sigmas must be > 0");
   }
   if (!(follow_scale_mm >= 0)) return MakeError(ErrorCode::kInvalidArgument, "reference: follow_scale_mm must be >= 0");
+  if (!(tu_gate_mm >= 0)) return MakeError(ErrorCode::kInvalidArgument, "reference: tu_gate_mm must be >= 0");
   if (follow_iterations < 1 || follow_iterations > 20)
     return MakeError(ErrorCode::kInvalidArgument, "reference: follow_iterations must be in 1..20");
   if (!(max_distance_mm > 0)) return MakeError(ErrorCode::kInvalidArgument, "reference: max_distance_mm must be > 0");
@@ -120,9 +121,9 @@ Result<LinearShapeModel> ControlModel(const Template& tmpl,
 
 // The follow stage (header): moves `C` (#n by 3, control mesh in the scan frame) along its normals
 // by the smooth field that puts its Loop surface on the scan. Returns the field (`offsets`, #n mm) and
-// the final point-to-plane rms of the used samples.
-Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const ReferenceOptions& o, Eigen::MatrixXd* C,
-                  Eigen::VectorXd* offsets, double* fit_rms) {
+// the final point-to-plane rms of the used samples. `tu`: the TU mesh (scan frame), for the gate.
+Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const Eigen::MatrixXd& tu, const ReferenceOptions& o,
+                  Eigen::MatrixXd* C, Eigen::VectorXd* offsets, double* fit_rms) {
   const Eigen::MatrixXi& F0 = tmpl.mesh.F;
   const int n = static_cast<int>(C->rows());
   // S: the Loop steps as one sparse map, and the finest level's triangles.
@@ -138,6 +139,7 @@ Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const Referenc
     nl = static_cast<int>(next.V.rows());
   }
   if (S.rows() != nl) return MakeError(ErrorCode::kInternal, "reference: Loop step matrix and subdivision disagree");
+  const Eigen::MatrixXd gate = S * tu;  // the TU mesh's own samples (header, "Gate")
   const Eigen::MatrixXd Nc = VertexNormals(*C, F0);
   // The umbrella Laplacian and the mean edge of the control mesh.
   std::vector<std::vector<int>> ring(n);
@@ -186,6 +188,7 @@ Status FollowScan(const Template& tmpl, const SurfaceIndex& scan, const Referenc
       if (!p.found || p.on_boundary) return;
       const Eigen::Vector3d m = NY.row(k).transpose();
       if (m.dot(p.normal) < 0.5) return;  // another layer (lips, lids)
+      if (o.tu_gate_mm > 0 && (p.point - gate.row(k).transpose()).norm() > o.tu_gate_mm) return;
       const double r = m.dot(Y.row(k).transpose() - p.point);
       res[k] = r;
       wt[k] = 1.0 / (1.0 + (r / scale) * (r / scale));
@@ -236,14 +239,18 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
                      "reference: the TU mesh is not in the template's topology");
   auto control = ControlModel(tmpl, weights, neutral, o);
   if (!control.ok()) return control.error();
-  const LinearShapeModel surface =
-      OnLoopSurface(*control, LoopVertexOperator(tmpl.mesh.F, n, o.levels));
+  const Eigen::SparseMatrix<double> P = LoopVertexOperator(tmpl.mesh.F, n, o.levels);
+  const LinearShapeModel surface = OnLoopSurface(*control, P);
   // Start: the prior shape similarity-fitted to the TU mesh's face region.
   Eigen::VectorXd w(n);
   for (int i = 0; i < n; ++i) w[i] = tmpl.InFace(i) ? 1.0 : 0.0;
   const Similarity start = FitSimilarity(surface.Shape(surface.prior_mean), tu.V, w, true);
   const Eigen::MatrixXd no_landmarks = Eigen::MatrixXd::Constant(68, 3, std::nan(""));
-  auto fit = FitLinearModel(surface, tmpl, scan, start, no_landmarks, Eigen::VectorXd::Zero(68), o.fit);
+  // The gate (header): the TU mesh's own limit points.
+  const Eigen::MatrixXd gate = P * tu.V;
+  ModelFitOptions fo = o.fit;
+  fo.gate_mm = o.tu_gate_mm;
+  auto fit = FitLinearModel(surface, tmpl, scan, start, no_landmarks, Eigen::VectorXd::Zero(68), fo, &gate);
   if (!fit.ok()) return fit.error().WithContext("reference surface");
   const int m = std::min<int>(o.identity_modes, tmpl.num_identities());
   // What an expression's prior centres on (ControlModel): the modes' own fit.
@@ -255,10 +262,11 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
   if (!weights && o.field_rms_mm > 0) {
     // Then the modes with the normal field, from the modes' pose (header).
     control_field = WithLocalModes(*control, NormalField(tmpl, o.field_support_mm, o.field_spacing_mm, o.field_rms_mm));
-    const LinearShapeModel surface_field = OnLoopSurface(control_field, LoopVertexOperator(tmpl.mesh.F, n, o.levels));
-    ModelFitOptions mf = o.fit;
+    const LinearShapeModel surface_field = OnLoopSurface(control_field, P);
+    ModelFitOptions mf = fo;
     mf.iterations = o.field_iterations;
-    auto with_field = FitLinearModel(surface_field, tmpl, scan, fit->pose, no_landmarks, Eigen::VectorXd::Zero(68), mf);
+    auto with_field =
+        FitLinearModel(surface_field, tmpl, scan, fit->pose, no_landmarks, Eigen::VectorXd::Zero(68), mf, &gate);
     if (!with_field.ok()) return with_field.error().WithContext("reference surface (normal field)");
     fit = std::move(with_field);
     shape = &control_field;
@@ -273,7 +281,7 @@ Result<ReferenceSurface> FitReferenceSurface(const Template& tmpl, const Surface
   r.model_rms_mm = fit->rms_mm;
   if (!weights && o.follow_scale_mm > 0) {
     double fit_rms = 0;
-    Status s = FollowScan(tmpl, scan, o, &r.control.V, &r.offsets, &fit_rms);
+    Status s = FollowScan(tmpl, scan, tu.V, o, &r.control.V, &r.offsets, &fit_rms);
     if (!s.ok()) return s.error().WithContext("reference surface (--reference-follow-mm 0 skips its follow stage)");
     r.rms_mm = fit_rms;
   }

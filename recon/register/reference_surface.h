@@ -54,6 +54,17 @@
 // 0.02-0.12. An expression field (the normal field on the expression too) took out more of the
 // out-of-model expression (smile / brow_raiser 0.19 / 0.15 at 2 mm on dev seed 411) but took in-span
 // brow_raiser's forehead folds with it (0.94 -> 0.82) and is not used.
+// Gate (tu_gate_mm): the registration has already decided which of the scan is this face's skin, and
+// the reference uses only what it kept: sample k (a control vertex's limit point in the model fits, a
+// fine vertex in the follow stage) takes its scan point only within tu_gate_mm of the same sample of
+// the TU mesh's Loop surface (same topology, same operator). Multi-view stereo closes what no camera
+// sees (Poisson caps over the nostrils, between the lips, in the eyelids' seam); NICP, whose final
+// Welsch scale is 1 mm (nicp.h), leaves its vertices behind them, but without the gate the template's
+// nostril interior (30 mm behind the nose tip) crept onto the cap one max_distance_mm per round: on a
+// dev subject's 1/16-scale MVS scan the neutral's departure reached 8-10 mm inside the nostrils and
+// -7 mm at a lip corner, and every expression's model inherits the departure. 3 mm is three of NICP's
+// final scales (its weight there is 1 %); on skin that the scan sees, the TU's residual is a few
+// tenths of a millimetre and the gate never binds.
 // Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral reference
 // (its modes-alone fit: ReferenceSurface::identity), identity_sigma^2) (or N(0, 1) without one; over
 // the neutral, the same prior on the departures from it), c_blend ~ N(w_b, expression_sigma^2) with
@@ -90,6 +101,9 @@ struct ReferenceOptions {
   double follow_scale_mm = 4.0;
   int follow_iterations = 4;     // IRLS rounds, each a fresh correspondence search
   double max_distance_mm = 3.0;  // scan points further than this from the surface are not used
+  // Every stage (header, "Gate"): a scan point is used for a sample only within this distance (mm) of
+  // where the TU mesh's own Loop surface puts that sample; 0 = off.
+  double tu_gate_mm = 3.0;
   // Neutral scans: the normal field (header; model_fit.h's NormalField), fitted with the modes after
   // the modes alone. 0 = off (the modes alone, then the follow stage).
   double field_rms_mm = 2.0;     // prior rms of the field over the face

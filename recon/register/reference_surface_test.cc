@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 
 #include "recon/geom/subdivide.h"
 #include "recon/geom/topology.h"
@@ -51,7 +52,9 @@ RefError Measure(const ReferenceSurface& r, const testing::SimScan& s) {
   return e;
 }
 
-// A TU mesh as registration leaves it, for the start pose: the truth moved by a few mm and rotated.
+// A start several mm off the scan: the truth moved by a few mm and rotated. It tests the fit's
+// convergence from a rough pose, not a registration (which leaves ~0.3 mm), so these fits turn the TU
+// gate off (Gated() below runs the default on the true TU).
 Mesh RoughTu(const testing::SimScan& s) {
   Mesh tu = Tmpl().mesh;
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.03, Eigen::Vector3d::UnitY()).toRotationMatrix();
@@ -74,7 +77,9 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
   // close but its points may slide along it: measured 0.053 mm mean at this stop, against ~0.3 mm
   // of a registered TU mesh's tangential error; the map measures heights at foot points
   // (dpmap/displacement.h) and does not use that placement.
-  ReferenceOptions modes_alone;
+  ReferenceOptions rough;  // from RoughTu: no TU gate (above)
+  rough.tu_gate_mm = 0;
+  ReferenceOptions modes_alone = rough;
   modes_alone.field_rms_mm = 0;
   auto rn = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, modes_alone);
   ASSERT_TRUE(rn.ok()) << rn.error().ToString();
@@ -85,7 +90,7 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
   EXPECT_LT(en.mean, 0.03);
   EXPECT_EQ(rn->identity.size(), 100);
   EXPECT_EQ(rn->expression.size(), 0);
-  auto rf = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, {});
+  auto rf = FitReferenceSurface(Tmpl(), ni, RoughTu(neutral), nullptr, nullptr, rough);
   ASSERT_TRUE(rf.ok()) << rf.error().ToString();
   RefError ef = Measure(*rf, neutral);
   std::printf("neutral with the normal field: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", ef.normal_rms,
@@ -96,7 +101,7 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
     auto s = testing::MakeSimScan(41, expr, 2, 0, sim::RealismOptions::InSpan());
     SurfaceIndex si(s.scan.V, s.scan.F);
     const auto* def = sim::FindExpression(testing::World().expressions, expr);
-    auto re = FitReferenceSurface(Tmpl(), si, RoughTu(s), &def->weights, &*rn, {});
+    auto re = FitReferenceSurface(Tmpl(), si, RoughTu(s), &def->weights, &*rn, rough);
     ASSERT_TRUE(re.ok()) << re.error().ToString();
     RefError e = Measure(*re, s);
     std::printf("%s: normal rms %.4f mm, mean %.4f mm, fit rms %.4f mm\n", expr, e.normal_rms,
@@ -104,7 +109,7 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
     EXPECT_LT(e.normal_rms, 0.008) << expr;
     EXPECT_LT(e.mean, 0.03) << expr;
     // Least squares bends the broad modes into the grooves; the robust default follows the skin.
-    ReferenceOptions ls;
+    ReferenceOptions ls = rough;
     ls.fit.robust_scale_mm = 0;
     auto rl = FitReferenceSurface(Tmpl(), si, RoughTu(s), &def->weights, &*rn, ls);
     ASSERT_TRUE(rl.ok());
@@ -113,6 +118,64 @@ TEST(ReferenceSurface, FitsTheTrueBaseNeutralAndExpression) {
     EXPECT_LT(e.normal_rms, el.normal_rms) << expr;
     EXPECT_EQ(re->expression.size(), static_cast<int>(Tmpl().model->expression_names.size()));
   }
+  // The defaults (TU gate on) with the TU mesh on the scan (the true base, an exact registration): the
+  // gate never binds on skin the TU covers, so the same bars hold.
+  auto rg = FitReferenceSurface(Tmpl(), ni, Mesh{neutral.base_mm, Tmpl().mesh.F, {}, {}}, nullptr, nullptr, {});
+  ASSERT_TRUE(rg.ok()) << rg.error().ToString();
+  RefError eg = Measure(*rg, neutral);
+  std::printf("neutral, gated on the true TU: normal rms %.4f mm, mean %.4f mm\n", eg.normal_rms, eg.mean);
+  EXPECT_LT(eg.normal_rms, 0.01);
+}
+
+// The TU gate (header): multi-view stereo closes what no camera sees with a surface of its own (a
+// Poisson cap over a nostril, joined smoothly to the skin around it), which registration leaves: the
+// TU's vertices stay behind it. Here: the in-span neutral's scan with a smooth bump on the cheek, 8 mm
+// high and 12 mm in radius (the scan's own surface, continuous with the skin), and the true base as the
+// TU mesh. Without the gate the follow stage creeps up the bump (max_distance_mm, 3, per round); with
+// it a sample takes scan points only within tu_gate_mm of the TU's own sample, so the surface leaves
+// the TU by about the gate at most: the bar is tu_gate_mm plus 0.5 mm for the smoothing's overshoot.
+TEST(ReferenceSurface, GateKeepsTheReferenceOffACap) {
+  auto s = testing::MakeSimScan(41, "neutral", 2, 0, sim::RealismOptions::InSpan());
+  // The cheek point: the base vertex nearest the middle of the outer eye corner and the mouth corner.
+  const Eigen::RowVector3d mid = 0.5 * (s.base_mm.row(Tmpl().landmarks[36]) + s.base_mm.row(Tmpl().landmarks[48]));
+  int c = 0;
+  (s.base_mm.rowwise() - mid).rowwise().squaredNorm().minCoeff(&c);
+  const Eigen::RowVector3d p0 = s.base_mm.row(c);
+  const Eigen::MatrixXd SN = VertexNormals(s.scan.V, s.scan.F);
+  const double radius_mm = 12, height_mm = 8;
+  Eigen::MatrixXd V2 = s.scan.V;
+  for (int i = 0; i < V2.rows(); ++i) {
+    const double q = (V2.row(i) - p0).norm() / radius_mm;
+    if (q < 1) V2.row(i) += height_mm * (1 - q * q) * (1 - q * q) * SN.row(i).normalized();
+  }
+  const Eigen::MatrixXi& F2 = s.scan.F;
+  SurfaceIndex index(V2, F2);
+  const Mesh tu{s.base_mm, Tmpl().mesh.F, {}, {}};
+  auto departure_near = [&](const ReferenceSurface& r, double radius, double* face_mean) {
+    double m = 0, fm = 0;
+    int fc = 0;
+    for (int v = 0; v < Tmpl().num_vertices(); ++v) {
+      if (!Tmpl().InFace(v)) continue;
+      if ((s.base_mm.row(v) - p0).norm() < radius) m = std::max(m, std::abs(r.departure_mm[v]));
+      fm += std::abs(r.departure_mm[v]);
+      ++fc;
+    }
+    *face_mean = fm / fc;
+    return m;
+  };
+  ReferenceOptions off;
+  off.tu_gate_mm = 0;
+  auto r0 = FitReferenceSurface(Tmpl(), index, tu, nullptr, nullptr, off);
+  ASSERT_TRUE(r0.ok()) << r0.error().ToString();
+  auto r1 = FitReferenceSurface(Tmpl(), index, tu, nullptr, nullptr, {});
+  ASSERT_TRUE(r1.ok()) << r1.error().ToString();
+  double fm0 = 0, fm1 = 0;
+  const double d0 = departure_near(*r0, radius_mm, &fm0), d1 = departure_near(*r1, radius_mm, &fm1);
+  std::printf("an 8 mm bump the TU leaves: the reference's departure under it %.3f mm without the gate, %.3f with "
+              "(face mean |departure| %.3f / %.3f mm)\n",
+              d0, d1, fm0, fm1);
+  EXPECT_GT(d0, ReferenceOptions{}.tu_gate_mm + 1);  // the scenario does what it says: ungated, it climbs
+  EXPECT_LT(d1, ReferenceOptions{}.tu_gate_mm + 0.5);
 }
 
 TEST(ReferenceSurface, BadInputs) {
