@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -65,10 +66,17 @@ TEST(OutOfModel, RegistrationWithExactLandmarks) {
     if (const char* f = std::getenv("FACERIG_OOM_DEV_FIELD"))  // rms,support,spacing (mm)
       std::sscanf(f, "%lf,%lf,%lf", &o.model_field_rms_mm, &o.model_field_support_mm, &o.model_field_spacing_mm);
   }
+  // Dev: FACERIG_OOM_DEV_INNER=1 gives the inner points only (the jaw contour 0..16 NaN), as detected
+  // landmarks have them.
+  const bool inner_only = std::getenv("FACERIG_OOM_DEV_INNER") != nullptr;
+  auto given = [&](Eigen::MatrixXd lm) {
+    if (inner_only) lm.topRows(17).setConstant(std::nan(""));  // Multi-PIE 0..16
+    return lm;
+  };
   for (uint64_t seed : seeds) {
     auto n = testing::MakeSimScan(seed, "neutral", 2);
     SurfaceIndex ni(n.scan.V, n.scan.F);
-    auto rn = RegisterScan(Tmpl(), ni, n.landmarks_mm, o);
+    auto rn = RegisterScan(Tmpl(), ni, given(n.landmarks_mm), o);
     ASSERT_TRUE(rn.ok()) << rn.error().ToString();
     const Scored m = Score(rn->model.V, n), e = Score(rn->tu.V, n);
     const double res_n = MedianFaceResidual(*rn);
@@ -85,7 +93,7 @@ TEST(OutOfModel, RegistrationWithExactLandmarks) {
     auto start = MakeExpressionStart(Tmpl(), rn->tu.V, def->weights);  // the nominal weights: what was asked
     ASSERT_TRUE(start.ok()) << start.error().ToString();
     SurfaceIndex xi(x.scan.V, x.scan.F);
-    auto rx = RegisterScan(Tmpl(), xi, x.landmarks_mm, o, &*start);
+    auto rx = RegisterScan(Tmpl(), xi, given(x.landmarks_mm), o, &*start);
     ASSERT_TRUE(rx.ok()) << rx.error().ToString();
     const Scored ex = Score(rx->tu.V, x);
     const double res_x = MedianFaceResidual(*rx);
