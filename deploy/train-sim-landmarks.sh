@@ -2,7 +2,9 @@
 # Trains facerig's 2D landmark model on simulated-rig renders (subjects the tests and the demo never
 # reconstruct): hwsim-render draws the 30 frontal views of seeds 101..112, each in two takes of neutral
 # and one of another expression (every take has its own head pose and performance), at 1/16 scale; `recon train-landmarks` fits a dlib shape predictor to them and
-# reports its error on held-out subjects in <out>/model.json.
+# reports its error on held-out subjects in <out>/model.json. Each face is also trained mirrored
+# left-right (its default), with 5 initial shapes per face: as many training instances as 10 without
+# the mirror, so the same training time.
 # Usage: deploy/train-sim-landmarks.sh BUILD_DIR OUT_DIR     (writes OUT_DIR/model.dat; ~11 min on 2 cores)
 # Renders already in OUT_DIR/renders and an existing model are reused (delete OUT_DIR to retrain).
 set -eu
@@ -40,4 +42,4 @@ for expr in "$@"; do
   seed=$((seed + 1))
 done
 # shellcheck disable=SC2086
-"$RECON" train-landmarks --renders $dirs --trees 200 --oversampling 10 --out "$OUT/model.dat"
+"$RECON" train-landmarks --renders $dirs --trees 200 --oversampling 5 --out "$OUT/model.dat"

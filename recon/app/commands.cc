@@ -85,6 +85,8 @@ Status RunRegister(const RegisterArgs& a) {
   ro.expression_basis = a.expression_basis;
   ro.nicp.vertex_level = a.nicp_vertex_level;
   ro.detected_landmark_scale_mm = a.detected_landmark_scale_mm;
+  ro.model_field_rms_mm = a.model_field_mm;
+  ro.expression_field_rms_mm = a.expression_field_mm;
   if (!expr) {
     auto tu = RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
                                nullptr, nullptr, nullptr, ro, a.reference_follow_mm, a.reference_field_mm,
@@ -167,6 +169,7 @@ Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
   o.trees_per_level = a.trees_per_level;
   o.oversampling = a.oversampling;
   o.held_out_fraction = a.held_out_fraction;
+  o.mirror = a.mirror;
   o.threads = a.threads;
   FR_ASSIGN_OR_RETURN(auto rep, TrainLandmarkModel(samples, o, a.out));
   auto errors = [](const LandmarkErrors& e) {
@@ -187,6 +190,7 @@ Status RunTrainLandmarks(const TrainLandmarksArgs& a) {
            {"tree_depth", o.tree_depth},
            {"trees_per_level", o.trees_per_level},
            {"oversampling", o.oversampling},
+           {"mirror", o.mirror},
            {"nu", o.nu}}},
          {"seconds", rep.seconds}};
   fs::path report = fs::path(a.out).replace_extension(".json");
@@ -274,6 +278,8 @@ Status RunSession(const SessionArgs& a) {
   o.dpmap_scale_mm = a.dpmap_scale_mm;
   o.reference_follow_mm = a.reference_follow_mm;
   o.reference_field_mm = a.reference_field_mm;
+  o.model_field_mm = a.model_field_mm;
+  o.expression_field_mm = a.expression_field_mm;
   o.texture_exposure_compensation = a.texture_exposure_compensation;
   o.expression_basis = a.expression_basis;
   o.resume = a.resume;

@@ -43,6 +43,8 @@ struct RegisterArgs {
   double detected_landmark_scale_mm = 2.0;                     // RegisterOptions::detected_landmark_scale_mm (0 = off)
   double reference_follow_mm = 4.0;                            // ReferenceOptions::follow_scale_mm, neutral (0 = off)
   double reference_field_mm = 2.0;                             // ReferenceOptions::field_rms_mm, neutral (0 = off)
+  double model_field_mm = 1.0;                                 // RegisterOptions::model_field_rms_mm (0 = off)
+  double expression_field_mm = 0.3;                            // RegisterOptions::expression_field_rms_mm (0 = off)
   std::filesystem::path out;                // folder: tu.obj, reference.obj/.json, report.json, report_heatmap.png
 };
 Status RunRegister(const RegisterArgs& args);
@@ -84,6 +86,7 @@ struct TrainLandmarksArgs {
   std::vector<std::string> views = {"F"};       // camera positions used (prefixes)
   int cascade_depth = 10, tree_depth = 4, trees_per_level = 500, oversampling = 20;
   double held_out_fraction = 0.2;
+  bool mirror = true;                           // LandmarkTrainOptions::mirror
   int threads = 0;
   std::filesystem::path out;                    // model file (.dat)
 };
@@ -132,6 +135,8 @@ struct SessionArgs {
   double dpmap_scale_mm = 32.0;             // the displacement map's smoothing scale (widest detail kept)
   double reference_follow_mm = 4.0;         // the neutral reference's follow scale (mm; 0 = off)
   double reference_field_mm = 2.0;          // the neutral reference's normal field, prior rms (mm; 0 = off)
+  double model_field_mm = 1.0;              // registration's normal field, neutral scans (mm; 0 = off)
+  double expression_field_mm = 0.3;         // and expressions (mm; 0 = off)
   ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
   bool rig = true;                          // last stage: the subject's 52 blendshapes (<out>/rig/rig.frrig)
   std::filesystem::path model_dir;          // and then this bilinear model updated with them (optional)

@@ -63,6 +63,15 @@ int main(int argc, char** argv) {
                 "guides NICP with weight exp(-r^2 / 2 s^2); 0 = off")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  r->add_option("--model-field-mm", reg.model_field_mm,
+                "shape-model stage: prior rms (mm) of the smooth field along the normals fitted beside the identity "
+                "modes (neutral scans); 0 = the modes alone")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  r->add_option("--expression-field-mm", reg.expression_field_mm,
+                "expression scans: the same field beside the expression's bases, prior rms (mm); 0 = off")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   r->add_option("--reference-field-mm", reg.reference_field_mm,
                 "neutral scans: prior rms (mm) of the smooth field along the normals that the reference surface "
                 "fits beside the shape model's modes, before it follows the scan; 0 = the modes alone")
@@ -115,6 +124,9 @@ int main(int argc, char** argv) {
   tr->add_option("--tree-depth", tl.tree_depth, "splits per tree")->capture_default_str();
   tr->add_option("--trees", tl.trees_per_level, "trees per cascade level")->capture_default_str();
   tr->add_option("--oversampling", tl.oversampling, "initial shapes per face")->capture_default_str();
+  bool tl_no_mirror = false;
+  tr->add_flag("--no-mirror", tl_no_mirror,
+              "train on the faces as rendered only (default: each also mirrored left-right, its points' sides swapped)");
   tr->add_option("--held-out", tl.held_out_fraction, "fraction of subjects held out for the error report")->capture_default_str();
   tr->add_option("--threads", tl.threads, "worker threads (0 = all cores)");
   tr->add_option("--out", tl.out, "model file (.dat); the report goes to <stem>.json")->required();
@@ -233,6 +245,15 @@ int main(int argc, char** argv) {
   s->add_flag("--calibration-from-sim-truth", se.calibration_from_sim_truth, "simulated rig: each capture's truth/params.json (ablation; recorded)");
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
   s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
+  s->add_option("--model-field-mm", se.model_field_mm,
+                "shape-model stage: prior rms (mm) of the smooth field along the normals fitted beside the identity "
+                "modes (neutral scans); 0 = the modes alone")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  s->add_option("--expression-field-mm", se.expression_field_mm,
+                "expression scans: the same field beside the expression's bases, prior rms (mm); 0 = off")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   s->add_option("--reference-field-mm", se.reference_field_mm,
                 "neutral scans: prior rms (mm) of the smooth field along the normals that the reference surface "
                 "fits beside the shape model's modes, before it follows the scan; 0 = the modes alone")
@@ -361,6 +382,7 @@ int main(int argc, char** argv) {
     tx.exposure_compensation = !tx_raw;
     st = RunTexture(tx);
   } else if (*tr) {
+    tl.mirror = !tl_no_mirror;
     st = RunTrainLandmarks(tl);
   } else if (*lmc) {
     st = RunLandmarks(la);

@@ -129,6 +129,44 @@ double MeanShapeError(const std::vector<LandmarkSample>& train, const std::vecto
   return err / k;
 }
 
+// The mirror map of the 68 points: an involution that swaps the sides and keeps the midline.
+TEST(LandmarkTrainer, MirroredPointsSwapSides) {
+  int fixed = 0;
+  for (int i = 0; i < kNumFacePoints; ++i) {
+    ASSERT_EQ(MirroredPoint(MirroredPoint(i)), i) << i;
+    fixed += MirroredPoint(i) == i;
+  }
+  EXPECT_EQ(fixed, 10);  // nose bridge 27-30, nose tip 33, jaw tip 8, lips 51, 57, 62, 66
+  EXPECT_EQ(MirroredPoint(36), 45);  // outer eye corners
+  EXPECT_EQ(MirroredPoint(39), 42);  // inner eye corners
+  EXPECT_EQ(MirroredPoint(48), 54);  // mouth corners
+  EXPECT_EQ(MirroredPoint(60), 64);  // inner mouth corners
+  EXPECT_EQ(MirroredPoint(31), 35);  // nostrils
+  EXPECT_EQ(MirroredPoint(0), 16);   // jaw ends
+  // On a rendered frontal view (F14) of an in-span subject, mirroring the true points about the face's
+  // own midline (the mean x of the midline points): a midline point lands near itself, any other
+  // nearer its partner than itself (the view is not exactly frontal, so not on it: the jaw's and the
+  // brows' ends land 12 px from their partners, 0.1 of the eyes' distance).
+  auto views = RenderSamples(201, "neutral", sim::RealismOptions::InSpan());
+  const LandmarkSample* front = nullptr;
+  for (const auto& v : views)
+    if (v.name == "seed201/F14") front = &v;
+  ASSERT_NE(front, nullptr);
+  double mid = 0;
+  for (int i : {27, 28, 29, 30, 33, 51, 57, 62, 66}) mid += front->points(i, 0) / 9;
+  const double iod = (front->points.row(36) - front->points.row(45)).norm();
+  for (int i = 0; i < kNumFacePoints; ++i) {
+    const int j = MirroredPoint(i);
+    const Eigen::Vector2d m(2 * mid - front->points(i, 0), front->points(i, 1));
+    const double to_partner = (m - front->points.row(j).transpose()).norm();
+    if (j == i) {
+      EXPECT_LT(to_partner, 0.05 * iod) << i;
+    } else {
+      EXPECT_LT(to_partner, 0.5 * (m - front->points.row(i).transpose()).norm()) << i;
+    }
+  }
+}
+
 // A small model trained here: it must beat the mean shape on a subject it never saw.
 TEST(LandmarkTrainer, LearnsBeyondTheMeanShape) {
   std::vector<LandmarkSample> samples;

@@ -1,6 +1,7 @@
 #include "recon/detect/landmark_trainer.h"
 
 #include <dlib/image_processing.h>
+#include <dlib/image_transforms.h>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -32,6 +33,19 @@ Status LandmarkTrainOptions::Check() const {
     return MakeError(ErrorCode::kInvalidArgument, "held_out_fraction must be in [0, 1)");
   }
   return detect.Check();
+}
+
+int MirroredPoint(int i) {
+  // Pairs (left, right) of the Multi-PIE 68-point layout; every other point is on the midline.
+  static const int kPairs[][2] = {{0, 16},  {1, 15},  {2, 14},  {3, 13},  {4, 12},  {5, 11},  {6, 10},  {7, 9},
+                                  {17, 26}, {18, 25}, {19, 24}, {20, 23}, {21, 22}, {31, 35}, {32, 34}, {36, 45},
+                                  {37, 44}, {38, 43}, {39, 42}, {40, 47}, {41, 46}, {48, 54}, {49, 53}, {50, 52},
+                                  {55, 59}, {56, 58}, {60, 64}, {61, 63}, {65, 67}};
+  for (const auto& p : kPairs) {
+    if (p[0] == i) return p[1];
+    if (p[1] == i) return p[0];
+  }
+  return i;
 }
 
 namespace {
@@ -125,6 +139,18 @@ Result<LandmarkTrainReport> TrainLandmarkModel(const std::vector<LandmarkSample>
     for (int i = 0; i < kNumFacePoints; ++i) {
       const Eigen::Vector2d q = d.crop.ToCrop(s.points.row(i).transpose());
       parts.emplace_back(std::lround(q.x() - 0.5), std::lround(q.y() - 0.5));
+    }
+    if (options.mirror) {
+      // The crop mirrored about its vertical centre line: x -> W - 1 - x in dlib's pixel-centre
+      // coordinates, point i taking the role of its mirror image.
+      dlib::array2d<unsigned char> flipped;
+      dlib::flip_image_left_right(d.image, flipped);
+      const long W = static_cast<long>(d.image.nc());
+      std::vector<dlib::point> mparts(kNumFacePoints);
+      for (int i = 0; i < kNumFacePoints; ++i) mparts[MirroredPoint(i)] = dlib::point(W - 1 - parts[i].x(), parts[i].y());
+      const dlib::rectangle mbox(W - 1 - d.box.right(), d.box.top(), W - 1 - d.box.left(), d.box.bottom());
+      shapes.push_back({dlib::full_object_detection(mbox, mparts)});
+      images.push_back(std::move(flipped));
     }
     shapes.push_back({dlib::full_object_detection(d.box, parts)});
     images.push_back(std::move(d.image));

@@ -32,12 +32,20 @@ struct LandmarkTrainOptions {
   double nu = 0.1;               // shrinkage (learning rate)
   int oversampling = 20;         // random initial shapes per training face
   int feature_pool_size = 400;   // pixel-pair candidates per level
+  // Also train on every face mirrored left-right, its points' left and right roles swapped
+  // (MirroredPoint): a face seen from the rig's left looks like another face seen from its right, lit
+  // from the other side, so the predictor sees twice the faces for the same renders.
+  bool mirror = true;
   int threads = 0;               // 0 = all cores
   double held_out_fraction = 0.2;  // of the groups (at least one when there are >= 2 groups)
   uint64_t seed = 1;
   DetectOptions detect;
   Status Check() const;
 };
+
+// The Multi-PIE 68-point index of point `i`'s mirror image (the jaw, brows, eyes, nostrils and mouth
+// swap sides; the nose bridge and the midline points stay).
+int MirroredPoint(int i);
 
 struct LandmarkErrors {
   int faces = 0;

@@ -62,9 +62,11 @@
 // Welsch scale is 1 mm (nicp.h), leaves its vertices behind them, but without the gate the template's
 // nostril interior (30 mm behind the nose tip) crept onto the cap one max_distance_mm per round: on a
 // dev subject's 1/16-scale MVS scan the neutral's departure reached 8-10 mm inside the nostrils and
-// -7 mm at a lip corner, and every expression's model inherits the departure. 3 mm is three of NICP's
-// final scales (its weight there is 1 %); on skin that the scan sees, the TU's residual is a few
-// tenths of a millimetre and the gate never binds.
+// -7 mm at a lip corner (the reference's control mesh there up to 6.7 mm from the TU's; 4.7 with the
+// gate, the rest of the narrow face 1.08 -> 0.80 mm mean), and every expression's model inherits the
+// departure. 3 mm is three of NICP's final scales (its weight there is 1 %); on skin that the scan
+// sees, the TU's residual is a few tenths of a millimetre and the gate never binds (on the sim's truth
+// scans dpmap_test's figures moved by under 0.01).
 // Prior: neutral scans c_id ~ N(0, 1); expressions c_id ~ N(c_id of the subject's neutral reference
 // (its modes-alone fit: ReferenceSurface::identity), identity_sigma^2) (or N(0, 1) without one; over
 // the neutral, the same prior on the departures from it), c_blend ~ N(w_b, expression_sigma^2) with

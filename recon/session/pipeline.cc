@@ -278,6 +278,8 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
               {"basis", ExpressionBasisName(o.expression_basis)},
               {"reference_follow_mm", o.reference_follow_mm},
               {"reference_field_mm", o.reference_field_mm},
+              {"model_field_mm", o.model_field_mm},
+              {"expression_field_mm", o.expression_field_mm},
               {"strict_manifold", o.strict_manifold}};
   if (weights) {
     reg_in["weights"] = *weights;
@@ -302,6 +304,8 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
                 o.landmarks == LandmarkOrigin::kDetected ? LandmarkSource::kDetected : LandmarkSource::kAnnotated;
             ro.expression_mobile_landmarks = o.landmarks != LandmarkOrigin::kDetected;  // detected: the stable ones
             ro.expression_basis = o.expression_basis;
+            ro.model_field_rms_mm = o.model_field_mm;
+            ro.expression_field_rms_mm = o.expression_field_mm;
             // A rerun must not keep an old run's reference surface when this one's fit fails.
             std::error_code ec;
             fs::remove(w.out / "reference.obj", ec);
@@ -418,6 +422,8 @@ Status SessionOptions::Check() const {
   if (!(dpmap_scale_mm > 0)) return bad("--dpmap-scale-mm must be > 0");
   if (!(reference_follow_mm >= 0)) return bad("--reference-follow-mm must be >= 0 (0 = off)");
   if (!(reference_field_mm >= 0)) return bad("--reference-field-mm must be >= 0 (0 = off)");
+  if (!(model_field_mm >= 0) || !(expression_field_mm >= 0))
+    return bad("--model-field-mm and --expression-field-mm must be >= 0 (0 = off)");
   return OkStatus();
 }
 
