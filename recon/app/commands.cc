@@ -106,10 +106,9 @@ Status RunRegister(const RegisterArgs& a) {
     nref = std::move(r);
   }
   ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
-  auto tu =
-      RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &w, &ntu,
-                       nref ? &*nref : nullptr, ro, a.reference_follow_mm, a.reference_field_mm,
-                       a.scan.filename().string(), a.out);
+  auto tu = RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &w,
+                             &ntu, nref ? &*nref : nullptr, ro, a.reference_follow_mm, a.reference_field_mm,
+                             a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 

@@ -86,7 +86,7 @@ struct TrainLandmarksArgs {
   std::vector<std::string> views = {"F"};       // camera positions used (prefixes)
   int cascade_depth = 10, tree_depth = 4, trees_per_level = 500, oversampling = 20;
   double held_out_fraction = 0.2;
-  bool mirror = true;                           // LandmarkTrainOptions::mirror
+  bool mirror = true;  // LandmarkTrainOptions::mirror
   int threads = 0;
   std::filesystem::path out;                    // model file (.dat)
 };

@@ -125,8 +125,9 @@ int main(int argc, char** argv) {
   tr->add_option("--trees", tl.trees_per_level, "trees per cascade level")->capture_default_str();
   tr->add_option("--oversampling", tl.oversampling, "initial shapes per face")->capture_default_str();
   bool tl_no_mirror = false;
-  tr->add_flag("--no-mirror", tl_no_mirror,
-              "train on the faces as rendered only (default: each also mirrored left-right, its points' sides swapped)");
+  tr->add_flag(
+      "--no-mirror", tl_no_mirror,
+      "train on the faces as rendered only (default: each also mirrored left-right, its points' sides swapped)");
   tr->add_option("--held-out", tl.held_out_fraction, "fraction of subjects held out for the error report")->capture_default_str();
   tr->add_option("--threads", tl.threads, "worker threads (0 = all cores)");
   tr->add_option("--out", tl.out, "model file (.dat); the report goes to <stem>.json")->required();

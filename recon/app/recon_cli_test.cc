@@ -2,8 +2,6 @@
 // photos + calibration for the automatic landmarks).
 #include <gtest/gtest.h>
 
-#include "common/session/store.h"
-
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -15,6 +13,7 @@
 #include "common/fs/atomic_file.h"
 #include "common/image/image_io.h"
 #include "common/rig/rig_spec.h"
+#include "common/session/store.h"
 #include "hw_sim/render/rig_layout.h"
 #include "hw_sim/render/scene.h"
 #include "recon/dpmap/dpmap_io.h"
@@ -110,8 +109,9 @@ TEST(ReconCli, RegisterDpmapRebuild) {
   double dep_max = 0;
   for (double v : dep) dep_max = std::max(dep_max, std::abs(v));
   EXPECT_GT(dep_max, 0.01);
-  Outcome off = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
-                       "--reference-field-mm", "0", "--reference-follow-mm", "0", "--out", (Dir() / "neutral_off").string()});
+  Outcome off =
+      Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
+             "--reference-field-mm", "0", "--reference-follow-mm", "0", "--out", (Dir() / "neutral_off").string()});
   ASSERT_EQ(off.code, 0) << off.err;
   for (double v : departure(Dir() / "neutral_off/reference.json")) ASSERT_LT(std::abs(v), 1e-6);
   // --strict-manifold refuses the same file, naming the option.

@@ -136,7 +136,7 @@ TEST(LandmarkTrainer, MirroredPointsSwapSides) {
     ASSERT_EQ(MirroredPoint(MirroredPoint(i)), i) << i;
     fixed += MirroredPoint(i) == i;
   }
-  EXPECT_EQ(fixed, 10);  // nose bridge 27-30, nose tip 33, jaw tip 8, lips 51, 57, 62, 66
+  EXPECT_EQ(fixed, 10);              // nose bridge 27-30, nose tip 33, jaw tip 8, lips 51, 57, 62, 66
   EXPECT_EQ(MirroredPoint(36), 45);  // outer eye corners
   EXPECT_EQ(MirroredPoint(39), 42);  // inner eye corners
   EXPECT_EQ(MirroredPoint(48), 54);  // mouth corners

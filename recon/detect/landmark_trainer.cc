@@ -147,7 +147,8 @@ Result<LandmarkTrainReport> TrainLandmarkModel(const std::vector<LandmarkSample>
       dlib::flip_image_left_right(d.image, flipped);
       const long W = static_cast<long>(d.image.nc());
       std::vector<dlib::point> mparts(kNumFacePoints);
-      for (int i = 0; i < kNumFacePoints; ++i) mparts[MirroredPoint(i)] = dlib::point(W - 1 - parts[i].x(), parts[i].y());
+      for (int i = 0; i < kNumFacePoints; ++i)
+        mparts[MirroredPoint(i)] = dlib::point(W - 1 - parts[i].x(), parts[i].y());
       const dlib::rectangle mbox(W - 1 - d.box.right(), d.box.top(), W - 1 - d.box.left(), d.box.bottom());
       shapes.push_back({dlib::full_object_detection(mbox, mparts)});
       images.push_back(std::move(flipped));

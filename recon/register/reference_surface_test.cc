@@ -171,9 +171,10 @@ TEST(ReferenceSurface, GateKeepsTheReferenceOffACap) {
   ASSERT_TRUE(r1.ok()) << r1.error().ToString();
   double fm0 = 0, fm1 = 0;
   const double d0 = departure_near(*r0, radius_mm, &fm0), d1 = departure_near(*r1, radius_mm, &fm1);
-  std::printf("an 8 mm bump the TU leaves: the reference's departure under it %.3f mm without the gate, %.3f with "
-              "(face mean |departure| %.3f / %.3f mm)\n",
-              d0, d1, fm0, fm1);
+  std::printf(
+      "an 8 mm bump the TU leaves: the reference's departure under it %.3f mm without the gate, %.3f with "
+      "(face mean |departure| %.3f / %.3f mm)\n",
+      d0, d1, fm0, fm1);
   EXPECT_GT(d0, ReferenceOptions{}.tu_gate_mm + 1);  // the scenario does what it says: ungated, it climbs
   EXPECT_LT(d1, ReferenceOptions{}.tu_gate_mm + 0.5);
 }

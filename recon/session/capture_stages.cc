@@ -94,8 +94,7 @@ Result<Registered> RegisterToFolder(const Template& tmpl, const Mesh& scan, cons
                                     const ScanInput& scan_input, const std::map<std::string, double>* weights,
                                     const Mesh* neutral_tu, const ReferenceSurface* neutral_reference,
                                     const RegisterOptions& ro, double reference_follow_mm, double reference_field_mm,
-                                    const std::string& name,
-                                    const fs::path& out, const SurfaceIndex* scan_index) {
+                                    const std::string& name, const fs::path& out, const SurfaceIndex* scan_index) {
   Timer t;
   std::optional<SurfaceIndex> own;
   if (!scan_index) own.emplace(scan.V, scan.F);

@@ -61,8 +61,8 @@ Result<Registered> RegisterToFolder(const Template& tmpl, const Mesh& scan, cons
                                     const Eigen::VectorXd& confidence, const nlohmann::json& landmark_source,
                                     const ScanInput& scan_input, const std::map<std::string, double>* weights,
                                     const Mesh* neutral_tu, const ReferenceSurface* neutral_reference,
-                                    const RegisterOptions& options, double reference_follow_mm, double reference_field_mm,
-                                    const std::string& name,
+                                    const RegisterOptions& options, double reference_follow_mm,
+                                    double reference_field_mm, const std::string& name,
                                     const std::filesystem::path& out, const SurfaceIndex* scan_index = nullptr);
 
 // The displacement map of `tu` against the scan over `reference` (or the TU mesh when null), `size`

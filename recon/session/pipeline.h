@@ -61,8 +61,8 @@ struct SessionOptions {
   double dpmap_scale_mm = 32.0;                // the displacement map's smoothing scale (widest detail kept)
   double reference_follow_mm = 4.0;            // the neutral reference's follow scale (ReferenceOptions; 0 = off)
   double reference_field_mm = 2.0;             // the neutral reference's normal field, prior rms (mm; 0 = off)
-  double model_field_mm = 1.0;       // registration: RegisterOptions::model_field_rms_mm (mm; 0 = off)
-  double expression_field_mm = 0.3;  // registration: RegisterOptions::expression_field_rms_mm (mm; 0 = off)
+  double model_field_mm = 1.0;                 // registration: RegisterOptions::model_field_rms_mm (mm; 0 = off)
+  double expression_field_mm = 0.3;            // registration: RegisterOptions::expression_field_rms_mm (mm; 0 = off)
   bool texture_exposure_compensation = true;   // texture.h
   ExpressionBasis expression_basis = ExpressionBasis::kBest;
   bool resume = true;         // skip stages whose outputs match their inputs (see above)
