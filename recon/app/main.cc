@@ -31,6 +31,29 @@ int main(int argc, char** argv) {
   std::string oracle;
   std::map<std::string, LandmarkSource> sources{{"annotated", LandmarkSource::kAnnotated},
                                                 {"detected", LandmarkSource::kDetected}};
+  // The shape options `register` and `session` share (registration's normal field, the reference surface's).
+  auto add_shape_options = [](CLI::App* c, double* model_field, double* expression_field, double* reference_field,
+                              double* reference_follow) {
+    c->add_option("--model-field-mm", *model_field,
+                  "shape-model stage: prior rms (mm) of the smooth field along the normals fitted beside the identity "
+                  "modes (neutral scans); 0 = the modes alone")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    c->add_option("--expression-field-mm", *expression_field,
+                  "expression scans: the same field beside the expression's bases, prior rms (mm); 0 = off")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    c->add_option("--reference-field-mm", *reference_field,
+                  "neutral scans: prior rms (mm) of the smooth field along the normals that the reference surface "
+                  "fits beside the shape model's modes, before it follows the scan; 0 = the modes alone")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    c->add_option("--reference-follow-mm", *reference_follow,
+                  "neutral scans: the reference surface (the displacement map's zero) follows the scan's shape "
+                  "wider than this wavelength, mm, where the shape model cannot; 0 = the model fit only")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+  };
   auto* r = app.add_subcommand("register", "register a scan to the template: the TU mesh and its quality report");
   r->add_option("--scan", reg.scan, "raw scan (.ply/.obj)")->required()->check(CLI::ExistingFile);
   r->add_option("--unit", reg.unit, "scan unit (auto detects from size)")->transform(CLI::CheckedTransformer(units));
@@ -63,25 +86,8 @@ int main(int argc, char** argv) {
                 "guides NICP with weight exp(-r^2 / 2 s^2); 0 = off")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  r->add_option("--model-field-mm", reg.model_field_mm,
-                "shape-model stage: prior rms (mm) of the smooth field along the normals fitted beside the identity "
-                "modes (neutral scans); 0 = the modes alone")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  r->add_option("--expression-field-mm", reg.expression_field_mm,
-                "expression scans: the same field beside the expression's bases, prior rms (mm); 0 = off")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  r->add_option("--reference-field-mm", reg.reference_field_mm,
-                "neutral scans: prior rms (mm) of the smooth field along the normals that the reference surface "
-                "fits beside the shape model's modes, before it follows the scan; 0 = the modes alone")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  r->add_option("--reference-follow-mm", reg.reference_follow_mm,
-                "neutral scans: the reference surface (the displacement map's zero) follows the scan's shape "
-                "wider than this wavelength, mm, where the shape model cannot; 0 = the model fit only")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  add_shape_options(r, &reg.model_field_mm, &reg.expression_field_mm, &reg.reference_field_mm,
+                    &reg.reference_follow_mm);
   r->add_option("--out", reg.out, "output folder")->required();
   add_common(r);
 
@@ -246,25 +252,7 @@ int main(int argc, char** argv) {
   s->add_flag("--calibration-from-sim-truth", se.calibration_from_sim_truth, "simulated rig: each capture's truth/params.json (ablation; recorded)");
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
   s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
-  s->add_option("--model-field-mm", se.model_field_mm,
-                "shape-model stage: prior rms (mm) of the smooth field along the normals fitted beside the identity "
-                "modes (neutral scans); 0 = the modes alone")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  s->add_option("--expression-field-mm", se.expression_field_mm,
-                "expression scans: the same field beside the expression's bases, prior rms (mm); 0 = off")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  s->add_option("--reference-field-mm", se.reference_field_mm,
-                "neutral scans: prior rms (mm) of the smooth field along the normals that the reference surface "
-                "fits beside the shape model's modes, before it follows the scan; 0 = the modes alone")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  s->add_option("--reference-follow-mm", se.reference_follow_mm,
-                "neutral scans: the reference surface (the displacement map's zero) follows the scan's shape "
-                "wider than this wavelength, mm, where the shape model cannot; 0 = the model fit only")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
+  add_shape_options(s, &se.model_field_mm, &se.expression_field_mm, &se.reference_field_mm, &se.reference_follow_mm);
   s->add_option("--expression-basis", se.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));
   s->add_option("--texture-size", se.texture_size, "texture map texels per side")->capture_default_str();
   bool se_raw = false;
