@@ -87,10 +87,12 @@ Status RunRegister(const RegisterArgs& a) {
   ro.detected_landmark_scale_mm = a.detected_landmark_scale_mm;
   ro.model_field_rms_mm = a.model_field_mm;
   ro.expression_field_rms_mm = a.expression_field_mm;
+  ReferenceOptions rfo;
+  rfo.follow_scale_mm = a.reference_follow_mm;
+  rfo.field_rms_mm = a.reference_field_mm;
   if (!expr) {
     auto tu = RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input,
-                               nullptr, nullptr, nullptr, ro, a.reference_follow_mm, a.reference_field_mm,
-                               a.scan.filename().string(), a.out);
+                               nullptr, nullptr, nullptr, ro, rfo, a.scan.filename().string(), a.out);
     return tu.ok() ? OkStatus() : Status(tu.error());
   }
   FR_ASSIGN_OR_RETURN(auto w, ExpressionWeights(a.common, tmpl, a.expression));
@@ -107,8 +109,7 @@ Status RunRegister(const RegisterArgs& a) {
   }
   ro.expression_mobile_landmarks = a.expression_landmarks != "stable";
   auto tu = RegisterToFolder(tmpl, *scan, lms, lmset.confidence, FileLandmarkSource(a.landmarks_are_oracle), input, &w,
-                             &ntu, nref ? &*nref : nullptr, ro, a.reference_follow_mm, a.reference_field_mm,
-                             a.scan.filename().string(), a.out);
+                             &ntu, nref ? &*nref : nullptr, ro, rfo, a.scan.filename().string(), a.out);
   return tu.ok() ? OkStatus() : Status(tu.error());
 }
 

@@ -54,7 +54,7 @@ RefError Measure(const ReferenceSurface& r, const testing::SimScan& s) {
 
 // A start several mm off the scan: the truth moved by a few mm and rotated. It tests the fit's
 // convergence from a rough pose, not a registration (which leaves ~0.3 mm), so these fits turn the TU
-// gate off (Gated() below runs the default on the true TU).
+// gate off (the end of this test runs the default on the true TU).
 Mesh RoughTu(const testing::SimScan& s) {
   Mesh tu = Tmpl().mesh;
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.03, Eigen::Vector3d::UnitY()).toRotationMatrix();

@@ -93,7 +93,7 @@ Result<Registered> RegisterToFolder(const Template& tmpl, const Mesh& scan, cons
                                     const Eigen::VectorXd& confidence, const json& landmark_source,
                                     const ScanInput& scan_input, const std::map<std::string, double>* weights,
                                     const Mesh* neutral_tu, const ReferenceSurface* neutral_reference,
-                                    const RegisterOptions& ro, double reference_follow_mm, double reference_field_mm,
+                                    const RegisterOptions& ro, const ReferenceOptions& reference,
                                     const std::string& name, const fs::path& out, const SurfaceIndex* scan_index) {
   Timer t;
   std::optional<SurfaceIndex> own;
@@ -112,10 +112,8 @@ Result<Registered> RegisterToFolder(const Template& tmpl, const Mesh& scan, cons
   if (ec) return MakeError(ErrorCode::kIo, fmt::format("{}: {}", out.string(), ec.message()));
   FR_RETURN_IF_ERROR(WriteMesh(out / "tu.obj", reg->tu));
   Registered result{reg->tu, std::nullopt};
-  ReferenceOptions rfo;
+  ReferenceOptions rfo = reference;
   rfo.identity_modes = ro.model.modes;
-  rfo.follow_scale_mm = reference_follow_mm;
-  rfo.field_rms_mm = reference_field_mm;
   auto ref = FitReferenceSurface(tmpl, index, reg->tu, weights, neutral_reference, rfo);
   json ref_json;
   if (ref.ok()) {

@@ -55,15 +55,14 @@ struct Registered {
 // expression's blendshape weights (null for the neutral, which then needs no `neutral_tu`).
 // `landmark_source` goes into the report as is (a string, or the automatic landmarks' report), and so
 // does `scan_input` (what reading the scan did to it). `scan_index` (optional) is the scan's BVH.
-// `reference_follow_mm`, `reference_field_mm`: ReferenceOptions::follow_scale_mm and field_rms_mm of the
-// neutral's reference (0 = off).
+// `reference`: the reference surface's options (its identity_modes are taken from `options`).
 Result<Registered> RegisterToFolder(const Template& tmpl, const Mesh& scan, const Eigen::MatrixXd& landmarks_mm,
                                     const Eigen::VectorXd& confidence, const nlohmann::json& landmark_source,
                                     const ScanInput& scan_input, const std::map<std::string, double>* weights,
                                     const Mesh* neutral_tu, const ReferenceSurface* neutral_reference,
-                                    const RegisterOptions& options, double reference_follow_mm,
-                                    double reference_field_mm, const std::string& name,
-                                    const std::filesystem::path& out, const SurfaceIndex* scan_index = nullptr);
+                                    const RegisterOptions& options, const ReferenceOptions& reference,
+                                    const std::string& name, const std::filesystem::path& out,
+                                    const SurfaceIndex* scan_index = nullptr);
 
 // The displacement map of `tu` against the scan over `reference` (or the TU mesh when null), `size`
 // texels square, detail up to `scale_mm`: <stem>.png, _mask.png, .exr, .json.

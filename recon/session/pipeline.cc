@@ -306,6 +306,9 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
             ro.expression_basis = o.expression_basis;
             ro.model_field_rms_mm = o.model_field_mm;
             ro.expression_field_rms_mm = o.expression_field_mm;
+            ReferenceOptions rfo;
+            rfo.follow_scale_mm = o.reference_follow_mm;
+            rfo.field_rms_mm = o.reference_field_mm;
             // A rerun must not keep an old run's reference surface when this one's fit fails.
             std::error_code ec;
             fs::remove(w.out / "reference.obj", ec);
@@ -314,7 +317,7 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
                                 RegisterToFolder(w.tmpl, *w.scan, lms.mm, lms.confidence, source, w.scan_input, weights,
                                                  weights ? &*neutral->tu : nullptr,
                                                  weights && neutral->reference ? &*neutral->reference : nullptr, ro,
-                                                 o.reference_follow_mm, o.reference_field_mm, w.name, w.out, index));
+                                                 rfo, w.name, w.out, index));
             (void)reg;  // its files are the stage's outputs; downstream reads them back
             return OkStatus();
           });
