@@ -87,6 +87,12 @@ Status RunRegister(const RegisterArgs& a) {
   ro.detected_landmark_scale_mm = a.detected_landmark_scale_mm;
   ro.model_field_rms_mm = a.model_field_mm;
   ro.expression_field_rms_mm = a.expression_field_mm;
+  ro.observe.min_views = a.observe_views;
+  ro.observe_generic = a.observe_generic;
+  if (!a.calibration.empty()) {
+    FR_ASSIGN_OR_RETURN(auto cams, ReadParamsJson(a.calibration));
+    for (const RigCamera& c : cams) ro.viewpoints.centres_mm.push_back(c.Center());
+  }
   ReferenceOptions rfo;
   rfo.follow_scale_mm = a.reference_follow_mm;
   rfo.field_rms_mm = a.reference_field_mm;
@@ -280,6 +286,7 @@ Status RunSession(const SessionArgs& a) {
   o.reference_field_mm = a.reference_field_mm;
   o.model_field_mm = a.model_field_mm;
   o.expression_field_mm = a.expression_field_mm;
+  o.observe_views = a.observe_views;
   o.texture_exposure_compensation = a.texture_exposure_compensation;
   o.expression_basis = a.expression_basis;
   o.resume = a.resume;

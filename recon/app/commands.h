@@ -45,6 +45,10 @@ struct RegisterArgs {
   double reference_field_mm = 2.0;                             // ReferenceOptions::field_rms_mm, neutral (0 = off)
   double model_field_mm = 1.0;                                 // RegisterOptions::model_field_rms_mm (0 = off)
   double expression_field_mm = 0.3;                            // RegisterOptions::expression_field_rms_mm (0 = off)
+  std::filesystem::path calibration;        // params.json of the cameras that took the scan (optional:
+                                            // RegisterOptions::viewpoints; empty = generic frontal views)
+  int observe_views = 2;                    // ObservabilityOptions::min_views (0 = off)
+  bool observe_generic = false;             // RegisterOptions::observe_generic (no --calibration)
   std::filesystem::path out;                // folder: tu.obj, reference.obj/.json, report.json, report_heatmap.png
 };
 Status RunRegister(const RegisterArgs& args);
@@ -137,6 +141,7 @@ struct SessionArgs {
   double reference_field_mm = 2.0;          // the neutral reference's normal field, prior rms (mm; 0 = off)
   double model_field_mm = 1.0;              // registration's normal field, neutral scans (mm; 0 = off)
   double expression_field_mm = 0.3;         // and expressions (mm; 0 = off)
+  int observe_views = -1;                   // SessionOptions::observe_views (-1 = the MVS fusion's, 0 = off)
   ExpressionBasis expression_basis = ExpressionBasis::kBest;  // the expression model's basis (register.h)
   bool rig = true;                          // last stage: the subject's 52 blendshapes (<out>/rig/rig.frrig)
   std::filesystem::path model_dir;          // and then this bilinear model updated with them (optional)

@@ -88,6 +88,19 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   add_shape_options(r, &reg.model_field_mm, &reg.expression_field_mm, &reg.reference_field_mm,
                     &reg.reference_follow_mm);
+  r->add_option("--observe-views", reg.observe_views,
+                "with the scan's cameras (--calibration, --observe-generic): a face vertex fewer of them see (facing "
+                "them, not hidden by the face itself) gives no data, the scan's surface there being a hole's fill; "
+                "0 = off")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  r->add_option("--calibration", reg.calibration,
+                "params.json of the cameras that took the scan: the face vertices fewer than --observe-views of "
+                "them see give no data")
+      ->check(CLI::ExistingFile);
+  r->add_flag("--observe-generic", reg.observe_generic,
+              "without --calibration: assume a frontal rig (yaw -90..90, elevation -15..15 degrees) for which face "
+              "vertices the scan could show; default: every scan point counts as measured");
   r->add_option("--out", reg.out, "output folder")->required();
   add_common(r);
 
@@ -253,6 +266,12 @@ int main(int argc, char** argv) {
   s->add_option("--dpmap-size", se.dpmap_size, "displacement map texels per side")->capture_default_str();
   s->add_option("--dpmap-scale-mm", se.dpmap_scale_mm, "displacement map: widest detail kept (mm)")->capture_default_str();
   add_shape_options(s, &se.model_field_mm, &se.expression_field_mm, &se.reference_field_mm, &se.reference_follow_mm);
+  s->add_option("--observe-views", se.observe_views,
+                "MVS scans: a face vertex fewer of the session's cameras see (facing them, not hidden by the face "
+                "itself) gives registration no data, the scan's surface there being a hole's fill; -1 = as many as "
+                "the MVS fusion needs per point (3), 0 = off")
+      ->check(CLI::Range(-1, 1000))
+      ->capture_default_str();
   s->add_option("--expression-basis", se.expression_basis, basis_help)->transform(CLI::CheckedTransformer(bases));
   s->add_option("--texture-size", se.texture_size, "texture map texels per side")->capture_default_str();
   bool se_raw = false;

@@ -114,6 +114,21 @@ TEST(ReconCli, RegisterDpmapRebuild) {
              "--reference-field-mm", "0", "--reference-follow-mm", "0", "--out", (Dir() / "neutral_off").string()});
   ASSERT_EQ(off.code, 0) << off.err;
   for (double v : departure(Dir() / "neutral_off/reference.json")) ASSERT_LT(std::abs(v), 1e-6);
+  // A scan file of unknown origin is taken as measured everywhere; --observe-generic assumes a frontal
+  // rig, and the face vertices it cannot see (nostrils, lip junction: about 1,100 of 9,409) give no data.
+  EXPECT_EQ(j["stages"]["unobserved_face_vertices"].get<int>(), 0);
+  EXPECT_EQ(j["stages"]["viewpoints"].get<std::string>().rfind("none", 0), 0u) << j["stages"].dump();
+  Outcome gen = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
+                       "--observe-generic", "--out", (Dir() / "neutral_generic").string()});
+  ASSERT_EQ(gen.code, 0) << gen.err;
+  EXPECT_NE(gen.err.find("give no data"), std::string::npos) << gen.err;
+  {
+    std::ifstream in(Dir() / "neutral_generic/report.json");
+    const auto g = nlohmann::json::parse(in);
+    EXPECT_GT(g["stages"]["unobserved_face_vertices"].get<int>(), 500);
+    EXPECT_LT(g["stages"]["unobserved_face_vertices"].get<int>(), 2000);
+    EXPECT_EQ(g["stages"]["viewpoints"], "generic frontal");
+  }
   // --strict-manifold refuses the same file, naming the option.
   Outcome strict = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks",
                           (Dir() / "lm.json").string(), "--strict-manifold", "--out", (Dir() / "strict").string()});

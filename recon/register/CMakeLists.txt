@@ -11,4 +11,4 @@ facerig_test(model_fit_test SOURCES model_fit_test.cc DEPS facerig_recon_registe
 facerig_test(deformation_graph_test SOURCES deformation_graph_test.cc DEPS facerig_recon_register LABEL unit)
 facerig_test(nicp_test SOURCES nicp_test.cc DEPS facerig_recon_register facerig_recon_geom facerig_recon_testing_skin LABEL unit TIMEOUT 300)
 facerig_test(out_of_model_test SOURCES out_of_model_test.cc
-  DEPS facerig_recon_register facerig_recon_scan facerig_recon_testing facerig_recon_eval LABEL unit TIMEOUT 900 COST 90)
+  DEPS facerig_recon_register facerig_recon_scan facerig_recon_testing facerig_recon_testing_rig facerig_recon_eval LABEL unit TIMEOUT 900 COST 90)

@@ -177,13 +177,16 @@ LinearShapeModel WithLocalModes(const LinearShapeModel& base, const Eigen::Spars
 
 Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& tmpl, const SurfaceIndex& scan,
                                 const Similarity& initial, const Eigen::MatrixXd& lms, const Eigen::VectorXd& lw,
-                                const ModelFitOptions& o, const Eigen::MatrixXd* gate) {
+                                const ModelFitOptions& o, const Eigen::MatrixXd* gate,
+                                const std::vector<char>* observed) {
   FR_RETURN_IF_ERROR(o.Check());
   const int n = tmpl.num_vertices();
   const int m = model.num_modes();
   const bool gated = gate != nullptr && o.gate_mm > 0;
   if (gated && (gate->rows() != n || gate->cols() != 3))
     return MakeError(ErrorCode::kInvalidArgument, "model fit: the gate is not #n by 3");
+  if (observed && static_cast<int>(observed->size()) != n)
+    return MakeError(ErrorCode::kInvalidArgument, "model fit: the observed mask is not #n");
   if (model.mean.rows() != n || model.basis.rows() != 3 * n || model.prior_mean.size() != m ||
       model.prior_sigma.size() != m || (m > 0 && !(model.prior_sigma.minCoeff() > 0))) {
     return MakeError(ErrorCode::kInvalidArgument, "model fit: inconsistent shape model");
@@ -209,7 +212,7 @@ Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& t
   {
     const double margin = o.head_neck_weight > 0 ? o.head_neck_margin_mm : -1;
     for (int i = 0; i < n; ++i) {
-      if (tmpl.InFace(i) || tmpl.face_distance_mm[i] <= margin) face.push_back(i);
+      if ((tmpl.InFace(i) || tmpl.face_distance_mm[i] <= margin) && (!observed || (*observed)[i])) face.push_back(i);
     }
   }
   if (ms > 0) {

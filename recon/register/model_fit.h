@@ -20,6 +20,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <vector>
 
 #include "common/base/result.h"
 #include "recon/geom/surface_index.h"
@@ -98,9 +99,10 @@ struct ModelFit {
 // with NaN rows for missing ones, `landmark_weights` #68 (0 = unused). The template gives the
 // triangles, the face region (the vertices that give data) and the landmark vertices. `gate`
 // (optional, #n by 3 mm, scan frame): where each vertex's scan point may be (options.gate_mm).
+// `observed` (optional, #n): 0 = vertex i gives no data (no camera saw it: observability.h).
 Result<ModelFit> FitLinearModel(const LinearShapeModel& model, const Template& tmpl, const SurfaceIndex& scan,
                                 const Similarity& initial, const Eigen::MatrixXd& landmarks,
                                 const Eigen::VectorXd& landmark_weights, const ModelFitOptions& options,
-                                const Eigen::MatrixXd* gate = nullptr);
+                                const Eigen::MatrixXd* gate = nullptr, const std::vector<char>* observed = nullptr);
 
 }  // namespace facerig::recon

@@ -25,6 +25,7 @@
 #include "recon/geom/subdivide.h"
 #include "recon/register/register.h"
 #include "recon/scan/degrade.h"
+#include "recon/testing/rig_capture.h"
 #include "recon/testing/sim_scan.h"
 
 namespace facerig::recon {
@@ -206,6 +207,49 @@ TEST(OutOfModel, DegradedScansLikeRealOnes) {
       "issue #13's degraded-scan bar (face mean within +0.1 mm of the clean scan's): %d of 5 within; worst "
       "change %+.3f mm\n",
       within, worst_gap);
+}
+
+// Caps where no camera looks (#13's degraded scans, #15's MVS scans): the truth scans have surface
+// everywhere, an MVS scan has none where fewer than two of the rig's cameras see the skin, and its
+// surface reconstruction bridges those parts (CapUnseen: a membrane over the nostrils' openings and
+// the closed lips). Registered as a scan file of unknown origin, the TU mesh follows the caps into the
+// nostrils and the lip junction; told the cameras (RegisterOptions::viewpoints, as recon session does
+// for its MVS scans), those vertices give no data. Asserted: with the cameras, #13's degraded-scan bars
+// against the clean scan's figures (face mean within +0.1 mm, landmark vertices within 1.1 mm); and
+// the cameras help on every seed. The caps come from the rig's design cameras on the dense truth
+// scan; registration judges visibility on its own start shape (the model's mean), not on the scan.
+TEST(OutOfModel, CapsWhereNoCameraLooks) {
+  RegisterOptions o;
+  o.landmark_source = LandmarkSource::kAnnotated;
+  RegisterOptions with = o;
+  for (const RigCamera& c : testing::DesignRigCameras()) with.viewpoints.centres_mm.push_back(c.Center());
+  uint64_t first = 301;
+  if (const char* dev = std::getenv("FACERIG_OOM_DEV_SEEDS")) first = std::strtoull(dev, nullptr, 10);
+  for (uint64_t seed = first; seed < first + 5; ++seed) {
+    auto n = testing::MakeSimScan(seed, "neutral", 2);
+    SurfaceIndex ni(n.scan.V, n.scan.F);
+    auto clean = RegisterScan(Tmpl(), ni, n.landmarks_mm, o);
+    ASSERT_TRUE(clean.ok()) << clean.error().ToString();
+    std::vector<int> capped;
+    auto cap = CapUnseen(n.scan, with.viewpoints, {}, &capped);
+    ASSERT_TRUE(cap.ok()) << cap.error().ToString();
+    SurfaceIndex ci(cap->V, cap->F);
+    auto blind = RegisterScan(Tmpl(), ci, n.landmarks_mm, o);
+    auto seeing = RegisterScan(Tmpl(), ci, n.landmarks_mm, with);
+    ASSERT_TRUE(blind.ok() && seeing.ok()) << seed;
+    EXPECT_GT(seeing->unobserved_face_vertices, 0);
+    EXPECT_EQ(blind->unobserved_face_vertices, 0);
+    const Scored c = Score(clean->tu.V, n), b = Score(blind->tu.V, n), w = Score(seeing->tu.V, n);
+    std::printf(
+        "seed %d neutral, %zu of %lld scan vertices capped, %d face vertices unseen: clean face mean %.3f; capped "
+        "%.3f, with the cameras %.3f (%+.3f), landmark max %.3f (l%d)\n",
+        static_cast<int>(seed), capped.size(), static_cast<long long>(n.scan.V.rows()),
+        seeing->unobserved_face_vertices, c.face_mean, b.face_mean, w.face_mean, w.face_mean - c.face_mean,
+        w.landmark_max, w.worst);
+    EXPECT_LE(w.face_mean, c.face_mean + 0.1) << seed;  // #13's degraded-scan bar
+    EXPECT_LE(w.landmark_max, 1.1) << seed << ": landmark " << w.worst;
+    EXPECT_LT(w.face_mean, b.face_mean) << seed;
+  }
 }
 
 // Development only (seeds FACERIG_OOM_DEV_SEEDS .. + FACERIG_OOM_DEV_COUNT, default 401..403; never

@@ -21,7 +21,7 @@ Status RegisterOptions::Check() const {
       !(model_field_spacing_mm > 0)) {
     return MakeError(ErrorCode::kInvalidArgument, "register: options out of range");
   }
-  return OkStatus();
+  return observe.Check();
 }
 
 const char* ExpressionBasisName(ExpressionBasis b) {
@@ -214,6 +214,26 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     }
   }
 
+  // Which face vertices the scan's cameras could have seen, on the shape the fits start
+  // from (the shape model and NICP leave the others out).
+  std::vector<char> observed;
+  if (o.observe.min_views > 0 && (!o.viewpoints.empty() || o.observe_generic)) {
+    std::vector<int> face_all;
+    for (int i = 0; i < n; ++i) {
+      if (tmpl.InFace(i)) face_all.push_back(i);
+    }
+    r.observability = true;
+    r.generic_viewpoints = o.viewpoints.empty();
+    const Viewpoints views = r.generic_viewpoints ? FrontalViewpoints(FitSimilarity(V0, V, {}, true).R) : o.viewpoints;
+    FR_ASSIGN_OR_RETURN(observed, ObservedVertices(V, tmpl.mesh.F, views, o.observe, face_all));
+    for (int i : face_all) r.unobserved_face_vertices += !observed[i];
+    say(fmt::format("{} of {} face vertices seen by fewer than {} of the {} {} give no data",
+                    r.unobserved_face_vertices, face_all.size(), o.observe.min_views,
+                    views.centres_mm.size() + views.directions.size(),
+                    r.generic_viewpoints ? "generic frontal viewpoints" : "cameras"));
+  }
+  const std::vector<char>* mask = observed.empty() ? nullptr : &observed;
+
   // 3. Shape-model fit.
   struct Candidate {
     const char* name;
@@ -259,7 +279,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
       // a neutral's is the model's mean, which the similarity carries onto the landmark fit).
       Similarity pose = expression ? FitSimilarity(expr->shape, V, {}, false)
                                    : FitSimilarity(model->Shape(model->prior_mean), V, {}, true);
-      FR_ASSIGN_OR_RETURN(auto fit, FitLinearModel(*model, tmpl, scan, pose, lms, lwm, mo));
+      FR_ASSIGN_OR_RETURN(auto fit, FitLinearModel(*model, tmpl, scan, pose, lms, lwm, mo, nullptr, mask));
       if (!expression && identity_field.num_modes() > model->num_modes()) {
         // Then the modes with the field, from the modes' pose (the pose still free). Started from the
         // mean shape instead, one dev subject in fifteen (seed 413) went to another minimum: model
@@ -267,7 +287,8 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
         const ModelFit modes_only = fit;
         ModelFitOptions mf = mo;
         mf.iterations = o.model_field_iterations;
-        FR_ASSIGN_OR_RETURN(fit, FitLinearModel(identity_field, tmpl, scan, modes_only.pose, lms, lwm, mf));
+        FR_ASSIGN_OR_RETURN(fit,
+                            FitLinearModel(identity_field, tmpl, scan, modes_only.pose, lms, lwm, mf, nullptr, mask));
         say(
             fmt::format("shape model: the {} modes alone rms {:.3f} mm; with the normal field ({} local modes, "
                         "{:.1f} mm prior rms)",
@@ -299,7 +320,9 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   in.F = &tmpl.mesh.F;
   in.scan = &scan;
   in.vertex_weight.resize(n);
-  for (int i = 0; i < n; ++i) in.vertex_weight[i] = tmpl.InFace(i) ? o.face_weight : o.head_neck_weight;
+  for (int i = 0; i < n; ++i) {
+    in.vertex_weight[i] = !tmpl.InFace(i) ? o.head_neck_weight : mask && !observed[i] ? 0.0 : o.face_weight;
+  }
   const bool annotated = o.landmark_source == LandmarkSource::kAnnotated;
   std::vector<int> lm_ids;
   for (int l = 0; l < lms.rows(); ++l) {

@@ -15,13 +15,13 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <functional>
 #include <map>
 #include <string>
 #include <vector>
 
 #include "common/base/result.h"
+#include "recon/geom/observability.h"
 #include "recon/geom/surface_index.h"
 #include "recon/mesh/mesh.h"
 #include "recon/register/model_fit.h"
@@ -85,6 +85,18 @@ struct RegisterOptions {
   // 1.61 -> 1.42 mm against none (1 mm cost 0.03 mm of face mean on the test seeds).
   double expression_field_rms_mm = 0.3;
   NicpOptions nicp;                 // the non-rigid stage
+  // Observability (observability.h): a face vertex that fewer than `observe.min_views` of the scan's
+  // viewpoints see on the shape the fits start from (after rigid ICP) gives no data to the shape-model
+  // stage or NICP; the model and NICP's stiffness place it from its neighbours. A scanner cannot
+  // measure what its cameras do not see: MVS closes a nostril or the junction of closed lips with a
+  // smooth cap, and a fit pulled onto the cap is wrong by its depth. It takes knowing how the scan was
+  // made: `viewpoints` are the cameras that took it (centres in the scan's frame; `recon session`
+  // passes its calibration's for its MVS scans); without them, `observe_generic` assumes a frontal rig
+  // (FrontalViewpoints(), carried into the scan by the start's pose), and otherwise the scan is taken
+  // as measured wherever it has surface (a scan file of unknown origin). observe.min_views = 0: off.
+  Viewpoints viewpoints;
+  bool observe_generic = false;
+  ObservabilityOptions observe;
   int rigid_iterations = 30;        // rigid ICP steps at most
   int rigid_stride = 4;             // rigid ICP uses every rigid_stride-th face vertex (1 = all): a
                                     // similarity has 7 unknowns, 2,350 points fix it as well as 9,400
@@ -138,6 +150,9 @@ struct Registration {
   ModelFit model;                   // empty coefficients when skipped
   NicpResult nicp;
   double rigid_rms_mm = 0;          // after rigid ICP
+  int unobserved_face_vertices = 0;  // face vertices without data: too few cameras saw them (RegisterOptions::observe)
+  bool generic_viewpoints = false;   // true: FrontalViewpoints() stood in for the scan's cameras
+  bool observability = false;        // true: the mask was applied (RegisterOptions::viewpoints)
   // Wall time of each stage (s): landmark fit, rigid ICP, shape model (both bases for an expression
   // with kBest), non-rigid ICP (its closest points and solves are in `nicp`).
   struct StageSeconds {

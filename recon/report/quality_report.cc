@@ -140,6 +140,10 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
       {"stages",
        {{"landmark_scale", reg.initial.scale},
         {"rigid_rms_mm", reg.rigid_rms_mm},
+        {"unobserved_face_vertices", reg.unobserved_face_vertices},
+        {"viewpoints", !reg.observability       ? "none (every scan point taken as measured)"
+                       : reg.generic_viewpoints ? "generic frontal"
+                                                : "the scan's cameras"},
         {"model_rms_mm", reg.model.rms_mm},
         {"model_modes", reg.model.coefficients.size()},
         {"nicp_solves", reg.nicp.steps},

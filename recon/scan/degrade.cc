@@ -1,9 +1,11 @@
 #include "recon/scan/degrade.h"
 
-#include "recon/geom/topology.h"
-
 #include <Eigen/Geometry>
+#include <Eigen/SparseCholesky>
+#include <algorithm>
 #include <random>
+
+#include "recon/geom/topology.h"
 
 namespace facerig::recon {
 
@@ -104,6 +106,60 @@ Mesh AddNonManifoldFins(const Mesh& mesh, int count, uint64_t seed) {
     m.F.row(m.F.rows() - 1) << b, a, n + 1;
   }
   return m;
+}
+
+Result<Mesh> CapUnseen(const Mesh& scan, const Viewpoints& views, const ObservabilityOptions& options,
+                       std::vector<int>* capped) {
+  FR_ASSIGN_OR_RETURN(auto seen, ObservedVertices(scan.V, scan.F, views, options));
+  const int n = static_cast<int>(scan.V.rows());
+  std::vector<int> unknown(n, -1), moved;
+  for (int i = 0; i < n; ++i) {
+    if (!seen[i]) {
+      unknown[i] = static_cast<int>(moved.size());
+      moved.push_back(i);
+    }
+  }
+  Mesh out = scan;
+  if (capped) *capped = moved;
+  if (moved.empty()) return out;
+  // Edges once each, then per unknown vertex: deg x_i - sum_(unknown j) x_j = sum_(seen j) x_j, with
+  // eps (x_i - x0_i) added so that a part with no seen rim keeps its place.
+  std::vector<std::pair<int, int>> edges;
+  for (Eigen::Index f = 0; f < scan.F.rows(); ++f)
+    for (int c = 0; c < 3; ++c) {
+      const int a = scan.F(f, c), b = scan.F(f, (c + 1) % 3);
+      edges.emplace_back(std::min(a, b), std::max(a, b));
+    }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  const int m = static_cast<int>(moved.size());
+  constexpr double kEps = 1e-6;
+  std::vector<Eigen::Triplet<double>> trip;
+  Eigen::VectorXd diag = Eigen::VectorXd::Constant(m, kEps);
+  Eigen::MatrixXd rhs(m, 3);
+  for (int k = 0; k < m; ++k) rhs.row(k) = kEps * scan.V.row(moved[k]);
+  for (const auto& [a, b] : edges) {
+    const int ua = unknown[a], ub = unknown[b];
+    if (ua < 0 && ub < 0) continue;
+    if (ua >= 0) diag[ua] += 1;
+    if (ub >= 0) diag[ub] += 1;
+    if (ua >= 0 && ub >= 0) {
+      trip.emplace_back(ua, ub, -1.0);
+      trip.emplace_back(ub, ua, -1.0);
+    } else if (ua >= 0) {
+      rhs.row(ua) += scan.V.row(b);
+    } else {
+      rhs.row(ub) += scan.V.row(a);
+    }
+  }
+  for (int k = 0; k < m; ++k) trip.emplace_back(k, k, diag[k]);
+  Eigen::SparseMatrix<double> L(m, m);
+  L.setFromTriplets(trip.begin(), trip.end());
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(L);
+  if (solver.info() != Eigen::Success) return MakeError(ErrorCode::kInternal, "cap: the membrane solve failed");
+  const Eigen::MatrixXd X = solver.solve(rhs);
+  for (int k = 0; k < m; ++k) out.V.row(moved[k]) = X.row(k);
+  return out;
 }
 
 }  // namespace facerig::recon

@@ -5,10 +5,11 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <optional>
 #include <vector>
 
+#include "common/base/result.h"
+#include "recon/geom/observability.h"
 #include "recon/mesh/mesh.h"
 
 namespace facerig::recon {
@@ -47,5 +48,14 @@ DegradeOptions FaceScanDefects(const Eigen::MatrixXd& landmarks_mm, uint64_t see
 // triangles (a fin on each side, 0.5 mm out of the surface), so each of those edges has four faces.
 // The result is not something WriteMesh writes (it refuses non-manifold meshes); write it by hand.
 Mesh AddNonManifoldFins(const Mesh& mesh, int count, uint64_t seed);
+
+// What multi-view stereo makes of the surface its cameras do not see (observability.h: seen by fewer
+// than `options.min_views` of `views`): its fusion has no points there and the surface reconstruction
+// (Poisson) bridges the gap, closing a nostril over its opening and the closed lips over their junction.
+// Modelled as a membrane: the unseen vertices move to the harmonic interpolation of the seen ones over
+// the mesh (each unseen vertex at the mean of its neighbours; an unseen part with no seen rim stays).
+// Topology is kept. `capped`, if given, receives the vertices moved.
+Result<Mesh> CapUnseen(const Mesh& scan, const Viewpoints& views, const ObservabilityOptions& options,
+                       std::vector<int>* capped = nullptr);
 
 }  // namespace facerig::recon

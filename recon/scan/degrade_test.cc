@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 
 namespace facerig::recon {
@@ -118,6 +119,43 @@ TEST(Degrade, FinsMakeEdgesNonManifold) {
     }
     EXPECT_GE(faces, 3) << k;
   }
+}
+
+TEST(Degrade, CapBridgesAWellNoCameraSeesInto) {
+  // A 40 mm grid (1 mm spacing) with a well 10 mm deep and 3 mm across at its centre, photographed by
+  // two cameras 45 degrees to either side, 1 m away: neither sees the well's floor (its walls hide it
+  // beyond atan(1.5 / 10) = 8.5 degrees), both see the plane. The cap moves the floor up to the rim (a
+  // membrane over a 3 mm opening sags a fraction of a mm) and leaves every seen vertex where it was.
+  Mesh m = Grid(41, 40);
+  std::vector<int> floor;
+  for (int v = 0; v < m.V.rows(); ++v) {
+    if (m.V.row(v).head<2>().norm() < 1.6) {
+      m.V(v, 2) = -10;
+      floor.push_back(v);
+    }
+  }
+  ASSERT_EQ(floor.size(), 9u);  // the 3 x 3 vertices within 1.6 mm of the centre
+  Viewpoints cams;
+  cams.centres_mm = {{707, 0, 707}, {-707, 0, 707}};
+  std::vector<int> capped;
+  auto c = CapUnseen(m, cams, {}, &capped);
+  ASSERT_TRUE(c.ok()) << c.error().ToString();
+  for (int v : floor) {
+    EXPECT_NE(std::find(capped.begin(), capped.end(), v), capped.end()) << v;
+    EXPECT_GT(c->V(v, 2), -1.0) << v;
+  }
+  for (int v = 0; v < m.V.rows(); ++v) {
+    if (std::find(capped.begin(), capped.end(), v) == capped.end()) {
+      EXPECT_EQ(c->V.row(v), m.V.row(v)) << v;
+    }
+  }
+  // Off (min_views 0): nothing moves.
+  ObservabilityOptions off;
+  off.min_views = 0;
+  c = CapUnseen(m, cams, off, &capped);
+  ASSERT_TRUE(c.ok());
+  EXPECT_TRUE(capped.empty());
+  EXPECT_EQ(c->V, m.V);
 }
 
 }  // namespace

@@ -281,6 +281,13 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
               {"model_field_mm", o.model_field_mm},
               {"expression_field_mm", o.expression_field_mm},
               {"strict_manifold", o.strict_manifold}};
+  // An MVS scan is in the cameras' frame: they say which vertices it could show.
+  const int observe_views = o.observe_views >= 0 ? o.observe_views : o.mvs.fusion_min_pixels;
+  const bool scan_cameras = o.scans == ScanSource::kMvs && observe_views > 0;
+  if (scan_cameras) {
+    reg_in["observe_views"] = observe_views;
+    reg_in["cameras"] = w.cameras_sha;
+  }
   if (weights) {
     reg_in["weights"] = *weights;
     reg_in["neutral_tu"] = neutral->tu_sha;
@@ -306,6 +313,14 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
             ro.expression_basis = o.expression_basis;
             ro.model_field_rms_mm = o.model_field_mm;
             ro.expression_field_rms_mm = o.expression_field_mm;
+            ro.observe.min_views = observe_views;
+            if (scan_cameras) {  // the cameras whose photos the MVS scan was made from
+              FR_ASSIGN_OR_RETURN(auto cams, ReadParamsJson(w.params));
+              for (const RigCamera& c : cams) {
+                if (std::find(w.serials.begin(), w.serials.end(), c.serial) != w.serials.end())
+                  ro.viewpoints.centres_mm.push_back(c.Center());
+              }
+            }
             ReferenceOptions rfo;
             rfo.follow_scale_mm = o.reference_follow_mm;
             rfo.field_rms_mm = o.reference_field_mm;
@@ -427,6 +442,8 @@ Status SessionOptions::Check() const {
   if (!(reference_field_mm >= 0)) return bad("--reference-field-mm must be >= 0 (0 = off)");
   if (!(model_field_mm >= 0) || !(expression_field_mm >= 0))
     return bad("--model-field-mm and --expression-field-mm must be >= 0 (0 = off)");
+  if (observe_views < -1)
+    return bad("--observe-views must be >= 0 (0 = off), or -1 (as many as the MVS fusion needs per point)");
   return OkStatus();
 }
 

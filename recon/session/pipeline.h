@@ -63,6 +63,11 @@ struct SessionOptions {
   double reference_field_mm = 2.0;             // the neutral reference's normal field, prior rms (mm; 0 = off)
   double model_field_mm = 1.0;                 // registration: RegisterOptions::model_field_rms_mm (mm; 0 = off)
   double expression_field_mm = 0.3;            // registration: RegisterOptions::expression_field_rms_mm (mm; 0 = off)
+  // Registration of MVS scans: a face vertex fewer than this many of the session's cameras see gives no
+  // data (ObservabilityOptions::min_views; RegisterOptions::viewpoints). -1 = the fusion's own need,
+  // mvs.fusion_min_pixels (a fused point needs that many views' depths); 0 = off. Scan files (--scans)
+  // are of unknown origin: every point of theirs counts as measured.
+  int observe_views = -1;
   bool texture_exposure_compensation = true;   // texture.h
   ExpressionBasis expression_basis = ExpressionBasis::kBest;
   bool resume = true;         // skip stages whose outputs match their inputs (see above)

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 
+#include "recon/geom/observability.h"
 #include "recon/geom/topology.h"
 
 namespace facerig::recon {
@@ -69,6 +70,46 @@ TEST(Template, MissingFolderIsAClearError) {
   auto t = LoadTemplate(o);
   ASSERT_FALSE(t.ok());
   EXPECT_NE(t.error().message.find("/nonexistent/ict"), std::string::npos);
+}
+
+// What no frontal camera sees on the template (recon/geom/observability.h): the junction of the closed
+// lips (the inner lip corners 60 and 64 sit in it) and the nostrils' interior, while every other
+// landmark, on open skin, is seen.
+TEST(Template, FrontalCamerasMissTheLipJunctionAndTheNostrils) {
+  TemplateOptions to;
+  to.expressions = false;
+  to.identities = 0;
+  auto t = LoadTemplate(to);
+  ASSERT_TRUE(t.ok()) << t.error().ToString();
+  auto seen = ObservedVertices(t->mesh.V, t->mesh.F, FrontalViewpoints(), {}, t->face_vertices);
+  ASSERT_TRUE(seen.ok()) << seen.error().ToString();
+  for (int l = 0; l < 68; ++l) {
+    EXPECT_EQ((*seen)[t->landmarks[l]], l != 60 && l != 64) << "landmark " << l;
+  }
+  const Eigen::RowVector3d sub = t->mesh.V.row(t->landmarks[33]);  // under the nose
+  const Eigen::RowVector3d lips = 0.5 * (t->mesh.V.row(t->landmarks[62]) + t->mesh.V.row(t->landmarks[66]));
+  int hidden = 0, nose = 0, mouth = 0, nose_all = 0, mouth_all = 0;
+  for (int i : t->face_vertices) {
+    const bool h = !(*seen)[i];
+    const double dn = (t->mesh.V.row(i) - sub).norm(), dm = (t->mesh.V.row(i) - lips).norm();
+    hidden += h;
+    if (dn < 20) {
+      nose += h;
+      ++nose_all;
+    }
+    if (dm < 25) {
+      mouth += h;
+      ++mouth_all;
+    }
+  }
+  // The nostrils' interior and the lip junction hold hundreds of the template's vertices (1,133 of the
+  // 9,409 face vertices are hidden: 176 within 20 mm under the nose, 517 within 25 mm of the lips'
+  // centre, most of the rest in the ears' folds and the eyes' corners); most of the face is open skin.
+  EXPECT_GE(nose, 100);
+  EXPECT_GE(mouth, 300);
+  EXPECT_LE(hidden, 0.15 * t->face_vertices.size());
+  EXPECT_LT(nose, nose_all / 2);
+  EXPECT_LT(mouth, mouth_all / 2);
 }
 
 }  // namespace

@@ -16,6 +16,12 @@ std::vector<RigCamera> RigCapture::Cameras() const {
   return cams;
 }
 
+std::vector<RigCamera> DesignRigCameras() {
+  auto r = ConfigReader::Load(std::filesystem::path(FACERIG_SOURCE_DIR_RECON) / "config/rig.json");
+  if (!r.ok()) throw std::runtime_error(r.error().ToString());
+  return sim::NominalRigCameras(ReadRigSpec(*r, false), sim::RigTarget(World().model));
+}
+
 RigCapture RenderRigCapture(uint64_t seed, const std::string& expression, double scale, int levels) {
   const auto& w = World();
   auto r = ConfigReader::Load(std::filesystem::path(FACERIG_SOURCE_DIR_RECON) / "config/rig.json");

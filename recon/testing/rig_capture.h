@@ -24,4 +24,8 @@ struct RigCapture {
 // `scale` of full resolution (1/16 = the tests' scale), `levels` of skin subdivision (2 ~ 0.18 M vertices).
 RigCapture RenderRigCapture(uint64_t seed, const std::string& expression, double scale, int levels = 2);
 
+// The rig's 68 cameras as designed (config/rig.json's nominal poses around the rig's aim point, without
+// the mounting tolerance), full resolution, in the frame of MakeSimScan's scans.
+std::vector<RigCamera> DesignRigCameras();
+
 }  // namespace facerig::recon::testing
