@@ -239,6 +239,16 @@ TEST(OutOfModel, CapsWhereNoCameraLooks) {
     ASSERT_TRUE(blind.ok() && seeing.ok()) << seed;
     EXPECT_GT(seeing->unobserved_face_vertices, 0);
     EXPECT_EQ(blind->unobserved_face_vertices, 0);
+    EXPECT_TRUE(blind->observed.empty());
+    ASSERT_EQ(seeing->observed.size(), static_cast<size_t>(Tmpl().num_vertices()));
+    int unseen = 0;  // not measured: no residual, no correspondence
+    for (int i = 0; i < Tmpl().num_vertices(); ++i) {
+      if (seeing->observed[i]) continue;
+      unseen += Tmpl().InFace(i);
+      EXPECT_EQ(seeing->nicp.residual_mm[i], -1) << i;
+      EXPECT_EQ(seeing->nicp.inlier[i], 0) << i;
+    }
+    EXPECT_EQ(unseen, seeing->unobserved_face_vertices);
     const Scored c = Score(clean->tu.V, n), b = Score(blind->tu.V, n), w = Score(seeing->tu.V, n);
     std::printf(
         "seed %d neutral, %zu of %lld scan vertices capped, %d face vertices unseen: clean face mean %.3f; capped "

@@ -222,7 +222,6 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     for (int i = 0; i < n; ++i) {
       if (tmpl.InFace(i)) face_all.push_back(i);
     }
-    r.observability = true;
     r.generic_viewpoints = o.viewpoints.empty();
     const Viewpoints views = r.generic_viewpoints ? FrontalViewpoints(FitSimilarity(V0, V, {}, true).R) : o.viewpoints;
     FR_ASSIGN_OR_RETURN(observed, ObservedVertices(V, tmpl.mesh.F, views, o.observe, face_all));
@@ -379,6 +378,15 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   if (!nicp.ok()) return nicp.error();
   r.nicp = std::move(*nicp);
   lap(&r.seconds.nicp);
+  if (mask) {  // what no camera saw was not measured: its distance to the scan is to a hole's fill
+    for (int i = 0; i < n; ++i) {
+      if (!observed[i]) {
+        r.nicp.residual_mm[i] = -1;
+        r.nicp.inlier[i] = 0;
+      }
+    }
+    r.observed = std::move(observed);
+  }
   r.tu = tmpl.mesh;
   r.tu.V = r.nicp.V;
   int inl = static_cast<int>(std::count(r.nicp.inlier.begin(), r.nicp.inlier.end(), 1));

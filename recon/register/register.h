@@ -152,7 +152,9 @@ struct Registration {
   double rigid_rms_mm = 0;          // after rigid ICP
   int unobserved_face_vertices = 0;  // face vertices without data: too few cameras saw them (RegisterOptions::observe)
   bool generic_viewpoints = false;   // true: FrontalViewpoints() stood in for the scan's cameras
-  bool observability = false;        // true: the mask was applied (RegisterOptions::viewpoints)
+  // #n when the observability mask was applied (RegisterOptions::viewpoints): 1 = seen by enough
+  // cameras; 0 = gave no data, and its NICP residual is -1 and inlier 0 (not measured). Empty = off.
+  std::vector<char> observed;
   // Wall time of each stage (s): landmark fit, rigid ICP, shape model (both bases for an expression
   // with kBest), non-rigid ICP (its closest points and solves are in `nicp`).
   struct StageSeconds {

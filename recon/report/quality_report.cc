@@ -57,7 +57,8 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
   double sum = 0;
   std::vector<double> res;
   for (int i = 0; i < n; ++i) {
-    if (!tmpl.InFace(i)) continue;
+    // Coverage is over the face the cameras could see (Registration::observed).
+    if (!tmpl.InFace(i) || (!reg.observed.empty() && !reg.observed[i])) continue;
     ++face;
     double d = reg.nicp.residual_mm.size() == n ? reg.nicp.residual_mm[i] : -1;
     if (!reg.nicp.inlier.empty() && reg.nicp.inlier[i]) ++matched;
@@ -141,7 +142,7 @@ QualityReport MakeQualityReport(const std::string& scan_name, const Template& tm
        {{"landmark_scale", reg.initial.scale},
         {"rigid_rms_mm", reg.rigid_rms_mm},
         {"unobserved_face_vertices", reg.unobserved_face_vertices},
-        {"viewpoints", !reg.observability       ? "none (every scan point taken as measured)"
+        {"viewpoints", reg.observed.empty()     ? "none (every scan point taken as measured)"
                        : reg.generic_viewpoints ? "generic frontal"
                                                 : "the scan's cameras"},
         {"model_rms_mm", reg.model.rms_mm},

@@ -2,7 +2,9 @@
 // (never from ground truth).
 //   residual: per template vertex, distance to the closest scan point (mm; -1 where none within the
 //     NICP cut-off); histogram over face vertices in fixed bins (0, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, inf);
-//   coverage: fraction of face vertices whose correspondence was accepted;
+//   coverage: fraction of face vertices whose correspondence was accepted, over those the scan's
+//     cameras could see when registration knew them (Registration::observed; the others are not
+//     measured: residual -1, grey in the heat map);
 //   landmark residuals: |TU landmark vertex - input landmark| (mm) per landmark (null if missing);
 //   stages: landmark scale, rigid and model rms, NICP solves; for an expression, the model basis kept
 //     and each basis's scan misfit (RegisterOptions::expression_basis);
