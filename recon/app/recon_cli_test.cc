@@ -129,6 +129,24 @@ TEST(ReconCli, RegisterDpmapRebuild) {
     EXPECT_LT(g["stages"]["unobserved_face_vertices"].get<int>(), 2000);
     EXPECT_EQ(g["stages"]["viewpoints"], "generic frontal");
   }
+  // The cameras that took it (the rig's design, in the scan's frame) do the same from their own places.
+  {
+    auto cfg = ConfigReader::Load(fs::path(FACERIG_SOURCE_DIR) / "config/rig.json");
+    ASSERT_TRUE(cfg.ok());
+    ASSERT_TRUE(WriteParamsJson(Dir() / "design.json", sim::NominalRigCameras(ReadRigSpec(*cfg, false),
+                                                                              sim::RigTarget(testing::World().model)))
+                    .ok());
+  }
+  Outcome cam = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
+                       "--calibration", (Dir() / "design.json").string(), "--out", (Dir() / "neutral_cams").string()});
+  ASSERT_EQ(cam.code, 0) << cam.err;
+  {
+    std::ifstream in(Dir() / "neutral_cams/report.json");
+    const auto g = nlohmann::json::parse(in);
+    EXPECT_GT(g["stages"]["unobserved_face_vertices"].get<int>(), 500);
+    EXPECT_LT(g["stages"]["unobserved_face_vertices"].get<int>(), 2000);
+    EXPECT_EQ(g["stages"]["viewpoints"], "the scan's cameras");
+  }
   // --strict-manifold refuses the same file, naming the option.
   Outcome strict = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks",
                           (Dir() / "lm.json").string(), "--strict-manifold", "--out", (Dir() / "strict").string()});
@@ -318,6 +336,29 @@ TEST(ReconCli, BadInputsFailClearly) {
              "--out", (Dir() / "x").string()});
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("expected 68"), std::string::npos) << r.err;
+  // Cameras that cannot be the scan's (all behind the head) are refused, naming the way out.
+  {
+    std::vector<RigCamera> behind(3);
+    for (int k = 0; k < 3; ++k) {
+      RigCamera& c = behind[k];
+      c.index = k;
+      c.name = "F0" + std::to_string(k);
+      c.serial = "90000" + std::to_string(k);
+      c.model = "Canon EOS 5DS R";
+      c.width = 868;
+      c.height = 579;
+      c.fx = c.fy = 2000;
+      c.cx = 434;
+      c.cy = 289.5;
+      c.t = -(Eigen::Vector3d(100.0 * k, 0, -1000));  // R = I: looking along +z at the back of the head
+    }
+    ASSERT_TRUE(WriteParamsJson(Dir() / "behind.json", behind).ok());
+  }
+  r = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
+             "--calibration", (Dir() / "behind.json").string(), "--out", (Dir() / "x").string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--observe-views 0"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(Dir() / "x/tu.obj"));
   r = Recon({"register", "--scan", (Dir() / "scan.ply").string(), "--landmarks", (Dir() / "lm.json").string(),
              "--expression", "smile", "--out", (Dir() / "x").string()});
   EXPECT_EQ(r.code, 1);

@@ -226,6 +226,16 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
     const Viewpoints views = r.generic_viewpoints ? FrontalViewpoints(FitSimilarity(V0, V, {}, true).R) : o.viewpoints;
     FR_ASSIGN_OR_RETURN(observed, ObservedVertices(V, tmpl.mesh.F, views, o.observe, face_all));
     for (int i : face_all) r.unobserved_face_vertices += !observed[i];
+    // A frontal rig misses a tenth of the face (the nostrils, the lip junction, the ears' folds); cameras
+    // that miss most of it are not the scan's, or not in its frame.
+    if (2 * r.unobserved_face_vertices > static_cast<int>(face_all.size())) {
+      return MakeError(ErrorCode::kInvalidArgument,
+                       fmt::format("register: {} of {} face vertices are seen by fewer than {} of the {} cameras "
+                                   "given: are they the scan's, in its frame and unit? (--calibration; "
+                                   "--observe-views 0 turns the check and the mask off)",
+                                   r.unobserved_face_vertices, face_all.size(), o.observe.min_views,
+                                   views.centres_mm.size() + views.directions.size()));
+    }
     say(fmt::format("{} of {} face vertices seen by fewer than {} of the {} {} give no data",
                     r.unobserved_face_vertices, face_all.size(), o.observe.min_views,
                     views.centres_mm.size() + views.directions.size(),
