@@ -317,7 +317,7 @@ Status ReconstructCapture(CaptureWork& w, const std::map<std::string, double>* w
             if (scan_cameras) {  // the cameras whose photos the MVS scan was made from
               FR_ASSIGN_OR_RETURN(auto cams, ReadParamsJson(w.params));
               for (const RigCamera& c : cams) {
-                if (std::find(w.serials.begin(), w.serials.end(), c.serial) != w.serials.end())
+                if (c.serial.empty() || std::find(w.serials.begin(), w.serials.end(), c.serial) != w.serials.end())
                   ro.viewpoints.centres_mm.push_back(c.Center());
               }
             }
