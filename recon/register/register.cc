@@ -218,10 +218,7 @@ Result<Registration> RegisterScan(const Template& tmpl, const SurfaceIndex& scan
   // from (the shape model and NICP leave the others out).
   std::vector<char> observed;
   if (o.observe.min_views > 0 && (!o.viewpoints.empty() || o.observe_generic)) {
-    std::vector<int> face_all;
-    for (int i = 0; i < n; ++i) {
-      if (tmpl.InFace(i)) face_all.push_back(i);
-    }
+    const std::vector<int>& face_all = tmpl.face_vertices;
     r.generic_viewpoints = o.viewpoints.empty();
     const Viewpoints views = r.generic_viewpoints ? FrontalViewpoints(FitSimilarity(V0, V, {}, true).R) : o.viewpoints;
     FR_ASSIGN_OR_RETURN(observed, ObservedVertices(V, tmpl.mesh.F, views, o.observe, face_all));

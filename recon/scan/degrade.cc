@@ -2,7 +2,6 @@
 
 #include <Eigen/Geometry>
 #include <Eigen/SparseCholesky>
-#include <algorithm>
 #include <random>
 
 #include "recon/geom/topology.h"
@@ -122,23 +121,17 @@ Result<Mesh> CapUnseen(const Mesh& scan, const Viewpoints& views, const Observab
   Mesh out = scan;
   if (capped) *capped = moved;
   if (moved.empty()) return out;
-  // Edges once each, then per unknown vertex: deg x_i - sum_(unknown j) x_j = sum_(seen j) x_j, with
+  // Per unknown vertex: deg x_i - sum_(unknown j) x_j = sum_(seen j) x_j, with
   // eps (x_i - x0_i) added so that a part with no seen rim keeps its place.
-  std::vector<std::pair<int, int>> edges;
-  for (Eigen::Index f = 0; f < scan.F.rows(); ++f)
-    for (int c = 0; c < 3; ++c) {
-      const int a = scan.F(f, c), b = scan.F(f, (c + 1) % 3);
-      edges.emplace_back(std::min(a, b), std::max(a, b));
-    }
-  std::sort(edges.begin(), edges.end());
-  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  const Eigen::MatrixXi edges = UniqueEdges(scan.F);
   const int m = static_cast<int>(moved.size());
   constexpr double kEps = 1e-6;
   std::vector<Eigen::Triplet<double>> trip;
   Eigen::VectorXd diag = Eigen::VectorXd::Constant(m, kEps);
   Eigen::MatrixXd rhs(m, 3);
   for (int k = 0; k < m; ++k) rhs.row(k) = kEps * scan.V.row(moved[k]);
-  for (const auto& [a, b] : edges) {
+  for (Eigen::Index e = 0; e < edges.rows(); ++e) {
+    const int a = edges(e, 0), b = edges(e, 1);
     const int ua = unknown[a], ub = unknown[b];
     if (ua < 0 && ub < 0) continue;
     if (ua >= 0) diag[ua] += 1;
